@@ -1,0 +1,189 @@
+"""The Monte-Carlo budget: profile -> samples -> gyro terms -> Schuler loop -> metrics.
+
+`simulate` runs one block of samples (optionally keeping histories); `run_budget` runs the
+whole profile in chunks, so memory stays flat in the number of samples.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
+from oscbudget.engine import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, propagate
+from oscbudget.errors import NumericalError, Problem, ProfileError
+from oscbudget.gyro.analytic import conventional_vibration_terms, vibration_terms
+from oscbudget.gyro.params import decay_time, gyro_constants
+from oscbudget.ins.schuler import MAX_STEP
+from oscbudget.mission import mission_arrays
+from oscbudget.sampling import SampleSet, draw
+
+GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
+#: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
+CHUNK = 20_000
+
+
+@dataclass(frozen=True)
+class Histories:
+    """Per-sample histories at the output times t (n_out,): W (n, n_out) complex indicated
+    error X - i Y [rad or rad/s]; tilt, velocity, position (n, n_out) [rad, m/s, m]."""
+
+    t: np.ndarray
+    w: np.ndarray
+    tilt: np.ndarray
+    velocity: np.ndarray
+    position: np.ndarray
+
+
+@dataclass(frozen=True)
+class BlockResult:
+    samples: SampleSet
+    metrics: dict[str, np.ndarray]
+    histories: Histories | None
+    conventional: Histories | None
+
+
+@dataclass(frozen=True)
+class BudgetResult:
+    """A finished run: its effective profile, inputs and metrics per sample."""
+
+    profile: MissionProfile
+    inputs: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    runtime_s: float
+
+    @property
+    def n(self) -> int:
+        return next(iter(self.metrics.values())).size
+
+
+def output_times(duration: float, step: float) -> np.ndarray:
+    """Output grid: 0, step, 2 step, ... and the mission's end [s]."""
+    n = int(np.floor(duration / step + 1e-9))
+    t = np.arange(n + 1) * step
+    return t if abs(t[-1] - duration) <= 1e-9 * duration else np.append(t, duration)
+
+
+def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
+    values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
+    problems = []
+    for key, message in check_gyro_physics(values, {}):
+        par = getattr(profile.gyro, key)
+        line = par.line if isinstance(par, Dist) else None
+        problems.append(Problem(f"gyro.{key}", line, f"a drawn sample violates: {message}"))
+    for key in ("A", "B", "C", "spin_rate", "mass", "stiffness"):
+        bad = np.nonzero(values[key] <= 0)[0]
+        if bad.size:
+            par = getattr(profile.gyro, key)
+            problems.append(Problem(f"gyro.{key}", par.line if isinstance(par, Dist) else None,
+                                    f"sample {s.index[bad[0]]} drew {values[key][bad[0]]:g}, must be > 0; bound the distribution"))
+    z = values["damping_ratio"]
+    bad = np.nonzero((z <= 0) | (z >= 1))[0]
+    if bad.size:
+        par = profile.gyro.damping_ratio
+        problems.append(Problem("gyro.damping_ratio", par.line if isinstance(par, Dist) else None,
+                                f"sample {s.index[bad[0]]} drew {z[bad[0]]:g}, must be in (0, 1)"))
+    if problems:
+        raise ProfileError(problems, profile.source)
+    return values
+
+
+def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False) -> BlockResult:
+    """Run one block of samples through the analytic gyro and the Schuler loop."""
+    g = _gyro_values(profile, samples)
+    mode = profile.gyro.mode
+    const = gyro_constants(mode=mode, **g)
+    mis = mission_arrays(profile, samples)
+    vib = profile.motion.vibration
+    axes = [v.axis for v in vib]
+    amp = [samples.get(v.amplitude) for v in vib]
+    nu = [samples.get(v.frequency) for v in vib]
+    ph = [samples.get(v.phase) for v in vib]
+    ra, rw = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
+    mxH = g["mass"] * g["x_c"] / const.H
+    mzH = g["mass"] * g["z_c"] / const.H
+    cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mxH, mzH)
+
+    step = profile.run.output_step
+    n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
+    h = step / n_sub
+    t_out = output_times(profile.motion.duration, step)
+    n = len(samples)
+    tilt0 = samples.get(profile.ins.initial_tilt)
+    bias = samples.get(profile.ins.accelerometer_bias)
+    ins = profile.ins
+
+    def run(model: int, rate_mode: bool, mx, mz, keep: bool):
+        nh = t_out.size if keep else 0
+        metrics = np.zeros((n, len(METRIC_COLUMNS)))
+        hw = np.zeros((n, nh), np.complex128)
+        ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+        propagate(model, rate_mode, profile.motion.start == "steady", mis.tp, mis.lev, ra, rw, ra.shape[1],
+                  mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, cvc, cvk,
+                  ins.gravity, ins.earth_radius, tilt0, bias, h, n_sub, profile.motion.duration,
+                  metrics, hw, ht, hv, hs)
+        hist = Histories(t_out, hw, ht, hv, hs) if keep else None
+        return metrics, hist
+
+    m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
+    m_cv, h_cv = run(MODEL_CONVENTIONAL, True, mxH, mzH, histories)
+    first = "gyro.angle_error_peak" if mode == "displacement" else "gyro.rate_error_peak"
+    metrics = {
+        first: m_og[:, 0],
+        "gyro.decay_time": decay_time(const.zeta, const.p),
+        "ins.tilt_peak": m_og[:, 1],
+        "ins.velocity_error_peak": m_og[:, 2],
+        "ins.position_error_peak": m_og[:, 3],
+        "ins.position_error_final": m_og[:, 4],
+        "conventional.drift_peak": m_cv[:, 0],
+        "conventional.tilt_peak": m_cv[:, 1],
+        "conventional.velocity_error_peak": m_cv[:, 2],
+        "conventional.position_error_peak": m_cv[:, 3],
+        "conventional.position_error_final": m_cv[:, 4],
+    }
+    _guard(profile, samples, metrics)
+    return BlockResult(samples, metrics, h_og, h_cv)
+
+
+def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.ndarray]) -> None:
+    for name, values in metrics.items():
+        bad = np.nonzero(~np.isfinite(values))[0]
+        if bad.size:
+            k = bad[0]
+            drawn = ", ".join(f"{p}={v[k]:.6g}" for p, v in samples.values.items()) or "no dispersed inputs"
+            raise NumericalError(f"{name} is not finite for sample {samples.index[k]} ({drawn}); "
+                                 "the run is stopped and nothing is written")
+
+
+def with_overrides(profile: MissionProfile, **run: object) -> MissionProfile:
+    """The profile with run-section values replaced (command-line options win)."""
+    changes = {k: v for k, v in run.items() if v is not None}
+    return dataclasses.replace(profile, run=dataclasses.replace(profile.run, **changes)) if changes else profile
+
+
+def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
+               progress: Callable[[int], None] | None = None) -> BudgetResult:
+    """Run every sample of the profile, in chunks of sample indices."""
+    t0 = time.perf_counter()
+    n = profile.run.samples
+    inputs: dict[str, list[np.ndarray]] = {}
+    metrics: dict[str, list[np.ndarray]] = {}
+    for start in range(0, n, chunk):
+        stop = min(n, start + chunk)
+        block = simulate(profile, draw(profile, start, stop))
+        for k, v in block.samples.values.items():
+            inputs.setdefault(k, []).append(v)
+        for k, v in block.metrics.items():
+            metrics.setdefault(k, []).append(v)
+        if progress:
+            progress(stop - start)
+    return BudgetResult(
+        profile=profile,
+        inputs={k: np.concatenate(v) for k, v in inputs.items()},
+        metrics={k: np.concatenate(v) for k, v in metrics.items()},
+        runtime_s=time.perf_counter() - t0,
+    )

@@ -1,0 +1,137 @@
+"""Command line: parse, call one core function, map errors to exit codes.
+
+Exit codes: 0 success; 1 gate failed; 2 bad input or usage; 3 gate inconclusive.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from oscbudget import __version__
+from oscbudget.errors import NumericalError, ProfileError, ResultsError
+
+EXIT_BAD_INPUT = 2
+
+
+def _fail(message: str) -> None:
+    click.echo(f"error: {message}", err=True)
+    sys.exit(EXIT_BAD_INPUT)
+
+
+def _profile_errors(exc: ProfileError) -> None:
+    click.echo(f"{exc.source}: {len(exc.problems)} problem(s)", err=True)
+    for p in exc.problems:
+        click.echo(f"  {p}", err=True)
+    sys.exit(EXIT_BAD_INPUT)
+
+
+def _format_value(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4g}"
+
+
+def summary_table(summary: dict) -> str:
+    """The human-readable table `run` prints: one line per metric, SI units."""
+    head = f"{'metric':38s} {'unit':6s} {'mean':>10s} {'P50':>10s} {'P95':>10s} {'P95 95% CI':>23s} {'P99':>10s} {'max':>10s}"
+    lines = [head, "-" * len(head)]
+    for name, m in summary["metrics"].items():
+        lo, hi = m["p95_ci"]
+        ci = f"[{_format_value(lo)}, {_format_value(hi)}]"
+        lines.append(f"{name:38s} {m['unit']:6s} {m['mean']:10.4g} {m['p50']:10.4g} {m['p95']:10.4g} "
+                     f"{ci:>23s} {m['p99']:10.4g} {m['max']:10.4g}")
+    return "\n".join(lines)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="oscbudget")
+def cli() -> None:
+    """Monte-Carlo error budgets for the oscillogyro in an inertial navigation system.
+
+    Describe a gyro (its build tolerances) and a mission (its accelerations) in a YAML
+    profile; oscbudget samples the tolerances, computes each sample's indicated gyro error
+    and the navigation error it causes through the Schuler loop, and reports percentiles.
+    """
+
+
+@cli.command()
+@click.argument("profile", type=click.Path(dir_okay=False))
+@click.option("-o", "--outdir", type=click.Path(file_okay=False), default=None,
+              help="Results folder (default: results/<profile name>). Replaced only if it holds oscbudget results.")
+@click.option("--samples", type=click.IntRange(1, 100_000_000), default=None, help="Monte-Carlo samples (overrides run.samples).")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None, help="Random seed (overrides run.seed).")
+@click.option("--model", type=click.Choice(["analytic", "ode"]), default=None,
+              help="Gyro model tier: analytic (exact linear solution) or ode (full nonlinear equation).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=None, help="Threads on this machine.")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (not available yet).")
+@click.option("--no-report", is_flag=True, help="Write the results files only, no HTML/PDF report.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
+def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
+        workers: int | None, scheduler: str | None, no_report: bool, quiet: bool) -> None:
+    """Run the Monte-Carlo budget of PROFILE and write summary.json and samples.parquet."""
+    from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.config import load_profile
+    from oscbudget.results import write_results
+
+    if model == "ode":
+        _fail("--model ode: the ODE tier is not available yet; use --model analytic")
+    if scheduler:
+        _fail("--scheduler: distributed runs are not available yet; run on this machine with --workers")
+    try:
+        prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
+        if workers:
+            import numba
+
+            numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+        show = not quiet and sys.stderr.isatty()
+        with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
+                               hidden=not show) as bar:
+            result = run_budget(prof, progress=bar.update)
+        target = Path(outdir) if outdir else Path("results") / Path(profile).stem
+        summary = write_results(result, target)
+    except ProfileError as exc:
+        _profile_errors(exc)
+    except (NumericalError, ResultsError) as exc:
+        _fail(str(exc))
+    if not quiet:
+        click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
+                   f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
+        click.echo(summary_table(summary))
+        click.echo(f"results in {target}/")
+
+
+@cli.command()
+@click.argument("profile", type=click.Path(dir_okay=False))
+def validate(profile: str) -> None:
+    """Check PROFILE and list every problem with its key path and line (exit 2 if any)."""
+    from oscbudget.config import read_profile
+
+    prof, problems = read_profile(profile)
+    if problems:
+        _profile_errors(ProfileError(problems, source=profile))
+    click.echo(f"{profile}: valid ({prof.name}; {len(prof.dispersed())} dispersed parameters)")
+
+
+@cli.command()
+@click.option("-o", "--outdir", type=click.Path(file_okay=False), default=None,
+              help="Also write paper.json and paper.md into this folder.")
+def paper(outdir: str | None) -> None:
+    """Reproduce the seed's Tables 2 and 3 and its INS claims from its Table 1.
+
+    Each entry shows the printed value, the value the seed's own formula gives, their
+    relative difference (flagged beyond 1 %), and the value of oscbudget's corrected physics.
+    """
+    from oscbudget.paper import reproduce, to_markdown, write_paper
+
+    rep = reproduce()
+    click.echo(to_markdown(rep))
+    if outdir:
+        try:
+            write_paper(rep, outdir)
+        except OSError as exc:
+            _fail(f"cannot write {outdir}: {exc.strerror}")
+
+
+def main() -> None:
+    cli(prog_name="oscbudget")

@@ -1,0 +1,724 @@
+"""The mission profile: read, validate every field (collecting every problem), freeze.
+
+Every physical value becomes a float in SI or a `Dist` whose parameters are in SI.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import hashlib
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import special, stats
+
+from oscbudget.config.presets import PRESETS, preset_damping
+from oscbudget.config.units import UnitProblem, expectation, to_si
+from oscbudget.config.yamltree import YamlProblem, YNode, parse_yaml
+from oscbudget.errors import Problem, ProfileError
+from oscbudget.metrics import METRICS
+
+MAX_SAMPLES = 100_000_000
+MAX_FILE_BYTES = 5_000_000
+
+_DIST_KEYS = {
+    "normal": ("mean", "sd"),
+    "uniform": ("low", "high"),
+    "truncnormal": ("mean", "sd", "low", "high"),
+    "lognormal": ("median", "gsd"),
+    "tolerance": ("nominal", "tol", "sigma"),
+}
+
+
+@dataclass(frozen=True)
+class Dist:
+    """A dispersed parameter. params are in SI except the dimensionless gsd and sigma."""
+
+    kind: str
+    params: dict[str, float]
+    path: str
+    line: int
+
+    def nominal(self) -> float:
+        p = self.params
+        return {
+            "normal": lambda: p["mean"],
+            "uniform": lambda: 0.5 * (p["low"] + p["high"]),
+            "truncnormal": lambda: min(max(p["mean"], p["low"]), p["high"]),
+            "lognormal": lambda: p["median"],
+            "tolerance": lambda: p["nominal"],
+        }[self.kind]()
+
+    def support(self) -> tuple[float, float]:
+        p = self.params
+        if self.kind == "uniform" or self.kind == "truncnormal":
+            return p["low"], p["high"]
+        if self.kind == "lognormal":
+            return 0.0, math.inf
+        sd = p["sd"] if self.kind == "normal" else p["tol"] / p["sigma"]
+        mid = self.nominal()
+        return (mid, mid) if sd == 0 else (-math.inf, math.inf)
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        """Inverse CDF at u in (0, 1)."""
+        p = self.params
+        if self.kind == "normal":
+            return p["mean"] + p["sd"] * special.ndtri(u)
+        if self.kind == "uniform":
+            return p["low"] + (p["high"] - p["low"]) * u
+        if self.kind == "truncnormal":
+            a = (p["low"] - p["mean"]) / p["sd"]
+            b = (p["high"] - p["mean"]) / p["sd"]
+            return stats.truncnorm.ppf(u, a, b, loc=p["mean"], scale=p["sd"])
+        if self.kind == "lognormal":
+            return p["median"] * p["gsd"] ** special.ndtri(u)
+        return p["nominal"] + p["tol"] / p["sigma"] * special.ndtri(u)
+
+
+Param = float | Dist
+
+
+def nominal(x: Param) -> float:
+    return x.nominal() if isinstance(x, Dist) else float(x)
+
+
+@dataclass(frozen=True)
+class GyroSpec:
+    preset: str | None
+    mode: str
+    A: Param
+    B: Param
+    C: Param
+    spin_rate: Param
+    mass: Param
+    stiffness: Param
+    damping_ratio: Param
+    x_c: Param
+    z_c: Param
+
+
+@dataclass(frozen=True)
+class Segment:
+    until: Param
+    a_x: Param
+    a_y: Param
+    a_z: Param
+    ramp: Param
+
+
+@dataclass(frozen=True)
+class MotionTable:
+    """A sampled specific-force history from CSV, SI, linearly interpolated between rows."""
+
+    path: str
+    t: np.ndarray
+    a_x: np.ndarray
+    a_y: np.ndarray
+    a_z: np.ndarray
+
+
+@dataclass(frozen=True)
+class Vibration:
+    axis: str
+    amplitude: Param
+    frequency: Param  # angular frequency [rad/s]
+    phase: Param
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    duration: float
+    start: str
+    segments: tuple[Segment, ...] | None
+    table: MotionTable | None
+    vibration: tuple[Vibration, ...]
+
+
+@dataclass(frozen=True)
+class InsSpec:
+    model: str
+    earth_radius: float
+    gravity: float
+    latitude: float
+    initial_tilt: Param
+    accelerometer_bias: Param
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    samples: int
+    seed: int
+    model: str
+    output_step: float
+    design: str
+
+
+@dataclass(frozen=True)
+class Limit:
+    metric: str
+    percentile: float
+    max: float | None
+    min: float | None
+    confidence: float
+    line: int
+
+
+@dataclass(frozen=True)
+class MissionProfile:
+    """A validated, frozen mission profile (SI throughout)."""
+
+    name: str
+    source: str
+    sha256: str
+    text: str
+    gyro: GyroSpec
+    motion: MotionSpec
+    ins: InsSpec
+    run: RunSpec
+    limits: tuple[Limit, ...] = field(default=())
+
+    def dispersed(self) -> list[Dist]:
+        """Every dispersed parameter, in the profile's order (the sampling order)."""
+        out: list[Dist] = []
+
+        def add(*values: Param) -> None:
+            out.extend(v for v in values if isinstance(v, Dist))
+
+        g = self.gyro
+        add(g.A, g.B, g.C, g.spin_rate, g.mass, g.stiffness, g.damping_ratio, g.x_c, g.z_c)
+        for s in self.motion.segments or ():
+            add(s.until, s.a_x, s.a_y, s.a_z, s.ramp)
+        for v in self.motion.vibration:
+            add(v.amplitude, v.frequency, v.phase)
+        add(self.ins.initial_tilt, self.ins.accelerometer_bias)
+        return out
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+class _Reader:
+    """Walks the YAML tree; every check appends a Problem instead of raising."""
+
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+
+    def error(self, path: str, line: int | None, message: str) -> None:
+        self.problems.append(Problem(path, line, message))
+
+    def mapping(self, node: YNode | None, path: str, allowed: tuple[str, ...],
+                required: tuple[str, ...] = ()) -> dict[str, YNode] | None:
+        if node is None:
+            return None
+        if not isinstance(node.value, dict):
+            self.error(path, node.line, f"expected a mapping with keys {', '.join(allowed)}")
+            return None
+        for key, child in node.value.items():
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(allowed)}"
+                self.error(f"{path}.{key}", child.line, f"unknown key{hint}")
+        for key in required:
+            if key not in node.value:
+                self.error(f"{path}.{key}", node.line, "required key is missing")
+        return node.value
+
+    def quantity(self, node: YNode, path: str, dimension: str, *, dist_ok: bool = True,
+                 lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> Param | None:
+        if isinstance(node.value, dict):
+            if not dist_ok:
+                self.error(path, node.line, f"a fixed value is needed here, not a distribution; {expectation(dimension)}")
+                return None
+            d = self.distribution(node, path, dimension)
+            if d is not None and lo is not None:
+                low, high = d.support()
+                if low < lo or (lo_open and low <= lo):
+                    self.error(path, node.line, f"the {d.kind} distribution reaches {low:g}, outside the "
+                               f"allowed range ({'>' if lo_open else '>='} {lo:g}); bound it, e.g. truncnormal or uniform")
+            return d
+        try:
+            v = to_si(node.value, dimension)
+        except UnitProblem as exc:
+            self.error(path, node.line, str(exc))
+            return None
+        if lo is not None and (v < lo or (lo_open and v <= lo)):
+            self.error(path, node.line, f"must be {'>' if lo_open else '>='} {lo:g} (SI), got {v:g}")
+            return None
+        if hi is not None and v > hi:
+            self.error(path, node.line, f"must be <= {hi:g} (SI), got {v:g}")
+            return None
+        return v
+
+    def distribution(self, node: YNode, path: str, dimension: str) -> Dist | None:
+        m: dict[str, YNode] = node.value
+        kind_node = m.get("dist")
+        if kind_node is None:
+            self.error(f"{path}.dist", node.line, f"a distribution needs 'dist', one of {', '.join(_DIST_KEYS)}")
+            return None
+        kind = kind_node.value
+        if kind not in _DIST_KEYS:
+            close = difflib.get_close_matches(str(kind), list(_DIST_KEYS), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            self.error(f"{path}.dist", kind_node.line, f"unknown distribution {kind!r}, expected one of {', '.join(_DIST_KEYS)}{hint}")
+            return None
+        keys = _DIST_KEYS[kind]
+        self.mapping(node, path, ("dist",) + keys, required=keys if kind != "tolerance" else keys[:2])
+        params: dict[str, float] = {}
+        ok = True
+        for key in keys:
+            child = m.get(key)
+            if child is None:
+                if kind == "tolerance" and key == "sigma":
+                    params["sigma"] = 3.0
+                    continue
+                ok = False
+                continue
+            dim = "dimensionless" if key in ("gsd", "sigma") else dimension
+            try:
+                params[key] = to_si(child.value, dim)
+            except UnitProblem as exc:
+                self.error(f"{path}.{key}", child.line, str(exc))
+                ok = False
+        if not ok:
+            return None
+        bad = _dist_problem(kind, params)
+        if bad:
+            self.error(path, node.line, bad)
+            return None
+        return Dist(kind, params, path, node.line)
+
+    def choice(self, node: YNode | None, path: str, options: tuple[str, ...], default: str) -> str:
+        if node is None:
+            return default
+        if node.value not in options:
+            close = difflib.get_close_matches(str(node.value), options, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            self.error(path, node.line, f"expected one of {', '.join(options)}, got {node.value!r}{hint}")
+            return default
+        return str(node.value)
+
+    def integer(self, node: YNode | None, path: str, default: int, lo: int, hi: int) -> int:
+        if node is None:
+            return default
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not v.is_integer()):
+            self.error(path, node.line, f"expected a whole number from {lo} to {hi}, got {v!r}")
+            return default
+        if not lo <= v <= hi:
+            self.error(path, node.line, f"expected a whole number from {lo} to {hi}, got {int(v)}")
+            return default
+        return int(v)
+
+
+def _dist_problem(kind: str, p: dict[str, float]) -> str | None:
+    if kind in ("normal", "truncnormal") and p["sd"] < 0:
+        return f"sd must be >= 0, got {p['sd']:g}"
+    if kind == "truncnormal" and p["sd"] == 0:
+        return "truncnormal needs sd > 0"
+    if kind in ("uniform", "truncnormal") and not p["low"] < p["high"]:
+        return f"low must be below high, got low {p['low']:g} and high {p['high']:g}"
+    if kind == "lognormal" and not p["median"] > 0:
+        return f"median must be > 0, got {p['median']:g}"
+    if kind == "lognormal" and not p["gsd"] >= 1:
+        return f"gsd (geometric standard deviation) must be >= 1, got {p['gsd']:g}"
+    if kind == "tolerance" and p["tol"] < 0:
+        return f"tol must be >= 0, got {p['tol']:g}"
+    if kind == "tolerance" and not p["sigma"] > 0:
+        return f"sigma must be > 0, got {p['sigma']:g}"
+    return None
+
+
+# ----------------------------------------------------------------------------- sections
+
+_GYRO_KEYS = ("preset", "mode", "A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
+_GYRO_DIMS = {"A": "inertia", "B": "inertia", "C": "inertia", "spin_rate": "angular_rate", "mass": "mass",
+              "stiffness": "stiffness", "damping_ratio": "dimensionless", "x_c": "length", "z_c": "length"}
+_POSITIVE = {"A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio"}
+
+
+def _gyro(r: _Reader, node: YNode | None) -> GyroSpec | None:
+    m = r.mapping(node, "gyro", _GYRO_KEYS)
+    if m is None:
+        if node is None:
+            r.error("gyro", None, "required section is missing")
+        return None
+    preset = None
+    base: dict[str, Param] = {}
+    if "preset" in m:
+        preset = r.choice(m["preset"], "gyro.preset", tuple(PRESETS), "")
+        base = dict(PRESETS.get(preset, {}))
+    mode = r.choice(m.get("mode"), "gyro.mode", ("displacement", "rate"), "displacement")
+    if preset in PRESETS:
+        base["damping_ratio"] = preset_damping(mode)
+    base.setdefault("z_c", 0.0)
+    values: dict[str, Param] = {}
+    for key, dim in _GYRO_DIMS.items():
+        if key in m:
+            v = r.quantity(m[key], f"gyro.{key}", dim, lo=0.0 if key in _POSITIVE else None,
+                           lo_open=key in _POSITIVE, hi=1.0 if key == "damping_ratio" else None)
+            if v is None:
+                return None
+            values[key] = v
+        elif key in base:
+            values[key] = base[key]
+        else:
+            r.error(f"gyro.{key}", node.line if node else None,
+                    "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
+    if len(values) < len(_GYRO_DIMS):
+        return None
+    dr = values["damping_ratio"]
+    if nominal(dr) >= 1.0:
+        r.error("gyro.damping_ratio", _line(m, "damping_ratio", node), "must be below 1 (an underdamped bar)")
+    return GyroSpec(preset=preset, mode=mode, **values)  # type: ignore[arg-type]
+
+
+def _line(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
+    return m[key].line if key in m else (parent.line if parent else None)
+
+
+def check_gyro_physics(values: dict[str, Any], where: dict[str, tuple[str, int | None]]) -> list[tuple[str, str]]:
+    """Physical consistency of one set (or arrays) of gyro parameters.
+
+    Returns (key, message) for each violated condition; arrays are checked element-wise
+    and the message names the first failing element's values.
+    """
+    A, B, C = (np.asarray(values[k], dtype=float) for k in ("A", "B", "C"))
+    k = np.asarray(values["stiffness"], dtype=float)
+    w = np.asarray(values["spin_rate"], dtype=float)
+    out: list[tuple[str, str]] = []
+    checks = [
+        ("A", A > 0, "moment of inertia A must be > 0"),
+        ("B", B > 0, "moment of inertia B must be > 0"),
+        ("C", C > 0, "moment of inertia C must be > 0"),
+        ("A", B + C - A > 0, "B + C - A must be > 0: it is the effective angular momentum over omega"),
+        ("C", A + B >= C, "a rigid body needs C <= A + B (triangle inequality of principal moments)"),
+        ("B", A + C >= B, "a rigid body needs B <= A + C (triangle inequality of principal moments)"),
+        ("stiffness", k / B + (C - A) * w**2 / B > 0, "p^2 = k/B + (C - A) omega^2 / B must be > 0 (the bar is unstable)"),
+    ]
+    for key, ok, message in checks:
+        ok = np.atleast_1d(ok)
+        if not ok.all():
+            i = int(np.argmin(ok))
+            vals = f"A={np.atleast_1d(A)[i]:.4g}, B={np.atleast_1d(B)[i]:.4g}, C={np.atleast_1d(C)[i]:.4g} kg m^2"
+            out.append((key, f"{message} ({vals})"))
+    return out
+
+
+_SEG_KEYS = ("until", "a_x", "a_y", "a_z", "ramp")
+_VIB_KEYS = ("axis", "type", "amplitude", "frequency", "phase", "psd")
+
+
+def _motion(r: _Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
+    m = r.mapping(node, "motion", ("duration", "start", "segments", "file", "vibration"), required=("duration",))
+    if m is None:
+        if node is None:
+            r.error("motion", None, "required section is missing")
+        return None
+    duration = r.quantity(m["duration"], "motion.duration", "time", dist_ok=False, lo=0.0, lo_open=True) \
+        if "duration" in m else None
+    start = r.choice(m.get("start"), "motion.start", ("steady", "rest"), "steady")
+    segments = table = None
+    if ("segments" in m) == ("file" in m):
+        r.error("motion", node.line if node else None, "give exactly one of 'segments' or 'file'")
+    elif "segments" in m:
+        segments = _segments(r, m["segments"], start, duration)
+    elif isinstance(m["file"].value, str):
+        table = _table(r, m["file"], base_dir, duration)
+    else:
+        r.error("motion.file", m["file"].line, "expected the path of a CSV file")
+    vib: list[Vibration] = []
+    vnode = m.get("vibration")
+    if vnode is not None:
+        if not isinstance(vnode.value, list):
+            r.error("motion.vibration", vnode.line, "expected a list of vibration entries")
+        else:
+            for i, v in enumerate(vnode.value):
+                item = _vibration(r, v, f"motion.vibration[{i}]")
+                if item:
+                    vib.append(item)
+    if duration is None or (segments is None and table is None):
+        return None
+    return MotionSpec(duration=float(duration), start=start, segments=segments, table=table, vibration=tuple(vib))
+
+
+def _segments(r: _Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:
+    if not isinstance(node.value, list) or not node.value:
+        r.error("motion.segments", node.line, "expected a non-empty list of {until, a_x, a_y, a_z, ramp}")
+        return None
+    out: list[Segment] = []
+    prev_until = 0.0
+    for i, s in enumerate(node.value):
+        path = f"motion.segments[{i}]"
+        m = r.mapping(s, path, _SEG_KEYS, required=("until",))
+        if m is None or "until" not in m:
+            return None
+        vals: dict[str, Param] = {}
+        for key in _SEG_KEYS:
+            if key not in m:
+                vals[key] = 0.0
+                continue
+            dim = "time" if key in ("until", "ramp") else "acceleration"
+            v = r.quantity(m[key], f"{path}.{key}", dim, lo=0.0 if dim == "time" else None,
+                           lo_open=key == "until")
+            if v is None:
+                return None
+            vals[key] = v
+        until, ramp = nominal(vals["until"]), nominal(vals["ramp"])
+        if until <= prev_until:
+            r.error(f"{path}.until", m["until"].line,
+                    f"segment ends at {until:g} s, not after it starts ({prev_until:g} s)")
+        elif ramp >= until - prev_until:
+            r.error(f"{path}.ramp", m["ramp"].line, f"ramp of {ramp:g} s is not shorter than the segment ({until - prev_until:g} s)")
+        if i == 0 and start == "steady" and (isinstance(vals["ramp"], Dist) or ramp > 0):
+            r.error(f"{path}.ramp", m["ramp"].line,
+                    "the first segment cannot ramp with motion.start: steady (the gyro is already in it); use start: rest")
+        prev_until = until
+        out.append(Segment(**vals))  # type: ignore[arg-type]
+    if duration is not None and prev_until < duration * (1 - 1e-12):
+        r.error(f"motion.segments[{len(out) - 1}].until", node.value[-1].line,
+                f"the last segment ends at {prev_until:g} s, before motion.duration ({duration:g} s)")
+    return tuple(out)
+
+
+def _vibration(r: _Reader, node: YNode, path: str) -> Vibration | None:
+    m = r.mapping(node, path, _VIB_KEYS, required=("axis", "type"))
+    if m is None or "axis" not in m or "type" not in m:
+        return None
+    axis = r.choice(m["axis"], f"{path}.axis", ("x", "y", "z"), "z")
+    kind = r.choice(m["type"], f"{path}.type", ("sine", "random"), "sine")
+    if kind == "random":
+        r.error(f"{path}.type", m["type"].line,
+                "random vibration from a PSD comes with the ODE tier and is not available yet; use type: sine")
+        return None
+    for key in ("amplitude", "frequency"):
+        if key not in m:
+            r.error(f"{path}.{key}", node.line, "required for a sine vibration")
+            return None
+    if "psd" in m:
+        r.error(f"{path}.psd", m["psd"].line, "psd belongs to type: random")
+    amp = r.quantity(m["amplitude"], f"{path}.amplitude", "acceleration", lo=0.0)
+    freq = r.quantity(m["frequency"], f"{path}.frequency", "angular_rate", lo=0.0, lo_open=True)
+    phase: Param | None = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"{path}.phase", node.line)
+    if "phase" in m:
+        phase = r.quantity(m["phase"], f"{path}.phase", "angle")
+    if amp is None or freq is None or phase is None:
+        return None
+    return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
+
+
+_CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z": "acceleration"}
+
+
+def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
+    path = (base_dir / node.value).resolve()
+    where = f"motion.file ({node.value})"
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        r.error("motion.file", node.line, f"cannot read {node.value!r}: {exc.strerror}")
+        return None
+    if len(raw) > MAX_FILE_BYTES:
+        r.error("motion.file", node.line, f"{node.value!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
+        return None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        r.error("motion.file", node.line, f"{node.value!r} is not UTF-8 text")
+        return None
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows:
+        r.error(where, 1, "the file is empty; expected a header like 't [s], a_x [g], a_y [g], a_z [g]'")
+        return None
+    cols: dict[str, tuple[int, float]] = {}
+    for j, cell in enumerate(rows[0]):
+        name, _, unit = cell.strip().partition("[")
+        name = name.strip()
+        if name in ("rate_x", "rate_y"):
+            r.error(where, 1, f"column {name}: applied turn rates come with the ODE tier; the analytic tier takes specific force only")
+            return None
+        if name not in _CSV_COLUMNS:
+            close = difflib.get_close_matches(name, list(_CSV_COLUMNS), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            r.error(where, 1, f"unknown column {name!r}{hint}; expected t, a_x, a_y, a_z with units in brackets")
+            return None
+        scale = 1.0
+        if unit:
+            try:
+                scale = to_si("1 " + unit.rstrip("] "), _CSV_COLUMNS[name])
+            except UnitProblem as exc:
+                r.error(where, 1, f"column {name}: {exc}")
+                return None
+        cols[name] = (j, scale)
+    if "t" not in cols:
+        r.error(where, 1, "no 't' column")
+        return None
+    data = {k: [] for k in cols}
+    for ln, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(rows[0]):
+            r.error(where, ln, f"expected {len(rows[0])} values, got {len(row)}")
+            return None
+        for k, (j, scale) in cols.items():
+            try:
+                x = float(row[j]) * scale
+            except ValueError:
+                r.error(where, ln, f"column {k}: {row[j]!r} is not a number")
+                return None
+            if not math.isfinite(x):
+                r.error(where, ln, f"column {k}: {row[j]!r} is not finite")
+                return None
+            data[k].append(x)
+    t = np.asarray(data["t"])
+    if t.size < 2:
+        r.error(where, 2, "needs at least two rows of data")
+        return None
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        r.error(where, int(bad[0]) + 3, f"t must increase strictly; {t[bad[0] + 1]:g} s follows {t[bad[0]]:g} s")
+        return None
+    if t[0] != 0.0:
+        r.error(where, 2, f"t must start at 0 s, got {t[0]:g} s")
+        return None
+    if duration is not None and t[-1] < duration * (1 - 1e-12):
+        r.error(where, len(rows), f"the table ends at {t[-1]:g} s, before motion.duration ({duration:g} s)")
+        return None
+    zeros = np.zeros_like(t)
+    arr = {k: np.asarray(data[k]) if k in data else zeros for k in ("a_x", "a_y", "a_z")}
+    for a in (t, *arr.values()):
+        a.setflags(write=False)
+    return MotionTable(path=str(node.value), t=t, **arr)
+
+
+def _ins(r: _Reader, node: YNode | None) -> InsSpec:
+    m = r.mapping(node, "ins", ("model", "earth_radius", "gravity", "latitude", "initial_tilt",
+                                "accelerometer_bias", "aiding")) or {}
+    model = r.choice(m.get("model"), "ins.model", ("single_axis", "two_axis"), "single_axis")
+    if model == "two_axis":
+        r.error("ins.model", m["model"].line, "two_axis (with Earth rate) is not available yet; use single_axis")
+    if "aiding" in m:
+        r.error("ins.aiding", m["aiding"].line, "Kalman-filter aiding is not available yet; remove ins.aiding")
+
+    def q(key: str, dim: str, default: float, **kw: Any) -> Any:
+        if key not in m:
+            return default
+        v = r.quantity(m[key], f"ins.{key}", dim, **kw)
+        return default if v is None else v
+
+    return InsSpec(
+        model=model,
+        earth_radius=q("earth_radius", "length", 6_371_000.0, dist_ok=False, lo=0.0, lo_open=True),
+        gravity=q("gravity", "acceleration", 9.80665, dist_ok=False, lo=0.0, lo_open=True),
+        latitude=q("latitude", "angle", 0.0, dist_ok=False, lo=-math.pi / 2, hi=math.pi / 2),
+        initial_tilt=q("initial_tilt", "angle", 0.0),
+        accelerometer_bias=q("accelerometer_bias", "acceleration", 0.0),
+    )
+
+
+def _run(r: _Reader, node: YNode | None, duration: float | None) -> RunSpec:
+    m = r.mapping(node, "run", ("samples", "seed", "model", "output_step", "design")) or {}
+    model = r.choice(m.get("model"), "run.model", ("analytic", "ode"), "analytic")
+    if model == "ode":
+        r.error("run.model", m["model"].line, "the ode tier is not available yet; use analytic")
+    step = 1.0
+    if "output_step" in m:
+        v = r.quantity(m["output_step"], "run.output_step", "time", dist_ok=False, lo=0.0, lo_open=True)
+        step = float(v) if v is not None else step
+        if duration is not None and step > duration:
+            r.error("run.output_step", m["output_step"].line, f"longer than motion.duration ({duration:g} s)")
+    return RunSpec(
+        samples=r.integer(m.get("samples"), "run.samples", 1000, 1, MAX_SAMPLES),
+        seed=r.integer(m.get("seed"), "run.seed", 0, 0, 2**63 - 1),
+        model=model,
+        output_step=step,
+        design=r.choice(m.get("design"), "run.design", ("random", "sobol"), "random"),
+    )
+
+
+def _limits(r: _Reader, node: YNode | None) -> tuple[Limit, ...]:
+    if node is None:
+        return ()
+    if not isinstance(node.value, list):
+        r.error("limits", node.line, "expected a list of {metric, percentile, max | min, confidence}")
+        return ()
+    out = []
+    for i, item in enumerate(node.value):
+        path = f"limits[{i}]"
+        m = r.mapping(item, path, ("metric", "percentile", "max", "min", "confidence"), required=("metric", "percentile"))
+        if m is None or "metric" not in m or "percentile" not in m:
+            continue
+        name = m["metric"].value
+        if name not in METRICS:
+            close = difflib.get_close_matches(str(name), list(METRICS), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            r.error(f"{path}.metric", m["metric"].line, f"unknown metric {name!r}{hint}")
+            continue
+        dim = METRICS[name].dimension
+        pct = r.quantity(m["percentile"], f"{path}.percentile", "dimensionless", dist_ok=False, lo=0.0, lo_open=True, hi=99.999)
+        conf = r.quantity(m["confidence"], f"{path}.confidence", "dimensionless", dist_ok=False, lo=0.0, lo_open=True, hi=0.9999) \
+            if "confidence" in m else 0.9
+        bounds = {k: r.quantity(m[k], f"{path}.{k}", dim, dist_ok=False) for k in ("max", "min") if k in m}
+        if not bounds:
+            r.error(path, item.line, "give max, min or both")
+            continue
+        if pct is None or conf is None or any(v is None for v in bounds.values()):
+            continue
+        out.append(Limit(metric=name, percentile=float(pct), max=bounds.get("max"), min=bounds.get("min"),
+                         confidence=float(conf), line=item.line))
+    return tuple(out)
+
+
+def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
+    """Read and validate a profile. Returns (profile or None, every problem found)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, [Problem(str(path), None, f"cannot read the profile: {exc.strerror}")]
+    if len(raw) > MAX_FILE_BYTES:
+        return None, [Problem(str(path), None, "the profile is larger than 5 MB")]
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None, [Problem("<file>", None, "the profile is not UTF-8 text")]
+    try:
+        root = parse_yaml(text)
+    except YamlProblem as exc:
+        return None, [exc.problem]
+    r = _Reader()
+    top = r.mapping(root, "<root>", ("name", "gyro", "motion", "ins", "run", "limits"), required=("name", "gyro", "motion"))
+    if top is None:
+        return None, r.problems
+    r.problems = [Problem(p.path.replace("<root>.", ""), p.line, p.message) for p in r.problems]
+    name = top.get("name")
+    if name is not None and not (isinstance(name.value, str) and name.value.strip()):
+        r.error("name", name.line, "expected a non-empty string")
+    gyro = _gyro(r, top.get("gyro"))
+    motion = _motion(r, top.get("motion"), path.parent)
+    ins = _ins(r, top.get("ins"))
+    run = _run(r, top.get("run"), motion.duration if motion else None)
+    limits = _limits(r, top.get("limits"))
+    if gyro is not None:
+        g = top["gyro"].value
+        for key, message in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}, {}):
+            r.error(f"gyro.{key}", _line(g, key, top["gyro"]), message + " at the nominal values")
+    if r.problems or gyro is None or motion is None or name is None:
+        return None, r.problems
+    profile = MissionProfile(
+        name=str(name.value).strip(), source=str(path), sha256=hashlib.sha256(raw).hexdigest(), text=text,
+        gyro=gyro, motion=motion, ins=ins, run=run, limits=limits,
+    )
+    return profile, []
+
+
+def load_profile(path: str | Path) -> MissionProfile:
+    """Read and validate a profile; raise ProfileError listing every problem."""
+    profile, problems = read_profile(path)
+    if problems or profile is None:
+        raise ProfileError(problems, source=str(path))
+    return profile

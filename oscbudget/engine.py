@@ -1,0 +1,258 @@
+"""The compiled pass over samples: gyro envelope terms -> exact Schuler steps -> metrics.
+
+One sample at a time (threads over samples), one piece at a time. Inside a piece the gyro's
+indicated error is a short sum of exponential-polynomial terms (gyro.analytic), so every
+step is exact: the terms advance by multiplication, the Schuler loop takes the moments of
+its input in closed form (expoly, ins.schuler). A transient shorter than the output step is
+therefore integrated exactly, and peaks between output points are caught by refining a step
+wherever a bound on the terms says the running peak could be exceeded (PEAK_RTOL).
+Nothing here allocates per step; memory does not grow with mission length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from oscbudget.expoly import step_coefficients
+from oscbudget.gyro.analytic import conventional_piece, oscillogyro_piece
+from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step
+
+#: relative tolerance of every peak metric (the refinement's sampling error bound)
+PEAK_RTOL = 1e-3
+#: refined sub-steps are at most this many radians of the fastest term's phase
+_PHASE_STEP = 0.04
+_MAX_FINE = 200_000
+
+MODEL_OSCILLOGYRO = 0
+MODEL_CONVENTIONAL = 1
+
+#: metric columns of the kernel's output, in order
+METRIC_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "position_final")
+
+_NMOM = N_INS_MOMENTS + 1  # one more for a rate input's integral
+
+
+@njit(cache=True)
+def _coefficients(nm, kap, L, E, P, Q, work):
+    for t in range(nm):
+        step_coefficients(kap[t], L, _NMOM, E[t:t + 1], P[t], Q[t], work)
+
+
+@njit(cache=True)
+def _bound(nm, c0, c1, E, L):
+    """Upper bound of |sum of terms| over a step of length L."""
+    u = 0.0
+    for t in range(nm):
+        g = abs(E[t])
+        u += (abs(c0[t]) + abs(c1[t]) * L) * (g if g > 1.0 else 1.0)
+    return u
+
+
+@njit(cache=True)
+def _fastest(nm, kap, c0, c1):
+    r = 0.0
+    for t in range(nm):
+        if c0[t] != 0 or c1[t] != 0:
+            a = abs(kap[t])
+            if a > r:
+                r = a
+    return r
+
+
+@njit(cache=True)
+def _advance(nm, c0, c1, E, P, Q, L, mom):
+    """Moments of -Im(W) over the step into mom[0.._NMOM-1]; advance the terms; return W."""
+    for n in range(_NMOM):
+        mom[n] = 0.0
+    w = 0.0j
+    for t in range(nm):
+        a0 = c0[t]
+        a1 = c1[t]
+        if a0 == 0 and a1 == 0:
+            continue
+        for n in range(_NMOM):
+            z0 = P[t, n]
+            z1 = Q[t, n]
+            mom[n] -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
+        e = E[t]
+        a0 = (a0 + a1 * L) * e
+        c0[t] = a0
+        c1[t] = a1 * e
+        w += a0
+    return w
+
+
+@njit(parallel=True, cache=True)
+def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
+              mxB, mzB, lam, omega, b, inv_gain, cvc, cvk,
+              gravity, radius, tilt0, bias, h, n_sub, duration,
+              metrics, hist_w, hist_tilt, hist_v, hist_s):
+    """Run every sample through one mission.
+
+    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) specific
+    force at each piece start and its slope: a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3];
+    ra_vib, rw_vib : (ns, nvib) vibration forcing terms (alpha over B [1/s^2], Omega [rad/s]);
+    mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
+    mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
+    tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
+    h : internal step [s], n_sub internal steps per output step; duration [s].
+    Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
+    empty, the histories at the output times (indicated error W, tilt, v, S).
+    """
+    ns = metrics.shape[0]
+    n_pieces = tp.shape[1] - 1
+    nmax = 1 + 4 * (nvib + 2)
+    n_hist = hist_w.shape[1]
+    ws = math.sqrt(gravity / radius)
+    sp = np.int64(1 if tp.shape[0] > 1 else 0)
+    sl = np.int64(1 if lev.shape[0] > 1 else 0)
+    for i in prange(ns):
+        ip = np.int64(i) * sp
+        il = np.int64(i) * sl
+        kap = np.zeros(nmax, np.complex128)
+        c0 = np.zeros(nmax, np.complex128)
+        c1 = np.zeros(nmax, np.complex128)
+        E = np.zeros(nmax, np.complex128)
+        P = np.zeros((nmax, _NMOM), np.complex128)
+        Q = np.zeros((nmax, _NMOM), np.complex128)
+        Er = np.zeros(nmax, np.complex128)
+        Pr = np.zeros((nmax, _NMOM), np.complex128)
+        Qr = np.zeros((nmax, _NMOM), np.complex128)
+        work = np.zeros(_NMOM + 2, np.complex128)
+        mom = np.zeros(_NMOM)
+        mw = np.zeros(N_INS_MOMENTS)
+        ra = np.zeros(nvib + 2, np.complex128)
+        rb = np.zeros(nvib + 2, np.complex128)
+        rw = np.zeros(nvib + 2)
+        for k in range(nvib):
+            ra[k + 2] = ra_vib[i, k]
+            rw[k + 2] = rw_vib[i, k]
+        rw[1] = omega[i]
+        S = 0.0
+        v = 0.0
+        phi = 0.0  # integral of the rate error (rate-type gyros)
+        q = 0.0j
+        bc = 0.0
+        tilt = 0.0
+        wnow = 0.0j
+        eps = bias[i]
+        pk_g = 0.0
+        pk_t = 0.0
+        pk_v = 0.0
+        pk_s = 0.0
+        kgrid = 1
+        t = tp[ip, 0]
+        for j in range(n_pieces):
+            t0 = tp[ip, j]
+            t1 = tp[ip, j + 1]
+            L = t1 - t0
+            az0 = lev[il, j, 0]
+            az1 = lev[il, j, 1]
+            ax0 = lev[il, j, 2]
+            ax1 = lev[il, j, 3]
+            ay0 = lev[il, j, 4]
+            ay1 = lev[il, j, 5]
+            if model == MODEL_OSCILLOGYRO:
+                ra[0] = mxB[i] * az0
+                rb[0] = mxB[i] * az1
+                ra[1] = -mzB[i] * (ax0 - 1j * ay0)
+                rb[1] = -mzB[i] * (ax1 - 1j * ay1)
+                nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw,
+                                          nvib + 2, q, steady and j == 0, kap, c0, c1)
+            else:
+                w0 = -mzB[i] * (ax0 - 1j * ay0) - 1j * mxB[i] * az0
+                w1 = -mzB[i] * (ax1 - 1j * ay1) - 1j * mxB[i] * az1
+                nm = conventional_piece(t0, w0, w1, cvc[i], cvk[i], cvc.shape[1], kap, c0, c1)
+            wnow = 0.0j
+            for m in range(nm):
+                wnow += c0[m]
+            if j == 0:
+                # the platform is aligned to tilt0 before the mission: in steady start with the
+                # gyro's steady error present, in rest start before any force acts (no error)
+                u0 = -wnow.imag
+                bc = tilt0[i] - (u0 if steady and not rate_mode else 0.0)
+                tilt = bc + (phi if rate_mode else u0)
+                pk_g = abs(wnow)
+                pk_t = abs(tilt)
+                if n_hist > 0:
+                    hist_w[i, 0] = wnow
+                    hist_tilt[i, 0] = tilt
+                    hist_v[i, 0] = 0.0
+                    hist_s[i, 0] = 0.0
+            elif abs(wnow) > pk_g:
+                pk_g = abs(wnow)
+            rho = _fastest(nm, kap, c0, c1)
+            fine = _PHASE_STEP / rho if rho > 0 else 1e300
+            have_regular = False
+            while t < t1:
+                tg = kgrid * h
+                on_grid = tg <= t1 * (1.0 + 1e-15)
+                tn = tg if on_grid else t1
+                Ls = tn - t
+                if Ls > 0.0:
+                    regular = abs(Ls - h) <= 1e-12 * h
+                    if regular and not have_regular:
+                        _coefficients(nm, kap, h, Er, Pr, Qr, work)
+                        have_regular = True
+                    if regular:
+                        Eu, Pu, Qu = Er, Pr, Qr
+                    else:
+                        _coefficients(nm, kap, Ls, E, P, Q, work)
+                        Eu, Pu, Qu = E, P, Q
+                    ub = _bound(nm, c0, c1, Eu, Ls)
+                    drift_t = abs(v) * Ls / radius * 2.0 + (ub * Ls if rate_mode else ub)
+                    need = (ub > pk_g * (1.0 + PEAK_RTOL)) or (
+                        abs(tilt) + drift_t > pk_t * (1.0 + PEAK_RTOL)
+                        and drift_t > 0.5 * PEAK_RTOL * pk_t)
+                    nf = 1
+                    if need and Ls > fine:
+                        nf = min(int(math.ceil(Ls / fine)), _MAX_FINE)
+                        _coefficients(nm, kap, Ls / nf, E, P, Q, work)
+                        Eu, Pu, Qu = E, P, Q
+                    Lf = Ls / nf
+                    for _ in range(nf):
+                        wnow = _advance(nm, c0, c1, Eu, Pu, Qu, Lf, mom)
+                        fac = Lf
+                        for n in range(N_INS_MOMENTS):
+                            if rate_mode:
+                                mphi = phi * fac + mom[n + 1]
+                            else:
+                                mphi = mom[n]
+                            mw[n] = gravity * mphi + eps * fac
+                            fac *= Lf / (n + 2)
+                        if rate_mode:
+                            phi += mom[0]
+                        S, v, bc = schuler_step(S, v, bc, Lf, ws, radius, mw)
+                        tilt = bc + (phi if rate_mode else -wnow.imag)
+                        aw = abs(wnow)
+                        if aw > pk_g:
+                            pk_g = aw
+                        if abs(tilt) > pk_t:
+                            pk_t = abs(tilt)
+                        if abs(v) > pk_v:
+                            pk_v = abs(v)
+                        if abs(S) > pk_s:
+                            pk_s = abs(S)
+                t = tn
+                if on_grid:
+                    if n_hist > 0 and kgrid % n_sub == 0:
+                        o = kgrid // n_sub
+                        if o < n_hist:
+                            hist_w[i, o] = wnow
+                            hist_tilt[i, o] = tilt
+                            hist_v[i, o] = v
+                            hist_s[i, o] = S
+                    kgrid += 1
+        if n_hist > 0 and abs(duration - (n_hist - 1) * h * n_sub) > 1e-9 * duration:
+            hist_w[i, n_hist - 1] = wnow
+            hist_tilt[i, n_hist - 1] = tilt
+            hist_v[i, n_hist - 1] = v
+            hist_s[i, n_hist - 1] = S
+        metrics[i, 0] = pk_g
+        metrics[i, 1] = pk_t
+        metrics[i, 2] = pk_v
+        metrics[i, 3] = pk_s
+        metrics[i, 4] = abs(S)

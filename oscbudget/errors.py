@@ -1,0 +1,40 @@
+"""Exception types. Each subclasses a built-in so callers can catch it either way."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class OscBudgetError(Exception):
+    """Base of every error oscbudget raises on purpose."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem in a profile: where it is and what was expected."""
+
+    path: str
+    line: int | None
+    message: str
+
+    def __str__(self) -> str:
+        where = f" (line {self.line})" if self.line else ""
+        return f"{self.path}{where}: {self.message}"
+
+
+class ProfileError(OscBudgetError, ValueError):
+    """A mission profile (or a file it names) is invalid. Holds every problem found."""
+
+    def __init__(self, problems: list[Problem], source: str = "") -> None:
+        self.problems = list(problems)
+        self.source = source
+        head = f"{source}: " if source else ""
+        super().__init__(head + "; ".join(str(p) for p in self.problems))
+
+
+class NumericalError(OscBudgetError, ArithmeticError):
+    """A sample produced a NaN or inf; the run stops rather than report it."""
+
+
+class ResultsError(OscBudgetError, OSError):
+    """A results folder is missing, incomplete or from another run."""

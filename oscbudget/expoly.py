@@ -1,0 +1,67 @@
+"""Exact integrals of exponential-polynomial signals, the numerics under both model layers.
+
+Every signal the analytic tier produces is, between two events, a sum of terms
+(c0 + c1 s) exp(kappa s). Its weighted moments over a step of length L,
+
+.. math:: m_n = \\int_0^L \\frac{(L-\\tau)^n}{n!}\\,(c_0 + c_1\\tau)\\,e^{\\kappa\\tau}\\,d\\tau ,
+
+follow in closed form from the phi functions
+:math:`\\varphi_k(z) = \\sum_j z^j/(j+k)!` (so :math:`\\varphi_0 = e^z`), because
+:math:`\\int_0^L e^{\\kappa\\tau}(L-\\tau)^n/n!\\,d\\tau = L^{n+1}\\varphi_{n+1}(\\kappa L)`.
+Nothing here knows about gyros or platforms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: highest moment index the INS step uses, plus one for rate-mode integration
+N_MOMENTS = 7
+_TAYLOR_RADIUS = 2.0
+_TAYLOR_TERMS = 34
+
+
+@njit(cache=True)
+def phi_functions(z, kmax, out):
+    """Fill out[0..kmax] with phi_0(z) .. phi_kmax(z) for complex z.
+
+    Small |z|: Taylor series for phi_kmax, then the stable downward recurrence
+    phi_k = 1/k! + z phi_{k+1}. Large |z|: upward phi_{k+1} = (phi_k - 1/k!) / z.
+    Relative accuracy about 1e-13 for kmax <= 9.
+    """
+    if abs(z) < _TAYLOR_RADIUS:
+        term = 1.0 + 0.0j
+        fact = math.gamma(kmax + 1.0)
+        term = 1.0 / fact + 0.0j
+        acc = term
+        for j in range(1, _TAYLOR_TERMS):
+            term = term * z / (j + kmax)
+            acc += term
+        out[kmax] = acc
+        for k in range(kmax - 1, -1, -1):
+            out[k] = 1.0 / math.gamma(k + 1.0) + z * out[k + 1]
+    else:
+        out[0] = np.exp(z)
+        for k in range(0, kmax):
+            out[k + 1] = (out[k] - 1.0 / math.gamma(k + 1.0)) / z
+
+
+@njit(cache=True)
+def step_coefficients(kappa, L, nmom, E, P, Q, work):
+    """Coefficients for one step of length L of the term (c0 + c1 s) e^{kappa s}.
+
+    After the call, for n in 0..nmom-1, the moment of the term over the step is
+    m_n = c0 P[n] + c1 Q[n] (c0, c1 taken at the step start), and the term at the step end
+    has c0 <- (c0 + c1 L) E, c1 <- c1 E. E is returned through E[0].
+    """
+    phi_functions(kappa * L, nmom + 1, work)
+    E[0] = work[0]
+    Lp = L
+    for n in range(nmom):
+        Lp1 = Lp * L  # L^(n+2)
+        P[n] = Lp * work[n + 1]
+        Q[n] = Lp1 * (work[n + 1] - (n + 1) * work[n + 2])
+        Lp = Lp1

@@ -1,0 +1,1 @@
+"""INS error propagation. `schuler` holds the single-axis vertical-indicating platform."""

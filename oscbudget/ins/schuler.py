@@ -1,0 +1,72 @@
+"""The seed's single-axis vertical-indicating platform (its Fig. 4), in the time domain.
+
+States: position error S [m], velocity error v [m/s], commanded-platform tilt b_c [rad].
+Input: the gyro's indicated angle error phi_e about the platform axis [rad] (a displacement
+gyro's angle error; for a rate gyro the integral of its rate error) and the accelerometer
+error eps [m/s^2]. The platform tilt is beta = b_c + phi_e, and
+
+    S' = v,   v' = g beta + eps,   b_c' = -v / R,        W_s = sqrt(g / R)
+
+so S'' + W_s^2 S = g phi_e + eps after one more derivative: the Schuler oscillator, period
+2 pi / W_s (84.4 min for R = 6371 km). Closed forms (zero initial state):
+
+    constant drift d   (phi_e = d t):  S = R d (t - sin(W_s t) / W_s)
+    initial tilt a0    (b_c(0) = a0):  S = R a0 (1 - cos W_s t)
+    accelerometer bias eps:            S = eps / W_s^2 (1 - cos W_s t)
+
+A step of length L is exact in the homogeneous part and, for the forced part, uses the
+moments m_n = int_0^L (L - tau)^n / n! w(tau) d tau of the velocity input w = g phi_e + eps:
+S_f = sum_k (-W_s^2)^k m_{2k+1}, v_f = sum_k (-W_s^2)^k m_{2k}, b_cf = -S_f / R, truncated
+after m_5 (relative error below (W_s L)^6 / 5040: 1e-15 for L = 10 s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: moments of the velocity input that one step uses (m_0 .. m_5)
+N_INS_MOMENTS = 6
+#: longest step the truncated series is used for [s]
+MAX_STEP = 10.0
+
+
+def schuler_frequency(gravity, earth_radius):
+    """W_s = sqrt(g / R) [rad/s]."""
+    return np.sqrt(gravity / earth_radius)
+
+
+def drift_position_error(t, drift, gravity, earth_radius):
+    """Closed form for a constant gyro drift d [rad/s]: R d (t - sin(W t) / W) [m]."""
+    w = schuler_frequency(gravity, earth_radius)
+    return earth_radius * drift * (t - np.sin(w * t) / w)
+
+
+def tilt_position_error(t, tilt, gravity, earth_radius):
+    """Closed form for an initial tilt a0 [rad]: R a0 (1 - cos W t) [m]."""
+    w = schuler_frequency(gravity, earth_radius)
+    return earth_radius * tilt * (1.0 - np.cos(w * t))
+
+
+def bias_position_error(t, bias, gravity, earth_radius):
+    """Closed form for an accelerometer bias eps [m/s^2]: eps / W^2 (1 - cos W t) [m]."""
+    w = schuler_frequency(gravity, earth_radius)
+    return bias / w**2 * (1.0 - np.cos(w * t))
+
+
+@njit(cache=True)
+def schuler_step(S, v, bc, L, ws, R, mw):
+    """Advance (S, v, b_c) by L [s] given the moments mw[0..5] of the velocity input."""
+    c = math.cos(ws * L)
+    s = math.sin(ws * L)
+    one_minus_c = 2.0 * math.sin(0.5 * ws * L) ** 2
+    rw = R * ws
+    w2 = -ws * ws
+    s_f = mw[1] + w2 * (mw[3] + w2 * mw[5])
+    v_f = mw[0] + w2 * (mw[2] + w2 * mw[4])
+    S_new = S + v * s / ws + R * bc * one_minus_c + s_f
+    v_new = v * c + rw * bc * s + v_f
+    bc_new = bc * c - v * s / rw - s_f / R
+    return S_new, v_new, bc_new

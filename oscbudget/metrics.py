@@ -1,0 +1,41 @@
+"""The stable metric names (DESIGN.md): reports, gates and tests read them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    unit: str        # SI unit as written in summary.json
+    dimension: str   # dimension name of config.units, for limits
+    meaning: str
+
+
+METRICS: dict[str, Metric] = {m.name: m for m in (
+    Metric("gyro.angle_error_peak", "rad", "angle",
+           "largest indicated two-axis angle error (displacement mode)"),
+    Metric("gyro.rate_error_peak", "rad/s", "angular_rate",
+           "largest indicated two-axis rate error (rate mode)"),
+    Metric("gyro.decay_time", "s", "time", "ln(20) / (zeta p): the transient's 5 % time"),
+    Metric("ins.tilt_peak", "rad", "angle", "largest platform tilt"),
+    Metric("ins.velocity_error_peak", "m/s", "length_rate", "largest horizontal velocity error"),
+    Metric("ins.position_error_peak", "m", "length", "largest horizontal position error over the mission"),
+    Metric("ins.position_error_final", "m", "length", "horizontal position error at the end of the mission"),
+    Metric("conventional.drift_peak", "rad/s", "angular_rate",
+           "largest drift of a spinning-wheel gyro with the same H and unbalance"),
+    Metric("conventional.tilt_peak", "rad", "angle", "largest platform tilt with the conventional gyro"),
+    Metric("conventional.velocity_error_peak", "m/s", "length_rate",
+           "largest velocity error with the conventional gyro"),
+    Metric("conventional.position_error_peak", "m", "length",
+           "largest position error with the conventional gyro"),
+    Metric("conventional.position_error_final", "m", "length",
+           "position error at the end of the mission with the conventional gyro"),
+)}
+
+
+def metric_names_for(mode: str) -> list[str]:
+    """Metrics a run in this gyro mode produces, in report order."""
+    first = "gyro.angle_error_peak" if mode == "displacement" else "gyro.rate_error_peak"
+    return [first] + [n for n in METRICS if not n.startswith("gyro.") or n == "gyro.decay_time"]

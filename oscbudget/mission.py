@@ -1,0 +1,91 @@
+"""A sampled mission as arrays: piece boundaries and the specific force in each piece.
+
+A piece is an interval over which each specific-force component is linear in time. Segments
+give one piece each, plus one for a ramp into the level; a CSV table gives one piece per row
+interval. Pieces are the same in number for every sample (a ramp of zero length is a piece
+of zero length), so the arrays are rectangular.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from oscbudget.config.profile import Dist, MissionProfile
+from oscbudget.errors import Problem, ProfileError
+from oscbudget.sampling import SampleSet
+
+
+@dataclass(frozen=True)
+class MissionArrays:
+    """tp : (n or 1, n_pieces + 1) boundaries [s];  lev : (n or 1, n_pieces, 6) with
+    a_z, a_z', a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3]."""
+
+    tp: np.ndarray
+    lev: np.ndarray
+
+
+def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
+    motion = profile.motion
+    if motion.table is not None:
+        tab = motion.table
+        keep = np.searchsorted(tab.t, motion.duration, side="left") + 1
+        t = tab.t[:keep].copy()
+        comps = [getattr(tab, k)[:keep].copy() for k in ("a_z", "a_x", "a_y")]
+        if t[-1] > motion.duration:  # cut the last interval at the mission's end
+            f = (motion.duration - t[-2]) / (t[-1] - t[-2])
+            for c in comps:
+                c[-1] = c[-2] + f * (c[-1] - c[-2])
+            t[-1] = motion.duration
+        dt = np.diff(t)
+        lev = np.empty((1, t.size - 1, 6))
+        for k, c in enumerate(comps):
+            lev[0, :, 2 * k] = c[:-1]
+            lev[0, :, 2 * k + 1] = np.diff(c) / dt
+        return MissionArrays(tp=t[None, :], lev=lev)
+
+    n = len(samples)
+    segs = motion.segments or ()
+    bounds = [np.zeros(n)]
+    rows = []
+    prev = [np.zeros(n)] * 3
+    for i, s in enumerate(segs):
+        until = samples.get(s.until)
+        ramp = samples.get(s.ramp)
+        start = bounds[-1]
+        _check_segment(profile, i, s, start, until, ramp, samples)
+        level = [samples.get(s.a_z), samples.get(s.a_x), samples.get(s.a_y)]
+        if isinstance(s.ramp, Dist) or float(s.ramp) > 0:
+            safe = np.where(ramp > 0, ramp, 1.0)
+            rows.append([(p, np.where(ramp > 0, (lv - p) / safe, 0.0)) for p, lv in zip(prev, level)])
+            bounds.append(np.minimum(start + ramp, motion.duration))
+        rows.append([(lv, np.zeros(n)) for lv in level])
+        bounds.append(np.minimum(until, motion.duration))
+        prev = level
+    bounds[-1] = np.full(n, motion.duration)
+    tp = np.stack(bounds, axis=1)
+    lev = np.empty((n, len(rows), 6))
+    for j, row in enumerate(rows):
+        for k, (v0, v1) in enumerate(row):
+            lev[:, j, 2 * k] = v0
+            lev[:, j, 2 * k + 1] = v1
+    return MissionArrays(tp=tp, lev=lev)
+
+
+def _check_segment(profile, i, s, start, until, ramp, samples) -> None:
+    path = f"motion.segments[{i}]"
+    bad = np.nonzero(until <= start)[0]
+    if bad.size:
+        k = bad[0]
+        src = s.until if isinstance(s.until, Dist) else None
+        raise ProfileError([Problem(f"{path}.until", src.line if src else None,
+                                    f"sample {samples.index[k]} drew an end of {until[k]:g} s, not after the "
+                                    f"segment's start ({start[k]:g} s); narrow the distributions")], profile.source)
+    bad = np.nonzero(ramp >= until - start)[0]
+    if bad.size:
+        k = bad[0]
+        src = s.ramp if isinstance(s.ramp, Dist) else None
+        raise ProfileError([Problem(f"{path}.ramp", src.line if src else None,
+                                    f"sample {samples.index[k]} drew a ramp of {ramp[k]:g} s, not shorter "
+                                    f"than its segment ({until[k] - start[k]:g} s)")], profile.source)

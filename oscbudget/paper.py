@@ -1,0 +1,169 @@
+"""Reproduce the seed's Tables 2 and 3 and its INS claims from its Table 1, and correct them.
+
+For every entry: the value printed in the seed, the value its own formula gives from Table 1
+(the "seed convention": eq. (9) and the dimensionally corrected eq. (11), evaluated with p
+because OG1 and OG2 are not tuned), the relative difference (flagged beyond FLAG_RTOL), and
+the value oscbudget reports with corrected physics (calibrated scale factor, detuning,
+demodulation), from the analytic tier itself. No input is adjusted to make a row agree.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from oscbudget.budget import simulate
+from oscbudget.config.presets import DAMPING, PRESETS
+from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.gyro.params import LN20, natural_frequency
+from oscbudget.sampling import SampleSet
+
+G0 = 9.80665
+R_EARTH = 6_371_000.0
+#: flag beyond 0.5 %: well above the rounding of the printed digits and of g = 9.81 for 9.80665
+FLAG_RTOL = 0.005
+GYROS = ("OG1", "OG2", "OG3")
+
+#: the seed's Table 2 (displacement, rad) and Table 3 (rate, rad/s), x 1e-9, for a'_z = g, 4 g
+PRINTED = {
+    "table2": {"OG1": (7.713, 30.85), "OG2": (300.80, 1203.4), "OG3": (516.6, 2066.0)},
+    "table3": {"OG1": (4.482, 17.93), "OG2": (125.39, 501.5), "OG3": (170.35, 681.4)},
+}
+PRINTED_SCHULER = 1.2508e-3          # the seed's sqrt(g/R) [1/s]
+PRINTED_ATTENUATION = (5.1e-5, 2.01e-4)
+PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [rad]
+
+
+def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0) -> MissionProfile:
+    """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else."""
+    t = PRESETS[gyro]
+    spec = GyroSpec(preset=gyro, mode=mode, A=t["A"], B=t["B"], C=t["C"], spin_rate=t["spin_rate"],
+                    mass=t["mass"], stiffness=t["stiffness"], damping_ratio=DAMPING[mode], x_c=t["x_c"], z_c=0.0)
+    motion = MotionSpec(duration=duration, start="rest",
+                        segments=(Segment(until=duration, a_x=0.0, a_y=0.0, a_z=accel, ramp=0.0),),
+                        table=None, vibration=())
+    ins = InsSpec(model="single_axis", earth_radius=R_EARTH, gravity=G0, latitude=0.0,
+                  initial_tilt=0.0, accelerometer_bias=0.0)
+    run = RunSpec(samples=1, seed=0, model="analytic", output_step=step, design="random")
+    return MissionProfile(name=f"{gyro} {mode} step", source="<paper>", sha256="", text="",
+                          gyro=spec, motion=motion, ins=ins, run=run)
+
+
+def _one(profile: MissionProfile) -> dict[str, float]:
+    block = simulate(profile, SampleSet(index=np.arange(1), values={}))
+    return {k: float(v[0]) for k, v in block.metrics.items()}
+
+
+def _row(printed: float, seed_value: float, corrected: float) -> dict:
+    rel = (printed - seed_value) / seed_value
+    return {"printed": printed, "seed_formula": seed_value, "rel_diff": rel,
+            "flag": abs(rel) > FLAG_RTOL, "oscbudget": corrected}
+
+
+def reproduce(schuler_duration: float | None = None) -> dict:
+    """Every comparison as plain data (SI)."""
+    ws = math.sqrt(G0 / R_EARTH)
+    period = 2 * math.pi / ws
+    duration = schuler_duration or period
+    out: dict = {"table2": {}, "table3": {}, "gyros": {}, "claims": [], "ins": {}}
+    for name in GYROS:
+        t = PRESETS[name]
+        A, B, C, w, m, k, xc = (t[x] for x in ("A", "B", "C", "spin_rate", "mass", "stiffness", "x_c"))
+        p = float(natural_frequency(A, B, C, k, w))
+        out["gyros"][name] = {"p": p, "omega": w, "detuning_rad_s": (p * p - w * w) / (2 * w),
+                              "tuned_stiffness": (A + B - C) * w * w, "H_eff": (B + C - A) * w}
+        for j, g in enumerate((1, 4)):
+            a = g * G0
+            key = f"{name} a_z={g}g"
+            disp = _one(step_profile(name, "displacement", a, 2.0, 0.01))
+            rate = _one(step_profile(name, "rate", a, 2.0, 0.01))
+            seed2 = m * xc * a / (B * p * p)
+            seed3 = 2 * DAMPING["rate"] * m * xc * a / ((B + C - A) * p)
+            out["table2"][key] = _row(PRINTED["table2"][name][j] * 1e-9, seed2, disp["gyro.angle_error_peak"])
+            out["table3"][key] = _row(PRINTED["table3"][name][j] * 1e-9, seed3, rate["gyro.rate_error_peak"])
+            out["table3"][key]["eq11_as_printed_1_per_s2"] = 2 * DAMPING["rate"] * m * xc * a / (B + C - A)
+        for mode in ("displacement", "rate"):
+            z = DAMPING[mode]
+            out["gyros"][name][f"decay_time_{mode}"] = {"seed_eq12_omega": LN20 / (z * w), "oscbudget_p": LN20 / (z * p)}
+            ins = _one(step_profile(name, mode, G0, duration, 1.0))
+            seed_amp = G0 / w**2 * (out["table2" if mode == "displacement" else "table3"][f"{name} a_z=1g"]["printed"])
+            out["ins"][f"{name} {mode}"] = {
+                "duration_s": duration,
+                "position_error_peak_m": ins["ins.position_error_peak"],
+                "position_error_final_m": ins["ins.position_error_final"],
+                "seed_attenuation_estimate_m": seed_amp,
+                "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
+            }
+    att = [G0 / PRESETS[n]["spin_rate"] ** 2 for n in GYROS]
+    theta_i = _theta_i()
+    out["claims"] = [
+        {"claim": "Schuler frequency sqrt(g/R) [1/s]", "printed": PRINTED_SCHULER, "computed": ws,
+         "rel_diff": (PRINTED_SCHULER - ws) / ws, "flag": abs(PRINTED_SCHULER - ws) / ws > FLAG_RTOL,
+         "note": f"R = 6371 km, g = 9.80665 m/s^2; the printed value implies R = {G0 / PRINTED_SCHULER**2 / 1000:.0f} km"},
+        {"claim": "attenuation factor g/omega^2, lowest", "printed": PRINTED_ATTENUATION[0], "computed": min(att),
+         "rel_diff": (PRINTED_ATTENUATION[0] - min(att)) / min(att),
+         "flag": abs(PRINTED_ATTENUATION[0] - min(att)) / min(att) > FLAG_RTOL,
+         "note": "arithmetic right; but it applies to a tilt at omega, which demodulation removes"},
+        {"claim": "attenuation factor g/omega^2, highest", "printed": PRINTED_ATTENUATION[1], "computed": max(att),
+         "rel_diff": (PRINTED_ATTENUATION[1] - max(att)) / max(att),
+         "flag": abs(PRINTED_ATTENUATION[1] - max(att)) / max(att) > FLAG_RTOL, "note": ""},
+        {"claim": "Fig. 3 initial amplitude theta_i, OG1, 2 g [rad]", "printed": PRINTED_THETA_I, "computed": theta_i,
+         "rel_diff": (PRINTED_THETA_I - theta_i) / theta_i, "flag": abs(PRINTED_THETA_I - theta_i) / theta_i > FLAG_RTOL,
+         "note": f"eq. (6) with Table 1 and p; the printed value is {PRINTED_THETA_I / theta_i:.4f} x this (sqrt 2 = 1.4142), unexplained"},
+    ]
+    out["schuler_period_s"] = period
+    return out
+
+
+def _theta_i() -> float:
+    t = PRESETS["OG1"]
+    p = float(natural_frequency(t["A"], t["B"], t["C"], t["stiffness"], t["spin_rate"]))
+    z = DAMPING["displacement"]
+    return t["mass"] * t["x_c"] * 2 * G0 / (t["B"] * p * p) / math.sqrt(1 - z * z)
+
+
+def to_markdown(rep: dict) -> str:
+    """The reproduction as Markdown tables (values in SI; tables in units of 1e-9)."""
+    lines = ["# The seed's results, reproduced from its Table 1", ""]
+    for table, title, unit in (("table2", "Table 2: displacement error (phi_er)max", "rad"),
+                               ("table3", "Table 3: rate error (Omega_er)max", "rad/s")):
+        lines += [f"## {title} [1e-9 {unit}]", "",
+                  "| entry | printed | seed formula | rel. diff | flag | oscbudget (corrected) |",
+                  "|---|---:|---:|---:|:---:|---:|"]
+        for key, r in rep[table].items():
+            lines.append(f"| {key} | {r['printed'] * 1e9:.4g} | {r['seed_formula'] * 1e9:.4g} | "
+                         f"{r['rel_diff']:+.1%} | {'DISAGREES' if r['flag'] else 'ok'} | {r['oscbudget'] * 1e9:.4g} |")
+        lines.append("")
+    lines += ["Seed formula: Table 2 = m x_c a / (B p^2) (eq. 9 with p for omega); Table 3 = "
+              "2 zeta m x_c a / ((B+C-A) p), eq. (11) with its missing 1/omega restored (as printed it is in 1/s^2).",
+              "oscbudget: the analytic tier's peak indicated error for the seed's case (at rest, a_z applied at t = 0), "
+              "divided by the calibrated scale factor, with detuning and demodulation.", "",
+              "## Claims", "", "| claim | printed | computed | rel. diff | flag | note |", "|---|---:|---:|---:|:---:|---|"]
+    for c in rep["claims"]:
+        lines.append(f"| {c['claim']} | {c['printed']:.5g} | {c['computed']:.5g} | {c['rel_diff']:+.1%} | "
+                     f"{'DISAGREES' if c['flag'] else 'ok'} | {c['note']} |")
+    lines += ["", f"## Navigation error over one Schuler period ({rep['schuler_period_s']:.0f} s), a_z = 1 g step at t = 0", "",
+              "| gyro, mode | seed: (g/omega^2) x error [m] | oscbudget peak [m] | oscbudget final [m] | conventional gyro peak [m] |",
+              "|---|---:|---:|---:|---:|"]
+    for key, r in rep["ins"].items():
+        lines.append(f"| {key} | {r['seed_attenuation_estimate_m']:.3g} | {r['position_error_peak_m']:.3g} | "
+                     f"{r['position_error_final_m']:.3g} | {r['conventional_position_error_peak_m']:.3g} |")
+    lines += ["", "## The gyros", "", "| gyro | p [rad/s] | omega [rad/s] | detuning [rad/s] | tuned k [N m/rad] | "
+              "decay time disp. seed / oscbudget [s] | decay time rate seed / oscbudget [s] |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, g in rep["gyros"].items():
+        d, r = g["decay_time_displacement"], g["decay_time_rate"]
+        lines.append(f"| {name} | {g['p']:.2f} | {g['omega']:.2f} | {g['detuning_rad_s']:+.2f} | {g['tuned_stiffness']:.3f} | "
+                     f"{d['seed_eq12_omega']:.1f} / {d['oscbudget_p']:.1f} | {r['seed_eq12_omega']:.1f} / {r['oscbudget_p']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_paper(rep: dict, outdir: str | Path) -> None:
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in (("paper.json", json.dumps(rep, indent=2) + "\n"), ("paper.md", to_markdown(rep))):
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(out / name)

@@ -1,0 +1,98 @@
+"""Results on disk: summary.json and samples.parquet, written so a folder is never half written.
+
+Everything is staged in a hidden sibling folder and swapped in with renames, so OUTDIR holds
+either the previous complete results or the new complete results. A folder that is not an
+oscbudget results folder is never replaced.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from oscbudget import __version__
+from oscbudget.budget import BudgetResult
+from oscbudget.errors import ResultsError
+from oscbudget.stats import summarize
+
+SUMMARY = "summary.json"
+SAMPLES = "samples.parquet"
+
+#: where the physics departs from the seed; carried into every summary (and report)
+PHYSICS_NOTES = {
+    "scale_factor": "The indicated error is the demodulated amplitude divided by the instrument's own "
+                    "calibrated scale factor, derived from the model: |G_d| = (B+C-A) omega / (2 B p_d) in "
+                    "displacement mode, the exact steady-state rate gain in rate mode. The seed uses a gain of 1.",
+    "eq11": "The seed's eq. (11) is dimensionally wrong (1/s^2); the rate error of a tuned gyro is "
+            "2 zeta m x_c a / ((B+C-A) omega).",
+    "detuning": "Gyros with p != omega are not tuned: after demodulation the transient beats at p_d - omega "
+                "and turns between the two output axes; it decays at zeta p, not zeta omega.",
+    "attenuation": "The seed's attenuation factor g/omega^2 applies to a tilt oscillating at omega, which "
+                   "demodulation removes; the Schuler loop is driven by the demodulated error in the time domain.",
+    "z_c": "A mass-centre offset along the spin axis gives the g-sensitive drift m z_c a / H_eff that the seed "
+           "leaves out; it is included.",
+}
+
+
+def summary_dict(result: BudgetResult) -> dict:
+    p = result.profile
+    return {
+        "oscbudget_version": __version__,
+        "profile": {"name": p.name, "sha256": p.sha256, "source": os.path.basename(p.source)},
+        "seed": p.run.seed,
+        "samples": p.run.samples,
+        "model": p.run.model,
+        "design": p.run.design,
+        "gyro_mode": p.gyro.mode,
+        "output_step": p.run.output_step,
+        "runtime_s": result.runtime_s,
+        "metrics": summarize(result.metrics),
+        "physics_notes": PHYSICS_NOTES,
+    }
+
+
+def samples_frame(result: BudgetResult) -> pd.DataFrame:
+    cols = {"sample": np.arange(result.n)}
+    cols.update({f"input.{k}": v for k, v in result.inputs.items()})
+    cols.update(result.metrics)
+    return pd.DataFrame(cols)
+
+
+def write_results(result: BudgetResult, outdir: str | Path) -> dict:
+    """Write summary.json and samples.parquet into outdir atomically; return the summary."""
+    out = Path(outdir)
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / SUMMARY).exists())):
+        raise ResultsError(f"{out} exists and is not an oscbudget results folder; choose another -o")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    summary = summary_dict(result)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
+    try:
+        samples_frame(result).to_parquet(stage / SAMPLES, index=False)
+        (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        old = None
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            os.replace(out, old)
+        os.replace(stage, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    return summary
+
+
+def read_summary(outdir: str | Path) -> dict:
+    path = Path(outdir) / SUMMARY
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot read ({exc.strerror}); is this a results folder?") from None
+    except json.JSONDecodeError as exc:
+        raise ResultsError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None

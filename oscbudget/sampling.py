@@ -1,0 +1,67 @@
+"""Draw every dispersed parameter of a profile, reproducibly per sample index.
+
+Sample i's uniforms come from its own stream, SeedSequence(seed, spawn_key=(i,)), or from
+row i of one scrambled Sobol' sequence (scipy.stats.qmc) seeded by the run's seed; each is
+mapped through the parameter's inverse CDF. Either way a sample's inputs depend only on the
+seed and its index, never on how the run is cut into chunks or threads.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import qmc
+
+from oscbudget.config.profile import Dist, MissionProfile, Param
+
+_EPS = 2.0**-54
+
+
+@dataclass(frozen=True)
+class SampleSet:
+    """Drawn values for a contiguous block of sample indices.
+
+    index : ndarray (n,) of sample indices;  values : key path -> ndarray (n,) in SI.
+    """
+
+    index: np.ndarray
+    values: dict[str, np.ndarray]
+
+    def __len__(self) -> int:
+        return int(self.index.size)
+
+    def get(self, param: Param) -> np.ndarray:
+        """The per-sample values of a parameter, constant or dispersed: ndarray (n,)."""
+        if isinstance(param, Dist):
+            return self.values[param.path]
+        return np.full(self.index.size, float(param))
+
+
+def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.ndarray:
+    """Uniforms in (0, 1) for sample indices start..stop-1: ndarray (stop - start, dims)."""
+    n = stop - start
+    if dims == 0:
+        return np.empty((n, 0))
+    if design == "sobol":
+        engine = qmc.Sobol(d=dims, scramble=True, seed=np.random.default_rng(seed))
+        if start:
+            engine.fast_forward(start)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # balance needs n = 2^k; blocks are fine
+            u = engine.random(n)
+    else:
+        u = np.empty((n, dims))
+        for row, i in enumerate(range(start, stop)):
+            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+            u[row] = rng.random(dims)
+    return np.clip(u + _EPS, _EPS, 1.0 - _EPS)
+
+
+def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
+    """Draw the dispersed parameters of samples start..stop-1."""
+    dists = profile.dispersed()
+    u = uniforms(profile.run.design, profile.run.seed, start, stop, len(dists))
+    values = {d.path: np.asarray(d.ppf(u[:, j]), dtype=float) for j, d in enumerate(dists)}
+    return SampleSet(index=np.arange(start, stop), values=values)

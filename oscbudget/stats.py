@@ -1,0 +1,48 @@
+"""Statistics over samples: moments, percentiles and distribution-free confidence bounds.
+
+Percentiles are numpy's default (linear interpolation between order statistics). The
+confidence interval on a percentile comes from order statistics alone: the number of
+samples below the true p-quantile is Binomial(N, p), so [x_(l), x_(u)] with
+l = F^-1(alpha/2) and u = F^-1(1 - alpha/2) + 1 covers it with probability >= 1 - alpha.
+Where N is too small for a bound to exist it is None.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats as sps
+
+from oscbudget.metrics import METRICS
+
+
+def quantile_ci(values: np.ndarray, q: float, confidence: float = 0.95) -> tuple[float | None, float | None]:
+    """Distribution-free two-sided confidence interval on the q-quantile (0 < q < 1)."""
+    xs = np.sort(np.asarray(values, dtype=float))
+    n = xs.size
+    a = 1.0 - confidence
+    lo = int(sps.binom.ppf(a / 2, n, q))          # 1-based rank of the lower bound
+    hi = int(sps.binom.ppf(1 - a / 2, n, q)) + 1  # 1-based rank of the upper bound
+    low = float(xs[lo - 1]) if lo >= 1 else None
+    high = float(xs[hi - 1]) if hi <= n else None
+    return low, high
+
+
+def describe(name: str, values: np.ndarray) -> dict:
+    """The summary.json entry of one metric (SI units)."""
+    v = np.asarray(values, dtype=float)
+    p50, p95, p99 = np.percentile(v, [50, 95, 99])
+    return {
+        "unit": METRICS[name].unit,
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "p50": float(p50),
+        "p95": float(p95),
+        "p99": float(p99),
+        "p95_ci": list(quantile_ci(v, 0.95, 0.95)),
+    }
+
+
+def summarize(metrics: dict[str, np.ndarray]) -> dict[str, dict]:
+    return {name: describe(name, v) for name, v in metrics.items()}
