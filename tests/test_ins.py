@@ -1,0 +1,94 @@
+"""The Schuler loop against its closed forms, and its exactness for fast gyro transients."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import G0, constants, gyro_spec, profile, run_one
+from scipy.integrate import solve_ivp
+
+from oscbudget.ins.schuler import bias_position_error, drift_position_error, schuler_frequency, tilt_position_error
+
+R = 6_371_000.0
+W = np.sqrt(G0 / R)
+PERIOD = 2 * np.pi / W
+
+
+def test_schuler_period_is_84_4_minutes():
+    assert PERIOD / 60 == pytest.approx(84.4, abs=0.05)
+    assert schuler_frequency(G0, R) == pytest.approx(1.2407e-3, rel=1e-4)
+
+
+def test_constant_drift_gives_R_d_t_minus_sin():
+    # the conventional gyro under constant a_z drifts at d = m x_c a_z / H about Y
+    g = gyro_spec("OG3", x_c=1e-7)
+    res = run_one(profile(g, [{"until": 2 * PERIOD, "a_z": G0}], start="steady", step=10.0))
+    H = (g.B + g.C - g.A) * g.spin_rate
+    d = g.mass * 1e-7 * G0 / H
+    h = res.conventional
+    expected = drift_position_error(h.t, d, G0, R)
+    assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
+    assert res.metrics["conventional.drift_peak"][0] == pytest.approx(d, rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["tilt", "bias"])
+def test_initial_tilt_and_accelerometer_bias(kind):
+    g = gyro_spec("OG3", x_c=0.0)
+    a0, e = 20e-6, 50e-6 * G0
+    prof = profile(g, [{"until": 1.5 * PERIOD, "a_z": G0}], start="steady", step=5.0,
+                   tilt=a0 if kind == "tilt" else 0.0, bias=e if kind == "bias" else 0.0)
+    h = run_one(prof).histories
+    expected = tilt_position_error(h.t, a0, G0, R) if kind == "tilt" else bias_position_error(h.t, e, G0, R)
+    assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
+    # the velocity error changes sign first at half a Schuler period (to one output step)
+    first = h.t[np.argmax((h.velocity[0][1:] * h.velocity[0][:-1] < 0)) + 1]
+    assert first == pytest.approx(PERIOD / 2, abs=5.0)
+
+
+def test_fast_transient_is_integrated_exactly():
+    # OG1 displacement (detuned: the indicated error turns at -26 rad/s, far faster than a
+    # 10 s output step). Oracle: the Schuler ODE driven by the closed-form eq. (6) envelope,
+    # integrated by DOP853 with steps of 1 ms while the transient lasts (e^-30 after 15 s),
+    # freely after. Tolerance 1e-7 of the largest position error.
+    g = gyro_spec("OG1", damping_ratio=5e-3)
+    c = constants(g)
+    a = 4 * G0
+    prof = profile(g, [{"until": 600.0, "a_z": a}], step=10.0)
+    res = run_one(prof)
+    z = g.damping_ratio
+    theta_i = g.mass * g.x_c * a / (g.B * c.p**2) / np.sqrt(1 - z * z)
+    alpha = np.arctan(z / np.sqrt(1 - z * z))
+    gain = c.gain[()] if np.ndim(c.gain) else c.gain
+
+    def u(t):  # -Im(W): the indicated angle error about Y
+        return -np.imag(-theta_i * np.exp(-1j * alpha) * np.exp(c.mu * t) / gain)
+
+    def rhs(t, y):
+        S, v, bc = y
+        return [v, G0 * (bc + u(t)), -v / R]
+
+    fast = solve_ivp(rhs, (0, 20.0), [0, 0, 0], method="DOP853", rtol=1e-12, atol=1e-20, max_step=1e-3)
+    t = res.histories.t
+    slow = solve_ivp(rhs, (20.0, 600.0), fast.y[:, -1], method="DOP853", rtol=1e-12, atol=1e-20,
+                     t_eval=t[t >= 20.0])
+    expected = slow.y[0]
+    got = res.histories.position[0][t >= 20.0]
+    assert np.max(np.abs(got - expected)) <= 1e-7 * np.max(np.abs(expected))
+
+
+@pytest.mark.parametrize("mode", ["displacement", "rate"])
+def test_metrics_do_not_depend_on_the_output_step(mode):
+    # a transient far shorter than the coarse output step: peaks within PEAK_RTOL (1e-3),
+    # the final position error within 1e-9
+    g = gyro_spec("OG1", mode, z_c=0.3e-6)
+    segs = [{"until": 10.0, "a_z": G0, "a_x": 0.2 * G0}, {"until": 13.7, "a_z": 4 * G0, "ramp": 0.05},
+            {"until": 300.0, "a_z": G0}]
+    vib = [{"axis": "z", "amplitude": 0.2 * G0, "frequency": 0.995 * g.spin_rate, "phase": 1.0}]
+    runs = [run_one(profile(g, segs, start="steady", step=s, vibration=vib, tilt=1e-6), histories=False).metrics
+            for s in (0.01, 1.0, 7.0, 30.0)]
+    for m in runs[1:]:
+        for k, v in m.items():
+            if k.endswith("final"):
+                assert v[0] == pytest.approx(runs[0][k][0], rel=1e-9), k
+            else:
+                assert v[0] == pytest.approx(runs[0][k][0], rel=1e-3), k
