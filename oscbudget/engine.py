@@ -18,7 +18,7 @@ from numba import njit, prange
 
 from oscbudget.expoly import step_coefficients
 from oscbudget.gyro.analytic import conventional_piece, oscillogyro_piece
-from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step
+from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 
 #: relative tolerance of every peak metric (the refinement's sampling error bound)
 PEAK_RTOL = 1e-3
@@ -42,24 +42,36 @@ def _coefficients(nm, kap, L, E, P, Q, work):
 
 
 @njit(cache=True)
-def _bound(nm, c0, c1, E, L):
-    """Upper bound of |sum of terms| over a step of length L."""
-    u = 0.0
+def _excess(nm, kap, c0, c1, E, L, integral):
+    """How far a sum of terms (or, with integral, its running integral) can rise above the
+    chord between its values at the ends of a step of length L.
+
+    Per term the smaller of L^2/8 max|f''| and the size bound (2 |f|, or 2 |f| / |kappa| for
+    an integral of an oscillation). Returns (excess, curvature bound max|f''| summed,
+    bound on max |f| over the step).
+    """
+    ex = 0.0
+    curv = 0.0
+    top = 0.0
     for t in range(nm):
         g = abs(E[t])
-        u += (abs(c0[t]) + abs(c1[t]) * L) * (g if g > 1.0 else 1.0)
-    return u
-
-
-@njit(cache=True)
-def _fastest(nm, kap, c0, c1):
-    r = 0.0
-    for t in range(nm):
-        if c0[t] != 0 or c1[t] != 0:
-            a = abs(kap[t])
-            if a > r:
-                r = a
-    return r
+        g = g if g > 1.0 else 1.0
+        a1 = abs(c1[t])
+        size = (abs(c0[t]) + a1 * L) * g
+        if size == 0.0:
+            continue
+        k = abs(kap[t])
+        if integral:
+            f2 = k * size + a1 * g
+            cap = 2.0 * size / k if k > 0 else 1e300
+        else:
+            f2 = k * k * size + 2.0 * k * a1 * g
+            cap = 2.0 * size
+        curv += f2
+        top += size
+        e = 0.125 * L * L * f2
+        ex += e if e < cap else cap
+    return ex, curv, top
 
 
 @njit(cache=True)
@@ -107,6 +119,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     nmax = 1 + 4 * (nvib + 2)
     n_hist = hist_w.shape[1]
     ws = math.sqrt(gravity / radius)
+    rc, rs, rm = schuler_trig(h, ws)
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     for i in prange(ns):
@@ -122,6 +135,11 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         Pr = np.zeros((nmax, _NMOM), np.complex128)
         Qr = np.zeros((nmax, _NMOM), np.complex128)
         work = np.zeros(_NMOM + 2, np.complex128)
+        s0 = np.zeros(nmax, np.complex128)
+        s1 = np.zeros(nmax, np.complex128)
+        Ef = np.zeros(nmax, np.complex128)
+        Pf = np.zeros((nmax, _NMOM), np.complex128)
+        Qf = np.zeros((nmax, _NMOM), np.complex128)
         mom = np.zeros(_NMOM)
         mw = np.zeros(N_INS_MOMENTS)
         ra = np.zeros(nvib + 2, np.complex128)
@@ -136,6 +154,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         phi = 0.0  # integral of the rate error (rate-type gyros)
         q = 0.0j
         bc = 0.0
+        bc_a = 0.0
+        phi_a = 0.0
         tilt = 0.0
         wnow = 0.0j
         eps = bias[i]
@@ -184,8 +204,6 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     hist_s[i, 0] = 0.0
             elif abs(wnow) > pk_g:
                 pk_g = abs(wnow)
-            rho = _fastest(nm, kap, c0, c1)
-            fine = _PHASE_STEP / rho if rho > 0 else 1e300
             have_regular = False
             while t < t1:
                 tg = kgrid * h
@@ -199,43 +217,84 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                         have_regular = True
                     if regular:
                         Eu, Pu, Qu = Er, Pr, Qr
+                        tc, ts, tm = rc, rs, rm
                     else:
                         _coefficients(nm, kap, Ls, E, P, Q, work)
                         Eu, Pu, Qu = E, P, Q
-                    ub = _bound(nm, c0, c1, Eu, Ls)
-                    drift_t = abs(v) * Ls / radius * 2.0 + (ub * Ls if rate_mode else ub)
-                    need = (ub > pk_g * (1.0 + PEAK_RTOL)) or (
-                        abs(tilt) + drift_t > pk_t * (1.0 + PEAK_RTOL)
-                        and drift_t > 0.5 * PEAK_RTOL * pk_t)
-                    nf = 1
-                    if need and Ls > fine:
-                        nf = min(int(math.ceil(Ls / fine)), _MAX_FINE)
-                        _coefficients(nm, kap, Ls / nf, E, P, Q, work)
-                        Eu, Pu, Qu = E, P, Q
-                    Lf = Ls / nf
-                    for _ in range(nf):
-                        wnow = _advance(nm, c0, c1, Eu, Pu, Qu, Lf, mom)
-                        fac = Lf
-                        for n in range(N_INS_MOMENTS):
-                            if rate_mode:
-                                mphi = phi * fac + mom[n + 1]
-                            else:
-                                mphi = mom[n]
-                            mw[n] = gravity * mphi + eps * fac
-                            fac *= Lf / (n + 2)
+                        tc, ts, tm = schuler_trig(Ls, ws)
+                    for m in range(nm):
+                        s0[m] = c0[m]
+                        s1[m] = c1[m]
+                    w_a = wnow
+                    tilt_a = tilt
+                    bc_a = bc
+                    phi_a = phi
+                    wnow = _advance(nm, c0, c1, Eu, Pu, Qu, Ls, mom)
+                    fac = Ls
+                    for n in range(N_INS_MOMENTS):
                         if rate_mode:
-                            phi += mom[0]
-                        S, v, bc = schuler_step(S, v, bc, Lf, ws, radius, mw)
-                        tilt = bc + (phi if rate_mode else -wnow.imag)
-                        aw = abs(wnow)
-                        if aw > pk_g:
-                            pk_g = aw
-                        if abs(tilt) > pk_t:
-                            pk_t = abs(tilt)
-                        if abs(v) > pk_v:
-                            pk_v = abs(v)
-                        if abs(S) > pk_s:
-                            pk_s = abs(S)
+                            mphi = phi * fac + mom[n + 1]
+                        else:
+                            mphi = mom[n]
+                        mw[n] = gravity * mphi + eps * fac
+                        fac *= Ls / (n + 2)
+                    if rate_mode:
+                        phi += mom[0]
+                    S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
+                    new_tilt = bc + (phi if rate_mode else -wnow.imag)
+                    # the peaks inside the step: the exact values lie within `excess` of the
+                    # chord between the step's ends; look closer only where that could beat
+                    # the running peak by more than PEAK_RTOL
+                    ex_g, cv_g, ub_g = _excess(nm, kap, s0, s1, Eu, Ls, False)
+                    ex_u, cv_u, _ = _excess(nm, kap, s0, s1, Eu, Ls, rate_mode)
+                    # |b_c''| = |g (b_c + phi_e) + eps| / R
+                    cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
+                    ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
+                    top_g = max(abs(w_a), abs(wnow))
+                    top_t = max(abs(tilt_a), abs(new_tilt))
+                    ref_g = max(pk_g, top_g, ex_g)
+                    ref_t = max(pk_t, top_t, ex_t)
+                    need_g = min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL)
+                    if not rate_mode:  # tilt = b_c + u with |u| <= ub_g
+                        ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
+                    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
+                    if need_g or need_t:
+                        lf = Ls
+                        if need_g and cv_g > 0:
+                            lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
+                        if need_t and cv_u + cv_bc > 0:
+                            lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
+                        nf = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+                        df = Ls / nf
+                        _coefficients(nm, kap, df, Ef, Pf, Qf, work)
+                        phi_f = phi_a
+                        for k in range(1, nf):
+                            wf = 0.0j
+                            for m in range(nm):
+                                a0 = s0[m]
+                                a1 = s1[m]
+                                if rate_mode:
+                                    z0 = Pf[m, 0]
+                                    z1 = Qf[m, 0]
+                                    phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
+                                a0 = (a0 + a1 * df) * Ef[m]
+                                s0[m] = a0
+                                s1[m] = a1 * Ef[m]
+                                wf += a0
+                            if abs(wf) > pk_g:
+                                pk_g = abs(wf)
+                            tf = bc_a + (bc - bc_a) * (k / nf) + (phi_f if rate_mode else -wf.imag)
+                            if abs(tf) > pk_t:
+                                pk_t = abs(tf)
+                    tilt = new_tilt
+                    if abs(wnow) > pk_g:
+                        pk_g = abs(wnow)
+                    if abs(tilt) > pk_t:
+                        pk_t = abs(tilt)
+                    if abs(v) > pk_v:
+                        pk_v = abs(v)
+                    if abs(S) > pk_s:
+                        pk_s = abs(S)
                 t = tn
                 if on_grid:
                     if n_hist > 0 and kgrid % n_sub == 0:

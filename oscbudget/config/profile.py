@@ -25,6 +25,8 @@ from oscbudget.metrics import METRICS
 
 MAX_SAMPLES = 100_000_000
 MAX_FILE_BYTES = 5_000_000
+#: probability a distribution may put outside a parameter's range before it is an error
+OUT_OF_RANGE = 1e-9
 
 _DIST_KEYS = {
     "normal": ("mean", "sd"),
@@ -54,15 +56,19 @@ class Dist:
             "tolerance": lambda: p["nominal"],
         }[self.kind]()
 
-    def support(self) -> tuple[float, float]:
+    def prob_below(self, x: float) -> float:
+        """P(X <= x)."""
         p = self.params
-        if self.kind == "uniform" or self.kind == "truncnormal":
-            return p["low"], p["high"]
+        if self.kind == "uniform":
+            return float(np.clip((x - p["low"]) / (p["high"] - p["low"]), 0.0, 1.0))
+        if self.kind == "truncnormal":
+            a, b = (p["low"] - p["mean"]) / p["sd"], (p["high"] - p["mean"]) / p["sd"]
+            return float(stats.truncnorm.cdf(x, a, b, loc=p["mean"], scale=p["sd"]))
         if self.kind == "lognormal":
-            return 0.0, math.inf
-        sd = p["sd"] if self.kind == "normal" else p["tol"] / p["sigma"]
+            return 0.0 if x <= 0 else float(special.ndtr(np.log(x / p["median"]) / np.log(p["gsd"])))
         mid = self.nominal()
-        return (mid, mid) if sd == 0 else (-math.inf, math.inf)
+        sd = p["sd"] if self.kind == "normal" else p["tol"] / p["sigma"]
+        return float(x >= mid) if sd == 0 else float(special.ndtr((x - mid) / sd))
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Inverse CDF at u in (0, 1)."""
@@ -235,11 +241,10 @@ class _Reader:
                 self.error(path, node.line, f"a fixed value is needed here, not a distribution; {expectation(dimension)}")
                 return None
             d = self.distribution(node, path, dimension)
-            if d is not None and lo is not None:
-                low, high = d.support()
-                if low < lo or (lo_open and low <= lo):
-                    self.error(path, node.line, f"the {d.kind} distribution reaches {low:g}, outside the "
-                               f"allowed range ({'>' if lo_open else '>='} {lo:g}); bound it, e.g. truncnormal or uniform")
+            if d is not None and lo is not None and d.prob_below(lo) > OUT_OF_RANGE:
+                self.error(path, node.line, f"{d.prob_below(lo):.2g} of the {d.kind} distribution lies at or below "
+                           f"{lo:g} (SI), where the value must be {'>' if lo_open else '>='} {lo:g}; "
+                           "narrow it or bound it (truncnormal, uniform)")
             return d
         try:
             v = to_si(node.value, dimension)

@@ -29,6 +29,20 @@ from numba import njit
 
 
 @njit(cache=True)
+def _add_term(m, kap, c0, c1, k, a0, a1):
+    """Append the term (a0 + a1 s) e^{k s}, or merge it into a term with the same exponent."""
+    for j in range(1, m):
+        if kap[j] == k:
+            c0[j] += a0
+            c1[j] += a1
+            return m
+    kap[m] = k
+    c0[m] = a0
+    c1[m] = a1
+    return m + 1
+
+
+@njit(cache=True)
 def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, q_start, steady,
                       kap, c0, c1):
     """Terms of the indicated error over one piece, and q at the piece end.
@@ -64,17 +78,11 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, q_start, s
             if abs(nu - omega) < cut:
                 k = 1j * (nu - omega)
                 ph = np.exp(k * t0)
-                kap[m] = k
-                c0[m] = 2.0 * d0 * ph * inv_gain
-                c1[m] = 2.0 * d1 * ph * inv_gain
-                m += 1
+                m = _add_term(m, kap, c0, c1, k, 2.0 * d0 * ph * inv_gain, 2.0 * d1 * ph * inv_gain)
             if abs(nu + omega) < cut:
                 k = -1j * (nu + omega)
                 ph = np.exp(k * t0)
-                kap[m] = k
-                c0[m] = 2.0 * np.conj(d0) * ph * inv_gain
-                c1[m] = 2.0 * np.conj(d1) * ph * inv_gain
-                m += 1
+                m = _add_term(m, kap, c0, c1, k, 2.0 * np.conj(d0) * ph * inv_gain, 2.0 * np.conj(d1) * ph * inv_gain)
     h = 0.0j if steady else q_start - sum_p0
     kap[0] = lam - 1j * omega
     c0[0] = 2.0 * h * np.exp(-1j * omega * t0) * inv_gain

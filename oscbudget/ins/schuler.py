@@ -57,11 +57,15 @@ def bias_position_error(t, bias, gravity, earth_radius):
 
 
 @njit(cache=True)
-def schuler_step(S, v, bc, L, ws, R, mw):
-    """Advance (S, v, b_c) by L [s] given the moments mw[0..5] of the velocity input."""
-    c = math.cos(ws * L)
-    s = math.sin(ws * L)
-    one_minus_c = 2.0 * math.sin(0.5 * ws * L) ** 2
+def schuler_trig(L, ws):
+    """cos, sin and 1 - cos of W_s L, computed once per step length."""
+    return math.cos(ws * L), math.sin(ws * L), 2.0 * math.sin(0.5 * ws * L) ** 2
+
+
+@njit(cache=True)
+def schuler_step(S, v, bc, L, ws, R, mw, c, s, one_minus_c):
+    """Advance (S, v, b_c) by L [s] given the moments mw[0..5] of the velocity input and
+    the step's trigonometry (schuler_trig)."""
     rw = R * ws
     w2 = -ws * ws
     s_f = mw[1] + w2 * (mw[3] + w2 * mw[5])
