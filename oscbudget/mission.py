@@ -58,7 +58,7 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
         level = [samples.get(s.a_z), samples.get(s.a_x), samples.get(s.a_y)]
         if isinstance(s.ramp, Dist) or float(s.ramp) > 0:
             safe = np.where(ramp > 0, ramp, 1.0)
-            rows.append([(p, np.where(ramp > 0, (lv - p) / safe, 0.0)) for p, lv in zip(prev, level)])
+            rows.append([(p, np.where(ramp > 0, (lv - p) / safe, 0.0)) for p, lv in zip(prev, level, strict=True)])
             bounds.append(np.minimum(start + ramp, motion.duration))
         rows.append([(lv, np.zeros(n)) for lv in level])
         bounds.append(np.minimum(until, motion.duration))

@@ -41,7 +41,7 @@ def test_initial_tilt_and_accelerometer_bias(kind):
     expected = tilt_position_error(h.t, a0, G0, R) if kind == "tilt" else bias_position_error(h.t, e, G0, R)
     assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
     # the velocity error changes sign first at half a Schuler period (to one output step)
-    first = h.t[np.argmax((h.velocity[0][1:] * h.velocity[0][:-1] < 0)) + 1]
+    first = h.t[np.argmax(h.velocity[0][1:] * h.velocity[0][:-1] < 0) + 1]
     assert first == pytest.approx(PERIOD / 2, abs=5.0)
 
 

@@ -371,6 +371,8 @@ def _gyro(r: _Reader, node: YNode | None) -> GyroSpec | None:
             values[key] = v
         elif key in base:
             values[key] = base[key]
+        elif preset is not None and preset not in PRESETS:
+            pass  # the unknown preset is the problem already reported
         else:
             r.error(f"gyro.{key}", node.line if node else None,
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")

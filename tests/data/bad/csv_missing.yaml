@@ -1,0 +1,3 @@
+name: missing csv
+gyro: {preset: OG3}
+motion: {duration: 2 s, file: nowhere.csv}

@@ -1,0 +1,3 @@
+name: bad csv
+gyro: {preset: OG3}
+motion: {duration: 2 s, file: not_monotonic.csv}

@@ -1,0 +1,7 @@
+name: no samples
+gyro: {preset: OG1}
+motion:
+  duration: 10 s
+  segments:
+    - {until: 10 s, a_z: 1 g}
+run: {samples: 0}

@@ -1,0 +1,106 @@
+"""Profiles: every example is valid; every bad one gives its key path, line and expectation."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from oscbudget.config import load_profile, read_profile
+from oscbudget.config.units import UnitProblem, to_si
+from oscbudget.errors import ProfileError
+
+ROOT = Path(__file__).resolve().parent.parent
+BAD = Path(__file__).resolve().parent / "data" / "bad"
+EXAMPLES = sorted((ROOT / "profiles").glob("*.yaml"))
+
+
+def test_there_are_at_least_four_examples():
+    assert len(EXAMPLES) >= 4
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_example_profiles_are_valid(path):
+    profile = load_profile(path)
+    assert profile.name and len(profile.sha256) == 64
+
+
+@pytest.mark.parametrize("text,dimension,expected", [
+    ("4 g", "acceleration", 4 * 9.80665),
+    ("1 mg", "acceleration", 9.80665e-3),
+    ("50 ug", "acceleration", 50e-6 * 9.80665),
+    ("50 µg", "acceleration", 50e-6 * 9.80665),
+    ("9.81 m/s^2", "acceleration", 9.81),
+    ("70 Hz", "angular_rate", 70 * 2 * math.pi),
+    ("4000 rpm", "angular_rate", 4000 * 2 * math.pi / 60),
+    ("0.01 deg/h", "angular_rate", 0.01 * math.pi / 180 / 3600),
+    ("438.57 rad/s", "angular_rate", 438.57),
+    ("20 urad", "angle", 20e-6),
+    ("1 arcsec", "angle", math.pi / 180 / 3600),
+    ("30 deg", "angle", math.pi / 6),
+    ("3 um", "length", 3e-6),
+    ("6371 km", "length", 6.371e6),
+    ("69.76e-6 kg*m^2", "inertia", 69.76e-6),
+    ("0.446 N*m/rad", "stiffness", 0.446),
+    ("10 min", "time", 600.0),
+    ("1e-6", "length", 1e-6),   # YAML 1.1 reads 1e-6 as a string; still SI
+    (2.5, "time", 2.5),
+])
+def test_units_are_read_the_way_an_ins_engineer_writes_them(text, dimension, expected):
+    assert to_si(text, dimension) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("text,dimension", [("4 g", "length"), ("3 kg", "length"), ("big", "time"),
+                                            ("nan", "time"), ("inf s", "time"), (True, "time"),
+                                            ("0.1 deg/sqrt(h)", "angular_rate")])
+def test_wrong_units_are_errors(text, dimension):
+    with pytest.raises(UnitProblem, match="expected"):
+        to_si(text, dimension)
+
+
+CASES = {
+    "unknown_key.yaml": [("gyro.x_cc", 4, "did you mean 'x_c'")],
+    "wrong_dimension.yaml": [("gyro.x_c", 4, "expected length"), ("motion.segments[0].a_z", 8, "expected acceleration")],
+    "negative_inertia.yaml": [("gyro.A", 4, "must be > 0")],
+    "b_plus_c_minus_a.yaml": [("gyro.A", 4, "B + C - A must be > 0")],
+    "samples_zero.yaml": [("run.samples", 7, "whole number from 1")],
+    "segment_order.yaml": [("motion.segments[1].until", 7, "not after it starts")],
+    "duplicate_key.yaml": [("name", 2, "duplicate key")],
+    "python_tag.yaml": [("name", 1, "not allowed")],
+    "empty.yaml": [("<file>", 1, "empty")],
+    "alias_bomb.yaml": [(None, None, "alias bomb")],
+    "binary.yaml": [("<file>", None, "not UTF-8")],
+    "nan_value.yaml": [("gyro.x_c", 2, "non-finite")],
+    "csv_not_monotonic.yaml": [("motion.file (not_monotonic.csv)", 4, "increase strictly")],
+    "csv_missing.yaml": [("motion.file", 3, "cannot read")],
+    "huge_samples.yaml": [("run.samples", 4, "whole number")],
+    "inertia_can_go_negative.yaml": [("gyro.A", 4, "lies at or below 0")],
+    "many_problems.yaml": [("gyro.preset", 3, "did you mean 'OG3'"), ("gyro.mode", 4, "did you mean 'rate'"),
+                           ("gyro.damping_ratio", 5, "sd must be >= 0"), ("motion.vibration[0].axis", 11, "x, y, z"),
+                           ("run.seed", 12, "whole number"), ("run.design", 12, "random, sobol"),
+                           ("limits[0].metric", 14, "did you mean 'ins.position_error_peak'")],
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_bad_profiles_name_the_key_the_line_and_the_expectation(name):
+    profile, problems = read_profile(BAD / name)
+    assert profile is None
+    for path, line, text in CASES[name]:
+        hits = [p for p in problems if text in p.message and (path is None or p.path == path)]
+        assert hits, f"{name}: no problem at {path} with {text!r} in {[str(p) for p in problems]}"
+        if line is not None:
+            assert hits[0].line == line
+    if name == "many_problems.yaml":
+        assert len(problems) == len(CASES[name])  # every problem at once, nothing cascading
+
+
+def test_every_bad_file_is_covered():
+    assert {p.name for p in BAD.glob("*.yaml")} == set(CASES)
+
+
+def test_load_profile_raises_a_value_error_with_every_problem():
+    with pytest.raises(ProfileError) as info:
+        load_profile(BAD / "many_problems.yaml")
+    assert isinstance(info.value, ValueError) and len(info.value.problems) == 7

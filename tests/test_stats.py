@@ -1,0 +1,34 @@
+"""Percentile confidence bounds from order statistics: coverage as stated."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats as sps
+
+from oscbudget.stats import describe, quantile_ci
+
+
+def test_p95_interval_covers_the_true_p95_as_often_as_stated():
+    # 2000 repetitions of N = 200 normal samples: coverage >= 95 % minus 3 Monte-Carlo sigma
+    rng = np.random.default_rng(2024)
+    truth = sps.norm.ppf(0.95)
+    reps = 2000
+    hits = 0
+    for _ in range(reps):
+        lo, hi = quantile_ci(rng.standard_normal(200), 0.95, 0.95)
+        hits += lo <= truth <= hi
+    cover = hits / reps
+    assert cover >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / reps)
+    assert cover <= 0.995  # not vacuous
+
+
+def test_too_few_samples_have_no_upper_bound():
+    lo, hi = quantile_ci(np.arange(20.0), 0.95, 0.95)
+    assert hi is None and lo is not None
+
+
+def test_describe_matches_numpy():
+    x = np.random.default_rng(1).lognormal(size=1000)
+    d = describe("ins.position_error_peak", x)
+    assert d["p95"] == np.percentile(x, 95) and d["unit"] == "m"
+    assert d["p95_ci"][0] <= d["p95"] <= d["p95_ci"][1]
