@@ -90,7 +90,7 @@ def main() -> None:
 
     base = measure(plain, 2, 1, jit=False)
     print(f"baseline: plain Python loop over the same formulas, 2 samples: {base['rate']:.3g} points/s")
-    print(f"(points = samples x output points; 1 h at 1 s = 3601 points per sample)\n")
+    print("(points = samples x output points; 1 h at 1 s = 3601 points per sample)\n")
     print(f"{'case':34s} {'threads':>7s} {'N':>8s} {'seconds':>8s} {'points/s':>10s} {'x baseline':>11s} {'peak RSS':>9s}")
     for label, path in (("segments, dispersed", plain), ("segments + 70 Hz vibration", vib)):
         for threads in (1, 2):

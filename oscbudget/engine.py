@@ -42,17 +42,21 @@ def _coefficients(nm, kap, L, E, P, Q, work):
 
 
 @njit(cache=True)
-def _excess(nm, kap, c0, c1, E, L, integral):
-    """How far a sum of terms (or, with integral, its running integral) can rise above the
-    chord between its values at the ends of a step of length L.
+def _excess(nm, kap, c0, c1, E, L, rate_mode):
+    """How far a sum of terms, and the platform's gyro input (the sum itself, or with
+    rate_mode its running integral), can rise above the chord between their values at the
+    ends of a step of length L.
 
     Per term the smaller of L^2/8 max|f''| and the size bound (2 |f|, or 2 |f| / |kappa| for
-    an integral of an oscillation). Returns (excess, curvature bound max|f''| summed,
-    bound on max |f| over the step).
+    the integral of an oscillation). Returns (excess of the sum, its curvature bound, bound
+    on max |sum| over the step, excess of the input, curvature bound of the input).
     """
     ex = 0.0
     curv = 0.0
     top = 0.0
+    ex_i = 0.0
+    curv_i = 0.0
+    q = 0.125 * L * L
     for t in range(nm):
         g = abs(E[t])
         g = g if g > 1.0 else 1.0
@@ -61,17 +65,20 @@ def _excess(nm, kap, c0, c1, E, L, integral):
         if size == 0.0:
             continue
         k = abs(kap[t])
-        if integral:
+        top += size
+        f2 = k * k * size + 2.0 * k * a1 * g
+        curv += f2
+        e = q * f2
+        ex += e if e < 2.0 * size else 2.0 * size
+        if rate_mode:
             f2 = k * size + a1 * g
             cap = 2.0 * size / k if k > 0 else 1e300
+            e = q * f2
         else:
-            f2 = k * k * size + 2.0 * k * a1 * g
             cap = 2.0 * size
-        curv += f2
-        top += size
-        e = 0.125 * L * L * f2
-        ex += e if e < cap else cap
-    return ex, curv, top
+        curv_i += f2
+        ex_i += e if e < cap else cap
+    return ex, curv, top, ex_i, curv_i
 
 
 @njit(cache=True)
@@ -245,8 +252,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     # the peaks inside the step: the exact values lie within `excess` of the
                     # chord between the step's ends; look closer only where that could beat
                     # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g = _excess(nm, kap, s0, s1, Eu, Ls, False)
-                    ex_u, cv_u, _ = _excess(nm, kap, s0, s1, Eu, Ls, rate_mode)
+                    ex_g, cv_g, ub_g, ex_u, cv_u = _excess(nm, kap, s0, s1, Eu, Ls, rate_mode)
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc

@@ -26,6 +26,6 @@ def test_layer_contracts_hold():
 
 
 def test_ruff_is_clean():
-    r = subprocess.run([_tool("ruff"), "check", "oscbudget", "tests", "benchmarks"], cwd=ROOT,
+    r = subprocess.run([_tool("ruff"), "check", "oscbudget", "tests", "benchmarks", "docs"], cwd=ROOT,
                        capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -17,7 +17,7 @@ so S'' + W_s^2 S = g phi_e + eps after one more derivative: the Schuler oscillat
 A step of length L is exact in the homogeneous part and, for the forced part, uses the
 moments m_n = int_0^L (L - tau)^n / n! w(tau) d tau of the velocity input w = g phi_e + eps:
 S_f = sum_k (-W_s^2)^k m_{2k+1}, v_f = sum_k (-W_s^2)^k m_{2k}, b_cf = -S_f / R, truncated
-after m_5 (relative error below (W_s L)^6 / 5040: 1e-15 for L = 10 s).
+after m_3 (relative error below (W_s L)^4 / 120: 2e-10 for L = 10 s, 2e-14 for L = 1 s).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
-#: moments of the velocity input that one step uses (m_0 .. m_5)
-N_INS_MOMENTS = 6
+#: moments of the velocity input that one step uses (m_0 .. m_3)
+N_INS_MOMENTS = 4
 #: longest step the truncated series is used for [s]
 MAX_STEP = 10.0
 
@@ -64,12 +64,12 @@ def schuler_trig(L, ws):
 
 @njit(cache=True)
 def schuler_step(S, v, bc, L, ws, R, mw, c, s, one_minus_c):
-    """Advance (S, v, b_c) by L [s] given the moments mw[0..5] of the velocity input and
+    """Advance (S, v, b_c) by L [s] given the moments mw[0..3] of the velocity input and
     the step's trigonometry (schuler_trig)."""
     rw = R * ws
     w2 = -ws * ws
-    s_f = mw[1] + w2 * (mw[3] + w2 * mw[5])
-    v_f = mw[0] + w2 * (mw[2] + w2 * mw[4])
+    s_f = mw[1] + w2 * mw[3]
+    v_f = mw[0] + w2 * mw[2]
     S_new = S + v * s / ws + R * bc * one_minus_c + s_f
     v_new = v * c + rw * bc * s + v_f
     bc_new = bc * c - v * s / rw - s_f / R
