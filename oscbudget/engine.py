@@ -209,8 +209,14 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     hist_tilt[i, 0] = tilt
                     hist_v[i, 0] = 0.0
                     hist_s[i, 0] = 0.0
-            elif abs(wnow) > pk_g:
-                pk_g = abs(wnow)
+            else:
+                # a step in the force starts its transient at once: W (and with it a
+                # displacement gyro's tilt) jumps at the piece boundary
+                tilt = bc + (phi if rate_mode else -wnow.imag)
+                if abs(wnow) > pk_g:
+                    pk_g = abs(wnow)
+                if abs(tilt) > pk_t:
+                    pk_t = abs(tilt)
             have_regular = False
             while t < t1:
                 tg = kgrid * h

@@ -92,3 +92,17 @@ def test_metrics_do_not_depend_on_the_output_step(mode):
                 assert v[0] == pytest.approx(runs[0][k][0], rel=1e-9), k
             else:
                 assert v[0] == pytest.approx(runs[0][k][0], rel=1e-3), k
+
+
+def test_tilt_peak_includes_the_jump_at_a_step():
+    # displacement mode, steady start, a 10 g step at t = 5 s: the tilt jumps by the gyro's
+    # indicated error at once; with a 10 s output step the peak must still see it (1e-3)
+    # (only the Y component reaches the platform; its share depends on the spin phase
+    # omega t at the step, since the transient starts wherever the bar is)
+    g = gyro_spec("OG3", x_c=3e-6)
+    segs = [{"until": 5.0, "a_z": G0}, {"until": 10.0, "a_z": 11 * G0}]
+    fine = run_one(profile(g, segs, start="steady", step=0.001))
+    coarse = run_one(profile(g, segs, start="steady", step=10.0), histories=False).metrics
+    assert coarse["ins.tilt_peak"][0] == pytest.approx(fine.metrics["ins.tilt_peak"][0], rel=1e-3)
+    y_after = np.max(np.abs(fine.histories.w[0].imag))
+    assert y_after > 1e-7 and fine.metrics["ins.tilt_peak"][0] >= 0.999 * y_after
