@@ -35,6 +35,12 @@ METRIC_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "p
 _NMOM = N_INS_MOMENTS + 1  # one more for a rate input's integral
 
 
+@njit(cache=True, inline="always")
+def _mag(z):
+    """|z| without hypot's overflow care (every magnitude here is far from overflow)."""
+    return math.sqrt(z.real * z.real + z.imag * z.imag)
+
+
 @njit(cache=True)
 def _coefficients(nm, kap, L, E, P, Q, work):
     for t in range(nm):
@@ -58,13 +64,13 @@ def _excess(nm, kap, c0, c1, E, L, rate_mode):
     curv_i = 0.0
     q = 0.125 * L * L
     for t in range(nm):
-        g = abs(E[t])
+        g = _mag(E[t])
         g = g if g > 1.0 else 1.0
-        a1 = abs(c1[t])
-        size = (abs(c0[t]) + a1 * L) * g
+        a1 = _mag(c1[t])
+        size = (_mag(c0[t]) + a1 * L) * g
         if size == 0.0:
             continue
-        k = abs(kap[t])
+        k = _mag(kap[t])
         top += size
         f2 = k * k * size + 2.0 * k * a1 * g
         curv += f2
@@ -202,7 +208,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                 u0 = -wnow.imag
                 bc = tilt0[i] - (u0 if steady and not rate_mode else 0.0)
                 tilt = bc + (phi if rate_mode else u0)
-                pk_g = abs(wnow)
+                pk_g = _mag(wnow)
                 pk_t = abs(tilt)
                 if n_hist > 0:
                     hist_w[i, 0] = wnow
@@ -213,8 +219,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                 # a step in the force starts its transient at once: W (and with it a
                 # displacement gyro's tilt) jumps at the piece boundary
                 tilt = bc + (phi if rate_mode else -wnow.imag)
-                if abs(wnow) > pk_g:
-                    pk_g = abs(wnow)
+                if _mag(wnow) > pk_g:
+                    pk_g = _mag(wnow)
                 if abs(tilt) > pk_t:
                     pk_t = abs(tilt)
             have_regular = False
@@ -262,7 +268,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
-                    top_g = max(abs(w_a), abs(wnow))
+                    top_g = max(_mag(w_a), _mag(wnow))
                     top_t = max(abs(tilt_a), abs(new_tilt))
                     ref_g = max(pk_g, top_g, ex_g)
                     ref_t = max(pk_t, top_t, ex_t)
@@ -293,14 +299,14 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                                 s0[m] = a0
                                 s1[m] = a1 * Ef[m]
                                 wf += a0
-                            if abs(wf) > pk_g:
-                                pk_g = abs(wf)
+                            if _mag(wf) > pk_g:
+                                pk_g = _mag(wf)
                             tf = bc_a + (bc - bc_a) * (k / nf) + (phi_f if rate_mode else -wf.imag)
                             if abs(tf) > pk_t:
                                 pk_t = abs(tf)
                     tilt = new_tilt
-                    if abs(wnow) > pk_g:
-                        pk_g = abs(wnow)
+                    if _mag(wnow) > pk_g:
+                        pk_g = _mag(wnow)
                     if abs(tilt) > pk_t:
                         pk_t = abs(tilt)
                     if abs(v) > pk_v:
