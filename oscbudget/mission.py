@@ -74,18 +74,18 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
 
 
 def _check_segment(profile, i, s, start, until, ramp, samples) -> None:
+    """A drawn segment must end after it starts and ramp for less than its length."""
     path = f"motion.segments[{i}]"
-    bad = np.nonzero(until <= start)[0]
-    if bad.size:
-        k = bad[0]
-        src = s.until if isinstance(s.until, Dist) else None
-        raise ProfileError([Problem(f"{path}.until", src.line if src else None,
-                                    f"sample {samples.index[k]} drew an end of {until[k]:g} s, not after the "
-                                    f"segment's start ({start[k]:g} s); narrow the distributions")], profile.source)
-    bad = np.nonzero(ramp >= until - start)[0]
-    if bad.size:
-        k = bad[0]
-        src = s.ramp if isinstance(s.ramp, Dist) else None
-        raise ProfileError([Problem(f"{path}.ramp", src.line if src else None,
-                                    f"sample {samples.index[k]} drew a ramp of {ramp[k]:g} s, not shorter "
-                                    f"than its segment ({until[k] - start[k]:g} s)")], profile.source)
+    checks = (
+        ("until", until <= start, lambda k: f"an end of {until[k]:g} s, not after the segment's start ({start[k]:g} s)"),
+        ("ramp", ramp >= until - start, lambda k: f"a ramp of {ramp[k]:g} s, not shorter than its segment "
+                                                  f"({until[k] - start[k]:g} s)"),
+    )
+    for key, bad, what in checks:
+        hits = np.nonzero(bad)[0]
+        if hits.size:
+            k = hits[0]
+            src = getattr(s, key)
+            raise ProfileError([Problem(f"{path}.{key}", src.line if isinstance(src, Dist) else None,
+                                        f"sample {samples.index[k]} drew {what(k)}; narrow the distributions")],
+                               profile.source)
