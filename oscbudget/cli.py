@@ -85,6 +85,8 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
 
             numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
         show = not quiet and sys.stderr.isatty()
+        if show:
+            click.echo("(the first run on a machine compiles the kernel, about 20 s; later runs load it)", err=True)
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
             result = run_budget(prof, progress=bar.update)

@@ -33,9 +33,7 @@ def phi_functions(z, kmax, out):
     Relative accuracy about 1e-13 for kmax <= 9.
     """
     if abs(z) < _TAYLOR_RADIUS:
-        term = 1.0 + 0.0j
-        fact = math.gamma(kmax + 1.0)
-        term = 1.0 / fact + 0.0j
+        term = 1.0 / math.gamma(kmax + 1.0) + 0.0j
         acc = term
         for j in range(1, _TAYLOR_TERMS):
             term = term * z / (j + kmax)

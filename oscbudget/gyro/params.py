@@ -33,7 +33,7 @@ class GyroConstants:
     lam : modal eigenvalue lambda [1/s, complex];  mu : lambda - i omega [1/s, complex]
     b : modal input gain -i/(2 p_d) [s, complex]
     K : (B + C - A) / B [-];  H : effective angular momentum (B + C - A) omega [N m s]
-    mxB : m x_c / B [1/m... = rad/(m/s^2) s^-2];  mzB : m z_c / B  (torque per unit specific force over B)
+    mxB, mzB : m x_c / B and m z_c / B [1/m]: unbalance torque per unit specific force, over B
     gain : calibrated complex scale factor, demodulated amplitude per unit indicated quantity
         (rad per rad in displacement mode, rad per rad/s in rate mode).
     """
