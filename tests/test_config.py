@@ -76,6 +76,7 @@ CASES = {
     "csv_missing.yaml": [("motion.file", 3, "cannot read")],
     "huge_samples.yaml": [("run.samples", 4, "whole number")],
     "inertia_can_go_negative.yaml": [("gyro.A", 4, "lies at or below 0")],
+    "dist_is_a_list.yaml": [("gyro.A.dist", 4, "unknown distribution"), ("limits[0].metric", 7, "unknown metric")],
     "many_problems.yaml": [("gyro.preset", 3, "did you mean 'OG3'"), ("gyro.mode", 4, "did you mean 'rate'"),
                            ("gyro.damping_ratio", 5, "sd must be >= 0"), ("motion.vibration[0].axis", 11, "x, y, z"),
                            ("run.seed", 12, "whole number"), ("run.design", 12, "random, sobol"),

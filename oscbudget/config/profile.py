@@ -228,7 +228,7 @@ class _Reader:
             if key not in allowed:
                 close = difflib.get_close_matches(key, allowed, n=1)
                 hint = f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(allowed)}"
-                self.error(f"{path}.{key}", child.line, f"unknown key{hint}")
+                self.error(f"{path}.{key or repr(key)}", child.line, f"unknown key{hint}")
         for key in required:
             if key not in node.value:
                 self.error(f"{path}.{key}", node.line, "required key is missing")
@@ -266,7 +266,7 @@ class _Reader:
             self.error(f"{path}.dist", node.line, f"a distribution needs 'dist', one of {', '.join(_DIST_KEYS)}")
             return None
         kind = kind_node.value
-        if kind not in _DIST_KEYS:
+        if not isinstance(kind, str) or kind not in _DIST_KEYS:
             close = difflib.get_close_matches(str(kind), list(_DIST_KEYS), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             self.error(f"{path}.dist", kind_node.line, f"unknown distribution {kind!r}, expected one of {', '.join(_DIST_KEYS)}{hint}")
@@ -660,7 +660,7 @@ def _limits(r: _Reader, node: YNode | None) -> tuple[Limit, ...]:
         if m is None or "metric" not in m or "percentile" not in m:
             continue
         name = m["metric"].value
-        if name not in METRICS:
+        if not isinstance(name, str) or name not in METRICS:
             close = difflib.get_close_matches(str(name), list(METRICS), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             r.error(f"{path}.metric", m["metric"].line, f"unknown metric {name!r}{hint}")
