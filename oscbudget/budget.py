@@ -71,7 +71,7 @@ def output_times(duration: float, step: float) -> np.ndarray:
 def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
     problems = []
-    for key, message in check_gyro_physics(values, {}):
+    for key, message in check_gyro_physics(values):
         par = getattr(profile.gyro, key)
         line = par.line if isinstance(par, Dist) else None
         problems.append(Problem(f"gyro.{key}", line, f"a drawn sample violates: {message}"))

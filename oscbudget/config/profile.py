@@ -388,7 +388,7 @@ def _line(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
     return m[key].line if key in m else (parent.line if parent else None)
 
 
-def check_gyro_physics(values: dict[str, Any], where: dict[str, tuple[str, int | None]]) -> list[tuple[str, str]]:
+def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str]]:
     """Physical consistency of one set (or arrays) of gyro parameters.
 
     Returns (key, message) for each violated condition; arrays are checked element-wise
@@ -712,7 +712,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     limits = _limits(r, top.get("limits"))
     if gyro is not None:
         g = top["gyro"].value
-        for key, message in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}, {}):
+        for key, message in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}):
             r.error(f"gyro.{key}", _line(g, key, top["gyro"]), message + " at the nominal values")
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
