@@ -42,13 +42,26 @@ def _mag(z):
 
 
 @njit(cache=True)
-def _coefficients(nm, kap, L, E, P, Q, work):
-    for t in range(nm):
-        step_coefficients(kap[t], L, _NMOM, E[t:t + 1], P[t], Q[t], work)
+def _powers(L, out):
+    """out[n] = L^(n+1) / (n+1)!, the moments of a constant."""
+    f = L
+    for n in range(out.size):
+        out[n] = f
+        f *= L / (n + 2)
 
 
 @njit(cache=True)
-def _excess(nm, kap, c0, c1, E, L, rate_mode):
+def _coefficients(nm, kap, L, E, P, Q, G, slot, work):
+    """Step coefficients of every term for a step of length L, into E[slot], P[slot], Q[slot],
+    and G[slot] = max(1, |E|), the growth bound of each term over the step."""
+    for t in range(nm):
+        step_coefficients(kap[t], L, _NMOM, E[slot, t:t + 1], P[slot, t], Q[slot, t], work)
+        g = _mag(E[slot, t])
+        G[slot, t] = g if g > 1.0 else 1.0
+
+
+@njit(cache=True)
+def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
     """How far a sum of terms, and the platform's gyro input (the sum itself, or with
     rate_mode its running integral), can rise above the chord between their values at the
     ends of a step of length L.
@@ -64,13 +77,12 @@ def _excess(nm, kap, c0, c1, E, L, rate_mode):
     curv_i = 0.0
     q = 0.125 * L * L
     for t in range(nm):
-        g = _mag(E[t])
-        g = g if g > 1.0 else 1.0
-        a1 = _mag(c1[t])
+        g = G[slot, t]
+        a1 = _mag(c1[t]) if c1[t] != 0 else 0.0
         size = (_mag(c0[t]) + a1 * L) * g
         if size == 0.0:
             continue
-        k = _mag(kap[t])
+        k = kmag[t]
         top += size
         f2 = k * k * size + 2.0 * k * a1 * g
         curv += f2
@@ -88,9 +100,9 @@ def _excess(nm, kap, c0, c1, E, L, rate_mode):
 
 
 @njit(cache=True)
-def _advance(nm, c0, c1, E, P, Q, L, mom):
-    """Moments of -Im(W) over the step into mom[0.._NMOM-1]; advance the terms; return W."""
-    for n in range(_NMOM):
+def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
+    """Moments of -Im(W) over the step into mom[0..nmom-1]; advance the terms; return W."""
+    for n in range(nmom):
         mom[n] = 0.0
     w = 0.0j
     for t in range(nm):
@@ -98,11 +110,11 @@ def _advance(nm, c0, c1, E, P, Q, L, mom):
         a1 = c1[t]
         if a0 == 0 and a1 == 0:
             continue
-        for n in range(_NMOM):
-            z0 = P[t, n]
-            z1 = Q[t, n]
+        for n in range(nmom):
+            z0 = P[slot, t, n]
+            z1 = Q[slot, t, n]
             mom[n] -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
-        e = E[t]
+        e = E[slot, t]
         a0 = (a0 + a1 * L) * e
         c0[t] = a0
         c1[t] = a1 * e
@@ -133,6 +145,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     n_hist = hist_w.shape[1]
     ws = math.sqrt(gravity / radius)
     rc, rs, rm = schuler_trig(h, ws)
+    nmom = N_INS_MOMENTS + 1 if rate_mode else N_INS_MOMENTS
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     for i in prange(ns):
@@ -141,18 +154,17 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         kap = np.zeros(nmax, np.complex128)
         c0 = np.zeros(nmax, np.complex128)
         c1 = np.zeros(nmax, np.complex128)
-        E = np.zeros(nmax, np.complex128)
-        P = np.zeros((nmax, _NMOM), np.complex128)
-        Q = np.zeros((nmax, _NMOM), np.complex128)
-        Er = np.zeros(nmax, np.complex128)
-        Pr = np.zeros((nmax, _NMOM), np.complex128)
-        Qr = np.zeros((nmax, _NMOM), np.complex128)
+        # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
+        E = np.zeros((3, nmax), np.complex128)
+        P = np.zeros((3, nmax, _NMOM), np.complex128)
+        Q = np.zeros((3, nmax, _NMOM), np.complex128)
+        G = np.ones((3, nmax))
+        kmag = np.zeros(nmax)
+        fac = np.zeros((2, N_INS_MOMENTS))
+        _powers(h, fac[0])
         work = np.zeros(_NMOM + 2, np.complex128)
         s0 = np.zeros(nmax, np.complex128)
         s1 = np.zeros(nmax, np.complex128)
-        Ef = np.zeros(nmax, np.complex128)
-        Pf = np.zeros((nmax, _NMOM), np.complex128)
-        Qf = np.zeros((nmax, _NMOM), np.complex128)
         mom = np.zeros(_NMOM)
         mw = np.zeros(N_INS_MOMENTS)
         ra = np.zeros(nvib + 2, np.complex128)
@@ -202,6 +214,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
             wnow = 0.0j
             for m in range(nm):
                 wnow += c0[m]
+                kmag[m] = _mag(kap[m])
+            aw = _mag(wnow)
             if j == 0:
                 # the platform is aligned to tilt0 before the mission: in steady start with the
                 # gyro's steady error present, in rest start before any force acts (no error)
@@ -231,44 +245,43 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                 Ls = tn - t
                 if Ls > 0.0:
                     regular = abs(Ls - h) <= 1e-12 * h
-                    if regular and not have_regular:
-                        _coefficients(nm, kap, h, Er, Pr, Qr, work)
-                        have_regular = True
                     if regular:
-                        Eu, Pu, Qu = Er, Pr, Qr
+                        if not have_regular:
+                            _coefficients(nm, kap, h, E, P, Q, G, 0, work)
+                            have_regular = True
+                        sl = 0
                         tc, ts, tm = rc, rs, rm
                     else:
-                        _coefficients(nm, kap, Ls, E, P, Q, work)
-                        Eu, Pu, Qu = E, P, Q
+                        sl = 1
+                        _coefficients(nm, kap, Ls, E, P, Q, G, 1, work)
+                        _powers(Ls, fac[1])
                         tc, ts, tm = schuler_trig(Ls, ws)
                     for m in range(nm):
                         s0[m] = c0[m]
                         s1[m] = c1[m]
-                    w_a = wnow
+                    aw_a = aw
                     tilt_a = tilt
                     bc_a = bc
                     phi_a = phi
-                    wnow = _advance(nm, c0, c1, Eu, Pu, Qu, Ls, mom)
-                    fac = Ls
-                    for n in range(N_INS_MOMENTS):
-                        if rate_mode:
-                            mphi = phi * fac + mom[n + 1]
-                        else:
-                            mphi = mom[n]
-                        mw[n] = gravity * mphi + eps * fac
-                        fac *= Ls / (n + 2)
+                    wnow = _advance(nm, c0, c1, E, P, Q, sl, Ls, mom, nmom)
                     if rate_mode:
+                        for n in range(N_INS_MOMENTS):
+                            mw[n] = gravity * (phi * fac[sl, n] + mom[n + 1]) + eps * fac[sl, n]
                         phi += mom[0]
+                    else:
+                        for n in range(N_INS_MOMENTS):
+                            mw[n] = gravity * mom[n] + eps * fac[sl, n]
                     S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
                     new_tilt = bc + (phi if rate_mode else -wnow.imag)
                     # the peaks inside the step: the exact values lie within `excess` of the
                     # chord between the step's ends; look closer only where that could beat
                     # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g, ex_u, cv_u = _excess(nm, kap, s0, s1, Eu, Ls, rate_mode)
+                    ex_g, cv_g, ub_g, ex_u, cv_u = _excess(nm, kmag, s0, s1, G, sl, Ls, rate_mode)
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
-                    top_g = max(_mag(w_a), _mag(wnow))
+                    aw = _mag(wnow)
+                    top_g = max(aw_a, aw)
                     top_t = max(abs(tilt_a), abs(new_tilt))
                     ref_g = max(pk_g, top_g, ex_g)
                     ref_t = max(pk_t, top_t, ex_t)
@@ -284,20 +297,21 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                             lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
                         nf = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
                         df = Ls / nf
-                        _coefficients(nm, kap, df, Ef, Pf, Qf, work)
+                        _coefficients(nm, kap, df, E, P, Q, G, 2, work)
                         phi_f = phi_a
                         for k in range(1, nf):
                             wf = 0.0j
                             for m in range(nm):
                                 a0 = s0[m]
                                 a1 = s1[m]
+                                ef = E[2, m]
                                 if rate_mode:
-                                    z0 = Pf[m, 0]
-                                    z1 = Qf[m, 0]
+                                    z0 = P[2, m, 0]
+                                    z1 = Q[2, m, 0]
                                     phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
-                                a0 = (a0 + a1 * df) * Ef[m]
+                                a0 = (a0 + a1 * df) * ef
                                 s0[m] = a0
-                                s1[m] = a1 * Ef[m]
+                                s1[m] = a1 * ef
                                 wf += a0
                             if _mag(wf) > pk_g:
                                 pk_g = _mag(wf)
@@ -305,8 +319,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                             if abs(tf) > pk_t:
                                 pk_t = abs(tf)
                     tilt = new_tilt
-                    if _mag(wnow) > pk_g:
-                        pk_g = _mag(wnow)
+                    if aw > pk_g:
+                        pk_g = aw
                     if abs(tilt) > pk_t:
                         pk_t = abs(tilt)
                     if abs(v) > pk_v:
