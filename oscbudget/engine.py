@@ -60,7 +60,7 @@ def _coefficients(nm, kap, L, E, P, Q, G, slot, work):
         G[slot, t] = g if g > 1.0 else 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
     """How far a sum of terms, and the platform's gyro input (the sum itself, or with
     rate_mode its running integral), can rise above the chord between their values at the
@@ -99,7 +99,7 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
     return ex, curv, top, ex_i, curv_i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
     """Moments of -Im(W) over the step into mom[0..nmom-1]; advance the terms; return W."""
     for n in range(nmom):

@@ -62,7 +62,7 @@ def schuler_trig(L, ws):
     return math.cos(ws * L), math.sin(ws * L), 2.0 * math.sin(0.5 * ws * L) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def schuler_step(S, v, bc, L, ws, R, mw, c, s, one_minus_c):
     """Advance (S, v, b_c) by L [s] given the moments mw[0..3] of the velocity input and
     the step's trigonometry (schuler_trig)."""
