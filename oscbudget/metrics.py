@@ -34,8 +34,3 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
            "position error at the end of the mission with the conventional gyro"),
 )}
 
-
-def metric_names_for(mode: str) -> list[str]:
-    """Metrics a run in this gyro mode produces, in report order."""
-    first = "gyro.angle_error_peak" if mode == "displacement" else "gyro.rate_error_peak"
-    return [first] + [n for n in METRICS if not n.startswith("gyro.") or n == "gyro.decay_time"]

@@ -87,12 +87,3 @@ def write_results(result: BudgetResult, outdir: str | Path) -> dict:
         raise
     return summary
 
-
-def read_summary(outdir: str | Path) -> dict:
-    path = Path(outdir) / SUMMARY
-    try:
-        return json.loads(path.read_text())
-    except OSError as exc:
-        raise ResultsError(f"{path}: cannot read ({exc.strerror}); is this a results folder?") from None
-    except json.JSONDecodeError as exc:
-        raise ResultsError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
