@@ -71,11 +71,11 @@ def output_times(duration: float, step: float) -> np.ndarray:
 def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
     problems = []
-    for key, message in check_gyro_physics(values):
+    for key, message, i in check_gyro_physics(values):
         par = getattr(profile.gyro, key)
         line = par.line if isinstance(par, Dist) else None
-        problems.append(Problem(f"gyro.{key}", line, f"a drawn sample violates: {message}"))
-    for key in ("A", "B", "C", "spin_rate", "mass", "stiffness"):
+        problems.append(Problem(f"gyro.{key}", line, f"sample {s.index[i]} violates: {message}"))
+    for key in ("spin_rate", "mass", "stiffness"):  # A, B, C > 0 are among the physics checks
         bad = np.nonzero(values[key] <= 0)[0]
         if bad.size:
             par = getattr(profile.gyro, key)

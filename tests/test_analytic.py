@@ -191,3 +191,22 @@ def test_axial_vibration_resonates_at_the_spin_rate():
     for k in (1.0, 10.0):
         assert drift(g.spin_rate + k * width) / at_res == pytest.approx(1 / np.sqrt(1 + k * k), rel=2e-2)
     assert drift(0.5 * g.spin_rate) < 1e-3 * at_res
+
+
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_lateral_vibration_at_twice_the_spin_rate_rectifies_through_z_c(axis):
+    # tuned rate gyro, a_{x|y} = A sin(2 w t + phase): (a_x cos wt + a_y sin wt) has a component
+    # of amplitude A/2 at w, so the steady drift is m z_c A / (2 H_eff) (tolerance 2e-3, O(zeta));
+    # at 1.5 w the forcing sits 0.5 w off the carrier: a Lorentzian tail of about zeta p / (0.5 w)
+    # (2.6e-3 here), bounded by 1e-2
+    g = gyro_spec("OG3", "rate", tuned=True, x_c=0.0, z_c=1e-6)
+    H = (g.B + g.C - g.A) * g.spin_rate
+    A = 2 * G0
+
+    def drift(nu):
+        vib = [{"axis": axis, "amplitude": A, "frequency": nu, "phase": 0.7}]
+        return run_one(profile(g, [{"until": 1.0}], start="steady", step=0.5, vibration=vib),
+                       histories=False).metrics["gyro.rate_error_peak"][0]
+
+    assert drift(2 * g.spin_rate) == pytest.approx(g.mass * 1e-6 * A / (2 * H), rel=2e-3)
+    assert drift(1.5 * g.spin_rate) < 1e-2 * drift(2 * g.spin_rate)

@@ -21,7 +21,7 @@ def test_a_drawn_sample_that_breaks_the_physics_is_named():
     with pytest.raises(ProfileError) as info:
         simulate(prof, SampleSet(index=np.array([10, 11, 12]), values=values))
     text = str(info.value)
-    assert "gyro.A (line 5)" in text and "B + C - A" in text
+    assert "gyro.A (line 5): sample 11 violates" in text and "B + C - A" in text
 
 
 def test_nan_stops_the_run_with_the_sample_and_its_inputs():

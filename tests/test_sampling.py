@@ -46,5 +46,7 @@ def test_every_dispersed_parameter_is_drawn_in_profile_order():
     names = list(draw(prof, 0, 3).values)
     assert names == [d.path for d in prof.dispersed()]
     assert names[0] == "gyro.A" and "motion.vibration[0].phase" in names
-    prof2 = dataclasses.replace(prof, run=dataclasses.replace(prof.run, seed=prof.run.seed))
-    assert np.array_equal(draw(prof, 5, 9).values["gyro.x_c"], draw(prof2, 5, 9).values["gyro.x_c"])
+    # the same seed draws the same values on every call; another seed draws others
+    assert np.array_equal(draw(prof, 5, 9).values["gyro.x_c"], draw(prof, 5, 9).values["gyro.x_c"])
+    other = dataclasses.replace(prof, run=dataclasses.replace(prof.run, seed=prof.run.seed + 1))
+    assert not np.any(draw(prof, 5, 9).values["gyro.x_c"] == draw(other, 5, 9).values["gyro.x_c"])

@@ -388,16 +388,16 @@ def _line(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
     return m[key].line if key in m else (parent.line if parent else None)
 
 
-def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str]]:
+def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
     """Physical consistency of one set (or arrays) of gyro parameters.
 
-    Returns (key, message) for each violated condition; arrays are checked element-wise
-    and the message names the first failing element's values.
+    Returns (key, message, index) for each violated condition; arrays are checked
+    element-wise, index is the first failing element and the message names its values.
     """
     A, B, C = (np.asarray(values[k], dtype=float) for k in ("A", "B", "C"))
     k = np.asarray(values["stiffness"], dtype=float)
     w = np.asarray(values["spin_rate"], dtype=float)
-    out: list[tuple[str, str]] = []
+    out: list[tuple[str, str, int]] = []
     checks = [
         ("A", A > 0, "moment of inertia A must be > 0"),
         ("B", B > 0, "moment of inertia B must be > 0"),
@@ -412,7 +412,7 @@ def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str]]:
         if not ok.all():
             i = int(np.argmin(ok))
             vals = f"A={np.atleast_1d(A)[i]:.4g}, B={np.atleast_1d(B)[i]:.4g}, C={np.atleast_1d(C)[i]:.4g} kg m^2"
-            out.append((key, f"{message} ({vals})"))
+            out.append((key, f"{message} ({vals})", i))
     return out
 
 
@@ -712,7 +712,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     limits = _limits(r, top.get("limits"))
     if gyro is not None:
         g = top["gyro"].value
-        for key, message in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}):
+        for key, message, _ in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}):
             r.error(f"gyro.{key}", _line(g, key, top["gyro"]), message + " at the nominal values")
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
