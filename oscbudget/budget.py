@@ -17,6 +17,7 @@ from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
 from oscbudget.engine import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, propagate
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.analytic import conventional_vibration_terms, vibration_terms
+from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
 from oscbudget.mission import mission_arrays
@@ -108,6 +109,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mxH, mzH)
 
+    fp, fr = filter_modes(const.omega)
     step = profile.run.output_step
     n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
     h = step / n_sub
@@ -123,7 +125,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         hw = np.zeros((n, nh), np.complex128)
         ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
         propagate(model, rate_mode, profile.motion.start == "steady", mis.tp, mis.lev, ra, rw, ra.shape[1],
-                  mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, cvc, cvk,
+                  mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr, cvc, cvk,
                   ins.gravity, ins.earth_radius, tilt0, bias, h, n_sub, profile.motion.duration,
                   metrics, hw, ht, hv, hs)
         hist = Histories(t_out, hw, ht, hv, hs) if keep else None

@@ -124,7 +124,7 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
 
 @njit(parallel=True, cache=True)
 def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
-              mxB, mzB, lam, omega, b, inv_gain, cvc, cvk,
+              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
               gravity, radius, tilt0, bias, h, n_sub, duration,
               metrics, hist_w, hist_tilt, hist_v, hist_s):
     """Run every sample through one mission.
@@ -134,6 +134,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     ra_vib, rw_vib : (ns, nvib) vibration forcing terms (alpha over B [1/s^2], Omega [rad/s]);
     mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
     mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
+    fpole, fres : (ns, n_f) the demodulator low-pass's poles and residues (gyro.demod);
     tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
     h : internal step [s], n_sub internal steps per output step; duration [s].
     Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
@@ -141,7 +142,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     """
     ns = metrics.shape[0]
     n_pieces = tp.shape[1] - 1
-    nmax = 1 + 4 * (nvib + 2)
+    nf = fpole.shape[1]
+    nmax = 2 + 4 * (nvib + 2) + nf
     n_hist = hist_w.shape[1]
     ws = math.sqrt(gravity / radius)
     rc, rs, rm = schuler_trig(h, ws)
@@ -152,6 +154,9 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         ip = np.int64(i) * sp
         il = np.int64(i) * sl
         kap = np.zeros(nmax, np.complex128)
+        z = np.zeros(nf, np.complex128)
+        pz0 = np.zeros(nf, np.complex128)
+        pzl = np.zeros(nf, np.complex128)
         c0 = np.zeros(nmax, np.complex128)
         c1 = np.zeros(nmax, np.complex128)
         # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
@@ -205,8 +210,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                 rb[0] = mxB[i] * az1
                 ra[1] = -mzB[i] * (ax0 - 1j * ay0)
                 rb[1] = -mzB[i] * (ax1 - 1j * ay1)
-                nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw,
-                                          nvib + 2, q, steady and j == 0, kap, c0, c1)
+                nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw, nvib + 2,
+                                          fpole[i], fres[i], q, z, steady and j == 0, kap, c0, c1, pz0, pzl)
             else:
                 w0 = -mzB[i] * (ax0 - 1j * ay0) - 1j * mxB[i] * az0
                 w1 = -mzB[i] * (ax1 - 1j * ay1) - 1j * mxB[i] * az1

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import G0, constants, gyro_spec, profile, run_one
+from helpers import G0, constants, gyro_spec, profile, run_one, step_reading, through_filter
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import signal
 from scipy.integrate import solve_ivp
 
+from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import LN20
 
 
@@ -25,25 +27,32 @@ def eq6_envelope(g, a, t):
 @pytest.mark.parametrize("preset,tuned", [("OG3", True), ("OG1", False), ("OG2", False)])
 @pytest.mark.parametrize("mode", ["displacement", "rate"])
 def test_step_response_is_the_seeds_eq6(preset, tuned, mode):
-    # tolerance 1e-9 relative to the initial amplitude: both sides are closed forms
+    # a_z step from rest: the closed-form reading (helpers.step_reading: eq. 6 through the
+    # demodulator's low-pass) to 1e-9 of the peak, both sides being closed forms. Once the
+    # low-pass has settled only the carrier term is left: eq. (6)'s envelope times H(mu).
     g = gyro_spec(preset, mode, tuned=tuned)
     res = run_one(profile(g, [{"until": 20.0, "a_z": 4 * G0}], step=0.05))
     c = constants(g)
     t = res.histories.t
-    expected = eq6_envelope(g, 4 * G0, t) / c.gain
+    expected = step_reading(g, 4 * G0, t)
     got = res.histories.w[0]
-    assert np.max(np.abs(got - expected)) <= 1e-9 * np.abs(expected[0])
+    assert np.max(np.abs(got - expected)) <= 1e-9 * np.max(np.abs(expected))
+    late = t > 1.0
+    carrier = through_filter(eq6_envelope(g, 4 * G0, 0.0), c.mu, t[late], g.spin_rate) / c.gain
+    assert np.max(np.abs(got[late] - carrier)) <= 1e-9 * np.max(np.abs(expected))
 
 
 def test_tuned_error_stays_on_the_turn_axis_and_detuned_error_turns_at_p_d_minus_omega():
     tuned = gyro_spec("OG3", tuned=True)
-    w = run_one(profile(tuned, [{"until": 100.0, "a_z": G0}], step=0.1)).histories.w[0]
+    res = run_one(profile(tuned, [{"until": 100.0, "a_z": G0}], step=0.1))
+    w = res.histories.w[0, res.histories.t > 0.5]  # once the low-pass has settled
     # about Y (W = X - iY) but for the phase alpha = atan(zeta / sqrt(1 - zeta^2)) of eq. (6)
     assert np.max(np.abs(w.real)) <= 1.01 * tuned.damping_ratio * np.max(np.abs(w))
     detuned = gyro_spec("OG1")
     res = run_one(profile(detuned, [{"until": 2.0, "a_z": G0}], step=0.001))
-    phase = np.unwrap(np.angle(res.histories.w[0]))
-    rate = np.polyfit(res.histories.t, phase, 1)[0]
+    settled = res.histories.t > 0.5  # the demodulator's low-pass has settled (its modes decay by e^-30)
+    phase = np.unwrap(np.angle(res.histories.w[0, settled]))
+    rate = np.polyfit(res.histories.t[settled], phase, 1)[0]
     c = constants(detuned)
     beat = c.p * np.sqrt(1 - detuned.damping_ratio**2) - detuned.spin_rate
     assert rate == pytest.approx(beat, rel=1e-9)
@@ -51,13 +60,14 @@ def test_tuned_error_stays_on_the_turn_axis_and_detuned_error_turns_at_p_d_minus
 
 
 def test_decay_time_is_eq12_with_p():
-    # the envelope falls to 5 % at ln(20)/(zeta p); checked to one output step (0.01 s)
+    # once the low-pass has settled the envelope decays as e^{-zeta p t} (log slope, 1e-9), so it
+    # falls to 5 % of its start in ln(20)/(zeta p); the metric is that closed form
     g = gyro_spec("OG1", damping_ratio=1e-3)
     res = run_one(profile(g, [{"until": 20.0, "a_z": G0}], step=0.01))
-    mag = np.abs(res.histories.w[0])
-    t5 = res.histories.t[np.argmax(mag < 0.05 * mag[0])]
+    settled = res.histories.t > 0.5
+    slope = np.polyfit(res.histories.t[settled], np.log(np.abs(res.histories.w[0, settled])), 1)[0]
     c = constants(g)
-    assert t5 == pytest.approx(LN20 / (1e-3 * c.p), abs=0.011)
+    assert -slope == pytest.approx(1e-3 * c.p, rel=1e-9)
     assert res.metrics["gyro.decay_time"][0] == pytest.approx(LN20 / (1e-3 * c.p), rel=1e-12)
     assert LN20 / (1e-3 * c.p) > 1.05 * LN20 / (1e-3 * g.spin_rate)  # the seed's omega is 6 % off
 
@@ -112,26 +122,24 @@ def test_lateral_steady_state_matches_a_numerical_solution():
     assert theta_model == pytest.approx(re + 1j * im, rel=1e-6)
 
 
-def _average(x, n):
-    """Two passes of a one-spin-period moving average (n samples): leaks a component at
-    -2 omega + kappa by (kappa / 2 omega)^2 instead of kappa / 2 omega."""
-    ker = np.ones(n) / n
-    return np.convolve(np.convolve(x, ker, mode="same"), ker, mode="same")
-
-
-def _moving_average_demod(t, theta, w):
-    """2 theta e^{-iwt}, averaged (uniform grid t)."""
-    n = int(round(2 * np.pi / w / (t[1] - t[0])))
-    return _average(2 * theta * np.exp(-1j * w * t), n), n
+def _demodulate(t, theta, w):
+    """The instrument's demodulation of a sampled pick-off (uniform grid t, from rest):
+    2 theta e^{-iwt} through the low-pass of gyro.demod, by scipy's lsim."""
+    poles, res = filter_modes(np.array([w]))
+    num, den = signal.invres(res[0], poles[0], [])
+    u = 2 * theta * np.exp(-1j * w * t)
+    sys = signal.lti(np.real(num), np.real(den))
+    return signal.lsim(sys, u.real, t)[1] + 1j * signal.lsim(sys, u.imag, t)[1]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset,tuned", [("OG3", True), ("OG1", False)])
 def test_segments_ramps_lateral_and_vibration_against_a_numerical_solution(preset, tuned):
     # everything at once from rest: a_z step and ramp, lateral force, axial vibration near w.
-    # Oracle: DOP853 on the linear equation, demodulated by a one-spin-period moving average;
-    # the model's envelope gets the same average. Leakage of the average bounds the
-    # agreement: tolerance 1e-3 of the peak (a book-keeping error would be of order 1).
+    # Oracle: DOP853 on the linear equation, demodulated by scipy's lsim through the same
+    # low-pass. Tolerance 2e-4 of the peak, the size of the components the analytic tier
+    # leaves out of its output (DROP); seen: 5.5e-5. A book-keeping error would be of order 1
+    # (leaving their settling out of the filter state gave 1e-2).
     g = gyro_spec(preset, "displacement", tuned=tuned, z_c=0.5e-6, damping_ratio=0.01)
     c = constants(g)
     w = g.spin_rate
@@ -141,35 +149,22 @@ def test_segments_ramps_lateral_and_vibration_against_a_numerical_solution(prese
     T = 2 * np.pi / w
     dt = T / 64
     res = run_one(profile(g, segs, vibration=vib, step=dt))
-    t = res.histories.t
-    model = res.histories.w[0] * c.gain
+    grid = np.abs(np.diff(res.histories.t) - dt) < 1e-12 * dt  # the output grid; the end is appended
+    t = res.histories.t[:grid.size + 1][np.r_[True, grid]]
+    model = res.histories.w[0, :t.size] * c.gain
 
-    def mean_accel(tt):
+    def rhs(tt, y):
         az = np.where(tt < 0.3, G0, np.where(tt < 0.4, G0 + (tt - 0.3) / 0.1 * 2 * G0, np.where(tt < 0.8, 3 * G0, 2 * G0)))
         ax = np.where(tt < 0.3, 0.5 * G0, np.where(tt < 0.4, 0.5 * G0 * (1 - (tt - 0.3) / 0.1), 0.0))
         ay = np.where(tt < 0.3, 0.0, np.where(tt < 0.4, -G0 * (tt - 0.3) / 0.1, np.where(tt < 0.8, -G0, 0.0)))
-        return ax, ay, az
-
-    def rhs(tt, y):
-        ax, ay, az = mean_accel(tt)
         az = az + 0.3 * G0 * np.sin(1.01 * w * tt + 0.4)
         f = (g.mass * g.x_c * az - g.mass * g.z_c * (ax * np.cos(w * tt) + ay * np.sin(w * tt))) / g.B
         return [y[1], f - 2 * g.damping_ratio * c.p * y[1] - c.p**2 * y[0]]
 
     sol = solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-18, t_eval=t,
                     max_step=T / 20)
-    # remove the quasi-static baseband deflection m x_c a_z / (B p^2), far from the carrier,
-    # so that its jumps do not leak through the finite average
-    quasi_static = g.mass * g.x_c * mean_accel(t)[2] / (g.B * c.p**2)
-    num, n = _moving_average_demod(t, sol.y[0] - quasi_static, w)
-    mod = _average(model, n)
-    keep = np.ones(t.size, bool)
-    keep[:2 * n] = keep[-2 * n:] = False
-    for event in (0.3, 0.4, 0.8):  # within two spin periods of a kink the average straddles it
-        keep &= np.abs(t - event) > 2 * T
-    peak = np.max(np.abs(mod[keep]))
-    inner = keep
-    assert np.max(np.abs(num[inner] - mod[inner])) <= 1e-3 * peak
+    num = _demodulate(t, sol.y[0], w)
+    assert np.max(np.abs(num - model)) <= DROP * np.max(np.abs(model))
 
 
 def test_axial_vibration_resonates_at_the_spin_rate():

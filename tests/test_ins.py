@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import G0, constants, gyro_spec, profile, run_one
+from helpers import G0, gyro_spec, profile, run_one, step_reading
 from scipy.integrate import solve_ivp
 
 from oscbudget.ins.schuler import bias_position_error, drift_position_error, schuler_frequency, tilt_position_error
@@ -48,20 +48,16 @@ def test_initial_tilt_and_accelerometer_bias(kind):
 def test_fast_transient_is_integrated_exactly():
     # OG1 displacement (detuned: the indicated error turns at -26 rad/s, far faster than a
     # 10 s output step). Oracle: the Schuler ODE driven by the closed-form eq. (6) envelope,
+    # read through the demodulator (helpers.step_reading),
     # integrated by DOP853 with steps of 1 ms while the transient lasts (e^-30 after 15 s),
     # freely after. Tolerance 1e-7 of the largest position error.
     g = gyro_spec("OG1", damping_ratio=5e-3)
-    c = constants(g)
     a = 4 * G0
     prof = profile(g, [{"until": 600.0, "a_z": a}], step=10.0)
     res = run_one(prof)
-    z = g.damping_ratio
-    theta_i = g.mass * g.x_c * a / (g.B * c.p**2) / np.sqrt(1 - z * z)
-    alpha = np.arctan(z / np.sqrt(1 - z * z))
-    gain = c.gain[()] if np.ndim(c.gain) else c.gain
 
-    def u(t):  # -Im(W): the indicated angle error about Y
-        return -np.imag(-theta_i * np.exp(-1j * alpha) * np.exp(c.mu * t) / gain)
+    def u(t):  # -Im(W): the indicated angle error about Y, in closed form
+        return -np.imag(step_reading(g, a, t))
 
     def rhs(t, y):
         S, v, bc = y

@@ -7,13 +7,11 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from helpers import G0, gyro_spec, step_reading
 
 from oscbudget.cli import cli
-from oscbudget.config.presets import DAMPING, PRESETS
-from oscbudget.gyro.params import gyro_constants
+from oscbudget.config.presets import PRESETS
 from oscbudget.paper import reproduce
-
-G0 = 9.80665
 
 
 @pytest.fixture(scope="module")
@@ -34,20 +32,21 @@ def test_table3_og3_is_off_by_nine_percent(rep):
     assert r["eq11_as_printed_1_per_s2"] == pytest.approx(r["seed_formula"] * PRESETS["OG3"]["spin_rate"], rel=1e-3)
 
 
-def test_corrected_displacement_error_is_eq6_over_the_calibrated_gain(rep):
-    # independent of the kernel: theta_i / |G_d| (1e-6 relative)
+@pytest.mark.parametrize("table,mode", [("table2", "displacement"), ("table3", "rate")])
+def test_corrected_error_is_eq6_read_through_the_demodulator(rep, table, mode):
+    # independent of the kernel: the peak of the closed-form reading (eq. 6 over the calibrated
+    # gain, through the demodulator's low-pass) on a 0.1 ms grid; tolerance 1.5e-3, the
+    # kernel's peak search being good to PEAK_RTOL = 1e-3
+    t = np.arange(0, 2.0, 1e-4)
     for name in ("OG1", "OG2", "OG3"):
-        t = PRESETS[name]
-        z = DAMPING["displacement"]
-        c = gyro_constants(t["A"], t["B"], t["C"], t["stiffness"], t["spin_rate"], t["mass"], z, t["x_c"], 0.0,
-                           "displacement")
-        theta_i = t["mass"] * t["x_c"] * G0 / (t["B"] * c.p**2) / np.sqrt(1 - z * z)
-        assert rep["table2"][f"{name} a_z=1g"]["oscbudget"] == pytest.approx(theta_i / abs(c.gain), rel=1e-6)
+        expected = np.max(np.abs(step_reading(gyro_spec(name, mode), G0, t)))
+        assert rep[table][f"{name} a_z=1g"]["oscbudget"] == pytest.approx(expected, rel=1.5e-3)
 
 
 def test_tuned_rate_error_is_the_corrected_eq11(rep):
-    # OG3 is tuned: 2 zeta m x_c a / ((B+C-A) omega), to O(zeta) = 0.2 %
-    assert rep["table3"]["OG3 a_z=1g"]["oscbudget"] == pytest.approx(rep["table3"]["OG3 a_z=1g"]["seed_formula"], rel=2e-3)
+    # OG3 is tuned: 2 zeta m x_c a / ((B+C-A) omega), to O(zeta) = 0.2 %, less what the
+    # envelope loses while the demodulator's low-pass settles (1 %): tolerance 1.5 %
+    assert rep["table3"]["OG3 a_z=1g"]["oscbudget"] == pytest.approx(rep["table3"]["OG3 a_z=1g"]["seed_formula"], rel=1.5e-2)
 
 
 def test_schuler_constant_and_fig3_are_flagged(rep):

@@ -15,11 +15,16 @@ q' = lam q + b f for a half (alpha + beta s) e^{i nu t} is (d0 + d1 s) e^{i nu t
 and the homogeneous part H_j e^{lam s} takes up the continuity of q (theta and theta')
 at every event: this is how a step or a ramp excites the transient at p.
 
-The instrument multiplies theta = 2 Re q by 2 e^{-i w t} and low-passes. The ideal low-pass
-of this tier passes every component within w/2 of the carrier, so the demodulated amplitude
-is a sum of terms (c0 + c1 s) e^{kappa s}: the homogeneous one with kappa = lam - i w, and
-one per half near the carrier, kappa = i (nu - w) or -i (nu + w). Dividing by the calibrated
-complex scale factor gives the indicated error W = X - i Y about the case axes.
+The instrument multiplies theta = 2 Re q by 2 e^{-i w t} and low-passes (gyro.demod). Each
+filter input is a term (a0 + a1 s) e^{kappa s}: kappa = lam - i w and conj(lam) - i w for the
+homogeneous part, i (nu - w) and -i (nu + w) for each half of the forcing. The filter, in
+modal form z_k' = s_k z_k + r_k u, passes each in steady state as its own term; its modes'
+homogeneous terms e^{s_k s} take up the continuity of the filter state at an event, which is
+how the electronics' settling after a step is carried. Components the filter passes at less
+than DROP (a static deflection at -w, the other half of the carrier at -2 w) are left out of
+the output, but not of the filter state: their settling after an event is read.
+Dividing by the calibrated complex scale factor gives the indicated error W = X - i Y about
+the case axes, a sum of terms (c0 + c1 s) e^{kappa s}.
 """
 
 from __future__ import annotations
@@ -27,11 +32,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from oscbudget.gyro.demod import DROP
+
 
 @njit(cache=True)
 def _add_term(m, kap, c0, c1, k, a0, a1):
     """Append the term (a0 + a1 s) e^{k s}, or merge it into a term with the same exponent."""
-    for j in range(1, m):
+    for j in range(m):
         if kap[j] == k:
             c0[j] += a0
             c1[j] += a1
@@ -43,20 +50,49 @@ def _add_term(m, kap, c0, c1, k, a0, a1):
 
 
 @njit(cache=True)
-def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, q_start, steady,
-                      kap, c0, c1):
-    """Terms of the indicated error over one piece, and q at the piece end.
+def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
+    """Pass the filter input (a0 + a1 s) e^{k s} through the demodulator's low-pass (modes
+    fp, fr) in steady state: add its share of the filter state at the piece's start (pz0) and
+    end (pzl), and its output term unless the filter passes it at less than DROP. The state
+    keeps every component, so the settling after an event is right even for those left out:
+    a step in a static deflection is read for a while, though the deflection is not."""
+    o0 = 0.0j
+    o1 = 0.0j
+    h = 0.0j
+    ekl = np.exp(k * L)
+    for j in range(fp.size):
+        den = k - fp[j]
+        h += fr[j] / den
+        e1 = fr[j] * a1 / den
+        e0 = (fr[j] * a0 - e1) / den
+        o0 += e0
+        o1 += e1
+        pz0[j] += e0
+        pzl[j] += (e0 + e1 * L) * ekl
+    if abs(h) < DROP:
+        return m
+    return _add_term(m, kap, c0, c1, k, o0 * inv_gain, o1 * inv_gain)
+
+
+@njit(cache=True)
+def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_start, z, steady,
+                      kap, c0, c1, pz0, pzl):
+    """Terms of the indicated error over one piece, and q and the filter state at its end.
 
     t0, L : piece start [s] and length [s];  lam, omega, b : modal constants (GyroConstants)
     inv_gain : 1 / calibrated scale factor;  ra, rb, rw : real forcing terms (alpha [1/s^2],
-    beta [1/s^3], Omega [rad/s]), first nr used;  q_start : modal coordinate at t0;
-    steady : if True the piece starts in its own steady state (no transient).
-    Fills kap, c0, c1 (term 0 is the homogeneous one) and returns (n_terms, q_end).
+    beta [1/s^3], Omega [rad/s]), first nr used;  fp, fr : the low-pass's poles and residues
+    (gyro.demod);  q_start : modal coordinate at t0;  z : filter state at t0, overwritten with
+    the state at t0 + L;  steady : if True the piece starts in its own steady state (no
+    transient of the gyro or the filter);  pz0, pzl : work arrays of fp's size.
+    Fills kap, c0, c1 and returns (n_terms, q_end).
     """
-    cut = 0.5 * omega
-    m = 1
+    m = 0
     sum_p0 = 0.0j
     sum_pl = 0.0j
+    for j in range(fp.size):
+        pz0[j] = 0.0
+        pzl[j] = 0.0
     for r in range(nr):
         for half in range(2):
             if half == 0:
@@ -75,18 +111,28 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, q_start, s
             ph0 = np.exp(1j * nu * t0)
             sum_p0 += d0 * ph0
             sum_pl += (d0 + d1 * L) * ph0 * np.exp(1j * nu * L)
-            if abs(nu - omega) < cut:
-                k = 1j * (nu - omega)
-                ph = np.exp(k * t0)
-                m = _add_term(m, kap, c0, c1, k, 2.0 * d0 * ph * inv_gain, 2.0 * d1 * ph * inv_gain)
-            if abs(nu + omega) < cut:
-                k = -1j * (nu + omega)
-                ph = np.exp(k * t0)
-                m = _add_term(m, kap, c0, c1, k, 2.0 * np.conj(d0) * ph * inv_gain, 2.0 * np.conj(d1) * ph * inv_gain)
+            # the filter input 2 theta e^{-i omega t} = 2 (q + conj q) e^{-i omega t}
+            k = 1j * (nu - omega)
+            ph = np.exp(k * t0)
+            m = _filtered(m, kap, c0, c1, k, 2.0 * d0 * ph, 2.0 * d1 * ph, L, fp, fr, pz0, pzl, inv_gain)
+            k = -1j * (nu + omega)
+            ph = np.exp(k * t0)
+            m = _filtered(m, kap, c0, c1, k, 2.0 * np.conj(d0) * ph, 2.0 * np.conj(d1) * ph, L, fp, fr,
+                          pz0, pzl, inv_gain)
     h = 0.0j if steady else q_start - sum_p0
-    kap[0] = lam - 1j * omega
-    c0[0] = 2.0 * h * np.exp(-1j * omega * t0) * inv_gain
-    c1[0] = 0.0j
+    if h != 0:
+        ph = 2.0 * np.exp(-1j * omega * t0)
+        m = _filtered(m, kap, c0, c1, lam - 1j * omega, h * ph, 0.0j, L, fp, fr, pz0, pzl, inv_gain)
+        m = _filtered(m, kap, c0, c1, np.conj(lam) - 1j * omega, np.conj(h) * ph, 0.0j, L, fp, fr,
+                      pz0, pzl, inv_gain)
+    # the filter's own transient takes up the continuity of its state
+    for j in range(fp.size):
+        hz = 0.0j if steady else z[j] - pz0[j]
+        kap[m] = fp[j]
+        c0[m] = hz * inv_gain
+        c1[m] = 0.0j
+        m += 1
+        z[j] = hz * np.exp(fp[j] * L) + pzl[j]
     return m, h * np.exp(lam * L) + sum_pl
 
 
