@@ -100,6 +100,30 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
 
 
 @njit(cache=True, inline="always")
+def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor):
+    """Drop the decaying terms (the low-pass's settling, a transient) that have fallen below
+    floor: the last term takes the place (and the regular step's coefficients, slot 0) of
+    each dropped one. Returns the new number of terms."""
+    t = 0
+    while t < nm:
+        if kap[t].real < 0.0 and c1[t] == 0 and _mag(c0[t]) < floor:
+            last = nm - 1
+            kap[t] = kap[last]
+            c0[t] = c0[last]
+            c1[t] = c1[last]
+            kmag[t] = kmag[last]
+            E[0, t] = E[0, last]
+            G[0, t] = G[0, last]
+            for n in range(P.shape[2]):
+                P[0, t, n] = P[0, last, n]
+                Q[0, t, n] = Q[0, last, n]
+            nm = last
+        else:
+            t += 1
+    return nm
+
+
+@njit(cache=True, inline="always")
 def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
     """Moments of -Im(W) over the step into mom[0..nmom-1]; advance the terms; return W."""
     for n in range(nmom):
@@ -332,6 +356,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                         pk_v = abs(v)
                     if abs(S) > pk_s:
                         pk_s = abs(S)
+                    if regular:
+                        nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
                 t = tn
                 if on_grid:
                     if n_hist > 0 and kgrid % n_sub == 0:

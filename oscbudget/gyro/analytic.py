@@ -128,10 +128,11 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
     # the filter's own transient takes up the continuity of its state
     for j in range(fp.size):
         hz = 0.0j if steady else z[j] - pz0[j]
-        kap[m] = fp[j]
-        c0[m] = hz * inv_gain
-        c1[m] = 0.0j
-        m += 1
+        if hz != 0:
+            kap[m] = fp[j]
+            c0[m] = hz * inv_gain
+            c1[m] = 0.0j
+            m += 1
         z[j] = hz * np.exp(fp[j] * L) + pzl[j]
     return m, h * np.exp(lam * L) + sum_pl
 
