@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
-from oscbudget.engine import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, propagate
+from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, propagate
+from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
-from oscbudget.gyro.analytic import conventional_vibration_terms, vibration_terms
+from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
@@ -99,6 +100,9 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     mode = profile.gyro.mode
     const = gyro_constants(mode=mode, **g)
     mis = mission_arrays(profile, samples)
+    if profile.run.model == "analytic" and np.any(mis.rates):
+        raise ProfileError([Problem("motion.file", None, "the rate_x, rate_y columns (case turn rates) are integrated by "
+                                    "the ODE tier only; run with --model ode (or run.model: ode)")], profile.source)
     vib = profile.motion.vibration
     axes = [v.axis for v in vib]
     amp = [samples.get(v.amplitude) for v in vib]
@@ -131,7 +135,11 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         hist = Histories(t_out, hw, ht, hv, hs) if keep else None
         return metrics, hist
 
-    m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
+    if profile.run.model == "ode":
+        m_og, h_og = _run_ode(profile, g, const, mis, (axes, amp, nu, ph), (ra, rw), (fp, fr),
+                              tilt0, bias, t_out, histories)
+    else:
+        m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
     m_cv, h_cv = run(MODEL_CONVENTIONAL, True, mxH, mzH, histories)
     first = "gyro.angle_error_peak" if mode == "displacement" else "gyro.rate_error_peak"
     metrics = {
@@ -149,6 +157,45 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     }
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, h_og, h_cv)
+
+
+def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep):
+    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together."""
+    axes, amp, nu, ph = vib
+    fp, fr = filt
+    n = const.omega.size
+    rate_mode = profile.gyro.mode == "rate"
+    nf = fp.shape[1]
+
+    def full(x):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+
+    y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
+    y0[:, 4] = tilt0
+    if profile.motion.start == "steady":
+        q, z, u = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
+                                      mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, fp, fr)
+        y0[:, 0] = 2 * q.real
+        y0[:, 1] = 2 * (const.lam * q).real
+        y0[:, 6::2] = z.real
+        y0[:, 7::2] = z.imag
+        if not rate_mode:  # aligned to the mean reading, as in the analytic tier
+            y0[:, 4] -= -(u / const.gain).imag
+    nv = len(axes)
+    vaxis = np.array(["xyz".index(a) for a in axes], dtype=np.int64)
+    vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
+    h = step_for(const.p, const.omega, vnu, profile.motion.duration)
+    nh = t_out.size if keep else 0
+    metrics = np.zeros((n, len(METRIC_COLUMNS)))
+    hw = np.zeros((n, nh), np.complex128)
+    ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+    ins = profile.ins
+    integrate(LANES, rate_mode, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph,
+              full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
+              full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
+              full(const.zeta), 1.0 / const.gain, fp, fr,
+              y0, ins.gravity, ins.earth_radius, full(bias), h, t_out, metrics, hw, ht, hv, hs)
+    return metrics, (Histories(t_out, hw, ht, hv, hs) if keep else None)
 
 
 def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.ndarray]) -> None:

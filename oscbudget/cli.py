@@ -74,8 +74,6 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
     from oscbudget.config import load_profile
     from oscbudget.results import write_results
 
-    if model == "ode":
-        _fail("--model ode: the ODE tier is not available yet; use --model analytic")
     if scheduler:
         _fail("--scheduler: distributed runs are not available yet; run on this machine with --workers")
     try:

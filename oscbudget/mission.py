@@ -20,10 +20,13 @@ from oscbudget.sampling import SampleSet
 @dataclass(frozen=True)
 class MissionArrays:
     """tp : (n or 1, n_pieces + 1) boundaries [s];  lev : (n or 1, n_pieces, 6) with
-    a_z, a_z', a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3]."""
+    a_z, a_z', a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3];
+    rates : (n or 1, n_pieces, 4) the case turn rate Omega_X, Omega_X', Omega_Y, Omega_Y' at
+    each piece start [rad/s] and slopes [rad/s^2] (zero unless a CSV gives rate columns)."""
 
     tp: np.ndarray
     lev: np.ndarray
+    rates: np.ndarray
 
 
 def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
@@ -32,18 +35,19 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
         tab = motion.table
         keep = np.searchsorted(tab.t, motion.duration, side="left") + 1
         t = tab.t[:keep].copy()
-        comps = [getattr(tab, k)[:keep].copy() for k in ("a_z", "a_x", "a_y")]
+        comps = [getattr(tab, k)[:keep].copy() for k in ("a_z", "a_x", "a_y", "rate_x", "rate_y")]
         if t[-1] > motion.duration:  # cut the last interval at the mission's end
             f = (motion.duration - t[-2]) / (t[-1] - t[-2])
             for c in comps:
                 c[-1] = c[-2] + f * (c[-1] - c[-2])
             t[-1] = motion.duration
         dt = np.diff(t)
-        lev = np.empty((1, t.size - 1, 6))
+        both = np.empty((1, t.size - 1, 10))
         for k, c in enumerate(comps):
-            lev[0, :, 2 * k] = c[:-1]
-            lev[0, :, 2 * k + 1] = np.diff(c) / dt
-        return MissionArrays(tp=t[None, :], lev=lev)
+            both[0, :, 2 * k] = c[:-1]
+            both[0, :, 2 * k + 1] = np.diff(c) / dt
+        return MissionArrays(tp=t[None, :], lev=np.ascontiguousarray(both[..., :6]),
+                             rates=np.ascontiguousarray(both[..., 6:]))
 
     n = len(samples)
     segs = motion.segments or ()
@@ -70,7 +74,7 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
         for k, (v0, v1) in enumerate(row):
             lev[:, j, 2 * k] = v0
             lev[:, j, 2 * k + 1] = v1
-    return MissionArrays(tp=tp, lev=lev)
+    return MissionArrays(tp=tp, lev=lev, rates=np.zeros((1, lev.shape[1], 4)))
 
 
 def _check_segment(profile, i, s, start, until, ramp, samples) -> None:

@@ -97,7 +97,7 @@ def test_results_are_replaced_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]  # no staging left behind
 
 
-@pytest.mark.parametrize("args", [["--model", "ode"], ["--scheduler", "tcp://127.0.0.1:8786"], ["--samples", "0"]])
+@pytest.mark.parametrize("args", [["--model", "stiff"], ["--scheduler", "tcp://127.0.0.1:8786"], ["--samples", "0"]])
 def test_unavailable_or_bad_options_exit_2(args, tmp_path):
     r = CliRunner().invoke(cli, ["run", str(PROFILE), "-o", str(tmp_path / "x"), *args])
     assert r.exit_code == 2 and not (tmp_path / "x").exists()

@@ -119,13 +119,17 @@ class Segment:
 
 @dataclass(frozen=True)
 class MotionTable:
-    """A sampled specific-force history from CSV, SI, linearly interpolated between rows."""
+    """A sampled specific-force (and, optionally, case turn-rate) history from CSV, SI,
+    linearly interpolated between rows. rate_x, rate_y are zero unless the file has them."""
 
     path: str
     t: np.ndarray
     a_x: np.ndarray
     a_y: np.ndarray
     a_z: np.ndarray
+    rate_x: np.ndarray
+    rate_y: np.ndarray
+    has_rates: bool
 
 
 @dataclass(frozen=True)
@@ -518,7 +522,8 @@ def _vibration(r: _Reader, node: YNode, path: str) -> Vibration | None:
     return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
 
 
-_CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z": "acceleration"}
+_CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z": "acceleration",
+                "rate_x": "angular_rate", "rate_y": "angular_rate"}
 
 
 def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
@@ -545,13 +550,11 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
     for j, cell in enumerate(rows[0]):
         name, _, unit = cell.strip().partition("[")
         name = name.strip()
-        if name in ("rate_x", "rate_y"):
-            r.error(where, 1, f"column {name}: applied turn rates come with the ODE tier; the analytic tier takes specific force only")
-            return None
         if name not in _CSV_COLUMNS:
             close = difflib.get_close_matches(name, list(_CSV_COLUMNS), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            r.error(where, 1, f"unknown column {name!r}{hint}; expected t, a_x, a_y, a_z with units in brackets")
+            r.error(where, 1, f"unknown column {name!r}{hint}; expected t, a_x, a_y, a_z (and rate_x, rate_y) "
+                            "with units in brackets")
             return None
         scale = 1.0
         if unit:
@@ -596,10 +599,10 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
         r.error(where, len(rows), f"the table ends at {t[-1]:g} s, before motion.duration ({duration:g} s)")
         return None
     zeros = np.zeros_like(t)
-    arr = {k: np.asarray(data[k]) if k in data else zeros for k in ("a_x", "a_y", "a_z")}
+    arr = {k: np.asarray(data[k]) if k in data else zeros for k in ("a_x", "a_y", "a_z", "rate_x", "rate_y")}
     for a in (t, *arr.values()):
         a.setflags(write=False)
-    return MotionTable(path=str(node.value), t=t, **arr)
+    return MotionTable(path=str(node.value), t=t, has_rates="rate_x" in data or "rate_y" in data, **arr)
 
 
 def _ins(r: _Reader, node: YNode | None) -> InsSpec:
@@ -630,8 +633,6 @@ def _ins(r: _Reader, node: YNode | None) -> InsSpec:
 def _run(r: _Reader, node: YNode | None, duration: float | None) -> RunSpec:
     m = r.mapping(node, "run", ("samples", "seed", "model", "output_step", "design")) or {}
     model = r.choice(m.get("model"), "run.model", ("analytic", "ode"), "analytic")
-    if model == "ode":
-        r.error("run.model", m["model"].line, "the ode tier is not available yet; use analytic")
     step = 1.0
     if "output_step" in m:
         v = r.quantity(m["output_step"], "run.output_step", "time", dist_ok=False, lo=0.0, lo_open=True)

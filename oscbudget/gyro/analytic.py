@@ -208,3 +208,53 @@ def conventional_vibration_terms(axes, amplitude, nu, phase, mxH, mzH):
         kap[:, 2 * k] = 1j * nu[k]
         kap[:, 2 * k + 1] = -1j * nu[k]
     return coef, kap
+
+
+@njit(cache=True)
+def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib, fp, fr):
+    """The linear steady state at t = 0 under the first piece's force and the vibration:
+    the modal coordinate q (theta = 2 Re q, theta' = 2 Re(lam q)) and the demodulator
+    low-pass's state z (every component, none left out), and the mean demodulated reading u
+    (2 theta e^{-i psi} low-passed, the components the filter all but stops left out: what an
+    alignment averaged over many spin periods sees), per sample.
+
+    lam, omega, b, K, mxB, mzB : (n,) as GyroConstants;  lev0 : (n or 1, 6) the first piece's
+    a_z, a_z', a_x, a_x', a_y, a_y';  rates0 : (n or 1, 4) its Omega_X, Omega_X', Omega_Y,
+    Omega_Y' (the turn forcing Re[(K omega W - i W') e^{i omega t}], W = Omega_X - i Omega_Y);  ra_vib, rw_vib : (n, nv) vibration forcing terms;
+    fp, fr : (n, nf) the low-pass.  Returns q (n,), z (n, nf) and u (n,), complex.
+    """
+    n = lam.size
+    nv = ra_vib.shape[1]
+    nf = fp.shape[1]
+    q = np.zeros(n, np.complex128)
+    z = np.zeros((n, nf), np.complex128)
+    u = np.zeros(n, np.complex128)
+    ra = np.zeros(nv + 2, np.complex128)
+    rb = np.zeros(nv + 2, np.complex128)
+    rw = np.zeros(nv + 2)
+    nmax = 2 + 4 * (nv + 2) + nf
+    kap = np.zeros(nmax, np.complex128)
+    c0 = np.zeros(nmax, np.complex128)
+    c1 = np.zeros(nmax, np.complex128)
+    pz0 = np.zeros(nf, np.complex128)
+    pzl = np.zeros(nf, np.complex128)
+    s = 1 if lev0.shape[0] > 1 else 0
+    sr = 1 if rates0.shape[0] > 1 else 0
+    for i in range(n):
+        j = i * s
+        jr = i * sr
+        w0 = rates0[jr, 0] - 1j * rates0[jr, 2]
+        w1 = rates0[jr, 1] - 1j * rates0[jr, 3]
+        ra[0] = mxB[i] * lev0[j, 0]
+        rb[0] = mxB[i] * lev0[j, 1]
+        ra[1] = -mzB[i] * (lev0[j, 2] - 1j * lev0[j, 4]) + K[i] * omega[i] * w0 - 1j * w1
+        rb[1] = -mzB[i] * (lev0[j, 3] - 1j * lev0[j, 5]) + K[i] * omega[i] * w1
+        rw[1] = omega[i]
+        for k in range(nv):
+            ra[k + 2] = ra_vib[i, k]
+            rw[k + 2] = rw_vib[i, k]
+        zi = z[i]
+        m, q[i] = oscillogyro_piece(0.0, 0.0, lam[i], omega[i], b[i], 1.0, ra, rb, rw, nv + 2, fp[i], fr[i],
+                                    0.0j, zi, True, kap, c0, c1, pz0, pzl)
+        u[i] = c0[:m].sum()
+    return q, z, u

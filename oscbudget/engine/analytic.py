@@ -68,13 +68,15 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
 
     Per term the smaller of L^2/8 max|f''| and the size bound (2 |f|, or 2 |f| / |kappa| for
     the integral of an oscillation). Returns (excess of the sum, its curvature bound, bound
-    on max |sum| over the step, excess of the input, curvature bound of the input).
+    on max |sum| over the step, excess of the input, curvature bound of the input, bound on
+    the input's rate of change).
     """
     ex = 0.0
     curv = 0.0
     top = 0.0
     ex_i = 0.0
     curv_i = 0.0
+    slope = 0.0
     q = 0.125 * L * L
     for t in range(nm):
         g = G[slot, t]
@@ -84,6 +86,7 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
             continue
         k = kmag[t]
         top += size
+        slope += k * size + a1 * g
         f2 = k * k * size + 2.0 * k * a1 * g
         curv += f2
         e = q * f2
@@ -96,7 +99,7 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
             cap = 2.0 * size
         curv_i += f2
         ex_i += e if e < cap else cap
-    return ex, curv, top, ex_i, curv_i
+    return ex, curv, top, ex_i, curv_i, top if rate_mode else slope
 
 
 @njit(cache=True, inline="always")
@@ -290,6 +293,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                         s1[m] = c1[m]
                     aw_a = aw
                     tilt_a = tilt
+                    v_a = v
+                    S_a = S
                     bc_a = bc
                     phi_a = phi
                     wnow = _advance(nm, c0, c1, E, P, Q, sl, Ls, mom, nmom)
@@ -305,7 +310,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     # the peaks inside the step: the exact values lie within `excess` of the
                     # chord between the step's ends; look closer only where that could beat
                     # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g, ex_u, cv_u = _excess(nm, kmag, s0, s1, G, sl, Ls, rate_mode)
+                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, sl, Ls, rate_mode)
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
@@ -318,16 +323,27 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     if not rate_mode:  # tilt = b_c + u with |u| <= ub_g
                         ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
                     need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
-                    if need_g or need_t:
+                    # v' = g tilt + eps: v can rise above its chord by L^2/8 g max|tilt'|
+                    top_v = max(abs(v_a), abs(v))
+                    ex_v = 0.125 * Ls * Ls * gravity * (du + top_v / radius)
+                    need_v = top_v + ex_v > max(pk_v, top_v) * (1.0 + PEAK_RTOL)
+                    # S'' = g tilt + eps
+                    top_s = max(abs(S_a), abs(S))
+                    need_s = top_s + 0.125 * Ls * Ls * (gravity * (top_t + ex_t) + abs(eps)) > (
+                        max(pk_s, top_s) * (1.0 + PEAK_RTOL))
+                    if need_g or need_t or need_v or need_s:
                         lf = Ls
                         if need_g and cv_g > 0:
                             lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
-                        if need_t and cv_u + cv_bc > 0:
+                        if (need_t or need_v or need_s) and cv_u + cv_bc > 0:
                             lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
                         nf = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
                         df = Ls / nf
                         _coefficients(nm, kap, df, E, P, Q, G, 2, work)
                         phi_f = phi_a
+                        vf = v_a
+                        sf = S_a
+                        tprev = tilt_a
                         for k in range(1, nf):
                             wf = 0.0j
                             for m in range(nm):
@@ -347,6 +363,14 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                             tf = bc_a + (bc - bc_a) * (k / nf) + (phi_f if rate_mode else -wf.imag)
                             if abs(tf) > pk_t:
                                 pk_t = abs(tf)
+                            dv = (gravity * 0.5 * (tprev + tf) + eps) * df  # trapezoid on a resolved tilt
+                            sf += (vf + 0.5 * dv) * df
+                            vf += dv
+                            tprev = tf
+                            if abs(vf) > pk_v:
+                                pk_v = abs(vf)
+                            if abs(sf) > pk_s:
+                                pk_s = abs(sf)
                     tilt = new_tilt
                     if aw > pk_g:
                         pk_g = aw
