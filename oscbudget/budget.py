@@ -18,12 +18,17 @@ from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
-from oscbudget.gyro.demod import filter_modes
+from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
 from oscbudget.mission import mission_arrays
 from oscbudget.sampling import SampleSet, draw
 
+#: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
+#: bound of _ripple_bound): both peak searches are good to PEAK_RTOL = 1e-3, the ODE tier's
+#: integration to 1e-6; the analytic tier leaves out of its reading what the low-pass
+#: passes at less than DROP = 2e-4 of its size
+TIER_RTOL = 2e-3
 GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
 #: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
 CHUNK = 20_000
@@ -43,10 +48,14 @@ class Histories:
 
 @dataclass(frozen=True)
 class BlockResult:
+    """metrics per sample; agreement (ODE runs only): per compared metric and sample,
+    |ode - analytic| over the tolerance (at most 1 where the tiers agree)."""
+
     samples: SampleSet
     metrics: dict[str, np.ndarray]
     histories: Histories | None
     conventional: Histories | None
+    agreement: dict[str, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -57,6 +66,7 @@ class BudgetResult:
     inputs: dict[str, np.ndarray]
     metrics: dict[str, np.ndarray]
     runtime_s: float
+    agreement: dict[str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -135,15 +145,22 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         hist = Histories(t_out, hw, ht, hv, hs) if keep else None
         return metrics, hist
 
+    agreement = None
     if profile.run.model == "ode":
         m_og, h_og = _run_ode(profile, g, const, mis, (axes, amp, nu, ph), (ra, rw), (fp, fr),
                               tilt0, bias, t_out, histories)
+        if not np.any(mis.rates):  # the judge: the analytic tier on the same samples
+            m_an, _ = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, False)
+            ripple = _ripple_bound(g, const, mis, axes, amp)
+            agreement = {}
+            for j, name in enumerate(METRIC_COLUMNS):
+                tol = TIER_RTOL * np.abs(m_an[:, j]) + (ripple if j < 2 else 0.0) + 1e-300
+                agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
     else:
         m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
     m_cv, h_cv = run(MODEL_CONVENTIONAL, True, mxH, mzH, histories)
-    first = "gyro.angle_error_peak" if mode == "displacement" else "gyro.rate_error_peak"
     metrics = {
-        first: m_og[:, 0],
+        first_metric(profile): m_og[:, 0],
         "gyro.decay_time": decay_time(const.zeta, const.p),
         "ins.tilt_peak": m_og[:, 1],
         "ins.velocity_error_peak": m_og[:, 2],
@@ -156,7 +173,28 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         "conventional.position_error_final": m_cv[:, 4],
     }
     _guard(profile, samples, metrics)
-    return BlockResult(samples, metrics, h_og, h_cv)
+    return BlockResult(samples, metrics, h_og, h_cv, agreement)
+
+
+def first_metric(profile: MissionProfile) -> str:
+    """The gyro's own metric: the angle error peak (displacement) or rate error peak (rate)."""
+    return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
+
+
+def _ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
+    """Bound on what the analytic tier leaves out of the reading (per sample, in the indicated
+    quantity's unit): the components the low-pass passes at less than DROP, chiefly the static
+    deflection m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi})."""
+    lev = mis.lev
+    az = np.abs(lev[..., 0]).max(axis=1)
+    alat = np.hypot(lev[..., 2], lev[..., 4]).max(axis=1)
+    for axis, a in zip(axes, amp, strict=True):
+        if axis == "z":
+            az = az + np.abs(a)
+        else:
+            alat = alat + np.abs(a)
+    theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2)
+    return 2.0 * DROP * theta / np.abs(const.gain)
 
 
 def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep):
@@ -221,6 +259,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
     n = profile.run.samples
     inputs: dict[str, list[np.ndarray]] = {}
     metrics: dict[str, list[np.ndarray]] = {}
+    agreement: dict[str, list[np.ndarray]] = {}
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
         block = simulate(profile, draw(profile, start, stop))
@@ -228,6 +267,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
             inputs.setdefault(k, []).append(v)
         for k, v in block.metrics.items():
             metrics.setdefault(k, []).append(v)
+        for k, v in (block.agreement or {}).items():
+            agreement.setdefault(k, []).append(v)
         if progress:
             progress(stop - start)
     return BudgetResult(
@@ -235,4 +276,5 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
         inputs={k: np.concatenate(v) for k, v in inputs.items()},
         metrics={k: np.concatenate(v) for k, v in metrics.items()},
         runtime_s=time.perf_counter() - t0,
+        agreement={k: np.concatenate(v) for k, v in agreement.items()} or None,
     )

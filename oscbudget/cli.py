@@ -99,6 +99,11 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
         click.echo(summary_table(summary))
         click.echo(f"results in {target}/")
+    agreement = summary.get("tier_agreement") or {}
+    if agreement.get("compared") and not agreement["agree"]:
+        worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]
+        click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
+                   + "; see tier_agreement in summary.json", err=True)
 
 
 @cli.command()

@@ -17,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from oscbudget import __version__
-from oscbudget.budget import BudgetResult
+from oscbudget.budget import TIER_RTOL, BudgetResult, first_metric
+from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
 from oscbudget.stats import summarize
 
@@ -35,6 +36,9 @@ PHYSICS_NOTES = {
                 "and turns between the two output axes; it decays at zeta p, not zeta omega.",
     "attenuation": "The seed's attenuation factor g/omega^2 applies to a tilt oscillating at omega, which "
                    "demodulation removes; the Schuler loop is driven by the demodulated error in the time domain.",
+    "demodulator": "The reading is the pick-off times the spin reference through the instrument's low-pass "
+                   "(Bessel, 8th order, -3 dB at omega/6), in both tiers: a detuned gyro's beat at p_d - omega is "
+                   "read at |H| (OG1: 4 % low) with a delay of about 19/omega; the seed assumes an ideal envelope.",
     "z_c": "A mass-centre offset along the spin axis gives the g-sensitive drift m z_c a / H_eff that the seed "
            "leaves out; it is included.",
 }
@@ -54,6 +58,26 @@ def summary_dict(result: BudgetResult) -> dict:
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
         "physics_notes": PHYSICS_NOTES,
+        "tier_agreement": tier_agreement(result),
+    }
+
+
+def tier_agreement(result: BudgetResult) -> dict | None:
+    """For an ODE run: how far the analytic tier, run on the same samples, is from it."""
+    if result.profile.run.model != "ode":
+        return None
+    if result.agreement is None:
+        return {"compared": False, "reason": "the analytic tier takes no turn rates (rate_x, rate_y)"}
+    names = dict(zip(METRIC_COLUMNS, (first_metric(result.profile), "ins.tilt_peak", "ins.velocity_error_peak",
+                                      "ins.position_error_peak", "ins.position_error_final"), strict=True))
+    per = {names[k]: {"worst_diff_over_tolerance": float(np.max(v)), "samples_outside": int(np.sum(v > 1.0))}
+           for k, v in result.agreement.items()}
+    return {
+        "compared": True,
+        "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| (+ the reading's left-out ripple bound for the "
+                "gyro peak and the tilt peak)",
+        "agree": all(m["samples_outside"] == 0 for m in per.values()),
+        "metrics": per,
     }
 
 

@@ -1,0 +1,272 @@
+"""The ODE tier: its integrator, against a tight adaptive solution, against the analytic tier
+in the linear regime, and the nonlinear effects the analytic tier leaves out."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from helpers import G0, constants, gyro_spec, profile, run_one
+from scipy.integrate import solve_ivp
+
+from oscbudget.config.profile import MotionSpec, MotionTable
+from oscbudget.engine.ode import RK_A, RK_B, RK_C
+from oscbudget.gyro.demod import DROP, filter_modes
+from oscbudget.gyro.ode import hinge_acceleration, small_angle_trig
+from oscbudget.gyro.params import gyro_constants
+
+
+def ode(prof):
+    return dataclasses.replace(prof, run=dataclasses.replace(prof.run, model="ode"))
+
+
+def first_metric(res):
+    return res.metrics["gyro.angle_error_peak" if "gyro.angle_error_peak" in res.metrics else "gyro.rate_error_peak"]
+
+
+def test_the_tableau_is_eighth_order_and_the_series_exact():
+    # order conditions of the quadrature, sum b c^k = 1/(k+1) for k < 8 (1e-13), and row sums
+    # of A equal to c: what the tableau read from scipy must satisfy
+    for k in range(8):
+        assert np.sum(RK_B * RK_C**k) == pytest.approx(1 / (k + 1), rel=1e-13, abs=1e-14)
+    assert np.allclose(RK_A.sum(axis=1), RK_C, atol=1e-14)
+    # the sin/cos series against the library to 1e-16 over its range (|theta| <= 0.25)
+    x = np.linspace(-0.25, 0.25, 2001)
+    s, c = small_angle_trig(x)
+    assert np.max(np.abs(s - np.sin(x))) <= 1e-16 and np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+
+
+def _reference(g, segs, duration, t_eval, vib=(), rate_mode=False):
+    """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
+    demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol 1e-11
+    with atol scaled to each state (the default atol of 1e-6 is larger than theta)."""
+    c = constants(g)
+    poles, res = filter_modes(np.array([g.spin_rate]))
+    poles, res = poles[0], res[0]
+    nf = poles.size
+    B, CmA, k, w = g.B, g.C - g.A, g.stiffness, g.spin_rate
+    cdamp = 2 * g.damping_ratio * B * c.p
+    R = 6_371_000.0
+    inv_gain = 1 / c.gain
+
+    def force(t):
+        f = np.zeros(3)
+        for s in segs:
+            if t < s["until"]:
+                f = np.array([s.get("a_x", 0.0), s.get("a_y", 0.0), s.get("a_z", 0.0)])
+                break
+        for v in vib:
+            f["xyz".index(v["axis"])] += v["amplitude"] * np.sin(v["frequency"] * t + v.get("phase", 0.0))
+        return f
+
+    def rhs(t, y):
+        th, dth = y[0], y[1]
+        fX, fY, fZ = force(t)
+        cps, sps = np.cos(w * t), np.sin(w * t)
+        acc = hinge_acceleration.py_func(th, dth, np.sin(th), np.cos(th), cps, sps, fX, fY, fZ, 0.0, 0.0, 0.0, 0.0,
+                                         B, 1 / B, CmA, k, cdamp, g.mass * g.x_c, g.mass * g.z_c, w)
+        z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
+        dz = poles * z + res * 2 * th * (cps - 1j * sps)
+        W = z.sum() * inv_gain
+        S, v, bc, phi = y[2 + 2 * nf:]
+        tilt = bc + (phi if rate_mode else -W.imag)
+        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])
+
+    scale_th = g.mass * g.x_c * 4 * G0 / (B * c.p**2) + g.mass * abs(g.z_c) * G0 / (B * c.p**2)
+    atol = np.concatenate([[scale_th, scale_th * c.p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])
+    edges = sorted({0.0, *[s["until"] for s in segs if s["until"] < duration], duration})
+    out = []
+    y = np.zeros(4 + 2 * nf + 2)
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        te = t_eval[(t_eval >= a) & (t_eval <= b)]
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-11, atol=1e-11 * atol, t_eval=te,
+                        max_step=2 * np.pi / w)
+        out.append(sol.y[:, sol.t < b] if b < duration else sol.y)
+        y = sol.y[:, -1] if sol.t[-1] == b else solve_ivp(rhs, (sol.t[-1], b), sol.y[:, -1], method="DOP853",
+                                                            rtol=1e-11, atol=1e-11 * atol).y[:, -1]
+    Y = np.concatenate(out, axis=1)
+    W = (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * inv_gain
+    return W, Y[2 + 2 * nf]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset,mode", [("OG1", "displacement"), ("OG3", "rate")])
+def test_matches_a_tight_adaptive_solution(preset, mode):
+    # (a) steps of 1 g -> 4 g with lateral force, z_c and axial vibration near omega, from rest.
+    # Tolerance: 1e-6 of the peak for the indicated error; 5e-6 for the position error, whose
+    # input the kernel integrates by a cubic Hermite interpolant (4th order; the low-pass's
+    # settling after each step, at |s_k| h ~ 0.45, is where it loses: 2.2e-6 seen for OG1)
+    g = gyro_spec(preset, mode, z_c=0.4e-6, damping_ratio=5e-3)
+    segs = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]
+    vib = [{"axis": "z", "amplitude": 0.2 * G0, "frequency": 1.02 * g.spin_rate, "phase": 0.3}]
+    res = run_one(ode(profile(g, segs, vibration=vib, step=0.01)))
+    t = res.histories.t
+    W, S = _reference(g, segs, 1.5, t, vib, rate_mode=mode == "rate")
+    assert np.max(np.abs(res.histories.w[0] - W)) <= 1e-6 * np.max(np.abs(W))
+    assert np.max(np.abs(res.histories.position[0] - S)) <= 5e-6 * np.max(np.abs(S))
+
+
+CASES = {
+    "tuned displacement": (gyro_spec("OG3", "displacement", tuned=True), [{"until": 1.0, "a_z": G0},
+                                                                         {"until": 20.0, "a_z": 4 * G0}], "rest"),
+    "detuned displacement": (gyro_spec("OG1"), [{"until": 1.0, "a_z": G0}, {"until": 20.0, "a_z": 4 * G0, "ramp": 0.2}],
+                             "steady"),
+    "detuned rate": (gyro_spec("OG2", "rate"), [{"until": 1.0, "a_z": G0}, {"until": 20.0, "a_z": 4 * G0}], "steady"),
+    "z_c lateral drift": (gyro_spec("OG3", "rate", tuned=True, z_c=1e-6),
+                          [{"until": 2.0, "a_z": G0, "a_x": G0}, {"until": 20.0, "a_z": G0, "a_y": 2 * G0}], "steady"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_agrees_with_the_analytic_tier_in_the_linear_regime(case):
+    # (b) the same samples through both tiers, judged by the run's own rule (budget.TIER_RTOL:
+    # 2e-3 of each metric, plus the bound on the ripple the analytic tier leaves out of its
+    # reading for the gyro and tilt peaks). The run reports the comparison; here it must hold,
+    # and the indicated error's history must agree to 1e-3 of its peak plus that ripple.
+    g, segs, start = CASES[case]
+    prof = profile(g, segs, start=start, step=0.05)
+    a = run_one(prof)
+    o = run_one(ode(prof))
+    assert o.agreement is not None and a.agreement is None
+    for name, ratio in o.agreement.items():
+        assert ratio[0] <= 1.0, name
+    w_a, w_o = a.histories.w[0], o.histories.w[0]
+    c = constants(g)
+    ripple = 2 * DROP * g.mass * g.x_c * 4 * G0 / (g.B * c.p**2) / abs(c.gain)
+    assert np.max(np.abs(w_a - w_o)) <= 1e-3 * np.max(np.abs(w_a)) + ripple
+    # a disagreement shows: the same comparison against a gyro with 1 % more x_c fails
+    off = run_one(ode(profile(dataclasses.replace(g, x_c=1.01 * g.x_c, z_c=1.01 * g.z_c), segs, start=start,
+                              step=0.05)))
+    assert abs(first_metric(off)[0] - first_metric(a)[0]) > 2e-3 * first_metric(a)[0]
+
+
+def test_agrees_with_the_analytic_tier_under_axial_vibration_near_omega():
+    # (b) the rectification of axial vibration through x_c (tuned rate gyro, nu = omega + 2 zeta p)
+    g = gyro_spec("OG3", "rate", tuned=True)
+    c = constants(g)
+    vib = [{"axis": "z", "amplitude": 0.5 * G0, "frequency": g.spin_rate + 2 * g.damping_ratio * c.p, "phase": 0.3}]
+    o = run_one(ode(profile(g, [{"until": 5.0, "a_z": G0}], start="steady", step=0.05, vibration=vib)))
+    for name, ratio in o.agreement.items():
+        assert ratio[0] <= 1.0, name
+
+
+def _beat(t, w, after, steady_part=False):
+    """Rotation rate [rad/s] of the indicated error's transient after `after` seconds: the
+    phase slope of W, or of dW/dt where W also holds a steady part."""
+    if steady_part:
+        w = np.diff(w) / np.diff(t)
+        t = 0.5 * (t[1:] + t[:-1])
+    keep = t > after
+    return np.polyfit(t[keep], np.unwrap(np.angle(w[keep])), 1)[0]
+
+
+@pytest.mark.parametrize("theta_s", [0.05, 0.2])
+def test_large_deflection_softens_the_bar(theta_s):
+    # (c) a static deflection theta_s large enough for sin(theta) cos(theta) to matter: the
+    # transient beats at p_eff - omega, p_eff^2 = [k + (C - A) w^2 cos 2 theta_s
+    # + m x_c a sin theta_s] / B (small oscillation about the equilibrium
+    # k theta + (C - A) w^2 sin theta cos theta = m x_c a cos theta), not at p - omega.
+    # From a steady start at 0.95 a, a 5 % step: the transient's own amplitude (5 % of theta_s)
+    # adds to the shift only at second order. Tolerance 1 % of the shift.
+    g = gyro_spec("OG1", damping_ratio=1e-3)
+    c = constants(g)
+    CmA, w = g.C - g.A, g.spin_rate
+
+    def residual(th, a):
+        return g.stiffness * th + CmA * w**2 * np.sin(th) * np.cos(th) - g.mass * g.x_c * a * np.cos(th)
+
+    a = theta_s * g.B * c.p**2 / (g.mass * g.x_c)  # about theta_s
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if residual(mid, a) < 0 else (lo, mid)
+    th_s = 0.5 * (lo + hi)
+    p_eff = np.sqrt((g.stiffness + CmA * w**2 * np.cos(2 * th_s) + g.mass * g.x_c * a * np.sin(th_s)) / g.B)
+    zeta_eff = g.damping_ratio * c.p / p_eff
+    beat_nl = p_eff * np.sqrt(1 - zeta_eff**2) - w
+    beat_lin = c.p * np.sqrt(1 - g.damping_ratio**2) - w
+    res = run_one(ode(profile(g, [{"until": 0.5, "a_z": 0.95 * a}, {"until": 3.0, "a_z": a}], step=0.002,
+                              start="steady")))
+    got = _beat(res.histories.t, res.histories.w[0], 0.8)
+    assert abs(beat_nl - beat_lin) > 0.01 * abs(beat_lin)  # the effect is there to be seen
+    assert got == pytest.approx(beat_nl, abs=0.01 * abs(beat_nl - beat_lin))
+
+
+def test_fast_turn_stiffens_the_bar_through_omega_1_squared():
+    # (c) a steady turn Omega about X, Omega_1 = Omega cos(psi). Two (C - A) turn terms of eq. (2)
+    # change the stiffness the transient sees, on average over the spin:
+    #   (C - A)(w^2 - Omega_1^2) sin(theta) cos(theta)  ->  -(C - A) Omega^2 / (2B)
+    #   (C - A) cos(2 theta) w Omega_1, linearised about the turn's own swing a cos(psi)
+    #                                                   ->  +2 (C - A) a w Omega / B
+    # so the transient beats at p_eff - omega with p_eff^2 = p^2 plus both. A bar with
+    # C - A = -0.99 B and B + C - A = 0.01 B feels the turn strongly but swings little (the
+    # gyroscopic forcing scales with B + C - A), keeping the Duffing term out of the way.
+    # Tolerance 2 % of the shift (the 2 omega parts act at second order).
+    B = 69.76e-6
+    w = 438.57
+    A, C = 2 * B, 1.01 * B
+    k = B * (412.7**2) - (C - A) * w**2  # p = 412.7 rad/s, detuned like OG1
+    g = gyro_spec("OG1", "rate", A=A, B=B, C=C, stiffness=k)
+    c = constants(g)
+    Om = 20.0
+    a = (g.B + g.C - g.A) * w * Om / (g.B * (c.p**2 - w**2))  # the swing at omega (damping: O(zeta))
+    p_eff = np.sqrt(c.p**2 - (g.C - g.A) * Om**2 / (2 * g.B) + 2 * (g.C - g.A) * a * w * Om / g.B)
+    z_eff = g.damping_ratio * c.p / p_eff
+    beat_nl = p_eff * np.sqrt(1 - z_eff**2) - w
+    beat_lin = c.p * np.sqrt(1 - g.damping_ratio**2) - w
+    t = np.array([0.0, 3.0])
+    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.full(2, G0),
+                        rate_x=np.full(2, Om), rate_y=np.zeros(2), has_rates=True)
+    prof = profile(g, [{"until": 3.0}], step=0.002)
+    prof = dataclasses.replace(prof, motion=MotionSpec(duration=3.0, start="rest", segments=None, table=table,
+                                                       vibration=()))
+    res = run_one(ode(prof))
+    got = _beat(res.histories.t, res.histories.w[0], 0.5, steady_part=True)
+    assert abs(beat_nl - beat_lin) > 0.1
+    assert got == pytest.approx(beat_nl, abs=0.02 * abs(beat_nl - beat_lin))
+    with pytest.raises(ValueError, match="ODE tier only"):
+        run_one(prof)  # the analytic tier takes no turn rates, and says so
+
+
+def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
+    # (c) a tuned rate gyro in a steady 0.01 rad/s turn swings its bar by 0.028 rad: the
+    # softening (C - A) w^2 (sin theta cos theta - theta) ~ -(C - A) w^2 theta_a^2 theta / 2 (first
+    # harmonic) detunes the resonance and the reading falls 8.5 % short, turned by 0.07 rad.
+    # Harmonic balance (iterated to a fixed point) predicts it; tolerance 1 % of the error.
+    g = gyro_spec("OG3", "rate", tuned=True)
+    c0 = constants(g)
+    Om = 0.01
+    W = -1j * Om  # a turn about Y
+    th_a, err = 0.0, 0.0
+    for _ in range(200):
+        keff = g.stiffness - (g.C - g.A) * g.spin_rate**2 * th_a**2 / 2
+        p_eff = np.sqrt(keff / g.B + (g.C - g.A) * g.spin_rate**2 / g.B)
+        ce = gyro_constants(g.A, g.B, g.C, keff, g.spin_rate, g.mass, g.damping_ratio * c0.p / p_eff, 0, 0, "rate")
+        th_a = 0.5 * th_a + 0.5 * abs(ce.gain * W)
+        err = ce.gain / c0.gain * W - W
+    t = np.array([0.0, 30.0])
+    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.zeros(2),
+                        rate_x=np.zeros(2), rate_y=np.full(2, Om), has_rates=True)
+    prof = profile(g, [{"until": 30.0}], step=1.0)
+    prof = dataclasses.replace(prof, motion=MotionSpec(duration=30.0, start="steady", segments=None, table=table,
+                                                       vibration=()))
+    got = run_one(ode(prof)).histories.w[0, -1]  # settled: 30 s is 8.6 time constants
+    assert abs(err) > 0.05 * Om
+    assert abs(got - err) <= 0.01 * abs(err)
+
+
+def test_steady_rate_is_read_at_its_calibrated_scale_factor():
+    # a rate gyro in a slow steady turn (1e-4 rad/s, 20 deg/h) reads it at its calibrated
+    # scale factor: the indicated error (reading less the true rate) stays below 1e-4 of it
+    # (the softening, which grows as the rate squared, is 1e-5 here)
+    g = gyro_spec("OG3", "rate", tuned=True)
+    Om = 1e-4
+    t = np.array([0.0, 8.0])
+    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.zeros(2),
+                        rate_x=np.zeros(2), rate_y=np.full(2, Om), has_rates=True)
+    prof = profile(g, [{"until": 8.0}], step=0.1)
+    prof = dataclasses.replace(prof, motion=MotionSpec(duration=8.0, start="steady", segments=None, table=table,
+                                                       vibration=()))
+    res = run_one(ode(prof))
+    assert np.max(np.abs(res.histories.w[0])) <= 1e-4 * Om
