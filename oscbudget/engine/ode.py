@@ -174,6 +174,7 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
         trm = np.zeros(lanes)
         t = np.zeros(lanes)
         h = np.zeros(lanes)
+        h_set = np.zeros(lanes)  # the step the propagators were made for
         left = np.zeros(lanes, np.int64)
         ip = np.zeros(lanes, np.int64)
         io = np.ones(lanes, np.int64)
@@ -340,6 +341,14 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                 wl = cwr[ln]
                 cw[ln] = math.cos(wl * tl)
                 sw[ln] = math.sin(wl * tl)
+                for m in range(nv):
+                    ph = vnu[i, m] * tl + vph[i, m]
+                    vc[m, ln] = math.cos(ph)
+                    vs[m, ln] = math.sin(ph)
+                if abs(hl - h_set[ln]) <= 1e-12 * hl:
+                    h[ln] = h_set[ln]  # the same step as before: its propagators stand
+                    continue
+                h_set[ln] = hl
                 ec[ln] = math.cos(wl * hl)
                 es[ln] = math.sin(wl * hl)
                 for st in range(N_STAGES):
@@ -347,9 +356,6 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                     rs[st, ln] = math.sin(wl * RK_C[st] * hl)
                 for m in range(nv):
                     nu = vnu[i, m]
-                    ph = nu * tl + vph[i, m]
-                    vc[m, ln] = math.cos(ph)
-                    vs[m, ln] = math.sin(ph)
                     vec[m, ln] = math.cos(nu * hl)
                     ves[m, ln] = math.sin(nu * hl)
                     for st in range(N_STAGES):

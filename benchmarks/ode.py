@@ -1,0 +1,184 @@
+"""Throughput and accuracy of the ODE tier against the scipy loop a user would write.
+
+    python benchmarks/ode.py [--samples 1000] [--baseline 3]
+
+The case: OG1 displacement gyro from rest, a_z = 1 g, stepped to 4 g at 1 s, 10 s in all,
+output every 0.1 s. Prints, in one run on this machine:
+
+* sample-seconds of simulated time per wall second for (i) a per-sample loop of
+  scipy.integrate.solve_ivp DOP853 at rtol 1e-8 with atol scaled to each state (the same
+  equations: eq. 2, the demodulator's low-pass, the Schuler loop; a few samples timed), and
+  (ii) the oscbudget kernel on --samples samples, 1 and 2 threads, and the ratios;
+* the accuracy of both against a tight reference (DOP853, rtol 1e-11): the largest error of
+  the indicated error W over the output times, relative to its peak;
+* the compile (or cache load) time apart, and the kernel's flops per step against the
+  machine's peak, so the distance to the limit shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import time
+
+import numba
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from oscbudget.budget import output_times, simulate
+from oscbudget.config.presets import DAMPING, PRESETS
+from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.engine.ode import LANES, N_STAGES, RK_A, RK_B, STEP_PHASE
+from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
+from oscbudget.gyro.ode import hinge_acceleration
+from oscbudget.gyro.params import gyro_constants
+from oscbudget.sampling import SampleSet
+
+G0 = 9.80665
+R = 6_371_000.0
+DURATION = 10.0
+STEP_AT = 1.0
+OUT = 0.1
+
+
+def case() -> MissionProfile:
+    t = PRESETS["OG1"]
+    z = DAMPING["displacement"]
+    spec = GyroSpec(preset="OG1", mode="displacement", A=t["A"], B=t["B"], C=t["C"], spin_rate=t["spin_rate"],
+                    mass=t["mass"], stiffness=t["stiffness"], damping_ratio=z, x_c=t["x_c"], z_c=0.0)
+    segs = (Segment(until=STEP_AT, a_x=0.0, a_y=0.0, a_z=G0, ramp=0.0),
+            Segment(until=DURATION, a_x=0.0, a_y=0.0, a_z=4 * G0, ramp=0.0))
+    return MissionProfile(
+        name="ODE benchmark", source="<benchmark>", sha256="", text="", gyro=spec,
+        motion=MotionSpec(duration=DURATION, start="rest", segments=segs, table=None, vibration=()),
+        ins=InsSpec(model="single_axis", earth_radius=R, gravity=G0, latitude=0.0, initial_tilt=0.0,
+                    accelerometer_bias=0.0),
+        run=RunSpec(samples=1, seed=0, model="ode", output_step=OUT, design="random"),
+    )
+
+
+def scipy_solution(prof: MissionProfile, rtol: float, t_eval: np.ndarray):
+    """The same system for solve_ivp (what a user would write), integrated piece by piece."""
+    g = prof.gyro
+    c = gyro_constants(g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, g.x_c, g.z_c, g.mode)
+    poles, res = (x[0] for x in filter_modes(np.array([g.spin_rate])))
+    nf = poles.size
+    cdamp = 2 * g.damping_ratio * g.B * float(c.p)
+    inv_gain = 1 / complex(c.gain)
+    acc = hinge_acceleration.py_func
+
+    def rhs(t, y, fz):
+        th, dth = y[0], y[1]
+        cps, sps = math.cos(g.spin_rate * t), math.sin(g.spin_rate * t)
+        a = acc(th, dth, math.sin(th), math.cos(th), cps, sps, 0.0, 0.0, fz, 0.0, 0.0, 0.0, 0.0,
+                g.B, 1 / g.B, g.C - g.A, g.stiffness, cdamp, g.mass * g.x_c, 0.0, g.spin_rate)
+        z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
+        dz = poles * z + res * (2 * th * complex(cps, -sps))
+        w = z.sum() * inv_gain
+        S, v, bc = y[2 + 2 * nf:]
+        return np.concatenate([[dth, a], dz.real, dz.imag, [v, G0 * (bc - w.imag), -v / R]])
+
+    scale = g.mass * g.x_c * 4 * G0 / (g.B * float(c.p) ** 2)
+    atol = rtol * np.concatenate([[scale, scale * float(c.p)], np.full(2 * nf, scale), [1e-9, 1e-9, scale]])
+    y = np.zeros(5 + 2 * nf)
+    out = []
+    for a, b, fz in ((0.0, STEP_AT, G0), (STEP_AT, DURATION, 4 * G0)):
+        te = t_eval[(t_eval >= a) & (t_eval < b)] if b < DURATION else t_eval[t_eval >= a]
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, t_eval=te, args=(fz,))
+        out.append(sol.y)
+        y = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, args=(fz,)).y[:, -1] if (
+            sol.t.size == 0 or sol.t[-1] != b) else sol.y[:, -1]
+    Y = np.concatenate(out, axis=1)
+    return (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * inv_gain
+
+
+def flops_per_step(nf: int = DEMOD_ORDER, nv: int = 0) -> int:
+    """Floating-point operations per sample and step, counted from the kernel's loops
+    (an FMA counts 2): the stages, the low-pass modes, the hinge update, the step's end."""
+    nnz_a = int(np.count_nonzero(RK_A))
+    nnz_b = int(np.count_nonzero(RK_B))
+    per_stage = (6            # theta, theta' from the step's start (2 x 2 propagator)
+                 + 12 + 6     # force components; spin phasor at the stage
+                 + 26         # sin, cos of theta by their series
+                 + 3 + 4      # stage time; turn rates
+                 + 38 + 4     # eq. (2); its nonlinear part
+                 + 5 * nv)    # vibration lines
+    stages = N_STAGES * per_stage + 4 * nnz_a
+    lowpass = nf * (6 + 4 * nnz_b)
+    update = 6 + 4 * nnz_b + 6 * (1 + nv)
+    step_end = 12 * nf + 24 + 8 * 5 + 25 + 20
+    return stages + lowpass + update + step_end
+
+
+def machine_peak() -> tuple[float, float, int]:
+    """(GHz, peak GFLOP/s with 256-bit FMA, cores): 2 FMA units x 4 doubles x 2 flops per cycle."""
+    ghz = 0.0
+    try:
+        with open("/proc/cpuinfo") as f:
+            mhz = [float(line.split(":")[1]) for line in f if line.startswith("cpu MHz")]
+        ghz = max(mhz) / 1000 if mhz else 0.0
+    except OSError:
+        pass
+    cores = os.cpu_count() or 1
+    return ghz, ghz * 16 * cores, cores
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=1000)
+    ap.add_argument("--baseline", type=int, default=3, help="samples timed for the scipy loop")
+    args = ap.parse_args()
+    prof = case()
+    t_out = output_times(DURATION, OUT)
+
+    t0 = time.perf_counter()
+    simulate(prof, SampleSet(index=np.arange(1), values={}))
+    compile_s = time.perf_counter() - t0
+
+    # accuracy of one sample against the tight reference
+    ref = scipy_solution(prof, 1e-11, t_out)
+    peak = np.max(np.abs(ref))
+    mine = simulate(prof, SampleSet(index=np.arange(1), values={}), histories=True).histories.w[0]
+    err_kernel = np.max(np.abs(mine - ref)) / peak
+
+    t0 = time.perf_counter()
+    for _ in range(args.baseline):
+        base = scipy_solution(prof, 1e-8, t_out)
+    base_rate = args.baseline * DURATION / (time.perf_counter() - t0)
+    err_base = np.max(np.abs(base - ref)) / peak
+
+    many = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=args.samples))
+    rates = {}
+    for threads in (1, 2):
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        t0 = time.perf_counter()
+        simulate(many, SampleSet(index=np.arange(args.samples), values={}))
+        rates[threads] = args.samples * DURATION / (time.perf_counter() - t0)
+
+    p = float(gyro_constants(prof.gyro.A, prof.gyro.B, prof.gyro.C, prof.gyro.stiffness, prof.gyro.spin_rate,
+                             prof.gyro.mass, prof.gyro.damping_ratio, 0, 0, "displacement").p)
+    steps_per_s = max(p, prof.gyro.spin_rate) / STEP_PHASE
+    fl = flops_per_step()
+    ghz, peak_gf, cores = machine_peak()
+    print(f"case: OG1 displacement, 1 g -> 4 g at {STEP_AT:g} s, {DURATION:g} s; step {STEP_PHASE} rad of "
+          f"max(p, omega): {steps_per_s:.0f} steps per simulated second; {LANES} samples per block")
+    print(f"compile or cache load (first call): {compile_s:.1f} s")
+    print(f"scipy solve_ivp DOP853 rtol 1e-8, per-sample loop: {base_rate:10.2f} sample-s/s   "
+          f"error {err_base:.1e} of the peak")
+    for threads, r in rates.items():
+        gf = r * steps_per_s * fl / 1e9
+        print(f"oscbudget kernel, {threads} thread(s), {args.samples} samples: {r:10.0f} sample-s/s   "
+              f"{r / base_rate:7.0f}x   error {err_kernel:.1e} of the peak   {gf:.1f} GFLOP/s")
+    print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
+    if ghz:
+        print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
+              f"({2 * peak_gf:.0f} with 512-bit); the kernel reaches {rates[2] * steps_per_s * fl / 1e9 / peak_gf:.0%}"
+              " of the 256-bit peak on 2 threads")
+        limit = peak_gf * 1e9 / (steps_per_s * fl)
+        print(f"at that peak the kernel could do {limit:.0f} sample-s/s ({limit / base_rate:.0f}x the baseline)")
+
+
+if __name__ == "__main__":
+    main()
