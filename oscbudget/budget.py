@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
@@ -228,7 +229,9 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
     hw = np.zeros((n, nh), np.complex128)
     ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
     ins = profile.ins
-    integrate(LANES, rate_mode, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph,
+    # blocks of up to LANES samples, small enough that every thread gets one
+    lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
+    integrate(lanes, rate_mode, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph,
               full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
               full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
               full(const.zeta), 1.0 / const.gain, fp, fr,

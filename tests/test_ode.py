@@ -4,17 +4,23 @@ in the linear regime, and the nonlinear effects the analytic tier leaves out."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 from scipy.integrate import solve_ivp
 
+from oscbudget.budget import simulate
+from oscbudget.config import load_profile
 from oscbudget.config.profile import MotionSpec, MotionTable
 from oscbudget.engine.ode import RK_A, RK_B, RK_C
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration, small_angle_trig
 from oscbudget.gyro.params import gyro_constants
+from oscbudget.sampling import draw
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def ode(prof):
@@ -270,3 +276,20 @@ def test_steady_rate_is_read_at_its_calibrated_scale_factor():
                                                        vibration=()))
     res = run_one(ode(prof))
     assert np.max(np.abs(res.histories.w[0])) <= 1e-4 * Om
+
+
+def test_a_sample_gives_the_same_numbers_whatever_block_it_runs_in():
+    # reproducibility: every sample's arithmetic is its own (no quantity is shared across the
+    # samples integrated in lockstep), so a sample run in a block of 64, of 8 or alone gives
+    # bit-identical metrics; dispersed inputs and event times make the lanes' steps differ
+    prof = load_profile(ROOT / "profiles" / "og1-step.yaml")
+    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, duration=15.0),
+                               run=dataclasses.replace(prof.run, model="ode", samples=70))
+    seg = prof.motion.segments
+    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, segments=(
+        seg[0], dataclasses.replace(seg[1], until=prof.motion.duration))))
+    whole = simulate(prof, draw(prof, 0, 70)).metrics
+    for start, stop in ((0, 1), (5, 13), (63, 70)):
+        part = simulate(prof, draw(prof, start, stop)).metrics
+        for k, v in part.items():
+            assert np.array_equal(v, whole[k][start:stop]), k
