@@ -22,7 +22,7 @@ from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
-from oscbudget.mission import mission_arrays
+from oscbudget.mission import mission_arrays, psd_at, random_lines, reading_windows
 from oscbudget.sampling import SampleSet, draw
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
@@ -106,7 +106,8 @@ def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]
 
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False) -> BlockResult:
-    """Run one block of samples through the analytic gyro and the Schuler loop."""
+    """Run one block of samples through the gyro tier (analytic, or ODE with the analytic tier
+    beside it as a check) and the Schuler loop, and the conventional-gyro contrast."""
     g = _gyro_values(profile, samples)
     mode = profile.gyro.mode
     const = gyro_constants(mode=mode, **g)
@@ -119,6 +120,9 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     amp = [samples.get(v.amplitude) for v in vib]
     nu = [samples.get(v.frequency) for v in vib]
     ph = [samples.get(v.phase) for v in vib]
+    if profile.motion.random:  # one realisation per sample, as sine lines for both tiers
+        for a, b in zip((axes, amp, nu, ph), random_lines(profile, samples, const.omega), strict=True):
+            a.extend(b)
     ra, rw = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
     mxH = g["mass"] * g["x_c"] / const.H
     mzH = g["mass"] * g["z_c"] / const.H
@@ -154,8 +158,12 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
             m_an, _ = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, False)
             ripple = _ripple_bound(g, const, mis, axes, amp)
             agreement = {}
+            # the ripple's floor for the reading and tilt, and what it does integrated once
+            # (velocity, g ripple / omega) and twice (position, g ripple / omega^2)
+            g_w = profile.ins.gravity / const.omega
+            floors = (ripple, ripple, g_w * ripple, g_w * ripple / const.omega, g_w * ripple / const.omega)
             for j, name in enumerate(METRIC_COLUMNS):
-                tol = TIER_RTOL * np.abs(m_an[:, j]) + (ripple if j < 2 else 0.0) + 1e-300
+                tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
                 agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
     else:
         m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
@@ -163,6 +171,8 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     metrics = {
         first_metric(profile): m_og[:, 0],
         "gyro.decay_time": decay_time(const.zeta, const.p),
+        **({first_metric(profile).replace("error_peak", "noise_rms"): vibration_noise_rms(profile, const, fp, fr)}
+           if profile.motion.random else {}),
         "ins.tilt_peak": m_og[:, 1],
         "ins.velocity_error_peak": m_og[:, 2],
         "ins.position_error_peak": m_og[:, 3],
@@ -175,6 +185,47 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     }
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, h_og, h_cv, agreement)
+
+
+def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray) -> np.ndarray:
+    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along `axis`
+    at nu [rad/s] (n, k), per sample and frequency: the analytic tier's terms through the
+    low-pass and the scale factor, the squared magnitudes of its components summed."""
+    n, k = nu.shape
+    rep = np.repeat
+    one = np.ones(n * k)
+    ra, rw = vibration_terms([axis], [one], [nu.ravel()], [0.0 * one], rep(const.omega, k),
+                             rep(const.mxB, k), rep(const.mzB, k))
+    _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
+                                      rep(const.mxB, k), rep(const.mzB, k), np.zeros((1, 6)), np.zeros((1, 4)),
+                                      ra, rw, rep(fp, k, axis=0), rep(fr, k, axis=0))
+    return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
+
+
+def vibration_noise_rms(profile: MissionProfile, const, fp, fr, n_grid: int = 1201) -> np.ndarray:
+    """The random vibration's expected RMS of the indicated error, in steady state, per sample,
+    from the PSD in closed form (the analytic counterpart of the realisations):
+
+        E|W|^2 = sum over vibrations and reading windows of int 2 S(f) M(f) df,
+
+    M from line_mean_square. Near the resonance (nu = p_d axially; p_d - omega and p_d + omega
+    laterally, after the spin's modulation) M is a Lorentzian of half-width zeta p: the
+    integral is taken in nu = nu_r + zeta p tan(t), uniform in t, which resolves it with
+    n_grid points."""
+    total = np.zeros(const.omega.size)
+    t01 = (np.arange(n_grid) + 0.5) / n_grid
+    width = -const.lam.real
+    for rv in profile.motion.random:
+        wins = reading_windows(rv, const.omega)
+        res = [const.lam.imag] if rv.axis == "z" else [np.abs(const.lam.imag - const.omega), const.lam.imag + const.omega]
+        for (lo, hi), nu_r in zip(wins, res, strict=True):
+            tlo, thi = np.arctan((lo - nu_r) / width), np.arctan((hi - nu_r) / width)
+            tt = tlo[:, None] + (thi - tlo)[:, None] * t01[None, :]
+            grid = nu_r[:, None] + width[:, None] * np.tan(tt)
+            jac = width[:, None] / np.cos(tt) ** 2 * (thi - tlo)[:, None] / n_grid
+            m = line_mean_square(const, fp, fr, rv.axis, grid)
+            total += np.sum(2.0 * psd_at(rv, grid) * m * jac, axis=1) / (2.0 * np.pi)
+    return np.sqrt(total)
 
 
 def first_metric(profile: MissionProfile) -> str:
@@ -212,7 +263,7 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
     y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
     y0[:, 4] = tilt0
     if profile.motion.start == "steady":
-        q, z, u = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
+        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
                                       mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, fp, fr)
         y0[:, 0] = 2 * q.real
         y0[:, 1] = 2 * (const.lam * q).real

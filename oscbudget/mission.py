@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget.config.profile import Dist, MissionProfile
+from oscbudget.config.profile import Dist, MissionProfile, RandomVibration
 from oscbudget.errors import Problem, ProfileError
+from oscbudget.gyro.demod import reading_band
 from oscbudget.sampling import SampleSet
 
 
@@ -93,3 +94,57 @@ def _check_segment(profile, i, s, start, until, ramp, samples) -> None:
             raise ProfileError([Problem(f"{path}.{key}", src.line if isinstance(src, Dist) else None,
                                         f"sample {samples.index[k]} drew {what(k)}; narrow the distributions")],
                                profile.source)
+
+
+#: lines per window of a random vibration's realisation
+RANDOM_LINES = 64
+
+
+def psd_at(rv: RandomVibration, nu):
+    """The one-sided PSD [(m/s^2)^2/Hz] at nu [rad/s]: straight lines on log-log axes
+    between the breakpoints, zero outside them."""
+    nu = np.asarray(nu, dtype=float)
+    x, y = np.log(rv.nu), np.log(rv.psd)
+    inside = (nu >= rv.nu[0]) & (nu <= rv.nu[-1])
+    out = np.zeros_like(nu)
+    out[inside] = np.exp(np.interp(np.log(nu[inside]), x, y))
+    return out
+
+
+def reading_windows(rv: RandomVibration, omega):
+    """Where the instrument reads a vibration along rv.axis, per sample: (lo, hi) [rad/s]
+    arrays (n,) per window, cut to the PSD's band. Axial vibration is read within
+    reading_band() omega of omega; lateral, which the spin turns into nu +- omega, within
+    that of 0 and of 2 omega."""
+    edge = reading_band() * omega
+    centres = (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
+    return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
+
+
+def random_lines(profile: MissionProfile, samples: SampleSet, omega):
+    """One realisation per sample of every random vibration, as sine lines.
+
+    In each window the instrument reads (reading_windows), RANDOM_LINES lines in equal bins:
+    the frequency uniform within its bin, the phase uniform, the amplitude sqrt(2 S(nu) df)
+    with df the bin's width in Hz, so that the mean square and, over the frequency draw, the
+    mean square through any transfer function come out as the PSD's integral. Sample i draws
+    from its own stream SeedSequence(seed, spawn_key=(i, 1, k)) for the k-th random vibration
+    (the parameters' draws use (i,)), so the realisation depends on the sample index only.
+    Returns (axes, amplitude, nu, phase): lists with one entry per line, arrays (n,).
+    """
+    axes, amp, nus, phs = [], [], [], []
+    n = len(samples)
+    for k, rv in enumerate(profile.motion.random):
+        u = np.empty((n, 2, len(reading_windows(rv, omega)), RANDOM_LINES))
+        for j, i in enumerate(samples.index):
+            rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=(int(i), 1, k)))
+            u[j] = rng.random(u.shape[1:])
+        for w, (lo, hi) in enumerate(reading_windows(rv, omega)):
+            width = (hi - lo) / RANDOM_LINES
+            for line in range(RANDOM_LINES):
+                nu = lo + (line + u[:, 0, w, line]) * width
+                axes.append(rv.axis)
+                amp.append(np.sqrt(2.0 * psd_at(rv, nu) * width / (2.0 * np.pi)))
+                nus.append(nu)
+                phs.append(2.0 * np.pi * u[:, 1, w, line])
+    return axes, amp, nus, phs

@@ -3,8 +3,8 @@
 For every entry: the value printed in the seed, the value its own formula gives from Table 1
 (the "seed convention": eq. (9) and the dimensionally corrected eq. (11), evaluated with p
 because OG1 and OG2 are not tuned), the relative difference (flagged beyond FLAG_RTOL), and
-the value oscbudget reports with corrected physics (calibrated scale factor, detuning,
-demodulation), from the analytic tier itself. No input is adjusted to make a row agree.
+the value oscbudget reports with corrected physics (calibrated scale factor, detuning, the
+instrument's demodulator and its low-pass), from the analytic tier itself. No input is adjusted to make a row agree.
 """
 
 from __future__ import annotations
@@ -140,7 +140,8 @@ def to_markdown(rep: dict) -> str:
     lines += ["Seed formula: Table 2 = m x_c a / (B p^2) (eq. 9 with p for omega); Table 3 = "
               "2 zeta m x_c a / ((B+C-A) p), eq. (11) with its missing 1/omega restored (as printed it is in 1/s^2).",
               "oscbudget: the analytic tier's peak indicated error for the seed's case (at rest, a_z applied at t = 0), "
-              "divided by the calibrated scale factor, with detuning and demodulation.", "",
+              "divided by the calibrated scale factor, with detuning, read through the instrument's demodulator "
+              "(its low-pass reads a detuned gyro's beat a few per cent low: OG1 4 %).", "",
               "## Claims", "", "| claim | printed | computed | rel. diff | flag | note |", "|---|---:|---:|---:|:---:|---|"]
     for c in rep["claims"]:
         lines.append(f"| {c['claim']} | {c['printed']:.5g} | {c['computed']:.5g} | {c['rel_diff']:+.1%} | "

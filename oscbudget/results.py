@@ -70,12 +70,15 @@ def tier_agreement(result: BudgetResult) -> dict | None:
         return {"compared": False, "reason": "the analytic tier takes no turn rates (rate_x, rate_y)"}
     names = dict(zip(METRIC_COLUMNS, (first_metric(result.profile), "ins.tilt_peak", "ins.velocity_error_peak",
                                       "ins.position_error_peak", "ins.position_error_final"), strict=True))
-    per = {names[k]: {"worst_diff_over_tolerance": float(np.max(v)), "samples_outside": int(np.sum(v > 1.0))}
-           for k, v in result.agreement.items()}
+    per = {}
+    for k, v in result.agreement.items():
+        worst = float(np.max(v))
+        per[names[k]] = {"worst_diff_over_tolerance": worst if np.isfinite(worst) else None,
+                         "samples_outside": int(np.sum(~(v <= 1.0)))}  # NaN counts as outside
     return {
         "compared": True,
-        "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| (+ the reading's left-out ripple bound for the "
-                "gyro peak and the tilt peak)",
+        "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| + the bound on the ripple the analytic tier "
+                "leaves out of its reading (integrated once for the velocity, twice for the position)",
         "agree": all(m["samples_outside"] == 0 for m in per.values()),
         "metrics": per,
     }

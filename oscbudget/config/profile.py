@@ -133,6 +133,17 @@ class MotionTable:
 
 
 @dataclass(frozen=True)
+class RandomVibration:
+    """Random vibration along a case axis from its one-sided PSD: breakpoints nu [rad/s] and
+    psd [(m/s^2)^2/Hz], straight lines between them on log-log axes, nothing outside."""
+
+    axis: str
+    nu: tuple[float, ...]
+    psd: tuple[float, ...]
+    path: str
+
+
+@dataclass(frozen=True)
 class Vibration:
     axis: str
     amplitude: Param
@@ -147,6 +158,7 @@ class MotionSpec:
     segments: tuple[Segment, ...] | None
     table: MotionTable | None
     vibration: tuple[Vibration, ...]
+    random: tuple[RandomVibration, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -443,6 +455,7 @@ def _motion(r: _Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None
     else:
         r.error("motion.file", m["file"].line, "expected the path of a CSV file")
     vib: list[Vibration] = []
+    rnd: list[RandomVibration] = []
     vnode = m.get("vibration")
     if vnode is not None:
         if not isinstance(vnode.value, list):
@@ -450,11 +463,14 @@ def _motion(r: _Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None
         else:
             for i, v in enumerate(vnode.value):
                 item = _vibration(r, v, f"motion.vibration[{i}]")
-                if item:
+                if isinstance(item, RandomVibration):
+                    rnd.append(item)
+                elif item:
                     vib.append(item)
     if duration is None or (segments is None and table is None):
         return None
-    return MotionSpec(duration=float(duration), start=start, segments=segments, table=table, vibration=tuple(vib))
+    return MotionSpec(duration=float(duration), start=start, segments=segments, table=table, vibration=tuple(vib),
+                      random=tuple(rnd))
 
 
 def _segments(r: _Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:
@@ -496,16 +512,14 @@ def _segments(r: _Reader, node: YNode, start: str, duration: float | None) -> tu
     return tuple(out)
 
 
-def _vibration(r: _Reader, node: YNode, path: str) -> Vibration | None:
+def _vibration(r: _Reader, node: YNode, path: str) -> Vibration | RandomVibration | None:
     m = r.mapping(node, path, _VIB_KEYS, required=("axis", "type"))
     if m is None or "axis" not in m or "type" not in m:
         return None
     axis = r.choice(m["axis"], f"{path}.axis", ("x", "y", "z"), "z")
     kind = r.choice(m["type"], f"{path}.type", ("sine", "random"), "sine")
     if kind == "random":
-        r.error(f"{path}.type", m["type"].line,
-                "random vibration from a PSD comes with the ODE tier and is not available yet; use type: sine")
-        return None
+        return _random_vibration(r, m, node, path, axis)
     for key in ("amplitude", "frequency"):
         if key not in m:
             r.error(f"{path}.{key}", node.line, "required for a sine vibration")
@@ -520,6 +534,32 @@ def _vibration(r: _Reader, node: YNode, path: str) -> Vibration | None:
     if amp is None or freq is None or phase is None:
         return None
     return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
+
+
+def _random_vibration(r: _Reader, m: dict[str, YNode], node: YNode, path: str, axis: str) -> RandomVibration | None:
+    for key in ("amplitude", "frequency", "phase"):
+        if key in m:
+            r.error(f"{path}.{key}", m[key].line, "belongs to type: sine; a random vibration takes psd")
+    expect = "a list of [frequency, PSD] pairs like [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]]"
+    if "psd" not in m or not isinstance(m["psd"].value, list) or len(m["psd"].value) < 2:
+        r.error(f"{path}.psd", m["psd"].line if "psd" in m else node.line, f"expected {expect}")
+        return None
+    nus, psds = [], []
+    for j, pair in enumerate(m["psd"].value):
+        where = f"{path}.psd[{j}]"
+        if not isinstance(pair.value, list) or len(pair.value) != 2:
+            r.error(where, pair.line, f"expected a [frequency, PSD] pair; {expect}")
+            return None
+        nu = r.quantity(pair.value[0], f"{where}[0]", "angular_rate", dist_ok=False, lo=0.0, lo_open=True)
+        s = r.quantity(pair.value[1], f"{where}[1]", "acceleration_psd", dist_ok=False, lo=0.0, lo_open=True)
+        if nu is None or s is None:
+            return None
+        if nus and nu <= nus[-1]:
+            r.error(f"{where}[0]", pair.line, "frequencies must increase strictly")
+            return None
+        nus.append(float(nu))
+        psds.append(float(s))
+    return RandomVibration(axis=axis, nu=tuple(nus), psd=tuple(psds), path=path)
 
 
 _CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z": "acceleration",

@@ -22,6 +22,7 @@ DIMENSIONS: dict[str, tuple[str, str, str]] = {
     "inertia": ("[mass] * [length] ** 2", "kg m^2", "'69.76e-6 kg*m^2'"),
     "stiffness": ("[mass] * [length] ** 2 / [time] ** 2", "N m/rad", "'0.446 N*m/rad'"),
     "acceleration": ("[length] / [time] ** 2", "m/s^2", "'4 g' or '50 ug'"),
+    "acceleration_psd": ("[length] ** 2 / [time] ** 3", "(m/s^2)^2/Hz", "'0.002 g^2/Hz'"),
     "length_rate": ("[length] / [time]", "m/s", "'0.5 m/s'"),
     "angular_rate": ("1 / [time]", "rad/s", "'438.57 rad/s', '70 Hz' or '0.01 deg/h'"),
     "angle": ("", "rad", "'20 urad' or '1 arcsec'"),
@@ -45,9 +46,10 @@ def registry() -> pint.UnitRegistry:
 
 
 def _rewrite(text: str, dimension: str) -> str:
-    text = text.replace("µ", "u").replace("μ", "u") if dimension != "acceleration" else text
+    g_field = dimension in ("acceleration", "acceleration_psd")  # per Hz: Hz stays 1/s there
+    text = text.replace("µ", "u").replace("μ", "u") if not g_field else text
     text = _SQRT.sub(r"(\1)**0.5", text)
-    if dimension == "acceleration":
+    if g_field:
         text = _G_TOKEN.sub(lambda m: f"({_G_PREFIX[m.group(1)]}g0)", text)
     if dimension == "angular_rate":
         text = _HZ_TOKEN.sub(lambda m: f"({_HZ_PREFIX[m.group(1)]}2*pi/s)", text)

@@ -216,12 +216,13 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
     the modal coordinate q (theta = 2 Re q, theta' = 2 Re(lam q)) and the demodulator
     low-pass's state z (every component, none left out), and the mean demodulated reading u
     (2 theta e^{-i psi} low-passed, the components the filter all but stops left out: what an
-    alignment averaged over many spin periods sees), per sample.
+    alignment averaged over many spin periods sees), per sample; and ms, the mean square of
+    that reading over time (the sum of its components' squared magnitudes).
 
     lam, omega, b, K, mxB, mzB : (n,) as GyroConstants;  lev0 : (n or 1, 6) the first piece's
     a_z, a_z', a_x, a_x', a_y, a_y';  rates0 : (n or 1, 4) its Omega_X, Omega_X', Omega_Y,
     Omega_Y' (the turn forcing Re[(K omega W - i W') e^{i omega t}], W = Omega_X - i Omega_Y);  ra_vib, rw_vib : (n, nv) vibration forcing terms;
-    fp, fr : (n, nf) the low-pass.  Returns q (n,), z (n, nf) and u (n,), complex.
+    fp, fr : (n, nf) the low-pass.  Returns q (n,), z (n, nf), u (n,) complex and ms (n,).
     """
     n = lam.size
     nv = ra_vib.shape[1]
@@ -229,6 +230,7 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
     q = np.zeros(n, np.complex128)
     z = np.zeros((n, nf), np.complex128)
     u = np.zeros(n, np.complex128)
+    ms = np.zeros(n)
     ra = np.zeros(nv + 2, np.complex128)
     rb = np.zeros(nv + 2, np.complex128)
     rw = np.zeros(nv + 2)
@@ -257,4 +259,6 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
         m, q[i] = oscillogyro_piece(0.0, 0.0, lam[i], omega[i], b[i], 1.0, ra, rb, rw, nv + 2, fp[i], fr[i],
                                     0.0j, zi, True, kap, c0, c1, pz0, pzl)
         u[i] = c0[:m].sum()
-    return q, z, u
+        for j in range(m):
+            ms[i] += c0[j].real ** 2 + c0[j].imag ** 2
+    return q, z, u, ms

@@ -55,6 +55,14 @@ def filter_modes(omega):
     return _POLES * wc, _RESIDUES * wc
 
 
+def reading_band():
+    """The offset from the carrier, as a fraction of omega, beyond which the low-pass passes a
+    component at less than DROP: what the instrument can read of a vibration spectrum."""
+    x = np.linspace(0.0, 3.0, 30001)
+    h = np.abs(response(1j * x / DEMOD_BANDWIDTH, _POLES, _RESIDUES))
+    return float(x[np.argmax(h < DROP)])
+
+
 def response(s, poles, residues):
     """H(s) = sum_k r_k / (s - s_k): the filter's transfer function at complex frequency s."""
     return np.sum(residues / (np.asarray(s)[..., None] - poles), axis=-1)
