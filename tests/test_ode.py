@@ -13,12 +13,12 @@ from scipy.integrate import solve_ivp
 
 from oscbudget.budget import simulate
 from oscbudget.config import load_profile
-from oscbudget.config.profile import MotionSpec, MotionTable
+from oscbudget.config.profile import Dist, MotionSpec, MotionTable
 from oscbudget.engine.ode import RK_A, RK_B, RK_C
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration, small_angle_trig
 from oscbudget.gyro.params import gyro_constants
-from oscbudget.sampling import draw
+from oscbudget.sampling import SampleSet, draw
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -293,3 +293,18 @@ def test_a_sample_gives_the_same_numbers_whatever_block_it_runs_in():
         part = simulate(prof, draw(prof, start, stop)).metrics
         for k, v in part.items():
             assert np.array_equal(v, whole[k][start:stop]), k
+
+
+def test_a_large_angle_neighbour_does_not_change_a_samples_numbers():
+    # one sample swung to 0.2 rad takes the library's sin and cos; its block-mates keep the
+    # series, bit for bit the same as when they run without it
+    g = dataclasses.replace(gyro_spec("OG1"), x_c=Dist("uniform", {"low": 0.0, "high": 1.0}, "gyro.x_c", 1))
+    c = constants(gyro_spec("OG1"))
+    big = 0.2 * g.B * c.p**2 / (g.mass * 4 * G0)
+    prof = ode(profile(g, [{"until": 0.5, "a_z": G0}, {"until": 2.0, "a_z": 4 * G0}], step=0.1))
+    xc = np.array([3e-6, big, 2e-6, 4e-6])
+    both = simulate(prof, SampleSet(index=np.arange(4), values={"gyro.x_c": xc})).metrics
+    alone = simulate(prof, SampleSet(index=np.array([0, 2, 3]), values={"gyro.x_c": xc[[0, 2, 3]]})).metrics
+    for k, v in alone.items():
+        assert np.array_equal(v, both[k][[0, 2, 3]]), k
+    assert both["gyro.angle_error_peak"][1] > 1e3 * both["gyro.angle_error_peak"][0]

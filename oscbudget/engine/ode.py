@@ -417,8 +417,9 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                     hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
             # the series for sin and cos holds while the oscillation's amplitude
             # sqrt(theta^2 + theta'^2 / p^2) stays within half of SMALL_ANGLE (a factor 2 for
-            # what the forcing adds within a step); each lane's choice is its own, so no
-            # sample's numbers depend on which samples share its block
+            # what the forcing adds within a step); each lane's choice is its own and the
+            # series comes from one loop for all lanes, so no sample's numbers depend on
+            # which samples share its block
             big = False
             for ln in range(lanes):
                 if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
@@ -451,19 +452,15 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                             fy[ln] += val
                         else:
                             fz[ln] += val
-                if big:  # some lane needs the library: this loop is not vectorised
+                for ln in range(lanes):
+                    s_th, c_th = small_angle_trig(Xs[st, ln])
+                    Sn[ln] = s_th
+                    Cs[ln] = c_th
+                if big:  # the library for the lanes that need it (the loop above is the same for all)
                     for ln in range(lanes):
-                        x = Xs[st, ln]
                         if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
-                            Sn[ln] = math.sin(x)
-                            Cs[ln] = math.cos(x)
-                        else:
-                            Sn[ln], Cs[ln] = small_angle_trig(x)
-                else:
-                    for ln in range(lanes):
-                        s_th, c_th = small_angle_trig(Xs[st, ln])
-                        Sn[ln] = s_th
-                        Cs[ln] = c_th
+                            Sn[ln] = math.sin(Xs[st, ln])
+                            Cs[ln] = math.cos(Xs[st, ln])
                 for ln in range(lanes):
                     x = Xs[st, ln]
                     y = Vs[st, ln]
