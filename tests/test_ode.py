@@ -27,6 +27,16 @@ def ode(prof):
     return dataclasses.replace(prof, run=dataclasses.replace(prof.run, model="ode"))
 
 
+def turning(g, duration, *, step, start, a_z=0.0, rate_x=0.0, rate_y=0.0):
+    """The ODE tier's profile for a steady case turn (a two-row CSV table)."""
+    t = np.array([0.0, duration])
+    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.full(2, a_z),
+                        rate_x=np.full(2, rate_x), rate_y=np.full(2, rate_y), has_rates=True)
+    prof = profile(g, [{"until": duration}], step=step)
+    return ode(dataclasses.replace(prof, motion=MotionSpec(duration=duration, start=start, segments=None,
+                                                           table=table, vibration=())))
+
+
 def first_metric(res):
     return res.metrics["gyro.angle_error_peak" if "gyro.angle_error_peak" in res.metrics else "gyro.rate_error_peak"]
 
@@ -221,18 +231,13 @@ def test_fast_turn_stiffens_the_bar_through_omega_1_squared():
     z_eff = g.damping_ratio * c.p / p_eff
     beat_nl = p_eff * np.sqrt(1 - z_eff**2) - w
     beat_lin = c.p * np.sqrt(1 - g.damping_ratio**2) - w
-    t = np.array([0.0, 3.0])
-    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.full(2, G0),
-                        rate_x=np.full(2, Om), rate_y=np.zeros(2), has_rates=True)
-    prof = profile(g, [{"until": 3.0}], step=0.002)
-    prof = dataclasses.replace(prof, motion=MotionSpec(duration=3.0, start="rest", segments=None, table=table,
-                                                       vibration=()))
-    res = run_one(ode(prof))
+    prof = turning(g, 3.0, step=0.002, start="rest", a_z=G0, rate_x=Om)
+    res = run_one(prof)
     got = _beat(res.histories.t, res.histories.w[0], 0.5, steady_part=True)
     assert abs(beat_nl - beat_lin) > 0.1
     assert got == pytest.approx(beat_nl, abs=0.02 * abs(beat_nl - beat_lin))
-    with pytest.raises(ValueError, match="ODE tier only"):
-        run_one(prof)  # the analytic tier takes no turn rates, and says so
+    with pytest.raises(ValueError, match="ODE tier only"):  # the analytic tier takes no turn rates
+        run_one(dataclasses.replace(prof, run=dataclasses.replace(prof.run, model="analytic")))
 
 
 def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
@@ -251,13 +256,7 @@ def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
         ce = gyro_constants(g.A, g.B, g.C, keff, g.spin_rate, g.mass, g.damping_ratio * c0.p / p_eff, 0, 0, "rate")
         th_a = 0.5 * th_a + 0.5 * abs(ce.gain * W)
         err = ce.gain / c0.gain * W - W
-    t = np.array([0.0, 30.0])
-    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.zeros(2),
-                        rate_x=np.zeros(2), rate_y=np.full(2, Om), has_rates=True)
-    prof = profile(g, [{"until": 30.0}], step=1.0)
-    prof = dataclasses.replace(prof, motion=MotionSpec(duration=30.0, start="steady", segments=None, table=table,
-                                                       vibration=()))
-    got = run_one(ode(prof)).histories.w[0, -1]  # settled: 30 s is 8.6 time constants
+    got = run_one(turning(g, 30.0, step=1.0, start="steady", rate_y=Om)).histories.w[0, -1]  # settled: 30 s is 8.6 time constants
     assert abs(err) > 0.05 * Om
     assert abs(got - err) <= 0.01 * abs(err)
 
@@ -268,13 +267,7 @@ def test_steady_rate_is_read_at_its_calibrated_scale_factor():
     # (the softening, which grows as the rate squared, is 1e-5 here)
     g = gyro_spec("OG3", "rate", tuned=True)
     Om = 1e-4
-    t = np.array([0.0, 8.0])
-    table = MotionTable(path="<test>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.zeros(2),
-                        rate_x=np.zeros(2), rate_y=np.full(2, Om), has_rates=True)
-    prof = profile(g, [{"until": 8.0}], step=0.1)
-    prof = dataclasses.replace(prof, motion=MotionSpec(duration=8.0, start="steady", segments=None, table=table,
-                                                       vibration=()))
-    res = run_one(ode(prof))
+    res = run_one(turning(g, 8.0, step=0.1, start="steady", rate_y=Om))
     assert np.max(np.abs(res.histories.w[0])) <= 1e-4 * Om
 
 

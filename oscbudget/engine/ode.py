@@ -96,6 +96,27 @@ def _prop_col(alpha, beta, p2, d):
 
 
 @njit(cache=True, inline="always")
+def _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln):
+    """The reading W = e^{-i psi} sum zeta_k / G and its rate W' = e^{-i psi} sum (s_k zeta_k
+    + 2 r_k theta) / G of lane ln, as (Re W, Im W, Re W', Im W')."""
+    sr_ = 0.0
+    si_ = 0.0
+    dr_ = 0.0
+    di_ = 0.0
+    for j in range(nf):
+        sr_ += zr[j, ln]
+        si_ += zi[j, ln]
+        dr_ += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
+        di_ += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
+    ar = sr_ * cw[ln] + si_ * sw[ln]
+    ai = si_ * cw[ln] - sr_ * sw[ln]
+    br = dr_ * cw[ln] + di_ * sw[ln]
+    bi = di_ * cw[ln] - dr_ * sw[ln]
+    return (ar * gre[ln] - ai * gim[ln], ar * gim[ln] + ai * gre[ln],
+            br * gre[ln] - bi * gim[ln], br * gim[ln] + bi * gre[ln])
+
+
+@njit(cache=True, inline="always")
 def _hermite(f0, d0, f1, d1, h, x):
     """The cubic Hermite interpolant at x in [0, 1] of a step of length h."""
     x2 = x * x
@@ -271,23 +292,7 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
         # W, W' at the start and the initial outputs
         for ln in range(nl):
             i = l0 + ln
-            sr_ = 0.0
-            si_ = 0.0
-            dr_ = 0.0
-            di_ = 0.0
-            for j in range(nf):
-                sr_ += zr[j, ln]
-                si_ += zi[j, ln]
-                dr_ += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
-                di_ += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
-            ar = sr_ * cw[ln] + si_ * sw[ln]
-            ai = si_ * cw[ln] - sr_ * sw[ln]
-            w0r[ln] = ar * gre[ln] - ai * gim[ln]
-            w0i[ln] = ar * gim[ln] + ai * gre[ln]
-            ar = dr_ * cw[ln] + di_ * sw[ln]
-            ai = di_ * cw[ln] - dr_ * sw[ln]
-            d0r[ln] = ar * gre[ln] - ai * gim[ln]
-            d0i[ln] = ar * gim[ln] + ai * gre[ln]
+            w0r[ln], w0i[ln], d0r[ln], d0i[ln] = _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln)
             # the indicated error: less the true rate (rate gyros) or angle (displacement)
             ir = i * sr
             if rate_mode:
@@ -509,23 +514,7 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
             for ln in range(nl):
                 if not active[ln]:
                     continue
-                sr_ = 0.0
-                si_ = 0.0
-                dr_ = 0.0
-                di_ = 0.0
-                for j in range(nf):
-                    sr_ += zr[j, ln]
-                    si_ += zi[j, ln]
-                    dr_ += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
-                    di_ += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
-                ar = sr_ * cw[ln] + si_ * sw[ln]
-                ai = si_ * cw[ln] - sr_ * sw[ln]
-                w1r = ar * gre[ln] - ai * gim[ln]
-                w1i = ar * gim[ln] + ai * gre[ln]
-                ar = dr_ * cw[ln] + di_ * sw[ln]
-                ai = di_ * cw[ln] - dr_ * sw[ln]
-                d1r = ar * gre[ln] - ai * gim[ln]
-                d1i = ar * gim[ln] + ai * gre[ln]
+                w1r, w1i, d1r, d1i = _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln)
                 hl = h[ln]
                 if turning:
                     # the true rate at both ends of the step (linear within it) and the angle
