@@ -87,12 +87,13 @@ _PEAK_POINTS = np.array([0.2, 0.4, 0.6, 0.8])
 
 
 @njit(cache=True, inline="always")
-def _prop_col(alpha, beta, p2, d):
-    """Second column of e^{A d} for theta'' = -p^2 theta - 2 alpha theta' (beta = p_d):
-    the response of (theta, theta') to a unit kick in theta'."""
+def _propagator(alpha, beta, p2, d):
+    """e^{A d} for theta'' = -p^2 theta - 2 alpha theta' (beta = p_d), row by row: (00, 01, 10,
+    11). Its second column (01, 11) is the response of (theta, theta') to a unit kick in theta'."""
     e = math.exp(-alpha * d)
+    cb = math.cos(beta * d)
     sb = math.sin(beta * d)
-    return e * sb / beta, e * (math.cos(beta * d) - alpha / beta * sb)
+    return e * (cb + alpha / beta * sb), e * sb / beta, -e * p2 / beta * sb, e * (cb - alpha / beta * sb)
 
 
 @njit(cache=True, inline="always")
@@ -370,30 +371,18 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                 al = 0.5 * tzp[ln]
                 be = math.sqrt(p2[ln] - al * al)
                 for st in range(N_STAGES):
-                    d = RK_C[st] * hl
-                    ex = math.exp(-al * d)
-                    cb = math.cos(be * d)
-                    sb = math.sin(be * d)
-                    Ec[st, 0, ln] = ex * (cb + al / be * sb)
-                    Ec[st, 1, ln] = ex * sb / be
-                    Ec[st, 2, ln] = -ex * p2[ln] / be * sb
-                    Ec[st, 3, ln] = ex * (cb - al / be * sb)
+                    Ec[st, 0, ln], Ec[st, 1, ln], Ec[st, 2, ln], Ec[st, 3, ln] = _propagator(
+                        al, be, p2[ln], RK_C[st] * hl)
                     for q in range(st):
                         a = RK_A[st, q]
                         if a != 0.0:
-                            c0_, c1_ = _prop_col(al, be, p2[ln], (RK_C[st] - RK_C[q]) * hl)
+                            _, c0_, _, c1_ = _propagator(al, be, p2[ln], (RK_C[st] - RK_C[q]) * hl)
                             Ac[st, q, 0, ln] = hl * a * c0_
                             Ac[st, q, 1, ln] = hl * a * c1_
-                    c0_, c1_ = _prop_col(al, be, p2[ln], (1.0 - RK_C[st]) * hl)
+                    _, c0_, _, c1_ = _propagator(al, be, p2[ln], (1.0 - RK_C[st]) * hl)
                     Eb[st, 0, ln] = hl * RK_B[st] * c0_
                     Eb[st, 1, ln] = hl * RK_B[st] * c1_
-                ex = math.exp(-al * hl)
-                cb = math.cos(be * hl)
-                sb = math.sin(be * hl)
-                Eh[0, ln] = ex * (cb + al / be * sb)
-                Eh[1, ln] = ex * sb / be
-                Eh[2, ln] = -ex * p2[ln] / be * sb
-                Eh[3, ln] = ex * (cb - al / be * sb)
+                Eh[0, ln], Eh[1, ln], Eh[2, ln], Eh[3, ln] = _propagator(al, be, p2[ln], hl)
                 # the low-pass modes: mu = s + i omega
                 for jf in range(nf):
                     mr = pre[jf, ln]
