@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from oscbudget import navigation
 from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
-from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, propagate
+from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
@@ -23,6 +24,7 @@ from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
 from oscbudget.mission import mission_arrays, psd_at, random_lines, reading_windows
+from oscbudget.navigation import NavBlock, NavPlan
 from oscbudget.sampling import SampleSet, draw
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
@@ -33,6 +35,8 @@ TIER_RTOL = 2e-3
 GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
 #: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
 CHUNK = 20_000
+#: memory for one chunk's histories when the navigation layer runs [bytes]
+NAV_CHUNK_BYTES = 400e6
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,7 @@ class Histories:
     tilt: np.ndarray
     velocity: np.ndarray
     position: np.ndarray
+    w_moments: np.ndarray | None = None  # (n, n_out - 1, N_LIN_MOMENTS) moments of W per interval
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,7 @@ class BlockResult:
     histories: Histories | None
     conventional: Histories | None
     agreement: dict[str, np.ndarray] | None = None
+    nav: NavBlock | None = None
 
 
 @dataclass(frozen=True)
@@ -68,6 +74,7 @@ class BudgetResult:
     metrics: dict[str, np.ndarray]
     runtime_s: float
     agreement: dict[str, np.ndarray] | None = None
+    consistency: dict | None = None
 
     @property
     def n(self) -> int:
@@ -105,9 +112,29 @@ def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]
     return values
 
 
-def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False) -> BlockResult:
+def nav_plan(profile: MissionProfile) -> NavPlan:
+    """The run's navigation plan (navigation.plan), with the gyro tier for the filter's
+    model: the analytic tier (the ODE tier for turn rates) without random vibration, whose
+    realisation the filter cannot know."""
+    quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()))
+
+    def gyro_run(s: SampleSet) -> tuple[np.ndarray, np.ndarray]:
+        b = simulate(quiet, s, histories=True, moments=True, navigate=False)
+        return b.histories.w, b.histories.w_moments
+
+    return navigation.plan(profile, output_times(profile.motion.duration, profile.run.output_step), gyro_run)
+
+
+def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
+             navigate: bool = True, plan: NavPlan | None = None) -> BlockResult:
     """Run one block of samples through the gyro tier (analytic, or ODE with the analytic tier
-    beside it as a check) and the Schuler loop, and the conventional-gyro contrast."""
+    beside it as a check) and the Schuler loop, and the conventional-gyro contrast; then,
+    when the profile asks for it (a two_axis platform, aiding, accelerometer noise), through
+    the navigation layer, whose metrics replace the single-axis loop's. `plan` is the run's
+    navigation plan (made here when not given)."""
+    navigate = navigate and profile.ins.navigated
+    moments = moments or navigate
+    histories = histories or moments
     g = _gyro_values(profile, samples)
     mode = profile.gyro.mode
     const = gyro_constants(mode=mode, **g)
@@ -143,17 +170,18 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         metrics = np.zeros((n, len(METRIC_COLUMNS)))
         hw = np.zeros((n, nh), np.complex128)
         ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+        hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
         propagate(model, rate_mode, profile.motion.start == "steady", mis.tp, mis.lev, ra, rw, ra.shape[1],
                   mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr, cvc, cvk,
                   ins.gravity, ins.earth_radius, tilt0, bias, h, n_sub, profile.motion.duration,
-                  metrics, hw, ht, hv, hs)
-        hist = Histories(t_out, hw, ht, hv, hs) if keep else None
+                  metrics, hw, ht, hv, hs, hm)
+        hist = Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None
         return metrics, hist
 
     agreement = None
     if profile.run.model == "ode":
         m_og, h_og = _run_ode(profile, g, const, mis, (axes, amp, nu, ph), (ra, rw), (fp, fr),
-                              tilt0, bias, t_out, histories)
+                              tilt0, bias, t_out, histories, moments)
         if not np.any(mis.rates):  # the judge: the analytic tier on the same samples
             m_an, _ = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, False)
             ripple = _ripple_bound(g, const, mis, axes, amp)
@@ -183,8 +211,13 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         "conventional.position_error_peak": m_cv[:, 3],
         "conventional.position_error_final": m_cv[:, 4],
     }
+    nav = None
+    if navigate:
+        nav = navigation.fly(profile, samples, plan or nav_plan(profile), h_og.w, h_og.w_moments, h_cv.w_moments,
+                             keep=histories)
+        metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
-    return BlockResult(samples, metrics, h_og, h_cv, agreement)
+    return BlockResult(samples, metrics, h_og, h_cv, agreement, nav)
 
 
 def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray) -> np.ndarray:
@@ -249,7 +282,7 @@ def _ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
     return 2.0 * DROP * theta / np.abs(const.gain)
 
 
-def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep):
+def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep, moments):
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together."""
     axes, amp, nu, ph = vib
     fp, fr = filt
@@ -279,6 +312,7 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
     metrics = np.zeros((n, len(METRIC_COLUMNS)))
     hw = np.zeros((n, nh), np.complex128)
     ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+    hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
     ins = profile.ins
     # blocks of up to LANES samples, small enough that every thread gets one
     lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
@@ -286,8 +320,8 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
               full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
               full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
               full(const.zeta), 1.0 / const.gain, fp, fr,
-              y0, ins.gravity, ins.earth_radius, full(bias), h, t_out, metrics, hw, ht, hv, hs)
-    return metrics, (Histories(t_out, hw, ht, hv, hs) if keep else None)
+              y0, ins.gravity, ins.earth_radius, full(bias), h, t_out, metrics, hw, ht, hv, hs, hm)
+    return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)
 
 
 def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.ndarray]) -> None:
@@ -311,24 +345,37 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
     """Run every sample of the profile, in chunks of sample indices."""
     t0 = time.perf_counter()
     n = profile.run.samples
+    plan = nav_plan(profile) if profile.ins.navigated else None
+    if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
+        per_sample = plan.t.size * (24 * N_LIN_MOMENTS * 2 + 64 + 24 * plan.model.dim)
+        chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
     inputs: dict[str, list[np.ndarray]] = {}
     metrics: dict[str, list[np.ndarray]] = {}
     agreement: dict[str, list[np.ndarray]] = {}
+    checks: dict[str, list[np.ndarray]] = {}
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
-        block = simulate(profile, draw(profile, start, stop))
+        block = simulate(profile, draw(profile, start, stop), plan=plan)
         for k, v in block.samples.values.items():
             inputs.setdefault(k, []).append(v)
         for k, v in block.metrics.items():
             metrics.setdefault(k, []).append(v)
         for k, v in (block.agreement or {}).items():
             agreement.setdefault(k, []).append(v)
+        if block.nav is not None and block.nav.nees is not None:
+            for k in ("nees", "nse", "nse_free"):
+                checks.setdefault(k, []).append(getattr(block.nav, k))
         if progress:
             progress(stop - start)
+    consistency = None
+    if plan is not None and plan.design is not None:
+        consistency = navigation.consistency(plan, **{k: np.concatenate(v) for k, v in checks.items()}) \
+            if checks else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
     return BudgetResult(
         profile=profile,
         inputs={k: np.concatenate(v) for k, v in inputs.items()},
         metrics={k: np.concatenate(v) for k, v in metrics.items()},
         runtime_s=time.perf_counter() - t0,
         agreement={k: np.concatenate(v) for k, v in agreement.items()} or None,
+        consistency=consistency,
     )

@@ -44,6 +44,21 @@ def summary_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def consistency_line(summary: dict) -> str | None:
+    """One line on the Kalman filter's consistency (aided runs)."""
+    c = summary.get("consistency")
+    if not c:
+        return None
+    if not c["assessed"]:
+        return f"Kalman filter: consistency not assessed ({c['reason']})"
+    lo, hi = c["nees_bounds"]
+    worst = max(((v, k) for k, v in c["mc_rms_over_sigma"].items() if v is not None), default=(float("nan"), "-"))
+    verdict = "consistent" if c["consistent"] else "INCONSISTENT: its covariance does not describe its errors"
+    return (f"Kalman filter: mean NEES {c['nees_mean']:.3g} over {c['dof']} states, {c['confidence']:.0%} bounds "
+            f"[{lo:.3g}, {hi:.3g}] for {c['samples']} samples; worst MC RMS / sigma {worst[0]:.3g} ({worst[1]}): "
+            f"{verdict}")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="oscbudget")
 def cli() -> None:
@@ -51,7 +66,9 @@ def cli() -> None:
 
     Describe a gyro (its build tolerances) and a mission (its accelerations) in a YAML
     profile; oscbudget samples the tolerances, computes each sample's indicated gyro error
-    and the navigation error it causes through the Schuler loop, and reports percentiles.
+    and the navigation error it causes (the seed's single-axis Schuler loop, or a two-axis
+    platform with Earth rate), aided by a Kalman filter on position or velocity fixes when
+    the profile asks for it, and reports percentiles and the filter's consistency.
     """
 
 
@@ -98,7 +115,15 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
         click.echo(summary_table(summary))
+        line = consistency_line(summary)
+        if line:
+            click.echo(line)
         click.echo(f"results in {target}/")
+    cons = summary.get("consistency") or {}
+    if cons.get("assessed") and not cons["consistent"]:
+        click.echo("warning: the Kalman filter is inconsistent (mean NEES outside its bounds); its aided errors "
+                   "are what the filter achieves, its covariance is not to be trusted; see consistency in "
+                   "summary.json", err=True)
     agreement = summary.get("tier_agreement") or {}
     if agreement.get("compared") and not agreement["agree"]:
         worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]

@@ -63,3 +63,23 @@ def step_coefficients(kappa, L, nmom, E, P, Q, work):
         P[n] = Lp * work[n + 1]
         Q[n] = Lp1 * (work[n + 1] - (n + 1) * work[n + 2])
         Lp = Lp1
+
+
+@njit(cache=True, inline="always")
+def append_moments(acc, m, L):
+    """Extend moments over an interval by the step that follows it.
+
+    acc[n] holds m_n of a signal over [a, t] about t, m[n] its moments over [t, t + L] about
+    t + L. Afterwards acc[n] holds the moments over [a, t + L] about t + L:
+
+    .. math:: M_n = m_n + \\sum_{k=0}^{n} \\frac{L^{n-k}}{(n-k)!} M^{old}_k ,
+
+    from (t + L - tau)^n / n! = sum_k L^(n-k)/(n-k)! (t - tau)^k / k!. Exact.
+    """
+    for n in range(acc.size - 1, -1, -1):
+        s = m[n] + acc[n]
+        f = 1.0
+        for j in range(1, n + 1):  # j = n - k
+            f *= L / j
+            s += f * acc[n - j]
+        acc[n] = s

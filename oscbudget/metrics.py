@@ -27,6 +27,23 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
     Metric("ins.velocity_error_peak", "m/s", "length_rate", "largest horizontal velocity error"),
     Metric("ins.position_error_peak", "m", "length", "largest horizontal position error over the mission"),
     Metric("ins.position_error_final", "m", "length", "horizontal position error at the end of the mission"),
+    *(Metric(f"ins.{what}_{ch}", unit, dim, f"{meaning}, {ch} channel (two_axis)")
+      for ch in ("north", "east")
+      for what, unit, dim, meaning in (
+          ("velocity_error_peak", "m/s", "length_rate", "largest velocity error"),
+          ("position_error_peak", "m", "length", "largest position error"),
+          ("position_error_final", "m", "length", "position error at the end of the mission"))),
+    Metric("nav.aided_position_error_peak", "m", "length",
+           "largest horizontal position error after Kalman-filter aiding (truth less the filter's estimate)"),
+    Metric("nav.aided_position_error_final", "m", "length",
+           "horizontal position error after aiding at the end of the mission"),
+    *(Metric(f"nav.aided_position_error_{what}_{ch}", "m", "length", f"{meaning}, {ch} channel (two_axis)")
+      for ch in ("north", "east")
+      for what, meaning in (("peak", "largest aided position error"),
+                            ("final", "aided position error at the end of the mission"))),
+    Metric("nav.nees_mean", "-", "dimensionless",
+           "the sample's normalised estimation error squared, averaged over the fix epochs (the ensemble "
+           "mean equals the number of assessed states for a consistent filter; bounds in summary.json)"),
     Metric("conventional.drift_peak", "rad/s", "angular_rate",
            "largest drift of a spinning-wheel gyro with the same H and unbalance"),
     Metric("conventional.tilt_peak", "rad", "angle", "largest platform tilt with the conventional gyro"),

@@ -54,11 +54,13 @@ def summary_dict(result: BudgetResult) -> dict:
         "model": p.run.model,
         "design": p.run.design,
         "gyro_mode": p.gyro.mode,
+        "ins_model": p.ins.model,
         "output_step": p.run.output_step,
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
+        "consistency": result.consistency,
     }
 
 
@@ -77,6 +79,7 @@ def tier_agreement(result: BudgetResult) -> dict | None:
                          "samples_outside": int(np.sum(~(v <= 1.0)))}  # NaN counts as outside
     return {
         "compared": True,
+        "loop": "the engines' single-axis Schuler loop" if result.profile.ins.navigated else "single_axis",
         "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| + the bound on the ripple the analytic tier "
                 "leaves out of its reading (integrated once for the velocity, twice for the position)",
         "agree": all(m["samples_outside"] == 0 for m in per.values()),

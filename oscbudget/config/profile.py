@@ -10,7 +10,7 @@ import difflib
 import hashlib
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +21,13 @@ from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.units import UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YamlProblem, YNode, parse_yaml
 from oscbudget.errors import Problem, ProfileError
+from oscbudget.ins.linear import MOUNTS
 from oscbudget.metrics import METRICS
 
 MAX_SAMPLES = 100_000_000
 MAX_FILE_BYTES = 5_000_000
+#: longest output step of the navigation layer: its step series is exact to (W_s L)^5 / 120 [s]
+MAX_NAV_STEP = 60.0
 #: probability a distribution may put outside a parameter's range before it is an error
 OUT_OF_RANGE = 1e-9
 
@@ -55,6 +58,23 @@ class Dist:
             "lognormal": lambda: p["median"],
             "tolerance": lambda: p["nominal"],
         }[self.kind]()
+
+    def mean_sd(self) -> tuple[float, float]:
+        """The distribution's mean and standard deviation."""
+        p = self.params
+        if self.kind == "normal":
+            return p["mean"], p["sd"]
+        if self.kind == "uniform":
+            return 0.5 * (p["low"] + p["high"]), (p["high"] - p["low"]) / math.sqrt(12.0)
+        if self.kind == "truncnormal":
+            a, b = (p["low"] - p["mean"]) / p["sd"], (p["high"] - p["mean"]) / p["sd"]
+            d = stats.truncnorm(a, b, loc=p["mean"], scale=p["sd"])
+            return float(d.mean()), float(d.std())
+        if self.kind == "lognormal":
+            s2 = math.log(p["gsd"]) ** 2
+            mean = p["median"] * math.exp(0.5 * s2)
+            return mean, mean * math.sqrt(math.expm1(s2))
+        return p["nominal"], p["tol"] / p["sigma"]
 
     def prob_below(self, x: float) -> float:
         """P(X <= x)."""
@@ -162,13 +182,44 @@ class MotionSpec:
 
 
 @dataclass(frozen=True)
+class FixSpec:
+    """Position or velocity fixes: one every `every` [s] (a multiple of the output step),
+    each axis with white noise of standard deviation sigma [m or m/s]."""
+
+    every: float
+    sigma: float
+    line: int
+
+
+@dataclass(frozen=True)
+class Aiding:
+    position_fix: FixSpec | None
+    velocity_fix: FixSpec | None
+    outages: tuple[tuple[float, float], ...]  # no fixes with start <= t <= end [s]
+
+
+@dataclass(frozen=True)
 class InsSpec:
+    """The platform. With two_axis, initial_tilt and accelerometer_bias are the north
+    channel's; the east channel draws its own values from the same distributions
+    (initial_tilt_east, accelerometer_bias_east, sample columns '... .east_channel')."""
+
     model: str
     earth_radius: float
     gravity: float
     latitude: float
     initial_tilt: Param
     accelerometer_bias: Param
+    gyro_x_axis: str = "east"
+    initial_tilt_east: Param = 0.0
+    accelerometer_bias_east: Param = 0.0
+    accelerometer_noise: float = 0.0  # velocity random walk N: sigma_v(t) = N sqrt(t) [m/s^1.5]
+    aiding: Aiding | None = None
+
+    @property
+    def navigated(self) -> bool:
+        """Whether the INS layer (ins.linear, ins.kalman) runs beyond the engines' loop."""
+        return self.model == "two_axis" or self.aiding is not None or self.accelerometer_noise > 0
 
 
 @dataclass(frozen=True)
@@ -217,7 +268,8 @@ class MissionProfile:
             add(s.until, s.a_x, s.a_y, s.a_z, s.ramp)
         for v in self.motion.vibration:
             add(v.amplitude, v.frequency, v.phase)
-        add(self.ins.initial_tilt, self.ins.accelerometer_bias)
+        add(self.ins.initial_tilt, self.ins.accelerometer_bias,
+            self.ins.initial_tilt_east, self.ins.accelerometer_bias_east)
         return out
 
 
@@ -645,14 +697,13 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
     return MotionTable(path=str(node.value), t=t, has_rates="rate_x" in data or "rate_y" in data, **arr)
 
 
-def _ins(r: _Reader, node: YNode | None) -> InsSpec:
+def _ins(r: _Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
     m = r.mapping(node, "ins", ("model", "earth_radius", "gravity", "latitude", "initial_tilt",
-                                "accelerometer_bias", "aiding")) or {}
+                                "accelerometer_bias", "accelerometer_noise", "gyro_x_axis", "aiding")) or {}
     model = r.choice(m.get("model"), "ins.model", ("single_axis", "two_axis"), "single_axis")
-    if model == "two_axis":
-        r.error("ins.model", m["model"].line, "two_axis (with Earth rate) is not available yet; use single_axis")
-    if "aiding" in m:
-        r.error("ins.aiding", m["aiding"].line, "Kalman-filter aiding is not available yet; remove ins.aiding")
+    mount = r.choice(m.get("gyro_x_axis"), "ins.gyro_x_axis", MOUNTS, "east")
+    if "gyro_x_axis" in m and model != "two_axis":
+        r.error("ins.gyro_x_axis", m["gyro_x_axis"].line, "only a two_axis platform has a north and an east axis")
 
     def q(key: str, dim: str, default: float, **kw: Any) -> Any:
         if key not in m:
@@ -660,14 +711,76 @@ def _ins(r: _Reader, node: YNode | None) -> InsSpec:
         v = r.quantity(m[key], f"ins.{key}", dim, **kw)
         return default if v is None else v
 
+    tilt = q("initial_tilt", "angle", 0.0)
+    bias = q("accelerometer_bias", "acceleration", 0.0)
+
+    def east(x: Param) -> Param:  # the east channel's own draw from the same distribution
+        if model != "two_axis":
+            return 0.0
+        return replace(x, path=x.path + ".east_channel") if isinstance(x, Dist) else x
+
     return InsSpec(
         model=model,
         earth_radius=q("earth_radius", "length", 6_371_000.0, dist_ok=False, lo=0.0, lo_open=True),
         gravity=q("gravity", "acceleration", 9.80665, dist_ok=False, lo=0.0, lo_open=True),
         latitude=q("latitude", "angle", 0.0, dist_ok=False, lo=-math.pi / 2, hi=math.pi / 2),
-        initial_tilt=q("initial_tilt", "angle", 0.0),
-        accelerometer_bias=q("accelerometer_bias", "acceleration", 0.0),
+        initial_tilt=tilt,
+        accelerometer_bias=bias,
+        gyro_x_axis=mount,
+        initial_tilt_east=east(tilt),
+        accelerometer_bias_east=east(bias),
+        accelerometer_noise=q("accelerometer_noise", "acceleration_density", 0.0, dist_ok=False, lo=0.0),
+        aiding=_aiding(r, m.get("aiding"), duration, step),
     )
+
+
+def _aiding(r: _Reader, node: YNode | None, duration: float | None, step: float) -> Aiding | None:
+    if node is None:
+        return None
+    m = r.mapping(node, "ins.aiding", ("position_fix", "velocity_fix", "outages"))
+    if m is None:
+        return None
+    fixes: dict[str, FixSpec | None] = {}
+    for key, dim in (("position_fix", "length"), ("velocity_fix", "length_rate")):
+        fm = r.mapping(m.get(key), f"ins.aiding.{key}", ("every", "sigma"), required=("every", "sigma"))
+        fixes[key] = None
+        if not fm or "every" not in fm or "sigma" not in fm:
+            continue
+        every = r.quantity(fm["every"], f"ins.aiding.{key}.every", "time", dist_ok=False, lo=0.0, lo_open=True)
+        sigma = r.quantity(fm["sigma"], f"ins.aiding.{key}.sigma", dim, dist_ok=False, lo=0.0, lo_open=True)
+        if every is None or sigma is None:
+            continue
+        ratio = every / step
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            r.error(f"ins.aiding.{key}.every", fm["every"].line,
+                    f"must be a whole multiple of run.output_step ({step:g} s), got {every:g} s")
+            continue
+        if duration is not None and every > duration:
+            r.error(f"ins.aiding.{key}.every", fm["every"].line, f"longer than motion.duration ({duration:g} s)")
+            continue
+        fixes[key] = FixSpec(float(every), float(sigma), node.line if fm is None else m[key].line)
+    if "position_fix" not in m and "velocity_fix" not in m:
+        r.error("ins.aiding", node.line, "give position_fix, velocity_fix or both")
+    outages: list[tuple[float, float]] = []
+    on = m.get("outages")
+    if on is not None:
+        if not isinstance(on.value, list):
+            r.error("ins.aiding.outages", on.line, "expected a list of {start, end}")
+        else:
+            for i, item in enumerate(on.value):
+                path = f"ins.aiding.outages[{i}]"
+                om = r.mapping(item, path, ("start", "end"), required=("start", "end"))
+                if not om or "start" not in om or "end" not in om:
+                    continue
+                a = r.quantity(om["start"], f"{path}.start", "time", dist_ok=False, lo=0.0)
+                b = r.quantity(om["end"], f"{path}.end", "time", dist_ok=False, lo=0.0)
+                if a is None or b is None:
+                    continue
+                if not a < b:
+                    r.error(path, item.line, f"start must be before end, got {a:g} s and {b:g} s")
+                    continue
+                outages.append((float(a), float(b)))
+    return Aiding(fixes.get("position_fix"), fixes.get("velocity_fix"), tuple(outages))
 
 
 def _run(r: _Reader, node: YNode | None, duration: float | None) -> RunSpec:
@@ -748,9 +861,13 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         r.error("name", name.line, "expected a non-empty string")
     gyro = _gyro(r, top.get("gyro"))
     motion = _motion(r, top.get("motion"), path.parent)
-    ins = _ins(r, top.get("ins"))
     run = _run(r, top.get("run"), motion.duration if motion else None)
+    ins = _ins(r, top.get("ins"), motion.duration if motion else None, run.output_step)
     limits = _limits(r, top.get("limits"))
+    if ins.navigated and run.output_step > MAX_NAV_STEP:
+        node = top["run"].value["output_step"]
+        r.error("run.output_step", node.line, f"at most {MAX_NAV_STEP:g} s with a two_axis platform, aiding or "
+                f"accelerometer noise (the platform's step is exact to 2e-8 there), got {run.output_step:g} s")
     if gyro is not None:
         g = top["gyro"].value
         for key, message, _ in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}):

@@ -23,6 +23,7 @@ DIMENSIONS: dict[str, tuple[str, str, str]] = {
     "stiffness": ("[mass] * [length] ** 2 / [time] ** 2", "N m/rad", "'0.446 N*m/rad'"),
     "acceleration": ("[length] / [time] ** 2", "m/s^2", "'4 g' or '50 ug'"),
     "acceleration_psd": ("[length] ** 2 / [time] ** 3", "(m/s^2)^2/Hz", "'0.002 g^2/Hz'"),
+    "acceleration_density": ("[length] / [time] ** 1.5", "m/s^2/sqrt(Hz)", "'20 ug/sqrt(Hz)'"),
     "length_rate": ("[length] / [time]", "m/s", "'0.5 m/s'"),
     "angular_rate": ("1 / [time]", "rad/s", "'438.57 rad/s', '70 Hz' or '0.01 deg/h'"),
     "angle": ("", "rad", "'20 urad' or '1 arcsec'"),
@@ -46,7 +47,7 @@ def registry() -> pint.UnitRegistry:
 
 
 def _rewrite(text: str, dimension: str) -> str:
-    g_field = dimension in ("acceleration", "acceleration_psd")  # per Hz: Hz stays 1/s there
+    g_field = dimension in ("acceleration", "acceleration_psd", "acceleration_density")  # per Hz: Hz stays 1/s there
     text = text.replace("µ", "u").replace("μ", "u") if not g_field else text
     text = _SQRT.sub(r"(\1)**0.5", text)
     if g_field:

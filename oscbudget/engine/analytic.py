@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from oscbudget.expoly import step_coefficients
+from oscbudget.expoly import append_moments, step_coefficients
 from oscbudget.gyro.analytic import conventional_piece, oscillogyro_piece
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 
@@ -33,6 +33,8 @@ MODEL_CONVENTIONAL = 1
 METRIC_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "position_final")
 
 _NMOM = N_INS_MOMENTS + 1  # one more for a rate input's integral
+#: moments of W per output interval handed to the INS layer (m_0 .. m_4)
+N_LIN_MOMENTS = _NMOM
 
 
 @njit(cache=True, inline="always")
@@ -127,10 +129,14 @@ def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor):
 
 
 @njit(cache=True, inline="always")
-def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
-    """Moments of -Im(W) over the step into mom[0..nmom-1]; advance the terms; return W."""
+def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
+    """Moments of -Im(W) over the step into mom[0..nmom-1] (and, with want_cm, of W itself
+    into cm[0..4]); advance the terms; return W."""
     for n in range(nmom):
         mom[n] = 0.0
+    if want_cm:
+        for n in range(cm.size):
+            cm[n] = 0.0
     w = 0.0j
     for t in range(nm):
         a0 = c0[t]
@@ -141,6 +147,9 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
             z0 = P[slot, t, n]
             z1 = Q[slot, t, n]
             mom[n] -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
+        if want_cm:
+            for n in range(cm.size):
+                cm[n] += a0 * P[slot, t, n] + a1 * Q[slot, t, n]
         e = E[slot, t]
         a0 = (a0 + a1 * L) * e
         c0[t] = a0
@@ -153,7 +162,7 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom):
 def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
               mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
               gravity, radius, tilt0, bias, h, n_sub, duration,
-              metrics, hist_w, hist_tilt, hist_v, hist_s):
+              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
     """Run every sample through one mission.
 
     tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) specific
@@ -165,13 +174,16 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
     h : internal step [s], n_sub internal steps per output step; duration [s].
     Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
-    empty, the histories at the output times (indicated error W, tilt, v, S).
+    empty, the histories at the output times (indicated error W, tilt, v, S); when hist_m
+    (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
+    about its end (the input of the INS layer, ins.linear).
     """
     ns = metrics.shape[0]
     n_pieces = tp.shape[1] - 1
     nf = fpole.shape[1]
     nmax = 2 + 4 * (nvib + 2) + nf
     n_hist = hist_w.shape[1]
+    want_cm = hist_m.shape[1] > 0
     ws = math.sqrt(gravity / radius)
     rc, rs, rm = schuler_trig(h, ws)
     nmom = N_INS_MOMENTS + 1 if rate_mode else N_INS_MOMENTS
@@ -198,6 +210,8 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         s0 = np.zeros(nmax, np.complex128)
         s1 = np.zeros(nmax, np.complex128)
         mom = np.zeros(_NMOM)
+        cm = np.zeros(N_LIN_MOMENTS, np.complex128)
+        acc = np.zeros(N_LIN_MOMENTS, np.complex128)
         mw = np.zeros(N_INS_MOMENTS)
         ra = np.zeros(nvib + 2, np.complex128)
         rb = np.zeros(nvib + 2, np.complex128)
@@ -297,7 +311,9 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     S_a = S
                     bc_a = bc
                     phi_a = phi
-                    wnow = _advance(nm, c0, c1, E, P, Q, sl, Ls, mom, nmom)
+                    wnow = _advance(nm, c0, c1, E, P, Q, sl, Ls, mom, nmom, cm, want_cm)
+                    if want_cm:
+                        append_moments(acc, cm, Ls)
                     if rate_mode:
                         for n in range(N_INS_MOMENTS):
                             mw[n] = gravity * (phi * fac[sl, n] + mom[n + 1]) + eps * fac[sl, n]
@@ -391,12 +407,19 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                             hist_tilt[i, o] = tilt
                             hist_v[i, o] = v
                             hist_s[i, o] = S
+                            if want_cm:
+                                for n in range(N_LIN_MOMENTS):
+                                    hist_m[i, o - 1, n] = acc[n]
+                                    acc[n] = 0.0
                     kgrid += 1
         if n_hist > 0 and abs(duration - (n_hist - 1) * h * n_sub) > 1e-9 * duration:
             hist_w[i, n_hist - 1] = wnow
             hist_tilt[i, n_hist - 1] = tilt
             hist_v[i, n_hist - 1] = v
             hist_s[i, n_hist - 1] = S
+            if want_cm:
+                for n in range(N_LIN_MOMENTS):
+                    hist_m[i, n_hist - 2, n] = acc[n]
         metrics[i, 0] = pk_g
         metrics[i, 1] = pk_t
         metrics[i, 2] = pk_v

@@ -42,6 +42,8 @@ from numba import njit, prange
 from numpy.polynomial import polynomial as npoly
 from scipy.integrate import DOP853
 
+from oscbudget.engine.analytic import N_LIN_MOMENTS
+from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 
@@ -130,7 +132,7 @@ def _hermite(f0, d0, f1, d1, h, x):
 def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
               B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
               y0, gravity, radius, bias, h_target, t_out,
-              metrics, hist_w, hist_tilt, hist_v, hist_s):
+              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
     """Integrate every sample over the mission, `lanes` samples at a time (LANES; passed at
     run time, not as a constant, so that the compiler vectorises the loops over samples
     instead of unrolling them).
@@ -148,7 +150,9 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
     `rates` holds any turn (the indicated error is then the reading less the true rate, or
     for a displacement gyro the true angle turned since t = 0).
     Writes metrics (ns, 5) (engine.analytic.METRIC_COLUMNS) and, when their second axis is not
-    empty, the histories at the output times.
+    empty, the histories at the output times; when hist_m (ns, n_out - 1, N_LIN_MOMENTS) is
+    not empty, the moments of the indicated error W over each output interval about its end
+    (from the same cubic Hermite interpolant as the platform's input).
     """
     ns = metrics.shape[0]
     nf = fpole.shape[1]
@@ -157,7 +161,8 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
     n_pieces = tp.shape[1] - 1
     n_out = t_out.size
     n_hist = hist_w.shape[1]
-    nmom = N_INS_MOMENTS + 1 if rate_mode else N_INS_MOMENTS
+    nhm = N_INS_MOMENTS + 1  # Hermite moments kept: the INS layer takes N_LIN_MOMENTS
+    want_cm = hist_m.shape[1] > 0
     ws = math.sqrt(gravity / radius)
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
@@ -189,8 +194,10 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
         ezi = np.zeros((nf, lanes))
         gzr = np.zeros((nf, nb, lanes))
         gzi = np.zeros((nf, nb, lanes))
-        hm = np.zeros((nmom, 4, lanes))
-        fac = np.zeros((nmom, lanes))
+        hm = np.zeros((nhm, 4, lanes))
+        fac = np.zeros((nhm, lanes))
+        macc = np.zeros((lanes, N_LIN_MOMENTS), np.complex128)
+        cm = np.zeros(N_LIN_MOMENTS, np.complex128)
         trc = np.zeros(lanes)
         trs = np.zeros(lanes)
         trm = np.zeros(lanes)
@@ -401,7 +408,7 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                 # the platform's step
                 trc[ln], trs[ln], trm[ln] = schuler_trig(hl, ws)
                 f = hl
-                for nn in range(nmom):
+                for nn in range(nhm):
                     fac[nn, ln] = f
                     f *= hl / (nn + 2)
                     sc = hl ** (nn + 1)
@@ -546,6 +553,12 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                         mw[nn] = gravity * mo + eps[ln] * fac[nn, ln]
                 S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], hl, ws, radius, mw,
                                                     trc[ln], trs[ln], trm[ln])
+                if want_cm:
+                    for nn in range(N_LIN_MOMENTS):
+                        cm[nn] = complex(
+                            hm[nn, 0, ln] * w0r[ln] + hm[nn, 1, ln] * d0r[ln] + hm[nn, 2, ln] * w1r + hm[nn, 3, ln] * d1r,
+                            hm[nn, 0, ln] * w0i[ln] + hm[nn, 1, ln] * d0i[ln] + hm[nn, 2, ln] * w1i + hm[nn, 3, ln] * d1i)
+                    append_moments(macc[ln], cm, hl)
                 tilt = bc[ln] + (phi[ln] if rate_mode else u1)
                 aw = math.sqrt(w1r * w1r + w1i * w1i)
                 # between the step's ends, where the interpolant could hold a new peak
@@ -590,6 +603,10 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                         hist_tilt[i, o] = tilt
                         hist_v[i, o] = v[ln]
                         hist_s[i, o] = S[ln]
+                    if want_cm:
+                        for nn in range(N_LIN_MOMENTS):
+                            hist_m[i, o - 1, nn] = macc[ln, nn]
+                            macc[ln, nn] = 0.0
                     io[ln] = o + 1
                     if o + 1 >= n_out:
                         active[ln] = False

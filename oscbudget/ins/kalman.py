@@ -1,0 +1,155 @@
+"""Aiding: a Kalman filter on the platform's error state, run once for its covariance and
+gain, applied to every Monte-Carlo sample at once.
+
+The filter's state is the platform model's (ins.linear) augmented with one random constant
+per dispersed input p_j that drives the gyro, the deviation dp_j = p_j - E[p_j]. The gyro's
+indicated error is modelled as its value at the mean inputs plus sum_j s_j(t) dp_j, where the
+shape s_j is the secant slope of the gyro tier's output between E[p_j] -/+ sd[p_j]: exact for
+inputs the error is linear in (x_c, z_c), a statistical linearisation for the rest. So the
+prior covariance of every gyro error comes straight from the sampled distributions; the
+process noise Q is what is truly white: the accelerometers' velocity random walk (exact, by
+Van Loan). Modelling a random-constant error as white noise instead would make the filter
+inconsistent by construction.
+
+Everything the filter computes that does not depend on the measurements (covariance, gain)
+is shared by all samples, so filterpy's KalmanFilter runs once over the schedule; the
+estimates of all samples then follow with matrix products.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from scipy import stats
+
+from oscbudget.ins.linear import LinearIns, Step
+
+
+@dataclass(frozen=True)
+class Fix:
+    """A measurement kind: H (m, d_model) picks states of the platform model; sigma [SI]."""
+
+    name: str
+    rows: tuple[int, ...]
+    sigma: float
+    epochs: np.ndarray  # (K + 1,) bool: scheduled at this output time
+    taken: np.ndarray   # (K + 1,) bool: scheduled and not inside an outage
+
+
+@dataclass(frozen=True)
+class FilterDesign:
+    """Everything the filter knows, as arrays over the K output intervals.
+
+    Phi : (K, D, D) augmented transitions;  c : (K, D) the known input (the gyro's error at
+    the mean inputs);  Q : (K, D, D);  x0, P0 : (D,), (D, D) prior;  fixes : measurement kinds;
+    d : the platform model's dimension (the augmented states follow it)."""
+
+    Phi: np.ndarray
+    c: np.ndarray
+    Q: np.ndarray
+    x0: np.ndarray
+    P0: np.ndarray
+    fixes: tuple[Fix, ...]
+    d: int
+    n_params: int
+
+    @property
+    def dim(self) -> int:
+        return self.Phi.shape[1]
+
+
+def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,
+                     u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...]) -> FilterDesign:
+    """The filter's model: the platform model plus the gyro-input constants.
+
+    u_nominal : (K, n_mom, n_u) input moments at the mean inputs;  u_shapes : (n_p, K, n_mom,
+    n_u) per unit dp_j;  x0, P0 : prior of the augmented state (D = d + n_p)."""
+    d = model.dim
+    n_p = u_shapes.shape[0]
+    K = which.size
+    D = d + n_p
+    Phi = np.zeros((K, D, D))
+    Q = np.zeros((K, D, D))
+    c = np.zeros((K, D))
+    for k in range(K):
+        s = steps[which[k]]
+        Phi[k, :d, :d] = s.Phi
+        Phi[k, :d, d:] = np.einsum("mdu,pmu->dp", s.Gam, u_shapes[:, k]) if n_p else 0.0
+        Phi[k, d:, d:] = np.eye(n_p)
+        c[k, :d] = np.einsum("mdu,mu->d", s.Gam, u_nominal[k])
+        Q[k, :d, :d] = s.Qd
+    return FilterDesign(Phi, c, Q, x0, P0, fixes, d, n_p)
+
+
+@dataclass(frozen=True)
+class Covariance:
+    """The covariance history at the output times (posterior where a fix was taken) and the
+    gains: P (K + 1, D, D), P_free (K + 1, D, D) without aiding, gains {epoch: (K_gain, H,
+    rows)}."""
+
+    P: np.ndarray
+    P_free: np.ndarray
+    gains: dict[int, tuple[np.ndarray, np.ndarray]]
+
+
+def covariance(design: FilterDesign) -> Covariance:
+    """Run filterpy's KalmanFilter once over the schedule (predict every output interval,
+    update where fixes were taken); the same loop without updates gives the unaided
+    covariance. Neither depends on the measurements."""
+    D = design.dim
+    K = design.Phi.shape[0]
+    m = sum(len(f.rows) for f in design.fixes) or 1
+    kf = KalmanFilter(dim_x=D, dim_z=m)
+    kf.x = np.zeros((D, 1))
+    kf.P = design.P0.copy()
+    P = np.empty((K + 1, D, D))
+    P_free = np.empty((K + 1, D, D))
+    P[0] = P_free[0] = design.P0
+    gains: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for k in range(K):
+        kf.predict(F=design.Phi[k], Q=design.Q[k])
+        P_free[k + 1] = design.Phi[k] @ P_free[k] @ design.Phi[k].T + design.Q[k]
+        rows = [(r, f.sigma) for f in design.fixes if f.taken[k + 1] for r in f.rows]
+        if rows:
+            H = np.zeros((len(rows), D))
+            for i, (r, _) in enumerate(rows):
+                H[i, r] = 1.0
+            R = np.diag([s * s for _, s in rows])
+            kf.update(np.zeros((len(rows), 1)), R=R, H=H)
+            gains[k + 1] = (kf.K.copy(), H)
+        P[k + 1] = kf.P
+    return Covariance(P, 0.5 * (P_free + P_free.transpose(0, 2, 1)), gains)
+
+
+def estimate(design: FilterDesign, cov: Covariance, z: dict[int, np.ndarray], n: int,
+             aided: bool = True) -> np.ndarray:
+    """The filter's estimates of all n samples at the output times: (n, K + 1, D).
+
+    z : {epoch: (n, m) measurements} for the epochs in cov.gains. With aided False, the
+    prediction alone (the unaided estimate: the mean-input solution)."""
+    K = design.Phi.shape[0]
+    x = np.empty((n, K + 1, design.dim))
+    x[:, 0] = design.x0
+    for k in range(K):
+        xk = x[:, k] @ design.Phi[k].T + design.c[k]
+        if aided and (k + 1) in cov.gains:
+            gain, H = cov.gains[k + 1]
+            xk = xk + (z[k + 1] - xk @ H.T) @ gain.T
+        x[:, k + 1] = xk
+    return x
+
+
+def nees(err: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Normalised estimation error squared e^T P^-1 e: err (n, E, s), P (E, s, s) -> (n, E)."""
+    Pinv = np.linalg.inv(P)
+    return np.einsum("nei,eij,nej->ne", err, Pinv, err)
+
+
+def nees_bounds(dof: int, n_samples: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided bounds on the ensemble mean of n_samples NEES values of a consistent filter
+    at one epoch: n * mean ~ chi^2(n * dof)."""
+    a = 0.5 * (1.0 - confidence)
+    nd = dof * n_samples
+    return float(stats.chi2.ppf(a, nd) / n_samples), float(stats.chi2.ppf(1.0 - a, nd) / n_samples)
