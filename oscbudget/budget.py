@@ -116,7 +116,10 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     """The run's navigation plan (navigation.plan), with the gyro tier for the filter's
     model: the analytic tier (the ODE tier for turn rates) without random vibration, whose
     realisation the filter cannot know."""
-    quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()))
+    table = profile.motion.table
+    tier = "ode" if table is not None and table.has_rates else "analytic"
+    quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()),
+                                run=dataclasses.replace(profile.run, model=tier))
 
     def gyro_run(s: SampleSet) -> tuple[np.ndarray, np.ndarray]:
         b = simulate(quiet, s, histories=True, moments=True, navigate=False)
@@ -347,7 +350,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
     n = profile.run.samples
     plan = nav_plan(profile) if profile.ins.navigated else None
     if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
-        per_sample = plan.t.size * (24 * N_LIN_MOMENTS * 2 + 64 + 24 * plan.model.dim)
+        per_sample = plan.t.size * navigation.bytes_per_step(plan)
         chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
     inputs: dict[str, list[np.ndarray]] = {}
     metrics: dict[str, list[np.ndarray]] = {}

@@ -42,7 +42,9 @@ GyroRun = Callable[[SampleSet], tuple[np.ndarray, np.ndarray]]
 class NavPlan:
     """What every block shares: the models and steps, the filter and its covariance.
 
-    t : (K + 1,) output times;  which : (K,) the step of each interval;  params : the
+    t : (K + 1,) output times;  which : (K,) the step of each interval;  roots : per step,
+    the square root (d, r) of its accelerometer-noise covariance (r = its rank: 4 of the 9
+    two-axis states are driven, position and velocity);  params : the
     dispersed inputs the filter carries as random constants, with their means;  assess :
     output indices where consistency is assessed (the fix schedule from the first fix on,
     outages included);  nees_states : indices into the augmented state that NEES uses."""
@@ -54,6 +56,7 @@ class NavPlan:
     which: np.ndarray
     t: np.ndarray
     mount: str
+    roots: list[np.ndarray]
     design: FilterDesign | None
     cov: Covariance | None
     params: tuple[str, ...]
@@ -116,8 +119,10 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
     psd = ins.accelerometer_noise**2
     steps, which = _steps(model, t, psd)
     steps_cv, _ = _steps(model_cv, t, psd)
+    rank = noise_factor(steps[0].Qd, 0).shape[1] if psd > 0 else 0
+    roots = [noise_factor(st.Qd, rank) for st in steps]
     base = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
-                mount=ins.gyro_x_axis)
+                mount=ins.gyro_x_axis, roots=roots)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
         return NavPlan(**base, design=None, cov=None, params=(), param_mean=np.zeros(0), assess=empty,
@@ -195,18 +200,25 @@ def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fi
     return tuple(out)
 
 
+def bytes_per_step(p: NavPlan) -> int:
+    """Memory a block holds per sample and output step (engine histories of both tiers,
+    inputs, noise, truth and estimate) [bytes], for sizing blocks."""
+    D = p.design.dim if p.design is not None else 0
+    return 400 + 16 * p.model.dim + 8 * D + 8 * p.roots[0].shape[1]
+
+
 def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, list[np.ndarray]]:
-    """Accelerometer noise (n, K, d) and, per fix kind, (n, n_scheduled, m) standard normals."""
+    """Accelerometer noise (K, n, r) and, per fix kind, (n, n_scheduled, m) standard normals."""
     n = len(samples)
     K = p.which.size
-    d = p.model.dim
+    r = p.roots[0].shape[1]
     fixes = p.design.fixes if p.design is not None else ()
-    acc = np.empty((n, K, d)) if profile.ins.accelerometer_noise > 0 else None
+    acc = np.empty((K, n, r)) if r else None
     fz = [np.empty((n, int(f.epochs.sum()), len(f.rows))) for f in fixes]
     for row, i in enumerate(samples.index):
         rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=(int(i), 2)))
         if acc is not None:
-            acc[row] = rng.standard_normal((K, d))
+            acc[:, row] = rng.standard_normal((K, r))
         for z in fz:
             z[row] = rng.standard_normal(z.shape[1:])
     return acc, fz
@@ -222,143 +234,124 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     n = len(samples)
     model = p.model
     nc = len(model.channels)
-    u = gyro_inputs(w_mom, nc, p.mount)
-    u_out = gyro_inputs(w_out[..., None], nc, p.mount)[..., 0, :]
+    u = gyro_inputs(w_mom.transpose(1, 0, 2), nc, p.mount)  # time first: (K, n, n_mom, n_u)
+    u_out = gyro_inputs(w_out.T[..., None], nc, p.mount)[..., 0, :]
     x0 = np.zeros((n, model.dim))
     for state, sign, par in _prior_rows(profile, model):
         x0[:, state] = sign * samples.get(par)
     x0_cv = x0.copy()
     if profile.motion.start == "steady" and profile.gyro.mode == "displacement":
-        x0[:, list(model.psi)] -= u_out[:, 0]
+        x0[:, list(model.psi)] -= u_out[0]
     acc, fz = _draws(profile, samples, p)
-    aided = p.design is not None
-    metrics, x = fly_truth(model, p.steps, p.which, x0, u, u_out, acc, "ins", keep or aided)
-    m_cv, _ = fly_truth(p.model_cv, p.steps_cv, p.which, x0_cv, gyro_inputs(cv_mom, nc, p.mount), None, acc,
-                        "conventional")
+    metrics, x = fly_truth(model, p.steps, p.which, x0, u, u_out, acc, p.roots)
+    m_cv, _ = fly_truth(p.model_cv, p.steps_cv, p.which, x0_cv, gyro_inputs(cv_mom.transpose(1, 0, 2), nc, p.mount),
+                        None, acc, p.roots, "conventional")
     metrics.update({k: v for k, v in m_cv.items() if not k.endswith(model.channels)})
-    hist = {"t": p.t, "x": x, "u_out": u_out} if keep else None
-    if not aided:
+    hist = {"t": p.t, "x": x.transpose(1, 0, 2), "u_out": u_out.transpose(1, 0, 2)} if keep else None
+    if p.design is None:
         return NavBlock(metrics, None, None, None, hist)
     dp = np.stack([samples.values[k] for k in p.params], axis=1) - p.param_mean if p.params else np.zeros((n, 0))
     m_aid, nees, nse, nse_free, xhat = _fly_filter(p, x, dp, fz, keep)
     metrics.update(m_aid)
     if hist is not None:
-        hist["xhat"] = xhat
+        hist["xhat"] = xhat.transpose(1, 0, 2)
     return NavBlock(metrics, nees, nse, nse_free, hist)
 
 
 def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, u: np.ndarray,
-              u_out: np.ndarray | None = None, acc: np.ndarray | None = None, prefix: str = "ins",
-              keep: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+              u_out: np.ndarray | None = None, acc: np.ndarray | None = None, roots: list[np.ndarray] | None = None,
+              prefix: str = "ins") -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The platform's error states over the mission and their peaks over the output times
     (horizontal magnitudes, and per channel where there are two).
 
     steps, which : the distinct steps and the step of each of the K intervals;  x0 : (n, d);
-    u : (n, K, n_mom, n_u) the gyro's input moments per interval;  u_out : (n, K + 1, n_u)
+    u : (K, n, n_mom, n_u) the gyro's input moments per interval;  u_out : (K + 1, n, n_u)
     its indicated error at the output times (a displacement gyro's offset of the tilt);
-    acc : (n, K, d) standard normals for the accelerometer noise.  Returns the metrics
-    (named prefix.*) and, with keep, the states (n, K + 1, d)."""
+    acc : (K, n, r) standard normals for the accelerometer noise, roots[j] (d, r) its
+    factor on step j.  Returns the metrics (named prefix.*) and the states (K + 1, n, d),
+    time first (each step then reads and writes contiguous memory)."""
     n, d = x0.shape
     K = which.size
     pos, vel = list(model.pos), list(model.vel)
+    phi_t = [s.Phi.T.copy() for s in steps]
     gam = [s.Gam.transpose(0, 2, 1).reshape(-1, d) for s in steps]  # (n_mom * n_u, d)
-    roots = [noise_factor(s.Qd) for s in steps]
-    uf = u.reshape(n, K, -1)
-    hx = np.empty((n, K + 1, d)) if keep else None
-    two = len(model.channels) == 2
-    pk_t, pk_v, pk_r = np.zeros(n), np.zeros(n), np.zeros(n)
-    pk_vc, pk_rc = np.zeros((n, len(pos))), np.zeros((n, len(pos)))
-    x = x0
-    for k in range(K + 1):
-        if k:
-            j = which[k - 1]
-            x = x @ steps[j].Phi.T + uf[:, k - 1] @ gam[j]
-            if acc is not None:
-                x += acc[:, k - 1] @ roots[j].T
-        tilt = x @ model.tilt.T + (u_out[:, k] @ model.tilt_gyro.T if u_out is not None else 0.0)
-        r, v = x[:, pos], x[:, vel]
-        np.maximum(pk_t, np.sqrt(np.sum(tilt * tilt, axis=1)), out=pk_t)
-        np.maximum(pk_r, np.sqrt(np.sum(r * r, axis=1)), out=pk_r)
-        np.maximum(pk_v, np.sqrt(np.sum(v * v, axis=1)), out=pk_v)
-        np.maximum(pk_rc, np.abs(r), out=pk_rc)
-        np.maximum(pk_vc, np.abs(v), out=pk_vc)
-        if keep:
-            hx[:, k] = x
-    r_end = x[:, pos]
+    noise_t = [r.T.copy() for r in roots] if acc is not None else None
+    uf = u.reshape(K, n, -1)
+    x = np.empty((K + 1, n, d))
+    x[0] = x0
+    for k in range(K):
+        j = which[k]
+        xk = np.matmul(x[k], phi_t[j], out=x[k + 1])
+        xk += uf[k] @ gam[j]
+        if acc is not None:
+            xk += acc[k] @ noise_t[j]
+    tilt = x @ model.tilt.T
+    if u_out is not None:
+        tilt += u_out @ model.tilt_gyro.T
+    r, v = x[:, :, pos], x[:, :, vel]
     out = {
-        f"{prefix}.tilt_peak": pk_t,
-        f"{prefix}.velocity_error_peak": pk_v,
-        f"{prefix}.position_error_peak": pk_r,
-        f"{prefix}.position_error_final": np.sqrt(np.sum(r_end * r_end, axis=1)),
+        f"{prefix}.tilt_peak": np.sqrt(np.max(np.sum(tilt * tilt, axis=2), axis=0)),
+        f"{prefix}.velocity_error_peak": np.sqrt(np.max(np.sum(v * v, axis=2), axis=0)),
+        f"{prefix}.position_error_peak": np.sqrt(np.max(np.sum(r * r, axis=2), axis=0)),
+        f"{prefix}.position_error_final": np.sqrt(np.sum(r[-1] ** 2, axis=1)),
     }
-    if two:
+    if len(model.channels) == 2:
         for c, name in enumerate(model.channels):
-            out[f"{prefix}.velocity_error_peak_{name}"] = pk_vc[:, c]
-            out[f"{prefix}.position_error_peak_{name}"] = pk_rc[:, c]
-            out[f"{prefix}.position_error_final_{name}"] = np.abs(r_end[:, c])
-    return out, hx
+            out[f"{prefix}.velocity_error_peak_{name}"] = np.max(np.abs(v[:, :, c]), axis=0)
+            out[f"{prefix}.position_error_peak_{name}"] = np.max(np.abs(r[:, :, c]), axis=0)
+            out[f"{prefix}.position_error_final_{name}"] = np.abs(r[-1, :, c])
+    return out, x
 
 
 def _fly_filter(p: NavPlan, x_truth: np.ndarray, dp: np.ndarray, fz: list[np.ndarray], keep: bool):
     """The filter's estimate of every sample (vectorised over samples: the gain is shared),
     the aided error (truth less estimate) and the consistency statistics at the assessed
     epochs: NEES, and the squared errors over the variances, aided and unaided (the
-    unaided estimate is the mean-input solution, the prediction without fixes)."""
+    unaided estimate, the prediction without fixes, is the mean-input solution: the same
+    for every sample)."""
     design, cov, model = p.design, p.cov, p.model
-    n, K1, _ = x_truth.shape
+    K1, n, d = x_truth.shape
     pos = list(model.pos)
     st = p.nees_states
     draw = [np.cumsum(f.epochs) - 1 for f in design.fixes]  # each epoch's row of the draws
-    xa = np.concatenate([x_truth, np.broadcast_to(dp[:, None, :], (n, K1, dp.shape[1]))], axis=2)
-    xh = np.broadcast_to(design.x0, (n, design.dim)).copy()
-    xf = xh.copy()
-    E = p.assess.size
-    nees = np.empty((n, E))
-    nse = np.empty((n, E, st.size))
-    nse_free = np.full((n, E, st.size), np.nan)
-    P_a = cov.P[p.assess][:, st[:, None], st[None, :]]
-    Pinv = np.linalg.inv(P_a) if st.size else P_a
-    var = np.diagonal(P_a, axis1=1, axis2=2)
-    var_free = np.diagonal(cov.P_free[p.assess][:, st[:, None], st[None, :]], axis1=1, axis2=2)
-    slot = {int(k): e for e, k in enumerate(p.assess)}
-    hh = np.empty((n, K1, design.dim)) if keep else None
-    pk = np.zeros(n)
-    pkc = np.zeros((n, len(pos)))
-    for k in range(K1):
-        if k:
-            xh = xh @ design.Phi[k - 1].T + design.c[k - 1]
-            xf = xf @ design.Phi[k - 1].T + design.c[k - 1]
-            if k in cov.gains:
-                gain, H = cov.gains[k]
-                z = [xa[:, k, list(f.rows)] + f.sigma * fzf[:, row[k]]
-                     for f, fzf, row in zip(design.fixes, fz, draw, strict=True) if f.taken[k]]
-                xh = xh + (np.concatenate(z, axis=1) - xh @ H.T) @ gain.T
-        e_pos = xa[:, k, pos] - xh[:, pos]
-        np.maximum(pk, np.sqrt(np.sum(e_pos * e_pos, axis=1)), out=pk)
-        np.maximum(pkc, np.abs(e_pos), out=pkc)
-        if k in slot and st.size:
-            e = slot[k]
-            err = xa[:, k, st] - xh[:, st]
-            nees[:, e] = np.einsum("ni,ij,nj->n", err, Pinv[e], err)
-            nse[:, e] = err * err / var[e]
-            ok = var_free[e] > 0
-            ef = xa[:, k, st] - xf[:, st]
-            nse_free[:, e, ok] = ef[:, ok] ** 2 / var_free[e, ok]
-        if keep:
-            hh[:, k] = xh
+    phi_t = design.Phi.transpose(0, 2, 1).copy()
+    xh = np.empty((K1, n, design.dim))
+    xh[0] = design.x0
+    free = np.empty((K1, design.dim))
+    free[0] = design.x0
+    for k in range(1, K1):
+        free[k] = phi_t[k - 1].T @ free[k - 1] + design.c[k - 1]
+        xk = np.matmul(xh[k - 1], phi_t[k - 1], out=xh[k])
+        xk += design.c[k - 1]
+        if k in cov.gains:
+            gain, H = cov.gains[k]
+            z = [x_truth[k][:, list(f.rows)] + f.sigma * fzf[:, row[k]]
+                 for f, fzf, row in zip(design.fixes, fz, draw, strict=True) if f.taken[k]]
+            xk += (np.concatenate(z, axis=1) - xk @ H.T) @ gain.T
+    e_pos = x_truth[:, :, pos] - xh[:, :, pos]
     out = {
-        "nav.aided_position_error_peak": pk,
-        "nav.aided_position_error_final": np.sqrt(np.sum(e_pos * e_pos, axis=1)),
+        "nav.aided_position_error_peak": np.sqrt(np.max(np.sum(e_pos * e_pos, axis=2), axis=0)),
+        "nav.aided_position_error_final": np.sqrt(np.sum(e_pos[-1] ** 2, axis=1)),
     }
-    if st.size:
-        out["nav.nees_mean"] = nees.mean(axis=1)
-    else:
-        nees = nse = nse_free = None
     if len(model.channels) == 2:
         for c, name in enumerate(model.channels):
-            out[f"nav.aided_position_error_peak_{name}"] = pkc[:, c]
-            out[f"nav.aided_position_error_final_{name}"] = np.abs(e_pos[:, c])
-    return out, nees, nse, nse_free, hh
+            out[f"nav.aided_position_error_peak_{name}"] = np.max(np.abs(e_pos[:, :, c]), axis=0)
+            out[f"nav.aided_position_error_final_{name}"] = np.abs(e_pos[-1, :, c])
+    nees = nse = nse_free = None
+    if st.size:
+        ep = p.assess
+        truth = np.concatenate([x_truth[ep].transpose(1, 0, 2),
+                                np.broadcast_to(dp[:, None, :], (n, ep.size, dp.shape[1]))], axis=2)
+        P_a = cov.P[ep][:, st[:, None], st[None, :]]
+        err = truth[:, :, st] - xh[ep].transpose(1, 0, 2)[:, :, st]
+        nees = np.einsum("nei,eij,nej->ne", err, np.linalg.inv(P_a), err)
+        nse = err * err / np.diagonal(P_a, axis1=1, axis2=2)
+        var_free = np.diagonal(cov.P_free[ep][:, st[:, None], st[None, :]], axis1=1, axis2=2)
+        err_free = truth[:, :, st] - free[ep][:, st]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nse_free = np.where(var_free > 0, err_free * err_free / var_free, np.nan)
+        out["nav.nees_mean"] = nees.mean(axis=1)
+    return out, nees, nse, nse_free, (xh if keep else None)
 
 
 def consistency(p: NavPlan, nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict:

@@ -173,7 +173,12 @@ def van_loan(F: np.ndarray, Qc: np.ndarray, L: float) -> np.ndarray:
     return 0.5 * (Qd + Qd.T)
 
 
-def noise_factor(Qd: np.ndarray) -> np.ndarray:
-    """A square root S of a (possibly singular) covariance, S S^T = Qd."""
+def noise_factor(Qd: np.ndarray, rank: int | None = None) -> np.ndarray:
+    """A square root S (d, rank) of a covariance, S S^T = Qd, from its `rank` largest
+    eigen-directions (all of them when rank is None, the numerical rank with 0)."""
     lam, vec = np.linalg.eigh(Qd)
-    return vec * np.sqrt(np.clip(lam, 0.0, None))
+    lam = np.clip(lam, 0.0, None)
+    if rank == 0:
+        rank = int(np.sum(lam > 1e-12 * lam.max())) if lam.max() > 0 else 0
+    keep = slice(lam.size - (lam.size if rank is None else rank), lam.size)
+    return vec[:, keep] * np.sqrt(lam[keep])
