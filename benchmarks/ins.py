@@ -5,12 +5,12 @@
 A 1-hour mission at 1 s output (3600 steps), two-axis platform with accelerometer noise,
 position fixes every 60 s through an outage. Prints samples per second for
 
-* the two-axis propagation: vectorised over samples (navigation.fly_truth) against a
-  per-sample loop of the same exact step in numpy;
-* the filtering: one filterpy run for the shared covariance and gain, then the estimates of
-  all samples as matrix products (navigation._fly_filter), against a per-sample loop that
-  calls filterpy's KalmanFilter.predict/update for every sample, as one would without the
-  shared gain;
+* the two-axis propagation: oscbudget's compiled pass over samples (ins.kernel) against a
+  per-sample Python loop of the same exact step in numpy;
+* the filtering: one filterpy run for the shared covariance and gain (made once per run,
+  reported apart), then every sample's estimate with that gain in the same compiled pass,
+  against a per-sample loop that calls filterpy's KalmanFilter.predict/update for every
+  sample, as one would without the shared gain;
 
 both measured in this run, on the same gyro outputs (the gyro tier's own speed is
 benchmarks/analytic.py's), and the peak resident memory.
@@ -25,6 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
@@ -83,12 +84,12 @@ def per_sample_loop(prof, plan, s, w_mom, acc, fz, dp, filt: bool) -> float:
             kf.x = design.x0[:, None].copy()
             kf.P = design.P0.copy()
         for k in range(plan.which.size):
-            x = step.Phi @ x + u[i, k] @ gam + root @ acc[k, i]
+            x = step.Phi @ x + u[i, k] @ gam + root @ acc[i, k]
             if filt:
                 kf.predict(u=design.c[k][:, None], B=np.eye(design.dim), F=design.Phi[k], Q=design.Q[k])
                 f = design.fixes[0]
                 if f.taken[k + 1]:
-                    z = x[list(f.rows)] + f.sigma * fz[0][i, rows[0][k + 1]]
+                    z = x[list(f.rows)] + f.sigma * fz[i, 2 * rows[0][k + 1]:2 * rows[0][k + 1] + 2]
                     kf.update(z[:, None], R=np.eye(2) * f.sigma**2, H=np.eye(design.dim)[list(f.rows)])
     del dp
     return time.perf_counter() - t0
@@ -117,22 +118,22 @@ def main() -> None:
     h = block.histories
     w_mom, w_out = h.w_moments, h.w
     n_chunks = -(-args.samples // B)
-    t_prop = t_filt = t_draw = 0.0
+    t_prop = t_aided = t_draw = 0.0
     for c in range(n_chunks):
         sc = SampleSet(index=np.arange(c * B, (c + 1) * B), values=s.values)
         t0 = time.perf_counter()
         acc, fz = navigation._draws(prof, sc, plan)
         t_draw += time.perf_counter() - t0
-        t0 = time.perf_counter()
-        u = gyro_inputs(w_mom.transpose(1, 0, 2), 2, plan.mount)
-        u_out = gyro_inputs(w_out.T[..., None], 2, plan.mount)[..., 0, :]
-        x0 = np.zeros((B, plan.model.dim))
-        _, x = navigation.fly_truth(plan.model, plan.steps, plan.which, x0, u, u_out, acc, plan.roots)
-        t_prop += time.perf_counter() - t0
+        x0 = navigation.initial_state(prof, sc, plan.model, w_out[:, 0], plan.mount)
         dp = np.stack([s.values[k] for k in plan.params], axis=1) - plan.param_mean
         t0 = time.perf_counter()
-        navigation._fly_filter(plan, x, dp, fz, False)
-        t_filt += time.perf_counter() - t0
+        navigation._fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False)
+        t_prop += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        navigation._fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False,
+                        filt=(plan.filter_arrays, dp, fz))
+        t_aided += time.perf_counter() - t0
+    t_filt = t_aided - t_prop
     n = n_chunks * B
     acc, fz = navigation._draws(prof, draw(prof, 0, args.loop), plan)
     sl = draw(prof, 0, args.loop)
@@ -144,11 +145,12 @@ def main() -> None:
     rows = [
         ("two-axis propagation", n / t_prop, args.loop / t_loop_prop),
         ("filtering (estimates + NEES)", n / t_filt, args.loop / t_loop_filt),
+        ("both", n / t_aided, args.loop / (t_loop_prop + t_loop_filt)),
     ]
-    print(f"{'':32s} {'vectorised':>14s} {'per-sample loop':>16s} {'ratio':>8s}")
+    print(f"{'':32s} {'oscbudget':>14s} {'per-sample loop':>16s} {'ratio':>8s}")
     for name, vec, loop in rows:
         print(f"{name:32s} {vec:11.0f} /s {loop:13.1f} /s {vec / loop:7.0f}x")
-    print(f"noise draws (per-sample streams): {n / t_draw:.0f} samples/s")
+    print(f"noise draws (per-sample streams): {n / t_draw:.0f} samples/s; threads: {numba.get_num_threads()}")
     print(f"peak RSS {rss:.0f} MB")
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget.config.profile import Dist, MissionProfile
+from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
 from oscbudget.ins.linear import (
     LinearIns,
@@ -59,6 +60,7 @@ class NavPlan:
     roots: list[np.ndarray]
     design: FilterDesign | None
     cov: Covariance | None
+    filter_arrays: FilterArrays | None
     params: tuple[str, ...]
     param_mean: np.ndarray
     assess: np.ndarray
@@ -125,8 +127,8 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
                 mount=ins.gyro_x_axis, roots=roots)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
-        return NavPlan(**base, design=None, cov=None, params=(), param_mean=np.zeros(0), assess=empty,
-                       nees_states=empty)
+        return NavPlan(**base, design=None, cov=None, filter_arrays=None, params=(), param_mean=np.zeros(0),
+                       assess=empty, nees_states=empty)
 
     # the gyro's output at the mean inputs and its secant slopes over mean -/+ sd
     dists = profile.dispersed()
@@ -179,7 +181,8 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
     keep = [s for s in nav if np.all(cov.P[assess, s, s] > 0)] if assess.size else []
     # with nothing dispersed that the fixes observe there is no error to assess: no NEES
     states = np.array(keep, dtype=np.int64)
-    return NavPlan(**base, design=design, cov=cov, params=tuple(dd.path for dd in carried),
+    return NavPlan(**base, design=design, cov=cov, filter_arrays=_filter_arrays(design, cov, assess, states),
+                   params=tuple(dd.path for dd in carried),
                    param_mean=np.array([dd.mean_sd()[0] for dd in carried]), assess=assess,
                    nees_states=states,
                    nees_bounds=nees_bounds(states.size, profile.run.samples, NEES_CONFIDENCE) if keep else None)
@@ -201,26 +204,26 @@ def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fi
 
 
 def bytes_per_step(p: NavPlan) -> int:
-    """Memory a block holds per sample and output step (engine histories of both tiers,
-    inputs, noise, truth and estimate) [bytes], for sizing blocks."""
-    D = p.design.dim if p.design is not None else 0
-    return 400 + 16 * p.model.dim + 8 * D + 8 * p.roots[0].shape[1]
+    """Memory a block holds per sample and output step [bytes], for sizing blocks: the
+    gyro tiers' histories (W, its moments, the single-axis loop's states; for the
+    oscillogyro and the conventional gyro) and the accelerometer noise."""
+    return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1]
 
 
-def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, list[np.ndarray]]:
-    """Accelerometer noise (K, n, r) and, per fix kind, (n, n_scheduled, m) standard normals."""
+def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarray]:
+    """Accelerometer noise (n, K, r) and the fixes' noise (n, n_draws): standard normals,
+    fix kind after fix kind, scheduled epoch after epoch, row after row."""
     n = len(samples)
     K = p.which.size
     r = p.roots[0].shape[1]
     fixes = p.design.fixes if p.design is not None else ()
-    acc = np.empty((K, n, r)) if r else None
-    fz = [np.empty((n, int(f.epochs.sum()), len(f.rows))) for f in fixes]
+    acc = np.empty((n, K, r)) if r else None
+    fz = np.empty((n, sum(int(f.epochs.sum()) * len(f.rows) for f in fixes)))
     for row, i in enumerate(samples.index):
         rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=(int(i), 2)))
         if acc is not None:
-            acc[:, row] = rng.standard_normal((K, r))
-        for z in fz:
-            z[row] = rng.standard_normal(z.shape[1:])
+            acc[row] = rng.standard_normal((K, r))
+        fz[row] = rng.standard_normal(fz.shape[1])
     return acc, fz
 
 
@@ -231,127 +234,190 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     w_out (n, K + 1), w_mom (n, K, N_MOMENTS): the oscillogyro's indicated error at the
     output times and its moments per interval; cv_mom the same moments for the conventional
     gyro's drift, which flies the same platform unaided for the contrast."""
-    n = len(samples)
     model = p.model
+    n = len(samples)
+    acc, fz = _draws(profile, samples, p)
+    filt = None
+    if p.design is not None:
+        dp = np.stack([samples.values[k] for k in p.params], axis=1) - p.param_mean if p.params else np.zeros((n, 0))
+        filt = (p.filter_arrays, dp, fz)
+    x0 = initial_state(profile, samples, model, w_out[:, 0], p.mount)
+    f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, acc, p.roots, keep, "ins", filt)
+    cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(profile, samples, p.model_cv, None, p.mount), cv_mom,
+              None, p.mount, acc, p.roots, False, "conventional")
+    metrics = dict(f.metrics)
+    metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels)})
+    hist = {"t": p.t, "x": f.x, "xhat": f.xhat} if keep else None
+    return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist)
+
+
+def _kernel_model(model: LinearIns, steps: list[Step], mount: str):
+    """The platform's arrays for ins.kernel.fly: Phi, Bre, Bim (from the moments of W), T,
+    Tre, Tim (the tilt), pos, vel."""
     nc = len(model.channels)
-    u = gyro_inputs(w_mom.transpose(1, 0, 2), nc, p.mount)  # time first: (K, n, n_mom, n_u)
-    u_out = gyro_inputs(w_out.T[..., None], nc, p.mount)[..., 0, :]
-    x0 = np.zeros((n, model.dim))
+    ux, uy = gyro_inputs(np.array([1.0, -1.0j]), nc, mount)  # the input of a unit X, a unit Y
+    Phi = np.stack([st.Phi for st in steps])
+    Bre = np.stack([st.Gam @ ux for st in steps])
+    Bim = np.stack([-(st.Gam @ uy) for st in steps])
+    return (Phi, Bre, Bim, model.tilt, model.tilt_gyro @ ux, -(model.tilt_gyro @ uy),
+            np.array(model.pos, dtype=np.int64), np.array(model.vel, dtype=np.int64))
+
+
+def _metric_names(model: LinearIns, prefix: str) -> list[str]:
+    names = [f"{prefix}.tilt_peak", f"{prefix}.velocity_error_peak", f"{prefix}.position_error_peak",
+             f"{prefix}.position_error_final"]
+    if len(model.channels) == 2:
+        for what in ("velocity_error_peak", "position_error_peak", "position_error_final"):
+            names += [f"{prefix}.{what}_{c}" for c in model.channels]
+    return names
+
+
+def _aided_names(model: LinearIns) -> list[str]:
+    names = ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
+    if len(model.channels) == 2:
+        for what in ("peak", "final"):
+            names += [f"nav.aided_position_error_{what}_{c}" for c in model.channels]
+    return names
+
+
+def initial_state(profile: MissionProfile, samples: SampleSet, model: LinearIns, w0: np.ndarray | None,
+                  mount: str) -> np.ndarray:
+    """The platform's state at t = 0 (n, d): the drawn tilts and biases, and a displacement
+    gyro in steady start aligned to its error w0 (n,) at t = 0."""
+    x0 = np.zeros((len(samples), model.dim))
     for state, sign, par in _prior_rows(profile, model):
         x0[:, state] = sign * samples.get(par)
-    x0_cv = x0.copy()
-    if profile.motion.start == "steady" and profile.gyro.mode == "displacement":
-        x0[:, list(model.psi)] -= u_out[0]
-    acc, fz = _draws(profile, samples, p)
-    metrics, x = fly_truth(model, p.steps, p.which, x0, u, u_out, acc, p.roots)
-    m_cv, _ = fly_truth(p.model_cv, p.steps_cv, p.which, x0_cv, gyro_inputs(cv_mom.transpose(1, 0, 2), nc, p.mount),
-                        None, acc, p.roots, "conventional")
-    metrics.update({k: v for k, v in m_cv.items() if not k.endswith(model.channels)})
-    hist = {"t": p.t, "x": x.transpose(1, 0, 2), "u_out": u_out.transpose(1, 0, 2)} if keep else None
-    if p.design is None:
-        return NavBlock(metrics, None, None, None, hist)
-    dp = np.stack([samples.values[k] for k in p.params], axis=1) - p.param_mean if p.params else np.zeros((n, 0))
-    m_aid, nees, nse, nse_free, xhat = _fly_filter(p, x, dp, fz, keep)
-    metrics.update(m_aid)
-    if hist is not None:
-        hist["xhat"] = xhat.transpose(1, 0, 2)
-    return NavBlock(metrics, nees, nse, nse_free, hist)
+    if w0 is not None and profile.motion.start == "steady" and profile.gyro.mode == "displacement":
+        x0[:, list(model.psi)] -= gyro_inputs(w0[:, None], len(model.channels), mount)[:, 0]
+    return x0
 
 
-def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, u: np.ndarray,
-              u_out: np.ndarray | None = None, acc: np.ndarray | None = None, roots: list[np.ndarray] | None = None,
-              prefix: str = "ins") -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The platform's error states over the mission and their peaks over the output times
-    (horizontal magnitudes, and per channel where there are two).
+def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
+              w_out: np.ndarray | None = None, mount: str = "east", acc: np.ndarray | None = None,
+              roots: list[np.ndarray] | None = None, prefix: str = "ins",
+              keep: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """The platform's error states over the mission, unaided, and their peaks over the
+    output times (horizontal magnitudes, and per channel where there are two).
 
     steps, which : the distinct steps and the step of each of the K intervals;  x0 : (n, d);
-    u : (K, n, n_mom, n_u) the gyro's input moments per interval;  u_out : (K + 1, n, n_u)
-    its indicated error at the output times (a displacement gyro's offset of the tilt);
-    acc : (K, n, r) standard normals for the accelerometer noise, roots[j] (d, r) its
-    factor on step j.  Returns the metrics (named prefix.*) and the states (K + 1, n, d),
-    time first (each step then reads and writes contiguous memory)."""
-    n, d = x0.shape
-    K = which.size
-    pos, vel = list(model.pos), list(model.vel)
-    phi_t = [s.Phi.T.copy() for s in steps]
-    gam = [s.Gam.transpose(0, 2, 1).reshape(-1, d) for s in steps]  # (n_mom * n_u, d)
-    noise_t = [r.T.copy() for r in roots] if acc is not None else None
-    uf = u.reshape(K, n, -1)
-    x = np.empty((K + 1, n, d))
-    x[0] = x0
-    for k in range(K):
-        j = which[k]
-        xk = np.matmul(x[k], phi_t[j], out=x[k + 1])
-        xk += uf[k] @ gam[j]
-        if acc is not None:
-            xk += acc[k] @ noise_t[j]
-    tilt = x @ model.tilt.T
-    if u_out is not None:
-        tilt += u_out @ model.tilt_gyro.T
-    r, v = x[:, :, pos], x[:, :, vel]
-    out = {
-        f"{prefix}.tilt_peak": np.sqrt(np.max(np.sum(tilt * tilt, axis=2), axis=0)),
-        f"{prefix}.velocity_error_peak": np.sqrt(np.max(np.sum(v * v, axis=2), axis=0)),
-        f"{prefix}.position_error_peak": np.sqrt(np.max(np.sum(r * r, axis=2), axis=0)),
-        f"{prefix}.position_error_final": np.sqrt(np.sum(r[-1] ** 2, axis=1)),
-    }
-    if len(model.channels) == 2:
-        for c, name in enumerate(model.channels):
-            out[f"{prefix}.velocity_error_peak_{name}"] = np.max(np.abs(v[:, :, c]), axis=0)
-            out[f"{prefix}.position_error_peak_{name}"] = np.max(np.abs(r[:, :, c]), axis=0)
-            out[f"{prefix}.position_error_final_{name}"] = np.abs(r[-1, :, c])
-    return out, x
+    w_mom : (n, K, n_mom) the moments of the gyro's indicated error W = X - i Y per interval;
+    w_out : (n, K + 1) W at the output times (a displacement gyro's offset of the tilt);
+    mount : where the case's X axis points;  acc : (n, K, r) standard normals for the
+    accelerometer noise, roots[j] (d, r) its factor on step j.  Returns the metrics (named
+    prefix.*) and, with keep, the states (n, K + 1, d)."""
+    f = _fly(model, steps, which, x0, w_mom, w_out, mount, acc, roots, keep, prefix)
+    return f.metrics, f.x
 
 
-def _fly_filter(p: NavPlan, x_truth: np.ndarray, dp: np.ndarray, fz: list[np.ndarray], keep: bool):
-    """The filter's estimate of every sample (vectorised over samples: the gain is shared),
-    the aided error (truth less estimate) and the consistency statistics at the assessed
-    epochs: NEES, and the squared errors over the variances, aided and unaided (the
-    unaided estimate, the prediction without fixes, is the mean-input solution: the same
-    for every sample)."""
-    design, cov, model = p.design, p.cov, p.model
-    K1, n, d = x_truth.shape
-    pos = list(model.pos)
-    st = p.nees_states
-    draw = [np.cumsum(f.epochs) - 1 for f in design.fixes]  # each epoch's row of the draws
-    phi_t = design.Phi.transpose(0, 2, 1).copy()
-    xh = np.empty((K1, n, design.dim))
-    xh[0] = design.x0
-    free = np.empty((K1, design.dim))
+@dataclass(frozen=True)
+class FilterArrays:
+    """The filter as ins.kernel.fly takes it (see there), made once per run."""
+
+    PhiA: np.ndarray
+    cA: np.ndarray
+    xh0: np.ndarray
+    gain: np.ndarray
+    grow: np.ndarray
+    gsig: np.ndarray
+    gdraw: np.ndarray
+    ngain: np.ndarray
+    slot: np.ndarray
+    st: np.ndarray
+    Pinv: np.ndarray
+    var: np.ndarray
+    free: np.ndarray
+    var_free: np.ndarray
+
+
+def _filter_arrays(design: FilterDesign, cov: Covariance, assess: np.ndarray, st: np.ndarray) -> FilterArrays:
+    K1 = cov.P.shape[0]
+    D = design.dim
+    mmax = max((g.shape[1] for g, _ in cov.gains.values()), default=1)
+    gain = np.zeros((K1, D, mmax))
+    grow = np.zeros((K1, mmax), dtype=np.int64)
+    gsig = np.zeros((K1, mmax))
+    gdraw = np.zeros((K1, mmax), dtype=np.int64)
+    ngain = np.zeros(K1, dtype=np.int64)
+    # the draws of sample i, flattened: fix kind after fix kind, epoch after epoch, row after row
+    offset, rows_of = 0, []
+    for f in design.fixes:
+        rows_of.append((offset, np.cumsum(f.epochs) - 1))
+        offset += int(f.epochs.sum()) * len(f.rows)
+    for k, (g, _) in cov.gains.items():
+        m = 0
+        for f, (off, row) in zip(design.fixes, rows_of, strict=True):
+            if f.taken[k]:
+                for a, state in enumerate(f.rows):
+                    grow[k, m], gsig[k, m] = state, f.sigma
+                    gdraw[k, m] = off + row[k] * len(f.rows) + a
+                    m += 1
+        gain[k, :, :m] = g
+        ngain[k] = m
+    slot = np.full(K1, -1, dtype=np.int64)
+    slot[assess] = np.arange(assess.size)
+    free = np.empty((K1, D))
     free[0] = design.x0
     for k in range(1, K1):
-        free[k] = phi_t[k - 1].T @ free[k - 1] + design.c[k - 1]
-        xk = np.matmul(xh[k - 1], phi_t[k - 1], out=xh[k])
-        xk += design.c[k - 1]
-        if k in cov.gains:
-            gain, H = cov.gains[k]
-            z = [x_truth[k][:, list(f.rows)] + f.sigma * fzf[:, row[k]]
-                 for f, fzf, row in zip(design.fixes, fz, draw, strict=True) if f.taken[k]]
-            xk += (np.concatenate(z, axis=1) - xk @ H.T) @ gain.T
-    e_pos = x_truth[:, :, pos] - xh[:, :, pos]
-    out = {
-        "nav.aided_position_error_peak": np.sqrt(np.max(np.sum(e_pos * e_pos, axis=2), axis=0)),
-        "nav.aided_position_error_final": np.sqrt(np.sum(e_pos[-1] ** 2, axis=1)),
-    }
-    if len(model.channels) == 2:
-        for c, name in enumerate(model.channels):
-            out[f"nav.aided_position_error_peak_{name}"] = np.max(np.abs(e_pos[:, :, c]), axis=0)
-            out[f"nav.aided_position_error_final_{name}"] = np.abs(e_pos[-1, :, c])
-    nees = nse = nse_free = None
-    if st.size:
-        ep = p.assess
-        truth = np.concatenate([x_truth[ep].transpose(1, 0, 2),
-                                np.broadcast_to(dp[:, None, :], (n, ep.size, dp.shape[1]))], axis=2)
-        P_a = cov.P[ep][:, st[:, None], st[None, :]]
-        err = truth[:, :, st] - xh[ep].transpose(1, 0, 2)[:, :, st]
-        nees = np.einsum("nei,eij,nej->ne", err, np.linalg.inv(P_a), err)
-        nse = err * err / np.diagonal(P_a, axis1=1, axis2=2)
-        var_free = np.diagonal(cov.P_free[ep][:, st[:, None], st[None, :]], axis1=1, axis2=2)
-        err_free = truth[:, :, st] - free[ep][:, st]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            nse_free = np.where(var_free > 0, err_free * err_free / var_free, np.nan)
-        out["nav.nees_mean"] = nees.mean(axis=1)
-    return out, nees, nse, nse_free, (xh if keep else None)
+        free[k] = design.Phi[k - 1] @ free[k - 1] + design.c[k - 1]
+    P_a = cov.P[assess][:, st[:, None], st[None, :]]
+    return FilterArrays(
+        PhiA=design.Phi, cA=design.c, xh0=design.x0, gain=gain, grow=grow, gsig=gsig, gdraw=gdraw, ngain=ngain,
+        slot=slot, st=st, Pinv=np.linalg.inv(P_a) if st.size else P_a,
+        var=np.diagonal(P_a, axis1=1, axis2=2).copy(), free=free[assess][:, st].copy(),
+        var_free=np.diagonal(cov.P_free[assess][:, st[:, None], st[None, :]], axis1=1, axis2=2).copy())
+
+
+@dataclass(frozen=True)
+class _Flight:
+    metrics: dict[str, np.ndarray]
+    x: np.ndarray | None
+    xhat: np.ndarray | None = None
+    nees: np.ndarray | None = None
+    nse: np.ndarray | None = None
+    nse_free: np.ndarray | None = None
+
+
+def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
+         w_out: np.ndarray | None, mount: str, acc: np.ndarray | None, roots: list[np.ndarray] | None, keep: bool,
+         prefix: str = "ins", filt: tuple[FilterArrays, np.ndarray, np.ndarray] | None = None) -> _Flight:
+    """One call of ins.kernel.fly; filt = (the filter, dp (n, n_p), the fix draws (n, n_draws))."""
+    n, d = x0.shape
+    K = which.size
+    if w_out is None:
+        w_out = np.zeros((n, K + 1), np.complex128)
+    r = roots[0].shape[1] if roots is not None and acc is not None else 0
+    root = np.stack(roots) if r else np.zeros((len(steps), d, 0))
+    acc = acc if r else np.zeros((n, K, 0))
+    Phi, Bre, Bim, T, Tre, Tim, pos, vel = _kernel_model(model, steps, mount)
+    names = _metric_names(model, prefix)
+    metrics = np.zeros((n, len(names)))
+    hist_x = np.zeros((n, K + 1 if keep else 0, d))
+    fa, dp, fz = filt if filt is not None else (_NO_FILTER, np.zeros((n, 0)), np.zeros((n, 1)))
+    E, s = fa.Pinv.shape[0], fa.st.size
+    aid = np.zeros((n, len(_aided_names(model)) if filt is not None else 0))
+    nees, nse, nse_free = np.zeros((n, E)), np.zeros((n, E, s)), np.zeros((n, E, s))
+    hist_xh = np.zeros((n, K + 1 if keep and filt is not None else 0, fa.xh0.size))
+    kernel.fly(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel, np.ascontiguousarray(x0),
+               np.ascontiguousarray(w_mom), np.ascontiguousarray(w_out), np.ascontiguousarray(acc),
+               filt is not None, fa.PhiA, fa.cA, fa.xh0, fa.gain, fa.grow, fa.gsig, fa.gdraw, fa.ngain, fz, fa.slot,
+               fa.st, fa.Pinv, fa.var, fa.free, fa.var_free, dp, metrics, aid, nees, nse, nse_free, hist_x, hist_xh)
+    out = dict(zip(names, metrics.T, strict=True))
+    x = hist_x if keep else None
+    if filt is None:
+        return _Flight(out, x)
+    out.update(zip(_aided_names(model), aid.T, strict=True))
+    xh = hist_xh if keep else None
+    if not s:
+        return _Flight(out, x, xh)
+    out["nav.nees_mean"] = nees.mean(axis=1)
+    return _Flight(out, x, xh, nees, nse, nse_free)
+
+
+_NO_FILTER = FilterArrays(
+    PhiA=np.zeros((1, 1, 1)), cA=np.zeros((1, 1)), xh0=np.zeros(1), gain=np.zeros((1, 1, 1)),
+    grow=np.zeros((1, 1), dtype=np.int64), gsig=np.zeros((1, 1)), gdraw=np.zeros((1, 1), dtype=np.int64),
+    ngain=np.zeros(1, dtype=np.int64), slot=np.full(1, -1, dtype=np.int64), st=np.zeros(0, dtype=np.int64),
+    Pinv=np.zeros((0, 0, 0)), var=np.zeros((0, 0)), free=np.zeros((0, 0)), var_free=np.zeros((0, 0)))
 
 
 def consistency(p: NavPlan, nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict:

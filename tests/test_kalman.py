@@ -79,38 +79,38 @@ def test_a_mistuned_filter_is_reported_inconsistent(tmp_path):
 
 
 def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
+    # the compiled pass with the shared gain against filterpy's KalmanFilter run per sample
+    # on the same measurements (position and velocity fixes, an outage)
     prof = write(tmp_path, samples=3, extra="    velocity_fix: {every: 120 s, sigma: 0.05 m/s}\n"
                                             "    outages: [{start: 600 s, end: 900 s}]\n")
     plan = nav_plan(prof)
     s = draw(prof, 0, 3)
     b = simulate(prof, s, plan=plan, histories=True)
-    d = plan.design
+    d, fa = plan.design, plan.filter_arrays
     x_truth = b.nav.histories["x"]
-    dp = np.stack([s.values[k] for k in plan.params], axis=1) - plan.param_mean
     _, fz = navigation._draws(prof, s, plan)
-    rows = [np.cumsum(f.epochs) - 1 for f in d.fixes]
+    updates = 0
     for i in range(3):
         kf = KalmanFilter(dim_x=d.dim, dim_z=2)
         kf.x = d.x0[:, None].copy()
         kf.P = d.P0.copy()
         for k in range(d.Phi.shape[0]):
             kf.predict(u=d.c[k][:, None], B=np.eye(d.dim), F=d.Phi[k], Q=d.Q[k])
-            taken = [(f, z, r) for f, z, r in zip(d.fixes, fz, rows, strict=True) if f.taken[k + 1]]
-            if taken:
-                zs = np.concatenate([x_truth[i, k + 1, list(f.rows)] + f.sigma * z[i, r[k + 1]] for f, z, r in taken])
-                H = np.zeros((zs.size, d.dim))
-                sig = []
-                j = 0
-                for f, _, _ in taken:
-                    for row in f.rows:
-                        H[j, row] = 1.0
-                        sig.append(f.sigma**2)
-                        j += 1
-                kf.dim_z = zs.size
-                kf.update(zs[:, None], R=np.diag(sig), H=H)
+            m = fa.ngain[k + 1]
+            if m:
+                rows = fa.grow[k + 1, :m]
+                z = x_truth[i, k + 1, rows] + fa.gsig[k + 1, :m] * fz[i, fa.gdraw[k + 1, :m]]
+                H = np.eye(d.dim)[rows]
+                kf.dim_z = m
+                kf.update(z[:, None], R=np.diag(fa.gsig[k + 1, :m] ** 2), H=H)
+                updates += 1
             np.testing.assert_allclose(kf.x[:, 0], b.nav.histories["xhat"][i, k + 1], rtol=1e-9,
                                        atol=1e-9 * np.abs(kf.x).max())
-    assert dp.shape == (3, 2)
+            np.testing.assert_allclose(kf.P, plan.cov.P[k + 1], rtol=1e-9, atol=1e-12 * np.abs(kf.P).max())
+    # 30 position fixes less the 6 in the outage (600 to 900 s, both ends included), at 12 of
+    # them a velocity fix too (15 less 600, 720 and 840 s)
+    assert updates == 3 * 24
+    assert np.sum(fa.ngain == 4) == 12
 
 
 def test_aided_error_settles_within_the_fix_accuracy(tmp_path):

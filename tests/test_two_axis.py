@@ -18,13 +18,14 @@ W = np.sqrt(G0 / R)
 
 
 def free_flight(model, L, K, x0, u=None):
-    """States every L seconds from x0 under constant inputs u (n_u,) (moments of a constant)."""
+    """States every L seconds from x0 under a constant gyro error u = (u_N, u_E) (the
+    moments of a constant; W = X - i Y with the case's X east, Y north)."""
     step = discretise(model, L, 0.0, N_MOMENTS)
-    nu = model.G.shape[1]
     mom = np.array([L ** (n + 1) / np.prod(np.arange(1, n + 2)) for n in range(N_MOMENTS)])
-    uu = np.zeros((K, 1, N_MOMENTS, nu)) if u is None else np.broadcast_to(mom[:, None] * u, (K, 1, N_MOMENTS, nu))
-    _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0[None, :], uu)
-    return np.arange(K + 1) * L, x[:, 0]
+    w = 0.0 if u is None else u[1] - 1j * u[0]
+    wm = np.broadcast_to(mom * w, (1, K, N_MOMENTS)).astype(np.complex128)
+    _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0[None, :], wm, keep=True)
+    return np.arange(K + 1) * L, x[0]
 
 
 def test_schuler_oscillation_per_channel_without_earth_rate():
@@ -152,16 +153,16 @@ def test_reduces_to_the_single_axis_loop(mode):
     for model, mount in ((two_axis_model(G0, R, 0.3, mode == "rate", earth_rate=0.0), "south"),
                          (single_axis_model(G0, R, mode == "rate"), "")):
         nc = len(model.channels)
-        u = gyro_inputs(h.w_moments.transpose(1, 0, 2), nc, mount or "east")
-        u_out = gyro_inputs(h.w.T[..., None], nc, mount or "east")[..., 0, :]
+        u_out = gyro_inputs(h.w[0][:, None], nc, mount or "east")[:, 0]
         x0 = np.zeros((1, model.dim))
         north = model.pos[0]
         psi = 5 if nc == 2 else 2
-        x0[0, psi] = 15e-6 - (u_out[0, 0, -1] if mode == "displacement" else 0.0)
+        x0[0, psi] = 15e-6 - (u_out[0, -1] if mode == "displacement" else 0.0)
         x0[0, 7 if nc == 2 else 3] = 40e-6 * G0
         step = discretise(model, 0.5, 0.0, N_MOMENTS)
-        _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0, u, u_out)
-        x, u_out = x[:, 0], u_out[:, 0]  # the one sample
+        _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0, h.w_moments, h.w, mount or "east",
+                         keep=True)
+        x = x[0]  # the one sample
         tilt = x @ model.tilt.T + u_out @ model.tilt_gyro.T
         scale = np.max(np.abs(h.position[0]))
         assert np.max(np.abs(x[:, north] - h.position[0])) <= 1e-7 * scale
