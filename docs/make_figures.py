@@ -1,6 +1,6 @@
 """Draw the README's figure from the analytic tier itself (needs matplotlib).
 
-    python docs/make_figures.py       # writes docs/step-response.png
+    python docs/make_figures.py       # writes docs/step-response.png and docs/aided-two-axis.png
 """
 
 from __future__ import annotations
@@ -13,9 +13,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from oscbudget.budget import simulate  # noqa: E402
+from oscbudget.budget import nav_plan, simulate  # noqa: E402
+from oscbudget.config import load_profile  # noqa: E402
+from oscbudget.ins.kalman import nees_bounds  # noqa: E402
+from oscbudget.ins.linear import EARTH_RATE, discretise, two_axis_model  # noqa: E402
+from oscbudget.navigation import N_MOMENTS, fly_truth  # noqa: E402
 from oscbudget.paper import step_profile  # noqa: E402
-from oscbudget.sampling import SampleSet  # noqa: E402
+from oscbudget.sampling import SampleSet, draw  # noqa: E402
 
 G0 = 9.80665
 HERE = Path(__file__).resolve().parent
@@ -47,5 +51,58 @@ def main() -> None:
     fig.savefig(HERE / "step-response.png", dpi=110)
 
 
+def aided() -> None:
+    """The example aided mission (profiles/transport-aided.yaml): position error unaided and
+    aided over 1000 samples, the filter's sigma, its NEES against the bounds, and the Foucault
+    turn of a free Schuler oscillation."""
+    prof = load_profile(HERE.parent / "profiles" / "transport-aided.yaml")
+    n = 1000
+    plan = nav_plan(prof)
+    res = simulate(prof, draw(prof, 0, n), plan=plan, histories=True)
+    h = res.nav.histories
+    t = plan.t / 3600
+    pos = list(plan.model.pos)
+    free = np.hypot(*h["x"][:, :, pos].transpose(2, 0, 1))
+    aid = np.hypot(*(h["x"][:, :, pos] - h["xhat"][:, :, pos]).transpose(2, 0, 1))
+    P = plan.cov.P
+    sigma = np.sqrt(P[:, pos[0], pos[0]] + P[:, pos[1], pos[1]])
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.9), constrained_layout=True)
+    ax = axes[0]
+    for y, color, label in ((free, "tab:red", "unaided"), (aid, "tab:blue", "aided")):
+        lo, mid, hi = np.percentile(y, [5, 50, 95], axis=0)
+        ax.fill_between(t, np.maximum(lo, 1e-2), hi, color=color, alpha=0.25, lw=0)
+        ax.plot(t, mid, color=color, label=f"{label}: median, 5-95 %")
+    ax.plot(t, sigma, color="k", lw=0.8, ls="--", label="filter's horizontal 1 sigma")
+    for a, b in prof.ins.aiding.outages:
+        ax.axvspan(a / 3600, b / 3600, color="0.85", zorder=0, label="fix outage")
+    ax.set(yscale="log", ylim=(1, None), xlabel="time [h]", ylabel="horizontal position error [m]",
+           title="two-axis platform, fixes every 60 s (10 m)")
+    ax = axes[1]
+    lo, hi = nees_bounds(plan.nees_states.size, n)
+    ax.plot(plan.t[plan.assess] / 3600, res.nav.nees.mean(axis=0), "o", ms=3, color="tab:blue",
+            label=f"mean NEES of {n} samples")
+    ax.axhspan(lo, hi, color="tab:green", alpha=0.2, label="95 % bounds (chi-square)")
+    ax.axhline(plan.nees_states.size, color="tab:green", lw=0.8)
+    ax.set(xlabel="time [h]", ylabel="NEES [-]", title=f"filter consistency ({plan.nees_states.size} states)")
+    ax = axes[2]
+    lat = np.radians(45)
+    m = two_axis_model(G0, 6_371_000.0, lat, rate_mode=True)
+    K = 2100
+    x0 = np.zeros((1, 9))
+    x0[0, 2] = 1.0
+    _, x = fly_truth(m, [discretise(m, 60.0, 0.0, N_MOMENTS)], np.zeros(K, dtype=np.int64), x0,
+                     np.zeros((1, K, N_MOMENTS), np.complex128), keep=True)
+    ax.plot(x[0, :, 1] / 1e3, x[0, :, 0] / 1e3, lw=0.5, color="tab:purple")
+    ax.set(xlabel="east error [km]", ylabel="north error [km]", aspect="equal",
+           title=f"free Schuler oscillation, 45 deg N, {K / 60:.0f} h:\nits plane turns at "
+                 f"Ω sin L (once in {2 * np.pi / (EARTH_RATE * np.sin(lat)) / 3600:.1f} h)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    for ax in axes[:2]:
+        ax.legend(fontsize=7)
+    fig.savefig(HERE / "aided-two-axis.png", dpi=110)
+
+
 if __name__ == "__main__":
     main()
+    aided()

@@ -39,6 +39,9 @@ PHYSICS_NOTES = {
     "demodulator": "The reading is the pick-off times the spin reference through the instrument's low-pass "
                    "(Bessel, 8th order, -3 dB at omega/6), in both tiers: a detuned gyro's beat at p_d - omega is "
                    "read at |H| (OG1: 4 % low) with a delay of about 19/omega; the seed assumes an ideal envelope.",
+    "platform": "The seed's platform is single-axis with no Earth rate. With ins.model two_axis the platform has "
+                "north and east channels, Earth rate and the Coriolis coupling between them (the Schuler "
+                "oscillation turns at Omega sin L); aiding is a Kalman filter whose consistency is reported.",
     "z_c": "A mass-centre offset along the spin axis gives the g-sensitive drift m z_c a / H_eff that the seed "
            "leaves out; it is included.",
 }

@@ -129,3 +129,23 @@ def test_run_with_the_ode_tier_reports_the_tiers_agreement(tmp_path):
     r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "og1-turn-ode.yaml"), "-o", str(tmp_path / "a"),
                                  "--model", "analytic"])
     assert r.exit_code == 2 and "ODE tier only" in r.output and not (tmp_path / "a").exists()
+
+
+def test_an_aided_two_axis_run_reports_the_filter(tmp_path):
+    out = tmp_path / "aided"
+    r = invoke("run", ROOT / "profiles" / "transport-aided.yaml", "-o", out, "--samples", 200)
+    assert r.exit_code == 0, r.output
+    assert "Kalman filter: mean NEES" in r.output and "consistent" in r.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["ins_model"] == "two_axis"
+    c = summary["consistency"]
+    assert c["assessed"] and c["samples"] == 200 and c["dof"] == 6
+    assert c["nees_bounds"][0] < 6 < c["nees_bounds"][1]
+    names = set(summary["metrics"])
+    assert {"nav.aided_position_error_peak", "nav.aided_position_error_final", "nav.nees_mean",
+            "nav.aided_position_error_peak_north", "ins.position_error_peak_east"} <= names
+    assert names <= set(METRICS)
+    frame = pd.read_parquet(out / "samples.parquet")
+    assert "input.ins.initial_tilt.east_channel" in frame
+    m = summary["metrics"]
+    assert m["nav.aided_position_error_peak"]["p95"] < m["ins.position_error_peak"]["p95"] / 20

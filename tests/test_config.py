@@ -44,6 +44,8 @@ def test_example_profiles_are_valid(path):
     ("69.76e-6 kg*m^2", "inertia", 69.76e-6),
     ("0.446 N*m/rad", "stiffness", 0.446),
     ("10 min", "time", 600.0),
+    ("20 ug/sqrt(Hz)", "acceleration_density", 20e-6 * 9.80665),
+    ("2e-4 m/s^2/sqrt(Hz)", "acceleration_density", 2e-4),
     ("1e-6", "length", 1e-6),   # YAML 1.1 reads 1e-6 as a string; still SI
     (2.5, "time", 2.5),
 ])
@@ -80,6 +82,14 @@ CASES = {
     "psd_not_increasing.yaml": [("motion.vibration[0].psd[1][0]", 7, "increase strictly")],
     "psd_wrong_unit.yaml": [("motion.vibration[0].amplitude", 7, "a random vibration takes psd"),
                             ("motion.vibration[0].psd[0][1]", 8, "expected acceleration psd")],
+    "aiding_not_on_grid.yaml": [("ins.aiding.position_fix.every", 9, "whole multiple of run.output_step"),
+                                ("ins.aiding.velocity_fix.sigma", 10, "must be > 0")],
+    "aiding_outage_backwards.yaml": [("ins.aiding.outages[0]", 11, "start must be before end"),
+                                     ("ins.aiding.outages[1].end", 12, "required")],
+    "two_axis_keys.yaml": [("ins.gyro_x_axis", 7, "only a two_axis platform"),
+                           ("ins.accelerometer_noise", 8, "expected acceleration density"),
+                           ("ins.aiding.positon_fix", 9, "did you mean 'position_fix'"),
+                           ("run.output_step", 10, "at most 60 s")],
     "many_problems.yaml": [("gyro.preset", 3, "did you mean 'OG3'"), ("gyro.mode", 4, "did you mean 'rate'"),
                            ("gyro.damping_ratio", 5, "sd must be >= 0"), ("motion.vibration[0].axis", 11, "x, y, z"),
                            ("run.seed", 12, "whole number"), ("run.design", 12, "random, sobol"),

@@ -38,6 +38,16 @@ def test_schuler_oscillation_per_channel_without_earth_rate():
     ref = R * a0 * (1 - np.cos(W * t))
     assert np.max(np.abs(x[:, 0] - ref)) <= 1e-9 * ref.max()
     assert np.max(np.abs(x[:, 1] + ref)) <= 1e-9 * ref.max()
+    # the period: the first return of the position error to zero after its peak, 84.4 min
+    back = t[1:][np.flatnonzero(np.diff(np.sign(np.diff(x[:, 0]))) > 0)[0]]
+    assert back / 60 == pytest.approx(84.4, abs=0.5)
+    # accelerometer biases: r = (b / W^2)(1 - cos W t) in each channel
+    x0 = np.zeros(9)
+    x0[7], x0[8] = 50e-6 * G0, -30e-6 * G0
+    t, x = free_flight(m, 30.0, 400, x0)
+    for c in (0, 1):
+        ref = x0[7 + c] / W**2 * (1 - np.cos(W * t))
+        assert np.max(np.abs(x[:, c] - ref)) <= 1e-9 * np.abs(ref).max()
 
 
 def test_foucault_the_oscillation_plane_turns_at_earth_rate_times_sin_latitude():

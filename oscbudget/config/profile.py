@@ -759,7 +759,8 @@ def _aiding(r: _Reader, node: YNode | None, duration: float | None, step: float)
             r.error(f"ins.aiding.{key}.every", fm["every"].line, f"longer than motion.duration ({duration:g} s)")
             continue
         fixes[key] = FixSpec(float(every), float(sigma), node.line if fm is None else m[key].line)
-    if "position_fix" not in m and "velocity_fix" not in m:
+    known = ("position_fix", "velocity_fix", "outages")
+    if "position_fix" not in m and "velocity_fix" not in m and all(k in known for k in m):
         r.error("ins.aiding", node.line, "give position_fix, velocity_fix or both")
     outages: list[tuple[float, float]] = []
     on = m.get("outages")
