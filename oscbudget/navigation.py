@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget.config.profile import Dist, MissionProfile
+from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
 from oscbudget.ins.linear import (
@@ -30,7 +31,7 @@ from oscbudget.ins.linear import (
 from oscbudget.sampling import SampleSet
 
 #: moments of the gyro's output per output interval the platform step takes (m_0 .. m_4)
-N_MOMENTS = 5
+N_MOMENTS = N_LIN_MOMENTS
 #: confidence of the NEES bounds
 NEES_CONFIDENCE = 0.95
 
@@ -65,7 +66,6 @@ class NavPlan:
     param_mean: np.ndarray
     assess: np.ndarray
     nees_states: np.ndarray
-    nees_bounds: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -184,8 +184,7 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
     return NavPlan(**base, design=design, cov=cov, filter_arrays=_filter_arrays(design, cov, assess, states),
                    params=tuple(dd.path for dd in carried),
                    param_mean=np.array([dd.mean_sd()[0] for dd in carried]), assess=assess,
-                   nees_states=states,
-                   nees_bounds=nees_bounds(states.size, profile.run.samples, NEES_CONFIDENCE) if keep else None)
+                   nees_states=states)
 
 
 def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fix, ...]:
