@@ -13,7 +13,8 @@ position fixes every 60 s through an outage. Prints samples per second for
   sample, as one would without the shared gain;
 
 both measured in this run, on the same gyro outputs (the gyro tier's own speed is
-benchmarks/analytic.py's), and the peak resident memory.
+benchmarks/analytic.py's); then the whole run of N samples as `oscbudget run` does it, and
+the peak resident memory.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from oscbudget import navigation  # noqa: E402
-from oscbudget.budget import nav_plan, simulate  # noqa: E402
+from oscbudget.budget import nav_plan, run_budget, simulate, with_overrides  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
 from oscbudget.ins.linear import gyro_inputs  # noqa: E402
 from oscbudget.sampling import SampleSet, draw  # noqa: E402
@@ -139,6 +140,9 @@ def main() -> None:
     sl = draw(prof, 0, args.loop)
     t_loop_prop = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, False)
     t_loop_filt = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, True) - t_loop_prop
+    t0 = time.perf_counter()
+    run_budget(with_overrides(prof, samples=args.samples))
+    t_run = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"1 h mission, {K} output steps, {plan.design.dim} filter states, N = {n} in chunks of {B}")
     print(f"filter covariance and gain, once per run (filterpy): {t_plan:.2f} s (includes the gyro shapes)")
@@ -151,6 +155,8 @@ def main() -> None:
     for name, vec, loop in rows:
         print(f"{name:32s} {vec:11.0f} /s {loop:13.1f} /s {vec / loop:7.0f}x")
     print(f"noise draws (per-sample streams): {n / t_draw:.0f} samples/s; threads: {numba.get_num_threads()}")
+    print(f"the whole run (run_budget: both gyro tiers' engines, the draws, the navigation layer): "
+          f"{t_run:.1f} s, {args.samples / t_run:.0f} samples/s")
     print(f"peak RSS {rss:.0f} MB")
 
 

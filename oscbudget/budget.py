@@ -136,8 +136,9 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     the navigation layer, whose metrics replace the single-axis loop's. `plan` is the run's
     navigation plan (made here when not given)."""
     navigate = navigate and profile.ins.navigated
+    keep_nav = histories
     moments = moments or navigate
-    histories = histories or moments
+    histories = histories or moments  # the navigation layer reads the gyro's histories
     g = _gyro_values(profile, samples)
     mode = profile.gyro.mode
     const = gyro_constants(mode=mode, **g)
@@ -217,7 +218,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     nav = None
     if navigate:
         nav = navigation.fly(profile, samples, plan or nav_plan(profile), h_og.w, h_og.w_moments, h_cv.w_moments,
-                             keep=histories)
+                             keep=keep_nav)
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, h_og, h_cv, agreement, nav)
@@ -370,6 +371,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
                 checks.setdefault(k, []).append(getattr(block.nav, k))
         if progress:
             progress(stop - start)
+        del block  # before the next block is made: one block's histories at a time
     consistency = None
     if plan is not None and plan.design is not None:
         consistency = navigation.consistency(plan, **{k: np.concatenate(v) for k, v in checks.items()}) \
