@@ -129,12 +129,13 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
 
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
-             navigate: bool = True, plan: NavPlan | None = None) -> BlockResult:
+             navigate: bool = True, plan: NavPlan | None = None, noise: tuple[bool, bool] = (True, True)) -> BlockResult:
     """Run one block of samples through the gyro tier (analytic, or ODE with the analytic tier
     beside it as a check) and the Schuler loop, and the conventional-gyro contrast; then,
     when the profile asks for it (a two_axis platform, aiding, accelerometer noise), through
     the navigation layer, whose metrics replace the single-axis loop's. `plan` is the run's
-    navigation plan (made here when not given)."""
+    navigation plan (made here when not given); noise switches the navigation truth's
+    accelerometer and fix noise (navigation.fly)."""
     navigate = navigate and profile.ins.navigated
     keep_nav = histories
     moments = moments or navigate
@@ -218,7 +219,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     nav = None
     if navigate:
         nav = navigation.fly(profile, samples, plan or nav_plan(profile), h_og.w, h_og.w_moments, h_cv.w_moments,
-                             keep=keep_nav)
+                             keep=keep_nav, noise=noise)
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, h_og, h_cv, agreement, nav)

@@ -83,10 +83,15 @@ def cli() -> None:
 @click.option("--workers", type=click.IntRange(1, 1024), default=None, help="Threads on this machine.")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (not available yet).")
 @click.option("--no-report", is_flag=True, help="Write the results files only, no HTML/PDF report.")
+@click.option("--templates", type=click.Path(file_okay=False), default=None,
+              help="Folder with report.html.j2 and report.typ.j2 to use instead of the shipped templates.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
 def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
-        workers: int | None, scheduler: str | None, no_report: bool, quiet: bool) -> None:
-    """Run the Monte-Carlo budget of PROFILE and write summary.json and samples.parquet."""
+        workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, quiet: bool) -> None:
+    """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
+    contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
+    report.pdf unless --no-report."""
+    from oscbudget.breakdown import budget_table, contributors, traces
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.config import load_profile
     from oscbudget.results import write_results
@@ -105,8 +110,12 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
             result = run_budget(prof, progress=bar.update)
+        with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
+                               hidden=not show) as bar:
+            table = budget_table(prof, progress=bar.update)
         target = Path(outdir) if outdir else Path("results") / Path(profile).stem
-        summary = write_results(result, target)
+        summary = write_results(result, target, budget=table, traces=traces(prof), report=not no_report,
+                                templates=templates)
     except ProfileError as exc:
         _profile_errors(exc)
     except (NumericalError, ResultsError) as exc:
@@ -129,6 +138,23 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
+
+
+@cli.command()
+@click.argument("outdir", type=click.Path(file_okay=False))
+@click.option("--templates", type=click.Path(file_okay=False), default=None,
+              help="Folder with report.html.j2 and report.typ.j2 to use instead of the shipped templates.")
+def report(outdir: str, templates: str | None) -> None:
+    """Rebuild OUTDIR/report.html and OUTDIR/report.pdf from the results saved there."""
+    from oscbudget.report import write_report
+
+    try:
+        html, pdf = write_report(outdir, templates)
+    except ResultsError as exc:
+        _fail(str(exc))
+    except (OSError, KeyError, ValueError) as exc:
+        _fail(f"{outdir}: the saved results cannot be read ({type(exc).__name__}: {exc})")
+    click.echo(f"wrote {html} and {pdf}")
 
 
 @cli.command()

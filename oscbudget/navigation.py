@@ -227,15 +227,19 @@ def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.
 
 
 def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray,
-        cv_mom: np.ndarray, keep: bool = False) -> NavBlock:
+        cv_mom: np.ndarray, keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     w_out (n, K + 1), w_mom (n, K, N_MOMENTS): the oscillogyro's indicated error at the
     output times and its moments per interval; cv_mom the same moments for the conventional
-    gyro's drift, which flies the same platform unaided for the contrast."""
+    gyro's drift, which flies the same platform unaided for the contrast. noise: whether the
+    truth has its accelerometer noise and its fixes' noise (the filter is the same either
+    way; the budget table switches them one at a time)."""
     model = p.model
     n = len(samples)
     acc, fz = _draws(profile, samples, p)
+    acc = acc if noise[0] else None
+    fz = fz if noise[1] else np.zeros_like(fz)
     filt = None
     if p.design is not None:
         dp = np.stack([samples.values[k] for k in p.params], axis=1) - p.param_mean if p.params else np.zeros((n, 0))

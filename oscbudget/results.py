@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import shutil
+import subprocess
 import tempfile
+from datetime import UTC, datetime
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +28,8 @@ from oscbudget.stats import summarize
 
 SUMMARY = "summary.json"
 SAMPLES = "samples.parquet"
+PROFILE = "profile.yaml"
+TRACES = "traces.npz"
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {
@@ -47,7 +53,27 @@ PHYSICS_NOTES = {
 }
 
 
-def summary_dict(result: BudgetResult) -> dict:
+def provenance() -> dict:
+    """When and with what the run was made: for the report's header."""
+    libs = {}
+    for name in ("numpy", "scipy", "numba", "pandas", "pyarrow", "pint", "filterpy", "jinja2", "matplotlib", "typst"):
+        try:
+            libs[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            libs[name] = "not installed"
+    commit = None
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                              text=True, timeout=5, check=False)
+        if done.returncode == 0:
+            commit = done.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"created_utc": datetime.now(UTC).isoformat(timespec="seconds"), "python": platform.python_version(),
+            "platform": platform.platform(terse=True), "libraries": libs, "git_commit": commit}
+
+
+def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
     p = result.profile
     return {
         "oscbudget_version": __version__,
@@ -61,9 +87,14 @@ def summary_dict(result: BudgetResult) -> dict:
         "output_step": p.run.output_step,
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
+        "budget": budget,
+        "limits": [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
+                    "confidence": lim.confidence, "line": lim.line} for lim in p.limits],
+        "aiding": {"outages": [list(o) for o in p.ins.aiding.outages]} if p.ins.aiding else None,
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
         "consistency": result.consistency,
+        "provenance": provenance(),
     }
 
 
@@ -97,17 +128,27 @@ def samples_frame(result: BudgetResult) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def write_results(result: BudgetResult, outdir: str | Path) -> dict:
-    """Write summary.json and samples.parquet into outdir atomically; return the summary."""
+def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
+                  traces: dict[str, np.ndarray] | None = None, report: bool = False,
+                  templates: str | Path | None = None) -> dict:
+    """Write summary.json, samples.parquet, profile.yaml, traces.npz (when given) and, with
+    report, report.html and report.pdf into outdir atomically; return the summary."""
     out = Path(outdir)
     if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / SUMMARY).exists())):
         raise ResultsError(f"{out} exists and is not an oscbudget results folder; choose another -o")
     out.parent.mkdir(parents=True, exist_ok=True)
-    summary = summary_dict(result)
+    summary = summary_dict(result, budget)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
     try:
         samples_frame(result).to_parquet(stage / SAMPLES, index=False)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        (stage / PROFILE).write_text(result.profile.text)
+        if traces is not None:
+            np.savez(stage / TRACES, **traces)
+        if report:
+            from oscbudget.report import write_report
+
+            write_report(stage, templates)
         old = None
         if out.exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"
@@ -119,4 +160,3 @@ def write_results(result: BudgetResult, outdir: str | Path) -> dict:
         shutil.rmtree(stage, ignore_errors=True)
         raise
     return summary
-

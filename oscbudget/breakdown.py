@@ -1,0 +1,133 @@
+"""The error budget by contributor, and the sample traces a report draws.
+
+A contributor is a dispersed input (the two channels of an initial tilt or a bias are one
+contributor), or a random source the run draws per sample: a random vibration's
+realisation, the accelerometer noise, the fixes' noise. Its 1-sigma contribution to a metric
+is the metric's standard deviation over a one-at-a-time run: the same samples, with the same
+draws of that contributor, every other input at its nominal value and every other source
+off. So each row is computed, not fitted. The RSS of the rows equals the full Monte-Carlo
+sigma only where the contributors add linearly; where interaction or a peak's nonlinearity
+breaks that, the row is flagged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from oscbudget.budget import first_metric, nav_plan, simulate
+from oscbudget.config.profile import MissionProfile
+from oscbudget.sampling import SampleSet, draw
+
+#: samples of each one-at-a-time run (the first ones of the run, with their own draws)
+BUDGET_SAMPLES = 1000
+#: the RSS of the rows and the full sigma disagree beyond this fraction: flagged
+RSS_TOLERANCE = 0.10
+#: samples whose histories a report draws
+TRACE_SAMPLES = 100
+#: time points kept per trace (evenly strided)
+TRACE_POINTS = 1500
+
+LABELS = {
+    "gyro.A": "inertia A", "gyro.B": "inertia B", "gyro.C": "inertia C", "gyro.spin_rate": "spin rate",
+    "gyro.mass": "bar mass", "gyro.stiffness": "hinge stiffness", "gyro.damping_ratio": "damping ratio",
+    "gyro.x_c": "mass-centre offset x_c (along the bar)", "gyro.z_c": "mass-centre offset z_c (along the spin axis)",
+    "ins.initial_tilt": "initial tilt", "ins.accelerometer_bias": "accelerometer bias",
+}
+
+
+@dataclass(frozen=True)
+class Contributor:
+    key: str
+    label: str
+    paths: tuple[str, ...]
+    source: str | None = None  # "random_vibration" | "accelerometer_noise" | "fix_noise"
+
+
+def contributors(profile: MissionProfile) -> list[Contributor]:
+    groups: dict[str, list[str]] = {}
+    for d in profile.dispersed():
+        groups.setdefault(d.path.removesuffix(".east_channel"), []).append(d.path)
+    out = [Contributor(k, LABELS.get(k, k), tuple(v)) for k, v in groups.items()]
+    if profile.motion.random:
+        out.append(Contributor("random_vibration", "random vibration (each sample's realisation)", (),
+                               "random_vibration"))
+    if profile.ins.accelerometer_noise > 0:
+        out.append(Contributor("accelerometer_noise", "accelerometer noise", (), "accelerometer_noise"))
+    if profile.ins.aiding is not None:
+        out.append(Contributor("fix_noise", "fix noise", (), "fix_noise"))
+    return out
+
+
+def headline_metrics(profile: MissionProfile) -> list[str]:
+    names = [first_metric(profile), "ins.tilt_peak", "ins.velocity_error_peak", "ins.position_error_peak",
+             "ins.position_error_final"]
+    if profile.ins.aiding is not None:
+        names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
+    return names
+
+
+def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None = None) -> dict:
+    """The budget table for summary.json: per contributor its 1-sigma contribution to each
+    headline metric and its share of their sum of variances; the RSS of the rows beside the
+    full Monte-Carlo sigma over the same samples, flagged where they disagree."""
+    n = min(profile.run.samples, BUDGET_SAMPLES)
+    full = draw(profile, 0, n)
+    plan = nav_plan(profile) if profile.ins.navigated else None
+    names = headline_metrics(profile)
+    quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()))
+    nominal = {d.path: np.full(n, d.nominal()) for d in profile.dispersed()}
+    everything = simulate(profile, full, plan=plan).metrics
+    rows = []
+    for c in contributors(profile):
+        values = {k: (full.values[k] if k in c.paths else v) for k, v in nominal.items()}
+        prof = profile if c.source == "random_vibration" else quiet
+        noise = (c.source == "accelerometer_noise", c.source == "fix_noise")
+        m = simulate(prof, SampleSet(full.index, values), plan=plan, noise=noise).metrics
+        rows.append({"key": c.key, "label": c.label, "sigma": {k: float(np.std(m[k], ddof=1)) for k in names}})
+        if progress:
+            progress(1)
+    var = {k: sum(r["sigma"][k] ** 2 for r in rows) for k in names}
+    for r in rows:
+        r["share"] = {k: (r["sigma"][k] ** 2 / var[k] if var[k] > 0 else 0.0) for k in names}
+    totals = {}
+    for k in names:
+        sigma = float(np.std(everything[k], ddof=1))
+        rss = float(np.sqrt(var[k]))
+        diff = abs(rss - sigma) / sigma if sigma > 0 else 0.0
+        totals[k] = {"rss": rss, "sigma": sigma, "rss_over_sigma": rss / sigma if sigma > 0 else None,
+                     "flag": bool(diff > RSS_TOLERANCE)}
+    limits = []
+    for lim in profile.limits:
+        if lim.metric in names:
+            limits.append({"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min})
+    return {"samples": n, "metrics": names, "rows": rows, "totals": totals, "limits": limits,
+            "rule": f"one-at-a-time runs of the first {n} samples with their own draws; flagged where the RSS of "
+                    f"the rows and the full sigma differ by more than {RSS_TOLERANCE:.0%}"}
+
+
+def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
+    """Histories of the first TRACE_SAMPLES samples, strided to at most TRACE_POINTS times,
+    for the report's figures: the indicated error W, the single-axis loop's tilt and
+    position, the conventional gyro's position, and with the navigation layer the platform's
+    horizontal position error unaided and aided and the filter's horizontal sigma."""
+    n = min(profile.run.samples, TRACE_SAMPLES)
+    plan = nav_plan(profile) if profile.ins.navigated else None
+    b = simulate(profile, draw(profile, 0, n), histories=True, plan=plan)
+    h = b.histories
+    stride = max(1, -(-h.t.size // TRACE_POINTS))
+    sl = slice(None, None, stride)
+    out = {"t": h.t[sl], "w": h.w[:, sl], "tilt": h.tilt[:, sl], "position": h.position[:, sl],
+           "conventional_position": b.conventional.position[:, sl]}
+    if b.nav is not None and b.nav.histories is not None:
+        nh = b.nav.histories
+        pos = list(plan.model.pos)
+        out["nav_position"] = nh["x"][:, sl][:, :, pos]
+        if nh.get("xhat") is not None:
+            out["nav_aided_error"] = nh["x"][:, sl][:, :, pos] - nh["xhat"][:, sl][:, :, pos]
+            P = plan.cov.P[sl]
+            out["nav_sigma"] = np.sqrt(sum(P[:, i, i] for i in pos))
+    return out

@@ -1,0 +1,100 @@
+"""report.html and report.pdf from a results folder, through jinja2 templates.
+
+Both formats render the same context (report.content), so they hold the same numbers. The
+HTML is one self-contained file (inline CSS and SVG, no network); the PDF is typst's, from a
+typst source the second template writes, with the same figures as SVG files. Templates come
+from `templates` when given, else from those shipped with oscbudget (reports/templates in
+the source tree, oscbudget/templates in the wheel).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import jinja2
+from markupsafe import Markup, escape
+
+from oscbudget.errors import ResultsError
+
+HTML = "report.html"
+PDF = "report.pdf"
+_NAMES = ("report.html.j2", "report.typ.j2")
+
+
+def template_dir(templates: str | Path | None = None) -> Path:
+    """Where the templates are: the given folder, the wheel's copy, or the source tree's."""
+    if templates is not None:
+        path = Path(templates)
+        missing = [n for n in _NAMES if not (path / n).is_file()]
+        if missing:
+            raise ResultsError(f"--templates {path}: no {', '.join(missing)} there")
+        return path
+    try:
+        shipped = Path(str(resources.files("oscbudget") / "templates"))
+    except (ModuleNotFoundError, TypeError):  # pragma: no cover
+        shipped = None
+    if shipped is not None and (shipped / _NAMES[0]).is_file():
+        return shipped
+    return Path(__file__).resolve().parents[2] / "reports" / "templates"
+
+
+def typst_string(value: object) -> str:
+    """A typst string literal: user text is shown as text, never read as markup or code."""
+    text = str(value)
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "") + '"'
+
+
+def _breakable(name: str) -> Markup:
+    """A metric name that may wrap after its dots and underscores (escaped, then <wbr>)."""
+    text = str(escape(name))
+    return Markup(text.replace(".", ".<wbr>").replace("_", "_<wbr>"))
+
+
+def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
+    """The HTML text, the typst source and its figure files (name -> SVG)."""
+    from oscbudget.report.content import context
+
+    ctx = context(outdir)
+    ctx["libraries"] = ", ".join(f"{k} {v}" for k, v in (ctx["provenance"].get("libraries") or {}).items())
+    folder = template_dir(templates)
+    loader = jinja2.FileSystemLoader(str(folder))
+    html_env = jinja2.Environment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined)
+    html_env.filters["brk"] = _breakable
+    typ_env = jinja2.Environment(loader=loader, autoescape=False, undefined=jinja2.StrictUndefined)
+    typ_env.filters["t"] = typst_string
+    try:
+        html = html_env.get_template(_NAMES[0]).render(**ctx)
+        typ = typ_env.get_template(_NAMES[1]).render(**ctx)
+    except jinja2.TemplateError as exc:
+        raise ResultsError(f"the report template in {folder} failed: {exc}") from None
+    figs = ctx["figures"]
+    files = {f"{k}.svg": v for k, v in figs.items() if isinstance(v, str)}
+    files.update({f"hist{i}.svg": v for i, v in enumerate(figs.get("histograms", []))})
+    return html, typ, files
+
+
+def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
+    """Write report.html and report.pdf into outdir (each by temp file and rename)."""
+    import typst
+
+    out = Path(outdir)
+    if not (out / "summary.json").is_file():
+        raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
+    html, typ, files = render(out, templates)
+    with tempfile.TemporaryDirectory(prefix=".report-", dir=out) as tmp:
+        src = Path(tmp)
+        for name, svg in files.items():
+            (src / name).write_text(svg)
+        (src / "report.typ").write_text(typ)
+        try:
+            pdf = typst.compile(str(src / "report.typ"), root=str(src), ignore_system_fonts=True)
+        except Exception as exc:  # typst reports template errors as one exception type per release
+            raise ResultsError(f"typst could not make the PDF: {exc}") from None
+        for name, data in ((HTML, html.encode()), (PDF, pdf)):
+            part = src / name
+            part.write_bytes(data)
+            os.replace(part, out / name)
+    return out / HTML, out / PDF

@@ -1,0 +1,136 @@
+"""What a report says, from a results folder: one dictionary that both templates render, so
+the HTML and the PDF hold the same numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from oscbudget.report import figures
+
+#: display scale per SI unit: (factor, unit shown)
+SCALES = {"rad": (1e6, "urad"), "rad/s": (180 / math.pi * 3600, "deg/h"), "m": (1.0, "m"), "m/s": (1.0, "m/s"),
+          "s": (1.0, "s"), "-": (1.0, "-")}
+
+
+def num(x: float | None) -> str:
+    """The one number format of both reports: 4 significant digits."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.4g}"
+
+
+def wilks_samples(p: float, confidence: float) -> int:
+    """The fewest samples whose largest value bounds the p-quantile from above with the
+    given confidence (first order, one-sided): n >= ln(1 - c) / ln(p)."""
+    return int(math.ceil(math.log(1.0 - confidence) / math.log(p)))
+
+
+def _load(outdir: Path):
+    summary = json.loads((outdir / "summary.json").read_text())
+    frame = pd.read_parquet(outdir / "samples.parquet")
+    tr = np.load(outdir / "traces.npz") if (outdir / "traces.npz").exists() else None
+    profile_text = (outdir / "profile.yaml").read_text() if (outdir / "profile.yaml").exists() else ""
+    return summary, frame, tr, profile_text
+
+
+def context(outdir: str | Path) -> dict:
+    outdir = Path(outdir)
+    summary, frame, tr, profile_text = _load(outdir)
+    metrics = summary["metrics"]
+    limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
+    headline = [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]
+
+    stats_rows = []
+    for name, m in metrics.items():
+        lim = limits.get(name)
+        p = (lim["percentile"] / 100) if lim else 0.95
+        c = lim["confidence"] if lim else 0.95
+        need = wilks_samples(p, c)
+        stats_rows.append({
+            "name": name, "unit": m["unit"], "mean": num(m["mean"]), "std": num(m["std"]), "p50": num(m["p50"]),
+            "p95": num(m["p95"]), "p99": num(m["p99"]), "ci": f"[{num(m['p95_ci'][0])}, {num(m['p95_ci'][1])}]",
+            "wilks": need, "wilks_at": f"P{100 * p:g} at {c:g}", "enough": summary["samples"] >= need,
+            "headline": name in headline,
+        })
+
+    inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
+    sens = []
+    if inputs and len(frame) > 2:
+        rho = sps.spearmanr(frame[inputs + headline].to_numpy()).statistic
+        rho = np.atleast_2d(rho)
+        k = len(inputs)
+        for i, name in enumerate(inputs):
+            vals = [float(rho[i, k + j]) if k + len(headline) > 1 else float("nan") for j in range(len(headline))]
+            sens.append({"input": name.removeprefix("input."),
+                         "rho": [{"text": f"{v:+.2f}" if math.isfinite(v) else "-", "strength": abs(v)
+                                  if math.isfinite(v) else 0.0} for v in vals]})
+
+    figs = {}
+    if tr is not None:
+        unit_si = metrics[headline[0]]["unit"]
+        scale, unit = SCALES[unit_si]
+        figs["gyro"] = figures.gyro_envelope(tr["t"], tr["w"], unit, scale, "angle" if unit_si == "rad" else "rate")
+        nav = "nav_position" in tr
+        unaided = np.hypot(*np.moveaxis(tr["nav_position"], 2, 0)) if nav else np.abs(tr["position"])
+        aided = np.hypot(*np.moveaxis(tr["nav_aided_error"], 2, 0)) if "nav_aided_error" in tr else None
+        figs["position"] = figures.position_error(
+            tr["t"], unaided, aided, tr["nav_sigma"] if "nav_sigma" in tr else None,
+            None if nav else np.abs(tr["conventional_position"]),
+            [tuple(o) for o in (summary.get("aiding") or {}).get("outages", [])])
+    hist = []
+    for name in headline:
+        lim = limits.get(name)
+        bound = (lim.get("max") if lim.get("max") is not None else lim.get("min")) if lim else None
+        hist.append(figures.histogram(frame[name].to_numpy(), name, metrics[name]["unit"], bound,
+                                      lim["percentile"] if lim else None))
+    figs["histograms"] = hist
+    figs["convergence"] = figures.convergence({n: frame[n].to_numpy() for n in headline[:3]})
+    pairs = [(n.split(".", 1)[1], n, "conventional." + n.split(".", 1)[1]) for n in headline if n.startswith("ins.")]
+    pairs = [(s, a, b) for s, a, b in pairs if b in metrics]
+    if pairs:
+        figs["contrast"] = figures.contrast([s for s, _, _ in pairs], [metrics[a]["unit"] for _, a, _ in pairs],
+                                            [metrics[a]["p95"] for _, a, _ in pairs],
+                                            [metrics[b]["p95"] for _, _, b in pairs])
+
+    budget = summary.get("budget")
+    budget_view = None
+    if budget:
+        budget_view = {
+            "samples": budget["samples"], "rule": budget["rule"], "metrics": budget["metrics"],
+            "units": [metrics[m]["unit"] for m in budget["metrics"]],
+            "rows": [{"label": r["label"], "cells": [{"sigma": num(r["sigma"][m]), "share": f"{100 * r['share'][m]:.1f} %"}
+                                                      for m in budget["metrics"]]} for r in budget["rows"]],
+            "totals": [{"rss": num(budget["totals"][m]["rss"]), "sigma": num(budget["totals"][m]["sigma"]),
+                        "flag": budget["totals"][m]["flag"]} for m in budget["metrics"]],
+            "limits": [_limit_view(lim, metrics, frame) for lim in budget.get("limits", [])],
+        }
+    gate_limits = [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])]
+
+    cons = summary.get("consistency")
+    agreement = summary.get("tier_agreement")
+    return {
+        "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
+        "profile_text": profile_text, "provenance": summary.get("provenance", {}), "stats": stats_rows,
+        "headline": headline, "sensitivity": sens, "sens_metrics": headline, "figures": figs, "budget": budget_view,
+        "limits": gate_limits, "consistency": cons, "agreement": agreement, "notes": summary.get("physics_notes", {}),
+        "num": num,
+    }
+
+
+def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
+    """A limit beside the run's estimate of its percentile and the margin left."""
+    name = lim["metric"]
+    bound = lim.get("max") if lim.get("max") is not None else lim.get("min")
+    est = float(np.percentile(frame[name], lim["percentile"])) if name in frame else None
+    margin = None
+    if est is not None and bound is not None:
+        margin = (bound - est) if lim.get("max") is not None else (est - bound)
+    return {"metric": name, "percentile": lim["percentile"], "bound": num(bound),
+            "kind": "max" if lim.get("max") is not None else "min", "estimate": num(est), "margin": num(margin),
+            "ok": None if margin is None else margin >= 0, "unit": metrics[name]["unit"] if name in metrics else ""}

@@ -1,0 +1,134 @@
+"""The report's figures, drawn with matplotlib as SVG (inline in the HTML, files for typst).
+
+Each function takes plain arrays and returns an SVG string; nothing here reads files.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
+
+from oscbudget.stats import quantile_ci  # noqa: E402
+
+plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "grid.alpha": 0.3,
+                     "svg.fonttype": "path", "svg.hashsalt": "oscbudget"})
+WIDTH = 7.2  # inches: the text width of the PDF
+
+
+def _svg(fig) -> str:
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
+    plt.close(fig)
+    text = buf.getvalue()
+    text = re.sub(r"<metadata>.*?</metadata>", "", text[text.index("<svg"):], flags=re.S)  # matplotlib's RDF
+    return text
+
+
+def _band(ax, t, y, color, label, traces=5):
+    lo, mid, hi = np.percentile(y, [5, 50, 95], axis=0)
+    ax.fill_between(t, lo, hi, color=color, alpha=0.2, lw=0, label=f"{label}: 5-95 %")
+    ax.plot(t, mid, color=color, lw=1.2, label=f"{label}: median")
+    for row in y[:traces]:
+        ax.plot(t, row, color=color, lw=0.4, alpha=0.6)
+
+
+def gyro_envelope(t, w, unit, scale, quantity) -> str:
+    """|W| over time and the two-axis path of a few samples."""
+    fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.6), gridspec_kw={"width_ratios": [2, 1]})
+    _band(axes[0], t, np.abs(w) * scale, "tab:blue", f"|{quantity}|")
+    axes[0].set(xlabel="time [s]", ylabel=f"indicated {quantity} error [{unit}]",
+                title=f"indicated two-axis {quantity} error ({w.shape[0]} samples)")
+    axes[0].legend(fontsize=6, loc="upper right")
+    for row in w[:5]:
+        axes[1].plot(row.real * scale, -row.imag * scale, lw=0.6)
+    axes[1].set(xlabel=f"about X [{unit}]", ylabel=f"about Y [{unit}]", title="two-axis path, 5 samples")
+    axes[1].set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    return _svg(fig)
+
+
+def position_error(t, unaided, aided=None, sigma=None, conventional=None, outages=()) -> str:
+    """Horizontal position error over the mission: unaided, aided (with the filter's
+    sigma) and, when given, the conventional gyro's."""
+    fig, ax = plt.subplots(figsize=(WIDTH, 2.8))
+    th = t / 3600 if t[-1] > 7200 else t / 60
+    unit = "h" if t[-1] > 7200 else "min"
+    _band(ax, th, unaided, "tab:red", "oscillogyro, unaided")
+    if conventional is not None:
+        _band(ax, th, conventional, "0.4", "conventional gyro, unaided", traces=0)
+    if aided is not None:
+        _band(ax, th, aided, "tab:blue", "oscillogyro, aided")
+        if sigma is not None:
+            ax.plot(th, sigma, color="k", lw=0.8, ls="--", label="filter's horizontal 1 sigma")
+    for i, (a, b) in enumerate(outages):
+        k = 3600 if unit == "h" else 60
+        ax.axvspan(a / k, b / k, color="0.85", zorder=0, label="fix outage" if i == 0 else None)
+    positive = [y for y in (unaided, aided, conventional) if y is not None]
+    top = max(float(np.max(y)) for y in positive)
+    low = min(float(np.percentile(y[y > 0], 5)) for y in positive if np.any(y > 0)) if top > 0 else 1e-3
+    ax.set(yscale="log", ylim=(max(low, top * 1e-6), top * 2), xlabel=f"time [{unit}]",
+           ylabel="horizontal position error [m]", title="position error over the mission")
+    ax.legend(fontsize=6, ncol=2, loc="lower right")
+    fig.tight_layout()
+    return _svg(fig)
+
+
+def histogram(values, name, unit, limit=None, percentile=None) -> str:
+    fig, ax = plt.subplots(figsize=(3.5, 2.2))
+    ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75)
+    p95 = np.percentile(values, 95)
+    ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
+    if limit is not None:
+        ax.axvline(limit, color="tab:red", lw=1.2, label=f"limit {limit:.3g} at P{percentile:g}")
+    ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    return _svg(fig)
+
+
+def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str:
+    """Running P95 against N with its distribution-free 95 % interval, relative to the final
+    estimate."""
+    names = list(values_by_metric)
+    fig, axes = plt.subplots(1, len(names), figsize=(WIDTH, 2.2), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        v = values_by_metric[name]
+        ns = np.unique(np.geomspace(min(20, v.size), v.size, 40).astype(int))
+        final = np.percentile(v, 100 * q)
+        est, lo, hi = [], [], []
+        for n in ns:
+            est.append(np.percentile(v[:n], 100 * q))
+            a, b = quantile_ci(v[:n], q, 0.95)
+            lo.append(np.nan if a is None else a)
+            hi.append(np.nan if b is None else b)
+        scale = final if final != 0 else 1.0
+        ax.fill_between(ns, np.array(lo) / scale, np.array(hi) / scale, color="tab:blue", alpha=0.2, lw=0)
+        ax.plot(ns, np.array(est) / scale, color="tab:blue", lw=1)
+        ax.axhline(1.0, color="k", lw=0.6)
+        ax.set(xscale="log", xlabel="samples N", title=name, ylim=(0.5, 1.5))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    axes[0][0].set_ylabel("P95 / final P95")
+    fig.tight_layout()
+    return _svg(fig)
+
+
+def contrast(names, units, oscillogyro, conventional) -> str:
+    """P95 of the oscillogyro's and the conventional gyro's navigation metrics, one panel
+    per metric."""
+    fig, axes = plt.subplots(1, len(names), figsize=(WIDTH, 2.0), squeeze=False)
+    for ax, name, unit, a, b in zip(axes[0], names, units, oscillogyro, conventional, strict=True):
+        ax.bar([0, 1], [a, b], color=["tab:blue", "0.5"], width=0.6)
+        ax.set_xticks([0, 1], ["oscillogyro", "conventional"], fontsize=6)
+        ax.set(yscale="log", title=name, ylabel=f"P95 [{unit}]")
+        ax.grid(False, axis="x")
+    fig.suptitle("the seed's contrast: a conventional gyro of the same H_eff and unbalance, same platform",
+                 fontsize=8)
+    fig.tight_layout()
+    return _svg(fig)
