@@ -171,8 +171,10 @@ def validate(profile: str) -> None:
 
 @cli.command()
 @click.option("-o", "--outdir", type=click.Path(file_okay=False), default=None,
-              help="Also write paper.json and paper.md into this folder.")
-def paper(outdir: str | None) -> None:
+              help="Also write paper.json, paper.md, paper.html and paper.pdf into this folder.")
+@click.option("--templates", type=click.Path(file_okay=False), default=None,
+              help="Folder with paper.html.j2 and paper.typ.j2 to use instead of the shipped templates.")
+def paper(outdir: str | None, templates: str | None) -> None:
     """Reproduce the seed's Tables 2 and 3 and its INS claims from its Table 1.
 
     Each entry shows the printed value, the value the seed's own formula gives, their
@@ -184,7 +186,9 @@ def paper(outdir: str | None) -> None:
     click.echo(to_markdown(rep))
     if outdir:
         try:
-            write_paper(rep, outdir)
+            write_paper(rep, outdir, templates)
+        except ResultsError as exc:
+            _fail(str(exc))
         except OSError as exc:
             _fail(f"cannot write {outdir}: {exc.strerror}")
 

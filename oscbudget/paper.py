@@ -161,10 +161,59 @@ def to_markdown(rep: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_paper(rep: dict, outdir: str | Path) -> None:
+def paper_context(rep: dict) -> dict:
+    """The reproduction for the paper templates (numbers formatted as in every report)."""
+    from oscbudget import __version__
+    from oscbudget.report.content import num
+
+    tables = []
+    for table, title, unit in (("table2", "Table 2: displacement error (phi_er)max", "rad"),
+                               ("table3", "Table 3: rate error (Omega_er)max", "rad/s")):
+        tables.append({"title": title, "unit": unit, "rows": [
+            {"key": k, "printed": num(r["printed"] * 1e9), "seed": num(r["seed_formula"] * 1e9),
+             "rel": f"{r['rel_diff']:+.1%}", "flag": r["flag"], "corrected": num(r["oscbudget"] * 1e9)}
+            for k, r in rep[table].items()]})
+    claims = [{"claim": c["claim"], "printed": num(c["printed"]), "computed": num(c["computed"]),
+               "rel": f"{c['rel_diff']:+.1%}", "flag": c["flag"], "note": c["note"]} for c in rep["claims"]]
+    ins = [{"key": k, "seed": num(r["seed_attenuation_estimate_m"]), "peak": num(r["position_error_peak_m"]),
+            "final": num(r["position_error_final_m"]), "conventional": num(r["conventional_position_error_peak_m"])}
+           for k, r in rep["ins"].items()]
+    gyros = [{"name": n, "p": f"{g['p']:.2f}", "omega": f"{g['omega']:.2f}", "detuning": f"{g['detuning_rad_s']:+.2f}",
+              "k": f"{g['tuned_stiffness']:.3f}",
+              "decay_d": f"{g['decay_time_displacement']['seed_eq12_omega']:.1f} / {g['decay_time_displacement']['oscbudget_p']:.1f}",
+              "decay_r": f"{g['decay_time_rate']['seed_eq12_omega']:.1f} / {g['decay_time_rate']['oscbudget_p']:.1f}"}
+             for n, g in rep["gyros"].items()]
+    note = ("Seed formula: Table 2 = m x_c a / (B p^2) (eq. 9 with p for omega); Table 3 = 2 zeta m x_c a / ((B+C-A) p), "
+            "eq. (11) with its missing 1/omega restored (as printed it is in 1/s^2). oscbudget: the analytic tier's peak "
+            "indicated error for the seed's case, divided by the calibrated scale factor, with detuning, read through "
+            "the instrument's demodulator.")
+    return {"version": __version__, "flag_pct": f"{FLAG_RTOL:.1%}", "tables": tables, "claims": claims, "ins": ins,
+            "gyros": gyros, "formula_note": note}
+
+
+def _step_figure() -> str:
+    from oscbudget.report.figures import step_response
+
+    curves = {}
+    for name in GYROS:
+        h = simulate(step_profile(name, "displacement", G0, 1.0, 0.0005), SampleSet(index=np.arange(1), values={}),
+                     histories=True).histories
+        curves[name] = (h.t, h.w[0])
+    return step_response(curves)
+
+
+def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = None) -> None:
+    """paper.json, paper.md, and paper.html and paper.pdf from the paper templates."""
+    from oscbudget.report import _render_pair, write_pair
+
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     for name, text in (("paper.json", json.dumps(rep, indent=2) + "\n"), ("paper.md", to_markdown(rep))):
         tmp = out / f".{name}.tmp"
         tmp.write_text(text)
         tmp.replace(out / name)
+    fig = _step_figure()
+    ctx = paper_context(rep)
+    ctx["figure"] = fig
+    html, typ = _render_pair("paper", ctx, templates)
+    write_pair(out, "paper", html, typ, {"step.svg": fig})

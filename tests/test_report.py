@@ -119,7 +119,8 @@ def test_report_rebuilds_from_saved_results_and_takes_other_templates(tmp_path):
 def test_templates_ship_inside_the_package_build():
     text = (ROOT / "pyproject.toml").read_text()
     assert '"oscbudget.templates" = "reports/templates"' in text
-    assert sorted(p.name for p in template_dir().iterdir()) == ["report.html.j2", "report.typ.j2"]
+    assert sorted(p.name for p in template_dir().iterdir()) == ["paper.html.j2", "paper.typ.j2", "report.html.j2",
+                                                                 "report.typ.j2"]
 
 
 def test_budget_rows_are_one_at_a_time_runs(tmp_path):
@@ -182,3 +183,17 @@ def _typst_source(res: Path, tmp: Path) -> Path:
         (d / name).write_text(svg)
     (d / "report.typ").write_text(typ)
     return d / "report.typ"
+
+
+def test_paper_writes_the_same_kind_of_report(tmp_path):
+    r = invoke("paper", "-o", tmp_path)
+    assert r.exit_code == 0
+    rep = json.loads((tmp_path / "paper.json").read_text())
+    text, pdf = html_text(tmp_path / "paper.html"), pdf_text(tmp_path / "paper.pdf")
+    for body in (text, pdf):
+        for table in ("table2", "table3"):
+            for key, row in rep[table].items():
+                assert key in body
+                assert num(row["printed"] * 1e9) in body and num(row["oscbudget"] * 1e9) in body
+        assert body.count("disagrees") == sum(r["flag"] for t in ("table2", "table3") for r in rep[t].values()) + sum(
+            c["flag"] for c in rep["claims"])

@@ -21,16 +21,15 @@ from oscbudget.errors import ResultsError
 
 HTML = "report.html"
 PDF = "report.pdf"
-_NAMES = ("report.html.j2", "report.typ.j2")
+_NAMES = ("report.html.j2", "report.typ.j2", "paper.html.j2", "paper.typ.j2")
 
 
 def template_dir(templates: str | Path | None = None) -> Path:
     """Where the templates are: the given folder, the wheel's copy, or the source tree's."""
     if templates is not None:
         path = Path(templates)
-        missing = [n for n in _NAMES if not (path / n).is_file()]
-        if missing:
-            raise ResultsError(f"--templates {path}: no {', '.join(missing)} there")
+        if not path.is_dir():
+            raise ResultsError(f"--templates {path}: not a folder")
         return path
     try:
         shipped = Path(str(resources.files("oscbudget") / "templates"))
@@ -53,48 +52,62 @@ def _breakable(name: str) -> Markup:
     return Markup(text.replace(".", ".<wbr>").replace("_", "_<wbr>"))
 
 
-def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
-    """The HTML text, the typst source and its figure files (name -> SVG)."""
-    from oscbudget.report.content import context
-
-    ctx = context(outdir)
-    ctx["libraries"] = ", ".join(f"{k} {v}" for k, v in (ctx["provenance"].get("libraries") or {}).items())
-    folder = template_dir(templates)
+def _environments(folder: Path) -> tuple[jinja2.Environment, jinja2.Environment]:
     loader = jinja2.FileSystemLoader(str(folder))
     html_env = jinja2.Environment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined)
     html_env.filters["brk"] = _breakable
     typ_env = jinja2.Environment(loader=loader, autoescape=False, undefined=jinja2.StrictUndefined)
     typ_env.filters["t"] = typst_string
+    return html_env, typ_env
+
+
+def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[str, str]:
+    folder = template_dir(templates)
+    html_env, typ_env = _environments(folder)
     try:
-        html = html_env.get_template(_NAMES[0]).render(**ctx)
-        typ = typ_env.get_template(_NAMES[1]).render(**ctx)
+        return (html_env.get_template(f"{stem}.html.j2").render(**ctx),
+                typ_env.get_template(f"{stem}.typ.j2").render(**ctx))
+    except jinja2.TemplateNotFound as exc:
+        raise ResultsError(f"no template {exc.name} in {folder}") from None
     except jinja2.TemplateError as exc:
         raise ResultsError(f"the report template in {folder} failed: {exc}") from None
-    figs = ctx["figures"]
-    files = {f"{k}.svg": v for k, v in figs.items() if isinstance(v, str)}
-    files.update({f"hist{i}.svg": v for i, v in enumerate(figs.get("histograms", []))})
-    return html, typ, files
 
 
-def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
-    """Write report.html and report.pdf into outdir (each by temp file and rename)."""
+def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
+    """The HTML text, the typst source and its figure files (name -> SVG) of a run's report."""
+    from oscbudget.report.content import context
+
+    ctx = context(outdir)
+    ctx["libraries"] = ", ".join(f"{k} {v}" for k, v in (ctx["provenance"].get("libraries") or {}).items())
+    html, typ = _render_pair("report", ctx, templates)
+    return html, typ, {f"{k}.svg": v for k, v in ctx["figures"].items()}
+
+
+def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str]) -> tuple[Path, Path]:
+    """Write OUT/stem.html and OUT/stem.pdf (typst from the source and its SVG files), each
+    by temp file and rename."""
     import typst
 
-    out = Path(outdir)
-    if not (out / "summary.json").is_file():
-        raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
-    html, typ, files = render(out, templates)
     with tempfile.TemporaryDirectory(prefix=".report-", dir=out) as tmp:
         src = Path(tmp)
         for name, svg in files.items():
             (src / name).write_text(svg)
-        (src / "report.typ").write_text(typ)
+        (src / f"{stem}.typ").write_text(typ)
         try:
-            pdf = typst.compile(str(src / "report.typ"), root=str(src), ignore_system_fonts=True)
+            pdf = typst.compile(str(src / f"{stem}.typ"), root=str(src), ignore_system_fonts=True)
         except Exception as exc:  # typst reports template errors as one exception type per release
             raise ResultsError(f"typst could not make the PDF: {exc}") from None
-        for name, data in ((HTML, html.encode()), (PDF, pdf)):
+        for name, data in ((f"{stem}.html", html.encode()), (f"{stem}.pdf", pdf)):
             part = src / name
             part.write_bytes(data)
             os.replace(part, out / name)
-    return out / HTML, out / PDF
+    return out / f"{stem}.html", out / f"{stem}.pdf"
+
+
+def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
+    """Write report.html and report.pdf into outdir (each by temp file and rename)."""
+    out = Path(outdir)
+    if not (out / "summary.json").is_file():
+        raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
+    html, typ, files = render(out, templates)
+    return write_pair(out, "report", html, typ, files)

@@ -59,17 +59,7 @@ def context(outdir: str | Path) -> dict:
             "headline": name in headline,
         })
 
-    inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
-    sens = []
-    if inputs and len(frame) > 2:
-        rho = sps.spearmanr(frame[inputs + headline].to_numpy()).statistic
-        rho = np.atleast_2d(rho)
-        k = len(inputs)
-        for i, name in enumerate(inputs):
-            vals = [float(rho[i, k + j]) if k + len(headline) > 1 else float("nan") for j in range(len(headline))]
-            sens.append({"input": name.removeprefix("input."),
-                         "rho": [{"text": f"{v:+.2f}" if math.isfinite(v) else "-", "strength": abs(v)
-                                  if math.isfinite(v) else 0.0} for v in vals]})
+    sens = _sensitivity(frame, headline)
 
     figs = {}
     if tr is not None:
@@ -83,13 +73,14 @@ def context(outdir: str | Path) -> dict:
             tr["t"], unaided, aided, tr["nav_sigma"] if "nav_sigma" in tr else None,
             None if nav else np.abs(tr["conventional_position"]),
             [tuple(o) for o in (summary.get("aiding") or {}).get("outages", [])])
-    hist = []
+    panels = []
     for name in headline:
         lim = limits.get(name)
         bound = (lim.get("max") if lim.get("max") is not None else lim.get("min")) if lim else None
-        hist.append(figures.histogram(frame[name].to_numpy(), name, metrics[name]["unit"], bound,
-                                      lim["percentile"] if lim else None))
-    figs["histograms"] = hist
+        scale, unit = SCALES[metrics[name]["unit"]]
+        panels.append((frame[name].to_numpy() * scale, name, unit, None if bound is None else bound * scale,
+                       lim["percentile"] if lim else None))
+    figs["histograms"] = figures.histograms(panels)
     figs["convergence"] = figures.convergence({n: frame[n].to_numpy() for n in headline[:3]})
     pairs = [(n.split(".", 1)[1], n, "conventional." + n.split(".", 1)[1]) for n in headline if n.startswith("ins.")]
     pairs = [(s, a, b) for s, a, b in pairs if b in metrics]
@@ -110,6 +101,11 @@ def context(outdir: str | Path) -> dict:
                         "flag": budget["totals"][m]["flag"]} for m in budget["metrics"]],
             "limits": [_limit_view(lim, metrics, frame) for lim in budget.get("limits", [])],
         }
+        by_metric = {lv["metric"]: lv for lv in budget_view["limits"]}
+        budget_view["limit_cells"] = [
+            {"text": f"{by_metric[m]['kind']} {by_metric[m]['bound']} at P{by_metric[m]['percentile']:g}",
+             "margin": by_metric[m]["margin"], "ok": by_metric[m]["ok"]} if m in by_metric else None
+            for m in budget["metrics"]]
     gate_limits = [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])]
 
     cons = summary.get("consistency")
@@ -121,6 +117,34 @@ def context(outdir: str | Path) -> dict:
         "limits": gate_limits, "consistency": cons, "agreement": agreement, "notes": summary.get("physics_notes", {}),
         "num": num,
     }
+
+
+def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
+    """Spearman rank correlation of each sampled input with each headline metric. A peak is
+    a magnitude: it grows with an input's distance from its median either way, which a
+    signed correlation does not see (z_c with mean 0, say). So the correlation of that
+    distance is computed too, and the stronger of the two is shown, marked |d| when it is
+    the distance's."""
+    inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
+    if not inputs or len(frame) < 3:
+        return []
+    x = frame[inputs].to_numpy()
+    dist = np.abs(x - np.median(x, axis=0))
+    y = frame[headline].to_numpy()
+    k, m = len(inputs), len(headline)
+    signed = np.atleast_2d(sps.spearmanr(np.hstack([x, y])).statistic)[:k, k:]
+    folded = np.atleast_2d(sps.spearmanr(np.hstack([dist, y])).statistic)[:k, k:]
+    out = []
+    for i, name in enumerate(inputs):
+        cells = []
+        for j in range(m):
+            a, b = signed[i, j], folded[i, j]
+            use_b = math.isfinite(b) and (not math.isfinite(a) or abs(b) > abs(a))
+            v = b if use_b else a
+            text = "-" if not math.isfinite(v) else (f"|d| {v:+.2f}" if use_b else f"{v:+.2f}")
+            cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0})
+        out.append({"input": name.removeprefix("input."), "rho": cells})
+    return out
 
 
 def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:

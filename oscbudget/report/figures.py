@@ -18,13 +18,13 @@ from matplotlib.ticker import NullFormatter  # noqa: E402
 from oscbudget.stats import quantile_ci  # noqa: E402
 
 plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "grid.alpha": 0.3,
-                     "svg.fonttype": "path", "svg.hashsalt": "oscbudget"})
+                     "svg.fonttype": "none", "svg.hashsalt": "oscbudget", "figure.constrained_layout.use": True})
 WIDTH = 7.2  # inches: the text width of the PDF
 
 
 def _svg(fig) -> str:
     buf = io.StringIO()
-    fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
+    fig.savefig(buf, format="svg", metadata={"Date": None})
     plt.close(fig)
     text = buf.getvalue()
     text = re.sub(r"<metadata>.*?</metadata>", "", text[text.index("<svg"):], flags=re.S)  # matplotlib's RDF
@@ -50,7 +50,20 @@ def gyro_envelope(t, w, unit, scale, quantity) -> str:
         axes[1].plot(row.real * scale, -row.imag * scale, lw=0.6)
     axes[1].set(xlabel=f"about X [{unit}]", ylabel=f"about Y [{unit}]", title="two-axis path, 5 samples")
     axes[1].set_aspect("equal", adjustable="datalim")
-    fig.tight_layout()
+    return _svg(fig)
+
+
+def step_response(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
+    """|W| and the error about Y after the seed's step, per gyro (W in rad)."""
+    fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.5))
+    for (name, (t, w)), color in zip(curves.items(), ("tab:red", "tab:green", "tab:blue"), strict=False):
+        axes[0].plot(t, np.abs(w) * 1e9, color=color, lw=1, label=name)
+        axes[1].plot(w.real * 1e9, -w.imag * 1e9, color=color, lw=0.8, label=name)
+    axes[0].set(xlabel="time [s]", ylabel="|W| [nrad]", title="indicated angle error after a 1 g step")
+    axes[1].set(xlabel="about X [nrad]", ylabel="about Y [nrad]", title="two-axis path")
+    axes[1].set_aspect("equal", adjustable="datalim")
+    for ax in axes:
+        ax.legend(fontsize=6)
     return _svg(fig)
 
 
@@ -75,21 +88,26 @@ def position_error(t, unaided, aided=None, sigma=None, conventional=None, outage
     low = min(float(np.percentile(y[y > 0], 5)) for y in positive if np.any(y > 0)) if top > 0 else 1e-3
     ax.set(yscale="log", ylim=(max(low, top * 1e-6), top * 2), xlabel=f"time [{unit}]",
            ylabel="horizontal position error [m]", title="position error over the mission")
-    ax.legend(fontsize=6, ncol=2, loc="lower right")
-    fig.tight_layout()
+    fig.legend(fontsize=6, ncol=4, loc="outside lower center")
     return _svg(fig)
 
 
-def histogram(values, name, unit, limit=None, percentile=None) -> str:
-    fig, ax = plt.subplots(figsize=(3.5, 2.2))
-    ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75)
-    p95 = np.percentile(values, 95)
-    ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
-    if limit is not None:
-        ax.axvline(limit, color="tab:red", lw=1.2, label=f"limit {limit:.3g} at P{percentile:g}")
-    ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
-    ax.legend(fontsize=6)
-    fig.tight_layout()
+def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | None]]) -> str:
+    """One small histogram per metric (values, name, unit, limit, its percentile: in the
+    unit shown), with the P95 and the limit drawn."""
+    cols = 3
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(WIDTH, 2.0 * rows), squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax, (values, name, unit, limit, percentile) in zip(axes.flat, panels, strict=False):
+        ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75)
+        p95 = np.percentile(values, 95)
+        ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
+        if limit is not None:
+            ax.axvline(limit, color="tab:red", lw=1.2, label=f"limit {limit:.3g} at P{percentile:g}")
+        ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
+        ax.legend(fontsize=6)
     return _svg(fig)
 
 
@@ -115,7 +133,6 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
         ax.set(xscale="log", xlabel="samples N", title=name, ylim=(0.5, 1.5))
         ax.xaxis.set_minor_formatter(NullFormatter())
     axes[0][0].set_ylabel("P95 / final P95")
-    fig.tight_layout()
     return _svg(fig)
 
 
@@ -130,5 +147,4 @@ def contrast(names, units, oscillogyro, conventional) -> str:
         ax.grid(False, axis="x")
     fig.suptitle("the seed's contrast: a conventional gyro of the same H_eff and unbalance, same platform",
                  fontsize=8)
-    fig.tight_layout()
     return _svg(fig)
