@@ -13,7 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import NullFormatter  # noqa: E402
+from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
 from oscbudget.stats import quantile_ci  # noqa: E402
 
@@ -29,6 +29,10 @@ def _svg(fig) -> str:
     text = buf.getvalue()
     text = re.sub(r"<metadata>.*?</metadata>", "", text[text.index("<svg"):], flags=re.S)  # matplotlib's RDF
     return text
+
+
+#: log-axis tick labels as plain numbers (1000, 0.001): SVG text that any renderer sets the same
+_PLAIN = FuncFormatter(lambda v, _: f"{v:g}")
 
 
 def _band(ax, t, y, color, label, traces=5):
@@ -88,6 +92,7 @@ def position_error(t, unaided, aided=None, sigma=None, conventional=None, outage
     low = min(float(np.percentile(y[y > 0], 5)) for y in positive if np.any(y > 0)) if top > 0 else 1e-3
     ax.set(yscale="log", ylim=(max(low, top * 1e-6), top * 2), xlabel=f"time [{unit}]",
            ylabel="horizontal position error [m]", title="position error over the mission")
+    ax.yaxis.set_major_formatter(_PLAIN)
     fig.legend(fontsize=6, ncol=4, loc="outside lower center")
     return _svg(fig)
 
@@ -144,6 +149,7 @@ def contrast(names, units, oscillogyro, conventional) -> str:
         ax.bar([0, 1], [a, b], color=["tab:blue", "0.5"], width=0.6)
         ax.set_xticks([0, 1], ["oscillogyro", "conventional"], fontsize=6)
         ax.set(yscale="log", title=name, ylabel=f"P95 [{unit}]")
+        ax.yaxis.set_major_formatter(_PLAIN)
         ax.grid(False, axis="x")
     fig.suptitle("the seed's contrast: a conventional gyro of the same H_eff and unbalance, same platform",
                  fontsize=8)
