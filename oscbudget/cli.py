@@ -85,9 +85,15 @@ def cli() -> None:
 @click.option("--no-report", is_flag=True, help="Write the results files only, no HTML/PDF report.")
 @click.option("--templates", type=click.Path(file_okay=False), default=None,
               help="Folder with report.html.j2 and report.typ.j2 to use instead of the shipped templates.")
+@click.option("--gate", "do_gate", is_flag=True,
+              help="Then gate the results against the limits (as `oscbudget gate`); exit 0 pass, 1 fail, 3 inconclusive.")
+@click.option("--limits", type=click.Path(dir_okay=False), default=None,
+              help="With --gate: a YAML file whose `limits:` list replaces the profile's.")
+@click.option("--junit", type=click.Path(dir_okay=False), default=None, help="With --gate: write JUnit XML here.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
 def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
-        workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, quiet: bool) -> None:
+        workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool,
+        limits: str | None, junit: str | None, quiet: bool) -> None:
     """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
     contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
     report.pdf unless --no-report."""
@@ -133,11 +139,78 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         click.echo("warning: the Kalman filter is inconsistent (mean NEES outside its bounds); its aided errors "
                    "are what the filter achieves, its covariance is not to be trusted; see consistency in "
                    "summary.json", err=True)
+    if do_gate:
+        _gate(str(target), limits, junit, None, 0.05)
+    elif limits or junit:
+        _fail("--limits and --junit act with --gate")
     agreement = summary.get("tier_agreement") or {}
     if agreement.get("compared") and not agreement["agree"]:
         worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
+
+
+def _tolerance(text: str) -> float:
+    t = text.strip()
+    try:
+        value = float(t[:-1]) / 100 if t.endswith("%") else float(t)
+    except ValueError:
+        _fail(f"--tolerance: expected a fraction like 5% or 0.05, got {text!r}")
+    if not 0 <= value < 10:
+        _fail(f"--tolerance: expected a fraction like 5% or 0.05, got {text!r}")
+    return value
+
+
+def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float) -> None:
+    import os
+
+    from oscbudget import gate
+    from oscbudget.config.profile import read_limits
+
+    loaded = None
+    if limits:
+        loaded, problems = read_limits(limits)
+        if problems:
+            _profile_errors(ProfileError(problems, source=limits))
+    try:
+        res = gate.gate_results(outdir, loaded, limits, baseline, tolerance)
+    except ResultsError as exc:
+        _fail(str(exc))
+    click.echo(gate.table(res.verdicts))
+    for r in res.regressions:
+        click.echo(r.message(tolerance))
+    for w in res.warnings:
+        click.echo(f"warning: {w}", err=True)
+    for v in res.verdicts:
+        if v.verdict != gate.PASS:
+            click.echo(v.message(), err=True)
+    click.echo(f"gate: {res.verdict.upper()}")
+    if junit:
+        Path(junit).write_bytes(gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+    step = os.environ.get("GITHUB_STEP_SUMMARY")
+    if step:
+        with open(step, "a", encoding="utf-8") as fh:
+            fh.write(gate.markdown(res.verdicts, res.regressions, tolerance, res.name))
+    sys.exit(res.exit_code)
+
+
+@cli.command("gate")
+@click.argument("outdir", type=click.Path(file_okay=False))
+@click.option("--limits", type=click.Path(dir_okay=False), default=None,
+              help="A YAML file whose `limits:` list (the profile's format) replaces the profile's limits.")
+@click.option("--junit", type=click.Path(dir_okay=False), default=None,
+              help="Write JUnit XML: one testcase per limit (and per baseline comparison).")
+@click.option("--baseline", type=click.Path(file_okay=False), default=None,
+              help="An earlier results folder: fail where a gated metric's percentile grew the worse way by more "
+                   "than --tolerance and significantly (bootstrap interval and an exceedance test).")
+@click.option("--tolerance", default="5%", show_default=True, help="Allowed relative change against --baseline.")
+def gate_command(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: str) -> None:
+    """Judge OUTDIR's results against their limits: each limit passes when the upper
+    confidence bound on its percentile is below it (max), fails when the lower bound is above
+    it, and is inconclusive otherwise, with the samples that would decide it. Exit 0 pass,
+    1 fail, 3 inconclusive, 2 bad input. The verdicts go into summary.json; with
+    GITHUB_STEP_SUMMARY set, a Markdown table is appended to it."""
+    _gate(outdir, limits, junit, baseline, _tolerance(tolerance))
 
 
 @cli.command()

@@ -46,3 +46,24 @@ def describe(name: str, values: np.ndarray) -> dict:
 
 def summarize(metrics: dict[str, np.ndarray]) -> dict[str, dict]:
     return {name: describe(name, v) for name, v in metrics.items()}
+
+
+def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[float | None, float | None]:
+    """One-sided distribution-free bounds on the q-quantile, each at `confidence`:
+    lower = x_(l) with P(x_(l) <= xi_q) >= c, upper = x_(u) with P(x_(u) >= xi_q) >= c.
+
+    With B ~ Binomial(N, q) the number of samples below xi_q, P(x_(k) >= xi_q) = P(B <= k - 1)
+    and P(x_(k) <= xi_q) = P(B >= k): u is the smallest k with the first >= c, l the largest
+    with the second >= c. None where N is too small for such a bound."""
+    xs = np.sort(np.asarray(values, dtype=float))
+    n = xs.size
+    k = np.arange(1, n + 1)
+    up = np.flatnonzero(sps.binom.cdf(k - 1, n, q) >= confidence)
+    lo = np.flatnonzero(sps.binom.sf(k - 1, n, q) >= confidence)
+    return (float(xs[lo[-1]]) if lo.size else None), (float(xs[up[0]]) if up.size else None)
+
+
+def wilks_samples(p: float, confidence: float) -> int:
+    """The fewest samples whose largest value bounds the p-quantile from above with the
+    given confidence (first order, one-sided): n >= ln(1 - c) / ln(p)."""
+    return int(np.ceil(np.log(1.0 - confidence) / np.log(p) - 1e-12))

@@ -21,7 +21,8 @@ from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.report import template_dir, typst_string
-from oscbudget.report.content import num, wilks_samples
+from oscbudget.report.content import num
+from oscbudget.stats import wilks_samples
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "profiles").glob("*.yaml"))

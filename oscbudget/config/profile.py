@@ -830,6 +830,9 @@ def _limits(r: _Reader, node: YNode | None) -> tuple[Limit, ...]:
             continue
         if pct is None or conf is None or any(v is None for v in bounds.values()):
             continue
+        if "max" in bounds and "min" in bounds and not bounds["min"] < bounds["max"]:
+            r.error(path, item.line, f"min must be below max, got min {bounds['min']:g} and max {bounds['max']:g}")
+            continue
         out.append(Limit(metric=name, percentile=float(pct), max=bounds.get("max"), min=bounds.get("min"),
                          confidence=float(conf), line=item.line))
     return tuple(out)
@@ -880,6 +883,29 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         gyro=gyro, motion=motion, ins=ins, run=run, limits=limits,
     )
     return profile, []
+
+
+def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
+    """Read a limits file: a YAML mapping whose one key `limits` is a list in the profile's
+    format. Returns (limits, every problem found)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        return (), [Problem(str(path), None, f"cannot read the limits file: {exc.strerror}")]
+    if len(raw) > MAX_FILE_BYTES:
+        return (), [Problem(str(path), None, "the limits file is larger than 5 MB")]
+    try:
+        root = parse_yaml(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        return (), [Problem("<file>", None, "the limits file is not UTF-8 text")]
+    except YamlProblem as exc:
+        return (), [exc.problem]
+    r = _Reader()
+    top = r.mapping(root, "<root>", ("limits",), required=("limits",))
+    limits = _limits(r, top.get("limits")) if top else ()
+    problems = [Problem(p.path.replace("<root>.", ""), p.line, p.message) for p in r.problems]
+    return (limits if not problems else ()), problems
 
 
 def load_profile(path: str | Path) -> MissionProfile:

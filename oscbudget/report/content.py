@@ -12,6 +12,7 @@ import pandas as pd
 from scipy import stats as sps
 
 from oscbudget.report import figures
+from oscbudget.stats import wilks_samples
 
 #: display scale per SI unit: (factor, unit shown)
 SCALES = {"rad": (1e6, "urad"), "rad/s": (180 / math.pi * 3600, "deg/h"), "m": (1.0, "m"), "m/s": (1.0, "m/s"),
@@ -23,12 +24,6 @@ def num(x: float | None) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
     return f"{x:.4g}"
-
-
-def wilks_samples(p: float, confidence: float) -> int:
-    """The fewest samples whose largest value bounds the p-quantile from above with the
-    given confidence (first order, one-sided): n >= ln(1 - c) / ln(p)."""
-    return int(math.ceil(math.log(1.0 - confidence) / math.log(p)))
 
 
 def _load(outdir: Path):

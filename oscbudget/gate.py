@@ -1,0 +1,337 @@
+"""The gate: the budget's limits as a check that fails a build only when the evidence says so.
+
+A limit is `{metric, percentile, max | min, confidence}` (both max and min for a two-sided
+spec). Its verdict comes from distribution-free one-sided bounds on the percentile at the
+limit's confidence (stats.quantile_bounds): a max limit *passes* when the upper bound is
+below it, *fails* when the lower bound is above it, and is *inconclusive* otherwise, with
+the number of samples that would decide it at the current estimate. A min limit mirrors
+this; a two-sided one needs both sides to pass.
+
+Against a baseline run, each gated metric's percentile is compared: the relative change with
+a bootstrap interval, and a two-sample test of the percentile itself (the samples of each run
+beyond the pooled percentile, compared by Fisher's exact test, one-sided the worse way; a
+Kolmogorov-Smirnov test looks at the whole distribution and misses a tail that spreads about
+an unchanged centre). A metric regresses only when it moved the worse way by more than the
+tolerance *and* the move is significant (the interval excludes zero and the test rejects
+equality at 5 %), so two runs of one design with different seeds do not fail, and a real
+shift does once there are samples enough to see it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from xml.etree import ElementTree as ET
+
+import numpy as np
+from scipy import stats as sps
+
+from oscbudget.stats import quantile_bounds, wilks_samples
+
+PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
+EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
+#: significance of the regression test and the bootstrap interval
+ALPHA = 0.05
+BOOTSTRAP = 2000
+BOOTSTRAP_SEED = 20261213
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One limit judged: the estimate of the percentile, its one-sided bounds at the
+    limit's confidence, the margin (positive: inside the limit) and the verdict."""
+
+    metric: str
+    unit: str
+    percentile: float
+    max: float | None
+    min: float | None
+    confidence: float
+    line: int | None
+    source: str
+    samples: int
+    estimate: float
+    lower: float | None
+    upper: float | None
+    margin: float
+    verdict: str
+    needed: int | None  # samples that would decide an inconclusive limit 9 times in 10 (None: none would)
+
+    @property
+    def spec(self) -> str:
+        parts = [f"<= {self.max:.4g}" if self.max is not None else "", f">= {self.min:.4g}" if self.min is not None else ""]
+        return f"P{self.percentile:g} " + " and ".join(p for p in parts if p)
+
+    def message(self) -> str:
+        lo = "-" if self.lower is None else f"{self.lower:.4g}"
+        hi = "-" if self.upper is None else f"{self.upper:.4g}"
+        where = f"{self.source} line {self.line}" if self.line else self.source
+        text = (f"{self.metric} {self.spec} {self.unit}: estimate {self.estimate:.4g}, {self.confidence:g} one-sided "
+                f"bounds [{lo}, {hi}] from {self.samples} samples, margin {self.margin:.4g}: {self.verdict.upper()} "
+                f"(limit at {where})")
+        if self.verdict == INCONCLUSIVE:
+            text += (f"; about {self.needed} samples would decide it (9 times in 10)" if self.needed
+                     else "; the estimate sits on the limit, no sample count decides it")
+        return text
+
+
+def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max: float | None, min: float | None,
+          confidence: float, line: int | None = None, source: str = "the profile") -> Verdict:
+    """The verdict of one limit on the samples of its metric."""
+    v = np.asarray(values, dtype=float)
+    p = percentile / 100.0
+    est = float(np.percentile(v, percentile))
+    lo, hi = quantile_bounds(v, p, confidence)
+    xs = np.sort(v)
+    level = (lambda x: float(np.interp(x, xs, np.linspace(0.0, 1.0, xs.size)))) if xs.size > 1 else (lambda x: p)
+    sides = []  # (passes, fails, margin, the limit's level in the empirical distribution, upper side)
+    if max is not None:
+        sides.append((hi is not None and hi < max, lo is not None and lo > max, max - est, level(max), True))
+    if min is not None:
+        sides.append((lo is not None and lo > min, hi is not None and hi < min, est - min, level(min), False))
+    if any(f for _, f, _, _, _ in sides):
+        verdict = FAIL
+    elif all(ok for ok, _, _, _, _ in sides):
+        verdict = PASS
+    else:
+        verdict = INCONCLUSIVE
+    margin = float(np.min([m for _, _, m, _, _ in sides]))
+    needed = None
+    if verdict == INCONCLUSIVE:
+        needed = _samples_to_decide(p, confidence, [(f, up) for ok, _, _, f, up in sides if not ok])
+    return Verdict(metric, unit, percentile, max, min, confidence, line, source, int(v.size), est, lo, hi, margin,
+                   verdict, needed)
+
+
+#: the probability with which the samples the gate asks for decide a limit
+DECIDE_POWER = 0.9
+
+
+def _samples_to_decide(p: float, confidence: float, sides: list[tuple[float, bool]]) -> int | None:
+    """Samples with which the one-sided bound would clear the limit with probability
+    DECIDE_POWER, if the distribution is as estimated. The limit sits at level f of the
+    empirical CDF (interpolated as np.percentile interpolates, so f = p exactly only when the
+    limit is the estimate); at N the bound lies z_c sqrt(p (1 - p) / N) from p and the estimate
+    scatters by sqrt(p (1 - p) / N) (normal approximation), so
+    N = (z_c + z_power)^2 p (1 - p) / (f - p)^2; never fewer than Wilks' N for a pass."""
+    z = sps.norm.ppf(confidence) + sps.norm.ppf(DECIDE_POWER)
+    worst = 0
+    for f, _ in sides:
+        if f == p:
+            return None
+        worst = max(worst, int(math.ceil(z * z * p * (1 - p) / (f - p) ** 2)))
+    return max(worst, wilks_samples(p, confidence))
+
+
+@dataclass(frozen=True)
+class Regression:
+    """One gated metric against the baseline's."""
+
+    metric: str
+    percentile: float
+    new: float
+    old: float
+    change: float              # relative change of the percentile, new / old - 1
+    change_ci: tuple[float, float]
+    pvalue: float              # the one-sided exceedance test (Fisher)
+    worse: bool                # moved the way its limit forbids
+    regressed: bool
+
+    def message(self, tolerance: float) -> str:
+        lo, hi = self.change_ci
+        return (f"{self.metric} P{self.percentile:g}: {self.old:.4g} -> {self.new:.4g}, change {self.change:+.2%} "
+                f"(95 % bootstrap [{lo:+.2%}, {hi:+.2%}], exceedance test p = {self.pvalue:.3g}): "
+                f"{'REGRESSED beyond ' if self.regressed else 'within '}{tolerance:.1%}")
+
+
+def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float, upward_is_worse: bool,
+            tolerance: float) -> Regression:
+    """The relative change of a percentile between two runs, with its bootstrap interval
+    (BOOTSTRAP resamples of both, fixed seed), and the exceedance test: how many of each
+    run's samples lie beyond the pooled percentile, by Fisher's exact test, one-sided."""
+    new = np.asarray(new, dtype=float)
+    old = np.asarray(old, dtype=float)
+    q_new, q_old = np.percentile(new, percentile), np.percentile(old, percentile)
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    bn = np.percentile(new[rng.integers(0, new.size, (BOOTSTRAP, new.size))], percentile, axis=1)
+    bo = np.percentile(old[rng.integers(0, old.size, (BOOTSTRAP, old.size))], percentile, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = bn / bo - 1.0
+        change = float(q_new / q_old - 1.0) if q_old != 0 else math.inf
+    lo, hi = (float(x) for x in np.percentile(rel[np.isfinite(rel)], [100 * ALPHA / 2, 100 * (1 - ALPHA / 2)]))
+    cut = np.percentile(np.concatenate([new, old]), percentile)
+    a, b = int(np.sum(new > cut)), int(np.sum(old > cut))
+    table_ = [[a, new.size - a], [b, old.size - b]]
+    pvalue = float(sps.fisher_exact(table_, alternative="greater" if upward_is_worse else "less").pvalue)
+    signed = change if upward_is_worse else -change
+    significant = (lo > 0 if upward_is_worse else hi < 0) and pvalue < ALPHA
+    return Regression(metric, percentile, float(q_new), float(q_old), change, (lo, hi), pvalue, signed > 0,
+                      bool(significant and signed > tolerance))
+
+
+def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
+    if any(v.verdict == FAIL for v in verdicts) or any(r.regressed for r in regressions):
+        return FAIL
+    if any(v.verdict == INCONCLUSIVE for v in verdicts):
+        return INCONCLUSIVE
+    return PASS
+
+
+def table(verdicts: list[Verdict]) -> str:
+    """The console table."""
+    head = f"{'limit':52s} {'estimate':>10s} {'bounds':>23s} {'margin':>11s} {'verdict':>13s}"
+    rows = [head, "-" * len(head)]
+    for v in verdicts:
+        lo = "-" if v.lower is None else f"{v.lower:.4g}"
+        hi = "-" if v.upper is None else f"{v.upper:.4g}"
+        note = f"  (~{v.needed} samples)" if v.verdict == INCONCLUSIVE and v.needed else ""
+        rows.append(f"{v.metric + ' ' + v.spec:52s} {v.estimate:10.4g} {'[' + lo + ', ' + hi + ']':>23s} "
+                    f"{v.margin:11.4g} {v.verdict.upper():>13s}{note}")
+    return "\n".join(rows)
+
+
+def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> str:
+    """The table appended to GITHUB_STEP_SUMMARY."""
+    lines = [f"### oscbudget gate: {name}", "", "| limit | estimate | bounds | margin | verdict |", "|---|---:|---|---:|---|"]
+    for v in verdicts:
+        lo = "-" if v.lower is None else f"{v.lower:.4g}"
+        hi = "-" if v.upper is None else f"{v.upper:.4g}"
+        mark = {PASS: "✅ pass", FAIL: "❌ fail", INCONCLUSIVE: f"⚠️ inconclusive (~{v.needed} samples)"}[v.verdict]
+        lines.append(f"| `{v.metric}` {v.spec} {v.unit} | {v.estimate:.4g} | [{lo}, {hi}] | {v.margin:.4g} | {mark} |")
+    if regressions:
+        lines += ["", f"Against the baseline (tolerance {tolerance:.1%}):", "", "| metric | baseline | now | change | 95 % CI | test p | |",
+                  "|---|---:|---:|---:|---|---:|---|"]
+        for r in regressions:
+            lines.append(f"| `{r.metric}` P{r.percentile:g} | {r.old:.4g} | {r.new:.4g} | {r.change:+.2%} | "
+                         f"[{r.change_ci[0]:+.2%}, {r.change_ci[1]:+.2%}] | {r.pvalue:.3g} | "
+                         f"{'❌ regressed' if r.regressed else '✅'} |")
+    return "\n".join(lines) + "\n"
+
+
+def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
+    """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is a
+    <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers and
+    the line of the limit."""
+    suite = ET.Element("testsuite", name="oscbudget gate", tests=str(len(verdicts) + len(regressions)),
+                       failures=str(sum(v.verdict == FAIL for v in verdicts) + sum(r.regressed for r in regressions)),
+                       errors=str(sum(v.verdict == INCONCLUSIVE for v in verdicts)), skipped="0")
+    for v in verdicts:
+        case = ET.SubElement(suite, "testcase", classname=name, name=f"{v.metric} {v.spec}")
+        if v.verdict == FAIL:
+            ET.SubElement(case, "failure", type="limit", message=v.message()).text = v.message()
+        elif v.verdict == INCONCLUSIVE:
+            ET.SubElement(case, "error", type="inconclusive", message=v.message()).text = v.message()
+        else:
+            ET.SubElement(case, "system-out").text = v.message()
+    for r in regressions:
+        case = ET.SubElement(suite, "testcase", classname=name, name=f"regression {r.metric} P{r.percentile:g}")
+        if r.regressed:
+            ET.SubElement(case, "failure", type="regression", message=r.message(tolerance)).text = r.message(tolerance)
+        else:
+            ET.SubElement(case, "system-out").text = r.message(tolerance)
+    root = ET.Element("testsuites")
+    root.append(suite)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+def _finite(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: float) -> dict:
+    """The verdicts for summary.json (non-finite numbers as null)."""
+    return _finite({
+        "verdict": overall(verdicts, regressions),
+        "exit_code": EXIT_CODES[overall(verdicts, regressions)],
+        "limits": [{**asdict(v), "message": v.message()} for v in verdicts],
+        "baseline": [{**asdict(r), "change_ci": list(r.change_ci), "message": r.message(tolerance)} for r in regressions]
+        or None,
+        "tolerance": tolerance if regressions else None,
+    })
+
+
+@dataclass(frozen=True)
+class GateResult:
+    name: str
+    verdicts: list[Verdict]
+    regressions: list[Regression]
+    warnings: list[str]
+    tolerance: float
+
+    @property
+    def verdict(self) -> str:
+        return overall(self.verdicts, self.regressions)
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_CODES[self.verdict]
+
+
+def gate_results(outdir, limits=None, limits_source: str | None = None, baseline=None,
+                 tolerance: float = 0.05) -> GateResult:
+    """Judge the limits (the profile's as saved in summary.json, or `limits`, config Limit
+    objects from a limits file) on the samples in outdir, and compare with a baseline folder.
+    Writes the verdicts into outdir/summary.json (temp file and rename). Raises ResultsError
+    for a folder without results or a limit on a metric the results do not have."""
+    import json
+    import os
+    from pathlib import Path
+
+    import pandas as pd
+
+    from oscbudget.errors import ResultsError
+
+    out = Path(outdir)
+
+    def load(folder: Path) -> tuple[dict, pd.DataFrame]:
+        if not (folder / "summary.json").is_file() or not (folder / "samples.parquet").is_file():
+            raise ResultsError(f"{folder} holds no oscbudget results (summary.json and samples.parquet)")
+        return json.loads((folder / "summary.json").read_text()), pd.read_parquet(folder / "samples.parquet")
+
+    summary, frame = load(out)
+    if limits is None:
+        specs = [dict(lim, source=f"profile {summary['profile']['source']}") for lim in summary.get("limits", [])]
+    else:
+        specs = [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
+                  "confidence": lim.confidence, "line": lim.line, "source": limits_source or "the limits file"}
+                 for lim in limits]
+    if not specs:
+        raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
+    verdicts = []
+    for s in specs:
+        if s["metric"] not in frame:
+            raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
+                               "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
+        verdicts.append(judge(frame[s["metric"]].to_numpy(), metric=s["metric"],
+                              unit=summary["metrics"][s["metric"]]["unit"], percentile=s["percentile"], max=s["max"],
+                              min=s["min"], confidence=s["confidence"], line=s["line"], source=s["source"]))
+    warnings, regressions = [], []
+    if baseline is not None:
+        old_summary, old = load(Path(baseline))
+        if old_summary["profile"]["sha256"] != summary["profile"]["sha256"]:
+            warnings.append(f"the baseline {baseline} ran a different profile (sha256 {old_summary['profile']['sha256'][:12]}"
+                            f" against {summary['profile']['sha256'][:12]}): the comparison is of two designs")
+        seen = set()
+        for s in specs:
+            key = (s["metric"], s["percentile"])
+            if key in seen:
+                continue
+            seen.add(key)
+            if s["metric"] not in old:
+                warnings.append(f"the baseline has no {s['metric']}; not compared")
+                continue
+            regressions.append(compare(frame[s["metric"]].to_numpy(), old[s["metric"]].to_numpy(), metric=s["metric"],
+                                       percentile=s["percentile"], upward_is_worse=s["max"] is not None,
+                                       tolerance=tolerance))
+    result = GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
+    summary["gate"] = as_json(verdicts, regressions, tolerance)
+    tmp = out / ".summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, out / "summary.json")
+    return result
