@@ -149,3 +149,14 @@ def test_an_aided_two_axis_run_reports_the_filter(tmp_path):
     assert "input.ins.initial_tilt.east_channel" in frame
     m = summary["metrics"]
     assert m["nav.aided_position_error_peak"]["p95"] < m["ins.position_error_peak"]["p95"] / 20
+
+
+@pytest.mark.parametrize("path", sorted(BAD.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_bad_profile_exits_2_with_a_message_and_writes_nothing(path, tmp_path):
+    out = tmp_path / "res"
+    r = CliRunner().invoke(cli, ["run", str(path), "-o", str(out), "-q"])
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output and r.exception is None or isinstance(r.exception, SystemExit)
+    problems = [line for line in r.output.splitlines()[1:] if line.strip()]
+    assert problems and all("(line" in line or ":" in line for line in problems)
+    assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -90,6 +90,34 @@ CASES = {
                            ("ins.accelerometer_noise", 8, "expected acceleration density"),
                            ("ins.aiding.positon_fix", 9, "did you mean 'position_fix'"),
                            ("run.output_step", 10, "at most 60 s")],
+    "samples_not_a_number.yaml": [("run.samples", 6, "whole number")],
+    "gyro_is_a_list.yaml": [("gyro", 2, "expected a mapping")],
+    "spin_rate_wrong_dimension.yaml": [("gyro.spin_rate", 4, "expected angular rate")],
+    "duration_is_a_length.yaml": [("motion.duration", 4, "expected time")],
+    "infinite_sd.yaml": [("gyro.x_c.sd", 4, "non-finite")],
+    "zero_inertia.yaml": [("gyro.B", 4, "must be > 0")],
+    "sd_negative.yaml": [("gyro.x_c", 4, "sd must be >= 0")],
+    "low_above_high.yaml": [("gyro.damping_ratio", 4, "low must be below high")],
+    "gsd_below_one.yaml": [("gyro.x_c", 4, "gsd")],
+    "damping_not_below_one.yaml": [("gyro.damping_ratio", 4, "must be <= 1")],
+    "output_step_too_long.yaml": [("run.output_step", 6, "longer than motion.duration")],
+    "latitude_beyond_pole.yaml": [("ins.latitude", 6, "must be <=")],
+    "vibration_bad_axis_and_frequency.yaml": [("motion.vibration[0].axis", 7, "x, y, z"),
+                                              ("motion.vibration[1].frequency", 8, "must be > 0")],
+    "psd_one_point.yaml": [("motion.vibration[0].psd", 7, "pairs")],
+    "segments_and_file.yaml": [("motion", 4, "exactly one of")],
+    "top_level_list.yaml": [("<root>", 1, "expected a mapping")],
+    "unknown_section.yaml": [("platform", 6, "unknown key")],
+    "empty_name.yaml": [("name", 1, "non-empty string")],
+    "limit_percentile_100.yaml": [("limits[0].percentile", 7, "must be <= 99.999")],
+    "fix_sigma_zero.yaml": [("ins.aiding.position_fix.sigma", 8, "must be > 0")],
+    "ins_model_unknown.yaml": [("ins.model", 6, "did you mean 'two_axis'")],
+    "csv_no_time.yaml": [("motion.file (no_time.csv)", 1, "no 't' column")],
+    "csv_not_a_number.yaml": [("motion.file (not_a_number.csv)", 3, "not a number")],
+    "csv_nan.yaml": [("motion.file (nan_row.csv)", 3, "not finite")],
+    "csv_empty.yaml": [("motion.file (empty.csv)", 1, "empty")],
+    "csv_wrong_unit.yaml": [("motion.file (wrong_unit.csv)", 1, "expected acceleration")],
+    "deep_nesting.yaml": [("gyro.x_c.mean", 2, "got a dict")],
     "many_problems.yaml": [("gyro.preset", 3, "did you mean 'OG3'"), ("gyro.mode", 4, "did you mean 'rate'"),
                            ("gyro.damping_ratio", 5, "sd must be >= 0"), ("motion.vibration[0].axis", 11, "x, y, z"),
                            ("run.seed", 12, "whole number"), ("run.design", 12, "random, sobol"),
@@ -118,3 +146,7 @@ def test_load_profile_raises_a_value_error_with_every_problem():
     with pytest.raises(ProfileError) as info:
         load_profile(BAD / "many_problems.yaml")
     assert isinstance(info.value, ValueError) and len(info.value.problems) == 7
+
+
+def test_the_bad_input_corpus_is_large():
+    assert len(list(BAD.glob("*.yaml"))) >= 40 and len(list(BAD.glob("*.csv"))) >= 5

@@ -1,0 +1,7 @@
+name: x
+gyro: {preset: OG1}
+motion:
+  duration: 10 s
+  segments: [{until: 10 s, a_z: 1 g}]
+limits:
+  - {metric: ins.tilt_peak, percentile: 100, max: 1 mrad}
