@@ -345,34 +345,52 @@ def with_overrides(profile: MissionProfile, **run: object) -> MissionProfile:
     return dataclasses.replace(profile, run=dataclasses.replace(profile.run, **changes)) if changes else profile
 
 
-def run_budget(profile: MissionProfile, *, chunk: int = CHUNK,
-               progress: Callable[[int], None] | None = None) -> BudgetResult:
-    """Run every sample of the profile, in chunks of sample indices."""
+def _run_chunk(shared: tuple, task: tuple[int, int]) -> tuple:
+    """One chunk of sample indices, for any backend: (inputs, metrics, agreement, the
+    filter's consistency checks). shared = (profile, navigation plan)."""
+    profile, plan = shared
+    start, stop = task
+    block = simulate(profile, draw(profile, start, stop), plan=plan)
+    checks = None
+    if block.nav is not None and block.nav.nees is not None:
+        checks = (block.nav.nees, block.nav.nse, block.nav.nse_free)
+    return block.samples.values, block.metrics, block.agreement, checks
+
+
+def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
+               backend: object | None = None) -> BudgetResult:
+    """Run every sample of the profile, in chunks of sample indices, on a backend of
+    oscbudget.execution (in this process by default). The numbers do not depend on the
+    backend, its worker count or the chunk size."""
+    from oscbudget.execution import InProcess
+
     t0 = time.perf_counter()
+    backend = backend or InProcess()
     n = profile.run.samples
     plan = nav_plan(profile) if profile.ins.navigated else None
     if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
         per_sample = plan.t.size * navigation.bytes_per_step(plan)
         chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
+    if backend.workers > 1:  # enough chunks to keep every worker busy
+        chunk = max(1, min(chunk, -(-n // (4 * backend.workers))))
+    tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
     inputs: dict[str, list[np.ndarray]] = {}
     metrics: dict[str, list[np.ndarray]] = {}
     agreement: dict[str, list[np.ndarray]] = {}
     checks: dict[str, list[np.ndarray]] = {}
-    for start in range(0, n, chunk):
-        stop = min(n, start + chunk)
-        block = simulate(profile, draw(profile, start, stop), plan=plan)
-        for k, v in block.samples.values.items():
+    for (start, stop), (values, m, agree, nav) in zip(tasks, backend.map(_run_chunk, (profile, plan), tasks),
+                                                      strict=True):
+        for k, v in values.items():
             inputs.setdefault(k, []).append(v)
-        for k, v in block.metrics.items():
+        for k, v in m.items():
             metrics.setdefault(k, []).append(v)
-        for k, v in (block.agreement or {}).items():
+        for k, v in (agree or {}).items():
             agreement.setdefault(k, []).append(v)
-        if block.nav is not None and block.nav.nees is not None:
-            for k in ("nees", "nse", "nse_free"):
-                checks.setdefault(k, []).append(getattr(block.nav, k))
+        if nav is not None:
+            for k, v in zip(("nees", "nse", "nse_free"), nav, strict=True):
+                checks.setdefault(k, []).append(v)
         if progress:
             progress(stop - start)
-        del block  # before the next block is made: one block's histories at a time
     consistency = None
     if plan is not None and plan.design is not None:
         consistency = navigation.consistency(plan, **{k: np.concatenate(v) for k, v in checks.items()}) \

@@ -80,8 +80,10 @@ def cli() -> None:
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None, help="Random seed (overrides run.seed).")
 @click.option("--model", type=click.Choice(["analytic", "ode"]), default=None,
               help="Gyro model tier: analytic (exact linear solution) or ode (full nonlinear equation).")
-@click.option("--workers", type=click.IntRange(1, 1024), default=None, help="Threads on this machine.")
-@click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (not available yet).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=None,
+              help="Worker processes on this machine (one thread each); default: this process, every core's thread.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="A Dask scheduler (tcp://host:port) to run the chunks on; needs pip install 'oscbudget[dask]'.")
 @click.option("--no-report", is_flag=True, help="Write the results files only, no HTML/PDF report.")
 @click.option("--templates", type=click.Path(file_okay=False), default=None,
               help="Folder with report.html.j2 and report.typ.j2 to use instead of the shipped templates.")
@@ -102,20 +104,18 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
     from oscbudget.config import load_profile
     from oscbudget.results import write_results
 
-    if scheduler:
-        _fail("--scheduler: distributed runs are not available yet; run on this machine with --workers")
+    if scheduler and workers:
+        _fail("give --workers or --scheduler, not both")
+    backend = None
     try:
         prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
-        if workers:
-            import numba
-
-            numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+        backend = _backend(workers, scheduler)
         show = not quiet and sys.stderr.isatty()
         if show:
             click.echo("(the first run on a machine compiles the kernel, about 20 s; later runs load it)", err=True)
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
-            result = run_budget(prof, progress=bar.update)
+            result = run_budget(prof, progress=bar.update, backend=backend)
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update)
@@ -126,6 +126,9 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         _profile_errors(exc)
     except (NumericalError, ResultsError) as exc:
         _fail(str(exc))
+    finally:
+        if backend is not None:
+            backend.close()
     if not quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
@@ -148,6 +151,27 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
+
+
+def _backend(workers: int | None, scheduler: str | None):
+    """The execution backend the options ask for (None: this process, every thread)."""
+    from oscbudget import execution
+
+    if scheduler:
+        try:
+            return execution.Dask(scheduler)
+        except RuntimeError as exc:
+            _fail(str(exc))
+        except OSError as exc:
+            _fail(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})")
+    if workers is None:
+        return None
+    if workers == 1:
+        import numba
+
+        numba.set_num_threads(1)
+        return None
+    return execution.Processes(workers)
 
 
 def _tolerance(text: str) -> float:

@@ -1,0 +1,83 @@
+"""Where the chunks of a run are computed: in this process, in local worker processes, or on
+a Dask cluster. One small interface, `map(fn, shared, tasks)`, that yields fn(shared, task)
+for every task, in task order; `shared` (the profile, the navigation plan) is sent to each
+worker once, not with every task.
+
+Every sample's randomness comes from its index, so a chunk's results depend only on the
+sample indices it holds: any backend, worker count and chunk size give the same numbers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+
+class InProcess:
+    """The chunks one after the other, in this process (numba's threads inside each)."""
+
+    workers = 1
+
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        return (fn(shared, t) for t in tasks)
+
+    def close(self) -> None:
+        pass
+
+
+_WORKER: tuple[Callable[[Any, Any], Any], Any] | None = None
+
+
+def _start_worker(fn: Callable[[Any, Any], Any], shared: Any) -> None:
+    import numba
+
+    global _WORKER
+    numba.set_num_threads(1)
+    _WORKER = (fn, shared)
+
+
+def _call(task: Any) -> Any:
+    fn, shared = _WORKER
+    return fn(shared, task)
+
+
+class Processes:
+    """`workers` local processes (spawned, so no thread pool is forked), one numba thread
+    each, started for each map; results come back in task order."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_start_worker, initargs=(fn, shared)) as pool:
+            yield from pool.map(_call, list(tasks))
+
+    def close(self) -> None:
+        pass
+
+
+class Dask:
+    """A Dask distributed cluster at `address` (or a Client given directly)."""
+
+    def __init__(self, address: str | None = None, client: Any = None) -> None:
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover - the extra is not installed
+            raise RuntimeError("--scheduler needs Dask: pip install 'oscbudget[dask]'") from None
+        self._own = client is None
+        self.client = client if client is not None else Client(address, timeout="10s")
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        tasks = list(tasks)
+        on_workers = self.client.scatter(shared, broadcast=True)
+        futures = self.client.map(fn, [on_workers] * len(tasks), tasks, pure=False)
+        for f in futures:
+            yield f.result()
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
