@@ -358,10 +358,12 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> tuple:
 
 
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
-               backend: object | None = None) -> BudgetResult:
+               backend: object | None = None, store: object | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
     oscbudget.execution (in this process by default). The numbers do not depend on the
-    backend, its worker count or the chunk size."""
+    backend, its worker count or the chunk size. With a store (oscbudget.chunks.ChunkStore)
+    each finished chunk is saved as it comes; with resume the chunks already there are
+    loaded instead of computed."""
     from oscbudget.execution import InProcess
 
     t0 = time.perf_counter()
@@ -373,13 +375,30 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
         chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
     if backend.workers > 1:  # enough chunks to keep every worker busy
         chunk = max(1, min(chunk, -(-n // (4 * backend.workers))))
+    if store is not None:
+        chunk = store.begin(profile, chunk, resume)
     tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
+    results: dict[tuple[int, int], tuple] = {}
+    if store is not None:
+        for t in tasks:
+            r = store.load(*t)
+            if r is not None:
+                results[t] = r
+                if progress:
+                    progress(t[1] - t[0])
+    todo = [t for t in tasks if t not in results]
+    for t, r in zip(todo, backend.map(_run_chunk, (profile, plan), todo), strict=True):
+        if store is not None:
+            store.save(*t, r)
+        results[t] = r
+        if progress:
+            progress(t[1] - t[0])
     inputs: dict[str, list[np.ndarray]] = {}
     metrics: dict[str, list[np.ndarray]] = {}
     agreement: dict[str, list[np.ndarray]] = {}
     checks: dict[str, list[np.ndarray]] = {}
-    for (start, stop), (values, m, agree, nav) in zip(tasks, backend.map(_run_chunk, (profile, plan), tasks),
-                                                      strict=True):
+    for t in tasks:
+        values, m, agree, nav = results[t]
         for k, v in values.items():
             inputs.setdefault(k, []).append(v)
         for k, v in m.items():
@@ -389,8 +408,6 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
         if nav is not None:
             for k, v in zip(("nees", "nse", "nse_free"), nav, strict=True):
                 checks.setdefault(k, []).append(v)
-        if progress:
-            progress(stop - start)
     consistency = None
     if plan is not None and plan.design is not None:
         consistency = navigation.consistency(plan, **{k: np.concatenate(v) for k, v in checks.items()}) \

@@ -5,6 +5,7 @@ Exit codes: 0 success; 1 gate failed; 2 bad input or usage; 3 gate inconclusive.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
@@ -92,39 +93,56 @@ def cli() -> None:
 @click.option("--limits", type=click.Path(dir_okay=False), default=None,
               help="With --gate: a YAML file whose `limits:` list replaces the profile's.")
 @click.option("--junit", type=click.Path(dir_okay=False), default=None, help="With --gate: write JUnit XML here.")
+@click.option("--resume", is_flag=True,
+              help="Finish a run that was stopped (Ctrl-C, a kill, power loss) in OUTDIR: its finished chunks are "
+                   "loaded, not recomputed; refused if OUTDIR's partial run is of another profile or seed.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
 def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
         workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool,
-        limits: str | None, junit: str | None, quiet: bool) -> None:
+        limits: str | None, junit: str | None, resume: bool, quiet: bool) -> None:
     """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
     contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
     report.pdf unless --no-report."""
     from oscbudget.breakdown import budget_table, contributors, traces
     from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
-    from oscbudget.results import write_results
+    from oscbudget.results import check_outdir, write_results
 
     if scheduler and workers:
         _fail("give --workers or --scheduler, not both")
     backend = None
+    target = Path(outdir) if outdir else Path("results") / Path(profile).stem
+    created = not target.exists()
+    store = None
     try:
         prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
+        check_outdir(target)
         backend = _backend(workers, scheduler)
+        store = ChunkStore(target)
         show = not quiet and sys.stderr.isatty()
         if show:
             click.echo("(the first run on a machine compiles the kernel, about 20 s; later runs load it)", err=True)
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
-            result = run_budget(prof, progress=bar.update, backend=backend)
+            result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update)
-        target = Path(outdir) if outdir else Path("results") / Path(profile).stem
         summary = write_results(result, target, budget=table, traces=traces(prof), report=not no_report,
                                 templates=templates)
-    except ProfileError as exc:
-        _profile_errors(exc)
-    except (NumericalError, ResultsError) as exc:
+    except KeyboardInterrupt:
+        done = store.done() if store is not None and store.path.exists() else 0
+        click.echo(f"\ninterrupted: {done} finished chunks are kept in {target}/{FOLDER}; run the same command "
+                   "with --resume to finish without recomputing them", err=True)
+        sys.exit(130)
+    except (ProfileError, NumericalError, ResultsError) as exc:
+        if store is not None and not resume:  # nothing of this run is kept
+            shutil.rmtree(store.path, ignore_errors=True)
+            if created and target.is_dir() and not any(target.iterdir()):
+                target.rmdir()
+        if isinstance(exc, ProfileError):
+            _profile_errors(exc)
         _fail(str(exc))
     finally:
         if backend is not None:

@@ -22,6 +22,7 @@ import pandas as pd
 
 from oscbudget import __version__
 from oscbudget.budget import TIER_RTOL, BudgetResult, first_metric
+from oscbudget.chunks import FOLDER
 from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
 from oscbudget.stats import summarize
@@ -128,14 +129,20 @@ def samples_frame(result: BudgetResult) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
+def check_outdir(out: Path) -> None:
+    """A folder oscbudget may write into: new, empty, its own results, or its own partial run."""
+    if out.exists() and (not out.is_dir() or (
+            any(p.name != FOLDER for p in out.iterdir()) and not (out / SUMMARY).exists())):
+        raise ResultsError(f"{out} exists and is not an oscbudget results folder; choose another -o")
+
+
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   traces: dict[str, np.ndarray] | None = None, report: bool = False,
                   templates: str | Path | None = None) -> dict:
     """Write summary.json, samples.parquet, profile.yaml, traces.npz (when given) and, with
     report, report.html and report.pdf into outdir atomically; return the summary."""
     out = Path(outdir)
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / SUMMARY).exists())):
-        raise ResultsError(f"{out} exists and is not an oscbudget results folder; choose another -o")
+    check_outdir(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     summary = summary_dict(result, budget)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
