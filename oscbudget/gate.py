@@ -147,14 +147,14 @@ class Regression:
 def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float, upward_is_worse: bool,
             tolerance: float) -> Regression:
     """The relative change of a percentile between two runs, with its bootstrap interval
-    (BOOTSTRAP resamples of both, fixed seed), and the exceedance test: how many of each
+    (BOOTSTRAP resamples of both, fixed seed; _bootstrap draws them exactly without
+    resampling), and the exceedance test: how many of each
     run's samples lie beyond the pooled percentile, by Fisher's exact test, one-sided."""
     new = np.asarray(new, dtype=float)
     old = np.asarray(old, dtype=float)
     q_new, q_old = np.percentile(new, percentile), np.percentile(old, percentile)
     rng = np.random.default_rng(BOOTSTRAP_SEED)
-    bn = np.percentile(new[rng.integers(0, new.size, (BOOTSTRAP, new.size))], percentile, axis=1)
-    bo = np.percentile(old[rng.integers(0, old.size, (BOOTSTRAP, old.size))], percentile, axis=1)
+    bn, bo = _bootstrap(new, percentile, rng), _bootstrap(old, percentile, rng)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = bn / bo - 1.0
         change = float(q_new / q_old - 1.0) if q_old != 0 else math.inf
@@ -167,6 +167,19 @@ def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float,
     significant = (lo > 0 if upward_is_worse else hi < 0) and pvalue < ALPHA
     return Regression(metric, percentile, float(q_new), float(q_old), change, (lo, hi), pvalue, signed > 0,
                       bool(significant and signed > tolerance))
+
+
+def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np.ndarray:
+    """BOOTSTRAP resampled values of the percentile of x, without resampling: a resample's
+    k-th smallest value is at most x_(j) exactly when k of its N draws are, which happens
+    with the probability that the k-th of N uniforms is at most j / N. So with
+    U ~ Beta(k, N - k + 1) the resampled order statistic is x_(ceil(N U)), k the rank the
+    percentile falls on. One sort, then O(BOOTSTRAP): memory and time flat in N."""
+    xs = np.sort(x)
+    n = xs.size
+    k = int(round(percentile / 100.0 * (n - 1))) + 1
+    u = rng.beta(k, n - k + 1, BOOTSTRAP)
+    return xs[np.clip(np.ceil(n * u).astype(np.int64) - 1, 0, n - 1)]
 
 
 def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:

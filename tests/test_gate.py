@@ -209,3 +209,14 @@ def test_the_example_ci_job_uses_real_options():
         known = {o for p in command.params for o in getattr(p, "opts", [])}
         assert {a for a in c[2:] if a.startswith("-")} <= known, c
     assert (ROOT / commands[0][2]).exists()
+
+
+def test_the_order_statistic_bootstrap_is_the_resampling_bootstrap():
+    # the exact shortcut against brute-force resampling of 600 samples: the 2.5, 50 and
+    # 97.5 % points of the bootstrapped P95 agree to the resampling's own scatter (3 %)
+    x = normal(600, 31)
+    rng = np.random.default_rng(5)
+    brute = np.percentile(x[rng.integers(0, x.size, (4000, x.size))], 95, axis=1)
+    fast = gate._bootstrap(x, 95, np.random.default_rng(6))
+    for q in (2.5, 50, 97.5):
+        assert np.percentile(fast, q) == pytest.approx(np.percentile(brute, q), rel=0.03)
