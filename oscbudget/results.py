@@ -139,8 +139,9 @@ def check_outdir(out: Path) -> None:
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   traces: dict[str, np.ndarray] | None = None, report: bool = False,
                   templates: str | Path | None = None) -> dict:
-    """Write summary.json, samples.parquet, profile.yaml, traces.npz (when given) and, with
-    report, report.html and report.pdf into outdir atomically; return the summary."""
+    """Write summary.json, samples.parquet, profile.yaml and traces.npz (when given) into
+    outdir atomically (staged, then swapped in whole), then, with report, report.html and
+    report.pdf (each by temp file and rename); return the summary."""
     out = Path(outdir)
     check_outdir(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -152,10 +153,6 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:
             np.savez(stage / TRACES, **traces)
-        if report:
-            from oscbudget.report import write_report
-
-            write_report(stage, templates)
         old = None
         if out.exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"
@@ -166,4 +163,12 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+    if report:  # after the results are in place, so a failed report leaves them whole
+        from oscbudget.report import write_report
+
+        try:
+            write_report(out, templates)
+        except ResultsError as exc:
+            raise ResultsError(f"{exc}; the results are written in {out}, `oscbudget report {out}` rebuilds the "
+                               "report") from None
     return summary

@@ -198,3 +198,14 @@ def test_paper_writes_the_same_kind_of_report(tmp_path):
                 assert num(row["printed"] * 1e9) in body and num(row["oscbudget"] * 1e9) in body
         assert body.count("disagrees") == sum(r["flag"] for t in ("table2", "table3") for r in rep[t].values()) + sum(
             c["flag"] for c in rep["claims"])
+
+
+def test_a_failed_report_leaves_the_results_whole(tmp_path):
+    broken = tmp_path / "broken"
+    shutil.copytree(template_dir(), broken)
+    (broken / "report.typ.j2").write_text("#table(columns: [\n")  # not typst
+    r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "og3-tuned.yaml"), "-o", str(tmp_path / "res"),
+                                 "--samples", "8", "-q", "--templates", str(broken)])
+    assert r.exit_code == 2 and "typst" in r.output and "the results are written" in r.output
+    assert (tmp_path / "res" / "summary.json").exists() and not (tmp_path / "res" / "report.pdf").exists()
+    assert invoke("report", tmp_path / "res").exit_code == 0  # the shipped templates rebuild it
