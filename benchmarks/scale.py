@@ -1,0 +1,109 @@
+"""Memory and speed at scale: the whole `oscbudget run --gate` of a 1-hour analytic mission.
+
+    python benchmarks/scale.py [--samples 100000 1000000] [--speedup 20000]
+
+For each N, in a fresh process: the Monte Carlo, the budget table, the traces, the results
+files, the report and the gate, with the peak resident memory (the run must stay well under
+2 GB at N = 1e6). Then the speed-up of 2 worker processes against 1 on the same samples.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+PROFILE = """\
+name: scale, OG1 rate gyro, 1 h mission
+gyro:
+  preset: OG1
+  mode: rate
+  x_c: {dist: normal, mean: 3 um, sd: 1 um}
+  z_c: {dist: normal, mean: 0 um, sd: 0.3 um}
+  damping_ratio: {dist: uniform, low: 1.0e-3, high: 1.6e-3}
+motion:
+  duration: 1 h
+  segments:
+    - {until: 60 s, a_z: 1 g}
+    - {until: 120 s, a_z: {dist: normal, mean: 4 g, sd: 0.3 g}, a_x: 0.5 g, ramp: 2 s}
+    - {until: 1800 s, a_z: 1 g, a_y: 0.2 g, ramp: 2 s}
+    - {until: 1 h, a_z: 1 g, ramp: 2 s}
+ins:
+  initial_tilt: {dist: normal, mean: 0 rad, sd: 20 urad}
+  accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 50 ug}
+run: {samples: 1000, seed: 1, output_step: 1 s}
+limits:
+  - {metric: ins.position_error_peak, percentile: 95, max: 20 km, confidence: 0.9}
+"""
+
+CHILD = textwrap.dedent("""
+    import json, resource, sys, time
+    from pathlib import Path
+    from oscbudget import gate
+    from oscbudget.breakdown import budget_table, traces
+    from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.config import load_profile
+    from oscbudget.execution import Processes
+    from oscbudget.results import write_results
+    path, n, out, workers = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
+    prof = with_overrides(load_profile(path), samples=n)
+    t = {}
+    t0 = time.perf_counter()
+    backend = Processes(workers) if workers > 1 else None
+    if workers == 1:
+        import numba
+        numba.set_num_threads(1)
+    result = run_budget(prof, backend=backend)
+    t["monte_carlo"] = time.perf_counter() - t0
+    if out.name != "none":
+        t0 = time.perf_counter()
+        table = budget_table(prof)
+        t["budget_table"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        write_results(result, out, budget=table, traces=traces(prof), report=True)
+        t["files_and_report"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        g = gate.gate_results(out)
+        t["gate"] = time.perf_counter() - t0
+        t["verdict"] = g.verdict
+    t["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t["children_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    print(json.dumps(t))
+""")
+
+
+def child(path: Path, n: int, out: Path | str, workers: int) -> dict:
+    done = subprocess.run([sys.executable, "-c", CHILD, str(path), str(n), str(out), str(workers)],
+                          capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, nargs="+", default=[100_000, 1_000_000])
+    ap.add_argument("--speedup", type=int, default=20_000, help="samples of the 1 against 2 worker comparison")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scale.yaml"
+        path.write_text(PROFILE)
+        child(path, 4, "none", 1)  # compile or load the kernels first
+        for n in args.samples:
+            r = child(path, n, Path(tmp) / f"res{n}", 0)
+            print(f"N = {n:>9,}: Monte Carlo {r['monte_carlo']:.0f} s, budget table {r['budget_table']:.0f} s, files "
+                  f"and report {r['files_and_report']:.1f} s, gate {r['gate']:.2f} s ({r['verdict']}); "
+                  f"peak RSS {r['peak_rss_mb']:.0f} MB")
+        one = child(path, args.speedup, "none", 1)
+        two = child(path, args.speedup, "none", 2)
+        print(f"N = {args.speedup:,}: 1 worker {one['monte_carlo']:.1f} s, 2 worker processes {two['monte_carlo']:.1f} s: "
+              f"speed-up {one['monte_carlo'] / two['monte_carlo']:.2f}x (workers' peak RSS "
+              f"{two['children_peak_rss_mb']:.0f} MB each)")
+
+
+if __name__ == "__main__":
+    main()
