@@ -18,29 +18,13 @@ import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-PROFILE = """\
-name: scale, OG1 rate gyro, 1 h mission
-gyro:
-  preset: OG1
-  mode: rate
-  x_c: {dist: normal, mean: 3 um, sd: 1 um}
-  z_c: {dist: normal, mean: 0 um, sd: 0.3 um}
-  damping_ratio: {dist: uniform, low: 1.0e-3, high: 1.6e-3}
-motion:
-  duration: 1 h
-  segments:
-    - {until: 60 s, a_z: 1 g}
-    - {until: 120 s, a_z: {dist: normal, mean: 4 g, sd: 0.3 g}, a_x: 0.5 g, ramp: 2 s}
-    - {until: 1800 s, a_z: 1 g, a_y: 0.2 g, ramp: 2 s}
-    - {until: 1 h, a_z: 1 g, ramp: 2 s}
-ins:
-  initial_tilt: {dist: normal, mean: 0 rad, sd: 20 urad}
-  accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 50 ug}
-run: {samples: 1000, seed: 1, output_step: 1 s}
-limits:
-  - {metric: ins.position_error_peak, percentile: 95, max: 20 km, confidence: 0.9}
-"""
+from analytic import PROFILE as ANALYTIC_PROFILE  # noqa: E402
+
+#: the analytic benchmark's mission (benchmarks/analytic.py), with a limit to gate
+PROFILE = ANALYTIC_PROFILE.replace("name: benchmark,", "name: scale,") + (
+    "limits:\n  - {metric: ins.position_error_peak, percentile: 95, max: 20 km, confidence: 0.9}\n")
 
 CHILD = textwrap.dedent("""
     import json, resource, sys, time

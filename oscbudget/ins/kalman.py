@@ -123,30 +123,6 @@ def covariance(design: FilterDesign) -> Covariance:
     return Covariance(P, 0.5 * (P_free + P_free.transpose(0, 2, 1)), gains)
 
 
-def estimate(design: FilterDesign, cov: Covariance, z: dict[int, np.ndarray], n: int,
-             aided: bool = True) -> np.ndarray:
-    """The filter's estimates of all n samples at the output times: (n, K + 1, D).
-
-    z : {epoch: (n, m) measurements} for the epochs in cov.gains. With aided False, the
-    prediction alone (the unaided estimate: the mean-input solution)."""
-    K = design.Phi.shape[0]
-    x = np.empty((n, K + 1, design.dim))
-    x[:, 0] = design.x0
-    for k in range(K):
-        xk = x[:, k] @ design.Phi[k].T + design.c[k]
-        if aided and (k + 1) in cov.gains:
-            gain, H = cov.gains[k + 1]
-            xk = xk + (z[k + 1] - xk @ H.T) @ gain.T
-        x[:, k + 1] = xk
-    return x
-
-
-def nees(err: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """Normalised estimation error squared e^T P^-1 e: err (n, E, s), P (E, s, s) -> (n, E)."""
-    Pinv = np.linalg.inv(P)
-    return np.einsum("nei,eij,nej->ne", err, Pinv, err)
-
-
 def nees_bounds(dof: int, n_samples: int, confidence: float = 0.95) -> tuple[float, float]:
     """Two-sided bounds on the ensemble mean of n_samples NEES values of a consistent filter
     at one epoch: n * mean ~ chi^2(n * dof)."""
