@@ -32,6 +32,7 @@ CHILD = textwrap.dedent("""
     from oscbudget import gate
     from oscbudget.breakdown import budget_table, traces
     from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.chunks import ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.execution import Processes
     from oscbudget.results import write_results
@@ -43,7 +44,8 @@ CHILD = textwrap.dedent("""
     if workers == 1:
         import numba
         numba.set_num_threads(1)
-    result = run_budget(prof, backend=backend)
+    store = ChunkStore(out) if out.name != "none" else None  # as `oscbudget run`: chunks on disk
+    result = run_budget(prof, backend=backend, store=store)
     t["monte_carlo"] = time.perf_counter() - t0
     if out.name != "none":
         t0 = time.perf_counter()
@@ -77,11 +79,16 @@ def main() -> None:
         path = Path(tmp) / "scale.yaml"
         path.write_text(PROFILE)
         child(path, 4, "none", 1)  # compile or load the kernels first
+        rss = {}
         for n in args.samples:
             r = child(path, n, Path(tmp) / f"res{n}", 0)
+            rss[n] = r["peak_rss_mb"]
             print(f"N = {n:>9,}: Monte Carlo {r['monte_carlo']:.0f} s, budget table {r['budget_table']:.0f} s, files "
                   f"and report {r['files_and_report']:.1f} s, gate {r['gate']:.2f} s ({r['verdict']}); "
-                  f"peak RSS {r['peak_rss_mb']:.0f} MB")
+                  f"peak RSS {r['peak_rss_mb']:.0f} MB", flush=True)
+        if len(rss) > 1:
+            (n0, m0), (n1, m1) = min(rss.items()), max(rss.items())
+            print(f"peak RSS at N = {n1:,} over N = {n0:,}: {m1 / m0:.2f} for {n1 / n0:g}x the samples")
         one = child(path, args.speedup, "none", 1)
         two = child(path, args.speedup, "none", 2)
         print(f"N = {args.speedup:,}: 1 worker {one['monte_carlo']:.1f} s, 2 worker processes {two['monte_carlo']:.1f} s: "

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from oscbudget import navigation
+from oscbudget.chunks import Chunk
 from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
 from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
@@ -26,6 +27,7 @@ from oscbudget.ins.schuler import MAX_STEP
 from oscbudget.mission import mission_arrays, psd_at, random_lines, reading_windows
 from oscbudget.navigation import NavBlock, NavPlan
 from oscbudget.sampling import SampleSet, draw
+from oscbudget.stats import OrderedSum
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
 #: bound of _ripple_bound): both peak searches are good to PEAK_RTOL = 1e-3, the ODE tier's
@@ -67,18 +69,28 @@ class BlockResult:
 
 @dataclass(frozen=True)
 class BudgetResult:
-    """A finished run: its effective profile, inputs and metrics per sample."""
+    """A finished run: its effective profile, inputs and metrics per sample (mappings of
+    name -> ndarray (N,), read from the run's chunks when asked for), and chunks: (store,
+    its chunks in sample order) for writing the samples a chunk at a time."""
 
     profile: MissionProfile
-    inputs: dict[str, np.ndarray]
-    metrics: dict[str, np.ndarray]
+    inputs: Mapping[str, np.ndarray]
+    metrics: Mapping[str, np.ndarray]
     runtime_s: float
-    agreement: dict[str, np.ndarray] | None = None
+    agreement: Mapping[str, np.ndarray] | None = None
     consistency: dict | None = None
+    chunks: tuple | None = None
 
     @property
     def n(self) -> int:
-        return next(iter(self.metrics.values())).size
+        return self.profile.run.samples
+
+    def blocks(self) -> Iterator[tuple[dict[str, np.ndarray], dict[str, np.ndarray]]]:
+        """(inputs, metrics) of one chunk after the other, in sample order."""
+        store, tasks = self.chunks
+        for t in tasks:
+            c = store.load(*t)
+            yield c["in"], c["m"]
 
 
 def output_times(duration: float, step: float) -> np.ndarray:
@@ -345,29 +357,53 @@ def with_overrides(profile: MissionProfile, **run: object) -> MissionProfile:
     return dataclasses.replace(profile, run=dataclasses.replace(profile.run, **changes)) if changes else profile
 
 
-def _run_chunk(shared: tuple, task: tuple[int, int]) -> tuple:
-    """One chunk of sample indices, for any backend: (inputs, metrics, agreement, the
-    filter's consistency checks). shared = (profile, navigation plan)."""
+def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
+    """One chunk of sample indices, for any backend: its columns by kind (oscbudget.chunks).
+    shared = (profile, navigation plan)."""
     profile, plan = shared
     start, stop = task
     block = simulate(profile, draw(profile, start, stop), plan=plan)
-    checks = None
+    nav = {}
     if block.nav is not None and block.nav.nees is not None:
-        checks = (block.nav.nees, block.nav.nse, block.nav.nse_free)
-    return block.samples.values, block.metrics, block.agreement, checks
+        nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free)
+    return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav}
+
+
+class Columns(Mapping):
+    """Per-sample columns of one kind over a run's chunks, read from its store one column at
+    a time, when asked for: a run of any size holds one column, not all of them."""
+
+    def __init__(self, store: object, kind: str, names: list[str], tasks: list[tuple[int, int]]) -> None:
+        self._store, self._kind, self._names, self._tasks = store, kind, names, tasks
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._names:
+            raise KeyError(name)
+        return self._store.column(self._kind, name, self._tasks)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
 
 
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: object | None = None, store: object | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
     oscbudget.execution (in this process by default). The numbers do not depend on the
-    backend, its worker count or the chunk size. With a store (oscbudget.chunks.ChunkStore)
-    each finished chunk is saved as it comes; with resume the chunks already there are
-    loaded instead of computed."""
+    backend, its worker count or the chunk size.
+
+    Each finished chunk goes to the store as it comes (oscbudget.chunks: a ChunkStore on
+    disk, by default a MemoryStore) and is not kept; with resume the chunks already in the
+    store are not computed again. The result reads its columns from the store, so it is
+    valid while the store holds the run's chunks."""
+    from oscbudget.chunks import MemoryStore
     from oscbudget.execution import InProcess
 
     t0 = time.perf_counter()
     backend = backend or InProcess()
+    store = store if store is not None else MemoryStore()
     n = profile.run.samples
     plan = nav_plan(profile) if profile.ins.navigated else None
     if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
@@ -375,48 +411,34 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
         chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
     if backend.workers > 1:  # enough chunks to keep every worker busy
         chunk = max(1, min(chunk, -(-n // (4 * backend.workers))))
-    if store is not None:
-        chunk = store.begin(profile, chunk, resume)
+    chunk = store.begin(profile, chunk, resume)
     tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
-    results: dict[tuple[int, int], tuple] = {}
-    if store is not None:
-        for t in tasks:
+    done = {t for t in tasks if resume and store.has(*t)}
+    computed = backend.map(_run_chunk, (profile, plan), [t for t in tasks if t not in done])
+    names: dict[str, list[str]] | None = None
+    checks: dict[str, OrderedSum] = {}
+    for t in tasks:  # in task order, so the consistency sums are taken in sample order
+        if t in done:
             r = store.load(*t)
-            if r is not None:
-                results[t] = r
-                if progress:
-                    progress(t[1] - t[0])
-    todo = [t for t in tasks if t not in results]
-    for t, r in zip(todo, backend.map(_run_chunk, (profile, plan), todo), strict=True):
-        if store is not None:
+        else:
+            r = next(computed)
             store.save(*t, r)
-        results[t] = r
+        names = names or {kind: list(cols) for kind, cols in r.items()}
+        for k, v in r["nav"].items():
+            checks.setdefault(k, OrderedSum()).add(v)
         if progress:
             progress(t[1] - t[0])
-    inputs: dict[str, list[np.ndarray]] = {}
-    metrics: dict[str, list[np.ndarray]] = {}
-    agreement: dict[str, list[np.ndarray]] = {}
-    checks: dict[str, list[np.ndarray]] = {}
-    for t in tasks:
-        values, m, agree, nav = results[t]
-        for k, v in values.items():
-            inputs.setdefault(k, []).append(v)
-        for k, v in m.items():
-            metrics.setdefault(k, []).append(v)
-        for k, v in (agree or {}).items():
-            agreement.setdefault(k, []).append(v)
-        if nav is not None:
-            for k, v in zip(("nees", "nse", "nse_free"), nav, strict=True):
-                checks.setdefault(k, []).append(v)
+    next(computed, None)  # let the backend finish (a process pool shuts down)
     consistency = None
     if plan is not None and plan.design is not None:
-        consistency = navigation.consistency(plan, **{k: np.concatenate(v) for k, v in checks.items()}) \
-            if checks else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
+        consistency = navigation.consistency(plan, {k: v.total for k, v in checks.items()}, n) if checks \
+            else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
     return BudgetResult(
         profile=profile,
-        inputs={k: np.concatenate(v) for k, v in inputs.items()},
-        metrics={k: np.concatenate(v) for k, v in metrics.items()},
+        inputs=Columns(store, "in", names["in"], tasks),
+        metrics=Columns(store, "m", names["m"], tasks),
         runtime_s=time.perf_counter() - t0,
-        agreement={k: np.concatenate(v) for k, v in agreement.items()} or None,
+        agreement=Columns(store, "ag", names["ag"], tasks) if names["ag"] else None,
         consistency=consistency,
+        chunks=(store, tasks),
     )

@@ -1,9 +1,16 @@
-"""Finished chunks on disk, so a run that is killed can be resumed without recomputing them.
+"""Where a run's finished chunks live until its results are written: on disk, so a run that
+is killed can be resumed without recomputing them, or in memory for a run made through the
+Python API.
 
-A run writes each chunk's results to OUTDIR/.chunks/ as it finishes, each file by temp file
-and rename, so a chunk file is either whole or absent whatever moment the run dies at.
-run.json there names the run (profile sha256, seed, samples, tier, design, output step,
-chunk size, oscbudget version); a resume continues only a run of the same name.
+A chunk's results are its per-sample columns, by kind: "in" (the drawn inputs), "m" (the
+metrics), "ag" (the tiers' agreement, ODE runs) and "nav" (the filter's per-sample
+consistency sums, aided runs). A run never holds more than one chunk of them at a time;
+columns are read back one at a time (`column`) and whole chunks in order (`load`).
+
+ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes, by temp file, fsync and
+rename, so a chunk file is either whole or absent whatever moment the run dies at. run.json
+there names the run (profile sha256, seed, samples, tier, design, output step, chunk size,
+oscbudget version); a resume continues only a run of the same name.
 """
 
 from __future__ import annotations
@@ -19,12 +26,38 @@ from oscbudget.config.profile import MissionProfile
 from oscbudget.errors import ResultsError
 
 FOLDER = ".chunks"
+KINDS = ("in", "m", "ag", "nav")
+#: a chunk's results: kind -> column name -> ndarray (n, ...)
+Chunk = dict[str, dict[str, np.ndarray]]
 
 
 def identity(profile: MissionProfile, chunk: int) -> dict:
     r = profile.run
     return {"sha256": profile.sha256, "seed": r.seed, "samples": r.samples, "model": r.model, "design": r.design,
             "output_step": r.output_step, "chunk": chunk, "oscbudget_version": __version__}
+
+
+class MemoryStore:
+    """The chunks of a run made through the API, held in memory."""
+
+    def __init__(self) -> None:
+        self._chunks: dict[tuple[int, int], Chunk] = {}
+
+    def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
+        self._chunks.clear()
+        return chunk
+
+    def has(self, start: int, stop: int) -> bool:
+        return (start, stop) in self._chunks
+
+    def load(self, start: int, stop: int) -> Chunk:
+        return self._chunks[(start, stop)]
+
+    def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        self._chunks[(start, stop)] = chunk
+
+    def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
 class ChunkStore:
@@ -57,25 +90,19 @@ class ChunkStore:
     def _file(self, start: int, stop: int) -> Path:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
-    def load(self, start: int, stop: int) -> tuple | None:
-        f = self._file(start, stop)
-        if not f.exists():
-            return None
-        with np.load(f) as z:
-            parts: dict[str, dict[str, np.ndarray]] = {"in": {}, "m": {}, "ag": {}, "nav": {}}
+    def has(self, start: int, stop: int) -> bool:
+        return self._file(start, stop).exists()
+
+    def load(self, start: int, stop: int) -> Chunk:
+        parts: Chunk = {k: {} for k in KINDS}
+        with np.load(self._file(start, stop)) as z:
             for key in z.files:
                 kind, name = key.split(":", 1)
                 parts[kind][name] = z[key]
-        nav = tuple(parts["nav"][k] for k in ("nees", "nse", "nse_free")) if parts["nav"] else None
-        return parts["in"], parts["m"], parts["ag"] or None, nav
+        return parts
 
-    def save(self, start: int, stop: int, result: tuple) -> None:
-        values, metrics, agreement, nav = result
-        arrays = {f"in:{k}": v for k, v in values.items()}
-        arrays.update({f"m:{k}": v for k, v in metrics.items()})
-        arrays.update({f"ag:{k}": v for k, v in (agreement or {}).items()})
-        if nav is not None:
-            arrays.update(dict(zip(("nav:nees", "nav:nse", "nav:nse_free"), nav, strict=True)))
+    def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         f = self._file(start, stop)
         tmp = f.with_name(f".{f.name}.tmp")
         with open(tmp, "wb") as fh:
@@ -83,6 +110,14 @@ class ChunkStore:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, f)
+
+    def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        """One column over the chunks `tasks`, in order: each file opened, only that member read."""
+        parts = []
+        for t in tasks:
+            with np.load(self._file(*t)) as z:
+                parts.append(z[f"{kind}:{name}"])
+        return np.concatenate(parts)
 
     def done(self) -> int:
         return len(list(self.path.glob("chunk-*.npz")))

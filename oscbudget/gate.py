@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -286,6 +287,21 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
+class _Samples:
+    """The metric columns of a results folder, each read from samples.parquet when asked for."""
+
+    def __init__(self, folder: Path, names: set[str]) -> None:
+        self.path, self.names = folder / "samples.parquet", names
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.names
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        import pyarrow.parquet as pq
+
+        return pq.read_table(self.path, columns=[name]).column(0).to_numpy()
+
+
 def gate_results(outdir, limits=None, limits_source: str | None = None, baseline=None,
                  tolerance: float = 0.05) -> GateResult:
     """Judge the limits (the profile's as saved in summary.json, or `limits`, config Limit
@@ -294,18 +310,16 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
     for a folder without results or a limit on a metric the results do not have."""
     import json
     import os
-    from pathlib import Path
-
-    import pandas as pd
 
     from oscbudget.errors import ResultsError
 
     out = Path(outdir)
 
-    def load(folder: Path) -> tuple[dict, pd.DataFrame]:
+    def load(folder: Path) -> tuple[dict, _Samples]:
         if not (folder / "summary.json").is_file() or not (folder / "samples.parquet").is_file():
             raise ResultsError(f"{folder} holds no oscbudget results (summary.json and samples.parquet)")
-        return json.loads((folder / "summary.json").read_text()), pd.read_parquet(folder / "samples.parquet")
+        summary = json.loads((folder / "summary.json").read_text())
+        return summary, _Samples(folder, set(summary["metrics"]))
 
     summary, frame = load(out)
     if limits is None:
@@ -321,7 +335,7 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
         if s["metric"] not in frame:
             raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
                                "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
-        verdicts.append(judge(frame[s["metric"]].to_numpy(), metric=s["metric"],
+        verdicts.append(judge(frame[s["metric"]], metric=s["metric"],
                               unit=summary["metrics"][s["metric"]]["unit"], percentile=s["percentile"], max=s["max"],
                               min=s["min"], confidence=s["confidence"], line=s["line"], source=s["source"]))
     warnings, regressions = [], []
@@ -339,7 +353,7 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
             if s["metric"] not in old:
                 warnings.append(f"the baseline has no {s['metric']}; not compared")
                 continue
-            regressions.append(compare(frame[s["metric"]].to_numpy(), old[s["metric"]].to_numpy(), metric=s["metric"],
+            regressions.append(compare(frame[s["metric"]], old[s["metric"]], metric=s["metric"],
                                        percentile=s["percentile"], upward_is_worse=s["max"] is not None,
                                        tolerance=tolerance))
     result = GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)

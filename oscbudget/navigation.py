@@ -423,40 +423,51 @@ _NO_FILTER = FilterArrays(
     Pinv=np.zeros((0, 0, 0)), var=np.zeros((0, 0)), free=np.zeros((0, 0)), var_free=np.zeros((0, 0)))
 
 
-def consistency(p: NavPlan, nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict:
-    """The filter's consistency over the whole run, for summary.json.
+def check_sums(nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict[str, np.ndarray]:
+    """Per sample, what the run's consistency adds up over samples: nees (n, E) per assessed
+    epoch; se, se_free (n, s) the finite squared errors over variance summed over epochs,
+    and se_n, se_free_n (n, s) how many there were. A sample's sums depend on its own
+    values only, so the run's totals do not depend on how it is cut into chunks."""
+    out = {"nees": nees}
+    for key, a in (("se", nse), ("se_free", nse_free)):
+        fin = np.isfinite(a)
+        out[key] = np.where(fin, a, 0.0).sum(axis=1)
+        out[f"{key}_n"] = fin.sum(axis=1).astype(float)
+    return out
+
+
+def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
+    """The filter's consistency over the whole run, for summary.json, from the sums over the
+    run's n samples of check_sums.
 
     NEES: its ensemble mean at each assessed epoch and over all of them, against the
     two-sided NEES_CONFIDENCE bounds of one epoch's ensemble mean, chi^2(N s) / N (the mean over
     epochs of correlated epochs spreads less, so the bounds are conservative for it). Per
     state: the Monte-Carlo RMS error over the covariance's sigma, aided and unaided (1 for a
     consistent filter; above 1 an optimistic one)."""
-    N, _, s = nse.shape
-    lo, hi = nees_bounds(s, N, NEES_CONFIDENCE)
-    per_epoch = nees.mean(axis=0)
+    s = totals["se"].size
+    lo, hi = nees_bounds(s, n, NEES_CONFIDENCE)
+    per_epoch = totals["nees"] / n
     mean = float(per_epoch.mean())
     names = [p.model.names[i] for i in p.nees_states]
 
-    def ratio(a: np.ndarray) -> dict:
-        a = a.reshape(-1, s)
-        fin = np.isfinite(a)
-        cnt = fin.sum(axis=0)
-        tot = np.where(fin, a, 0.0).sum(axis=0)
-        return {nm: (float(np.sqrt(t / c)) if c else None) for nm, t, c in zip(names, tot, cnt, strict=True)}
+    def ratio(key: str) -> dict:
+        return {nm: (float(np.sqrt(t / c)) if c else None)
+                for nm, t, c in zip(names, totals[key], totals[f"{key}_n"], strict=True)}
 
     return {
         "assessed": True,
         "states": names,
         "dof": s,
-        "samples": N,
+        "samples": n,
         "epochs": int(per_epoch.size),
         "confidence": NEES_CONFIDENCE,
         "nees_mean": mean,
         "nees_bounds": [lo, hi],
         "epochs_inside_bounds": float(np.mean((per_epoch >= lo) & (per_epoch <= hi))),
         "consistent": bool(lo <= mean <= hi),
-        "mc_rms_over_sigma": ratio(nse),
-        "unaided_mc_rms_over_sigma": ratio(nse_free),
+        "mc_rms_over_sigma": ratio("se"),
+        "unaided_mc_rms_over_sigma": ratio("se_free"),
         "filter": {"states": list(p.model.names) + [f"d[{k}]" for k in p.params],
                    "process_noise": "accelerometer velocity random walk (Van Loan); the gyro's "
                                     "dispersed inputs are random-constant states, prior from their distributions"},

@@ -18,7 +18,8 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.budget import TIER_RTOL, BudgetResult, first_metric
@@ -122,11 +123,37 @@ def tier_agreement(result: BudgetResult) -> dict | None:
     }
 
 
-def samples_frame(result: BudgetResult) -> pd.DataFrame:
-    cols = {"sample": np.arange(result.n)}
-    cols.update({f"input.{k}": v for k, v in result.inputs.items()})
-    cols.update(result.metrics)
-    return pd.DataFrame(cols)
+#: rows per row group of samples.parquet: fixed, so the file's bytes do not depend on the chunks
+ROW_GROUP = 65_536
+
+
+def write_samples(result: BudgetResult, path: Path) -> None:
+    """samples.parquet, a chunk at a time (never the whole run in memory): a `sample` column,
+    then input.<key path> per drawn input, then the metrics."""
+    writer = None
+    pending: list[pa.Table] = []
+    rows = 0
+    start = 0
+    try:
+        for inputs, metrics in result.blocks():
+            n = next(iter(metrics.values())).size
+            cols = {"sample": np.arange(start, start + n)}
+            cols.update({f"input.{k}": v for k, v in inputs.items()})
+            cols.update(metrics)
+            start += n
+            table = pa.table(cols)
+            writer = writer or pq.ParquetWriter(path, table.schema)
+            pending.append(table)
+            rows += n
+            while rows >= ROW_GROUP:
+                whole = pa.concat_tables(pending)
+                writer.write_table(whole.slice(0, ROW_GROUP), row_group_size=ROW_GROUP)
+                pending, rows = [whole.slice(ROW_GROUP)], rows - ROW_GROUP
+        if rows:
+            writer.write_table(pa.concat_tables(pending), row_group_size=ROW_GROUP)
+    finally:
+        if writer is not None:
+            writer.close()
 
 
 def check_outdir(out: Path) -> None:
@@ -148,7 +175,7 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
     summary = summary_dict(result, budget)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
     try:
-        samples_frame(result).to_parquet(stage / SAMPLES, index=False)
+        write_samples(result, stage / SAMPLES)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:

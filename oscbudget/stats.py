@@ -67,3 +67,17 @@ def wilks_samples(p: float, confidence: float) -> int:
     """The fewest samples whose largest value bounds the p-quantile from above with the
     given confidence (first order, one-sided): n >= ln(1 - c) / ln(p)."""
     return int(np.ceil(np.log(1.0 - confidence) / np.log(p) - 1e-12))
+
+
+class OrderedSum:
+    """A sum over samples taken one sample at a time in sample order, across the chunks a run
+    is cut into: numpy's pairwise sum of each chunk would round differently for another chunk
+    size, this does not. add(rows) with rows (n, ...) one row per sample."""
+
+    def __init__(self) -> None:
+        self.total: np.ndarray | None = None
+
+    def add(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=float)
+        head = np.zeros((1,) + rows.shape[1:]) if self.total is None else self.total[None]
+        self.total = np.cumsum(np.concatenate([head, rows]), axis=0)[-1]

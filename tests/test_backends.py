@@ -8,9 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
+from oscbudget import results
 from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
@@ -64,9 +66,30 @@ def test_workers_on_the_command_line_change_nothing_in_the_results(tmp_path):
                 "--no-report", "--workers", w]
         assert CliRunner().invoke(cli, args).exit_code == 0
         out[w] = folder
-    pd.testing.assert_frame_equal(pd.read_parquet(out["1"] / "samples.parquet"),
-                                  pd.read_parquet(out["2"] / "samples.parquet"), check_exact=True)
+    # 2 workers cut the run into chunks of 10, 1 into one chunk: the same file, byte for byte
+    assert (out["1"] / "samples.parquet").read_bytes() == (out["2"] / "samples.parquet").read_bytes()
     a, b = (json.loads((out[w] / "summary.json").read_text()) for w in ("1", "2"))
     for s in (a, b):  # what may differ: how long it took, and when
         s.pop("runtime_s"), s.pop("provenance")
     assert a == b
+
+
+def test_samples_parquet_is_the_same_file_for_any_chunk_size(tmp_path, monkeypatch, profiles):
+    # row groups of 50 rows, so that the 120 samples cross two row-group boundaries, neither
+    # of them at a chunk's edge for chunks of 7, 11 or 120
+    monkeypatch.setattr(results, "ROW_GROUP", 50)
+    files = []
+    for chunk in (7, 11, 120):
+        out = tmp_path / f"c{chunk}"
+        results.write_results(run_budget(profiles["og2"], chunk=chunk), out)
+        files.append((out / "samples.parquet").read_bytes())
+    assert files[0] == files[1] == files[2]
+    meta = pq.ParquetFile(tmp_path / "c7" / "samples.parquet").metadata
+    assert [meta.row_group(i).num_rows for i in range(meta.num_row_groups)] == [50, 50, 20]
+    frame = pd.read_parquet(tmp_path / "c7" / "samples.parquet")
+    ref = run_budget(profiles["og2"])
+    assert np.array_equal(frame["sample"], np.arange(120))
+    for k, v in ref.metrics.items():
+        assert np.array_equal(frame[k], v), k
+    for k, v in ref.inputs.items():
+        assert np.array_equal(frame[f"input.{k}"], v), k

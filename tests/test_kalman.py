@@ -72,7 +72,8 @@ def test_a_mistuned_filter_is_reported_inconsistent(tmp_path):
     plan = nav_plan(told)
     s = draw(truth, 0, 400)
     b = simulate(truth, s, plan=plan)
-    c = navigation.consistency(plan, b.nav.nees, b.nav.nse, b.nav.nse_free)
+    sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
+    c = navigation.consistency(plan, {k: v.sum(axis=0) for k, v in sums.items()}, len(s))
     assert c["nees_mean"] > 1.5 * c["nees_bounds"][1]
     assert not c["consistent"]
     assert c["mc_rms_over_sigma"]["psi_E"] > 1.5

@@ -42,20 +42,23 @@ class Crashing(InProcess):
             yield fn(shared, t)
 
 
-def test_resume_computes_only_what_is_missing_and_matches_an_uninterrupted_run(tmp_path):
-    prof = with_overrides(load_profile(ROOT / "profiles" / "og2-rate.yaml"), samples=90)
-    whole = run_budget(prof, chunk=20)
+@pytest.mark.parametrize(("name", "samples", "chunk"), [("og2-rate.yaml", 90, 20), ("transport-aided.yaml", 40, 10)])
+def test_resume_computes_only_what_is_missing_and_matches_an_uninterrupted_run(tmp_path, name, samples, chunk):
+    # the aided profile: the filter's consistency sums over samples go on across the resume
+    prof = with_overrides(load_profile(ROOT / "profiles" / name), samples=samples)
+    whole = run_budget(prof, chunk=chunk)
     store = ChunkStore(tmp_path / "out")
     with pytest.raises(KeyboardInterrupt):
-        run_budget(prof, chunk=20, backend=Crashing(2), store=store)
+        run_budget(prof, chunk=chunk, backend=Crashing(2), store=store)
     assert store.done() == 2
     counting = Crashing(10**9)
     again = run_budget(prof, chunk=999, backend=counting, store=store, resume=True)  # the run's chunk size wins
-    assert counting.computed == 5 - 2
+    assert counting.computed == -(-samples // chunk) - 2
     for k in whole.metrics:
         assert np.array_equal(whole.metrics[k], again.metrics[k]), k
     for k in whole.inputs:
         assert np.array_equal(whole.inputs[k], again.inputs[k]), k
+    assert whole.consistency == again.consistency
 
 
 def test_a_partial_run_of_another_set_up_is_refused(tmp_path):

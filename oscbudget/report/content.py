@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 from scipy import stats as sps
 
 from oscbudget.report import figures
@@ -27,8 +28,15 @@ def num(x: float | None) -> str:
 
 
 def _load(outdir: Path):
+    """The summary, the samples' columns the report shows (the drawn inputs, the headline and
+    limited metrics: not every column of a large run), the traces and the profile."""
     summary = json.loads((outdir / "summary.json").read_text())
-    frame = pd.read_parquet(outdir / "samples.parquet")
+    path = outdir / "samples.parquet"
+    names = pq.read_schema(path).names
+    want = set(_headline(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
+    file = pq.ParquetFile(path)  # a column at a time: Arrow's copies of a whole frame would double its memory
+    frame = pd.DataFrame({c: file.read(columns=[c]).column(0).to_numpy() for c in names
+                          if c.startswith("input.") or c in want}, copy=False)
     tr = np.load(outdir / "traces.npz") if (outdir / "traces.npz").exists() else None
     profile_text = (outdir / "profile.yaml").read_text() if (outdir / "profile.yaml").exists() else ""
     return summary, frame, tr, profile_text
@@ -39,7 +47,7 @@ def context(outdir: str | Path) -> dict:
     summary, frame, tr, profile_text = _load(outdir)
     metrics = summary["metrics"]
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
-    headline = [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]
+    headline = _headline(summary)
 
     stats_rows = []
     for name, m in metrics.items():
@@ -114,6 +122,12 @@ def context(outdir: str | Path) -> dict:
     }
 
 
+def _headline(summary: dict) -> list[str]:
+    """The metrics the report's figures and sensitivity show: the budget table's."""
+    metrics = summary["metrics"]
+    return [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]
+
+
 def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
     """Spearman rank correlation of each sampled input with each headline metric. A peak is
     a magnitude: it grows with an input's distance from its median either way, which a
@@ -123,16 +137,19 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
     inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
     if not inputs or len(frame) < 3:
         return []
-    x = frame[inputs].to_numpy()
-    dist = np.abs(x - np.median(x, axis=0))
-    y = frame[headline].to_numpy()
-    k, m = len(inputs), len(headline)
-    signed = np.atleast_2d(sps.spearmanr(np.hstack([x, y])).statistic)[:k, k:]
-    folded = np.atleast_2d(sps.spearmanr(np.hstack([dist, y])).statistic)[:k, k:]
+    # Spearman's rho is Pearson's of the ranks; ranked a column at a time, so a run of 1e6
+    # samples holds a few columns of ranks, not a copy of the frame per correlation
+    y = [_centred_ranks(frame[h].to_numpy()) for h in headline]
+    signed, folded = np.empty((len(inputs), len(headline))), np.empty((len(inputs), len(headline)))
+    for i, name in enumerate(inputs):
+        x = frame[name].to_numpy()
+        for rho, v in ((signed, x), (folded, np.abs(x - np.median(x)))):
+            r = _centred_ranks(v)
+            rho[i] = [_rank_correlation(r, ry) for ry in y]
     out = []
     for i, name in enumerate(inputs):
         cells = []
-        for j in range(m):
+        for j in range(len(headline)):
             a, b = signed[i, j], folded[i, j]
             use_b = math.isfinite(b) and (not math.isfinite(a) or abs(b) > abs(a))
             v = b if use_b else a
@@ -140,6 +157,16 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
             cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0})
         out.append({"input": name.removeprefix("input."), "rho": cells})
     return out
+
+
+def _centred_ranks(v: np.ndarray) -> np.ndarray:
+    r = sps.rankdata(v)
+    return r - r.mean()
+
+
+def _rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
+    den = math.sqrt(float(a @ a) * float(b @ b))
+    return float(a @ b) / den if den > 0 else math.nan
 
 
 def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
