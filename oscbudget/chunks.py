@@ -10,7 +10,7 @@ columns are read back one at a time (`column`) and whole chunks in order (`load`
 ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes, by temp file, fsync and
 rename, so a chunk file is either whole or absent whatever moment the run dies at. run.json
 there names the run (profile sha256, seed, samples, tier, design, output step, chunk size,
-oscbudget version); a resume continues only a run of the same name.
+oscbudget version, chunk file format); a resume continues only a run of the same name.
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ from oscbudget.config.profile import MissionProfile
 from oscbudget.errors import ResultsError
 
 FOLDER = ".chunks"
+#: the layout of a chunk file; a partial run written in another layout is not resumed
+FORMAT = 2
 KINDS = ("in", "m", "ag", "nav")
 #: a chunk's results: kind -> column name -> ndarray (n, ...)
 Chunk = dict[str, dict[str, np.ndarray]]
@@ -34,7 +36,7 @@ Chunk = dict[str, dict[str, np.ndarray]]
 def identity(profile: MissionProfile, chunk: int) -> dict:
     r = profile.run
     return {"sha256": profile.sha256, "seed": r.seed, "samples": r.samples, "model": r.model, "design": r.design,
-            "output_step": r.output_step, "chunk": chunk, "oscbudget_version": __version__}
+            "output_step": r.output_step, "chunk": chunk, "oscbudget_version": __version__, "format": FORMAT}
 
 
 class MemoryStore:

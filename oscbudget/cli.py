@@ -12,7 +12,7 @@ from pathlib import Path
 import click
 
 from oscbudget import __version__
-from oscbudget.errors import NumericalError, ProfileError, ResultsError
+from oscbudget.errors import NumericalError, ProfileError, ResultsError, WorkerLost
 
 EXIT_BAD_INPUT = 2
 
@@ -131,10 +131,13 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
             table = budget_table(prof, progress=bar.update)
         summary = write_results(result, target, budget=table, traces=traces(prof), report=not no_report,
                                 templates=templates)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, WorkerLost) as exc:
         done = store.done() if store is not None and store.path.exists() else 0
-        click.echo(f"\ninterrupted: {done} finished chunks are kept in {target}/{FOLDER}; run the same command "
-                   "with --resume to finish without recomputing them", err=True)
+        kept = (f"{done} finished chunks are kept in {target}/{FOLDER}; run the same command with --resume to "
+                "finish without recomputing them")
+        if isinstance(exc, WorkerLost):
+            _fail(f"{exc}; {kept}")
+        click.echo(f"\ninterrupted: {kept}", err=True)
         sys.exit(130)
     except (ProfileError, NumericalError, ResultsError) as exc:
         if store is not None and not resume:  # nothing of this run is kept
@@ -227,8 +230,14 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
         if v.verdict != gate.PASS:
             click.echo(v.message(), err=True)
     click.echo(f"gate: {res.verdict.upper()}")
-    if junit:
-        Path(junit).write_bytes(gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+    if junit:  # by temp file and rename: a CI job never reads half a report
+        path = Path(junit)
+        tmp = path.with_name(f".{path.name}.tmp")
+        try:
+            tmp.write_bytes(gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+            os.replace(tmp, path)
+        except OSError as exc:
+            _fail(f"--junit {junit}: cannot write it ({exc.strerror})")
     step = os.environ.get("GITHUB_STEP_SUMMARY")
     if step:
         with open(step, "a", encoding="utf-8") as fh:

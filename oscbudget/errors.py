@@ -38,3 +38,8 @@ class NumericalError(OscBudgetError, ArithmeticError):
 
 class ResultsError(OscBudgetError, OSError):
     """A results folder is missing, incomplete or from another run."""
+
+
+class WorkerLost(OscBudgetError, RuntimeError):
+    """A worker process or cluster worker died under a chunk (killed, out of memory); the
+    chunks finished before it are kept for a resume."""

@@ -10,9 +10,13 @@ sample indices it holds: any backend, worker count and chunk size give the same 
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
+
+from oscbudget.errors import WorkerLost
 
 
 class InProcess:
@@ -34,6 +38,7 @@ def _start_worker(fn: Callable[[Any, Any], Any], shared: Any) -> None:
     import numba
 
     global _WORKER
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it ends the pool
     numba.set_num_threads(1)
     _WORKER = (fn, shared)
 
@@ -45,15 +50,27 @@ def _call(task: Any) -> Any:
 
 class Processes:
     """`workers` local processes (spawned, so no thread pool is forked), one numba thread
-    each, started for each map; results come back in task order."""
+    each, started for each map; results come back in task order. The workers ignore Ctrl-C;
+    a map stopped early (Ctrl-C, an error) terminates them, so an interrupted run stops at
+    once, not after the chunks in hand. A worker that dies is WorkerLost."""
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_start_worker, initargs=(fn, shared)) as pool:
+        # a process pool that says when a worker dies (killed, out of memory) instead of waiting for it
+        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_start_worker, initargs=(fn, shared))
+        try:
             yield from pool.map(_call, list(tasks))
+        except BrokenProcessPool:
+            raise WorkerLost("a worker process died under a chunk (killed, or out of memory)") from None
+        except BaseException:  # Ctrl-C, an error, or the caller stopped: do not finish the chunks in hand
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):  # 3.14: terminate_workers()
+                proc.terminate()
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
         pass
@@ -72,11 +89,18 @@ class Dask:
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        from distributed import KilledWorker
+
         tasks = list(tasks)
         on_workers = self.client.scatter(shared, broadcast=True)
         futures = self.client.map(fn, [on_workers] * len(tasks), tasks, pure=False)
-        for f in futures:
-            yield f.result()
+        try:
+            for f in futures:
+                yield f.result()
+        except KilledWorker as exc:
+            raise WorkerLost(f"Dask gave up on a chunk whose workers kept dying ({exc})") from None
+        finally:
+            self.client.cancel(futures)
 
     def close(self) -> None:
         if self._own:

@@ -55,12 +55,37 @@ def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[fl
     With B ~ Binomial(N, q) the number of samples below xi_q, P(x_(k) >= xi_q) = P(B <= k - 1)
     and P(x_(k) <= xi_q) = P(B >= k): u is the smallest k with the first >= c, l the largest
     with the second >= c. None where N is too small for such a bound."""
-    xs = np.sort(np.asarray(values, dtype=float))
-    n = xs.size
-    k = np.arange(1, n + 1)
-    up = np.flatnonzero(sps.binom.cdf(k - 1, n, q) >= confidence)
-    lo = np.flatnonzero(sps.binom.sf(k - 1, n, q) >= confidence)
-    return (float(xs[lo[-1]]) if lo.size else None), (float(xs[up[0]]) if up.size else None)
+    v = np.asarray(values, dtype=float)
+    lo, up = order_bounds(v.size, q, confidence)
+    return (_order_statistic(v, lo) if lo else None), (_order_statistic(v, up) if up else None)
+
+
+def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int | None]:
+    """The 1-based ranks (l, u) of quantile_bounds, None where there is none: found from the
+    binomial's quantile and checked against its CDF at the neighbouring ranks, so no CDF
+    over all N ranks is formed (a few evaluations at N = 1e6)."""
+    def up_ok(k: int) -> bool:
+        return sps.binom.cdf(k - 1, n, q) >= confidence
+
+    def lo_ok(k: int) -> bool:
+        return sps.binom.sf(k - 1, n, q) >= confidence
+
+    u = int(min(max(sps.binom.ppf(confidence, n, q) + 1, 1), n + 1))
+    while u > 1 and up_ok(u - 1):
+        u -= 1
+    while u <= n and not up_ok(u):
+        u += 1
+    low = int(min(max(sps.binom.ppf(1.0 - confidence, n, q), 0), n))
+    while low < n and lo_ok(low + 1):
+        low += 1
+    while low >= 1 and not lo_ok(low):
+        low -= 1
+    return (low if low >= 1 else None), (u if u <= n else None)
+
+
+def _order_statistic(v: np.ndarray, k: int) -> float:
+    """The k-th smallest value (1-based), by partition rather than a full sort."""
+    return float(np.partition(v, k - 1)[k - 1])
 
 
 def wilks_samples(p: float, confidence: float) -> int:

@@ -4,6 +4,7 @@ whatever the chunk size."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from oscbudget import results
 from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
+from oscbudget.errors import WorkerLost
 from oscbudget.execution import Dask, Processes
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -93,3 +95,14 @@ def test_samples_parquet_is_the_same_file_for_any_chunk_size(tmp_path, monkeypat
         assert np.array_equal(frame[k], v), k
     for k, v in ref.inputs.items():
         assert np.array_equal(frame[f"input.{k}"], v), k
+
+
+def _die_on_the_second_task(shared, task):
+    if task == 1:
+        os._exit(1)  # as a kill or the out-of-memory killer would end it
+    return task
+
+
+def test_a_worker_that_dies_is_reported_not_waited_for():
+    with pytest.raises(WorkerLost, match="worker process died"):
+        list(Processes(2).map(_die_on_the_second_task, None, [0, 1, 2, 3]))

@@ -49,7 +49,8 @@ def test_fast_transient_is_integrated_exactly():
     # OG1 displacement (detuned: the indicated error turns at -26 rad/s, far faster than a
     # 10 s output step). Oracle: the Schuler ODE driven by the closed-form eq. (6) envelope,
     # read through the demodulator (helpers.step_reading),
-    # integrated by DOP853 with steps of 1 ms while the transient lasts (e^-30 after 15 s),
+    # integrated by DOP853 with steps of at most 10 ms while the transient lasts (e^-30 after 15 s;
+    # its beat is 0.24 s, the demodulator's fastest mode ~20 ms; 1 ms steps agree to 1e-10),
     # freely after. Tolerance 1e-7 of the largest position error.
     g = gyro_spec("OG1", damping_ratio=5e-3)
     a = 4 * G0
@@ -63,7 +64,7 @@ def test_fast_transient_is_integrated_exactly():
         S, v, bc = y
         return [v, G0 * (bc + u(t)), -v / R]
 
-    fast = solve_ivp(rhs, (0, 20.0), [0, 0, 0], method="DOP853", rtol=1e-12, atol=1e-20, max_step=1e-3)
+    fast = solve_ivp(rhs, (0, 20.0), [0, 0, 0], method="DOP853", rtol=1e-12, atol=1e-20, max_step=1e-2)
     t = res.histories.t
     slow = solve_ivp(rhs, (20.0, 600.0), fast.y[:, -1], method="DOP853", rtol=1e-12, atol=1e-20,
                      t_eval=t[t >= 20.0])

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -83,24 +82,48 @@ def _strip(summary: dict) -> dict:
 
 @pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
-    # transport-aided's blocks hold ~350 samples (its gyro histories): 1400 samples are 4 chunks
-    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "1400", "--no-report", "-q"]
+    # 2 worker processes cut the 400 samples into 8 chunks of 50; the run's whole process
+    # group (the run and its workers) is killed once 2 chunks are on disk, as a power loss would
+    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q"]
     cut = tmp_path / "cut"
-    proc = subprocess.Popen([*args, "-o", str(cut)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen([*args, "--workers", "2", "-o", str(cut)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     chunks = cut / FOLDER
     deadline = time.time() + 300
     while time.time() < deadline and len(list(chunks.glob("chunk-*.npz"))) < 2 and proc.poll() is None:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done = sorted(chunks.glob("chunk-*.npz"))
-    assert 2 <= len(done) < 4 and not (cut / "summary.json").exists()
+    assert 2 <= len(done) < 8 and not (cut / "summary.json").exists()
     r = subprocess.run([*args, "-o", str(cut), "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert not chunks.exists()  # finished: the partial run is gone with the swap
-    whole = tmp_path / "whole"
+    whole = tmp_path / "whole"  # one process, its own chunk size (~350 samples)
     assert subprocess.run([*args, "-o", str(whole)], capture_output=True, timeout=600).returncode == 0
-    pd.testing.assert_frame_equal(pd.read_parquet(cut / "samples.parquet"), pd.read_parquet(whole / "samples.parquet"),
-                                  check_exact=True)
+    assert (cut / "samples.parquet").read_bytes() == (whole / "samples.parquet").read_bytes()
     a, b = (_strip(json.loads((d / "summary.json").read_text())) for d in (cut, whole))
     assert a == b  # (that the kept chunks are read, not recomputed, the API test counts)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    # Ctrl-C at a terminal interrupts the whole foreground group: the run and its workers
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q",
+            "-o", str(out)]
+    proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    kept = len(list((out / FOLDER).glob("chunk-*.npz")))
+    assert 1 <= kept < 8 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    assert not (out / "summary.json").exists()
+    r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (out / "summary.json").exists() and not (out / FOLDER).exists()

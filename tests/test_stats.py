@@ -32,3 +32,19 @@ def test_describe_matches_numpy():
     d = describe("ins.position_error_peak", x)
     assert d["p95"] == np.percentile(x, 95) and d["unit"] == "m"
     assert d["p95_ci"][0] <= d["p95"] <= d["p95_ci"][1]
+
+
+def test_order_bounds_are_the_ranks_a_search_over_every_rank_finds():
+    # the ranks from the binomial's quantile against the definition applied to every rank
+    from scipy import stats as sps
+
+    from oscbudget.stats import order_bounds
+
+    for n in (1, 2, 10, 44, 45, 59, 60, 299, 1000, 4321):
+        for q in (0.5, 0.9, 0.95, 0.99):
+            for c in (0.5, 0.9, 0.95, 0.99):
+                k = np.arange(1, n + 1)
+                up = np.flatnonzero(sps.binom.cdf(k - 1, n, q) >= c)
+                lo = np.flatnonzero(sps.binom.sf(k - 1, n, q) >= c)
+                want = (int(k[lo[-1]]) if lo.size else None, int(k[up[0]]) if up.size else None)
+                assert order_bounds(n, q, c) == want, (n, q, c)
