@@ -122,7 +122,7 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         store = ChunkStore(target)
         show = not quiet and sys.stderr.isatty()
         if show:
-            click.echo("(the first run on a machine compiles the kernel, about 20 s; later runs load it)", err=True)
+            click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)", err=True)
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
             result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)

@@ -14,11 +14,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from oscbudget.expoly import append_moments, step_coefficients
 from oscbudget.gyro.analytic import conventional_piece, oscillogyro_piece
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
+from oscbudget.threads import over_threads
 
 #: relative tolerance of every peak metric (the refinement's sampling error bound)
 PEAK_RTOL = 1e-3
@@ -158,27 +159,13 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
     return w
 
 
-@njit(parallel=True, cache=True)
-def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
+@njit(cache=True, nogil=True)
+def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
               mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
               gravity, radius, tilt0, bias, h, n_sub, duration,
               metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Run every sample through one mission.
-
-    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) specific
-    force at each piece start and its slope: a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3];
-    ra_vib, rw_vib : (ns, nvib) vibration forcing terms (alpha over B [1/s^2], Omega [rad/s]);
-    mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
-    mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
-    fpole, fres : (ns, n_f) the demodulator low-pass's poles and residues (gyro.demod);
-    tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
-    h : internal step [s], n_sub internal steps per output step; duration [s].
-    Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
-    empty, the histories at the output times (indicated error W, tilt, v, S); when hist_m
-    (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
-    about its end (the input of the INS layer, ins.linear).
-    """
-    ns = metrics.shape[0]
+    """Iterations lo .. hi - 1 of propagate's loop over samples: the body compiled apart from
+    the parallel loop (numba's parallel passes over a body this size take minutes)."""
     n_pieces = tp.shape[1] - 1
     nf = fpole.shape[1]
     nmax = 2 + 4 * (nvib + 2) + nf
@@ -189,7 +176,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     nmom = N_INS_MOMENTS + 1 if rate_mode else N_INS_MOMENTS
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
-    for i in prange(ns):
+    for i in range(lo, hi):
         ip = np.int64(i) * sp
         il = np.int64(i) * sl
         kap = np.zeros(nmax, np.complex128)
@@ -295,10 +282,10 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                         if not have_regular:
                             _coefficients(nm, kap, h, E, P, Q, G, 0, work)
                             have_regular = True
-                        sl = 0
+                        slot = 0
                         tc, ts, tm = rc, rs, rm
                     else:
-                        sl = 1
+                        slot = 1
                         _coefficients(nm, kap, Ls, E, P, Q, G, 1, work)
                         _powers(Ls, fac[1])
                         tc, ts, tm = schuler_trig(Ls, ws)
@@ -311,22 +298,22 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                     S_a = S
                     bc_a = bc
                     phi_a = phi
-                    wnow = _advance(nm, c0, c1, E, P, Q, sl, Ls, mom, nmom, cm, want_cm)
+                    wnow = _advance(nm, c0, c1, E, P, Q, slot, Ls, mom, nmom, cm, want_cm)
                     if want_cm:
                         append_moments(acc, cm, Ls)
                     if rate_mode:
                         for n in range(N_INS_MOMENTS):
-                            mw[n] = gravity * (phi * fac[sl, n] + mom[n + 1]) + eps * fac[sl, n]
+                            mw[n] = gravity * (phi * fac[slot, n] + mom[n + 1]) + eps * fac[slot, n]
                         phi += mom[0]
                     else:
                         for n in range(N_INS_MOMENTS):
-                            mw[n] = gravity * mom[n] + eps * fac[sl, n]
+                            mw[n] = gravity * mom[n] + eps * fac[slot, n]
                     S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
                     new_tilt = bc + (phi if rate_mode else -wnow.imag)
                     # the peaks inside the step: the exact values lie within `excess` of the
                     # chord between the step's ends; look closer only where that could beat
                     # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, sl, Ls, rate_mode)
+                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, slot, Ls, rate_mode)
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
@@ -353,14 +340,14 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                             lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
                         if (need_t or need_v or need_s) and cv_u + cv_bc > 0:
                             lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
-                        nf = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
-                        df = Ls / nf
+                        n_fine = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+                        df = Ls / n_fine
                         _coefficients(nm, kap, df, E, P, Q, G, 2, work)
                         phi_f = phi_a
                         vf = v_a
                         sf = S_a
                         tprev = tilt_a
-                        for k in range(1, nf):
+                        for k in range(1, n_fine):
                             wf = 0.0j
                             for m in range(nm):
                                 a0 = s0[m]
@@ -376,7 +363,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
                                 wf += a0
                             if _mag(wf) > pk_g:
                                 pk_g = _mag(wf)
-                            tf = bc_a + (bc - bc_a) * (k / nf) + (phi_f if rate_mode else -wf.imag)
+                            tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if rate_mode else -wf.imag)
                             if abs(tf) > pk_t:
                                 pk_t = abs(tf)
                             dv = (gravity * 0.5 * (tprev + tf) + eps) * df  # trapezoid on a resolved tilt
@@ -425,3 +412,28 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
         metrics[i, 2] = pk_v
         metrics[i, 3] = pk_s
         metrics[i, 4] = abs(S)
+
+
+def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
+              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
+              gravity, radius, tilt0, bias, h, n_sub, duration,
+              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
+    """Run every sample through one mission.
+
+    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) specific
+    force at each piece start and its slope: a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3];
+    ra_vib, rw_vib : (ns, nvib) vibration forcing terms (alpha over B [1/s^2], Omega [rad/s]);
+    mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
+    mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
+    fpole, fres : (ns, n_f) the demodulator low-pass's poles and residues (gyro.demod);
+    tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
+    h : internal step [s], n_sub internal steps per output step; duration [s].
+    Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
+    empty, the histories at the output times (indicated error W, tilt, v, S); when hist_m
+    (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
+    about its end (the input of the INS layer, ins.linear).
+    """
+    over_threads(_propagate_range, metrics.shape[0], model, rate_mode, steady, tp, lev, ra_vib,
+                 rw_vib, nvib, mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk, gravity,
+                 radius, tilt0, bias, h, n_sub, duration, metrics, hist_w, hist_tilt, hist_v,
+                 hist_s, hist_m)

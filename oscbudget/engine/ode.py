@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numpy.polynomial import polynomial as npoly
 from scipy.integrate import DOP853
 
@@ -46,6 +46,7 @@ from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
+from oscbudget.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 64
@@ -128,32 +129,13 @@ def _hermite(f0, d0, f1, d1, h, x):
             + (x3 - x2) * h * d1)
 
 
-@njit(parallel=True, cache=True, fastmath={"contract"})
-def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
               B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
               y0, gravity, radius, bias, h_target, t_out,
               metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Integrate every sample over the mission, `lanes` samples at a time (LANES; passed at
-    run time, not as a constant, so that the compiler vectorises the loops over samples
-    instead of unrolling them).
-
-    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) a_z, a_z',
-    a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3];  rates : (ns or 1,
-    n_pieces, 4) Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s, rad/s^2];  vaxis : (nv,) 0, 1, 2
-    for x, y, z;  vamp, vnu, vph : (ns, nv) sine vibration a = amp sin(nu t + ph) [m/s^2,
-    rad/s, rad];  B, CmA, k, cdamp, mxc, mzc, omega : (ns,) the gyro
-    (gyro.ode.hinge_acceleration);  p, zeta : (ns,) natural frequency and damping ratio of the
-    linear part;  inv_gain : (ns,) 1 / calibrated scale factor;  fpole, fres : (ns, nf) the
-    low-pass;  y0 : (ns, 6 + 2 nf) initial theta, theta', S, v, b_c, phi, then the modes
-    zeta_k (re, im);  bias : (ns,) accelerometer error [m/s^2];  h_target : (ns,) longest
-    step [s];  t_out : (n_out,) output times, the last the mission's end;  turning : whether
-    `rates` holds any turn (the indicated error is then the reading less the true rate, or
-    for a displacement gyro the true angle turned since t = 0).
-    Writes metrics (ns, 5) (engine.analytic.METRIC_COLUMNS) and, when their second axis is not
-    empty, the histories at the output times; when hist_m (ns, n_out - 1, N_LIN_MOMENTS) is
-    not empty, the moments of the indicated error W over each output interval about its end
-    (from the same cubic Hermite interpolant as the platform's input).
-    """
+    """Iterations lo .. hi - 1 of integrate's loop over blocks of `lanes` samples: the body
+    compiled apart from the parallel loop (numba's parallel passes over a body this size take minutes)."""
     ns = metrics.shape[0]
     nf = fpole.shape[1]
     nv = vaxis.size
@@ -167,8 +149,7 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
-    n_blocks = (ns + lanes - 1) // lanes
-    for blk in prange(n_blocks):
+    for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
         # the hinge state and its stages
@@ -617,3 +598,34 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
                         metrics[i, 2] = pk[2, ln]
                         metrics[i, 3] = pk[3, ln]
                         metrics[i, 4] = abs(S[ln])
+
+
+def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
+              B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
+              y0, gravity, radius, bias, h_target, t_out,
+              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
+    """Integrate every sample over the mission, `lanes` samples at a time (LANES; passed at
+    run time, not as a constant, so that the compiler vectorises the loops over samples
+    instead of unrolling them).
+
+    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) a_z, a_z',
+    a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3];  rates : (ns or 1,
+    n_pieces, 4) Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s, rad/s^2];  vaxis : (nv,) 0, 1, 2
+    for x, y, z;  vamp, vnu, vph : (ns, nv) sine vibration a = amp sin(nu t + ph) [m/s^2,
+    rad/s, rad];  B, CmA, k, cdamp, mxc, mzc, omega : (ns,) the gyro
+    (gyro.ode.hinge_acceleration);  p, zeta : (ns,) natural frequency and damping ratio of the
+    linear part;  inv_gain : (ns,) 1 / calibrated scale factor;  fpole, fres : (ns, nf) the
+    low-pass;  y0 : (ns, 6 + 2 nf) initial theta, theta', S, v, b_c, phi, then the modes
+    zeta_k (re, im);  bias : (ns,) accelerometer error [m/s^2];  h_target : (ns,) longest
+    step [s];  t_out : (n_out,) output times, the last the mission's end;  turning : whether
+    `rates` holds any turn (the indicated error is then the reading less the true rate, or
+    for a displacement gyro the true angle turned since t = 0).
+    Writes metrics (ns, 5) (engine.analytic.METRIC_COLUMNS) and, when their second axis is not
+    empty, the histories at the output times; when hist_m (ns, n_out - 1, N_LIN_MOMENTS) is
+    not empty, the moments of the indicated error W over each output interval about its end
+    (from the same cubic Hermite interpolant as the platform's input).
+    """
+    over_threads(_integrate_range, (metrics.shape[0] + lanes - 1) // lanes, lanes, rate_mode,
+                 turning, tp, lev, rates, vaxis, vamp, vnu, vph, B, CmA, k, cdamp, mxc, mzc, omega,
+                 p, zeta, inv_gain, fpole, fres, y0, gravity, radius, bias, h_target, t_out,
+                 metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m)

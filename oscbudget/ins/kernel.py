@@ -12,7 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from oscbudget.threads import over_threads
 
 
 @njit(cache=True, inline="always")
@@ -24,29 +26,12 @@ def _matvec(A, x, out):
         out[r] = s
 
 
-@njit(parallel=True, cache=True)
-def fly(which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc,
+@njit(cache=True, nogil=True)
+def _fly_range(lo, hi, which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc,
         aided, PhiA, cA, xh0, gain, grow, gsig, gdraw, ngain, fz, slot, st, Pinv, var, free, var_free, dp,
         metrics, aid, nees, nse, nse_free, hist_x, hist_xh):
-    """Fly every sample.
-
-    which : (K,) step of each output interval;  Phi : (S, d, d);  Bre, Bim : (S, n_mom, d)
-    the state increment per unit real and imaginary part of each moment of W (the gyro's
-    indicated error, mapped to the platform's axes);  Root : (S, d, r) the accelerometer
-    noise's factor;  T : (n_c, d), Tre, Tim : (n_c,) the tilt per channel from the state and
-    from W at the output time;  pos, vel : (n_c,) state indices;  x0 : (n, d);
-    w_mom : (n, K, n_mom), w_out : (n, K + 1) complex;  acc : (n, K, r) standard normals.
-    Filter (when aided): PhiA : (K, D, D), cA : (K, D), xh0 : (D,);  per output index k with
-    a fix: ngain[k] rows, gain[k] (D, m), grow[k] measured state, gsig[k] its sigma, gdraw[k]
-    the column of fz (n, n_draws) holding its standard normal;  slot : (K + 1,) assessed
-    epoch index or -1;  st : (s,) assessed states (indices >= d are the carried inputs dp
-    (n, n_p));  Pinv, var, free, var_free : (E, s, s), (E, s), (E, s), (E, s) the filter's
-    inverse covariance, variances, the unaided estimate and its variances there.
-    Writes metrics (n, 4 [+ 3 n_c]) tilt, velocity, position peaks and final position (then
-    per channel velocity and position peaks and final position); aid (n, 2 [+ 2 n_c]) aided
-    position peak and final (then per channel); nees (n, E); nse, nse_free (n, E, s); and,
-    when their second axis is not empty, the histories of the state and the estimate.
-    """
+    """Iterations lo .. hi - 1 of fly's loop over samples: the body compiled apart from
+    the parallel loop (numba's parallel passes over a body this size take minutes)."""
     n, d = x0.shape
     K = which.size
     nc = pos.size
@@ -57,7 +42,7 @@ def fly(which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc
     keep_x = hist_x.shape[1] > 0
     keep_h = hist_xh.shape[1] > 0
     per_channel = nc == 2
-    for i in prange(n):
+    for i in range(lo, hi):
         x = x0[i].copy()
         xn = np.zeros(d)
         xh = xh0.copy()
@@ -178,3 +163,29 @@ def fly(which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc
             aid[i, 1] = math.sqrt(ef2)
 
 
+def fly(which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc,
+        aided, PhiA, cA, xh0, gain, grow, gsig, gdraw, ngain, fz, slot, st, Pinv, var, free, var_free, dp,
+        metrics, aid, nees, nse, nse_free, hist_x, hist_xh):
+    """Fly every sample.
+
+    which : (K,) step of each output interval;  Phi : (S, d, d);  Bre, Bim : (S, n_mom, d)
+    the state increment per unit real and imaginary part of each moment of W (the gyro's
+    indicated error, mapped to the platform's axes);  Root : (S, d, r) the accelerometer
+    noise's factor;  T : (n_c, d), Tre, Tim : (n_c,) the tilt per channel from the state and
+    from W at the output time;  pos, vel : (n_c,) state indices;  x0 : (n, d);
+    w_mom : (n, K, n_mom), w_out : (n, K + 1) complex;  acc : (n, K, r) standard normals.
+    Filter (when aided): PhiA : (K, D, D), cA : (K, D), xh0 : (D,);  per output index k with
+    a fix: ngain[k] rows, gain[k] (D, m), grow[k] measured state, gsig[k] its sigma, gdraw[k]
+    the column of fz (n, n_draws) holding its standard normal;  slot : (K + 1,) assessed
+    epoch index or -1;  st : (s,) assessed states (indices >= d are the carried inputs dp
+    (n, n_p));  Pinv, var, free, var_free : (E, s, s), (E, s), (E, s), (E, s) the filter's
+    inverse covariance, variances, the unaided estimate and its variances there.
+    Writes metrics (n, 4 [+ 3 n_c]) tilt, velocity, position peaks and final position (then
+    per channel velocity and position peaks and final position); aid (n, 2 [+ 2 n_c]) aided
+    position peak and final (then per channel); nees (n, E); nse, nse_free (n, E, s); and,
+    when their second axis is not empty, the histories of the state and the estimate.
+    """
+    over_threads(_fly_range, x0.shape[0], which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0,
+                 w_mom, w_out, acc, aided, PhiA, cA, xh0, gain, grow, gsig, gdraw, ngain, fz, slot,
+                 st, Pinv, var, free, var_free, dp, metrics, aid, nees, nse, nse_free, hist_x,
+                 hist_xh)

@@ -150,6 +150,7 @@ def contrast(names, units, oscillogyro, conventional) -> str:
         ax.set_xticks([0, 1], ["oscillogyro", "conventional"], fontsize=6)
         ax.set(yscale="log", title=name, ylabel=f"P95 [{unit}]")
         ax.yaxis.set_major_formatter(_PLAIN)
+        ax.yaxis.set_minor_formatter(NullFormatter())  # matplotlib labels minor ticks in mathtext on short spans
         ax.grid(False, axis="x")
     fig.suptitle("the seed's contrast: a conventional gyro of the same H_eff and unbalance, same platform",
                  fontsize=8)
