@@ -160,12 +160,11 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
 
 
 @njit(cache=True, nogil=True)
-def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
-              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
-              gravity, radius, tilt0, bias, h, n_sub, duration,
-              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Iterations lo .. hi - 1 of propagate's loop over samples: the body compiled apart from
-    the parallel loop (numba's parallel passes over a body this size take minutes)."""
+def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib, mxB, mzB, lam,
+                     omega, b, inv_gain, fpole, fres, cvc, cvk, gravity, radius, tilt0, bias, h,
+                     n_sub, duration, metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
+    """Iterations lo .. hi - 1 of propagate's loop over samples, run by threads.over_threads on
+    one part of them per call, without the GIL."""
     n_pieces = tp.shape[1] - 1
     nf = fpole.shape[1]
     nmax = 2 + 4 * (nvib + 2) + nf

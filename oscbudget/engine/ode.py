@@ -130,12 +130,12 @@ def _hermite(f0, d0, f1, d1, h, x):
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
-              B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
-              y0, gravity, radius, bias, h_target, t_out,
-              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Iterations lo .. hi - 1 of integrate's loop over blocks of `lanes` samples: the body
-    compiled apart from the parallel loop (numba's parallel passes over a body this size take minutes)."""
+def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B,
+                     CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres, y0, gravity,
+                     radius, bias, h_target, t_out, metrics, hist_w, hist_tilt, hist_v, hist_s,
+                     hist_m):
+    """Iterations lo .. hi - 1 of integrate's loop over blocks of `lanes` samples, run by threads.over_threads on
+    one part of them per call, without the GIL."""
     ns = metrics.shape[0]
     nf = fpole.shape[1]
     nv = vaxis.size

@@ -28,10 +28,10 @@ def _matvec(A, x, out):
 
 @njit(cache=True, nogil=True)
 def _fly_range(lo, hi, which, Phi, Bre, Bim, Root, T, Tre, Tim, pos, vel, x0, w_mom, w_out, acc,
-        aided, PhiA, cA, xh0, gain, grow, gsig, gdraw, ngain, fz, slot, st, Pinv, var, free, var_free, dp,
-        metrics, aid, nees, nse, nse_free, hist_x, hist_xh):
-    """Iterations lo .. hi - 1 of fly's loop over samples: the body compiled apart from
-    the parallel loop (numba's parallel passes over a body this size take minutes)."""
+               aided, PhiA, cA, xh0, gain, grow, gsig, gdraw, ngain, fz, slot, st, Pinv, var, free,
+               var_free, dp, metrics, aid, nees, nse, nse_free, hist_x, hist_xh):
+    """Iterations lo .. hi - 1 of fly's loop over samples, run by threads.over_threads on
+    one part of them per call, without the GIL."""
     n, d = x0.shape
     K = which.size
     nc = pos.size
