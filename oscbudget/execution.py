@@ -76,8 +76,18 @@ class Processes:
         pass
 
 
+def _one_thread(fn: Callable[[Any, Any], Any], shared: Any, task: Any) -> Any:
+    """fn(shared, task) on one numba thread: on a Dask worker its own threads are the parallelism."""
+    import numba
+
+    numba.set_num_threads(1)
+    return fn(shared, task)
+
+
 class Dask:
-    """A Dask distributed cluster at `address` (or a Client given directly)."""
+    """A Dask distributed cluster at `address` (or a Client given directly). Each chunk runs
+    on one thread of a worker (`dask worker --nthreads N` runs N chunks at once); `workers`
+    counts the cluster's threads."""
 
     def __init__(self, address: str | None = None, client: Any = None) -> None:
         try:
@@ -86,14 +96,15 @@ class Dask:
             raise RuntimeError("--scheduler needs Dask: pip install 'oscbudget[dask]'") from None
         self._own = client is None
         self.client = client if client is not None else Client(address, timeout="10s")
-        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        info = self.client.scheduler_info().get("workers", {})
+        self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
         from distributed import KilledWorker
 
         tasks = list(tasks)
         on_workers = self.client.scatter(shared, broadcast=True)
-        futures = self.client.map(fn, [on_workers] * len(tasks), tasks, pure=False)
+        futures = self.client.map(_one_thread, [fn] * len(tasks), [on_workers] * len(tasks), tasks, pure=False)
         try:
             for f in futures:
                 yield f.result()
