@@ -7,16 +7,15 @@ metrics), "ag" (the tiers' agreement, ODE runs) and "nav" (the filter's per-samp
 consistency sums, aided runs). A run never holds more than one chunk of them at a time;
 columns are read back one at a time (`column`) and whole chunks in order (`load`).
 
-ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes, by temp file, fsync and
-rename, so a chunk file is either whole or absent whatever moment the run dies at. run.json
+ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes (files.write_atomic), so a chunk file is either whole or absent whatever moment the run dies at. run.json
 there names the run (profile sha256, seed, samples, tier, design, output step, chunk size,
 oscbudget version, chunk file format); a resume continues only a run of the same name.
 """
 
 from __future__ import annotations
 
+import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ import numpy as np
 from oscbudget import __version__
 from oscbudget.config.profile import MissionProfile
 from oscbudget.errors import ResultsError
+from oscbudget.files import write_atomic
 
 FOLDER = ".chunks"
 #: the layout of a chunk file; a partial run written in another layout is not resumed
@@ -86,7 +86,7 @@ class ChunkStore:
             for f in self.path.iterdir():
                 f.unlink()
         self.path.mkdir(parents=True, exist_ok=True)
-        _write_atomic(meta, (json.dumps(want, indent=2) + "\n").encode())
+        write_atomic(meta, json.dumps(want, indent=2) + "\n")
         return chunk
 
     def _file(self, start: int, stop: int) -> Path:
@@ -105,13 +105,9 @@ class ChunkStore:
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
-        f = self._file(start, stop)
-        tmp = f.with_name(f".{f.name}.tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, f)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
         """One column over the chunks `tasks`, in order: each file opened, only that member read."""
@@ -123,12 +119,3 @@ class ChunkStore:
 
     def done(self) -> int:
         return len(list(self.path.glob("chunk-*.npz")))
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)

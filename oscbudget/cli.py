@@ -13,6 +13,7 @@ import click
 
 from oscbudget import __version__
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, WorkerLost
+from oscbudget.files import write_atomic
 
 EXIT_BAD_INPUT = 2
 
@@ -231,11 +232,8 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
             click.echo(v.message(), err=True)
     click.echo(f"gate: {res.verdict.upper()}")
     if junit:  # by temp file and rename: a CI job never reads half a report
-        path = Path(junit)
-        tmp = path.with_name(f".{path.name}.tmp")
         try:
-            tmp.write_bytes(gate.junit(res.verdicts, res.regressions, tolerance, res.name))
-            os.replace(tmp, path)
+            write_atomic(junit, gate.junit(res.verdicts, res.regressions, tolerance, res.name))
         except OSError as exc:
             _fail(f"--junit {junit}: cannot write it ({exc.strerror})")
     step = os.environ.get("GITHUB_STEP_SUMMARY")

@@ -27,7 +27,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.stats import quantile_bounds, wilks_samples
+from oscbudget.files import write_atomic
+from oscbudget.stats import order_bounds, wilks_samples
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
 EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
@@ -81,9 +82,11 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
     """The verdict of one limit on the samples of its metric."""
     v = np.asarray(values, dtype=float)
     p = percentile / 100.0
-    est = float(np.percentile(v, percentile))
-    lo, hi = quantile_bounds(v, p, confidence)
-    xs = np.sort(v)
+    xs = np.sort(v)  # once, for the bounds and for the limit's level
+    est = float(np.percentile(xs, percentile))
+    rank_lo, rank_hi = order_bounds(xs.size, p, confidence)
+    lo = float(xs[rank_lo - 1]) if rank_lo else None
+    hi = float(xs[rank_hi - 1]) if rank_hi else None
     level = (lambda x: float(np.interp(x, xs, np.linspace(0.0, 1.0, xs.size)))) if xs.size > 1 else (lambda x: p)
     sides = []  # (passes, fails, margin, the limit's level in the empirical distribution, upper side)
     if max is not None:
@@ -309,7 +312,6 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
     Writes the verdicts into outdir/summary.json (temp file and rename). Raises ResultsError
     for a folder without results or a limit on a metric the results do not have."""
     import json
-    import os
 
     from oscbudget.errors import ResultsError
 
@@ -358,7 +360,5 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
                                        tolerance=tolerance))
     result = GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
     summary["gate"] = as_json(verdicts, regressions, tolerance)
-    tmp = out / ".summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, out / "summary.json")
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     return result

@@ -18,6 +18,7 @@ import numpy as np
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
 from oscbudget.sampling import SampleSet
 
@@ -209,9 +210,7 @@ def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = No
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     for name, text in (("paper.json", json.dumps(rep, indent=2) + "\n"), ("paper.md", to_markdown(rep))):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out / name)
+        write_atomic(out / name, text)
     fig = _step_figure()
     ctx = paper_context(rep)
     ctx["figure"] = fig

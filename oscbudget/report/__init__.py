@@ -9,7 +9,6 @@ the source tree, oscbudget/templates in the wheel).
 
 from __future__ import annotations
 
-import os
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -18,6 +17,7 @@ import jinja2
 from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
+from oscbudget.files import write_atomic
 
 HTML = "report.html"
 PDF = "report.pdf"
@@ -97,10 +97,8 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
             pdf = typst.compile(str(src / f"{stem}.typ"), root=str(src), ignore_system_fonts=True)
         except Exception as exc:  # typst reports template errors as one exception type per release
             raise ResultsError(f"typst could not make the PDF: {exc}") from None
-        for name, data in ((f"{stem}.html", html.encode()), (f"{stem}.pdf", pdf)):
-            part = src / name
-            part.write_bytes(data)
-            os.replace(part, out / name)
+        for name, data in ((f"{stem}.html", html), (f"{stem}.pdf", pdf)):
+            write_atomic(out / name, data)
     return out / f"{stem}.html", out / f"{stem}.pdf"
 
 
