@@ -16,10 +16,11 @@ import numpy as np
 
 from oscbudget import navigation
 from oscbudget.chunks import Chunk
-from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics
+from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics, nominal
 from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
+from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
@@ -124,6 +125,24 @@ def _gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]
     return values
 
 
+def servo_bandwidth(profile: MissionProfile) -> float:
+    """The platform servo's bandwidth [rad/s]: the profile's, or the default for its nominal
+    spin rate (gyro.loop.default_servo_bandwidth)."""
+    return profile.ins.servo_bandwidth or loop.default_servo_bandwidth(nominal(profile.gyro.spin_rate))
+
+
+def _loop_modes(profile: MissionProfile, const, samples: SampleSet) -> loop.LoopModes:
+    """The closed loop of every sample, refused where a sample's loop is unstable."""
+    modes = loop.loop_modes(const, servo_bandwidth(profile))
+    bad = loop.unstable(modes)
+    if bad.size:
+        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of sample {samples.index[bad[0]]} "
+                                    f"is unstable at {servo_bandwidth(profile):.4g} rad/s: the demodulator's delay "
+                                    f"allows about {loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} "
+                                    "rad/s (a 60 deg phase margin)")], profile.source)
+    return modes
+
+
 def nav_plan(profile: MissionProfile) -> NavPlan:
     """The run's navigation plan (navigation.plan), with the gyro tier for the filter's
     model: the analytic tier (the ODE tier for turn rates) without random vibration, whose
@@ -159,6 +178,12 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     if profile.run.model == "analytic" and np.any(mis.rates):
         raise ProfileError([Problem("motion.file", None, "the rate_x, rate_y columns (case turn rates) are integrated by "
                                     "the ODE tier only; run with --model ode (or run.model: ode)")], profile.source)
+    if profile.ins.closed and np.any(mis.rates):
+        raise ProfileError([Problem("ins.platform_loop", None, "the motion's case turn rates need ins.platform_loop: "
+                                    "open (a servoed platform is isolated from the vehicle's turns)")], profile.source)
+    n = len(samples)
+    modes = _loop_modes(profile, const, samples) if profile.ins.closed else None
+    cpole, cres = (modes.poles, modes.resid) if modes else (np.zeros((n, 0), np.complex128),) * 2
     vib = profile.motion.vibration
     axes = [v.axis for v in vib]
     amp = [samples.get(v.amplitude) for v in vib]
@@ -177,7 +202,6 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
     h = step / n_sub
     t_out = output_times(profile.motion.duration, step)
-    n = len(samples)
     tilt0 = samples.get(profile.ins.initial_tilt)
     bias = samples.get(profile.ins.accelerometer_bias)
     ins = profile.ins
@@ -188,8 +212,10 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         hw = np.zeros((n, nh), np.complex128)
         ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
         hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
-        propagate(model, rate_mode, profile.motion.start == "steady", mis.tp, mis.lev, ra, rw, ra.shape[1],
-                  mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr, cvc, cvk,
+        closed = modes is not None and model == MODEL_OSCILLOGYRO
+        propagate(model, rate_mode, closed, profile.motion.start == "steady", mis.tp, mis.lev, ra, rw, ra.shape[1],
+                  mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr, cpole if closed else cpole[:, :0],
+                  cres if closed else cres[:, :0], cvc, cvk,
                   ins.gravity, ins.earth_radius, tilt0, bias, h, n_sub, profile.motion.duration,
                   metrics, hw, ht, hv, hs, hm)
         hist = Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None
@@ -197,16 +223,25 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
 
     agreement = None
     if profile.run.model == "ode":
-        m_og, h_og = _run_ode(profile, g, const, mis, (axes, amp, nu, ph), (ra, rw), (fp, fr),
+        m_og, h_og = _run_ode(profile, g, const, modes, mis, (axes, amp, nu, ph), (ra, rw), (fp, fr),
                               tilt0, bias, t_out, histories, moments)
         if not np.any(mis.rates):  # the judge: the analytic tier on the same samples
             m_an, _ = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, False)
             ripple = _ripple_bound(g, const, mis, axes, amp)
             agreement = {}
             # the ripple's floor for the reading and tilt, and what it does integrated once
-            # (velocity, g ripple / omega) and twice (position, g ripple / omega^2)
+            # (velocity, g ripple / omega) and twice (position, g ripple / omega^2); with the
+            # loop closed the servo turns the reading's ripple into a drift ripple
+            # beta |G| ripple / |G_d|, which the platform angle and tilt take divided by omega
             g_w = profile.ins.gravity / const.omega
-            floors = (ripple, ripple, g_w * ripple, g_w * ripple / const.omega, g_w * ripple / const.omega)
+            if modes is not None:
+                rate_ripple = servo_bandwidth(profile) * ripple * np.abs(const.gain / const.gain_d)
+                tilt_ripple = rate_ripple / const.omega
+                gyro_ripple = rate_ripple if mode == "rate" else tilt_ripple
+                floors = (gyro_ripple, tilt_ripple, g_w * tilt_ripple, g_w * tilt_ripple / const.omega,
+                          g_w * tilt_ripple / const.omega)
+            else:
+                floors = (ripple, ripple, g_w * ripple, g_w * ripple / const.omega, g_w * ripple / const.omega)
             for j, name in enumerate(METRIC_COLUMNS):
                 tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
                 agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
@@ -216,7 +251,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     metrics = {
         first_metric(profile): m_og[:, 0],
         "gyro.decay_time": decay_time(const.zeta, const.p),
-        **({first_metric(profile).replace("error_peak", "noise_rms"): vibration_noise_rms(profile, const, fp, fr)}
+        **({noise_metric(profile): vibration_noise_rms(profile, const, fp, fr, modes)}
            if profile.motion.random else {}),
         "ins.tilt_peak": m_og[:, 1],
         "ins.velocity_error_peak": m_og[:, 2],
@@ -237,22 +272,38 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     return BlockResult(samples, metrics, h_og, h_cv, agreement, nav)
 
 
-def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray) -> np.ndarray:
+def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray, modes: loop.LoopModes | None = None) -> np.ndarray:
     """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along `axis`
     at nu [rad/s] (n, k), per sample and frequency: the analytic tier's terms through the
-    low-pass and the scale factor, the squared magnitudes of its components summed."""
+    low-pass and the scale factor, the squared magnitudes of its components summed. With the
+    loop closed (modes), of the platform's drift: each half of the forcing at i nu_h through
+    the loop's transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where
+    the demodulator passes it at less than DROP, as gyro.analytic.closed_loop_piece does."""
     n, k = nu.shape
     rep = np.repeat
     one = np.ones(n * k)
     ra, rw = vibration_terms([axis], [one], [nu.ravel()], [0.0 * one], rep(const.omega, k),
                              rep(const.mxB, k), rep(const.mzB, k))
+    if modes is not None:
+        ms = np.zeros(n * k)
+        poles, resid = rep(modes.poles, k, axis=0), rep(modes.resid, k, axis=0)
+        fpk, frk = rep(fp, k, axis=0), rep(fr, k, axis=0)
+        w = rep(const.omega, k)
+        for r in range(ra.shape[1]):
+            for a, nuh in ((0.5 * ra[:, r], rw[:, r]), (0.5 * np.conj(ra[:, r]), -rw[:, r])):
+                s = 1j * nuh
+                t = np.sum(resid / (s[:, None] - poles), axis=1)
+                keep = np.abs(np.sum(frk / ((s - 1j * w)[:, None] - fpk), axis=1)) >= DROP
+                ms += np.where(keep, np.abs(t * a) ** 2, 0.0)
+        return ms.reshape(n, k)
     _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
                                       rep(const.mxB, k), rep(const.mzB, k), np.zeros((1, 6)), np.zeros((1, 4)),
                                       ra, rw, rep(fp, k, axis=0), rep(fr, k, axis=0))
     return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
 
 
-def vibration_noise_rms(profile: MissionProfile, const, fp, fr, n_grid: int = 1201) -> np.ndarray:
+def vibration_noise_rms(profile: MissionProfile, const, fp, fr, modes: loop.LoopModes | None = None,
+                        n_grid: int = 1201) -> np.ndarray:
     """The random vibration's expected RMS of the indicated error, in steady state, per sample,
     from the PSD in closed form (the analytic counterpart of the realisations):
 
@@ -261,10 +312,11 @@ def vibration_noise_rms(profile: MissionProfile, const, fp, fr, n_grid: int = 12
     M from line_mean_square. Near the resonance (nu = p_d axially; p_d - omega and p_d + omega
     laterally, after the spin's modulation) M is a Lorentzian of half-width zeta p: the
     integral is taken in nu = nu_r + zeta p tan(t), uniform in t, which resolves it with
-    n_grid points."""
+    n_grid points. With the loop closed (modes) the drift's, whose resonance the servo
+    widens to about zeta p + beta."""
     total = np.zeros(const.omega.size)
     t01 = (np.arange(n_grid) + 0.5) / n_grid
-    width = -const.lam.real
+    width = -const.lam.real + (servo_bandwidth(profile) if modes is not None else 0.0)
     for rv in profile.motion.random:
         wins = reading_windows(rv, const.omega)
         res = [const.lam.imag] if rv.axis == "z" else [np.abs(const.lam.imag - const.omega), const.lam.imag + const.omega]
@@ -273,14 +325,21 @@ def vibration_noise_rms(profile: MissionProfile, const, fp, fr, n_grid: int = 12
             tt = tlo[:, None] + (thi - tlo)[:, None] * t01[None, :]
             grid = nu_r[:, None] + width[:, None] * np.tan(tt)
             jac = width[:, None] / np.cos(tt) ** 2 * (thi - tlo)[:, None] / n_grid
-            m = line_mean_square(const, fp, fr, rv.axis, grid)
+            m = line_mean_square(const, fp, fr, rv.axis, grid, modes)
             total += np.sum(2.0 * psd_at(rv, grid) * m * jac, axis=1) / (2.0 * np.pi)
     return np.sqrt(total)
 
 
 def first_metric(profile: MissionProfile) -> str:
-    """The gyro's own metric: the angle error peak (displacement) or rate error peak (rate)."""
+    """The gyro's own metric: the angle error peak (displacement) or rate error peak (rate);
+    with the loop closed, of the platform's angle or drift that the gyro gives."""
     return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
+
+
+def noise_metric(profile: MissionProfile) -> str:
+    """The random vibration's RMS metric: of the reading (open loop), of the platform's drift
+    (closed loop, where the platform angle a random drift gives is a random walk, with no RMS)."""
+    return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
 
 
 def _ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
@@ -299,8 +358,9 @@ def _ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
     return 2.0 * DROP * theta / np.abs(const.gain)
 
 
-def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep, moments):
-    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together."""
+def _run_ode(profile, g, const, modes, mis, vib, vib_terms, filt, tilt0, bias, t_out, keep, moments):
+    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together (with
+    modes, gyro.loop.LoopModes, the platform servo too)."""
     axes, amp, nu, ph = vib
     fp, fr = filt
     n = const.omega.size
@@ -312,7 +372,17 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
 
     y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
     y0[:, 4] = tilt0
-    if profile.motion.start == "steady":
+    if profile.motion.start == "steady" and modes is not None:
+        lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
+        alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
+                                (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]))[:, None], vib_terms[0]], axis=1)
+        slope = np.concatenate([(const.mxB * lev0[:, 1])[:, None],
+                                (-const.mzB * (lev0[:, 3] - 1j * lev0[:, 5]))[:, None], 0 * vib_terms[0]], axis=1)
+        freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
+        x = loop.steady_state(modes, alpha, slope, freq)
+        y0[:, 0:2] = x[:, 0:2]
+        y0[:, 6:] = x[:, 2:]
+    elif profile.motion.start == "steady":
         q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
                                       mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, fp, fr)
         y0[:, 0] = 2 * q.real
@@ -333,10 +403,11 @@ def _run_ode(profile, g, const, mis, vib, vib_terms, filt, tilt0, bias, t_out, k
     ins = profile.ins
     # blocks of up to LANES samples, small enough that every thread gets one
     lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
-    integrate(lanes, rate_mode, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph,
+    integrate(lanes, rate_mode, modes is not None, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp,
+              vnu, vph,
               full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
               full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
-              full(const.zeta), 1.0 / const.gain, fp, fr,
+              full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr,
               y0, ins.gravity, ins.earth_radius, full(bias), h, t_out, metrics, hw, ht, hv, hs, hm)
     return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)
 

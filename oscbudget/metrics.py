@@ -15,13 +15,14 @@ class Metric:
 
 METRICS: dict[str, Metric] = {m.name: m for m in (
     Metric("gyro.angle_error_peak", "rad", "angle",
-           "largest indicated two-axis angle error (displacement mode)"),
+           "largest indicated two-axis angle error (displacement mode; closed loop: the platform angle the gyro gives)"),
     Metric("gyro.rate_error_peak", "rad/s", "angular_rate",
-           "largest indicated two-axis rate error (rate mode)"),
+           "largest indicated two-axis rate error (rate mode; closed loop: the platform drift the gyro gives)"),
     Metric("gyro.angle_noise_rms", "rad", "angle",
            "expected RMS of the indicated angle error from random vibration, in closed form from the PSD"),
     Metric("gyro.rate_noise_rms", "rad/s", "angular_rate",
-           "expected RMS of the indicated rate error from random vibration, in closed form from the PSD"),
+           "expected RMS of the indicated rate error (open loop) or of the platform's drift (closed loop) "
+           "from random vibration, in closed form from the PSD"),
     Metric("gyro.decay_time", "s", "time", "ln(20) / (zeta p): the transient's 5 % time"),
     Metric("ins.tilt_peak", "rad", "angle", "largest platform tilt"),
     Metric("ins.velocity_error_peak", "m/s", "length_rate", "largest horizontal velocity error"),

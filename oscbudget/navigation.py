@@ -115,7 +115,7 @@ def _mean_sd(p: object) -> tuple[float, float]:
 def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
     """The models, the steps and, with aiding, the filter and its covariance history."""
     ins = profile.ins
-    rate_mode = profile.gyro.mode == "rate"
+    rate_mode = profile.drift_output
     model = _model(profile, rate_mode)
     model_cv = _model(profile, True)
     psd = ins.accelerometer_noise**2
@@ -290,7 +290,7 @@ def initial_state(profile: MissionProfile, samples: SampleSet, model: LinearIns,
     x0 = np.zeros((len(samples), model.dim))
     for state, sign, par in _prior_rows(profile, model):
         x0[:, state] = sign * samples.get(par)
-    if w0 is not None and profile.motion.start == "steady" and profile.gyro.mode == "displacement":
+    if w0 is not None and profile.motion.start == "steady" and not profile.drift_output:
         x0[:, list(model.psi)] -= gyro_inputs(w0[:, None], len(model.channels), mount)[:, 0]
     return x0
 

@@ -38,8 +38,10 @@ PRINTED_ATTENUATION = (5.1e-5, 2.01e-4)
 PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [rad]
 
 
-def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0) -> MissionProfile:
-    """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else."""
+def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0,
+                 loop: str = "open") -> MissionProfile:
+    """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else; with the
+    platform loop open (the seed's picture) unless loop = 'closed' (the servoed platform)."""
     t = PRESETS[gyro]
     spec = GyroSpec(preset=gyro, mode=mode, A=t["A"], B=t["B"], C=t["C"], spin_rate=t["spin_rate"],
                     mass=t["mass"], stiffness=t["stiffness"], damping_ratio=DAMPING[mode], x_c=t["x_c"], z_c=0.0)
@@ -47,7 +49,7 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
                         segments=(Segment(until=duration, a_x=0.0, a_y=0.0, a_z=accel, ramp=0.0),),
                         table=None, vibration=())
     ins = InsSpec(model="single_axis", earth_radius=R_EARTH, gravity=G0, latitude=0.0,
-                  initial_tilt=0.0, accelerometer_bias=0.0)
+                  initial_tilt=0.0, accelerometer_bias=0.0, platform_loop=loop)
     run = RunSpec(samples=1, seed=0, model="analytic", output_step=step, design="random")
     return MissionProfile(name=f"{gyro} {mode} step", source="<paper>", sha256="", text="",
                           gyro=spec, motion=motion, ins=ins, run=run)
@@ -74,7 +76,8 @@ def reproduce(schuler_duration: float | None = None) -> dict:
         t = PRESETS[name]
         A, B, C, w, m, k, xc = (t[x] for x in ("A", "B", "C", "spin_rate", "mass", "stiffness", "x_c"))
         p = float(natural_frequency(A, B, C, k, w))
-        out["gyros"][name] = {"p": p, "omega": w, "detuning_rad_s": (p * p - w * w) / (2 * w),
+        p_d = p * math.sqrt(1.0 - DAMPING["displacement"] ** 2)
+        out["gyros"][name] = {"p": p, "omega": w, "detuning_rad_s": p_d - w,
                               "tuned_stiffness": (A + B - C) * w * w, "H_eff": (B + C - A) * w}
         for j, g in enumerate((1, 4)):
             a = g * G0
@@ -90,12 +93,16 @@ def reproduce(schuler_duration: float | None = None) -> dict:
             z = DAMPING[mode]
             out["gyros"][name][f"decay_time_{mode}"] = {"seed_eq12_omega": LN20 / (z * w), "oscbudget_p": LN20 / (z * p)}
             ins = _one(step_profile(name, mode, G0, duration, 1.0))
+            ins_cl = _one(step_profile(name, mode, G0, duration, 1.0, loop="closed"))
             seed_amp = G0 / w**2 * (out["table2" if mode == "displacement" else "table3"][f"{name} a_z=1g"]["printed"])
             out["ins"][f"{name} {mode}"] = {
                 "duration_s": duration,
-                "position_error_peak_m": ins["ins.position_error_peak"],
-                "position_error_final_m": ins["ins.position_error_final"],
                 "seed_attenuation_estimate_m": seed_amp,
+                "open_loop_position_error_peak_m": ins["ins.position_error_peak"],
+                "open_loop_position_error_final_m": ins["ins.position_error_final"],
+                "closed_loop_position_error_peak_m": ins_cl["ins.position_error_peak"],
+                "closed_loop_position_error_final_m": ins_cl["ins.position_error_final"],
+                "closed_loop_tilt_peak_rad": ins_cl["ins.tilt_peak"],
                 "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
             }
     att = [G0 / PRESETS[n]["spin_rate"] ** 2 for n in GYROS]
@@ -115,6 +122,15 @@ def reproduce(schuler_duration: float | None = None) -> dict:
          "rel_diff": (PRINTED_THETA_I - theta_i) / theta_i, "flag": abs(PRINTED_THETA_I - theta_i) / theta_i > FLAG_RTOL,
          "note": f"eq. (6) with Table 1 and p; the printed value is {PRINTED_THETA_I / theta_i:.4f} x this (sqrt 2 = 1.4142), unexplained"},
     ]
+    og3 = out["ins"]["OG3 displacement"]
+    out["claims"].append({
+        "claim": "Sec. 4: displacement mode leaves a negligible position error (OG3, 1 g, one Schuler period) [m]",
+        "printed": og3["seed_attenuation_estimate_m"], "computed": og3["closed_loop_position_error_peak_m"],
+        "rel_diff": (og3["seed_attenuation_estimate_m"] - og3["closed_loop_position_error_peak_m"])
+        / og3["closed_loop_position_error_peak_m"], "flag": True,
+        "note": (f"holds only open loop ({og3['open_loop_position_error_peak_m']:.3g} m): on a servoed platform the "
+                 "case follows the rotor, the damping has no relative motion to act on, and the step's "
+                 f"{og3['closed_loop_tilt_peak_rad']:.3g} rad stay on the platform as a tilt, about 2 R that in position")})
     out["schuler_period_s"] = period
     return out
 
@@ -148,11 +164,13 @@ def to_markdown(rep: dict) -> str:
         lines.append(f"| {c['claim']} | {c['printed']:.5g} | {c['computed']:.5g} | {c['rel_diff']:+.1%} | "
                      f"{'DISAGREES' if c['flag'] else 'ok'} | {c['note']} |")
     lines += ["", f"## Navigation error over one Schuler period ({rep['schuler_period_s']:.0f} s), a_z = 1 g step at t = 0", "",
-              "| gyro, mode | seed: (g/omega^2) x error [m] | oscbudget peak [m] | oscbudget final [m] | conventional gyro peak [m] |",
+              "| gyro, mode | seed: (g/omega^2) x error [m] | open loop (the seed's picture) peak / final [m] | "
+              "closed loop (servoed platform) peak / final [m] | conventional gyro peak [m] |",
               "|---|---:|---:|---:|---:|"]
     for key, r in rep["ins"].items():
-        lines.append(f"| {key} | {r['seed_attenuation_estimate_m']:.3g} | {r['position_error_peak_m']:.3g} | "
-                     f"{r['position_error_final_m']:.3g} | {r['conventional_position_error_peak_m']:.3g} |")
+        lines.append(f"| {key} | {r['seed_attenuation_estimate_m']:.3g} | {r['open_loop_position_error_peak_m']:.3g} / "
+                     f"{r['open_loop_position_error_final_m']:.3g} | {r['closed_loop_position_error_peak_m']:.3g} / "
+                     f"{r['closed_loop_position_error_final_m']:.3g} | {r['conventional_position_error_peak_m']:.3g} |")
     lines += ["", "## The gyros", "", "| gyro | p [rad/s] | omega [rad/s] | detuning [rad/s] | tuned k [N m/rad] | "
               "decay time disp. seed / oscbudget [s] | decay time rate seed / oscbudget [s] |", "|---|---:|---:|---:|---:|---:|---:|"]
     for name, g in rep["gyros"].items():
@@ -176,8 +194,10 @@ def paper_context(rep: dict) -> dict:
             for k, r in rep[table].items()]})
     claims = [{"claim": c["claim"], "printed": num(c["printed"]), "computed": num(c["computed"]),
                "rel": f"{c['rel_diff']:+.1%}", "flag": c["flag"], "note": c["note"]} for c in rep["claims"]]
-    ins = [{"key": k, "seed": num(r["seed_attenuation_estimate_m"]), "peak": num(r["position_error_peak_m"]),
-            "final": num(r["position_error_final_m"]), "conventional": num(r["conventional_position_error_peak_m"])}
+    ins = [{"key": k, "seed": num(r["seed_attenuation_estimate_m"]),
+            "open": f"{num(r['open_loop_position_error_peak_m'])} / {num(r['open_loop_position_error_final_m'])}",
+            "closed": f"{num(r['closed_loop_position_error_peak_m'])} / {num(r['closed_loop_position_error_final_m'])}",
+            "conventional": num(r["conventional_position_error_peak_m"])}
            for k, r in rep["ins"].items()]
     gyros = [{"name": n, "p": f"{g['p']:.2f}", "omega": f"{g['omega']:.2f}", "detuning": f"{g['detuning_rad_s']:+.2f}",
               "k": f"{g['tuned_stiffness']:.3f}",

@@ -16,6 +16,7 @@ motion:
   file: og1-turn.csv
 ins:
   model: single_axis
+  platform_loop: open    # the case turns with the CSV's rates, as on a rate table: no servo
   initial_tilt: {dist: normal, mean: 0 rad, sd: 20 urad}
   accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 50 ug}
 run: {samples: 256, seed: 3, model: ode, output_step: 0.5 s}

@@ -24,7 +24,10 @@ def gyro_spec(preset="OG3", mode="displacement", tuned=False, **over) -> GyroSpe
 
 
 def profile(gyro: GyroSpec, segments, *, duration=None, start="rest", step=0.01, vibration=(),
-            tilt=0.0, bias=0.0, radius=6_371_000.0, samples=1, seed=0, **ins) -> MissionProfile:
+            tilt=0.0, bias=0.0, radius=6_371_000.0, samples=1, seed=0, platform_loop="open",
+            **ins) -> MissionProfile:
+    """A profile built in code. The platform loop is open by default here, unlike a profile's:
+    the oracle tests of the gyro tiers check the reading itself, the seed's picture."""
     segs = tuple(Segment(until=s.get("until", duration), a_x=s.get("a_x", 0.0), a_y=s.get("a_y", 0.0),
                          a_z=s.get("a_z", 0.0), ramp=s.get("ramp", 0.0)) for s in segments)
     duration = duration or segs[-1].until
@@ -34,7 +37,7 @@ def profile(gyro: GyroSpec, segments, *, duration=None, start="rest", step=0.01,
         name="test", source="<test>", sha256="", text="", gyro=gyro,
         motion=MotionSpec(duration=duration, start=start, segments=segs, table=None, vibration=vib),
         ins=InsSpec(**{"model": "single_axis", "earth_radius": radius, "gravity": G0, "latitude": 0.0,
-                       "initial_tilt": tilt, "accelerometer_bias": bias, **ins}),
+                       "initial_tilt": tilt, "accelerometer_bias": bias, "platform_loop": platform_loop, **ins}),
         run=RunSpec(samples=samples, seed=seed, model="analytic", output_step=step, design="random"),
     )
 

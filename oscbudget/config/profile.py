@@ -215,6 +215,14 @@ class InsSpec:
     accelerometer_bias_east: Param = 0.0
     accelerometer_noise: float = 0.0  # velocity random walk N: sigma_v(t) = N sqrt(t) [m/s^1.5]
     aiding: Aiding | None = None
+    #: closed: the platform is servoed to null the gyro's pick-off (gyro.loop); open: the
+    #: seed's assumption, the platform held by something else while the gyro reads
+    platform_loop: str = "closed"
+    servo_bandwidth: float | None = None  # [rad/s]; None: gyro.loop.default_servo_bandwidth
+
+    @property
+    def closed(self) -> bool:
+        return self.platform_loop == "closed"
 
     @property
     def navigated(self) -> bool:
@@ -254,6 +262,13 @@ class MissionProfile:
     ins: InsSpec
     run: RunSpec
     limits: tuple[Limit, ...] = field(default=())
+
+    @property
+    def drift_output(self) -> bool:
+        """Whether the gyro tiers hand the platform a drift, which it integrates: a rate gyro's
+        reading with the loop open, or in either mode the servo's rate with the loop closed.
+        Otherwise (a displacement gyro, open loop) an angle, which offsets the tilt."""
+        return self.ins.closed or self.gyro.mode == "rate"
 
     def dispersed(self) -> list[Dist]:
         """Every dispersed parameter, in the profile's order (the sampling order)."""
@@ -699,7 +714,11 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
 
 def _ins(r: _Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
     m = r.mapping(node, "ins", ("model", "earth_radius", "gravity", "latitude", "initial_tilt",
-                                "accelerometer_bias", "accelerometer_noise", "gyro_x_axis", "aiding")) or {}
+                                "accelerometer_bias", "accelerometer_noise", "gyro_x_axis", "aiding",
+                                "platform_loop", "servo_bandwidth")) or {}
+    loop = r.choice(m.get("platform_loop"), "ins.platform_loop", ("closed", "open"), "closed")
+    if "servo_bandwidth" in m and loop != "closed":
+        r.error("ins.servo_bandwidth", m["servo_bandwidth"].line, "only a closed platform loop has a servo")
     model = r.choice(m.get("model"), "ins.model", ("single_axis", "two_axis"), "single_axis")
     mount = r.choice(m.get("gyro_x_axis"), "ins.gyro_x_axis", MOUNTS, "east")
     if "gyro_x_axis" in m and model != "two_axis":
@@ -731,6 +750,8 @@ def _ins(r: _Reader, node: YNode | None, duration: float | None, step: float) ->
         accelerometer_bias_east=east(bias),
         accelerometer_noise=q("accelerometer_noise", "acceleration_density", 0.0, dist_ok=False, lo=0.0),
         aiding=_aiding(r, m.get("aiding"), duration, step),
+        platform_loop=loop,
+        servo_bandwidth=q("servo_bandwidth", "angular_rate", None, dist_ok=False, lo=0.0, lo_open=True),
     )
 
 
@@ -868,6 +889,10 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     run = _run(r, top.get("run"), motion.duration if motion else None)
     ins = _ins(r, top.get("ins"), motion.duration if motion else None, run.output_step)
     limits = _limits(r, top.get("limits"))
+    if ins.closed and motion is not None and motion.table is not None and motion.table.has_rates:
+        r.error("ins.platform_loop", _line(top["ins"].value, "platform_loop", top["ins"]) if "ins" in top else None,
+                "the motion file's rate_x, rate_y turn the gyro's case, which a servoed platform isolates from the "
+                "vehicle; set ins.platform_loop: open to apply them to the case (a rate-table test)")
     if ins.navigated and run.output_step > MAX_NAV_STEP:
         node = top["run"].value["output_step"]
         r.error("run.output_step", node.line, f"at most {MAX_NAV_STEP:g} s with a two_axis platform, aiding or "

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from oscbudget.expoly import append_moments, step_coefficients
-from oscbudget.gyro.analytic import conventional_piece, oscillogyro_piece
+from oscbudget.gyro.analytic import closed_loop_piece, conventional_piece, oscillogyro_piece
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 from oscbudget.threads import over_threads
 
@@ -132,18 +132,20 @@ def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor):
 @njit(cache=True, inline="always")
 def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
     """Moments of -Im(W) over the step into mom[0..nmom-1] (and, with want_cm, of W itself
-    into cm[0..4]); advance the terms; return W."""
+    into cm[0..4]); advance the terms; return W and its integral over the step."""
     for n in range(nmom):
         mom[n] = 0.0
     if want_cm:
         for n in range(cm.size):
             cm[n] = 0.0
     w = 0.0j
+    iw = 0.0j
     for t in range(nm):
         a0 = c0[t]
         a1 = c1[t]
         if a0 == 0 and a1 == 0:
             continue
+        iw += a0 * P[slot, t, 0] + a1 * Q[slot, t, 0]
         for n in range(nmom):
             z0 = P[slot, t, n]
             z1 = Q[slot, t, n]
@@ -156,23 +158,29 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
         c0[t] = a0
         c1[t] = a1 * e
         w += a0
-    return w
+    return w, iw
 
 
 @njit(cache=True, nogil=True)
-def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib, mxB, mzB, lam,
-                     omega, b, inv_gain, fpole, fres, cvc, cvk, gravity, radius, tilt0, bias, h,
+def _propagate_range(lo, hi, model, rate_mode, loop_closed, steady, tp, lev, ra_vib, rw_vib, nvib, mxB, mzB,
+                     lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk, gravity, radius, tilt0, bias, h,
                      n_sub, duration, metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
     """Iterations lo .. hi - 1 of propagate's loop over samples, run by threads.over_threads on
     one part of them per call, without the GIL."""
     n_pieces = tp.shape[1] - 1
     nf = fpole.shape[1]
-    nmax = 2 + 4 * (nvib + 2) + nf
+    nmax = max(2 + 4 * (nvib + 2) + nf, 2 * (nvib + 2) + cpole.shape[1])
     n_hist = hist_w.shape[1]
+    # with the loop closed the gyro's output is the platform's drift, which the platform
+    # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then
+    # the platform angle it gives, the drift's integral eg
+    drift = rate_mode or loop_closed
+    angle_of_drift = loop_closed and not rate_mode
+    nl = cpole.shape[1]
     want_cm = hist_m.shape[1] > 0
     ws = math.sqrt(gravity / radius)
     rc, rs, rm = schuler_trig(h, ws)
-    nmom = N_INS_MOMENTS + 1 if rate_mode else N_INS_MOMENTS
+    nmom = N_INS_MOMENTS + 1 if drift else N_INS_MOMENTS
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     for i in range(lo, hi):
@@ -182,6 +190,9 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
         z = np.zeros(nf, np.complex128)
         pz0 = np.zeros(nf, np.complex128)
         pzl = np.zeros(nf, np.complex128)
+        yl = np.zeros(nl, np.complex128)
+        py0 = np.zeros(nl, np.complex128)
+        pyl = np.zeros(nl, np.complex128)
         c0 = np.zeros(nmax, np.complex128)
         c1 = np.zeros(nmax, np.complex128)
         # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
@@ -215,6 +226,7 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
         phi_a = 0.0
         tilt = 0.0
         wnow = 0.0j
+        eg = 0.0j  # the drift's integral since t = 0 (loop closed)
         eps = bias[i]
         pk_g = 0.0
         pk_t = 0.0
@@ -237,8 +249,12 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                 rb[0] = mxB[i] * az1
                 ra[1] = -mzB[i] * (ax0 - 1j * ay0)
                 rb[1] = -mzB[i] * (ax1 - 1j * ay1)
-                nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw, nvib + 2,
-                                          fpole[i], fres[i], q, z, steady and j == 0, kap, c0, c1, pz0, pzl)
+                if loop_closed:
+                    nm = closed_loop_piece(t0, L, omega[i], cpole[i], cres[i], fpole[i], fres[i], ra, rb, rw,
+                                           nvib + 2, yl, steady and j == 0, kap, c0, c1, py0, pyl)
+                else:
+                    nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw, nvib + 2,
+                                              fpole[i], fres[i], q, z, steady and j == 0, kap, c0, c1, pz0, pzl)
             else:
                 w0 = -mzB[i] * (ax0 - 1j * ay0) - 1j * mxB[i] * az0
                 w1 = -mzB[i] * (ax1 - 1j * ay1) - 1j * mxB[i] * az1
@@ -252,9 +268,9 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                 # the platform is aligned to tilt0 before the mission: in steady start with the
                 # gyro's steady error present, in rest start before any force acts (no error)
                 u0 = -wnow.imag
-                bc = tilt0[i] - (u0 if steady and not rate_mode else 0.0)
-                tilt = bc + (phi if rate_mode else u0)
-                pk_g = _mag(wnow)
+                bc = tilt0[i] - (u0 if steady and not drift else 0.0)
+                tilt = bc + (phi if drift else u0)
+                pk_g = 0.0 if angle_of_drift else _mag(wnow)
                 pk_t = abs(tilt)
                 if n_hist > 0:
                     hist_w[i, 0] = wnow
@@ -264,8 +280,8 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
             else:
                 # a step in the force starts its transient at once: W (and with it a
                 # displacement gyro's tilt) jumps at the piece boundary
-                tilt = bc + (phi if rate_mode else -wnow.imag)
-                if _mag(wnow) > pk_g:
+                tilt = bc + (phi if drift else -wnow.imag)
+                if not angle_of_drift and _mag(wnow) > pk_g:
                     pk_g = _mag(wnow)
                 if abs(tilt) > pk_t:
                     pk_t = abs(tilt)
@@ -297,10 +313,12 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                     S_a = S
                     bc_a = bc
                     phi_a = phi
-                    wnow = _advance(nm, c0, c1, E, P, Q, slot, Ls, mom, nmom, cm, want_cm)
+                    eg_a = eg
+                    wnow, dint = _advance(nm, c0, c1, E, P, Q, slot, Ls, mom, nmom, cm, want_cm)
+                    eg += dint
                     if want_cm:
                         append_moments(acc, cm, Ls)
-                    if rate_mode:
+                    if drift:
                         for n in range(N_INS_MOMENTS):
                             mw[n] = gravity * (phi * fac[slot, n] + mom[n + 1]) + eps * fac[slot, n]
                         phi += mom[0]
@@ -308,21 +326,26 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                         for n in range(N_INS_MOMENTS):
                             mw[n] = gravity * mom[n] + eps * fac[slot, n]
                     S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
-                    new_tilt = bc + (phi if rate_mode else -wnow.imag)
+                    new_tilt = bc + (phi if drift else -wnow.imag)
                     # the peaks inside the step: the exact values lie within `excess` of the
                     # chord between the step's ends; look closer only where that could beat
                     # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, slot, Ls, rate_mode)
+                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, slot, Ls, drift)
+                    if angle_of_drift:  # the metric is |eg|, which rises above its chord by ex_u at most
+                        aw_a = _mag(eg_a)
+                        ex_g = ex_u
+                        cv_g = cv_u
+                        ub_g = 1e300
                     # |b_c''| = |g (b_c + phi_e) + eps| / R
                     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
                     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
-                    aw = _mag(wnow)
+                    aw = _mag(eg) if angle_of_drift else _mag(wnow)
                     top_g = max(aw_a, aw)
                     top_t = max(abs(tilt_a), abs(new_tilt))
                     ref_g = max(pk_g, top_g, ex_g)
                     ref_t = max(pk_t, top_t, ex_t)
                     need_g = min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL)
-                    if not rate_mode:  # tilt = b_c + u with |u| <= ub_g
+                    if not drift:  # tilt = b_c + u with |u| <= ub_g
                         ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
                     need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
                     # v' = g tilt + eps: v can rise above its chord by L^2/8 g max|tilt'|
@@ -343,6 +366,7 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                         df = Ls / n_fine
                         _coefficients(nm, kap, df, E, P, Q, G, 2, work)
                         phi_f = phi_a
+                        eg_f = eg_a
                         vf = v_a
                         sf = S_a
                         tprev = tilt_a
@@ -352,17 +376,19 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
                                 a0 = s0[m]
                                 a1 = s1[m]
                                 ef = E[2, m]
-                                if rate_mode:
+                                if drift:
                                     z0 = P[2, m, 0]
                                     z1 = Q[2, m, 0]
                                     phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
+                                    eg_f += a0 * z0 + a1 * z1
                                 a0 = (a0 + a1 * df) * ef
                                 s0[m] = a0
                                 s1[m] = a1 * ef
                                 wf += a0
-                            if _mag(wf) > pk_g:
-                                pk_g = _mag(wf)
-                            tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if rate_mode else -wf.imag)
+                            ag = _mag(eg_f) if angle_of_drift else _mag(wf)
+                            if ag > pk_g:
+                                pk_g = ag
+                            tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if drift else -wf.imag)
                             if abs(tf) > pk_t:
                                 pk_t = abs(tf)
                             dv = (gravity * 0.5 * (tprev + tf) + eps) * df  # trapezoid on a resolved tilt
@@ -413,8 +439,8 @@ def _propagate_range(lo, hi, model, rate_mode, steady, tp, lev, ra_vib, rw_vib, 
         metrics[i, 4] = abs(S)
 
 
-def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
-              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk,
+def propagate(model, rate_mode, loop_closed, steady, tp, lev, ra_vib, rw_vib, nvib,
+              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk,
               gravity, radius, tilt0, bias, h, n_sub, duration,
               metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
     """Run every sample through one mission.
@@ -425,6 +451,9 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
     mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
     fpole, fres : (ns, n_f) the demodulator low-pass's poles and residues (gyro.demod);
+    loop_closed : the platform servoed to null the pick-off (gyro.loop), cpole, cres (ns, N)
+    the closed loop's poles and residues (N = 0 open loop); W is then the platform's drift
+    [rad/s], integrated by the platform, and a displacement gyro's metric is its integral;
     tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
     h : internal step [s], n_sub internal steps per output step; duration [s].
     Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
@@ -432,7 +461,7 @@ def propagate(model, rate_mode, steady, tp, lev, ra_vib, rw_vib, nvib,
     (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
     about its end (the input of the INS layer, ins.linear).
     """
-    over_threads(_propagate_range, metrics.shape[0], model, rate_mode, steady, tp, lev, ra_vib,
-                 rw_vib, nvib, mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cvc, cvk, gravity,
+    over_threads(_propagate_range, metrics.shape[0], model, rate_mode, loop_closed, steady, tp, lev, ra_vib,
+                 rw_vib, nvib, mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk, gravity,
                  radius, tilt0, bias, h, n_sub, duration, metrics, hist_w, hist_tilt, hist_v,
                  hist_s, hist_m)

@@ -130,7 +130,7 @@ def _hermite(f0, d0, f1, d1, h, x):
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B,
+def _integrate_range(lo, hi, lanes, rate_mode, loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B,
                      CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres, y0, gravity,
                      radius, bias, h_target, t_out, metrics, hist_w, hist_tilt, hist_v, hist_s,
                      hist_m):
@@ -149,6 +149,12 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
+    # loop closed: the case turns at the servo's W = kappa e^{-i psi} sum zeta_k (inv_gain holds
+    # kappa, so the output W is that drift); the platform integrates it, and a displacement
+    # gyro's metric is its integral (the platform angle)
+    drift = rate_mode or loop_closed
+    angle_of_drift = loop_closed and not rate_mode
+    ncl = nf if loop_closed else 0
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
@@ -175,6 +181,15 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
         ezi = np.zeros((nf, lanes))
         gzr = np.zeros((nf, nb, lanes))
         gzi = np.zeros((nf, nb, lanes))
+        # loop closed: the modes at every stage (Lawson: e^{mu c h} zeta and the stages' theta)
+        szr = np.zeros((N_STAGES, ncl, lanes))
+        szi = np.zeros((N_STAGES, ncl, lanes))
+        ezsr = np.zeros((N_STAGES, ncl, lanes))
+        ezsi = np.zeros((N_STAGES, ncl, lanes))
+        gar = np.zeros((N_STAGES, N_STAGES, ncl, lanes))
+        gai = np.zeros((N_STAGES, N_STAGES, ncl, lanes))
+        eg_r = np.zeros(lanes)
+        eg_i = np.zeros(lanes)
         hm = np.zeros((nhm, 4, lanes))
         fac = np.zeros((nhm, lanes))
         macc = np.zeros((lanes, N_LIN_MOMENTS), np.complex128)
@@ -292,8 +307,8 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
             else:
                 d0r[ln] -= rates[ir, 0, 0]
                 d0i[ln] += rates[ir, 0, 2]
-            tilt = bc[ln] + (phi[ln] if rate_mode else -w0i[ln])
-            pk[0, ln] = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
+            tilt = bc[ln] + (phi[ln] if drift else -w0i[ln])
+            pk[0, ln] = 0.0 if angle_of_drift else math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
             pk[1, ln] = abs(tilt)
             if n_hist > 0:
                 hist_w[i, 0] = complex(w0r[ln], w0i[ln])
@@ -378,6 +393,19 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
                     ex = math.exp(mr * hl)
                     ezr[jf, ln] = ex * math.cos(mi * hl)
                     ezi[jf, ln] = ex * math.sin(mi * hl)
+                    for st in range(N_STAGES if loop_closed else 0):
+                        d = RK_C[st] * hl
+                        ex = math.exp(mr * d)
+                        ezsr[st, jf, ln] = ex * math.cos(mi * d)
+                        ezsi[st, jf, ln] = ex * math.sin(mi * d)
+                        for q in range(st):
+                            a = RK_A[st, q]
+                            d = (RK_C[st] - RK_C[q]) * hl
+                            ex = 2.0 * hl * a * math.exp(mr * d)
+                            er = ex * math.cos(mi * d)
+                            ei = ex * math.sin(mi * d)
+                            gar[st, q, jf, ln] = qre[jf, ln] * er - qim[jf, ln] * ei
+                            gai[st, q, jf, ln] = qre[jf, ln] * ei + qim[jf, ln] * er
                     for kb in range(nb):
                         st = _BNZ[kb]
                         d = (1.0 - RK_C[st]) * hl
@@ -443,15 +471,49 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
                         if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
                             Sn[ln] = math.sin(Xs[st, ln])
                             Cs[ln] = math.cos(Xs[st, ln])
+                for jf in range(ncl):
+                    for ln in range(lanes):
+                        a = zr[jf, ln]
+                        b = zi[jf, ln]
+                        szr[st, jf, ln] = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
+                        szi[st, jf, ln] = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
+                    for q in range(st):
+                        if RK_A[st, q] != 0.0:
+                            for ln in range(lanes):
+                                szr[st, jf, ln] += gar[st, q, jf, ln] * Xs[q, ln]
+                                szi[st, jf, ln] += gai[st, q, jf, ln] * Xs[q, ln]
                 for ln in range(lanes):
                     x = Xs[st, ln]
                     y = Vs[st, ln]
                     cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
                     sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
                     ds = t[ln] + cst * h[ln] - tps[ln]
+                    ox = f0[3, ln] + f1[3, ln] * ds
+                    oy = f0[4, ln] + f1[4, ln] * ds
+                    dox = f1[3, ln]
+                    doy = f1[4, ln]
+                    if loop_closed:  # the servo's rate W = kappa e^{-i psi} sum zeta and its W'
+                        sr_ = 0.0
+                        si_ = 0.0
+                        dr_ = 0.0
+                        di_ = 0.0
+                        for jf in range(ncl):
+                            a = szr[st, jf, ln]
+                            b = szi[st, jf, ln]
+                            sr_ += a
+                            si_ += b
+                            dr_ += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
+                            di_ += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
+                        ar = sr_ * cps + si_ * sps
+                        ai = si_ * cps - sr_ * sps
+                        br = dr_ * cps + di_ * sps
+                        bi = di_ * cps - dr_ * sps
+                        ox += ar * gre[ln] - ai * gim[ln]
+                        oy -= ar * gim[ln] + ai * gre[ln]
+                        dox += br * gre[ln] - bi * gim[ln]
+                        doy -= br * gim[ln] + bi * gre[ln]
                     acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, fx[ln], fy[ln], fz[ln],
-                                             f0[3, ln] + f1[3, ln] * ds, f0[4, ln] + f1[4, ln] * ds,
-                                             f1[3, ln], f1[4, ln], cB[ln], iB[ln], cA[ln], ck[ln], cc[ln],
+                                             ox, oy, dox, doy, cB[ln], iB[ln], cA[ln], ck[ln], cc[ln],
                                              cx[ln], cz[ln], cwr[ln])
                     G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
             # the low-pass modes from the stages' theta, then the hinge
@@ -517,9 +579,12 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
                 u0d = -d0i[ln]
                 u1 = -w1i
                 u1d = -d1i
-                tilt_a = bc[ln] + (phi[ln] if rate_mode else u0)
+                tilt_a = bc[ln] + (phi[ln] if drift else u0)
                 bc_a = bc[ln]
-                if rate_mode:
+                if angle_of_drift:  # the platform angle, by the interpolant's integral
+                    eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1r + hm[0, 3, ln] * d1r
+                    eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1i + hm[0, 3, ln] * d1i
+                if drift:
                     m0 = 0.0
                     for nn in range(N_INS_MOMENTS + 1):
                         mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
@@ -540,20 +605,22 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
                             hm[nn, 0, ln] * w0r[ln] + hm[nn, 1, ln] * d0r[ln] + hm[nn, 2, ln] * w1r + hm[nn, 3, ln] * d1r,
                             hm[nn, 0, ln] * w0i[ln] + hm[nn, 1, ln] * d0i[ln] + hm[nn, 2, ln] * w1i + hm[nn, 3, ln] * d1i)
                     append_moments(macc[ln], cm, hl)
-                tilt = bc[ln] + (phi[ln] if rate_mode else u1)
+                tilt = bc[ln] + (phi[ln] if drift else u1)
                 aw = math.sqrt(w1r * w1r + w1i * w1i)
                 # between the step's ends, where the interpolant could hold a new peak
                 a0 = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
                 slope = (4.0 / 27.0) * hl * (math.sqrt(d0r[ln] ** 2 + d0i[ln] ** 2) + math.sqrt(d1r * d1r + d1i * d1i))
-                if max(a0, aw) + slope > pk[0, ln]:
+                if angle_of_drift:  # |eps| at the step ends: it moves by parts in 1e-2 of itself a step
+                    aw = math.sqrt(eg_r[ln] ** 2 + eg_i[ln] ** 2)
+                elif max(a0, aw) + slope > pk[0, ln]:
                     for x in _PEAK_POINTS:
                         xr = _hermite(w0r[ln], d0r[ln], w1r, d1r, hl, x)
                         xi = _hermite(w0i[ln], d0i[ln], w1i, d1i, hl, x)
                         am = math.sqrt(xr * xr + xi * xi)
                         if am > pk[0, ln]:
                             pk[0, ln] = am
-                tslope = (4.0 / 27.0) * hl * (abs(u0d) + abs(u1d)) if not rate_mode else 0.0
-                if not rate_mode and max(abs(tilt_a), abs(tilt)) + tslope > pk[1, ln]:
+                tslope = (4.0 / 27.0) * hl * (abs(u0d) + abs(u1d)) if not drift else 0.0
+                if not drift and max(abs(tilt_a), abs(tilt)) + tslope > pk[1, ln]:
                     for x in _PEAK_POINTS:
                         tx = bc_a + (bc[ln] - bc_a) * x + _hermite(u0, u0d, u1, u1d, hl, x)
                         if abs(tx) > pk[1, ln]:
@@ -600,7 +667,7 @@ def _integrate_range(lo, hi, lanes, rate_mode, turning, tp, lev, rates, vaxis, v
                         metrics[i, 4] = abs(S[ln])
 
 
-def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
+def integrate(lanes, rate_mode, loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
               B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
               y0, gravity, radius, bias, h_target, t_out,
               metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
@@ -614,7 +681,9 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
     for x, y, z;  vamp, vnu, vph : (ns, nv) sine vibration a = amp sin(nu t + ph) [m/s^2,
     rad/s, rad];  B, CmA, k, cdamp, mxc, mzc, omega : (ns,) the gyro
     (gyro.ode.hinge_acceleration);  p, zeta : (ns,) natural frequency and damping ratio of the
-    linear part;  inv_gain : (ns,) 1 / calibrated scale factor;  fpole, fres : (ns, nf) the
+    linear part;  inv_gain : (ns,) 1 / calibrated scale factor, or with loop_closed (the case
+    servoed to null the pick-off, gyro.loop) the servo's kappa = -beta / G_d, so that W is the
+    platform's drift, which the platform integrates;  fpole, fres : (ns, nf) the
     low-pass;  y0 : (ns, 6 + 2 nf) initial theta, theta', S, v, b_c, phi, then the modes
     zeta_k (re, im);  bias : (ns,) accelerometer error [m/s^2];  h_target : (ns,) longest
     step [s];  t_out : (n_out,) output times, the last the mission's end;  turning : whether
@@ -626,6 +695,6 @@ def integrate(lanes, rate_mode, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
     (from the same cubic Hermite interpolant as the platform's input).
     """
     over_threads(_integrate_range, (metrics.shape[0] + lanes - 1) // lanes, lanes, rate_mode,
-                 turning, tp, lev, rates, vaxis, vamp, vnu, vph, B, CmA, k, cdamp, mxc, mzc, omega,
+                 loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B, CmA, k, cdamp, mxc, mzc, omega,
                  p, zeta, inv_gain, fpole, fres, y0, gravity, radius, bias, h_target, t_out,
                  metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m)

@@ -138,6 +138,71 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
 
 
 @njit(cache=True)
+def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, steady, kap, c0, c1, py0, pyl):
+    """Terms of the platform's drift W = X - i Y [rad/s] over one piece with the loop closed
+    (gyro.loop), and the loop's modal state at its end.
+
+    The forcing over B, Re[(alpha + beta s) e^{i nu t}] per real term (ra, rb, rw, first nr),
+    is split into its halves at +nu and -nu; each half (a0 + a1 s) e^{i nu s} passes through
+    the loop's modes y_j' = lam_j y_j + rho_j f (poles, resid) in steady state, and the
+    output Y = sum_j y_j = W e^{i omega t} gives the drift term at i nu - i omega, left out
+    where the demodulator passes that offset from the carrier at less than DROP (fp, fr),
+    exactly as the open loop leaves it out of the reading; the modes' own terms
+    e^{lam_j s} take up the continuity of y at the piece's start (none with steady).
+    y : modal state at t0, overwritten with the state at t0 + L;  py0, pyl : work arrays of
+    the poles' size. Fills kap, c0, c1 and returns the number of terms.
+    """
+    m = 0
+    n = poles.size
+    for j in range(n):
+        py0[j] = 0.0
+        pyl[j] = 0.0
+    out = np.exp(-1j * omega * t0)
+    for r in range(nr):
+        for half in range(2):
+            if half == 0:
+                al = 0.5 * ra[r]
+                be = 0.5 * rb[r]
+                nu = rw[r]
+            else:
+                al = 0.5 * np.conj(ra[r])
+                be = 0.5 * np.conj(rb[r])
+                nu = -rw[r]
+            if al == 0 and be == 0:
+                continue
+            k = 1j * nu
+            ph = np.exp(k * t0)
+            a0 = al * ph
+            a1 = be * ph
+            ekl = np.exp(k * L)
+            o0 = 0.0j
+            o1 = 0.0j
+            for j in range(n):
+                den = k - poles[j]
+                e1 = resid[j] * a1 / den
+                e0 = (resid[j] * a0 - e1) / den
+                o0 += e0
+                o1 += e1
+                py0[j] += e0
+                pyl[j] += (e0 + e1 * L) * ekl
+            ko = k - 1j * omega
+            hd = 0.0j
+            for j in range(fp.size):
+                hd += fr[j] / (ko - fp[j])
+            if abs(hd) >= DROP:
+                m = _add_term(m, kap, c0, c1, ko, o0 * out, o1 * out)
+    for j in range(n):
+        hj = 0.0j if steady else y[j] - py0[j]
+        if hj != 0:
+            kap[m] = poles[j] - 1j * omega
+            c0[m] = hj * out
+            c1[m] = 0.0j
+            m += 1
+        y[j] = hj * np.exp(poles[j] * L) + pyl[j]
+    return m
+
+
+@njit(cache=True)
 def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
     """Terms of a spinning-wheel gyro's drift over one piece.
 

@@ -63,6 +63,13 @@ def reading_band():
     return float(x[np.argmax(h < DROP)])
 
 
+def group_delay(omega):
+    """The low-pass's group delay at zero frequency [s], per sample: -H'(0)/H(0) = sum_k r_k / s_k^2
+    (H(0) = 1), about 19 / omega."""
+    poles, res = filter_modes(omega)
+    return np.sum(res / poles**2, axis=-1).real
+
+
 def response(s, poles, residues):
     """H(s) = sum_k r_k / (s - s_k): the filter's transfer function at complex frequency s."""
     return np.sum(residues / (np.asarray(s)[..., None] - poles), axis=-1)

@@ -36,6 +36,7 @@ class GyroConstants:
     mxB, mzB : m x_c / B and m z_c / B [1/m]: unbalance torque per unit specific force, over B
     gain : calibrated complex scale factor, demodulated amplitude per unit indicated quantity
         (rad per rad in displacement mode, rad per rad/s in rate mode).
+    gain_d : the displacement scale factor in either mode (the platform servo's, gyro.loop).
     """
 
     p: np.ndarray
@@ -49,6 +50,7 @@ class GyroConstants:
     mxB: np.ndarray
     mzB: np.ndarray
     gain: np.ndarray
+    gain_d: np.ndarray
 
 
 def natural_frequency(A, B, C, stiffness, spin_rate):
@@ -107,8 +109,9 @@ def gyro_constants(A, B, C, stiffness, spin_rate, mass, damping_ratio, x_c, z_c,
     lam = -z * p + 1j * pd
     b = -1j / (2.0 * pd)
     K = (B + C - A) / B
-    gain = displacement_gain(K, w, b) if mode == "displacement" else rate_gain(K, w, lam, b)
+    gain_d = displacement_gain(K, w, b)
+    gain = gain_d if mode == "displacement" else rate_gain(K, w, lam, b)
     return GyroConstants(
         p=p, zeta=z, omega=w, lam=lam, mu=lam - 1j * w, b=b, K=K, H=(B + C - A) * w,
-        mxB=m * xc / B, mzB=m * zc / B, gain=gain,
+        mxB=m * xc / B, mzB=m * zc / B, gain=gain, gain_d=gain_d,
     )

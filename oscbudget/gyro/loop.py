@@ -1,0 +1,157 @@
+"""The platform loop: a stabilised platform servoed to null its gyro's pick-off.
+
+On a stabilised platform the gyro is what holds the platform: a servo turns the platform (the
+gyro's case) so that the demodulated pick-off reads zero, and the case follows the rotor. The
+servo modelled here drives the case's inertial rate, W = Omega_X - i Omega_Y about the case
+axes, in proportion to the pick-off's demodulated angle:
+
+.. math:: W = -\\beta e^{i\\Delta\\tau_d}\\, e^{-i\\psi} \\sum_k \\zeta_k / G_d ,
+
+beta the servo bandwidth [rad/s], G_d the displacement scale factor (gyro.params), zeta_k the
+demodulator's low-pass modes in the case frame (gyro.demod). The factor e^{i Delta tau_d} is
+the servo's cross-coupling: a detuned rotor's free motion beats at Delta = p_d - omega, which
+the demodulator's delay tau_d turns by Delta tau_d before the servo sees it; the servo turns
+its gain back by as much (a rotation between its two axes, calibrated per instrument like G_d).
+Without it OG1's beat (-25.9 rad/s) alone takes 65 deg of the loop's phase and no servo
+bandwidth keeps even 30 deg of margin. In rate mode the same law reads
+W = -beta (G_r / G_d) R, a rate-nulling servo of gain beta / (zeta p) on the rate reading R:
+on a servoed platform the two modes are one loop, and the mode sets only the damping.
+
+**The loop is linear and time-invariant in the case frame.** With Y = W e^{i omega t} the
+turn forcing of the linearised hinge equation (docs/equations.md), Re[(K omega W - i W')
+e^{i omega t}], is Re[(K - 1) omega Y - i Y'], and Y = kappa sum zeta_k with kappa = -beta/G_d;
+the low-pass modes obey zeta_k' = (s_k + i omega) zeta_k + 2 r_k theta
+(kappa = -beta e^{i Delta tau_d} / G_d with the cross-coupling). So
+
+.. math::
+    \\ddot\\theta + 2\\zeta p\\dot\\theta + p^2\\theta
+        = \\mathrm{Re}\\Big[\\kappa\\sum_k (K\\omega - i s_k)\\,\\zeta_k\\Big]
+          + \\mathrm{Re}\\Big[-2i\\kappa\\sum_k r_k\\Big]\\theta + f(t)/B ,
+
+a real system of 2 + 2 n_f states x = (theta, theta', Re zeta_k, Im zeta_k) driven by the
+forcing f/B of the unbalance and vibration alone. Diagonalised, x = V y, it is a bank of
+first-order complex modes y_j' = lam_j y_j + (V^-1 e_theta')_j f/B with the output
+Y = sum_j (C V)_j y_j: poles lam_j and residues rho_j = (C V)_j (V^-1 e_theta')_j, the same
+form as the demodulator's own low-pass, so the analytic tier passes every piece of the
+forcing through it exactly (gyro.analytic.closed_loop_piece).
+
+**What the loop does to an unbalance step** (tuned, on the envelope: Theta' = -zeta p Theta
++ G_d W + F/(2 i omega B), the low-pass H(s) between the pick-off and the servo). Open loop
+the reading decays at zeta p. Closed, the platform angle eps = int W settles at
+
+.. math:: \\varepsilon(\\infty) = \\frac{\\theta_c}{G_d}\\,
+          \\frac{\\beta_c}{\\beta_c + \\zeta p - i\\Delta}, \\qquad \\beta_c = \\beta e^{i\\Delta\\tau_d},
+
+theta_c = m x_c a / (B p^2), whatever the low-pass (H(0) = 1 is all that enters the final
+value). Tuned, |theta_c / G_d| = phi_0 = 2 m x_c a / ((B + C - A) p^2), the initial indicated
+error: the rotor's displacement stays on the platform, less the fraction zeta p / beta that
+the damping takes back before the platform follows. Detuned, it is cut by the beat the servo
+does not outrun, |beta / (beta e^{i Delta tau} - i Delta)| (OG1 at the default: 0.32): the
+residual spring pulls the rotor back toward the case at the beat. A lateral unbalance's drift
+is followed likewise: W = -(F / (2 i omega B G_d)) beta_c / (beta_c + zeta p - i Delta),
+m z_c a / H times beta / (beta + zeta p) for a tuned gyro.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from oscbudget.gyro.demod import filter_modes, group_delay
+
+#: the phase the demodulator's delay may take at the servo's crossover: a 60 deg margin
+SERVO_LAG = math.pi / 6.0
+
+
+def default_servo_bandwidth(spin_rate: float) -> float:
+    """The default servo bandwidth [rad/s]: the fastest loop whose crossover keeps a 60 deg
+    phase margin against the demodulator's delay, SERVO_LAG / tau_d (about omega / 36).
+
+    The loop W -> pick-off -> low-pass -> servo is, well inside the low-pass's band, an
+    integrator (the rotor's angle relative to the case) times the filter's delay e^{-s tau_d}
+    times beta: it crosses over at beta with the phase -90 deg - beta tau_d."""
+    return SERVO_LAG / float(group_delay(np.array([spin_rate]))[0])
+
+
+@dataclass(frozen=True)
+class LoopModes:
+    """The closed loop per sample: poles lam_j [1/s] and residues rho_j [1/s] (n, N) of the
+    map from the forcing f/B [1/s^2] to Y = W e^{i omega t} [rad/s]; V, V_inv (n, N, N) its
+    eigenvectors over x = (theta, theta', Re zeta_k, Im zeta_k); kappa (n,) -beta/G_d."""
+
+    poles: np.ndarray
+    resid: np.ndarray
+    V: np.ndarray
+    V_inv: np.ndarray
+    kappa: np.ndarray
+
+
+def servo_gain(const, beta):
+    """beta_c = beta e^{i Delta tau_d} [rad/s, complex] per sample: the servo's bandwidth with
+    its cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay."""
+    return beta * np.exp(1j * (const.lam.imag - const.omega) * group_delay(const.omega))
+
+
+def loop_matrix(const, fp, fr, beta_c):
+    """The real system matrix A (n, N, N) of the closed loop (module docstring), N = 2 + 2 n_f;
+    const : gyro.params.GyroConstants with the displacement scale factor in gain_d;
+    fp, fr : (n, n_f) the low-pass; beta_c : (n,) servo gain with its cross-coupling [rad/s]."""
+    n, nf = fp.shape
+    N = 2 + 2 * nf
+    kappa = -beta_c / const.gain_d
+    A = np.zeros((n, N, N))
+    A[:, 0, 1] = 1.0
+    A[:, 1, 0] = -const.p**2 + (-2j * kappa * fr.sum(axis=1)).real
+    A[:, 1, 1] = -2.0 * const.zeta * const.p
+    c = kappa[:, None] * (const.K * const.omega)[:, None] - 1j * kappa[:, None] * fp
+    mu = fp + 1j * const.omega[:, None]
+    for k in range(nf):
+        re, im = 2 + 2 * k, 3 + 2 * k
+        A[:, 1, re] = c[:, k].real
+        A[:, 1, im] = -c[:, k].imag
+        A[:, re, re] = mu[:, k].real
+        A[:, re, im] = -mu[:, k].imag
+        A[:, im, re] = mu[:, k].imag
+        A[:, im, im] = mu[:, k].real
+        A[:, re, 0] = 2.0 * fr[:, k].real
+        A[:, im, 0] = 2.0 * fr[:, k].imag
+    return A, kappa
+
+
+def loop_modes(const, beta) -> LoopModes:
+    """Diagonalise the closed loop of every sample (module docstring)."""
+    fp, fr = filter_modes(const.omega)
+    A, kappa = loop_matrix(const, fp, fr, servo_gain(const, beta))
+    lam, V = np.linalg.eig(A)
+    V_inv = np.linalg.inv(V)
+    nf = fp.shape[1]
+    C = np.zeros((lam.shape[0], 2 + 2 * nf), np.complex128)
+    C[:, 2::2] = kappa[:, None]
+    C[:, 3::2] = 1j * kappa[:, None]
+    resid = np.einsum("nk,nkj->nj", C, V) * V_inv[:, :, 1]
+    return LoopModes(np.ascontiguousarray(lam), np.ascontiguousarray(resid), V, V_inv, kappa)
+
+
+def unstable(modes: LoopModes) -> np.ndarray:
+    """Samples whose closed loop has a pole with Re >= 0 (a servo too fast for the demodulator)."""
+    return np.nonzero(modes.poles.real.max(axis=1) >= 0.0)[0]
+
+
+def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """The closed loop's physical state x (n, N) at t = 0 in steady state under the real forcing
+    sum_r Re[(alpha_r + slope_r t) e^{i nu_r t}] over B: alpha (n, R) complex [1/s^2], slope
+    (n, R) [1/s^3], nu (n, R) [rad/s]. Per mode the particular solution of y' = lam y + w f
+    for (a0 + a1 t) e^{k t} is (d0 + d1 t) e^{k t}, d1 = w a1 / (k - lam), d0 = (w a0 - d1) / (k - lam)."""
+    x = np.zeros(modes.poles.shape, np.complex128)
+    w = modes.V_inv[:, :, 1][:, :, None]
+    lam = modes.poles[:, :, None]
+    for half in (0, 1):
+        a0 = 0.5 * (alpha if half == 0 else np.conj(alpha))[:, None, :]
+        a1 = 0.5 * (slope if half == 0 else np.conj(slope))[:, None, :]
+        k = 1j * (nu if half == 0 else -nu)[:, None, :]
+        d1 = w * a1 / (k - lam)
+        d0 = (w * a0 - d1) / (k - lam)
+        x += np.einsum("nij,nj->ni", modes.V, d0.sum(axis=2))
+    return x.real
