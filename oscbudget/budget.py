@@ -35,6 +35,8 @@ from oscbudget.stats import OrderedSum
 #: integration to 1e-6; the analytic tier leaves out of its reading what the low-pass
 #: passes at less than DROP = 2e-4 of its size
 TIER_RTOL = 2e-3
+#: the final position error is judged to this fraction of the position error's peak as well
+FINAL_RTOL = 1e-5
 GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
 #: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
 CHUNK = 20_000
@@ -242,6 +244,10 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
                           g_w * tilt_ripple / const.omega)
             else:
                 floors = (ripple, ripple, g_w * ripple, g_w * ripple / const.omega, g_w * ripple / const.omega)
+            # a final value can be near zero by cancellation (a whole Schuler period after a
+            # step): it is judged against the trajectory's size too, the ODE tier's position
+            # accuracy of 2.2e-6 of its peak with a margin (FINAL_RTOL)
+            floors = (*floors[:4], floors[4] + FINAL_RTOL * np.abs(m_an[:, 3]))
             for j, name in enumerate(METRIC_COLUMNS):
                 tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
                 agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol

@@ -161,7 +161,8 @@ def ode(prof):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["og3-step", "og1-detuned", "og2-rate-ramp", "og3-vibration", "og1-steady"])
+@pytest.mark.parametrize("case", ["og3-step", "og1-detuned", "og2-rate-ramp", "og3-vibration", "og1-steady",
+                                  "og3-schuler"])
 def test_ode_tier_judges_the_closed_loop(case):
     """The two tiers agree with the servo in the loop, as they do open loop (TIER_RTOL plus
     the ripple floor, budget.simulate's own rule), on every metric."""
@@ -177,6 +178,9 @@ def test_ode_tier_judges_the_closed_loop(case):
         prof = closed(gyro_spec("OG3", tuned=True, x_c=3e-6, z_c=0.3e-6), [{"until": 2.0, "a_z": G0}],
                       vibration=[{"axis": "z", "amplitude": 0.3 * G0, "frequency": 221.5},
                                  {"axis": "x", "amplitude": 0.2 * G0, "frequency": 3.0}])
+    elif case == "og3-schuler":  # a whole Schuler period, where the final position nearly cancels
+        prof = closed(gyro_spec("OG3", x_c=3e-6), [{"until": 2 * np.pi / np.sqrt(G0 / 6_371_000.0), "a_z": G0}],
+                      step=1.0)
     else:
         prof = closed(gyro_spec("OG1", x_c=3e-6, z_c=0.3e-6), [{"until": 1.0, "a_z": G0, "a_y": 0.2 * G0},
                                                                {"until": 3.0, "a_z": 4 * G0}], start="steady")
@@ -203,3 +207,21 @@ def test_default_servo_keeps_a_60_degree_margin():
     run_one(closed(g, [{"until": 0.1, "a_z": G0}], beta=2 * b))
     with pytest.raises(ProfileError):
         run_one(closed(g, [{"until": 0.1, "a_z": G0}], beta=3.4 * b))
+
+
+def test_a_sample_whose_loop_is_unstable_stops_the_run_with_exit_2_and_writes_nothing(tmp_path):
+    """The nominal loop passes the profile check; a dispersed spin rate takes some samples'
+    loops past their limit: the run says which sample, exits 2, and leaves no results folder."""
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    prof = tmp_path / "p.yaml"
+    prof.write_text("name: dispersed spin\ngyro:\n  preset: OG3\n  spin_rate: {dist: uniform, low: 150 rad/s, "
+                    "high: 300 rad/s}\nmotion:\n  duration: 2 s\n  segments: [{until: 2 s, a_z: 1 g}]\n"
+                    "ins:\n  servo_bandwidth: 15 rad/s\nrun: {samples: 64}\n")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--no-report"])
+    assert r.exit_code == 2, r.output
+    assert "ins.servo_bandwidth" in r.output and "unstable at 15 rad/s" in r.output and "Traceback" not in r.output
+    assert not out.exists()

@@ -21,6 +21,9 @@ from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.units import UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YamlProblem, YNode, parse_yaml
 from oscbudget.errors import Problem, ProfileError
+from oscbudget.gyro.demod import group_delay
+from oscbudget.gyro.loop import default_servo_bandwidth, loop_modes, unstable
+from oscbudget.gyro.params import gyro_constants
 from oscbudget.ins.linear import MOUNTS
 from oscbudget.metrics import METRICS
 
@@ -901,6 +904,8 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         g = top["gyro"].value
         for key, message, _ in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in _GYRO_DIMS}):
             r.error(f"gyro.{key}", _line(g, key, top["gyro"]), message + " at the nominal values")
+    if gyro is not None and ins.closed and not r.problems:
+        _check_loop(r, gyro, ins, top)
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
     profile = MissionProfile(
@@ -908,6 +913,22 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         gyro=gyro, motion=motion, ins=ins, run=run, limits=limits,
     )
     return profile, []
+
+
+def _check_loop(r: _Reader, gyro: GyroSpec, ins: InsSpec, top: dict[str, YNode]) -> None:
+    """The platform loop at the nominal gyro must be stable (a servo too fast for the
+    demodulator's delay is refused here, before any sample runs)."""
+    nom = {k: np.atleast_1d(float(nominal(getattr(gyro, k)))) for k in _GYRO_DIMS}
+    const = gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
+                           nom["damping_ratio"], nom["x_c"], nom["z_c"], gyro.mode)
+    default = default_servo_bandwidth(float(nom["spin_rate"][0]))
+    beta = ins.servo_bandwidth or default
+    if unstable(loop_modes(const, beta)).size:
+        m = top["ins"].value if "ins" in top else {}
+        r.error("ins.servo_bandwidth", _line(m, "servo_bandwidth", top.get("ins")),
+                f"the platform loop is unstable at {beta:.4g} rad/s with the nominal gyro: the demodulator's delay "
+                f"({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} rad/s for a 60 deg "
+                "phase margin, and the loop goes unstable near three times that")
 
 
 def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
