@@ -1,6 +1,6 @@
-"""Draw the README's figure from the analytic tier itself (needs matplotlib).
+"""Draw the README's figures from the analytic tier itself (needs matplotlib).
 
-    python docs/make_figures.py       # writes docs/step-response.png and docs/aided-two-axis.png
+    python docs/make_figures.py   # writes docs/step-response.png, docs/platform-loop.png, docs/aided-two-axis.png
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from oscbudget.budget import nav_plan, simulate  # noqa: E402
+from oscbudget.budget import nav_plan, servo_bandwidth, simulate  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
 from oscbudget.ins.kalman import nees_bounds  # noqa: E402
 from oscbudget.ins.linear import EARTH_RATE, discretise, two_axis_model  # noqa: E402
@@ -49,6 +49,54 @@ def main() -> None:
     fig.suptitle("Displacement mode, the seed's case (at rest, a_z = 1 g at t = 0): OG1 is detuned "
                  "(its error turns between the axes at p_d - omega = -26 rad/s), OG3 is tuned", fontsize=10)
     fig.savefig(HERE / "step-response.png", dpi=110)
+
+
+def platform_loop() -> None:
+    """The seed's case on a servoed platform: the open loop's reading against the platform
+    angle the closed loop keeps; the kept fraction against the servo bandwidth; one Schuler
+    period's position error."""
+    import dataclasses
+
+    one = SampleSet(np.arange(1), {})
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), constrained_layout=True)
+    ax = axes[0]
+    op = simulate(step_profile("OG3", "displacement", G0, 400.0, 1.0), one, histories=True).histories
+    ax.plot(op.t, np.abs(op.w[0]) * 1e9, color="tab:red", label="open loop: the reading decays at zeta p")
+    cl = step_profile("OG3", "displacement", G0, 400.0, 0.01, loop="closed")
+    h = simulate(cl, one, histories=True).histories
+    ax.plot(h.t, np.abs(np.cumsum(np.r_[0, 0.5 * (h.w[0, 1:] + h.w[0, :-1])])) * 0.01 * 1e9, color="tab:blue",
+            label=f"closed loop ({servo_bandwidth(cl):.1f} rad/s): the platform angle")
+    ax.set(xlabel="time [s]", ylabel="angle error [nrad]", title="OG3 (tuned), 1 g step along the spin axis",
+           ylim=(0, None))
+    ax = axes[1]
+    betas = np.geomspace(0.05, 18.0, 40)
+    for name, color in (("OG1", "tab:red"), ("OG2", "tab:orange"), ("OG3", "tab:blue")):
+        op = simulate(step_profile(name, "displacement", G0, 0.3, 0.001), one, histories=True).histories
+        first = np.abs(op.w[0]).max()
+        kept = []
+        for b in betas:
+            p = step_profile(name, "displacement", G0, 12.0 + 40.0 / b, 0.002, loop="closed")
+            p = dataclasses.replace(p, ins=dataclasses.replace(p.ins, servo_bandwidth=float(b)))
+            w = simulate(p, one, histories=True).histories.w[0]
+            kept.append(abs(np.sum(0.5 * (w[1:] + w[:-1])) * 0.002) / first)
+        ax.plot(betas, kept, color=color, label=name)
+        d = servo_bandwidth(step_profile(name, "displacement", G0, 1.0, loop="closed"))
+        ax.axvline(d, color=color, lw=0.8, ls=":")
+    ax.set(xscale="log", xlabel="servo bandwidth [rad/s] (dotted: the default)", ylabel="kept / open loop's first error",
+           title="the step error the platform keeps")
+    ax = axes[2]
+    period = 2 * np.pi / np.sqrt(G0 / 6_371_000.0)
+    for name, loop, color, ls in (("OG3", "open", "tab:blue", "--"), ("OG3", "closed", "tab:blue", "-"),
+                                  ("OG1", "closed", "tab:red", "-")):
+        h = simulate(step_profile(name, "displacement", G0, period, 5.0, loop=loop), one, histories=True).histories
+        ax.plot(h.t / 60, h.position[0], color=color, ls=ls, label=f"{name}, {loop} loop")
+    ax.set(xlabel="time [min]", ylabel="position error [m]", title="Schuler loop, one period")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Displacement mode on a servoed platform: the case follows the rotor, so the step's displacement "
+                 "stays on the platform (the seed's picture is the open loop)", fontsize=10)
+    fig.savefig(HERE / "platform-loop.png", dpi=110)
 
 
 def aided() -> None:
@@ -95,7 +143,7 @@ def aided() -> None:
     ax.plot(x[0, :, 1] / 1e3, x[0, :, 0] / 1e3, lw=0.5, color="tab:purple")
     ax.set(xlabel="east error [km]", ylabel="north error [km]", aspect="equal",
            title=f"free Schuler oscillation, 45 deg N, {K / 60:.0f} h:\nits plane turns at "
-                 f"Ω sin L (once in {2 * np.pi / (EARTH_RATE * np.sin(lat)) / 3600:.1f} h)")
+                 f"Ω sin L (once in {2 * np.pi / (EARTH_RATE * np.sin(lat)) / 3600:.2f} h)")
     for ax in axes:
         ax.grid(alpha=0.3)
     for ax in axes[:2]:
@@ -105,4 +153,5 @@ def aided() -> None:
 
 if __name__ == "__main__":
     main()
+    platform_loop()
     aided()

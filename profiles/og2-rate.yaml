@@ -1,5 +1,5 @@
 # OG2 of the seed's Table 1 as a rate gyro (zeta = 1.3e-3), strapped to a platform through
-# a 10-minute flight with a 2 g pull-up. OG2 is detuned by -7.6 rad/s: its rate scale factor
+# a 10-minute flight with a 2 g pull-up. OG2 is detuned by p_d - omega = -7.7 rad/s: its rate scale factor
 # is set by the detuning, not by the damping, so its rate errors are far above the seed's.
 name: OG2 rate gyro, 2 g pull-up
 gyro:

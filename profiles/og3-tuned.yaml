@@ -1,6 +1,8 @@
-# OG3 of the seed's Table 1, the only tuned one (p = omega to 0.01 rad/s), in displacement
-# mode with the seed's zeta = 1e-4: its unbalance transient decays in ln(20)/(zeta p) = 136 s
-# and stays on the turn axis. The seed's own scenario: at rest, then 1 g along the spin axis.
+# OG3 of the seed's Table 1, the only tuned one (p - omega = +0.013 rad/s), in displacement
+# mode with the seed's zeta = 1e-4: read open loop its unbalance transient decays in
+# ln(20)/(zeta p) = 136 s, turning between the output axes at p - omega (up to 0.13 rad/s
+# over the stiffness tolerance below). On the servoed platform (the default) the step's
+# error stays as a tilt. The seed's own scenario: at rest, then 1 g along the spin axis.
 name: OG3 tuned, seed's 1 g case
 gyro:
   preset: OG3

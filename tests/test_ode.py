@@ -243,8 +243,12 @@ def test_fast_turn_stiffens_the_bar_through_omega_1_squared():
 def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
     # (c) a tuned rate gyro in a steady 0.01 rad/s turn swings its bar by 0.028 rad: the
     # softening (C - A) w^2 (sin theta cos theta - theta) ~ -(C - A) w^2 theta_a^2 theta / 2 (first
-    # harmonic) detunes the resonance and the reading falls 8.5 % short, turned by 0.07 rad.
-    # Harmonic balance (iterated to a fixed point) predicts it; tolerance 1 % of the error.
+    # harmonic) detunes the resonance and the reading turns: its error is 8.5 % of the rate,
+    # nearly all across the axis. Harmonic balance (iterated to a fixed point) predicts it;
+    # tolerance 1 % of the error. An engineer budgets the two parts apart (IEEE Std 813's
+    # model, per axis): the scale factor, the reading on the turn's axis over the rate, 0.9926
+    # (0.74 % short), and the cross-axis coupling, the reading about X per unit rate about Y,
+    # -0.085: the output turns by 4.9 deg while its magnitude falls only 0.38 %.
     g = gyro_spec("OG3", "rate", tuned=True)
     c0 = constants(g)
     Om = 0.01
@@ -259,6 +263,13 @@ def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
     got = run_one(turning(g, 30.0, step=1.0, start="steady", rate_y=Om)).histories.w[0, -1]  # settled: 30 s is 8.6 time constants
     assert abs(err) > 0.05 * Om
     assert abs(got - err) <= 0.01 * abs(err)
+    reading = (W + got) / W  # (Y + i X) / Omega: on the turn's axis and across it
+    hb = (W + err) / W  # the same from harmonic balance
+    assert reading.real == pytest.approx(0.9926, abs=2e-4)  # scale factor 0.74 % short
+    assert reading.imag == pytest.approx(-0.0849, abs=5e-4)  # cross-axis coupling
+    assert reading.real == pytest.approx(hb.real, abs=1e-3) and reading.imag == pytest.approx(hb.imag, abs=1e-3)
+    assert np.degrees(np.angle(reading)) == pytest.approx(-4.89, abs=0.02)  # the output's rotation
+    assert abs(reading) == pytest.approx(0.9962, abs=2e-4)  # its magnitude
 
 
 def test_steady_rate_is_read_at_its_calibrated_scale_factor():

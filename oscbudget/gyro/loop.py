@@ -35,21 +35,21 @@ Y = sum_j (C V)_j y_j: poles lam_j and residues rho_j = (C V)_j (V^-1 e_theta')_
 form as the demodulator's own low-pass, so the analytic tier passes every piece of the
 forcing through it exactly (gyro.analytic.closed_loop_piece).
 
-**What the loop does to an unbalance step** (tuned, on the envelope: Theta' = -zeta p Theta
-+ G_d W + F/(2 i omega B), the low-pass H(s) between the pick-off and the servo). Open loop
-the reading decays at zeta p. Closed, the platform angle eps = int W settles at
+**What the loop keeps** (the final-value theorem; docs/equations.md). In the demodulated
+frame the pick-off's baseband response to a case rate W is M(s) W, M(0) = G_r the rate scale
+factor; the servo closes W = -(beta_c / G_d) H(s) (U + M W), U the demodulated amplitude the
+forcing gives open loop, H the low-pass with H(0) = 1. So, whatever the low-pass,
 
-.. math:: \\varepsilon(\\infty) = \\frac{\\theta_c}{G_d}\\,
-          \\frac{\\beta_c}{\\beta_c + \\zeta p - i\\Delta}, \\qquad \\beta_c = \\beta e^{i\\Delta\\tau_d},
+.. math:: \\int_0^\\infty W\\,dt = -\\frac{U(0)}{G_r}\\,F, \\qquad
+          F = \\frac{\\beta_c G_r}{G_d + \\beta_c G_r}:
 
-theta_c = m x_c a / (B p^2), whatever the low-pass (H(0) = 1 is all that enters the final
-value). Tuned, |theta_c / G_d| = phi_0 = 2 m x_c a / ((B + C - A) p^2), the initial indicated
-error: the rotor's displacement stays on the platform, less the fraction zeta p / beta that
-the damping takes back before the platform follows. Detuned, it is cut by the beat the servo
-does not outrun, |beta / (beta e^{i Delta tau} - i Delta)| (OG1 at the default: 0.32): the
-residual spring pulls the rotor back toward the case at the beat. A lateral unbalance's drift
-is followed likewise: W = -(F / (2 i omega B G_d)) beta_c / (beta_c + zeta p - i Delta),
-m z_c a / H times beta / (beta + zeta p) for a tuned gyro.
+the servoed platform takes on F of the open loop's error. Tuned, F = beta / (beta + zeta p): the
+rotor's displacement after a step, phi_0 = 2 m x_c a / ((B + C - A) p^2), stays on the platform
+but for the share zeta p / beta the damping takes back before the platform follows, and a
+lateral unbalance's drift m z_c a / H is followed by the same F. Detuned, F is about
+beta_c / (beta_c + zeta p - i Delta): the residual spring pulls the rotor back toward the case at
+the beat, and the platform keeps what a servo faster than |Delta| catches (OG1: 0.08 at
+2 rad/s, 0.68 at its default 12 rad/s).
 """
 
 from __future__ import annotations
