@@ -195,9 +195,8 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         for a, b in zip((axes, amp, nu, ph), random_lines(profile, samples, const.omega), strict=True):
             a.extend(b)
     ra, rw = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
-    mxH = g["mass"] * g["x_c"] / const.H
     mzH = g["mass"] * g["z_c"] / const.H
-    cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mxH, mzH)
+    cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
 
     fp, fr = filter_modes(const.omega)
     step = profile.run.output_step
@@ -253,7 +252,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
                 agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
     else:
         m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
-    m_cv, h_cv = run(MODEL_CONVENTIONAL, True, mxH, mzH, histories)
+    m_cv, h_cv = run(MODEL_CONVENTIONAL, True, 0.0 * mzH, mzH, histories)
     metrics = {
         first_metric(profile): m_og[:, 0],
         "gyro.decay_time": decay_time(const.zeta, const.p),

@@ -46,7 +46,8 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
            "the sample's normalised estimation error squared, averaged over the fix epochs (the ensemble "
            "mean equals the number of assessed states for a consistent filter; bounds in summary.json)"),
     Metric("conventional.drift_peak", "rad/s", "angular_rate",
-           "largest drift of a spinning-wheel gyro with the same H and unbalance"),
+           "largest drift of a spinning-wheel gyro with the same H and mass-centre offsets (its pendulosity "
+           "m z_c under the force across its spin axis; a radial offset on a wheel is a rotating unbalance)"),
     Metric("conventional.tilt_peak", "rad", "angle", "largest platform tilt with the conventional gyro"),
     Metric("conventional.velocity_error_peak", "m/s", "length_rate",
            "largest velocity error with the conventional gyro"),

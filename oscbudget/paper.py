@@ -104,6 +104,7 @@ def reproduce(schuler_duration: float | None = None) -> dict:
                 "closed_loop_position_error_final_m": ins_cl["ins.position_error_final"],
                 "closed_loop_tilt_peak_rad": ins_cl["ins.tilt_peak"],
                 "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
+                "conventional_drift_peak_rad_s": ins["conventional.drift_peak"],
             }
     att = [G0 / PRESETS[n]["spin_rate"] ** 2 for n in GYROS]
     theta_i = _theta_i()
@@ -129,8 +130,20 @@ def reproduce(schuler_duration: float | None = None) -> dict:
         "rel_diff": (og3["seed_attenuation_estimate_m"] - og3["closed_loop_position_error_peak_m"])
         / og3["closed_loop_position_error_peak_m"], "flag": True,
         "note": (f"holds only open loop ({og3['open_loop_position_error_peak_m']:.3g} m): on a servoed platform the "
-                 "case follows the rotor, the damping has no relative motion to act on, and the step's "
-                 f"{og3['closed_loop_tilt_peak_rad']:.3g} rad stay on the platform as a tilt, about 2 R that in position")})
+                 "case follows the rotor, the damping has no relative motion to act on, and the step's error stays "
+                 f"on the platform as a tilt ({og3['closed_loop_tilt_peak_rad']:.3g} rad at its peak), about 2 R "
+                 "times it in position")})
+    og1 = PRESETS["OG1"]
+    implied = og1["mass"] * og1["x_c"] * G0 / ((og1["B"] + og1["C"] - og1["A"]) * og1["spin_rate"])
+    out["claims"].append({
+        "claim": "Sec. 4: a conventional gyro's error grows linearly under the same mass unbalance "
+                 "(OG1, a_z = 1 g: the implied drift m x_c a_z / H) [rad/s]",
+        "printed": implied, "computed": out["ins"]["OG1 displacement"]["conventional_drift_peak_rad_s"],
+        "rel_diff": -1.0, "flag": True,
+        "note": "a wheel gyro drifts from pendulosity, an offset along its spin axis, under a force across it "
+                "(precessing 90 deg from the torque); a radial offset like x_c turns with a wheel, a rotating "
+                "unbalance with no drift, and a_z along the spin axis gives none: the contrast needs z_c and a "
+                "lateral force, where the oscillogyro drifts alike (rel. diff: computed against implied)"})
     out["schuler_period_s"] = period
     return out
 

@@ -20,9 +20,10 @@ def test_schuler_period_is_84_4_minutes():
 
 
 def test_constant_drift_gives_R_d_t_minus_sin():
-    # the conventional gyro under constant a_z drifts at d = m x_c a_z / H about Y
-    g = gyro_spec("OG3", x_c=1e-7)
-    res = run_one(profile(g, [{"until": 2 * PERIOD, "a_z": G0}], start="steady", step=10.0))
+    # the conventional gyro under a constant force across its spin axis, along Y, drifts at
+    # d = m z_c a_y / H about Y (its pendulosity's torque about X precesses it about Y)
+    g = gyro_spec("OG3", x_c=0.0, z_c=1e-7)
+    res = run_one(profile(g, [{"until": 2 * PERIOD, "a_z": G0, "a_y": G0}], start="steady", step=10.0))
     H = (g.B + g.C - g.A) * g.spin_rate
     d = g.mass * 1e-7 * G0 / H
     h = res.conventional

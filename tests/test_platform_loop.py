@@ -225,3 +225,33 @@ def test_a_sample_whose_loop_is_unstable_stops_the_run_with_exit_2_and_writes_no
     assert r.exit_code == 2, r.output
     assert "ins.servo_bandwidth" in r.output and "unstable at 15 rad/s" in r.output and "Traceback" not in r.output
     assert not out.exists()
+
+
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_conventional_contrast_precesses_90_degrees_from_its_torque(axis):
+    """The wheel gyro of the contrast: its pendulosity m z_c under a force across the spin axis
+    has the torque T = -m z_c Z x f and precesses about the force's own axis (T = omega_p x H);
+    the servoed oscillogyro with the same z_c, from eq. (2) through its loop, drifts the same
+    way, times the loop's follow fraction F: two derivations, one axis and sign."""
+    g = gyro_spec("OG3", mode="rate", tuned=True, x_c=0.0, z_c=0.5e-6)
+    c = constants(g)
+    seg = {"until": 4.0, "a_z": G0, f"a_{axis}": 0.3 * G0}
+    r = run_one(closed(g, [seg], beta=6.0))
+    d = g.mass * g.z_c * 0.3 * G0 / c.H
+    # the wheel: about +X for f_X, about +Y for f_Y (W = X - i Y)
+    want = d if axis == "x" else -1j * d
+    assert r.conventional.w[0, -1] == pytest.approx(want, rel=1e-12)
+    assert r.histories.w[0, -1] == pytest.approx(want * follow(c, 6.0), rel=1e-5)
+    # the single-axis platform is about Y: it sees the f_Y case only
+    seen = r.metrics["conventional.tilt_peak"][0]
+    assert (seen > 0.9 * d * 4.0) if axis == "y" else (seen < 1e-6 * d * 4.0)
+
+
+def test_a_radial_offset_on_a_wheel_gives_no_drift():
+    """x_c on a wheel is a rotating unbalance: under any force, and under axial vibration, the
+    contrast's drift is zero, while the oscillogyro's bar takes m x_c a_z through its hinge."""
+    g = gyro_spec("OG3", tuned=True, x_c=3e-6, z_c=0.0)
+    r = run_one(closed(g, [{"until": 2.0, "a_z": 4 * G0, "a_x": G0}],
+                       vibration=[{"axis": "z", "amplitude": 0.5 * G0, "frequency": 221.0}]))
+    assert r.metrics["conventional.drift_peak"][0] == 0.0
+    assert r.metrics["gyro.angle_error_peak"][0] > 1e-6

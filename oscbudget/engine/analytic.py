@@ -256,8 +256,8 @@ def _propagate_range(lo, hi, model, rate_mode, loop_closed, steady, tp, lev, ra_
                     nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw, nvib + 2,
                                               fpole[i], fres[i], q, z, steady and j == 0, kap, c0, c1, pz0, pzl)
             else:
-                w0 = -mzB[i] * (ax0 - 1j * ay0) - 1j * mxB[i] * az0
-                w1 = -mzB[i] * (ax1 - 1j * ay1) - 1j * mxB[i] * az1
+                w0 = mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
+                w1 = mzB[i] * (ax1 - 1j * ay1)
                 nm = conventional_piece(t0, w0, w1, cvc[i], cvk[i], cvc.shape[1], kap, c0, c1)
             wnow = 0.0j
             for m in range(nm):

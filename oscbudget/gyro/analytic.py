@@ -255,18 +255,30 @@ def vibration_terms(axes, amplitude, nu, phase, omega, mxB, mzB):
     return alpha, freq
 
 
-def conventional_vibration_terms(axes, amplitude, nu, phase, mxH, mzH):
-    """Drift terms of a spinning-wheel gyro under sine vibration: coefficient at t = 0
-    [rad/s] and exponent [1/s], two per vibration (e^{+i nu t} and e^{-i nu t}).
+def conventional_drift(mzH, f_x, f_y):
+    """The drift W = X - i Y [rad/s] of the conventional contrast, a two-axis spinning-wheel gyro
+    with the oscillogyro's H_eff and its mass-centre offsets on the spinning part.
 
-    The drift W = X - i Y responds to the specific force as -m z_c (a_x - i a_y)/H and
-    -i m x_c a_z / H (the unbalance torque m x_c a_z drives the platform axis Y).
+    Only the offset along the spin axis, z_c, drifts: under a force f across the axis its
+    torque T = -m r_c x f = m z_c (f_Y X - f_X Y) precesses the wheel, T = omega_p x H, at
+    omega_p = (m z_c / H)(f_X X + f_Y Y), 90 deg from the torque, about the force's own axis.
+    A radial offset x_c on a wheel turns with it: a rotating unbalance, whose torque averages
+    to nothing in the case, so it gives no drift (nor does f_Z, along r_c = z_c Z).
+    mzH : m z_c / H [1/(m/s)];  f_x, f_y : specific force across the spin axis [m/s^2].
     """
-    n = mxH.size
+    return mzH * (f_x - 1j * f_y)
+
+
+def conventional_vibration_terms(axes, amplitude, nu, phase, mzH):
+    """Drift terms of the conventional contrast (conventional_drift) under sine vibration:
+    coefficient at t = 0 [rad/s] and exponent [1/s], two per vibration (e^{+i nu t} and
+    e^{-i nu t}); vibration along the spin axis gives none.
+    """
+    n = mzH.size
     coef = np.zeros((n, 2 * len(axes)), np.complex128)
     kap = np.zeros((n, 2 * len(axes)), np.complex128)
     for k, axis in enumerate(axes):
-        g = {"z": -1j * mxH, "x": -mzH + 0j, "y": 1j * mzH}[axis]
+        g = {"z": 0.0 * mzH, "x": conventional_drift(mzH, 1.0, 0.0), "y": conventional_drift(mzH, 0.0, 1.0)}[axis]
         A = amplitude[k]
         coef[:, 2 * k] = g * A * np.exp(1j * phase[k]) / 2j
         coef[:, 2 * k + 1] = -g * A * np.exp(-1j * phase[k]) / 2j
