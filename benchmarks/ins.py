@@ -126,7 +126,7 @@ def main() -> None:
         acc, fz = navigation._draws(prof, sc, plan)
         t_draw += time.perf_counter() - t0
         x0 = navigation.initial_state(prof, sc, plan.model, w_out[:, 0], plan.mount)
-        dp = np.stack([s.values[k] for k in plan.params], axis=1) - plan.param_mean
+        dp = np.zeros((B, plan.components))
         t0 = time.perf_counter()
         navigation._fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False)
         t_prop += time.perf_counter() - t0

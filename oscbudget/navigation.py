@@ -10,10 +10,13 @@ block it is in or on another fix's schedule.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
+from scipy.stats import qmc
 
 from oscbudget.config.profile import Dist, MissionProfile
 from oscbudget.engine.analytic import N_LIN_MOMENTS
@@ -34,6 +37,15 @@ from oscbudget.sampling import SampleSet
 N_MOMENTS = N_LIN_MOMENTS
 #: confidence of the NEES bounds
 NEES_CONFIDENCE = 0.95
+#: the filter's pilot ensemble (pilot_model): its components down to this fraction of the
+#: largest's variance (the Gram matrix's rounding is near 1e-16), at most this many, and the
+#: ensemble's size and memory
+PILOT_RANK_RTOL = 1e-13
+PILOT_COMPONENTS = 24
+PILOT_MIN, PILOT_MAX = 64, 512
+PILOT_BYTES = 200e6
+#: the pilot ensemble's random stream (per-sample streams are keyed (i,), (i, 1, k), (i, 2))
+PILOT_STREAM = (0, 3)
 
 #: the gyro tier on given inputs: SampleSet -> (W at the output times (r, K + 1), its
 #: moments over each output interval (r, K, N_MOMENTS)), complex
@@ -46,8 +58,10 @@ class NavPlan:
 
     t : (K + 1,) output times;  which : (K,) the step of each interval;  roots : per step,
     the square root (d, r) of its accelerometer-noise covariance (r = its rank: 4 of the 9
-    two-axis states are driven, position and velocity);  params : the
-    dispersed inputs the filter carries as random constants, with their means;  assess :
+    two-axis states are driven, position and velocity);  components : how many principal
+    components of the gyro's error the filter carries as random constants (pilot_model);
+    pilot : what its pilot ensemble was and kept;  gyro_model : the filter's model of the
+    gyro's input moments, (mean (K, n_mom, n_u), components (n_c, K, n_mom, n_u));  assess :
     output indices where consistency is assessed (the fix schedule from the first fix on,
     outages included);  nees_states : indices into the augmented state that NEES uses."""
 
@@ -62,10 +76,11 @@ class NavPlan:
     design: FilterDesign | None
     cov: Covariance | None
     filter_arrays: FilterArrays | None
-    params: tuple[str, ...]
-    param_mean: np.ndarray
+    components: int
+    pilot: dict
     assess: np.ndarray
     nees_states: np.ndarray
+    gyro_model: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -127,35 +142,16 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
                 mount=ins.gyro_x_axis, roots=roots)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
-        return NavPlan(**base, design=None, cov=None, filter_arrays=None, params=(), param_mean=np.zeros(0),
+        return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
                        assess=empty, nees_states=empty)
 
-    # the gyro's output at the mean inputs and its secant slopes over mean -/+ sd
-    dists = profile.dispersed()
-    mean = {d.path: d.mean_sd()[0] for d in dists}
-    carried = [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
-    rows = [dict(mean)]
-    span = []
-    for d in carried:
-        m, sd = d.mean_sd()
-        lo, hi = m - sd, m + sd
-        if d.prob_below(lo) <= 0.0:  # the lower point is outside the support: a forward secant
-            lo = m
-        rows += [{**mean, d.path: lo}, {**mean, d.path: hi}]
-        span.append(hi - lo)
-    values = {k: np.array([r[k] for r in rows]) for k in mean}
-    w_out, w_mom = gyro_run(SampleSet(index=np.zeros(len(rows), dtype=np.int64), values=values))
-    nc = len(model.channels)
-    u_mom = gyro_inputs(w_mom, nc, ins.gyro_x_axis)
-    u0 = gyro_inputs(w_out[:, :1], nc, ins.gyro_x_axis)[:, 0]  # (rows, n_u) at t = 0
-    n_p = len(carried)
-    sl = np.array(span)[:, None, None, None] if n_p else np.ones((0, 1, 1, 1))
-    shapes = (u_mom[2::2] - u_mom[1::2]) / sl
-    s0 = (u0[2::2] - u0[1::2]) / sl[:, :, 0, 0]
+    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, gyro_run)
+    n_p = shapes.shape[0]
 
     # prior of the augmented state: the tilts and biases from their distributions, the
-    # carried inputs' deviations; a displacement gyro in steady start is aligned to its
-    # error at t = 0, so psi starts at the tilt less the error (a cross-covariance with dp)
+    # gyro error's principal coefficients with unit variance; a displacement gyro read open
+    # loop in steady start is aligned to its error at t = 0, so psi starts at the tilt less
+    # the error (a cross-covariance with the coefficients)
     d = model.dim
     D = d + n_p
     x0 = np.zeros(D)
@@ -164,16 +160,15 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
         m, sd = _mean_sd(par)
         x0[state] = sign * m
         P0[state, state] = sd * sd
-    var_p = np.array([dd.mean_sd()[1] ** 2 for dd in carried])
     A = np.zeros((D, n_p))
     A[d:, :] = np.eye(n_p)
     if profile.motion.start == "steady" and not rate_mode:
-        x0[list(model.psi)] -= u0[0]
+        x0[list(model.psi)] -= u0_mean
         A[list(model.psi), :] -= s0.T
-    P0 += A @ np.diag(var_p) @ A.T if n_p else 0.0
+    P0 += A @ A.T if n_p else 0.0
 
     fixes = _fixes(profile, model, t)
-    design = augmented_design(model, steps, which, u_mom[0], shapes, x0, P0, fixes)
+    design = augmented_design(model, steps, which, u_mean, shapes, x0, P0, fixes)
     cov = covariance(design)
     sched = fixes[0].epochs
     assess = np.flatnonzero(sched)
@@ -182,9 +177,72 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
     # with nothing dispersed that the fixes observe there is no error to assess: no NEES
     states = np.array(keep, dtype=np.int64)
     return NavPlan(**base, design=design, cov=cov, filter_arrays=_filter_arrays(design, cov, assess, states),
-                   params=tuple(dd.path for dd in carried),
-                   param_mean=np.array([dd.mean_sd()[0] for dd in carried]), assess=assess,
-                   nees_states=states)
+                   components=n_p, pilot=pilot, assess=assess, nees_states=states, gyro_model=(u_mean, shapes))
+
+
+def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, gyro_run: GyroRun):
+    """The filter's model of the gyro's error, by statistical linearisation over a pilot
+    ensemble: its mean and its principal components.
+
+    The gyro's error is a nonlinear function of the dispersed inputs: linear in x_c and z_c,
+    but their products with the damping, the inertias, the spin rate, a segment's level or
+    timing are not. A slope per input taken at the others' means (a secant) gives every input
+    that multiplies x_c a zero slope when E[x_c] = 0, so its whole effect goes unmodelled.
+    Instead the gyro tier runs on a pilot ensemble of the profile's own distributions (a
+    scrambled Sobol' sequence from its own stream, SeedSequence(seed, spawn_key=(0, 3)), not
+    the Monte-Carlo samples), and the filter carries the ensemble's mean error and its
+    leading principal components: u = u_mean + sum_k c_k phi_k with the c_k uncorrelated, of
+    unit variance. That matches the ensemble's first and second moments of the whole error
+    history, products included, in all the directions the ensemble has (its numerical rank,
+    PILOT_RANK_RTOL; at most PILOT_COMPONENTS, the smallest then left out).
+
+    Returns u_mean (K, n_mom, n_u), u0_mean (n_u,) at t = 0, shapes (n_c, K, n_mom, n_u),
+    s0 (n_c, n_u) and a summary of the pilot for summary.json.
+    """
+    dists = profile.dispersed()
+    carried = [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
+    m = pilot_size(t.size)
+    nc = len(model.channels)
+    u_shape = (t.size - 1, N_MOMENTS, nc)
+    if not carried:  # nothing dispersed drives the gyro: its error is known
+        w_out, w_mom = gyro_run(SampleSet(index=np.zeros(1, dtype=np.int64),
+                                          values={d.path: np.array([d.mean_sd()[0]]) for d in dists}))
+        u = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)[0]
+        u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[0, 0]
+        return u, u0, np.zeros((0, *u_shape)), np.zeros((0, nc)), {"samples": 0, "components": 0}
+    rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=PILOT_STREAM))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        uni = qmc.Sobol(d=len(carried), scramble=True, seed=rng).random(m)
+    values = {d.path: np.full(m, d.mean_sd()[0]) for d in dists}
+    for j, d in enumerate(carried):
+        values[d.path] = np.asarray(d.ppf(np.clip(uni[:, j], 2.0**-54, 1 - 2.0**-54)), dtype=float)
+    w_out, w_mom = gyro_run(SampleSet(index=np.arange(m), values=values))
+    u_mom = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)  # (m, K, n_mom, n_u)
+    u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[:, 0]  # (m, n_u)
+    X = np.concatenate([u0, u_mom.reshape(m, -1)], axis=1)
+    mean = X.mean(axis=0)
+    dev = X - mean
+    gram = dev @ dev.T / (m - 1)
+    lam, vec = np.linalg.eigh(gram)
+    lam, vec = lam[::-1], vec[:, ::-1]
+    total = max(float(lam.sum()), 0.0)
+    # every component above the Gram matrix's rounding: a small share of the variance can be
+    # a drift that lasts (z_c's, against x_c's transient) and matter most to the platform
+    keep = int(min(PILOT_COMPONENTS, np.sum(lam > PILOT_RANK_RTOL * lam[0]))) if total > 0 else 0
+    comp = (dev.T @ vec[:, :keep]).T / np.sqrt(m - 1)  # (keep, P): each of unit coefficient variance
+    kept = float(lam[:keep].sum() / total) if total > 0 else 1.0
+    summary = {"samples": m, "design": "sobol", "inputs": [d.path for d in carried], "components": keep,
+               "variance_kept": kept}
+    return (mean[nc:].reshape(u_shape), mean[:nc], comp[:, nc:].reshape(keep, *u_shape), comp[:, :nc], summary)
+
+
+def pilot_size(n_times: int) -> int:
+    """The pilot ensemble's size: a power of 2 (the Sobol' sequence's balance) within
+    PILOT_MIN..PILOT_MAX whose histories fit in PILOT_BYTES."""
+    per = n_times * (16 + 2 * 16 * N_MOMENTS + 24)
+    m = 2 ** int(np.floor(np.log2(max(PILOT_BYTES / per, 1.0))))
+    return int(min(PILOT_MAX, max(PILOT_MIN, m)))
 
 
 def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fix, ...]:
@@ -242,7 +300,7 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     fz = fz if noise[1] else np.zeros_like(fz)
     filt = None
     if p.design is not None:
-        dp = np.stack([samples.values[k] for k in p.params], axis=1) - p.param_mean if p.params else np.zeros((n, 0))
+        dp = np.zeros((n, p.components))  # the components' truth is never assessed (nees_states)
         filt = (p.filter_arrays, dp, fz)
     x0 = initial_state(profile, samples, model, w_out[:, 0], p.mount)
     f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, acc, p.roots, keep, "ins", filt)
@@ -423,6 +481,29 @@ _NO_FILTER = FilterArrays(
     Pinv=np.zeros((0, 0, 0)), var=np.zeros((0, 0)), free=np.zeros((0, 0)), var_free=np.zeros((0, 0)))
 
 
+def epoch_band(per_epoch: np.ndarray, confidence: float) -> tuple[list[float], float]:
+    """The band the fraction of epochs inside their bounds keeps for a consistent filter: the
+    central `confidence` interval of a binomial proportion over E_eff epochs, each inside with
+    probability `confidence`. Successive epochs' ensemble NEES are correlated (the same
+    samples, errors that change slowly), so the epochs count as E_eff = E (1 - rho) / (1 + rho)
+    independent ones, rho the lag-1 autocorrelation of the per-epoch NEES (an AR(1) series'
+    effective size; rho clipped to [0, 0.98]). E_eff is not a whole number, so the proportion
+    is taken as the Beta distribution with the binomial's mean and variance,
+    Beta(c (E_eff - 1), (1 - c) (E_eff - 1)), which it approaches for large E_eff without its
+    steps. Returns ([low, high], E_eff)."""
+    e = per_epoch.size
+    rho = 0.0
+    if e > 2 and np.std(per_epoch) > 0:
+        x = per_epoch - per_epoch.mean()
+        rho = float(np.clip(np.dot(x[1:], x[:-1]) / np.dot(x, x), 0.0, 0.98))
+    e_eff = max(1.0, e * (1.0 - rho) / (1.0 + rho))
+    if e_eff <= 1.0 + 1e-9:
+        return [0.0, 1.0], e_eff
+    a = 0.5 * (1.0 - confidence)
+    dist = stats.beta(confidence * (e_eff - 1.0), (1.0 - confidence) * (e_eff - 1.0))
+    return [float(dist.ppf(a)), float(dist.ppf(1.0 - a))], e_eff
+
+
 def check_sums(nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict[str, np.ndarray]:
     """Per sample, what the run's consistency adds up over samples: nees (n, E) per assessed
     epoch; se, se_free (n, s) the finite squared errors over variance summed over epochs,
@@ -440,16 +521,21 @@ def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
     """The filter's consistency over the whole run, for summary.json, from the sums over the
     run's n samples of check_sums.
 
-    NEES: its ensemble mean at each assessed epoch and over all of them, against the
-    two-sided NEES_CONFIDENCE bounds of one epoch's ensemble mean, chi^2(N s) / N (the mean over
-    epochs of correlated epochs spreads less, so the bounds are conservative for it). Per
-    state: the Monte-Carlo RMS error over the covariance's sigma, aided and unaided (1 for a
-    consistent filter; above 1 an optimistic one)."""
+    The verdict is the per-epoch test: at each assessed epoch the ensemble mean of the NEES
+    lies inside that epoch's two-sided NEES_CONFIDENCE bounds, chi^2(N s) / N, with the
+    probability NEES_CONFIDENCE for a consistent filter; the fraction of epochs inside is
+    judged against its binomial band (epoch_band). A filter optimistic in an outage and
+    pessimistic elsewhere fails it, though its NEES averaged over the epochs may pass; that
+    average is the second figure (nees_mean, time_average_inside). Per state: the Monte-Carlo
+    RMS error over the covariance's sigma, aided and unaided (1 for a consistent filter;
+    above 1 an optimistic one)."""
     s = totals["se"].size
     lo, hi = nees_bounds(s, n, NEES_CONFIDENCE)
     per_epoch = totals["nees"] / n
     mean = float(per_epoch.mean())
     names = [p.model.names[i] for i in p.nees_states]
+    inside = float(np.mean((per_epoch >= lo) & (per_epoch <= hi)))
+    band, e_eff = epoch_band(per_epoch, NEES_CONFIDENCE)
 
     def ratio(key: str) -> dict:
         return {nm: (float(np.sqrt(t / c)) if c else None)
@@ -462,13 +548,17 @@ def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
         "samples": n,
         "epochs": int(per_epoch.size),
         "confidence": NEES_CONFIDENCE,
-        "nees_mean": mean,
         "nees_bounds": [lo, hi],
-        "epochs_inside_bounds": float(np.mean((per_epoch >= lo) & (per_epoch <= hi))),
-        "consistent": bool(lo <= mean <= hi),
+        "epochs_inside_bounds": inside,
+        "epochs_inside_band": band,
+        "effective_epochs": e_eff,
+        "consistent": bool(inside >= band[0]),
+        "nees_mean": mean,
+        "time_average_inside": bool(lo <= mean <= hi),
         "mc_rms_over_sigma": ratio("se"),
         "unaided_mc_rms_over_sigma": ratio("se_free"),
-        "filter": {"states": list(p.model.names) + [f"d[{k}]" for k in p.params],
-                   "process_noise": "accelerometer velocity random walk (Van Loan); the gyro's "
-                                    "dispersed inputs are random-constant states, prior from their distributions"},
+        "filter": {"states": list(p.model.names) + [f"gyro_error_pc{k + 1}" for k in range(p.components)],
+                   "process_noise": "accelerometer velocity random walk (Van Loan); the gyro's error is its pilot "
+                                    "ensemble's mean plus principal components as random constants of unit variance",
+                   "pilot": p.pilot},
     }

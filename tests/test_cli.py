@@ -135,7 +135,8 @@ def test_an_aided_two_axis_run_reports_the_filter(tmp_path):
     out = tmp_path / "aided"
     r = invoke("run", ROOT / "profiles" / "transport-aided.yaml", "-o", out, "--samples", 200)
     assert r.exit_code == 0, r.output
-    assert "Kalman filter: mean NEES" in r.output and "consistent" in r.output
+    assert "Kalman filter: NEES inside its 95% bounds at" in r.output and "mean NEES" in r.output
+    assert r.output.rstrip().splitlines()[-2].endswith(": consistent")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["ins_model"] == "two_axis"
     c = summary["consistency"]

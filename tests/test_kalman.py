@@ -171,3 +171,127 @@ def test_ode_tier_flies_the_same_navigation(tmp_path):
     for k in ("ins.position_error_final", "ins.velocity_error_peak", "nav.aided_position_error_final",
               "nav.aided_position_error_peak"):
         np.testing.assert_allclose(o[k], a[k], rtol=2e-3, err_msg=k)
+
+
+def test_epoch_band_holds_its_false_alarm_rate_for_correlated_epochs():
+    """The band's oracle is a simulation of a consistent filter's per-epoch NEES: a Gaussian
+    AR(1) series of the ensemble mean's deviation (lag correlation rho), inside its bounds
+    when |z| < 1.96 (95 %). Over 2000 runs the verdict fails a consistent filter at most
+    5 % of the time (nominal 2.5 %; the effective-size correction is an approximation), for
+    independent and for strongly correlated epochs; and the band for independent epochs is
+    the binomial's."""
+    rng = np.random.default_rng(4)
+    E = 120
+    for rho in (0.0, 0.9):
+        fails = 0
+        for _ in range(2000):
+            z = np.empty(E)
+            z[0] = rng.standard_normal()
+            for k in range(1, E):
+                z[k] = rho * z[k - 1] + np.sqrt(1 - rho**2) * rng.standard_normal()
+            band, e_eff = navigation.epoch_band(6.0 + 0.1 * z, 0.95)
+            fails += np.mean(np.abs(z) < 1.96) < band[0]
+        assert fails / 2000 <= 0.05, (rho, fails)
+    from scipy import stats
+    band, e_eff = navigation.epoch_band(rng.standard_normal(2000), 0.95)
+    assert e_eff > 1800
+    assert band[0] == pytest.approx(stats.binom.ppf(0.025, 2000, 0.95) / 2000, abs=2e-3)
+
+
+def test_per_epoch_verdict_fails_a_filter_optimistic_in_an_outage_that_the_average_passes():
+    """NEES 15 % low for 100 epochs and 60 % high over a 25-epoch outage: its average over the
+    epochs is inside one epoch's bounds, the per-epoch test is not."""
+    n, s = 1000, 6
+    lo, hi = navigation.nees_bounds(s, n)
+    per_epoch = np.full(125, 0.85 * s)
+    per_epoch[60:85] = 1.6 * s
+    assert lo <= per_epoch.mean() <= hi
+    plan = dataclasses.replace(nav_plan_stub(), nees_states=np.arange(s))
+    totals = {"nees": per_epoch * n, "se": np.ones(s), "se_n": np.ones(s), "se_free": np.ones(s),
+              "se_free_n": np.ones(s)}
+    c = navigation.consistency(plan, totals, n)
+    assert c["time_average_inside"] and not c["consistent"]
+    assert c["epochs_inside_bounds"] == 0.0
+
+
+def nav_plan_stub():
+    from oscbudget.ins.linear import two_axis_model
+    m = two_axis_model(9.80665, 6_371_000.0, 0.5, True)
+    return navigation.NavPlan(model=m, model_cv=m, steps=[], steps_cv=[], which=np.zeros(0, dtype=np.int64),
+                              t=np.zeros(1), mount="east", roots=[], design=None, cov=None, filter_arrays=None,
+                              components=0, pilot={}, assess=np.zeros(0, dtype=np.int64),
+                              nees_states=np.zeros(0, dtype=np.int64))
+
+
+PRODUCT = """\
+name: an input that multiplies x_c, with E[x_c] = 0
+gyro:
+  preset: OG3
+  mode: displacement
+  x_c: {{dist: normal, mean: 0 um, sd: 3 um}}
+  z_c: 0 um
+motion:
+  duration: 30 min
+  start: steady
+  segments:
+    - {{until: 10 min, a_z: 1 g}}
+    - {{until: 30 min, a_z: {level}}}
+ins:
+  model: two_axis
+  latitude: 45 deg
+  initial_tilt: {{dist: normal, mean: 0 rad, sd: 1 urad}}
+  accelerometer_bias: {{dist: normal, mean: 0 ug, sd: 1 ug}}
+  accelerometer_noise: 2 ug/sqrt(Hz)
+  aiding:
+    position_fix: {{every: 60 s, sigma: 2 m}}
+run: {{samples: 600, seed: 3, output_step: 2 s}}
+"""
+
+
+def test_the_pilot_model_carries_an_input_that_multiplies_x_c(tmp_path):
+    """The servoed platform keeps phi_0 x_c (a_z - 1 g) after the step at 10 min: linear in
+    x_c, whose mean is 0, times the dispersed level. A slope per input at the others' means
+    (the old secant model) gives the level none and sees only var(x_c) E[a_z - 1 g]^2: a
+    filter told that (the level fixed at its mean) carries 9 / (9 + 4) of the gyro's error
+    variance. The oracle is the Monte-Carlo truth itself: the variance of the gyro's input
+    over 2000 samples against the filter's model of it (the pilot's components), to 10 %
+    (a variance's relative sd over 2000 samples is sqrt(2 / 2000) = 3 %, the product's
+    kurtosis about doubling it; the told model's 9/13 is 31 % off). The filter with the
+    pilot model is consistent (per epoch) over 600 samples."""
+    p = tmp_path / "truth.yaml"
+    p.write_text(PRODUCT.format(level="{dist: normal, mean: 4 g, sd: 2 g}"))
+    truth = load_profile(p)
+    q = tmp_path / "told.yaml"
+    q.write_text(PRODUCT.format(level="4 g"))
+    told = load_profile(q)
+    s = draw(truth, 0, 600)
+    plan = nav_plan(truth)
+    # the error is x_c (a_z - 1 g) times one history: one component, whose coefficient has the
+    # product's variance
+    assert plan.pilot["inputs"] == ["gyro.x_c", "motion.segments[1].a_z"] and plan.components == 1
+    # the truth's gyro input over 2000 samples (the gyro tier alone)
+    g = simulate(truth, draw(truth, 0, 2000), moments=True, navigate=False).histories.w_moments
+    u = navigation.gyro_inputs(g, 2)[:, :, 0]  # m_0 per interval, (n, K, n_u)
+    mc = np.sum(np.var(u, axis=0))  # the servo's drift is a pulse at the step: its integral, phi_0 x_c da
+    for pl, share in ((plan, 1.0), (nav_plan(told), 9 / 13)):
+        model = np.sum(np.square(pl.gyro_model[1][:, :, 0]))
+        assert model / mc == pytest.approx(share, rel=0.1), (share, model / mc)
+    b = simulate(truth, s, plan=plan)
+    sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
+    c = navigation.consistency(plan, {k: v.sum(axis=0) for k, v in sums.items()}, len(s))
+    assert c["consistent"], c
+
+
+def test_the_aided_example_profile_passes_the_per_epoch_test():
+    """profiles/transport-aided.yaml (a servoed OG3 rate gyro, two hours, a 20-minute outage)
+    over 400 samples: consistent by the per-epoch test, its pilot carrying both offsets."""
+    from pathlib import Path
+
+    from oscbudget.budget import with_overrides
+
+    prof = with_overrides(load_profile(Path(__file__).resolve().parent.parent / "profiles" / "transport-aided.yaml"),
+                          samples=400)
+    c = run_budget(prof).consistency
+    assert c["consistent"], c
+    assert c["filter"]["pilot"]["inputs"] == ["gyro.x_c", "gyro.z_c"] and c["filter"]["pilot"]["components"] == 2
+    assert all(abs(v - 1) < 0.1 for v in c["mc_rms_over_sigma"].values()), c["mc_rms_over_sigma"]

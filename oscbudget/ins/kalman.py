@@ -1,14 +1,14 @@
 """Aiding: a Kalman filter on the platform's error state, run once for its covariance and
 gain, applied to every Monte-Carlo sample at once.
 
-The filter's state is the platform model's (ins.linear) augmented with one random constant
-per dispersed input p_j that drives the gyro, the deviation dp_j = p_j - E[p_j]. The gyro's
-indicated error is modelled as its value at the mean inputs plus sum_j s_j(t) dp_j, where the
-shape s_j is the secant slope of the gyro tier's output between E[p_j] -/+ sd[p_j]: exact for
-inputs the error is linear in (x_c, z_c), a statistical linearisation for the rest. So the
-prior covariance of every gyro error comes straight from the sampled distributions; the
-process noise Q is what is truly white: the accelerometers' velocity random walk (exact, by
-Van Loan). Modelling a random-constant error as white noise instead would make the filter
+The filter's state is the platform model's (ins.linear) augmented with random constants that
+carry the gyro's error: its model is u_mean(t) + sum_k c_k phi_k(t), the mean and leading
+principal components of the gyro's error over a pilot ensemble of the profile's own
+distributions (navigation.pilot_model), each c_k of unit variance. That is a statistical
+linearisation of the error in all the dispersed inputs at once, their products included. So
+the prior covariance of every gyro error comes from the sampled distributions; the process
+noise Q is what is truly white: the accelerometers' velocity random walk (exact, by Van
+Loan). Modelling a random-constant error as white noise instead would make the filter
 inconsistent by construction.
 
 Everything the filter computes that does not depend on the measurements (covariance, gain)
@@ -42,8 +42,8 @@ class Fix:
 class FilterDesign:
     """Everything the filter knows, as arrays over the K output intervals.
 
-    Phi : (K, D, D) augmented transitions;  c : (K, D) the known input (the gyro's error at
-    the mean inputs);  Q : (K, D, D);  x0, P0 : (D,), (D, D) prior;  fixes : measurement kinds;
+    Phi : (K, D, D) augmented transitions;  c : (K, D) the known input (the gyro's mean
+    error);  Q : (K, D, D);  x0, P0 : (D,), (D, D) prior;  fixes : measurement kinds;
     d : the platform model's dimension (the augmented states follow it)."""
 
     Phi: np.ndarray
@@ -64,8 +64,8 @@ def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_n
                      u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...]) -> FilterDesign:
     """The filter's model: the platform model plus the gyro-input constants.
 
-    u_nominal : (K, n_mom, n_u) input moments at the mean inputs;  u_shapes : (n_p, K, n_mom,
-    n_u) per unit dp_j;  x0, P0 : prior of the augmented state (D = d + n_p)."""
+    u_nominal : (K, n_mom, n_u) the gyro's mean input moments;  u_shapes : (n_p, K, n_mom,
+    n_u) per unit of each carried constant;  x0, P0 : prior of the augmented state (D = d + n_p)."""
     d = model.dim
     n_p = u_shapes.shape[0]
     K = which.size
