@@ -22,7 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
-from oscbudget.budget import TIER_RTOL, BudgetResult, first_metric
+from oscbudget.budget import FINAL_RTOL, TIER_RTOL, BudgetResult, first_metric, servo_bandwidth
 from oscbudget.chunks import FOLDER
 from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
@@ -52,6 +52,16 @@ PHYSICS_NOTES = {
                 "oscillation turns at Omega sin L); aiding is a Kalman filter whose consistency is reported.",
     "z_c": "A mass-centre offset along the spin axis gives the g-sensitive drift m z_c a / H_eff that the seed "
            "leaves out; it is included.",
+    "platform_loop": "With ins.platform_loop closed (the default) the platform is servoed to null the gyro's "
+                     "pick-off, so the case follows the rotor and the displacement an acceleration step gives the "
+                     "rotor stays on the platform as a tilt; the seed's picture, in which a displacement gyro's "
+                     "error decays with its damping, holds only open loop. The gyro metrics are then the platform "
+                     "angle (displacement) or drift (rate) the gyro gives.",
+    "conventional": "The conventional contrast is a two-axis spinning-wheel gyro with the same H_eff and mass-centre "
+                    "offsets: it drifts from its pendulosity m z_c under the force across its spin axis, precessing "
+                    "about that force's axis (90 deg from the torque). A radial offset such as x_c turns with a wheel, "
+                    "a rotating unbalance with no drift, so the seed's contrast (a conventional gyro's error growing "
+                    "under the unbalance m x_c a_z) does not follow from the same offsets.",
 }
 
 
@@ -86,6 +96,9 @@ def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
         "design": p.run.design,
         "gyro_mode": p.gyro.mode,
         "ins_model": p.ins.model,
+        "platform_loop": {"loop": p.ins.platform_loop,
+                          **({"servo_bandwidth_rad_s": servo_bandwidth(p), "default": p.ins.servo_bandwidth is None}
+                             if p.ins.closed else {})},
         "output_step": p.run.output_step,
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
@@ -117,7 +130,9 @@ def tier_agreement(result: BudgetResult) -> dict | None:
         "compared": True,
         "loop": "the engines' single-axis Schuler loop" if result.profile.ins.navigated else "single_axis",
         "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| + the bound on the ripple the analytic tier "
-                "leaves out of its reading (integrated once for the velocity, twice for the position)",
+                "leaves out of its reading (integrated once for the velocity, twice for the position; with the "
+                "platform loop closed, through the servo); the final position also "
+                f"+ {FINAL_RTOL:g} of the position's peak (a final value near zero by cancellation)",
         "agree": all(m["samples_outside"] == 0 for m in per.values()),
         "metrics": per,
     }

@@ -1,8 +1,9 @@
-# The ODE tier: OG1 in rate mode through a 3 g pull-up given as a CSV history of specific
-# force and of the residual turn rate (0.05 deg/s) its platform's servo leaves while it
-# follows the manoeuvre. Only the full-ODE tier takes turn rates; it integrates the seed's
-# eq. (2) in full for every sample (run.model: ode). The indicated error is the reading less
-# the true rate: mostly the rate gyro's lag (it settles at zeta p, about 0.5 1/s).
+# The ODE tier: OG1 in rate mode on its servoed platform through a 3 g pull-up given as a CSV
+# history of specific force. The full-ODE tier integrates the seed's eq. (2) for every sample
+# with the platform turning at its servo's rate (run.model: ode), and runs the analytic tier
+# on the same samples as its judge (tier_agreement in summary.json). OG1 is detuned by
+# -25.9 rad/s: its servo's cross-coupling and its 12 rad/s default bandwidth decide how much of
+# each force step the platform keeps.
 name: OG1 pull-up, full ODE tier
 gyro:
   preset: OG1
@@ -16,7 +17,6 @@ motion:
   file: og1-turn.csv
 ins:
   model: single_axis
-  platform_loop: open    # the case turns with the CSV's rates, as on a rate table: no servo
   initial_tilt: {dist: normal, mean: 0 rad, sd: 20 urad}
   accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 50 ug}
 run: {samples: 256, seed: 3, model: ode, output_step: 0.5 s}

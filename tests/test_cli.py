@@ -112,12 +112,18 @@ def test_python_dash_m_and_help():
 
 def test_run_with_the_ode_tier_reports_the_tiers_agreement(tmp_path):
     out = tmp_path / "ode"
-    r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "og1-turn-ode.yaml"), "-o", str(out), "--samples", "16"])
+    r = CliRunner().invoke(cli, ["run", str(ROOT / "tests" / "data" / "rate_table.yaml"), "-o", str(out), "--samples", "16"])
     assert r.exit_code == 0, r.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["model"] == "ode"
     assert summary["tier_agreement"] == {"compared": False,
                                          "reason": "the analytic tier takes no turn rates (rate_x, rate_y)"}
+    # the example ODE profile, on its servoed platform: the tiers compared, and agreeing
+    r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "og1-turn-ode.yaml"), "-o", str(tmp_path / "cl"),
+                                 "--samples", "16", "--no-report"])
+    assert r.exit_code == 0, r.output
+    agreement = json.loads((tmp_path / "cl" / "summary.json").read_text())["tier_agreement"]
+    assert agreement["compared"] and agreement["agree"], agreement
     r = CliRunner().invoke(cli, ["run", str(PROFILE), "-o", str(tmp_path / "step"), "--samples", "16",
                                  "--model", "ode"])
     assert r.exit_code == 0, r.output
@@ -126,7 +132,7 @@ def test_run_with_the_ode_tier_reports_the_tiers_agreement(tmp_path):
     assert set(agreement["metrics"]) == {"gyro.angle_error_peak", "ins.tilt_peak", "ins.velocity_error_peak",
                                          "ins.position_error_peak", "ins.position_error_final"}
     # the analytic tier refuses the turn rates with a message, not a traceback
-    r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "og1-turn-ode.yaml"), "-o", str(tmp_path / "a"),
+    r = CliRunner().invoke(cli, ["run", str(ROOT / "tests" / "data" / "rate_table.yaml"), "-o", str(tmp_path / "a"),
                                  "--model", "analytic"])
     assert r.exit_code == 2 and "ODE tier only" in r.output and not (tmp_path / "a").exists()
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from helpers import G0, gyro_spec, profile
 
-from oscbudget.budget import line_mean_square, simulate
+from oscbudget.budget import line_mean_square, servo_bandwidth, simulate
 from oscbudget.config.profile import RandomVibration
-from oscbudget.gyro.demod import filter_modes
+from oscbudget.gyro.demod import DROP, filter_modes
+from oscbudget.gyro.loop import loop_modes
 from oscbudget.gyro.params import gyro_constants
 from oscbudget.mission import psd_at, random_lines, reading_windows
 from oscbudget.sampling import SampleSet
@@ -19,8 +20,8 @@ PSD = RandomVibration(axis="z", nu=(2 * np.pi * 20, 2 * np.pi * 80), psd=(0.001 
                       path="motion.vibration[0]")
 
 
-def vib_profile(g, rv=PSD, samples=1, model="analytic", duration=10.0, step=0.05):
-    prof = profile(g, [{"until": duration, "a_z": G0}], start="steady", step=step)
+def vib_profile(g, rv=PSD, samples=1, model="analytic", duration=10.0, step=0.05, loop="open"):
+    prof = profile(g, [{"until": duration, "a_z": G0}], start="steady", step=step, platform_loop=loop)
     return dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, random=(rv,)),
                                run=dataclasses.replace(prof.run, samples=samples, model=model, seed=11))
 
@@ -57,17 +58,20 @@ def test_a_realisation_carries_the_psd_where_the_instrument_reads_it(axis):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset,mode,tuned", [("OG3", "rate", True), ("OG1", "displacement", False)])
-def test_ode_ensemble_matches_the_closed_form_noise(preset, mode, tuned):
-    # the ODE tier's realisations (96 samples): the time-mean |W|^2 of each steady reading,
-    # averaged over samples, against the closed form E|W|^2 = int 2 S(f) M(f) df
-    # (budget.vibration_noise_rms). Tolerance 4 standard errors of the ensemble mean: the
-    # spread is wide, since a line that falls near the resonance dominates its sample.
+@pytest.mark.parametrize("preset,mode,tuned,loop", [("OG3", "rate", True, "open"), ("OG1", "displacement", False, "open"),
+                                                     ("OG3", "displacement", True, "closed"),
+                                                     ("OG1", "rate", False, "closed")])
+def test_ode_ensemble_matches_the_closed_form_noise(preset, mode, tuned, loop):
+    # the ODE tier's realisations (96 samples): the time-mean |W|^2 of each steady reading
+    # (with the loop closed, of the platform's drift), averaged over samples, against the
+    # closed form E|W|^2 = int 2 S(f) M(f) df (budget.vibration_noise_rms). Tolerance 4
+    # standard errors of the ensemble mean: the spread is wide, since a line that falls near
+    # the resonance dominates its sample.
     g = gyro_spec(preset, mode, tuned=tuned)
     n = 96
-    prof = vib_profile(g, samples=n, model="ode", duration=10.0)
+    prof = vib_profile(g, samples=n, model="ode", duration=10.0, loop=loop)
     res = simulate(prof, SampleSet(index=np.arange(n), values={}), histories=True)
-    name = "gyro.rate_noise_rms" if mode == "rate" else "gyro.angle_noise_rms"
+    name = "gyro.rate_noise_rms" if mode == "rate" or loop == "closed" else "gyro.angle_noise_rms"
     expected = np.mean(res.metrics[name] ** 2)
     ms = np.mean(np.abs(res.histories.w) ** 2, axis=1)
     assert ms.mean() == pytest.approx(expected, abs=4 * ms.std() / np.sqrt(n))
@@ -76,9 +80,12 @@ def test_ode_ensemble_matches_the_closed_form_noise(preset, mode, tuned):
         assert np.max(ratio) <= 1.0
 
 
-@pytest.mark.parametrize("preset,mode,tuned,axis", [("OG3", "rate", True, "z"), ("OG1", "displacement", False, "z"),
-                                                     ("OG3", "rate", True, "x")])
-def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, axis):
+@pytest.mark.parametrize("preset,mode,tuned,axis,loop", [("OG3", "rate", True, "z", "open"),
+                                                          ("OG1", "displacement", False, "z", "open"),
+                                                          ("OG3", "rate", True, "x", "open"),
+                                                          ("OG3", "displacement", True, "z", "closed"),
+                                                          ("OG2", "rate", False, "x", "closed")])
+def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, axis, loop):
     # per sample, the ODE tier's time-mean |W|^2 over 10 s against sum_k A_k^2 M(nu_k), the
     # closed-form mean square of each line's steady reading. The beats between lines average
     # out as 1 / (d nu T) over the 10 s, except between two lines drawn close together, so the
@@ -88,7 +95,7 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     g = gyro_spec(preset, mode, tuned=tuned, z_c=1e-6 if axis == "x" else 0.0)
     rv = dataclasses.replace(PSD, axis=axis)
     n = 16
-    prof = vib_profile(g, rv, samples=n, model="ode")
+    prof = vib_profile(g, rv, samples=n, model="ode", loop=loop)
     samples = SampleSet(index=np.arange(n), values={})
     res = simulate(prof, samples, histories=True)
     omega = np.full(n, g.spin_rate)
@@ -96,7 +103,8 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     c = gyro_constants(*(np.full(n, v) for v in (g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio,
                                                    g.x_c, g.z_c)), g.mode)
     fp, fr = filter_modes(omega)
-    m = line_mean_square(c, fp, fr, axis, np.asarray(nu).T)
+    modes = loop_modes(c, servo_bandwidth(prof)) if loop == "closed" else None
+    m = line_mean_square(c, fp, fr, axis, np.asarray(nu).T, modes)
     predicted = np.sum(np.square(np.asarray(amp)).T * m, axis=1)
     got = np.mean(np.abs(res.histories.w) ** 2, axis=1)
     ratio = got / predicted
@@ -104,4 +112,10 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     assert np.median(np.abs(ratio - 1)) <= 0.03
     w_a = simulate(dataclasses.replace(prof, run=dataclasses.replace(prof.run, model="analytic")), samples,
                    histories=True).histories.w
-    assert np.max(np.abs(w_a - res.histories.w)) <= 1e-3 * np.max(np.abs(w_a))
+    # with the loop closed the servo turns the reading's ripple at -omega, which the analytic
+    # tier leaves out (the static deflection m x_c a_z / (B p^2), twice over, at the
+    # low-pass's |H| < DROP), into a drift ripple beta times it over |G_d|
+    ripple = 0.0
+    if loop == "closed":
+        ripple = servo_bandwidth(prof) * 2 * DROP * g.mass * g.x_c * G0 / (g.B * c.p[0] ** 2) / abs(c.gain_d[0])
+    assert np.max(np.abs(w_a - res.histories.w)) <= 1e-3 * np.max(np.abs(w_a)) + ripple

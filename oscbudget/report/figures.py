@@ -152,6 +152,6 @@ def contrast(names, units, oscillogyro, conventional) -> str:
         ax.yaxis.set_major_formatter(_PLAIN)
         ax.yaxis.set_minor_formatter(NullFormatter())  # matplotlib labels minor ticks in mathtext on short spans
         ax.grid(False, axis="x")
-    fig.suptitle("the seed's contrast: a conventional gyro of the same H_eff and unbalance, same platform",
+    fig.suptitle("the seed's contrast: a wheel gyro of the same H_eff and offsets (its pendulosity m z_c drifts), same platform",
                  fontsize=8)
     return _svg(fig)
