@@ -49,6 +49,15 @@ def _add_term(m, kap, c0, c1, k, a0, a1):
     return m + 1
 
 
+@njit(cache=True, inline="always")
+def _half(alpha, beta, freq, half):
+    """One half of the real term Re[(alpha + beta s) e^{i freq t}]: (alpha/2, beta/2, freq) or
+    its conjugate's (conj(alpha)/2, conj(beta)/2, -freq)."""
+    if half == 0:
+        return 0.5 * alpha, 0.5 * beta, freq
+    return 0.5 * np.conj(alpha), 0.5 * np.conj(beta), -freq
+
+
 @njit(cache=True)
 def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
     """Pass the filter input (a0 + a1 s) e^{k s} through the demodulator's low-pass (modes
@@ -95,14 +104,7 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
         pzl[j] = 0.0
     for r in range(nr):
         for half in range(2):
-            if half == 0:
-                al = 0.5 * ra[r]
-                be = 0.5 * rb[r]
-                nu = rw[r]
-            else:
-                al = 0.5 * np.conj(ra[r])
-                be = 0.5 * np.conj(rb[r])
-                nu = -rw[r]
+            al, be, nu = _half(ra[r], rb[r], rw[r], half)
             if al == 0 and be == 0:
                 continue
             den = 1j * nu - lam
@@ -160,14 +162,7 @@ def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, ste
     out = np.exp(-1j * omega * t0)
     for r in range(nr):
         for half in range(2):
-            if half == 0:
-                al = 0.5 * ra[r]
-                be = 0.5 * rb[r]
-                nu = rw[r]
-            else:
-                al = 0.5 * np.conj(ra[r])
-                be = 0.5 * np.conj(rb[r])
-                nu = -rw[r]
+            al, be, nu = _half(ra[r], rb[r], rw[r], half)
             if al == 0 and be == 0:
                 continue
             k = 1j * nu
