@@ -2,10 +2,11 @@
 
     python benchmarks/analytic.py [--samples 100000] [--quick]
 
-Prints (samples x output points) per second for a 1-hour mission at 1 s output, with 1 and
-2 threads, beside the same formulas run as plain per-sample Python (numba's JIT disabled,
-a few samples), and the peak resident memory of runs of increasing N (chunked, so it
-stays flat). Each measurement runs in its own process; compile time is reported apart.
+Prints (samples x output points) per second for a 1-hour mission at 1 s output (the platform
+loop closed, the default, and open), with 1 and 2 threads, beside the same formulas run as
+plain per-sample Python (numba's JIT disabled, a few samples), and the peak resident memory
+of runs of increasing N (chunked, so it stays flat). Each measurement runs in its own
+process; compile time is reported apart.
 """
 
 from __future__ import annotations
@@ -87,12 +88,15 @@ def main() -> None:
     plain.write_text(PROFILE)
     vib = tmp / "mission-vibration.yaml"
     vib.write_text(PROFILE.replace("ins:\n", VIBRATION + "ins:\n"))
+    open_loop = tmp / "mission-open.yaml"  # the seed's open platform loop, beside the default servoed one
+    open_loop.write_text(PROFILE.replace("ins:\n", "ins:\n  platform_loop: open\n"))
 
     base = measure(plain, 2, 1, jit=False)
     print(f"baseline: plain Python loop over the same formulas, 2 samples: {base['rate']:.3g} points/s")
     print("(points = samples x output points; 1 h at 1 s = 3601 points per sample)\n")
     print(f"{'case':34s} {'threads':>7s} {'N':>8s} {'seconds':>8s} {'points/s':>10s} {'x baseline':>11s} {'peak RSS':>9s}")
-    for label, path in (("segments, dispersed", plain), ("segments + 70 Hz vibration", vib)):
+    for label, path in (("segments, dispersed", plain), ("segments, dispersed, open loop", open_loop),
+                        ("segments + 70 Hz vibration", vib)):
         for threads in (1, 2):
             m = measure(path, n, threads)
             print(f"{label:34s} {threads:7d} {n:8d} {m['seconds']:8.1f} {m['rate']:10.3g} "

@@ -63,6 +63,8 @@ from oscbudget.gyro.demod import filter_modes, group_delay
 
 #: the phase the demodulator's delay may take at the servo's crossover: a 60 deg margin
 SERVO_LAG = math.pi / 6.0
+#: samples diagonalised at a time
+BLOCK = 1024
 
 
 def default_servo_bandwidth(spin_rate: float) -> float:
@@ -78,14 +80,15 @@ def default_servo_bandwidth(spin_rate: float) -> float:
 @dataclass(frozen=True)
 class LoopModes:
     """The closed loop per sample: poles lam_j [1/s] and residues rho_j [1/s] (n, N) of the
-    map from the forcing f/B [1/s^2] to Y = W e^{i omega t} [rad/s]; V, V_inv (n, N, N) its
-    eigenvectors over x = (theta, theta', Re zeta_k, Im zeta_k); kappa (n,) -beta/G_d."""
+    map from the forcing f/B [1/s^2] to Y = W e^{i omega t} [rad/s]; kappa (n,) -beta_c / G_d;
+    V, V_inv (n, N, N) its eigenvectors over x = (theta, theta', Re zeta_k, Im zeta_k), kept only
+    when asked for (10 kB a sample: the ODE tier's steady start needs them)."""
 
     poles: np.ndarray
     resid: np.ndarray
-    V: np.ndarray
-    V_inv: np.ndarray
     kappa: np.ndarray
+    V: np.ndarray | None = None
+    V_inv: np.ndarray | None = None
 
 
 def servo_gain(const, beta):
@@ -120,18 +123,29 @@ def loop_matrix(const, fp, fr, beta_c):
     return A, kappa
 
 
-def loop_modes(const, beta) -> LoopModes:
-    """Diagonalise the closed loop of every sample (module docstring)."""
+def loop_modes(const, beta, vectors: bool = False) -> LoopModes:
+    """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at a time
+    (the eigenvectors take 10 kB a sample); with vectors, keep the eigenvectors (steady_state
+    needs them)."""
     fp, fr = filter_modes(const.omega)
+    n, nf = fp.shape
+    N = 2 + 2 * nf
     A, kappa = loop_matrix(const, fp, fr, servo_gain(const, beta))
-    lam, V = np.linalg.eig(A)
-    V_inv = np.linalg.inv(V)
-    nf = fp.shape[1]
-    C = np.zeros((lam.shape[0], 2 + 2 * nf), np.complex128)
-    C[:, 2::2] = kappa[:, None]
-    C[:, 3::2] = 1j * kappa[:, None]
-    resid = np.einsum("nk,nkj->nj", C, V) * V_inv[:, :, 1]
-    return LoopModes(np.ascontiguousarray(lam), np.ascontiguousarray(resid), V, V_inv, kappa)
+    lam = np.zeros((n, N), np.complex128)
+    resid = np.zeros((n, N), np.complex128)
+    keep = (np.zeros((n, N, N), np.complex128), np.zeros((n, N, N), np.complex128)) if vectors else None
+    for lo in range(0, n, BLOCK):
+        sl = slice(lo, min(n, lo + BLOCK))
+        w, V = np.linalg.eig(A[sl])
+        V_inv = np.linalg.inv(V)
+        C = np.zeros((w.shape[0], N), np.complex128)
+        C[:, 2::2] = kappa[sl, None]
+        C[:, 3::2] = 1j * kappa[sl, None]
+        lam[sl] = w
+        resid[sl] = np.einsum("nk,nkj->nj", C, V) * V_inv[:, :, 1]
+        if keep is not None:
+            keep[0][sl], keep[1][sl] = V, V_inv
+    return LoopModes(lam, resid, kappa, *(keep or (None, None)))
 
 
 def unstable(modes: LoopModes) -> np.ndarray:
