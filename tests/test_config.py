@@ -122,6 +122,7 @@ CASES = {
     "servo_on_open_loop.yaml": [("ins.servo_bandwidth", 8, "only a closed platform loop")],
     "servo_unstable.yaml": [("ins.servo_bandwidth", 7, "unstable at 31.42 rad/s")],
     "servo_negative.yaml": [("ins.servo_bandwidth", 7, "must be > 0")],
+    "servo_distribution.yaml": [("ins.servo_bandwidth", 7, "a fixed value is needed here")],
     "rates_closed_loop.yaml": [("ins.platform_loop", 7, "set ins.platform_loop: open")],
     "many_problems.yaml": [("gyro.preset", 3, "did you mean 'OG3'"), ("gyro.mode", 4, "did you mean 'rate'"),
                            ("gyro.damping_ratio", 5, "sd must be >= 0"), ("motion.vibration[0].axis", 11, "x, y, z"),

@@ -255,3 +255,15 @@ def test_a_radial_offset_on_a_wheel_gives_no_drift():
                        vibration=[{"axis": "z", "amplitude": 0.5 * G0, "frequency": 221.0}]))
     assert r.metrics["conventional.drift_peak"][0] == 0.0
     assert r.metrics["gyro.angle_error_peak"][0] > 1e-6
+
+
+def test_a_servo_far_slower_than_the_damping_keeps_almost_nothing_and_the_tiers_still_agree():
+    """beta = 1e-6 rad/s against zeta p = 0.04 1/s and OG1's beat: F -> beta_c G_r / G_d, 4e-8
+    of the open loop's error; the ODE tier agrees with the analytic tier on it."""
+    g = gyro_spec("OG1", x_c=3e-6)
+    c = constants(g)
+    prof = closed(g, [{"until": 20.0, "a_z": G0}], beta=1e-6, step=0.1)
+    r = simulate(ode(prof), SampleSet(index=np.arange(1), values={}))
+    assert abs(follow(c, 1e-6)) == pytest.approx(3.7e-8, rel=0.05)
+    for name, v in r.agreement.items():
+        assert v[0] <= 1.0, (name, v[0])
