@@ -89,7 +89,8 @@ def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
     p = result.profile
     return {
         "oscbudget_version": __version__,
-        "profile": {"name": p.name, "sha256": p.sha256, "source": os.path.basename(p.source)},
+        "profile": {"name": p.name, "sha256": p.sha256, "source": os.path.basename(p.source),
+                    **({"files": {p.motion.table.path: p.motion.table.sha256}} if p.motion.table else {})},
         "seed": p.run.seed,
         "samples": p.run.samples,
         "model": p.run.model,

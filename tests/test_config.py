@@ -76,6 +76,7 @@ CASES = {
     "nan_value.yaml": [("gyro.x_c", 2, "non-finite")],
     "csv_not_monotonic.yaml": [("motion.file (not_monotonic.csv)", 4, "increase strictly")],
     "csv_missing.yaml": [("motion.file", 3, "cannot read")],
+    "csv_device.yaml": [("motion.file", 5, "is not a regular file")],
     "huge_samples.yaml": [("run.samples", 4, "whole number")],
     "inertia_can_go_negative.yaml": [("gyro.A", 4, "lies at or below 0")],
     "dist_is_a_list.yaml": [("gyro.A.dist", 4, "unknown distribution"), ("limits[0].metric", 7, "unknown metric")],

@@ -127,3 +127,30 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (out / "summary.json").exists() and not (out / FOLDER).exists()
+
+
+def test_resume_refuses_a_run_whose_motion_file_has_changed(tmp_path):
+    """The profile's hash covers the CSV it reads: interrupt a run, edit the CSV, resume: the
+    resume is refused (exit 2) instead of mixing chunks of two missions; the summary names
+    the file's own hash."""
+    csv = tmp_path / "m.csv"
+    csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,3\n20,3\n")
+    prof = tmp_path / "p.yaml"
+    prof.write_text("name: csv mission\ngyro: {preset: OG3, x_c: {dist: normal, mean: 3 um, sd: 1 um}}\n"
+                    "motion:\n  duration: 20 s\n  file: m.csv\nrun: {samples: 40, output_step: 0.5 s}\n")
+    first = load_profile(prof).sha256
+    out = tmp_path / "out"
+    store = ChunkStore(out)
+    with pytest.raises(KeyboardInterrupt):
+        run_budget(load_profile(prof), chunk=10, backend=Crashing(2), store=store)
+    assert store.done() == 2
+    csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,4\n20,4\n")
+    assert load_profile(prof).sha256 != first
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
+    assert r.exit_code == 2 and "partial run of another set-up (sha256" in r.output, r.output
+    assert store.done() == 2  # the old chunks are kept for the old CSV
+    csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,3\n20,3\n")  # the same file again: the resume goes on
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
+    assert r.exit_code == 0, r.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["profile"]["sha256"] == first and list(summary["profile"]["files"]) == ["m.csv"]

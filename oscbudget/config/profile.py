@@ -153,6 +153,7 @@ class MotionTable:
     rate_x: np.ndarray
     rate_y: np.ndarray
     has_rates: bool
+    sha256: str = ""  # of the file's bytes: part of the profile's hash
 
 
 @dataclass(frozen=True)
@@ -639,8 +640,16 @@ _CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z"
 def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
     path = (base_dir / node.value).resolve()
     where = f"motion.file ({node.value})"
-    try:
-        raw = path.read_bytes()
+    try:  # a regular file of bounded size, checked before reading (not a device that never ends)
+        if not path.is_file():
+            r.error("motion.file", node.line, f"{node.value!r} is not a regular file" if path.exists()
+                    else f"cannot read {node.value!r}: No such file or directory")
+            return None
+        if path.stat().st_size > MAX_FILE_BYTES:
+            r.error("motion.file", node.line, f"{node.value!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
+            return None
+        with path.open("rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         r.error("motion.file", node.line, f"cannot read {node.value!r}: {exc.strerror}")
         return None
@@ -712,7 +721,8 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
     arr = {k: np.asarray(data[k]) if k in data else zeros for k in ("a_x", "a_y", "a_z", "rate_x", "rate_y")}
     for a in (t, *arr.values()):
         a.setflags(write=False)
-    return MotionTable(path=str(node.value), t=t, has_rates="rate_x" in data or "rate_y" in data, **arr)
+    return MotionTable(path=str(node.value), t=t, has_rates="rate_x" in data or "rate_y" in data,
+                       sha256=hashlib.sha256(raw).hexdigest(), **arr)
 
 
 def _ins(r: _Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
@@ -909,7 +919,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
     profile = MissionProfile(
-        name=str(name.value).strip(), source=str(path), sha256=hashlib.sha256(raw).hexdigest(), text=text,
+        name=str(name.value).strip(), source=str(path), sha256=profile_hash(raw, motion), text=text,
         gyro=gyro, motion=motion, ins=ins, run=run, limits=limits,
     )
     return profile, []
@@ -929,6 +939,18 @@ def _check_loop(r: _Reader, gyro: GyroSpec, ins: InsSpec, top: dict[str, YNode])
                 f"the platform loop is unstable at {beta:.4g} rad/s with the nominal gyro: the demodulator's delay "
                 f"({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} rad/s for a 60 deg "
                 "phase margin, and the loop goes unstable near three times that")
+
+
+def profile_hash(raw: bytes, motion: MotionSpec) -> str:
+    """sha256 of the profile's bytes and of every file it reads (motion.file), so that a run,
+    a resume and a gate's baseline tell an edited CSV from the one a run used. A profile that
+    reads no file keeps the hash of its own bytes."""
+    table = motion.table
+    if table is None:
+        return hashlib.sha256(raw).hexdigest()
+    h = hashlib.sha256(raw)
+    h.update(b"\0motion.file\0" + table.path.encode() + b"\0" + table.sha256.encode())
+    return h.hexdigest()
 
 
 def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
