@@ -13,7 +13,7 @@ import click
 
 from oscbudget import __version__
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, WorkerLost
-from oscbudget.files import write_atomic
+from oscbudget.files import FolderLock, write_atomic
 
 EXIT_BAD_INPUT = 2
 
@@ -28,6 +28,23 @@ def _profile_errors(exc: ProfileError) -> None:
     for p in exc.problems:
         click.echo(f"  {p}", err=True)
     sys.exit(EXIT_BAD_INPUT)
+
+
+def _lock(folder: Path, writable: bool = True) -> FolderLock:
+    """The results folder's lock for this process (files.FolderLock), or exit 2 naming who holds
+    it. Where nothing can be written beside the folder and writable is False (a gate judging
+    results it may not write), no lock is needed: no run can write there either."""
+    lock = FolderLock(folder)
+    try:
+        return lock.acquire()
+    except BlockingIOError:
+        _fail(f"{folder} is in use by another oscbudget process (pid and command: {lock.holder()}); wait for it to "
+              "finish, or choose another -o")
+    except OSError as exc:
+        if not writable:
+            return lock
+        _fail(f"cannot write beside {folder}: {exc.strerror or exc}; choose a folder you can write in")
+    raise AssertionError("unreachable")
 
 
 def _format_value(x: float | None) -> str:
@@ -104,17 +121,29 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         limits: str | None, junit: str | None, resume: bool, quiet: bool) -> None:
     """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
     contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
-    report.pdf unless --no-report."""
+    report.pdf unless --no-report. One run at a time holds OUTDIR; a second is refused."""
+
+    if scheduler and workers:
+        _fail("give --workers or --scheduler, not both")
+    target = Path(outdir) if outdir else Path("results") / Path(profile).stem
+    lock = _lock(target)  # one run at a time in a folder, held to the end (gate included)
+    try:
+        _run(profile, target, samples, seed, model, workers, scheduler, no_report, templates, do_gate, limits, junit,
+             resume, quiet)
+    finally:
+        lock.release()
+
+
+def _run(profile: str, target: Path, samples: int | None, seed: int | None, model: str | None, workers: int | None,
+         scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool, limits: str | None,
+         junit: str | None, resume: bool, quiet: bool) -> None:
     from oscbudget.breakdown import budget_table, contributors, traces
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.results import check_outdir, write_results
 
-    if scheduler and workers:
-        _fail("give --workers or --scheduler, not both")
     backend = None
-    target = Path(outdir) if outdir else Path("results") / Path(profile).stem
     created = not target.exists()
     store = None
     try:
@@ -260,7 +289,11 @@ def gate_command(outdir: str, limits: str | None, junit: str | None, baseline: s
     it, and is inconclusive otherwise, with the samples that would decide it. Exit 0 pass,
     1 fail, 3 inconclusive, 2 bad input. The verdicts go into summary.json; with
     GITHUB_STEP_SUMMARY set, a Markdown table is appended to it."""
-    _gate(outdir, limits, junit, baseline, _tolerance(tolerance))
+    lock = _lock(Path(outdir), writable=False)  # not while a run writes the folder
+    try:
+        _gate(outdir, limits, junit, baseline, _tolerance(tolerance))
+    finally:
+        lock.release()
 
 
 @cli.command()
@@ -271,12 +304,15 @@ def report(outdir: str, templates: str | None) -> None:
     """Rebuild OUTDIR/report.html and OUTDIR/report.pdf from the results saved there."""
     from oscbudget.report import write_report
 
+    lock = _lock(Path(outdir))
     try:
         html, pdf = write_report(outdir, templates)
     except ResultsError as exc:
         _fail(str(exc))
     except (OSError, KeyError, ValueError) as exc:
         _fail(f"{outdir}: the saved results cannot be read ({type(exc).__name__}: {exc})")
+    finally:
+        lock.release()
     click.echo(f"wrote {html} and {pdf}")
 
 

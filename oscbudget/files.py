@@ -18,3 +18,69 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
     return path
+
+
+class FolderLock:
+    """An exclusive OS lock (flock) on a results folder, for one process at a time: a second
+    run into the same folder is refused instead of mixing its chunks with the first's.
+
+    The lock file stands beside the folder, `.NAME.lock`, not inside it (the folder is swapped
+    by rename, which would give a second process another file to lock). It holds the holder's
+    pid and command line, and its holder deletes it on release, while still holding it; a
+    process that locked a file since deleted (it opened it before the delete) sees that the
+    path no longer names its file and tries again. The OS releases the lock when the process
+    ends, however it ends (the file then stays, and the next run takes it over).
+    """
+
+    def __init__(self, folder: str | Path) -> None:
+        folder = Path(folder)
+        self.folder = folder
+        self.path = folder.parent / f".{folder.name}.lock"
+        self._fd: int | None = None
+
+    def holder(self) -> str:
+        """What the lock file says of its holder ('pid command'), or '?'."""
+        try:
+            return self.path.read_text(errors="replace").strip() or "?"
+        except OSError:
+            return "?"
+
+    def acquire(self) -> FolderLock:
+        """Take the lock or raise BlockingIOError (held by another process) or OSError."""
+        import fcntl
+        import sys
+
+        self.folder.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(100):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()} {' '.join(sys.argv)}\n".encode())
+                self._fd = fd
+                return self
+            os.close(fd)  # the file was deleted by its last holder after this process opened it
+        raise OSError(f"could not take the lock {self.path}")
+
+    def release(self) -> None:
+        if self._fd is not None:
+            try:
+                os.unlink(self.path)
+            except OSError:
+                pass
+            os.close(self._fd)  # closing the descriptor releases the flock
+            self._fd = None
+
+    def __enter__(self) -> FolderLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()

@@ -1,0 +1,98 @@
+"""Results folders that two runs share, or that are not oscbudget's: nothing lost, nothing mixed."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from oscbudget.cli import cli
+from oscbudget.files import FolderLock
+
+ROOT = Path(__file__).resolve().parent.parent
+PROFILE = ROOT / "profiles" / "og2-rate.yaml"
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def _held(lock_path: Path) -> bool:
+    """Whether another process holds the flock on lock_path (probed without taking it for long)."""
+    try:
+        fd = os.open(lock_path, os.O_RDWR)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.slow
+def test_a_second_run_into_a_busy_folder_is_refused_and_the_first_is_not_mixed(tmp_path):
+    """Run A (seed 1) holds out/; run B (seed 2) into out/ while A runs is refused with exit 2,
+    naming A's process; A finishes with exactly the numbers of a seed-1 run made alone."""
+    out = tmp_path / "out"
+    a = subprocess.Popen([sys.executable, "-c", "from oscbudget.cli import main; main()", "run", str(PROFILE), "-o", str(out), "--seed", "1",
+                          "--samples", "3000", "--no-report", "-q"], cwd=tmp_path, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    lock = out.parent / ".out.lock"
+    deadline = time.monotonic() + 120
+    while not _held(lock):
+        assert a.poll() is None and time.monotonic() < deadline, a.communicate()
+        time.sleep(0.05)
+    r = invoke("run", PROFILE, "-o", out, "--seed", 2, "--samples", 3000, "--no-report", "-q")
+    assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr and str(a.pid) in r.stderr, r.output
+    assert "Traceback" not in r.output
+    stdout, stderr = a.communicate(timeout=300)
+    assert a.returncode == 0, stderr
+    alone = tmp_path / "alone"
+    assert invoke("run", PROFILE, "-o", alone, "--seed", 1, "--samples", 3000, "--no-report", "-q").exit_code == 0
+    assert (out / "samples.parquet").read_bytes() == (alone / "samples.parquet").read_bytes()
+    assert json.loads((out / "summary.json").read_text())["seed"] == 1
+    assert not lock.exists()  # released and removed by its holder
+
+
+def test_the_lock_is_taken_over_after_its_holder_dies(tmp_path):
+    """A holder killed outright leaves its lock file; the OS has released the flock, so the next
+    run takes it over."""
+    folder = tmp_path / "res"
+    code = (f"import sys, time; sys.path.insert(0, {str(ROOT)!r}); from oscbudget.files import FolderLock; "
+            f"FolderLock({str(folder)!r}).acquire(); print('held', flush=True); time.sleep(60)")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "held"
+    with pytest.raises(BlockingIOError):
+        FolderLock(folder).acquire()
+    p.kill()
+    p.wait()
+    p.stdout.close()
+    assert (tmp_path / ".res.lock").exists()
+    with FolderLock(folder):
+        assert _held_by_me(tmp_path / ".res.lock")
+
+
+def _held_by_me(path: Path) -> bool:
+    return str(os.getpid()) in path.read_text()
+
+
+def test_a_gate_and_a_report_wait_for_no_run_but_refuse_a_busy_folder(tmp_path):
+    out = tmp_path / "res"
+    assert invoke("run", PROFILE, "-o", out, "--samples", 8, "--no-report", "-q").exit_code == 0
+    with FolderLock(out):
+        for args in (("gate", out), ("report", out)):
+            r = CliRunner().invoke(cli, [str(a) for a in args])
+            assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr, (args, r.output)
+    r = CliRunner().invoke(cli, ["gate", str(out)])
+    assert r.exit_code in (0, 1, 3), r.output
