@@ -23,7 +23,7 @@ import numpy as np
 from oscbudget import __version__
 from oscbudget.config.profile import MissionProfile
 from oscbudget.errors import ResultsError
-from oscbudget.files import write_atomic
+from oscbudget.files import mark, owned, write_atomic
 
 FOLDER = ".chunks"
 #: the layout of a chunk file; a partial run written in another layout is not resumed
@@ -86,6 +86,8 @@ class ChunkStore:
             for f in self.path.iterdir():
                 f.unlink()
         self.path.mkdir(parents=True, exist_ok=True)
+        if owned(self.path.parent) is None:  # the folder is oscbudget's from its first chunk on
+            mark(self.path.parent, [])
         write_atomic(meta, json.dumps(want, indent=2) + "\n")
         return chunk
 

@@ -13,7 +13,7 @@ import click
 
 from oscbudget import __version__
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, WorkerLost
-from oscbudget.files import FolderLock, write_atomic
+from oscbudget.files import MARKER, FolderLock, mark, write_atomic
 
 EXIT_BAD_INPUT = 2
 
@@ -173,8 +173,8 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
     except (ProfileError, NumericalError, ResultsError) as exc:
         if store is not None and not resume:  # nothing of this run is kept
             shutil.rmtree(store.path, ignore_errors=True)
-            if created and target.is_dir() and not any(target.iterdir()):
-                target.rmdir()
+            if created and target.is_dir() and {e.name for e in target.iterdir()} <= {MARKER}:
+                shutil.rmtree(target)  # the folder this run made, holding only its marker
         if isinstance(exc, ProfileError):
             _profile_errors(exc)
         _fail(str(exc))
@@ -264,6 +264,8 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
     if junit:  # by temp file and rename: a CI job never reads half a report
         try:
             write_atomic(junit, gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+            if Path(junit).resolve().parent == Path(outdir).resolve():  # a file of ours in the results
+                mark(outdir, [Path(junit).name])
         except OSError as exc:
             _fail(f"--junit {junit}: cannot write it ({exc.strerror})")
     step = os.environ.get("GITHUB_STEP_SUMMARY")

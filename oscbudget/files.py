@@ -4,6 +4,7 @@ dies at."""
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -84,3 +85,39 @@ class FolderLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+#: the marker of a folder oscbudget writes results into: the names it wrote there
+MARKER = ".oscbudget.json"
+
+
+def owned(folder: str | Path) -> set[str] | None:
+    """The names oscbudget wrote in folder, from its marker; None where there is none (or it
+    cannot be read: a folder is ours only if it says so)."""
+    try:
+        data = json.loads((Path(folder) / MARKER).read_text())
+        return {str(n) for n in data["files"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def mark(folder: str | Path, names: list[str]) -> None:
+    """Add names to folder's marker (written whole, files.write_atomic)."""
+    from oscbudget import __version__
+
+    have = owned(folder) or set()
+    write_atomic(Path(folder) / MARKER, json.dumps({"oscbudget": __version__, "files": sorted(have | set(names))},
+                                                   indent=2) + "\n")
+
+
+def strangers(folder: str | Path, names: set[str]) -> list[str]:
+    """Entries of folder oscbudget did not write: not in names, not the marker, the chunk folder
+    or what a writer that died leaves (.NAME.tmp, .report-*)."""
+    out = []
+    for e in Path(folder).iterdir():
+        n = e.name
+        if n in names or n in (MARKER, ".chunks") or (n.startswith(".") and n.endswith(".tmp")) \
+                or n.startswith(".report-"):
+            continue
+        out.append(n + ("/" if e.is_dir() else ""))
+    return sorted(out)

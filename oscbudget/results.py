@@ -23,9 +23,9 @@ import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.budget import FINAL_RTOL, TIER_RTOL, BudgetResult, first_metric, servo_bandwidth
-from oscbudget.chunks import FOLDER
 from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
+from oscbudget.files import MARKER, mark, owned, strangers
 from oscbudget.stats import summarize
 
 SUMMARY = "summary.json"
@@ -173,10 +173,23 @@ def write_samples(result: BudgetResult, path: Path) -> None:
 
 
 def check_outdir(out: Path) -> None:
-    """A folder oscbudget may write into: new, empty, its own results, or its own partial run."""
-    if out.exists() and (not out.is_dir() or (
-            any(p.name != FOLDER for p in out.iterdir()) and not (out / SUMMARY).exists())):
-        raise ResultsError(f"{out} exists and is not an oscbudget results folder; choose another -o")
+    """A folder oscbudget may write into: new, empty, or marked as its own (files.MARKER) and
+    holding nothing it did not write. Anything else is refused and left as it is."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ResultsError(f"{out} exists and is not a folder; choose another -o")
+    if not any(out.iterdir()):
+        return
+    names = owned(out)
+    if names is None:
+        raise ResultsError(f"{out} exists and is not an oscbudget results folder (it has no {MARKER}); nothing in "
+                           "it is touched: choose another -o")
+    foreign = strangers(out, names)
+    if foreign:
+        shown = ", ".join(foreign[:6]) + (f" and {len(foreign) - 6} more" if len(foreign) > 6 else "")
+        raise ResultsError(f"{out} holds files oscbudget did not write ({shown}); they are kept: move them out of "
+                           "the results folder, or choose another -o")
 
 
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
@@ -196,6 +209,8 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:
             np.savez(stage / TRACES, **traces)
+        mark(stage, [SAMPLES, SUMMARY, PROFILE] + ([TRACES] if traces is not None else []))
+        check_outdir(out)  # again, just before the swap: nothing of anyone else's is replaced
         old = None
         if out.exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"

@@ -96,3 +96,61 @@ def test_a_gate_and_a_report_wait_for_no_run_but_refuse_a_busy_folder(tmp_path):
             assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr, (args, r.output)
     r = CliRunner().invoke(cli, ["gate", str(out)])
     assert r.exit_code in (0, 1, 3), r.output
+
+
+def test_a_folder_with_a_summary_but_no_marker_is_not_ours(tmp_path):
+    """The issue's case: a summary.json alone does not make a folder oscbudget's."""
+    f = tmp_path / "f"
+    f.mkdir()
+    (f / "summary.json").write_text("{}")
+    (f / "important.csv").write_text("x\n")
+    r = invoke("run", PROFILE, "-o", f, "--samples", 4, "--no-report")
+    assert r.exit_code == 2 and "not an oscbudget results folder" in r.stderr, r.output
+    assert (f / "important.csv").read_text() == "x\n" and (f / "summary.json").read_text() == "{}"
+    assert sorted(p.name for p in f.iterdir()) == ["important.csv", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]  # no lock file, no staging left
+
+
+def test_a_rerun_keeps_what_the_user_put_in_the_results_folder(tmp_path):
+    """A real results folder with the user's notes.txt and mydata/ in it: the rerun is refused
+    and names them, nothing is touched; moved out, the rerun replaces oscbudget's own files."""
+    out = tmp_path / "res"
+    assert invoke("run", PROFILE, "-o", out, "--samples", 8, "--no-report", "-q").exit_code == 0
+    before = (out / "samples.parquet").read_bytes()
+    (out / "notes.txt").write_text("my notes")
+    (out / "mydata").mkdir()
+    (out / "mydata" / "a.csv").write_text("1,2\n")
+    r = invoke("run", PROFILE, "-o", out, "--samples", 8, "--seed", 9, "--no-report", "-q")
+    assert r.exit_code == 2 and "mydata/, notes.txt" in r.stderr and "they are kept" in r.stderr, r.output
+    assert (out / "notes.txt").read_text() == "my notes" and (out / "mydata" / "a.csv").read_text() == "1,2\n"
+    assert (out / "samples.parquet").read_bytes() == before
+    (out / "notes.txt").unlink()
+    (out / "mydata" / "a.csv").unlink()
+    (out / "mydata").rmdir()
+    assert invoke("run", PROFILE, "-o", out, "--samples", 8, "--seed", 9, "--no-report", "-q").exit_code == 0
+    assert (out / "samples.parquet").read_bytes() != before
+
+
+def test_the_marker_lists_what_oscbudget_wrote_and_a_junit_file_inside_is_ours(tmp_path):
+    out = tmp_path / "res"
+    r = invoke("run", PROFILE, "-o", out, "--samples", 8, "-q", "--gate", "--junit", out / "junit.xml")
+    assert r.exit_code in (0, 1, 3), r.output
+    marker = json.loads((out / ".oscbudget.json").read_text())
+    assert set(marker["files"]) == {"summary.json", "samples.parquet", "profile.yaml", "traces.npz", "report.html",
+                                    "report.pdf", "junit.xml"}
+    r = invoke("run", PROFILE, "-o", out, "--samples", 8, "--no-report", "-q")  # its own files: replaced
+    assert r.exit_code == 0, r.output
+    assert not (out / "junit.xml").exists()  # the folder is the new run's, whole
+
+
+@pytest.mark.parametrize("kind", ["file", "empty"])
+def test_an_empty_folder_is_used_and_a_file_is_refused(tmp_path, kind):
+    target = tmp_path / "t"
+    if kind == "file":
+        target.write_text("not a folder")
+        r = invoke("run", PROFILE, "-o", target, "--samples", 4, "--no-report", "-q")
+        assert r.exit_code == 2 and "is a file" in r.stderr and target.read_text() == "not a folder"
+    else:
+        target.mkdir()
+        assert invoke("run", PROFILE, "-o", target, "--samples", 4, "--no-report", "-q").exit_code == 0
+        assert (target / ".oscbudget.json").exists()

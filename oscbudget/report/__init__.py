@@ -17,7 +17,7 @@ import jinja2
 from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
-from oscbudget.files import write_atomic
+from oscbudget.files import mark, write_atomic
 
 HTML = "report.html"
 PDF = "report.pdf"
@@ -108,4 +108,6 @@ def write_report(outdir: str | Path, templates: str | Path | None = None) -> tup
     if not (out / "summary.json").is_file():
         raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
     html, typ, files = render(out, templates)
-    return write_pair(out, "report", html, typ, files)
+    pair = write_pair(out, "report", html, typ, files)
+    mark(out, [p.name for p in pair])
+    return pair
