@@ -6,13 +6,14 @@ Exit codes: 0 success; 1 gate failed; 2 bad input or usage; 3 gate inconclusive.
 from __future__ import annotations
 
 import shutil
+import signal
 import sys
 from pathlib import Path
 
 import click
 
 from oscbudget import __version__
-from oscbudget.errors import NumericalError, ProfileError, ResultsError, WorkerLost
+from oscbudget.errors import NumericalError, ProfileError, ResultsError, Terminated, WorkerLost
 from oscbudget.files import MARKER, FolderLock, mark, write_atomic
 
 EXIT_BAD_INPUT = 2
@@ -168,8 +169,9 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
                 "finish without recomputing them")
         if isinstance(exc, WorkerLost):
             _fail(f"{exc}; {kept}")
-        click.echo(f"\ninterrupted: {kept}", err=True)
-        sys.exit(130)
+        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+        click.echo(f"\n{signal.Signals(signum).name}: stopped; {kept}", err=True)
+        sys.exit(128 + signum)
     except (ProfileError, NumericalError, ResultsError) as exc:
         if store is not None and not resume:  # nothing of this run is kept
             shutil.rmtree(store.path, ignore_errors=True)
@@ -354,5 +356,13 @@ def paper(outdir: str | None, templates: str | None) -> None:
             _fail(f"cannot write {outdir}: {exc.strerror}")
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated(signum)
+
+
 def main() -> None:
+    # SIGTERM (timeout, CI runners, schedulers) and SIGHUP (a closed terminal) stop a run as
+    # Ctrl-C does: workers stopped, finished chunks kept, the resume hint, exit 128 + signum
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _terminate)
     cli(prog_name="oscbudget")

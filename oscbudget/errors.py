@@ -43,3 +43,12 @@ class ResultsError(OscBudgetError, OSError):
 class WorkerLost(OscBudgetError, RuntimeError):
     """A worker process or cluster worker died under a chunk (killed, out of memory); the
     chunks finished before it are kept for a resume."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (what `timeout`, CI runners and schedulers send, and a closed
+    terminal): handled as Ctrl-C is, with the signal's own exit status, 128 + signum."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum

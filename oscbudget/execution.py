@@ -38,7 +38,8 @@ def _start_worker(fn: Callable[[Any, Any], Any], shared: Any) -> None:
     import numba
 
     global _WORKER
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it ends the pool
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # the parent's to handle: it ends the pool
+        signal.signal(sig, signal.SIG_IGN)
     numba.set_num_threads(1)
     _WORKER = (fn, shared)
 
@@ -48,16 +49,37 @@ def _call(task: Any) -> Any:
     return fn(shared, task)
 
 
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker ignoring SIGHUP (it ignores SIGINT and SIGTERM
+    itself): a hang-up sent to the whole process group is the run's to handle, and a tracker
+    killed by it is started again by the pool with an empty cache, which then prints a
+    traceback for every semaphore the old one held. An ignored signal stays ignored across the
+    tracker's exec."""
+    import threading
+    from multiprocessing import resource_tracker
+
+    if threading.current_thread() is not threading.main_thread():
+        resource_tracker.ensure_running()
+        return
+    old = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        signal.signal(signal.SIGHUP, old)
+
+
 class Processes:
     """`workers` local processes (spawned, so no thread pool is forked), one numba thread
-    each, started for each map; results come back in task order. The workers ignore Ctrl-C;
-    a map stopped early (Ctrl-C, an error) terminates them, so an interrupted run stops at
-    once, not after the chunks in hand. A worker that dies is WorkerLost."""
+    each, started for each map; results come back in task order. The workers ignore Ctrl-C,
+    SIGTERM and SIGHUP; a map stopped early (by any of them, or an error) kills them, so an
+    interrupted run stops at once, not after the chunks in hand, and leaves no process behind.
+    A worker that dies is WorkerLost."""
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        _start_resource_tracker()
         # a process pool that says when a worker dies (killed, out of memory) instead of waiting for it
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_start_worker, initargs=(fn, shared))
@@ -66,8 +88,8 @@ class Processes:
         except BrokenProcessPool:
             raise WorkerLost("a worker process died under a chunk (killed, or out of memory)") from None
         except BaseException:  # Ctrl-C, an error, or the caller stopped: do not finish the chunks in hand
-            for proc in list((getattr(pool, "_processes", None) or {}).values()):  # 3.14: terminate_workers()
-                proc.terminate()
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):  # 3.14: kill_workers()
+                proc.kill()  # they ignore SIGTERM
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)

@@ -154,3 +154,35 @@ def test_resume_refuses_a_run_whose_motion_file_has_changed(tmp_path):
     assert r.exit_code == 0, r.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["profile"]["sha256"] == first and list(summary["profile"]["files"]) == ["m.csv"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "to_group"), [(signal.SIGTERM, False), (signal.SIGHUP, True)])
+def test_sigterm_and_sighup_stop_like_ctrl_c_and_leave_no_process(tmp_path, sig, to_group):
+    """SIGTERM sent to the run alone (what `timeout` and most CI runners do) or SIGHUP to its
+    whole group (a closed terminal): workers stopped, chunks kept, the resume hint, exit
+    128 + signum, no traceback, and no process of the run's group left; the resume finishes."""
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q",
+            "-o", str(out)]
+    proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
+        time.sleep(0.02)
+    (os.killpg if to_group else os.kill)(proc.pid, sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err and signal.Signals(sig).name in err
+    kept = len(list((out / FOLDER).glob("chunk-*.npz")))
+    assert 1 <= kept < 8 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    deadline = time.time() + 10
+    while True:  # the workers and multiprocessing's resource tracker are gone with the run
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        assert time.time() < deadline, "a process of the run's group survived it"
+        time.sleep(0.05)
+    r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
