@@ -74,7 +74,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     """The budget table for summary.json: per contributor its 1-sigma contribution to each
     headline metric and its share of their sum of variances; the RSS of the rows beside the
     full Monte-Carlo sigma over the same samples, flagged where they disagree."""
-    n = min(profile.run.samples, BUDGET_SAMPLES)
+    n = max(2, min(profile.run.samples, BUDGET_SAMPLES))  # two at least: a standard deviation needs them
     full = draw(profile, 0, n)
     plan = nav_plan(profile) if profile.ins.navigated else None
     names = headline_metrics(profile)

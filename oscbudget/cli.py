@@ -1,10 +1,13 @@
 """Command line: parse, call one core function, map errors to exit codes.
 
-Exit codes: 0 success; 1 gate failed; 2 bad input or usage; 3 gate inconclusive.
+Exit codes: 0 success; 1 gate failed; 2 bad input or usage; 3 gate inconclusive; 4 a failure
+nobody foresaw (one line, the traceback in a file); 128 + signum stopped by a signal (130
+Ctrl-C, 143 SIGTERM, 129 SIGHUP), the finished chunks kept for --resume.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import sys
@@ -17,6 +20,8 @@ from oscbudget.errors import NumericalError, ProfileError, ResultsError, Termina
 from oscbudget.files import MARKER, FolderLock, mark, write_atomic
 
 EXIT_BAD_INPUT = 2
+#: a failure nobody foresaw (one line on stderr, the traceback in a file)
+EXIT_UNFORESEEN = 4
 
 
 def _fail(message: str) -> None:
@@ -172,13 +177,16 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
         signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
         click.echo(f"\n{signal.Signals(signum).name}: stopped; {kept}", err=True)
         sys.exit(128 + signum)
-    except (ProfileError, NumericalError, ResultsError) as exc:
+    except (ProfileError, NumericalError, OSError) as exc:  # OSError: ResultsError, and a folder not writable
         if store is not None and not resume:  # nothing of this run is kept
             shutil.rmtree(store.path, ignore_errors=True)
             if created and target.is_dir() and {e.name for e in target.iterdir()} <= {MARKER}:
                 shutil.rmtree(target)  # the folder this run made, holding only its marker
         if isinstance(exc, ProfileError):
             _profile_errors(exc)
+        if isinstance(exc, OSError) and not isinstance(exc, ResultsError):
+            _fail(f"cannot write the results in {target}: {exc.strerror or exc}"
+                  + (f" ({exc.filename})" if getattr(exc, "filename", None) else ""))
         _fail(str(exc))
     finally:
         if backend is not None:
@@ -216,8 +224,9 @@ def _backend(workers: int | None, scheduler: str | None):
             return execution.Dask(scheduler)
         except RuntimeError as exc:
             _fail(str(exc))
-        except OSError as exc:
-            _fail(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})")
+        except (OSError, ValueError) as exc:
+            _fail(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); give its address as "
+                  "tcp://host:port")
     if workers is None:
         return None
     if workers == 1:
@@ -240,8 +249,6 @@ def _tolerance(text: str) -> float:
 
 
 def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float) -> None:
-    import os
-
     from oscbudget import gate
     from oscbudget.config.profile import read_limits
 
@@ -365,4 +372,18 @@ def main() -> None:
     # Ctrl-C does: workers stopped, finished chunks kept, the resume hint, exit 128 + signum
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _terminate)
-    cli(prog_name="oscbudget")
+    try:
+        cli(prog_name="oscbudget")
+    except Exception as exc:  # a failure nobody foresaw: never a gate's verdict, never a bare traceback
+        import tempfile
+        import time
+        import traceback
+
+        path = Path(tempfile.gettempdir()) / f"oscbudget-failure-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+        try:
+            path.write_text(traceback.format_exc())
+            where = f"its traceback is in {path}"
+        except OSError:
+            where = "its traceback could not be written"
+        click.echo(f"error: an unforeseen failure ({type(exc).__name__}: {exc}); {where}; please report it", err=True)
+        sys.exit(EXIT_UNFORESEEN)

@@ -290,6 +290,10 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
+def _not_finite(token: str) -> float:
+    raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
+
+
 class _Samples:
     """The metric columns of a results folder, each read from samples.parquet when asked for."""
 
@@ -300,9 +304,21 @@ class _Samples:
         return name in self.names
 
     def __getitem__(self, name: str) -> np.ndarray:
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        return pq.read_table(self.path, columns=[name]).column(0).to_numpy()
+        from oscbudget.errors import ResultsError
+
+        try:
+            v = np.asarray(pq.read_table(self.path, columns=[name]).column(0).to_numpy(), dtype=float)
+        except (OSError, pa.ArrowException, KeyError, ValueError) as exc:
+            raise ResultsError(f"{self.path} cannot be read ({type(exc).__name__}: {str(exc).splitlines()[0]}): it is "
+                               "not whole (truncated, or edited); run again to rebuild the results") from None
+        bad = np.count_nonzero(~np.isfinite(v))
+        if bad:
+            raise ResultsError(f"{self.path}: {name} has {bad} non-finite value(s) (NaN or inf) in {v.size} samples; "
+                               "such results cannot be gated: run again to rebuild them")
+        return v
 
 
 def gate_results(outdir, limits=None, limits_source: str | None = None, baseline=None,
@@ -320,8 +336,14 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
     def load(folder: Path) -> tuple[dict, _Samples]:
         if not (folder / "summary.json").is_file() or not (folder / "samples.parquet").is_file():
             raise ResultsError(f"{folder} holds no oscbudget results (summary.json and samples.parquet)")
-        summary = json.loads((folder / "summary.json").read_text())
-        return summary, _Samples(folder, set(summary["metrics"]))
+        try:
+            summary = json.loads((folder / "summary.json").read_text(), parse_constant=_not_finite)
+            names = set(summary["metrics"])
+            summary["profile"]["name"], summary["profile"]["sha256"]  # noqa: B018 - what the gate reads
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+            raise ResultsError(f"{folder / 'summary.json'} cannot be read ({type(exc).__name__}: {exc}): it is not "
+                               "whole (truncated, or edited); run again to rebuild the results") from None
+        return summary, _Samples(folder, names)
 
     summary, frame = load(out)
     if limits is None:
@@ -358,7 +380,9 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
             regressions.append(compare(frame[s["metric"]], old[s["metric"]], metric=s["metric"],
                                        percentile=s["percentile"], upward_is_worse=s["max"] is not None,
                                        tolerance=tolerance))
-    result = GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
     summary["gate"] = as_json(verdicts, regressions, tolerance)
-    write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    return result
+    try:  # a gate judges results it may not write: the verdict stands, its record is skipped
+        write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    except OSError as exc:
+        warnings.append(f"the verdicts are not recorded in {out / 'summary.json'} ({exc.strerror or exc})")
+    return GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)

@@ -889,6 +889,8 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         root = parse_yaml(text)
     except YamlProblem as exc:
         return None, [exc.problem]
+    except RecursionError:
+        return None, [Problem("<file>", None, "nested too deeply to be a profile (hundreds of levels)")]
     r = _Reader()
     top = r.mapping(root, "<root>", ("name", "gyro", "motion", "ins", "run", "limits"), required=("name", "gyro", "motion"))
     if top is None:

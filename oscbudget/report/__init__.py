@@ -14,6 +14,8 @@ from importlib import resources
 from pathlib import Path
 
 import jinja2
+from jinja2.exceptions import SecurityError
+from jinja2.sandbox import SandboxedEnvironment
 from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
@@ -53,10 +55,13 @@ def _breakable(name: str) -> Markup:
 
 
 def _environments(folder: Path) -> tuple[jinja2.Environment, jinja2.Environment]:
+    """jinja2's sandbox for every template, the shipped ones and a user's (--templates): a
+    template reaches the context it is given, not Python (no attribute of a function's
+    globals, no os.popen)."""
     loader = jinja2.FileSystemLoader(str(folder))
-    html_env = jinja2.Environment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined)
+    html_env = SandboxedEnvironment(loader=loader, autoescape=True, undefined=jinja2.StrictUndefined)
     html_env.filters["brk"] = _breakable
-    typ_env = jinja2.Environment(loader=loader, autoescape=False, undefined=jinja2.StrictUndefined)
+    typ_env = SandboxedEnvironment(loader=loader, autoescape=False, undefined=jinja2.StrictUndefined)
     typ_env.filters["t"] = typst_string
     return html_env, typ_env
 
@@ -69,6 +74,9 @@ def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[st
                 typ_env.get_template(f"{stem}.typ.j2").render(**ctx))
     except jinja2.TemplateNotFound as exc:
         raise ResultsError(f"no template {exc.name} in {folder}") from None
+    except SecurityError as exc:
+        raise ResultsError(f"the report template in {folder} reaches outside its context, which the sandbox "
+                           f"refuses: {exc}") from None
     except jinja2.TemplateError as exc:
         raise ResultsError(f"the report template in {folder} failed: {exc}") from None
 

@@ -66,9 +66,11 @@ def context(outdir: str | Path) -> dict:
 
     figs = {}
     if tr is not None:
-        unit_si = metrics[headline[0]]["unit"]
+        closed = (summary.get("platform_loop") or {}).get("loop") == "closed"
+        unit_si = "rad/s" if closed else metrics[headline[0]]["unit"]  # closed: W is the platform's drift
         scale, unit = SCALES[unit_si]
-        figs["gyro"] = figures.gyro_envelope(tr["t"], tr["w"], unit, scale, "angle" if unit_si == "rad" else "rate")
+        what = "platform drift" if closed else ("indicated angle error" if unit_si == "rad" else "indicated rate error")
+        figs["gyro"] = figures.gyro_envelope(tr["t"], tr["w"], unit, scale, what)
         nav = "nav_position" in tr
         unaided = np.hypot(*np.moveaxis(tr["nav_position"], 2, 0)) if nav else np.abs(tr["position"])
         aided = np.hypot(*np.moveaxis(tr["nav_aided_error"], 2, 0)) if "nav_aided_error" in tr else None

@@ -44,11 +44,12 @@ def _band(ax, t, y, color, label, traces=5):
 
 
 def gyro_envelope(t, w, unit, scale, quantity) -> str:
-    """|W| over time and the two-axis path of a few samples."""
+    """|W| over time and the two-axis path of a few samples; quantity names W ('indicated
+    angle error', 'indicated rate error', or with the loop closed 'platform drift')."""
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.6), gridspec_kw={"width_ratios": [2, 1]})
     _band(axes[0], t, np.abs(w) * scale, "tab:blue", f"|{quantity}|")
-    axes[0].set(xlabel="time [s]", ylabel=f"indicated {quantity} error [{unit}]",
-                title=f"indicated two-axis {quantity} error ({w.shape[0]} samples)")
+    axes[0].set(xlabel="time [s]", ylabel=f"{quantity} [{unit}]",
+                title=f"two-axis {quantity} ({w.shape[0]} samples)")
     axes[0].legend(fontsize=6, loc="upper right")
     for row in w[:5]:
         axes[1].plot(row.real * scale, -row.imag * scale, lw=0.6)
@@ -78,6 +79,10 @@ def position_error(t, unaided, aided=None, sigma=None, conventional=None, outage
     th = t / 3600 if t[-1] > 7200 else t / 60
     unit = "h" if t[-1] > 7200 else "min"
     _band(ax, th, unaided, "tab:red", "oscillogyro, unaided")
+    if conventional is not None and not np.any(conventional > 0):  # nothing to draw on a log axis
+        ax.text(0.01, 0.03, "conventional gyro: no drift (no z_c under a force across its spin axis)",
+                transform=ax.transAxes, fontsize=6, color="0.3")
+        conventional = None
     if conventional is not None:
         _band(ax, th, conventional, "0.4", "conventional gyro, unaided", traces=0)
     if aided is not None:
@@ -89,9 +94,12 @@ def position_error(t, unaided, aided=None, sigma=None, conventional=None, outage
         ax.axvspan(a / k, b / k, color="0.85", zorder=0, label="fix outage" if i == 0 else None)
     positive = [y for y in (unaided, aided, conventional) if y is not None]
     top = max(float(np.max(y)) for y in positive)
-    low = min(float(np.percentile(y[y > 0], 5)) for y in positive if np.any(y > 0)) if top > 0 else 1e-3
-    ax.set(yscale="log", ylim=(max(low, top * 1e-6), top * 2), xlabel=f"time [{unit}]",
-           ylabel="horizontal position error [m]", title="position error over the mission")
+    if top > 0:
+        low = min(float(np.percentile(y[y > 0], 5)) for y in positive if np.any(y > 0))
+        ax.set(yscale="log", ylim=(max(low, top * 1e-6), top * 2))
+    else:  # nothing moves (a steady start under a constant force): no log axis to draw it on
+        ax.set(ylim=(-1.0, 1.0))
+    ax.set(xlabel=f"time [{unit}]", ylabel="horizontal position error [m]", title="position error over the mission")
     ax.yaxis.set_major_formatter(_PLAIN)
     fig.legend(fontsize=6, ncol=4, loc="outside lower center")
     return _svg(fig)
@@ -148,7 +156,7 @@ def contrast(names, units, oscillogyro, conventional) -> str:
     for ax, name, unit, a, b in zip(axes[0], names, units, oscillogyro, conventional, strict=True):
         ax.bar([0, 1], [a, b], color=["tab:blue", "0.5"], width=0.6)
         ax.set_xticks([0, 1], ["oscillogyro", "conventional"], fontsize=6)
-        ax.set(yscale="log", title=name, ylabel=f"P95 [{unit}]")
+        ax.set(yscale="log" if min(a, b) > 0 else "linear", title=name, ylabel=f"P95 [{unit}]")
         ax.yaxis.set_major_formatter(_PLAIN)
         ax.yaxis.set_minor_formatter(NullFormatter())  # matplotlib labels minor ticks in mathtext on short spans
         ax.grid(False, axis="x")
