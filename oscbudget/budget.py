@@ -464,6 +464,16 @@ class Columns(Mapping):
         return len(self._names)
 
 
+def _physical_memory() -> float:
+    """The machine's physical memory [bytes] (or 1e18 where the OS does not say)."""
+    import os
+
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 1e18
+
+
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: object | None = None, store: object | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
@@ -484,6 +494,12 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     plan = nav_plan(profile) if profile.ins.navigated else None
     if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
         per_sample = plan.t.size * navigation.bytes_per_step(plan)
+        memory = _physical_memory()
+        if per_sample > 0.5 * memory:  # said before the Monte Carlo, not found by a MemoryError after it
+            raise ProfileError([Problem("run.output_step", None, f"one sample's navigation histories need "
+                                        f"{per_sample / 1e9:.3g} GB ({plan.t.size} output steps); this machine has "
+                                        f"{memory / 1e9:.3g} GB: use a longer run.output_step (up to 60 s)")],
+                               profile.source)
         chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
     if backend.workers > 1:  # enough chunks to keep every worker busy
         chunk = max(1, min(chunk, -(-n // (4 * backend.workers))))

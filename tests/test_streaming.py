@@ -70,3 +70,56 @@ def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path, monkeypat
         assert not (Path(out) / ".chunks").exists()  # the chunks go when the results are in
     assert columns == 17
     assert peaks[32_000] - peaks[8000] < 5 * 8 * 24_000, peaks
+
+
+def _long(days: float):
+    import dataclasses
+
+    p = load_profile(Path(__file__).resolve().parent.parent / "profiles" / "og1-step.yaml")
+    seg = p.motion.segments
+    return dataclasses.replace(p, motion=dataclasses.replace(
+        p.motion, duration=days * 86400.0, segments=(*seg[:-1], dataclasses.replace(seg[-1], until=days * 86400.0))))
+
+
+def test_the_reports_traces_are_thinned_while_computed():
+    """The report's traces of a 10-day mission at 1 s output (864,000 points) are computed at
+    the traced times only: peak traced memory under 40 MB and within 1.5x of a 1-day mission's
+    (at full resolution they took 80 bytes a sample-point, 7 GB), and the values at those
+    times are the full-resolution run's (to 1e-9 of their peak: the tiers are exact at any
+    output time, whatever the step)."""
+    from oscbudget.breakdown import TRACE_POINTS, traces
+    from oscbudget.budget import simulate
+    from oscbudget.sampling import draw
+
+    peaks = {}
+    for days in (1.0, 10.0):
+        tracemalloc.start()
+        tr = traces(_long(days))
+        peaks[days] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert tr["t"].size <= TRACE_POINTS + 1 and tr["w"].shape == (100, tr["t"].size)
+    assert peaks[10.0] < 40e6 and peaks[10.0] < 1.5 * peaks[1.0], peaks
+    short = _long(0.05)  # 4,320 points: every 3rd is traced
+    tr = traces(short)
+    full = simulate(short, draw(short, 0, 100), histories=True).histories
+    idx = np.searchsorted(full.t, tr["t"])
+    assert np.allclose(full.t[idx], tr["t"])
+    for key, h in (("w", full.w), ("position", full.position), ("tilt", full.tilt)):
+        assert np.max(np.abs(tr[key] - h[:, idx])) <= 1e-9 * np.max(np.abs(h)), key
+
+
+def test_a_run_that_cannot_fit_says_so_before_the_monte_carlo(tmp_path, monkeypatch):
+    """With the navigation layer one sample's histories grow with the mission: where one would
+    not fit in memory the run stops before its first chunk, naming the need and the machine."""
+    import oscbudget.budget as budget
+    from oscbudget.errors import ProfileError
+
+    prof = load_profile(Path(__file__).resolve().parent.parent / "profiles" / "transport-aided.yaml")
+    monkeypatch.setattr(budget, "_physical_memory", lambda: 1e6)  # a 1 MB machine
+    called = []
+    monkeypatch.setattr(budget, "_run_chunk", lambda *a: called.append(a))
+    import pytest
+
+    with pytest.raises(ProfileError, match=r"one sample's navigation histories need .* GB \(3601 output steps\)"):
+        run_budget(with_overrides(prof, samples=4))
+    assert not called
