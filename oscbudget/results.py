@@ -210,6 +210,9 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         if traces is not None:
             np.savez(stage / TRACES, **traces)
         mark(stage, [SAMPLES, SUMMARY, PROFILE] + ([TRACES] if traces is not None else []))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes it 0700; the results folder follows the umask
         check_outdir(out)  # again, just before the swap: nothing of anyone else's is replaced
         old = None
         if out.exists():

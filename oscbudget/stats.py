@@ -31,9 +31,10 @@ def describe(name: str, values: np.ndarray) -> dict:
     """The summary.json entry of one metric (SI units)."""
     v = np.asarray(values, dtype=float)
     p50, p95, p99 = np.percentile(v, [50, 95, 99])
+    lo, hi = float(v.min()), float(v.max())
     return {
         "unit": METRICS[name].unit,
-        "mean": float(v.mean()),
+        "mean": min(max(float(v.mean()), lo), hi),  # a constant's mean can round one ulp outside it
         "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
         "min": float(v.min()),
         "max": float(v.max()),

@@ -77,6 +77,8 @@ CASES = {
     "csv_not_monotonic.yaml": [("motion.file (not_monotonic.csv)", 4, "increase strictly")],
     "csv_missing.yaml": [("motion.file", 3, "cannot read")],
     "csv_device.yaml": [("motion.file", 5, "is not a regular file")],
+    "csv_twice.yaml": [("motion.file (twice.csv)", 1, "column a_z is given twice (columns 2 and 3)")],
+    "csv_not_a_table.yaml": [("motion.file (secret.csv)", 1, "column 1 of the header is not a known column")],
     "huge_samples.yaml": [("run.samples", 4, "whole number")],
     "inertia_can_go_negative.yaml": [("gyro.A", 4, "lies at or below 0")],
     "dist_is_a_list.yaml": [("gyro.A.dist", 4, "unknown distribution"), ("limits[0].metric", 7, "unknown metric")],
@@ -102,7 +104,7 @@ CASES = {
     "gsd_below_one.yaml": [("gyro.x_c", 4, "gsd")],
     "damping_not_below_one.yaml": [("gyro.damping_ratio", 4, "must be <= 1")],
     "output_step_too_long.yaml": [("run.output_step", 6, "longer than motion.duration")],
-    "latitude_beyond_pole.yaml": [("ins.latitude", 6, "must be <=")],
+    "latitude_beyond_pole.yaml": [("ins.latitude", 6, "must be <= 90 deg, got")],
     "vibration_bad_axis_and_frequency.yaml": [("motion.vibration[0].axis", 7, "x, y, z"),
                                               ("motion.vibration[1].frequency", 8, "must be > 0")],
     "psd_one_point.yaml": [("motion.vibration[0].psd", 7, "pairs")],
@@ -157,3 +159,8 @@ def test_load_profile_raises_a_value_error_with_every_problem():
 
 def test_the_bad_input_corpus_is_large():
     assert len(list(BAD.glob("*.yaml"))) >= 40 and len(list(BAD.glob("*.csv"))) >= 5
+
+
+def test_an_error_about_a_file_does_not_print_its_content():
+    _, problems = read_profile(BAD / "csv_not_a_table.yaml")
+    assert problems and not any("root" in str(p) for p in problems)

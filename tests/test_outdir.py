@@ -154,3 +154,13 @@ def test_an_empty_folder_is_used_and_a_file_is_refused(tmp_path, kind):
         target.mkdir()
         assert invoke("run", PROFILE, "-o", target, "--samples", 4, "--no-report", "-q").exit_code == 0
         assert (target / ".oscbudget.json").exists()
+
+
+def test_a_results_folder_follows_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "res"
+        assert invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q").exit_code == 0
+        assert out.stat().st_mode & 0o777 == 0o755
+    finally:
+        os.umask(old)

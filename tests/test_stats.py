@@ -48,3 +48,12 @@ def test_order_bounds_are_the_ranks_a_search_over_every_rank_finds():
                 lo = np.flatnonzero(sps.binom.sf(k - 1, n, q) >= c)
                 want = (int(k[lo[-1]]) if lo.size else None, int(k[up[0]]) if up.size else None)
                 assert order_bounds(n, q, c) == want, (n, q, c)
+
+
+def test_a_constant_metrics_mean_is_never_outside_its_range():
+    from oscbudget.stats import describe
+
+    v = np.full(7, 0.1 + 0.2)  # a sum that rounds: its mean by pairwise sums can miss by one ulp
+    for x in (v, np.full(1000, 1e-7 / 3), np.full(3, 2.0 / 3.0)):
+        d = describe("ins.tilt_peak", x)
+        assert d["min"] <= d["mean"] <= d["max"]

@@ -295,6 +295,13 @@ class MissionProfile:
 # ----------------------------------------------------------------------------- reading
 
 
+def _shown(v: float, dimension: str) -> str:
+    """A bound or value as the user wrote its kind: an angle in degrees, the rest in SI."""
+    if dimension == "angle":
+        return f"{math.degrees(v):g} deg"
+    return f"{v:g} (SI)"
+
+
 class _Reader:
     """Walks the YAML tree; every check appends a Problem instead of raising."""
 
@@ -339,10 +346,11 @@ class _Reader:
             self.error(path, node.line, str(exc))
             return None
         if lo is not None and (v < lo or (lo_open and v <= lo)):
-            self.error(path, node.line, f"must be {'>' if lo_open else '>='} {lo:g} (SI), got {v:g}")
+            self.error(path, node.line, f"must be {'>' if lo_open else '>='} {_shown(lo, dimension)}, got "
+                       f"{_shown(v, dimension)}")
             return None
         if hi is not None and v > hi:
-            self.error(path, node.line, f"must be <= {hi:g} (SI), got {v:g}")
+            self.error(path, node.line, f"must be <= {_shown(hi, dimension)}, got {_shown(v, dimension)}")
             return None
         return v
 
@@ -671,9 +679,13 @@ def _table(r: _Reader, node: YNode, base_dir: Path, duration: float | None) -> M
         name = name.strip()
         if name not in _CSV_COLUMNS:
             close = difflib.get_close_matches(name, list(_CSV_COLUMNS), n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            r.error(where, 1, f"unknown column {name!r}{hint}; expected t, a_x, a_y, a_z (and rate_x, rate_y) "
-                            "with units in brackets")
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            # the file's content is not echoed (it may be any file): its column j, by number
+            r.error(where, 1, f"column {j + 1} of the header is not a known column; {hint}expected t, a_x, a_y, a_z "
+                            "(and rate_x, rate_y) with units in brackets, like 't [s],a_z [g]'")
+            return None
+        if name in cols:
+            r.error(where, 1, f"column {name} is given twice (columns {cols[name][0] + 1} and {j + 1}); give it once")
             return None
         scale = 1.0
         if unit:
