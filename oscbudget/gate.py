@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats as sps
 
 from oscbudget.files import write_atomic
-from oscbudget.stats import order_bounds, wilks_samples
+from oscbudget.stats import order_bounds, order_bounds_many
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
 EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
@@ -113,18 +113,51 @@ DECIDE_POWER = 0.9
 
 def _samples_to_decide(p: float, confidence: float, sides: list[tuple[float, bool]]) -> int | None:
     """Samples with which the one-sided bound would clear the limit with probability
-    DECIDE_POWER, if the distribution is as estimated. The limit sits at level f of the
-    empirical CDF (interpolated as np.percentile interpolates, so f = p exactly only when the
-    limit is the estimate); at N the bound lies z_c sqrt(p (1 - p) / N) from p and the estimate
-    scatters by sqrt(p (1 - p) / N) (normal approximation), so
-    N = (z_c + z_power)^2 p (1 - p) / (f - p)^2; never fewer than Wilks' N for a pass."""
-    z = sps.norm.ppf(confidence) + sps.norm.ppf(DECIDE_POWER)
+    DECIDE_POWER, if the distribution is as estimated: exactly, from the binomial. The limit
+    sits at level f of the empirical CDF (interpolated as np.percentile interpolates), so at N
+    samples the count B below it is Binomial(N, f). Where f > p the upper bound x_(u) must fall
+    below the limit, B >= u(N); where f < p the lower bound x_(l) must rise above it,
+    B <= l(N) - 1 (u, l the ranks of stats.order_bounds). Where f = 1 (the limit beyond every
+    sample) that is Wilks' N; f = p decides never (None)."""
     worst = 0
     for f, _ in sides:
         if f == p:
             return None
-        worst = max(worst, int(math.ceil(z * z * p * (1 - p) / (f - p) ** 2)))
-    return max(worst, wilks_samples(p, confidence))
+        worst = max(worst, _decide(p, confidence, f))
+    return worst
+
+
+def _decide(p: float, confidence: float, f: float, cap: int = 10**9) -> int:
+    """The fewest N at which P(the bound clears the limit at level f) >= DECIDE_POWER. The
+    probability climbs with N but steps up and down with the bound's integer rank, so a
+    doubling search and a bisection find where it climbs through DECIDE_POWER, and every N in
+    the DECIDE_WINDOW below that is looked at for the first that reaches it."""
+
+    def power(ns: np.ndarray) -> np.ndarray:
+        lo, up = order_bounds_many(ns, p, confidence)
+        if f > p:
+            return np.where(up > 0, sps.binom.sf(up - 1, ns, f), 0.0)
+        return np.where(lo > 0, sps.binom.cdf(lo - 1, ns, f), 0.0)
+
+    def ok(n: int) -> bool:
+        return bool(power(np.array([n]))[0] >= DECIDE_POWER)
+
+    n = 1
+    while not ok(n):
+        if n >= cap:
+            return cap
+        n *= 2
+    a, b = n // 2, n
+    while b - a > 1:
+        m = (a + b) // 2
+        a, b = (a, m) if ok(m) else (m, b)
+    ns = np.arange(max(1, b - DECIDE_WINDOW), b + 1)
+    return int(ns[np.flatnonzero(power(ns) >= DECIDE_POWER)[0]])
+
+
+#: how far below the bisection's N the first N that decides is looked for (the rank's steps
+#: repeat every 1 / (1 - p) samples or so: 20 at P95, 100 at P99)
+DECIDE_WINDOW = 1000
 
 
 @dataclass(frozen=True)

@@ -84,6 +84,19 @@ def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int |
     return (low if low >= 1 else None), (u if u <= n else None)
 
 
+def order_bounds_many(ns: np.ndarray, q: float, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """order_bounds for many sample counts at once: ranks (l, u) as arrays, 0 where there is
+    no bound (the same neighbouring-rank checks, vectorised, one step each way)."""
+    n = np.asarray(ns, dtype=np.int64)
+    u = np.clip(sps.binom.ppf(confidence, n, q) + 1, 1, n + 1).astype(np.int64)
+    u = np.where((u > 1) & (sps.binom.cdf(u - 2, n, q) >= confidence), u - 1, u)
+    u = np.where((u <= n) & (sps.binom.cdf(u - 1, n, q) < confidence), u + 1, u)
+    low = np.clip(sps.binom.ppf(1.0 - confidence, n, q), 0, n).astype(np.int64)
+    low = np.where((low < n) & (sps.binom.sf(low, n, q) >= confidence), low + 1, low)
+    low = np.where((low >= 1) & (sps.binom.sf(low - 1, n, q) < confidence), low - 1, low)
+    return np.where(low >= 1, low, 0), np.where(u <= n, u, 0)
+
+
 def _order_statistic(v: np.ndarray, k: int) -> float:
     """The k-th smallest value (1-based), by partition rather than a full sort."""
     return float(np.partition(v, k - 1)[k - 1])

@@ -220,3 +220,22 @@ def test_the_order_statistic_bootstrap_is_the_resampling_bootstrap():
     fast = gate._bootstrap(x, 95, np.random.default_rng(6))
     for q in (2.5, 50, 97.5):
         assert np.percentile(fast, q) == pytest.approx(np.percentile(brute, q), rel=0.03)
+
+
+def test_the_samples_asked_for_are_the_exact_binomials():
+    """A limit beyond every one of 40 samples: no upper bound exists below Wilks' 45 samples,
+    and 45 decide it (the normal approximation asked for 125). In general the smallest N at
+    which the bound clears the limit 9 times in 10, found here by a plain scan over N."""
+    from oscbudget.stats import order_bounds
+
+    v = verdict(normal(40, 3), max=100.0)
+    assert v.verdict == gate.INCONCLUSIVE and v.needed == 45
+    for f in (0.97, 0.99, 0.93):
+        n = 1
+        while True:
+            lo, up = order_bounds(n, 0.95, 0.9)
+            ok = (sps.binom.sf(up - 1, n, f) if up else 0.0) if f > 0.95 else (sps.binom.cdf(lo - 1, n, f) if lo else 0.0)
+            if ok >= 0.9:
+                break
+            n += 1
+        assert gate._samples_to_decide(0.95, 0.9, [(f, True)]) == n, f

@@ -57,3 +57,14 @@ def test_a_constant_metrics_mean_is_never_outside_its_range():
     for x in (v, np.full(1000, 1e-7 / 3), np.full(3, 2.0 / 3.0)):
         d = describe("ins.tilt_peak", x)
         assert d["min"] <= d["mean"] <= d["max"]
+
+
+def test_order_bounds_for_many_sample_counts_are_order_bounds_one_at_a_time():
+    from oscbudget.stats import order_bounds, order_bounds_many
+
+    for q, c in ((0.95, 0.9), (0.99, 0.95), (0.5, 0.99), (0.05, 0.9)):
+        ns = np.arange(1, 700)
+        lo, up = order_bounds_many(ns, q, c)
+        for n, a, b in zip(ns, lo, up, strict=True):
+            want = order_bounds(int(n), q, c)
+            assert (a or None, b or None) == want, (n, q, c)
