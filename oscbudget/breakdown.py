@@ -99,6 +99,9 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     totals = {}
     for k in names:
         sigma = float(np.std(everything[k], ddof=1))
+        # a metric constant but for rounding (nothing that reaches it is dispersed) has no spread to split
+        if sigma <= 1e-9 * float(np.max(np.abs(everything[k]))):
+            sigma = 0.0
         rss = float(np.sqrt(var[k]))
         diff = abs(rss - sigma) / sigma if sigma > 0 else 0.0
         totals[k] = {"rss": rss, "sigma": sigma, "rss_over_sigma": rss / sigma if sigma > 0 else None,
@@ -107,7 +110,8 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     for lim in profile.limits:
         if lim.metric in names:
             limits.append({"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min})
-    return {"samples": n, "metrics": names, "rows": rows, "totals": totals, "limits": limits,
+    note = None if rows else "nothing is dispersed: every sample is the same, and there is no spread to split"
+    return {"samples": n, "metrics": names, "rows": rows, "totals": totals, "limits": limits, "note": note,
             "rule": f"one-at-a-time runs of the first {n} samples with their own draws; flagged where the RSS of "
                     f"the rows and the full sigma differ by more than {RSS_TOLERANCE:.0%}"}
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from oscbudget import navigation
 from oscbudget.chunks import Chunk
-from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics, nominal
+from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics, nominal, run_problems
 from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
@@ -178,8 +178,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     const = gyro_constants(mode=mode, **g)
     mis = mission_arrays(profile, samples)
     if profile.run.model == "analytic" and np.any(mis.rates):
-        raise ProfileError([Problem("motion.file", None, "the rate_x, rate_y columns (case turn rates) are integrated by "
-                                    "the ODE tier only; run with --model ode (or run.model: ode)")], profile.source)
+        raise ProfileError(run_problems(profile), profile.source)
     if profile.ins.closed and np.any(mis.rates):
         raise ProfileError([Problem("ins.platform_loop", None, "the motion's case turn rates need ins.platform_loop: "
                                     "open (a servoed platform is isolated from the vehicle's turns)")], profile.source)

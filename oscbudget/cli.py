@@ -147,6 +147,7 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
+    from oscbudget.config.profile import warnings_for
     from oscbudget.results import check_outdir, write_results
 
     backend = None
@@ -155,6 +156,8 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
     try:
         prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
         check_outdir(target)
+        for w in warnings_for(prof):
+            click.echo(f"warning: {w}", err=True)
         backend = _backend(workers, scheduler)
         store = ChunkStore(target)
         show = not quiet and sys.stderr.isatty()
@@ -332,10 +335,15 @@ def report(outdir: str, templates: str | None) -> None:
 def validate(profile: str) -> None:
     """Check PROFILE and list every problem with its key path and line (exit 2 if any)."""
     from oscbudget.config import read_profile
+    from oscbudget.config.profile import run_problems, warnings_for
 
     prof, problems = read_profile(profile)
+    if not problems:
+        problems = run_problems(prof)
     if problems:
         _profile_errors(ProfileError(problems, source=profile))
+    for w in warnings_for(prof):
+        click.echo(f"warning: {w}", err=True)
     click.echo(f"{profile}: valid ({prof.name}; {len(prof.dispersed())} dispersed parameters)")
 
 

@@ -104,6 +104,7 @@ CASES = {
     "gsd_below_one.yaml": [("gyro.x_c", 4, "gsd")],
     "damping_not_below_one.yaml": [("gyro.damping_ratio", 4, "must be <= 1")],
     "output_step_too_long.yaml": [("run.output_step", 6, "longer than motion.duration")],
+    "default_step_too_long.yaml": [("run.output_step", 6, "the default output step, 1 s, is longer")],
     "latitude_beyond_pole.yaml": [("ins.latitude", 6, "must be <= 90 deg, got")],
     "vibration_bad_axis_and_frequency.yaml": [("motion.vibration[0].axis", 7, "x, y, z"),
                                               ("motion.vibration[1].frequency", 8, "must be > 0")],

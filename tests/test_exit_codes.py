@@ -167,3 +167,68 @@ def test_a_users_template_runs_in_the_sandbox(results, tmp_path):
     r = invoke("report", d, "--templates", tpl)
     assert r.exit_code == 2 and "sandbox" in r.stderr, r.output
     assert not canary.exists()
+
+
+def test_report_says_it_cannot_write_when_it_cannot_write(results, tmp_path, monkeypatch):
+    import oscbudget.report as report
+
+    d = _copy(results, tmp_path)
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(report, "write_pair", refuse)
+    r = invoke("report", d)
+    assert r.exit_code == 2 and "cannot write the report there (Permission denied)" in r.stderr, r.output
+    assert "cannot be read" not in r.stderr
+
+
+def test_an_empty_limits_file_is_told_what_a_limits_file_holds(results, tmp_path):
+    f = tmp_path / "empty.yaml"
+    f.write_text("\n")
+    r = invoke("gate", results, "--limits", f)
+    assert r.exit_code == 2 and "the limits file is empty; expected `limits:`" in r.stderr, r.output
+    assert "gyro" not in r.stderr
+
+
+def test_validate_refuses_what_run_refuses(tmp_path):
+    """Turn rates for the analytic tier: run refuses them, so validate does (exit 2)."""
+    p = tmp_path / "p.yaml"
+    shutil.copy(ROOT / "tests" / "data" / "turn_rates.csv", tmp_path / "turn_rates.csv")
+    p.write_text("name: rates, analytic\ngyro: {preset: OG1, mode: rate}\nmotion:\n  duration: 40 s\n"
+                 "  file: turn_rates.csv\nins: {platform_loop: open}\n")
+    for cmd in ("validate", "run"):
+        r = invoke(cmd, p, *(("-o", tmp_path / "o", "--no-report") if cmd == "run" else ()))
+        assert r.exit_code == 2 and "ODE tier only" in r.stderr, (cmd, r.output)
+
+
+@pytest.mark.parametrize("case", ["outage", "nonlinear"])
+def test_warnings_an_engineer_wants_before_trusting_a_run(tmp_path, case):
+    """A whole-mission outage (aided is then unaided) and an acceleration that takes the bar
+    far outside the analytic tier's linear range are said by validate and by run."""
+    p = tmp_path / "p.yaml"
+    if case == "outage":
+        p.write_text("name: blind\ngyro: {preset: OG3}\nmotion:\n  duration: 10 min\n  segments: [{until: 10 min, "
+                     "a_z: 1 g}]\nins:\n  aiding:\n    position_fix: {every: 60 s, sigma: 10 m}\n"
+                     "    outages: [{start: 0 s, end: 10 min}]\nrun: {samples: 4}\n")
+        want = "no fix is taken"
+    else:
+        p.write_text("name: crushed\ngyro: {preset: OG3}\nmotion:\n  duration: 1 s\n  segments: [{until: 1 s, "
+                     "a_z: 1e30 g}]\nrun: {samples: 2, output_step: 0.1 s}\n")
+        want = "run with --model ode"
+    r = invoke("validate", p)
+    assert r.exit_code == 0 and want in r.stderr, r.output
+    r = invoke("run", p, "-o", tmp_path / "o", "--no-report", "-q")
+    assert want in r.stderr, r.output
+
+
+def test_a_run_with_nothing_dispersed_says_so_and_flags_no_interaction(tmp_path):
+    p = tmp_path / "p.yaml"
+    p.write_text("name: nothing dispersed\ngyro: {preset: OG3}\nmotion:\n  duration: 10 s\n  start: rest\n"
+                 "  segments: [{until: 10 s, a_z: 1 g}]\nrun: {samples: 8}\n")
+    out = tmp_path / "o"
+    r = invoke("run", p, "-o", out, "-q")
+    assert r.exit_code == 0, r.output
+    b = json.loads((out / "summary.json").read_text())["budget"]
+    assert b["note"].startswith("nothing is dispersed") and not any(t["flag"] for t in b["totals"].values())
+    assert "nothing is dispersed" in (out / "report.html").read_text()

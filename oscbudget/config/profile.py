@@ -839,6 +839,10 @@ def _run(r: _Reader, node: YNode | None, duration: float | None) -> RunSpec:
         step = float(v) if v is not None else step
         if duration is not None and step > duration:
             r.error("run.output_step", m["output_step"].line, f"longer than motion.duration ({duration:g} s)")
+    elif duration is not None and step > duration:
+        r.error("run.output_step", node.line if node is not None else None,
+                f"the default output step, {step:g} s, is longer than motion.duration ({duration:g} s): give "
+                "run.output_step, a fraction of the mission")
     return RunSpec(
         samples=r.integer(m.get("samples"), "run.samples", 1000, 1, MAX_SAMPLES),
         seed=r.integer(m.get("seed"), "run.seed", 0, 0, 2**63 - 1),
@@ -955,6 +959,55 @@ def _check_loop(r: _Reader, gyro: GyroSpec, ins: InsSpec, top: dict[str, YNode])
                 "phase margin, and the loop goes unstable near three times that")
 
 
+def run_problems(profile: MissionProfile) -> list[Problem]:
+    """What `run` refuses in a profile as it stands, beyond reading it (with the command line's
+    overrides applied, run checks again): `validate` refuses all of it too."""
+    out = []
+    table = profile.motion.table
+    if table is not None and (np.any(table.rate_x) or np.any(table.rate_y)) and profile.run.model == "analytic":
+        out.append(Problem("motion.file", None, "the rate_x, rate_y columns (case turn rates) are integrated by the "
+                                              "ODE tier only; run with --model ode (or run.model: ode)"))
+    return out
+
+
+def warnings_for(profile: MissionProfile) -> list[str]:
+    """What a run may do, but an engineer would want to hear of before trusting it."""
+    out = []
+    aid = profile.ins.aiding
+    if aid is not None:
+        t = np.arange(0.0, profile.motion.duration + 1e-9, profile.run.output_step)
+        fixes = [f for f in (aid.position_fix, aid.velocity_fix) if f is not None]
+        taken = False
+        for f in fixes:
+            q = t / f.every
+            sched = (np.abs(q - np.round(q)) <= 1e-9 * np.maximum(1.0, q)) & (t > 0)
+            for a, b in aid.outages:
+                sched &= ~((t >= a - 1e-9) & (t <= b + 1e-9))
+            taken |= bool(sched.any())
+        if not taken:
+            out.append("ins.aiding: every scheduled fix falls inside an outage, so no fix is taken and the aided "
+                       "errors are the unaided ones")
+    g = profile.gyro
+    levels = [abs(nominal(getattr(s, k))) for s in (profile.motion.segments or ()) for k in ("a_x", "a_y", "a_z")]
+    if profile.motion.table is not None:
+        tb = profile.motion.table
+        levels += [float(np.max(np.abs(tb.a_x))), float(np.max(np.abs(tb.a_y))), float(np.max(np.abs(tb.a_z)))]
+    a = max(levels, default=0.0)
+    B, k, w = nominal(g.B), nominal(g.stiffness), nominal(g.spin_rate)
+    p2 = k / B + (nominal(g.C) - nominal(g.A)) * w * w / B
+    theta = nominal(g.mass) * (abs(nominal(g.x_c)) + abs(nominal(g.z_c))) * a / (B * p2) if p2 > 0 else 0.0
+    if profile.run.model == "analytic" and theta > LINEAR_DEFLECTION:
+        out.append(f"the bar's static deflection reaches {theta:.3g} rad at the largest specific force "
+                   f"({a / 9.80665:.3g} g), beyond {LINEAR_DEFLECTION:g} rad where the analytic tier's linear "
+                   "equation holds: run with --model ode (the full eq. (2))")
+    return out
+
+
+#: the deflection [rad] beyond which the linear analytic tier is not to be trusted (sin theta
+#: departs from theta by 0.04 % at 0.05 rad; the softening then shifts p by 0.1 %)
+LINEAR_DEFLECTION = 0.05
+
+
 def profile_hash(raw: bytes, motion: MotionSpec) -> str:
     """sha256 of the profile's bytes and of every file it reads (motion.file), so that a run,
     a resume and a gate's baseline tell an edited CSV from the one a run used. A profile that
@@ -977,12 +1030,17 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
         return (), [Problem(str(path), None, f"cannot read the limits file: {exc.strerror}")]
     if len(raw) > MAX_FILE_BYTES:
         return (), [Problem(str(path), None, "the limits file is larger than 5 MB")]
+    expected = "expected `limits:` and a list of {metric, percentile, max | min, confidence}"
+    if not raw.strip():
+        return (), [Problem("<file>", 1, f"the limits file is empty; {expected}")]
     try:
         root = parse_yaml(raw.decode("utf-8"))
     except UnicodeDecodeError:
         return (), [Problem("<file>", None, "the limits file is not UTF-8 text")]
     except YamlProblem as exc:
         return (), [exc.problem]
+    except RecursionError:
+        return (), [Problem("<file>", None, f"nested too deeply to be a limits file; {expected}")]
     r = _Reader()
     top = r.mapping(root, "<root>", ("limits",), required=("limits",))
     limits = _limits(r, top.get("limits")) if top else ()

@@ -115,7 +115,20 @@ def write_report(outdir: str | Path, templates: str | Path | None = None) -> tup
     out = Path(outdir)
     if not (out / "summary.json").is_file():
         raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
-    html, typ, files = render(out, templates)
-    pair = write_pair(out, "report", html, typ, files)
-    mark(out, [p.name for p in pair])
+    import pyarrow as pa
+
+    try:
+        html, typ, files = render(out, templates)
+    except ResultsError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, pa.ArrowException) as exc:
+        raise ResultsError(f"{out}: the saved results cannot be read ({type(exc).__name__}: {exc}); run again to "
+                           "rebuild them") from None
+    try:
+        pair = write_pair(out, "report", html, typ, files)
+        mark(out, [p.name for p in pair])
+    except ResultsError:
+        raise
+    except OSError as exc:
+        raise ResultsError(f"{out}: cannot write the report there ({exc.strerror or exc})") from None
     return pair

@@ -99,6 +99,7 @@ def context(outdir: str | Path) -> dict:
     if budget:
         budget_view = {
             "samples": budget["samples"], "rule": budget["rule"], "metrics": budget["metrics"],
+            "note": budget.get("note"),
             "units": [metrics[m]["unit"] for m in budget["metrics"]],
             "rows": [{"label": r["label"], "cells": [{"sigma": num(r["sigma"][m]), "share": f"{100 * r['share'][m]:.1f} %"}
                                                       for m in budget["metrics"]]} for r in budget["rows"]],
