@@ -84,13 +84,16 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()))
     nominal = {d.path: np.full(n, d.nominal()) for d in profile.dispersed()}
     everything = simulate(profile, full, plan=plan).metrics
+    scale = {k: float(np.max(np.abs(everything[k]))) for k in names}
     rows = []
     for c in contributors(profile):
         values = {k: (full.values[k] if k in c.paths else v) for k, v in nominal.items()}
         prof = profile if c.source == "random_vibration" else quiet
         noise = (c.source == "accelerometer_noise", c.source == "fix_noise")
         m = simulate(prof, SampleSet(full.index, values), plan=plan, noise=noise).metrics
-        rows.append({"key": c.key, "label": c.label, "sigma": {k: float(np.std(m[k], ddof=1)) for k in names}})
+        # a contribution below the metric's rounding (1e-9 of its size) is none: 0, not 3e-22
+        rows.append({"key": c.key, "label": c.label, "sigma": {
+            k: (sd if (sd := float(np.std(m[k], ddof=1))) > 1e-9 * scale[k] else 0.0) for k in names}})
         if progress:
             progress(1)
     var = {k: sum(r["sigma"][k] ** 2 for r in rows) for k in names}
@@ -100,7 +103,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     for k in names:
         sigma = float(np.std(everything[k], ddof=1))
         # a metric constant but for rounding (nothing that reaches it is dispersed) has no spread to split
-        if sigma <= 1e-9 * float(np.max(np.abs(everything[k]))):
+        if sigma <= 1e-9 * scale[k]:
             sigma = 0.0
         rss = float(np.sqrt(var[k]))
         diff = abs(rss - sigma) / sigma if sigma > 0 else 0.0
