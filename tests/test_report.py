@@ -21,7 +21,7 @@ from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.report import template_dir, typst_string
-from oscbudget.report.content import num
+from oscbudget.report.content import SCALES, num, shown
 from oscbudget.stats import wilks_samples
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -71,12 +71,13 @@ def test_both_formats_hold_the_summary_numbers(reports, name):
     text, pdf = html_text(res / "report.html"), pdf_text(res / "report.pdf")
     for body in (text, pdf):
         assert summary["profile"]["sha256"] in body.replace("\n", "")
+        # in the report's display units (one per quantity, as the figures show them)
         for metric, m in summary["metrics"].items():
             for key in ("mean", "p95", "p99"):
-                assert num(m[key]) in body, (name, metric, key)
+                assert shown(m[key], m["unit"]) in body, (name, metric, key)
         for row in summary["budget"]["rows"]:
             for metric in summary["budget"]["metrics"]:
-                assert num(row["sigma"][metric]) in body
+                assert shown(row["sigma"][metric], summary["metrics"][metric]["unit"]) in body
     if summary.get("consistency"):
         assert num(summary["consistency"]["nees_mean"]) in pdf
         assert num(summary["consistency"]["nees_mean"]) in text
@@ -209,3 +210,10 @@ def test_a_failed_report_leaves_the_results_whole(tmp_path):
     assert r.exit_code == 2 and "typst" in r.output and "the results are written" in r.output
     assert (tmp_path / "res" / "summary.json").exists() and not (tmp_path / "res" / "report.pdf").exists()
     assert invoke("report", tmp_path / "res").exit_code == 0  # the shipped templates rebuild it
+
+
+def test_one_display_unit_per_quantity():
+    """The report shows a rate in deg/h and an angle in urad wherever it shows them (the
+    histograms did already): 1 deg/h is 4.848e-6 rad/s, 1 urad 1e-6 rad."""
+    assert shown(4.84813681e-6, "rad/s") == "1" and shown(2e-6, "rad") == "2" and shown(3.0, "m") == "3"
+    assert SCALES["rad/s"][1] == "deg/h" and SCALES["rad"][1] == "urad"

@@ -27,6 +27,16 @@ def num(x: float | None) -> str:
     return f"{x:.4g}"
 
 
+def shown(x: float | None, unit_si: str) -> str:
+    """A value in its display unit (SCALES: one per quantity, in every table and figure of the
+    report; summary.json stays SI)."""
+    return num(None if x is None else x * SCALES.get(unit_si, (1.0, unit_si))[0])
+
+
+def display_unit(unit_si: str) -> str:
+    return SCALES.get(unit_si, (1.0, unit_si))[1]
+
+
 def _load(outdir: Path):
     """The summary, the samples' columns the report shows (the drawn inputs, the headline and
     limited metrics: not every column of a large run), the traces and the profile."""
@@ -55,9 +65,11 @@ def context(outdir: str | Path) -> dict:
         p = (lim["percentile"] / 100) if lim else 0.95
         c = lim["confidence"] if lim else 0.95
         need = wilks_samples(p, c)
+        u = m["unit"]
         stats_rows.append({
-            "name": name, "unit": m["unit"], "mean": num(m["mean"]), "std": num(m["std"]), "p50": num(m["p50"]),
-            "p95": num(m["p95"]), "p99": num(m["p99"]), "ci": f"[{num(m['p95_ci'][0])}, {num(m['p95_ci'][1])}]",
+            "name": name, "unit": display_unit(u), "mean": shown(m["mean"], u), "std": shown(m["std"], u),
+            "p50": shown(m["p50"], u), "p95": shown(m["p95"], u), "p99": shown(m["p99"], u),
+            "ci": f"[{shown(m['p95_ci'][0], u)}, {shown(m['p95_ci'][1], u)}]",
             "wilks": need, "wilks_at": f"P{100 * p:g} at {c:g}", "enough": summary["samples"] >= need,
             "headline": name in headline,
         })
@@ -100,10 +112,12 @@ def context(outdir: str | Path) -> dict:
         budget_view = {
             "samples": budget["samples"], "rule": budget["rule"], "metrics": budget["metrics"],
             "note": budget.get("note"),
-            "units": [metrics[m]["unit"] for m in budget["metrics"]],
-            "rows": [{"label": r["label"], "cells": [{"sigma": num(r["sigma"][m]), "share": f"{100 * r['share'][m]:.1f} %"}
+            "units": [display_unit(metrics[m]["unit"]) for m in budget["metrics"]],
+            "rows": [{"label": r["label"], "cells": [{"sigma": shown(r["sigma"][m], metrics[m]["unit"]),
+                                                       "share": f"{100 * r['share'][m]:.1f} %"}
                                                       for m in budget["metrics"]]} for r in budget["rows"]],
-            "totals": [{"rss": num(budget["totals"][m]["rss"]), "sigma": num(budget["totals"][m]["sigma"]),
+            "totals": [{"rss": shown(budget["totals"][m]["rss"], metrics[m]["unit"]),
+                        "sigma": shown(budget["totals"][m]["sigma"], metrics[m]["unit"]),
                         "flag": budget["totals"][m]["flag"]} for m in budget["metrics"]],
             "limits": [_limit_view(lim, metrics, frame) for lim in budget.get("limits", [])],
         }
@@ -180,6 +194,7 @@ def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
     margin = None
     if est is not None and bound is not None:
         margin = (bound - est) if lim.get("max") is not None else (est - bound)
-    return {"metric": name, "percentile": lim["percentile"], "bound": num(bound),
-            "kind": "max" if lim.get("max") is not None else "min", "estimate": num(est), "margin": num(margin),
-            "ok": None if margin is None else margin >= 0, "unit": metrics[name]["unit"] if name in metrics else ""}
+    u = metrics[name]["unit"] if name in metrics else ""
+    return {"metric": name, "percentile": lim["percentile"], "bound": shown(bound, u),
+            "kind": "max" if lim.get("max") is not None else "min", "estimate": shown(est, u),
+            "margin": shown(margin, u), "ok": None if margin is None else margin >= 0, "unit": display_unit(u)}
