@@ -106,10 +106,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
     assert a == b  # (that the kept chunks are read, not recomputed, the API test counts)
 
 
-@pytest.mark.slow
-def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
-    # Ctrl-C at a terminal interrupts the whole foreground group: the run and its workers
-    out = tmp_path / "out"
+def _run_until_a_chunk(out: Path):
+    """Start the aided run with 2 workers in a session of its own; return once a chunk is on
+    disk: (its command without --workers, the process)."""
     args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q",
             "-o", str(out)]
     proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -117,6 +116,14 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     deadline = time.time() + 300
     while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
         time.sleep(0.02)
+    return args, proc
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    # Ctrl-C at a terminal interrupts the whole foreground group: the run and its workers
+    out = tmp_path / "out"
+    args, proc = _run_until_a_chunk(out)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -163,13 +170,7 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_and_leave_no_process(tmp_path, sig,
     whole group (a closed terminal): workers stopped, chunks kept, the resume hint, exit
     128 + signum, no traceback, and no process of the run's group left; the resume finishes."""
     out = tmp_path / "out"
-    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q",
-            "-o", str(out)]
-    proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    deadline = time.time() + 300
-    while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
-        time.sleep(0.02)
+    args, proc = _run_until_a_chunk(out)
     (os.killpg if to_group else os.kill)(proc.pid, sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + sig, err
