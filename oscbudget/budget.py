@@ -134,8 +134,10 @@ def servo_bandwidth(profile: MissionProfile) -> float:
 
 
 def _loop_modes(profile: MissionProfile, const, samples: SampleSet) -> loop.LoopModes:
-    """The closed loop of every sample, refused where a sample's loop is unstable."""
-    modes = loop.loop_modes(const, servo_bandwidth(profile))
+    """The closed loop of every sample, refused where a sample's loop is unstable; with its
+    eigenvectors where the ODE tier starts in steady state (loop.steady_state needs them)."""
+    vectors = profile.run.model == "ode" and profile.motion.start == "steady"
+    modes = loop.loop_modes(const, servo_bandwidth(profile), vectors=vectors)
     bad = loop.unstable(modes)
     if bad.size:
         raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of sample {samples.index[bad[0]]} "
@@ -383,7 +385,7 @@ def _run_ode(profile, g, const, modes, mis, vib, vib_terms, filt, tilt0, bias, t
         slope = np.concatenate([(const.mxB * lev0[:, 1])[:, None],
                                 (-const.mzB * (lev0[:, 3] - 1j * lev0[:, 5]))[:, None], 0 * vib_terms[0]], axis=1)
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
-        x = loop.steady_state(loop.loop_modes(const, servo_bandwidth(profile), vectors=True), alpha, slope, freq)
+        x = loop.steady_state(modes, alpha, slope, freq)
         y0[:, 0:2] = x[:, 0:2]
         y0[:, 6:] = x[:, 2:]
     elif profile.motion.start == "steady":

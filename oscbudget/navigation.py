@@ -18,7 +18,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from oscbudget.config.profile import Dist, MissionProfile
+from oscbudget.config.profile import Dist, MissionProfile, fix_epochs
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
@@ -251,12 +251,7 @@ def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fi
     for name, spec, rows in (("position", aid.position_fix, model.pos), ("velocity", aid.velocity_fix, model.vel)):
         if spec is None:
             continue
-        q = t / spec.every
-        sched = (np.abs(q - np.round(q)) <= 1e-9 * np.maximum(1.0, q)) & (t > 0)
-        out_ = np.zeros_like(sched)
-        for a, b in aid.outages:
-            out_ |= (t >= a - 1e-9) & (t <= b + 1e-9)
-        out.append(Fix(name, tuple(rows), spec.sigma, sched, sched & ~out_))
+        out.append(Fix(name, tuple(rows), spec.sigma, *fix_epochs(t, spec.every, aid.outages)))
     return tuple(out)
 
 

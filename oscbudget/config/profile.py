@@ -970,6 +970,18 @@ def run_problems(profile: MissionProfile) -> list[Problem]:
     return out
 
 
+def fix_epochs(t: np.ndarray, every: float, outages: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The fixes of one kind on the output times t (K + 1,): (scheduled, taken), bool arrays;
+    scheduled every `every` seconds from the first step on, taken where no outage holds
+    (both ends of an outage included)."""
+    q = t / every
+    sched = (np.abs(q - np.round(q)) <= 1e-9 * np.maximum(1.0, q)) & (t > 0)
+    out = np.zeros_like(sched)
+    for a, b in outages:
+        out |= (t >= a - 1e-9) & (t <= b + 1e-9)
+    return sched, sched & ~out
+
+
 def warnings_for(profile: MissionProfile) -> list[str]:
     """What a run may do, but an engineer would want to hear of before trusting it."""
     out = []
@@ -977,14 +989,7 @@ def warnings_for(profile: MissionProfile) -> list[str]:
     if aid is not None:
         t = np.arange(0.0, profile.motion.duration + 1e-9, profile.run.output_step)
         fixes = [f for f in (aid.position_fix, aid.velocity_fix) if f is not None]
-        taken = False
-        for f in fixes:
-            q = t / f.every
-            sched = (np.abs(q - np.round(q)) <= 1e-9 * np.maximum(1.0, q)) & (t > 0)
-            for a, b in aid.outages:
-                sched &= ~((t >= a - 1e-9) & (t <= b + 1e-9))
-            taken |= bool(sched.any())
-        if not taken:
+        if not any(fix_epochs(t, f.every, aid.outages)[1].any() for f in fixes):
             out.append("ins.aiding: every scheduled fix falls inside an outage, so no fix is taken and the aided "
                        "errors are the unaided ones")
     g = profile.gyro
