@@ -29,7 +29,7 @@ from scipy.integrate import solve_ivp
 
 from oscbudget.budget import output_times, simulate
 from oscbudget.config.presets import DAMPING, PRESETS
-from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
 from oscbudget.engine.ode import LANES, N_STAGES, RK_A, RK_B, STEP_PHASE
 from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration

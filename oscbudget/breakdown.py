@@ -20,7 +20,8 @@ import numpy as np
 
 from oscbudget import navigation
 from oscbudget.budget import first_metric, nav_plan, output_times, simulate, with_overrides
-from oscbudget.config.profile import MissionProfile
+from oscbudget.config.fields import labels
+from oscbudget.config.schema import MissionProfile
 from oscbudget.sampling import SampleSet, draw
 
 #: samples of each one-at-a-time run (the first ones of the run, with their own draws)
@@ -34,12 +35,7 @@ TRACE_POINTS = 1500
 #: memory the traces of a navigated run may take while they are computed [bytes]
 TRACE_BYTES = 300e6
 
-LABELS = {
-    "gyro.A": "inertia A", "gyro.B": "inertia B", "gyro.C": "inertia C", "gyro.spin_rate": "spin rate",
-    "gyro.mass": "bar mass", "gyro.stiffness": "hinge stiffness", "gyro.damping_ratio": "damping ratio",
-    "gyro.x_c": "mass-centre offset x_c (along the bar)", "gyro.z_c": "mass-centre offset z_c (along the spin axis)",
-    "ins.initial_tilt": "initial tilt", "ins.accelerometer_bias": "accelerometer bias",
-}
+LABELS = labels()
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,14 @@ import numpy as np
 
 from oscbudget import navigation
 from oscbudget.chunks import Chunk
-from oscbudget.config.profile import Dist, MissionProfile, check_gyro_physics, nominal, run_problems
+from oscbudget.config.profile import run_problems
+from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
+from oscbudget.gyro.checks import check_gyro_physics
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from oscbudget import __version__
-from oscbudget.config.profile import MissionProfile
+from oscbudget.config.schema import MissionProfile
 from oscbudget.errors import ResultsError
 from oscbudget.files import mark, owned, write_atomic
 

@@ -7,6 +7,7 @@ Ctrl-C, 143 SIGTERM, 129 SIGHUP), the finished chunks kept for --resume.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -345,6 +346,19 @@ def validate(profile: str) -> None:
     for w in warnings_for(prof):
         click.echo(f"warning: {w}", err=True)
     click.echo(f"{profile}: valid ({prof.name}; {len(prof.dispersed())} dispersed parameters)")
+
+
+@cli.command()
+def schema() -> None:
+    """Print the JSON Schema of a profile, for an editor to complete and check keys.
+
+    Save it (oscbudget schema > profile.schema.json) and point your editor's YAML support
+    at it, e.g. a first line '# yaml-language-server: $schema=profile.schema.json'. It
+    checks keys, choices and shapes; `oscbudget validate` checks units and the rest.
+    """
+    from oscbudget.config.jsonschema import profile_schema
+
+    click.echo(json.dumps(profile_schema(), indent=2))
 
 
 @cli.command()

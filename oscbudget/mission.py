@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget.config.profile import Dist, MissionProfile, RandomVibration
+from oscbudget.config.schema import Dist, MissionProfile, RandomVibration
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.demod import reading_band
 from oscbudget.sampling import SampleSet

@@ -18,7 +18,8 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from oscbudget.config.profile import Dist, MissionProfile, fix_epochs
+from oscbudget.config.profile import fix_epochs
+from oscbudget.config.schema import Dist, MissionProfile
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds

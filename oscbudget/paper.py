@@ -17,7 +17,7 @@ import numpy as np
 
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
-from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
 from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
 from oscbudget.sampling import SampleSet

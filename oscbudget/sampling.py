@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import qmc
 
-from oscbudget.config.profile import Dist, MissionProfile, Param
+from oscbudget.config.schema import Dist, MissionProfile, Param
 
 _EPS = 2.0**-54
 

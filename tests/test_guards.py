@@ -9,7 +9,7 @@ from helpers import G0, gyro_spec, profile
 
 from oscbudget.budget import _guard, simulate
 from oscbudget.cli import cli
-from oscbudget.config.profile import Dist
+from oscbudget.config.schema import Dist
 from oscbudget.errors import NumericalError, ProfileError
 from oscbudget.sampling import SampleSet
 

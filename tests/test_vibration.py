@@ -9,7 +9,7 @@ import pytest
 from helpers import G0, gyro_spec, profile
 
 from oscbudget.budget import line_mean_square, servo_bandwidth, simulate
-from oscbudget.config.profile import RandomVibration
+from oscbudget.config.schema import RandomVibration
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.loop import loop_modes
 from oscbudget.gyro.params import gyro_constants

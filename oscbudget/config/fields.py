@@ -1,0 +1,221 @@
+"""Every key a profile may hold, declared once: its kind (a dimension of config.units, or a
+choice, a whole number, a section or a list), its default, its bounds, whether it may be
+dispersed, and the label reports give it. The reader (config.sections) walks these, the JSON
+Schema (config.jsonschema) is drawn from them, and the budget table takes its labels here.
+
+Adding a key is a line here, a field of its dataclass (config.schema) and its physics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from oscbudget.config.presets import PRESETS
+from oscbudget.metrics import METRICS
+
+MAX_SAMPLES = 100_000_000
+
+
+class _Marker:
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __repr__(self) -> str:
+        return self.name
+
+
+#: the key must be given
+REQUIRED = _Marker("REQUIRED")
+#: the key must be given unless gyro.preset gives it (the seed's Table 1)
+FROM_PRESET = _Marker("FROM_PRESET")
+
+#: kinds that are not a dimension of config.units
+CHOICE, INTEGER, TEXT, FILE, SECTION, LIST, PSD, METRIC_VALUE = (
+    "choice", "integer", "text", "file", "section", "list", "psd", "metric_value")
+
+
+@dataclass(frozen=True)
+class Key:
+    """One profile key.
+
+    name : the YAML key;  kind : a dimension of config.units (the value is a quantity in SI),
+    or one of CHOICE, INTEGER, TEXT, FILE, SECTION, LIST, PSD, METRIC_VALUE;  doc : one line
+    for an engineer;  default : the value when absent, REQUIRED, or FROM_PRESET;  lo, hi
+    [SI] : bounds, lo_open for lo excluded;  dispersible : may be a distribution;
+    choices : a CHOICE's options;  items : a SECTION's keys, or a LIST item's keys;
+    label : how the budget table names a dispersed key.
+    """
+
+    name: str
+    kind: str
+    doc: str
+    default: Any = None
+    lo: float | None = None
+    lo_open: bool = False
+    hi: float | None = None
+    dispersible: bool = False
+    choices: tuple[str, ...] = ()
+    items: tuple[Key, ...] = ()
+    label: str = ""
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    @property
+    def quantity(self) -> bool:
+        return self.kind not in (CHOICE, INTEGER, TEXT, FILE, SECTION, LIST, PSD, METRIC_VALUE)
+
+
+def _k(name: str, kind: str, doc: str, **kw: Any) -> Key:
+    return Key(name, kind, doc, **kw)
+
+
+def _tolerance(name: str, kind: str, doc: str, label: str = "", **kw: Any) -> Key:
+    """A dispersible key: a fixed value or a distribution (label: the budget table's name for
+    a key outside a list; a list item's row is named by its key path)."""
+    return Key(name, kind, doc, dispersible=True, label=label, **kw)
+
+
+GYRO = (
+    _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
+       choices=tuple(PRESETS)),
+    _k("mode", CHOICE, "displacement: the pick-off reads the bar's angle; rate: a damped bar reads the rate",
+       default="displacement", choices=("displacement", "rate")),
+    _tolerance("A", "inertia", "the bar's moment of inertia about its long axis", "inertia A",
+               default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("B", "inertia", "the bar's moment of inertia about the hinge axis", "inertia B",
+               default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("C", "inertia", "the bar's moment of inertia about the spin axis", "inertia C",
+               default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("spin_rate", "angular_rate", "the rotor's spin rate omega", "spin rate",
+               default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("mass", "mass", "the bar's mass m", "bar mass", default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("stiffness", "stiffness", "the torsion hinge's stiffness k", "hinge stiffness",
+               default=FROM_PRESET, lo=0.0, lo_open=True),
+    _tolerance("damping_ratio", "dimensionless", "zeta, below 1 (the preset's: 0.1e-3 displacement, 1.3e-3 rate)",
+               "damping ratio", default=FROM_PRESET, lo=0.0, lo_open=True, hi=1.0),
+    _tolerance("x_c", "length", "mass-centre offset along the bar (the seed's x_c)",
+               "mass-centre offset x_c (along the bar)", default=FROM_PRESET),
+    _tolerance("z_c", "length", "mass-centre offset along the spin axis", "mass-centre offset z_c (along the spin axis)",
+               default=0.0),
+)
+
+SEGMENT = (
+    _tolerance("until", "time", "the segment ends at this mission time", default=REQUIRED,
+               lo=0.0, lo_open=True),
+    _tolerance("a_x", "acceleration", "specific force along the case x axis", default=0.0),
+    _tolerance("a_y", "acceleration", "specific force along the case y axis", default=0.0),
+    _tolerance("a_z", "acceleration", "specific force along the case z (spin) axis", default=0.0),
+    _tolerance("ramp", "time", "a linear ramp from the last segment's level over this time", default=0.0, lo=0.0),
+)
+
+VIBRATION = (
+    _k("axis", CHOICE, "the case axis it shakes", default=REQUIRED, choices=("x", "y", "z")),
+    _k("type", CHOICE, "sine: one line; random: a band from its PSD", default=REQUIRED, choices=("sine", "random")),
+    _tolerance("amplitude", "acceleration", "the sine's amplitude (type: sine)", lo=0.0),
+    _tolerance("frequency", "angular_rate", "the sine's frequency (type: sine)", lo=0.0, lo_open=True),
+    _tolerance("phase", "angle", "the sine's phase; uniform over the circle if not given"),
+    _k("psd", PSD, "one-sided PSD breakpoints [[frequency, PSD], ...], log-log between them (type: random)"),
+)
+
+MOTION = (
+    _k("duration", "time", "the mission's length", default=REQUIRED, lo=0.0, lo_open=True),
+    _k("start", CHOICE, "steady: the gyro in the first segment since long; rest: it starts at rest at t = 0",
+       default="steady", choices=("steady", "rest")),
+    _k("segments", LIST, "piecewise-constant specific force (or give file)", items=SEGMENT),
+    _k("file", FILE, "a CSV of t, a_x, a_y, a_z (and rate_x, rate_y) with units in brackets (or give segments)"),
+    _k("vibration", LIST, "sine lines and random bands on top of the motion", items=VIBRATION),
+)
+
+FIX = ("every", "sigma")
+
+
+def _fix(dimension: str, what: str) -> tuple[Key, ...]:
+    return (_k("every", "time", "one fix every this long, a multiple of run.output_step", default=REQUIRED,
+               lo=0.0, lo_open=True),
+            _k("sigma", dimension, f"the {what} fix's white noise, 1 sigma per axis", default=REQUIRED,
+               lo=0.0, lo_open=True))
+
+
+OUTAGE = (
+    _k("start", "time", "no fixes from this time", default=REQUIRED, lo=0.0),
+    _k("end", "time", "to this time (both ends included)", default=REQUIRED, lo=0.0),
+)
+
+AIDING = (
+    _k("position_fix", SECTION, "position fixes", items=_fix("length", "position")),
+    _k("velocity_fix", SECTION, "velocity fixes", items=_fix("length_rate", "velocity")),
+    _k("outages", LIST, "intervals without fixes", items=OUTAGE),
+)
+
+INS = (
+    _k("model", CHOICE, "single_axis: one Schuler channel; two_axis: north and east with Earth rate",
+       default="single_axis", choices=("single_axis", "two_axis")),
+    _k("earth_radius", "length", "the Schuler loop's radius", default=6_371_000.0, lo=0.0, lo_open=True),
+    _k("gravity", "acceleration", "the Schuler loop's gravity", default=9.80665, lo=0.0, lo_open=True),
+    _k("latitude", "angle", "for the two_axis platform's Earth rate", default=0.0, lo=-math.pi / 2, hi=math.pi / 2),
+    _tolerance("initial_tilt", "angle", "the platform's levelling error at t = 0", "initial tilt", default=0.0),
+    _tolerance("accelerometer_bias", "acceleration", "the level accelerometer's bias", "accelerometer bias",
+               default=0.0),
+    _k("accelerometer_noise", "acceleration_density", "velocity random walk of the level accelerometers",
+       default=0.0, lo=0.0),
+    _k("gyro_x_axis", CHOICE, "which platform axis the gyro's x input axis points along (two_axis)",
+       default="east", choices=("east", "north", "west", "south")),
+    _k("aiding", SECTION, "position and velocity fixes for the Kalman filter", items=AIDING),
+    _k("platform_loop", CHOICE, "closed: the servo nulls the gyro's pick-off; open: the seed's assumption",
+       default="closed", choices=("closed", "open")),
+    _k("servo_bandwidth", "angular_rate", "the platform servo's bandwidth (closed loop); default 60 deg phase margin",
+       lo=0.0, lo_open=True),
+)
+
+RUN = (
+    _k("samples", INTEGER, "Monte-Carlo samples", default=1000, lo=1, hi=MAX_SAMPLES),
+    _k("seed", INTEGER, "the random seed: the same seed gives the same numbers", default=0, lo=0, hi=2**63 - 1),
+    _k("model", CHOICE, "analytic: the linear closed form; ode: the full eq. (2) integrated",
+       default="analytic", choices=("analytic", "ode")),
+    _k("output_step", "time", "the step of the platform's output grid", default=1.0, lo=0.0, lo_open=True),
+    _k("design", CHOICE, "random: independent draws; sobol: a scrambled Sobol' sequence",
+       default="random", choices=("random", "sobol")),
+)
+
+LIMIT = (
+    _k("metric", CHOICE, "a result name (DESIGN.md)", default=REQUIRED, choices=tuple(METRICS)),
+    _k("percentile", "dimensionless", "the percentile the limit holds, e.g. 95", default=REQUIRED,
+       lo=0.0, lo_open=True, hi=99.999),
+    _k("max", METRIC_VALUE, "the percentile must lie below this, in the metric's unit"),
+    _k("min", METRIC_VALUE, "the percentile must lie above this, in the metric's unit"),
+    _k("confidence", "dimensionless", "the confidence a pass or fail needs", default=0.9, lo=0.0, lo_open=True,
+       hi=0.9999),
+)
+
+ROOT = (
+    _k("name", TEXT, "the profile's name, shown in reports", default=REQUIRED),
+    _k("gyro", SECTION, "the gyro's design and its build tolerances", default=REQUIRED, items=GYRO),
+    _k("motion", SECTION, "the mission's specific force and vibration", default=REQUIRED, items=MOTION),
+    _k("ins", SECTION, "the platform and its navigation", items=INS),
+    _k("run", SECTION, "the Monte-Carlo run", items=RUN),
+    _k("limits", LIST, "percentile limits the gate checks", items=LIMIT),
+)
+
+LIMITS_FILE = (_k("limits", LIST, "percentile limits the gate checks", default=REQUIRED, items=LIMIT),)
+
+
+def names(keys: tuple[Key, ...]) -> tuple[str, ...]:
+    return tuple(k.name for k in keys)
+
+
+def key(keys: tuple[Key, ...], name: str) -> Key:
+    return next(k for k in keys if k.name == name)
+
+
+def labels() -> dict[str, str]:
+    """Report labels of the dispersible keys outside lists, by key path ('gyro.A')."""
+    out = {}
+    for section in ROOT:
+        for k in section.items if section.kind == SECTION else ():
+            if k.dispersible:
+                out[f"{section.name}.{k.name}"] = k.label
+    return out

@@ -1,0 +1,94 @@
+"""A JSON Schema (draft 2020-12) of the profile, drawn from the declarations in config.fields,
+so that an editor completes keys, shows each key's meaning and flags a misspelt one.
+
+It checks what a key-by-key reading can: the keys, their kinds, choices, whole numbers, the
+bounds of a number given in SI, and the shape of a distribution. What ties keys together (a
+preset's defaults, segments against the duration, a limit's units) is checked by
+`oscbudget validate`, which also reads units.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from oscbudget.config import fields as F
+from oscbudget.config.units import DIMENSIONS
+from oscbudget.distributions import DIMENSIONLESS, KINDS
+
+QUANTITY_DOC = "a number in SI, or a string with its unit, like '3 um', '4 g' or '0.01 deg/h'"
+
+
+def profile_schema() -> dict[str, Any]:
+    """The JSON Schema of a mission profile."""
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://oscbudget.invalid/profile.schema.json",
+        "title": "oscbudget mission profile",
+        "description": "A gyro design with its build tolerances, a mission's motion, the platform and the run.",
+        "type": "object",
+        **_members(F.ROOT),
+        "$defs": {"distribution": _distribution()},
+    }
+
+
+def _members(keys: tuple[F.Key, ...]) -> dict[str, Any]:
+    out: dict[str, Any] = {"properties": {k.name: _node(k) for k in keys}, "additionalProperties": False}
+    required = [k.name for k in keys if k.required]
+    if required:
+        out["required"] = required
+    preset = [k.name for k in keys if k.default is F.FROM_PRESET]
+    if preset:
+        out["if"] = {"not": {"required": ["preset"]}}
+        out["then"] = {"required": preset}
+    return out
+
+
+def _node(k: F.Key) -> dict[str, Any]:
+    doc = k.doc
+    if k.default is not None and k.default not in (F.REQUIRED, F.FROM_PRESET) and k.kind != F.SECTION:
+        doc += f" (default {k.default:g} SI)" if isinstance(k.default, float) else f" (default {k.default})"
+    node: dict[str, Any] = {"description": doc}
+    if k.kind == F.CHOICE:
+        node["enum"] = list(k.choices)
+    elif k.kind == F.INTEGER:
+        node.update(type="integer", minimum=k.lo, maximum=k.hi)
+    elif k.kind == F.TEXT:
+        node.update(type="string", minLength=1)
+    elif k.kind == F.FILE:
+        node.update(type="string", minLength=1)
+    elif k.kind == F.SECTION:
+        node.update(type="object", **_members(k.items))
+    elif k.kind == F.LIST:
+        node.update(type="array", minItems=1, items={"type": "object", **_members(k.items)})
+    elif k.kind == F.PSD:
+        pair = {"type": "array", "minItems": 2, "maxItems": 2, "items": _quantity(None, lo=0.0, lo_open=True)}
+        node.update(type="array", minItems=2, items=pair)
+    elif k.kind == F.METRIC_VALUE:
+        node.update(_quantity(None))
+    else:
+        q = _quantity(k.kind, lo=k.lo, lo_open=k.lo_open, hi=k.hi)
+        node.update({"anyOf": [q, {"$ref": "#/$defs/distribution"}]} if k.dispersible else q)
+    return node
+
+
+def _quantity(dimension: str | None, lo: float | None = None, lo_open: bool = False,
+              hi: float | None = None) -> dict[str, Any]:
+    number: dict[str, Any] = {"type": "number"}
+    if lo is not None:
+        number["exclusiveMinimum" if lo_open else "minimum"] = lo
+    if hi is not None:
+        number["maximum"] = hi
+    unit = f" [{DIMENSIONS[dimension][1]}]" if dimension else ""
+    return {"anyOf": [number, {"type": "string", "minLength": 1}], "description": QUANTITY_DOC + unit}
+
+
+def _distribution() -> dict[str, Any]:
+    kinds = []
+    for kind, params in KINDS.items():
+        props: dict[str, Any] = {"dist": {"const": kind}}
+        for p in params:
+            props[p] = {"type": "number"} if p in DIMENSIONLESS else _quantity(None)
+        required = ["dist", *(p for p in params if not (kind == "tolerance" and p == "sigma"))]
+        kinds.append({"type": "object", "properties": props, "required": required, "additionalProperties": False})
+    return {"description": "a dispersed value: dist and its parameters (tolerance: nominal +/- tol at sigma standard deviations, sigma 3 if not given)",
+            "oneOf": kinds}

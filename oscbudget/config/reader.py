@@ -1,0 +1,162 @@
+"""The reader's tools: walk the YAML tree by the keys config.fields declares, convert each
+value to SI, and collect every problem (key path, line, what was expected, a did-you-mean)
+instead of raising at the first."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Any
+
+from oscbudget.config.fields import CHOICE, FROM_PRESET, INTEGER, REQUIRED, Key, names
+from oscbudget.config.units import UnitProblem, expectation, to_si
+from oscbudget.config.yamltree import YNode
+from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
+from oscbudget.errors import Problem
+
+#: probability a distribution may put outside a parameter's range before it is an error
+OUT_OF_RANGE = 1e-9
+
+
+def did_you_mean(word: object, options: tuple[str, ...] | list[str], prefix: str = "; ") -> str:
+    """'; did you mean 'x'?' for the closest option, or ''."""
+    close = difflib.get_close_matches(str(word), list(options), n=1)
+    return f"{prefix}did you mean '{close[0]}'?" if close else ""
+
+
+def _shown(v: float, dimension: str) -> str:
+    """A bound or value as the user wrote its kind: an angle in degrees, the rest in SI."""
+    if dimension == "angle":
+        return f"{math.degrees(v):g} deg"
+    return f"{v:g} (SI)"
+
+
+class Reader:
+    """Walks the YAML tree; every check appends a Problem instead of raising."""
+
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+
+    def error(self, path: str, line: int | None, message: str) -> None:
+        self.problems.append(Problem(path, line, message))
+
+    def mapping(self, node: YNode | None, path: str, allowed: tuple[str, ...],
+                required: tuple[str, ...] = ()) -> dict[str, YNode] | None:
+        if node is None:
+            return None
+        if not isinstance(node.value, dict):
+            self.error(path, node.line, f"expected a mapping with keys {', '.join(allowed)}")
+            return None
+        for key, child in node.value.items():
+            if key not in allowed:
+                hint = did_you_mean(key, allowed) or f"; allowed: {', '.join(allowed)}"
+                self.error(f"{path}.{key or repr(key)}", child.line, f"unknown key{hint}")
+        for key in required:
+            if key not in node.value:
+                self.error(f"{path}.{key}", node.line, "required key is missing")
+        return node.value
+
+    def quantity(self, node: YNode, path: str, dimension: str, *, dist_ok: bool = True,
+                 lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> Param | None:
+        if isinstance(node.value, dict):
+            if not dist_ok:
+                self.error(path, node.line, f"a fixed value is needed here, not a distribution; {expectation(dimension)}")
+                return None
+            d = self.distribution(node, path, dimension)
+            if d is not None and lo is not None and d.prob_below(lo) > OUT_OF_RANGE:
+                self.error(path, node.line, f"{d.prob_below(lo):.2g} of the {d.kind} distribution lies at or below "
+                           f"{lo:g} (SI), where the value must be {'>' if lo_open else '>='} {lo:g}; "
+                           "narrow it or bound it (truncnormal, uniform)")
+            return d
+        try:
+            v = to_si(node.value, dimension)
+        except UnitProblem as exc:
+            self.error(path, node.line, str(exc))
+            return None
+        if lo is not None and (v < lo or (lo_open and v <= lo)):
+            self.error(path, node.line, f"must be {'>' if lo_open else '>='} {_shown(lo, dimension)}, got "
+                       f"{_shown(v, dimension)}")
+            return None
+        if hi is not None and v > hi:
+            self.error(path, node.line, f"must be <= {_shown(hi, dimension)}, got {_shown(v, dimension)}")
+            return None
+        return v
+
+    def distribution(self, node: YNode, path: str, dimension: str) -> Dist | None:
+        m: dict[str, YNode] = node.value
+        kind_node = m.get("dist")
+        if kind_node is None:
+            self.error(f"{path}.dist", node.line, f"a distribution needs 'dist', one of {', '.join(KINDS)}")
+            return None
+        kind = kind_node.value
+        if not isinstance(kind, str) or kind not in KINDS:
+            hint = did_you_mean(kind, list(KINDS))
+            self.error(f"{path}.dist", kind_node.line, f"unknown distribution {kind!r}, expected one of {', '.join(KINDS)}{hint}")
+            return None
+        keys = KINDS[kind]
+        self.mapping(node, path, ("dist",) + keys, required=keys if kind != "tolerance" else keys[:2])
+        params: dict[str, float] = {}
+        ok = True
+        for key in keys:
+            child = m.get(key)
+            if child is None:
+                if kind == "tolerance" and key == "sigma":
+                    params["sigma"] = TOLERANCE_SIGMA
+                    continue
+                ok = False
+                continue
+            dim = "dimensionless" if key in DIMENSIONLESS else dimension
+            try:
+                params[key] = to_si(child.value, dim)
+            except UnitProblem as exc:
+                self.error(f"{path}.{key}", child.line, str(exc))
+                ok = False
+        if not ok:
+            return None
+        bad = problem(kind, params)
+        if bad:
+            self.error(path, node.line, bad)
+            return None
+        return Dist(kind, params, path, node.line)
+
+    def choice(self, node: YNode | None, path: str, options: tuple[str, ...], default: Any) -> Any:
+        if node is None:
+            return default
+        if node.value not in options:
+            hint = did_you_mean(node.value, options)
+            self.error(path, node.line, f"expected one of {', '.join(options)}, got {node.value!r}{hint}")
+            return default
+        return str(node.value)
+
+    def integer(self, node: YNode | None, path: str, default: Any, lo: int, hi: int) -> Any:
+        if node is None:
+            return default
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not v.is_integer()):
+            self.error(path, node.line, f"expected a whole number from {lo} to {hi}, got {v!r}")
+            return default
+        if not lo <= v <= hi:
+            self.error(path, node.line, f"expected a whole number from {lo} to {hi}, got {int(v)}")
+            return default
+        return int(v)
+
+    def section(self, node: YNode | None, path: str, keys: tuple[Key, ...]) -> dict[str, YNode] | None:
+        """A mapping holding the declared keys (unknown and missing required ones reported)."""
+        return self.mapping(node, path, names(keys), required=tuple(k.name for k in keys if k.required))
+
+    def read(self, node: YNode, path: str, key: Key, dimension: str | None = None) -> Any:
+        """One value by its declaration, in SI; None where it is bad (the problem reported)."""
+        if key.kind == CHOICE:
+            return self.choice(node, path, key.choices, None)
+        if key.kind == INTEGER:
+            return self.integer(node, path, None, int(key.lo or 0), int(key.hi or 0))
+        return self.quantity(node, path, dimension or key.kind, dist_ok=key.dispersible, lo=key.lo,
+                             lo_open=key.lo_open, hi=key.hi)
+
+    def value(self, m: dict[str, YNode], path: str, key: Key) -> Any:
+        """The key of mapping m (at path) read by its declaration; its default where absent or bad."""
+        default = None if key.default is REQUIRED or key.default is FROM_PRESET else key.default
+        if key.name not in m:
+            return default
+        v = self.read(m[key.name], f"{path}.{key.name}", key)
+        return default if v is None else v

@@ -1,0 +1,192 @@
+"""The validated profile as frozen dataclasses, SI throughout: what every layer below the
+reader takes. Each value is a float or a `Dist` (oscbudget.distributions); the keys, units,
+bounds and defaults of each field are declared once, in config.fields."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, is_dataclass
+
+import numpy as np
+
+from oscbudget.distributions import Dist, Param, nominal
+
+__all__ = ["Aiding", "Dist", "FixSpec", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
+           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]
+
+
+@dataclass(frozen=True)
+class GyroSpec:
+    preset: str | None
+    mode: str
+    A: Param
+    B: Param
+    C: Param
+    spin_rate: Param
+    mass: Param
+    stiffness: Param
+    damping_ratio: Param
+    x_c: Param
+    z_c: Param
+
+
+@dataclass(frozen=True)
+class Segment:
+    until: Param
+    a_x: Param
+    a_y: Param
+    a_z: Param
+    ramp: Param
+
+
+@dataclass(frozen=True)
+class MotionTable:
+    """A sampled specific-force (and, optionally, case turn-rate) history from CSV, SI,
+    linearly interpolated between rows. rate_x, rate_y are zero unless the file has them."""
+
+    path: str
+    t: np.ndarray
+    a_x: np.ndarray
+    a_y: np.ndarray
+    a_z: np.ndarray
+    rate_x: np.ndarray
+    rate_y: np.ndarray
+    has_rates: bool
+    sha256: str = ""  # of the file's bytes: part of the profile's hash
+
+
+@dataclass(frozen=True)
+class RandomVibration:
+    """Random vibration along a case axis from its one-sided PSD: breakpoints nu [rad/s] and
+    psd [(m/s^2)^2/Hz], straight lines between them on log-log axes, nothing outside."""
+
+    axis: str
+    nu: tuple[float, ...]
+    psd: tuple[float, ...]
+    path: str
+
+
+@dataclass(frozen=True)
+class Vibration:
+    axis: str
+    amplitude: Param
+    frequency: Param  # angular frequency [rad/s]
+    phase: Param
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    duration: float
+    start: str
+    segments: tuple[Segment, ...] | None
+    table: MotionTable | None
+    vibration: tuple[Vibration, ...]
+    random: tuple[RandomVibration, ...] = ()
+
+
+@dataclass(frozen=True)
+class FixSpec:
+    """Position or velocity fixes: one every `every` [s] (a multiple of the output step),
+    each axis with white noise of standard deviation sigma [m or m/s]."""
+
+    every: float
+    sigma: float
+    line: int
+
+
+@dataclass(frozen=True)
+class Aiding:
+    position_fix: FixSpec | None
+    velocity_fix: FixSpec | None
+    outages: tuple[tuple[float, float], ...]  # no fixes with start <= t <= end [s]
+
+
+@dataclass(frozen=True)
+class InsSpec:
+    """The platform. With two_axis, initial_tilt and accelerometer_bias are the north
+    channel's; the east channel draws its own values from the same distributions
+    (initial_tilt_east, accelerometer_bias_east, sample columns '... .east_channel')."""
+
+    model: str
+    earth_radius: float
+    gravity: float
+    latitude: float
+    initial_tilt: Param
+    accelerometer_bias: Param
+    gyro_x_axis: str = "east"
+    initial_tilt_east: Param = 0.0
+    accelerometer_bias_east: Param = 0.0
+    accelerometer_noise: float = 0.0  # velocity random walk N: sigma_v(t) = N sqrt(t) [m/s^1.5]
+    aiding: Aiding | None = None
+    #: closed: the platform is servoed to null the gyro's pick-off (gyro.loop); open: the
+    #: seed's assumption, the platform held by something else while the gyro reads
+    platform_loop: str = "closed"
+    servo_bandwidth: float | None = None  # [rad/s]; None: gyro.loop.default_servo_bandwidth
+
+    @property
+    def closed(self) -> bool:
+        return self.platform_loop == "closed"
+
+    @property
+    def navigated(self) -> bool:
+        """Whether the INS layer (ins.linear, ins.kalman) runs beyond the engines' loop."""
+        return self.model == "two_axis" or self.aiding is not None or self.accelerometer_noise > 0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    samples: int
+    seed: int
+    model: str
+    output_step: float
+    design: str
+
+
+@dataclass(frozen=True)
+class Limit:
+    metric: str
+    percentile: float
+    max: float | None
+    min: float | None
+    confidence: float
+    line: int
+
+
+@dataclass(frozen=True)
+class MissionProfile:
+    """A validated, frozen mission profile (SI throughout)."""
+
+    name: str
+    source: str
+    sha256: str
+    text: str
+    gyro: GyroSpec
+    motion: MotionSpec
+    ins: InsSpec
+    run: RunSpec
+    limits: tuple[Limit, ...] = field(default=())
+
+    @property
+    def drift_output(self) -> bool:
+        """Whether the gyro tiers hand the platform a drift, which it integrates: a rate gyro's
+        reading with the loop open, or in either mode the servo's rate with the loop closed.
+        Otherwise (a displacement gyro, open loop) an angle, which offsets the tilt."""
+        return self.ins.closed or self.gyro.mode == "rate"
+
+    def dispersed(self) -> list[Dist]:
+        """Every dispersed parameter, in the profile's order (the sampling order): the
+        fields of gyro, motion (segments, then vibration) and ins, as the dataclasses declare them."""
+        out: list[Dist] = []
+        for section in (self.gyro, self.motion, self.ins):
+            _collect(section, out)
+        return out
+
+
+def _collect(x: object, out: list[Dist]) -> None:
+    if isinstance(x, Dist):
+        out.append(x)
+    elif isinstance(x, tuple):
+        for item in x:
+            _collect(item, out)
+    elif is_dataclass(x) and not isinstance(x, MotionTable | RandomVibration):
+        for f in fields(x):
+            _collect(getattr(x, f.name), out)

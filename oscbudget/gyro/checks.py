@@ -1,0 +1,55 @@
+"""Physical consistency of a gyro's parameters, for one set or element-wise over samples:
+the profile reader checks the nominal gyro, the budget every drawn sample."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from oscbudget.gyro.demod import group_delay
+from oscbudget.gyro.loop import default_servo_bandwidth, loop_modes, unstable
+from oscbudget.gyro.params import gyro_constants
+
+
+def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
+    """Physical consistency of one set (or arrays) of gyro parameters [SI].
+
+    Returns (key, message, index) for each violated condition; arrays are checked
+    element-wise, index is the first failing element and the message names its values.
+    """
+    A, B, C = (np.asarray(values[k], dtype=float) for k in ("A", "B", "C"))
+    k = np.asarray(values["stiffness"], dtype=float)
+    w = np.asarray(values["spin_rate"], dtype=float)
+    out: list[tuple[str, str, int]] = []
+    checks = [
+        ("A", A > 0, "moment of inertia A must be > 0"),
+        ("B", B > 0, "moment of inertia B must be > 0"),
+        ("C", C > 0, "moment of inertia C must be > 0"),
+        ("A", B + C - A > 0, "B + C - A must be > 0: it is the effective angular momentum over omega"),
+        ("C", A + B >= C, "a rigid body needs C <= A + B (triangle inequality of principal moments)"),
+        ("B", A + C >= B, "a rigid body needs B <= A + C (triangle inequality of principal moments)"),
+        ("stiffness", k / B + (C - A) * w**2 / B > 0, "p^2 = k/B + (C - A) omega^2 / B must be > 0 (the bar is unstable)"),
+    ]
+    for key, ok, message in checks:
+        ok = np.atleast_1d(ok)
+        if not ok.all():
+            i = int(np.argmin(ok))
+            vals = f"A={np.atleast_1d(A)[i]:.4g}, B={np.atleast_1d(B)[i]:.4g}, C={np.atleast_1d(C)[i]:.4g} kg m^2"
+            out.append((key, f"{message} ({vals})", i))
+    return out
+
+
+def loop_instability(values: dict[str, float], mode: str, beta: float | None) -> str | None:
+    """Why the platform loop is unstable with this one gyro [SI] at servo bandwidth beta
+    [rad/s] (None: the default), or None where it is stable."""
+    nom = {k: np.atleast_1d(float(v)) for k, v in values.items()}
+    const = gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
+                           nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)
+    default = default_servo_bandwidth(float(nom["spin_rate"][0]))
+    beta = beta or default
+    if not unstable(loop_modes(const, beta)).size:
+        return None
+    return (f"the platform loop is unstable at {beta:.4g} rad/s with the nominal gyro: the demodulator's delay "
+            f"({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} rad/s for a 60 deg "
+            "phase margin, and the loop goes unstable near three times that")
