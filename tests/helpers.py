@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy import signal
 
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
-from oscbudget.config.profile import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, Vibration
-from oscbudget.gyro.demod import DROP, filter_modes
+from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, Vibration
 from oscbudget.gyro.params import gyro_constants, tuned_stiffness
 from oscbudget.sampling import SampleSet
 
@@ -50,38 +50,61 @@ def constants(g: GyroSpec):
     return gyro_constants(g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, g.x_c, g.z_c, g.mode)
 
 
+def bessel_modes(omega):
+    """Poles and residues of the demodulator's low-pass, from its specification alone (an
+    order-8 Bessel, -3 dB at omega / 6, unit gain at DC), by a route apart from gyro.demod:
+    scipy's zero-pole form, each residue gain / prod_{j != k} (s_k - s_j) (the filter has
+    no zeros)."""
+    z, poles, gain = signal.bessel(8, omega / 6.0, analog=True, norm="mag", output="zpk")
+    assert z.size == 0
+    res = np.array([gain / np.prod(pk - np.delete(poles, k)) for k, pk in enumerate(poles)])
+    return poles, res
+
+
 def through_filter(coef, kappa, t, omega):
     """The demodulator low-pass's output for the input coef e^{kappa t} switched on at t = 0
     with the filter at rest: coef [H(kappa) e^{kappa t} - sum_k r_k e^{s_k t} / (kappa - s_k)]
     (each mode z_k' = s_k z_k + r_k u from z_k(0) = 0)."""
-    poles, res = filter_modes(np.array([omega]))
-    poles, res = poles[0], res[0]
+    poles, res = bessel_modes(omega)
     t = np.asarray(t)[..., None]
     z = res / (kappa - poles) * (np.exp(kappa * t) - np.exp(poles * t))
     return coef * z.sum(axis=-1)
 
 
+def scale_factor(g: GyroSpec):
+    """The calibrated scale factor from the linear hinge equation theta'' + 2 zeta p theta' +
+    p^2 theta = K omega Re(W e^{i omega t}) (PHYSICS.md), written out here: displacement
+    mode -i K omega / (2 p_d) (a slow turn W grows the envelope at that rate); rate mode the
+    steady response K omega / (p^2 - omega^2 + 2 i zeta p omega)."""
+    p = np.sqrt(g.stiffness / g.B + (g.C - g.A) * g.spin_rate**2 / g.B)
+    K, w, z = (g.B + g.C - g.A) / g.B, g.spin_rate, g.damping_ratio
+    if g.mode == "displacement":
+        return -1j * K * w / (2 * p * np.sqrt(1 - z * z))
+    return K * w / (p * p - w * w + 2j * z * p * w)
+
+
 def step_reading(g: GyroSpec, a, t):
-    """Closed form of the indicated error W(t) after a step a_z = a at t = 0 from rest.
+    """Closed form of the indicated error W(t) after a step a_z = a at t = 0 from rest,
+    from the seed's equations and the filter's specification (nothing of oscbudget.gyro).
 
     theta = theta_s + 2 Re(h e^{lam t}) (the seed's eq. 6), so the demodulator's input
     2 theta e^{-i w t} is four exponentials switched on at t = 0; each goes through the
     low-pass (through_filter), and the steady part of the two that the analytic tier leaves
-    out of its output (|H| < DROP: the static deflection at -w and the conjugate half of the
+    out of its output (|H| < 2e-4: the static deflection at -w and the conjugate half of the
     carrier near -2 w) is taken off again, their settling kept. Divided by the scale factor.
     """
-    c = constants(g)
     w = g.spin_rate
-    theta_s = g.mass * g.x_c * a / (g.B * c.p**2)
-    lam = c.lam
+    p = np.sqrt(g.stiffness / g.B + (g.C - g.A) * w**2 / g.B)
+    lam = -g.damping_ratio * p + 1j * p * np.sqrt(1 - g.damping_ratio**2)
+    theta_s = g.mass * g.x_c * a / (g.B * p**2)
     h = -theta_s / 2 * (1 + 1j * lam.real / lam.imag)  # theta(0) = theta'(0) = 0
-    poles, resid = filter_modes(np.array([w]))
+    poles, resid = bessel_modes(w)
     out = 0
     for coef, kappa, dropped in ((2 * theta_s, -1j * w, True), (2 * h, lam - 1j * w, False),
                                  (2 * np.conj(h), np.conj(lam) - 1j * w, True)):
         out = out + through_filter(coef, kappa, t, w)
         if dropped:
-            H = np.sum(resid[0] / (kappa - poles[0]))
-            assert abs(H) < DROP
+            H = np.sum(resid / (kappa - poles))
+            assert abs(H) < 2e-4
             out = out - H * coef * np.exp(kappa * np.asarray(t))
-    return out / c.gain
+    return out / scale_factor(g)

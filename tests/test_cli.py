@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import scipy.stats as sps
 from click.testing import CliRunner
 
 from oscbudget.budget import run_budget, with_overrides
@@ -147,7 +148,10 @@ def test_an_aided_two_axis_run_reports_the_filter(tmp_path):
     assert summary["ins_model"] == "two_axis"
     c = summary["consistency"]
     assert c["assessed"] and c["samples"] == 200 and c["dof"] == 6
-    assert c["nees_bounds"][0] < 6 < c["nees_bounds"][1]
+    # the bounds of the mean NEES over 200 samples of 6 states: chi-square with 1200 degrees
+    # of freedom over 200, at 2.5 % and 97.5 % (scipy here)
+    assert c["nees_bounds"] == pytest.approx([sps.chi2.ppf(0.025, 1200) / 200, sps.chi2.ppf(0.975, 1200) / 200],
+                                             rel=1e-12)
     names = set(summary["metrics"])
     assert {"nav.aided_position_error_peak", "nav.aided_position_error_final", "nav.nees_mean",
             "nav.aided_position_error_peak_north", "ins.position_error_peak_east"} <= names
@@ -163,7 +167,8 @@ def test_every_bad_profile_exits_2_with_a_message_and_writes_nothing(path, tmp_p
     out = tmp_path / "res"
     r = CliRunner().invoke(cli, ["run", str(path), "-o", str(out), "-q"])
     assert r.exit_code == 2, r.output
-    assert "Traceback" not in r.output and r.exception is None or isinstance(r.exception, SystemExit)
+    assert "Traceback" not in r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
     problems = [line for line in r.output.splitlines()[1:] if line.strip()]
     assert problems and all("(line" in line or ":" in line for line in problems)
     assert not out.exists() and list(tmp_path.iterdir()) == []

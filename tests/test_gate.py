@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 from junitparser import Error, Failure, JUnitXml
@@ -64,17 +65,35 @@ def test_the_bounds_cover_the_true_percentile_at_their_confidence():
     assert passes / 500 <= (1 - c) + 3 * np.sqrt(c * (1 - c) / 500)
 
 
+def _fewest_deciding(p, confidence, f, top):
+    """Brute force, apart from gate and stats: the fewest N <= top at which the one-sided
+    upper bound on the p-quantile (at the given confidence, the smallest rank u with
+    P(Binomial(N, p) <= u - 1) >= confidence) lies below a limit at level f of the
+    distribution with probability >= 0.9, i.e. P(Binomial(N, f) >= u) >= 0.9."""
+    ns = np.arange(1, top + 1)
+    u = sps.binom.ppf(confidence, ns, p) + 1           # smallest u with cdf(u - 1) >= confidence
+    power = np.where(u <= ns, sps.binom.sf(u - 1, ns, f), 0.0)
+    return int(ns[np.argmax(power >= 0.9)]) if np.any(power >= 0.9) else None
+
+
 def test_the_samples_it_asks_for_decide_the_limit():
     # true P95 = 1.645, limit at the true P96 (1.751): at N = 300 mostly inconclusive. The
-    # number it asks for, to decide 9 times in 10, is near (z_0.9 + z_0.9)^2 p (1 - p) /
-    # (0.96 - 0.95)^2 = 3120 at the truth; with it the gate passes in >= 80 % of repetitions
-    # (the request itself scatters with the small run's estimate of where the limit sits)
+    # number asked for at the truth is the brute-force fewest N with power 0.9 (about
+    # (z_0.9 + z_0.9)^2 p (1 - p) / 0.01^2 = 3120 in the normal approximation)
     limit = sps.norm.ppf(0.96)
+    need = gate._samples_to_decide(0.95, 0.9, [(0.96, True)])
+    assert need == _fewest_deciding(0.95, 0.9, 0.96, 6000)
     runs = [verdict(normal(300, 7 + r), max=limit) for r in range(21)]
-    asked = [v.needed for v in runs if v.verdict == gate.INCONCLUSIVE and v.needed]
-    assert len(asked) >= 10
-    need = int(np.median(asked))
-    assert 1000 < need < 10000
+    assert sum(v.verdict == gate.INCONCLUSIVE and v.needed is not None for v in runs) >= 10
+    # each run asks for what its own estimate of the limit's level f calls for
+    for v, r in zip(runs, range(21), strict=True):
+        if v.verdict == gate.INCONCLUSIVE and v.needed:
+            xs = np.sort(normal(300, 7 + r))
+            f = float(np.interp(limit, xs, np.linspace(0.0, 1.0, xs.size)))
+            if f > 0.95:
+                assert v.needed == _fewest_deciding(0.95, 0.9, f, 4 * v.needed), r
+    # with the number asked for at the truth, the gate passes 9 times in 10: over 60
+    # repetitions at least 48 (3 binomial standard deviations below 54), and never fails
     decided = [verdict(normal(need, 900 + r), max=limit).verdict for r in range(60)]
     assert decided.count(gate.PASS) >= 48 and gate.FAIL not in decided
 
@@ -86,7 +105,10 @@ def test_regression_needs_a_real_and_significant_change():
     assert not r.regressed and r.change_ci[0] < 0 < r.change_ci[1]
     shifted = 1.05 * normal(5000, 13)
     r = gate.compare(shifted, base, metric="m", percentile=95, upward_is_worse=True, tolerance=0.02)
-    assert r.regressed and r.change == pytest.approx(0.05, abs=0.03) and r.change_ci[0] > 0
+    # the change is the ratio of the two runs' P95s (np.percentile here), less one; its
+    # interval covers the true 5 % and excludes 0
+    assert r.change == pytest.approx(np.percentile(shifted, 95) / np.percentile(base, 95) - 1, rel=1e-12)
+    assert r.regressed and r.change_ci[0] > 0 and r.change_ci[0] < 0.05 < r.change_ci[1]
     # the same shift with few samples is not significant, and a shift the good way never fails
     few = gate.compare(1.05 * normal(200, 14), normal(200, 15), metric="m", percentile=95, upward_is_worse=True,
                        tolerance=0.02)
@@ -193,7 +215,11 @@ def test_baseline_same_design_passes_and_a_real_5_percent_shift_fails(tmp_path):
     assert r.exit_code == 1 and "REGRESSED" in r.output, r.output
     assert "different profile" in r.output  # the profile hash differs: a warning, not an error
     g = json.loads((moved / "summary.json").read_text())["gate"]["baseline"][0]
-    assert g["change"] == pytest.approx(0.05, abs=0.03) and g["regressed"]
+    # the change is that of the two folders' P95s, read here from their samples; the true
+    # shift is 5 % in every input that enters linearly, so in the metric: its interval covers it
+    q = [np.percentile(pd.read_parquet(d / "samples.parquet")["ins.position_error_final"], 95) for d in (moved, base)]
+    assert g["change"] == pytest.approx(q[0] / q[1] - 1, rel=1e-12) and g["regressed"]
+    assert g["change_ci"][0] < 0.05 < g["change_ci"][1]
 
 
 def test_the_example_ci_job_uses_real_options():

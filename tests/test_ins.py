@@ -7,16 +7,35 @@ import pytest
 from helpers import G0, gyro_spec, profile, run_one, step_reading
 from scipy.integrate import solve_ivp
 
-from oscbudget.ins.schuler import bias_position_error, drift_position_error, schuler_frequency, tilt_position_error
-
 R = 6_371_000.0
 W = np.sqrt(G0 / R)
 PERIOD = 2 * np.pi / W
 
+# The single-axis Schuler loop's closed forms (Britting, Titterton and Weston): position error
+# [m] under a constant gyro drift d [rad/s], an initial tilt a0 [rad], an accelerometer bias eps.
 
-def test_schuler_period_is_84_4_minutes():
-    assert PERIOD / 60 == pytest.approx(84.4, abs=0.05)
-    assert schuler_frequency(G0, R) == pytest.approx(1.2407e-3, rel=1e-4)
+
+def drift_position_error(t, d):
+    return R * d * (t - np.sin(W * t) / W)
+
+
+def tilt_position_error(t, a0):
+    return R * a0 * (1.0 - np.cos(W * t))
+
+
+def bias_position_error(t, eps):
+    return eps / W**2 * (1.0 - np.cos(W * t))
+
+
+def test_a_tilted_platform_returns_level_after_84_4_minutes():
+    # the loop run from an initial tilt alone: its position error R a0 (1 - cos W t) comes
+    # back to zero after one Schuler period, the textbook 84.4 minutes for g = 9.80665 m/s^2
+    # and R = 6371 km (to the 0.05 min the textbook rounds to; the output step is 1 s)
+    g = gyro_spec("OG3", x_c=0.0)
+    h = run_one(profile(g, [{"until": 6000.0, "a_z": G0}], start="steady", step=1.0, tilt=20e-6)).histories
+    late = h.t > 3000.0
+    back = h.t[late][np.argmin(h.position[0][late])]
+    assert back / 60 == pytest.approx(84.4, abs=0.05)
 
 
 def test_constant_drift_gives_R_d_t_minus_sin():
@@ -27,7 +46,7 @@ def test_constant_drift_gives_R_d_t_minus_sin():
     H = (g.B + g.C - g.A) * g.spin_rate
     d = g.mass * 1e-7 * G0 / H
     h = res.conventional
-    expected = drift_position_error(h.t, d, G0, R)
+    expected = drift_position_error(h.t, d)
     assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
     assert res.metrics["conventional.drift_peak"][0] == pytest.approx(d, rel=1e-12)
 
@@ -39,7 +58,7 @@ def test_initial_tilt_and_accelerometer_bias(kind):
     prof = profile(g, [{"until": 1.5 * PERIOD, "a_z": G0}], start="steady", step=5.0,
                    tilt=a0 if kind == "tilt" else 0.0, bias=e if kind == "bias" else 0.0)
     h = run_one(prof).histories
-    expected = tilt_position_error(h.t, a0, G0, R) if kind == "tilt" else bias_position_error(h.t, e, G0, R)
+    expected = tilt_position_error(h.t, a0) if kind == "tilt" else bias_position_error(h.t, e)
     assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
     # the velocity error changes sign first at half a Schuler period (to one output step)
     first = h.t[np.argmax(h.velocity[0][1:] * h.velocity[0][:-1] < 0) + 1]

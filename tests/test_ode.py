@@ -8,15 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import G0, constants, gyro_spec, profile, run_one
+from helpers import G0, bessel_modes, constants, gyro_spec, profile, run_one, scale_factor
 from scipy.integrate import solve_ivp
 
 from oscbudget.budget import simulate
 from oscbudget.config import load_profile
-from oscbudget.config.profile import Dist, MotionSpec, MotionTable
+from oscbudget.config.schema import Dist, MotionSpec, MotionTable
 from oscbudget.engine.ode import RK_A, RK_B, RK_C
-from oscbudget.gyro.demod import DROP, filter_modes
-from oscbudget.gyro.ode import hinge_acceleration, small_angle_trig
+from oscbudget.gyro.demod import DROP
+from oscbudget.gyro.ode import small_angle_trig
 from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet, draw
 
@@ -57,14 +57,13 @@ def _reference(g, segs, duration, t_eval, vib=(), rate_mode=False):
     """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
     demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol 1e-11
     with atol scaled to each state (the default atol of 1e-6 is larger than theta)."""
-    c = constants(g)
-    poles, res = filter_modes(np.array([g.spin_rate]))
-    poles, res = poles[0], res[0]
+    poles, res = bessel_modes(g.spin_rate)  # from the filter's specification (helpers)
     nf = poles.size
     B, CmA, k, w = g.B, g.C - g.A, g.stiffness, g.spin_rate
-    cdamp = 2 * g.damping_ratio * B * c.p
+    p = np.sqrt(k / B + CmA * w**2 / B)
+    cdamp = 2 * g.damping_ratio * B * p
     R = 6_371_000.0
-    inv_gain = 1 / c.gain
+    inv_gain = 1 / scale_factor(g)
 
     def force(t):
         f = np.zeros(3)
@@ -80,8 +79,11 @@ def _reference(g, segs, duration, t_eval, vib=(), rate_mode=False):
         th, dth = y[0], y[1]
         fX, fY, fZ = force(t)
         cps, sps = np.cos(w * t), np.sin(w * t)
-        acc = hinge_acceleration.py_func(th, dth, np.sin(th), np.cos(th), cps, sps, fX, fY, fZ, 0.0, 0.0, 0.0, 0.0,
-                                         B, 1 / B, CmA, k, cdamp, g.mass * g.x_c, g.mass * g.z_c, w)
+        # the seed's eq. (2) as printed, with no turn (phi' = 0), psi = omega t, T_2 = 0
+        sth, cth = np.sin(th), np.cos(th)
+        acc = (-cdamp * dth - k * th - CmA * w**2 * sth * cth
+               - g.mass * g.z_c * (fX * cps * cth + fY * sps * cth - fZ * sth)
+               + g.mass * g.x_c * (fX * cps * sth + fY * sps * sth + fZ * cth)) / B
         z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
         dz = poles * z + res * 2 * th * (cps - 1j * sps)
         W = z.sum() * inv_gain
@@ -89,8 +91,8 @@ def _reference(g, segs, duration, t_eval, vib=(), rate_mode=False):
         tilt = bc + (phi if rate_mode else -W.imag)
         return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])
 
-    scale_th = g.mass * g.x_c * 4 * G0 / (B * c.p**2) + g.mass * abs(g.z_c) * G0 / (B * c.p**2)
-    atol = np.concatenate([[scale_th, scale_th * c.p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])
+    scale_th = g.mass * g.x_c * 4 * G0 / (B * p**2) + g.mass * abs(g.z_c) * G0 / (B * p**2)
+    atol = np.concatenate([[scale_th, scale_th * p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])
     edges = sorted({0.0, *[s["until"] for s in segs if s["until"] < duration], duration})
     out = []
     y = np.zeros(4 + 2 * nf + 2)

@@ -10,7 +10,6 @@ from click.testing import CliRunner
 from helpers import G0, gyro_spec, step_reading
 
 from oscbudget.cli import cli
-from oscbudget.config.presets import PRESETS
 from oscbudget.paper import reproduce
 
 
@@ -19,17 +18,48 @@ def rep():
     return reproduce()
 
 
-def test_table2_agrees_for_og2_og3_and_not_for_og1(rep):
-    t2 = rep["table2"]
+#: the seed's Table 1, as printed: A, B, C [1e-6 kg m^2], omega [rad/s], m [kg], k [N m/rad],
+#: x_c [1e-5 m]; and its Tables 2 and 3 at a'_Z = g, 4 g [1e-9 rad, 1e-9 rad/s]
+TABLE1 = {"OG1": (6.32, 69.76, 65.76, 438.57, 0.0331, 0.446, 0.30),
+          "OG2": (7.64, 38.87, 38.98, 296.5, 0.0331, 0.486, 0.30),
+          "OG3": (10.10, 38.69, 32.81, 220.9, 0.0331, 0.780, 0.30)}
+TABLE2 = {"OG1": (7.713, 30.85), "OG2": (300.80, 1203.4), "OG3": (516.6, 2066.0)}
+TABLE3 = {"OG1": (4.482, 17.93), "OG2": (125.39, 501.5), "OG3": (170.35, 681.4)}
+ZETA_RATE = 1.3e-3
+
+
+def _seed(name, a):
+    """The seed's eqs. (9) and (11) (the latter with its missing 1/omega put back) with p for
+    omega, from Table 1: (displacement [rad], rate [rad/s])."""
+    A, B, C, w, m, k, xc = TABLE1[name]
+    A, B, C, xc = A * 1e-6, B * 1e-6, C * 1e-6, xc * 1e-5
+    p = np.sqrt(k / B + (C - A) * w * w / B)
+    return m * xc * a / (B * p * p), 2 * ZETA_RATE * m * xc * a / ((B + C - A) * p), p
+
+
+@pytest.mark.parametrize("name", TABLE1)
+@pytest.mark.parametrize("g", [1, 4])
+def test_each_printed_entry_is_compared_with_the_seed_s_formula(rep, name, g):
+    # relative difference (printed - formula) / formula, computed here from the three tables;
+    # flagged beyond 0.5 % (paper.FLAG_RTOL)
+    disp, rate, _ = _seed(name, g * G0)
+    for table, printed, formula in (("table2", TABLE2, disp), ("table3", TABLE3, rate)):
+        row = rep[table][f"{name} a_z={g}g"]
+        rel = (printed[name][g > 1] * 1e-9 - formula) / formula
+        assert row["seed_formula"] == pytest.approx(formula, rel=1e-12)
+        assert row["rel_diff"] == pytest.approx(rel, rel=1e-9, abs=1e-12)
+        assert row["flag"] == (abs(rel) > 0.005)
+
+
+def test_og1_and_og3_rate_disagree_with_their_formula(rep):
+    # what the comparison finds (PHYSICS.md): OG1's displacement entry is an order of
+    # magnitude off, OG3's rate entry 9 % off, OG2 and OG3 displacement agree
+    t2, t3 = rep["table2"], rep["table3"]
+    assert t2["OG1 a_z=1g"]["flag"] and t3["OG3 a_z=1g"]["flag"]
     assert not t2["OG2 a_z=1g"]["flag"] and not t2["OG3 a_z=4g"]["flag"]
-    assert t2["OG1 a_z=1g"]["flag"] and t2["OG1 a_z=1g"]["rel_diff"] == pytest.approx(-0.906, abs=0.002)
-
-
-def test_table3_og3_is_off_by_nine_percent(rep):
-    r = rep["table3"]["OG3 a_z=1g"]
-    assert r["flag"] and r["rel_diff"] == pytest.approx(-0.087, abs=0.002)
-    # eq. (11) as printed lacks 1/omega: numerically omega = 220.9 times the corrected value
-    assert r["eq11_as_printed_1_per_s2"] == pytest.approx(r["seed_formula"] * PRESETS["OG3"]["spin_rate"], rel=1e-3)
+    # eq. (11) as printed lacks 1/p: it is p (about omega) times the corrected value [1/s^2]
+    _, rate, p = _seed("OG3", G0)
+    assert t3["OG3 a_z=1g"]["eq11_as_printed_1_per_s2"] == pytest.approx(rate * p, rel=1e-12)
 
 
 @pytest.mark.parametrize("table,mode", [("table2", "displacement"), ("table3", "rate")])

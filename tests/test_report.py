@@ -17,11 +17,12 @@ import typst
 from click.testing import CliRunner
 
 from oscbudget.breakdown import budget_table, contributors
-from oscbudget.budget import run_budget, with_overrides
+from oscbudget.budget import run_budget, simulate, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.report import template_dir, typst_string
 from oscbudget.report.content import SCALES, num, shown
+from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import wilks_samples
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -136,8 +137,18 @@ def test_budget_rows_are_one_at_a_time_runs(tmp_path):
     assert {"gyro.x_c", "gyro.z_c", "ins.initial_tilt", "ins.accelerometer_bias"} <= set(keys)
     tot = table["totals"]["ins.position_error_final"]
     assert tot["rss_over_sigma"] == pytest.approx(1.0, abs=0.1)
-    shares = [r["share"]["ins.position_error_final"] for r in table["rows"]]
-    assert sum(shares) == pytest.approx(1.0, rel=1e-12)
+    # the x_c row against linearity: the final position error moves with x_c alone at the
+    # slope two runs at nominal -+ 0.5 um give (every other input nominal), so the row's
+    # sigma is that slope times the spread of the x_c values drawn for the table's samples
+    # (1e-9: the analytic tier is linear in x_c; seen 1e-11)
+    row = next(r for r in table["rows"] if r["key"] == "gyro.x_c")
+    drawn = draw(prof, 0, table["samples"]).values["gyro.x_c"]
+    values = {d.path: np.full(2, d.nominal()) for d in prof.dispersed()}
+    values["gyro.x_c"] = values["gyro.x_c"] + np.array([-0.5e-6, 0.5e-6])
+    ends = simulate(prof, SampleSet(np.arange(2), values)).metrics
+    for k in ("ins.position_error_final", "ins.tilt_peak"):
+        slope = (ends[k][1] - ends[k][0]) / 1e-6
+        assert row["sigma"][k] == pytest.approx(abs(slope) * np.std(drawn, ddof=1), rel=1e-9), k
     full = run_budget(with_overrides(prof, samples=400)).metrics["ins.position_error_final"]
     assert tot["sigma"] == pytest.approx(float(np.std(full, ddof=1)), rel=1e-12)
 

@@ -24,36 +24,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 #: moments of the velocity input that one step uses (m_0 .. m_3)
 N_INS_MOMENTS = 4
 #: longest step the truncated series is used for [s]
 MAX_STEP = 10.0
-
-
-def schuler_frequency(gravity, earth_radius):
-    """W_s = sqrt(g / R) [rad/s]."""
-    return np.sqrt(gravity / earth_radius)
-
-
-def drift_position_error(t, drift, gravity, earth_radius):
-    """Closed form for a constant gyro drift d [rad/s]: R d (t - sin(W t) / W) [m]."""
-    w = schuler_frequency(gravity, earth_radius)
-    return earth_radius * drift * (t - np.sin(w * t) / w)
-
-
-def tilt_position_error(t, tilt, gravity, earth_radius):
-    """Closed form for an initial tilt a0 [rad]: R a0 (1 - cos W t) [m]."""
-    w = schuler_frequency(gravity, earth_radius)
-    return earth_radius * tilt * (1.0 - np.cos(w * t))
-
-
-def bias_position_error(t, bias, gravity, earth_radius):
-    """Closed form for an accelerometer bias eps [m/s^2]: eps / W^2 (1 - cos W t) [m]."""
-    w = schuler_frequency(gravity, earth_radius)
-    return bias / w**2 * (1.0 - np.cos(w * t))
 
 
 @njit(cache=True)
