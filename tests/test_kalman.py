@@ -81,7 +81,8 @@ def test_a_mistuned_filter_is_reported_inconsistent(tmp_path):
 
 def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
     # the compiled pass with the shared gain against filterpy's KalmanFilter run per sample
-    # on the same measurements (position and velocity fixes, an outage)
+    # on the same measurements (position and velocity fixes, an outage): the estimates (the
+    # covariance is filterpy's own in both, and is checked apart, by batch conditioning)
     prof = write(tmp_path, samples=3, extra="    velocity_fix: {every: 120 s, sigma: 0.05 m/s}\n"
                                             "    outages: [{start: 600 s, end: 900 s}]\n")
     plan = nav_plan(prof)
@@ -107,11 +108,48 @@ def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
                 updates += 1
             np.testing.assert_allclose(kf.x[:, 0], b.nav.histories["xhat"][i, k + 1], rtol=1e-9,
                                        atol=1e-9 * np.abs(kf.x).max())
-            np.testing.assert_allclose(kf.P, plan.cov.P[k + 1], rtol=1e-9, atol=1e-12 * np.abs(kf.P).max())
     # 30 position fixes less the 6 in the outage (600 to 900 s, both ends included), at 12 of
     # them a velocity fix too (15 less 600, 720 and 840 s)
     assert updates == 3 * 24
     assert np.sum(fa.ngain == 4) == 12
+
+
+
+def _batch_posterior(d, epochs):
+    """The filter's covariance by another route than its recursion (and filterpy's): the
+    unconditional covariance of the state, propagated alone, conditioned at once on every
+    fix taken so far, P_k = Sigma_k - C_k S^-1 C_k^T, with C_k = Cov(x_k, z) and S = Cov(z)
+    built as the fixes come (Cov(z_new, z_old) = H Cov(x_k, z_old))."""
+    D = d.dim
+    Sigma, C, S = d.P0.copy(), np.zeros((D, 0)), np.zeros((0, 0))
+    out = {}
+    for k in range(d.Phi.shape[0]):
+        Sigma = d.Phi[k] @ Sigma @ d.Phi[k].T + d.Q[k]
+        C = d.Phi[k] @ C
+        rows = [(r, f.sigma) for f in d.fixes if f.taken[k + 1] for r in f.rows]
+        if rows:
+            H = np.eye(D)[[r for r, _ in rows]]
+            cross = H @ C
+            S = np.block([[S, cross.T], [cross, H @ Sigma @ H.T + np.diag([sg * sg for _, sg in rows])]])
+            C = np.hstack([C, Sigma @ H.T])
+        if k + 1 in epochs:
+            out[k + 1] = Sigma - C @ np.linalg.solve(S, C.T)
+    return out
+
+
+def test_the_filter_covariance_is_the_batch_posterior(tmp_path):
+    # at a fix before the outage, inside it, at the first fix after it and at the end: the
+    # recursion's P against the batch conditioning (1e-7 of the largest element: S holds up to
+    # 48 fixes, condition number ~1e6)
+    prof = write(tmp_path, samples=3, extra="    velocity_fix: {every: 120 s, sigma: 0.05 m/s}\n"
+                                            "    outages: [{start: 600 s, end: 900 s}]\n")
+    plan = nav_plan(prof)
+    t = plan.t
+    epochs = {int(np.searchsorted(t, x)) for x in (300.0, 750.0, 960.0)} | {t.size - 1}
+    batch = _batch_posterior(plan.design, epochs)
+    for k in sorted(epochs):
+        P = plan.cov.P[k]
+        np.testing.assert_allclose(P, batch[k], rtol=0, atol=1e-7 * np.abs(P).max(), err_msg=f"t = {t[k]} s")
 
 
 def test_aided_error_settles_within_the_fix_accuracy(tmp_path):
