@@ -149,14 +149,15 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.config.profile import warnings_for
-    from oscbudget.results import check_outdir, write_results
+    from oscbudget.folder import ResultsFolder
+    from oscbudget.results import write_results
 
     backend = None
     created = not target.exists()
     store = None
     try:
         prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
-        check_outdir(target)
+        ResultsFolder(target).check_writable()
         for w in warnings_for(prof):
             click.echo(f"warning: {w}", err=True)
         backend = _backend(workers, scheduler)

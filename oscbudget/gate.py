@@ -27,7 +27,6 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.files import write_atomic
 from oscbudget.stats import order_bounds, order_bounds_many
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
@@ -323,62 +322,23 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
-def _not_finite(token: str) -> float:
-    raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
-
-
-class _Samples:
-    """The metric columns of a results folder, each read from samples.parquet when asked for."""
-
-    def __init__(self, folder: Path, names: set[str]) -> None:
-        self.path, self.names = folder / "samples.parquet", names
-
-    def __contains__(self, name: str) -> bool:
-        return name in self.names
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        from oscbudget.errors import ResultsError
-
-        try:
-            v = np.asarray(pq.read_table(self.path, columns=[name]).column(0).to_numpy(), dtype=float)
-        except (OSError, pa.ArrowException, KeyError, ValueError) as exc:
-            raise ResultsError(f"{self.path} cannot be read ({type(exc).__name__}: {str(exc).splitlines()[0]}): it is "
-                               "not whole (truncated, or edited); run again to rebuild the results") from None
-        bad = np.count_nonzero(~np.isfinite(v))
-        if bad:
-            raise ResultsError(f"{self.path}: {name} has {bad} non-finite value(s) (NaN or inf) in {v.size} samples; "
-                               "such results cannot be gated: run again to rebuild them")
-        return v
-
-
 def gate_results(outdir, limits=None, limits_source: str | None = None, baseline=None,
                  tolerance: float = 0.05) -> GateResult:
     """Judge the limits (the profile's as saved in summary.json, or `limits`, config Limit
     objects from a limits file) on the samples in outdir, and compare with a baseline folder.
     Writes the verdicts into outdir/summary.json (temp file and rename). Raises ResultsError
     for a folder without results or a limit on a metric the results do not have."""
-    import json
-
     from oscbudget.errors import ResultsError
+    from oscbudget.folder import SUMMARY, ResultsFolder
+
+    def load(path: Path) -> tuple[dict, ResultsFolder, set[str]]:
+        folder = ResultsFolder(path)
+        folder.require()
+        summary = folder.summary()
+        return summary, folder, set(summary["metrics"])
 
     out = Path(outdir)
-
-    def load(folder: Path) -> tuple[dict, _Samples]:
-        if not (folder / "summary.json").is_file() or not (folder / "samples.parquet").is_file():
-            raise ResultsError(f"{folder} holds no oscbudget results (summary.json and samples.parquet)")
-        try:
-            summary = json.loads((folder / "summary.json").read_text(), parse_constant=_not_finite)
-            names = set(summary["metrics"])
-            summary["profile"]["name"], summary["profile"]["sha256"]  # noqa: B018 - what the gate reads
-        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
-            raise ResultsError(f"{folder / 'summary.json'} cannot be read ({type(exc).__name__}: {exc}): it is not "
-                               "whole (truncated, or edited); run again to rebuild the results") from None
-        return summary, _Samples(folder, names)
-
-    summary, frame = load(out)
+    summary, frame, names = load(out)
     if limits is None:
         specs = [dict(lim, source=f"profile {summary['profile']['source']}") for lim in summary.get("limits", [])]
     else:
@@ -389,15 +349,15 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
         raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
     verdicts = []
     for s in specs:
-        if s["metric"] not in frame:
+        if s["metric"] not in names:
             raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
                                "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
-        verdicts.append(judge(frame[s["metric"]], metric=s["metric"],
+        verdicts.append(judge(frame.column(s["metric"]), metric=s["metric"],
                               unit=summary["metrics"][s["metric"]]["unit"], percentile=s["percentile"], max=s["max"],
                               min=s["min"], confidence=s["confidence"], line=s["line"], source=s["source"]))
     warnings, regressions = [], []
     if baseline is not None:
-        old_summary, old = load(Path(baseline))
+        old_summary, old, old_names = load(Path(baseline))
         if old_summary["profile"]["sha256"] != summary["profile"]["sha256"]:
             warnings.append(f"the baseline {baseline} ran a different profile (sha256 {old_summary['profile']['sha256'][:12]}"
                             f" against {summary['profile']['sha256'][:12]}): the comparison is of two designs")
@@ -407,15 +367,14 @@ def gate_results(outdir, limits=None, limits_source: str | None = None, baseline
             if key in seen:
                 continue
             seen.add(key)
-            if s["metric"] not in old:
+            if s["metric"] not in old_names:
                 warnings.append(f"the baseline has no {s['metric']}; not compared")
                 continue
-            regressions.append(compare(frame[s["metric"]], old[s["metric"]], metric=s["metric"],
+            regressions.append(compare(frame.column(s["metric"]), old.column(s["metric"]), metric=s["metric"],
                                        percentile=s["percentile"], upward_is_worse=s["max"] is not None,
                                        tolerance=tolerance))
-    summary["gate"] = as_json(verdicts, regressions, tolerance)
     try:  # a gate judges results it may not write: the verdict stands, its record is skipped
-        write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        frame.record("gate", as_json(verdicts, regressions, tolerance))
     except OSError as exc:
-        warnings.append(f"the verdicts are not recorded in {out / 'summary.json'} ({exc.strerror or exc})")
+        warnings.append(f"the verdicts are not recorded in {frame.file(SUMMARY)} ({exc.strerror or exc})")
     return GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)

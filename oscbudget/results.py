@@ -1,8 +1,9 @@
-"""Results on disk: summary.json and samples.parquet, written so a folder is never half written.
+"""A run's results written into its folder (oscbudget.folder): summary.json and its numbers,
+samples.parquet a chunk at a time, the profile and the traces.
 
-Everything is staged in a hidden sibling folder and swapped in with renames, so OUTDIR holds
-either the previous complete results or the new complete results. A folder that is not an
-oscbudget results folder is never replaced.
+Everything is staged in a hidden sibling folder and swapped in whole (ResultsFolder.staged),
+so OUTDIR holds either the previous complete results or the new complete results. A folder
+that is not an oscbudget results folder is never replaced.
 """
 
 from __future__ import annotations
@@ -10,9 +11,7 @@ from __future__ import annotations
 import json
 import os
 import platform
-import shutil
 import subprocess
-import tempfile
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -25,13 +24,8 @@ from oscbudget import __version__
 from oscbudget.budget import FINAL_RTOL, TIER_RTOL, BudgetResult, first_metric, servo_bandwidth
 from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
-from oscbudget.files import MARKER, mark, owned, strangers
+from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.stats import summarize
-
-SUMMARY = "summary.json"
-SAMPLES = "samples.parquet"
-PROFILE = "profile.yaml"
-TRACES = "traces.npz"
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {
@@ -172,58 +166,21 @@ def write_samples(result: BudgetResult, path: Path) -> None:
             writer.close()
 
 
-def check_outdir(out: Path) -> None:
-    """A folder oscbudget may write into: new, empty, or marked as its own (files.MARKER) and
-    holding nothing it did not write. Anything else is refused and left as it is."""
-    if not out.exists():
-        return
-    if not out.is_dir():
-        raise ResultsError(f"{out} exists and is not a folder; choose another -o")
-    if not any(out.iterdir()):
-        return
-    names = owned(out)
-    if names is None:
-        raise ResultsError(f"{out} exists and is not an oscbudget results folder (it has no {MARKER}); nothing in "
-                           "it is touched: choose another -o")
-    foreign = strangers(out, names)
-    if foreign:
-        shown = ", ".join(foreign[:6]) + (f" and {len(foreign) - 6} more" if len(foreign) > 6 else "")
-        raise ResultsError(f"{out} holds files oscbudget did not write ({shown}); they are kept: move them out of "
-                           "the results folder, or choose another -o")
-
-
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   traces: dict[str, np.ndarray] | None = None, report: bool = False,
                   templates: str | Path | None = None) -> dict:
     """Write summary.json, samples.parquet, profile.yaml and traces.npz (when given) into
     outdir atomically (staged, then swapped in whole), then, with report, report.html and
     report.pdf (each by temp file and rename); return the summary."""
-    out = Path(outdir)
-    check_outdir(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    folder = ResultsFolder(outdir)
+    out = folder.path
     summary = summary_dict(result, budget)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
-    try:
+    with folder.staged() as stage:
         write_samples(result, stage / SAMPLES)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:
             np.savez(stage / TRACES, **traces)
-        mark(stage, [SAMPLES, SUMMARY, PROFILE] + ([TRACES] if traces is not None else []))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes it 0700; the results folder follows the umask
-        check_outdir(out)  # again, just before the swap: nothing of anyone else's is replaced
-        old = None
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
-            os.replace(out, old)
-        os.replace(stage, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
     if report:  # after the results are in place, so a failed report leaves them whole
         from oscbudget.report import write_report
 

@@ -93,14 +93,14 @@ def _limits(tmp_path, mx):
 
 def test_a_gate_judges_results_it_may_not_write(results, tmp_path, monkeypatch):
     """The verdict stands (exit 0 here), a warning says it is not recorded."""
-    import oscbudget.gate
+    import oscbudget.folder
 
     d = _copy(results, tmp_path)
 
     def refuse(path, data):
         raise PermissionError(13, "Read-only file system", str(path))
 
-    monkeypatch.setattr(oscbudget.gate, "write_atomic", refuse)
+    monkeypatch.setattr(oscbudget.folder, "write_atomic", refuse)
     r = invoke("gate", d, "--limits", _limits(tmp_path, "1e12 m"))
     assert r.exit_code == 0 and "the verdicts are not recorded" in r.stderr and "gate: PASS" in r.output, r.output
 

@@ -20,6 +20,7 @@ from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
 from oscbudget.files import mark, write_atomic
+from oscbudget.folder import ResultsFolder
 
 HTML = "report.html"
 PDF = "report.pdf"
@@ -113,8 +114,7 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
 def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
     """Write report.html and report.pdf into outdir (each by temp file and rename)."""
     out = Path(outdir)
-    if not (out / "summary.json").is_file():
-        raise ResultsError(f"{out} holds no oscbudget results (no summary.json)")
+    ResultsFolder(out).summary()  # a folder with no results, or a broken summary, said so here
     import pyarrow as pa
 
     try:

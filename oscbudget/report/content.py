@@ -3,15 +3,14 @@ the HTML and the PDF hold the same numbers."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 from scipy import stats as sps
 
+from oscbudget.folder import ResultsFolder
 from oscbudget.report import figures
 from oscbudget.stats import wilks_samples
 
@@ -40,16 +39,11 @@ def display_unit(unit_si: str) -> str:
 def _load(outdir: Path):
     """The summary, the samples' columns the report shows (the drawn inputs, the headline and
     limited metrics: not every column of a large run), the traces and the profile."""
-    summary = json.loads((outdir / "summary.json").read_text())
-    path = outdir / "samples.parquet"
-    names = pq.read_schema(path).names
+    folder = ResultsFolder(outdir)
+    summary = folder.summary()
     want = set(_headline(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
-    file = pq.ParquetFile(path)  # a column at a time: Arrow's copies of a whole frame would double its memory
-    frame = pd.DataFrame({c: file.read(columns=[c]).column(0).to_numpy() for c in names
-                          if c.startswith("input.") or c in want}, copy=False)
-    tr = np.load(outdir / "traces.npz") if (outdir / "traces.npz").exists() else None
-    profile_text = (outdir / "profile.yaml").read_text() if (outdir / "profile.yaml").exists() else ""
-    return summary, frame, tr, profile_text
+    frame = folder.columns([c for c in folder.column_names() if c.startswith("input.") or c in want])
+    return summary, frame, folder.traces(), folder.profile_text()
 
 
 def context(outdir: str | Path) -> dict:

@@ -1,0 +1,187 @@
+"""A results folder: the one type that knows its files and their schema. The writer (results)
+fills it, the report and the gate read it, the gate records its verdicts in it.
+
+    OUTDIR/
+      summary.json      the run's numbers (SI), what the report and the gate read
+      samples.parquet   a `sample` column, input.<key path> per drawn input, then the metrics
+      traces.npz        histories of the first samples, for the report's figures
+      profile.yaml      the profile as it ran
+      report.html, report.pdf
+      .oscbudget.json   the marker: which files oscbudget wrote (files.MARKER)
+
+Every read checks what it reads and says what is wrong with the folder (ResultsError), never
+a traceback; every write goes by temp file and rename, or by a staging folder swapped in whole.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from oscbudget.errors import ResultsError
+from oscbudget.files import MARKER, mark, owned, strangers, write_atomic
+
+SUMMARY = "summary.json"
+SAMPLES = "samples.parquet"
+PROFILE = "profile.yaml"
+TRACES = "traces.npz"
+#: what every reader of summary.json relies on: top-level keys, and keys of profile
+SUMMARY_KEYS = ("profile", "seed", "samples", "model", "metrics")
+PROFILE_KEYS = ("name", "sha256", "source")
+
+_BROKEN = "it is not whole (truncated, or edited); run again to rebuild the results"
+
+
+def _not_finite(token: str) -> float:
+    raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
+
+
+class ResultsFolder:
+    """The results folder at path: read what a run wrote, and write it whole."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"ResultsFolder({str(self.path)!r})"
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    # ------------------------------------------------------------------ reading
+
+    def holds_results(self) -> bool:
+        return self.file(SUMMARY).is_file() and self.file(SAMPLES).is_file()
+
+    def require(self) -> None:
+        """Raise ResultsError unless the folder holds a run's results."""
+        if not self.holds_results():
+            raise ResultsError(f"{self.path} holds no oscbudget results ({SUMMARY} and {SAMPLES})")
+
+    def summary(self) -> dict[str, Any]:
+        """summary.json, checked for what its readers rely on (SUMMARY_KEYS, PROFILE_KEYS)."""
+        path = self.file(SUMMARY)
+        if not path.is_file():
+            raise ResultsError(f"{self.path} holds no oscbudget results (no {SUMMARY})")
+        try:
+            summary = json.loads(path.read_text(), parse_constant=_not_finite)
+            missing = [k for k in SUMMARY_KEYS if k not in summary]
+            missing += [f"profile.{k}" for k in PROFILE_KEYS if k not in summary["profile"]]
+            if missing:
+                raise KeyError(", ".join(missing))
+            if not isinstance(summary["metrics"], dict):
+                raise TypeError("metrics is not a mapping")
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+            raise ResultsError(f"{path} cannot be read ({type(exc).__name__}: {exc}): {_BROKEN}") from None
+        return summary
+
+    def column_names(self) -> list[str]:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            return list(pq.read_schema(self.file(SAMPLES)).names)
+        except (OSError, pa.ArrowException) as exc:
+            raise self._broken_samples(exc) from None
+
+    def column(self, name: str) -> np.ndarray:
+        """One metric's values over the samples: finite floats, else ResultsError."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            v = np.asarray(pq.read_table(self.file(SAMPLES), columns=[name]).column(0).to_numpy(), dtype=float)
+        except (OSError, pa.ArrowException, KeyError, ValueError) as exc:
+            raise self._broken_samples(exc) from None
+        bad = np.count_nonzero(~np.isfinite(v))
+        if bad:
+            raise ResultsError(f"{self.file(SAMPLES)}: {name} has {bad} non-finite value(s) (NaN or inf) in {v.size} "
+                               "samples; such results cannot be gated: run again to rebuild them")
+        return v
+
+    def columns(self, names: list[str]) -> Any:
+        """A pandas DataFrame of the named columns, read a column at a time (Arrow's copies of a
+        whole frame would double its memory)."""
+        import pandas as pd
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            file = pq.ParquetFile(self.file(SAMPLES))
+            return pd.DataFrame({c: file.read(columns=[c]).column(0).to_numpy() for c in names}, copy=False)
+        except (OSError, pa.ArrowException) as exc:
+            raise self._broken_samples(exc) from None
+
+    def _broken_samples(self, exc: Exception) -> ResultsError:
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return ResultsError(f"{self.file(SAMPLES)} cannot be read ({type(exc).__name__}: {first}): {_BROKEN}")
+
+    def traces(self) -> Any:
+        """The traces (an NpzFile, to be closed by the caller), or None if the run kept none."""
+        return np.load(self.file(TRACES)) if self.file(TRACES).exists() else None
+
+    def profile_text(self) -> str:
+        return self.file(PROFILE).read_text() if self.file(PROFILE).exists() else ""
+
+    # ------------------------------------------------------------------ writing
+
+    def check_writable(self) -> None:
+        """A folder oscbudget may write into: new, empty, or marked as its own (files.MARKER)
+        and holding nothing it did not write. Anything else is refused and left as it is."""
+        out = self.path
+        if not out.exists():
+            return
+        if not out.is_dir():
+            raise ResultsError(f"{out} exists and is not a folder; choose another -o")
+        if not any(out.iterdir()):
+            return
+        names = owned(out)
+        if names is None:
+            raise ResultsError(f"{out} exists and is not an oscbudget results folder (it has no {MARKER}); nothing "
+                               "in it is touched: choose another -o")
+        foreign = strangers(out, names)
+        if foreign:
+            shown = ", ".join(foreign[:6]) + (f" and {len(foreign) - 6} more" if len(foreign) > 6 else "")
+            raise ResultsError(f"{out} holds files oscbudget did not write ({shown}); they are kept: move them out of "
+                               "the results folder, or choose another -o")
+
+    @contextmanager
+    def staged(self) -> Iterator[Path]:
+        """A staging folder beside this one to write the results into; on leaving the block
+        it is marked and swapped in whole (the old results, if any, removed after), or on an
+        error removed, leaving the folder as it was."""
+        out = self.path
+        self.check_writable()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
+        try:
+            yield stage
+            mark(stage, sorted(p.name for p in stage.iterdir() if p.name != MARKER))
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes it 0700; the results folder follows the umask
+            self.check_writable()  # again, just before the swap: nothing of anyone else's is replaced
+            old = None
+            if out.exists():
+                old = out.parent / f".{out.name}.old-{os.getpid()}"
+                os.replace(out, old)
+            os.replace(stage, out)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(stage, ignore_errors=True)
+            raise
+
+    def record(self, key: str, value: Any) -> None:
+        """Set one top-level entry of summary.json (the gate's verdicts), by temp file and rename."""
+        summary = self.summary()
+        summary[key] = value
+        write_atomic(self.file(SUMMARY), json.dumps(summary, indent=2, allow_nan=False) + "\n")
