@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, RandomVibration
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.demod import reading_band
@@ -137,7 +138,7 @@ def random_lines(profile: MissionProfile, samples: SampleSet, omega):
     for k, rv in enumerate(profile.motion.random):
         u = np.empty((n, 2, len(reading_windows(rv, omega)), RANDOM_LINES))
         for j, i in enumerate(samples.index):
-            rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=(int(i), 1, k)))
+            rng = streams.random_vibration(profile.run.seed, i, k)
             u[j] = rng.random(u.shape[1:])
         for w, (lo, hi) in enumerate(reading_windows(rv, omega)):
             width = (hi - lo) / RANDOM_LINES

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
+from oscbudget import streams
 from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Dist, MissionProfile
 from oscbudget.engine.analytic import N_LIN_MOMENTS
@@ -45,8 +46,6 @@ PILOT_RANK_RTOL = 1e-13
 PILOT_COMPONENTS = 24
 PILOT_MIN, PILOT_MAX = 64, 512
 PILOT_BYTES = 200e6
-#: the pilot ensemble's random stream (per-sample streams are keyed (i,), (i, 1, k), (i, 2))
-PILOT_STREAM = (0, 3)
 
 #: the gyro tier on given inputs: SampleSet -> (W at the output times (r, K + 1), its
 #: moments over each output interval (r, K, N_MOMENTS)), complex
@@ -211,7 +210,7 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, gyro_r
         u = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)[0]
         u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[0, 0]
         return u, u0, np.zeros((0, *u_shape)), np.zeros((0, nc)), {"samples": 0, "components": 0}
-    rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=PILOT_STREAM))
+    rng = streams.pilot(profile.run.seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         uni = qmc.Sobol(d=len(carried), scramble=True, seed=rng).random(m)
@@ -273,7 +272,7 @@ def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.
     acc = np.empty((n, K, r)) if r else None
     fz = np.empty((n, sum(int(f.epochs.sum()) * len(f.rows) for f in fixes)))
     for row, i in enumerate(samples.index):
-        rng = np.random.default_rng(np.random.SeedSequence(profile.run.seed, spawn_key=(int(i), 2)))
+        rng = streams.navigation_noise(profile.run.seed, i)
         if acc is not None:
             acc[row] = rng.standard_normal((K, r))
         fz[row] = rng.standard_normal(fz.shape[1])

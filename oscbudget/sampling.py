@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import qmc
 
+from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, Param
 
 _EPS = 2.0**-54
@@ -45,7 +46,7 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     if dims == 0:
         return np.empty((n, 0))
     if design == "sobol":
-        engine = qmc.Sobol(d=dims, scramble=True, seed=np.random.default_rng(seed))
+        engine = qmc.Sobol(d=dims, scramble=True, seed=streams.sobol_scramble(seed))
         if start:
             engine.fast_forward(start)
         with warnings.catch_warnings():
@@ -54,7 +55,7 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     else:
         u = np.empty((n, dims))
         for row, i in enumerate(range(start, stop)):
-            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+            rng = streams.inputs(seed, i)
             u[row] = rng.random(dims)
     return np.clip(u + _EPS, _EPS, 1.0 - _EPS)
 

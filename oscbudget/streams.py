@@ -1,0 +1,46 @@
+"""Every random stream of a run, in one registry. Each is a numpy Generator on PCG64 seeded
+by SeedSequence(run.seed, spawn_key=KEY): a sample's draws depend on the seed and its index
+only, never on how the run is cut into chunks, threads or workers, and no two streams share
+a key. A new stream takes a new key here (the first entry after the sample index, or a new
+constant), and never reuses one: that would correlate what must be independent.
+
+    key             what it draws                                       module
+    (i,)            sample i's uniforms for the dispersed inputs        sampling
+    (i, 1, k)       sample i's realisation of the k-th random vibration mission
+    (i, 2)          sample i's accelerometer and fix noise              navigation
+    (0, 3)          the pilot ensemble of the navigation filter's model navigation
+    (no key, seed)  the scrambling of the Sobol' design                 sampling
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RANDOM_VIBRATION = 1
+NAVIGATION_NOISE = 2
+PILOT = (0, 3)
+
+
+def inputs(seed: int, i: int) -> np.random.Generator:
+    """Sample i's stream for the uniforms of its dispersed inputs."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
+
+
+def random_vibration(seed: int, i: int, k: int) -> np.random.Generator:
+    """Sample i's stream for its realisation of the profile's k-th random vibration."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), RANDOM_VIBRATION, int(k))))
+
+
+def navigation_noise(seed: int, i: int) -> np.random.Generator:
+    """Sample i's stream for its accelerometer noise and fix noise."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), NAVIGATION_NOISE)))
+
+
+def pilot(seed: int) -> np.random.Generator:
+    """The stream that scrambles the pilot ensemble's Sobol' sequence."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=PILOT))
+
+
+def sobol_scramble(seed: int) -> np.random.Generator:
+    """The stream that scrambles the run's Sobol' design."""
+    return np.random.default_rng(seed)
