@@ -22,6 +22,7 @@ from oscbudget import navigation
 from oscbudget.budget import first_metric, nav_plan, output_times, simulate, with_overrides
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import MissionProfile
+from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet, draw
 
 #: samples of each one-at-a-time run (the first ones of the run, with their own draws)
@@ -62,8 +63,7 @@ def contributors(profile: MissionProfile) -> list[Contributor]:
 
 
 def headline_metrics(profile: MissionProfile) -> list[str]:
-    names = [first_metric(profile), "ins.tilt_peak", "ins.velocity_error_peak", "ins.position_error_peak",
-             "ins.position_error_final"]
+    names = list(engine_metric_names(first_metric(profile)))
     if profile.ins.aiding is not None:
         names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
     return names

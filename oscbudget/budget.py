@@ -18,7 +18,7 @@ from oscbudget import navigation
 from oscbudget.chunks import Chunk
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
-from oscbudget.engine.analytic import METRIC_COLUMNS, MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
+from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro import loop
@@ -27,6 +27,7 @@ from oscbudget.gyro.checks import check_gyro_physics
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.params import decay_time, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
+from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.mission import mission_arrays, psd_at, random_lines, reading_windows
 from oscbudget.navigation import NavBlock, NavPlan
 from oscbudget.sampling import SampleSet, draw
@@ -212,7 +213,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
 
     def run(model: int, rate_mode: bool, mx, mz, keep: bool):
         nh = t_out.size if keep else 0
-        metrics = np.zeros((n, len(METRIC_COLUMNS)))
+        metrics = np.zeros((n, len(ENGINE_COLUMNS)))
         hw = np.zeros((n, nh), np.complex128)
         ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
         hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
@@ -250,26 +251,20 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
             # step): it is judged against the trajectory's size too, the ODE tier's position
             # accuracy of 2.2e-6 of its peak with a margin (FINAL_RTOL)
             floors = (*floors[:4], floors[4] + FINAL_RTOL * np.abs(m_an[:, 3]))
-            for j, name in enumerate(METRIC_COLUMNS):
+            for j, name in enumerate(ENGINE_COLUMNS):
                 tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
                 agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
     else:
         m_og, h_og = run(MODEL_OSCILLOGYRO, mode == "rate", const.mxB, const.mzB, histories)
     m_cv, h_cv = run(MODEL_CONVENTIONAL, True, 0.0 * mzH, mzH, histories)
+    og = engine_metric_names(first_metric(profile))
     metrics = {
-        first_metric(profile): m_og[:, 0],
+        og[0]: m_og[:, 0],
         "gyro.decay_time": decay_time(const.zeta, const.p),
         **({noise_metric(profile): vibration_noise_rms(profile, const, fp, fr, modes)}
            if profile.motion.random else {}),
-        "ins.tilt_peak": m_og[:, 1],
-        "ins.velocity_error_peak": m_og[:, 2],
-        "ins.position_error_peak": m_og[:, 3],
-        "ins.position_error_final": m_og[:, 4],
-        "conventional.drift_peak": m_cv[:, 0],
-        "conventional.tilt_peak": m_cv[:, 1],
-        "conventional.velocity_error_peak": m_cv[:, 2],
-        "conventional.position_error_peak": m_cv[:, 3],
-        "conventional.position_error_final": m_cv[:, 4],
+        **{name: m_og[:, j] for j, name in enumerate(og) if j},
+        **{name: m_cv[:, j] for j, name in enumerate(engine_metric_names("conventional.drift_peak", "conventional"))},
     }
     nav = None
     if navigate:
@@ -404,7 +399,7 @@ def _run_ode(profile, g, const, modes, mis, vib, vib_terms, filt, tilt0, bias, t
     vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
     h = step_for(const.p, const.omega, vnu, profile.motion.duration)
     nh = t_out.size if keep else 0
-    metrics = np.zeros((n, len(METRIC_COLUMNS)))
+    metrics = np.zeros((n, len(ENGINE_COLUMNS)))
     hw = np.zeros((n, nh), np.complex128)
     ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
     hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)

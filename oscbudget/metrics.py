@@ -57,3 +57,15 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
            "position error at the end of the mission with the conventional gyro"),
 )}
 
+
+
+#: the columns the engines (engine.analytic, engine.ode) and the platform kernel write, in order
+ENGINE_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "position_final")
+
+
+def engine_metric_names(gyro_metric: str, system: str = "ins") -> tuple[str, ...]:
+    """The result names of ENGINE_COLUMNS, in order: the gyro's peak under gyro_metric
+    (gyro.angle_error_peak, gyro.rate_error_peak or conventional.drift_peak), then the
+    platform's tilt, velocity and position under system ('ins' or 'conventional')."""
+    return (gyro_metric, f"{system}.tilt_peak", f"{system}.velocity_error_peak", f"{system}.position_error_peak",
+            f"{system}.position_error_final")

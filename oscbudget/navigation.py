@@ -33,6 +33,7 @@ from oscbudget.ins.linear import (
     single_axis_model,
     two_axis_model,
 )
+from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet
 
 #: moments of the gyro's output per output interval the platform step takes (m_0 .. m_4)
@@ -320,8 +321,7 @@ def _kernel_model(model: LinearIns, steps: list[Step], mount: str):
 
 
 def _metric_names(model: LinearIns, prefix: str) -> list[str]:
-    names = [f"{prefix}.tilt_peak", f"{prefix}.velocity_error_peak", f"{prefix}.position_error_peak",
-             f"{prefix}.position_error_final"]
+    names = list(engine_metric_names("", prefix)[1:])
     if len(model.channels) == 2:
         for what in ("velocity_error_peak", "position_error_peak", "position_error_final"):
             names += [f"{prefix}.{what}_{c}" for c in model.channels]

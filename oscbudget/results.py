@@ -22,9 +22,9 @@ import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.budget import FINAL_RTOL, TIER_RTOL, BudgetResult, first_metric, servo_bandwidth
-from oscbudget.engine.analytic import METRIC_COLUMNS
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
+from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.stats import summarize
 
 #: where the physics departs from the seed; carried into every summary (and report)
@@ -114,8 +114,7 @@ def tier_agreement(result: BudgetResult) -> dict | None:
         return None
     if result.agreement is None:
         return {"compared": False, "reason": "the analytic tier takes no turn rates (rate_x, rate_y)"}
-    names = dict(zip(METRIC_COLUMNS, (first_metric(result.profile), "ins.tilt_peak", "ins.velocity_error_peak",
-                                      "ins.position_error_peak", "ins.position_error_final"), strict=True))
+    names = dict(zip(ENGINE_COLUMNS, engine_metric_names(first_metric(result.profile)), strict=True))
     per = {}
     for k, v in result.agreement.items():
         worst = float(np.max(v))

@@ -30,9 +30,6 @@ _MAX_FINE = 200_000
 MODEL_OSCILLOGYRO = 0
 MODEL_CONVENTIONAL = 1
 
-#: metric columns of the kernel's output, in order
-METRIC_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "position_final")
-
 _NMOM = N_INS_MOMENTS + 1  # one more for a rate input's integral
 #: moments of W per output interval handed to the INS layer (m_0 .. m_4)
 N_LIN_MOMENTS = _NMOM
@@ -456,7 +453,7 @@ def propagate(model, rate_mode, loop_closed, steady, tp, lev, ra_vib, rw_vib, nv
     [rad/s], integrated by the platform, and a displacement gyro's metric is its integral;
     tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
     h : internal step [s], n_sub internal steps per output step; duration [s].
-    Writes metrics (ns, 5) in METRIC_COLUMNS order and, when their second axis is not
+    Writes metrics (ns, 5) in metrics.ENGINE_COLUMNS order and, when their second axis is not
     empty, the histories at the output times (indicated error W, tilt, v, S); when hist_m
     (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
     about its end (the input of the INS layer, ins.linear).

@@ -689,7 +689,7 @@ def integrate(lanes, rate_mode, loop_closed, turning, tp, lev, rates, vaxis, vam
     step [s];  t_out : (n_out,) output times, the last the mission's end;  turning : whether
     `rates` holds any turn (the indicated error is then the reading less the true rate, or
     for a displacement gyro the true angle turned since t = 0).
-    Writes metrics (ns, 5) (engine.analytic.METRIC_COLUMNS) and, when their second axis is not
+    Writes metrics (ns, 5) (metrics.ENGINE_COLUMNS) and, when their second axis is not
     empty, the histories at the output times; when hist_m (ns, n_out - 1, N_LIN_MOMENTS) is
     not empty, the moments of the indicated error W over each output interval about its end
     (from the same cubic Hermite interpolant as the platform's input).

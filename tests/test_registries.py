@@ -1,5 +1,5 @@
-"""The stream registry: each stream is the documented SeedSequence key (drawn here from
-numpy directly), and no two of a run's streams coincide."""
+"""The registries: every random stream is its documented SeedSequence key (drawn here from
+numpy directly) and no two coincide; every engine column becomes a known metric."""
 
 from __future__ import annotations
 
@@ -27,3 +27,12 @@ def test_no_two_streams_of_a_run_coincide():
     draws += [streams.navigation_noise(seed, i).random(2) for i in range(4)]
     draws += [streams.pilot(seed).random(2), streams.sobol_scramble(seed).random(2)]
     assert len({tuple(d) for d in draws}) == len(draws)
+
+
+def test_every_engine_column_becomes_a_known_metric():
+    from oscbudget.metrics import ENGINE_COLUMNS, METRICS, engine_metric_names
+
+    for gyro, system in (("gyro.angle_error_peak", "ins"), ("gyro.rate_error_peak", "ins"),
+                         ("conventional.drift_peak", "conventional")):
+        names = engine_metric_names(gyro, system)
+        assert len(names) == len(ENGINE_COLUMNS) and set(names) <= set(METRICS)
