@@ -453,10 +453,11 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     aid = np.zeros((n, len(_aided_names(model)) if filt is not None else 0))
     nees, nse, nse_free = np.zeros((n, E)), np.zeros((n, E, s)), np.zeros((n, E, s))
     hist_xh = np.zeros((n, K + 1 if keep and filt is not None else 0, fa.xh0.size))
-    kernel.fly(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel, np.ascontiguousarray(x0),
-               np.ascontiguousarray(w_mom), np.ascontiguousarray(w_out), np.ascontiguousarray(acc),
-               filt is not None, fa.PhiA, fa.cA, fa.xh0, fa.gain, fa.grow, fa.gsig, fa.gdraw, fa.ngain, fz, fa.slot,
-               fa.st, fa.Pinv, fa.var, fa.free, fa.var_free, dp, metrics, aid, nees, nse, nse_free, hist_x, hist_xh)
+    kernel.fly(kernel.Platform(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel),
+               kernel.Truth(*(np.ascontiguousarray(a) for a in (x0, w_mom, w_out, acc))),
+               kernel.Filter(filt is not None, fa.PhiA, fa.cA, fa.xh0, fa.gain, fa.grow, fa.gsig, fa.gdraw, fa.ngain,
+                             fz, fa.slot, fa.st, fa.Pinv, fa.var, fa.free, fa.var_free, dp),
+               kernel.Outputs(metrics, aid, nees, nse, nse_free, hist_x, hist_xh))
     out = dict(zip(names, metrics.T, strict=True))
     x = hist_x if keep else None
     if filt is None:
