@@ -27,7 +27,7 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from oscbudget.budget import output_times, simulate
+from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
 from oscbudget.engine.ode import LANES, N_STAGES, RK_A, RK_B, STEP_PHASE
@@ -35,6 +35,7 @@ from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration
 from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet
+from oscbudget.tiers import output_times
 
 G0 = 9.80665
 R = 6_371_000.0

@@ -18,11 +18,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from oscbudget.breakdown import budget_table, traces  # noqa: E402
+from oscbudget.breakdown import budget_table  # noqa: E402
 from oscbudget.budget import run_budget, with_overrides  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
 from oscbudget.report import write_report  # noqa: E402
 from oscbudget.results import write_results  # noqa: E402
+from oscbudget.traces import traces  # noqa: E402
 
 
 def main() -> None:

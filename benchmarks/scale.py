@@ -30,7 +30,8 @@ CHILD = textwrap.dedent("""
     import json, resource, sys, time
     from pathlib import Path
     from oscbudget import gate
-    from oscbudget.breakdown import budget_table, traces
+    from oscbudget.breakdown import budget_table
+    from oscbudget.traces import traces
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.chunks import ChunkStore
     from oscbudget.config import load_profile

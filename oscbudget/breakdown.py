@@ -1,4 +1,4 @@
-"""The error budget by contributor, and the sample traces a report draws.
+"""The error budget by contributor.
 
 A contributor is a dispersed input (the two channels of an initial tilt or a bias are one
 contributor), or a random source the run draws per sample: a random vibration's
@@ -18,23 +18,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget import navigation
-from oscbudget.budget import first_metric, nav_plan, output_times, simulate, with_overrides
+from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import MissionProfile
 from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet, draw
+from oscbudget.tiers import first_metric
 
 #: samples of each one-at-a-time run (the first ones of the run, with their own draws)
 BUDGET_SAMPLES = 1000
 #: the RSS of the rows and the full sigma disagree beyond this fraction: flagged
 RSS_TOLERANCE = 0.10
-#: samples whose histories a report draws
-TRACE_SAMPLES = 100
-#: time points kept per trace (evenly strided)
-TRACE_POINTS = 1500
-#: memory the traces of a navigated run may take while they are computed [bytes]
-TRACE_BYTES = 300e6
 
 LABELS = labels()
 
@@ -113,42 +107,3 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     return {"samples": n, "metrics": names, "rows": rows, "totals": totals, "limits": limits, "note": note,
             "rule": f"one-at-a-time runs of the first {n} samples with their own draws; flagged where the RSS of "
                     f"the rows and the full sigma differ by more than {RSS_TOLERANCE:.0%}"}
-
-
-def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
-    """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS times,
-    for the report's figures: the indicated error W, the single-axis loop's tilt and
-    position, the conventional gyro's position, and with the navigation layer the platform's
-    horizontal position error unaided and aided and the filter's horizontal sigma.
-
-    Thinned while computing, so memory does not grow with the mission: without the navigation
-    layer the gyro tiers and the single-axis loop are exact at their output times whatever the
-    step, so the traces come from a run at `stride` times the output step (its times are every
-    stride-th of the run's); the navigation layer draws its noise per output step, so there the
-    run's own grid is kept and as many samples are traced as TRACE_BYTES holds."""
-    n = min(profile.run.samples, TRACE_SAMPLES)
-    t_run = output_times(profile.motion.duration, profile.run.output_step)
-    stride = max(1, -(-t_run.size // TRACE_POINTS))
-    plan = nav_plan(profile) if profile.ins.navigated else None
-    if plan is None:
-        coarse = with_overrides(profile, output_step=profile.run.output_step * stride)
-        b = simulate(coarse, draw(profile, 0, n), histories=True)
-        sl = slice(None)
-    else:
-        per_sample = t_run.size * (navigation.bytes_per_step(plan) + 2 * 8 * plan.design.dim if plan.design else
-                                   navigation.bytes_per_step(plan) + 8 * plan.model.dim)
-        n = max(1, min(n, int(TRACE_BYTES // per_sample)))
-        b = simulate(profile, draw(profile, 0, n), histories=True, plan=plan)
-        sl = slice(None, None, stride)
-    h = b.histories
-    out = {"t": h.t[sl], "w": h.w[:, sl], "tilt": h.tilt[:, sl], "position": h.position[:, sl],
-           "conventional_position": b.conventional.position[:, sl]}
-    if b.nav is not None and b.nav.histories is not None:
-        nh = b.nav.histories
-        pos = list(plan.model.pos)
-        out["nav_position"] = nh["x"][:, sl][:, :, pos]
-        if nh.get("xhat") is not None:
-            out["nav_aided_error"] = nh["x"][:, sl][:, :, pos] - nh["xhat"][:, sl][:, :, pos]
-            P = plan.cov.P[sl]
-            out["nav_sigma"] = np.sqrt(sum(P[:, i, i] for i in pos))
-    return out

@@ -12,6 +12,7 @@ import os
 import shutil
 import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -135,44 +136,67 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
     target = Path(outdir) if outdir else Path("results") / Path(profile).stem
     lock = _lock(target)  # one run at a time in a folder, held to the end (gate included)
     try:
-        _run(profile, target, samples, seed, model, workers, scheduler, no_report, templates, do_gate, limits, junit,
-             resume, quiet)
+        _run(_RunRequest(profile, target, samples, seed, model, workers, scheduler, no_report, templates, do_gate,
+                         limits, junit, resume, quiet))
     finally:
         lock.release()
 
 
-def _run(profile: str, target: Path, samples: int | None, seed: int | None, model: str | None, workers: int | None,
-         scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool, limits: str | None,
-         junit: str | None, resume: bool, quiet: bool) -> None:
-    from oscbudget.breakdown import budget_table, contributors, traces
+@dataclass(frozen=True)
+class _RunRequest:
+    """What `oscbudget run` was asked for (its options, the folder resolved)."""
+
+    profile: str
+    target: Path
+    samples: int | None
+    seed: int | None
+    model: str | None
+    workers: int | None
+    scheduler: str | None
+    no_report: bool
+    templates: str | None
+    do_gate: bool
+    limits: str | None
+    junit: str | None
+    resume: bool
+    quiet: bool
+
+
+def _run(req: _RunRequest) -> None:
+    """The run itself: load, run the chunks (resumable), the budget table, the results folder
+    and its report; then the gate if asked. Every way it can stop ends in a message and its
+    exit code, with what was finished kept for --resume."""
+    from oscbudget.breakdown import budget_table, contributors
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.config.profile import warnings_for
     from oscbudget.folder import ResultsFolder
     from oscbudget.results import write_results
+    from oscbudget.traces import traces
 
+    target = req.target
     backend = None
     created = not target.exists()
     store = None
     try:
-        prof = with_overrides(load_profile(profile), samples=samples, seed=seed, model=model)
+        prof = with_overrides(load_profile(req.profile), samples=req.samples, seed=req.seed, model=req.model)
         ResultsFolder(target).check_writable()
         for w in warnings_for(prof):
             click.echo(f"warning: {w}", err=True)
-        backend = _backend(workers, scheduler)
+        backend = _backend(req.workers, req.scheduler)
         store = ChunkStore(target)
-        show = not quiet and sys.stderr.isatty()
+        show = not req.quiet and sys.stderr.isatty()
         if show:
             click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)", err=True)
         with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
                                hidden=not show) as bar:
-            result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)
+            result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=req.resume)
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update)
-        summary = write_results(result, target, budget=table, traces=traces(prof), report=not no_report,
-                                templates=templates)
+        summary = write_results(result, target, budget=table, traces=traces(prof), report=not req.no_report,
+                                templates=req.templates)
     except (KeyboardInterrupt, WorkerLost) as exc:
         done = store.done() if store is not None and store.path.exists() else 0
         kept = (f"{done} finished chunks are kept in {target}/{FOLDER}; run the same command with --resume to "
@@ -183,7 +207,7 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
         click.echo(f"\n{signal.Signals(signum).name}: stopped; {kept}", err=True)
         sys.exit(128 + signum)
     except (ProfileError, NumericalError, OSError) as exc:  # OSError: ResultsError, and a folder not writable
-        if store is not None and not resume:  # nothing of this run is kept
+        if store is not None and not req.resume:  # nothing of this run is kept
             shutil.rmtree(store.path, ignore_errors=True)
             if created and target.is_dir() and {e.name for e in target.iterdir()} <= {MARKER}:
                 shutil.rmtree(target)  # the folder this run made, holding only its marker
@@ -196,7 +220,7 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
     finally:
         if backend is not None:
             backend.close()
-    if not quiet:
+    if not req.quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
         click.echo(summary_table(summary))
@@ -209,9 +233,9 @@ def _run(profile: str, target: Path, samples: int | None, seed: int | None, mode
         click.echo("warning: the Kalman filter is inconsistent (NEES outside its bounds at too many epochs); its aided errors "
                    "are what the filter achieves, its covariance is not to be trusted; see consistency in "
                    "summary.json", err=True)
-    if do_gate:
-        _gate(str(target), limits, junit, None, 0.05)
-    elif limits or junit:
+    if req.do_gate:
+        _gate(str(target), req.limits, req.junit, None, 0.05)
+    elif req.limits or req.junit:
         _fail("--limits and --junit act with --gate")
     agreement = summary.get("tier_agreement") or {}
     if agreement.get("compared") and not agreement["agree"]:

@@ -11,7 +11,6 @@ block it is in or on another fix's schedule.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,10 +46,6 @@ PILOT_RANK_RTOL = 1e-13
 PILOT_COMPONENTS = 24
 PILOT_MIN, PILOT_MAX = 64, 512
 PILOT_BYTES = 200e6
-
-#: the gyro tier on given inputs: SampleSet -> (W at the output times (r, K + 1), its
-#: moments over each output interval (r, K, N_MOMENTS)), complex
-GyroRun = Callable[[SampleSet], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -128,8 +123,10 @@ def _mean_sd(p: object) -> tuple[float, float]:
     return p.mean_sd() if isinstance(p, Dist) else (float(p), 0.0)
 
 
-def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
-    """The models, the steps and, with aiding, the filter and its covariance history."""
+def plan(profile: MissionProfile, t: np.ndarray, pilot: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
+    """The models, the steps and, with aiding, the filter and its covariance history. pilot:
+    the gyro's output (W at t, its moments per interval) for pilot_samples, which the filter's
+    model of the gyro is drawn from (needed with aiding only)."""
     ins = profile.ins
     rate_mode = profile.drift_output
     model = _model(profile, rate_mode)
@@ -146,7 +143,7 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
         return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
                        assess=empty, nees_states=empty)
 
-    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, gyro_run)
+    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, *pilot)
     n_p = shapes.shape[0]
 
     # prior of the augmented state: the tilts and biases from their distributions, the
@@ -181,7 +178,32 @@ def plan(profile: MissionProfile, t: np.ndarray, gyro_run: GyroRun) -> NavPlan:
                    components=n_p, pilot=pilot, assess=assess, nees_states=states, gyro_model=(u_mean, shapes))
 
 
-def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, gyro_run: GyroRun):
+def _carried(profile: MissionProfile) -> tuple[list[Dist], list[Dist]]:
+    """The dispersed inputs, and those of them that drive the gyro (the filter's model)."""
+    dists = profile.dispersed()
+    return dists, [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
+
+
+def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
+    """The pilot ensemble the filter's model of the gyro is drawn from (pilot_model): a
+    scrambled Sobol' sequence of the profile's own distributions, from its own stream
+    (streams.pilot), the inputs that do not drive the gyro at their means; or, with nothing
+    dispersed that drives the gyro, the one nominal gyro."""
+    dists, carried = _carried(profile)
+    if not carried:
+        return SampleSet(index=np.zeros(1, dtype=np.int64), values={d.path: np.array([d.mean_sd()[0]]) for d in dists})
+    m = pilot_size(t.size)
+    rng = streams.pilot(profile.run.seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        uni = qmc.Sobol(d=len(carried), scramble=True, seed=rng).random(m)
+    values = {d.path: np.full(m, d.mean_sd()[0]) for d in dists}
+    for j, d in enumerate(carried):
+        values[d.path] = np.asarray(d.ppf(np.clip(uni[:, j], 2.0**-54, 1 - 2.0**-54)), dtype=float)
+    return SampleSet(index=np.arange(m), values=values)
+
+
+def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray, w_mom: np.ndarray):
     """The filter's model of the gyro's error, by statistical linearisation over a pilot
     ensemble: its mean and its principal components.
 
@@ -197,28 +219,18 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, gyro_r
     history, products included, in all the directions the ensemble has (its numerical rank,
     PILOT_RANK_RTOL; at most PILOT_COMPONENTS, the smallest then left out).
 
+    w_out, w_mom : the gyro's output for pilot_samples (W at t, its moments per interval).
     Returns u_mean (K, n_mom, n_u), u0_mean (n_u,) at t = 0, shapes (n_c, K, n_mom, n_u),
     s0 (n_c, n_u) and a summary of the pilot for summary.json.
     """
-    dists = profile.dispersed()
-    carried = [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
-    m = pilot_size(t.size)
+    _, carried = _carried(profile)
+    m = w_out.shape[0]
     nc = len(model.channels)
     u_shape = (t.size - 1, N_MOMENTS, nc)
     if not carried:  # nothing dispersed drives the gyro: its error is known
-        w_out, w_mom = gyro_run(SampleSet(index=np.zeros(1, dtype=np.int64),
-                                          values={d.path: np.array([d.mean_sd()[0]]) for d in dists}))
         u = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)[0]
         u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[0, 0]
         return u, u0, np.zeros((0, *u_shape)), np.zeros((0, nc)), {"samples": 0, "components": 0}
-    rng = streams.pilot(profile.run.seed)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        uni = qmc.Sobol(d=len(carried), scramble=True, seed=rng).random(m)
-    values = {d.path: np.full(m, d.mean_sd()[0]) for d in dists}
-    for j, d in enumerate(carried):
-        values[d.path] = np.asarray(d.ppf(np.clip(uni[:, j], 2.0**-54, 1 - 2.0**-54)), dtype=float)
-    w_out, w_mom = gyro_run(SampleSet(index=np.arange(m), values=values))
     u_mom = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)  # (m, K, n_mom, n_u)
     u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[:, 0]  # (m, n_u)
     X = np.concatenate([u0, u_mom.reshape(m, -1)], axis=1)

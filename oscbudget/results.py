@@ -21,11 +21,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
-from oscbudget.budget import FINAL_RTOL, TIER_RTOL, BudgetResult, first_metric, servo_bandwidth
+from oscbudget.budget import BudgetResult
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.stats import summarize
+from oscbudget.tiers import FINAL_RTOL, TIER_RTOL, first_metric, servo_bandwidth
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {

@@ -138,7 +138,7 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_agrees_with_the_analytic_tier_in_the_linear_regime(case):
-    # (b) the same samples through both tiers, judged by the run's own rule (budget.TIER_RTOL:
+    # (b) the same samples through both tiers, judged by the run's own rule (tiers.TIER_RTOL:
     # 2e-3 of each metric, plus the bound on the ripple the analytic tier leaves out of its
     # reading for the gyro and tilt peaks). The run reports the comparison; here it must hold,
     # and the indicated error's history must agree to 1e-3 of its peak plus that ripple.

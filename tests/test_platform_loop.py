@@ -17,11 +17,12 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
-from oscbudget.budget import servo_bandwidth, simulate
+from oscbudget.budget import simulate
 from oscbudget.errors import ProfileError
 from oscbudget.gyro.loop import default_servo_bandwidth, servo_gain
 from oscbudget.gyro.params import rate_gain
 from oscbudget.sampling import SampleSet
+from oscbudget.tiers import servo_bandwidth
 
 
 def closed(g, segments, beta=None, **kw):
@@ -165,7 +166,7 @@ def ode(prof):
                                   "og3-schuler"])
 def test_ode_tier_judges_the_closed_loop(case):
     """The two tiers agree with the servo in the loop, as they do open loop (TIER_RTOL plus
-    the ripple floor, budget.simulate's own rule), on every metric."""
+    the ripple floor, tiers.judge, the run's own rule), on every metric."""
     if case == "og3-step":
         prof = closed(gyro_spec("OG3", tuned=True, x_c=3e-6, z_c=0.3e-6),
                       [{"until": 0.5, "a_z": 0.0}, {"until": 3.0, "a_z": G0, "a_x": 0.5 * G0}])

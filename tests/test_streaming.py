@@ -87,9 +87,9 @@ def test_the_reports_traces_are_thinned_while_computed():
     (at full resolution they took 80 bytes a sample-point, 7 GB), and the values at those
     times are the full-resolution run's (to 1e-9 of their peak: the tiers are exact at any
     output time, whatever the step)."""
-    from oscbudget.breakdown import TRACE_POINTS, traces
     from oscbudget.budget import simulate
     from oscbudget.sampling import draw
+    from oscbudget.traces import TRACE_POINTS, traces
 
     peaks = {}
     for days in (1.0, 10.0):

@@ -8,13 +8,15 @@ import numpy as np
 import pytest
 from helpers import G0, gyro_spec, profile
 
-from oscbudget.budget import line_mean_square, servo_bandwidth, simulate
+from oscbudget.budget import simulate
 from oscbudget.config.schema import RandomVibration
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.loop import loop_modes
 from oscbudget.gyro.params import gyro_constants
 from oscbudget.mission import psd_at, random_lines, reading_windows
 from oscbudget.sampling import SampleSet
+from oscbudget.tiers import servo_bandwidth
+from oscbudget.vibration import line_mean_square
 
 PSD = RandomVibration(axis="z", nu=(2 * np.pi * 20, 2 * np.pi * 80), psd=(0.001 * G0**2, 0.004 * G0**2),
                       path="motion.vibration[0]")
@@ -64,7 +66,7 @@ def test_a_realisation_carries_the_psd_where_the_instrument_reads_it(axis):
 def test_ode_ensemble_matches_the_closed_form_noise(preset, mode, tuned, loop):
     # the ODE tier's realisations (96 samples): the time-mean |W|^2 of each steady reading
     # (with the loop closed, of the platform's drift), averaged over samples, against the
-    # closed form E|W|^2 = int 2 S(f) M(f) df (budget.vibration_noise_rms). Tolerance 4
+    # closed form E|W|^2 = int 2 S(f) M(f) df (vibration.vibration_noise_rms). Tolerance 4
     # standard errors of the ensemble mean: the spread is wide, since a line that falls near
     # the resonance dominates its sample.
     g = gyro_spec(preset, mode, tuned=tuned)

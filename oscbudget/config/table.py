@@ -23,10 +23,11 @@ _CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z"
                 "rate_x": "angular_rate", "rate_y": "angular_rate"}
 
 
-def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
+def _raw(r: Reader, node: YNode, base_dir: Path) -> bytes | None:
+    """The file's bytes: a regular file of bounded size, checked before reading (not a device
+    that never ends)."""
     path = (base_dir / node.value).resolve()
-    where = f"motion.file ({node.value})"
-    try:  # a regular file of bounded size, checked before reading (not a device that never ends)
+    try:
         if not path.is_file():
             r.error("motion.file", node.line, f"{node.value!r} is not a regular file" if path.exists()
                     else f"cannot read {node.value!r}: No such file or directory")
@@ -42,17 +43,13 @@ def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -
     if len(raw) > MAX_FILE_BYTES:
         r.error("motion.file", node.line, f"{node.value!r} is larger than {MAX_FILE_BYTES // 1_000_000} MB")
         return None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        r.error("motion.file", node.line, f"{node.value!r} is not UTF-8 text")
-        return None
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows:
-        r.error(where, 1, "the file is empty; expected a header like 't [s], a_x [g], a_y [g], a_z [g]'")
-        return None
+    return raw
+
+
+def _header(r: Reader, where: str, header: list[str]) -> dict[str, tuple[int, float]] | None:
+    """Each known column's index and scale to SI, from the header row."""
     cols: dict[str, tuple[int, float]] = {}
-    for j, cell in enumerate(rows[0]):
+    for j, cell in enumerate(header):
         name, _, unit = cell.strip().partition("[")
         name = name.strip()
         if name not in _CSV_COLUMNS:
@@ -76,6 +73,12 @@ def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -
     if "t" not in cols:
         r.error(where, 1, "no 't' column")
         return None
+    return cols
+
+
+def _columns(r: Reader, where: str, rows: list[list[str]],
+             cols: dict[str, tuple[int, float]]) -> dict[str, list[float]] | None:
+    """The data rows, column by column in SI (blank rows skipped)."""
     data = {k: [] for k in cols}
     for ln, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
@@ -93,6 +96,30 @@ def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -
                 r.error(where, ln, f"column {k}: {row[j]!r} is not finite")
                 return None
             data[k].append(x)
+    return data
+
+
+def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
+    """Read motion.file into SI, every problem (with its line) reported in r."""
+    where = f"motion.file ({node.value})"
+    raw = _raw(r, node, base_dir)
+    if raw is None:
+        return None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        r.error("motion.file", node.line, f"{node.value!r} is not UTF-8 text")
+        return None
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows:
+        r.error(where, 1, "the file is empty; expected a header like 't [s], a_x [g], a_y [g], a_z [g]'")
+        return None
+    cols = _header(r, where, rows[0])
+    if cols is None:
+        return None
+    data = _columns(r, where, rows, cols)
+    if data is None:
+        return None
     t = np.asarray(data["t"])
     if t.size < 2:
         r.error(where, 2, "needs at least two rows of data")

@@ -12,10 +12,12 @@ Nothing here allocates per step; memory does not grow with mission length.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.expoly import append_moments, step_coefficients
 from oscbudget.gyro.analytic import closed_loop_piece, conventional_piece, oscillogyro_piece
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
@@ -158,307 +160,334 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
     return w, iw
 
 
-@njit(cache=True, nogil=True)
-def _propagate_range(lo, hi, model, rate_mode, loop_closed, steady, tp, lev, ra_vib, rw_vib, nvib, mxB, mzB,
-                     lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk, gravity, radius, tilt0, bias, h,
-                     n_sub, duration, metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Iterations lo .. hi - 1 of propagate's loop over samples, run by threads.over_threads on
-    one part of them per call, without the GIL."""
+class Setting(NamedTuple):
+    """model: MODEL_OSCILLOGYRO or MODEL_CONVENTIONAL; rate_mode: the gyro reads a rate
+    (the platform integrates it); loop_closed: the platform servoed to null the pick-off
+    (gyro.loop), W is then the platform's drift [rad/s] and a displacement gyro's metric its
+    integral; steady: the gyro starts in steady state; h [s] the internal step, n_sub
+    internal steps per output step; duration [s]."""
+
+    model: int
+    rate_mode: bool
+    loop_closed: bool
+    steady: bool
+    h: float
+    n_sub: int
+    duration: float
+
+
+class Gyro(NamedTuple):
+    """The gyro per sample (ns,): mxB, mzB, lam, omega, b, inv_gain its constants (for the
+    conventional model mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk (ns, nc) its
+    vibration drift terms); fpole, fres (ns, n_f) the demodulator low-pass's poles and
+    residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop)."""
+
+    mxB: np.ndarray
+    mzB: np.ndarray
+    lam: np.ndarray
+    omega: np.ndarray
+    b: np.ndarray
+    inv_gain: np.ndarray
+    fpole: np.ndarray
+    fres: np.ndarray
+    cpole: np.ndarray
+    cres: np.ndarray
+    cvc: np.ndarray
+    cvk: np.ndarray
+
+
+@njit(cache=True, inline="always")
+def _piece_terms(st, gy, i, j, t0, L, lev, il, ra, rb, rw, nvib, q, z, yl, kap, c0, c1, pz, py):
+    """The terms of piece j (oscillogyro, closed or open loop, or conventional gyro) into
+    kap, c0, c1; returns their number and the oscillogyro's modal state q."""
+    az0, az1, ax0, ax1, ay0, ay1 = (lev[il, j, 0], lev[il, j, 1], lev[il, j, 2], lev[il, j, 3], lev[il, j, 4],
+                                    lev[il, j, 5])
+    if st.model == MODEL_OSCILLOGYRO:
+        ra[0] = gy.mxB[i] * az0
+        rb[0] = gy.mxB[i] * az1
+        ra[1] = -gy.mzB[i] * (ax0 - 1j * ay0)
+        rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1)
+        if st.loop_closed:
+            nm = closed_loop_piece(t0, L, gy.omega[i], gy.cpole[i], gy.cres[i], gy.fpole[i], gy.fres[i], ra, rb, rw,
+                                   nvib + 2, yl, st.steady and j == 0, kap, c0, c1, py[0], py[1])
+            return nm, q
+        return oscillogyro_piece(t0, L, gy.lam[i], gy.omega[i], gy.b[i], gy.inv_gain[i], ra, rb, rw, nvib + 2,
+                                 gy.fpole[i], gy.fres[i], q, z, st.steady and j == 0, kap, c0, c1, pz[0], pz[1])
+    w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
+    w1 = gy.mzB[i] * (ax1 - 1j * ay1)
+    return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q
+
+
+@njit(cache=True, inline="always")
+def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
+    """How many fine steps the step needs (0: none) so that no peak inside it is missed by
+    more than PEAK_RTOL: the exact values lie within `excess` of the chord between the
+    step's ends, and a closer look is taken only where that could beat the running peak.
+
+    ends : ((aw_a, aw), (tilt_a, tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a) at the step's
+    two ends;  bounds : _excess's;  peaks : (pk_g, pk_t, pk_v, pk_s);  env : (g, R, eps)."""
+    (aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a = ends
+    ex_g, cv_g, ub_g, ex_u, cv_u, du = bounds
+    pk_g, pk_t, pk_v, pk_s = peaks
+    gravity, radius, eps = env
+    if angle_of_drift:  # the metric is |eg|, which rises above its chord by ex_u at most
+        aw_a = _mag(eg_a)
+        ex_g = ex_u
+        cv_g = cv_u
+        ub_g = 1e300
+    # |b_c''| = |g (b_c + phi_e) + eps| / R
+    cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
+    ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
+    top_g = max(aw_a, aw)
+    top_t = max(abs(tilt_a), abs(new_tilt))
+    ref_g = max(pk_g, top_g, ex_g)
+    ref_t = max(pk_t, top_t, ex_t)
+    need_g = min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL)
+    if not drift:  # tilt = b_c + u with |u| <= ub_g
+        ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
+    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
+    # v' = g tilt + eps: v can rise above its chord by L^2/8 g max|tilt'|
+    top_v = max(abs(v_a), abs(v))
+    ex_v = 0.125 * Ls * Ls * gravity * (du + top_v / radius)
+    need_v = top_v + ex_v > max(pk_v, top_v) * (1.0 + PEAK_RTOL)
+    # S'' = g tilt + eps
+    top_s = max(abs(S_a), abs(S))
+    need_s = top_s + 0.125 * Ls * Ls * (gravity * (top_t + ex_t) + abs(eps)) > (
+        max(pk_s, top_s) * (1.0 + PEAK_RTOL))
+    if not (need_g or need_t or need_v or need_s):
+        return 0
+    lf = Ls
+    if need_g and cv_g > 0:
+        lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
+    if (need_t or need_v or need_s) and cv_u + cv_bc > 0:
+        lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
+    return int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+
+
+@njit(cache=True, inline="always")
+def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift, angle_of_drift):
+    """The peaks over n_fine fine steps of the step just taken, from its start: the terms
+    advanced exactly, the platform by the trapezoid on the resolved tilt. coef : (s0, s1, E,
+    P, Q) the terms at the step's start and the fine step's coefficients (slot 2);  start :
+    (phi, eg, v, S, tilt, bc) at the step's start;  bc : b_c at its end;  peaks : (pk_g,
+    pk_t, pk_v, pk_s);  env : (g, R, eps). Returns the peaks."""
+    s0, s1, E, P, Q = coef
+    phi_f, eg_f, vf, sf, tprev, bc_a = start
+    pk_g, pk_t, pk_v, pk_s = peaks
+    gravity, _, eps = env
+    df = Ls / n_fine
+    for k in range(1, n_fine):
+        wf = 0.0j
+        for m in range(nm):
+            a0 = s0[m]
+            a1 = s1[m]
+            ef = E[2, m]
+            if drift:
+                z0 = P[2, m, 0]
+                z1 = Q[2, m, 0]
+                phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
+                eg_f += a0 * z0 + a1 * z1
+            a0 = (a0 + a1 * df) * ef
+            s0[m] = a0
+            s1[m] = a1 * ef
+            wf += a0
+        ag = _mag(eg_f) if angle_of_drift else _mag(wf)
+        if ag > pk_g:
+            pk_g = ag
+        tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if drift else -wf.imag)
+        if abs(tf) > pk_t:
+            pk_t = abs(tf)
+        dv = (gravity * 0.5 * (tprev + tf) + eps) * df  # trapezoid on a resolved tilt
+        sf += (vf + 0.5 * dv) * df
+        vf += dv
+        tprev = tf
+        if abs(vf) > pk_v:
+            pk_v = abs(vf)
+        if abs(sf) > pk_s:
+            pk_s = abs(sf)
+    return pk_g, pk_t, pk_v, pk_s
+
+
+@njit(cache=True, inline="always")
+def _store(out, i, o, wnow, tilt, v, S, acc, clear):
+    """Output o of sample i: W, the tilt, v, S and (when kept, o > 0) W's moments over the
+    interval that ends there, cleared after with clear."""
+    out.hist_w[i, o] = wnow
+    out.hist_tilt[i, o] = tilt
+    out.hist_v[i, o] = v
+    out.hist_s[i, o] = S
+    if o > 0 and out.hist_m.shape[1] > 0:
+        for n in range(N_LIN_MOMENTS):
+            out.hist_m[i, o - 1, n] = acc[n]
+            if clear:
+                acc[n] = 0.0
+
+
+@njit(cache=True)
+def _sample(i, st, gy, mis, plat, out):
+    """One sample over the mission, piece by piece, step by step: its metrics and histories."""
+    tp, lev, ra_vib, rw_vib = mis.tp, mis.lev, mis.ra, mis.rw
+    gravity, radius, h, n_sub = plat.gravity, plat.radius, st.h, st.n_sub
+    nvib = ra_vib.shape[1]
     n_pieces = tp.shape[1] - 1
-    nf = fpole.shape[1]
-    nmax = max(2 + 4 * (nvib + 2) + nf, 2 * (nvib + 2) + cpole.shape[1])
-    n_hist = hist_w.shape[1]
+    nf = gy.fpole.shape[1]
+    nl = gy.cpole.shape[1]
+    nmax = max(2 + 4 * (nvib + 2) + nf, 2 * (nvib + 2) + nl)
+    n_hist = out.hist_w.shape[1]
     # with the loop closed the gyro's output is the platform's drift, which the platform
     # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then
     # the platform angle it gives, the drift's integral eg
-    drift = rate_mode or loop_closed
-    angle_of_drift = loop_closed and not rate_mode
-    nl = cpole.shape[1]
-    want_cm = hist_m.shape[1] > 0
+    drift = st.rate_mode or st.loop_closed
+    angle_of_drift = st.loop_closed and not st.rate_mode
+    want_cm = out.hist_m.shape[1] > 0
     ws = math.sqrt(gravity / radius)
     rc, rs, rm = schuler_trig(h, ws)
     nmom = N_INS_MOMENTS + 1 if drift else N_INS_MOMENTS
-    sp = np.int64(1 if tp.shape[0] > 1 else 0)
-    sl = np.int64(1 if lev.shape[0] > 1 else 0)
-    for i in range(lo, hi):
-        ip = np.int64(i) * sp
-        il = np.int64(i) * sl
-        kap = np.zeros(nmax, np.complex128)
-        z = np.zeros(nf, np.complex128)
-        pz0 = np.zeros(nf, np.complex128)
-        pzl = np.zeros(nf, np.complex128)
-        yl = np.zeros(nl, np.complex128)
-        py0 = np.zeros(nl, np.complex128)
-        pyl = np.zeros(nl, np.complex128)
-        c0 = np.zeros(nmax, np.complex128)
-        c1 = np.zeros(nmax, np.complex128)
-        # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
-        E = np.zeros((3, nmax), np.complex128)
-        P = np.zeros((3, nmax, _NMOM), np.complex128)
-        Q = np.zeros((3, nmax, _NMOM), np.complex128)
-        G = np.ones((3, nmax))
-        kmag = np.zeros(nmax)
-        fac = np.zeros((2, N_INS_MOMENTS))
-        _powers(h, fac[0])
-        work = np.zeros(_NMOM + 2, np.complex128)
-        s0 = np.zeros(nmax, np.complex128)
-        s1 = np.zeros(nmax, np.complex128)
-        mom = np.zeros(_NMOM)
-        cm = np.zeros(N_LIN_MOMENTS, np.complex128)
-        acc = np.zeros(N_LIN_MOMENTS, np.complex128)
-        mw = np.zeros(N_INS_MOMENTS)
-        ra = np.zeros(nvib + 2, np.complex128)
-        rb = np.zeros(nvib + 2, np.complex128)
-        rw = np.zeros(nvib + 2)
-        for k in range(nvib):
-            ra[k + 2] = ra_vib[i, k]
-            rw[k + 2] = rw_vib[i, k]
-        rw[1] = omega[i]
-        S = 0.0
-        v = 0.0
-        phi = 0.0  # integral of the rate error (rate-type gyros)
-        q = 0.0j
-        bc = 0.0
-        bc_a = 0.0
-        phi_a = 0.0
-        tilt = 0.0
+    ip = np.int64(i) * np.int64(1 if tp.shape[0] > 1 else 0)
+    il = np.int64(i) * np.int64(1 if lev.shape[0] > 1 else 0)
+    kap = np.zeros(nmax, np.complex128)
+    c0 = np.zeros(nmax, np.complex128)
+    c1 = np.zeros(nmax, np.complex128)
+    s0 = np.zeros(nmax, np.complex128)
+    s1 = np.zeros(nmax, np.complex128)
+    z = np.zeros(nf, np.complex128)
+    pz = np.zeros((2, nf), np.complex128)
+    yl = np.zeros(nl, np.complex128)
+    py = np.zeros((2, nl), np.complex128)
+    # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
+    E = np.zeros((3, nmax), np.complex128)
+    P = np.zeros((3, nmax, _NMOM), np.complex128)
+    Q = np.zeros((3, nmax, _NMOM), np.complex128)
+    G = np.ones((3, nmax))
+    kmag = np.zeros(nmax)
+    fac = np.zeros((2, N_INS_MOMENTS))
+    _powers(h, fac[0])
+    work = np.zeros(_NMOM + 2, np.complex128)
+    mom = np.zeros(_NMOM)
+    cm = np.zeros(N_LIN_MOMENTS, np.complex128)
+    acc = np.zeros(N_LIN_MOMENTS, np.complex128)
+    mw = np.zeros(N_INS_MOMENTS)
+    ra = np.zeros(nvib + 2, np.complex128)
+    rb = np.zeros(nvib + 2, np.complex128)
+    rw = np.zeros(nvib + 2)
+    for k in range(nvib):
+        ra[k + 2] = ra_vib[i, k]
+        rw[k + 2] = rw_vib[i, k]
+    rw[1] = gy.omega[i]
+    S = v = phi = bc = tilt = 0.0  # phi: the integral of the rate error (rate-type gyros)
+    q = wnow = eg = 0.0j  # eg: the drift's integral since t = 0 (loop closed)
+    eps = plat.bias[i]
+    env = (gravity, radius, eps)
+    pk_g = pk_t = pk_v = pk_s = 0.0
+    kgrid = 1
+    t = tp[ip, 0]
+    for j in range(n_pieces):
+        t0 = tp[ip, j]
+        t1 = tp[ip, j + 1]
+        nm, q = _piece_terms(st, gy, i, j, t0, t1 - t0, lev, il, ra, rb, rw, nvib, q, z, yl, kap, c0, c1, pz, py)
         wnow = 0.0j
-        eg = 0.0j  # the drift's integral since t = 0 (loop closed)
-        eps = bias[i]
-        pk_g = 0.0
-        pk_t = 0.0
-        pk_v = 0.0
-        pk_s = 0.0
-        kgrid = 1
-        t = tp[ip, 0]
-        for j in range(n_pieces):
-            t0 = tp[ip, j]
-            t1 = tp[ip, j + 1]
-            L = t1 - t0
-            az0 = lev[il, j, 0]
-            az1 = lev[il, j, 1]
-            ax0 = lev[il, j, 2]
-            ax1 = lev[il, j, 3]
-            ay0 = lev[il, j, 4]
-            ay1 = lev[il, j, 5]
-            if model == MODEL_OSCILLOGYRO:
-                ra[0] = mxB[i] * az0
-                rb[0] = mxB[i] * az1
-                ra[1] = -mzB[i] * (ax0 - 1j * ay0)
-                rb[1] = -mzB[i] * (ax1 - 1j * ay1)
-                if loop_closed:
-                    nm = closed_loop_piece(t0, L, omega[i], cpole[i], cres[i], fpole[i], fres[i], ra, rb, rw,
-                                           nvib + 2, yl, steady and j == 0, kap, c0, c1, py0, pyl)
-                else:
-                    nm, q = oscillogyro_piece(t0, L, lam[i], omega[i], b[i], inv_gain[i], ra, rb, rw, nvib + 2,
-                                              fpole[i], fres[i], q, z, steady and j == 0, kap, c0, c1, pz0, pzl)
-            else:
-                w0 = mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
-                w1 = mzB[i] * (ax1 - 1j * ay1)
-                nm = conventional_piece(t0, w0, w1, cvc[i], cvk[i], cvc.shape[1], kap, c0, c1)
-            wnow = 0.0j
-            for m in range(nm):
-                wnow += c0[m]
-                kmag[m] = _mag(kap[m])
-            aw = _mag(wnow)
-            if j == 0:
-                # the platform is aligned to tilt0 before the mission: in steady start with the
-                # gyro's steady error present, in rest start before any force acts (no error)
-                u0 = -wnow.imag
-                bc = tilt0[i] - (u0 if steady and not drift else 0.0)
-                tilt = bc + (phi if drift else u0)
-                pk_g = 0.0 if angle_of_drift else _mag(wnow)
+        for m in range(nm):
+            wnow += c0[m]
+            kmag[m] = _mag(kap[m])
+        aw = _mag(wnow)
+        if j == 0:
+            # the platform is aligned to tilt0 before the mission: in steady start with the
+            # gyro's steady error present, in rest start before any force acts (no error)
+            u0 = -wnow.imag
+            bc = plat.tilt0[i] - (u0 if st.steady and not drift else 0.0)
+            tilt = bc + (phi if drift else u0)
+            pk_g = 0.0 if angle_of_drift else _mag(wnow)
+            pk_t = abs(tilt)
+            if n_hist > 0:
+                _store(out, i, 0, wnow, tilt, 0.0, 0.0, acc, False)
+        else:
+            # a step in the force starts its transient at once: W (and with it a
+            # displacement gyro's tilt) jumps at the piece boundary
+            tilt = bc + (phi if drift else -wnow.imag)
+            if not angle_of_drift and _mag(wnow) > pk_g:
+                pk_g = _mag(wnow)
+            if abs(tilt) > pk_t:
                 pk_t = abs(tilt)
-                if n_hist > 0:
-                    hist_w[i, 0] = wnow
-                    hist_tilt[i, 0] = tilt
-                    hist_v[i, 0] = 0.0
-                    hist_s[i, 0] = 0.0
-            else:
-                # a step in the force starts its transient at once: W (and with it a
-                # displacement gyro's tilt) jumps at the piece boundary
-                tilt = bc + (phi if drift else -wnow.imag)
-                if not angle_of_drift and _mag(wnow) > pk_g:
-                    pk_g = _mag(wnow)
+        have_regular = False
+        while t < t1:
+            tg = kgrid * h
+            on_grid = tg <= t1 * (1.0 + 1e-15)
+            tn = tg if on_grid else t1
+            Ls = tn - t
+            if Ls > 0.0:
+                regular = abs(Ls - h) <= 1e-12 * h
+                if regular:
+                    if not have_regular:
+                        _coefficients(nm, kap, h, E, P, Q, G, 0, work)
+                        have_regular = True
+                    slot = 0
+                    tc, ts, tm = rc, rs, rm
+                else:
+                    slot = 1
+                    _coefficients(nm, kap, Ls, E, P, Q, G, 1, work)
+                    _powers(Ls, fac[1])
+                    tc, ts, tm = schuler_trig(Ls, ws)
+                for m in range(nm):
+                    s0[m] = c0[m]
+                    s1[m] = c1[m]
+                aw_a, tilt_a, v_a, S_a, bc_a, phi_a, eg_a = aw, tilt, v, S, bc, phi, eg
+                wnow, dint = _advance(nm, c0, c1, E, P, Q, slot, Ls, mom, nmom, cm, want_cm)
+                eg += dint
+                if want_cm:
+                    append_moments(acc, cm, Ls)
+                if drift:
+                    for n in range(N_INS_MOMENTS):
+                        mw[n] = gravity * (phi * fac[slot, n] + mom[n + 1]) + eps * fac[slot, n]
+                    phi += mom[0]
+                else:
+                    for n in range(N_INS_MOMENTS):
+                        mw[n] = gravity * mom[n] + eps * fac[slot, n]
+                S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
+                new_tilt = bc + (phi if drift else -wnow.imag)
+                bounds = _excess(nm, kmag, s0, s1, G, slot, Ls, drift)
+                aw = _mag(eg) if angle_of_drift else _mag(wnow)
+                peaks = (pk_g, pk_t, pk_v, pk_s)
+                n_fine = _fine_steps(((aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a), bounds,
+                                     peaks, Ls, env, drift, angle_of_drift)
+                if n_fine > 0:
+                    _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
+                    pk_g, pk_t, pk_v, pk_s = _refine(nm, (s0, s1, E, P, Q), n_fine, Ls,
+                                                     (phi_a, eg_a, v_a, S_a, tilt_a, bc_a), bc, peaks, env, drift,
+                                                     angle_of_drift)
+                tilt = new_tilt
+                if aw > pk_g:
+                    pk_g = aw
                 if abs(tilt) > pk_t:
                     pk_t = abs(tilt)
-            have_regular = False
-            while t < t1:
-                tg = kgrid * h
-                on_grid = tg <= t1 * (1.0 + 1e-15)
-                tn = tg if on_grid else t1
-                Ls = tn - t
-                if Ls > 0.0:
-                    regular = abs(Ls - h) <= 1e-12 * h
-                    if regular:
-                        if not have_regular:
-                            _coefficients(nm, kap, h, E, P, Q, G, 0, work)
-                            have_regular = True
-                        slot = 0
-                        tc, ts, tm = rc, rs, rm
-                    else:
-                        slot = 1
-                        _coefficients(nm, kap, Ls, E, P, Q, G, 1, work)
-                        _powers(Ls, fac[1])
-                        tc, ts, tm = schuler_trig(Ls, ws)
-                    for m in range(nm):
-                        s0[m] = c0[m]
-                        s1[m] = c1[m]
-                    aw_a = aw
-                    tilt_a = tilt
-                    v_a = v
-                    S_a = S
-                    bc_a = bc
-                    phi_a = phi
-                    eg_a = eg
-                    wnow, dint = _advance(nm, c0, c1, E, P, Q, slot, Ls, mom, nmom, cm, want_cm)
-                    eg += dint
-                    if want_cm:
-                        append_moments(acc, cm, Ls)
-                    if drift:
-                        for n in range(N_INS_MOMENTS):
-                            mw[n] = gravity * (phi * fac[slot, n] + mom[n + 1]) + eps * fac[slot, n]
-                        phi += mom[0]
-                    else:
-                        for n in range(N_INS_MOMENTS):
-                            mw[n] = gravity * mom[n] + eps * fac[slot, n]
-                    S, v, bc = schuler_step(S, v, bc, Ls, ws, radius, mw, tc, ts, tm)
-                    new_tilt = bc + (phi if drift else -wnow.imag)
-                    # the peaks inside the step: the exact values lie within `excess` of the
-                    # chord between the step's ends; look closer only where that could beat
-                    # the running peak by more than PEAK_RTOL
-                    ex_g, cv_g, ub_g, ex_u, cv_u, du = _excess(nm, kmag, s0, s1, G, slot, Ls, drift)
-                    if angle_of_drift:  # the metric is |eg|, which rises above its chord by ex_u at most
-                        aw_a = _mag(eg_a)
-                        ex_g = ex_u
-                        cv_g = cv_u
-                        ub_g = 1e300
-                    # |b_c''| = |g (b_c + phi_e) + eps| / R
-                    cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
-                    ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
-                    aw = _mag(eg) if angle_of_drift else _mag(wnow)
-                    top_g = max(aw_a, aw)
-                    top_t = max(abs(tilt_a), abs(new_tilt))
-                    ref_g = max(pk_g, top_g, ex_g)
-                    ref_t = max(pk_t, top_t, ex_t)
-                    need_g = min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL)
-                    if not drift:  # tilt = b_c + u with |u| <= ub_g
-                        ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
-                    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
-                    # v' = g tilt + eps: v can rise above its chord by L^2/8 g max|tilt'|
-                    top_v = max(abs(v_a), abs(v))
-                    ex_v = 0.125 * Ls * Ls * gravity * (du + top_v / radius)
-                    need_v = top_v + ex_v > max(pk_v, top_v) * (1.0 + PEAK_RTOL)
-                    # S'' = g tilt + eps
-                    top_s = max(abs(S_a), abs(S))
-                    need_s = top_s + 0.125 * Ls * Ls * (gravity * (top_t + ex_t) + abs(eps)) > (
-                        max(pk_s, top_s) * (1.0 + PEAK_RTOL))
-                    if need_g or need_t or need_v or need_s:
-                        lf = Ls
-                        if need_g and cv_g > 0:
-                            lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
-                        if (need_t or need_v or need_s) and cv_u + cv_bc > 0:
-                            lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
-                        n_fine = int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
-                        df = Ls / n_fine
-                        _coefficients(nm, kap, df, E, P, Q, G, 2, work)
-                        phi_f = phi_a
-                        eg_f = eg_a
-                        vf = v_a
-                        sf = S_a
-                        tprev = tilt_a
-                        for k in range(1, n_fine):
-                            wf = 0.0j
-                            for m in range(nm):
-                                a0 = s0[m]
-                                a1 = s1[m]
-                                ef = E[2, m]
-                                if drift:
-                                    z0 = P[2, m, 0]
-                                    z1 = Q[2, m, 0]
-                                    phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
-                                    eg_f += a0 * z0 + a1 * z1
-                                a0 = (a0 + a1 * df) * ef
-                                s0[m] = a0
-                                s1[m] = a1 * ef
-                                wf += a0
-                            ag = _mag(eg_f) if angle_of_drift else _mag(wf)
-                            if ag > pk_g:
-                                pk_g = ag
-                            tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if drift else -wf.imag)
-                            if abs(tf) > pk_t:
-                                pk_t = abs(tf)
-                            dv = (gravity * 0.5 * (tprev + tf) + eps) * df  # trapezoid on a resolved tilt
-                            sf += (vf + 0.5 * dv) * df
-                            vf += dv
-                            tprev = tf
-                            if abs(vf) > pk_v:
-                                pk_v = abs(vf)
-                            if abs(sf) > pk_s:
-                                pk_s = abs(sf)
-                    tilt = new_tilt
-                    if aw > pk_g:
-                        pk_g = aw
-                    if abs(tilt) > pk_t:
-                        pk_t = abs(tilt)
-                    if abs(v) > pk_v:
-                        pk_v = abs(v)
-                    if abs(S) > pk_s:
-                        pk_s = abs(S)
-                    if regular:
-                        nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
-                t = tn
-                if on_grid:
-                    if n_hist > 0 and kgrid % n_sub == 0:
-                        o = kgrid // n_sub
-                        if o < n_hist:
-                            hist_w[i, o] = wnow
-                            hist_tilt[i, o] = tilt
-                            hist_v[i, o] = v
-                            hist_s[i, o] = S
-                            if want_cm:
-                                for n in range(N_LIN_MOMENTS):
-                                    hist_m[i, o - 1, n] = acc[n]
-                                    acc[n] = 0.0
-                    kgrid += 1
-        if n_hist > 0 and abs(duration - (n_hist - 1) * h * n_sub) > 1e-9 * duration:
-            hist_w[i, n_hist - 1] = wnow
-            hist_tilt[i, n_hist - 1] = tilt
-            hist_v[i, n_hist - 1] = v
-            hist_s[i, n_hist - 1] = S
-            if want_cm:
-                for n in range(N_LIN_MOMENTS):
-                    hist_m[i, n_hist - 2, n] = acc[n]
-        metrics[i, 0] = pk_g
-        metrics[i, 1] = pk_t
-        metrics[i, 2] = pk_v
-        metrics[i, 3] = pk_s
-        metrics[i, 4] = abs(S)
+                if abs(v) > pk_v:
+                    pk_v = abs(v)
+                if abs(S) > pk_s:
+                    pk_s = abs(S)
+                if regular:
+                    nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
+            t = tn
+            if on_grid:
+                if n_hist > 0 and kgrid % n_sub == 0 and kgrid // n_sub < n_hist:
+                    _store(out, i, kgrid // n_sub, wnow, tilt, v, S, acc, True)
+                kgrid += 1
+    if n_hist > 0 and abs(st.duration - (n_hist - 1) * h * n_sub) > 1e-9 * st.duration:
+        _store(out, i, n_hist - 1, wnow, tilt, v, S, acc, False)
+    out.metrics[i, 0] = pk_g
+    out.metrics[i, 1] = pk_t
+    out.metrics[i, 2] = pk_v
+    out.metrics[i, 3] = pk_s
+    out.metrics[i, 4] = abs(S)
 
 
-def propagate(model, rate_mode, loop_closed, steady, tp, lev, ra_vib, rw_vib, nvib,
-              mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk,
-              gravity, radius, tilt0, bias, h, n_sub, duration,
-              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Run every sample through one mission.
+@njit(cache=True, nogil=True)
+def _propagate_range(lo, hi, setting, gyro, mission, platform, out):
+    """Samples lo .. hi - 1 of propagate, run by threads.over_threads on one part of them per
+    call, without the GIL."""
+    for i in range(lo, hi):
+        _sample(i, setting, gyro, mission, platform, out)
 
-    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) specific
-    force at each piece start and its slope: a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3];
-    ra_vib, rw_vib : (ns, nvib) vibration forcing terms (alpha over B [1/s^2], Omega [rad/s]);
-    mxB, mzB, lam, omega, b, inv_gain : (ns,) gyro constants (for the conventional model
-    mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk its vibration drift terms);
-    fpole, fres : (ns, n_f) the demodulator low-pass's poles and residues (gyro.demod);
-    loop_closed : the platform servoed to null the pick-off (gyro.loop), cpole, cres (ns, N)
-    the closed loop's poles and residues (N = 0 open loop); W is then the platform's drift
-    [rad/s], integrated by the platform, and a displacement gyro's metric is its integral;
-    tilt0, bias : (ns,) initial tilt [rad] and accelerometer bias [m/s^2];
-    h : internal step [s], n_sub internal steps per output step; duration [s].
-    Writes metrics (ns, 5) in metrics.ENGINE_COLUMNS order and, when their second axis is not
-    empty, the histories at the output times (indicated error W, tilt, v, S); when hist_m
-    (ns, n_out - 1, N_LIN_MOMENTS) is not empty, the moments of W over each output interval
-    about its end (the input of the INS layer, ins.linear).
-    """
-    over_threads(_propagate_range, metrics.shape[0], model, rate_mode, loop_closed, steady, tp, lev, ra_vib,
-                 rw_vib, nvib, mxB, mzB, lam, omega, b, inv_gain, fpole, fres, cpole, cres, cvc, cvk, gravity,
-                 radius, tilt0, bias, h, n_sub, duration, metrics, hist_w, hist_tilt, hist_v,
-                 hist_s, hist_m)
+
+def propagate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform, out: Outputs) -> None:
+    """Run every sample through one mission (the bundles say what each array holds; the
+    analytic tier takes mission.tp, lev, ra and rw); writes out."""
+    over_threads(_propagate_range, out.metrics.shape[0], setting, gyro, mission, platform, out)

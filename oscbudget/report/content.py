@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
 
 from oscbudget.folder import ResultsFolder
 from oscbudget.report import figures
+from oscbudget.sensitivity import rank_correlations
 from oscbudget.stats import wilks_samples
 
 #: display scale per SI unit: (factor, unit shown)
@@ -47,29 +47,47 @@ def _load(outdir: Path):
 
 
 def context(outdir: str | Path) -> dict:
-    outdir = Path(outdir)
-    summary, frame, tr, profile_text = _load(outdir)
+    """Everything the report's templates show, from the results folder."""
+    summary, frame, tr, profile_text = _load(Path(outdir))
     metrics = summary["metrics"]
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
     headline = _headline(summary)
+    return {
+        "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
+        "profile_text": profile_text, "provenance": summary.get("provenance", {}),
+        "stats": _stats_rows(summary, limits, headline), "headline": headline,
+        "sensitivity": _sensitivity(frame, headline), "sens_metrics": headline,
+        "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
+        "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
+        "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
+        "notes": summary.get("physics_notes", {}), "num": num,
+    }
 
-    stats_rows = []
-    for name, m in metrics.items():
+
+def _stats_rows(summary: dict, limits: dict, headline: list[str]) -> list[dict]:
+    """The statistics table: each metric in its display unit, and whether the run has the
+    samples (Wilks) for its limit's percentile, or P95 at 95 %."""
+    rows = []
+    for name, m in summary["metrics"].items():
         lim = limits.get(name)
         p = (lim["percentile"] / 100) if lim else 0.95
         c = lim["confidence"] if lim else 0.95
         need = wilks_samples(p, c)
         u = m["unit"]
-        stats_rows.append({
+        rows.append({
             "name": name, "unit": display_unit(u), "mean": shown(m["mean"], u), "std": shown(m["std"], u),
             "p50": shown(m["p50"], u), "p95": shown(m["p95"], u), "p99": shown(m["p99"], u),
             "ci": f"[{shown(m['p95_ci'][0], u)}, {shown(m['p95_ci'][1], u)}]",
             "wilks": need, "wilks_at": f"P{100 * p:g} at {c:g}", "enough": summary["samples"] >= need,
             "headline": name in headline,
         })
+    return rows
 
-    sens = _sensitivity(frame, headline)
 
+def _figures(summary: dict, frame: pd.DataFrame, tr, limits: dict, headline: list[str]) -> dict:
+    """The report's figures (SVG): the traces', the headline metrics' histograms and
+    convergence, and the contrast with the conventional gyro."""
+    metrics = summary["metrics"]
     figs = {}
     if tr is not None:
         closed = (summary.get("platform_loop") or {}).get("loop") == "closed"
@@ -99,7 +117,12 @@ def context(outdir: str | Path) -> dict:
         figs["contrast"] = figures.contrast([s for s, _, _ in pairs], [metrics[a]["unit"] for _, a, _ in pairs],
                                             [metrics[a]["p95"] for _, a, _ in pairs],
                                             [metrics[b]["p95"] for _, _, b in pairs])
+    return figs
 
+
+def _budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
+    """The budget table in display units, with the limits' cells."""
+    metrics = summary["metrics"]
     budget = summary.get("budget")
     budget_view = None
     if budget:
@@ -120,17 +143,7 @@ def context(outdir: str | Path) -> dict:
             {"text": f"{by_metric[m]['kind']} {by_metric[m]['bound']} at P{by_metric[m]['percentile']:g}",
              "margin": by_metric[m]["margin"], "ok": by_metric[m]["ok"]} if m in by_metric else None
             for m in budget["metrics"]]
-    gate_limits = [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])]
-
-    cons = summary.get("consistency")
-    agreement = summary.get("tier_agreement")
-    return {
-        "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
-        "profile_text": profile_text, "provenance": summary.get("provenance", {}), "stats": stats_rows,
-        "headline": headline, "sensitivity": sens, "sens_metrics": headline, "figures": figs, "budget": budget_view,
-        "limits": gate_limits, "consistency": cons, "agreement": agreement, "notes": summary.get("physics_notes", {}),
-        "num": num,
-    }
+    return budget_view
 
 
 def _headline(summary: dict) -> list[str]:
@@ -140,23 +153,13 @@ def _headline(summary: dict) -> list[str]:
 
 
 def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
-    """Spearman rank correlation of each sampled input with each headline metric. A peak is
-    a magnitude: it grows with an input's distance from its median either way, which a
-    signed correlation does not see (z_c with mean 0, say). So the correlation of that
-    distance is computed too, and the stronger of the two is shown, marked |d| when it is
-    the distance's."""
+    """The rank correlations of each sampled input with each headline metric
+    (sensitivity.rank_correlations), the stronger of the signed and the folded shown, the
+    folded marked |d|."""
     inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
     if not inputs or len(frame) < 3:
         return []
-    # Spearman's rho is Pearson's of the ranks; ranked a column at a time, so a run of 1e6
-    # samples holds a few columns of ranks, not a copy of the frame per correlation
-    y = [_centred_ranks(frame[h].to_numpy()) for h in headline]
-    signed, folded = np.empty((len(inputs), len(headline))), np.empty((len(inputs), len(headline)))
-    for i, name in enumerate(inputs):
-        x = frame[name].to_numpy()
-        for rho, v in ((signed, x), (folded, np.abs(x - np.median(x)))):
-            r = _centred_ranks(v)
-            rho[i] = [_rank_correlation(r, ry) for ry in y]
+    signed, folded = rank_correlations(inputs, headline, lambda name: frame[name].to_numpy())
     out = []
     for i, name in enumerate(inputs):
         cells = []
@@ -168,16 +171,6 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
             cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0})
         out.append({"input": name.removeprefix("input."), "rho": cells})
     return out
-
-
-def _centred_ranks(v: np.ndarray) -> np.ndarray:
-    r = sps.rankdata(v)
-    return r - r.mean()
-
-
-def _rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
-    den = math.sqrt(float(a @ a) * float(b @ b))
-    return float(a @ b) / den if den > 0 else math.nan
 
 
 def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:

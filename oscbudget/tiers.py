@@ -1,0 +1,347 @@
+"""The gyro stage: from a block's drawn inputs to the gyro's output (its indicated error W
+and W's moments over each output interval) and the single-axis loop's metrics, by either
+tier, with the analytic tier as the ODE tier's judge.
+
+`gyro_inputs` is the one function here that reads the profile: it turns it and the drawn
+samples into plain arrays (GyroInputs); everything after takes those.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from oscbudget.config.profile import run_problems
+from oscbudget.config.schema import Dist, MissionProfile, nominal
+from oscbudget.engine import analytic
+from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
+from oscbudget.engine.bundles import Mission, Outputs, Platform
+from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
+from oscbudget.errors import Problem, ProfileError
+from oscbudget.gyro import loop
+from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
+from oscbudget.gyro.checks import check_gyro_physics
+from oscbudget.gyro.demod import filter_modes
+from oscbudget.gyro.params import GyroConstants, gyro_constants
+from oscbudget.ins.schuler import MAX_STEP
+from oscbudget.metrics import ENGINE_COLUMNS
+from oscbudget.mission import MissionArrays, mission_arrays, random_lines
+from oscbudget.sampling import SampleSet
+from oscbudget.vibration import ripple_bound
+
+#: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
+#: bound of vibration.ripple_bound): both peak searches are good to PEAK_RTOL = 1e-3, the ODE tier's
+#: integration to 1e-6; the analytic tier leaves out of its reading what the low-pass
+#: passes at less than DROP = 2e-4 of its size
+TIER_RTOL = 2e-3
+
+
+#: the final position error is judged to this fraction of the position error's peak as well
+FINAL_RTOL = 1e-5
+
+
+GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
+
+
+@dataclass(frozen=True)
+class Histories:
+    """Per-sample histories at the output times t (n_out,): W (n, n_out) complex indicated
+    error X - i Y [rad or rad/s]; tilt, velocity, position (n, n_out) [rad, m/s, m]."""
+
+    t: np.ndarray
+    w: np.ndarray
+    tilt: np.ndarray
+    velocity: np.ndarray
+    position: np.ndarray
+    w_moments: np.ndarray | None = None  # (n, n_out - 1, N_LIN_MOMENTS) moments of W per interval
+
+
+def output_times(duration: float, step: float) -> np.ndarray:
+    """Output grid: 0, step, 2 step, ... and the mission's end [s]."""
+    n = int(np.floor(duration / step + 1e-9))
+    t = np.arange(n + 1) * step
+    return t if abs(t[-1] - duration) <= 1e-9 * duration else np.append(t, duration)
+
+
+def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
+    """The gyro's parameters of each drawn sample [SI], refused (ProfileError, the sample named)
+    where a sample is not a physical gyro."""
+    values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
+    problems = []
+    for key, message, i in check_gyro_physics(values):
+        par = getattr(profile.gyro, key)
+        line = par.line if isinstance(par, Dist) else None
+        problems.append(Problem(f"gyro.{key}", line, f"sample {s.index[i]} violates: {message}"))
+    for key in ("spin_rate", "mass", "stiffness"):  # A, B, C > 0 are among the physics checks
+        bad = np.nonzero(values[key] <= 0)[0]
+        if bad.size:
+            par = getattr(profile.gyro, key)
+            problems.append(Problem(f"gyro.{key}", par.line if isinstance(par, Dist) else None,
+                                    f"sample {s.index[bad[0]]} drew {values[key][bad[0]]:g}, must be > 0; bound the distribution"))
+    z = values["damping_ratio"]
+    bad = np.nonzero((z <= 0) | (z >= 1))[0]
+    if bad.size:
+        par = profile.gyro.damping_ratio
+        problems.append(Problem("gyro.damping_ratio", par.line if isinstance(par, Dist) else None,
+                                f"sample {s.index[bad[0]]} drew {z[bad[0]]:g}, must be in (0, 1)"))
+    if problems:
+        raise ProfileError(problems, profile.source)
+    return values
+
+
+def servo_bandwidth(profile: MissionProfile) -> float:
+    """The platform servo's bandwidth [rad/s]: the profile's, or the default for its nominal
+    spin rate (gyro.loop.default_servo_bandwidth)."""
+    return profile.ins.servo_bandwidth or loop.default_servo_bandwidth(nominal(profile.gyro.spin_rate))
+
+
+def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: SampleSet) -> loop.LoopModes:
+    """The closed loop of every sample, refused where a sample's loop is unstable; with its
+    eigenvectors where the ODE tier starts in steady state (loop.steady_state needs them)."""
+    vectors = profile.run.model == "ode" and profile.motion.start == "steady"
+    modes = loop.loop_modes(const, servo_bandwidth(profile), vectors=vectors)
+    bad = loop.unstable(modes)
+    if bad.size:
+        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of sample {samples.index[bad[0]]} "
+                                    f"is unstable at {servo_bandwidth(profile):.4g} rad/s: the demodulator's delay "
+                                    f"allows about {loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} "
+                                    "rad/s (a 60 deg phase margin)")], profile.source)
+    return modes
+
+
+def first_metric(profile: MissionProfile) -> str:
+    """The gyro's own metric: the angle error peak (displacement) or rate error peak (rate);
+    with the loop closed, of the platform's angle or drift that the gyro gives."""
+    return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
+
+
+def noise_metric(profile: MissionProfile) -> str:
+    """The random vibration's RMS metric: of the reading (open loop), of the platform's drift
+    (closed loop, where the platform angle a random drift gives is a random walk, with no RMS)."""
+    return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
+
+
+@dataclass(frozen=True)
+class GyroInputs:
+    """One block's inputs to the gyro tiers, arrays over its n samples [SI].
+
+    index : (n,) sample indices;  g : the gyro's parameters (GYRO_KEYS);  const : its modal
+    constants;  mode : displacement | rate;  start : steady | rest;  duration [s];
+    mission : the piecewise mission (mission.MissionArrays);  modes : the closed platform
+    loop (gyro.loop.LoopModes), None open loop;  beta : the servo's bandwidth [rad/s];
+    lines : (axes, amp, nu, ph) every sine line, a random vibration's realisation included;
+    terms : (ra, rw) their forcing of the oscillogyro;  conventional : (cvc, cvk, mzH) of the
+    conventional gyro;  filt : (fp, fr) the demodulator's modes;  t_out : (n_out,) output
+    times, h [s] and n_sub the analytic tier's internal step;  tilt0, bias : (n,) the
+    platform's initial tilt [rad] and accelerometer bias [m/s^2];  gravity, radius : the
+    Schuler loop's [m/s^2, m];  tier : analytic | ode."""
+
+    index: np.ndarray
+    g: dict[str, np.ndarray]
+    const: GyroConstants
+    mode: str
+    start: str
+    duration: float
+    mission: MissionArrays
+    modes: loop.LoopModes | None
+    beta: float
+    lines: tuple[list, list, list, list]
+    terms: tuple[np.ndarray, np.ndarray]
+    conventional: tuple[np.ndarray, np.ndarray, np.ndarray]
+    filt: tuple[np.ndarray, np.ndarray]
+    t_out: np.ndarray
+    h: float
+    n_sub: int
+    tilt0: np.ndarray
+    bias: np.ndarray
+    gravity: float
+    radius: float
+    tier: str
+
+    @property
+    def n(self) -> int:
+        return int(self.index.size)
+
+    @property
+    def turning(self) -> bool:
+        return bool(np.any(self.mission.rates))
+
+
+def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
+    """The block's inputs to the gyro tiers from the profile and the drawn samples; refused
+    (ProfileError) where a drawn sample is not a physical gyro or its loop is unstable, and
+    where the tier cannot take the mission's case turn rates."""
+    g = gyro_values(profile, samples)
+    const = gyro_constants(mode=profile.gyro.mode, **g)
+    mis = mission_arrays(profile, samples)
+    if profile.run.model == "analytic" and np.any(mis.rates):
+        raise ProfileError(run_problems(profile), profile.source)
+    if profile.ins.closed and np.any(mis.rates):
+        raise ProfileError([Problem("ins.platform_loop", None, "the motion's case turn rates need ins.platform_loop: "
+                                    "open (a servoed platform is isolated from the vehicle's turns)")], profile.source)
+    modes = loop_modes_of(profile, const, samples) if profile.ins.closed else None
+    vib = profile.motion.vibration
+    axes = [v.axis for v in vib]
+    amp = [samples.get(v.amplitude) for v in vib]
+    nu = [samples.get(v.frequency) for v in vib]
+    ph = [samples.get(v.phase) for v in vib]
+    if profile.motion.random:  # one realisation per sample, as sine lines for both tiers
+        for a, b in zip((axes, amp, nu, ph), random_lines(profile, samples, const.omega), strict=True):
+            a.extend(b)
+    terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
+    mzH = g["mass"] * g["z_c"] / const.H
+    cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
+    step = profile.run.output_step
+    n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
+    ins = profile.ins
+    return GyroInputs(
+        index=samples.index, g=g, const=const, mode=profile.gyro.mode, start=profile.motion.start,
+        duration=profile.motion.duration, mission=mis, modes=modes,
+        beta=servo_bandwidth(profile) if ins.closed else 0.0, lines=(axes, amp, nu, ph), terms=terms,
+        conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
+        h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
+        gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model)
+
+
+def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
+    """The analytic tier for the oscillogyro (or, conventional, the spinning-wheel gyro of the
+    same H): metrics (n, 5) in metrics.ENGINE_COLUMNS order and, with keep, the histories."""
+    const, n, t_out = inp.const, inp.n, inp.t_out
+    ra, rw = inp.terms
+    cvc, cvk, mzH = inp.conventional
+    fp, fr = inp.filt
+    model = MODEL_CONVENTIONAL if conventional else MODEL_OSCILLOGYRO
+    rate_mode = conventional or inp.mode == "rate"
+    mx, mz = (0.0 * mzH, mzH) if conventional else (const.mxB, const.mzB)
+    closed = inp.modes is not None and not conventional
+    cpole, cres = (inp.modes.poles, inp.modes.resid) if inp.modes is not None else (np.zeros((n, 0), np.complex128),) * 2
+    nh = t_out.size if keep else 0
+    metrics = np.zeros((n, len(ENGINE_COLUMNS)))
+    hw = np.zeros((n, nh), np.complex128)
+    ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+    hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
+    empty = np.zeros((1, 0))
+    propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
+              analytic.Gyro(mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr,
+                            cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], cvc, cvk),
+              Mission(inp.mission.tp, inp.mission.lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty,
+                      ra, rw),
+              Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
+              Outputs(metrics, hw, ht, hv, hs, hm))
+    hist = Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None
+    return metrics, hist
+
+
+def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:
+    """The tiers' agreement per engine column and sample: |ode - analytic| over its tolerance
+    (at most 1 where they agree), TIER_RTOL of the analytic value plus the ripple the analytic
+    tier leaves out of its reading, as it reaches each metric."""
+    const = inp.const
+    ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1])
+    agreement = {}
+    # the ripple's floor for the reading and tilt, and what it does integrated once
+    # (velocity, g ripple / omega) and twice (position, g ripple / omega^2); with the
+    # loop closed the servo turns the reading's ripple into a drift ripple
+    # beta |G| ripple / |G_d|, which the platform angle and tilt take divided by omega
+    g_w = inp.gravity / const.omega
+    if inp.modes is not None:
+        rate_ripple = inp.beta * ripple * np.abs(const.gain / const.gain_d)
+        tilt_ripple = rate_ripple / const.omega
+        gyro_ripple = rate_ripple if inp.mode == "rate" else tilt_ripple
+        floors = (gyro_ripple, tilt_ripple, g_w * tilt_ripple, g_w * tilt_ripple / const.omega,
+                  g_w * tilt_ripple / const.omega)
+    else:
+        floors = (ripple, ripple, g_w * ripple, g_w * ripple / const.omega, g_w * ripple / const.omega)
+    # a final value can be near zero by cancellation (a whole Schuler period after a
+    # step): it is judged against the trajectory's size too, the ODE tier's position
+    # accuracy of 2.2e-6 of its peak with a margin (FINAL_RTOL)
+    floors = (*floors[:4], floors[4] + FINAL_RTOL * np.abs(m_an[:, 3]))
+    for j, name in enumerate(ENGINE_COLUMNS):
+        tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
+        agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
+    return agreement
+
+
+@dataclass(frozen=True)
+class GyroOutput:
+    """What the gyro stage hands on: the oscillogyro's and the conventional gyro's metrics
+    (n, 5) (metrics.ENGINE_COLUMNS) and histories, and for an ODE run without turn rates the
+    tiers' agreement (judge)."""
+
+    metrics: np.ndarray
+    histories: Histories | None
+    conventional: np.ndarray
+    conventional_histories: Histories | None
+    agreement: dict[str, np.ndarray] | None
+
+
+def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
+    """Both gyros through the block's tier (the ODE tier judged by the analytic one)."""
+    agreement = None
+    if inp.tier == "ode":
+        m_og, h_og = run_ode(inp, keep, moments)
+        if not inp.turning:  # the judge: the analytic tier on the same samples
+            m_an, _ = run_analytic(inp, False, False, False)
+            agreement = judge(inp, m_og, m_an)
+    else:
+        m_og, h_og = run_analytic(inp, False, keep, moments)
+    m_cv, h_cv = run_analytic(inp, True, keep, moments)
+    return GyroOutput(m_og, h_og, m_cv, h_cv, agreement)
+
+
+def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
+    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together (with
+    inp.modes, gyro.loop.LoopModes, the platform servo too). Returns the metrics (n, 5) in
+    metrics.ENGINE_COLUMNS order and, with keep, the histories (with moments, W's moments)."""
+    g, const, modes, mis, t_out = inp.g, inp.const, inp.modes, inp.mission, inp.t_out
+    axes, amp, nu, ph = inp.lines
+    vib_terms = inp.terms
+    fp, fr = inp.filt
+    n = const.omega.size
+    rate_mode = inp.mode == "rate"
+    nf = fp.shape[1]
+
+    def full(x):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+
+    y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
+    y0[:, 4] = inp.tilt0
+    if inp.start == "steady" and modes is not None:
+        lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
+        alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
+                                (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]))[:, None], vib_terms[0]], axis=1)
+        slope = np.concatenate([(const.mxB * lev0[:, 1])[:, None],
+                                (-const.mzB * (lev0[:, 3] - 1j * lev0[:, 5]))[:, None], 0 * vib_terms[0]], axis=1)
+        freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
+        x = loop.steady_state(modes, alpha, slope, freq)
+        y0[:, 0:2] = x[:, 0:2]
+        y0[:, 6:] = x[:, 2:]
+    elif inp.start == "steady":
+        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
+                                      mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, fp, fr)
+        y0[:, 0] = 2 * q.real
+        y0[:, 1] = 2 * (const.lam * q).real
+        y0[:, 6::2] = z.real
+        y0[:, 7::2] = z.imag
+        if not rate_mode:  # aligned to the mean reading, as in the analytic tier
+            y0[:, 4] -= -(u / const.gain).imag
+    nv = len(axes)
+    vaxis = np.array(["xyz".index(a) for a in axes], dtype=np.int64)
+    vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
+    h = step_for(const.p, const.omega, vnu, inp.duration)
+    nh = t_out.size if keep else 0
+    metrics = np.zeros((n, len(ENGINE_COLUMNS)))
+    hw = np.zeros((n, nh), np.complex128)
+    ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
+    hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
+    # blocks of up to LANES samples, small enough that every thread gets one
+    lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
+    integrate(lanes, rate_mode, modes is not None, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp,
+              vnu, vph,
+              full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
+              full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
+              full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr,
+              y0, inp.gravity, inp.radius, full(inp.bias), h, t_out, metrics, hw, ht, hv, hs, hm)
+    return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)

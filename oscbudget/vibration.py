@@ -1,0 +1,88 @@
+"""Vibration in closed form: the mean square of the steady reading of one sine line
+(line_mean_square), the random vibration's expected RMS from its PSD (vibration_noise_rms),
+and the bound on what the analytic tier leaves out of the reading (ripple_bound), which the
+tiers' judge allows for."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from oscbudget.config.schema import RandomVibration
+from oscbudget.gyro import loop
+from oscbudget.gyro.analytic import linear_steady_state, vibration_terms
+from oscbudget.gyro.demod import DROP
+from oscbudget.mission import psd_at, reading_windows
+
+
+def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray, modes: loop.LoopModes | None = None) -> np.ndarray:
+    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along `axis`
+    at nu [rad/s] (n, k), per sample and frequency: the analytic tier's terms through the
+    low-pass and the scale factor, the squared magnitudes of its components summed. With the
+    loop closed (modes), of the platform's drift: each half of the forcing at i nu_h through
+    the loop's transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where
+    the demodulator passes it at less than DROP, as gyro.analytic.closed_loop_piece does."""
+    n, k = nu.shape
+    rep = np.repeat
+    one = np.ones(n * k)
+    ra, rw = vibration_terms([axis], [one], [nu.ravel()], [0.0 * one], rep(const.omega, k),
+                             rep(const.mxB, k), rep(const.mzB, k))
+    if modes is not None:
+        ms = np.zeros(n * k)
+        poles, resid = rep(modes.poles, k, axis=0), rep(modes.resid, k, axis=0)
+        fpk, frk = rep(fp, k, axis=0), rep(fr, k, axis=0)
+        w = rep(const.omega, k)
+        for r in range(ra.shape[1]):
+            for a, nuh in ((0.5 * ra[:, r], rw[:, r]), (0.5 * np.conj(ra[:, r]), -rw[:, r])):
+                s = 1j * nuh
+                t = np.sum(resid / (s[:, None] - poles), axis=1)
+                keep = np.abs(np.sum(frk / ((s - 1j * w)[:, None] - fpk), axis=1)) >= DROP
+                ms += np.where(keep, np.abs(t * a) ** 2, 0.0)
+        return ms.reshape(n, k)
+    _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
+                                      rep(const.mxB, k), rep(const.mzB, k), np.zeros((1, 6)), np.zeros((1, 4)),
+                                      ra, rw, rep(fp, k, axis=0), rep(fr, k, axis=0))
+    return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
+
+
+def vibration_noise_rms(random: tuple[RandomVibration, ...], const, fp, fr, modes: loop.LoopModes | None = None,
+                        beta: float = 0.0, n_grid: int = 1201) -> np.ndarray:
+    """The random vibration's expected RMS of the indicated error, in steady state, per sample,
+    from the PSD in closed form (the analytic counterpart of the realisations):
+
+        E|W|^2 = sum over vibrations and reading windows of int 2 S(f) M(f) df,
+
+    M from line_mean_square. Near the resonance (nu = p_d axially; p_d - omega and p_d + omega
+    laterally, after the spin's modulation) M is a Lorentzian of half-width zeta p: the
+    integral is taken in nu = nu_r + zeta p tan(t), uniform in t, which resolves it with
+    n_grid points. With the loop closed (modes, servo bandwidth beta [rad/s]) the drift's,
+    whose resonance the servo widens to about zeta p + beta. Returns (n,) [rad or rad/s]."""
+    total = np.zeros(const.omega.size)
+    t01 = (np.arange(n_grid) + 0.5) / n_grid
+    width = -const.lam.real + (beta if modes is not None else 0.0)
+    for rv in random:
+        wins = reading_windows(rv, const.omega)
+        res = [const.lam.imag] if rv.axis == "z" else [np.abs(const.lam.imag - const.omega), const.lam.imag + const.omega]
+        for (lo, hi), nu_r in zip(wins, res, strict=True):
+            tlo, thi = np.arctan((lo - nu_r) / width), np.arctan((hi - nu_r) / width)
+            tt = tlo[:, None] + (thi - tlo)[:, None] * t01[None, :]
+            grid = nu_r[:, None] + width[:, None] * np.tan(tt)
+            jac = width[:, None] / np.cos(tt) ** 2 * (thi - tlo)[:, None] / n_grid
+            m = line_mean_square(const, fp, fr, rv.axis, grid, modes)
+            total += np.sum(2.0 * psd_at(rv, grid) * m * jac, axis=1) / (2.0 * np.pi)
+    return np.sqrt(total)
+
+
+def ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
+    """Bound on what the analytic tier leaves out of the reading (per sample, in the indicated
+    quantity's unit): the components the low-pass passes at less than DROP, chiefly the static
+    deflection m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi})."""
+    lev = mis.lev
+    az = np.abs(lev[..., 0]).max(axis=1)
+    alat = np.hypot(lev[..., 2], lev[..., 4]).max(axis=1)
+    for axis, a in zip(axes, amp, strict=True):
+        if axis == "z":
+            az = az + np.abs(a)
+        else:
+            alat = alat + np.abs(a)
+    theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2)
+    return 2.0 * DROP * theta / np.abs(const.gain)
