@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -75,7 +76,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     nominal = {d.path: np.full(n, d.nominal()) for d in profile.dispersed()}
     everything = simulate(profile, full, plan=plan).metrics
     scale = {k: float(np.max(np.abs(everything[k]))) for k in names}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for c in contributors(profile):
         values = {k: (full.values[k] if k in c.paths else v) for k, v in nominal.items()}
         prof = profile if c.source == "random_vibration" else quiet

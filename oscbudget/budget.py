@@ -13,11 +13,12 @@ import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from oscbudget import navigation
-from oscbudget.chunks import Chunk
+from oscbudget.chunks import Chunk, Store
 from oscbudget.config.schema import MissionProfile
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
@@ -27,6 +28,9 @@ from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import OrderedSum
 from oscbudget.tiers import Histories, first_metric, gyro_inputs, gyro_stage, noise_metric, output_times
 from oscbudget.vibration import vibration_noise_rms
+
+if TYPE_CHECKING:
+    from oscbudget.execution import Backend
 
 #: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
 CHUNK = 20_000
@@ -61,7 +65,7 @@ class BudgetResult:
     runtime_s: float
     agreement: Mapping[str, np.ndarray] | None = None
     consistency: dict | None = None
-    chunks: tuple | None = None
+    chunks: tuple[Store, list[tuple[int, int]]] | None = None
 
     @property
     def n(self) -> int:
@@ -69,6 +73,8 @@ class BudgetResult:
 
     def blocks(self) -> Iterator[tuple[dict[str, np.ndarray], dict[str, np.ndarray]]]:
         """(inputs, metrics) of one chunk after the other, in sample order."""
+        if self.chunks is None:
+            raise ValueError("this result holds no chunks to read")
         store, tasks = self.chunks
         for t in tasks:
             c = store.load(*t)
@@ -95,8 +101,9 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     t = output_times(profile.motion.duration, profile.run.output_step)
     pilot = None
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
-        b = simulate(quiet, navigation.pilot_samples(profile, t), histories=True, moments=True, navigate=False)
-        pilot = (b.histories.w, b.histories.w_moments)
+        h = simulate(quiet, navigation.pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
+        assert h is not None and h.w_moments is not None
+        pilot = (h.w, h.w_moments)
     return navigation.plan(profile, t, pilot)
 
 
@@ -125,6 +132,8 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     }
     nav = None
     if navigate:
+        assert out.histories is not None and out.conventional_histories is not None  # moments were asked for
+        assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
         nav = navigation.fly(profile, samples, plan or nav_plan(profile), out.histories.w, out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise)
         metrics.update(nav.metrics)
@@ -154,7 +163,7 @@ def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.nd
                                  "the run is stopped and nothing is written")
 
 
-def with_overrides(profile: MissionProfile, **run: object) -> MissionProfile:
+def with_overrides(profile: MissionProfile, **run: Any) -> MissionProfile:
     """The profile with run-section values replaced (command-line options win)."""
     changes = {k: v for k, v in run.items() if v is not None}
     return dataclasses.replace(profile, run=dataclasses.replace(profile.run, **changes)) if changes else profile
@@ -168,6 +177,7 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
     block = simulate(profile, draw(profile, start, stop), plan=plan)
     nav = {}
     if block.nav is not None and block.nav.nees is not None:
+        assert block.nav.nse is not None and block.nav.nse_free is not None
         nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free)
     return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav}
 
@@ -176,7 +186,7 @@ class Columns(Mapping):
     """Per-sample columns of one kind over a run's chunks, read from its store one column at
     a time, when asked for: a run of any size holds one column, not all of them."""
 
-    def __init__(self, store: object, kind: str, names: list[str], tasks: list[tuple[int, int]]) -> None:
+    def __init__(self, store: Store, kind: str, names: list[str], tasks: list[tuple[int, int]]) -> None:
         self._store, self._kind, self._names, self._tasks = store, kind, names, tasks
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -202,7 +212,7 @@ def _physical_memory() -> float:
 
 
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
-               backend: object | None = None, store: object | None = None, resume: bool = False) -> BudgetResult:
+               backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
     oscbudget.execution (in this process by default). The numbers do not depend on the
     backend, its worker count or the chunk size.
@@ -217,6 +227,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     t0 = time.perf_counter()
     backend = backend or InProcess()
     store = store if store is not None else MemoryStore()
+    assert store is not None
     n = profile.run.samples
     plan = nav_plan(profile) if profile.ins.navigated else None
     if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
@@ -234,7 +245,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
     done = {t for t in tasks if resume and store.has(*t)}
     computed = backend.map(_run_chunk, (profile, plan), [t for t in tasks if t not in done])
-    names: dict[str, list[str]] | None = None
+    names: dict[str, list[str]] = {}
     checks: dict[str, OrderedSum] = {}
     for t in tasks:  # in task order, so the consistency sums are taken in sample order
         if t in done:
@@ -250,7 +261,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     next(computed, None)  # let the backend finish (a process pool shuts down)
     consistency = None
     if plan is not None and plan.design is not None:
-        consistency = navigation.consistency(plan, {k: v.total for k, v in checks.items()}, n) if checks \
+        consistency = navigation.consistency(plan, {k: v.total for k, v in checks.items() if v.total is not None},
+                                             n) if checks \
             else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
     return BudgetResult(
         profile=profile,

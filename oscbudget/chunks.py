@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import json
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -37,6 +38,16 @@ def identity(profile: MissionProfile, chunk: int) -> dict:
     r = profile.run
     return {"sha256": profile.sha256, "seed": r.seed, "samples": r.samples, "model": r.model, "design": r.design,
             "output_step": r.output_step, "chunk": chunk, "oscbudget_version": __version__, "format": FORMAT}
+
+
+class Store(Protocol):
+    """Where a run's finished chunks go (MemoryStore, or ChunkStore on disk for --resume)."""
+
+    def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int: ...
+    def has(self, start: int, stop: int) -> bool: ...
+    def load(self, start: int, stop: int) -> Chunk: ...
+    def save(self, start: int, stop: int, chunk: Chunk) -> None: ...
+    def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray: ...
 
 
 class MemoryStore:
@@ -108,7 +119,7 @@ class ChunkStore:
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         buf = io.BytesIO()
-        np.savez(buf, **arrays)
+        np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:

@@ -14,6 +14,7 @@ import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NoReturn
 
 import click
 
@@ -26,12 +27,12 @@ EXIT_BAD_INPUT = 2
 EXIT_UNFORESEEN = 4
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> NoReturn:
     click.echo(f"error: {message}", err=True)
     sys.exit(EXIT_BAD_INPUT)
 
 
-def _profile_errors(exc: ProfileError) -> None:
+def _profile_errors(exc: ProfileError) -> NoReturn:
     click.echo(f"{exc.source}: {len(exc.problems)} problem(s)", err=True)
     for p in exc.problems:
         click.echo(f"  {p}", err=True)
@@ -244,7 +245,7 @@ def _run(req: _RunRequest) -> None:
                    + "; see tier_agreement in summary.json", err=True)
 
 
-def _backend(workers: int | None, scheduler: str | None):
+def _backend(workers: int | None, scheduler: str | None) -> Any:
     """The execution backend the options ask for (None: this process, every thread)."""
     from oscbudget import execution
 
@@ -364,9 +365,9 @@ def validate(profile: str) -> None:
     from oscbudget.config.profile import run_problems, warnings_for
 
     prof, problems = read_profile(profile)
-    if not problems:
+    if prof is not None and not problems:
         problems = run_problems(prof)
-    if problems:
+    if problems or prof is None:
         _profile_errors(ProfileError(problems, source=profile))
     for w in warnings_for(prof):
         click.echo(f"warning: {w}", err=True)

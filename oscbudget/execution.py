@@ -14,9 +14,17 @@ import signal
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import Any, Protocol
 
 from oscbudget.errors import WorkerLost
+
+
+class Backend(Protocol):
+    """Runs fn(shared, task) for every task, results in task order (InProcess, Processes, Dask)."""
+
+    workers: int
+
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]: ...
 
 
 class InProcess:
@@ -45,6 +53,7 @@ def _start_worker(fn: Callable[[Any, Any], Any], shared: Any) -> None:
 
 
 def _call(task: Any) -> Any:
+    assert _WORKER is not None, "a worker calls only after _init"
     fn, shared = _WORKER
     return fn(shared, task)
 

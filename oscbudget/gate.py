@@ -20,14 +20,19 @@ shift does once there are samples enough to see it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 from xml.etree import ElementTree as ET
 
 import numpy as np
 from scipy import stats as sps
 
 from oscbudget.stats import order_bounds, order_bounds_many
+
+if TYPE_CHECKING:
+    from oscbudget.config.schema import Limit
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
 EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
@@ -283,7 +288,7 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
-def _finite(x):
+def _finite(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     if isinstance(x, dict):
@@ -322,7 +327,8 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
-def gate_results(outdir, limits=None, limits_source: str | None = None, baseline=None,
+def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
+                 baseline: str | Path | None = None,
                  tolerance: float = 0.05) -> GateResult:
     """Judge the limits (the profile's as saved in summary.json, or `limits`, config Limit
     objects from a limits file) on the samples in outdir, and compare with a baseline folder.

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget import streams
-from oscbudget.config.schema import Dist, MissionProfile, RandomVibration
+from oscbudget.config.schema import Dist, MissionProfile, RandomVibration, Segment
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.demod import reading_band
 from oscbudget.sampling import SampleSet
@@ -79,7 +79,8 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
     return MissionArrays(tp=tp, lev=lev, rates=np.zeros((1, lev.shape[1], 4)))
 
 
-def _check_segment(profile, i, s, start, until, ramp, samples) -> None:
+def _check_segment(profile: MissionProfile, i: int, s: Segment, start: np.ndarray, until: np.ndarray,
+                   ramp: np.ndarray, samples: SampleSet) -> None:
     """A drawn segment must end after it starts and ramp for less than its length."""
     path = f"motion.segments[{i}]"
     checks = (
@@ -101,7 +102,7 @@ def _check_segment(profile, i, s, start, until, ramp, samples) -> None:
 RANDOM_LINES = 64
 
 
-def psd_at(rv: RandomVibration, nu):
+def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
     """The one-sided PSD [(m/s^2)^2/Hz] at nu [rad/s]: straight lines on log-log axes
     between the breakpoints, zero outside them."""
     nu = np.asarray(nu, dtype=float)
@@ -112,7 +113,7 @@ def psd_at(rv: RandomVibration, nu):
     return out
 
 
-def reading_windows(rv: RandomVibration, omega):
+def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Where the instrument reads a vibration along rv.axis, per sample: (lo, hi) [rad/s]
     arrays (n,) per window, cut to the PSD's band. Axial vibration is read within
     reading_band() omega of omega; lateral, which the spin turns into nu +- omega, within
@@ -122,7 +123,8 @@ def reading_windows(rv: RandomVibration, omega):
     return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
-def random_lines(profile: MissionProfile, samples: SampleSet, omega):
+def random_lines(profile: MissionProfile, samples: SampleSet,
+                 omega: np.ndarray) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
     """One realisation per sample of every random vibration, as sine lines.
 
     In each window the instrument reads (reading_windows), RANDOM_LINES lines in equal bins:

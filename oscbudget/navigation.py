@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -19,7 +20,7 @@ from scipy.stats import qmc
 
 from oscbudget import streams
 from oscbudget.config.profile import fix_epochs
-from oscbudget.config.schema import Dist, MissionProfile
+from oscbudget.config.schema import Dist, MissionProfile, Param
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
@@ -89,7 +90,7 @@ class NavBlock:
     nees: np.ndarray | None
     nse: np.ndarray | None
     nse_free: np.ndarray | None
-    histories: dict[str, np.ndarray] | None
+    histories: dict[str, np.ndarray | None] | None
 
 
 def _model(profile: MissionProfile, rate_mode: bool) -> LinearIns:
@@ -108,7 +109,7 @@ def _steps(model: LinearIns, t: np.ndarray, psd: float) -> tuple[list[Step], np.
     return [discretise(model, float(L), psd, N_MOMENTS) for L in lengths], which
 
 
-def _prior_rows(profile: MissionProfile, model: LinearIns) -> list[tuple[int, float, object]]:
+def _prior_rows(profile: MissionProfile, model: LinearIns) -> list[tuple[int, float, Param]]:
     """(state, sign, parameter) of the initial tilt and accelerometer bias per channel: in
     two_axis psi_E and b_N belong to the north channel (v_N' = g psi_E + b_N), -psi_N and b_E
     to the east channel (v_E' = -g psi_N + b_E)."""
@@ -119,12 +120,12 @@ def _prior_rows(profile: MissionProfile, model: LinearIns) -> list[tuple[int, fl
             (7, 1.0, ins.accelerometer_bias), (8, 1.0, ins.accelerometer_bias_east)]
 
 
-def _mean_sd(p: object) -> tuple[float, float]:
+def _mean_sd(p: Param) -> tuple[float, float]:
     return p.mean_sd() if isinstance(p, Dist) else (float(p), 0.0)
 
 
-def plan(profile: MissionProfile, t: np.ndarray, pilot: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
-    """The models, the steps and, with aiding, the filter and its covariance history. pilot:
+def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
+    """The models, the steps and, with aiding, the filter and its covariance history. pilot_output:
     the gyro's output (W at t, its moments per interval) for pilot_samples, which the filter's
     model of the gyro is drawn from (needed with aiding only)."""
     ins = profile.ins
@@ -136,14 +137,16 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot: tuple[np.ndarray, np.nda
     steps_cv, _ = _steps(model_cv, t, psd)
     rank = noise_factor(steps[0].Qd, 0).shape[1] if psd > 0 else 0
     roots = [noise_factor(st.Qd, rank) for st in steps]
-    base = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
-                mount=ins.gyro_x_axis, roots=roots)
+    base: dict[str, Any] = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
+                                mount=ins.gyro_x_axis, roots=roots)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
         return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
                        assess=empty, nees_states=empty)
 
-    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, *pilot)
+    if pilot_output is None:
+        raise ValueError("an aided plan needs the gyro's output for the pilot ensemble (pilot_samples)")
+    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, *pilot_output)
     n_p = shapes.shape[0]
 
     # prior of the augmented state: the tilts and biases from their distributions, the
@@ -203,7 +206,8 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     return SampleSet(index=np.arange(m), values=values)
 
 
-def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray, w_mom: np.ndarray):
+def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray,
+                w_mom: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
     """The filter's model of the gyro's error, by statistical linearisation over a pilot
     ensemble: its mean and its principal components.
 
@@ -260,6 +264,8 @@ def pilot_size(n_times: int) -> int:
 
 def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fix, ...]:
     aid = profile.ins.aiding
+    if aid is None:
+        return ()
     out = []
     for name, spec, rows in (("position", aid.position_fix, model.pos), ("velocity", aid.velocity_fix, model.vel)):
         if spec is None:
@@ -307,7 +313,7 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     acc = acc if noise[0] else None
     fz = fz if noise[1] else np.zeros_like(fz)
     filt = None
-    if p.design is not None:
+    if p.design is not None and p.filter_arrays is not None:
         dp = np.zeros((n, p.components))  # the components' truth is never assessed (nees_states)
         filt = (p.filter_arrays, dp, fz)
     x0 = initial_state(profile, samples, model, w_out[:, 0], p.mount)
@@ -320,7 +326,7 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist)
 
 
-def _kernel_model(model: LinearIns, steps: list[Step], mount: str):
+def _kernel_model(model: LinearIns, steps: list[Step], mount: str) -> tuple[np.ndarray, ...]:
     """The platform's arrays for ins.kernel.fly: Phi, Bre, Bim (from the moments of W), T,
     Tre, Tim (the tilt), pos, vel."""
     nc = len(model.channels)
@@ -454,7 +460,7 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     if w_out is None:
         w_out = np.zeros((n, K + 1), np.complex128)
     r = roots[0].shape[1] if roots is not None and acc is not None else 0
-    root = np.stack(roots) if r else np.zeros((len(steps), d, 0))
+    root = np.stack(roots) if r and roots is not None else np.zeros((len(steps), d, 0))
     acc = acc if r else np.zeros((n, K, 0))
     Phi, Bre, Bim, T, Tre, Tim, pos, vel = _kernel_model(model, steps, mount)
     names = _metric_names(model, prefix)

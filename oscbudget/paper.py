@@ -232,6 +232,7 @@ def _step_figure() -> str:
     for name in GYROS:
         h = simulate(step_profile(name, "displacement", G0, 1.0, 0.0005), SampleSet(index=np.arange(1), values={}),
                      histories=True).histories
+        assert h is not None
         curves[name] = (h.t, h.w[0])
     return step_response(curves)
 

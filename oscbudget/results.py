@@ -152,14 +152,15 @@ def write_samples(result: BudgetResult, path: Path) -> None:
             cols.update(metrics)
             start += n
             table = pa.table(cols)
-            writer = writer or pq.ParquetWriter(path, table.schema)
+            if writer is None:
+                writer = pq.ParquetWriter(path, table.schema)
             pending.append(table)
             rows += n
             while rows >= ROW_GROUP:
                 whole = pa.concat_tables(pending)
                 writer.write_table(whole.slice(0, ROW_GROUP), row_group_size=ROW_GROUP)
                 pending, rows = [whole.slice(ROW_GROUP)], rows - ROW_GROUP
-        if rows:
+        if rows and writer is not None:
             writer.write_table(pa.concat_tables(pending), row_group_size=ROW_GROUP)
     finally:
         if writer is not None:
@@ -180,7 +181,7 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:
-            np.savez(stage / TRACES, **traces)
+            np.savez(stage / TRACES, **traces)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
     if report:  # after the results are in place, so a failed report leaves them whole
         from oscbudget.report import write_report
 

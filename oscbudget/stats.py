@@ -9,6 +9,8 @@ Where N is too small for a bound to exist it is None.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from scipy import stats as sps
 
@@ -45,7 +47,7 @@ def describe(name: str, values: np.ndarray) -> dict:
     }
 
 
-def summarize(metrics: dict[str, np.ndarray]) -> dict[str, dict]:
+def summarize(metrics: Mapping[str, np.ndarray]) -> dict[str, dict]:
     return {name: describe(name, v) for name, v in metrics.items()}
 
 

@@ -9,6 +9,7 @@ samples into plain arrays (GyroInputs); everything after takes those.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -188,8 +189,11 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     nu = [samples.get(v.frequency) for v in vib]
     ph = [samples.get(v.phase) for v in vib]
     if profile.motion.random:  # one realisation per sample, as sine lines for both tiers
-        for a, b in zip((axes, amp, nu, ph), random_lines(profile, samples, const.omega), strict=True):
-            a.extend(b)
+        r_axes, r_amp, r_nu, r_ph = random_lines(profile, samples, const.omega)
+        axes += r_axes
+        amp += r_amp
+        nu += r_nu
+        ph += r_ph
     terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
@@ -303,7 +307,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     rate_mode = inp.mode == "rate"
     nf = fp.shape[1]
 
-    def full(x):
+    def full(x: Any) -> np.ndarray:
         return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
 
     y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))

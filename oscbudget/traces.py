@@ -43,15 +43,17 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
         n = max(1, min(n, int(TRACE_BYTES // per_sample)))
         b = simulate(profile, draw(profile, 0, n), histories=True, plan=plan)
         sl = slice(None, None, stride)
-    h = b.histories
+    h, hc = b.histories, b.conventional
+    assert h is not None and hc is not None  # histories=True
     out = {"t": h.t[sl], "w": h.w[:, sl], "tilt": h.tilt[:, sl], "position": h.position[:, sl],
-           "conventional_position": b.conventional.position[:, sl]}
-    if b.nav is not None and b.nav.histories is not None:
-        nh = b.nav.histories
+           "conventional_position": hc.position[:, sl]}
+    if plan is not None and b.nav is not None and b.nav.histories is not None:
+        x, xhat = b.nav.histories["x"], b.nav.histories.get("xhat")
+        assert x is not None  # histories=True
         pos = list(plan.model.pos)
-        out["nav_position"] = nh["x"][:, sl][:, :, pos]
-        if nh.get("xhat") is not None:
-            out["nav_aided_error"] = nh["x"][:, sl][:, :, pos] - nh["xhat"][:, sl][:, :, pos]
+        out["nav_position"] = x[:, sl][:, :, pos]
+        if xhat is not None and plan.cov is not None:
+            out["nav_aided_error"] = x[:, sl][:, :, pos] - xhat[:, sl][:, :, pos]
             P = plan.cov.P[sl]
             out["nav_sigma"] = np.sqrt(sum(P[:, i, i] for i in pos))
     return out

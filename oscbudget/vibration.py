@@ -5,16 +5,20 @@ tiers' judge allows for."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from oscbudget.config.schema import RandomVibration
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import linear_steady_state, vibration_terms
 from oscbudget.gyro.demod import DROP
-from oscbudget.mission import psd_at, reading_windows
+from oscbudget.gyro.params import GyroConstants
+from oscbudget.mission import MissionArrays, psd_at, reading_windows
 
 
-def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray, modes: loop.LoopModes | None = None) -> np.ndarray:
+def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis: str, nu: np.ndarray,
+                     modes: loop.LoopModes | None = None) -> np.ndarray:
     """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along `axis`
     at nu [rad/s] (n, k), per sample and frequency: the analytic tier's terms through the
     low-pass and the scale factor, the squared magnitudes of its components summed. With the
@@ -44,7 +48,8 @@ def line_mean_square(const, fp, fr, axis: str, nu: np.ndarray, modes: loop.LoopM
     return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
 
 
-def vibration_noise_rms(random: tuple[RandomVibration, ...], const, fp, fr, modes: loop.LoopModes | None = None,
+def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
+                        modes: loop.LoopModes | None = None,
                         beta: float = 0.0, n_grid: int = 1201) -> np.ndarray:
     """The random vibration's expected RMS of the indicated error, in steady state, per sample,
     from the PSD in closed form (the analytic counterpart of the realisations):
@@ -72,7 +77,8 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const, fp, fr, mode
     return np.sqrt(total)
 
 
-def ripple_bound(g, const, mis, axes, amp) -> np.ndarray:
+def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArrays, axes: Sequence[str],
+                 amp: Sequence[np.ndarray]) -> np.ndarray:
     """Bound on what the analytic tier leaves out of the reading (per sample, in the indicated
     quantity's unit): the components the low-pass passes at less than DROP, chiefly the static
     deflection m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi})."""

@@ -1,4 +1,4 @@
-"""The layer contract (import-linter) and lint (ruff) are part of the suite."""
+"""The layer contract (import-linter), lint (ruff) and types (mypy) are part of the suite."""
 
 from __future__ import annotations
 
@@ -28,4 +28,11 @@ def test_layer_contracts_hold():
 def test_ruff_is_clean():
     r = subprocess.run([_tool("ruff"), "check", "oscbudget", "tests", "benchmarks", "docs"], cwd=ROOT,
                        capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_mypy_is_clean():
+    # the non-compiled code is annotated (pyproject's [tool.mypy]: every def typed outside the
+    # numba kernels' modules) and checks
+    r = subprocess.run([_tool("mypy")], cwd=ROOT, capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stdout + r.stderr

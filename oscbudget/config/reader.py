@@ -82,6 +82,12 @@ class Reader:
             return None
         return v
 
+    def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None, lo_open: bool = False,
+               hi: float | None = None) -> float | None:
+        """A fixed value (no distribution) in SI, or None where it is bad (the problem reported)."""
+        v = self.quantity(node, path, dimension, dist_ok=False, lo=lo, lo_open=lo_open, hi=hi)
+        return None if v is None else float(v)  # type: ignore[arg-type]  # dist_ok=False: never a Dist
+
     def distribution(self, node: YNode, path: str, dimension: str) -> Dist | None:
         m: dict[str, YNode] = node.value
         kind_node = m.get("dist")

@@ -75,7 +75,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         return None
     if nominal(values["damping_ratio"]) >= 1.0:
         r.error("gyro.damping_ratio", line_of(m, "damping_ratio", node), "must be below 1 (an underdamped bar)")
-    return GyroSpec(preset=preset, mode=mode, **values)  # type: ignore[arg-type]
+    return GyroSpec(preset=preset, mode=mode, **values)
 
 
 def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
@@ -142,7 +142,7 @@ def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tupl
             r.error(f"{path}.ramp", m["ramp"].line,
                     "the first segment cannot ramp with motion.start: steady (the gyro is already in it); use start: rest")
         prev_until = until
-        out.append(Segment(**vals))  # type: ignore[arg-type]
+        out.append(Segment(**vals))
     if duration is not None and prev_until < duration * (1 - 1e-12):
         r.error(f"motion.segments[{len(out) - 1}].until", node.value[-1].line,
                 f"the last segment ends at {prev_until:g} s, before motion.duration ({duration:g} s)")
@@ -188,8 +188,8 @@ def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axi
         if not isinstance(pair.value, list) or len(pair.value) != 2:
             r.error(where, pair.line, f"expected a [frequency, PSD] pair; {expect}")
             return None
-        nu = r.quantity(pair.value[0], f"{where}[0]", "angular_rate", dist_ok=False, lo=0.0, lo_open=True)
-        s = r.quantity(pair.value[1], f"{where}[1]", "acceleration_psd", dist_ok=False, lo=0.0, lo_open=True)
+        nu = r.number(pair.value[0], f"{where}[0]", "angular_rate", lo=0.0, lo_open=True)
+        s = r.number(pair.value[1], f"{where}[1]", "acceleration_psd", lo=0.0, lo_open=True)
         if nu is None or s is None:
             return None
         if nus and nu <= nus[-1]:
@@ -311,15 +311,14 @@ def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     pct = r.read(m["percentile"], f"{path}.percentile", F.key(F.LIMIT, "percentile"))
     confidence = F.key(F.LIMIT, "confidence")
     conf = r.read(m["confidence"], f"{path}.confidence", confidence) if "confidence" in m else confidence.default
-    bounds = {k: r.quantity(m[k], f"{path}.{k}", METRICS[name].dimension, dist_ok=False)
-              for k in ("max", "min") if k in m}
+    bounds = {k: r.number(m[k], f"{path}.{k}", METRICS[name].dimension) for k in ("max", "min") if k in m}
     if not bounds:
         r.error(path, item.line, "give max, min or both")
         return None
     if pct is None or conf is None or any(b is None for b in bounds.values()):
         return None
-    if "max" in bounds and "min" in bounds and not bounds["min"] < bounds["max"]:
-        r.error(path, item.line, f"min must be below max, got min {bounds['min']:g} and max {bounds['max']:g}")
+    hi, lo = bounds.get("max"), bounds.get("min")
+    if hi is not None and lo is not None and not lo < hi:
+        r.error(path, item.line, f"min must be below max, got min {lo:g} and max {hi:g}")
         return None
-    return Limit(metric=name, percentile=float(pct), max=bounds.get("max"), min=bounds.get("min"),
-                 confidence=float(conf), line=item.line)
+    return Limit(metric=name, percentile=float(pct), max=hi, min=lo, confidence=float(conf), line=item.line)

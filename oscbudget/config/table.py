@@ -79,7 +79,7 @@ def _header(r: Reader, where: str, header: list[str]) -> dict[str, tuple[int, fl
 def _columns(r: Reader, where: str, rows: list[list[str]],
              cols: dict[str, tuple[int, float]]) -> dict[str, list[float]] | None:
     """The data rows, column by column in SI (blank rows skipped)."""
-    data = {k: [] for k in cols}
+    data: dict[str, list[float]] = {k: [] for k in cols}
     for ln, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import re
 from functools import lru_cache
+from typing import Any
 
 import pint
 
@@ -83,7 +84,7 @@ def to_si(value: object, dimension: str) -> float:
 def _parse(text: str, dimension: str) -> float:
     ureg = registry()
     try:
-        q = ureg.Quantity(_rewrite(text.strip(), dimension))
+        q: Any = ureg.Quantity(_rewrite(text.strip(), dimension))
     except Exception as exc:  # pint raises many types for junk; all mean "cannot read"
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} ({type(exc).__name__})") from None
     if not isinstance(q, pint.Quantity):

@@ -60,7 +60,7 @@ _BNZ = np.flatnonzero(RK_B).astype(np.int64)
 N_STATE_FIXED = 6  # theta, theta', S, v, b_c, phi (plus 2 per low-pass mode)
 
 
-def _hermite_moments(n_moments):
+def _hermite_moments(n_moments: int) -> np.ndarray:
     """M[n, b] = int_0^1 (1 - s)^n / n! H_b(s) ds for the cubic Hermite basis H00, H10, H01, H11."""
     basis = ([1, 0, -3, 2], [0, 1, -2, 1], [0, 0, 3, -2], [0, 0, -1, 1])
     out = np.zeros((n_moments, 4))
@@ -76,7 +76,7 @@ HERMITE_MOMENTS = _hermite_moments(N_INS_MOMENTS + 1)
 STEP_PHASE = 1.3
 
 
-def step_for(p, omega, nu, duration):
+def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, duration: float) -> np.ndarray:
     """The step [s] per sample: STEP_PHASE radians of the fastest of p, omega and the
     vibration frequencies nu (n, nv). Its accuracy is measured in tests/test_ode.py."""
     fastest = np.maximum(p, omega)

@@ -29,6 +29,9 @@ the case axes, a sum of terms (c0 + c1 s) e^{kappa s}.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from numba import njit
 
@@ -215,7 +218,9 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
     return nc + 1
 
 
-def vibration_terms(axes, amplitude, nu, phase, omega, mxB, mzB):
+def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
+                    phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
+                    mzB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Real forcing terms of sine vibrations, two slots per vibration.
 
     axes : sequence of 'x' | 'y' | 'z';  amplitude [m/s^2], nu [rad/s], phase [rad] :
@@ -250,7 +255,7 @@ def vibration_terms(axes, amplitude, nu, phase, omega, mxB, mzB):
     return alpha, freq
 
 
-def conventional_drift(mzH, f_x, f_y):
+def conventional_drift(mzH: np.ndarray | float, f_x: np.ndarray | float, f_y: np.ndarray | float) -> Any:
     """The drift W = X - i Y [rad/s] of the conventional contrast, a two-axis spinning-wheel gyro
     with the oscillogyro's H_eff and its mass-centre offsets on the spinning part.
 
@@ -264,7 +269,8 @@ def conventional_drift(mzH, f_x, f_y):
     return mzH * (f_x - 1j * f_y)
 
 
-def conventional_vibration_terms(axes, amplitude, nu, phase, mzH):
+def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
+                                 phase: Sequence[np.ndarray], mzH: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drift terms of the conventional contrast (conventional_drift) under sine vibration:
     coefficient at t = 0 [rad/s] and exponent [1/s], two per vibration (e^{+i nu t} and
     e^{-i nu t}); vibration along the spin axis gives none.

@@ -35,7 +35,7 @@ DEMOD_BANDWIDTH = 1.0 / 6.0
 DROP = 2e-4
 
 
-def _prototype():
+def _prototype() -> tuple[np.ndarray, np.ndarray]:
     """Poles and residues of the Bessel low-pass with its -3 dB point at 1 rad/s."""
     b, a = signal.bessel(DEMOD_ORDER, 1.0, analog=True, norm="mag", output="ba")
     r, p, k = signal.residue(b, a)
@@ -46,7 +46,7 @@ def _prototype():
 _POLES, _RESIDUES = _prototype()
 
 
-def filter_modes(omega):
+def filter_modes(omega: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """Poles s_k [1/s] and residues r_k [1/s] of the demodulator's low-pass, per sample.
 
     omega : ndarray (n,) spin rate [rad/s].  Returns two complex ndarrays (n, DEMOD_ORDER).
@@ -55,7 +55,7 @@ def filter_modes(omega):
     return _POLES * wc, _RESIDUES * wc
 
 
-def reading_band():
+def reading_band() -> float:
     """The offset from the carrier, as a fraction of omega, beyond which the low-pass passes a
     component at less than DROP: what the instrument can read of a vibration spectrum."""
     x = np.linspace(0.0, 3.0, 30001)
@@ -63,13 +63,13 @@ def reading_band():
     return float(x[np.argmax(h < DROP)])
 
 
-def group_delay(omega):
+def group_delay(omega: np.ndarray | float) -> np.ndarray:
     """The low-pass's group delay at zero frequency [s], per sample: -H'(0)/H(0) = sum_k r_k / s_k^2
     (H(0) = 1), about 19 / omega."""
     poles, res = filter_modes(omega)
     return np.sum(res / poles**2, axis=-1).real
 
 
-def response(s, poles, residues):
+def response(s: np.ndarray | float, poles: np.ndarray, residues: np.ndarray) -> np.ndarray:
     """H(s) = sum_k r_k / (s - s_k): the filter's transfer function at complex frequency s."""
     return np.sum(residues / (np.asarray(s)[..., None] - poles), axis=-1)

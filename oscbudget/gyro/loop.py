@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget.gyro.demod import filter_modes, group_delay
+from oscbudget.gyro.params import GyroConstants
 
 #: the phase the demodulator's delay may take at the servo's crossover: a 60 deg margin
 SERVO_LAG = math.pi / 6.0
@@ -91,16 +92,18 @@ class LoopModes:
     V_inv: np.ndarray | None = None
 
 
-def servo_gain(const, beta):
+def servo_gain(const: GyroConstants, beta: float) -> np.ndarray:
     """beta_c = beta e^{i Delta tau_d} [rad/s, complex] per sample: the servo's bandwidth with
     its cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay."""
     return beta * np.exp(1j * (const.lam.imag - const.omega) * group_delay(const.omega))
 
 
-def loop_matrix(const, fp, fr, beta_c):
+def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
+                beta_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The real system matrix A (n, N, N) of the closed loop (module docstring), N = 2 + 2 n_f;
     const : gyro.params.GyroConstants with the displacement scale factor in gain_d;
-    fp, fr : (n, n_f) the low-pass; beta_c : (n,) servo gain with its cross-coupling [rad/s]."""
+    fp, fr : (n, n_f) the low-pass; beta_c : (n,) servo gain with its cross-coupling [rad/s].
+    Returns A and the servo's kappa = -beta_c / G_d (n,) complex [rad/s per rad]."""
     n, nf = fp.shape
     N = 2 + 2 * nf
     kappa = -beta_c / const.gain_d
@@ -123,7 +126,7 @@ def loop_matrix(const, fp, fr, beta_c):
     return A, kappa
 
 
-def loop_modes(const, beta, vectors: bool = False) -> LoopModes:
+def loop_modes(const: GyroConstants, beta: float, vectors: bool = False) -> LoopModes:
     """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at a time
     (the eigenvectors take 10 kB a sample); with vectors, keep the eigenvectors (steady_state
     needs them)."""
@@ -158,6 +161,8 @@ def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.
     sum_r Re[(alpha_r + slope_r t) e^{i nu_r t}] over B: alpha (n, R) complex [1/s^2], slope
     (n, R) [1/s^3], nu (n, R) [rad/s]. Per mode the particular solution of y' = lam y + w f
     for (a0 + a1 t) e^{k t} is (d0 + d1 t) e^{k t}, d1 = w a1 / (k - lam), d0 = (w a0 - d1) / (k - lam)."""
+    if modes.V is None or modes.V_inv is None:
+        raise ValueError("steady_state needs the loop's eigenvectors: loop_modes(..., vectors=True)")
     x = np.zeros(modes.poles.shape, np.complex128)
     w = modes.V_inv[:, :, 1][:, :, None]
     lam = modes.poles[:, :, None]

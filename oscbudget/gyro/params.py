@@ -19,6 +19,7 @@ at :math:`p_d - \\omega` (the detuning) and decays at :math:`\\zeta p`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,8 @@ class GyroConstants:
     gain_d: np.ndarray
 
 
-def natural_frequency(A, B, C, stiffness, spin_rate):
+def natural_frequency(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarray | float, stiffness: np.ndarray | float,
+                      spin_rate: np.ndarray | float) -> np.ndarray:
     """Natural frequency of the oscillobar in the spinning gimbal.
 
     .. math:: p = \\sqrt{k/B + (C - A)\\,\\omega^2 / B}
@@ -66,17 +68,17 @@ def natural_frequency(A, B, C, stiffness, spin_rate):
         return np.sqrt(np.where(p2 > 0, p2, np.nan))
 
 
-def tuned_stiffness(A, B, C, spin_rate):
+def tuned_stiffness(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarray | float, spin_rate: np.ndarray | float) -> Any:
     """Hinge stiffness that tunes the gyro (p = omega): k = (A + B - C) omega^2 [N m/rad]."""
     return (A + B - C) * spin_rate**2
 
 
-def decay_time(zeta, p):
+def decay_time(zeta: np.ndarray | float, p: np.ndarray | float) -> Any:
     """The transient's 5 % time, ln(20) / (zeta p) [s] (the seed's eq. 12 with p for omega)."""
     return LN20 / (zeta * p)
 
 
-def displacement_gain(K, omega, b):
+def displacement_gain(K: np.ndarray, omega: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Calibrated displacement scale factor G_d [rad/rad, complex].
 
     For a turn slow against the spin but fast against the envelope dynamics the
@@ -87,7 +89,7 @@ def displacement_gain(K, omega, b):
     return b * K * omega
 
 
-def rate_gain(K, omega, lam, b):
+def rate_gain(K: np.ndarray, omega: np.ndarray, lam: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Calibrated rate scale factor G_r [rad/(rad/s), complex]: steady demodulated
     amplitude per unit steady rate W = Omega_X - i Omega_Y, from the exact steady state
     of the linear equation under the gyroscopic forcing K omega Re(W e^{i omega t}):
@@ -99,7 +101,9 @@ def rate_gain(K, omega, lam, b):
     return K * omega * (b / (1j * omega - lam) + np.conj(b) / (1j * omega - np.conj(lam)))
 
 
-def gyro_constants(A, B, C, stiffness, spin_rate, mass, damping_ratio, x_c, z_c, mode):
+def gyro_constants(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarray | float, stiffness: np.ndarray | float, spin_rate: np.ndarray | float,  # noqa: PLR0913
+                   mass: np.ndarray | float, damping_ratio: np.ndarray | float, x_c: np.ndarray | float, z_c: np.ndarray | float,
+                   mode: str) -> GyroConstants:
     """Everything the analytic tier needs, per sample. mode is 'displacement' or 'rate'."""
     A, B, C, k, w, m, z, xc, zc = (
         np.asarray(v, dtype=float) for v in (A, B, C, stiffness, spin_rate, mass, damping_ratio, x_c, z_c)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -36,7 +37,7 @@ def display_unit(unit_si: str) -> str:
     return SCALES.get(unit_si, (1.0, unit_si))[1]
 
 
-def _load(outdir: Path):
+def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
     """The summary, the samples' columns the report shows (the drawn inputs, the headline and
     limited metrics: not every column of a large run), the traces and the profile."""
     folder = ResultsFolder(outdir)
@@ -84,7 +85,7 @@ def _stats_rows(summary: dict, limits: dict, headline: list[str]) -> list[dict]:
     return rows
 
 
-def _figures(summary: dict, frame: pd.DataFrame, tr, limits: dict, headline: list[str]) -> dict:
+def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline: list[str]) -> dict:
     """The report's figures (SVG): the traces', the headline metrics' histograms and
     convergence, and the contrast with the conventional gyro."""
     metrics = summary["metrics"]

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import io
 import re
+from collections.abc import Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
 from oscbudget.stats import quantile_ci  # noqa: E402
@@ -22,7 +25,7 @@ plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "gr
 WIDTH = 7.2  # inches: the text width of the PDF
 
 
-def _svg(fig) -> str:
+def _svg(fig: Figure) -> str:
     buf = io.StringIO()
     fig.savefig(buf, format="svg", metadata={"Date": None})
     plt.close(fig)
@@ -35,7 +38,7 @@ def _svg(fig) -> str:
 _PLAIN = FuncFormatter(lambda v, _: f"{v:g}")
 
 
-def _band(ax, t, y, color, label, traces=5):
+def _band(ax: Axes, t: np.ndarray, y: np.ndarray, color: str, label: str, traces: int = 5) -> None:
     lo, mid, hi = np.percentile(y, [5, 50, 95], axis=0)
     ax.fill_between(t, lo, hi, color=color, alpha=0.2, lw=0, label=f"{label}: 5-95 %")
     ax.plot(t, mid, color=color, lw=1.2, label=f"{label}: median")
@@ -43,7 +46,7 @@ def _band(ax, t, y, color, label, traces=5):
         ax.plot(t, row, color=color, lw=0.4, alpha=0.6)
 
 
-def gyro_envelope(t, w, unit, scale, quantity) -> str:
+def gyro_envelope(t: np.ndarray, w: np.ndarray, unit: str, scale: float, quantity: str) -> str:
     """|W| over time and the two-axis path of a few samples; quantity names W ('indicated
     angle error', 'indicated rate error', or with the loop closed 'platform drift')."""
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.6), gridspec_kw={"width_ratios": [2, 1]})
@@ -72,7 +75,9 @@ def step_response(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
     return _svg(fig)
 
 
-def position_error(t, unaided, aided=None, sigma=None, conventional=None, outages=()) -> str:
+def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None = None,
+                   sigma: np.ndarray | None = None, conventional: np.ndarray | None = None,
+                   outages: Sequence[tuple[float, float]] = ()) -> str:
     """Horizontal position error over the mission: unaided, aided (with the filter's
     sigma) and, when given, the conventional gyro's."""
     fig, ax = plt.subplots(figsize=(WIDTH, 2.8))
@@ -149,7 +154,7 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
     return _svg(fig)
 
 
-def contrast(names, units, oscillogyro, conventional) -> str:
+def contrast(names: list[str], units: list[str], oscillogyro: list[float], conventional: list[float]) -> str:
     """P95 of the oscillogyro's and the conventional gyro's navigation metrics, one panel
     per metric."""
     fig, axes = plt.subplots(1, len(names), figsize=(WIDTH, 2.0), squeeze=False)
