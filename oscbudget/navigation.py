@@ -72,7 +72,7 @@ class NavPlan:
     roots: list[np.ndarray]
     design: FilterDesign | None
     cov: Covariance | None
-    filter_arrays: FilterArrays | None
+    filter_arrays: kernel.Filter | None
     components: int
     pilot: dict
     assess: np.ndarray
@@ -383,27 +383,7 @@ def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.nda
     return f.metrics, f.x
 
 
-@dataclass(frozen=True)
-class FilterArrays:
-    """The filter as ins.kernel.fly takes it (see there), made once per run."""
-
-    PhiA: np.ndarray
-    cA: np.ndarray
-    xh0: np.ndarray
-    gain: np.ndarray
-    grow: np.ndarray
-    gsig: np.ndarray
-    gdraw: np.ndarray
-    ngain: np.ndarray
-    slot: np.ndarray
-    st: np.ndarray
-    Pinv: np.ndarray
-    var: np.ndarray
-    free: np.ndarray
-    var_free: np.ndarray
-
-
-def _filter_arrays(design: FilterDesign, cov: Covariance, assess: np.ndarray, st: np.ndarray) -> FilterArrays:
+def _filter_arrays(design: FilterDesign, cov: Covariance, assess: np.ndarray, st: np.ndarray) -> kernel.Filter:
     K1 = cov.P.shape[0]
     D = design.dim
     mmax = max((g.shape[1] for g, _ in cov.gains.values()), default=1)
@@ -434,8 +414,8 @@ def _filter_arrays(design: FilterDesign, cov: Covariance, assess: np.ndarray, st
     for k in range(1, K1):
         free[k] = design.Phi[k - 1] @ free[k - 1] + design.c[k - 1]
     P_a = cov.P[assess][:, st[:, None], st[None, :]]
-    return FilterArrays(
-        PhiA=design.Phi, cA=design.c, xh0=design.x0, gain=gain, grow=grow, gsig=gsig, gdraw=gdraw, ngain=ngain,
+    return kernel.Filter(  # fz and dp are each block's (_fly)
+        aided=True, fz=np.zeros((1, 1)), dp=np.zeros((1, 0)), PhiA=design.Phi, cA=design.c, xh0=design.x0, gain=gain, grow=grow, gsig=gsig, gdraw=gdraw, ngain=ngain,
         slot=slot, st=st, Pinv=np.linalg.inv(P_a) if st.size else P_a,
         var=np.diagonal(P_a, axis1=1, axis2=2).copy(), free=free[assess][:, st].copy(),
         var_free=np.diagonal(cov.P_free[assess][:, st[:, None], st[None, :]], axis1=1, axis2=2).copy())
@@ -453,7 +433,7 @@ class _Flight:
 
 def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
          w_out: np.ndarray | None, mount: str, acc: np.ndarray | None, roots: list[np.ndarray] | None, keep: bool,
-         prefix: str = "ins", filt: tuple[FilterArrays, np.ndarray, np.ndarray] | None = None) -> _Flight:
+         prefix: str = "ins", filt: tuple[kernel.Filter, np.ndarray, np.ndarray] | None = None) -> _Flight:
     """One call of ins.kernel.fly; filt = (the filter, dp (n, n_p), the fix draws (n, n_draws))."""
     n, d = x0.shape
     K = which.size
@@ -473,8 +453,7 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     hist_xh = np.zeros((n, K + 1 if keep and filt is not None else 0, fa.xh0.size))
     kernel.fly(kernel.Platform(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel),
                kernel.Truth(*(np.ascontiguousarray(a) for a in (x0, w_mom, w_out, acc))),
-               kernel.Filter(filt is not None, fa.PhiA, fa.cA, fa.xh0, fa.gain, fa.grow, fa.gsig, fa.gdraw, fa.ngain,
-                             fz, fa.slot, fa.st, fa.Pinv, fa.var, fa.free, fa.var_free, dp),
+               fa._replace(aided=filt is not None, fz=fz, dp=dp),
                kernel.Outputs(metrics, aid, nees, nse, nse_free, hist_x, hist_xh))
     out = dict(zip(names, metrics.T, strict=True))
     x = hist_x if keep else None
@@ -488,8 +467,8 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     return _Flight(out, x, xh, nees, nse, nse_free)
 
 
-_NO_FILTER = FilterArrays(
-    PhiA=np.zeros((1, 1, 1)), cA=np.zeros((1, 1)), xh0=np.zeros(1), gain=np.zeros((1, 1, 1)),
+_NO_FILTER = kernel.Filter(
+    aided=False, fz=np.zeros((1, 1)), dp=np.zeros((1, 0)), PhiA=np.zeros((1, 1, 1)), cA=np.zeros((1, 1)), xh0=np.zeros(1), gain=np.zeros((1, 1, 1)),
     grow=np.zeros((1, 1), dtype=np.int64), gsig=np.zeros((1, 1)), gdraw=np.zeros((1, 1), dtype=np.int64),
     ngain=np.zeros(1, dtype=np.int64), slot=np.full(1, -1, dtype=np.int64), st=np.zeros(0, dtype=np.int64),
     Pinv=np.zeros((0, 0, 0)), var=np.zeros((0, 0)), free=np.zeros((0, 0)), var_free=np.zeros((0, 0)))
