@@ -16,7 +16,7 @@ import numpy as np
 
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
-from oscbudget.engine import analytic
+from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
@@ -342,10 +342,12 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
     # blocks of up to LANES samples, small enough that every thread gets one
     lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
-    integrate(lanes, rate_mode, modes is not None, bool(np.any(mis.rates)), mis.tp, mis.lev, mis.rates, vaxis, vamp,
-              vnu, vph,
-              full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
-              full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
-              full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr,
-              y0, inp.gravity, inp.radius, full(inp.bias), h, t_out, metrics, hw, ht, hv, hs, hm)
+    empty = np.zeros((n, 0))
+    integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning),
+              ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
+                       full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
+                       full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr),
+              Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
+              Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
+              ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
     return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)

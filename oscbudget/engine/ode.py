@@ -36,6 +36,7 @@ with the mission.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -43,6 +44,7 @@ from numpy.polynomial import polynomial as npoly
 from scipy.integrate import DOP853
 
 from oscbudget.engine.analytic import N_LIN_MOMENTS
+from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
@@ -667,34 +669,63 @@ def _integrate_range(lo, hi, lanes, rate_mode, loop_closed, turning, tp, lev, ra
                         metrics[i, 4] = abs(S[ln])
 
 
-def integrate(lanes, rate_mode, loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph,
-              B, CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres,
-              y0, gravity, radius, bias, h_target, t_out,
-              metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m):
-    """Integrate every sample over the mission, `lanes` samples at a time (LANES; passed at
-    run time, not as a constant, so that the compiler vectorises the loops over samples
-    instead of unrolling them).
+class Setting(NamedTuple):
+    """lanes: samples a block integrates in lockstep (LANES; passed at run time, not as a
+    constant, so that the compiler vectorises the loops over samples instead of unrolling
+    them); rate_mode: the gyro reads a rate; loop_closed: the case servoed to null the
+    pick-off (gyro.loop), W is then the platform's drift, which the platform integrates;
+    turning: whether mission.rates holds any turn (the indicated error is then the reading
+    less the true rate, or for a displacement gyro the true angle turned since t = 0)."""
 
-    tp : (ns or 1, n_pieces + 1) piece boundaries [s];  lev : (ns or 1, n_pieces, 6) a_z, a_z',
-    a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes [m/s^3];  rates : (ns or 1,
-    n_pieces, 4) Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s, rad/s^2];  vaxis : (nv,) 0, 1, 2
-    for x, y, z;  vamp, vnu, vph : (ns, nv) sine vibration a = amp sin(nu t + ph) [m/s^2,
-    rad/s, rad];  B, CmA, k, cdamp, mxc, mzc, omega : (ns,) the gyro
-    (gyro.ode.hinge_acceleration);  p, zeta : (ns,) natural frequency and damping ratio of the
-    linear part;  inv_gain : (ns,) 1 / calibrated scale factor, or with loop_closed (the case
-    servoed to null the pick-off, gyro.loop) the servo's kappa = -beta / G_d, so that W is the
-    platform's drift, which the platform integrates;  fpole, fres : (ns, nf) the
-    low-pass;  y0 : (ns, 6 + 2 nf) initial theta, theta', S, v, b_c, phi, then the modes
-    zeta_k (re, im);  bias : (ns,) accelerometer error [m/s^2];  h_target : (ns,) longest
-    step [s];  t_out : (n_out,) output times, the last the mission's end;  turning : whether
-    `rates` holds any turn (the indicated error is then the reading less the true rate, or
-    for a displacement gyro the true angle turned since t = 0).
-    Writes metrics (ns, 5) (metrics.ENGINE_COLUMNS) and, when their second axis is not
-    empty, the histories at the output times; when hist_m (ns, n_out - 1, N_LIN_MOMENTS) is
-    not empty, the moments of the indicated error W over each output interval about its end
-    (from the same cubic Hermite interpolant as the platform's input).
+    lanes: int
+    rate_mode: bool
+    loop_closed: bool
+    turning: bool
+
+
+class Gyro(NamedTuple):
+    """The gyro per sample (ns,): B, CmA, k, cdamp, mxc, mzc, omega as
+    gyro.ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
+    of the linear part; inv_gain 1 / the calibrated scale factor, or with loop_closed the
+    servo's kappa = -beta / G_d (gyro.loop), so that W is the platform's drift; fpole, fres
+    (ns, nf) the low-pass."""
+
+    B: np.ndarray
+    CmA: np.ndarray
+    k: np.ndarray
+    cdamp: np.ndarray
+    mxc: np.ndarray
+    mzc: np.ndarray
+    omega: np.ndarray
+    p: np.ndarray
+    zeta: np.ndarray
+    inv_gain: np.ndarray
+    fpole: np.ndarray
+    fres: np.ndarray
+
+
+class Start(NamedTuple):
+    """y0 (ns, 6 + 2 nf) the initial theta, theta', S, v, b_c, phi, then the modes zeta_k
+    (re, im); h_target (ns,) the longest step [s]; t_out (n_out,) the output times, the last
+    the mission's end."""
+
+    y0: np.ndarray
+    h_target: np.ndarray
+    t_out: np.ndarray
+
+
+def integrate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform, start: Start,
+              out: Outputs) -> None:
+    """Integrate every sample over the mission, setting.lanes samples at a time (the bundles
+    say what each array holds; the ODE tier takes mission.tp, lev, rates and the sine lines
+    vaxis, vamp, vnu, vph, and platform.bias). Writes out, the moments of W over each output
+    interval about its end from the same cubic Hermite interpolant as the platform's input.
+
+    The kernel takes the arrays one by one, not the bundles: its lane arrays must stay
+    separate allocations in one function for the compiler to vectorise the loops over lanes
+    (bundled, it ran 2.0 - 2.4 times slower, measured in benchmarks/ode.py).
     """
-    over_threads(_integrate_range, (metrics.shape[0] + lanes - 1) // lanes, lanes, rate_mode,
-                 loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B, CmA, k, cdamp, mxc, mzc, omega,
-                 p, zeta, inv_gain, fpole, fres, y0, gravity, radius, bias, h_target, t_out,
-                 metrics, hist_w, hist_tilt, hist_v, hist_s, hist_m)
+    m = mission
+    over_threads(_integrate_range, (out.metrics.shape[0] + setting.lanes - 1) // setting.lanes, *setting, m.tp,
+                 m.lev, m.rates, m.vaxis, m.vamp, m.vnu, m.vph, *gyro, start.y0, platform.gravity, platform.radius,
+                 platform.bias, start.h_target, start.t_out, *out)

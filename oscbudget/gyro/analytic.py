@@ -61,34 +61,6 @@ def _half(alpha, beta, freq, half):
     return 0.5 * np.conj(alpha), 0.5 * np.conj(beta), -freq
 
 
-@njit(cache=True, inline="always")
-def _steady_modes(k, a0, a1, L, poles, resid, p0, pl):
-    """The steady response of the modes y_j' = s_j y_j + r_j u (poles s_j, residues r_j) to
-    u = (a0 + a1 s) e^{k s} over a piece of length L: adds each mode's state at the piece's
-    start to p0 and at its end to pl; returns the sum over the modes, (o0 + o1 s) e^{k s}."""
-    o0 = 0.0j
-    o1 = 0.0j
-    ekl = np.exp(k * L)
-    for j in range(poles.size):
-        den = k - poles[j]
-        e1 = resid[j] * a1 / den
-        e0 = (resid[j] * a0 - e1) / den
-        o0 += e0
-        o1 += e1
-        p0[j] += e0
-        pl[j] += (e0 + e1 * L) * ekl
-    return o0, o1
-
-
-@njit(cache=True, inline="always")
-def _transfer(k, poles, resid):
-    """sum_j r_j / (k - s_j): the modes' transfer function at complex frequency k."""
-    h = 0.0j
-    for j in range(poles.size):
-        h += resid[j] / (k - poles[j])
-    return h
-
-
 @njit(cache=True)
 def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
     """Pass the filter input (a0 + a1 s) e^{k s} through the demodulator's low-pass (modes
@@ -96,8 +68,20 @@ def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
     end (pzl), and its output term unless the filter passes it at less than DROP. The state
     keeps every component, so the settling after an event is right even for those left out:
     a step in a static deflection is read for a while, though the deflection is not."""
-    o0, o1 = _steady_modes(k, a0, a1, L, fp, fr, pz0, pzl)
-    if abs(_transfer(k, fp, fr)) < DROP:
+    o0 = 0.0j
+    o1 = 0.0j
+    h = 0.0j
+    ekl = np.exp(k * L)
+    for j in range(fp.size):
+        den = k - fp[j]
+        h += fr[j] / den
+        e1 = fr[j] * a1 / den
+        e0 = (fr[j] * a0 - e1) / den
+        o0 += e0
+        o1 += e1
+        pz0[j] += e0
+        pzl[j] += (e0 + e1 * L) * ekl
+    if abs(h) < DROP:
         return m
     return _add_term(m, kap, c0, c1, k, o0 * inv_gain, o1 * inv_gain)
 
@@ -186,9 +170,24 @@ def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, ste
                 continue
             k = 1j * nu
             ph = np.exp(k * t0)
-            o0, o1 = _steady_modes(k, al * ph, be * ph, L, poles, resid, py0, pyl)
+            a0 = al * ph
+            a1 = be * ph
+            ekl = np.exp(k * L)
+            o0 = 0.0j
+            o1 = 0.0j
+            for j in range(n):
+                den = k - poles[j]
+                e1 = resid[j] * a1 / den
+                e0 = (resid[j] * a0 - e1) / den
+                o0 += e0
+                o1 += e1
+                py0[j] += e0
+                pyl[j] += (e0 + e1 * L) * ekl
             ko = k - 1j * omega
-            if abs(_transfer(ko, fp, fr)) >= DROP:
+            hd = 0.0j
+            for j in range(fp.size):
+                hd += fr[j] / (ko - fp[j])
+            if abs(hd) >= DROP:
                 m = _add_term(m, kap, c0, c1, ko, o0 * out, o1 * out)
     for j in range(n):
         hj = 0.0j if steady else y[j] - py0[j]
