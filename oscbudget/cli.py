@@ -411,6 +411,32 @@ def paper(outdir: str | None, templates: str | None) -> None:
             _fail(f"cannot write {outdir}: {exc.strerror}")
 
 
+class _ReaderGone(Exception):
+    """Standard output's reader has closed it (not an OSError, which click would end with exit 1)."""
+
+
+class _PipeGuard:
+    """Standard output, a broken pipe on it raised as _ReaderGone."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise _ReaderGone from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise _ReaderGone from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def _terminate(signum: int, frame: object) -> None:
     raise Terminated(signum)
 
@@ -420,8 +446,22 @@ def main() -> None:
     # Ctrl-C does: workers stopped, finished chunks kept, the resume hint, exit 128 + signum
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _terminate)
+    stdout = sys.stdout
+    sys.stdout = _PipeGuard(stdout)
     try:
-        cli(prog_name="oscbudget")
+        # not click's standalone mode, which ends a Ctrl-C, a SIGTERM or a closed pipe with
+        # exit 1, a gate's "fail": each gets its own code here
+        code = cli.main(prog_name="oscbudget", standalone_mode=False)
+    except click.ClickException as exc:  # a usage error: exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort as exc:  # Ctrl-C or a signal outside a run (a run says what it kept)
+        cause = exc.__cause__
+        sys.exit(128 + (cause.signum if isinstance(cause, Terminated) else signal.SIGINT))
+    except _ReaderGone:  # the reader went away (`oscbudget schema | head`): as a Unix tool, 128 + SIGPIPE
+        sys.stdout = stdout
+        os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())  # the interpreter's last flush fails not
+        sys.exit(128 + signal.SIGPIPE)
     except Exception as exc:  # a failure nobody foresaw: never a gate's verdict, never a bare traceback
         import tempfile
         import time
@@ -435,3 +475,4 @@ def main() -> None:
             where = "its traceback could not be written"
         click.echo(f"error: an unforeseen failure ({type(exc).__name__}: {exc}); {where}; please report it", err=True)
         sys.exit(EXIT_UNFORESEEN)
+    sys.exit(code if isinstance(code, int) else 0)

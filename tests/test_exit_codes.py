@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -232,3 +233,30 @@ def test_a_run_with_nothing_dispersed_says_so_and_flags_no_interaction(tmp_path)
     b = json.loads((out / "summary.json").read_text())["budget"]
     assert b["note"].startswith("nothing is dispersed") and not any(t["flag"] for t in b["totals"].values())
     assert "nothing is dispersed" in (out / "report.html").read_text()
+
+
+def _main_with(args, close_stdout=False):
+    """oscbudget's real entry point (main, as the console script runs it) in a child process:
+    its exit code and stderr; close_stdout: its reader goes away at once."""
+    cmd = [sys.executable, "-c", "from oscbudget.cli import main; main()", *args]
+    if not close_stdout:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+        return r.returncode, r.stderr
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as p:
+        p.stdout.close()
+        err = p.stderr.read().decode()
+        p.wait(timeout=120)
+    return p.returncode, err
+
+
+def test_a_reader_that_goes_away_is_128_plus_sigpipe_not_a_gate_failure():
+    # click ends a broken pipe with exit 1, which is a gate's "fail"; oscbudget gives 141 like a
+    # Unix tool, and no traceback
+    code, err = _main_with(["schema"], close_stdout=True)
+    assert code == 128 + signal.SIGPIPE and "Traceback" not in err, err
+
+
+def test_usage_errors_are_2_and_help_is_0_through_the_entry_point():
+    assert _main_with(["bogus"])[0] == 2
+    assert _main_with(["run"])[0] == 2
+    assert _main_with(["--version"])[0] == 0
