@@ -323,6 +323,21 @@ def _store(out, i, o, wnow, tilt, v, S, acc, clear):
                 acc[n] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _forcing(i, ra_vib, rw_vib, omega):
+    """Sample i's forcing terms: slot 0 the axial unbalance, 1 the lateral (at omega), then the
+    vibration lines (alpha over B [1/s^2], Omega [rad/s]); the piece fills 0 and 1's alpha."""
+    nvib = ra_vib.shape[1]
+    ra = np.zeros(nvib + 2, np.complex128)
+    rb = np.zeros(nvib + 2, np.complex128)
+    rw = np.zeros(nvib + 2)
+    for k in range(nvib):
+        ra[k + 2] = ra_vib[i, k]
+        rw[k + 2] = rw_vib[i, k]
+    rw[1] = omega
+    return ra, rb, rw
+
+
 @njit(cache=True)
 def _sample(i, st, gy, mis, plat, out):
     """One sample over the mission, piece by piece, step by step: its metrics and histories."""
@@ -367,13 +382,7 @@ def _sample(i, st, gy, mis, plat, out):
     cm = np.zeros(N_LIN_MOMENTS, np.complex128)
     acc = np.zeros(N_LIN_MOMENTS, np.complex128)
     mw = np.zeros(N_INS_MOMENTS)
-    ra = np.zeros(nvib + 2, np.complex128)
-    rb = np.zeros(nvib + 2, np.complex128)
-    rw = np.zeros(nvib + 2)
-    for k in range(nvib):
-        ra[k + 2] = ra_vib[i, k]
-        rw[k + 2] = rw_vib[i, k]
-    rw[1] = gy.omega[i]
+    ra, rb, rw = _forcing(i, ra_vib, rw_vib, gy.omega[i])
     S = v = phi = bc = tilt = 0.0  # phi: the integral of the rate error (rate-type gyros)
     q = wnow = eg = 0.0j  # eg: the drift's integral since t = 0 (loop closed)
     eps = plat.bias[i]
