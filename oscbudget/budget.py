@@ -134,7 +134,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     if navigate:
         assert out.histories is not None and out.conventional_histories is not None  # moments were asked for
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
-        nav = navigation.fly(profile, samples, plan or nav_plan(profile), out.histories.w, out.histories.w_moments,
+        nav = navigation.fly(samples, plan or nav_plan(profile), out.histories.w, out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise)
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)

@@ -60,7 +60,11 @@ class NavPlan:
     pilot : what its pilot ensemble was and kept;  gyro_model : the filter's model of the
     gyro's input moments, (mean (K, n_mom, n_u), components (n_c, K, n_mom, n_u));  assess :
     output indices where consistency is assessed (the fix schedule from the first fix on,
-    outages included);  nees_states : indices into the augmented state that NEES uses."""
+    outages included);  nees_states : indices into the augmented state that NEES uses;
+    seed : the run's, for each sample's noise (streams.navigation_noise);  priors, priors_cv :
+    (state, sign, parameter) of the drawn tilts and biases in each model;  aligned : the
+    platform starts aligned to a displacement gyro's error (steady start, open loop). With
+    these the flight (fly) needs nothing more of the profile."""
 
     model: LinearIns
     model_cv: LinearIns
@@ -77,6 +81,10 @@ class NavPlan:
     pilot: dict
     assess: np.ndarray
     nees_states: np.ndarray
+    seed: int
+    priors: tuple[tuple[int, float, Param], ...]
+    priors_cv: tuple[tuple[int, float, Param], ...]
+    aligned: bool
     gyro_model: tuple[np.ndarray, np.ndarray] | None = None
 
 
@@ -138,7 +146,9 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     rank = noise_factor(steps[0].Qd, 0).shape[1] if psd > 0 else 0
     roots = [noise_factor(st.Qd, rank) for st in steps]
     base: dict[str, Any] = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
-                                mount=ins.gyro_x_axis, roots=roots)
+                                mount=ins.gyro_x_axis, roots=roots, seed=profile.run.seed,
+                                priors=tuple(_prior_rows(profile, model)), priors_cv=tuple(_prior_rows(profile, model_cv)),
+                                aligned=profile.motion.start == "steady" and not profile.drift_output)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
         return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
@@ -281,7 +291,7 @@ def bytes_per_step(p: NavPlan) -> int:
     return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1]
 
 
-def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarray]:
+def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarray]:
     """Accelerometer noise (n, K, r) and the fixes' noise (n, n_draws): standard normals,
     fix kind after fix kind, scheduled epoch after epoch, row after row."""
     n = len(samples)
@@ -291,15 +301,15 @@ def _draws(profile: MissionProfile, samples: SampleSet, p: NavPlan) -> tuple[np.
     acc = np.empty((n, K, r)) if r else None
     fz = np.empty((n, sum(int(f.epochs.sum()) * len(f.rows) for f in fixes)))
     for row, i in enumerate(samples.index):
-        rng = streams.navigation_noise(profile.run.seed, i)
+        rng = streams.navigation_noise(p.seed, i)
         if acc is not None:
             acc[row] = rng.standard_normal((K, r))
         fz[row] = rng.standard_normal(fz.shape[1])
     return acc, fz
 
 
-def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray,
-        cv_mom: np.ndarray, keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
+def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
+        keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     w_out (n, K + 1), w_mom (n, K, N_MOMENTS): the oscillogyro's indicated error at the
@@ -309,16 +319,16 @@ def fly(profile: MissionProfile, samples: SampleSet, p: NavPlan, w_out: np.ndarr
     way; the budget table switches them one at a time)."""
     model = p.model
     n = len(samples)
-    acc, fz = _draws(profile, samples, p)
+    acc, fz = _draws(samples, p)
     acc = acc if noise[0] else None
     fz = fz if noise[1] else np.zeros_like(fz)
     filt = None
     if p.design is not None and p.filter_arrays is not None:
         dp = np.zeros((n, p.components))  # the components' truth is never assessed (nees_states)
         filt = (p.filter_arrays, dp, fz)
-    x0 = initial_state(profile, samples, model, w_out[:, 0], p.mount)
+    x0 = initial_state(samples, p.priors, model, w_out[:, 0] if p.aligned else None, p.mount)
     f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, acc, p.roots, keep, "ins", filt)
-    cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(profile, samples, p.model_cv, None, p.mount), cv_mom,
+    cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(samples, p.priors_cv, p.model_cv, None, p.mount), cv_mom,
               None, p.mount, acc, p.roots, False, "conventional")
     metrics = dict(f.metrics)
     metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels)})
@@ -354,14 +364,14 @@ def _aided_names(model: LinearIns) -> list[str]:
     return names
 
 
-def initial_state(profile: MissionProfile, samples: SampleSet, model: LinearIns, w0: np.ndarray | None,
-                  mount: str) -> np.ndarray:
-    """The platform's state at t = 0 (n, d): the drawn tilts and biases, and a displacement
-    gyro in steady start aligned to its error w0 (n,) at t = 0."""
+def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ...], model: LinearIns,
+                  w0: np.ndarray | None, mount: str) -> np.ndarray:
+    """The platform's state at t = 0 (n, d): the drawn tilts and biases (priors: state, sign,
+    parameter), and, given w0 (n,), aligned to a displacement gyro's error at t = 0."""
     x0 = np.zeros((len(samples), model.dim))
-    for state, sign, par in _prior_rows(profile, model):
+    for state, sign, par in priors:
         x0[:, state] = sign * samples.get(par)
-    if w0 is not None and profile.motion.start == "steady" and not profile.drift_output:
+    if w0 is not None:
         x0[:, list(model.psi)] -= gyro_inputs(w0[:, None], len(model.channels), mount)[:, 0]
     return x0
 

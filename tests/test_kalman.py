@@ -90,7 +90,7 @@ def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
     b = simulate(prof, s, plan=plan, histories=True)
     d, fa = plan.design, plan.filter_arrays
     x_truth = b.nav.histories["x"]
-    _, fz = navigation._draws(prof, s, plan)
+    _, fz = navigation._draws(s, plan)
     updates = 0
     for i in range(3):
         kf = KalmanFilter(dim_x=d.dim, dim_z=2)
@@ -258,7 +258,7 @@ def nav_plan_stub():
     return navigation.NavPlan(model=m, model_cv=m, steps=[], steps_cv=[], which=np.zeros(0, dtype=np.int64),
                               t=np.zeros(1), mount="east", roots=[], design=None, cov=None, filter_arrays=None,
                               components=0, pilot={}, assess=np.zeros(0, dtype=np.int64),
-                              nees_states=np.zeros(0, dtype=np.int64))
+                              nees_states=np.zeros(0, dtype=np.int64), seed=0, priors=(), priors_cv=(), aligned=False)
 
 
 PRODUCT = """\
