@@ -35,8 +35,14 @@ class Dist:
     line: int
 
     def nominal(self) -> float:
-        """The value when nothing is dispersed [SI]: the mean of a normal, the middle of a
-        uniform, the median of a lognormal, the nominal of a tolerance."""
+        """The value when nothing is dispersed: the mean of a normal, the middle of a
+        uniform, the median of a lognormal, the nominal of a tolerance.
+
+        Returns
+        -------
+        float
+            [SI].
+        """
         p = self.params
         if self.kind == "normal":
             return p["mean"]
@@ -49,7 +55,13 @@ class Dist:
         return p["nominal"]
 
     def mean_sd(self) -> tuple[float, float]:
-        """The distribution's mean and standard deviation [SI]."""
+        """The distribution's mean and standard deviation.
+
+        Returns
+        -------
+        mean, sd : float
+            [SI].
+        """
         p = self.params
         if self.kind == "normal":
             return p["mean"], p["sd"]
@@ -66,7 +78,18 @@ class Dist:
         return p["nominal"], p["tol"] / p["sigma"]
 
     def prob_below(self, x: float) -> float:
-        """P(X <= x) for x [SI]."""
+        """P(X <= x).
+
+        Parameters
+        ----------
+        x : float
+            [SI].
+
+        Returns
+        -------
+        float
+            [-].
+        """
         p = self.params
         if self.kind == "uniform":
             return float(np.clip((x - p["low"]) / (p["high"] - p["low"]), 0.0, 1.0))
@@ -80,7 +103,18 @@ class Dist:
         return float(x >= mid) if sd == 0 else float(special.ndtr((x - mid) / sd))
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
-        """Inverse CDF at u in (0, 1): ndarray like u [SI]."""
+        """The inverse CDF.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Probabilities in (0, 1) [-].
+
+        Returns
+        -------
+        numpy.ndarray
+            Values shaped as u [SI].
+        """
         p = self.params
         if self.kind == "normal":
             return p["mean"] + p["sd"] * special.ndtri(u)
@@ -100,12 +134,36 @@ Param = float | Dist
 
 
 def nominal(x: Param) -> float:
-    """A parameter's nominal value [SI], fixed or dispersed."""
+    """A parameter's nominal value, fixed or dispersed (Dist.nominal).
+
+    Parameters
+    ----------
+    x : float or Dist
+        The parameter [SI].
+
+    Returns
+    -------
+    float
+        [SI].
+    """
     return x.nominal() if isinstance(x, Dist) else float(x)
 
 
 def problem(kind: str, p: dict[str, float]) -> str | None:
-    """What is wrong with a kind's parameters, or None."""
+    """What is wrong with a kind's parameters, or None.
+
+    Parameters
+    ----------
+    kind : str
+        One of KINDS.
+    p : dict
+        Its parameters [SI, gsd and sigma dimensionless].
+
+    Returns
+    -------
+    str or None
+        The message.
+    """
     if kind in ("normal", "truncnormal") and p["sd"] < 0:
         return f"sd must be >= 0, got {p['sd']:g}"
     if kind == "truncnormal" and p["sd"] == 0:

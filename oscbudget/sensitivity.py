@@ -19,9 +19,21 @@ from scipy import stats as sps
 def rank_correlations(inputs: list[str], outputs: list[str],
                       column: Callable[[str], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Spearman's rho of each input with each output, signed and folded (of the input's
-    distance from its median): two arrays (len(inputs), len(outputs)), NaN where a column is
-    constant. column(name) gives a column's values over the samples: read a column at a time,
-    so a run of 1e6 samples holds a few columns of ranks, not a copy of the frame."""
+    distance from its median), a column read at a time: a run of 1e6 samples holds a few
+    columns of ranks, not a copy of the frame.
+
+    Parameters
+    ----------
+    inputs, outputs : list of str
+        Column names.
+    column : callable
+        column(name) -> the column's values over the samples [any unit].
+
+    Returns
+    -------
+    signed, folded : numpy.ndarray
+        (len(inputs), len(outputs)) [-], NaN where a column is constant.
+    """
     y = [_centred_ranks(column(h)) for h in outputs]
     signed, folded = np.empty((len(inputs), len(outputs))), np.empty((len(inputs), len(outputs)))
     for i, name in enumerate(inputs):

@@ -18,7 +18,23 @@ from oscbudget.metrics import METRICS
 
 
 def quantile_ci(values: np.ndarray, q: float, confidence: float = 0.95) -> tuple[float | None, float | None]:
-    """Distribution-free two-sided confidence interval on the q-quantile (0 < q < 1)."""
+    """A distribution-free two-sided confidence interval on the q-quantile.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The samples [any unit].
+    q : float
+        The quantile, 0 < q < 1 [-].
+    confidence : float
+        The interval's two-sided confidence [-].
+
+    Returns
+    -------
+    low, high : float or None
+        The order statistics that bound it [the values' unit]; None where the samples are too
+        few for that side.
+    """
     xs = np.sort(np.asarray(values, dtype=float))
     n = xs.size
     a = 1.0 - confidence
@@ -30,7 +46,20 @@ def quantile_ci(values: np.ndarray, q: float, confidence: float = 0.95) -> tuple
 
 
 def describe(name: str, values: np.ndarray) -> dict:
-    """The summary.json entry of one metric (SI units)."""
+    """The summary.json entry of one metric.
+
+    Parameters
+    ----------
+    name : str
+        A metric name (metrics.METRICS).
+    values : numpy.ndarray
+        Its values over the samples [SI].
+
+    Returns
+    -------
+    dict
+        unit, mean, std, min, max, p50, p95, p99 and p95_ci [SI].
+    """
     v = np.asarray(values, dtype=float)
     p50, p95, p99 = np.percentile(v, [50, 95, 99])
     lo, hi = float(v.min()), float(v.max())
@@ -48,6 +77,18 @@ def describe(name: str, values: np.ndarray) -> dict:
 
 
 def summarize(metrics: Mapping[str, np.ndarray]) -> dict[str, dict]:
+    """The summary.json entries of every metric.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        Metric name -> values over the samples [SI].
+
+    Returns
+    -------
+    dict
+        Metric name -> describe's entry.
+    """
     return {name: describe(name, v) for name, v in metrics.items()}
 
 
@@ -57,16 +98,46 @@ def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[fl
 
     With B ~ Binomial(N, q) the number of samples below xi_q, P(x_(k) >= xi_q) = P(B <= k - 1)
     and P(x_(k) <= xi_q) = P(B >= k): u is the smallest k with the first >= c, l the largest
-    with the second >= c. None where N is too small for such a bound."""
+    with the second >= c.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The samples [any unit].
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
+
+    Returns
+    -------
+    lower, upper : float or None
+        [the values' unit]; None where N is too small for such a bound.
+    """
     v = np.asarray(values, dtype=float)
     lo, up = order_bounds(v.size, q, confidence)
     return (_order_statistic(v, lo) if lo else None), (_order_statistic(v, up) if up else None)
 
 
 def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int | None]:
-    """The 1-based ranks (l, u) of quantile_bounds, None where there is none: found from the
-    binomial's quantile and checked against its CDF at the neighbouring ranks, so no CDF
-    over all N ranks is formed (a few evaluations at N = 1e6)."""
+    """The 1-based ranks (l, u) of quantile_bounds: found from the binomial's quantile
+    and checked against its CDF at the neighbouring ranks, so no CDF over all N ranks is
+    formed (a few evaluations at N = 1e6).
+
+    Parameters
+    ----------
+    n : int
+        The number of samples [-].
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
+
+    Returns
+    -------
+    l, u : int or None
+        The ranks [-], None where there is no bound.
+    """
     def up_ok(k: int) -> bool:
         return sps.binom.cdf(k - 1, n, q) >= confidence
 
@@ -87,8 +158,23 @@ def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int |
 
 
 def order_bounds_many(ns: np.ndarray, q: float, confidence: float) -> tuple[np.ndarray, np.ndarray]:
-    """order_bounds for many sample counts at once: ranks (l, u) as arrays, 0 where there is
-    no bound (the same neighbouring-rank checks, vectorised, one step each way)."""
+    """order_bounds for many sample counts at once (the same neighbouring-rank checks,
+    vectorised, one step each way).
+
+    Parameters
+    ----------
+    ns : numpy.ndarray
+        The numbers of samples [-].
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
+
+    Returns
+    -------
+    l, u : numpy.ndarray
+        The ranks [-], 0 where there is no bound.
+    """
     n = np.asarray(ns, dtype=np.int64)
     u = np.clip(sps.binom.ppf(confidence, n, q) + 1, 1, n + 1).astype(np.int64)
     u = np.where((u > 1) & (sps.binom.cdf(u - 2, n, q) >= confidence), u - 1, u)
@@ -106,7 +192,20 @@ def _order_statistic(v: np.ndarray, k: int) -> float:
 
 def wilks_samples(p: float, confidence: float) -> int:
     """The fewest samples whose largest value bounds the p-quantile from above with the
-    given confidence (first order, one-sided): n >= ln(1 - c) / ln(p)."""
+    given confidence (first order, one-sided): n >= ln(1 - c) / ln(p).
+
+    Parameters
+    ----------
+    p : float
+        The quantile [-].
+    confidence : float
+        The bound's confidence [-].
+
+    Returns
+    -------
+    int
+        n [-].
+    """
     return int(np.ceil(np.log(1.0 - confidence) / np.log(p) - 1e-12))
 
 
@@ -119,6 +218,13 @@ class OrderedSum:
         self.total: np.ndarray | None = None
 
     def add(self, rows: np.ndarray) -> None:
+        """Add one row per sample, in sample order.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            (n, ...) [any unit].
+        """
         rows = np.asarray(rows, dtype=float)
         head = np.zeros((1,) + rows.shape[1:]) if self.total is None else self.total[None]
         self.total = np.cumsum(np.concatenate([head, rows]), axis=0)[-1]

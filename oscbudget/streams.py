@@ -22,25 +22,83 @@ PILOT = (0, 3)
 
 
 def inputs(seed: int, i: int) -> np.random.Generator:
-    """Sample i's stream for the uniforms of its dispersed inputs."""
+    """Sample i's stream for the uniforms of its dispersed inputs, key (i,).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+    i : int
+        The sample index.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
 
 
 def random_vibration(seed: int, i: int, k: int) -> np.random.Generator:
-    """Sample i's stream for its realisation of the profile's k-th random vibration."""
+    """Sample i's stream for its realisation of the k-th random vibration, key (i, 1, k).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+    i : int
+        The sample index.
+    k : int
+        The random vibration's index in the profile.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), RANDOM_VIBRATION, int(k))))
 
 
 def navigation_noise(seed: int, i: int) -> np.random.Generator:
-    """Sample i's stream for its accelerometer noise and fix noise."""
+    """Sample i's stream for its accelerometer noise and fix noise, key (i, 2).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+    i : int
+        The sample index.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), NAVIGATION_NOISE)))
 
 
 def pilot(seed: int) -> np.random.Generator:
-    """The stream that scrambles the pilot ensemble's Sobol' sequence."""
+    """The stream that scrambles the pilot ensemble's Sobol' sequence, key (0, 3).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=PILOT))
 
 
 def sobol_scramble(seed: int) -> np.random.Generator:
-    """The stream that scrambles the run's Sobol' design."""
+    """The stream that scrambles the run's Sobol' design (the seed itself, no key).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(seed)

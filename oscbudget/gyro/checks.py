@@ -13,10 +13,18 @@ from oscbudget.gyro.params import gyro_constants
 
 
 def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
-    """Physical consistency of one set (or arrays) of gyro parameters [SI].
+    """Physical consistency of one set (or arrays) of gyro parameters, element-wise.
 
-    Returns (key, message, index) for each violated condition; arrays are checked
-    element-wise, index is the first failing element and the message names its values.
+    Parameters
+    ----------
+    values : dict
+        A, B, C [kg m^2], stiffness [N m/rad] and spin_rate [rad/s], floats or arrays.
+
+    Returns
+    -------
+    list of (str, str, int)
+        (key, message, index) for each violated condition: index is the first failing
+        element, and the message names its inertias.
     """
     A, B, C = (np.asarray(values[k], dtype=float) for k in ("A", "B", "C"))
     k = np.asarray(values["stiffness"], dtype=float)
@@ -41,8 +49,22 @@ def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
 
 
 def loop_instability(values: dict[str, float], mode: str, beta: float | None) -> str | None:
-    """Why the platform loop is unstable with this one gyro [SI] at servo bandwidth beta
-    [rad/s] (None: the default), or None where it is stable."""
+    """Why the platform loop is unstable with this one gyro, or None where it is stable.
+
+    Parameters
+    ----------
+    values : dict
+        The gyro's parameters (gyro.params.gyro_constants' keys) [SI].
+    mode : str
+        'displacement' or 'rate'.
+    beta : float or None
+        The servo's bandwidth [rad/s]; None: the default.
+
+    Returns
+    -------
+    str or None
+        The message.
+    """
     nom = {k: np.atleast_1d(float(v)) for k, v in values.items()}
     const = gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
                            nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)

@@ -47,29 +47,67 @@ _POLES, _RESIDUES = _prototype()
 
 
 def filter_modes(omega: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-    """Poles s_k [1/s] and residues r_k [1/s] of the demodulator's low-pass, per sample.
+    """Poles and residues of the demodulator's low-pass, per sample.
 
-    omega : ndarray (n,) spin rate [rad/s].  Returns two complex ndarrays (n, DEMOD_ORDER).
+    Parameters
+    ----------
+    omega : numeric
+        The spin rate (n,) [rad/s].
+
+    Returns
+    -------
+    poles, residues : numpy.ndarray
+        s_k and r_k (n, DEMOD_ORDER) [1/s], complex.
     """
     wc = np.asarray(omega, dtype=float)[..., None] * DEMOD_BANDWIDTH
     return _POLES * wc, _RESIDUES * wc
 
 
 def reading_band() -> float:
-    """The offset from the carrier, as a fraction of omega, beyond which the low-pass passes a
-    component at less than DROP: what the instrument can read of a vibration spectrum."""
+    """The offset from the carrier beyond which the low-pass passes a component at
+    less than DROP: what the instrument can read of a vibration spectrum.
+
+    Returns
+    -------
+    float
+        The offset as a fraction of omega [-].
+    """
     x = np.linspace(0.0, 3.0, 30001)
     h = np.abs(response(1j * x / DEMOD_BANDWIDTH, _POLES, _RESIDUES))
     return float(x[np.argmax(h < DROP)])
 
 
 def group_delay(omega: np.ndarray | float) -> np.ndarray:
-    """The low-pass's group delay at zero frequency [s], per sample: -H'(0)/H(0) = sum_k r_k / s_k^2
-    (H(0) = 1), about 19 / omega."""
+    """The low-pass's group delay at zero frequency, -H'(0)/H(0) = sum_k r_k / s_k^2
+    (H(0) = 1), about 19 / omega.
+
+    Parameters
+    ----------
+    omega : numeric
+        The spin rate (n,) [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        tau_d (n,) [s].
+    """
     poles, res = filter_modes(omega)
     return np.sum(res / poles**2, axis=-1).real
 
 
 def response(s: np.ndarray | float, poles: np.ndarray, residues: np.ndarray) -> np.ndarray:
-    """H(s) = sum_k r_k / (s - s_k): the filter's transfer function at complex frequency s."""
+    """The filter's transfer function H(s) = sum_k r_k / (s - s_k).
+
+    Parameters
+    ----------
+    s : numeric
+        Complex frequencies [1/s].
+    poles, residues : numpy.ndarray
+        s_k and r_k (..., n_f) [1/s] (filter_modes).
+
+    Returns
+    -------
+    numpy.ndarray
+        H(s) [-], complex, shaped as s.
+    """
     return np.sum(residues / (np.asarray(s)[..., None] - poles), axis=-1)

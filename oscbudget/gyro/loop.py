@@ -69,12 +69,23 @@ BLOCK = 1024
 
 
 def default_servo_bandwidth(spin_rate: float) -> float:
-    """The default servo bandwidth [rad/s]: the fastest loop whose crossover keeps a 60 deg
+    """The default servo bandwidth: the fastest loop whose crossover keeps a 60 deg
     phase margin against the demodulator's delay, SERVO_LAG / tau_d (about omega / 36).
 
     The loop W -> pick-off -> low-pass -> servo is, well inside the low-pass's band, an
     integrator (the rotor's angle relative to the case) times the filter's delay e^{-s tau_d}
-    times beta: it crosses over at beta with the phase -90 deg - beta tau_d."""
+    times beta: it crosses over at beta with the phase -90 deg - beta tau_d.
+
+    Parameters
+    ----------
+    spin_rate : float
+        The nominal spin rate [rad/s].
+
+    Returns
+    -------
+    float
+        beta [rad/s].
+    """
     return SERVO_LAG / float(group_delay(np.array([spin_rate]))[0])
 
 
@@ -93,17 +104,45 @@ class LoopModes:
 
 
 def servo_gain(const: GyroConstants, beta: float) -> np.ndarray:
-    """beta_c = beta e^{i Delta tau_d} [rad/s, complex] per sample: the servo's bandwidth with
-    its cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay."""
+    """beta_c = beta e^{i Delta tau_d} per sample: the servo's bandwidth with its
+    cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay.
+
+    Parameters
+    ----------
+    const : GyroConstants
+        The gyro per sample.
+    beta : float
+        The servo's bandwidth [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        beta_c (n,) [rad/s], complex.
+    """
     return beta * np.exp(1j * (const.lam.imag - const.omega) * group_delay(const.omega))
 
 
 def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
                 beta_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The real system matrix A (n, N, N) of the closed loop (module docstring), N = 2 + 2 n_f;
-    const : gyro.params.GyroConstants with the displacement scale factor in gain_d;
-    fp, fr : (n, n_f) the low-pass; beta_c : (n,) servo gain with its cross-coupling [rad/s].
-    Returns A and the servo's kappa = -beta_c / G_d (n,) complex [rad/s per rad]."""
+    """The real system matrix of the closed loop (module docstring) over
+    x = (theta, theta', Re zeta_k, Im zeta_k).
+
+    Parameters
+    ----------
+    const : GyroConstants
+        The gyro per sample, with the displacement scale factor in gain_d.
+    fp, fr : numpy.ndarray
+        The low-pass's poles and residues (n, n_f) [1/s].
+    beta_c : numpy.ndarray
+        The servo's gain with its cross-coupling (n,) [rad/s], complex.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (n, N, N) [1/s and 1/s^2], N = 2 + 2 n_f.
+    kappa : numpy.ndarray
+        The servo's -beta_c / G_d (n,) [rad/s per rad], complex.
+    """
     n, nf = fp.shape
     N = 2 + 2 * nf
     kappa = -beta_c / const.gain_d
@@ -127,9 +166,23 @@ def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
 
 
 def loop_modes(const: GyroConstants, beta: float, vectors: bool = False) -> LoopModes:
-    """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at a time
-    (the eigenvectors take 10 kB a sample); with vectors, keep the eigenvectors (steady_state
-    needs them)."""
+    """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at
+    a time (the eigenvectors take 10 kB a sample).
+
+    Parameters
+    ----------
+    const : GyroConstants
+        The gyro per sample.
+    beta : float
+        The servo's bandwidth [rad/s].
+    vectors : bool
+        Keep the eigenvectors (steady_state needs them).
+
+    Returns
+    -------
+    LoopModes
+        Poles and residues (n, N) [1/s], kappa, and with vectors the eigenvectors.
+    """
     fp, fr = filter_modes(const.omega)
     n, nf = fp.shape
     N = 2 + 2 * nf
@@ -152,15 +205,44 @@ def loop_modes(const: GyroConstants, beta: float, vectors: bool = False) -> Loop
 
 
 def unstable(modes: LoopModes) -> np.ndarray:
-    """Samples whose closed loop has a pole with Re >= 0 (a servo too fast for the demodulator)."""
+    """The samples whose closed loop has a pole with Re >= 0 (a servo too fast for the
+    demodulator).
+
+    Parameters
+    ----------
+    modes : LoopModes
+        The closed loops (loop_modes).
+
+    Returns
+    -------
+    numpy.ndarray
+        Their indices [-].
+    """
     return np.nonzero(modes.poles.real.max(axis=1) >= 0.0)[0]
 
 
 def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """The closed loop's physical state x (n, N) at t = 0 in steady state under the real forcing
-    sum_r Re[(alpha_r + slope_r t) e^{i nu_r t}] over B: alpha (n, R) complex [1/s^2], slope
-    (n, R) [1/s^3], nu (n, R) [rad/s]. Per mode the particular solution of y' = lam y + w f
-    for (a0 + a1 t) e^{k t} is (d0 + d1 t) e^{k t}, d1 = w a1 / (k - lam), d0 = (w a0 - d1) / (k - lam)."""
+    """The closed loop's physical state at t = 0 in steady state under the real forcing
+    sum_r Re[(alpha_r + slope_r t) e^{i nu_r t}] over B. Per mode the particular solution of
+    y' = lam y + w f for (a0 + a1 t) e^{k t} is (d0 + d1 t) e^{k t}, d1 = w a1 / (k - lam),
+    d0 = (w a0 - d1) / (k - lam).
+
+    Parameters
+    ----------
+    modes : LoopModes
+        The closed loops, with their eigenvectors (loop_modes(..., vectors=True)).
+    alpha : numpy.ndarray
+        (n, R) [1/s^2], complex.
+    slope : numpy.ndarray
+        (n, R) [1/s^3], complex.
+    nu : numpy.ndarray
+        (n, R) [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        x (n, N) [rad, rad/s and rad].
+    """
     if modes.V is None or modes.V_inv is None:
         raise ValueError("steady_state needs the loop's eigenvectors: loop_modes(..., vectors=True)")
     x = np.zeros(modes.poles.shape, np.complex128)

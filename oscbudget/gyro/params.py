@@ -60,8 +60,19 @@ def natural_frequency(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarra
 
     .. math:: p = \\sqrt{k/B + (C - A)\\,\\omega^2 / B}
 
-    A, B, C : moments of inertia [kg m^2];  stiffness : hinge stiffness k [N m/rad];
-    spin_rate : omega [rad/s].  Returns p [rad/s] (NaN where p^2 <= 0).
+    Parameters
+    ----------
+    A, B, C : numeric
+        The bar's moments of inertia about its long, hinge and spin axes [kg m^2].
+    stiffness : numeric
+        The hinge's stiffness k [N m/rad].
+    spin_rate : numeric
+        The spin rate omega [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        p [rad/s], NaN where p^2 <= 0 (an unstable bar).
     """
     p2 = stiffness / B + (C - A) * spin_rate**2 / B
     with np.errstate(invalid="ignore"):
@@ -69,34 +80,90 @@ def natural_frequency(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarra
 
 
 def tuned_stiffness(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarray | float, spin_rate: np.ndarray | float) -> Any:
-    """Hinge stiffness that tunes the gyro (p = omega): k = (A + B - C) omega^2 [N m/rad]."""
+    """The hinge stiffness that tunes the gyro (p = omega): k = (A + B - C) omega^2.
+
+    Parameters
+    ----------
+    A, B, C : numeric
+        The bar's moments of inertia [kg m^2].
+    spin_rate : numeric
+        The spin rate omega [rad/s].
+
+    Returns
+    -------
+    numeric
+        k [N m/rad].
+    """
     return (A + B - C) * spin_rate**2
 
 
 def decay_time(zeta: np.ndarray | float, p: np.ndarray | float) -> Any:
-    """The transient's 5 % time, ln(20) / (zeta p) [s] (the seed's eq. 12 with p for omega)."""
+    """The transient's 5 % time, ln(20) / (zeta p) (the seed's eq. 12 with p for omega).
+
+    Parameters
+    ----------
+    zeta : numeric
+        The damping ratio [-].
+    p : numeric
+        The natural frequency [rad/s].
+
+    Returns
+    -------
+    numeric
+        The time [s].
+    """
     return LN20 / (zeta * p)
 
 
 def displacement_gain(K: np.ndarray, omega: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Calibrated displacement scale factor G_d [rad/rad, complex].
+    """The calibrated displacement scale factor G_d.
 
     For a turn slow against the spin but fast against the envelope dynamics the
     demodulated amplitude grows as :math:`\\Theta' = b K \\omega W`, so
     :math:`G_d = -i K \\omega / (2 p_d)`; tuned, :math:`|G_d| = (B + C - A)/(2B)`.
     W = phi_X - i phi_Y is the complex turn angle about the case axes.
+
+    Parameters
+    ----------
+    K : numpy.ndarray
+        (B + C - A) / B [-].
+    omega : numpy.ndarray
+        The spin rate [rad/s].
+    b : numpy.ndarray
+        The modal input gain -i / (2 p_d) [s], complex.
+
+    Returns
+    -------
+    numpy.ndarray
+        G_d [rad/rad], complex.
     """
     return b * K * omega
 
 
 def rate_gain(K: np.ndarray, omega: np.ndarray, lam: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Calibrated rate scale factor G_r [rad/(rad/s), complex]: steady demodulated
-    amplitude per unit steady rate W = Omega_X - i Omega_Y, from the exact steady state
-    of the linear equation under the gyroscopic forcing K omega Re(W e^{i omega t}):
+    """The calibrated rate scale factor G_r: the steady demodulated amplitude per unit
+    steady rate W = Omega_X - i Omega_Y, from the exact steady state of the linear equation
+    under the gyroscopic forcing K omega Re(W e^{i omega t}).
 
     .. math:: G_r = K\\omega\\,[\\,b/(i\\omega - \\lambda) + \\bar b/(i\\omega - \\bar\\lambda)\\,]
 
     Tuned and lightly damped it tends to :math:`-iK/(2\\zeta\\omega)`, the seed's eq. (10).
+
+    Parameters
+    ----------
+    K : numpy.ndarray
+        (B + C - A) / B [-].
+    omega : numpy.ndarray
+        The spin rate [rad/s].
+    lam : numpy.ndarray
+        The modal eigenvalue -zeta p + i p_d [1/s], complex.
+    b : numpy.ndarray
+        The modal input gain [s], complex.
+
+    Returns
+    -------
+    numpy.ndarray
+        G_r [rad/(rad/s)], complex.
     """
     return K * omega * (b / (1j * omega - lam) + np.conj(b) / (1j * omega - np.conj(lam)))
 
@@ -104,7 +171,30 @@ def rate_gain(K: np.ndarray, omega: np.ndarray, lam: np.ndarray, b: np.ndarray) 
 def gyro_constants(A: np.ndarray | float, B: np.ndarray | float, C: np.ndarray | float, stiffness: np.ndarray | float, spin_rate: np.ndarray | float,  # noqa: PLR0913
                    mass: np.ndarray | float, damping_ratio: np.ndarray | float, x_c: np.ndarray | float, z_c: np.ndarray | float,
                    mode: str) -> GyroConstants:
-    """Everything the analytic tier needs, per sample. mode is 'displacement' or 'rate'."""
+    """Everything the tiers need of a gyro, per sample.
+
+    Parameters
+    ----------
+    A, B, C : numeric
+        The bar's moments of inertia [kg m^2].
+    stiffness : numeric
+        The hinge's stiffness [N m/rad].
+    spin_rate : numeric
+        The spin rate [rad/s].
+    mass : numeric
+        The bar's mass [kg].
+    damping_ratio : numeric
+        zeta [-].
+    x_c, z_c : numeric
+        The mass centre's offsets along the bar and along the spin axis [m].
+    mode : str
+        'displacement' or 'rate': which scale factor the gyro is calibrated with.
+
+    Returns
+    -------
+    GyroConstants
+        The modal constants (see the class).
+    """
     A, B, C, k, w, m, z, xc, zc = (
         np.asarray(v, dtype=float) for v in (A, B, C, stiffness, spin_rate, mass, damping_ratio, x_c, z_c)
     )
