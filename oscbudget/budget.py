@@ -90,9 +90,19 @@ class BudgetResult:
 
 
 def nav_plan(profile: MissionProfile) -> NavPlan:
-    """The run's navigation plan (navigation.plan), with the gyro tier for the filter's
-    model: the analytic tier (the ODE tier for turn rates) without random vibration, whose
-    realisation the filter cannot know."""
+    """The run's navigation plan (navigation.plan), the filter's model of the gyro from
+    the analytic tier (the ODE tier for turn rates) without random vibration, whose
+    realisation the filter cannot know.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    NavPlan
+    """
     table = profile.motion.table
     tier = "ode" if table is not None and table.has_rates else "analytic"
     quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()),
@@ -109,13 +119,34 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
              navigate: bool = True, plan: NavPlan | None = None, noise: tuple[bool, bool] = (True, True)) -> BlockResult:
-    """Run one block of samples through the stages: the gyro stage (tiers.gyro_stage: the
-    analytic tier, or the ODE tier with the analytic tier beside it as a check, and the
-    single-axis Schuler loop, and the conventional-gyro contrast); then, when the profile asks
-    for it (a two_axis platform, aiding, accelerometer noise), the navigation layer, whose
-    metrics replace the single-axis loop's. `plan` is the run's navigation plan (made here
-    when not given); noise switches the navigation truth's accelerometer and fix noise
-    (navigation.fly)."""
+    """Run one block of samples through the stages: the gyro stage (tiers.gyro_stage:
+    the analytic tier, or the ODE tier with the analytic tier beside it as a check, the
+    single-axis Schuler loop, and the conventional-gyro contrast); then, when the profile
+    asks for it (a two_axis platform, aiding, accelerometer noise), the navigation layer,
+    whose metrics replace the single-axis loop's.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
+    histories : bool
+        Keep the histories at the output times.
+    moments : bool
+        Keep W's moments over each output interval too.
+    navigate : bool
+        Run the navigation layer where the profile asks for it.
+    plan : NavPlan, optional
+        The run's navigation plan (made here when not given).
+    noise : (bool, bool)
+        The navigation truth's accelerometer noise and fix noise on or off (navigation.fly).
+
+    Returns
+    -------
+    BlockResult
+        The metrics per sample [SI], histories, the tiers' agreement, the navigation's block.
+    """
     navigate = navigate and profile.ins.navigated
     moments = moments or navigate
     inp = gyro_inputs(profile, samples)
@@ -164,7 +195,19 @@ def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.nd
 
 
 def with_overrides(profile: MissionProfile, **run: Any) -> MissionProfile:
-    """The profile with run-section values replaced (command-line options win)."""
+    """The profile with run-section values replaced (command-line options win).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    **run
+        run-section keys and their values; None leaves a key as it is.
+
+    Returns
+    -------
+    MissionProfile
+    """
     changes = {k: v for k, v in run.items() if v is not None}
     return dataclasses.replace(profile, run=dataclasses.replace(profile.run, **changes)) if changes else profile
 
@@ -220,7 +263,27 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     Each finished chunk goes to the store as it comes (oscbudget.chunks: a ChunkStore on
     disk, by default a MemoryStore) and is not kept; with resume the chunks already in the
     store are not computed again. The result reads its columns from the store, so it is
-    valid while the store holds the run's chunks."""
+    valid while the store holds the run's chunks.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    chunk : int
+        Samples per chunk at most [-].
+    progress : callable, optional
+        progress(n) after each chunk of n samples.
+    backend : Backend, optional
+        Where the chunks run.
+    store : Store, optional
+        Where the finished chunks go.
+    resume : bool
+        Load the chunks the store holds instead of computing them.
+
+    Returns
+    -------
+    BudgetResult
+    """
     from oscbudget.chunks import MemoryStore
     from oscbudget.execution import InProcess
 

@@ -64,8 +64,19 @@ ENGINE_COLUMNS = ("gyro_peak", "tilt_peak", "velocity_peak", "position_peak", "p
 
 
 def engine_metric_names(gyro_metric: str, system: str = "ins") -> tuple[str, ...]:
-    """The result names of ENGINE_COLUMNS, in order: the gyro's peak under gyro_metric
-    (gyro.angle_error_peak, gyro.rate_error_peak or conventional.drift_peak), then the
-    platform's tilt, velocity and position under system ('ins' or 'conventional')."""
+    """The result names of ENGINE_COLUMNS, in order: the gyro's peak, then the
+    platform's tilt, velocity and position.
+
+    Parameters
+    ----------
+    gyro_metric : str
+        gyro.angle_error_peak, gyro.rate_error_peak or conventional.drift_peak.
+    system : str
+        'ins' or 'conventional'.
+
+    Returns
+    -------
+    tuple of str
+    """
     return (gyro_metric, f"{system}.tilt_peak", f"{system}.velocity_error_peak", f"{system}.position_error_peak",
             f"{system}.position_error_final")

@@ -32,6 +32,21 @@ class MissionArrays:
 
 
 def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
+    """The mission of each sample as pieces of linear specific force and turn rate, every
+    piece boundary (segment ends, ramp ends, CSV rows) at its sample's drawn time.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
+
+    Returns
+    -------
+    MissionArrays
+        tp [s], lev [m/s^2, m/s^3] and rates [rad/s, rad/s^2] per piece (see the class).
+    """
     motion = profile.motion
     if motion.table is not None:
         tab = motion.table
@@ -103,8 +118,21 @@ RANDOM_LINES = 64
 
 
 def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
-    """The one-sided PSD [(m/s^2)^2/Hz] at nu [rad/s]: straight lines on log-log axes
-    between the breakpoints, zero outside them."""
+    """The one-sided PSD: straight lines on log-log axes between the breakpoints, zero
+    outside them.
+
+    Parameters
+    ----------
+    rv : RandomVibration
+        The random vibration.
+    nu : numpy.ndarray
+        Angular frequencies [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        S(nu) [(m/s^2)^2/Hz], shaped as nu.
+    """
     nu = np.asarray(nu, dtype=float)
     x, y = np.log(rv.nu), np.log(rv.psd)
     inside = (nu >= rv.nu[0]) & (nu <= rv.nu[-1])
@@ -114,10 +142,22 @@ def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
 
 
 def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Where the instrument reads a vibration along rv.axis, per sample: (lo, hi) [rad/s]
-    arrays (n,) per window, cut to the PSD's band. Axial vibration is read within
-    reading_band() omega of omega; lateral, which the spin turns into nu +- omega, within
-    that of 0 and of 2 omega."""
+    """Where the instrument reads a vibration along rv.axis, per sample, cut to the PSD's
+    band: axial vibration within reading_band() omega of omega; lateral, which the spin
+    turns into nu +- omega, within that of 0 and of 2 omega.
+
+    Parameters
+    ----------
+    rv : RandomVibration
+        The random vibration.
+    omega : numpy.ndarray
+        The spin rate per sample (n,) [rad/s].
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        (lo, hi) (n,) per window [rad/s].
+    """
     edge = reading_band() * omega
     centres = (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
     return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
@@ -131,9 +171,24 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
     the frequency uniform within its bin, the phase uniform, the amplitude sqrt(2 S(nu) df)
     with df the bin's width in Hz, so that the mean square and, over the frequency draw, the
     mean square through any transfer function come out as the PSD's integral. Sample i draws
-    from its own stream SeedSequence(seed, spawn_key=(i, 1, k)) for the k-th random vibration
-    (the parameters' draws use (i,)), so the realisation depends on the sample index only.
-    Returns (axes, amplitude, nu, phase): lists with one entry per line, arrays (n,).
+    from its own stream (streams.random_vibration), so the realisation depends on the sample
+    index only.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
+    omega : numpy.ndarray
+        The spin rate per sample (n,) [rad/s].
+
+    Returns
+    -------
+    axes : list of str
+        Each line's case axis.
+    amplitude, nu, phase : list of numpy.ndarray
+        Each line's (n,) amplitude [m/s^2], frequency [rad/s] and phase [rad].
     """
     axes, amp, nus, phs = [], [], [], []
     n = len(samples)

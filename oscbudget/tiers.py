@@ -60,15 +60,41 @@ class Histories:
 
 
 def output_times(duration: float, step: float) -> np.ndarray:
-    """Output grid: 0, step, 2 step, ... and the mission's end [s]."""
+    """The output grid: 0, step, 2 step, ... and the mission's end.
+
+    Parameters
+    ----------
+    duration : float
+        The mission's length [s].
+    step : float
+        The output step [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        The times [s].
+    """
     n = int(np.floor(duration / step + 1e-9))
     t = np.arange(n + 1) * step
     return t if abs(t[-1] - duration) <= 1e-9 * duration else np.append(t, duration)
 
 
 def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
-    """The gyro's parameters of each drawn sample [SI], refused (ProfileError, the sample named)
-    where a sample is not a physical gyro."""
+    """The gyro's parameters of each drawn sample, refused (ProfileError, the sample
+    named) where a sample is not a physical gyro.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    s : SampleSet
+        The block's drawn inputs.
+
+    Returns
+    -------
+    dict
+        GYRO_KEYS -> (n,) [SI].
+    """
     values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
     problems = []
     for key, message, i in check_gyro_physics(values):
@@ -93,14 +119,40 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
 
 
 def servo_bandwidth(profile: MissionProfile) -> float:
-    """The platform servo's bandwidth [rad/s]: the profile's, or the default for its nominal
-    spin rate (gyro.loop.default_servo_bandwidth)."""
+    """The platform servo's bandwidth: the profile's, or the default for its nominal spin
+    rate (gyro.loop.default_servo_bandwidth).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    float
+        beta [rad/s].
+    """
     return profile.ins.servo_bandwidth or loop.default_servo_bandwidth(nominal(profile.gyro.spin_rate))
 
 
 def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: SampleSet) -> loop.LoopModes:
-    """The closed loop of every sample, refused where a sample's loop is unstable; with its
-    eigenvectors where the ODE tier starts in steady state (loop.steady_state needs them)."""
+    """The closed loop of every sample, refused (ProfileError) where a sample's loop is
+    unstable; with its eigenvectors where the ODE tier starts in steady state
+    (loop.steady_state needs them).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    const : GyroConstants
+        The block's gyros.
+    samples : SampleSet
+        The block's drawn inputs.
+
+    Returns
+    -------
+    LoopModes
+    """
     vectors = profile.run.model == "ode" and profile.motion.start == "steady"
     modes = loop.loop_modes(const, servo_bandwidth(profile), vectors=vectors)
     bad = loop.unstable(modes)
@@ -113,14 +165,37 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
 
 
 def first_metric(profile: MissionProfile) -> str:
-    """The gyro's own metric: the angle error peak (displacement) or rate error peak (rate);
-    with the loop closed, of the platform's angle or drift that the gyro gives."""
+    """The gyro's own metric: the angle error peak (displacement) or rate error peak
+    (rate); with the loop closed, of the platform's angle or drift that the gyro gives.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    str
+        The metric's name.
+    """
     return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
 
 
 def noise_metric(profile: MissionProfile) -> str:
-    """The random vibration's RMS metric: of the reading (open loop), of the platform's drift
-    (closed loop, where the platform angle a random drift gives is a random walk, with no RMS)."""
+    """The random vibration's RMS metric: of the reading (open loop), of the platform's
+    drift (closed loop, where the platform angle a random drift gives is a random walk, with
+    no RMS).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    str
+        The metric's name.
+    """
     return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
 
 
@@ -171,9 +246,22 @@ class GyroInputs:
 
 
 def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
-    """The block's inputs to the gyro tiers from the profile and the drawn samples; refused
-    (ProfileError) where a drawn sample is not a physical gyro or its loop is unstable, and
-    where the tier cannot take the mission's case turn rates."""
+    """The block's inputs to the gyro tiers from the profile and the drawn samples;
+    refused (ProfileError) where a drawn sample is not a physical gyro or its loop is
+    unstable, and where the tier cannot take the mission's case turn rates.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
+
+    Returns
+    -------
+    GyroInputs
+        Plain arrays (see the class) [SI].
+    """
     g = gyro_values(profile, samples)
     const = gyro_constants(mode=profile.gyro.mode, **g)
     mis = mission_arrays(profile, samples)
@@ -210,8 +298,25 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 
 
 def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
-    """The analytic tier for the oscillogyro (or, conventional, the spinning-wheel gyro of the
-    same H): metrics (n, 5) in metrics.ENGINE_COLUMNS order and, with keep, the histories."""
+    """The analytic tier for the oscillogyro, or the spinning-wheel gyro of the same H.
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    conventional : bool
+        The conventional gyro instead of the oscillogyro.
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
+
+    Returns
+    -------
+    metrics : numpy.ndarray
+        (n, 5) in metrics.ENGINE_COLUMNS order [SI].
+    histories : Histories or None
+    """
     const, n, t_out = inp.const, inp.n, inp.t_out
     ra, rw = inp.terms
     cvc, cvk, mzH = inp.conventional
@@ -239,9 +344,22 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
 
 
 def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:
-    """The tiers' agreement per engine column and sample: |ode - analytic| over its tolerance
-    (at most 1 where they agree), TIER_RTOL of the analytic value plus the ripple the analytic
-    tier leaves out of its reading, as it reaches each metric."""
+    """The tiers' agreement per engine column and sample: |ode - analytic| over its
+    tolerance, TIER_RTOL of the analytic value plus the ripple the analytic tier leaves out
+    of its reading, as it reaches each metric.
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    m_og, m_an : numpy.ndarray
+        The ODE and the analytic tier's metrics (n, 5) [SI].
+
+    Returns
+    -------
+    dict
+        Column -> (n,) [-], at most 1 where the tiers agree.
+    """
     const = inp.const
     ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1])
     agreement = {}
@@ -282,7 +400,21 @@ class GyroOutput:
 
 
 def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
-    """Both gyros through the block's tier (the ODE tier judged by the analytic one)."""
+    """Both gyros through the block's tier (the ODE tier judged by the analytic one).
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
+
+    Returns
+    -------
+    GyroOutput
+    """
     agreement = None
     if inp.tier == "ode":
         m_og, h_og = run_ode(inp, keep, moments)
@@ -296,9 +428,24 @@ def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
 
 
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
-    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together (with
-    inp.modes, gyro.loop.LoopModes, the platform servo too). Returns the metrics (n, 5) in
-    metrics.ENGINE_COLUMNS order and, with keep, the histories (with moments, W's moments)."""
+    """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
+    (with inp.modes, the platform servo too).
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
+
+    Returns
+    -------
+    metrics : numpy.ndarray
+        (n, 5) in metrics.ENGINE_COLUMNS order [SI].
+    histories : Histories or None
+    """
     g, const, modes, mis, t_out = inp.g, inp.const, inp.modes, inp.mission, inp.t_out
     axes, amp, nu, ph = inp.lines
     vib_terms = inp.terms

@@ -19,12 +19,31 @@ from oscbudget.mission import MissionArrays, psd_at, reading_windows
 
 def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis: str, nu: np.ndarray,
                      modes: loop.LoopModes | None = None) -> np.ndarray:
-    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along `axis`
-    at nu [rad/s] (n, k), per sample and frequency: the analytic tier's terms through the
-    low-pass and the scale factor, the squared magnitudes of its components summed. With the
-    loop closed (modes), of the platform's drift: each half of the forcing at i nu_h through
-    the loop's transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where
-    the demodulator passes it at less than DROP, as gyro.analytic.closed_loop_piece does."""
+    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along
+    `axis`, per sample and frequency: the analytic tier's terms through the low-pass and the
+    scale factor, the squared magnitudes of its components summed. With the loop closed
+    (modes), of the platform's drift: each half of the forcing at i nu_h through the loop's
+    transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where the
+    demodulator passes it at less than DROP, as gyro.analytic.closed_loop_piece does.
+
+    Parameters
+    ----------
+    const : GyroConstants
+        The block's gyros.
+    fp, fr : numpy.ndarray
+        The low-pass's poles and residues (n, n_f) [1/s].
+    axis : str
+        The case axis: x, y or z.
+    nu : numpy.ndarray
+        The frequencies (n, k) [rad/s].
+    modes : LoopModes, optional
+        The closed loop (None: open loop).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, k) [rad^2 or (rad/s)^2 per (m/s^2)^2].
+    """
     n, k = nu.shape
     rep = np.repeat
     one = np.ones(n * k)
@@ -51,16 +70,35 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
 def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
                         modes: loop.LoopModes | None = None,
                         beta: float = 0.0, n_grid: int = 1201) -> np.ndarray:
-    """The random vibration's expected RMS of the indicated error, in steady state, per sample,
-    from the PSD in closed form (the analytic counterpart of the realisations):
-
-        E|W|^2 = sum over vibrations and reading windows of int 2 S(f) M(f) df,
-
-    M from line_mean_square. Near the resonance (nu = p_d axially; p_d - omega and p_d + omega
+    """The random vibration's expected RMS of the indicated error, in steady state, per
+    sample, from the PSD in closed form (the analytic counterpart of the realisations):
+    E|W|^2 = sum over vibrations and reading windows of int 2 S(f) M(f) df, M from
+    line_mean_square. Near the resonance (nu = p_d axially; p_d - omega and p_d + omega
     laterally, after the spin's modulation) M is a Lorentzian of half-width zeta p: the
     integral is taken in nu = nu_r + zeta p tan(t), uniform in t, which resolves it with
-    n_grid points. With the loop closed (modes, servo bandwidth beta [rad/s]) the drift's,
-    whose resonance the servo widens to about zeta p + beta. Returns (n,) [rad or rad/s]."""
+    n_grid points. With the loop closed, the drift's, whose resonance the servo widens to
+    about zeta p + beta.
+
+    Parameters
+    ----------
+    random : tuple of RandomVibration
+        The profile's random vibrations.
+    const : GyroConstants
+        The block's gyros.
+    fp, fr : numpy.ndarray
+        The low-pass's poles and residues (n, n_f) [1/s].
+    modes : LoopModes, optional
+        The closed loop (None: open loop).
+    beta : float
+        The servo's bandwidth [rad/s].
+    n_grid : int
+        Points per reading window [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) [rad or rad/s].
+    """
     total = np.zeros(const.omega.size)
     t01 = (np.arange(n_grid) + 0.5) / n_grid
     width = -const.lam.real + (beta if modes is not None else 0.0)
@@ -79,9 +117,28 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
 
 def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArrays, axes: Sequence[str],
                  amp: Sequence[np.ndarray]) -> np.ndarray:
-    """Bound on what the analytic tier leaves out of the reading (per sample, in the indicated
-    quantity's unit): the components the low-pass passes at less than DROP, chiefly the static
-    deflection m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi})."""
+    """A bound on what the analytic tier leaves out of the reading, per sample: the
+    components the low-pass passes at less than DROP, chiefly the static deflection
+    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}).
+
+    Parameters
+    ----------
+    g : dict
+        The gyro's parameters per sample [SI].
+    const : GyroConstants
+        The block's gyros.
+    mis : MissionArrays
+        The mission's pieces.
+    axes : sequence of str
+        Each sine line's case axis.
+    amp : sequence of numpy.ndarray
+        Each sine line's amplitude (n,) [m/s^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) [the indicated quantity's unit: rad or rad/s].
+    """
     lev = mis.lev
     az = np.abs(lev[..., 0]).max(axis=1)
     alat = np.hypot(lev[..., 2], lev[..., 4]).max(axis=1)

@@ -13,6 +13,8 @@ from numpydoc.docscrape import FunctionDoc
 from numpydoc.validate import validate
 
 MODULES = ["oscbudget.gyro.params", "oscbudget.gyro.demod", "oscbudget.gyro.loop", "oscbudget.gyro.checks",
+           "oscbudget.tiers", "oscbudget.vibration", "oscbudget.metrics", "oscbudget.mission", "oscbudget.budget",
+           "oscbudget.config.profile",
            "oscbudget.stats", "oscbudget.sensitivity", "oscbudget.streams", "oscbudget.distributions"]
 #: numpydoc's checks held: a docstring, every parameter documented, none unknown, in order, a Returns section
 CHECKS = {"GL08", "PR01", "PR02", "PR03", "RT01"}

@@ -24,7 +24,20 @@ MAX_NAV_STEP = 60.0
 
 
 def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
-    """Read and validate a profile. Returns (profile or None, every problem found)."""
+    """Read and validate a profile.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+
+    Returns
+    -------
+    profile : MissionProfile or None
+        None where there is any problem.
+    problems : list of Problem
+        Every problem found, with its key path and line.
+    """
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -82,8 +95,18 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
 
 
 def run_problems(profile: MissionProfile) -> list[Problem]:
-    """What `run` refuses in a profile as it stands, beyond reading it (with the command line's
-    overrides applied, run checks again): `validate` refuses all of it too."""
+    """What `run` refuses in a profile as it stands, beyond reading it (with the command
+    line's overrides applied, run checks again): `validate` refuses all of it too.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of Problem
+    """
     out = []
     table = profile.motion.table
     if table is not None and (np.any(table.rate_x) or np.any(table.rate_y)) and profile.run.model == "analytic":
@@ -93,9 +116,23 @@ def run_problems(profile: MissionProfile) -> list[Problem]:
 
 
 def fix_epochs(t: np.ndarray, every: float, outages: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
-    """The fixes of one kind on the output times t (K + 1,): (scheduled, taken), bool arrays;
-    scheduled every `every` seconds from the first step on, taken where no outage holds
-    (both ends of an outage included)."""
+    """The fixes of one kind on the output times: scheduled every `every` seconds from the
+    first step on, taken where no outage holds (both ends of an outage included).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    every : float
+        The fixes' interval [s].
+    outages : tuple of (float, float)
+        (start, end) of each outage [s].
+
+    Returns
+    -------
+    scheduled, taken : numpy.ndarray
+        (K + 1,) bool [-].
+    """
     q = t / every
     sched = (np.abs(q - np.round(q)) <= 1e-9 * np.maximum(1.0, q)) & (t > 0)
     out = np.zeros_like(sched)
@@ -105,7 +142,18 @@ def fix_epochs(t: np.ndarray, every: float, outages: tuple[tuple[float, float], 
 
 
 def warnings_for(profile: MissionProfile) -> list[str]:
-    """What a run may do, but an engineer would want to hear of before trusting it."""
+    """What a run may do, but an engineer would want to hear of before trusting it.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of str
+        The warnings.
+    """
     out = []
     aid = profile.ins.aiding
     if aid is not None:
@@ -136,9 +184,22 @@ LINEAR_DEFLECTION = 0.05
 
 
 def profile_hash(raw: bytes, motion: MotionSpec) -> str:
-    """sha256 of the profile's bytes and of every file it reads (motion.file), so that a run,
-    a resume and a gate's baseline tell an edited CSV from the one a run used. A profile that
-    reads no file keeps the hash of its own bytes."""
+    """sha256 of the profile's bytes and of every file it reads (motion.file), so that a
+    run, a resume and a gate's baseline tell an edited CSV from the one a run used. A
+    profile that reads no file keeps the hash of its own bytes.
+
+    Parameters
+    ----------
+    raw : bytes
+        The profile file's bytes.
+    motion : MotionSpec
+        Its motion (its table holds the CSV's own sha256).
+
+    Returns
+    -------
+    str
+        The hex digest.
+    """
     table = motion.table
     if table is None:
         return hashlib.sha256(raw).hexdigest()
@@ -148,8 +209,21 @@ def profile_hash(raw: bytes, motion: MotionSpec) -> str:
 
 
 def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
-    """Read a limits file: a YAML mapping whose one key `limits` is a list in the profile's
-    format. Returns (limits, every problem found)."""
+    """Read a limits file: a YAML mapping whose one key `limits` is a list in the
+    profile's format.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    limits : tuple of Limit
+        Empty where there is any problem.
+    problems : list of Problem
+        Every problem found, with its key path and line.
+    """
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -176,7 +250,17 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
 
 
 def load_profile(path: str | Path) -> MissionProfile:
-    """Read and validate a profile; raise ProfileError listing every problem."""
+    """Read and validate a profile; raise ProfileError listing every problem.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+
+    Returns
+    -------
+    MissionProfile
+    """
     profile, problems = read_profile(path)
     if problems or profile is None:
         raise ProfileError(problems, source=str(path))
