@@ -133,9 +133,22 @@ def _mean_sd(p: Param) -> tuple[float, float]:
 
 
 def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
-    """The models, the steps and, with aiding, the filter and its covariance history. pilot_output:
-    the gyro's output (W at t, its moments per interval) for pilot_samples, which the filter's
-    model of the gyro is drawn from (needed with aiding only)."""
+    """The models, the steps and, with aiding, the filter and its covariance history.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    pilot_output : (numpy.ndarray, numpy.ndarray) or None
+        The gyro's output for pilot_samples (W at t, its moments per interval), which the
+        filter's model of the gyro is drawn from; needed with aiding only [rad, rad/s].
+
+    Returns
+    -------
+    NavPlan
+    """
     ins = profile.ins
     rate_mode = profile.drift_output
     model = _model(profile, rate_mode)
@@ -201,7 +214,19 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     """The pilot ensemble the filter's model of the gyro is drawn from (pilot_model): a
     scrambled Sobol' sequence of the profile's own distributions, from its own stream
     (streams.pilot), the inputs that do not drive the gyro at their means; or, with nothing
-    dispersed that drives the gyro, the one nominal gyro."""
+    dispersed that drives the gyro, the one nominal gyro.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    t : numpy.ndarray
+        The output times [s].
+
+    Returns
+    -------
+    SampleSet
+    """
     dists, carried = _carried(profile)
     if not carried:
         return SampleSet(index=np.zeros(1, dtype=np.int64), values={d.path: np.array([d.mean_sd()[0]]) for d in dists})
@@ -233,9 +258,30 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
     history, products included, in all the directions the ensemble has (its numerical rank,
     PILOT_RANK_RTOL; at most PILOT_COMPONENTS, the smallest then left out).
 
-    w_out, w_mom : the gyro's output for pilot_samples (W at t, its moments per interval).
-    Returns u_mean (K, n_mom, n_u), u0_mean (n_u,) at t = 0, shapes (n_c, K, n_mom, n_u),
-    s0 (n_c, n_u) and a summary of the pilot for summary.json.
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    model : LinearIns
+        The platform model.
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    w_out, w_mom : numpy.ndarray
+        The gyro's output for pilot_samples: W at t (m, K + 1) and its moments per interval
+        (m, K, n_mom) [rad s^k], complex.
+
+    Returns
+    -------
+    u_mean : numpy.ndarray
+        (K, n_mom, n_u) the mean input moments [rad s^k].
+    u0_mean : numpy.ndarray
+        (n_u,) the mean input at t = 0 [rad].
+    shapes : numpy.ndarray
+        (n_c, K, n_mom, n_u) per unit of each component [rad s^k].
+    s0 : numpy.ndarray
+        (n_c, n_u) each component at t = 0 [rad].
+    summary : dict
+        What the pilot was and kept, for summary.json.
     """
     _, carried = _carried(profile)
     m = w_out.shape[0]
@@ -266,7 +312,18 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
 
 def pilot_size(n_times: int) -> int:
     """The pilot ensemble's size: a power of 2 (the Sobol' sequence's balance) within
-    PILOT_MIN..PILOT_MAX whose histories fit in PILOT_BYTES."""
+    PILOT_MIN..PILOT_MAX whose histories fit in PILOT_BYTES.
+
+    Parameters
+    ----------
+    n_times : int
+        The output times [-].
+
+    Returns
+    -------
+    int
+        [-].
+    """
     per = n_times * (16 + 2 * 16 * N_MOMENTS + 24)
     m = 2 ** int(np.floor(np.log2(max(PILOT_BYTES / per, 1.0))))
     return int(min(PILOT_MAX, max(PILOT_MIN, m)))
@@ -285,9 +342,20 @@ def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fi
 
 
 def bytes_per_step(p: NavPlan) -> int:
-    """Memory a block holds per sample and output step [bytes], for sizing blocks: the
-    gyro tiers' histories (W, its moments, the single-axis loop's states; for the
-    oscillogyro and the conventional gyro) and the accelerometer noise."""
+    """Memory a block holds per sample and output step, for sizing blocks: the gyro
+    tiers' histories (W, its moments, the single-axis loop's states; for the oscillogyro and
+    the conventional gyro) and the accelerometer noise.
+
+    Parameters
+    ----------
+    p : NavPlan
+        The run's navigation plan.
+
+    Returns
+    -------
+    int
+        [bytes].
+    """
     return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1]
 
 
@@ -312,11 +380,31 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
         keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
-    w_out (n, K + 1), w_mom (n, K, N_MOMENTS): the oscillogyro's indicated error at the
-    output times and its moments per interval; cv_mom the same moments for the conventional
-    gyro's drift, which flies the same platform unaided for the contrast. noise: whether the
-    truth has its accelerometer noise and its fixes' noise (the filter is the same either
-    way; the budget table switches them one at a time)."""
+    Parameters
+    ----------
+    samples : SampleSet
+        The block's drawn inputs.
+    p : NavPlan
+        The run's navigation plan.
+    w_out : numpy.ndarray
+        The oscillogyro's indicated error at the output times (n, K + 1) [rad or rad/s],
+        complex.
+    w_mom : numpy.ndarray
+        Its moments per interval (n, K, N_MOMENTS) [rad s^k or rad s^(k-1)], complex.
+    cv_mom : numpy.ndarray
+        The same moments of the conventional gyro's drift, which flies the same platform
+        unaided for the contrast [rad s^(k-1)], complex.
+    keep : bool
+        Keep the truth's and the estimate's histories.
+    noise : (bool, bool)
+        The truth's accelerometer noise and its fixes' noise on or off (the filter is the
+        same either way; the budget table switches them one at a time).
+
+    Returns
+    -------
+    NavBlock
+        The metrics [SI], the NEES terms and the histories.
+    """
     model = p.model
     n = len(samples)
     acc, fz = _draws(samples, p)
@@ -366,8 +454,27 @@ def _aided_names(model: LinearIns) -> list[str]:
 
 def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ...], model: LinearIns,
                   w0: np.ndarray | None, mount: str) -> np.ndarray:
-    """The platform's state at t = 0 (n, d): the drawn tilts and biases (priors: state, sign,
-    parameter), and, given w0 (n,), aligned to a displacement gyro's error at t = 0."""
+    """The platform's state at t = 0: the drawn tilts and biases and, given w0, aligned to
+    a displacement gyro's error at t = 0.
+
+    Parameters
+    ----------
+    samples : SampleSet
+        The block's drawn inputs.
+    priors : tuple of (int, float, Param)
+        (state, sign, parameter) of each tilt and bias.
+    model : LinearIns
+        The platform model.
+    w0 : numpy.ndarray or None
+        The gyro's error at t = 0 (n,) [rad], complex.
+    mount : str
+        Where the case's X axis points.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, d) [SI].
+    """
     x0 = np.zeros((len(samples), model.dim))
     for state, sign, par in priors:
         x0[:, state] = sign * samples.get(par)
@@ -383,12 +490,40 @@ def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.nda
     """The platform's error states over the mission, unaided, and their peaks over the
     output times (horizontal magnitudes, and per channel where there are two).
 
-    steps, which : the distinct steps and the step of each of the K intervals;  x0 : (n, d);
-    w_mom : (n, K, n_mom) the moments of the gyro's indicated error W = X - i Y per interval;
-    w_out : (n, K + 1) W at the output times (a displacement gyro's offset of the tilt);
-    mount : where the case's X axis points;  acc : (n, K, r) standard normals for the
-    accelerometer noise, roots[j] (d, r) its factor on step j.  Returns the metrics (named
-    prefix.*) and, with keep, the states (n, K + 1, d)."""
+    Parameters
+    ----------
+    model : LinearIns
+        The platform model.
+    steps : list of Step
+        Its distinct exact steps.
+    which : numpy.ndarray
+        The step of each of the K intervals [-].
+    x0 : numpy.ndarray
+        The state at t = 0 (n, d) [SI].
+    w_mom : numpy.ndarray
+        The moments of the gyro's indicated error W = X - i Y per interval (n, K, n_mom)
+        [rad s^k], complex.
+    w_out : numpy.ndarray, optional
+        W at the output times (n, K + 1) (a displacement gyro's offset of the tilt) [rad],
+        complex.
+    mount : str
+        Where the case's X axis points.
+    acc : numpy.ndarray, optional
+        Standard normals of the accelerometer noise (n, K, r) [-].
+    roots : list of numpy.ndarray, optional
+        The noise's factor on each step (d, r) [SI].
+    prefix : str
+        The metrics' prefix (ins, conventional).
+    keep : bool
+        Keep the states.
+
+    Returns
+    -------
+    metrics : dict
+        prefix.* -> (n,) [SI].
+    states : numpy.ndarray or None
+        With keep, (n, K + 1, d) [SI].
+    """
     f = _fly(model, steps, which, x0, w_mom, w_out, mount, acc, roots, keep, prefix)
     return f.metrics, f.x
 
@@ -485,15 +620,30 @@ _NO_FILTER = kernel.Filter(
 
 
 def epoch_band(per_epoch: np.ndarray, confidence: float) -> tuple[list[float], float]:
-    """The band the fraction of epochs inside their bounds keeps for a consistent filter: the
-    central `confidence` interval of a binomial proportion over E_eff epochs, each inside with
-    probability `confidence`. Successive epochs' ensemble NEES are correlated (the same
-    samples, errors that change slowly), so the epochs count as E_eff = E (1 - rho) / (1 + rho)
-    independent ones, rho the lag-1 autocorrelation of the per-epoch NEES (an AR(1) series'
-    effective size; rho clipped to [0, 0.98]). E_eff is not a whole number, so the proportion
-    is taken as the Beta distribution with the binomial's mean and variance,
-    Beta(c (E_eff - 1), (1 - c) (E_eff - 1)), which it approaches for large E_eff without its
-    steps. Returns ([low, high], E_eff)."""
+    """The band the fraction of epochs inside their bounds keeps for a consistent filter:
+    the central `confidence` interval of a binomial proportion over E_eff epochs, each inside
+    with probability `confidence`. Successive epochs' ensemble NEES are correlated (the same
+    samples, errors that change slowly), so the epochs count as E_eff = E (1 - rho) / (1 +
+    rho) independent ones, rho the lag-1 autocorrelation of the per-epoch NEES (an AR(1)
+    series' effective size; rho clipped to [0, 0.98]). E_eff is not a whole number, so the
+    proportion is taken as the Beta distribution with the binomial's mean and variance,
+    Beta(c (E_eff - 1), (1 - c) (E_eff - 1)), which it approaches for large E_eff without
+    its steps.
+
+    Parameters
+    ----------
+    per_epoch : numpy.ndarray
+        The ensemble mean NEES at each assessed epoch (E,) [-].
+    confidence : float
+        Each epoch's probability of lying inside its bounds [-].
+
+    Returns
+    -------
+    band : list of float
+        [low, high] of the fraction [-].
+    e_eff : float
+        The effective number of epochs [-].
+    """
     e = per_epoch.size
     rho = 0.0
     if e > 2 and np.std(per_epoch) > 0:
@@ -508,10 +658,23 @@ def epoch_band(per_epoch: np.ndarray, confidence: float) -> tuple[list[float], f
 
 
 def check_sums(nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict[str, np.ndarray]:
-    """Per sample, what the run's consistency adds up over samples: nees (n, E) per assessed
-    epoch; se, se_free (n, s) the finite squared errors over variance summed over epochs,
-    and se_n, se_free_n (n, s) how many there were. A sample's sums depend on its own
-    values only, so the run's totals do not depend on how it is cut into chunks."""
+    """Per sample, what the run's consistency adds up over samples. A sample's sums depend
+    on its own values only, so the run's totals do not depend on how it is cut into chunks.
+
+    Parameters
+    ----------
+    nees : numpy.ndarray
+        (n, E) per assessed epoch [-].
+    nse, nse_free : numpy.ndarray
+        (n, E, s) the squared errors over the variance per assessed state, aided and
+        unaided [-].
+
+    Returns
+    -------
+    dict
+        nees (n, E); se, se_free (n, s) the finite ones summed over epochs; se_n, se_free_n
+        (n, s) how many there were [-].
+    """
     out = {"nees": nees}
     for key, a in (("se", nse), ("se_free", nse_free)):
         fin = np.isfinite(a)
@@ -521,17 +684,32 @@ def check_sums(nees: np.ndarray, nse: np.ndarray, nse_free: np.ndarray) -> dict[
 
 
 def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
-    """The filter's consistency over the whole run, for summary.json, from the sums over the
-    run's n samples of check_sums.
+    """The filter's consistency over the whole run, for summary.json, from the sums over
+    the run's n samples of check_sums.
 
     The verdict is the per-epoch test: at each assessed epoch the ensemble mean of the NEES
     lies inside that epoch's two-sided NEES_CONFIDENCE bounds, chi^2(N s) / N, with the
     probability NEES_CONFIDENCE for a consistent filter; the fraction of epochs inside is
     judged against its binomial band (epoch_band). A filter optimistic in an outage and
     pessimistic elsewhere fails it, though its NEES averaged over the epochs may pass; that
-    average is the second figure (nees_mean, time_average_inside). Per state: the Monte-Carlo
-    RMS error over the covariance's sigma, aided and unaided (1 for a consistent filter;
-    above 1 an optimistic one)."""
+    average is the second figure (nees_mean, time_average_inside). Per state: the
+    Monte-Carlo RMS error over the covariance's sigma, aided and unaided (1 for a consistent
+    filter; above 1 an optimistic one).
+
+    Parameters
+    ----------
+    p : NavPlan
+        The run's navigation plan.
+    totals : dict
+        check_sums' entries summed over the run's samples [-].
+    n : int
+        The run's samples [-].
+
+    Returns
+    -------
+    dict
+        The verdict and its figures.
+    """
     s = totals["se"].size
     lo, hi = nees_bounds(s, n, NEES_CONFIDENCE)
     per_epoch = totals["nees"] / n

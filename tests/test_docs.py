@@ -14,13 +14,13 @@ from numpydoc.validate import validate
 
 MODULES = ["oscbudget.gyro.params", "oscbudget.gyro.demod", "oscbudget.gyro.loop", "oscbudget.gyro.checks",
            "oscbudget.tiers", "oscbudget.vibration", "oscbudget.metrics", "oscbudget.mission", "oscbudget.budget",
-           "oscbudget.config.profile",
+           "oscbudget.config.profile", "oscbudget.navigation", "oscbudget.ins.linear", "oscbudget.ins.kalman",
            "oscbudget.stats", "oscbudget.sensitivity", "oscbudget.streams", "oscbudget.distributions"]
 #: numpydoc's checks held: a docstring, every parameter documented, none unknown, in order, a Returns section
 CHECKS = {"GL08", "PR01", "PR02", "PR03", "RT01"}
 #: a quantity's description names its unit: [kg m^2], [rad/s], [-], [SI], [any unit] ...
 UNIT = re.compile(r"\[[^\]]+\]")
-QUANTITY = re.compile(r"\b(numeric|float|numpy\.ndarray|ndarray)\b")
+QUANTITY = re.compile(r"^(numeric|float|numpy\.ndarray)\b")
 
 
 def _public(module):

@@ -64,8 +64,27 @@ def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_n
                      u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...]) -> FilterDesign:
     """The filter's model: the platform model plus the gyro-input constants.
 
-    u_nominal : (K, n_mom, n_u) the gyro's mean input moments;  u_shapes : (n_p, K, n_mom,
-    n_u) per unit of each carried constant;  x0, P0 : prior of the augmented state (D = d + n_p)."""
+    Parameters
+    ----------
+    model : LinearIns
+        The platform model.
+    steps : list of Step
+        Its distinct exact steps.
+    which : numpy.ndarray
+        The step of each interval [-].
+    u_nominal : numpy.ndarray
+        The gyro's mean input moments (K, n_mom, n_u) [rad s^k].
+    u_shapes : numpy.ndarray
+        Per unit of each carried constant (n_p, K, n_mom, n_u) [rad s^k].
+    x0, P0 : numpy.ndarray
+        The prior of the augmented state (D,), (D, D), D = d + n_p [SI, SI^2].
+    fixes : tuple of Fix
+        The measurement kinds.
+
+    Returns
+    -------
+    FilterDesign
+    """
     d = model.dim
     n_p = u_shapes.shape[0]
     K = which.size
@@ -95,9 +114,20 @@ class Covariance:
 
 
 def covariance(design: FilterDesign) -> Covariance:
-    """Run filterpy's KalmanFilter once over the schedule (predict every output interval,
-    update where fixes were taken); the same loop without updates gives the unaided
-    covariance. Neither depends on the measurements."""
+    """Run filterpy's KalmanFilter once over the schedule (predict every output
+    interval, update where fixes were taken); the same loop without updates gives the
+    unaided covariance. Neither depends on the measurements.
+
+    Parameters
+    ----------
+    design : FilterDesign
+        The filter's model.
+
+    Returns
+    -------
+    Covariance
+        P and P_free (K + 1, D, D) [SI^2] and the gains.
+    """
     D = design.dim
     K = design.Phi.shape[0]
     m = sum(len(f.rows) for f in design.fixes) or 1
@@ -124,8 +154,23 @@ def covariance(design: FilterDesign) -> Covariance:
 
 
 def nees_bounds(dof: int, n_samples: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Two-sided bounds on the ensemble mean of n_samples NEES values of a consistent filter
-    at one epoch: n * mean ~ chi^2(n * dof)."""
+    """Two-sided bounds on the ensemble mean of n_samples NEES values of a consistent
+    filter at one epoch: n * mean ~ chi^2(n * dof).
+
+    Parameters
+    ----------
+    dof : int
+        The assessed states [-].
+    n_samples : int
+        [-].
+    confidence : float
+        [-].
+
+    Returns
+    -------
+    low, high : float
+        [-].
+    """
     a = 0.5 * (1.0 - confidence)
     nd = dof * n_samples
     return float(stats.chi2.ppf(a, nd) / n_samples), float(stats.chi2.ppf(1.0 - a, nd) / n_samples)

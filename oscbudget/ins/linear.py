@@ -74,7 +74,21 @@ class LinearIns:
 
 
 def single_axis_model(gravity: float, radius: float, rate_mode: bool) -> LinearIns:
-    """The seed's single-axis loop; the same loop as ins.schuler, in psi form."""
+    """The seed's single-axis loop; the same loop as ins.schuler, in psi form.
+
+    Parameters
+    ----------
+    gravity : float
+        [m/s^2].
+    radius : float
+        [m].
+    rate_mode : bool
+        The gyro's output is a drift the platform integrates.
+
+    Returns
+    -------
+    LinearIns
+    """
     w2 = gravity / radius
     F = np.array([[0.0, 1.0, 0.0, 0.0],
                   [-w2, 0.0, gravity, 1.0],
@@ -89,7 +103,25 @@ def single_axis_model(gravity: float, radius: float, rate_mode: bool) -> LinearI
 
 def two_axis_model(gravity: float, radius: float, latitude: float, rate_mode: bool,
                    earth_rate: float = EARTH_RATE) -> LinearIns:
-    """The local-level platform with Earth rate (module docstring). Inputs u = (u_N, u_E)."""
+    """The local-level platform with Earth rate (module docstring); inputs u = (u_N, u_E).
+
+    Parameters
+    ----------
+    gravity : float
+        [m/s^2].
+    radius : float
+        [m].
+    latitude : float
+        [rad].
+    rate_mode : bool
+        The gyro's output is a drift the platform integrates.
+    earth_rate : float
+        [rad/s].
+
+    Returns
+    -------
+    LinearIns
+    """
     w2 = gravity / radius
     sl, cl = earth_rate * np.sin(latitude), earth_rate * np.cos(latitude)
     F = np.zeros((9, 9))
@@ -118,12 +150,24 @@ def _cross(a: np.ndarray) -> np.ndarray:
 
 
 def gyro_inputs(w_moments: np.ndarray, channels: int, mount: str = "east") -> np.ndarray:
-    """The gyro's moments as the model's real inputs.
+    """The gyro's moments as the model's real inputs: for one channel the Y axis (-Im W,
+    as the single-axis loop takes it), for two the errors about north and east with the
+    case's X axis pointing `mount` (Y north for X east, ...).
 
-    w_moments : (..., n_mom) complex moments of W = X - i Y (the indicated error about the
-    case axes X, Y);  returns (..., n_mom, n_u): for one channel the Y axis (-Im W, as the
-    single-axis loop takes it), for two the errors about north and east with the case's
-    X axis pointing `mount` (Y north for X east, ...).
+    Parameters
+    ----------
+    w_moments : numpy.ndarray
+        (..., n_mom) complex moments of W = X - i Y, the indicated error about the case axes
+        [rad s^k].
+    channels : int
+        1 or 2 [-].
+    mount : str
+        Where the case's X axis points.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., n_mom, n_u) [rad s^k].
     """
     x, y = w_moments.real, -w_moments.imag
     if channels == 1:
@@ -143,8 +187,24 @@ class Step:
 
 
 def discretise(model: LinearIns, L: float, accel_psd: float, n_moments: int) -> Step:
-    """Exact step: Phi = e^{F L}; Gam[n] = F^n G; Qd by Van Loan's method from the white
-    accelerometer noise of two-sided PSD accel_psd [(m/s^2)^2 s] on every velocity state."""
+    """The exact step: Phi = e^{F L}; Gam[n] = F^n G; Qd by Van Loan's method from the
+    white accelerometer noise on every velocity state.
+
+    Parameters
+    ----------
+    model : LinearIns
+        The platform model.
+    L : float
+        The step [s].
+    accel_psd : float
+        The noise's two-sided PSD [(m/s^2)^2 s].
+    n_moments : int
+        Moments of the input the step takes [-].
+
+    Returns
+    -------
+    Step
+    """
     F = model.F
     d = F.shape[0]
     Phi = expm(F * L)
@@ -160,8 +220,23 @@ def discretise(model: LinearIns, L: float, accel_psd: float, n_moments: int) -> 
 
 
 def van_loan(F: np.ndarray, Qc: np.ndarray, L: float) -> np.ndarray:
-    """Qd = int_0^L e^{F s} Qc e^{F^T s} ds, from one matrix exponential (Van Loan, 1978):
-    expm([[-F, Qc], [0, F^T]] L) = [[., Phi^-1 Qd], [0, Phi^T]]."""
+    """Qd = int_0^L e^{F s} Qc e^{F^T s} ds, from one matrix exponential (Van Loan,
+    1978): expm([[-F, Qc], [0, F^T]] L) = [[., Phi^-1 Qd], [0, Phi^T]].
+
+    Parameters
+    ----------
+    F : numpy.ndarray
+        (d, d) [1/s].
+    Qc : numpy.ndarray
+        (d, d) the white noise's intensity [SI^2 / s].
+    L : float
+        The step [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Qd (d, d) [SI^2].
+    """
     d = F.shape[0]
     M = np.zeros((2 * d, 2 * d))
     M[:d, :d] = -F
@@ -174,8 +249,21 @@ def van_loan(F: np.ndarray, Qc: np.ndarray, L: float) -> np.ndarray:
 
 
 def noise_factor(Qd: np.ndarray, rank: int | None = None) -> np.ndarray:
-    """A square root S (d, rank) of a covariance, S S^T = Qd, from its `rank` largest
-    eigen-directions (all of them when rank is None, the numerical rank with 0)."""
+    """A square root S of a covariance, S S^T = Qd, from its `rank` largest
+    eigen-directions.
+
+    Parameters
+    ----------
+    Qd : numpy.ndarray
+        (d, d) [SI^2].
+    rank : int, optional
+        Directions kept; None: all, 0: the numerical rank.
+
+    Returns
+    -------
+    numpy.ndarray
+        (d, rank) [SI].
+    """
     lam, vec = np.linalg.eigh(Qd)
     lam = np.clip(lam, 0.0, None)
     if rank == 0:
