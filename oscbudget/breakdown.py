@@ -43,6 +43,18 @@ class Contributor:
 
 
 def contributors(profile: MissionProfile) -> list[Contributor]:
+    """The budget table's rows: each dispersed input (the two channels of a tilt or a bias
+    as one), and each random source the run draws per sample.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of Contributor
+    """
     groups: dict[str, list[str]] = {}
     for d in profile.dispersed():
         groups.setdefault(d.path.removesuffix(".east_channel"), []).append(d.path)
@@ -58,6 +70,17 @@ def contributors(profile: MissionProfile) -> list[Contributor]:
 
 
 def headline_metrics(profile: MissionProfile) -> list[str]:
+    """The metrics the budget table and the report lead with.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of str
+    """
     names = list(engine_metric_names(first_metric(profile)))
     if profile.ins.aiding is not None:
         names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
@@ -65,9 +88,22 @@ def headline_metrics(profile: MissionProfile) -> list[str]:
 
 
 def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None = None) -> dict:
-    """The budget table for summary.json: per contributor its 1-sigma contribution to each
-    headline metric and its share of their sum of variances; the RSS of the rows beside the
-    full Monte-Carlo sigma over the same samples, flagged where they disagree."""
+    """The budget table for summary.json: per contributor its 1-sigma contribution to
+    each headline metric and its share of their sum of variances; the RSS of the rows beside
+    the full Monte-Carlo sigma over the same samples, flagged where they disagree.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    progress : callable, optional
+        progress(1) after each contributor's run.
+
+    Returns
+    -------
+    dict
+        samples, metrics, rows, totals, limits, note, rule [SI].
+    """
     n = max(2, min(profile.run.samples, BUDGET_SAMPLES))  # two at least: a standard deviation needs them
     full = draw(profile, 0, n)
     plan = nav_plan(profile) if profile.ins.navigated else None

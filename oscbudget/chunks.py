@@ -35,6 +35,21 @@ Chunk = dict[str, dict[str, np.ndarray]]
 
 
 def identity(profile: MissionProfile, chunk: int) -> dict:
+    """What names a run for its chunks (a resume continues only a run of the same name).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    chunk : int
+        Samples per chunk [-].
+
+    Returns
+    -------
+    dict
+        The profile's sha256, seed, samples, tier, design, output step, chunk size,
+        oscbudget's version and the chunk file format.
+    """
     r = profile.run
     return {"sha256": profile.sha256, "seed": r.seed, "samples": r.samples, "model": r.model, "design": r.design,
             "output_step": r.output_step, "chunk": chunk, "oscbudget_version": __version__, "format": FORMAT}

@@ -10,7 +10,19 @@ from pathlib import Path
 
 
 def write_atomic(path: str | Path, data: bytes | str) -> Path:
-    """Write data (text as UTF-8) to path atomically; returns the path."""
+    """Write data to path atomically: a temporary file beside it, then a rename.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : bytes or str
+        Its content (text as UTF-8).
+
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as fh:
@@ -40,14 +52,26 @@ class FolderLock:
         self._fd: int | None = None
 
     def holder(self) -> str:
-        """What the lock file says of its holder ('pid command'), or '?'."""
+        """What the lock file says of its holder.
+
+        Returns
+        -------
+        str
+            'pid command', or '?'.
+        """
         try:
             return self.path.read_text(errors="replace").strip() or "?"
         except OSError:
             return "?"
 
     def acquire(self) -> FolderLock:
-        """Take the lock or raise BlockingIOError (held by another process) or OSError."""
+        """Take the lock; raise BlockingIOError (held by another process) or OSError.
+
+        Returns
+        -------
+        FolderLock
+            self.
+        """
         import fcntl
         import sys
 
@@ -72,6 +96,9 @@ class FolderLock:
         raise OSError(f"could not take the lock {self.path}")
 
     def release(self) -> None:
+        """Release the lock and remove its file (while still holding it, so that no
+        second holder loses its file).
+        """
         if self._fd is not None:
             try:
                 os.unlink(self.path)
@@ -92,8 +119,19 @@ MARKER = ".oscbudget.json"
 
 
 def owned(folder: str | Path) -> set[str] | None:
-    """The names oscbudget wrote in folder, from its marker; None where there is none (or it
-    cannot be read: a folder is ours only if it says so)."""
+    """The names oscbudget wrote in folder, from its marker (a folder is ours only if
+    it says so).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+
+    Returns
+    -------
+    set of str or None
+        None where there is no marker, or it cannot be read.
+    """
     try:
         data = json.loads((Path(folder) / MARKER).read_text())
         return {str(n) for n in data["files"]}
@@ -102,7 +140,15 @@ def owned(folder: str | Path) -> set[str] | None:
 
 
 def mark(folder: str | Path, names: list[str]) -> None:
-    """Add names to folder's marker (written whole, files.write_atomic)."""
+    """Add names to folder's marker (written whole, write_atomic).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The results folder.
+    names : list of str
+        The files oscbudget wrote there.
+    """
     from oscbudget import __version__
 
     have = owned(folder) or set()
@@ -111,8 +157,20 @@ def mark(folder: str | Path, names: list[str]) -> None:
 
 
 def strangers(folder: str | Path, names: set[str]) -> list[str]:
-    """Entries of folder oscbudget did not write: not in names, not the marker, the chunk folder
-    or what a writer that died leaves (.NAME.tmp, .report-*)."""
+    """Entries of folder oscbudget did not write: not in names, not the marker, the chunk
+    folder or what a writer that died leaves (.NAME.tmp, .report-*).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+    names : set of str
+        What the marker says oscbudget wrote.
+
+    Returns
+    -------
+    list of str
+    """
     out = []
     for e in Path(folder).iterdir():
         n = e.name

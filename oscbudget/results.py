@@ -61,7 +61,13 @@ PHYSICS_NOTES = {
 
 
 def provenance() -> dict:
-    """When and with what the run was made: for the report's header."""
+    """When and with what the run was made, for the report's header.
+
+    Returns
+    -------
+    dict
+        created_utc, python, platform, libraries, git_commit.
+    """
     libs = {}
     for name in ("numpy", "scipy", "numba", "pandas", "pyarrow", "pint", "filterpy", "jinja2", "matplotlib", "typst"):
         try:
@@ -81,6 +87,19 @@ def provenance() -> dict:
 
 
 def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
+    """summary.json of a run (DESIGN.md's names; SI).
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+    budget : dict, optional
+        The budget table (breakdown.budget_table).
+
+    Returns
+    -------
+    dict
+    """
     p = result.profile
     return {
         "oscbudget_version": __version__,
@@ -110,7 +129,19 @@ def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
 
 
 def tier_agreement(result: BudgetResult) -> dict | None:
-    """For an ODE run: how far the analytic tier, run on the same samples, is from it."""
+    """For an ODE run: how far the analytic tier, run on the same samples, is from it.
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+
+    Returns
+    -------
+    dict or None
+        Per compared metric the worst difference over its tolerance and the samples outside
+        it; None for an analytic run.
+    """
     if result.profile.run.model != "ode":
         return None
     if result.agreement is None:
@@ -138,8 +169,17 @@ ROW_GROUP = 65_536
 
 
 def write_samples(result: BudgetResult, path: Path) -> None:
-    """samples.parquet, a chunk at a time (never the whole run in memory): a `sample` column,
-    then input.<key path> per drawn input, then the metrics."""
+    """samples.parquet, a chunk at a time (never the whole run in memory): a `sample`
+    column, then input.<key path> per drawn input, then the metrics; fixed row groups, so
+    the file's bytes do not depend on the chunks.
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+    path : Path
+        Where to write it.
+    """
     writer = None
     pending: list[pa.Table] = []
     rows = 0
@@ -171,8 +211,29 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
                   traces: dict[str, np.ndarray] | None = None, report: bool = False,
                   templates: str | Path | None = None) -> dict:
     """Write summary.json, samples.parquet, profile.yaml and traces.npz (when given) into
-    outdir atomically (staged, then swapped in whole), then, with report, report.html and
-    report.pdf (each by temp file and rename); return the summary."""
+    outdir atomically (staged, then swapped in whole: folder.ResultsFolder.staged), then, with
+    report, report.html and report.pdf (each by temp file and rename).
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+    outdir : str or Path
+        The results folder: new, empty or oscbudget's own.
+    budget : dict, optional
+        The budget table.
+    traces : dict, optional
+        The report's histories (traces.traces).
+    report : bool
+        Write the report too.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
+
+    Returns
+    -------
+    dict
+        The summary written.
+    """
     folder = ResultsFolder(outdir)
     out = folder.path
     summary = summary_dict(result, budget)

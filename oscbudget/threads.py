@@ -21,7 +21,17 @@ PARTS_PER_THREAD = 4
 
 
 def over_threads(kernel: Callable[..., None], n: int, *args: object) -> None:
-    """kernel(lo, hi, *args) over the iterations 0 .. n - 1, in parts on the threads."""
+    """kernel(lo, hi, *args) over the iterations 0 .. n - 1, in parts on the threads.
+
+    Parameters
+    ----------
+    kernel : callable
+        A compiled function over a range of iterations (nogil).
+    n : int
+        The iterations [-].
+    *args
+        The kernel's other arguments.
+    """
     threads = min(numba.get_num_threads(), n)
     if threads <= 1:
         kernel(0, n, *args)

@@ -19,16 +19,28 @@ TRACE_BYTES = 300e6
 
 
 def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
-    """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS times,
-    for the report's figures: the indicated error W, the single-axis loop's tilt and
+    """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS
+    times, for the report's figures: the indicated error W, the single-axis loop's tilt and
     position, the conventional gyro's position, and with the navigation layer the platform's
     horizontal position error unaided and aided and the filter's horizontal sigma.
 
-    Thinned while computing, so memory does not grow with the mission: without the navigation
-    layer the gyro tiers and the single-axis loop are exact at their output times whatever the
-    step, so the traces come from a run at `stride` times the output step (its times are every
-    stride-th of the run's); the navigation layer draws its noise per output step, so there the
-    run's own grid is kept and as many samples are traced as TRACE_BYTES holds."""
+    Thinned while computing, so memory does not grow with the mission: without the
+    navigation layer the gyro tiers and the single-axis loop are exact at their output times
+    whatever the step, so the traces come from a run at `stride` times the output step (its
+    times are every stride-th of the run's); the navigation layer draws its noise per output
+    step, so there the run's own grid is kept and as many samples are traced as TRACE_BYTES
+    holds.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    dict
+        Name -> array [SI] (t [s], w [rad or rad/s], tilt [rad], position [m], ...).
+    """
     n = min(profile.run.samples, TRACE_SAMPLES)
     t_run = output_times(profile.motion.duration, profile.run.output_step)
     stride = max(1, -(-t_run.size // TRACE_POINTS))
