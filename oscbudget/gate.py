@@ -69,6 +69,12 @@ class Verdict:
         return f"P{self.percentile:g} " + " and ".join(p for p in parts if p)
 
     def message(self) -> str:
+        """The verdict in one line, with its numbers and the limit's line.
+
+        Returns
+        -------
+        str
+        """
         lo = "-" if self.lower is None else f"{self.lower:.4g}"
         hi = "-" if self.upper is None else f"{self.upper:.4g}"
         where = f"{self.source} line {self.line}" if self.line else self.source
@@ -83,7 +89,33 @@ class Verdict:
 
 def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max: float | None, min: float | None,
           confidence: float, line: int | None = None, source: str = "the profile") -> Verdict:
-    """The verdict of one limit on the samples of its metric."""
+    """The verdict of one limit on the samples of its metric: pass where the percentile's
+    one-sided bound at the limit's confidence lies inside the limit, fail where the other
+    bound lies outside, inconclusive otherwise, with the samples that would decide it.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The metric over the samples [SI].
+    metric : str
+        Its name.
+    unit : str
+        Its SI unit.
+    percentile : float
+        The limit's percentile, 0 < percentile < 100 [-].
+    max, min : float or None
+        The limit's bounds [SI].
+    confidence : float
+        The confidence a pass or a fail needs [-].
+    line : int, optional
+        The limit's line in its file.
+    source : str
+        Where the limit comes from.
+
+    Returns
+    -------
+    Verdict
+    """
     v = np.asarray(values, dtype=float)
     p = percentile / 100.0
     xs = np.sort(v)  # once, for the bounds and for the limit's level
@@ -179,6 +211,17 @@ class Regression:
     regressed: bool
 
     def message(self, tolerance: float) -> str:
+        """The comparison in one line.
+
+        Parameters
+        ----------
+        tolerance : float
+            The allowed relative change [-].
+
+        Returns
+        -------
+        str
+        """
         lo, hi = self.change_ci
         return (f"{self.metric} P{self.percentile:g}: {self.old:.4g} -> {self.new:.4g}, change {self.change:+.2%} "
                 f"(95 % bootstrap [{lo:+.2%}, {hi:+.2%}], exceedance test p = {self.pvalue:.3g}): "
@@ -189,8 +232,26 @@ def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float,
             tolerance: float) -> Regression:
     """The relative change of a percentile between two runs, with its bootstrap interval
     (BOOTSTRAP resamples of both, fixed seed; _bootstrap draws them exactly without
-    resampling), and the exceedance test: how many of each
-    run's samples lie beyond the pooled percentile, by Fisher's exact test, one-sided."""
+    resampling), and the exceedance test: how many of each run's samples lie beyond the
+    pooled percentile, by Fisher's exact test, one-sided.
+
+    Parameters
+    ----------
+    new, old : numpy.ndarray
+        The metric over each run's samples [SI].
+    metric : str
+        Its name.
+    percentile : float
+        [-].
+    upward_is_worse : bool
+        A rise is a regression (a max limit), else a fall.
+    tolerance : float
+        The allowed relative change [-].
+
+    Returns
+    -------
+    Regression
+    """
     new = np.asarray(new, dtype=float)
     old = np.asarray(old, dtype=float)
     q_new, q_old = np.percentile(new, percentile), np.percentile(old, percentile)
@@ -224,6 +285,21 @@ def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np
 
 
 def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
+    """The gate's verdict: fail if any limit fails or a metric regressed, else
+    inconclusive if any limit is, else pass.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+
+    Returns
+    -------
+    str
+        PASS, FAIL or INCONCLUSIVE.
+    """
     if any(v.verdict == FAIL for v in verdicts) or any(r.regressed for r in regressions):
         return FAIL
     if any(v.verdict == INCONCLUSIVE for v in verdicts):
@@ -232,7 +308,17 @@ def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
 
 
 def table(verdicts: list[Verdict]) -> str:
-    """The console table."""
+    """The console table.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+
+    Returns
+    -------
+    str
+    """
     head = f"{'limit':52s} {'estimate':>10s} {'bounds':>23s} {'margin':>11s} {'verdict':>13s}"
     rows = [head, "-" * len(head)]
     for v in verdicts:
@@ -245,7 +331,23 @@ def table(verdicts: list[Verdict]) -> str:
 
 
 def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> str:
-    """The table appended to GITHUB_STEP_SUMMARY."""
+    """The table appended to GITHUB_STEP_SUMMARY.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+    name : str
+        The profile's name.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"### oscbudget gate: {name}", "", "| limit | estimate | bounds | margin | verdict |", "|---|---:|---|---:|---|"]
     for v in verdicts:
         lo = "-" if v.lower is None else f"{v.lower:.4g}"
@@ -263,9 +365,26 @@ def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: 
 
 
 def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
-    """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is a
-    <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers and
-    the line of the limit."""
+    """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is
+    a <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers
+    and the line of the limit.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+    name : str
+        The test suite's name (the profile's).
+
+    Returns
+    -------
+    bytes
+        The XML document.
+    """
     suite = ET.Element("testsuite", name="oscbudget gate", tests=str(len(verdicts) + len(regressions)),
                        failures=str(sum(v.verdict == FAIL for v in verdicts) + sum(r.regressed for r in regressions)),
                        errors=str(sum(v.verdict == INCONCLUSIVE for v in verdicts)), skipped="0")
@@ -299,7 +418,21 @@ def _finite(x: Any) -> Any:
 
 
 def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: float) -> dict:
-    """The verdicts for summary.json (non-finite numbers as null)."""
+    """The verdicts for summary.json (non-finite numbers as null).
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+
+    Returns
+    -------
+    dict
+    """
     return _finite({
         "verdict": overall(verdicts, regressions),
         "exit_code": EXIT_CODES[overall(verdicts, regressions)],
@@ -330,10 +463,27 @@ class GateResult:
 def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
                  baseline: str | Path | None = None,
                  tolerance: float = 0.05) -> GateResult:
-    """Judge the limits (the profile's as saved in summary.json, or `limits`, config Limit
-    objects from a limits file) on the samples in outdir, and compare with a baseline folder.
-    Writes the verdicts into outdir/summary.json (temp file and rename). Raises ResultsError
-    for a folder without results or a limit on a metric the results do not have."""
+    """Judge the limits on the samples in outdir, and compare with a baseline folder.
+    Writes the verdicts into outdir/summary.json (the folder's record); raises ResultsError
+    for a folder without results or a limit on a metric the results do not have.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        The results folder.
+    limits : sequence of Limit, optional
+        Limits from a limits file; None: the profile's, as saved in summary.json.
+    limits_source : str, optional
+        The limits file's name, for messages.
+    baseline : str or Path, optional
+        A results folder to compare with.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+
+    Returns
+    -------
+    GateResult
+    """
     from oscbudget.errors import ResultsError
     from oscbudget.folder import SUMMARY, ResultsFolder
 

@@ -204,15 +204,45 @@ LIMITS_FILE = (_k("limits", LIST, "percentile limits the gate checks", default=R
 
 
 def names(keys: tuple[Key, ...]) -> tuple[str, ...]:
+    """The keys' names, in their declared order.
+
+    Parameters
+    ----------
+    keys : tuple of Key
+        A section's declarations.
+
+    Returns
+    -------
+    tuple of str
+    """
     return tuple(k.name for k in keys)
 
 
 def key(keys: tuple[Key, ...], name: str) -> Key:
+    """The declaration of a key by its name.
+
+    Parameters
+    ----------
+    keys : tuple of Key
+        A section's declarations.
+    name : str
+        The key.
+
+    Returns
+    -------
+    Key
+    """
     return next(k for k in keys if k.name == name)
 
 
 def labels() -> dict[str, str]:
-    """Report labels of the dispersible keys outside lists, by key path ('gyro.A')."""
+    """Report labels of the dispersible keys outside lists.
+
+    Returns
+    -------
+    dict
+        Key path ('gyro.A') -> label.
+    """
     out = {}
     for section in ROOT:
         for k in section.items if section.kind == SECTION else ():

@@ -17,4 +17,16 @@ DAMPING = {"displacement": 0.1e-3, "rate": 1.3e-3}
 
 
 def preset_damping(mode: str) -> float:
+    """The seed's damping ratio for a mode (its section 3.4).
+
+    Parameters
+    ----------
+    mode : str
+        displacement or rate.
+
+    Returns
+    -------
+    float
+        zeta [-].
+    """
     return DAMPING[mode]

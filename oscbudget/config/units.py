@@ -59,14 +59,37 @@ def _rewrite(text: str, dimension: str) -> str:
 
 
 def expectation(dimension: str) -> str:
+    """What a field of a dimension expects, for messages.
+
+    Parameters
+    ----------
+    dimension : str
+        A key of DIMENSIONS.
+
+    Returns
+    -------
+    str
+        e.g. "expected length [m], e.g. '3 um'".
+    """
     _, unit, example = DIMENSIONS[dimension]
     return f"expected {dimension.replace('_', ' ')} [{unit}], e.g. {example}"
 
 
 def to_si(value: object, dimension: str) -> float:
-    """Convert a YAML scalar (number or string with unit) to a finite float in SI.
+    """Convert a YAML scalar (number or string with unit) to a finite float in SI. A bare
+    number is taken as SI. Raises UnitProblem with a message naming the expectation.
 
-    A bare number is taken as SI. Raises UnitProblem with a message naming the expectation.
+    Parameters
+    ----------
+    value : object
+        The YAML scalar.
+    dimension : str
+        A key of DIMENSIONS.
+
+    Returns
+    -------
+    float
+        [SI].
     """
     if isinstance(value, bool) or value is None:
         raise UnitProblem(f"{expectation(dimension)}, got {value!r}")

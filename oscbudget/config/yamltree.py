@@ -37,7 +37,18 @@ class YamlProblem(Exception):
 
 
 def parse_yaml(text: str) -> YNode:
-    """Compose text with the safe loader and convert it. Raises YamlProblem."""
+    """Compose text with the safe loader and convert it to YNodes, each with its line.
+    Raises YamlProblem.
+
+    Parameters
+    ----------
+    text : str
+        The YAML document.
+
+    Returns
+    -------
+    YNode
+    """
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
