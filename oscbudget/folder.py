@@ -54,11 +54,28 @@ class ResultsFolder:
         return f"ResultsFolder({str(self.path)!r})"
 
     def file(self, name: str) -> Path:
+        """The path of one of the folder's files.
+
+        Parameters
+        ----------
+        name : str
+            SUMMARY, SAMPLES, PROFILE, TRACES or a report's name.
+
+        Returns
+        -------
+        Path
+        """
         return self.path / name
 
     # ------------------------------------------------------------------ reading
 
     def holds_results(self) -> bool:
+        """Whether the folder holds a run's summary.json and samples.parquet.
+
+        Returns
+        -------
+        bool
+        """
         return self.file(SUMMARY).is_file() and self.file(SAMPLES).is_file()
 
     def require(self) -> None:
@@ -67,7 +84,14 @@ class ResultsFolder:
             raise ResultsError(f"{self.path} holds no oscbudget results ({SUMMARY} and {SAMPLES})")
 
     def summary(self) -> dict[str, Any]:
-        """summary.json, checked for what its readers rely on (SUMMARY_KEYS, PROFILE_KEYS)."""
+        """summary.json, checked for what its readers rely on (SUMMARY_KEYS, PROFILE_KEYS);
+        ResultsError where it is missing, truncated, edited or holds a non-finite number.
+
+        Returns
+        -------
+        dict
+            The summary [SI].
+        """
         path = self.file(SUMMARY)
         if not path.is_file():
             raise ResultsError(f"{self.path} holds no oscbudget results (no {SUMMARY})")
@@ -84,6 +108,12 @@ class ResultsFolder:
         return summary
 
     def column_names(self) -> list[str]:
+        """The columns of samples.parquet.
+
+        Returns
+        -------
+        list of str
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -93,7 +123,18 @@ class ResultsFolder:
             raise self._broken_samples(exc) from None
 
     def column(self, name: str) -> np.ndarray:
-        """One metric's values over the samples: finite floats, else ResultsError."""
+        """One metric's values over the samples: finite floats, else ResultsError.
+
+        Parameters
+        ----------
+        name : str
+            The column.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,) [SI].
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -108,8 +149,19 @@ class ResultsFolder:
         return v
 
     def columns(self, names: list[str]) -> Any:
-        """A pandas DataFrame of the named columns, read a column at a time (Arrow's copies of a
-        whole frame would double its memory)."""
+        """The named columns, read a column at a time (Arrow's copies of a whole frame would
+        double its memory).
+
+        Parameters
+        ----------
+        names : list of str
+            The columns.
+
+        Returns
+        -------
+        pandas.DataFrame
+            [SI].
+        """
         import pandas as pd
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -125,10 +177,22 @@ class ResultsFolder:
         return ResultsError(f"{self.file(SAMPLES)} cannot be read ({type(exc).__name__}: {first}): {_BROKEN}")
 
     def traces(self) -> Any:
-        """The traces (an NpzFile, to be closed by the caller), or None if the run kept none."""
+        """The traces, or None if the run kept none.
+
+        Returns
+        -------
+        numpy.lib.npyio.NpzFile or None
+            To be closed by the caller [SI].
+        """
         return np.load(self.file(TRACES)) if self.file(TRACES).exists() else None
 
     def profile_text(self) -> str:
+        """The profile as it ran ('' where the run kept none).
+
+        Returns
+        -------
+        str
+        """
         return self.file(PROFILE).read_text() if self.file(PROFILE).exists() else ""
 
     # ------------------------------------------------------------------ writing
@@ -157,7 +221,13 @@ class ResultsFolder:
     def staged(self) -> Iterator[Path]:
         """A staging folder beside this one to write the results into; on leaving the block
         it is marked and swapped in whole (the old results, if any, removed after), or on an
-        error removed, leaving the folder as it was."""
+        error removed, leaving the folder as it was.
+
+        Yields
+        ------
+        Path
+            The staging folder.
+        """
         out = self.path
         self.check_writable()
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -181,7 +251,15 @@ class ResultsFolder:
             raise
 
     def record(self, key: str, value: Any) -> None:
-        """Set one top-level entry of summary.json (the gate's verdicts), by temp file and rename."""
+        """Set one top-level entry of summary.json (the gate's verdicts), by temp file and rename.
+
+        Parameters
+        ----------
+        key : str
+            The entry.
+        value : object
+            Its JSON-able value.
+        """
         summary = self.summary()
         summary[key] = value
         write_atomic(self.file(SUMMARY), json.dumps(summary, indent=2, allow_nan=False) + "\n")
