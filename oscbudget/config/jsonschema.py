@@ -19,7 +19,12 @@ QUANTITY_DOC = "a number in SI, or a string with its unit, like '3 um', '4 g' or
 
 
 def profile_schema() -> dict[str, Any]:
-    """The JSON Schema of a mission profile."""
+    """The JSON Schema (draft 2020-12) of a mission profile.
+
+    Returns
+    -------
+    dict
+    """
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": "https://oscbudget.invalid/profile.schema.json",

@@ -19,7 +19,21 @@ OUT_OF_RANGE = 1e-9
 
 
 def did_you_mean(word: object, options: tuple[str, ...] | list[str], prefix: str = "; ") -> str:
-    """'; did you mean 'x'?' for the closest option, or ''."""
+    """"; did you mean 'x'?" for the closest option, or "".
+
+    Parameters
+    ----------
+    word : object
+        What was given.
+    options : tuple or list of str
+        What may be given.
+    prefix : str
+        Put before the hint.
+
+    Returns
+    -------
+    str
+    """
     close = difflib.get_close_matches(str(word), list(options), n=1)
     return f"{prefix}did you mean '{close[0]}'?" if close else ""
 

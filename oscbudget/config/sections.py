@@ -35,11 +35,39 @@ GYRO_PARAMETERS = tuple(k.name for k in F.GYRO if k.quantity)
 
 
 def line_of(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
-    """The line of key in mapping m, else of the mapping itself."""
+    """The line of key in mapping m, else of the mapping itself.
+
+    Parameters
+    ----------
+    m : dict
+        The mapping's children.
+    key : str
+        The key.
+    parent : YNode or None
+        The mapping.
+
+    Returns
+    -------
+    int or None
+    """
     return m[key].line if key in m else (parent.line if parent else None)
 
 
 def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
+    """The gyro section: a preset's defaults, then each parameter by its declaration.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+
+    Returns
+    -------
+    GyroSpec or None
+        None where a parameter is bad or missing.
+    """
     m = r.section(node, "gyro", F.GYRO)
     if m is None:
         if node is None:
@@ -79,6 +107,21 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
 
 
 def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
+    """The motion section: its duration, segments or CSV file, and vibration.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    base_dir : Path
+        Where a relative motion.file is.
+
+    Returns
+    -------
+    MotionSpec or None
+    """
     m = r.section(node, "motion", F.MOTION)
     if m is None:
         if node is None:
@@ -115,6 +158,24 @@ def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
 
 
 def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:
+    """The segments: each ending after the last, a ramp shorter than its segment, none
+    in the first with a steady start, the last reaching the mission's end.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        The list.
+    start : str
+        steady or rest.
+    duration : float or None
+        The mission's length [s].
+
+    Returns
+    -------
+    tuple of Segment or None
+    """
     if not isinstance(node.value, list) or not node.value:
         r.error("motion.segments", node.line, "expected a non-empty list of {until, a_x, a_y, a_z, ramp}")
         return None
@@ -150,6 +211,21 @@ def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tupl
 
 
 def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration | None:
+    """One vibration entry: a sine line, or a random band (random_vibration).
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        The entry.
+    path : str
+        Its key path.
+
+    Returns
+    -------
+    Vibration or RandomVibration or None
+    """
     m = r.section(node, path, F.VIBRATION)
     if m is None or "axis" not in m or "type" not in m:
         return None
@@ -174,6 +250,25 @@ def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration 
 
 
 def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axis: str) -> RandomVibration | None:
+    """A random vibration's PSD breakpoints, frequencies increasing.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    m : dict
+        The entry's children.
+    node : YNode
+        The entry.
+    path : str
+        Its key path.
+    axis : str
+        Its case axis.
+
+    Returns
+    -------
+    RandomVibration or None
+    """
     for name in ("amplitude", "frequency", "phase"):
         if name in m:
             r.error(f"{path}.{name}", m[name].line, "belongs to type: sine; a random vibration takes psd")
@@ -201,6 +296,23 @@ def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axi
 
 
 def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
+    """The ins section: its choices first (they decide which keys may be given), then its quantities and aiding.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
+    step : float
+        The output step [s].
+
+    Returns
+    -------
+    InsSpec
+    """
     m = r.section(node, "ins", F.INS) or {}
     v = {k.name: r.value(m, "ins", k) for k in F.INS if k.kind == F.CHOICE}  # the choices first: they
     if "servo_bandwidth" in m and v["platform_loop"] != "closed":           # decide which keys may be given
@@ -220,6 +332,23 @@ def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> I
 
 
 def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -> Aiding | None:
+    """The aiding section: each fix kind's interval (a multiple of the output step) and noise, and the outages.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
+    step : float
+        The output step [s].
+
+    Returns
+    -------
+    Aiding or None
+    """
     if node is None:
         return None
     m = r.section(node, "ins.aiding", F.AIDING)
@@ -251,6 +380,20 @@ def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -
 
 
 def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
+    """The outages: each start before its end.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+
+    Returns
+    -------
+    tuple of (float, float)
+        (start, end) [s].
+    """
     out: list[tuple[float, float]] = []
     if node is None:
         return ()
@@ -273,6 +416,21 @@ def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
 
 
 def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
+    """The run section, the output step against the mission's length.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
+
+    Returns
+    -------
+    RunSpec
+    """
     m = r.section(node, "run", F.RUN) or {}
     v = {k.name: r.value(m, "run", k) for k in F.RUN}
     step = v["output_step"]
@@ -287,6 +445,19 @@ def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
 
 
 def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
+    """The limits list.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+
+    Returns
+    -------
+    tuple of Limit
+    """
     if node is None:
         return ()
     if not isinstance(node.value, list):
@@ -301,6 +472,21 @@ def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
 
 
 def limit(r: Reader, item: YNode, path: str) -> Limit | None:
+    """One limit: a known metric, its percentile, max or min in the metric's unit.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    item : YNode
+        The entry.
+    path : str
+        Its key path.
+
+    Returns
+    -------
+    Limit or None
+    """
     m = r.section(item, path, F.LIMIT)
     if m is None or "metric" not in m or "percentile" not in m:
         return None

@@ -100,7 +100,23 @@ def _columns(r: Reader, where: str, rows: list[list[str]],
 
 
 def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
-    """Read motion.file into SI, every problem (with its line) reported in r."""
+    """Read motion.file into SI, every problem (with its line) reported in r.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        motion.file's value.
+    base_dir : Path
+        Where a relative path is.
+    duration : float or None
+        The mission's length [s].
+
+    Returns
+    -------
+    MotionTable or None
+    """
     where = f"motion.file ({node.value})"
     raw = _raw(r, node, base_dir)
     if raw is None:
