@@ -174,7 +174,13 @@ class MissionProfile:
 
     def dispersed(self) -> list[Dist]:
         """Every dispersed parameter, in the profile's order (the sampling order): the
-        fields of gyro, motion (segments, then vibration) and ins, as the dataclasses declare them."""
+        fields of gyro, motion (segments, then vibration) and ins, as the dataclasses declare
+        them.
+
+        Returns
+        -------
+        list of Dist
+        """
         out: list[Dist] = []
         for section in (self.gyro, self.motion, self.ins):
             _collect(section, out)
