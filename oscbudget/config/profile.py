@@ -11,6 +11,7 @@ import numpy as np
 
 from oscbudget.config import fields as F
 from oscbudget.config import sections
+from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
 from oscbudget.config.schema import Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import GYRO_PARAMETERS, line_of
@@ -64,7 +65,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     if name is not None and not (isinstance(name.value, str) and name.value.strip()):
         r.error("name", name.line, "expected a non-empty string")
     gyro = sections.gyro(r, top.get("gyro"))
-    motion = sections.motion(r, top.get("motion"), path.parent)
+    motion = read_motion(r, top.get("motion"), path.parent)
     run = sections.run(r, top.get("run"), motion.duration if motion else None)
     ins = sections.ins(r, top.get("ins"), motion.duration if motion else None, run.output_step)
     limits = sections.limits(r, top.get("limits"))

@@ -1,0 +1,203 @@
+"""The motion section of a profile read by its declarations (config.fields), with the rules
+that tie its keys together: segments or a CSV file, the order of segments and their ramps,
+a sine line against a random vibration."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from oscbudget.config import fields as F
+from oscbudget.config.reader import Reader
+from oscbudget.config.schema import Dist, MotionSpec, Param, RandomVibration, Segment, Vibration, nominal
+from oscbudget.config.table import read_table
+from oscbudget.config.yamltree import YNode
+
+
+def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
+    """The motion section: its duration, segments or CSV file, and vibration.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    base_dir : Path
+        Where a relative motion.file is.
+
+    Returns
+    -------
+    MotionSpec or None
+    """
+    m = r.section(node, "motion", F.MOTION)
+    if m is None:
+        if node is None:
+            r.error("motion", None, "required section is missing")
+        return None
+    duration = r.read(m["duration"], "motion.duration", F.key(F.MOTION, "duration")) if "duration" in m else None
+    start = r.value(m, "motion", F.key(F.MOTION, "start"))
+    segs = table = None
+    if ("segments" in m) == ("file" in m):
+        r.error("motion", node.line if node else None, "give exactly one of 'segments' or 'file'")
+    elif "segments" in m:
+        segs = segments(r, m["segments"], start, duration)
+    elif isinstance(m["file"].value, str):
+        table = read_table(r, m["file"], base_dir, duration)
+    else:
+        r.error("motion.file", m["file"].line, "expected the path of a CSV file")
+    vib: list[Vibration] = []
+    rnd: list[RandomVibration] = []
+    vnode = m.get("vibration")
+    if vnode is not None:
+        if not isinstance(vnode.value, list):
+            r.error("motion.vibration", vnode.line, "expected a list of vibration entries")
+        else:
+            for i, v in enumerate(vnode.value):
+                item = vibration(r, v, f"motion.vibration[{i}]")
+                if isinstance(item, RandomVibration):
+                    rnd.append(item)
+                elif item:
+                    vib.append(item)
+    if duration is None or (segs is None and table is None):
+        return None
+    return MotionSpec(duration=float(duration), start=start, segments=segs, table=table, vibration=tuple(vib),
+                      random=tuple(rnd))
+
+
+def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:
+    """The segments: each ending after the last, a ramp shorter than its segment, none
+    in the first with a steady start, the last reaching the mission's end.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        The list.
+    start : str
+        steady or rest.
+    duration : float or None
+        The mission's length [s].
+
+    Returns
+    -------
+    tuple of Segment or None
+    """
+    if not isinstance(node.value, list) or not node.value:
+        r.error("motion.segments", node.line, "expected a non-empty list of {until, a_x, a_y, a_z, ramp}")
+        return None
+    out: list[Segment] = []
+    prev_until = 0.0
+    for i, s in enumerate(node.value):
+        path = f"motion.segments[{i}]"
+        m = r.section(s, path, F.SEGMENT)
+        if m is None or "until" not in m:
+            return None
+        vals: dict[str, Param] = {}
+        for k in F.SEGMENT:
+            v = r.read(m[k.name], f"{path}.{k.name}", k) if k.name in m else k.default
+            if v is None:
+                return None
+            vals[k.name] = v
+        until, ramp = nominal(vals["until"]), nominal(vals["ramp"])
+        if until <= prev_until:
+            r.error(f"{path}.until", m["until"].line,
+                    f"segment ends at {until:g} s, not after it starts ({prev_until:g} s)")
+        elif ramp >= until - prev_until:
+            r.error(f"{path}.ramp", m["ramp"].line,
+                    f"ramp of {ramp:g} s is not shorter than the segment ({until - prev_until:g} s)")
+        if i == 0 and start == "steady" and (isinstance(vals["ramp"], Dist) or ramp > 0):
+            r.error(f"{path}.ramp", m["ramp"].line,
+                    "the first segment cannot ramp with motion.start: steady (the gyro is already in it); use start: rest")
+        prev_until = until
+        out.append(Segment(**vals))
+    if duration is not None and prev_until < duration * (1 - 1e-12):
+        r.error(f"motion.segments[{len(out) - 1}].until", node.value[-1].line,
+                f"the last segment ends at {prev_until:g} s, before motion.duration ({duration:g} s)")
+    return tuple(out)
+
+
+def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration | None:
+    """One vibration entry: a sine line, or a random band (random_vibration).
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        The entry.
+    path : str
+        Its key path.
+
+    Returns
+    -------
+    Vibration or RandomVibration or None
+    """
+    m = r.section(node, path, F.VIBRATION)
+    if m is None or "axis" not in m or "type" not in m:
+        return None
+    axis = r.choice(m["axis"], f"{path}.axis", F.key(F.VIBRATION, "axis").choices, "z")
+    kind = r.choice(m["type"], f"{path}.type", F.key(F.VIBRATION, "type").choices, "sine")
+    if kind == "random":
+        return random_vibration(r, m, node, path, axis)
+    for name in ("amplitude", "frequency"):
+        if name not in m:
+            r.error(f"{path}.{name}", node.line, "required for a sine vibration")
+            return None
+    if "psd" in m:
+        r.error(f"{path}.psd", m["psd"].line, "psd belongs to type: random")
+    amp = r.read(m["amplitude"], f"{path}.amplitude", F.key(F.VIBRATION, "amplitude"))
+    freq = r.read(m["frequency"], f"{path}.frequency", F.key(F.VIBRATION, "frequency"))
+    phase: Param | None = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"{path}.phase", node.line)
+    if "phase" in m:
+        phase = r.read(m["phase"], f"{path}.phase", F.key(F.VIBRATION, "phase"))
+    if amp is None or freq is None or phase is None:
+        return None
+    return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
+
+
+def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axis: str) -> RandomVibration | None:
+    """A random vibration's PSD breakpoints, frequencies increasing.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    m : dict
+        The entry's children.
+    node : YNode
+        The entry.
+    path : str
+        Its key path.
+    axis : str
+        Its case axis.
+
+    Returns
+    -------
+    RandomVibration or None
+    """
+    for name in ("amplitude", "frequency", "phase"):
+        if name in m:
+            r.error(f"{path}.{name}", m[name].line, "belongs to type: sine; a random vibration takes psd")
+    expect = "a list of [frequency, PSD] pairs like [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]]"
+    if "psd" not in m or not isinstance(m["psd"].value, list) or len(m["psd"].value) < 2:
+        r.error(f"{path}.psd", m["psd"].line if "psd" in m else node.line, f"expected {expect}")
+        return None
+    nus: list[float] = []
+    psds: list[float] = []
+    for j, pair in enumerate(m["psd"].value):
+        where = f"{path}.psd[{j}]"
+        if not isinstance(pair.value, list) or len(pair.value) != 2:
+            r.error(where, pair.line, f"expected a [frequency, PSD] pair; {expect}")
+            return None
+        nu = r.number(pair.value[0], f"{where}[0]", "angular_rate", lo=0.0, lo_open=True)
+        s = r.number(pair.value[1], f"{where}[1]", "acceleration_psd", lo=0.0, lo_open=True)
+        if nu is None or s is None:
+            return None
+        if nus and nu <= nus[-1]:
+            r.error(f"{where}[0]", pair.line, "frequencies must increase strictly")
+            return None
+        nus.append(float(nu))
+        psds.append(float(s))
+    return RandomVibration(axis=axis, nu=tuple(nus), psd=tuple(psds), path=path)
