@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import signal
 
@@ -50,14 +52,17 @@ def constants(g: GyroSpec):
     return gyro_constants(g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, g.x_c, g.z_c, g.mode)
 
 
+@functools.lru_cache(maxsize=64)
 def bessel_modes(omega):
     """Poles and residues of the demodulator's low-pass, from its specification alone (an
     order-8 Bessel, -3 dB at omega / 6, unit gain at DC), by a route apart from gyro.demod:
     scipy's zero-pole form, each residue gain / prod_{j != k} (s_k - s_j) (the filter has
-    no zeros)."""
-    z, poles, gain = signal.bessel(8, omega / 6.0, analog=True, norm="mag", output="zpk")
+    no zeros). Cached per omega: the ODE references call it at every right-hand side."""
+    z, poles, gain = signal.bessel(8, float(omega) / 6.0, analog=True, norm="mag", output="zpk")
     assert z.size == 0
     res = np.array([gain / np.prod(pk - np.delete(poles, k)) for k, pk in enumerate(poles)])
+    poles.setflags(write=False)
+    res.setflags(write=False)
     return poles, res
 
 
