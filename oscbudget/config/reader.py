@@ -52,10 +52,40 @@ class Reader:
         self.problems: list[Problem] = []
 
     def error(self, path: str, line: int | None, message: str) -> None:
+        """Record a problem.
+
+        Parameters
+        ----------
+        path : str
+            The key path.
+        line : int or None
+            The line.
+        message : str
+            What was expected.
+        """
         self.problems.append(Problem(path, line, message))
 
     def mapping(self, node: YNode | None, path: str, allowed: tuple[str, ...],
                 required: tuple[str, ...] = ()) -> dict[str, YNode] | None:
+        """A mapping's children, its unknown keys (with a did-you-mean) and missing required
+        keys reported.
+
+        Parameters
+        ----------
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
+        allowed : tuple of str
+            The keys it may hold.
+        required : tuple of str
+            The keys it must hold.
+
+        Returns
+        -------
+        dict or None
+            Key -> YNode; None where absent or not a mapping.
+        """
         if node is None:
             return None
         if not isinstance(node.value, dict):
@@ -72,6 +102,31 @@ class Reader:
 
     def quantity(self, node: YNode, path: str, dimension: str, *, dist_ok: bool = True,
                  lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> Param | None:
+        """A quantity in SI, or a distribution where dist_ok; its range checked (a
+        distribution by how much it puts outside, OUT_OF_RANGE).
+
+        Parameters
+        ----------
+        node : YNode
+            The value.
+        path : str
+            Its key path.
+        dimension : str
+            A config.units dimension.
+        dist_ok : bool
+            A distribution may be given.
+        lo : float, optional
+            The least value [SI].
+        lo_open : bool
+            lo itself is excluded.
+        hi : float, optional
+            The greatest value [SI].
+
+        Returns
+        -------
+        float or Dist or None
+            [SI]; None where it is bad (the problem reported).
+        """
         if isinstance(node.value, dict):
             if not dist_ok:
                 self.error(path, node.line, f"a fixed value is needed here, not a distribution; {expectation(dimension)}")
@@ -98,11 +153,48 @@ class Reader:
 
     def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None, lo_open: bool = False,
                hi: float | None = None) -> float | None:
-        """A fixed value (no distribution) in SI, or None where it is bad (the problem reported)."""
+        """A fixed value (no distribution) in SI, or None where it is bad (the problem
+        reported).
+
+        Parameters
+        ----------
+        node : YNode
+            The value.
+        path : str
+            Its key path.
+        dimension : str
+            A config.units dimension.
+        lo : float, optional
+            The least value [SI].
+        lo_open : bool
+            lo itself is excluded.
+        hi : float, optional
+            The greatest value [SI].
+
+        Returns
+        -------
+        float or None
+            [SI].
+        """
         v = self.quantity(node, path, dimension, dist_ok=False, lo=lo, lo_open=lo_open, hi=hi)
         return None if v is None else float(v)  # type: ignore[arg-type]  # dist_ok=False: never a Dist
 
     def distribution(self, node: YNode, path: str, dimension: str) -> Dist | None:
+        """A distribution: its kind, its parameters in SI, their consistency.
+
+        Parameters
+        ----------
+        node : YNode
+            The mapping with `dist`.
+        path : str
+            Its key path.
+        dimension : str
+            The dispersed value's dimension.
+
+        Returns
+        -------
+        Dist or None
+        """
         m: dict[str, YNode] = node.value
         kind_node = m.get("dist")
         if kind_node is None:
@@ -140,6 +232,23 @@ class Reader:
         return Dist(kind, params, path, node.line)
 
     def choice(self, node: YNode | None, path: str, options: tuple[str, ...], default: Any) -> Any:
+        """One of options (a did-you-mean where it is not).
+
+        Parameters
+        ----------
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
+        options : tuple of str
+            The choices.
+        default : object
+            Where absent or bad.
+
+        Returns
+        -------
+        str or object
+        """
         if node is None:
             return default
         if node.value not in options:
@@ -149,6 +258,23 @@ class Reader:
         return str(node.value)
 
     def integer(self, node: YNode | None, path: str, default: Any, lo: int, hi: int) -> Any:
+        """A whole number from lo to hi.
+
+        Parameters
+        ----------
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
+        default : object
+            Where absent or bad.
+        lo, hi : int
+            The bounds [-].
+
+        Returns
+        -------
+        int or object
+        """
         if node is None:
             return default
         v = node.value
@@ -161,11 +287,44 @@ class Reader:
         return int(v)
 
     def section(self, node: YNode | None, path: str, keys: tuple[Key, ...]) -> dict[str, YNode] | None:
-        """A mapping holding the declared keys (unknown and missing required ones reported)."""
+        """A mapping holding the declared keys (unknown and missing required ones
+        reported).
+
+        Parameters
+        ----------
+        node : YNode or None
+            The section (None: absent).
+        path : str
+            Its key path.
+        keys : tuple of Key
+            Its declarations.
+
+        Returns
+        -------
+        dict or None
+        """
         return self.mapping(node, path, names(keys), required=tuple(k.name for k in keys if k.required))
 
     def read(self, node: YNode, path: str, key: Key, dimension: str | None = None) -> Any:
-        """One value by its declaration, in SI; None where it is bad (the problem reported)."""
+        """One value by its declaration, in SI; None where it is bad (the problem
+        reported).
+
+        Parameters
+        ----------
+        node : YNode
+            The value.
+        path : str
+            Its key path.
+        key : Key
+            Its declaration.
+        dimension : str, optional
+            A dimension other than the declared (a limit's, the metric's).
+
+        Returns
+        -------
+        object
+            [SI].
+        """
         if key.kind == CHOICE:
             return self.choice(node, path, key.choices, None)
         if key.kind == INTEGER:
@@ -174,7 +333,22 @@ class Reader:
                              lo_open=key.lo_open, hi=key.hi)
 
     def value(self, m: dict[str, YNode], path: str, key: Key) -> Any:
-        """The key of mapping m (at path) read by its declaration; its default where absent or bad."""
+        """The key of mapping m read by its declaration; its default where absent or bad.
+
+        Parameters
+        ----------
+        m : dict
+            The section's children.
+        path : str
+            The section's key path.
+        key : Key
+            The declaration.
+
+        Returns
+        -------
+        object
+            [SI].
+        """
         default = None if key.default is REQUIRED or key.default is FROM_PRESET else key.default
         if key.name not in m:
             return default
