@@ -58,11 +58,80 @@ def identity(profile: MissionProfile, chunk: int) -> dict:
 class Store(Protocol):
     """Where a run's finished chunks go (MemoryStore, or ChunkStore on disk for --resume)."""
 
-    def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int: ...
-    def has(self, start: int, stop: int) -> bool: ...
-    def load(self, start: int, stop: int) -> Chunk: ...
-    def save(self, start: int, stop: int, chunk: Chunk) -> None: ...
-    def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray: ...
+    def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
+        """Start (or, with resume, continue) a run; refuse to continue a run of another
+        profile, seed or set-up.
+
+        Parameters
+        ----------
+        profile : MissionProfile
+            The run's profile.
+        chunk : int
+            The chunk size asked for [-].
+        resume : bool
+            Continue the chunks the store holds.
+
+        Returns
+        -------
+        int
+            The chunk size to use (a resumed run's own) [-].
+        """
+
+    def has(self, start: int, stop: int) -> bool:
+        """Whether the chunk of samples start .. stop - 1 is held.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        bool
+        """
+
+    def load(self, start: int, stop: int) -> Chunk:
+        """The chunk of samples start .. stop - 1.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
+        """
+
+    def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+        chunk : Chunk
+            kind -> column -> values [SI].
+        """
+
+    def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        """One column over the chunks, in their order.
+
+        Parameters
+        ----------
+        kind : str
+            in, m, ag or nav.
+        name : str
+            The column.
+        tasks : list of (int, int)
+            The chunks, in sample order.
+
+        Returns
+        -------
+        numpy.ndarray
+            [SI].
+        """
 
 
 class MemoryStore:
@@ -72,19 +141,84 @@ class MemoryStore:
         self._chunks: dict[tuple[int, int], Chunk] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
+        """Start (or, with resume, continue) a run; refuse to continue a run of another
+        profile, seed or set-up.
+
+        Parameters
+        ----------
+        profile : MissionProfile
+            The run's profile.
+        chunk : int
+            The chunk size asked for [-].
+        resume : bool
+            Continue the chunks the store holds.
+
+        Returns
+        -------
+        int
+            The chunk size to use (a resumed run's own) [-].
+        """
         self._chunks.clear()
         return chunk
 
     def has(self, start: int, stop: int) -> bool:
+        """Whether the chunk of samples start .. stop - 1 is held.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        bool
+        """
         return (start, stop) in self._chunks
 
     def load(self, start: int, stop: int) -> Chunk:
+        """The chunk of samples start .. stop - 1.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
+        """
         return self._chunks[(start, stop)]
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+        chunk : Chunk
+            kind -> column -> values [SI].
+        """
         self._chunks[(start, stop)] = chunk
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        """One column over the chunks, in their order.
+
+        Parameters
+        ----------
+        kind : str
+            in, m, ag or nav.
+        name : str
+            The column.
+        tasks : list of (int, int)
+            The chunks, in sample order.
+
+        Returns
+        -------
+        numpy.ndarray
+            [SI].
+        """
         return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
@@ -95,8 +229,23 @@ class ChunkStore:
         self.path = Path(outdir) / FOLDER
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        """Start (or, with resume, continue) the run; returns the chunk size to use. Refuses
-        to continue a run of another profile, seed or set-up."""
+        """Start (or, with resume, continue) a run; refuse to continue a run of another
+        profile, seed or set-up.
+
+        Parameters
+        ----------
+        profile : MissionProfile
+            The run's profile.
+        chunk : int
+            The chunk size asked for [-].
+        resume : bool
+            Continue the chunks the store holds.
+
+        Returns
+        -------
+        int
+            The chunk size to use (a resumed run's own) [-].
+        """
         want = identity(profile, chunk)
         meta = self.path / "run.json"
         if resume and meta.exists():
@@ -121,9 +270,32 @@ class ChunkStore:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
     def has(self, start: int, stop: int) -> bool:
+        """Whether the chunk of samples start .. stop - 1 is held.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        bool
+        """
         return self._file(start, stop).exists()
 
     def load(self, start: int, stop: int) -> Chunk:
+        """The chunk of samples start .. stop - 1.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
+        """
         parts: Chunk = {k: {} for k in KINDS}
         with np.load(self._file(start, stop)) as z:
             for key in z.files:
@@ -132,13 +304,37 @@ class ChunkStore:
         return parts
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+        chunk : Chunk
+            kind -> column -> values [SI].
+        """
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         buf = io.BytesIO()
         np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
-        """One column over the chunks `tasks`, in order: each file opened, only that member read."""
+        """One column over the chunks, in their order.
+
+        Parameters
+        ----------
+        kind : str
+            in, m, ag or nav.
+        name : str
+            The column.
+        tasks : list of (int, int)
+            The chunks, in sample order.
+
+        Returns
+        -------
+        numpy.ndarray
+            [SI].
+        """
         parts = []
         for t in tasks:
             with np.load(self._file(*t)) as z:
@@ -146,4 +342,11 @@ class ChunkStore:
         return np.concatenate(parts)
 
     def done(self) -> int:
+        """How many finished chunks the store holds.
+
+        Returns
+        -------
+        int
+            [-].
+        """
         return len(list(self.path.glob("chunk-*.npz")))

@@ -24,7 +24,23 @@ class Backend(Protocol):
 
     workers: int
 
-    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]: ...
+    def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
 
 
 class InProcess:
@@ -33,9 +49,26 @@ class InProcess:
     workers = 1
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         return (fn(shared, t) for t in tasks)
 
     def close(self) -> None:
+        """Release the backend's resources (processes, the cluster's client)."""
         pass
 
 
@@ -88,6 +121,22 @@ class Processes:
         self.workers = workers
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         _start_resource_tracker()
         # a process pool that says when a worker dies (killed, out of memory) instead of waiting for it
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
@@ -104,6 +153,7 @@ class Processes:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
+        """Release the backend's resources (processes, the cluster's client)."""
         pass
 
 
@@ -131,6 +181,22 @@ class Dask:
         self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         from distributed import KilledWorker
 
         tasks = list(tasks)
@@ -145,5 +211,6 @@ class Dask:
             self.client.cancel(futures)
 
     def close(self) -> None:
+        """Release the backend's resources (processes, the cluster's client)."""
         if self._own:
             self.client.close()
