@@ -40,8 +40,28 @@ PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [ra
 
 def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0,
                  loop: str = "open") -> MissionProfile:
-    """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else; with the
-    platform loop open (the seed's picture) unless loop = 'closed' (the servoed platform)."""
+    """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else;
+    with the platform loop open (the seed's picture) unless loop = 'closed'.
+
+    Parameters
+    ----------
+    gyro : str
+        OG1, OG2 or OG3.
+    mode : str
+        displacement or rate.
+    accel : float
+        The step [m/s^2].
+    duration : float
+        [s].
+    step : float
+        The output step [s].
+    loop : str
+        open or closed.
+
+    Returns
+    -------
+    MissionProfile
+    """
     t = PRESETS[gyro]
     spec = GyroSpec(preset=gyro, mode=mode, A=t["A"], B=t["B"], C=t["C"], spin_rate=t["spin_rate"],
                     mass=t["mass"], stiffness=t["stiffness"], damping_ratio=DAMPING[mode], x_c=t["x_c"], z_c=0.0)
@@ -67,7 +87,19 @@ def _row(printed: float, seed_value: float, corrected: float) -> dict:
 
 
 def reproduce(schuler_duration: float | None = None) -> dict:
-    """Every comparison as plain data (SI)."""
+    """Every comparison with the seed as plain data: Tables 2 and 3 printed, by the seed's
+    formula and by oscbudget's physics, its claims, and the INS cases.
+
+    Parameters
+    ----------
+    schuler_duration : float, optional
+        The INS cases' length [s]; None: one Schuler period.
+
+    Returns
+    -------
+    dict
+        [SI].
+    """
     ws = math.sqrt(G0 / R_EARTH)
     period = 2 * math.pi / ws
     duration = schuler_duration or period
@@ -156,7 +188,17 @@ def _theta_i() -> float:
 
 
 def to_markdown(rep: dict) -> str:
-    """The reproduction as Markdown tables (values in SI; tables in units of 1e-9)."""
+    """The reproduction as Markdown tables (values in SI; tables in units of 1e-9).
+
+    Parameters
+    ----------
+    rep : dict
+        reproduce()'s result.
+
+    Returns
+    -------
+    str
+    """
     lines = ["# The seed's results, reproduced from its Table 1", ""]
     for table, title, unit in (("table2", "Table 2: displacement error (phi_er)max", "rad"),
                                ("table3", "Table 3: rate error (Omega_er)max", "rad/s")):
@@ -194,7 +236,17 @@ def to_markdown(rep: dict) -> str:
 
 
 def paper_context(rep: dict) -> dict:
-    """The reproduction for the paper templates (numbers formatted as in every report)."""
+    """The reproduction for the paper templates (numbers formatted as in every report).
+
+    Parameters
+    ----------
+    rep : dict
+        reproduce()'s result.
+
+    Returns
+    -------
+    dict
+    """
     from oscbudget import __version__
     from oscbudget.report.content import num
 
@@ -238,7 +290,17 @@ def _step_figure() -> str:
 
 
 def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = None) -> None:
-    """paper.json, paper.md, and paper.html and paper.pdf from the paper templates."""
+    """paper.json, paper.md, and paper.html and paper.pdf from the paper templates.
+
+    Parameters
+    ----------
+    rep : dict
+        reproduce()'s result.
+    outdir : str or Path
+        Where to write them.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
+    """
     from oscbudget.report import _render_pair, write_pair
 
     out = Path(outdir)

@@ -19,7 +19,8 @@ MODULES = ["oscbudget.gyro.params", "oscbudget.gyro.demod", "oscbudget.gyro.loop
            "oscbudget.gate", "oscbudget.config.units", "oscbudget.config.yamltree", "oscbudget.config.fields",
            "oscbudget.config.presets", "oscbudget.folder", "oscbudget.config.sections", "oscbudget.config.motion", "oscbudget.config.table",
            "oscbudget.config.jsonschema", "oscbudget.config.schema", "oscbudget.config.reader", "oscbudget.chunks",
-           "oscbudget.execution",
+           "oscbudget.execution", "oscbudget.paper", "oscbudget.report", "oscbudget.report.content",
+           "oscbudget.report.figures",
            "oscbudget.stats", "oscbudget.sensitivity", "oscbudget.streams", "oscbudget.distributions"]
 #: numpydoc's checks held: a docstring, every parameter documented, none unknown, in order, a Returns section
 CHECKS = {"GL08", "PR01", "PR02", "PR03", "RT01"}

@@ -28,7 +28,17 @@ _NAMES = ("report.html.j2", "report.typ.j2", "paper.html.j2", "paper.typ.j2")
 
 
 def template_dir(templates: str | Path | None = None) -> Path:
-    """Where the templates are: the given folder, the wheel's copy, or the source tree's."""
+    """Where the templates are: the given folder, the wheel's copy, or the source tree's.
+
+    Parameters
+    ----------
+    templates : str or Path, optional
+        A folder given by the user.
+
+    Returns
+    -------
+    Path
+    """
     if templates is not None:
         path = Path(templates)
         if not path.is_dir():
@@ -44,7 +54,17 @@ def template_dir(templates: str | Path | None = None) -> Path:
 
 
 def typst_string(value: object) -> str:
-    """A typst string literal: user text is shown as text, never read as markup or code."""
+    """A typst string literal: user text is shown as text, never read as markup or code.
+
+    Parameters
+    ----------
+    value : object
+        The text.
+
+    Returns
+    -------
+    str
+    """
     text = str(value)
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "") + '"'
 
@@ -83,7 +103,21 @@ def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[st
 
 
 def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
-    """The HTML text, the typst source and its figure files (name -> SVG) of a run's report."""
+    """A run's report as text: the HTML, the typst source and its figure files.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        The results folder.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
+
+    Returns
+    -------
+    html, typ : str
+    files : dict
+        name -> SVG.
+    """
     from oscbudget.report.content import context
 
     ctx = context(outdir)
@@ -93,8 +127,24 @@ def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str
 
 
 def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str]) -> tuple[Path, Path]:
-    """Write OUT/stem.html and OUT/stem.pdf (typst from the source and its SVG files), each
-    by temp file and rename."""
+    """Write OUT/stem.html and OUT/stem.pdf (typst from the source and its SVG files),
+    each by temp file and rename.
+
+    Parameters
+    ----------
+    out : Path
+        The folder.
+    stem : str
+        report or paper.
+    html, typ : str
+        The HTML and the typst source.
+    files : dict
+        name -> SVG, beside the typst source.
+
+    Returns
+    -------
+    html, pdf : Path
+    """
     import typst
 
     with tempfile.TemporaryDirectory(prefix=".report-", dir=out) as tmp:
@@ -112,7 +162,19 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
 
 
 def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
-    """Write report.html and report.pdf into outdir (each by temp file and rename)."""
+    """Write report.html and report.pdf into outdir (each by temp file and rename).
+
+    Parameters
+    ----------
+    outdir : str or Path
+        The results folder.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
+
+    Returns
+    -------
+    html, pdf : Path
+    """
     out = Path(outdir)
     ResultsFolder(out).summary()  # a folder with no results, or a broken summary, said so here
     import pyarrow as pa

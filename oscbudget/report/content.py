@@ -21,19 +21,53 @@ SCALES = {"rad": (1e6, "urad"), "rad/s": (180 / math.pi * 3600, "deg/h"), "m": (
 
 
 def num(x: float | None) -> str:
-    """The one number format of both reports: 4 significant digits."""
+    """The one number format of both reports: 4 significant digits.
+
+    Parameters
+    ----------
+    x : float or None
+        [any unit].
+
+    Returns
+    -------
+    str
+        '-' for None or a non-finite value.
+    """
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
     return f"{x:.4g}"
 
 
 def shown(x: float | None, unit_si: str) -> str:
-    """A value in its display unit (SCALES: one per quantity, in every table and figure of the
-    report; summary.json stays SI)."""
+    """A value in its display unit (SCALES: one per quantity, in every table and figure
+    of the report; summary.json stays SI).
+
+    Parameters
+    ----------
+    x : float or None
+        [SI].
+    unit_si : str
+        Its SI unit.
+
+    Returns
+    -------
+    str
+    """
     return num(None if x is None else x * SCALES.get(unit_si, (1.0, unit_si))[0])
 
 
 def display_unit(unit_si: str) -> str:
+    """The unit a quantity is shown in, in every table and figure of the report.
+
+    Parameters
+    ----------
+    unit_si : str
+        Its SI unit.
+
+    Returns
+    -------
+    str
+    """
     return SCALES.get(unit_si, (1.0, unit_si))[1]
 
 
@@ -48,7 +82,18 @@ def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
 
 
 def context(outdir: str | Path) -> dict:
-    """Everything the report's templates show, from the results folder."""
+    """Everything the report's templates show, from the results folder.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        The results folder.
+
+    Returns
+    -------
+    dict
+        In display units (SCALES).
+    """
     summary, frame, tr, profile_text = _load(Path(outdir))
     metrics = summary["metrics"]
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}

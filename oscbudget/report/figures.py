@@ -47,8 +47,26 @@ def _band(ax: Axes, t: np.ndarray, y: np.ndarray, color: str, label: str, traces
 
 
 def gyro_envelope(t: np.ndarray, w: np.ndarray, unit: str, scale: float, quantity: str) -> str:
-    """|W| over time and the two-axis path of a few samples; quantity names W ('indicated
-    angle error', 'indicated rate error', or with the loop closed 'platform drift')."""
+    """|W| over time and the two-axis path of a few samples.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The times [s].
+    w : numpy.ndarray
+        W per sample and time [rad or rad/s], complex.
+    unit : str
+        The display unit.
+    scale : float
+        SI to the display unit [-].
+    quantity : str
+        What W is: 'indicated angle error', 'indicated rate error' or 'platform drift'.
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.6), gridspec_kw={"width_ratios": [2, 1]})
     _band(axes[0], t, np.abs(w) * scale, "tab:blue", f"|{quantity}|")
     axes[0].set(xlabel="time [s]", ylabel=f"{quantity} [{unit}]",
@@ -62,7 +80,18 @@ def gyro_envelope(t: np.ndarray, w: np.ndarray, unit: str, scale: float, quantit
 
 
 def step_response(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
-    """|W| and the error about Y after the seed's step, per gyro (W in rad)."""
+    """|W| and the error about Y after the seed's step, per gyro.
+
+    Parameters
+    ----------
+    curves : dict
+        gyro -> (t [s], W [rad]).
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.5))
     for (name, (t, w)), color in zip(curves.items(), ("tab:red", "tab:green", "tab:blue"), strict=False):
         axes[0].plot(t, np.abs(w) * 1e9, color=color, lw=1, label=name)
@@ -79,7 +108,28 @@ def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None 
                    sigma: np.ndarray | None = None, conventional: np.ndarray | None = None,
                    outages: Sequence[tuple[float, float]] = ()) -> str:
     """Horizontal position error over the mission: unaided, aided (with the filter's
-    sigma) and, when given, the conventional gyro's."""
+    sigma) and, when given, the conventional gyro's.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The times [s].
+    unaided : numpy.ndarray
+        Per sample and time [m].
+    aided : numpy.ndarray, optional
+        Per sample and time [m].
+    sigma : numpy.ndarray, optional
+        The filter's horizontal sigma per time [m].
+    conventional : numpy.ndarray, optional
+        Per sample and time [m].
+    outages : sequence of (float, float)
+        (start, end) of each outage, shaded [s].
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     fig, ax = plt.subplots(figsize=(WIDTH, 2.8))
     th = t / 3600 if t[-1] > 7200 else t / 60
     unit = "h" if t[-1] > 7200 else "min"
@@ -111,8 +161,18 @@ def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None 
 
 
 def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | None]]) -> str:
-    """One small histogram per metric (values, name, unit, limit, its percentile: in the
-    unit shown), with the P95 and the limit drawn."""
+    """One small histogram per metric, with the P95 and the limit drawn.
+
+    Parameters
+    ----------
+    panels : list of tuple
+        (values, name, unit, limit, its percentile), in the unit shown.
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     cols = 3
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(WIDTH, 2.0 * rows), squeeze=False)
@@ -130,8 +190,21 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
 
 
 def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str:
-    """Running P95 against N with its distribution-free 95 % interval, relative to the final
-    estimate."""
+    """Running P95 against N with its distribution-free 95 % interval, relative to the
+    final estimate.
+
+    Parameters
+    ----------
+    values_by_metric : dict
+        name -> values over the samples [SI].
+    q : float
+        The quantile [-].
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     names = list(values_by_metric)
     fig, axes = plt.subplots(1, len(names), figsize=(WIDTH, 2.2), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
@@ -156,7 +229,22 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
 
 def contrast(names: list[str], units: list[str], oscillogyro: list[float], conventional: list[float]) -> str:
     """P95 of the oscillogyro's and the conventional gyro's navigation metrics, one panel
-    per metric."""
+    per metric.
+
+    Parameters
+    ----------
+    names : list of str
+        The metrics' short names.
+    units : list of str
+        Their SI units.
+    oscillogyro, conventional : list of float
+        The P95s [SI].
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
     fig, axes = plt.subplots(1, len(names), figsize=(WIDTH, 2.0), squeeze=False)
     for ax, name, unit, a, b in zip(axes[0], names, units, oscillogyro, conventional, strict=True):
         ax.bar([0, 1], [a, b], color=["tab:blue", "0.5"], width=0.6)
