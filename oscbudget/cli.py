@@ -61,7 +61,17 @@ def _format_value(x: float | None) -> str:
 
 
 def summary_table(summary: dict) -> str:
-    """The human-readable table `run` prints: one line per metric, SI units."""
+    """The table `run` prints: one line per metric, SI units.
+
+    Parameters
+    ----------
+    summary : dict
+        summary.json.
+
+    Returns
+    -------
+    str
+    """
     head = f"{'metric':38s} {'unit':6s} {'mean':>10s} {'P50':>10s} {'P95':>10s} {'P95 95% CI':>23s} {'P99':>10s} {'max':>10s}"
     lines = [head, "-" * len(head)]
     for name, m in summary["metrics"].items():
@@ -73,7 +83,17 @@ def summary_table(summary: dict) -> str:
 
 
 def consistency_line(summary: dict) -> str | None:
-    """One line on the Kalman filter's consistency (aided runs)."""
+    """One line on the Kalman filter's consistency (aided runs).
+
+    Parameters
+    ----------
+    summary : dict
+        summary.json.
+
+    Returns
+    -------
+    str or None
+    """
     c = summary.get("consistency")
     if not c:
         return None
@@ -442,6 +462,8 @@ def _terminate(signum: int, frame: object) -> None:
 
 
 def main() -> None:
+    """The console script: the CLI with every way it can end given its own exit code
+    (README, Commands)."""
     # SIGTERM (timeout, CI runners, schedulers) and SIGHUP (a closed terminal) stop a run as
     # Ctrl-C does: workers stopped, finished chunks kept, the resume hint, exit 128 + signum
     for sig in (signal.SIGTERM, signal.SIGHUP):

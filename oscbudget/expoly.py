@@ -26,11 +26,19 @@ _TAYLOR_TERMS = 34
 
 @njit(cache=True)
 def phi_functions(z, kmax, out):
-    """Fill out[0..kmax] with phi_0(z) .. phi_kmax(z) for complex z.
+    """Fill out[0..kmax] with phi_0(z) .. phi_kmax(z) for complex z. Small |z|: the
+    Taylor series for phi_kmax, then the stable downward recurrence phi_k = 1/k! + z phi_{k+1};
+    large |z|: upward phi_{k+1} = (phi_k - 1/k!) / z. Relative accuracy about 1e-13 for
+    kmax <= 9.
 
-    Small |z|: Taylor series for phi_kmax, then the stable downward recurrence
-    phi_k = 1/k! + z phi_{k+1}. Large |z|: upward phi_{k+1} = (phi_k - 1/k!) / z.
-    Relative accuracy about 1e-13 for kmax <= 9.
+    Parameters
+    ----------
+    z : complex
+        The argument [-].
+    kmax : int
+        The highest index [-].
+    out : numpy.ndarray
+        (kmax + 1,) complex, overwritten [-].
     """
     if abs(z) < _TAYLOR_RADIUS:
         term = 1.0 / math.gamma(kmax + 1.0) + 0.0j
@@ -49,11 +57,24 @@ def phi_functions(z, kmax, out):
 
 @njit(cache=True)
 def step_coefficients(kappa, L, nmom, E, P, Q, work):
-    """Coefficients for one step of length L of the term (c0 + c1 s) e^{kappa s}.
+    """Coefficients for one step of length L of the term (c0 + c1 s) e^{kappa s}: the
+    moment of the term over the step is m_n = c0 P[n] + c1 Q[n] (c0, c1 at the step's
+    start), and at its end c0 <- (c0 + c1 L) E, c1 <- c1 E.
 
-    After the call, for n in 0..nmom-1, the moment of the term over the step is
-    m_n = c0 P[n] + c1 Q[n] (c0, c1 taken at the step start), and the term at the step end
-    has c0 <- (c0 + c1 L) E, c1 <- c1 E. E is returned through E[0].
+    Parameters
+    ----------
+    kappa : complex
+        The exponent [1/s].
+    L : float
+        The step [s].
+    nmom : int
+        Moments wanted [-].
+    E : numpy.ndarray
+        (1,) complex, overwritten with e^{kappa L} [-].
+    P, Q : numpy.ndarray
+        (nmom,) complex, overwritten [s^(n+1), s^(n+2)].
+    work : numpy.ndarray
+        (nmom + 2,) complex scratch [-].
     """
     phi_functions(kappa * L, nmom + 1, work)
     E[0] = work[0]
@@ -67,14 +88,19 @@ def step_coefficients(kappa, L, nmom, E, P, Q, work):
 
 @njit(cache=True, inline="always")
 def append_moments(acc, m, L):
-    """Extend moments over an interval by the step that follows it.
+    """Extend moments over an interval by the step that follows it:
+    M_n = m_n + sum_{k=0}^{n} L^(n-k)/(n-k)! M_k^old, from (t + L - tau)^n / n! =
+    sum_k L^(n-k)/(n-k)! (t - tau)^k / k!. Exact.
 
-    acc[n] holds m_n of a signal over [a, t] about t, m[n] its moments over [t, t + L] about
-    t + L. Afterwards acc[n] holds the moments over [a, t + L] about t + L:
-
-    .. math:: M_n = m_n + \\sum_{k=0}^{n} \\frac{L^{n-k}}{(n-k)!} M^{old}_k ,
-
-    from (t + L - tau)^n / n! = sum_k L^(n-k)/(n-k)! (t - tau)^k / k!. Exact.
+    Parameters
+    ----------
+    acc : numpy.ndarray
+        m_n of a signal over [a, t] about t, overwritten with its moments over [a, t + L]
+        about t + L [unit s^(n+1)], complex.
+    m : numpy.ndarray
+        Its moments over [t, t + L] about t + L [unit s^(n+1)], complex.
+    L : float
+        The step [s].
     """
     for n in range(acc.size - 1, -1, -1):
         s = m[n] + acc[n]

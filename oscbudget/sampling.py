@@ -34,14 +34,43 @@ class SampleSet:
         return int(self.index.size)
 
     def get(self, param: Param) -> np.ndarray:
-        """The per-sample values of a parameter, constant or dispersed: ndarray (n,)."""
+        """The per-sample values of a parameter, constant or dispersed.
+
+        Parameters
+        ----------
+        param : float or Dist
+            The parameter [SI].
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) [SI].
+        """
         if isinstance(param, Dist):
             return self.values[param.path]
         return np.full(self.index.size, float(param))
 
 
 def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.ndarray:
-    """Uniforms in (0, 1) for sample indices start..stop-1: ndarray (stop - start, dims)."""
+    """Uniforms in (0, 1) for sample indices start .. stop - 1, each sample's from its
+    own stream (random) or from its row of one scrambled Sobol' sequence (sobol).
+
+    Parameters
+    ----------
+    design : str
+        random or sobol.
+    seed : int
+        The run's seed.
+    start, stop : int
+        The sample indices [-].
+    dims : int
+        The dispersed inputs [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        (stop - start, dims) [-].
+    """
     n = stop - start
     if dims == 0:
         return np.empty((n, 0))
@@ -61,7 +90,20 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
 
 
 def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
-    """Draw the dispersed parameters of samples start..stop-1."""
+    """Draw the dispersed parameters of samples start .. stop - 1.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    start, stop : int
+        The sample indices [-].
+
+    Returns
+    -------
+    SampleSet
+        [SI].
+    """
     dists = profile.dispersed()
     u = uniforms(profile.run.design, profile.run.seed, start, stop, len(dists))
     values = {d.path: np.asarray(d.ppf(u[:, j]), dtype=float) for j, d in enumerate(dists)}

@@ -1,27 +1,21 @@
-"""Docstrings: the public functions of the modules below carry numpydoc sections (every
+"""Docstrings: every public function and method of oscbudget carries numpydoc sections (every
 parameter described, its unit in brackets where it is a quantity, a Returns section), checked
-with numpydoc's own validator. The list grows module by module to the whole package."""
+with numpydoc's own validator. The command-line commands are documented by their --help."""
 
 from __future__ import annotations
 
 import importlib
 import inspect
+import pkgutil
 import re
 
 import pytest
 from numpydoc.docscrape import FunctionDoc
 from numpydoc.validate import validate
 
-MODULES = ["oscbudget.gyro.params", "oscbudget.gyro.demod", "oscbudget.gyro.loop", "oscbudget.gyro.checks",
-           "oscbudget.tiers", "oscbudget.vibration", "oscbudget.metrics", "oscbudget.mission", "oscbudget.budget",
-           "oscbudget.config.profile", "oscbudget.navigation", "oscbudget.ins.linear", "oscbudget.ins.kalman",
-           "oscbudget.results", "oscbudget.breakdown", "oscbudget.traces", "oscbudget.files", "oscbudget.threads",
-           "oscbudget.gate", "oscbudget.config.units", "oscbudget.config.yamltree", "oscbudget.config.fields",
-           "oscbudget.config.presets", "oscbudget.folder", "oscbudget.config.sections", "oscbudget.config.motion", "oscbudget.config.table",
-           "oscbudget.config.jsonschema", "oscbudget.config.schema", "oscbudget.config.reader", "oscbudget.chunks",
-           "oscbudget.execution", "oscbudget.paper", "oscbudget.report", "oscbudget.report.content",
-           "oscbudget.report.figures",
-           "oscbudget.stats", "oscbudget.sensitivity", "oscbudget.streams", "oscbudget.distributions"]
+import oscbudget
+
+MODULES = [m.name for m in pkgutil.walk_packages(oscbudget.__path__, "oscbudget.") if not m.name.endswith("__main__")]
 #: numpydoc's checks held: a docstring, every parameter documented, none unknown, in order, a Returns section
 CHECKS = {"GL08", "PR01", "PR02", "PR03", "RT01"}
 #: a quantity's description names its unit: [kg m^2], [rad/s], [-], [SI], [any unit] ...
@@ -65,5 +59,5 @@ def test_every_quantity_has_its_unit(name):
                 assert UNIT.search(" ".join(p.desc)), f"{name}: {section} {p.name}: no [unit] in {p.desc}"
 
 
-def test_the_list_is_not_empty():
-    assert len(FUNCTIONS) >= 30
+def test_every_module_is_walked():
+    assert len(MODULES) > 50 and len(FUNCTIONS) > 200

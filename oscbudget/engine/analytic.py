@@ -497,6 +497,20 @@ def _propagate_range(lo, hi, setting, gyro, mission, platform, out):
 
 
 def propagate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform, out: Outputs) -> None:
-    """Run every sample through one mission (the bundles say what each array holds; the
-    analytic tier takes mission.tp, lev, ra and rw); writes out."""
+    """Run every sample through one mission (the analytic tier takes mission.tp, lev, ra
+    and rw); writes out.
+
+    Parameters
+    ----------
+    setting : Setting
+        The model, its mode, the loop, the start and the internal step.
+    gyro : Gyro
+        The gyro per sample.
+    mission : Mission
+        The mission's pieces and lines.
+    platform : Platform
+        The Schuler loop, the initial tilts and biases.
+    out : Outputs
+        Metrics and histories, written [SI].
+    """
     over_threads(_propagate_range, out.metrics.shape[0], setting, gyro, mission, platform, out)

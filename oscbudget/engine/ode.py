@@ -79,8 +79,25 @@ STEP_PHASE = 1.3
 
 
 def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, duration: float) -> np.ndarray:
-    """The step [s] per sample: STEP_PHASE radians of the fastest of p, omega and the
-    vibration frequencies nu (n, nv). Its accuracy is measured in tests/test_ode.py."""
+    """The step per sample: STEP_PHASE radians of the fastest of p, omega and the
+    vibration frequencies. Its accuracy is measured in tests/test_ode.py.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        The natural frequency (n,) [rad/s].
+    omega : numpy.ndarray
+        The spin rate (n,) [rad/s].
+    nu : numpy.ndarray
+        The vibration frequencies (n, nv) [rad/s].
+    duration : float
+        The mission's length [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) [s].
+    """
     fastest = np.maximum(p, omega)
     if nu.size:
         fastest = np.maximum(fastest, nu.max(axis=1))
@@ -716,14 +733,28 @@ class Start(NamedTuple):
 
 def integrate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform, start: Start,
               out: Outputs) -> None:
-    """Integrate every sample over the mission, setting.lanes samples at a time (the bundles
-    say what each array holds; the ODE tier takes mission.tp, lev, rates and the sine lines
-    vaxis, vamp, vnu, vph, and platform.bias). Writes out, the moments of W over each output
-    interval about its end from the same cubic Hermite interpolant as the platform's input.
+    """Integrate every sample over the mission, setting.lanes samples at a time; writes
+    out, the moments of W over each output interval about its end from the same cubic Hermite
+    interpolant as the platform's input.
 
     The kernel takes the arrays one by one, not the bundles: its lane arrays must stay
     separate allocations in one function for the compiler to vectorise the loops over lanes
     (bundled, it ran 2.0 - 2.4 times slower, measured in benchmarks/ode.py).
+
+    Parameters
+    ----------
+    setting : Setting
+        Lanes, the mode, the loop, whether the case turns.
+    gyro : Gyro
+        The gyro per sample.
+    mission : Mission
+        The ODE tier takes tp, lev, rates and the sine lines vaxis, vamp, vnu, vph.
+    platform : Platform
+        The Schuler loop and the accelerometer bias.
+    start : Start
+        The initial state, the longest step, the output times.
+    out : Outputs
+        Metrics and histories, written [SI].
     """
     m = mission
     over_threads(_integrate_range, (out.metrics.shape[0] + setting.lanes - 1) // setting.lanes, *setting, m.tp,

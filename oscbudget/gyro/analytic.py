@@ -91,13 +91,38 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
                       kap, c0, c1, pz0, pzl):
     """Terms of the indicated error over one piece, and q and the filter state at its end.
 
-    t0, L : piece start [s] and length [s];  lam, omega, b : modal constants (GyroConstants)
-    inv_gain : 1 / calibrated scale factor;  ra, rb, rw : real forcing terms (alpha [1/s^2],
-    beta [1/s^3], Omega [rad/s]), first nr used;  fp, fr : the low-pass's poles and residues
-    (gyro.demod);  q_start : modal coordinate at t0;  z : filter state at t0, overwritten with
-    the state at t0 + L;  steady : if True the piece starts in its own steady state (no
-    transient of the gyro or the filter);  pz0, pzl : work arrays of fp's size.
-    Fills kap, c0, c1 and returns (n_terms, q_end).
+    Parameters
+    ----------
+    t0, L : float
+        The piece's start and length [s].
+    lam, omega, b : complex
+        The modal constants (GyroConstants) [1/s, rad/s, s].
+    inv_gain : complex
+        1 / the calibrated scale factor [-].
+    ra, rb, rw : numpy.ndarray
+        The real forcing terms: alpha [1/s^2], beta [1/s^3], Omega [rad/s].
+    nr : int
+        How many are used [-].
+    fp, fr : numpy.ndarray
+        The low-pass's poles and residues [1/s], complex.
+    q_start : complex
+        The modal coordinate at t0 [rad].
+    z : numpy.ndarray
+        The filter's state at t0, overwritten with it at t0 + L [rad], complex.
+    steady : bool
+        The piece starts in its own steady state (no transient of the gyro or the filter).
+    kap, c0, c1 : numpy.ndarray
+        Filled with the terms' exponents [1/s] and coefficients (c0 + c1 s) e^{kap s}
+        [rad or rad/s, per s], complex.
+    pz0, pzl : numpy.ndarray
+        Scratch of fp's size [rad], complex.
+
+    Returns
+    -------
+    n_terms : int
+        [-].
+    q_end : complex
+        The modal coordinate at t0 + L [rad].
     """
     m = 0
     sum_p0 = 0.0j
@@ -144,18 +169,45 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
 
 @njit(cache=True)
 def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, steady, kap, c0, c1, py0, pyl):
-    """Terms of the platform's drift W = X - i Y [rad/s] over one piece with the loop closed
+    """Terms of the platform's drift W = X - i Y over one piece with the loop closed
     (gyro.loop), and the loop's modal state at its end.
 
-    The forcing over B, Re[(alpha + beta s) e^{i nu t}] per real term (ra, rb, rw, first nr),
-    is split into its halves at +nu and -nu; each half (a0 + a1 s) e^{i nu s} passes through
-    the loop's modes y_j' = lam_j y_j + rho_j f (poles, resid) in steady state, and the
-    output Y = sum_j y_j = W e^{i omega t} gives the drift term at i nu - i omega, left out
-    where the demodulator passes that offset from the carrier at less than DROP (fp, fr),
-    exactly as the open loop leaves it out of the reading; the modes' own terms
-    e^{lam_j s} take up the continuity of y at the piece's start (none with steady).
-    y : modal state at t0, overwritten with the state at t0 + L;  py0, pyl : work arrays of
-    the poles' size. Fills kap, c0, c1 and returns the number of terms.
+    The forcing over B, Re[(alpha + beta s) e^{i nu t}] per real term, is split into its
+    halves at +nu and -nu; each half (a0 + a1 s) e^{i nu s} passes through the loop's modes
+    y_j' = lam_j y_j + rho_j f in steady state, and the output Y = sum_j y_j = W e^{i omega t}
+    gives the drift term at i nu - i omega, left out where the demodulator passes that offset
+    from the carrier at less than DROP, exactly as the open loop leaves it out of the
+    reading; the modes' own terms e^{lam_j s} take up the continuity of y at the piece's
+    start (none with steady).
+
+    Parameters
+    ----------
+    t0, L : float
+        The piece's start and length [s].
+    omega : float
+        The spin rate [rad/s].
+    poles, resid : numpy.ndarray
+        The loop's lam_j and rho_j [1/s], complex.
+    fp, fr : numpy.ndarray
+        The low-pass's poles and residues [1/s], complex.
+    ra, rb, rw : numpy.ndarray
+        The real forcing terms: alpha [1/s^2], beta [1/s^3], Omega [rad/s].
+    nr : int
+        How many are used [-].
+    y : numpy.ndarray
+        The modal state at t0, overwritten with it at t0 + L [rad/s], complex.
+    steady : bool
+        The piece starts in its own steady state.
+    kap, c0, c1 : numpy.ndarray
+        Filled with the terms' exponents [1/s] and coefficients (c0 + c1 s) e^{kap s}
+        [rad or rad/s, per s], complex.
+    py0, pyl : numpy.ndarray
+        Scratch of the poles' size [rad/s], complex.
+
+    Returns
+    -------
+    int
+        The number of terms [-].
     """
     m = 0
     n = poles.size
@@ -204,9 +256,24 @@ def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, ste
 def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
     """Terms of a spinning-wheel gyro's drift over one piece.
 
-    w0, w1 : baseband drift W = X - i Y at the piece start [rad/s] and its slope [rad/s^2];
-    cvc, cvk : vibration drift terms, coefficient at t = 0 [rad/s] and exponent [1/s].
-    Returns the number of terms.
+    Parameters
+    ----------
+    t0 : float
+        The piece's start [s].
+    w0, w1 : complex
+        The baseband drift W = X - i Y at the piece's start [rad/s] and its slope [rad/s^2].
+    cvc, cvk : numpy.ndarray
+        The vibration drift terms: coefficient at t = 0 [rad/s] and exponent [1/s], complex.
+    nc : int
+        How many [-].
+    kap, c0, c1 : numpy.ndarray
+        Filled with the terms' exponents [1/s] and coefficients (c0 + c1 s) e^{kap s}
+        [rad or rad/s, per s], complex.
+
+    Returns
+    -------
+    int
+        The number of terms [-].
     """
     kap[0] = 0.0j
     c0[0] = w0
@@ -221,16 +288,32 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
 def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                     phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
                     mzB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Real forcing terms of sine vibrations, two slots per vibration.
+    """Real forcing terms of sine vibrations, two slots per vibration. The vibration is
+    a(t) = amplitude sin(nu t + phase) along the case axis, and the forcing over B
+    Re[alpha e^{i Omega t}]: along z m x_c a / B (Omega = nu); along x -m z_c a cos(wt) / B,
+    halves at nu + w and nu - w; along y -m z_c a sin(wt) / B, halves at nu - w and nu + w.
 
-    axes : sequence of 'x' | 'y' | 'z';  amplitude [m/s^2], nu [rad/s], phase [rad] :
-    lists of ndarrays (n,);  omega, mxB, mzB : ndarrays (n,). The vibration is
-    a(t) = amplitude sin(nu t + phase) along the case axis. Returns (alpha (n, 2V) complex
-    [1/s^2], Omega (n, 2V) [rad/s]) with the forcing Re[alpha e^{i Omega t}] over B:
+    Parameters
+    ----------
+    axes : sequence of str
+        x, y or z per vibration.
+    amplitude : sequence of numpy.ndarray
+        (n,) per vibration [m/s^2].
+    nu : sequence of numpy.ndarray
+        (n,) per vibration [rad/s].
+    phase : sequence of numpy.ndarray
+        (n,) per vibration [rad].
+    omega : numpy.ndarray
+        The spin rate (n,) [rad/s].
+    mxB, mzB : numpy.ndarray
+        m x_c / B and m z_c / B (n,) [1/m].
 
-    * z:  m x_c a / B                          -> Omega = nu
-    * x: -m z_c a cos(wt) / B = halves at nu + w and nu - w
-    * y: -m z_c a sin(wt) / B = halves at nu - w and nu + w
+    Returns
+    -------
+    alpha : numpy.ndarray
+        (n, 2V) complex [1/s^2].
+    Omega : numpy.ndarray
+        (n, 2V) [rad/s].
     """
     n = omega.size
     alpha = np.zeros((n, 2 * len(axes)), np.complex128)
@@ -256,24 +339,55 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
 
 
 def conventional_drift(mzH: np.ndarray | float, f_x: np.ndarray | float, f_y: np.ndarray | float) -> Any:
-    """The drift W = X - i Y [rad/s] of the conventional contrast, a two-axis spinning-wheel gyro
-    with the oscillogyro's H_eff and its mass-centre offsets on the spinning part.
+    """The drift W = X - i Y of the conventional contrast, a two-axis spinning-wheel
+    gyro with the oscillogyro's H_eff and its mass-centre offsets on the spinning part.
 
     Only the offset along the spin axis, z_c, drifts: under a force f across the axis its
     torque T = -m r_c x f = m z_c (f_Y X - f_X Y) precesses the wheel, T = omega_p x H, at
-    omega_p = (m z_c / H)(f_X X + f_Y Y), 90 deg from the torque, about the force's own axis.
-    A radial offset x_c on a wheel turns with it: a rotating unbalance, whose torque averages
-    to nothing in the case, so it gives no drift (nor does f_Z, along r_c = z_c Z).
-    mzH : m z_c / H [1/(m/s)];  f_x, f_y : specific force across the spin axis [m/s^2].
+    omega_p = (m z_c / H)(f_X X + f_Y Y), 90 deg from the torque, about the force's own
+    axis. A radial offset x_c on a wheel turns with it: a rotating unbalance, whose torque
+    averages to nothing in the case, so it gives no drift (nor does f_Z, along r_c = z_c Z).
+
+    Parameters
+    ----------
+    mzH : numeric
+        m z_c / H [1/(m/s)].
+    f_x, f_y : numeric
+        The specific force across the spin axis [m/s^2].
+
+    Returns
+    -------
+    numeric
+        W [rad/s], complex.
     """
     return mzH * (f_x - 1j * f_y)
 
 
 def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                                  phase: Sequence[np.ndarray], mzH: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Drift terms of the conventional contrast (conventional_drift) under sine vibration:
-    coefficient at t = 0 [rad/s] and exponent [1/s], two per vibration (e^{+i nu t} and
-    e^{-i nu t}); vibration along the spin axis gives none.
+    """Drift terms of the conventional contrast (conventional_drift) under sine
+    vibration, two per vibration (e^{+i nu t} and e^{-i nu t}); vibration along the spin axis
+    gives none.
+
+    Parameters
+    ----------
+    axes : sequence of str
+        x, y or z per vibration.
+    amplitude : sequence of numpy.ndarray
+        (n,) per vibration [m/s^2].
+    nu : sequence of numpy.ndarray
+        (n,) per vibration [rad/s].
+    phase : sequence of numpy.ndarray
+        (n,) per vibration [rad].
+    mzH : numpy.ndarray
+        m z_c / H (n,) [1/(m/s)].
+
+    Returns
+    -------
+    coefficient : numpy.ndarray
+        At t = 0 (n, 2V) [rad/s], complex.
+    exponent : numpy.ndarray
+        (n, 2V) [1/s], complex.
     """
     n = mzH.size
     coef = np.zeros((n, 2 * len(axes)), np.complex128)
@@ -290,17 +404,36 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
 
 @njit(cache=True)
 def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib, fp, fr):
-    """The linear steady state at t = 0 under the first piece's force and the vibration:
-    the modal coordinate q (theta = 2 Re q, theta' = 2 Re(lam q)) and the demodulator
-    low-pass's state z (every component, none left out), and the mean demodulated reading u
-    (2 theta e^{-i psi} low-passed, the components the filter all but stops left out: what an
-    alignment averaged over many spin periods sees), per sample; and ms, the mean square of
-    that reading over time (the sum of its components' squared magnitudes).
+    """The linear steady state at t = 0 under the first piece's force and the
+    vibration, per sample: the modal coordinate q (theta = 2 Re q, theta' = 2 Re(lam q)),
+    the demodulator low-pass's state z (every component), the mean demodulated reading u
+    (the components the filter all but stops left out: what an alignment averaged over many
+    spin periods sees), and ms, the mean square of that reading over time. The turn forcing
+    is Re[(K omega W - i W') e^{i omega t}], W = Omega_X - i Omega_Y.
 
-    lam, omega, b, K, mxB, mzB : (n,) as GyroConstants;  lev0 : (n or 1, 6) the first piece's
-    a_z, a_z', a_x, a_x', a_y, a_y';  rates0 : (n or 1, 4) its Omega_X, Omega_X', Omega_Y,
-    Omega_Y' (the turn forcing Re[(K omega W - i W') e^{i omega t}], W = Omega_X - i Omega_Y);  ra_vib, rw_vib : (n, nv) vibration forcing terms;
-    fp, fr : (n, nf) the low-pass.  Returns q (n,), z (n, nf), u (n,) complex and ms (n,).
+    Parameters
+    ----------
+    lam, omega, b, K, mxB, mzB : numpy.ndarray
+        (n,) as GyroConstants [1/s, rad/s, s, -, 1/m, 1/m].
+    lev0 : numpy.ndarray
+        (n or 1, 6) the first piece's a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3].
+    rates0 : numpy.ndarray
+        (n or 1, 4) its Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s, rad/s^2].
+    ra_vib, rw_vib : numpy.ndarray
+        (n, nv) the vibration forcing terms [1/s^2, rad/s].
+    fp, fr : numpy.ndarray
+        (n, nf) the low-pass [1/s], complex.
+
+    Returns
+    -------
+    q : numpy.ndarray
+        (n,) [rad], complex.
+    z : numpy.ndarray
+        (n, nf) [rad], complex.
+    u : numpy.ndarray
+        (n,) [rad], complex.
+    ms : numpy.ndarray
+        (n,) [rad^2].
     """
     n = lam.size
     nv = ra_vib.shape[1]

@@ -32,8 +32,19 @@ _C2, _C4, _C6, _C8, _C10, _C12 = (-1 / 2, 1 / 24, -1 / 720, 1 / 40320, -1 / 3628
 
 @njit(cache=True, inline="always")
 def small_angle_trig(th):
-    """sin(theta), cos(theta) by Taylor series to theta^11 and theta^12: for |theta| <= 0.25
-    the error is below 3e-18, and the loop over samples vectorises (no library call)."""
+    """sin(theta), cos(theta) by Taylor series to theta^11 and theta^12: for |theta| <=
+    0.25 the error is below 3e-18, and the loop over samples vectorises (no library call).
+
+    Parameters
+    ----------
+    th : float
+        theta [rad].
+
+    Returns
+    -------
+    s, c : float
+        [-].
+    """
     t2 = th * th
     s = th * (1.0 + t2 * (_S3 + t2 * (_S5 + t2 * (_S7 + t2 * (_S9 + t2 * _S11)))))
     c = 1.0 + t2 * (_C2 + t2 * (_C4 + t2 * (_C6 + t2 * (_C8 + t2 * (_C10 + t2 * _C12)))))
@@ -43,13 +54,41 @@ def small_angle_trig(th):
 @njit(cache=True, inline="always")
 def hinge_acceleration(th, dth, sth, cth, cps, sps, fX, fY, fZ, OX, OY, dOX, dOY,
                        B, iB, CmA, k, c, mxc, mzc, w):
-    """theta'' [rad/s^2] from eq. (2).
+    """theta'' from eq. (2).
 
-    th, dth : theta [rad], theta' [rad/s];  sth, cth : sin and cos of theta;  cps, sps : cos
-    and sin of the spin angle psi;  fX, fY, fZ : specific force in case axes [m/s^2];
-    OX, OY : case turn rate [rad/s];  dOX, dOY : its derivative [rad/s^2];  B : hinge-axis
-    inertia, iB its inverse, CmA : C - A [kg m^2];  k [N m/rad], c [N m s/rad] : hinge stiffness and damping;
-    mxc, mzc : m x_c, m z_c [kg m];  w : spin rate omega [rad/s].
+    Parameters
+    ----------
+    th, dth : float
+        theta [rad] and theta' [rad/s].
+    sth, cth : float
+        sin and cos of theta [-].
+    cps, sps : float
+        cos and sin of the spin angle psi [-].
+    fX, fY, fZ : float
+        The specific force in case axes [m/s^2].
+    OX, OY : float
+        The case's turn rate [rad/s].
+    dOX, dOY : float
+        Its derivative [rad/s^2].
+    B : float
+        The hinge-axis inertia [kg m^2].
+    iB : float
+        1 / B [1/(kg m^2)].
+    CmA : float
+        C - A [kg m^2].
+    k : float
+        The hinge's stiffness [N m/rad].
+    c : float
+        The hinge's damping [N m s/rad].
+    mxc, mzc : float
+        m x_c and m z_c [kg m].
+    w : float
+        The spin rate omega [rad/s].
+
+    Returns
+    -------
+    float
+        theta'' [rad/s^2].
     """
     o1 = OX * cps + OY * sps
     ody = dOY * cps - dOX * sps

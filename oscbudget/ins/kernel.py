@@ -270,6 +270,17 @@ def _fly_range(lo, hi, P, tr, F, out):
 
 
 def fly(platform: Platform, truth: Truth, filt: Filter, out: Outputs) -> None:
-    """Fly every sample through the platform and, when filt.aided, the filter (the bundles
-    say what each array holds); writes out."""
+    """Fly every sample through the platform and, when filt.aided, the filter; writes out.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform model per step kind.
+    truth : Truth
+        Each sample's initial state, the gyro's moments and output, the noise.
+    filt : Filter
+        The Kalman filter as the kernel takes it.
+    out : Outputs
+        Metrics, aided metrics, NEES terms and histories, written [SI].
+    """
     over_threads(_fly_range, truth.x0.shape[0], platform, truth, filt, out)

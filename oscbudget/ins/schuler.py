@@ -34,14 +34,47 @@ MAX_STEP = 10.0
 
 @njit(cache=True)
 def schuler_trig(L, ws):
-    """cos, sin and 1 - cos of W_s L, computed once per step length."""
+    """cos, sin and 1 - cos of W_s L, computed once per step length.
+
+    Parameters
+    ----------
+    L : float
+        The step [s].
+    ws : float
+        The Schuler frequency [rad/s].
+
+    Returns
+    -------
+    c, s, one_minus_c : float
+        [-].
+    """
     return math.cos(ws * L), math.sin(ws * L), 2.0 * math.sin(0.5 * ws * L) ** 2
 
 
 @njit(cache=True, inline="always")
 def schuler_step(S, v, bc, L, ws, R, mw, c, s, one_minus_c):
-    """Advance (S, v, b_c) by L [s] given the moments mw[0..3] of the velocity input and
-    the step's trigonometry (schuler_trig)."""
+    """Advance the single-axis loop by one exact step.
+
+    Parameters
+    ----------
+    S, v, bc : float
+        Position error [m], velocity error [m/s] and b_c [rad] at the step's start.
+    L : float
+        The step [s].
+    ws : float
+        The Schuler frequency [rad/s].
+    R : float
+        The Earth's radius [m].
+    mw : numpy.ndarray
+        The moments of the velocity input over the step, mw[0..3] [m/s s^n].
+    c, s, one_minus_c : float
+        The step's trigonometry (schuler_trig) [-].
+
+    Returns
+    -------
+    S, v, bc : float
+        At the step's end [m, m/s, rad].
+    """
     rw = R * ws
     w2 = -ws * ws
     s_f = mw[1] + w2 * mw[3]
