@@ -61,6 +61,30 @@ def _half(alpha, beta, freq, half):
     return 0.5 * np.conj(alpha), 0.5 * np.conj(beta), -freq
 
 
+@njit(cache=True, inline="always")
+def _steady_modes(k, a0, a1, L, poles, resid, p0, pl):
+    o0 = 0.0j
+    o1 = 0.0j
+    ekl = np.exp(k * L)
+    for j in range(poles.size):
+        den = k - poles[j]
+        e1 = resid[j] * a1 / den
+        e0 = (resid[j] * a0 - e1) / den
+        o0 += e0
+        o1 += e1
+        p0[j] += e0
+        pl[j] += (e0 + e1 * L) * ekl
+    return o0, o1
+
+
+@njit(cache=True, inline="always")
+def _transfer(k, poles, resid):
+    h = 0.0j
+    for j in range(poles.size):
+        h += resid[j] / (k - poles[j])
+    return h
+
+
 @njit(cache=True)
 def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
     """Pass the filter input (a0 + a1 s) e^{k s} through the demodulator's low-pass (modes
@@ -68,20 +92,8 @@ def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
     end (pzl), and its output term unless the filter passes it at less than DROP. The state
     keeps every component, so the settling after an event is right even for those left out:
     a step in a static deflection is read for a while, though the deflection is not."""
-    o0 = 0.0j
-    o1 = 0.0j
-    h = 0.0j
-    ekl = np.exp(k * L)
-    for j in range(fp.size):
-        den = k - fp[j]
-        h += fr[j] / den
-        e1 = fr[j] * a1 / den
-        e0 = (fr[j] * a0 - e1) / den
-        o0 += e0
-        o1 += e1
-        pz0[j] += e0
-        pzl[j] += (e0 + e1 * L) * ekl
-    if abs(h) < DROP:
+    o0, o1 = _steady_modes(k, a0, a1, L, fp, fr, pz0, pzl)
+    if abs(_transfer(k, fp, fr)) < DROP:
         return m
     return _add_term(m, kap, c0, c1, k, o0 * inv_gain, o1 * inv_gain)
 
@@ -224,22 +236,9 @@ def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, ste
             ph = np.exp(k * t0)
             a0 = al * ph
             a1 = be * ph
-            ekl = np.exp(k * L)
-            o0 = 0.0j
-            o1 = 0.0j
-            for j in range(n):
-                den = k - poles[j]
-                e1 = resid[j] * a1 / den
-                e0 = (resid[j] * a0 - e1) / den
-                o0 += e0
-                o1 += e1
-                py0[j] += e0
-                pyl[j] += (e0 + e1 * L) * ekl
+            o0, o1 = _steady_modes(k, a0, a1, L, poles, resid, py0, pyl)
             ko = k - 1j * omega
-            hd = 0.0j
-            for j in range(fp.size):
-                hd += fr[j] / (ko - fp[j])
-            if abs(hd) >= DROP:
+            if abs(_transfer(ko, fp, fr)) >= DROP:
                 m = _add_term(m, kap, c0, c1, ko, o0 * out, o1 * out)
     for j in range(n):
         hj = 0.0j if steady else y[j] - py0[j]
