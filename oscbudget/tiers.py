@@ -14,6 +14,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine import analytic, ode
@@ -43,7 +44,6 @@ TIER_RTOL = 2e-3
 FINAL_RTOL = 1e-5
 
 
-GYRO_KEYS = ("A", "B", "C", "spin_rate", "mass", "stiffness", "damping_ratio", "x_c", "z_c")
 
 
 @dataclass(frozen=True)
@@ -93,9 +93,9 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     Returns
     -------
     dict
-        GYRO_KEYS -> (n,) [SI].
+        GYRO_PARAMETERS -> (n,) [SI].
     """
-    values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_KEYS}
+    values = {k: s.get(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
     problems = []
     for key, message, i in check_gyro_physics(values):
         par = getattr(profile.gyro, key)
@@ -203,7 +203,7 @@ def noise_metric(profile: MissionProfile) -> str:
 class GyroInputs:
     """One block's inputs to the gyro tiers, arrays over its n samples [SI].
 
-    index : (n,) sample indices;  g : the gyro's parameters (GYRO_KEYS);  const : its modal
+    index : (n,) sample indices;  g : the gyro's parameters (GYRO_PARAMETERS);  const : its modal
     constants;  mode : displacement | rate;  start : steady | rest;  duration [s];
     mission : the piecewise mission (mission.MissionArrays);  modes : the closed platform
     loop (gyro.loop.LoopModes), None open loop;  beta : the servo's bandwidth [rad/s];

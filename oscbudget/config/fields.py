@@ -103,6 +103,9 @@ GYRO = (
                default=0.0),
 )
 
+#: the gyro's physical parameters, in their declared order (the sampling order)
+GYRO_PARAMETERS = tuple(k.name for k in GYRO if k.quantity)
+
 SEGMENT = (
     _tolerance("until", "time", "the segment ends at this mission time", default=REQUIRED,
                lo=0.0, lo_open=True),

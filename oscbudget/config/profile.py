@@ -14,7 +14,7 @@ from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
 from oscbudget.config.schema import Limit, MissionProfile, MotionSpec, nominal
-from oscbudget.config.sections import GYRO_PARAMETERS, line_of
+from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
 from oscbudget.errors import Problem, ProfileError
@@ -79,10 +79,11 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
                 f"accelerometer noise (the platform's step is exact to 2e-8 there), got {run.output_step:g} s")
     if gyro is not None:
         g = top["gyro"].value
-        for key, message, _ in check_gyro_physics({k: nominal(getattr(gyro, k)) for k in GYRO_PARAMETERS}):
+        nominal_gyro = {k: nominal(getattr(gyro, k)) for k in F.GYRO_PARAMETERS}
+        for key, message, _ in check_gyro_physics(nominal_gyro):
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
     if gyro is not None and ins.closed and not r.problems:
-        why = loop_instability({k: nominal(getattr(gyro, k)) for k in GYRO_PARAMETERS}, gyro.mode, ins.servo_bandwidth)
+        why = loop_instability(nominal_gyro, gyro.mode, ins.servo_bandwidth)
         if why:
             m = top["ins"].value if "ins" in top else {}
             r.error("ins.servo_bandwidth", line_of(m, "servo_bandwidth", top.get("ins")), why)

@@ -24,9 +24,6 @@ from oscbudget.config.schema import (
 from oscbudget.config.yamltree import YNode
 from oscbudget.metrics import METRICS
 
-#: the gyro's physical parameters, in their declared order
-GYRO_PARAMETERS = tuple(k.name for k in F.GYRO if k.quantity)
-
 
 def line_of(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
     """The line of key in mapping m, else of the mapping itself.
@@ -93,7 +90,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         else:
             r.error(f"gyro.{k.name}", node.line if node else None,
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
-    if len(values) < len(GYRO_PARAMETERS):
+    if len(values) < len(F.GYRO_PARAMETERS):
         return None
     if nominal(values["damping_ratio"]) >= 1.0:
         r.error("gyro.damping_ratio", line_of(m, "damping_ratio", node), "must be below 1 (an underdamped bar)")

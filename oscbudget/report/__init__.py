@@ -20,7 +20,6 @@ from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
 from oscbudget.files import mark, write_atomic
-from oscbudget.folder import ResultsFolder
 
 HTML = "report.html"
 PDF = "report.pdf"
@@ -176,7 +175,6 @@ def write_report(outdir: str | Path, templates: str | Path | None = None) -> tup
     html, pdf : Path
     """
     out = Path(outdir)
-    ResultsFolder(out).summary()  # a folder with no results, or a broken summary, said so here
     import pyarrow as pa
 
     try:
