@@ -435,23 +435,30 @@ class _ReaderGone(Exception):
     """Standard output's reader has closed it (not an OSError, which click would end with exit 1)."""
 
 
+class _OutputFailed(Exception):
+    """Standard output cannot be written (a full disk, a read-only file): its OSError."""
+
+
 class _PipeGuard:
-    """Standard output, a broken pipe on it raised as _ReaderGone."""
+    """Standard output, a broken pipe on it raised as _ReaderGone, any other failure to write
+    it as _OutputFailed."""
 
     def __init__(self, stream: Any) -> None:
         self._stream = stream
 
-    def write(self, text: str) -> int:
+    def _guarded(self, op: Any, *args: Any) -> Any:
         try:
-            return self._stream.write(text)
+            return op(*args)
         except BrokenPipeError:
             raise _ReaderGone from None
+        except OSError as exc:
+            raise _OutputFailed(exc.strerror or str(exc)) from None
+
+    def write(self, text: str) -> int:
+        return self._guarded(self._stream.write, text)
 
     def flush(self) -> None:
-        try:
-            self._stream.flush()
-        except BrokenPipeError:
-            raise _ReaderGone from None
+        self._guarded(self._stream.flush)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
@@ -480,6 +487,11 @@ def main() -> None:
     except click.exceptions.Abort as exc:  # Ctrl-C or a signal outside a run (a run says what it kept)
         cause = exc.__cause__
         sys.exit(128 + (cause.signum if isinstance(cause, Terminated) else signal.SIGINT))
+    except _OutputFailed as exc:  # like any place oscbudget cannot write: exit 2, said on stderr
+        sys.stdout = stdout
+        os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())
+        click.echo(f"error: cannot write the output: {exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
     except _ReaderGone:  # the reader went away (`oscbudget schema | head`): as a Unix tool, 128 + SIGPIPE
         sys.stdout = stdout
         os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())  # the interpreter's last flush fails not

@@ -260,3 +260,12 @@ def test_usage_errors_are_2_and_help_is_0_through_the_entry_point():
     assert _main_with(["bogus"])[0] == 2
     assert _main_with(["run"])[0] == 2
     assert _main_with(["--version"])[0] == 0
+
+
+def test_an_output_that_cannot_be_written_is_exit_2_with_a_message():
+    # stdout on a full disk (/dev/full): a place oscbudget cannot write, not an unforeseen failure
+    cmd = [sys.executable, "-c", "from oscbudget.cli import main; main()", "schema"]
+    with open("/dev/full", "w") as full:
+        r = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120, check=False)
+    assert r.returncode == 2 and "cannot write the output: No space left on device" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
