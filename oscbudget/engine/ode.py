@@ -31,6 +31,19 @@ LANES with the sample index innermost in every loop, which the compiler vectoris
 take blocks. Samples whose intervals differ (dispersed event times) keep their own step
 lengths inside the block. Only the output-step histories are stored: memory does not grow
 with the mission.
+
+**The code.** A block's lane arrays are bundled by what they hold (_Block: the hinge, the
+modes, the clock, the gyro's constants, the step's propagators, the forcing, the platform,
+what the outputs track); the kernel is a loop over blocks of set-up (_allocate, _load,
+_first_outputs) and, per step, _setup, _step (the stages: _stage_state, _stage_force,
+_stage_trig, _stage_modes, _stage_g; then _advance) and the step's end (_end_readings,
+_platform_steps, _step_moments, _peaks, _interval_ends). Every part is inlined into the kernel
+(numba inline="always"), so the compiler sees the lane arrays as the kernel's own allocations
+and vectorises the loops over lanes. Two rules keep it fast: a part takes the arrays shared
+by the threads (the mission, the output times) one by one, not from their bundle, since each
+member taken from a bundle counts a reference and the threads would contend for it; and the
+work at a step's end runs as passes over the lanes, not as per-lane calls, for the same
+reason.
 """
 
 from __future__ import annotations
@@ -119,14 +132,14 @@ def _propagator(alpha, beta, p2, d):
 
 
 @njit(cache=True, inline="always")
-def _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln):
+def _reading(ln, zr, zi, th, cw, sw, pre, pim, qre, qim, gre, gim):
     """The reading W = e^{-i psi} sum zeta_k / G and its rate W' = e^{-i psi} sum (s_k zeta_k
     + 2 r_k theta) / G of lane ln, as (Re W, Im W, Re W', Im W')."""
     sr_ = 0.0
     si_ = 0.0
     dr_ = 0.0
     di_ = 0.0
-    for j in range(nf):
+    for j in range(zr.shape[0]):
         sr_ += zr[j, ln]
         si_ += zi[j, ln]
         dr_ += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
@@ -148,542 +161,839 @@ def _hermite(f0, d0, f1, d1, h, x):
             + (x3 - x2) * h * d1)
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
-def _integrate_range(lo, hi, lanes, rate_mode, loop_closed, turning, tp, lev, rates, vaxis, vamp, vnu, vph, B,
-                     CmA, k, cdamp, mxc, mzc, omega, p, zeta, inv_gain, fpole, fres, y0, gravity,
-                     radius, bias, h_target, t_out, metrics, hist_w, hist_tilt, hist_v, hist_s,
-                     hist_m):
-    """Iterations lo .. hi - 1 of integrate's loop over blocks of `lanes` samples, run by threads.over_threads on
-    one part of them per call, without the GIL."""
-    ns = metrics.shape[0]
-    nf = fpole.shape[1]
-    nv = vaxis.size
+class _Hinge(NamedTuple):
+    """The hinge per lane: th, dth theta and theta' (lanes,); Xs, Vs, G theta, theta' and g
+    at each stage (N_STAGES, lanes); Sn, Cs sin and cos of the stage's theta (lanes,)."""
+
+    th: np.ndarray
+    dth: np.ndarray
+    Xs: np.ndarray
+    Vs: np.ndarray
+    G: np.ndarray
+    Sn: np.ndarray
+    Cs: np.ndarray
+
+
+class _Modes(NamedTuple):
+    """The low-pass modes zeta_k in the case frame: zr, zi (nf, lanes); with the loop closed
+    szr, szi (N_STAGES, nf, lanes) at each stage (else empty)."""
+
+    zr: np.ndarray
+    zi: np.ndarray
+    szr: np.ndarray
+    szi: np.ndarray
+
+
+class _Clock(NamedTuple):
+    """Per lane: t [s], the step h and h_set, the step the propagators were made for [s];
+    left, the steps left in the interval; ip, the piece; io, the next output; tend, the
+    interval's end [s]; active; need_setup, at an interval's start."""
+
+    t: np.ndarray
+    h: np.ndarray
+    h_set: np.ndarray
+    left: np.ndarray
+    ip: np.ndarray
+    io: np.ndarray
+    tend: np.ndarray
+    active: np.ndarray
+    need_setup: np.ndarray
+
+
+class _Consts(NamedTuple):
+    """The gyro per lane, as Gyro names them: cB = B, iB = 1 / B, cA = C - A, ck = k,
+    cc = c, cx = m x_c, cz = m z_c, cwr = omega, p2 = p^2, tzp = 2 zeta p, gre, gim =
+    inv_gain, eps = the accelerometer bias; pre, pim, qre, qim (nf, lanes) the low-pass's
+    poles and residues."""
+
+    cB: np.ndarray
+    iB: np.ndarray
+    cA: np.ndarray
+    ck: np.ndarray
+    cc: np.ndarray
+    cx: np.ndarray
+    cz: np.ndarray
+    cwr: np.ndarray
+    p2: np.ndarray
+    tzp: np.ndarray
+    gre: np.ndarray
+    gim: np.ndarray
+    eps: np.ndarray
+    pre: np.ndarray
+    pim: np.ndarray
+    qre: np.ndarray
+    qim: np.ndarray
+
+
+class _Steps(NamedTuple):
+    """What a lane's step length fixes: the hinge's propagators Ec (N_STAGES, 4), Ac
+    (N_STAGES, N_STAGES, 2), Eb (N_STAGES, 2), Eh (4,); the modes' ezr, ezi (nf,) over the
+    step, gzr, gzi (nf, nb) from the stages' theta, and with the loop closed ezsr, ezsi
+    (N_STAGES, nf), gar, gai (N_STAGES, N_STAGES, nf) to each stage; the spin phasor's turn
+    to each stage rc, rs and over the step ec, es; the vibration lines' vrc, vrs, vec, ves;
+    the platform's trc, trs, trm (ins.schuler_trig) and the Hermite moments hm (nhm, 4) and
+    h^(n+1) / (n+1)! fac (nhm,). Every array has a last axis of lanes."""
+
+    Ec: np.ndarray
+    Ac: np.ndarray
+    Eb: np.ndarray
+    Eh: np.ndarray
+    ezr: np.ndarray
+    ezi: np.ndarray
+    gzr: np.ndarray
+    gzi: np.ndarray
+    ezsr: np.ndarray
+    ezsi: np.ndarray
+    gar: np.ndarray
+    gai: np.ndarray
+    rc: np.ndarray
+    rs: np.ndarray
+    ec: np.ndarray
+    es: np.ndarray
+    vrc: np.ndarray
+    vrs: np.ndarray
+    vec: np.ndarray
+    ves: np.ndarray
+    trc: np.ndarray
+    trs: np.ndarray
+    trm: np.ndarray
+    hm: np.ndarray
+    fac: np.ndarray
+
+
+class _Drive(NamedTuple):
+    """The forcing per lane: the spin phasor cw, sw at t; the vibration lines' phasors vc,
+    vs and amplitudes amp (nv, lanes); the piece's force and rate at its start f0 and slopes
+    f1 (5, lanes: f_X, f_Y, f_Z, Omega_X, Omega_Y), its start tps; fx, fy, fz the stage's
+    specific force."""
+
+    cw: np.ndarray
+    sw: np.ndarray
+    vc: np.ndarray
+    vs: np.ndarray
+    amp: np.ndarray
+    f0: np.ndarray
+    f1: np.ndarray
+    tps: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    fz: np.ndarray
+
+
+class _Plat(NamedTuple):
+    """The platform per lane: S, v, b_c and phi (the integral of a rate gyro's reading)."""
+
+    S: np.ndarray
+    v: np.ndarray
+    bc: np.ndarray
+    phi: np.ndarray
+
+
+class _Track(NamedTuple):
+    """What the outputs need per lane: W and W' at the step's start w0r, w0i, d0r, d0i; the
+    peaks pk (4, lanes: |W|, tilt, v, S); the true turn angle tar, tai (re, im of Phi_X -
+    i Phi_Y); the platform angle eg_r, eg_i (loop closed); the moments of W over the output
+    interval macc (lanes, N_LIN_MOMENTS); cm, mw a step's moments (scratch); at the step's
+    end W and W' w1 (4, lanes: Re W, Im W, Re W', Im W') and the tilt at both ends tilt_a,
+    tilt with b_c at its start bc_a."""
+
+    w0r: np.ndarray
+    w0i: np.ndarray
+    d0r: np.ndarray
+    d0i: np.ndarray
+    pk: np.ndarray
+    tar: np.ndarray
+    tai: np.ndarray
+    eg_r: np.ndarray
+    eg_i: np.ndarray
+    macc: np.ndarray
+    cm: np.ndarray
+    mw: np.ndarray
+    w1: np.ndarray
+    tilt_a: np.ndarray
+    tilt: np.ndarray
+    bc_a: np.ndarray
+
+
+class _Block(NamedTuple):
+    """A block's lane arrays, allocated in the kernel (each a separate allocation, so that the
+    compiler can prove them apart and vectorise the loops over lanes)."""
+
+    hinge: _Hinge
+    modes: _Modes
+    clock: _Clock
+    consts: _Consts
+    steps: _Steps
+    drive: _Drive
+    plat: _Plat
+    track: _Track
+
+
+@njit(cache=True, inline="always")
+def _allocate(lanes, nf, nv, ncl):
+    """A block's arrays (_Block), every lane at rest: inactive lanes (h = 0) stay so."""
+    ns_ = N_STAGES
     nb = _BNZ.size
-    n_pieces = tp.shape[1] - 1
-    n_out = t_out.size
-    n_hist = hist_w.shape[1]
-    nhm = N_INS_MOMENTS + 1  # Hermite moments kept: the INS layer takes N_LIN_MOMENTS
-    want_cm = hist_m.shape[1] > 0
-    ws = math.sqrt(gravity / radius)
+    nhm = N_INS_MOMENTS + 1
+    hinge = _Hinge(np.zeros(lanes), np.zeros(lanes), np.zeros((ns_, lanes)), np.zeros((ns_, lanes)),
+                   np.zeros((ns_, lanes)), np.zeros(lanes), np.ones(lanes))
+    modes = _Modes(np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((ns_, ncl, lanes)),
+                   np.zeros((ns_, ncl, lanes)))
+    clock = _Clock(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes, np.int64),
+                   np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
+                   np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
+    consts = _Consts(np.ones(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.ones(lanes), np.zeros(lanes),
+                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((nf, lanes)),
+                     np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)))
+    steps = _Steps(np.zeros((ns_, 4, lanes)), np.zeros((ns_, ns_, 2, lanes)), np.zeros((ns_, 2, lanes)),
+                   np.zeros((4, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, nb, lanes)),
+                   np.zeros((nf, nb, lanes)), np.zeros((ns_, ncl, lanes)), np.zeros((ns_, ncl, lanes)),
+                   np.zeros((ns_, ns_, ncl, lanes)), np.zeros((ns_, ns_, ncl, lanes)), np.zeros((ns_, lanes)),
+                   np.zeros((ns_, lanes)), np.ones(lanes), np.zeros(lanes), np.zeros((ns_, nv, lanes)),
+                   np.zeros((ns_, nv, lanes)), np.ones((nv, lanes)), np.zeros((nv, lanes)), np.zeros(lanes),
+                   np.zeros(lanes), np.zeros(lanes), np.zeros((nhm, 4, lanes)), np.zeros((nhm, lanes)))
+    drive = _Drive(np.zeros(lanes), np.zeros(lanes), np.zeros((nv, lanes)), np.zeros((nv, lanes)),
+                   np.zeros((nv, lanes)), np.zeros((5, lanes)), np.zeros((5, lanes)), np.zeros(lanes),
+                   np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
+    plat = _Plat(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
+    track = _Track(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((4, lanes)),
+                   np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                   np.zeros((lanes, N_LIN_MOMENTS), np.complex128), np.zeros(N_LIN_MOMENTS, np.complex128),
+                   np.zeros(N_INS_MOMENTS), np.zeros((4, lanes)), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
+    return _Block(hinge, modes, clock, consts, steps, drive, plat, track)
+
+
+@njit(cache=True, inline="always")
+def _load(l0, nl, gyro, vamp, bias, start, b):
+    """The block's lanes l0 .. l0 + nl - 1: their constants and initial state."""
+    hg, md, ck_, cs, dv, pl = b.hinge, b.modes, b.clock, b.consts, b.drive, b.plat
+    y0 = start.y0
+    nf = md.zr.shape[0]
+    nv = dv.amp.shape[0]
+    for ln in range(nl):
+        i = l0 + ln
+        hg.th[ln] = y0[i, 0]
+        hg.dth[ln] = y0[i, 1]
+        pl.S[ln] = y0[i, 2]
+        pl.v[ln] = y0[i, 3]
+        pl.bc[ln] = y0[i, 4]
+        pl.phi[ln] = y0[i, 5]
+        for j in range(nf):
+            md.zr[j, ln] = y0[i, 6 + 2 * j]
+            md.zi[j, ln] = y0[i, 7 + 2 * j]
+        cs.cB[ln] = gyro.B[i]
+        cs.iB[ln] = 1.0 / gyro.B[i]
+        cs.cA[ln] = gyro.CmA[i]
+        cs.ck[ln] = gyro.k[i]
+        cs.cc[ln] = gyro.cdamp[i]
+        cs.cx[ln] = gyro.mxc[i]
+        cs.cz[ln] = gyro.mzc[i]
+        cs.cwr[ln] = gyro.omega[i]
+        cs.p2[ln] = gyro.p[i] * gyro.p[i]
+        cs.tzp[ln] = 2.0 * gyro.zeta[i] * gyro.p[i]
+        cs.gre[ln] = gyro.inv_gain[i].real
+        cs.gim[ln] = gyro.inv_gain[i].imag
+        cs.eps[ln] = bias[i]
+        for j in range(nf):
+            cs.pre[j, ln] = gyro.fpole[i, j].real
+            cs.pim[j, ln] = gyro.fpole[i, j].imag
+            cs.qre[j, ln] = gyro.fres[i, j].real
+            cs.qim[j, ln] = gyro.fres[i, j].imag
+        for m in range(nv):
+            dv.amp[m, ln] = vamp[i, m]
+        ck_.active[ln] = True
+        ck_.need_setup[ln] = True
+        ck_.t[ln] = start.t_out[0]
+        dv.cw[ln] = math.cos(cs.cwr[ln] * ck_.t[ln])
+        dv.sw[ln] = math.sin(cs.cwr[ln] * ck_.t[ln])
+
+
+@njit(cache=True, inline="always")
+def _first_outputs(l0, nl, setting, rates, out, b):
+    """W and W' at the start, less the truth, the first peaks and the first output."""
+    hg, md, cs, dv, pl, tr = b.hinge, b.modes, b.consts, b.drive, b.plat, b.track
+    sr = np.int64(1 if rates.shape[0] > 1 else 0)
+    drift = setting.rate_mode or setting.loop_closed
+    angle_of_drift = setting.loop_closed and not setting.rate_mode
+    n_hist = out.hist_w.shape[1]
+    for ln in range(nl):
+        i = l0 + ln
+        tr.w0r[ln], tr.w0i[ln], tr.d0r[ln], tr.d0i[ln] = _reading(
+            ln, md.zr, md.zi, hg.th, dv.cw, dv.sw, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim)
+        # the indicated error: less the true rate (rate gyros) or angle (displacement)
+        ir = i * sr
+        if setting.rate_mode:
+            tr.w0r[ln] -= rates[ir, 0, 0]
+            tr.w0i[ln] += rates[ir, 0, 2]
+            tr.d0r[ln] -= rates[ir, 0, 1]
+            tr.d0i[ln] += rates[ir, 0, 3]
+        else:
+            tr.d0r[ln] -= rates[ir, 0, 0]
+            tr.d0i[ln] += rates[ir, 0, 2]
+        tilt = pl.bc[ln] + (pl.phi[ln] if drift else -tr.w0i[ln])
+        tr.pk[0, ln] = 0.0 if angle_of_drift else math.sqrt(tr.w0r[ln] ** 2 + tr.w0i[ln] ** 2)
+        tr.pk[1, ln] = abs(tilt)
+        if n_hist > 0:
+            out.hist_w[i, 0] = complex(tr.w0r[ln], tr.w0i[ln])
+            out.hist_tilt[i, 0] = tilt
+            out.hist_v[i, 0] = pl.v[ln]
+            out.hist_s[i, 0] = pl.S[ln]
+
+
+@njit(cache=True, inline="always")
+def _phasor_turns(ln, i, hl, wl, vnu, stp):
+    """The spin phasor's and the vibration lines' turns over each stage offset and the step."""
+    ec, es, rc, rs, vec, ves, vrc, vrs = stp.ec, stp.es, stp.rc, stp.rs, stp.vec, stp.ves, stp.vrc, stp.vrs
+    ec[ln] = math.cos(wl * hl)
+    es[ln] = math.sin(wl * hl)
+    for st in range(N_STAGES):
+        rc[st, ln] = math.cos(wl * RK_C[st] * hl)
+        rs[st, ln] = math.sin(wl * RK_C[st] * hl)
+    for m in range(vnu.shape[1]):
+        nu = vnu[i, m]
+        vec[m, ln] = math.cos(nu * hl)
+        ves[m, ln] = math.sin(nu * hl)
+        for st in range(N_STAGES):
+            vrc[st, m, ln] = math.cos(nu * RK_C[st] * hl)
+            vrs[st, m, ln] = math.sin(nu * RK_C[st] * hl)
+
+
+@njit(cache=True, inline="always")
+def _hinge_propagators(ln, hl, tzp, p2, stp):
+    """The hinge's linear propagators for the step's stages (Lawson)."""
+    Ec, Ac, Eb, Eh = stp.Ec, stp.Ac, stp.Eb, stp.Eh
+    al = 0.5 * tzp
+    be = math.sqrt(p2 - al * al)
+    for st in range(N_STAGES):
+        Ec[st, 0, ln], Ec[st, 1, ln], Ec[st, 2, ln], Ec[st, 3, ln] = _propagator(
+            al, be, p2, RK_C[st] * hl)
+        for q in range(st):
+            a = RK_A[st, q]
+            if a != 0.0:
+                _, c0_, _, c1_ = _propagator(al, be, p2, (RK_C[st] - RK_C[q]) * hl)
+                Ac[st, q, 0, ln] = hl * a * c0_
+                Ac[st, q, 1, ln] = hl * a * c1_
+        _, c0_, _, c1_ = _propagator(al, be, p2, (1.0 - RK_C[st]) * hl)
+        Eb[st, 0, ln] = hl * RK_B[st] * c0_
+        Eb[st, 1, ln] = hl * RK_B[st] * c1_
+    Eh[0, ln], Eh[1, ln], Eh[2, ln], Eh[3, ln] = _propagator(al, be, p2, hl)
+
+
+@njit(cache=True, inline="always")
+def _mode_propagators(ln, hl, wl, loop_closed, cs, stp):
+    """The low-pass modes' propagators, mu = s + i omega: over the step, from the stages'
+    theta, and with the loop closed to each stage."""
+    ezr, ezi, ezsr, ezsi, gar, gai, gzr, gzi = stp.ezr, stp.ezi, stp.ezsr, stp.ezsi, stp.gar, stp.gai, stp.gzr, stp.gzi
+    for jf in range(cs.pre.shape[0]):
+        mr = cs.pre[jf, ln]
+        mi = cs.pim[jf, ln] + wl
+        qr = cs.qre[jf, ln]
+        qi = cs.qim[jf, ln]
+        ex = math.exp(mr * hl)
+        ezr[jf, ln] = ex * math.cos(mi * hl)
+        ezi[jf, ln] = ex * math.sin(mi * hl)
+        for st in range(N_STAGES if loop_closed else 0):
+            d = RK_C[st] * hl
+            ex = math.exp(mr * d)
+            ezsr[st, jf, ln] = ex * math.cos(mi * d)
+            ezsi[st, jf, ln] = ex * math.sin(mi * d)
+            for q in range(st):
+                a = RK_A[st, q]
+                d = (RK_C[st] - RK_C[q]) * hl
+                ex = 2.0 * hl * a * math.exp(mr * d)
+                er = ex * math.cos(mi * d)
+                ei = ex * math.sin(mi * d)
+                gar[st, q, jf, ln] = qr * er - qi * ei
+                gai[st, q, jf, ln] = qr * ei + qi * er
+        for kb in range(_BNZ.size):
+            st = _BNZ[kb]
+            d = (1.0 - RK_C[st]) * hl
+            ex = 2.0 * hl * RK_B[st] * math.exp(mr * d)
+            er = ex * math.cos(mi * d)
+            ei = ex * math.sin(mi * d)
+            gzr[jf, kb, ln] = qr * er - qi * ei
+            gzi[jf, kb, ln] = qr * ei + qi * er
+
+
+@njit(cache=True, inline="always")
+def _platform_moments(ln, hl, ws, stp):
+    """The platform's step (ins.schuler_trig) and the Hermite moments of its input."""
+    trc, trs, trm, hm, fac = stp.trc, stp.trs, stp.trm, stp.hm, stp.fac
+    trc[ln], trs[ln], trm[ln] = schuler_trig(hl, ws)
+    f = hl
+    for nn in range(stp.fac.shape[0]):
+        fac[nn, ln] = f
+        f *= hl / (nn + 2)
+        sc = hl ** (nn + 1)
+        hm[nn, 0, ln] = sc * HERMITE_MOMENTS[nn, 0]
+        hm[nn, 1, ln] = sc * hl * HERMITE_MOMENTS[nn, 1]
+        hm[nn, 2, ln] = sc * HERMITE_MOMENTS[nn, 2]
+        hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
+
+
+@njit(cache=True, inline="always")
+def _setup(l0, nl, loop_closed, tp, lev, rates, vnu, vph, t_out, h_target, ws, b):
+    """Lanes at the start of an interval: the piece's inputs, the step, the propagators (kept
+    when the step is the one they were made for). The arrays shared by the threads come one
+    by one (tp .. h_target as Mission and Start name them): taken from a bundle, each would
+    count a reference on every call, and the threads would contend for it."""
+    cs, stp = b.consts, b.steps
+    t, h, h_set, left, ip, io, tend, active, need_setup = b.clock
+    cw, sw, vc, vs, _, f0, f1, tps, _, _, _ = b.drive
+    cwr, tzp, p2 = cs.cwr, cs.tzp, cs.p2
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
+    n_pieces = tp.shape[1] - 1
+    for ln in range(nl):
+        if not (active[ln] and need_setup[ln]):
+            continue
+        need_setup[ln] = False
+        i = l0 + ln
+        ipl = i * sp
+        tl = t[ln]
+        while ip[ln] < n_pieces - 1 and tp[ipl, ip[ln] + 1] <= tl:
+            ip[ln] += 1
+        j = ip[ln]
+        e = min(tp[ipl, j + 1], t_out[io[ln]])
+        n = max(1, int(math.ceil((e - tl) / h_target[i] - 1e-9)))
+        tend[ln] = e
+        left[ln] = n
+        hl = (e - tl) / n
+        h[ln] = hl
+        tps[ln] = tp[ipl, j]
+        il = i * sl
+        ir = i * sr
+        for q, c in enumerate((2, 4, 0)):  # f_X, f_Y, f_Z
+            f0[q, ln] = lev[il, j, c]
+            f1[q, ln] = lev[il, j, c + 1]
+        for q, c in enumerate((0, 2)):  # Omega_X, Omega_Y
+            f0[3 + q, ln] = rates[ir, j, c]
+            f1[3 + q, ln] = rates[ir, j, c + 1]
+        wl = cwr[ln]
+        cw[ln] = math.cos(wl * tl)
+        sw[ln] = math.sin(wl * tl)
+        for m in range(vnu.shape[1]):
+            ph = vnu[i, m] * tl + vph[i, m]
+            vc[m, ln] = math.cos(ph)
+            vs[m, ln] = math.sin(ph)
+        if abs(hl - h_set[ln]) <= 1e-12 * hl:
+            h[ln] = h_set[ln]  # the same step as before: its propagators stand
+            continue
+        h_set[ln] = hl
+        _phasor_turns(ln, i, hl, wl, vnu, stp)
+        _hinge_propagators(ln, hl, tzp[ln], p2[ln], stp)
+        _mode_propagators(ln, hl, wl, loop_closed, cs, stp)
+        _platform_moments(ln, hl, ws, stp)
+
+
+@njit(cache=True, inline="always")
+def _stage_state(st, lanes, hg, md, stp):
+    """theta, theta' at stage st from the step's start and the earlier stages' g, and with
+    the loop closed the modes at the stage (Lawson)."""
+    th, dth, Xs, Vs, G = hg.th, hg.dth, hg.Xs, hg.Vs, hg.G
+    Ec, Ac = stp.Ec, stp.Ac
+    for ln in range(lanes):
+        x = Ec[st, 0, ln] * th[ln] + Ec[st, 1, ln] * dth[ln]
+        y = Ec[st, 2, ln] * th[ln] + Ec[st, 3, ln] * dth[ln]
+        Xs[st, ln] = x
+        Vs[st, ln] = y
+    for q in range(st):
+        if RK_A[st, q] != 0.0:
+            for ln in range(lanes):
+                Xs[st, ln] += Ac[st, q, 0, ln] * G[q, ln]
+                Vs[st, ln] += Ac[st, q, 1, ln] * G[q, ln]
+
+
+@njit(cache=True, inline="always")
+def _stage_force(st, lanes, vaxis, t, h, dv, stp):
+    """The specific force at stage st: the piece's line and the vibration lines."""
+    f0, f1, tps, fx, fy, fz = dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
+    amp, vc, vs, vrc, vrs = dv.amp, dv.vc, dv.vs, stp.vrc, stp.vrs
+    cst = RK_C[st]
+    for ln in range(lanes):
+        ds = t[ln] + cst * h[ln] - tps[ln]
+        fx[ln] = f0[0, ln] + f1[0, ln] * ds
+        fy[ln] = f0[1, ln] + f1[1, ln] * ds
+        fz[ln] = f0[2, ln] + f1[2, ln] * ds
+    for m in range(vaxis.size):
+        ax = vaxis[m]
+        for ln in range(lanes):
+            val = amp[m, ln] * (vs[m, ln] * vrc[st, m, ln] + vc[m, ln] * vrs[st, m, ln])
+            if ax == 0:
+                fx[ln] += val
+            elif ax == 1:
+                fy[ln] += val
+            else:
+                fz[ln] += val
+
+
+@njit(cache=True, inline="always")
+def _stage_trig(st, lanes, big, hg, p2):
+    """sin and cos of the stage's theta: the series for every lane (the loop is the same for
+    all lanes, so it vectorises), then the library for the lanes whose oscillation is large."""
+    th, dth, Xs, Sn, Cs = hg.th, hg.dth, hg.Xs, hg.Sn, hg.Cs
+    for ln in range(lanes):
+        s_th, c_th = small_angle_trig(Xs[st, ln])
+        Sn[ln] = s_th
+        Cs[ln] = c_th
+    if big:
+        for ln in range(lanes):
+            if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
+                Sn[ln] = math.sin(Xs[st, ln])
+                Cs[ln] = math.cos(Xs[st, ln])
+
+
+@njit(cache=True, inline="always")
+def _stage_modes(st, lanes, hg, md, stp):
+    """With the loop closed, the modes at stage st: e^{mu c h} zeta and the stages' theta."""
+    zr, zi, szr, szi, Xs = md.zr, md.zi, md.szr, md.szi, hg.Xs
+    ezsr, ezsi, gar, gai = stp.ezsr, stp.ezsi, stp.gar, stp.gai
+    for jf in range(szr.shape[1]):
+        for ln in range(lanes):
+            a = zr[jf, ln]
+            b = zi[jf, ln]
+            szr[st, jf, ln] = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
+            szi[st, jf, ln] = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
+        for q in range(st):
+            if RK_A[st, q] != 0.0:
+                for ln in range(lanes):
+                    szr[st, jf, ln] += gar[st, q, jf, ln] * Xs[q, ln]
+                    szi[st, jf, ln] += gai[st, q, jf, ln] * Xs[q, ln]
+
+
+@njit(cache=True, inline="always")
+def _servo_sum(st, ln, x, cps, sps, szr, szi, pre, pim, qre, qim):
+    """e^{-i psi} sum zeta_k and its rate at stage st of lane ln, as (re, im, rate re, rate im):
+    the servo's turn rate W and W' before the gain kappa."""
+    sr_ = 0.0
+    si_ = 0.0
+    dr_ = 0.0
+    di_ = 0.0
+    for jf in range(szr.shape[1]):
+        a = szr[st, jf, ln]
+        b = szi[st, jf, ln]
+        sr_ += a
+        si_ += b
+        dr_ += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
+        di_ += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
+    return (sr_ * cps + si_ * sps, si_ * cps - sr_ * sps, dr_ * cps + di_ * sps, di_ * cps - dr_ * sps)
+
+
+@njit(cache=True, inline="always")
+def _stage_g(st, lanes, loop_closed, t, h, b):
+    """g, theta'' less its linear part, at stage st of every lane (eq. 2)."""
+    hg, md, cs, dv, stp = b.hinge, b.modes, b.consts, b.drive, b.steps
+    Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
+    cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
+    cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    szr, szi, pre, pim, qre, qim, gre, gim = md.szr, md.szi, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim
+    cst = RK_C[st]
+    for ln in range(lanes):
+        x = Xs[st, ln]
+        y = Vs[st, ln]
+        cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
+        sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
+        ds = t[ln] + cst * h[ln] - tps[ln]
+        ox = f0[3, ln] + f1[3, ln] * ds
+        oy = f0[4, ln] + f1[4, ln] * ds
+        dox = f1[3, ln]
+        doy = f1[4, ln]
+        if loop_closed:  # the servo's rate W = kappa e^{-i psi} sum zeta and its W'
+            ar, ai, br, bi = _servo_sum(st, ln, x, cps, sps, szr, szi, pre, pim, qre, qim)
+            ox += ar * gre[ln] - ai * gim[ln]
+            oy -= ar * gim[ln] + ai * gre[ln]
+            dox += br * gre[ln] - bi * gim[ln]
+            doy -= br * gim[ln] + bi * gre[ln]
+        acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
+        G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
+
+
+@njit(cache=True, inline="always")
+def _advance(lanes, hg, md, stp, ck_, dv):
+    """The step's end: the low-pass modes from the stages' theta, the hinge, time and the
+    phasors."""
+    th, dth, Xs, G = hg.th, hg.dth, hg.Xs, hg.G
+    zr, zi, ezr, ezi, gzr, gzi = md.zr, md.zi, stp.ezr, stp.ezi, stp.gzr, stp.gzi
+    Eh, Eb, t, h = stp.Eh, stp.Eb, ck_.t, ck_.h
+    for jf in range(zr.shape[0]):
+        for ln in range(lanes):
+            a = zr[jf, ln]
+            b = zi[jf, ln]
+            zr[jf, ln] = ezr[jf, ln] * a - ezi[jf, ln] * b
+            zi[jf, ln] = ezr[jf, ln] * b + ezi[jf, ln] * a
+        for kb in range(_BNZ.size):
+            st = _BNZ[kb]
+            for ln in range(lanes):
+                zr[jf, ln] += gzr[jf, kb, ln] * Xs[st, ln]
+                zi[jf, ln] += gzi[jf, kb, ln] * Xs[st, ln]
+    for ln in range(lanes):
+        x = Eh[0, ln] * th[ln] + Eh[1, ln] * dth[ln]
+        y = Eh[2, ln] * th[ln] + Eh[3, ln] * dth[ln]
+        th[ln] = x
+        dth[ln] = y
+    for st in range(N_STAGES):
+        if RK_B[st] != 0.0:
+            for ln in range(lanes):
+                th[ln] += Eb[st, 0, ln] * G[st, ln]
+                dth[ln] += Eb[st, 1, ln] * G[st, ln]
+    cw, sw, ec, es = dv.cw, dv.sw, stp.ec, stp.es
+    vc, vs, vec, ves = dv.vc, dv.vs, stp.vec, stp.ves
+    for ln in range(lanes):
+        t[ln] += h[ln]
+        c_ = cw[ln] * ec[ln] - sw[ln] * es[ln]
+        sw[ln] = sw[ln] * ec[ln] + cw[ln] * es[ln]
+        cw[ln] = c_
+    for m in range(vc.shape[0]):
+        for ln in range(lanes):
+            c_ = vc[m, ln] * vec[m, ln] - vs[m, ln] * ves[m, ln]
+            vs[m, ln] = vs[m, ln] * vec[m, ln] + vc[m, ln] * ves[m, ln]
+            vc[m, ln] = c_
+
+
+@njit(cache=True, inline="always")
+def _step(lanes, loop_closed, vaxis, b):
+    """One step of every lane (inactive lanes have h = 0 and stay put).
+
+    The series for sin and cos holds while the oscillation's amplitude sqrt(theta^2 +
+    theta'^2 / p^2) stays within half of SMALL_ANGLE (a factor 2 for what the forcing adds
+    within a step); each lane's choice is its own and the series comes from one loop for all
+    lanes, so no sample's numbers depend on which samples share its block."""
+    hg, md, stp, ck_, dv, p2 = b.hinge, b.modes, b.steps, b.clock, b.drive, b.consts.p2
+    th, dth, t, h = hg.th, hg.dth, ck_.t, ck_.h
+    big = False
+    for ln in range(lanes):
+        if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
+            big = True
+    for st in range(N_STAGES):
+        _stage_state(st, lanes, hg, md, stp)
+        _stage_force(st, lanes, vaxis, t, h, dv, stp)
+        _stage_trig(st, lanes, big, hg, p2)
+        if loop_closed:
+            _stage_modes(st, lanes, hg, md, stp)
+        _stage_g(st, lanes, loop_closed, t, h, b)
+    _advance(lanes, hg, md, stp, ck_, dv)
+
+
+@njit(cache=True, inline="always")
+def _end_readings(nl, turning, rate_mode, b):
+    """W and W' at the step's end of every active lane, into track.w1 (Re W, Im W, Re W',
+    Im W'): the reading, and when the case turns less the true rate (rate gyros) or the true
+    angle turned since t = 0 (displacement), the rate linear within the step."""
+    zr, zi, th, cw, sw = b.modes.zr, b.modes.zi, b.hinge.th, b.drive.cw, b.drive.sw
+    pre, pim, qre, qim, gre, gim = b.consts.pre, b.consts.pim, b.consts.qre, b.consts.qim, b.consts.gre, b.consts.gim
+    f0, f1, tps, t, h, active = b.drive.f0, b.drive.f1, b.drive.tps, b.clock.t, b.clock.h, b.clock.active
+    tar, tai, w1 = b.track.tar, b.track.tai, b.track.w1
+    for ln in range(nl):
+        if not active[ln]:
+            continue
+        w1r, w1i, d1r, d1i = _reading(ln, zr, zi, th, cw, sw, pre, pim, qre, qim, gre, gim)
+        if turning:
+            hl = h[ln]
+            ds = t[ln] - tps[ln]
+            oxb = f0[3, ln] + f1[3, ln] * ds
+            oyb = f0[4, ln] + f1[4, ln] * ds
+            oxa = oxb - f1[3, ln] * hl
+            oya = oyb - f1[4, ln] * hl
+            tar[ln] += 0.5 * hl * (oxa + oxb)
+            tai[ln] -= 0.5 * hl * (oya + oyb)
+            if rate_mode:
+                w1r -= oxb
+                w1i += oyb
+                d1r -= f1[3, ln]
+                d1i += f1[4, ln]
+            else:
+                w1r -= tar[ln]
+                w1i -= tai[ln]
+                d1r -= oxb
+                d1i += oyb
+        w1[0, ln] = w1r
+        w1[1, ln] = w1i
+        w1[2, ln] = d1r
+        w1[3, ln] = d1i
+
+
+@njit(cache=True, inline="always")
+def _platform_steps(nl, drift, angle_of_drift, platform, b):
+    """The platform over the step of every active lane, its input phi_e = -Im W (or with
+    drift its integral phi) by the moments of the Hermite interpolant; with the loop closed
+    the platform angle. Keeps the tilt at both ends (track.tilt_a, track.tilt) and b_c at
+    the start (track.bc_a) for the peaks."""
+    hm, fac, trc, trs, trm = b.steps.hm, b.steps.fac, b.steps.trc, b.steps.trs, b.steps.trm
+    S, v, bc, phi, eps, h, active = b.plat.S, b.plat.v, b.plat.bc, b.plat.phi, b.consts.eps, b.clock.h, b.clock.active
+    w0r, w0i, d0r, d0i, w1, mw = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1, b.track.mw
+    eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
+    gravity, radius = platform.gravity, platform.radius
+    ws = math.sqrt(gravity / radius)
+    for ln in range(nl):
+        if not active[ln]:
+            continue
+        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
+        u0 = -w0i[ln]
+        u0d = -d0i[ln]
+        u1 = -w1i
+        u1d = -d1i
+        tilt_a[ln] = bc[ln] + (phi[ln] if drift else u0)
+        bc_a[ln] = bc[ln]
+        if angle_of_drift:  # the platform angle, by the interpolant's integral
+            eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1r + hm[0, 3, ln] * d1r
+            eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1i + hm[0, 3, ln] * d1i
+        if drift:
+            m0 = 0.0
+            for nn in range(N_INS_MOMENTS + 1):
+                mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
+                if nn == 0:
+                    m0 = mo
+                else:
+                    mw[nn - 1] = gravity * (phi[ln] * fac[nn - 1, ln] + mo) + eps[ln] * fac[nn - 1, ln]
+            phi[ln] += m0
+        else:
+            for nn in range(N_INS_MOMENTS):
+                mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
+                mw[nn] = gravity * mo + eps[ln] * fac[nn, ln]
+        S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln], trm[ln])
+        tilt[ln] = bc[ln] + (phi[ln] if drift else u1)
+
+
+@njit(cache=True, inline="always")
+def _step_moments(nl, b):
+    """The moments of W over the step of every active lane, appended to its output
+    interval's."""
+    hm, h, active = b.steps.hm, b.clock.h, b.clock.active
+    w0r, w0i, d0r, d0i, w1, cm, macc = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1, b.track.cm, b.track.macc
+    for ln in range(nl):
+        if not active[ln]:
+            continue
+        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
+        for nn in range(N_LIN_MOMENTS):
+            cm[nn] = complex(
+                hm[nn, 0, ln] * w0r[ln] + hm[nn, 1, ln] * d0r[ln] + hm[nn, 2, ln] * w1r + hm[nn, 3, ln] * d1r,
+                hm[nn, 0, ln] * w0i[ln] + hm[nn, 1, ln] * d0i[ln] + hm[nn, 2, ln] * w1i + hm[nn, 3, ln] * d1i)
+        append_moments(macc[ln], cm, h[ln])
+
+
+@njit(cache=True, inline="always")
+def _peaks(nl, drift, angle_of_drift, b):
+    """The peaks of |W|, the tilt, v and S of every active lane: at the step's end and,
+    where the interpolant's bound says a new peak could lie between the ends, at
+    _PEAK_POINTS within the step."""
+    pk, h, active, S, v, bc = b.track.pk, b.clock.h, b.clock.active, b.plat.S, b.plat.v, b.plat.bc
+    w0r, w0i, d0r, d0i, w1 = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1
+    eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
+    for ln in range(nl):
+        if not active[ln]:
+            continue
+        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
+        hl = h[ln]
+        aw = math.sqrt(w1r * w1r + w1i * w1i)
+        a0 = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
+        slope = (4.0 / 27.0) * hl * (math.sqrt(d0r[ln] ** 2 + d0i[ln] ** 2) + math.sqrt(d1r * d1r + d1i * d1i))
+        if angle_of_drift:  # |eps| at the step ends: it moves by parts in 1e-2 of itself a step
+            aw = math.sqrt(eg_r[ln] ** 2 + eg_i[ln] ** 2)
+        elif max(a0, aw) + slope > pk[0, ln]:
+            for x in _PEAK_POINTS:
+                xr = _hermite(w0r[ln], d0r[ln], w1r, d1r, hl, x)
+                xi = _hermite(w0i[ln], d0i[ln], w1i, d1i, hl, x)
+                am = math.sqrt(xr * xr + xi * xi)
+                if am > pk[0, ln]:
+                    pk[0, ln] = am
+        u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1i, -d1i
+        tslope = (4.0 / 27.0) * hl * (abs(u0d) + abs(u1d)) if not drift else 0.0
+        if not drift and max(abs(tilt_a[ln]), abs(tilt[ln])) + tslope > pk[1, ln]:
+            for x in _PEAK_POINTS:
+                tx = bc_a[ln] + (bc[ln] - bc_a[ln]) * x + _hermite(u0, u0d, u1, u1d, hl, x)
+                if abs(tx) > pk[1, ln]:
+                    pk[1, ln] = abs(tx)
+        if aw > pk[0, ln]:
+            pk[0, ln] = aw
+        if abs(tilt[ln]) > pk[1, ln]:
+            pk[1, ln] = abs(tilt[ln])
+        if abs(v[ln]) > pk[2, ln]:
+            pk[2, ln] = abs(v[ln])
+        if abs(S[ln]) > pk[3, ln]:
+            pk[3, ln] = abs(S[ln])
+
+
+@njit(cache=True, inline="always")
+def _interval_ends(l0, nl, t_out, out, b):
+    """The step's end becomes the next step's start; lanes at their interval's end take the
+    exact time, an output if it is one, and at the mission's end their metrics. Returns the
+    lanes that finished. (out is read only at an output, which is rare: see _setup.)"""
+    t, tend, left, io, h, active, need_setup = (b.clock.t, b.clock.tend, b.clock.left, b.clock.io, b.clock.h,
+                                                b.clock.active, b.clock.need_setup)
+    w0r, w0i, d0r, d0i, w1, tilt, macc, pk = (b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1,
+                                               b.track.tilt, b.track.macc, b.track.pk)
+    S, v = b.plat.S, b.plat.v
+    done = 0
+    for ln in range(nl):
+        if not active[ln]:
+            continue
+        w0r[ln], w0i[ln], d0r[ln], d0i[ln] = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
+        left[ln] -= 1
+        if left[ln] > 0:
+            continue
+        t[ln] = tend[ln]
+        need_setup[ln] = True
+        i = l0 + ln
+        o = io[ln]
+        if tend[ln] < t_out[o] * (1.0 - 1e-15):
+            continue
+        if out.hist_w.shape[1] > 0:
+            out.hist_w[i, o] = complex(w1[0, ln], w1[1, ln])
+            out.hist_tilt[i, o] = tilt[ln]
+            out.hist_v[i, o] = v[ln]
+            out.hist_s[i, o] = S[ln]
+        if out.hist_m.shape[1] > 0:
+            for nn in range(N_LIN_MOMENTS):
+                out.hist_m[i, o - 1, nn] = macc[ln, nn]
+                macc[ln, nn] = 0.0
+        io[ln] = o + 1
+        if o + 1 < t_out.size:
+            continue
+        active[ln] = False
+        h[ln] = 0.0
+        done += 1
+        for q in range(4):
+            out.metrics[i, q] = pk[q, ln]
+        out.metrics[i, 4] = abs(S[ln])
+    return done
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
+    """Blocks lo .. hi - 1 of setting.lanes samples each, as integrate describes; run by
+    threads.over_threads on one part of them per call, without the GIL."""
+    ns = out.metrics.shape[0]
+    lanes = setting.lanes
+    nf = gyro.fpole.shape[1]
+    ncl = nf if setting.loop_closed else 0
+    ws = math.sqrt(platform.gravity / platform.radius)
     # loop closed: the case turns at the servo's W = kappa e^{-i psi} sum zeta_k (inv_gain holds
     # kappa, so the output W is that drift); the platform integrates it, and a displacement
     # gyro's metric is its integral (the platform angle)
-    drift = rate_mode or loop_closed
-    angle_of_drift = loop_closed and not rate_mode
-    ncl = nf if loop_closed else 0
+    drift = setting.rate_mode or setting.loop_closed
+    angle_of_drift = setting.loop_closed and not setting.rate_mode
+    tp, lev, rates, vaxis, vnu, vph = mission.tp, mission.lev, mission.rates, mission.vaxis, mission.vnu, mission.vph
+    t_out, h_target = start.t_out, start.h_target
+    want_cm = out.hist_m.shape[1] > 0
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
-        # the hinge state and its stages
-        th = np.zeros(lanes)
-        dth = np.zeros(lanes)
-        Xs = np.zeros((N_STAGES, lanes))
-        Vs = np.zeros((N_STAGES, lanes))
-        G = np.zeros((N_STAGES, lanes))
-        # the low-pass modes (case frame)
-        zr = np.zeros((nf, lanes))
-        zi = np.zeros((nf, lanes))
-        # the platform
-        S = np.zeros(lanes)
-        v = np.zeros(lanes)
-        bc = np.zeros(lanes)
-        phi = np.zeros(lanes)
-        # per lane and interval: propagators of the linear parts for the step's stages
-        Ec = np.zeros((N_STAGES, 4, lanes))
-        Ac = np.zeros((N_STAGES, N_STAGES, 2, lanes))
-        Eb = np.zeros((N_STAGES, 2, lanes))
-        Eh = np.zeros((4, lanes))
-        ezr = np.zeros((nf, lanes))
-        ezi = np.zeros((nf, lanes))
-        gzr = np.zeros((nf, nb, lanes))
-        gzi = np.zeros((nf, nb, lanes))
-        # loop closed: the modes at every stage (Lawson: e^{mu c h} zeta and the stages' theta)
-        szr = np.zeros((N_STAGES, ncl, lanes))
-        szi = np.zeros((N_STAGES, ncl, lanes))
-        ezsr = np.zeros((N_STAGES, ncl, lanes))
-        ezsi = np.zeros((N_STAGES, ncl, lanes))
-        gar = np.zeros((N_STAGES, N_STAGES, ncl, lanes))
-        gai = np.zeros((N_STAGES, N_STAGES, ncl, lanes))
-        eg_r = np.zeros(lanes)
-        eg_i = np.zeros(lanes)
-        hm = np.zeros((nhm, 4, lanes))
-        fac = np.zeros((nhm, lanes))
-        macc = np.zeros((lanes, N_LIN_MOMENTS), np.complex128)
-        cm = np.zeros(N_LIN_MOMENTS, np.complex128)
-        trc = np.zeros(lanes)
-        trs = np.zeros(lanes)
-        trm = np.zeros(lanes)
-        t = np.zeros(lanes)
-        h = np.zeros(lanes)
-        h_set = np.zeros(lanes)  # the step the propagators were made for
-        left = np.zeros(lanes, np.int64)
-        ip = np.zeros(lanes, np.int64)
-        io = np.ones(lanes, np.int64)
-        tend = np.zeros(lanes)
-        # spin phasor at t and its rotation over each stage offset and over a step
-        cw = np.zeros(lanes)
-        sw = np.zeros(lanes)
-        rc = np.zeros((N_STAGES, lanes))
-        rs = np.zeros((N_STAGES, lanes))
-        ec = np.ones(lanes)
-        es = np.zeros(lanes)
-        vc = np.zeros((nv, lanes))
-        vs = np.zeros((nv, lanes))
-        vrc = np.zeros((N_STAGES, nv, lanes))
-        vrs = np.zeros((N_STAGES, nv, lanes))
-        vec = np.ones((nv, lanes))
-        ves = np.zeros((nv, lanes))
-        amp = np.zeros((nv, lanes))
-        # the piece: force and rate at its start, slopes, start time
-        f0 = np.zeros((5, lanes))
-        f1 = np.zeros((5, lanes))
-        tps = np.zeros(lanes)
-        # constants
-        cB = np.ones(lanes)
-        iB = np.ones(lanes)
-        cA = np.zeros(lanes)
-        ck = np.zeros(lanes)
-        cc = np.zeros(lanes)
-        cx = np.zeros(lanes)
-        cz = np.zeros(lanes)
-        cwr = np.zeros(lanes)
-        p2 = np.ones(lanes)
-        tzp = np.zeros(lanes)
-        gre = np.zeros(lanes)
-        gim = np.zeros(lanes)
-        eps = np.zeros(lanes)
-        pre = np.zeros((nf, lanes))
-        pim = np.zeros((nf, lanes))
-        qre = np.zeros((nf, lanes))
-        qim = np.zeros((nf, lanes))
-        fx = np.zeros(lanes)
-        fy = np.zeros(lanes)
-        fz = np.zeros(lanes)
-        Sn = np.zeros(lanes)
-        Cs = np.ones(lanes)
-        # W and W' (re, im) at the step's start; the peaks
-        w0r = np.zeros(lanes)
-        w0i = np.zeros(lanes)
-        d0r = np.zeros(lanes)
-        d0i = np.zeros(lanes)
-        pk = np.zeros((4, lanes))
-        # the true turn angle since t = 0 (re, im of Phi_X - i Phi_Y), for the indicated error
-        tar = np.zeros(lanes)
-        tai = np.zeros(lanes)
-        active = np.zeros(lanes, np.bool_)
-        need_setup = np.zeros(lanes, np.bool_)
-        mw = np.zeros(N_INS_MOMENTS)
-        for ln in range(nl):
-            i = l0 + ln
-            th[ln] = y0[i, 0]
-            dth[ln] = y0[i, 1]
-            S[ln] = y0[i, 2]
-            v[ln] = y0[i, 3]
-            bc[ln] = y0[i, 4]
-            phi[ln] = y0[i, 5]
-            for j in range(nf):
-                zr[j, ln] = y0[i, 6 + 2 * j]
-                zi[j, ln] = y0[i, 7 + 2 * j]
-            cB[ln] = B[i]
-            iB[ln] = 1.0 / B[i]
-            cA[ln] = CmA[i]
-            ck[ln] = k[i]
-            cc[ln] = cdamp[i]
-            cx[ln] = mxc[i]
-            cz[ln] = mzc[i]
-            cwr[ln] = omega[i]
-            p2[ln] = p[i] * p[i]
-            tzp[ln] = 2.0 * zeta[i] * p[i]
-            gre[ln] = inv_gain[i].real
-            gim[ln] = inv_gain[i].imag
-            eps[ln] = bias[i]
-            for j in range(nf):
-                pre[j, ln] = fpole[i, j].real
-                pim[j, ln] = fpole[i, j].imag
-                qre[j, ln] = fres[i, j].real
-                qim[j, ln] = fres[i, j].imag
-            for m in range(nv):
-                amp[m, ln] = vamp[i, m]
-            active[ln] = True
-            need_setup[ln] = True
-            t[ln] = t_out[0]
-            cw[ln] = math.cos(cwr[ln] * t[ln])
-            sw[ln] = math.sin(cwr[ln] * t[ln])
-        # W, W' at the start and the initial outputs
-        for ln in range(nl):
-            i = l0 + ln
-            w0r[ln], w0i[ln], d0r[ln], d0i[ln] = _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln)
-            # the indicated error: less the true rate (rate gyros) or angle (displacement)
-            ir = i * sr
-            if rate_mode:
-                w0r[ln] -= rates[ir, 0, 0]
-                w0i[ln] += rates[ir, 0, 2]
-                d0r[ln] -= rates[ir, 0, 1]
-                d0i[ln] += rates[ir, 0, 3]
-            else:
-                d0r[ln] -= rates[ir, 0, 0]
-                d0i[ln] += rates[ir, 0, 2]
-            tilt = bc[ln] + (phi[ln] if drift else -w0i[ln])
-            pk[0, ln] = 0.0 if angle_of_drift else math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
-            pk[1, ln] = abs(tilt)
-            if n_hist > 0:
-                hist_w[i, 0] = complex(w0r[ln], w0i[ln])
-                hist_tilt[i, 0] = tilt
-                hist_v[i, 0] = v[ln]
-                hist_s[i, 0] = S[ln]
+        b = _allocate(lanes, nf, mission.vaxis.size, ncl)
+        _load(l0, nl, gyro, mission.vamp, platform.bias, start, b)
+        _first_outputs(l0, nl, setting, mission.rates, out, b)
         n_active = nl
         while n_active > 0:
-            # lanes at the start of an interval: the piece's inputs, the step, the propagators
-            for ln in range(nl):
-                if not (active[ln] and need_setup[ln]):
-                    continue
-                need_setup[ln] = False
-                i = l0 + ln
-                ipl = i * sp
-                tl = t[ln]
-                while ip[ln] < n_pieces - 1 and tp[ipl, ip[ln] + 1] <= tl:
-                    ip[ln] += 1
-                j = ip[ln]
-                e = min(tp[ipl, j + 1], t_out[io[ln]])
-                n = max(1, int(math.ceil((e - tl) / h_target[i] - 1e-9)))
-                tend[ln] = e
-                left[ln] = n
-                hl = (e - tl) / n
-                h[ln] = hl
-                tps[ln] = tp[ipl, j]
-                il = i * sl
-                ir = i * sr
-                f0[0, ln] = lev[il, j, 2]
-                f1[0, ln] = lev[il, j, 3]
-                f0[1, ln] = lev[il, j, 4]
-                f1[1, ln] = lev[il, j, 5]
-                f0[2, ln] = lev[il, j, 0]
-                f1[2, ln] = lev[il, j, 1]
-                f0[3, ln] = rates[ir, j, 0]
-                f1[3, ln] = rates[ir, j, 1]
-                f0[4, ln] = rates[ir, j, 2]
-                f1[4, ln] = rates[ir, j, 3]
-                wl = cwr[ln]
-                cw[ln] = math.cos(wl * tl)
-                sw[ln] = math.sin(wl * tl)
-                for m in range(nv):
-                    ph = vnu[i, m] * tl + vph[i, m]
-                    vc[m, ln] = math.cos(ph)
-                    vs[m, ln] = math.sin(ph)
-                if abs(hl - h_set[ln]) <= 1e-12 * hl:
-                    h[ln] = h_set[ln]  # the same step as before: its propagators stand
-                    continue
-                h_set[ln] = hl
-                ec[ln] = math.cos(wl * hl)
-                es[ln] = math.sin(wl * hl)
-                for st in range(N_STAGES):
-                    rc[st, ln] = math.cos(wl * RK_C[st] * hl)
-                    rs[st, ln] = math.sin(wl * RK_C[st] * hl)
-                for m in range(nv):
-                    nu = vnu[i, m]
-                    vec[m, ln] = math.cos(nu * hl)
-                    ves[m, ln] = math.sin(nu * hl)
-                    for st in range(N_STAGES):
-                        vrc[st, m, ln] = math.cos(nu * RK_C[st] * hl)
-                        vrs[st, m, ln] = math.sin(nu * RK_C[st] * hl)
-                # the hinge's linear propagators
-                al = 0.5 * tzp[ln]
-                be = math.sqrt(p2[ln] - al * al)
-                for st in range(N_STAGES):
-                    Ec[st, 0, ln], Ec[st, 1, ln], Ec[st, 2, ln], Ec[st, 3, ln] = _propagator(
-                        al, be, p2[ln], RK_C[st] * hl)
-                    for q in range(st):
-                        a = RK_A[st, q]
-                        if a != 0.0:
-                            _, c0_, _, c1_ = _propagator(al, be, p2[ln], (RK_C[st] - RK_C[q]) * hl)
-                            Ac[st, q, 0, ln] = hl * a * c0_
-                            Ac[st, q, 1, ln] = hl * a * c1_
-                    _, c0_, _, c1_ = _propagator(al, be, p2[ln], (1.0 - RK_C[st]) * hl)
-                    Eb[st, 0, ln] = hl * RK_B[st] * c0_
-                    Eb[st, 1, ln] = hl * RK_B[st] * c1_
-                Eh[0, ln], Eh[1, ln], Eh[2, ln], Eh[3, ln] = _propagator(al, be, p2[ln], hl)
-                # the low-pass modes: mu = s + i omega
-                for jf in range(nf):
-                    mr = pre[jf, ln]
-                    mi = pim[jf, ln] + wl
-                    ex = math.exp(mr * hl)
-                    ezr[jf, ln] = ex * math.cos(mi * hl)
-                    ezi[jf, ln] = ex * math.sin(mi * hl)
-                    for st in range(N_STAGES if loop_closed else 0):
-                        d = RK_C[st] * hl
-                        ex = math.exp(mr * d)
-                        ezsr[st, jf, ln] = ex * math.cos(mi * d)
-                        ezsi[st, jf, ln] = ex * math.sin(mi * d)
-                        for q in range(st):
-                            a = RK_A[st, q]
-                            d = (RK_C[st] - RK_C[q]) * hl
-                            ex = 2.0 * hl * a * math.exp(mr * d)
-                            er = ex * math.cos(mi * d)
-                            ei = ex * math.sin(mi * d)
-                            gar[st, q, jf, ln] = qre[jf, ln] * er - qim[jf, ln] * ei
-                            gai[st, q, jf, ln] = qre[jf, ln] * ei + qim[jf, ln] * er
-                    for kb in range(nb):
-                        st = _BNZ[kb]
-                        d = (1.0 - RK_C[st]) * hl
-                        ex = 2.0 * hl * RK_B[st] * math.exp(mr * d)
-                        er = ex * math.cos(mi * d)
-                        ei = ex * math.sin(mi * d)
-                        gzr[jf, kb, ln] = qre[jf, ln] * er - qim[jf, ln] * ei
-                        gzi[jf, kb, ln] = qre[jf, ln] * ei + qim[jf, ln] * er
-                # the platform's step
-                trc[ln], trs[ln], trm[ln] = schuler_trig(hl, ws)
-                f = hl
-                for nn in range(nhm):
-                    fac[nn, ln] = f
-                    f *= hl / (nn + 2)
-                    sc = hl ** (nn + 1)
-                    hm[nn, 0, ln] = sc * HERMITE_MOMENTS[nn, 0]
-                    hm[nn, 1, ln] = sc * hl * HERMITE_MOMENTS[nn, 1]
-                    hm[nn, 2, ln] = sc * HERMITE_MOMENTS[nn, 2]
-                    hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
-            # the series for sin and cos holds while the oscillation's amplitude
-            # sqrt(theta^2 + theta'^2 / p^2) stays within half of SMALL_ANGLE (a factor 2 for
-            # what the forcing adds within a step); each lane's choice is its own and the
-            # series comes from one loop for all lanes, so no sample's numbers depend on
-            # which samples share its block
-            big = False
-            for ln in range(lanes):
-                if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
-                    big = True
-            # one step of every lane (inactive lanes have h = 0 and stay put)
-            for st in range(N_STAGES):
-                for ln in range(lanes):
-                    x = Ec[st, 0, ln] * th[ln] + Ec[st, 1, ln] * dth[ln]
-                    y = Ec[st, 2, ln] * th[ln] + Ec[st, 3, ln] * dth[ln]
-                    Xs[st, ln] = x
-                    Vs[st, ln] = y
-                for q in range(st):
-                    if RK_A[st, q] != 0.0:
-                        for ln in range(lanes):
-                            Xs[st, ln] += Ac[st, q, 0, ln] * G[q, ln]
-                            Vs[st, ln] += Ac[st, q, 1, ln] * G[q, ln]
-                cst = RK_C[st]
-                for ln in range(lanes):
-                    ds = t[ln] + cst * h[ln] - tps[ln]
-                    fx[ln] = f0[0, ln] + f1[0, ln] * ds
-                    fy[ln] = f0[1, ln] + f1[1, ln] * ds
-                    fz[ln] = f0[2, ln] + f1[2, ln] * ds
-                for m in range(nv):
-                    ax = vaxis[m]
-                    for ln in range(lanes):
-                        val = amp[m, ln] * (vs[m, ln] * vrc[st, m, ln] + vc[m, ln] * vrs[st, m, ln])
-                        if ax == 0:
-                            fx[ln] += val
-                        elif ax == 1:
-                            fy[ln] += val
-                        else:
-                            fz[ln] += val
-                for ln in range(lanes):
-                    s_th, c_th = small_angle_trig(Xs[st, ln])
-                    Sn[ln] = s_th
-                    Cs[ln] = c_th
-                if big:  # the library for the lanes that need it (the loop above is the same for all)
-                    for ln in range(lanes):
-                        if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
-                            Sn[ln] = math.sin(Xs[st, ln])
-                            Cs[ln] = math.cos(Xs[st, ln])
-                for jf in range(ncl):
-                    for ln in range(lanes):
-                        a = zr[jf, ln]
-                        b = zi[jf, ln]
-                        szr[st, jf, ln] = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
-                        szi[st, jf, ln] = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
-                    for q in range(st):
-                        if RK_A[st, q] != 0.0:
-                            for ln in range(lanes):
-                                szr[st, jf, ln] += gar[st, q, jf, ln] * Xs[q, ln]
-                                szi[st, jf, ln] += gai[st, q, jf, ln] * Xs[q, ln]
-                for ln in range(lanes):
-                    x = Xs[st, ln]
-                    y = Vs[st, ln]
-                    cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
-                    sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
-                    ds = t[ln] + cst * h[ln] - tps[ln]
-                    ox = f0[3, ln] + f1[3, ln] * ds
-                    oy = f0[4, ln] + f1[4, ln] * ds
-                    dox = f1[3, ln]
-                    doy = f1[4, ln]
-                    if loop_closed:  # the servo's rate W = kappa e^{-i psi} sum zeta and its W'
-                        sr_ = 0.0
-                        si_ = 0.0
-                        dr_ = 0.0
-                        di_ = 0.0
-                        for jf in range(ncl):
-                            a = szr[st, jf, ln]
-                            b = szi[st, jf, ln]
-                            sr_ += a
-                            si_ += b
-                            dr_ += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
-                            di_ += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
-                        ar = sr_ * cps + si_ * sps
-                        ai = si_ * cps - sr_ * sps
-                        br = dr_ * cps + di_ * sps
-                        bi = di_ * cps - dr_ * sps
-                        ox += ar * gre[ln] - ai * gim[ln]
-                        oy -= ar * gim[ln] + ai * gre[ln]
-                        dox += br * gre[ln] - bi * gim[ln]
-                        doy -= br * gim[ln] + bi * gre[ln]
-                    acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, fx[ln], fy[ln], fz[ln],
-                                             ox, oy, dox, doy, cB[ln], iB[ln], cA[ln], ck[ln], cc[ln],
-                                             cx[ln], cz[ln], cwr[ln])
-                    G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
-            # the low-pass modes from the stages' theta, then the hinge
-            for jf in range(nf):
-                for ln in range(lanes):
-                    a = zr[jf, ln]
-                    b = zi[jf, ln]
-                    zr[jf, ln] = ezr[jf, ln] * a - ezi[jf, ln] * b
-                    zi[jf, ln] = ezr[jf, ln] * b + ezi[jf, ln] * a
-                for kb in range(nb):
-                    st = _BNZ[kb]
-                    for ln in range(lanes):
-                        zr[jf, ln] += gzr[jf, kb, ln] * Xs[st, ln]
-                        zi[jf, ln] += gzi[jf, kb, ln] * Xs[st, ln]
-            for ln in range(lanes):
-                x = Eh[0, ln] * th[ln] + Eh[1, ln] * dth[ln]
-                y = Eh[2, ln] * th[ln] + Eh[3, ln] * dth[ln]
-                th[ln] = x
-                dth[ln] = y
-            for st in range(N_STAGES):
-                if RK_B[st] != 0.0:
-                    for ln in range(lanes):
-                        th[ln] += Eb[st, 0, ln] * G[st, ln]
-                        dth[ln] += Eb[st, 1, ln] * G[st, ln]
-            # advance time and phasors
-            for ln in range(lanes):
-                t[ln] += h[ln]
-                c_ = cw[ln] * ec[ln] - sw[ln] * es[ln]
-                sw[ln] = sw[ln] * ec[ln] + cw[ln] * es[ln]
-                cw[ln] = c_
-            for m in range(nv):
-                for ln in range(lanes):
-                    c_ = vc[m, ln] * vec[m, ln] - vs[m, ln] * ves[m, ln]
-                    vs[m, ln] = vs[m, ln] * vec[m, ln] + vc[m, ln] * ves[m, ln]
-                    vc[m, ln] = c_
-            # W, W' at the step's end; the platform; the peaks
-            for ln in range(nl):
-                if not active[ln]:
-                    continue
-                w1r, w1i, d1r, d1i = _reading(nf, zr, zi, pre, pim, qre, qim, th, cw, sw, gre, gim, ln)
-                hl = h[ln]
-                if turning:
-                    # the true rate at both ends of the step (linear within it) and the angle
-                    ds = t[ln] - tps[ln]
-                    oxb = f0[3, ln] + f1[3, ln] * ds
-                    oyb = f0[4, ln] + f1[4, ln] * ds
-                    oxa = oxb - f1[3, ln] * hl
-                    oya = oyb - f1[4, ln] * hl
-                    tar[ln] += 0.5 * hl * (oxa + oxb)
-                    tai[ln] -= 0.5 * hl * (oya + oyb)
-                    if rate_mode:
-                        w1r -= oxb
-                        w1i += oyb
-                        d1r -= f1[3, ln]
-                        d1i += f1[4, ln]
-                    else:
-                        w1r -= tar[ln]
-                        w1i -= tai[ln]
-                        d1r -= oxb
-                        d1i += oyb
-                # the platform's input over the step: phi_e = -Im W (or its integral phi)
-                u0 = -w0i[ln]
-                u0d = -d0i[ln]
-                u1 = -w1i
-                u1d = -d1i
-                tilt_a = bc[ln] + (phi[ln] if drift else u0)
-                bc_a = bc[ln]
-                if angle_of_drift:  # the platform angle, by the interpolant's integral
-                    eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1r + hm[0, 3, ln] * d1r
-                    eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1i + hm[0, 3, ln] * d1i
-                if drift:
-                    m0 = 0.0
-                    for nn in range(N_INS_MOMENTS + 1):
-                        mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
-                        if nn == 0:
-                            m0 = mo
-                        else:
-                            mw[nn - 1] = gravity * (phi[ln] * fac[nn - 1, ln] + mo) + eps[ln] * fac[nn - 1, ln]
-                    phi[ln] += m0
-                else:
-                    for nn in range(N_INS_MOMENTS):
-                        mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
-                        mw[nn] = gravity * mo + eps[ln] * fac[nn, ln]
-                S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], hl, ws, radius, mw,
-                                                    trc[ln], trs[ln], trm[ln])
-                if want_cm:
-                    for nn in range(N_LIN_MOMENTS):
-                        cm[nn] = complex(
-                            hm[nn, 0, ln] * w0r[ln] + hm[nn, 1, ln] * d0r[ln] + hm[nn, 2, ln] * w1r + hm[nn, 3, ln] * d1r,
-                            hm[nn, 0, ln] * w0i[ln] + hm[nn, 1, ln] * d0i[ln] + hm[nn, 2, ln] * w1i + hm[nn, 3, ln] * d1i)
-                    append_moments(macc[ln], cm, hl)
-                tilt = bc[ln] + (phi[ln] if drift else u1)
-                aw = math.sqrt(w1r * w1r + w1i * w1i)
-                # between the step's ends, where the interpolant could hold a new peak
-                a0 = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
-                slope = (4.0 / 27.0) * hl * (math.sqrt(d0r[ln] ** 2 + d0i[ln] ** 2) + math.sqrt(d1r * d1r + d1i * d1i))
-                if angle_of_drift:  # |eps| at the step ends: it moves by parts in 1e-2 of itself a step
-                    aw = math.sqrt(eg_r[ln] ** 2 + eg_i[ln] ** 2)
-                elif max(a0, aw) + slope > pk[0, ln]:
-                    for x in _PEAK_POINTS:
-                        xr = _hermite(w0r[ln], d0r[ln], w1r, d1r, hl, x)
-                        xi = _hermite(w0i[ln], d0i[ln], w1i, d1i, hl, x)
-                        am = math.sqrt(xr * xr + xi * xi)
-                        if am > pk[0, ln]:
-                            pk[0, ln] = am
-                tslope = (4.0 / 27.0) * hl * (abs(u0d) + abs(u1d)) if not drift else 0.0
-                if not drift and max(abs(tilt_a), abs(tilt)) + tslope > pk[1, ln]:
-                    for x in _PEAK_POINTS:
-                        tx = bc_a + (bc[ln] - bc_a) * x + _hermite(u0, u0d, u1, u1d, hl, x)
-                        if abs(tx) > pk[1, ln]:
-                            pk[1, ln] = abs(tx)
-                if aw > pk[0, ln]:
-                    pk[0, ln] = aw
-                if abs(tilt) > pk[1, ln]:
-                    pk[1, ln] = abs(tilt)
-                if abs(v[ln]) > pk[2, ln]:
-                    pk[2, ln] = abs(v[ln])
-                if abs(S[ln]) > pk[3, ln]:
-                    pk[3, ln] = abs(S[ln])
-                w0r[ln] = w1r
-                w0i[ln] = w1i
-                d0r[ln] = d1r
-                d0i[ln] = d1i
-                left[ln] -= 1
-                if left[ln] > 0:
-                    continue
-                # the interval's end: exact time, an output if it is one, the next interval
-                t[ln] = tend[ln]
-                need_setup[ln] = True
-                i = l0 + ln
-                o = io[ln]
-                if tend[ln] >= t_out[o] * (1.0 - 1e-15):
-                    if n_hist > 0:
-                        hist_w[i, o] = complex(w1r, w1i)
-                        hist_tilt[i, o] = tilt
-                        hist_v[i, o] = v[ln]
-                        hist_s[i, o] = S[ln]
-                    if want_cm:
-                        for nn in range(N_LIN_MOMENTS):
-                            hist_m[i, o - 1, nn] = macc[ln, nn]
-                            macc[ln, nn] = 0.0
-                    io[ln] = o + 1
-                    if o + 1 >= n_out:
-                        active[ln] = False
-                        h[ln] = 0.0
-                        n_active -= 1
-                        metrics[i, 0] = pk[0, ln]
-                        metrics[i, 1] = pk[1, ln]
-                        metrics[i, 2] = pk[2, ln]
-                        metrics[i, 3] = pk[3, ln]
-                        metrics[i, 4] = abs(S[ln])
+            _setup(l0, nl, setting.loop_closed, tp, lev, rates, vnu, vph, t_out, h_target, ws, b)
+            _step(lanes, setting.loop_closed, vaxis, b)
+            _end_readings(nl, setting.turning, setting.rate_mode, b)
+            _platform_steps(nl, drift, angle_of_drift, platform, b)
+            if want_cm:
+                _step_moments(nl, b)
+            _peaks(nl, drift, angle_of_drift, b)
+            n_active -= _interval_ends(l0, nl, t_out, out, b)
 
 
 class Setting(NamedTuple):
@@ -737,9 +1047,9 @@ def integrate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform
     out, the moments of W over each output interval about its end from the same cubic Hermite
     interpolant as the platform's input.
 
-    The kernel takes the arrays one by one, not the bundles: its lane arrays must stay
-    separate allocations in one function for the compiler to vectorise the loops over lanes
-    (bundled, it ran 2.0 - 2.4 times slower, measured in benchmarks/ode.py).
+    The kernel's parts are inlined into it (numba inline="always"), so that its lane arrays
+    are allocations the compiler sees and the loops over lanes vectorise (called as separate
+    functions, the parts ran 2.0 - 2.4 times slower, measured in benchmarks/ode.py).
 
     Parameters
     ----------
@@ -756,7 +1066,5 @@ def integrate(setting: Setting, gyro: Gyro, mission: Mission, platform: Platform
     out : Outputs
         Metrics and histories, written [SI].
     """
-    m = mission
-    over_threads(_integrate_range, (out.metrics.shape[0] + setting.lanes - 1) // setting.lanes, *setting, m.tp,
-                 m.lev, m.rates, m.vaxis, m.vamp, m.vnu, m.vph, *gyro, start.y0, platform.gravity, platform.radius,
-                 platform.bias, start.h_target, start.t_out, *out)
+    over_threads(_integrate_range, (out.metrics.shape[0] + setting.lanes - 1) // setting.lanes, setting, gyro,
+                 mission, platform, start, out)

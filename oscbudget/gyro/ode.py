@@ -52,8 +52,7 @@ def small_angle_trig(th):
 
 
 @njit(cache=True, inline="always")
-def hinge_acceleration(th, dth, sth, cth, cps, sps, fX, fY, fZ, OX, OY, dOX, dOY,
-                       B, iB, CmA, k, c, mxc, mzc, w):
+def hinge_acceleration(th, dth, sth, cth, cps, sps, force, rate, gyro):
     """theta'' from eq. (2).
 
     Parameters
@@ -64,32 +63,23 @@ def hinge_acceleration(th, dth, sth, cth, cps, sps, fX, fY, fZ, OX, OY, dOX, dOY
         sin and cos of theta [-].
     cps, sps : float
         cos and sin of the spin angle psi [-].
-    fX, fY, fZ : float
-        The specific force in case axes [m/s^2].
-    OX, OY : float
-        The case's turn rate [rad/s].
-    dOX, dOY : float
-        Its derivative [rad/s^2].
-    B : float
-        The hinge-axis inertia [kg m^2].
-    iB : float
-        1 / B [1/(kg m^2)].
-    CmA : float
-        C - A [kg m^2].
-    k : float
-        The hinge's stiffness [N m/rad].
-    c : float
-        The hinge's damping [N m s/rad].
-    mxc, mzc : float
-        m x_c and m z_c [kg m].
-    w : float
-        The spin rate omega [rad/s].
+    force : tuple of float
+        (f_X, f_Y, f_Z), the specific force in case axes [m/s^2].
+    rate : tuple of float
+        (Omega_X, Omega_Y) the case's turn rate [rad/s] and (Omega_X', Omega_Y') its
+        derivative [rad/s^2], in that order.
+    gyro : tuple of float
+        (B [kg m^2], 1 / B [1/(kg m^2)], C - A [kg m^2], the hinge's stiffness k [N m/rad],
+        its damping c [N m s/rad], m x_c [kg m], m z_c [kg m], the spin rate omega [rad/s]).
 
     Returns
     -------
     float
         theta'' [rad/s^2].
     """
+    fX, fY, fZ = force
+    OX, OY, dOX, dOY = rate
+    B, iB, CmA, k, c, mxc, mzc, w = gyro
     o1 = OX * cps + OY * sps
     ody = dOY * cps - dOX * sps
     fperp = fX * cps + fY * sps
