@@ -254,6 +254,47 @@ def _physical_memory() -> float:
         return 1e18
 
 
+def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
+    """The samples a chunk takes: at most chunk; with the navigation layer, which holds
+    histories, what NAV_CHUNK_BYTES holds; with several workers, enough chunks to keep each
+    busy.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+    plan : NavPlan, optional
+        The navigation plan, when the profile navigates.
+    chunk : int
+        Samples per chunk at most [-].
+    workers : int
+        The backend's workers [-].
+
+    Returns
+    -------
+    int
+        [-].
+
+    Raises
+    ------
+    ProfileError
+        When one sample's navigation histories would not fit in half of this machine's
+        memory (said before the Monte Carlo, not found by a MemoryError after it).
+    """
+    if plan is not None:
+        per_sample = plan.t.size * navigation.bytes_per_step(plan)
+        memory = _physical_memory()
+        if per_sample > 0.5 * memory:
+            raise ProfileError([Problem("run.output_step", None, f"one sample's navigation histories need "
+                                        f"{per_sample / 1e9:.3g} GB ({plan.t.size} output steps); this machine has "
+                                        f"{memory / 1e9:.3g} GB: use a longer run.output_step (up to 60 s)")],
+                               profile.source)
+        chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
+    if workers > 1:
+        chunk = max(1, min(chunk, -(-profile.run.samples // (4 * workers))))
+    return chunk
+
+
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
@@ -293,18 +334,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     assert store is not None
     n = profile.run.samples
     plan = nav_plan(profile) if profile.ins.navigated else None
-    if plan is not None:  # the navigation layer holds histories: chunks sized to NAV_CHUNK_BYTES
-        per_sample = plan.t.size * navigation.bytes_per_step(plan)
-        memory = _physical_memory()
-        if per_sample > 0.5 * memory:  # said before the Monte Carlo, not found by a MemoryError after it
-            raise ProfileError([Problem("run.output_step", None, f"one sample's navigation histories need "
-                                        f"{per_sample / 1e9:.3g} GB ({plan.t.size} output steps); this machine has "
-                                        f"{memory / 1e9:.3g} GB: use a longer run.output_step (up to 60 s)")],
-                               profile.source)
-        chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
-    if backend.workers > 1:  # enough chunks to keep every worker busy
-        chunk = max(1, min(chunk, -(-n // (4 * backend.workers))))
-    chunk = store.begin(profile, chunk, resume)
+    chunk = store.begin(profile, _chunk_size(profile, plan, chunk, backend.workers), resume)
     tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
     done = {t for t in tasks if resume and store.has(*t)}
     computed = backend.map(_run_chunk, (profile, plan), [t for t in tasks if t not in done])

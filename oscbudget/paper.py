@@ -86,6 +86,86 @@ def _row(printed: float, seed_value: float, corrected: float) -> dict:
             "flag": abs(rel) > FLAG_RTOL, "oscbudget": corrected}
 
 
+def _claim(claim: str, printed: float, computed: float, note: str, *, flag: bool | None = None,
+           rel_diff: float | None = None) -> dict:
+    """A claim of the seed against oscbudget's number: flagged where they differ by more
+    than FLAG_RTOL, unless flag says otherwise; rel_diff is (printed - computed) / computed
+    unless given."""
+    rel = (printed - computed) / computed if rel_diff is None else rel_diff
+    return {"claim": claim, "printed": printed, "computed": computed, "rel_diff": rel,
+            "flag": abs((printed - computed) / computed) > FLAG_RTOL if flag is None else flag, "note": note}
+
+
+def _gyro(name: str, duration: float, out: dict) -> None:
+    """One gyro's rows of Tables 2 and 3, its constants and its INS cases, into out."""
+    t = PRESETS[name]
+    A, B, C, w, m, k, xc = (t[x] for x in ("A", "B", "C", "spin_rate", "mass", "stiffness", "x_c"))
+    p = float(natural_frequency(A, B, C, k, w))
+    p_d = p * math.sqrt(1.0 - DAMPING["displacement"] ** 2)
+    out["gyros"][name] = {"p": p, "omega": w, "detuning_rad_s": p_d - w,
+                          "tuned_stiffness": (A + B - C) * w * w, "H_eff": (B + C - A) * w}
+    for j, g in enumerate((1, 4)):
+        a = g * G0
+        key = f"{name} a_z={g}g"
+        disp = _one(step_profile(name, "displacement", a, 2.0, 0.01))
+        rate = _one(step_profile(name, "rate", a, 2.0, 0.01))
+        seed2 = m * xc * a / (B * p * p)
+        seed3 = 2 * DAMPING["rate"] * m * xc * a / ((B + C - A) * p)
+        out["table2"][key] = _row(PRINTED["table2"][name][j] * 1e-9, seed2, disp["gyro.angle_error_peak"])
+        out["table3"][key] = _row(PRINTED["table3"][name][j] * 1e-9, seed3, rate["gyro.rate_error_peak"])
+        out["table3"][key]["eq11_as_printed_1_per_s2"] = 2 * DAMPING["rate"] * m * xc * a / (B + C - A)
+    for mode in ("displacement", "rate"):
+        z = DAMPING[mode]
+        out["gyros"][name][f"decay_time_{mode}"] = {"seed_eq12_omega": LN20 / (z * w), "oscbudget_p": LN20 / (z * p)}
+        ins = _one(step_profile(name, mode, G0, duration, 1.0))
+        ins_cl = _one(step_profile(name, mode, G0, duration, 1.0, loop="closed"))
+        seed_amp = G0 / w**2 * (out["table2" if mode == "displacement" else "table3"][f"{name} a_z=1g"]["printed"])
+        out["ins"][f"{name} {mode}"] = {
+            "duration_s": duration,
+            "seed_attenuation_estimate_m": seed_amp,
+            "open_loop_position_error_peak_m": ins["ins.position_error_peak"],
+            "open_loop_position_error_final_m": ins["ins.position_error_final"],
+            "closed_loop_position_error_peak_m": ins_cl["ins.position_error_peak"],
+            "closed_loop_position_error_final_m": ins_cl["ins.position_error_final"],
+            "closed_loop_tilt_peak_rad": ins_cl["ins.tilt_peak"],
+            "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
+            "conventional_drift_peak_rad_s": ins["conventional.drift_peak"],
+        }
+
+
+def _claims(out: dict, ws: float) -> list[dict]:
+    """The seed's other claims against oscbudget's numbers (out holds the INS cases)."""
+    att = [G0 / PRESETS[n]["spin_rate"] ** 2 for n in GYROS]
+    theta_i = _theta_i()
+    og3 = out["ins"]["OG3 displacement"]
+    og1 = PRESETS["OG1"]
+    implied = og1["mass"] * og1["x_c"] * G0 / ((og1["B"] + og1["C"] - og1["A"]) * og1["spin_rate"])
+    return [
+        _claim("Schuler frequency sqrt(g/R) [1/s]", PRINTED_SCHULER, ws,
+               f"R = 6371 km, g = 9.80665 m/s^2; the printed value implies R = {G0 / PRINTED_SCHULER**2 / 1000:.0f} km"),
+        _claim("attenuation factor g/omega^2, lowest", PRINTED_ATTENUATION[0], min(att),
+               "arithmetic right; but it applies to a tilt at omega, which demodulation removes"),
+        _claim("attenuation factor g/omega^2, highest", PRINTED_ATTENUATION[1], max(att), ""),
+        _claim("Fig. 3 initial amplitude theta_i, OG1, 2 g [rad]", PRINTED_THETA_I, theta_i,
+               f"eq. (6) with Table 1 and p; the printed value is {PRINTED_THETA_I / theta_i:.4f} x this "
+               "(sqrt 2 = 1.4142), unexplained"),
+        _claim("Sec. 4: displacement mode leaves a negligible position error (OG3, 1 g, one Schuler period) [m]",
+               og3["seed_attenuation_estimate_m"], og3["closed_loop_position_error_peak_m"],
+               f"holds only open loop ({og3['open_loop_position_error_peak_m']:.3g} m): on a servoed platform the "
+               "case follows the rotor, the damping has no relative motion to act on, and the step's error stays "
+               f"on the platform as a tilt ({og3['closed_loop_tilt_peak_rad']:.3g} rad at its peak), about 2 R "
+               "times it in position", flag=True),
+        _claim("Sec. 4: a conventional gyro's error grows linearly under the same mass unbalance "
+               "(OG1, a_z = 1 g: the implied drift m x_c a_z / H) [rad/s]",
+               implied, out["ins"]["OG1 displacement"]["conventional_drift_peak_rad_s"],
+               "a wheel gyro drifts from pendulosity, an offset along its spin axis, under a force across it "
+               "(precessing 90 deg from the torque); a radial offset like x_c turns with a wheel, a rotating "
+               "unbalance with no drift, and a_z along the spin axis gives none: the contrast needs z_c and a "
+               "lateral force, where the oscillogyro drifts alike (rel. diff: computed against implied)",
+               flag=True, rel_diff=-1.0),
+    ]
+
+
 def reproduce(schuler_duration: float | None = None) -> dict:
     """Every comparison with the seed as plain data: Tables 2 and 3 printed, by the seed's
     formula and by oscbudget's physics, its claims, and the INS cases.
@@ -102,80 +182,10 @@ def reproduce(schuler_duration: float | None = None) -> dict:
     """
     ws = math.sqrt(G0 / R_EARTH)
     period = 2 * math.pi / ws
-    duration = schuler_duration or period
     out: dict = {"table2": {}, "table3": {}, "gyros": {}, "claims": [], "ins": {}}
     for name in GYROS:
-        t = PRESETS[name]
-        A, B, C, w, m, k, xc = (t[x] for x in ("A", "B", "C", "spin_rate", "mass", "stiffness", "x_c"))
-        p = float(natural_frequency(A, B, C, k, w))
-        p_d = p * math.sqrt(1.0 - DAMPING["displacement"] ** 2)
-        out["gyros"][name] = {"p": p, "omega": w, "detuning_rad_s": p_d - w,
-                              "tuned_stiffness": (A + B - C) * w * w, "H_eff": (B + C - A) * w}
-        for j, g in enumerate((1, 4)):
-            a = g * G0
-            key = f"{name} a_z={g}g"
-            disp = _one(step_profile(name, "displacement", a, 2.0, 0.01))
-            rate = _one(step_profile(name, "rate", a, 2.0, 0.01))
-            seed2 = m * xc * a / (B * p * p)
-            seed3 = 2 * DAMPING["rate"] * m * xc * a / ((B + C - A) * p)
-            out["table2"][key] = _row(PRINTED["table2"][name][j] * 1e-9, seed2, disp["gyro.angle_error_peak"])
-            out["table3"][key] = _row(PRINTED["table3"][name][j] * 1e-9, seed3, rate["gyro.rate_error_peak"])
-            out["table3"][key]["eq11_as_printed_1_per_s2"] = 2 * DAMPING["rate"] * m * xc * a / (B + C - A)
-        for mode in ("displacement", "rate"):
-            z = DAMPING[mode]
-            out["gyros"][name][f"decay_time_{mode}"] = {"seed_eq12_omega": LN20 / (z * w), "oscbudget_p": LN20 / (z * p)}
-            ins = _one(step_profile(name, mode, G0, duration, 1.0))
-            ins_cl = _one(step_profile(name, mode, G0, duration, 1.0, loop="closed"))
-            seed_amp = G0 / w**2 * (out["table2" if mode == "displacement" else "table3"][f"{name} a_z=1g"]["printed"])
-            out["ins"][f"{name} {mode}"] = {
-                "duration_s": duration,
-                "seed_attenuation_estimate_m": seed_amp,
-                "open_loop_position_error_peak_m": ins["ins.position_error_peak"],
-                "open_loop_position_error_final_m": ins["ins.position_error_final"],
-                "closed_loop_position_error_peak_m": ins_cl["ins.position_error_peak"],
-                "closed_loop_position_error_final_m": ins_cl["ins.position_error_final"],
-                "closed_loop_tilt_peak_rad": ins_cl["ins.tilt_peak"],
-                "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
-                "conventional_drift_peak_rad_s": ins["conventional.drift_peak"],
-            }
-    att = [G0 / PRESETS[n]["spin_rate"] ** 2 for n in GYROS]
-    theta_i = _theta_i()
-    out["claims"] = [
-        {"claim": "Schuler frequency sqrt(g/R) [1/s]", "printed": PRINTED_SCHULER, "computed": ws,
-         "rel_diff": (PRINTED_SCHULER - ws) / ws, "flag": abs(PRINTED_SCHULER - ws) / ws > FLAG_RTOL,
-         "note": f"R = 6371 km, g = 9.80665 m/s^2; the printed value implies R = {G0 / PRINTED_SCHULER**2 / 1000:.0f} km"},
-        {"claim": "attenuation factor g/omega^2, lowest", "printed": PRINTED_ATTENUATION[0], "computed": min(att),
-         "rel_diff": (PRINTED_ATTENUATION[0] - min(att)) / min(att),
-         "flag": abs(PRINTED_ATTENUATION[0] - min(att)) / min(att) > FLAG_RTOL,
-         "note": "arithmetic right; but it applies to a tilt at omega, which demodulation removes"},
-        {"claim": "attenuation factor g/omega^2, highest", "printed": PRINTED_ATTENUATION[1], "computed": max(att),
-         "rel_diff": (PRINTED_ATTENUATION[1] - max(att)) / max(att),
-         "flag": abs(PRINTED_ATTENUATION[1] - max(att)) / max(att) > FLAG_RTOL, "note": ""},
-        {"claim": "Fig. 3 initial amplitude theta_i, OG1, 2 g [rad]", "printed": PRINTED_THETA_I, "computed": theta_i,
-         "rel_diff": (PRINTED_THETA_I - theta_i) / theta_i, "flag": abs(PRINTED_THETA_I - theta_i) / theta_i > FLAG_RTOL,
-         "note": f"eq. (6) with Table 1 and p; the printed value is {PRINTED_THETA_I / theta_i:.4f} x this (sqrt 2 = 1.4142), unexplained"},
-    ]
-    og3 = out["ins"]["OG3 displacement"]
-    out["claims"].append({
-        "claim": "Sec. 4: displacement mode leaves a negligible position error (OG3, 1 g, one Schuler period) [m]",
-        "printed": og3["seed_attenuation_estimate_m"], "computed": og3["closed_loop_position_error_peak_m"],
-        "rel_diff": (og3["seed_attenuation_estimate_m"] - og3["closed_loop_position_error_peak_m"])
-        / og3["closed_loop_position_error_peak_m"], "flag": True,
-        "note": (f"holds only open loop ({og3['open_loop_position_error_peak_m']:.3g} m): on a servoed platform the "
-                 "case follows the rotor, the damping has no relative motion to act on, and the step's error stays "
-                 f"on the platform as a tilt ({og3['closed_loop_tilt_peak_rad']:.3g} rad at its peak), about 2 R "
-                 "times it in position")})
-    og1 = PRESETS["OG1"]
-    implied = og1["mass"] * og1["x_c"] * G0 / ((og1["B"] + og1["C"] - og1["A"]) * og1["spin_rate"])
-    out["claims"].append({
-        "claim": "Sec. 4: a conventional gyro's error grows linearly under the same mass unbalance "
-                 "(OG1, a_z = 1 g: the implied drift m x_c a_z / H) [rad/s]",
-        "printed": implied, "computed": out["ins"]["OG1 displacement"]["conventional_drift_peak_rad_s"],
-        "rel_diff": -1.0, "flag": True,
-        "note": "a wheel gyro drifts from pendulosity, an offset along its spin axis, under a force across it "
-                "(precessing 90 deg from the torque); a radial offset like x_c turns with a wheel, a rotating "
-                "unbalance with no drift, and a_z along the spin axis gives none: the contrast needs z_c and a "
-                "lateral force, where the oscillogyro drifts alike (rel. diff: computed against implied)"})
+        _gyro(name, schuler_duration or period, out)
+    out["claims"] = _claims(out, ws)
     out["schuler_period_s"] = period
     return out
 

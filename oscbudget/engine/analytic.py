@@ -197,9 +197,16 @@ class Gyro(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _piece_terms(st, gy, i, j, t0, L, lev, il, ra, rb, rw, nvib, q, z, yl, kap, c0, c1, pz, py):
+def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     """The terms of piece j (oscillogyro, closed or open loop, or conventional gyro) into
-    kap, c0, c1; returns their number and the oscillogyro's modal state q."""
+    terms = (kap, c0, c1); returns their number and the oscillogyro's modal state q. span :
+    (t0, L) the piece;  forcing : (ra, rb, rw, nvib);  state : (q, z, yl) the open loop's
+    modal and filter state and the closed loop's;  scratch : (pz, py)."""
+    t0, L = span
+    ra, rb, rw, nvib = forcing
+    q, z, yl = state
+    kap, c0, c1 = terms
+    pz, py = scratch
     az0, az1, ax0, ax1, ay0, ay1 = (lev[il, j, 0], lev[il, j, 1], lev[il, j, 2], lev[il, j, 3], lev[il, j, 4],
                                     lev[il, j, 5])
     if st.model == MODEL_OSCILLOGYRO:
@@ -208,11 +215,11 @@ def _piece_terms(st, gy, i, j, t0, L, lev, il, ra, rb, rw, nvib, q, z, yl, kap, 
         ra[1] = -gy.mzB[i] * (ax0 - 1j * ay0)
         rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1)
         if st.loop_closed:
-            nm = closed_loop_piece(t0, L, gy.omega[i], gy.cpole[i], gy.cres[i], gy.fpole[i], gy.fres[i], ra, rb, rw,
-                                   nvib + 2, yl, st.steady and j == 0, kap, c0, c1, py[0], py[1])
+            nm = closed_loop_piece(t0, L, gy.omega[i], (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
+                                   (ra, rb, rw, nvib + 2), yl, st.steady and j == 0, terms, (py[0], py[1]))
             return nm, q
-        return oscillogyro_piece(t0, L, gy.lam[i], gy.omega[i], gy.b[i], gy.inv_gain[i], ra, rb, rw, nvib + 2,
-                                 gy.fpole[i], gy.fres[i], q, z, st.steady and j == 0, kap, c0, c1, pz[0], pz[1])
+        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), gy.inv_gain[i], (ra, rb, rw, nvib + 2),
+                                 (gy.fpole[i], gy.fres[i]), q, z, st.steady and j == 0, terms, (pz[0], pz[1]))
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
     return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q
@@ -393,7 +400,8 @@ def _sample(i, st, gy, mis, plat, out):
     for j in range(n_pieces):
         t0 = tp[ip, j]
         t1 = tp[ip, j + 1]
-        nm, q = _piece_terms(st, gy, i, j, t0, t1 - t0, lev, il, ra, rb, rw, nvib, q, z, yl, kap, c0, c1, pz, py)
+        nm, q = _piece_terms(st, gy, i, j, (t0, t1 - t0), lev, il, (ra, rb, rw, nvib), (q, z, yl), (kap, c0, c1),
+                             (pz, py))
         wnow = 0.0j
         for m in range(nm):
             wnow += c0[m]

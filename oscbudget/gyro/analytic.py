@@ -86,48 +86,48 @@ def _transfer(k, poles, resid):
 
 
 @njit(cache=True)
-def _filtered(m, kap, c0, c1, k, a0, a1, L, fp, fr, pz0, pzl, inv_gain):
+def _filtered(m, terms, k, a0, a1, L, filt, scratch, inv_gain):
     """Pass the filter input (a0 + a1 s) e^{k s} through the demodulator's low-pass (modes
-    fp, fr) in steady state: add its share of the filter state at the piece's start (pz0) and
-    end (pzl), and its output term unless the filter passes it at less than DROP. The state
+    filt = (fp, fr)) in steady state: add its share of the filter state at the piece's start
+    and end (scratch = (pz0, pzl)), and its output term into terms = (kap, c0, c1) unless the
+    filter passes it at less than DROP. The state
     keeps every component, so the settling after an event is right even for those left out:
     a step in a static deflection is read for a while, though the deflection is not."""
-    o0, o1 = _steady_modes(k, a0, a1, L, fp, fr, pz0, pzl)
+    fp, fr = filt
+    o0, o1 = _steady_modes(k, a0, a1, L, fp, fr, scratch[0], scratch[1])
     if abs(_transfer(k, fp, fr)) < DROP:
         return m
-    return _add_term(m, kap, c0, c1, k, o0 * inv_gain, o1 * inv_gain)
+    return _add_term(m, terms[0], terms[1], terms[2], k, o0 * inv_gain, o1 * inv_gain)
 
 
 @njit(cache=True)
-def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_start, z, steady,
-                      kap, c0, c1, pz0, pzl):
+def oscillogyro_piece(t0, L, modal, inv_gain, forcing, filt, q_start, z, steady, terms, scratch):
     """Terms of the indicated error over one piece, and q and the filter state at its end.
 
     Parameters
     ----------
     t0, L : float
         The piece's start and length [s].
-    lam, omega, b : complex
-        The modal constants (GyroConstants) [1/s, rad/s, s].
+    modal : tuple
+        (lam [1/s], omega [rad/s], b [s]): the modal constants (GyroConstants), complex.
     inv_gain : complex
         1 / the calibrated scale factor [-].
-    ra, rb, rw : numpy.ndarray
-        The real forcing terms: alpha [1/s^2], beta [1/s^3], Omega [rad/s].
-    nr : int
-        How many are used [-].
-    fp, fr : numpy.ndarray
-        The low-pass's poles and residues [1/s], complex.
+    forcing : tuple
+        (ra, rb, rw, nr): the real forcing terms alpha [1/s^2], beta [1/s^3], Omega [rad/s]
+        (numpy.ndarray) and how many are used [-].
+    filt : tuple
+        (fp, fr): the low-pass's poles and residues [1/s] (numpy.ndarray, complex).
     q_start : complex
         The modal coordinate at t0 [rad].
     z : numpy.ndarray
         The filter's state at t0, overwritten with it at t0 + L [rad], complex.
     steady : bool
         The piece starts in its own steady state (no transient of the gyro or the filter).
-    kap, c0, c1 : numpy.ndarray
-        Filled with the terms' exponents [1/s] and coefficients (c0 + c1 s) e^{kap s}
-        [rad or rad/s, per s], complex.
-    pz0, pzl : numpy.ndarray
-        Scratch of fp's size [rad], complex.
+    terms : tuple
+        (kap, c0, c1), filled with the terms' exponents [1/s] and coefficients
+        (c0 + c1 s) e^{kap s} [rad or rad/s, per s] (numpy.ndarray, complex).
+    scratch : tuple
+        (pz0, pzl): scratch of fp's size [rad] (numpy.ndarray, complex).
 
     Returns
     -------
@@ -136,6 +136,11 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
     q_end : complex
         The modal coordinate at t0 + L [rad].
     """
+    lam, omega, b = modal
+    ra, rb, rw, nr = forcing
+    fp = filt[0]
+    kap, c0, c1 = terms
+    pz0, pzl = scratch
     m = 0
     sum_p0 = 0.0j
     sum_pl = 0.0j
@@ -156,17 +161,15 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
             # the filter input 2 theta e^{-i omega t} = 2 (q + conj q) e^{-i omega t}
             k = 1j * (nu - omega)
             ph = np.exp(k * t0)
-            m = _filtered(m, kap, c0, c1, k, 2.0 * d0 * ph, 2.0 * d1 * ph, L, fp, fr, pz0, pzl, inv_gain)
+            m = _filtered(m, terms, k, 2.0 * d0 * ph, 2.0 * d1 * ph, L, filt, scratch, inv_gain)
             k = -1j * (nu + omega)
             ph = np.exp(k * t0)
-            m = _filtered(m, kap, c0, c1, k, 2.0 * np.conj(d0) * ph, 2.0 * np.conj(d1) * ph, L, fp, fr,
-                          pz0, pzl, inv_gain)
+            m = _filtered(m, terms, k, 2.0 * np.conj(d0) * ph, 2.0 * np.conj(d1) * ph, L, filt, scratch, inv_gain)
     h = 0.0j if steady else q_start - sum_p0
     if h != 0:
         ph = 2.0 * np.exp(-1j * omega * t0)
-        m = _filtered(m, kap, c0, c1, lam - 1j * omega, h * ph, 0.0j, L, fp, fr, pz0, pzl, inv_gain)
-        m = _filtered(m, kap, c0, c1, np.conj(lam) - 1j * omega, np.conj(h) * ph, 0.0j, L, fp, fr,
-                      pz0, pzl, inv_gain)
+        m = _filtered(m, terms, lam - 1j * omega, h * ph, 0.0j, L, filt, scratch, inv_gain)
+        m = _filtered(m, terms, np.conj(lam) - 1j * omega, np.conj(h) * ph, 0.0j, L, filt, scratch, inv_gain)
     # the filter's own transient takes up the continuity of its state
     for j in range(fp.size):
         hz = 0.0j if steady else z[j] - pz0[j]
@@ -180,7 +183,7 @@ def oscillogyro_piece(t0, L, lam, omega, b, inv_gain, ra, rb, rw, nr, fp, fr, q_
 
 
 @njit(cache=True)
-def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, steady, kap, c0, c1, py0, pyl):
+def closed_loop_piece(t0, L, omega, loop, filt, forcing, y, steady, terms, scratch):
     """Terms of the platform's drift W = X - i Y over one piece with the loop closed
     (gyro.loop), and the loop's modal state at its end.
 
@@ -198,29 +201,33 @@ def closed_loop_piece(t0, L, omega, poles, resid, fp, fr, ra, rb, rw, nr, y, ste
         The piece's start and length [s].
     omega : float
         The spin rate [rad/s].
-    poles, resid : numpy.ndarray
-        The loop's lam_j and rho_j [1/s], complex.
-    fp, fr : numpy.ndarray
-        The low-pass's poles and residues [1/s], complex.
-    ra, rb, rw : numpy.ndarray
-        The real forcing terms: alpha [1/s^2], beta [1/s^3], Omega [rad/s].
-    nr : int
-        How many are used [-].
+    loop : tuple
+        (poles, resid): the loop's lam_j and rho_j [1/s] (numpy.ndarray, complex).
+    filt : tuple
+        (fp, fr): the low-pass's poles and residues [1/s] (numpy.ndarray, complex).
+    forcing : tuple
+        (ra, rb, rw, nr): the real forcing terms alpha [1/s^2], beta [1/s^3], Omega [rad/s]
+        (numpy.ndarray) and how many are used [-].
     y : numpy.ndarray
         The modal state at t0, overwritten with it at t0 + L [rad/s], complex.
     steady : bool
         The piece starts in its own steady state.
-    kap, c0, c1 : numpy.ndarray
-        Filled with the terms' exponents [1/s] and coefficients (c0 + c1 s) e^{kap s}
-        [rad or rad/s, per s], complex.
-    py0, pyl : numpy.ndarray
-        Scratch of the poles' size [rad/s], complex.
+    terms : tuple
+        (kap, c0, c1), filled with the terms' exponents [1/s] and coefficients
+        (c0 + c1 s) e^{kap s} [rad or rad/s, per s] (numpy.ndarray, complex).
+    scratch : tuple
+        (py0, pyl): scratch of the poles' size [rad/s] (numpy.ndarray, complex).
 
     Returns
     -------
     int
         The number of terms [-].
     """
+    poles, resid = loop
+    fp, fr = filt
+    ra, rb, rw, nr = forcing
+    kap, c0, c1 = terms
+    py0, pyl = scratch
     m = 0
     n = poles.size
     for j in range(n):
@@ -466,8 +473,8 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
             ra[k + 2] = ra_vib[i, k]
             rw[k + 2] = rw_vib[i, k]
         zi = z[i]
-        m, q[i] = oscillogyro_piece(0.0, 0.0, lam[i], omega[i], b[i], 1.0, ra, rb, rw, nv + 2, fp[i], fr[i],
-                                    0.0j, zi, True, kap, c0, c1, pz0, pzl)
+        m, q[i] = oscillogyro_piece(0.0, 0.0, (lam[i], omega[i], b[i]), 1.0, (ra, rb, rw, nv + 2), (fp[i], fr[i]),
+                                    0.0j, zi, True, (kap, c0, c1), (pz0, pzl))
         u[i] = c0[:m].sum()
         for j in range(m):
             ms[i] += c0[j].real ** 2 + c0[j].imag ** 2
