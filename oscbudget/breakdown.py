@@ -22,6 +22,7 @@ import numpy as np
 from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import MissionProfile
+from oscbudget.docstrings import shared
 from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.tiers import first_metric
@@ -42,14 +43,14 @@ class Contributor:
     source: str | None = None  # "random_vibration" | "accelerometer_noise" | "fix_noise"
 
 
+@shared
 def contributors(profile: MissionProfile) -> list[Contributor]:
     """The budget table's rows: each dispersed input (the two channels of a tilt or a bias
     as one), and each random source the run draws per sample.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------
@@ -69,17 +70,11 @@ def contributors(profile: MissionProfile) -> list[Contributor]:
     return out
 
 
+@shared
 def headline_metrics(profile: MissionProfile) -> list[str]:
     """The metrics the budget table and the report lead with.
 
-    Parameters
-    ----------
-    profile : MissionProfile
-        The validated profile.
-
-    Returns
-    -------
-    list of str
+    {sections: profile -> names}
     """
     names = list(engine_metric_names(first_metric(profile)))
     if profile.ins.aiding is not None:
@@ -87,6 +82,7 @@ def headline_metrics(profile: MissionProfile) -> list[str]:
     return names
 
 
+@shared
 def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None = None) -> dict:
     """The budget table for summary.json: per contributor its 1-sigma contribution to
     each headline metric and its share of their sum of variances; the RSS of the rows beside
@@ -94,8 +90,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     progress : callable, optional
         progress(1) after each contributor's run.
 

@@ -20,6 +20,7 @@ import numpy as np
 from oscbudget import navigation
 from oscbudget.chunks import Chunk, Store
 from oscbudget.config.schema import MissionProfile
+from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
 from oscbudget.metrics import engine_metric_names
@@ -89,6 +90,7 @@ class BudgetResult:
 
 
 
+@shared
 def nav_plan(profile: MissionProfile) -> NavPlan:
     """The run's navigation plan (navigation.plan), the filter's model of the gyro from
     the analytic tier (the ODE tier for turn rates) without random vibration, whose
@@ -96,8 +98,7 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------
@@ -117,6 +118,7 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     return navigation.plan(profile, t, pilot)
 
 
+@shared
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
              navigate: bool = True, plan: NavPlan | None = None, noise: tuple[bool, bool] = (True, True)) -> BlockResult:
     """Run one block of samples through the stages: the gyro stage (tiers.gyro_stage:
@@ -127,10 +129,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: profile samples}
     histories : bool
         Keep the histories at the output times.
     moments : bool
@@ -194,13 +193,13 @@ def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.nd
                                  "the run is stopped and nothing is written")
 
 
+@shared
 def with_overrides(profile: MissionProfile, **run: Any) -> MissionProfile:
     """The profile with run-section values replaced (command-line options win).
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     **run
         run-section keys and their values; None leaves a key as it is.
 
@@ -254,6 +253,7 @@ def _physical_memory() -> float:
         return 1e18
 
 
+@shared
 def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
     """The samples a chunk takes: at most chunk; with the navigation layer, which holds
     histories, what NAV_CHUNK_BYTES holds; with several workers, enough chunks to keep each
@@ -261,8 +261,7 @@ def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worke
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     plan : NavPlan, optional
         The navigation plan, when the profile navigates.
     chunk : int
@@ -295,6 +294,7 @@ def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worke
     return chunk
 
 
+@shared
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
@@ -308,8 +308,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     chunk : int
         Samples per chunk at most [-].
     progress : callable, optional

@@ -23,6 +23,7 @@ import numpy as np
 
 from oscbudget import __version__
 from oscbudget.config.schema import MissionProfile
+from oscbudget.docstrings import implements, shared
 from oscbudget.errors import ResultsError
 from oscbudget.files import mark, owned, write_atomic
 
@@ -34,13 +35,13 @@ KINDS = ("in", "m", "ag", "nav")
 Chunk = dict[str, dict[str, np.ndarray]]
 
 
+@shared
 def identity(profile: MissionProfile, chunk: int) -> dict:
     """What names a run for its chunks (a resume continues only a run of the same name).
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     chunk : int
         Samples per chunk [-].
 
@@ -77,40 +78,27 @@ class Store(Protocol):
             The chunk size to use (a resumed run's own) [-].
         """
 
+    @shared
     def has(self, start: int, stop: int) -> bool:
         """Whether the chunk of samples start .. stop - 1 is held.
 
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        bool
+        {sections: start,stop=span -> bool: Whether the store holds it.}
         """
 
+    @shared
     def load(self, start: int, stop: int) -> Chunk:
         """The chunk of samples start .. stop - 1.
 
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        Chunk
-            kind -> column -> values [SI].
+        {sections: start,stop=span -> Chunk: kind -> column -> values [SI].}
         """
 
+    @shared
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
 
         Parameters
         ----------
-        start, stop : int
-            The chunk's sample indices [-].
+        {shared: start,stop=span}
         chunk : Chunk
             kind -> column -> values [SI].
         """
@@ -134,6 +122,7 @@ class Store(Protocol):
         """
 
 
+@implements(Store)
 class MemoryStore:
     """The chunks of a run made through the API, held in memory."""
 
@@ -141,87 +130,23 @@ class MemoryStore:
         self._chunks: dict[tuple[int, int], Chunk] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        """Start (or, with resume, continue) a run; refuse to continue a run of another
-        profile, seed or set-up.
-
-        Parameters
-        ----------
-        profile : MissionProfile
-            The run's profile.
-        chunk : int
-            The chunk size asked for [-].
-        resume : bool
-            Continue the chunks the store holds.
-
-        Returns
-        -------
-        int
-            The chunk size to use (a resumed run's own) [-].
-        """
         self._chunks.clear()
         return chunk
 
     def has(self, start: int, stop: int) -> bool:
-        """Whether the chunk of samples start .. stop - 1 is held.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        bool
-        """
         return (start, stop) in self._chunks
 
     def load(self, start: int, stop: int) -> Chunk:
-        """The chunk of samples start .. stop - 1.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        Chunk
-            kind -> column -> values [SI].
-        """
         return self._chunks[(start, stop)]
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
-        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-        chunk : Chunk
-            kind -> column -> values [SI].
-        """
         self._chunks[(start, stop)] = chunk
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
-        """One column over the chunks, in their order.
-
-        Parameters
-        ----------
-        kind : str
-            in, m, ag or nav.
-        name : str
-            The column.
-        tasks : list of (int, int)
-            The chunks, in sample order.
-
-        Returns
-        -------
-        numpy.ndarray
-            [SI].
-        """
         return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
+@implements(Store)
 class ChunkStore:
     """The finished chunks of one run in outdir/.chunks."""
 
@@ -229,23 +154,6 @@ class ChunkStore:
         self.path = Path(outdir) / FOLDER
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        """Start (or, with resume, continue) a run; refuse to continue a run of another
-        profile, seed or set-up.
-
-        Parameters
-        ----------
-        profile : MissionProfile
-            The run's profile.
-        chunk : int
-            The chunk size asked for [-].
-        resume : bool
-            Continue the chunks the store holds.
-
-        Returns
-        -------
-        int
-            The chunk size to use (a resumed run's own) [-].
-        """
         want = identity(profile, chunk)
         meta = self.path / "run.json"
         if resume and meta.exists():
@@ -270,32 +178,9 @@ class ChunkStore:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
     def has(self, start: int, stop: int) -> bool:
-        """Whether the chunk of samples start .. stop - 1 is held.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        bool
-        """
         return self._file(start, stop).exists()
 
     def load(self, start: int, stop: int) -> Chunk:
-        """The chunk of samples start .. stop - 1.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        Chunk
-            kind -> column -> values [SI].
-        """
         parts: Chunk = {k: {} for k in KINDS}
         with np.load(self._file(start, stop)) as z:
             for key in z.files:
@@ -304,37 +189,12 @@ class ChunkStore:
         return parts
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
-        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-        chunk : Chunk
-            kind -> column -> values [SI].
-        """
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         buf = io.BytesIO()
         np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
-        """One column over the chunks, in their order.
-
-        Parameters
-        ----------
-        kind : str
-            in, m, ag or nav.
-        name : str
-            The column.
-        tasks : list of (int, int)
-            The chunks, in sample order.
-
-        Returns
-        -------
-        numpy.ndarray
-            [SI].
-        """
         parts = []
         for t in tasks:
             with np.load(self._file(*t)) as z:

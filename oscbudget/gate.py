@@ -29,6 +29,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
+from oscbudget.docstrings import shared
 from oscbudget.stats import order_bounds, order_bounds_many
 
 if TYPE_CHECKING:
@@ -284,16 +285,14 @@ def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np
     return xs[np.clip(np.ceil(n * u).astype(np.int64) - 1, 0, n - 1)]
 
 
+@shared
 def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
     """The gate's verdict: fail if any limit fails or a metric regressed, else
     inconclusive if any limit is, else pass.
 
     Parameters
     ----------
-    verdicts : list of Verdict
-        The limits judged.
-    regressions : list of Regression
-        The baseline comparisons.
+    {shared: verdicts regressions}
 
     Returns
     -------
@@ -307,17 +306,11 @@ def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
     return PASS
 
 
+@shared
 def table(verdicts: list[Verdict]) -> str:
     """The console table.
 
-    Parameters
-    ----------
-    verdicts : list of Verdict
-        The limits judged.
-
-    Returns
-    -------
-    str
+    {sections: verdicts -> table}
     """
     head = f"{'limit':52s} {'estimate':>10s} {'bounds':>23s} {'margin':>11s} {'verdict':>13s}"
     rows = [head, "-" * len(head)]
@@ -330,17 +323,13 @@ def table(verdicts: list[Verdict]) -> str:
     return "\n".join(rows)
 
 
+@shared
 def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> str:
     """The table appended to GITHUB_STEP_SUMMARY.
 
     Parameters
     ----------
-    verdicts : list of Verdict
-        The limits judged.
-    regressions : list of Regression
-        The baseline comparisons.
-    tolerance : float
-        The allowed relative change against the baseline [-].
+    {shared: verdicts regressions tolerance}
     name : str
         The profile's name.
 
@@ -364,6 +353,7 @@ def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: 
     return "\n".join(lines) + "\n"
 
 
+@shared
 def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
     """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is
     a <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers
@@ -371,12 +361,7 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
 
     Parameters
     ----------
-    verdicts : list of Verdict
-        The limits judged.
-    regressions : list of Regression
-        The baseline comparisons.
-    tolerance : float
-        The allowed relative change against the baseline [-].
+    {shared: verdicts regressions tolerance}
     name : str
         The test suite's name (the profile's).
 
@@ -417,17 +402,13 @@ def _finite(x: Any) -> Any:
     return x
 
 
+@shared
 def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: float) -> dict:
     """The verdicts for summary.json (non-finite numbers as null).
 
     Parameters
     ----------
-    verdicts : list of Verdict
-        The limits judged.
-    regressions : list of Regression
-        The baseline comparisons.
-    tolerance : float
-        The allowed relative change against the baseline [-].
+    {shared: verdicts regressions tolerance}
 
     Returns
     -------
@@ -460,6 +441,7 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
+@shared
 def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
                  baseline: str | Path | None = None,
                  tolerance: float = 0.05) -> GateResult:
@@ -469,16 +451,14 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
 
     Parameters
     ----------
-    outdir : str or Path
-        The results folder.
+    {shared: outdir}
     limits : sequence of Limit, optional
         Limits from a limits file; None: the profile's, as saved in summary.json.
     limits_source : str, optional
         The limits file's name, for messages.
     baseline : str or Path, optional
         A results folder to compare with.
-    tolerance : float
-        The allowed relative change against the baseline [-].
+    {shared: tolerance}
 
     Returns
     -------

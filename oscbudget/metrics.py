@@ -13,6 +13,14 @@ class Metric:
     meaning: str
 
 
+#: the single-axis platform's metrics, with the oscillogyro (ins.*) and with the conventional gyro
+_PLATFORM = (
+    ("tilt_peak", "rad", "angle", "largest platform tilt"),
+    ("velocity_error_peak", "m/s", "length_rate", "largest horizontal velocity error"),
+    ("position_error_peak", "m", "length", "largest horizontal position error over the mission"),
+    ("position_error_final", "m", "length", "horizontal position error at the end of the mission"),
+)
+
 METRICS: dict[str, Metric] = {m.name: m for m in (
     Metric("gyro.angle_error_peak", "rad", "angle",
            "largest indicated two-axis angle error (displacement mode; closed loop: the platform angle the gyro gives)"),
@@ -24,10 +32,7 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
            "expected RMS of the indicated rate error (open loop) or of the platform's drift (closed loop) "
            "from random vibration, in closed form from the PSD"),
     Metric("gyro.decay_time", "s", "time", "ln(20) / (zeta p): the transient's 5 % time"),
-    Metric("ins.tilt_peak", "rad", "angle", "largest platform tilt"),
-    Metric("ins.velocity_error_peak", "m/s", "length_rate", "largest horizontal velocity error"),
-    Metric("ins.position_error_peak", "m", "length", "largest horizontal position error over the mission"),
-    Metric("ins.position_error_final", "m", "length", "horizontal position error at the end of the mission"),
+    *(Metric(f"ins.{what}", unit, dim, meaning) for what, unit, dim, meaning in _PLATFORM),
     *(Metric(f"ins.{what}_{ch}", unit, dim, f"{meaning}, {ch} channel (two_axis)")
       for ch in ("north", "east")
       for what, unit, dim, meaning in (
@@ -48,13 +53,8 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
     Metric("conventional.drift_peak", "rad/s", "angular_rate",
            "largest drift of a spinning-wheel gyro with the same H and mass-centre offsets (its pendulosity "
            "m z_c under the force across its spin axis; a radial offset on a wheel is a rotating unbalance)"),
-    Metric("conventional.tilt_peak", "rad", "angle", "largest platform tilt with the conventional gyro"),
-    Metric("conventional.velocity_error_peak", "m/s", "length_rate",
-           "largest velocity error with the conventional gyro"),
-    Metric("conventional.position_error_peak", "m", "length",
-           "largest position error with the conventional gyro"),
-    Metric("conventional.position_error_final", "m", "length",
-           "position error at the end of the mission with the conventional gyro"),
+    *(Metric(f"conventional.{what}", unit, dim, f"{meaning}, with the conventional gyro")
+      for what, unit, dim, meaning in _PLATFORM),
 )}
 
 

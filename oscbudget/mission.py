@@ -14,6 +14,7 @@ import numpy as np
 
 from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, RandomVibration, Segment
+from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.demod import reading_band
 from oscbudget.sampling import SampleSet
@@ -31,16 +32,14 @@ class MissionArrays:
     rates: np.ndarray
 
 
+@shared
 def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
     """The mission of each sample as pieces of linear specific force and turn rate, every
     piece boundary (segment ends, ramp ends, CSV rows) at its sample's drawn time.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: profile samples}
 
     Returns
     -------
@@ -163,6 +162,7 @@ def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.nda
     return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
+@shared
 def random_lines(profile: MissionProfile, samples: SampleSet,
                  omega: np.ndarray) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
     """One realisation per sample of every random vibration, as sine lines.
@@ -176,10 +176,7 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: profile samples}
     omega : numpy.ndarray
         The spin rate per sample (n,) [rad/s].
 

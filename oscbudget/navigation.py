@@ -21,6 +21,7 @@ from scipy.stats import qmc
 from oscbudget import streams
 from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Dist, MissionProfile, Param
+from oscbudget.docstrings import shared
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
@@ -132,13 +133,13 @@ def _mean_sd(p: Param) -> tuple[float, float]:
     return p.mean_sd() if isinstance(p, Dist) else (float(p), 0.0)
 
 
+@shared
 def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
     """The models, the steps and, with aiding, the filter and its covariance history.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     t : numpy.ndarray
         The output times (K + 1,) [s].
     pilot_output : (numpy.ndarray, numpy.ndarray) or None
@@ -210,6 +211,7 @@ def _carried(profile: MissionProfile) -> tuple[list[Dist], list[Dist]]:
     return dists, [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
 
 
+@shared
 def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     """The pilot ensemble the filter's model of the gyro is drawn from (pilot_model): a
     scrambled Sobol' sequence of the profile's own distributions, from its own stream
@@ -218,8 +220,7 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     t : numpy.ndarray
         The output times [s].
 
@@ -241,6 +242,7 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     return SampleSet(index=np.arange(m), values=values)
 
 
+@shared
 def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray,
                 w_mom: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
     """The filter's model of the gyro's error, by statistical linearisation over a pilot
@@ -260,10 +262,7 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
-    model : LinearIns
-        The platform model.
+    {shared: profile model}
     t : numpy.ndarray
         The output times (K + 1,) [s].
     w_out, w_mom : numpy.ndarray
@@ -376,14 +375,14 @@ def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarra
     return acc, fz
 
 
+@shared
 def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
         keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     Parameters
     ----------
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: samples}
     p : NavPlan
         The run's navigation plan.
     w_out : numpy.ndarray
@@ -452,6 +451,7 @@ def _aided_names(model: LinearIns) -> list[str]:
     return names
 
 
+@shared
 def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ...], model: LinearIns,
                   w0: np.ndarray | None, mount: str) -> np.ndarray:
     """The platform's state at t = 0: the drawn tilts and biases and, given w0, aligned to
@@ -459,12 +459,10 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
 
     Parameters
     ----------
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: samples}
     priors : tuple of (int, float, Param)
         (state, sign, parameter) of each tilt and bias.
-    model : LinearIns
-        The platform model.
+    {shared: model}
     w0 : numpy.ndarray or None
         The gyro's error at t = 0 (n,) [rad], complex.
     mount : str
@@ -483,6 +481,7 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
     return x0
 
 
+@shared
 def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
               w_out: np.ndarray | None = None, mount: str = "east", acc: np.ndarray | None = None,
               roots: list[np.ndarray] | None = None, prefix: str = "ins",
@@ -492,10 +491,7 @@ def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.nda
 
     Parameters
     ----------
-    model : LinearIns
-        The platform model.
-    steps : list of Step
-        Its distinct exact steps.
+    {shared: model steps}
     which : numpy.ndarray
         The step of each of the K intervals [-].
     x0 : numpy.ndarray

@@ -18,6 +18,7 @@ import numpy as np
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.docstrings import shared
 from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
 from oscbudget.sampling import SampleSet
@@ -38,6 +39,7 @@ PRINTED_ATTENUATION = (5.1e-5, 2.01e-4)
 PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [rad]
 
 
+@shared
 def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0,
                  loop: str = "open") -> MissionProfile:
     """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else;
@@ -53,8 +55,7 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
         The step [m/s^2].
     duration : float
         [s].
-    step : float
-        The output step [s].
+    {shared: step}
     loop : str
         open or closed.
 
@@ -197,17 +198,11 @@ def _theta_i() -> float:
     return t["mass"] * t["x_c"] * 2 * G0 / (t["B"] * p * p) / math.sqrt(1 - z * z)
 
 
+@shared
 def to_markdown(rep: dict) -> str:
     """The reproduction as Markdown tables (values in SI; tables in units of 1e-9).
 
-    Parameters
-    ----------
-    rep : dict
-        reproduce()'s result.
-
-    Returns
-    -------
-    str
+    {sections: rep -> markdown}
     """
     lines = ["# The seed's results, reproduced from its Table 1", ""]
     for table, title, unit in (("table2", "Table 2: displacement error (phi_er)max", "rad"),
@@ -245,13 +240,13 @@ def to_markdown(rep: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@shared
 def paper_context(rep: dict) -> dict:
     """The reproduction for the paper templates (numbers formatted as in every report).
 
     Parameters
     ----------
-    rep : dict
-        reproduce()'s result.
+    {shared: rep}
 
     Returns
     -------
@@ -299,17 +294,16 @@ def _step_figure() -> str:
     return step_response(curves)
 
 
+@shared
 def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = None) -> None:
     """paper.json, paper.md, and paper.html and paper.pdf from the paper templates.
 
     Parameters
     ----------
-    rep : dict
-        reproduce()'s result.
+    {shared: rep}
     outdir : str or Path
         Where to write them.
-    templates : str or Path, optional
-        Templates to use instead of the shipped ones.
+    {shared: templates}
     """
     from oscbudget.report import _render_pair, write_pair
 

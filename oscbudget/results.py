@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.budget import BudgetResult
+from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
@@ -207,6 +208,7 @@ def write_samples(result: BudgetResult, path: Path) -> None:
             writer.close()
 
 
+@shared
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   traces: dict[str, np.ndarray] | None = None, report: bool = False,
                   templates: str | Path | None = None) -> dict:
@@ -226,8 +228,7 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         The report's histories (traces.traces).
     report : bool
         Write the report too.
-    templates : str or Path, optional
-        Templates to use instead of the shipped ones.
+    {shared: templates}
 
     Returns
     -------

@@ -16,6 +16,7 @@ from scipy.stats import qmc
 
 from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, Param
+from oscbudget.docstrings import shared
 
 _EPS = 2.0**-54
 
@@ -51,6 +52,7 @@ class SampleSet:
         return np.full(self.index.size, float(param))
 
 
+@shared
 def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.ndarray:
     """Uniforms in (0, 1) for sample indices start .. stop - 1, each sample's from its
     own stream (random) or from its row of one scrambled Sobol' sequence (sobol).
@@ -59,8 +61,7 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     ----------
     design : str
         random or sobol.
-    seed : int
-        The run's seed.
+    {shared: seed}
     start, stop : int
         The sample indices [-].
     dims : int
@@ -89,13 +90,13 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     return np.clip(u + _EPS, _EPS, 1.0 - _EPS)
 
 
+@shared
 def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
     """Draw the dispersed parameters of samples start .. stop - 1.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     start, stop : int
         The sample indices [-].
 

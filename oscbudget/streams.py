@@ -16,89 +16,62 @@ from __future__ import annotations
 
 import numpy as np
 
+from oscbudget.docstrings import shared
+
 RANDOM_VIBRATION = 1
 NAVIGATION_NOISE = 2
 PILOT = (0, 3)
 
 
+@shared
 def inputs(seed: int, i: int) -> np.random.Generator:
     """Sample i's stream for the uniforms of its dispersed inputs, key (i,).
 
-    Parameters
-    ----------
-    seed : int
-        The run's seed.
-    i : int
-        The sample index.
-
-    Returns
-    -------
-    numpy.random.Generator
+    {sections: seed i -> generator}
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
 
 
+@shared
 def random_vibration(seed: int, i: int, k: int) -> np.random.Generator:
     """Sample i's stream for its realisation of the k-th random vibration, key (i, 1, k).
 
     Parameters
     ----------
-    seed : int
-        The run's seed.
-    i : int
-        The sample index.
+    {shared: seed i}
     k : int
         The random vibration's index in the profile.
 
     Returns
     -------
     numpy.random.Generator
+        The stream, independent of every other.
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), RANDOM_VIBRATION, int(k))))
 
 
+@shared
 def navigation_noise(seed: int, i: int) -> np.random.Generator:
     """Sample i's stream for its accelerometer noise and fix noise, key (i, 2).
 
-    Parameters
-    ----------
-    seed : int
-        The run's seed.
-    i : int
-        The sample index.
-
-    Returns
-    -------
-    numpy.random.Generator
+    {sections: seed i -> generator}
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), NAVIGATION_NOISE)))
 
 
+@shared
 def pilot(seed: int) -> np.random.Generator:
     """The stream that scrambles the pilot ensemble's Sobol' sequence, key (0, 3).
 
-    Parameters
-    ----------
-    seed : int
-        The run's seed.
-
-    Returns
-    -------
-    numpy.random.Generator
+    {sections: seed -> generator}
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=PILOT))
 
 
+@shared
 def sobol_scramble(seed: int) -> np.random.Generator:
     """The stream that scrambles the run's Sobol' design (the seed itself, no key).
 
-    Parameters
-    ----------
-    seed : int
-        The run's seed.
-
-    Returns
-    -------
-    numpy.random.Generator
+    {sections: seed -> generator}
     """
     return np.random.default_rng(seed)

@@ -17,6 +17,7 @@ import numpy as np
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
+from oscbudget.docstrings import shared
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
@@ -59,6 +60,7 @@ class Histories:
     w_moments: np.ndarray | None = None  # (n, n_out - 1, N_LIN_MOMENTS) moments of W per interval
 
 
+@shared
 def output_times(duration: float, step: float) -> np.ndarray:
     """The output grid: 0, step, 2 step, ... and the mission's end.
 
@@ -66,8 +68,7 @@ def output_times(duration: float, step: float) -> np.ndarray:
     ----------
     duration : float
         The mission's length [s].
-    step : float
-        The output step [s].
+    {shared: step}
 
     Returns
     -------
@@ -79,14 +80,14 @@ def output_times(duration: float, step: float) -> np.ndarray:
     return t if abs(t[-1] - duration) <= 1e-9 * duration else np.append(t, duration)
 
 
+@shared
 def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     """The gyro's parameters of each drawn sample, refused (ProfileError, the sample
     named) where a sample is not a physical gyro.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     s : SampleSet
         The block's drawn inputs.
 
@@ -118,14 +119,14 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     return values
 
 
+@shared
 def servo_bandwidth(profile: MissionProfile) -> float:
     """The platform servo's bandwidth: the profile's, or the default for its nominal spin
     rate (gyro.loop.default_servo_bandwidth).
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------
@@ -135,6 +136,7 @@ def servo_bandwidth(profile: MissionProfile) -> float:
     return profile.ins.servo_bandwidth or loop.default_servo_bandwidth(nominal(profile.gyro.spin_rate))
 
 
+@shared
 def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: SampleSet) -> loop.LoopModes:
     """The closed loop of every sample, refused (ProfileError) where a sample's loop is
     unstable; with its eigenvectors where the ODE tier starts in steady state
@@ -142,12 +144,10 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
     const : GyroConstants
         The block's gyros.
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: samples}
 
     Returns
     -------
@@ -164,37 +164,23 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
     return modes
 
 
+@shared
 def first_metric(profile: MissionProfile) -> str:
     """The gyro's own metric: the angle error peak (displacement) or rate error peak
     (rate); with the loop closed, of the platform's angle or drift that the gyro gives.
 
-    Parameters
-    ----------
-    profile : MissionProfile
-        The validated profile.
-
-    Returns
-    -------
-    str
-        The metric's name.
+    {sections: profile -> metric}
     """
     return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
 
 
+@shared
 def noise_metric(profile: MissionProfile) -> str:
     """The random vibration's RMS metric: of the reading (open loop), of the platform's
     drift (closed loop, where the platform angle a random drift gives is a random walk, with
     no RMS).
 
-    Parameters
-    ----------
-    profile : MissionProfile
-        The validated profile.
-
-    Returns
-    -------
-    str
-        The metric's name.
+    {sections: profile -> metric}
     """
     return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
 
@@ -245,6 +231,7 @@ class GyroInputs:
         return bool(np.any(self.mission.rates))
 
 
+@shared
 def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     """The block's inputs to the gyro tiers from the profile and the drawn samples;
     refused (ProfileError) where a drawn sample is not a physical gyro or its loop is
@@ -252,10 +239,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
-    samples : SampleSet
-        The block's drawn inputs.
+    {shared: profile samples}
 
     Returns
     -------
@@ -297,19 +281,16 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model)
 
 
+@shared
 def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The analytic tier for the oscillogyro, or the spinning-wheel gyro of the same H.
 
     Parameters
     ----------
-    inp : GyroInputs
-        The block's inputs.
+    {shared: inp}
     conventional : bool
         The conventional gyro instead of the oscillogyro.
-    keep : bool
-        Keep the histories.
-    moments : bool
-        Keep W's moments over each output interval (with keep).
+    {shared: keep moments}
 
     Returns
     -------
@@ -343,6 +324,7 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     return metrics, hist
 
 
+@shared
 def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:
     """The tiers' agreement per engine column and sample: |ode - analytic| over its
     tolerance, TIER_RTOL of the analytic value plus the ripple the analytic tier leaves out
@@ -350,8 +332,7 @@ def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.n
 
     Parameters
     ----------
-    inp : GyroInputs
-        The block's inputs.
+    {shared: inp}
     m_og, m_an : numpy.ndarray
         The ODE and the analytic tier's metrics (n, 5) [SI].
 
@@ -399,17 +380,13 @@ class GyroOutput:
     agreement: dict[str, np.ndarray] | None
 
 
+@shared
 def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
     """Both gyros through the block's tier (the ODE tier judged by the analytic one).
 
     Parameters
     ----------
-    inp : GyroInputs
-        The block's inputs.
-    keep : bool
-        Keep the histories.
-    moments : bool
-        Keep W's moments over each output interval (with keep).
+    {shared: inp keep moments}
 
     Returns
     -------
@@ -427,18 +404,14 @@ def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
     return GyroOutput(m_og, h_og, m_cv, h_cv, agreement)
 
 
+@shared
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
     (with inp.modes, the platform servo too).
 
     Parameters
     ----------
-    inp : GyroInputs
-        The block's inputs.
-    keep : bool
-        Keep the histories.
-    moments : bool
-        Keep W's moments over each output interval (with keep).
+    {shared: inp keep moments}
 
     Returns
     -------

@@ -7,6 +7,7 @@ import numpy as np
 from oscbudget import navigation
 from oscbudget.budget import nav_plan, simulate, with_overrides
 from oscbudget.config.schema import MissionProfile
+from oscbudget.docstrings import shared
 from oscbudget.sampling import draw
 from oscbudget.tiers import output_times
 
@@ -18,6 +19,7 @@ TRACE_POINTS = 1500
 TRACE_BYTES = 300e6
 
 
+@shared
 def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS
     times, for the report's figures: the indicated error W, the single-axis loop's tilt and
@@ -33,8 +35,7 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from oscbudget.config.schema import RandomVibration
+from oscbudget.docstrings import shared
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import linear_steady_state, vibration_terms
 from oscbudget.gyro.demod import DROP
@@ -67,6 +68,7 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
     return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
 
 
+@shared
 def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
                         modes: loop.LoopModes | None = None,
                         beta: float = 0.0, n_grid: int = 1201) -> np.ndarray:
@@ -89,8 +91,7 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
         The low-pass's poles and residues (n, n_f) [1/s].
     modes : LoopModes, optional
         The closed loop (None: open loop).
-    beta : float
-        The servo's bandwidth [rad/s].
+    {shared: beta}
     n_grid : int
         Points per reading window [-].
 

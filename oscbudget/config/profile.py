@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from oscbudget.config.schema import Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
+from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.checks import check_gyro_physics, loop_instability
 
@@ -24,13 +26,56 @@ from oscbudget.gyro.checks import check_gyro_physics, loop_instability
 MAX_NAV_STEP = 60.0
 
 
+def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) -> tuple[bytes, Any, list[Problem]]:
+    """A YAML file's bytes and tree, or the problem that stops it being read: it cannot be
+    read, is over MAX_FILE_BYTES, is empty (where empty says what was expected), is not
+    UTF-8 or not YAML, or nests too deeply.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    what : str
+        What the messages call it ("the profile").
+    deep : str
+        What it is too deeply nested to be.
+    empty : str, optional
+        What was expected, where an empty file is a problem.
+
+    Returns
+    -------
+    raw : bytes
+        The file's bytes (empty where it could not be read).
+    root : YNode or None
+        Its tree.
+    problems : list of Problem
+        Empty where it was read.
+    """
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        return b"", None, [Problem(str(path), None, f"cannot read {what}: {exc.strerror}")]
+    if len(raw) > MAX_FILE_BYTES:
+        return raw, None, [Problem(str(path), None, f"{what} is larger than 5 MB")]
+    if empty is not None and not raw.strip():
+        return raw, None, [Problem("<file>", 1, f"{what} is empty; {empty}")]
+    try:
+        return raw, parse_yaml(raw.decode("utf-8")), []
+    except UnicodeDecodeError:
+        return raw, None, [Problem("<file>", None, f"{what} is not UTF-8 text")]
+    except YamlProblem as exc:
+        return raw, None, [exc.problem]
+    except RecursionError:
+        return raw, None, [Problem("<file>", None, f"nested too deeply to be {deep}")]
+
+
+@shared
 def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
     """Read and validate a profile.
 
     Parameters
     ----------
-    path : str or Path
-        The YAML file.
+    {shared: path}
 
     Returns
     -------
@@ -40,22 +85,10 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         Every problem found, with its key path and line.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        return None, [Problem(str(path), None, f"cannot read the profile: {exc.strerror}")]
-    if len(raw) > MAX_FILE_BYTES:
-        return None, [Problem(str(path), None, "the profile is larger than 5 MB")]
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        return None, [Problem("<file>", None, "the profile is not UTF-8 text")]
-    try:
-        root = parse_yaml(text)
-    except YamlProblem as exc:
-        return None, [exc.problem]
-    except RecursionError:
-        return None, [Problem("<file>", None, "nested too deeply to be a profile (hundreds of levels)")]
+    raw, root, problems = _yaml_file(path, "the profile", "a profile (hundreds of levels)")
+    if problems:
+        return None, problems
+    text = raw.decode("utf-8")
     r = Reader()
     top = r.section(root, "<root>", F.ROOT)
     if top is None:
@@ -96,14 +129,14 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     return profile, []
 
 
+@shared
 def run_problems(profile: MissionProfile) -> list[Problem]:
     """What `run` refuses in a profile as it stands, beyond reading it (with the command
     line's overrides applied, run checks again): `validate` refuses all of it too.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------
@@ -143,13 +176,13 @@ def fix_epochs(t: np.ndarray, every: float, outages: tuple[tuple[float, float], 
     return sched, sched & ~out
 
 
+@shared
 def warnings_for(profile: MissionProfile) -> list[str]:
     """What a run may do, but an engineer would want to hear of before trusting it.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    {shared: profile}
 
     Returns
     -------
@@ -226,24 +259,10 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
     problems : list of Problem
         Every problem found, with its key path and line.
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        return (), [Problem(str(path), None, f"cannot read the limits file: {exc.strerror}")]
-    if len(raw) > MAX_FILE_BYTES:
-        return (), [Problem(str(path), None, "the limits file is larger than 5 MB")]
     expected = "expected `limits:` and a list of {metric, percentile, max | min, confidence}"
-    if not raw.strip():
-        return (), [Problem("<file>", 1, f"the limits file is empty; {expected}")]
-    try:
-        root = parse_yaml(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        return (), [Problem("<file>", None, "the limits file is not UTF-8 text")]
-    except YamlProblem as exc:
-        return (), [exc.problem]
-    except RecursionError:
-        return (), [Problem("<file>", None, f"nested too deeply to be a limits file; {expected}")]
+    _, root, problems = _yaml_file(Path(path), "the limits file", f"a limits file; {expected}", empty=expected)
+    if problems:
+        return (), problems
     r = Reader()
     top = r.section(root, "<root>", F.LIMITS_FILE)
     limits = sections.limits(r, top.get("limits")) if top else ()
@@ -251,17 +270,11 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
     return (limits if not problems else ()), problems
 
 
+@shared
 def load_profile(path: str | Path) -> MissionProfile:
     """Read and validate a profile; raise ProfileError listing every problem.
 
-    Parameters
-    ----------
-    path : str or Path
-        The YAML file.
-
-    Returns
-    -------
-    MissionProfile
+    {sections: path -> MissionProfile: The profile, validated.}
     """
     profile, problems = read_profile(path)
     if problems or profile is None:

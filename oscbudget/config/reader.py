@@ -12,6 +12,7 @@ from oscbudget.config.fields import CHOICE, FROM_PRESET, INTEGER, REQUIRED, Key,
 from oscbudget.config.units import UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YNode
 from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
+from oscbudget.docstrings import shared
 from oscbudget.errors import Problem
 
 #: probability a distribution may put outside a parameter's range before it is an error
@@ -65,6 +66,7 @@ class Reader:
         """
         self.problems.append(Problem(path, line, message))
 
+    @shared
     def mapping(self, node: YNode | None, path: str, allowed: tuple[str, ...],
                 required: tuple[str, ...] = ()) -> dict[str, YNode] | None:
         """A mapping's children, its unknown keys (with a did-you-mean) and missing required
@@ -72,10 +74,7 @@ class Reader:
 
         Parameters
         ----------
-        node : YNode or None
-            The value (None: absent).
-        path : str
-            Its key path, for messages.
+        {shared: node=node_opt path=msg_path}
         allowed : tuple of str
             The keys it may hold.
         required : tuple of str
@@ -100,6 +99,7 @@ class Reader:
                 self.error(f"{path}.{key}", node.line, "required key is missing")
         return node.value
 
+    @shared
     def quantity(self, node: YNode, path: str, dimension: str, *, dist_ok: bool = True,
                  lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> Param | None:
         """A quantity in SI, or a distribution where dist_ok; its range checked (a
@@ -107,20 +107,10 @@ class Reader:
 
         Parameters
         ----------
-        node : YNode
-            The value.
-        path : str
-            Its key path.
-        dimension : str
-            A config.units dimension.
+        {shared: node=node_value path=key_path dimension}
         dist_ok : bool
             A distribution may be given.
-        lo : float, optional
-            The least value [SI].
-        lo_open : bool
-            lo itself is excluded.
-        hi : float, optional
-            The greatest value [SI].
+        {shared: lo lo_open hi}
 
         Returns
         -------
@@ -151,6 +141,7 @@ class Reader:
             return None
         return v
 
+    @shared
     def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None, lo_open: bool = False,
                hi: float | None = None) -> float | None:
         """A fixed value (no distribution) in SI, or None where it is bad (the problem
@@ -158,18 +149,8 @@ class Reader:
 
         Parameters
         ----------
-        node : YNode
-            The value.
-        path : str
-            Its key path.
-        dimension : str
-            A config.units dimension.
-        lo : float, optional
-            The least value [SI].
-        lo_open : bool
-            lo itself is excluded.
-        hi : float, optional
-            The greatest value [SI].
+        {shared: node=node_value path=key_path dimension}
+        {shared: lo lo_open hi}
 
         Returns
         -------
@@ -231,15 +212,13 @@ class Reader:
             return None
         return Dist(kind, params, path, node.line)
 
+    @shared
     def choice(self, node: YNode | None, path: str, options: tuple[str, ...], default: Any) -> Any:
         """One of options (a did-you-mean where it is not).
 
         Parameters
         ----------
-        node : YNode or None
-            The value (None: absent).
-        path : str
-            Its key path, for messages.
+        {shared: node=node_opt path=msg_path}
         options : tuple of str
             The choices.
         default : object
@@ -257,15 +236,13 @@ class Reader:
             return default
         return str(node.value)
 
+    @shared
     def integer(self, node: YNode | None, path: str, default: Any, lo: int, hi: int) -> Any:
         """A whole number from lo to hi.
 
         Parameters
         ----------
-        node : YNode or None
-            The value (None: absent).
-        path : str
-            Its key path, for messages.
+        {shared: node=node_opt path=msg_path}
         default : object
             Where absent or bad.
         lo, hi : int
@@ -286,14 +263,14 @@ class Reader:
             return default
         return int(v)
 
+    @shared
     def section(self, node: YNode | None, path: str, keys: tuple[Key, ...]) -> dict[str, YNode] | None:
         """A mapping holding the declared keys (unknown and missing required ones
         reported).
 
         Parameters
         ----------
-        node : YNode or None
-            The section (None: absent).
+        {shared: node}
         path : str
             Its key path.
         keys : tuple of Key

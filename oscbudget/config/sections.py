@@ -22,6 +22,7 @@ from oscbudget.config.schema import (
     nominal,
 )
 from oscbudget.config.yamltree import YNode
+from oscbudget.docstrings import shared
 from oscbudget.metrics import METRICS
 
 
@@ -44,15 +45,13 @@ def line_of(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
     return m[key].line if key in m else (parent.line if parent else None)
 
 
+@shared
 def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     """The gyro section: a preset's defaults, then each parameter by its declaration.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
+    {shared: r node}
 
     Returns
     -------
@@ -97,19 +96,13 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     return GyroSpec(preset=preset, mode=mode, **values)
 
 
+@shared
 def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
     """The ins section: its choices first (they decide which keys may be given), then its quantities and aiding.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
-    duration : float or None
-        The mission's length [s].
-    step : float
-        The output step [s].
+    {shared: r node duration step}
 
     Returns
     -------
@@ -133,19 +126,13 @@ def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> I
                    aiding=aiding(r, m.get("aiding"), duration, step))
 
 
+@shared
 def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -> Aiding | None:
     """The aiding section: each fix kind's interval (a multiple of the output step) and noise, and the outages.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
-    duration : float or None
-        The mission's length [s].
-    step : float
-        The output step [s].
+    {shared: r node duration step}
 
     Returns
     -------
@@ -181,15 +168,13 @@ def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -
     return Aiding(fixes.get("position_fix"), fixes.get("velocity_fix"), outages(r, m.get("outages")))
 
 
+@shared
 def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
     """The outages: each start before its end.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
+    {shared: r node}
 
     Returns
     -------
@@ -217,17 +202,13 @@ def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+@shared
 def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
     """The run section, the output step against the mission's length.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
-    duration : float or None
-        The mission's length [s].
+    {shared: r node duration}
 
     Returns
     -------
@@ -246,15 +227,13 @@ def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
     return RunSpec(**v)
 
 
+@shared
 def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
     """The limits list.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
-    node : YNode or None
-        The section (None: absent).
+    {shared: r node}
 
     Returns
     -------
@@ -273,13 +252,13 @@ def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
     return tuple(out)
 
 
+@shared
 def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     """One limit: a known metric, its percentile, max or min in the metric's unit.
 
     Parameters
     ----------
-    r : Reader
-        Collects every problem.
+    {shared: r}
     item : YNode
         The entry.
     path : str

@@ -15,20 +15,27 @@ from typing import Any
 
 import pint
 
+#: each dimension a profile key may have: its pint dimensionality ("-": none), the SI unit shown
+#: to users, an example; columns apart by two spaces or more
+_DIMENSIONS = """
+dimension             pint dimensionality                     SI unit         example
+length                [length]                                m               '3 um'
+mass                  [mass]                                  kg              '33.1 g'
+time                  [time]                                  s               '10 s'
+inertia               [mass] * [length] ** 2                  kg m^2          '69.76e-6 kg*m^2'
+stiffness             [mass] * [length] ** 2 / [time] ** 2    N m/rad         '0.446 N*m/rad'
+acceleration          [length] / [time] ** 2                  m/s^2           '4 g' or '50 ug'
+acceleration_psd      [length] ** 2 / [time] ** 3             (m/s^2)^2/Hz    '0.002 g^2/Hz'
+acceleration_density  [length] / [time] ** 1.5                m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
+length_rate           [length] / [time]                       m/s             '0.5 m/s'
+angular_rate          1 / [time]                              rad/s           '438.57 rad/s', '70 Hz' or '0.01 deg/h'
+angle                 -                                       rad             '20 urad' or '1 arcsec'
+dimensionless         -                                       -               a plain number like 1.3e-3
+"""
 #: dimension name -> (pint dimensionality string, SI unit shown to users, example)
 DIMENSIONS: dict[str, tuple[str, str, str]] = {
-    "length": ("[length]", "m", "'3 um'"),
-    "mass": ("[mass]", "kg", "'33.1 g'"),
-    "time": ("[time]", "s", "'10 s'"),
-    "inertia": ("[mass] * [length] ** 2", "kg m^2", "'69.76e-6 kg*m^2'"),
-    "stiffness": ("[mass] * [length] ** 2 / [time] ** 2", "N m/rad", "'0.446 N*m/rad'"),
-    "acceleration": ("[length] / [time] ** 2", "m/s^2", "'4 g' or '50 ug'"),
-    "acceleration_psd": ("[length] ** 2 / [time] ** 3", "(m/s^2)^2/Hz", "'0.002 g^2/Hz'"),
-    "acceleration_density": ("[length] / [time] ** 1.5", "m/s^2/sqrt(Hz)", "'20 ug/sqrt(Hz)'"),
-    "length_rate": ("[length] / [time]", "m/s", "'0.5 m/s'"),
-    "angular_rate": ("1 / [time]", "rad/s", "'438.57 rad/s', '70 Hz' or '0.01 deg/h'"),
-    "angle": ("", "rad", "'20 urad' or '1 arcsec'"),
-    "dimensionless": ("", "-", "a plain number like 1.3e-3"),
+    name: ("" if pint_dims == "-" else pint_dims, si, example)
+    for name, pint_dims, si, example in (re.split(r"\s{2,}", row.strip()) for row in _DIMENSIONS.strip().splitlines()[1:])
 }
 
 _G_TOKEN = re.compile(r"(?<![A-Za-z_])(m|u|µ|μ)?g(?![A-Za-z_0-9])")

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from oscbudget.docstrings import shared
 from oscbudget.gyro.demod import DROP
 
 
@@ -291,6 +292,7 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
     return nc + 1
 
 
+@shared
 def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                     phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
                     mzB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -301,14 +303,7 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
 
     Parameters
     ----------
-    axes : sequence of str
-        x, y or z per vibration.
-    amplitude : sequence of numpy.ndarray
-        (n,) per vibration [m/s^2].
-    nu : sequence of numpy.ndarray
-        (n,) per vibration [rad/s].
-    phase : sequence of numpy.ndarray
-        (n,) per vibration [rad].
+    {shared: axes amplitude nu phase}
     omega : numpy.ndarray
         The spin rate (n,) [rad/s].
     mxB, mzB : numpy.ndarray
@@ -369,6 +364,7 @@ def conventional_drift(mzH: np.ndarray | float, f_x: np.ndarray | float, f_y: np
     return mzH * (f_x - 1j * f_y)
 
 
+@shared
 def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                                  phase: Sequence[np.ndarray], mzH: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drift terms of the conventional contrast (conventional_drift) under sine
@@ -377,14 +373,7 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
 
     Parameters
     ----------
-    axes : sequence of str
-        x, y or z per vibration.
-    amplitude : sequence of numpy.ndarray
-        (n,) per vibration [m/s^2].
-    nu : sequence of numpy.ndarray
-        (n,) per vibration [rad/s].
-    phase : sequence of numpy.ndarray
-        (n,) per vibration [rad].
+    {shared: axes amplitude nu phase}
     mzH : numpy.ndarray
         m z_c / H (n,) [1/(m/s)].
 

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from oscbudget.docstrings import shared
 from oscbudget.gyro.demod import filter_modes, group_delay
 from oscbudget.gyro.params import GyroConstants
 
@@ -103,16 +104,14 @@ class LoopModes:
     V_inv: np.ndarray | None = None
 
 
+@shared
 def servo_gain(const: GyroConstants, beta: float) -> np.ndarray:
     """beta_c = beta e^{i Delta tau_d} per sample: the servo's bandwidth with its
     cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay.
 
     Parameters
     ----------
-    const : GyroConstants
-        The gyro per sample.
-    beta : float
-        The servo's bandwidth [rad/s].
+    {shared: const beta}
 
     Returns
     -------
@@ -165,16 +164,14 @@ def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
     return A, kappa
 
 
+@shared
 def loop_modes(const: GyroConstants, beta: float, vectors: bool = False) -> LoopModes:
     """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at
     a time (the eigenvectors take 10 kB a sample).
 
     Parameters
     ----------
-    const : GyroConstants
-        The gyro per sample.
-    beta : float
-        The servo's bandwidth [rad/s].
+    {shared: const beta}
     vectors : bool
         Keep the eigenvectors (steady_state needs them).
 

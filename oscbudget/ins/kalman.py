@@ -24,6 +24,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy import stats
 
+from oscbudget.docstrings import shared
 from oscbudget.ins.linear import LinearIns, Step
 
 
@@ -60,16 +61,14 @@ class FilterDesign:
         return self.Phi.shape[1]
 
 
+@shared
 def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,
                      u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...]) -> FilterDesign:
     """The filter's model: the platform model plus the gyro-input constants.
 
     Parameters
     ----------
-    model : LinearIns
-        The platform model.
-    steps : list of Step
-        Its distinct exact steps.
+    {shared: model steps}
     which : numpy.ndarray
         The step of each interval [-].
     u_nominal : numpy.ndarray

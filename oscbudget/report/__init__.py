@@ -18,6 +18,7 @@ from jinja2.exceptions import SecurityError
 from jinja2.sandbox import SandboxedEnvironment
 from markupsafe import Markup, escape
 
+from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.files import mark, write_atomic
 
@@ -101,15 +102,13 @@ def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[st
         raise ResultsError(f"the report template in {folder} failed: {exc}") from None
 
 
+@shared
 def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
     """A run's report as text: the HTML, the typst source and its figure files.
 
     Parameters
     ----------
-    outdir : str or Path
-        The results folder.
-    templates : str or Path, optional
-        Templates to use instead of the shipped ones.
+    {shared: outdir templates}
 
     Returns
     -------
@@ -160,15 +159,13 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
     return out / f"{stem}.html", out / f"{stem}.pdf"
 
 
+@shared
 def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
     """Write report.html and report.pdf into outdir (each by temp file and rename).
 
     Parameters
     ----------
-    outdir : str or Path
-        The results folder.
-    templates : str or Path, optional
-        Templates to use instead of the shipped ones.
+    {shared: outdir templates}
 
     Returns
     -------

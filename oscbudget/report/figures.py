@@ -18,6 +18,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
+from oscbudget.docstrings import shared
 from oscbudget.stats import quantile_ci  # noqa: E402
 
 plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "grid.alpha": 0.3,
@@ -189,6 +190,7 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
     return _svg(fig)
 
 
+@shared
 def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str:
     """Running P95 against N with its distribution-free 95 % interval, relative to the
     final estimate.
@@ -197,8 +199,7 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
     ----------
     values_by_metric : dict
         name -> values over the samples [SI].
-    q : float
-        The quantile [-].
+    {shared: q}
 
     Returns
     -------
