@@ -35,8 +35,8 @@ with the mission.
 **The code.** A block's lane arrays are bundled by what they hold (_Block: the hinge, the
 modes, the clock, the gyro's constants, the step's propagators, the forcing, the platform,
 what the outputs track); the kernel is a loop over blocks of set-up (_allocate, _load,
-_first_outputs) and, per step, _setup, _step (the stages: _stage_state, _stage_force,
-_stage_trig, _stage_modes, _stage_g; then _advance) and the step's end (_end_readings,
+_first_outputs) and, per step, _setup, the stages (_series_holds, then for each stage _stage_state,
+_stage_force, _stage_trig, _stage_modes, _stage_g; then _advance) and the step's end (_end_readings,
 _platform_steps, _step_moments, _peaks, _interval_ends). Every part is inlined into the kernel
 (numba inline="always"), so the compiler sees the lane arrays as the kernel's own allocations
 and vectorises the loops over lanes. Two rules keep it fast: a part takes the arrays shared
@@ -187,7 +187,8 @@ class _Modes(NamedTuple):
 class _Clock(NamedTuple):
     """Per lane: t [s], the step h and h_set, the step the propagators were made for [s];
     left, the steps left in the interval; ip, the piece; io, the next output; tend, the
-    interval's end [s]; active; need_setup, at an interval's start."""
+    interval's end [s]; active; need_setup, at an interval's start; fresh, a new step whose
+    propagators are still to be made."""
 
     t: np.ndarray
     h: np.ndarray
@@ -198,6 +199,7 @@ class _Clock(NamedTuple):
     tend: np.ndarray
     active: np.ndarray
     need_setup: np.ndarray
+    fresh: np.ndarray
 
 
 class _Consts(NamedTuple):
@@ -341,7 +343,7 @@ def _allocate(lanes, nf, nv, ncl):
                    np.zeros((ns_, ncl, lanes)))
     clock = _Clock(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes, np.int64),
                    np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
-                   np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
+                   np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
     consts = _Consts(np.ones(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                      np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.ones(lanes), np.zeros(lanes),
                      np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((nf, lanes)),
@@ -442,106 +444,135 @@ def _first_outputs(l0, nl, setting, rates, out, b):
 
 
 @njit(cache=True, inline="always")
-def _phasor_turns(ln, i, hl, wl, vnu, stp):
-    """The spin phasor's and the vibration lines' turns over each stage offset and the step."""
+def _phasor_turns(l0, nl, vnu, b):
+    """The spin phasor's and the vibration lines' turns over each stage offset and the step,
+    for the lanes whose step is new (clock.fresh)."""
+    stp, fresh, h, cwr = b.steps, b.clock.fresh, b.clock.h, b.consts.cwr
     ec, es, rc, rs, vec, ves, vrc, vrs = stp.ec, stp.es, stp.rc, stp.rs, stp.vec, stp.ves, stp.vrc, stp.vrs
-    ec[ln] = math.cos(wl * hl)
-    es[ln] = math.sin(wl * hl)
-    for st in range(N_STAGES):
-        rc[st, ln] = math.cos(wl * RK_C[st] * hl)
-        rs[st, ln] = math.sin(wl * RK_C[st] * hl)
-    for m in range(vnu.shape[1]):
-        nu = vnu[i, m]
-        vec[m, ln] = math.cos(nu * hl)
-        ves[m, ln] = math.sin(nu * hl)
+    for ln in range(nl):
+        if not fresh[ln]:
+            continue
+        i = l0 + ln
+        hl = h[ln]
+        wl = cwr[ln]
+        ec[ln] = math.cos(wl * hl)
+        es[ln] = math.sin(wl * hl)
         for st in range(N_STAGES):
-            vrc[st, m, ln] = math.cos(nu * RK_C[st] * hl)
-            vrs[st, m, ln] = math.sin(nu * RK_C[st] * hl)
+            rc[st, ln] = math.cos(wl * RK_C[st] * hl)
+            rs[st, ln] = math.sin(wl * RK_C[st] * hl)
+        for m in range(vnu.shape[1]):
+            nu = vnu[i, m]
+            vec[m, ln] = math.cos(nu * hl)
+            ves[m, ln] = math.sin(nu * hl)
+            for st in range(N_STAGES):
+                vrc[st, m, ln] = math.cos(nu * RK_C[st] * hl)
+                vrs[st, m, ln] = math.sin(nu * RK_C[st] * hl)
 
 
 @njit(cache=True, inline="always")
-def _hinge_propagators(ln, hl, tzp, p2, stp):
-    """The hinge's linear propagators for the step's stages (Lawson)."""
+def _hinge_propagators(nl, b):
+    """The hinge's linear propagators for the step's stages (Lawson), for the lanes whose step
+    is new."""
+    stp, fresh, h, tzp_, p2_ = b.steps, b.clock.fresh, b.clock.h, b.consts.tzp, b.consts.p2
     Ec, Ac, Eb, Eh = stp.Ec, stp.Ac, stp.Eb, stp.Eh
-    al = 0.5 * tzp
-    be = math.sqrt(p2 - al * al)
-    for st in range(N_STAGES):
-        Ec[st, 0, ln], Ec[st, 1, ln], Ec[st, 2, ln], Ec[st, 3, ln] = _propagator(
-            al, be, p2, RK_C[st] * hl)
-        for q in range(st):
-            a = RK_A[st, q]
-            if a != 0.0:
-                _, c0_, _, c1_ = _propagator(al, be, p2, (RK_C[st] - RK_C[q]) * hl)
-                Ac[st, q, 0, ln] = hl * a * c0_
-                Ac[st, q, 1, ln] = hl * a * c1_
-        _, c0_, _, c1_ = _propagator(al, be, p2, (1.0 - RK_C[st]) * hl)
-        Eb[st, 0, ln] = hl * RK_B[st] * c0_
-        Eb[st, 1, ln] = hl * RK_B[st] * c1_
-    Eh[0, ln], Eh[1, ln], Eh[2, ln], Eh[3, ln] = _propagator(al, be, p2, hl)
-
-
-@njit(cache=True, inline="always")
-def _mode_propagators(ln, hl, wl, loop_closed, cs, stp):
-    """The low-pass modes' propagators, mu = s + i omega: over the step, from the stages'
-    theta, and with the loop closed to each stage."""
-    ezr, ezi, ezsr, ezsi, gar, gai, gzr, gzi = stp.ezr, stp.ezi, stp.ezsr, stp.ezsi, stp.gar, stp.gai, stp.gzr, stp.gzi
-    for jf in range(cs.pre.shape[0]):
-        mr = cs.pre[jf, ln]
-        mi = cs.pim[jf, ln] + wl
-        qr = cs.qre[jf, ln]
-        qi = cs.qim[jf, ln]
-        ex = math.exp(mr * hl)
-        ezr[jf, ln] = ex * math.cos(mi * hl)
-        ezi[jf, ln] = ex * math.sin(mi * hl)
-        for st in range(N_STAGES if loop_closed else 0):
-            d = RK_C[st] * hl
-            ex = math.exp(mr * d)
-            ezsr[st, jf, ln] = ex * math.cos(mi * d)
-            ezsi[st, jf, ln] = ex * math.sin(mi * d)
+    for ln in range(nl):
+        if not fresh[ln]:
+            continue
+        hl = h[ln]
+        tzp = tzp_[ln]
+        p2 = p2_[ln]
+        al = 0.5 * tzp
+        be = math.sqrt(p2 - al * al)
+        for st in range(N_STAGES):
+            Ec[st, 0, ln], Ec[st, 1, ln], Ec[st, 2, ln], Ec[st, 3, ln] = _propagator(
+                al, be, p2, RK_C[st] * hl)
             for q in range(st):
                 a = RK_A[st, q]
-                d = (RK_C[st] - RK_C[q]) * hl
-                ex = 2.0 * hl * a * math.exp(mr * d)
+                if a != 0.0:
+                    _, c0_, _, c1_ = _propagator(al, be, p2, (RK_C[st] - RK_C[q]) * hl)
+                    Ac[st, q, 0, ln] = hl * a * c0_
+                    Ac[st, q, 1, ln] = hl * a * c1_
+            _, c0_, _, c1_ = _propagator(al, be, p2, (1.0 - RK_C[st]) * hl)
+            Eb[st, 0, ln] = hl * RK_B[st] * c0_
+            Eb[st, 1, ln] = hl * RK_B[st] * c1_
+        Eh[0, ln], Eh[1, ln], Eh[2, ln], Eh[3, ln] = _propagator(al, be, p2, hl)
+
+
+@njit(cache=True, inline="always")
+def _mode_propagators(nl, loop_closed, b):
+    """The low-pass modes' propagators, mu = s + i omega: over the step, from the stages'
+    theta, and with the loop closed to each stage; for the lanes whose step is new."""
+    stp, cs, fresh, h, cwr = b.steps, b.consts, b.clock.fresh, b.clock.h, b.consts.cwr
+    pre, pim, qre, qim = cs.pre, cs.pim, cs.qre, cs.qim
+    ezr, ezi, ezsr, ezsi, gar, gai, gzr, gzi = stp.ezr, stp.ezi, stp.ezsr, stp.ezsi, stp.gar, stp.gai, stp.gzr, stp.gzi
+    for ln in range(nl):
+        if not fresh[ln]:
+            continue
+        hl = h[ln]
+        wl = cwr[ln]
+        for jf in range(pre.shape[0]):
+            mr = pre[jf, ln]
+            mi = pim[jf, ln] + wl
+            qr = qre[jf, ln]
+            qi = qim[jf, ln]
+            ex = math.exp(mr * hl)
+            ezr[jf, ln] = ex * math.cos(mi * hl)
+            ezi[jf, ln] = ex * math.sin(mi * hl)
+            for st in range(N_STAGES if loop_closed else 0):
+                d = RK_C[st] * hl
+                ex = math.exp(mr * d)
+                ezsr[st, jf, ln] = ex * math.cos(mi * d)
+                ezsi[st, jf, ln] = ex * math.sin(mi * d)
+                for q in range(st):
+                    a = RK_A[st, q]
+                    d = (RK_C[st] - RK_C[q]) * hl
+                    ex = 2.0 * hl * a * math.exp(mr * d)
+                    er = ex * math.cos(mi * d)
+                    ei = ex * math.sin(mi * d)
+                    gar[st, q, jf, ln] = qr * er - qi * ei
+                    gai[st, q, jf, ln] = qr * ei + qi * er
+            for kb in range(_BNZ.size):
+                st = _BNZ[kb]
+                d = (1.0 - RK_C[st]) * hl
+                ex = 2.0 * hl * RK_B[st] * math.exp(mr * d)
                 er = ex * math.cos(mi * d)
                 ei = ex * math.sin(mi * d)
-                gar[st, q, jf, ln] = qr * er - qi * ei
-                gai[st, q, jf, ln] = qr * ei + qi * er
-        for kb in range(_BNZ.size):
-            st = _BNZ[kb]
-            d = (1.0 - RK_C[st]) * hl
-            ex = 2.0 * hl * RK_B[st] * math.exp(mr * d)
-            er = ex * math.cos(mi * d)
-            ei = ex * math.sin(mi * d)
-            gzr[jf, kb, ln] = qr * er - qi * ei
-            gzi[jf, kb, ln] = qr * ei + qi * er
+                gzr[jf, kb, ln] = qr * er - qi * ei
+                gzi[jf, kb, ln] = qr * ei + qi * er
 
 
 @njit(cache=True, inline="always")
-def _platform_moments(ln, hl, ws, stp):
-    """The platform's step (ins.schuler_trig) and the Hermite moments of its input."""
+def _platform_moments(nl, ws, b):
+    """The platform's step (ins.schuler_trig) and the Hermite moments of its input, for the
+    lanes whose step is new; the last of the four passes, so it clears clock.fresh."""
+    stp, fresh, h = b.steps, b.clock.fresh, b.clock.h
     trc, trs, trm, hm, fac = stp.trc, stp.trs, stp.trm, stp.hm, stp.fac
-    trc[ln], trs[ln], trm[ln] = schuler_trig(hl, ws)
-    f = hl
-    for nn in range(stp.fac.shape[0]):
-        fac[nn, ln] = f
-        f *= hl / (nn + 2)
-        sc = hl ** (nn + 1)
-        hm[nn, 0, ln] = sc * HERMITE_MOMENTS[nn, 0]
-        hm[nn, 1, ln] = sc * hl * HERMITE_MOMENTS[nn, 1]
-        hm[nn, 2, ln] = sc * HERMITE_MOMENTS[nn, 2]
-        hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
+    for ln in range(nl):
+        if not fresh[ln]:
+            continue
+        fresh[ln] = False
+        hl = h[ln]
+        trc[ln], trs[ln], trm[ln] = schuler_trig(hl, ws)
+        f = hl
+        for nn in range(fac.shape[0]):
+            fac[nn, ln] = f
+            f *= hl / (nn + 2)
+            sc = hl ** (nn + 1)
+            hm[nn, 0, ln] = sc * HERMITE_MOMENTS[nn, 0]
+            hm[nn, 1, ln] = sc * hl * HERMITE_MOMENTS[nn, 1]
+            hm[nn, 2, ln] = sc * HERMITE_MOMENTS[nn, 2]
+            hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
 
 
 @njit(cache=True, inline="always")
-def _setup(l0, nl, loop_closed, tp, lev, rates, vnu, vph, t_out, h_target, ws, b):
-    """Lanes at the start of an interval: the piece's inputs, the step, the propagators (kept
-    when the step is the one they were made for). The arrays shared by the threads come one
-    by one (tp .. h_target as Mission and Start name them): taken from a bundle, each would
-    count a reference on every call, and the threads would contend for it."""
-    cs, stp = b.consts, b.steps
-    t, h, h_set, left, ip, io, tend, active, need_setup = b.clock
+def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
+    """Lanes at the start of an interval: the piece's inputs and the step; a step unlike the
+    last is marked fresh for the passes that make its propagators. The arrays shared by the
+    threads come one by one (tp .. h_target as Mission and Start name them): taken from a
+    bundle, each would count a reference on every call, and the threads would contend for it."""
+    t, h, h_set, left, ip, io, tend, active, need_setup, fresh = b.clock
     cw, sw, vc, vs, _, f0, f1, tps, _, _, _ = b.drive
-    cwr, tzp, p2 = cs.cwr, cs.tzp, cs.p2
+    cwr = b.consts.cwr
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
@@ -582,10 +613,7 @@ def _setup(l0, nl, loop_closed, tp, lev, rates, vnu, vph, t_out, h_target, ws, b
             h[ln] = h_set[ln]  # the same step as before: its propagators stand
             continue
         h_set[ln] = hl
-        _phasor_turns(ln, i, hl, wl, vnu, stp)
-        _hinge_propagators(ln, hl, tzp[ln], p2[ln], stp)
-        _mode_propagators(ln, hl, wl, loop_closed, cs, stp)
-        _platform_moments(ln, hl, ws, stp)
+        fresh[ln] = True  # the propagators follow, in passes over the lanes
 
 
 @njit(cache=True, inline="always")
@@ -754,27 +782,18 @@ def _advance(lanes, hg, md, stp, ck_, dv):
 
 
 @njit(cache=True, inline="always")
-def _step(lanes, loop_closed, vaxis, b):
-    """One step of every lane (inactive lanes have h = 0 and stay put).
-
-    The series for sin and cos holds while the oscillation's amplitude sqrt(theta^2 +
-    theta'^2 / p^2) stays within half of SMALL_ANGLE (a factor 2 for what the forcing adds
-    within a step); each lane's choice is its own and the series comes from one loop for all
-    lanes, so no sample's numbers depend on which samples share its block."""
-    hg, md, stp, ck_, dv, p2 = b.hinge, b.modes, b.steps, b.clock, b.drive, b.consts.p2
-    th, dth, t, h = hg.th, hg.dth, ck_.t, ck_.h
+def _series_holds(lanes, hg, p2):
+    """Whether the series for sin and cos holds for every lane this step: while the
+    oscillation's amplitude sqrt(theta^2 + theta'^2 / p^2) stays within half of SMALL_ANGLE
+    (a factor 2 for what the forcing adds within a step). Each lane's choice is its own
+    (_stage_trig) and the series comes from one loop for all lanes, so no sample's numbers
+    depend on which samples share its block."""
+    th, dth = hg.th, hg.dth
     big = False
     for ln in range(lanes):
         if th[ln] * th[ln] + dth[ln] * dth[ln] / p2[ln] > 0.25 * SMALL_ANGLE * SMALL_ANGLE:
             big = True
-    for st in range(N_STAGES):
-        _stage_state(st, lanes, hg, md, stp)
-        _stage_force(st, lanes, vaxis, t, h, dv, stp)
-        _stage_trig(st, lanes, big, hg, p2)
-        if loop_closed:
-            _stage_modes(st, lanes, hg, md, stp)
-        _stage_g(st, lanes, loop_closed, t, h, b)
-    _advance(lanes, hg, md, stp, ck_, dv)
+    return not big
 
 
 @njit(cache=True, inline="always")
@@ -986,8 +1005,23 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
         _first_outputs(l0, nl, setting, mission.rates, out, b)
         n_active = nl
         while n_active > 0:
-            _setup(l0, nl, setting.loop_closed, tp, lev, rates, vnu, vph, t_out, h_target, ws, b)
-            _step(lanes, setting.loop_closed, vaxis, b)
+            _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b)
+            _phasor_turns(l0, nl, vnu, b)
+            _hinge_propagators(nl, b)
+            _mode_propagators(nl, setting.loop_closed, b)
+            _platform_moments(nl, ws, b)
+            # one step of every lane (inactive lanes have h = 0 and stay put); the parts are
+            # called here, not from a function of their own, as numba copies an inlined
+            # function's whole body at each level of inlining (compile time)
+            big = not _series_holds(lanes, b.hinge, b.consts.p2)
+            for st in range(N_STAGES):
+                _stage_state(st, lanes, b.hinge, b.modes, b.steps)
+                _stage_force(st, lanes, vaxis, b.clock.t, b.clock.h, b.drive, b.steps)
+                _stage_trig(st, lanes, big, b.hinge, b.consts.p2)
+                if setting.loop_closed:
+                    _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
+                _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
+            _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
             _platform_steps(nl, drift, angle_of_drift, platform, b)
             if want_cm:
