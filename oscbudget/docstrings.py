@@ -113,6 +113,8 @@ mode : str
     displacement or rate.
 docstring : str
     The docstring.
+package : Path
+    The package's folder.
 span : int
     The chunk's sample indices [-].
 node_opt : YNode or None

@@ -1,0 +1,96 @@
+"""numba's cache is kept true to the source (oscbudget.compiled): a kernel whose inlined
+callee changed in another file is compiled afresh, not loaded stale."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from oscbudget import compiled
+
+KERNEL = """
+from numba import njit
+from pkg.callee import f
+
+@njit(cache=True)
+def k(x):
+    return f(x)
+"""
+CALLEE = """
+from numba import njit
+
+@njit(cache=True, inline="always")
+def f(x):
+    return x + {add}
+"""
+
+
+def _package(root: Path, add: int, guarded: bool) -> Path:
+    pkg = root / "pkg"
+    pkg.mkdir(exist_ok=True)
+    init = "from pathlib import Path\nfrom oscbudget.compiled import keep_cache_true\n"
+    (pkg / "__init__.py").write_text(init + ("keep_cache_true(Path(__file__).parent)\n" if guarded else ""))
+    (pkg / "kernel.py").write_text(KERNEL)
+    (pkg / "callee.py").write_text(CALLEE.format(add=add))
+    return pkg
+
+
+def _run(root: Path) -> int:
+    code = "from pkg.kernel import k; print(k(1))"
+    r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True,
+                       env={"PATH": "", "PYTHONPATH": f"{root}:{Path(compiled.__file__).parents[1]}",
+                            "NUMBA_CACHE_DIR": ""})
+    return int(r.stdout.strip())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("guarded", [False, True])
+def test_a_changed_callee_is_compiled_afresh_only_with_the_guard(tmp_path, guarded):
+    _package(tmp_path, 1, guarded)
+    assert _run(tmp_path) == 2
+    assert list((tmp_path / "pkg" / "__pycache__").glob("kernel.k-*.nbi"))  # the kernel was cached
+    (tmp_path / "pkg" / "callee.py").write_text(CALLEE.format(add=10))  # the kernel's own file unchanged
+    # without the guard numba loads the kernel compiled with the old callee: the hazard is real
+    assert _run(tmp_path) == (11 if guarded else 2)
+
+
+def test_the_marker_keeps_a_true_cache_and_drops_a_stale_one(tmp_path):
+    pkg = tmp_path / "p"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    cached = pkg / "__pycache__" / "a.k-3.py311.nbi"
+    cached.write_bytes(b"index")
+    assert compiled.keep_cache_true(pkg) is True and not cached.exists()  # no marker yet: stale
+    cached.write_bytes(b"index")
+    assert compiled.keep_cache_true(pkg) is False and cached.exists()  # made from this source
+    (pkg / "a.py").write_text("x = 2\n")
+    assert compiled.keep_cache_true(pkg) is True and not cached.exists()
+
+
+def test_a_folder_that_cannot_be_written_is_left_alone(tmp_path, monkeypatch):
+    pkg = tmp_path / "p"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    cached = pkg / "__pycache__" / "a.k-3.py311.nbc"
+    cached.write_bytes(b"code")
+
+    def refuse(self, missing_ok=False):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "unlink", refuse)
+    assert compiled.keep_cache_true(pkg) is False  # no exception: numba then caches elsewhere
+    assert cached.exists()
+
+
+def test_the_hash_covers_every_module_by_path_and_content(tmp_path):
+    pkg = tmp_path / "p"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "sub" / "a.py").write_text("x = 1\n")
+    h0 = compiled.source_hash(pkg)
+    (pkg / "sub" / "a.py").rename(pkg / "a.py")
+    h1 = compiled.source_hash(pkg)
+    (pkg / "a.py").write_text("x = 1 \n")
+    assert len({h0, h1, compiled.source_hash(pkg)}) == 3
