@@ -390,6 +390,37 @@ def validate(profile: str) -> None:
 
 
 @cli.command()
+@click.argument("profile", type=click.Path(dir_okay=False))
+@click.option("--samples", type=click.IntRange(1, 1_000_000), default=None,
+              help="Samples drawn for P50 and P95 (default: run.samples).")
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
+              help="Also write the datasheet as JSON to this file (written whole or not at all).")
+def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
+    """Print the gyro of PROFILE as a datasheet: the coefficients of the standard's model
+    equation (IEEE Std 813), each with its unit, at the nominal gyro and as P50 and P95 over
+    the profile's dispersion, and how each was obtained.
+
+    The g-sensitive drift comes from the mass-centre offset along the spin axis
+    (-m z_c / H_eff); the axial step's peak from the analytic tier through the profile's
+    platform loop; the scale factor and output-axis rotation are those of the raw pick-off.
+    """
+    from oscbudget import datasheet as ds
+    from oscbudget.config import load_profile
+
+    try:
+        prof = load_profile(profile)
+    except ProfileError as exc:
+        _profile_errors(exc)
+    sheet = ds.datasheet(prof, samples)
+    click.echo(ds.table(sheet))
+    if json_out:
+        try:
+            write_atomic(json_out, json.dumps(sheet, indent=2))
+        except OSError as exc:
+            _fail(f"--json {json_out}: cannot write it ({exc.strerror})")
+
+
+@cli.command()
 def schema() -> None:
     """Print the JSON Schema of a profile, for an editor to complete and check keys.
 

@@ -1,0 +1,212 @@
+"""The gyro as its datasheet: coefficients of the specification standard's model equation
+(IEEE Std 813, two-degree-of-freedom tuned-rotor gyros), derived from the instrument's
+physics at the profile's nominal values and over its dispersion.
+
+Each coefficient says how it was obtained. So far:
+
+* **g-sensitive drift** about X per f_X and about Y per f_Y, D = -m z_c / H_eff with
+  H_eff = (B + C - A) omega (closed form). In eq. (2) the offset's torque -m z_c f_perp turns
+  with the rotor as a case rate does, (B + C - A) omega Omega_1, so a steady specific force
+  across the spin axis reads as the rate -m z_c f / H_eff. The cross terms (about X per f_Y)
+  are zero in this model. That is the instrument's coefficient, the open loop's reading.
+* **the servoed platform's g-sensitive drift** (ins.platform_loop: closed): the servo does not
+  hand the instrument's coefficient on unchanged. Its steady drift per f_X has a direct part
+  (about X) and a cross part (about Y), from the analytic tier in the steady state of a
+  lateral force. For OG1 at its 12 rad/s default bandwidth the drift is 0.71 of D, turned by
+  45 degrees. tests/test_datasheet.py checks both coefficients against the ODE tier.
+* **axial acceleration**: no steady drift. The static deflection m x_c f_z / (B p^2) is fixed
+  in the rotor, so it is at omega in the case frame and the demodulator removes it. What
+  remains is the transient of an axial step, stated per g: its peak indicated error (the
+  analytic tier on a 1 g step from rest, through the loop ins.platform_loop chooses) and its
+  5 % decay time ln 20 / (zeta p).
+* **scale factor** |G| and **output-axis rotation** arg G of the pick-off before calibration
+  (closed form, gyro.params). oscbudget calibrates both out of the reading; a datasheet
+  states them.
+* **tuning**: the detuning p_d - omega.
+
+Not yet derived: the scale factor's nonlinearity against rate (from the ODE tier), vibration
+rectification, and the g^2 terms. For the g^2 terms the rigid rotor's parametric terms,
+m x_c f_perp sin(theta) and m z_c f_Z sin(theta), give products of forces that this module
+does not yet state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from oscbudget.budget import simulate
+from oscbudget.config.fields import GYRO_PARAMETERS
+from oscbudget.config.schema import MissionProfile, MotionSpec, Segment
+from oscbudget.distributions import nominal
+from oscbudget.docstrings import shared
+from oscbudget.sampling import SampleSet, draw
+from oscbudget.stats import quantile_ci
+from oscbudget.tiers import first_metric, gyro_inputs
+
+G0 = 9.80665
+DEG_H = 180.0 / math.pi * 3600.0  # rad/s -> deg/h
+ARCSEC = 180.0 / math.pi * 3600.0  # rad -> arcsec
+#: the axial step's length, in nominal 5 % decay times (bounded to 1 .. 120 s)
+STEP_DECAYS = 3.0
+
+
+@dataclass(frozen=True)
+class Coefficient:
+    """One line of the datasheet: key; label; unit, the unit it is shown in, and scale, the
+    shown value per SI value; method, how it was obtained; values (n,) per sample [SI]."""
+
+    key: str
+    label: str
+    unit: str
+    scale: float
+    method: str
+    values: np.ndarray
+
+
+def _with_motion(profile: MissionProfile, duration: float, start: str, a: tuple[float, float, float],
+                 step: float) -> MissionProfile:
+    """The profile's gyro, platform and loop under a constant specific force a = (a_x, a_y,
+    a_z) [m/s^2] for duration [s], from start (rest | steady), by the analytic tier."""
+    return dataclasses.replace(
+        profile,
+        motion=MotionSpec(duration=duration, start=start,
+                          segments=(Segment(until=duration, a_x=a[0], a_y=a[1], a_z=a[2], ramp=0.0),),
+                          table=None, vibration=()),
+        run=dataclasses.replace(profile.run, model="analytic", output_step=step),
+    )
+
+
+def _platform_drift(profile: MissionProfile, samples: SampleSet) -> np.ndarray:
+    """The servoed platform's steady drift per unit f_X, complex (about X, about Y) per
+    sample [rad/s per m/s^2]: the analytic tier in the steady state of f_X = 1 g."""
+    out = simulate(_with_motion(profile, 1.0, "steady", (G0, 0.0, 0.0), 0.5), samples, navigate=False,
+                   histories=True)
+    assert out.histories is not None
+    w = out.histories.w[:, -1] / G0  # W = X - i Y
+    return np.asarray(w.real - 1j * w.imag)
+
+
+def _axial_step(profile: MissionProfile, samples: SampleSet) -> tuple[np.ndarray, float]:
+    """The peak indicated error of a 1 g axial step from rest, per sample [rad or rad/s],
+    through the profile's own platform loop, and the step's length [s]."""
+    c = gyro_inputs(profile, samples).const
+    decay = float(np.median(math.log(20.0) / (c.zeta * c.p)))
+    duration = float(np.clip(STEP_DECAYS * decay, 1.0, 120.0))
+    out = simulate(_with_motion(profile, duration, "rest", (0.0, 0.0, G0), duration / 20), samples, navigate=False)
+    return out.metrics[first_metric(profile)], duration
+
+
+@shared
+def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficient]:
+    """The datasheet's coefficients, per drawn sample.
+
+    Parameters
+    ----------
+    {shared: profile samples}
+
+    Returns
+    -------
+    list of Coefficient
+        In the order the datasheet shows them.
+    """
+    inp = gyro_inputs(profile, samples)
+    c, g = inp.const, inp.g
+    drift = -g["mass"] * g["z_c"] / c.H  # rad/s per m/s^2
+    rate = profile.gyro.mode == "rate"
+    peak, duration = _axial_step(profile, samples)
+    loop = "servoed platform" if profile.ins.closed else "open loop"
+    sf_unit = "mrad/(rad/s)" if rate else "rad/rad"
+    p_d = c.p * np.sqrt(1.0 - c.zeta**2)
+    servoed = []
+    if profile.ins.closed:
+        pd = _platform_drift(profile, samples)
+        how = "analytic tier, steady f_X = 1 g through the platform servo (gyro.loop)"
+        servoed = [
+            Coefficient("platform_g_drift", "servoed platform's drift about X per f_X (and Y per f_Y)", "deg/h/g",
+                        DEG_H * G0, how, pd.real),
+            Coefficient("platform_g_drift_cross", "servoed platform's drift about Y per f_X (and -X per f_Y)",
+                        "deg/h/g", DEG_H * G0, how, pd.imag),
+        ]
+    return [
+        Coefficient("g_drift_x", "g-sensitive drift about X per f_X (and about Y per f_Y)", "deg/h/g",
+                    DEG_H * G0, "closed form -m z_c / H_eff, H_eff = (B + C - A) omega (eq. 2, steady)", drift),
+        Coefficient("g_drift_cross", "g-sensitive drift about X per f_Y (and about Y per f_X)", "deg/h/g",
+                    DEG_H * G0, "zero in the rigid-rotor model (eq. 2)", np.zeros_like(drift)),
+        *servoed,
+        Coefficient("axial_drift", "steady drift per axial f_Z", "deg/h/g", DEG_H * G0,
+                    "zero: the static deflection m x_c f_z / (B p^2) is at omega in the case frame and "
+                    "demodulated away", np.zeros_like(drift)),
+        Coefficient("axial_step_peak", f"peak {'rate' if rate else 'angle'} error of a 1 g axial step ({loop})",
+                    "deg/h" if rate else "arcsec", DEG_H if rate else ARCSEC,
+                    f"analytic tier, 1 g a_z step from rest, {duration:.3g} s", peak),
+        Coefficient("decay_time", "5 % decay time of a transient", "s", 1.0, "closed form ln 20 / (zeta p)",
+                    math.log(20.0) / (c.zeta * c.p)),
+        Coefficient("scale_factor", "pick-off scale factor |G| before calibration", sf_unit,
+                    1e3 if rate else 1.0, "closed form (gyro.params)", np.abs(c.gain)),
+        Coefficient("output_axis_rotation", "output-axis rotation arg G (cross-axis coupling of the raw pick-off)",
+                    "deg", 180.0 / math.pi, "closed form (gyro.params)", np.angle(c.gain)),
+        Coefficient("detuning", "detuning p_d - omega", "rad/s", 1.0, "closed form", p_d - c.omega),
+    ]
+
+
+@shared
+def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
+    """The datasheet as plain data: each coefficient at the nominal gyro and its P5, P50 and
+    P95 over n drawn samples, each with its 95 % distribution-free interval (a signed
+    coefficient's band is P5 .. P95).
+
+    Parameters
+    ----------
+    {shared: profile}
+    n : int, optional
+        Samples to draw (run.samples by default) [-].
+
+    Returns
+    -------
+    dict
+        name, samples, and coefficients: key -> label, unit, method, nominal, p05, p50, p95
+        and their intervals, in the shown unit.
+    """
+    n = n or profile.run.samples
+    at_nominal: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
+    nominal_profile = dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **at_nominal))
+    nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1))
+    spread = coefficients(profile, draw(profile, 0, n))
+    out: dict = {"name": profile.name, "samples": n, "coefficients": {}}
+    for a, b in zip(nom, spread, strict=True):
+        v = b.values * b.scale
+        row = {"label": b.label, "unit": b.unit, "method": b.method, "nominal": float(a.values[0] * a.scale) + 0.0}
+        for q, name in ((0.05, "p05"), (0.5, "p50"), (0.95, "p95")):
+            row[name] = float(np.quantile(v, q))
+            row[f"{name}_ci"] = list(quantile_ci(v, q))
+        out["coefficients"][b.key] = row
+    return out
+
+
+@shared
+def table(sheet: dict) -> str:
+    """The datasheet as the console shows it: a line per coefficient, its unit on the line.
+
+    Parameters
+    ----------
+    sheet : dict
+        datasheet()'s result.
+
+    Returns
+    -------
+    str
+        A plain-text table, then how each coefficient was obtained.
+    """
+    head = f"{'coefficient':22s} {'unit':13s} {'nominal':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"
+    lines = [f"{sheet['name']}: datasheet over {sheet['samples']} samples", head, "-" * len(head)]
+    for key, r in sheet["coefficients"].items():
+        lines.append(f"{key:22s} {r['unit']:13s} {r['nominal'] + 0.0:11.4g} {r['p05']:11.4g} {r['p50']:11.4g} "
+                     f"{r['p95']:11.4g}")
+    lines.append("")
+    lines += [f"{key}: {r['label']}; {r['method']}" for key, r in sheet["coefficients"].items()]
+    return "\n".join(lines)

@@ -1,0 +1,85 @@
+"""The datasheet (oscbudget.datasheet, `oscbudget datasheet`): each derived coefficient
+against an independent solution."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from helpers import G0, gyro_spec, profile, run_one
+
+from oscbudget import datasheet
+from oscbudget.cli import cli
+from oscbudget.config.schema import RunSpec
+from oscbudget.sampling import SampleSet
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("loop", ["open", "closed"])
+def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
+    # OG1 in rate mode with only a z_c offset, in the steady state of a force across the spin
+    # axis (a_x = 1 g, a_y = 0.5 g) and along it (a_z = 1 g): the ODE tier integrates eq. (2)
+    # in full, nothing of the closed form; its reading (open loop) or the platform drift it
+    # gives (servoed) at the end of 2 s, about X and about Y, is D f_X and D f_Y with the
+    # datasheet's D = -m z_c / H_eff. Tolerance 2e-3 of D g: the demodulator's ripple and the
+    # nonlinear terms are far below it.
+    g = gyro_spec("OG1", "rate", x_c=0.0, z_c=5e-6)
+    prof = profile(g, [{"until": 2.0, "a_x": G0, "a_y": 0.5 * G0, "a_z": G0}], start="steady", step=0.1,
+                   platform_loop=loop)
+    prof = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.1, design="random"))
+    w = run_one(prof).histories.w[0, -1]
+    d = {c.key: c.values[0] for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
+    D = d["g_drift_x"]
+    assert D == pytest.approx(-g.mass * g.z_c / ((g.B + g.C - g.A) * g.spin_rate), rel=1e-12)
+    # the drift about X and about Y (W = X - i Y) of forces f_X and f_Y: open loop D f each;
+    # servoed, the platform's direct coefficient P and cross coefficient Q, a drift about X of
+    # P f_X - Q f_Y and about Y of Q f_X + P f_Y (a rotation, the loop being axisymmetric)
+    P, Q = (d["platform_g_drift"], d["platform_g_drift_cross"]) if loop == "closed" else (D, 0.0)
+    fx, fy = G0, 0.5 * G0
+    assert abs(w.real - (P * fx - Q * fy)) < 2e-3 * abs(D * G0)
+    assert abs(-w.imag - (Q * fx + P * fy)) < 2e-3 * abs(D * G0)
+    if loop == "closed":  # the servo does not hand the instrument's coefficient on unchanged
+        assert abs(complex(P, Q)) < 0.9 * abs(D) and abs(Q) > 0.2 * abs(D)
+
+
+def test_the_axial_step_peak_is_the_one_the_run_of_that_step_gives():
+    # the coefficient is the peak of a 1 g a_z step from rest through the profile's loop: the
+    # same run made by hand gives the same number (the x_c transient, nothing else)
+    g = gyro_spec("OG3", "displacement")
+    prof = profile(g, [{"until": 1.0, "a_z": 2 * G0}], step=0.1)
+    c = {x.key: x for x in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
+    peak, duration = datasheet._axial_step(prof, SampleSet(index=np.arange(1), values={}))
+    by_hand = profile(g, [{"until": duration, "a_z": G0}], step=duration / 20)
+    assert c["axial_step_peak"].values[0] == pytest.approx(
+        run_one(by_hand, histories=False).metrics["gyro.angle_error_peak"][0], rel=1e-9)
+    assert c["decay_time"].values[0] == pytest.approx(np.log(20) / (g.damping_ratio * _p(g)), rel=1e-12)
+
+
+def _p(g):
+    return np.sqrt(g.stiffness / g.B + (g.C - g.A) * g.spin_rate**2 / g.B)
+
+
+def test_the_command_prints_a_unit_on_every_line_and_writes_the_same_numbers(tmp_path):
+    out = tmp_path / "sheet.json"
+    r = CliRunner().invoke(cli, ["datasheet", str(ROOT / "profiles" / "og1-step.yaml"), "--samples", "40",
+                                 "--json", str(out)])
+    assert r.exit_code == 0, r.output
+    sheet = json.loads(out.read_text())
+    rows = sheet["coefficients"]
+    assert sheet["samples"] == 40 and {"g_drift_x", "axial_step_peak", "scale_factor"} <= set(rows)
+    for key, row in rows.items():
+        line = next(x for x in r.output.splitlines() if x.startswith(key + " "))
+        assert row["unit"] in line and f"{row['nominal']:.4g}" in line
+
+
+def test_a_bad_profile_is_exit_2_with_its_problem(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ngyro: {preset: OG9}\n")
+    r = CliRunner().invoke(cli, ["datasheet", str(bad)])
+    assert r.exit_code == 2 and "gyro.preset" in r.output and "Traceback" not in r.output
