@@ -12,8 +12,10 @@ Each coefficient says how it was obtained. So far:
 * **the servoed platform's g-sensitive drift** (ins.platform_loop: closed): the servo does not
   hand the instrument's coefficient on unchanged. Its steady drift per f_X has a direct part
   (about X) and a cross part (about Y), from the analytic tier in the steady state of a
-  lateral force. For OG1 at its 12 rad/s default bandwidth the drift is 0.71 of D, turned by
-  45 degrees. tests/test_datasheet.py checks both coefficients against the ODE tier.
+  lateral force. It is the share F that gyro.loop's final-value theorem gives, applied to D
+  (|F| = 0.71 for OG1 at its 12 rad/s default bandwidth, turned by 45 degrees: the residual
+  spring of a detuned rotor). tests/test_datasheet.py checks both coefficients against the
+  ODE tier.
 * **axial acceleration**: no steady drift. The static deflection m x_c f_z / (B p^2) is fixed
   in the rotor, so it is at omega in the case frame and the demodulator removes it. What
   remains is the transient of an axial step, stated per g: its peak indicated error (the
