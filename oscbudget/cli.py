@@ -187,6 +187,7 @@ def _run(req: _RunRequest) -> None:
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.config.profile import warnings_for
+    from oscbudget.datasheet import REPORT_SAMPLES, datasheet
     from oscbudget.folder import ResultsFolder
     from oscbudget.results import write_results
     from oscbudget.traces import traces
@@ -211,8 +212,9 @@ def _run(req: _RunRequest) -> None:
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update)
-        summary = write_results(result, target, budget=table, traces=traces(prof), report=not req.no_report,
-                                templates=req.templates)
+        sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES))
+        summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof),
+                                report=not req.no_report, templates=req.templates)
     except (KeyboardInterrupt, WorkerLost) as exc:
         done = store.done() if store is not None and store.path.exists() else 0
         kept = (f"{done} finished chunks are kept in {target}/{FOLDER}; run the same command with --resume to "
@@ -239,6 +241,13 @@ def _run(req: _RunRequest) -> None:
     if not req.quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
+    _after_run(req, summary)
+
+
+def _after_run(req: _RunRequest, summary: dict) -> None:
+    """What a finished run says (unless quiet), its warnings, and the gate if asked."""
+    target = req.target
+    if not req.quiet:
         click.echo(summary_table(summary))
         line = consistency_line(summary)
         if line:

@@ -55,6 +55,8 @@ DEG_H = 180.0 / math.pi * 3600.0  # rad/s -> deg/h
 ARCSEC = 180.0 / math.pi * 3600.0  # rad -> arcsec
 #: the axial step's length, in nominal 5 % decay times (bounded to 1 .. 120 s)
 STEP_DECAYS = 3.0
+#: samples of the datasheet a run's summary.json and report carry (at most the run's own)
+REPORT_SAMPLES = 1000
 
 
 @dataclass(frozen=True)

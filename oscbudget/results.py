@@ -87,7 +87,7 @@ def provenance() -> dict:
             "platform": platform.platform(terse=True), "libraries": libs, "git_commit": commit}
 
 
-def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
+def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: dict | None = None) -> dict:
     """summary.json of a run (DESIGN.md's names; SI).
 
     Parameters
@@ -96,6 +96,8 @@ def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
         A finished run.
     budget : dict, optional
         The budget table (breakdown.budget_table).
+    datasheet : dict, optional
+        The gyro's datasheet (datasheet.datasheet).
 
     Returns
     -------
@@ -119,6 +121,7 @@ def summary_dict(result: BudgetResult, budget: dict | None = None) -> dict:
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
         "budget": budget,
+        "datasheet": datasheet,
         "limits": [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
                     "confidence": lim.confidence, "line": lim.line} for lim in p.limits],
         "aiding": {"outages": [list(o) for o in p.ins.aiding.outages]} if p.ins.aiding else None,
@@ -210,8 +213,8 @@ def write_samples(result: BudgetResult, path: Path) -> None:
 
 @shared
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
-                  traces: dict[str, np.ndarray] | None = None, report: bool = False,
-                  templates: str | Path | None = None) -> dict:
+                  datasheet: dict | None = None, traces: dict[str, np.ndarray] | None = None,
+                  report: bool = False, templates: str | Path | None = None) -> dict:
     """Write summary.json, samples.parquet, profile.yaml and traces.npz (when given) into
     outdir atomically (staged, then swapped in whole: folder.ResultsFolder.staged), then, with
     report, report.html and report.pdf (each by temp file and rename).
@@ -224,6 +227,8 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         The results folder: new, empty or oscbudget's own.
     budget : dict, optional
         The budget table.
+    datasheet : dict, optional
+        The gyro's datasheet.
     traces : dict, optional
         The report's histories (traces.traces).
     report : bool
@@ -237,7 +242,7 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
     """
     folder = ResultsFolder(outdir)
     out = folder.path
-    summary = summary_dict(result, budget)
+    summary = summary_dict(result, budget, datasheet)
     with folder.staged() as stage:
         write_samples(result, stage / SAMPLES)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")

@@ -83,3 +83,18 @@ def test_a_bad_profile_is_exit_2_with_its_problem(tmp_path):
     bad.write_text("name: x\ngyro: {preset: OG9}\n")
     r = CliRunner().invoke(cli, ["datasheet", str(bad)])
     assert r.exit_code == 2 and "gyro.preset" in r.output and "Traceback" not in r.output
+
+
+def test_a_run_carries_its_datasheet_into_summary_and_both_reports(tmp_path):
+    # the run's summary.json holds the datasheet `oscbudget datasheet` prints for the same
+    # profile and sample count, and the HTML and PDF reports show it
+    prof = ROOT / "profiles" / "og1-step.yaml"
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(tmp_path / "r"), "--samples", "24"])
+    assert r.exit_code == 0, r.output
+    ran = json.loads((tmp_path / "r" / "summary.json").read_text())["datasheet"]
+    r = CliRunner().invoke(cli, ["datasheet", str(prof), "--samples", "24", "--json", str(tmp_path / "d.json")])
+    assert r.exit_code == 0, r.output
+    assert ran == json.loads((tmp_path / "d.json").read_text())
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert "The gyro as its datasheet" in html and ran["coefficients"]["g_drift_x"]["label"] in html
+    assert (tmp_path / "r" / "report.pdf").stat().st_size > 0

@@ -94,6 +94,7 @@ def context(outdir: str | Path) -> dict:
         "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
+        "datasheet": summary.get("datasheet"),
         "notes": summary.get("physics_notes", {}), "num": num,
     }
 
