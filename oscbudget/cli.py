@@ -417,10 +417,11 @@ def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
     from oscbudget.config import load_profile
 
     try:
-        prof = load_profile(profile)
-    except ProfileError as exc:
+        sheet = ds.datasheet(load_profile(profile), samples)
+    except ProfileError as exc:  # a bad profile, or a drawn gyro that is not physical or whose loop is unstable
         _profile_errors(exc)
-    sheet = ds.datasheet(prof, samples)
+    except NumericalError as exc:
+        _fail(str(exc))
     click.echo(ds.table(sheet))
     if json_out:
         try:

@@ -98,3 +98,24 @@ def test_a_run_carries_its_datasheet_into_summary_and_both_reports(tmp_path):
     html = (tmp_path / "r" / "report.html").read_text()
     assert "The gyro as its datasheet" in html and ran["coefficients"]["g_drift_x"]["label"] in html
     assert (tmp_path / "r" / "report.pdf").stat().st_size > 0
+
+
+def test_one_sample_and_an_unwritable_json_are_handled(tmp_path):
+    # N = 1: the percentiles are the one value, their intervals cannot be had (null in JSON)
+    r = CliRunner().invoke(cli, ["datasheet", str(ROOT / "profiles" / "og1-step.yaml"), "--samples", "1",
+                                 "--json", str(tmp_path / "one.json")])
+    assert r.exit_code == 0, r.output
+    row = json.loads((tmp_path / "one.json").read_text())["coefficients"]["g_drift_x"]
+    assert row["p05"] == row["p50"] == row["p95"] and row["p95_ci"] == [None, None]
+    r = CliRunner().invoke(cli, ["datasheet", str(ROOT / "profiles" / "og1-step.yaml"), "--samples", "2",
+                                 "--json", str(tmp_path / "no" / "such" / "dir.json")])
+    assert r.exit_code == 2 and "--json" in r.output and "Traceback" not in r.output
+
+
+def test_a_loop_that_cannot_be_stable_is_a_profile_error_not_a_traceback(tmp_path):
+    bad = tmp_path / "slow.yaml"
+    text = (ROOT / "profiles" / "og1-turn-ode.yaml").read_text().replace("file: og1-turn.csv",
+                                                                         "segments: [{until: 40 s, a_z: 1 g}]")
+    bad.write_text(text.replace("  model: single_axis\n", "  model: single_axis\n  servo_bandwidth: 900 rad/s\n"))
+    r = CliRunner().invoke(cli, ["datasheet", str(bad), "--samples", "4"])
+    assert r.exit_code == 2 and "servo_bandwidth" in r.output and "Traceback" not in r.output
