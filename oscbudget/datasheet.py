@@ -44,15 +44,16 @@ import numpy as np
 from oscbudget.budget import simulate
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, Segment
+from oscbudget.config.units import G0
 from oscbudget.distributions import nominal
 from oscbudget.docstrings import shared
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import quantile_ci
 from oscbudget.tiers import first_metric, gyro_inputs
 
-G0 = 9.80665
-DEG_H = 180.0 / math.pi * 3600.0  # rad/s -> deg/h
-ARCSEC = 180.0 / math.pi * 3600.0  # rad -> arcsec
+#: arcseconds per radian, and so deg/h per rad/s
+ARCSEC = 180.0 / math.pi * 3600.0
+DEG_H = ARCSEC
 #: the axial step's length, in nominal 5 % decay times (bounded to 1 .. 120 s)
 STEP_DECAYS = 3.0
 #: samples of the datasheet a run's summary.json and report carry (at most the run's own)
@@ -95,12 +96,11 @@ def _platform_drift(profile: MissionProfile, samples: SampleSet) -> np.ndarray:
     return np.asarray(w.real - 1j * w.imag)
 
 
-def _axial_step(profile: MissionProfile, samples: SampleSet) -> tuple[np.ndarray, float]:
+def _axial_step(profile: MissionProfile, samples: SampleSet, decay: np.ndarray) -> tuple[np.ndarray, float]:
     """The peak indicated error of a 1 g axial step from rest, per sample [rad or rad/s],
-    through the profile's own platform loop, and the step's length [s]."""
-    c = gyro_inputs(profile, samples).const
-    decay = float(np.median(math.log(20.0) / (c.zeta * c.p)))
-    duration = float(np.clip(STEP_DECAYS * decay, 1.0, 120.0))
+    through the profile's own platform loop, and the step's length [s]; decay (n,) the 5 %
+    decay times [s]."""
+    duration = float(np.clip(STEP_DECAYS * np.median(decay), 1.0, 120.0))
     out = simulate(_with_motion(profile, duration, "rest", (0.0, 0.0, G0), duration / 20), samples, navigate=False)
     return out.metrics[first_metric(profile)], duration
 
@@ -122,7 +122,8 @@ def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficien
     c, g = inp.const, inp.g
     drift = -g["mass"] * g["z_c"] / c.H  # rad/s per m/s^2
     rate = profile.gyro.mode == "rate"
-    peak, duration = _axial_step(profile, samples)
+    decay = math.log(20.0) / (c.zeta * c.p)
+    peak, duration = _axial_step(profile, samples, decay)
     loop = "servoed platform" if profile.ins.closed else "open loop"
     sf_unit = "mrad/(rad/s)" if rate else "rad/rad"
     p_d = c.p * np.sqrt(1.0 - c.zeta**2)
@@ -148,8 +149,7 @@ def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficien
         Coefficient("axial_step_peak", f"peak {'rate' if rate else 'angle'} error of a 1 g axial step ({loop})",
                     "deg/h" if rate else "arcsec", DEG_H if rate else ARCSEC,
                     f"analytic tier, 1 g a_z step from rest, {duration:.3g} s", peak),
-        Coefficient("decay_time", "5 % decay time of a transient", "s", 1.0, "closed form ln 20 / (zeta p)",
-                    math.log(20.0) / (c.zeta * c.p)),
+        Coefficient("decay_time", "5 % decay time of a transient", "s", 1.0, "closed form ln 20 / (zeta p)", decay),
         Coefficient("scale_factor", "pick-off scale factor |G| before calibration", sf_unit,
                     1e3 if rate else 1.0, "closed form (gyro.params)", np.abs(c.gain)),
         Coefficient("output_axis_rotation", "output-axis rotation arg G (cross-axis coupling of the raw pick-off)",

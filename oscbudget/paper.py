@@ -18,12 +18,12 @@ import numpy as np
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.config.units import G0
 from oscbudget.docstrings import shared
 from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
 from oscbudget.sampling import SampleSet
 
-G0 = 9.80665
 R_EARTH = 6_371_000.0
 #: flag beyond 0.5 %: well above the rounding of the printed digits and of g = 9.81 for 9.80665
 FLAG_RTOL = 0.005

@@ -38,11 +38,15 @@ def _package(root: Path, add: int, guarded: bool) -> Path:
     return pkg
 
 
+RUN = [sys.executable, "-c", "from pkg.kernel import k; print(k(1))"]
+
+
+def _env(root: Path) -> dict[str, str]:
+    return {"PATH": "", "PYTHONPATH": f"{root}:{Path(compiled.__file__).parents[1]}", "NUMBA_CACHE_DIR": ""}
+
+
 def _run(root: Path) -> int:
-    code = "from pkg.kernel import k; print(k(1))"
-    r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True,
-                       env={"PATH": "", "PYTHONPATH": f"{root}:{Path(compiled.__file__).parents[1]}",
-                            "NUMBA_CACHE_DIR": ""})
+    r = subprocess.run(RUN, cwd=root, capture_output=True, text=True, check=True, env=_env(root))
     return int(r.stdout.strip())
 
 
@@ -94,3 +98,17 @@ def test_the_hash_covers_every_module_by_path_and_content(tmp_path):
     h1 = compiled.source_hash(pkg)
     (pkg / "a.py").write_text("x = 1 \n")
     assert len({h0, h1, compiled.source_hash(pkg)}) == 3
+
+
+@pytest.mark.slow
+def test_two_processes_starting_at_once_after_a_change_both_get_the_new_kernel(tmp_path):
+    # both see the stale marker and clear the cache; neither fails, and each runs the new code
+    _package(tmp_path, 1, True)
+    assert _run(tmp_path) == 2
+    (tmp_path / "pkg" / "callee.py").write_text(CALLEE.format(add=10))
+    procs = [subprocess.Popen(RUN, cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert [int(o.strip()) for o, _ in outs] == [11, 11]
+    assert _run(tmp_path) == 11  # and the cache they left is true

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from helpers import G0, gyro_spec, profile, run_one
+from helpers import G0, gyro_spec, profile, run_one, step_reading
 
 from oscbudget import datasheet
 from oscbudget.cli import cli
@@ -54,10 +54,15 @@ def test_the_axial_step_peak_is_the_one_the_run_of_that_step_gives():
     g = gyro_spec("OG3", "displacement")
     prof = profile(g, [{"until": 1.0, "a_z": 2 * G0}], step=0.1)
     c = {x.key: x for x in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
-    peak, duration = datasheet._axial_step(prof, SampleSet(index=np.arange(1), values={}))
+    peak, duration = datasheet._axial_step(prof, SampleSet(index=np.arange(1), values={}), c["decay_time"].values)
     by_hand = profile(g, [{"until": duration, "a_z": G0}], step=duration / 20)
     assert c["axial_step_peak"].values[0] == pytest.approx(
         run_one(by_hand, histories=False).metrics["gyro.angle_error_peak"][0], rel=1e-9)
+    # and the physics, apart from the kernel: the peak of the closed-form reading (eq. 6 over
+    # the calibrated gain, through the demodulator, helpers.step_reading) on a 0.1 ms grid;
+    # tolerance 1.5e-3, the kernel's peak search being good to PEAK_RTOL = 1e-3
+    t = np.arange(0.0, duration, 1e-4)
+    assert c["axial_step_peak"].values[0] == pytest.approx(np.max(np.abs(step_reading(g, G0, t))), rel=1.5e-3)
     assert c["decay_time"].values[0] == pytest.approx(np.log(20) / (g.damping_ratio * _p(g)), rel=1e-12)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from oscbudget.config.presets import PRESETS
+from oscbudget.config.units import G0
 from oscbudget.metrics import METRICS
 
 MAX_SAMPLES = 100_000_000
@@ -158,7 +159,7 @@ INS = (
     _k("model", CHOICE, "single_axis: one Schuler channel; two_axis: north and east with Earth rate",
        default="single_axis", choices=("single_axis", "two_axis")),
     _k("earth_radius", "length", "the Schuler loop's radius", default=6_371_000.0, lo=0.0, lo_open=True),
-    _k("gravity", "acceleration", "the Schuler loop's gravity", default=9.80665, lo=0.0, lo_open=True),
+    _k("gravity", "acceleration", "the Schuler loop's gravity", default=G0, lo=0.0, lo_open=True),
     _k("latitude", "angle", "for the two_axis platform's Earth rate", default=0.0, lo=-math.pi / 2, hi=math.pi / 2),
     _tolerance("initial_tilt", "angle", "the platform's levelling error at t = 0", "initial tilt", default=0.0),
     _tolerance("accelerometer_bias", "acceleration", "the level accelerometer's bias", "accelerometer bias",

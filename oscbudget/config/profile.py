@@ -17,6 +17,7 @@ from oscbudget.config.reader import Reader
 from oscbudget.config.schema import Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
+from oscbudget.config.units import G0
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
 from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
@@ -208,7 +209,7 @@ def warnings_for(profile: MissionProfile) -> list[str]:
     theta = nominal(g.mass) * (abs(nominal(g.x_c)) + abs(nominal(g.z_c))) * a / (B * p2) if p2 > 0 else 0.0
     if profile.run.model == "analytic" and theta > LINEAR_DEFLECTION:
         out.append(f"the bar's static deflection reaches {theta:.3g} rad at the largest specific force "
-                   f"({a / 9.80665:.3g} g), beyond {LINEAR_DEFLECTION:g} rad where the analytic tier's linear "
+                   f"({a / G0:.3g} g), beyond {LINEAR_DEFLECTION:g} rad where the analytic tier's linear "
                    "equation holds: run with --model ode (the full eq. (2))")
     return out
 

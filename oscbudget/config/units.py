@@ -45,6 +45,10 @@ _G_PREFIX = {None: "", "m": "1e-3*", "u": "1e-6*", "µ": "1e-6*", "μ": "1e-6*"}
 _HZ_PREFIX = {None: "", "k": "1e3*", "M": "1e6*"}
 
 
+#: standard gravity [m/s^2]: what `g` means in an acceleration field, and every "per g"
+G0 = 9.80665
+
+
 class UnitProblem(ValueError):
     """A value could not be read as a quantity of the expected dimension."""
 

@@ -412,12 +412,11 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
 
 
 @njit(cache=True, inline="always")
-def _first_outputs(l0, nl, setting, rates, out, b):
-    """W and W' at the start, less the truth, the first peaks and the first output."""
+def _first_outputs(l0, nl, rate_mode, drift, angle_of_drift, rates, out, b):
+    """W and W' at the start, less the truth, the first peaks and the first output (drift,
+    angle_of_drift as the kernel sets them)."""
     hg, md, cs, dv, pl, tr = b.hinge, b.modes, b.consts, b.drive, b.plat, b.track
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
-    drift = setting.rate_mode or setting.loop_closed
-    angle_of_drift = setting.loop_closed and not setting.rate_mode
     n_hist = out.hist_w.shape[1]
     for ln in range(nl):
         i = l0 + ln
@@ -425,7 +424,7 @@ def _first_outputs(l0, nl, setting, rates, out, b):
             ln, md.zr, md.zi, hg.th, dv.cw, dv.sw, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim)
         # the indicated error: less the true rate (rate gyros) or angle (displacement)
         ir = i * sr
-        if setting.rate_mode:
+        if rate_mode:
             tr.w0r[ln] -= rates[ir, 0, 0]
             tr.w0i[ln] += rates[ir, 0, 2]
             tr.d0r[ln] -= rates[ir, 0, 1]
@@ -570,8 +569,10 @@ def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
     last is marked fresh for the passes that make its propagators. The arrays shared by the
     threads come one by one (tp .. h_target as Mission and Start name them): taken from a
     bundle, each would count a reference on every call, and the threads would contend for it."""
-    t, h, h_set, left, ip, io, tend, active, need_setup, fresh = b.clock
-    cw, sw, vc, vs, _, f0, f1, tps, _, _, _ = b.drive
+    ck_, dv = b.clock, b.drive
+    t, h, h_set, left, ip, io, tend = ck_.t, ck_.h, ck_.h_set, ck_.left, ck_.ip, ck_.io, ck_.tend
+    active, need_setup, fresh = ck_.active, ck_.need_setup, ck_.fresh
+    cw, sw, vc, vs, f0, f1, tps = dv.cw, dv.sw, dv.vc, dv.vs, dv.f0, dv.f1, dv.tps
     cwr = b.consts.cwr
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
@@ -835,7 +836,7 @@ def _end_readings(nl, turning, rate_mode, b):
 
 
 @njit(cache=True, inline="always")
-def _platform_steps(nl, drift, angle_of_drift, platform, b):
+def _platform_steps(nl, drift, angle_of_drift, platform, ws, b):
     """The platform over the step of every active lane, its input phi_e = -Im W (or with
     drift its integral phi) by the moments of the Hermite interpolant; with the loop closed
     the platform angle. Keeps the tilt at both ends (track.tilt_a, track.tilt) and b_c at
@@ -845,7 +846,6 @@ def _platform_steps(nl, drift, angle_of_drift, platform, b):
     w0r, w0i, d0r, d0i, w1, mw = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1, b.track.mw
     eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
     gravity, radius = platform.gravity, platform.radius
-    ws = math.sqrt(gravity / radius)
     for ln in range(nl):
         if not active[ln]:
             continue
@@ -1000,9 +1000,9 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
-        b = _allocate(lanes, nf, mission.vaxis.size, ncl)
+        b = _allocate(lanes, nf, vaxis.size, ncl)
         _load(l0, nl, gyro, mission.vamp, platform.bias, start, b)
-        _first_outputs(l0, nl, setting, mission.rates, out, b)
+        _first_outputs(l0, nl, setting.rate_mode, drift, angle_of_drift, rates, out, b)
         n_active = nl
         while n_active > 0:
             _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b)
@@ -1023,7 +1023,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                 _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
             _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
-            _platform_steps(nl, drift, angle_of_drift, platform, b)
+            _platform_steps(nl, drift, angle_of_drift, platform, ws, b)
             if want_cm:
                 _step_moments(nl, b)
             _peaks(nl, drift, angle_of_drift, b)
