@@ -21,7 +21,7 @@ import numpy as np
 
 from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
-from oscbudget.config.schema import MissionProfile
+from oscbudget.config.schema import Dist, MissionProfile
 from oscbudget.docstrings import shared
 from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet, draw
@@ -33,6 +33,8 @@ BUDGET_SAMPLES = 1000
 RSS_TOLERANCE = 0.10
 
 LABELS = labels()
+NOISE_LABELS = {"gyro_arw": "gyro angle random walk", "gyro_bias_instability": "gyro bias instability",
+                "gyro_rrw": "gyro rate random walk"}
 
 
 @dataclass(frozen=True)
@@ -56,18 +58,31 @@ def contributors(profile: MissionProfile) -> list[Contributor]:
     -------
     list of Contributor
     """
+    noises = profile.gyro.errors.noises if profile.gyro.errors is not None else {}
+    coefficient = {c.path: name for name, c in noises.items() if isinstance(c, Dist)}
     groups: dict[str, list[str]] = {}
     for d in profile.dispersed():
-        groups.setdefault(d.path.removesuffix(".east_channel"), []).append(d.path)
+        if d.path not in coefficient:
+            groups.setdefault(_term(d.path), []).append(d.path)
     out = [Contributor(k, LABELS.get(k, k), tuple(v)) for k, v in groups.items()]
     if profile.motion.random:
         out.append(Contributor("random_vibration", "random vibration (each sample's realisation)", (),
                                "random_vibration"))
     if profile.ins.accelerometer_noise > 0:
         out.append(Contributor("accelerometer_noise", "accelerometer noise", (), "accelerometer_noise"))
+    for name, c in noises.items():  # a noise's row draws its coefficient too, where that is dispersed
+        out.append(Contributor(name, NOISE_LABELS[name], (c.path,) if isinstance(c, Dist) else (), name))
     if profile.ins.aiding is not None:
         out.append(Contributor("fix_noise", "fix noise", (), "fix_noise"))
     return out
+
+
+def _term(path: str) -> str:
+    """The row a dispersed input belongs to: the channels of a tilt or a bias, and the case
+    axes of a gyro error term, are one row."""
+    path = path.removesuffix(".east_channel")
+    head, _, tail = path.rpartition(".")
+    return head if path.startswith("gyro.errors.") and tail in ("x", "y", "xy", "xz", "yx", "yz") else path
 
 
 @shared
@@ -101,7 +116,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     """
     n = max(2, min(profile.run.samples, BUDGET_SAMPLES))  # two at least: a standard deviation needs them
     full = draw(profile, 0, n)
-    plan = nav_plan(profile) if profile.ins.navigated else None
+    plan = nav_plan(profile) if profile.navigated else None
     names = headline_metrics(profile)
     quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()))
     nominal = {d.path: np.full(n, d.nominal()) for d in profile.dispersed()}
@@ -111,7 +126,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     for c in contributors(profile):
         values = {k: (full.values[k] if k in c.paths else v) for k, v in nominal.items()}
         prof = profile if c.source == "random_vibration" else quiet
-        noise = (c.source == "accelerometer_noise", c.source == "fix_noise")
+        noise = frozenset({c.source} if c.source else ())
         m = simulate(prof, SampleSet(full.index, values), plan=plan, noise=noise).metrics
         # a contribution below the metric's rounding (1e-9 of its size) is none: 0, not 3e-22
         rows.append({"key": c.key, "label": c.label, "sigma": {

@@ -120,7 +120,8 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
 
 @shared
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
-             navigate: bool = True, plan: NavPlan | None = None, noise: tuple[bool, bool] = (True, True)) -> BlockResult:
+             navigate: bool = True, plan: NavPlan | None = None, noise: frozenset[str] | None = None,
+             reading: bool = False) -> BlockResult:
     """Run one block of samples through the stages: the gyro stage (tiers.gyro_stage:
     the analytic tier, or the ODE tier with the analytic tier beside it as a check, the
     single-axis Schuler loop, and the conventional-gyro contrast); then, when the profile
@@ -138,15 +139,17 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         Run the navigation layer where the profile asks for it.
     plan : NavPlan, optional
         The run's navigation plan (made here when not given).
-    noise : (bool, bool)
-        The navigation truth's accelerometer noise and fix noise on or off (navigation.fly).
+    noise : frozenset of str, optional
+        The navigation truth's random sources kept on (navigation.NOISES); None: all.
+    reading : bool
+        Keep the gyro's indicated angle (navigation.fly; with gyro.errors).
 
     Returns
     -------
     BlockResult
         The metrics per sample [SI], histories, the tiers' agreement, the navigation's block.
     """
-    navigate = navigate and profile.ins.navigated
+    navigate = navigate and profile.navigated
     moments = moments or navigate
     inp = gyro_inputs(profile, samples)
     out = gyro_stage(inp, histories or moments, moments)  # the navigation layer reads the gyro's histories
@@ -165,7 +168,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         assert out.histories is not None and out.conventional_histories is not None  # moments were asked for
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
         nav = navigation.fly(samples, plan or nav_plan(profile), out.histories.w, out.histories.w_moments,
-                             out.conventional_histories.w_moments, keep=histories, noise=noise)
+                             out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading)
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, out.histories, out.conventional_histories, out.agreement, nav)
@@ -332,7 +335,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     store = store if store is not None else MemoryStore()
     assert store is not None
     n = profile.run.samples
-    plan = nav_plan(profile) if profile.ins.navigated else None
+    plan = nav_plan(profile) if profile.navigated else None
     chunk = store.begin(profile, _chunk_size(profile, plan, chunk, backend.workers), resume)
     tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
     done = {t for t in tasks if resume and store.has(*t)}

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from oscbudget import allan
 from oscbudget.budget import simulate
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, Segment
@@ -158,6 +159,130 @@ def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficien
     ]
 
 
+#: the error terms as the datasheet shows them: key -> (label, unit, shown per SI)
+ERROR_UNITS = {
+    "bias": ("fixed bias", "deg/h", DEG_H), "turn_on_bias": ("turn-on bias", "deg/h", DEG_H),
+    "scale_factor": ("scale-factor error", "ppm", 1e6), "scale_factor_asymmetry": ("scale-factor asymmetry", "ppm", 1e6),
+    "misalignment": ("input-axis misalignment", "arcsec", ARCSEC),
+    "arw": ("angle random walk N", "deg/sqrt(h)", DEG_H / 60.0),
+    "bias_instability": ("bias instability sigma (Gauss-Markov)", "deg/h", DEG_H),
+    "rrw": ("rate random walk K", "deg/h/sqrt(h)", DEG_H * 60.0),
+    "quantisation": ("angle quantum", "arcsec", ARCSEC),
+}
+#: the Allan terms as shown: key -> (unit, shown per SI)
+ALLAN_UNITS = {"quantisation": ("arcsec", ARCSEC), "arw": ("deg/sqrt(h)", DEG_H / 60.0),
+               "bias_instability": ("deg/h", DEG_H), "rrw": ("deg/h/sqrt(h)", DEG_H * 60.0)}
+#: the Allan deviation's intervals' confidence
+ALLAN_CONFIDENCE = 0.9
+
+
+def _spread(p: Any, samples: SampleSet) -> tuple[float, float, float]:
+    v = samples.get(p)
+    return float(np.quantile(v, 0.05)), float(np.quantile(v, 0.5)), float(np.quantile(v, 0.95))
+
+
+@shared
+def error_terms(profile: MissionProfile, samples: SampleSet) -> dict:
+    """The gyro.errors terms as given, in the units engineers use: each one's P5, P50 and
+    P95 over the drawn samples (its first axis; the axes draw alike).
+
+    Parameters
+    ----------
+    {shared: profile samples}
+
+    Returns
+    -------
+    dict
+        key -> label, unit, p05, p50, p95; and the Gauss-Markov bias's correlation time and
+        the Allan top it produces.
+    """
+    e = profile.gyro.errors
+    if e is None:
+        return {}
+    out: dict[str, Any] = {}
+    for key, (label, unit, scale) in ERROR_UNITS.items():
+        v = getattr(e, key)
+        first = v[0] if isinstance(v, tuple) else v
+        lo, mid, hi = (x * scale for x in _spread(first, samples))
+        out[key] = {"label": label, "unit": unit, "p05": lo, "p50": mid, "p95": hi}
+    sig = samples.get(e.bias_instability)
+    out["bias_instability"]["correlation_time_s"] = e.correlation_time
+    out["bias_instability"]["allan_top"] = (f"{allan.MARKOV_TOP:.4f} sigma at tau = {allan.MARKOV_TOP_AT:.3f} T: "
+                                            f"{allan.MARKOV_TOP * float(np.median(sig)) * DEG_H:.3g} deg/h at "
+                                            f"{allan.MARKOV_TOP_AT * e.correlation_time:.4g} s")
+    return out
+
+
+def _input_avar(profile: MissionProfile, tau: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
+    """The Allan variance the given noise terms make (their RMS over the samples), and the
+    terms as the standard's Q, N, K [SI]; the tier's own error is not in it."""
+    e = profile.gyro.errors
+    assert e is not None
+
+    def rms(p: Any) -> float:
+        m, sd = p.mean_sd() if hasattr(p, "mean_sd") else (float(p), 0.0)
+        return float(np.hypot(m, sd))
+
+    q, n, k, sig = e.quantisation / math.sqrt(12.0), rms(e.arw), rms(e.rrw), rms(e.bias_instability)
+    avar = allan.model_avar(tau, q=q, n=n, k=k)
+    if sig > 0:
+        avar = avar + allan.markov_avar(tau, sig, e.correlation_time)
+    return avar, {"quantisation": q, "arw": n, "rrw": k}
+
+
+@shared
+def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
+    """The Allan deviation of each sample's indicated angle (the tier's error and the error
+    terms', navigation.fly's reading) per carried case axis: its band over the samples, the
+    samples' mean Allan variance with its interval, and the standard's terms read from it
+    (allan.fit) beside those the input terms give on the same taus.
+
+    Parameters
+    ----------
+    {shared: profile samples}
+
+    Returns
+    -------
+    dict or None
+        tau [s], axes, band (axis -> p05, p50, p95 [deg/h]), mean, mean_low, mean_high
+        [deg/h], edf, alpha, input (the input terms' curve [deg/h]), terms (key -> unit,
+        input, expected, readout, readout_p05, readout_p95 per axis); None without gyro.errors.
+    """
+    e = profile.gyro.errors
+    if e is None:
+        return None
+    nav = simulate(profile, samples, reading=True).nav
+    assert nav is not None and nav.reading is not None
+    x = np.moveaxis(nav.reading, 2, 1)  # (n, axes, P)
+    tau0, P = profile.run.output_step, x.shape[-1]
+    ms = allan.octave_factors(P)
+    tau = ms * tau0
+    avar = allan.overlapping_avar(x, tau0, ms)  # (n, axes, T)
+    mean = avar.mean(axis=0)
+    alpha = allan.noise_alpha(tau, np.sqrt(mean[-1]))
+    dof = allan.edf(alpha, ms, P)
+    lo, hi = allan.interval(np.sqrt(mean), len(samples) * dof, ALLAN_CONFIDENCE)
+    expect, given = _input_avar(profile, tau)
+    fit_mean, fit_each = allan.read_terms(tau, mean, dof), allan.read_terms(tau, avar, dof)
+    fit_input = allan.read_terms(tau, expect[None], dof)[0]
+    terms = {}
+    for j, key in enumerate(allan.TERMS):
+        unit, scale = ALLAN_UNITS[key]
+        terms[key] = {"unit": unit, "input": given[key] * scale if key in given else None,
+                      "expected": float(fit_input[j] * scale),
+                      "readout": {ax: float(fit_mean[a, j] * scale) for a, ax in enumerate(e.axes)},
+                      "readout_p05": {ax: float(np.quantile(fit_each[:, a, j], 0.05) * scale) for a, ax in enumerate(e.axes)},
+                      "readout_p95": {ax: float(np.quantile(fit_each[:, a, j], 0.95) * scale) for a, ax in enumerate(e.axes)}}
+    adev = np.sqrt(avar) * DEG_H
+    return {"tau": tau.tolist(), "axes": list(e.axes), "samples": len(samples), "confidence": ALLAN_CONFIDENCE,
+            "band": {ax: {q: np.quantile(adev[:, a], float(q[1:]) / 100, axis=0).tolist() for q in ("p05", "p50", "p95")}
+                     for a, ax in enumerate(e.axes)},
+            "mean": {ax: (np.sqrt(mean[a]) * DEG_H).tolist() for a, ax in enumerate(e.axes)},
+            "mean_low": {ax: (lo[a] * DEG_H).tolist() for a, ax in enumerate(e.axes)},
+            "mean_high": {ax: (hi[a] * DEG_H).tolist() for a, ax in enumerate(e.axes)},
+            "edf": dof.tolist(), "alpha": alpha.tolist(), "input": (np.sqrt(expect) * DEG_H).tolist(), "terms": terms}
+
+
 @shared
 def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
     """The datasheet as plain data: each coefficient at the nominal gyro and its P5, P50 and
@@ -180,8 +305,10 @@ def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
     at_nominal: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
     nominal_profile = dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **at_nominal))
     nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1))
-    spread = coefficients(profile, draw(profile, 0, n))
-    out: dict = {"name": profile.name, "samples": n, "coefficients": {}}
+    drawn = draw(profile, 0, n)
+    spread = coefficients(profile, drawn)
+    out: dict = {"name": profile.name, "samples": n, "coefficients": {}, "error_terms": error_terms(profile, drawn),
+                 "allan": allan_deviation(profile, drawn)}
     for a, b in zip(nom, spread, strict=True):
         v = b.values * b.scale
         row = {"label": b.label, "unit": b.unit, "method": b.method, "nominal": float(a.values[0] * a.scale) + 0.0}
@@ -213,4 +340,21 @@ def table(sheet: dict) -> str:
                      f"{r['p95']:11.4g}")
     lines.append("")
     lines += [f"{key}: {r['label']}; {r['method']}" for key, r in sheet["coefficients"].items()]
+    if sheet.get("error_terms"):
+        lines += ["", f"{'error term (input)':22s} {'unit':13s} {'':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"]
+        for key, r in sheet["error_terms"].items():
+            lines.append(f"{key:22s} {r['unit']:13s} {'':11s} {r['p05']:11.4g} {r['p50']:11.4g} {r['p95']:11.4g}")
+        lines.append(f"bias_instability: correlation time {sheet['error_terms']['bias_instability']['correlation_time_s']:g} s;"
+                     f" its Allan deviation tops at {sheet['error_terms']['bias_instability']['allan_top']}")
+    a = sheet.get("allan")
+    if a:
+        lines += ["", f"Allan deviation over {a['samples']} samples, taus {a['tau'][0]:g} .. {a['tau'][-1]:g} s: "
+                  "the terms read from it (allan.fit), beside what the input terms give on the same taus"]
+        lines.append(f"{'term':22s} {'unit':13s} {'input':>11s} {'expected':>11s} " +
+                     " ".join(f"{'readout ' + ax:>11s} {'one unit, P5 .. P95':>23s}" for ax in a["axes"]))
+        for key, r in a["terms"].items():
+            given = "" if r["input"] is None else f"{r['input']:.4g}"
+            lines.append(f"{key:22s} {r['unit']:13s} {given:>11s} {r['expected']:11.4g} " +
+                         " ".join(f"{r['readout'][ax]:11.4g} {r['readout_p05'][ax]:11.4g} {r['readout_p95'][ax]:11.4g}"
+                                  for ax in a["axes"]))
     return "\n".join(lines)

@@ -29,6 +29,12 @@ def _table(text: str) -> dict[str, tuple[str, str]]:
 PARAMETERS = _table("""
 profile : MissionProfile
     The validated profile.
+tau : numpy.ndarray
+    (T,) the averaging times [s].
+avar : numpy.ndarray
+    (..., T) an Allan variance curve [rad^2/s^2].
+dof : numpy.ndarray
+    (T,) each point's equivalent degrees of freedom (allan.edf) [-].
 samples : SampleSet
     The block's drawn inputs.
 r : Reader

@@ -10,6 +10,7 @@ block it is in or on another fix's schedule.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -23,9 +24,11 @@ from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Dist, MissionProfile, Param
 from oscbudget.docstrings import shared
 from oscbudget.engine.analytic import N_LIN_MOMENTS
+from oscbudget.ins import errors as gyro_errors
 from oscbudget.ins import kernel
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance, nees_bounds
 from oscbudget.ins.linear import (
+    EARTH_RATE,
     LinearIns,
     Step,
     discretise,
@@ -33,6 +36,7 @@ from oscbudget.ins.linear import (
     noise_factor,
     single_axis_model,
     two_axis_model,
+    van_loan,
 )
 from oscbudget.metrics import engine_metric_names
 from oscbudget.sampling import SampleSet
@@ -63,9 +67,14 @@ class NavPlan:
     output indices where consistency is assessed (the fix schedule from the first fix on,
     outages included);  nees_states : indices into the augmented state that NEES uses;
     seed : the run's, for each sample's noise (streams.navigation_noise);  priors, priors_cv :
-    (state, sign, parameter) of the drawn tilts and biases in each model;  aligned : the
-    platform starts aligned to a displacement gyro's error (steady start, open loop). With
-    these the flight (fly) needs nothing more of the profile."""
+    (state, coefficient, parameter) of the drawn tilts, biases and the gyro's constant error
+    terms in each model;  aligned : the platform starts aligned to a displacement gyro's
+    error (steady start, open loop);  sources : (name, coefficient, its RMS, rank) of each
+    noise source the truth draws, in the order of roots' columns;  roots_cv : the
+    accelerometer noise's factor on the conventional contrast's states;  errors : where the
+    gyro's error terms sit (ins.errors), None without gyro.errors;  markov_start : the
+    Gauss-Markov states' stationary sigma (a Param), drawn at t = 0;  quantum : the reading's
+    angle quantum [rad]. With these the flight (fly) needs nothing more of the profile."""
 
     model: LinearIns
     model_cv: LinearIns
@@ -86,6 +95,11 @@ class NavPlan:
     priors: tuple[tuple[int, float, Param], ...]
     priors_cv: tuple[tuple[int, float, Param], ...]
     aligned: bool
+    sources: tuple[tuple[str, Param, float, int], ...] = ()
+    roots_cv: list[np.ndarray] | None = None
+    errors: gyro_errors.ErrorStates | None = None
+    markov_start: Param = 0.0
+    quantum: float = 0.0
     gyro_model: tuple[np.ndarray, np.ndarray] | None = None
 
 
@@ -93,13 +107,16 @@ class NavPlan:
 class NavBlock:
     """One block's results: metrics (n,) each; nees (n, E) per assessed epoch; nse, nse_free
     (n, E, s) the squared errors over the covariance's variance per assessed state (aided, and
-    unaided against the mean-input solution); histories when asked for."""
+    unaided against the mean-input solution); histories when asked for; reading, when asked
+    for, the gyro's indicated angle per carried case axis at the output times (n, K + 1,
+    n_axes): the tier's error and the error terms', with the quantisation (reading)."""
 
     metrics: dict[str, np.ndarray]
     nees: np.ndarray | None
     nse: np.ndarray | None
     nse_free: np.ndarray | None
     histories: dict[str, np.ndarray | None] | None
+    reading: np.ndarray | None = None
 
 
 def _model(profile: MissionProfile, rate_mode: bool) -> LinearIns:
@@ -109,24 +126,75 @@ def _model(profile: MissionProfile, rate_mode: bool) -> LinearIns:
     return single_axis_model(ins.gravity, ins.earth_radius, rate_mode)
 
 
-def _steps(model: LinearIns, t: np.ndarray, psd: float) -> tuple[list[Step], np.ndarray]:
+def _with_errors(profile: MissionProfile, model: LinearIns,
+                 rate_mode: bool) -> tuple[LinearIns, gyro_errors.ErrorStates | None, list[tuple[str, Param, np.ndarray]]]:
+    """The model with the gyro's error states, and each noise source's (name, coefficient,
+    unit intensity)."""
+    e = profile.gyro.errors
+    if e is None:
+        return model, None, []
+    walk = isinstance(e.rrw, Dist) or e.rrw > 0
+    tau = e.correlation_time if (isinstance(e.bias_instability, Dist) or e.bias_instability > 0) else 0.0
+    aug, states = gyro_errors.augment(model, rate_mode, profile.ins.gyro_x_axis, e.axes, tau, walk)
+    return aug, states, [(name, c, gyro_errors.unit_intensity(aug, states, name, rate_mode, profile.ins.gyro_x_axis))
+                         for name, c in e.noises.items()]
+
+
+def _rms(p: Param) -> float:
+    m, sd = _mean_sd(p)
+    return float(np.hypot(m, sd))
+
+
+def _steps(model: LinearIns, t: np.ndarray, psd: float,
+           sources: list[tuple[str, Param, np.ndarray]] | None = None) -> tuple[list[Step], np.ndarray, list[list[np.ndarray]]]:
+    """The steps (their Qd the sum of every source's) and each step's Qd per gyro source."""
     dt = np.diff(t)
     lengths = [dt[0]] + ([dt[-1]] if abs(dt[-1] - dt[0]) > 1e-12 * dt[0] else [])
     which = np.zeros(dt.size, dtype=np.int64)
     if len(lengths) == 2:
         which[-1] = 1
-    return [discretise(model, float(L), psd, N_MOMENTS) for L in lengths], which
+    steps, per = [], []
+    for L in lengths:
+        st = discretise(model, float(L), psd, N_MOMENTS)
+        qd = [van_loan(model.F, _rms(c) ** 2 * unit, float(L)) for _, c, unit in sources or ()]
+        steps.append(dataclasses.replace(st, Qd=st.Qd + sum(qd, np.zeros_like(st.Qd))))
+        per.append(qd)
+    return steps, which, per
 
 
-def _prior_rows(profile: MissionProfile, model: LinearIns) -> list[tuple[int, float, Param]]:
-    """(state, sign, parameter) of the initial tilt and accelerometer bias per channel: in
-    two_axis psi_E and b_N belong to the north channel (v_N' = g psi_E + b_N), -psi_N and b_E
-    to the east channel (v_E' = -g psi_N + b_E)."""
+def _prior_rows(profile: MissionProfile, model: LinearIns,
+                states: gyro_errors.ErrorStates | None = None) -> list[tuple[int, float, Param]]:
+    """(state, coefficient, parameter) of the initial tilt and accelerometer bias per
+    channel and, with gyro.errors, of each axis's constant error: in two_axis psi_E and b_N
+    belong to the north channel (v_N' = g psi_E + b_N), -psi_N and b_E to the east channel
+    (v_E' = -g psi_N + b_E). A state's value is the sum of its rows'."""
     ins = profile.ins
     if len(model.channels) == 1:
-        return [(2, 1.0, ins.initial_tilt), (3, 1.0, ins.accelerometer_bias)]
-    return [(5, 1.0, ins.initial_tilt), (4, -1.0, ins.initial_tilt_east),
-            (7, 1.0, ins.accelerometer_bias), (8, 1.0, ins.accelerometer_bias_east)]
+        rows = [(2, 1.0, ins.initial_tilt), (3, 1.0, ins.accelerometer_bias)]
+    else:
+        rows = [(5, 1.0, ins.initial_tilt), (4, -1.0, ins.initial_tilt_east),
+                (7, 1.0, ins.accelerometer_bias), (8, 1.0, ins.accelerometer_bias_east)]
+    return rows + (_constant_rows(profile, states) if states is not None else [])
+
+
+def _constant_rows(profile: MissionProfile, states: gyro_errors.ErrorStates) -> list[tuple[int, float, Param]]:
+    """Each axis's constant drift: bias + turn-on bias + (scale factor + asymmetry sign w) w
+    + its misalignments times the cross rates, w the platform's steady rate about the case
+    axes (Earth rate on a two_axis platform; none on the single_axis one, which does not
+    turn)."""
+    e = profile.gyro.errors
+    assert e is not None
+    ins = profile.ins
+    rate = (gyro_errors.platform_rates(ins.latitude, ins.gyro_x_axis, EARTH_RATE) if ins.model == "two_axis"
+            else {"x": 0.0, "y": 0.0, "z": 0.0})
+    rows: list[tuple[int, float, Param]] = []
+    for j, (ax, c) in enumerate(zip(e.axes, states.const, strict=True)):
+        other = "y" if ax == "x" else "x"
+        w = rate[ax]
+        rows += [(c, 1.0, e.bias[j]), (c, 1.0, e.turn_on_bias[j]), (c, w, e.scale_factor[j]),
+                 (c, abs(w), e.scale_factor_asymmetry[j]), (c, rate[other], e.misalignment[2 * j]),
+                 (c, rate["z"], e.misalignment[2 * j + 1])]
+    return rows
 
 
 def _mean_sd(p: Param) -> tuple[float, float]:
@@ -152,17 +220,21 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     """
     ins = profile.ins
     rate_mode = profile.drift_output
-    model = _model(profile, rate_mode)
+    model, err, sources = _with_errors(profile, _model(profile, rate_mode), rate_mode)
     model_cv = _model(profile, True)
     psd = ins.accelerometer_noise**2
-    steps, which = _steps(model, t, psd)
-    steps_cv, _ = _steps(model_cv, t, psd)
-    rank = noise_factor(steps[0].Qd, 0).shape[1] if psd > 0 else 0
-    roots = [noise_factor(st.Qd, rank) for st in steps]
+    steps, which, per_source = _steps(model, t, psd, sources)
+    steps_cv, _, _ = _steps(model_cv, t, psd)
+    roots, roots_cv, drawn = _roots(steps_cv, per_source, sources, model.dim)
+    e = profile.gyro.errors
     base: dict[str, Any] = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
                                 mount=ins.gyro_x_axis, roots=roots, seed=profile.run.seed,
-                                priors=tuple(_prior_rows(profile, model)), priors_cv=tuple(_prior_rows(profile, model_cv)),
-                                aligned=profile.motion.start == "steady" and not profile.drift_output)
+                                priors=tuple(_prior_rows(profile, model, err)),
+                                priors_cv=tuple(_prior_rows(profile, model_cv)),
+                                aligned=profile.motion.start == "steady" and not profile.drift_output,
+                                sources=drawn, roots_cv=roots_cv, errors=err,
+                                markov_start=e.bias_instability if e is not None and err and err.markov else 0.0,
+                                quantum=e.quantisation if e is not None else 0.0)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
         return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
@@ -181,10 +253,12 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     D = d + n_p
     x0 = np.zeros(D)
     P0 = np.zeros((D, D))
-    for state, sign, par in _prior_rows(profile, model):
+    for state, sign, par in base["priors"]:
         m, sd = _mean_sd(par)
-        x0[state] = sign * m
-        P0[state, state] = sd * sd
+        x0[state] += sign * m
+        P0[state, state] += sign * sign * sd * sd
+    for g in err.markov if err is not None else ():
+        P0[g, g] += _rms(base["markov_start"]) ** 2  # the bias instability, stationary at t = 0
     A = np.zeros((D, n_p))
     A[d:, :] = np.eye(n_p)
     if profile.motion.start == "steady" and not rate_mode:
@@ -205,10 +279,31 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
                    components=n_p, pilot=pilot, assess=assess, nees_states=states, gyro_model=(u_mean, shapes))
 
 
+def _roots(steps_cv: list[Step], per_source: list[list[np.ndarray]], sources: list[tuple[str, Param, np.ndarray]],
+           d: int) -> tuple[list[np.ndarray], list[np.ndarray], tuple[tuple[str, Param, float, int], ...]]:
+    """Per step the noise factor of every source side by side, the accelerometer's first
+    (on the base states, where it alone acts; the gyro's error states follow), the
+    accelerometer's alone for the contrast, and (name, coefficient, RMS, rank) per column
+    group."""
+    rank_a = noise_factor(steps_cv[0].Qd, 0).shape[1] if np.any(steps_cv[0].Qd) else 0
+    ranks = [noise_factor(q, 0).shape[1] for q in per_source[0]]
+    roots, roots_cv = [], []
+    for k, st in enumerate(steps_cv):
+        acc = noise_factor(st.Qd, rank_a)
+        roots_cv.append(acc)
+        full = [np.vstack([acc, np.zeros((d - acc.shape[0], rank_a))])]
+        full += [noise_factor(q, r) for q, r in zip(per_source[k], ranks, strict=True)]
+        roots.append(np.hstack(full))
+    drawn: tuple[tuple[str, Param, float, int], ...] = (("accelerometer_noise", 1.0, 1.0, rank_a),) if rank_a else ()
+    drawn += tuple((name, c, _rms(c), r) for (name, c, _), r in zip(sources, ranks, strict=True))
+    return roots, roots_cv, drawn
+
+
 def _carried(profile: MissionProfile) -> tuple[list[Dist], list[Dist]]:
-    """The dispersed inputs, and those of them that drive the gyro (the filter's model)."""
+    """The dispersed inputs, and those of them that drive the gyro (the filter's model): not
+    the platform's, nor the gyro's error terms, which the platform takes as its own states."""
     dists = profile.dispersed()
-    return dists, [d for d in dists if not d.path.startswith("ins.") and d.mean_sd()[1] > 0]
+    return dists, [d for d in dists if not d.path.startswith(("ins.", "gyro.errors.")) and d.mean_sd()[1] > 0]
 
 
 @shared
@@ -358,26 +453,87 @@ def bytes_per_step(p: NavPlan) -> int:
     return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1]
 
 
-def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarray]:
-    """Accelerometer noise (n, K, r) and the fixes' noise (n, n_draws): standard normals,
-    fix kind after fix kind, scheduled epoch after epoch, row after row."""
+#: every random source the truth draws; fly(noise=...) keeps a subset of them on
+NOISES = ("accelerometer_noise", "fix_noise", *gyro_errors.SOURCES)
+
+
+def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample, in this order from its stream: standard normals of the accelerometer
+    noise, the fixes' noise (n, n_draws; fix kind after fix kind, scheduled epoch after
+    epoch, row after row), each gyro noise source, the Gauss-Markov states at t = 0 (n, n_g);
+    then the reading's quantisation, uniform on (-1/2, 1/2) (n, K + 1, n_axes). The noises
+    are (n, K, r) side by side, as p.roots' columns."""
     n = len(samples)
     K = p.which.size
     r = p.roots[0].shape[1]
     fixes = p.design.fixes if p.design is not None else ()
     acc = np.empty((n, K, r)) if r else None
     fz = np.empty((n, sum(int(f.epochs.sum()) * len(f.rows) for f in fixes)))
+    z0 = np.empty((n, len(p.errors.markov) if p.errors is not None else 0))
+    qz = np.empty((n, K + 1, len(p.errors.axes) if p.errors is not None and p.quantum > 0 else 0))
+    r_a = sum(rank for name, *_, rank in p.sources if name == "accelerometer_noise")
     for row, i in enumerate(samples.index):
         rng = streams.navigation_noise(p.seed, i)
         if acc is not None:
-            acc[row] = rng.standard_normal((K, r))
+            acc[row, :, :r_a] = rng.standard_normal((K, r_a))
         fz[row] = rng.standard_normal(fz.shape[1])
-    return acc, fz
+        if acc is not None and r > r_a:
+            acc[row, :, r_a:] = rng.standard_normal((K, r - r_a))
+        z0[row] = rng.standard_normal(z0.shape[1])
+        qz[row] = rng.uniform(-0.5, 0.5, qz.shape[1:])
+    return acc, fz, z0, qz
+
+
+def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarray, w_mom: np.ndarray,
+             qz: np.ndarray) -> np.ndarray:
+    """The indicated angle per carried case axis (NavBlock.reading): the error states'
+    angle, propagated alone (nothing else drives them) with the truth's own draws, plus the
+    tier's error (the integral of a drift, or a displacement gyro's angle), plus the
+    quantisation."""
+    e = p.errors
+    assert e is not None
+    idx = e.block
+    at = [idx.index(a) for a in e.angle]
+    Phis = [st.Phi[np.ix_(idx, idx)] for st in p.steps]
+    roots = [r[idx] for r in p.roots]
+    xe = x0[:, idx].copy()
+    K = p.which.size
+    out = np.empty((x0.shape[0], K + 1, len(at)))
+    out[:, 0] = xe[:, at]
+    for k in range(K):
+        w = p.which[k]
+        xe = xe @ Phis[w].T + (acc[:, k] @ roots[w].T if acc is not None else 0.0)
+        out[:, k + 1] = xe[:, at]
+    if e.rate_mode:
+        W = np.concatenate([np.zeros((x0.shape[0], 1), complex), np.cumsum(w_mom[:, :, 0], axis=1)], axis=1)
+    else:
+        W = w_out
+    for j, ax in enumerate(e.axes):
+        out[:, :, j] += W.real if ax == "x" else -W.imag
+    if qz.size:
+        out += p.quantum * qz
+    return out
+
+
+def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: frozenset[str]) -> np.ndarray | None:
+    """The noises with the sources not in `noise` off, and each dispersed coefficient's
+    draw scaling its source (the filter takes the coefficient's RMS)."""
+    if acc is None:
+        return None
+    col = 0
+    for name, c, rms, rank in p.sources:
+        part = acc[:, :, col:col + rank]
+        if name not in noise:
+            part[...] = 0.0
+        elif isinstance(c, Dist):
+            part *= (samples.get(c) / rms)[:, None, None] if rms > 0 else 0.0
+        col += rank
+    return acc
 
 
 @shared
 def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
-        keep: bool = False, noise: tuple[bool, bool] = (True, True)) -> NavBlock:
+        keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     Parameters
@@ -395,9 +551,11 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
         unaided for the contrast [rad s^(k-1)], complex.
     keep : bool
         Keep the truth's and the estimate's histories.
-    noise : (bool, bool)
-        The truth's accelerometer noise and its fixes' noise on or off (the filter is the
-        same either way; the budget table switches them one at a time).
+    noise : frozenset of str, optional
+        The random sources (NOISES) the truth keeps on; None: all. The filter is the same
+        either way; the budget table switches them one at a time.
+    reading : bool
+        Return the gyro's indicated angle (NavBlock.reading; needs gyro.errors).
 
     Returns
     -------
@@ -406,21 +564,26 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
     """
     model = p.model
     n = len(samples)
-    acc, fz = _draws(samples, p)
-    acc = acc if noise[0] else None
-    fz = fz if noise[1] else np.zeros_like(fz)
+    noise = frozenset(NOISES) if noise is None else noise
+    acc, fz, z0, qz = _draws(samples, p)
+    acc = _switched(samples, p, acc, noise)
+    fz = fz if "fix_noise" in noise else np.zeros_like(fz)
     filt = None
     if p.design is not None and p.filter_arrays is not None:
         dp = np.zeros((n, p.components))  # the components' truth is never assessed (nees_states)
         filt = (p.filter_arrays, dp, fz)
     x0 = initial_state(samples, p.priors, model, w_out[:, 0] if p.aligned else None, p.mount)
+    if p.errors is not None and p.errors.markov and "gyro_bias_instability" in noise:
+        x0[:, list(p.errors.markov)] += samples.get(p.markov_start)[:, None] * z0  # stationary at t = 0
     f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, acc, p.roots, keep, "ins", filt)
+    r_a = p.roots_cv[0].shape[1] if p.roots_cv else 0
     cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(samples, p.priors_cv, p.model_cv, None, p.mount), cv_mom,
-              None, p.mount, acc, p.roots, False, "conventional")
+              None, p.mount, acc[:, :, :r_a] if acc is not None and r_a else None, p.roots_cv, False, "conventional")
     metrics = dict(f.metrics)
     metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels)})
     hist = {"t": p.t, "x": f.x, "xhat": f.xhat} if keep else None
-    return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist)
+    angle = _reading(p, x0, acc, w_out, w_mom, qz) if reading and p.errors is not None else None
+    return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist, angle)
 
 
 def _kernel_model(model: LinearIns, steps: list[Step], mount: str) -> tuple[np.ndarray, ...]:
@@ -475,7 +638,7 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
     """
     x0 = np.zeros((len(samples), model.dim))
     for state, sign, par in priors:
-        x0[:, state] = sign * samples.get(par)
+        x0[:, state] += sign * samples.get(par)
     if w0 is not None:
         x0[:, list(model.psi)] -= gyro_inputs(w0[:, None], len(model.channels), mount)[:, 0]
     return x0

@@ -158,7 +158,7 @@ def tier_agreement(result: BudgetResult) -> dict | None:
                          "samples_outside": int(np.sum(~(v <= 1.0)))}  # NaN counts as outside
     return {
         "compared": True,
-        "loop": "the engines' single-axis Schuler loop" if result.profile.ins.navigated else "single_axis",
+        "loop": "the engines' single-axis Schuler loop" if result.profile.navigated else "single_axis",
         "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| + the bound on the ripple the analytic tier "
                 "leaves out of its reading (integrated once for the velocity, twice for the position; with the "
                 "platform loop closed, through the servo); the final position also "

@@ -45,7 +45,7 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     n = min(profile.run.samples, TRACE_SAMPLES)
     t_run = output_times(profile.motion.duration, profile.run.output_step)
     stride = max(1, -(-t_run.size // TRACE_POINTS))
-    plan = nav_plan(profile) if profile.ins.navigated else None
+    plan = nav_plan(profile) if profile.navigated else None
     if plan is None:
         coarse = with_overrides(profile, output_step=profile.run.output_step * stride)
         b = simulate(coarse, draw(profile, 0, n), histories=True)

@@ -90,7 +90,7 @@ def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
     b = simulate(prof, s, plan=plan, histories=True)
     d, fa = plan.design, plan.filter_arrays
     x_truth = b.nav.histories["x"]
-    _, fz = navigation._draws(s, plan)
+    _, fz, _, _ = navigation._draws(s, plan)
     updates = 0
     for i in range(3):
         kf = KalmanFilter(dim_x=d.dim, dim_z=2)

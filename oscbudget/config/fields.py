@@ -80,6 +80,35 @@ def _tolerance(name: str, kind: str, doc: str, label: str = "", **kw: Any) -> Ke
     return Key(name, kind, doc, dispersible=True, label=label, **kw)
 
 
+BIAS_INSTABILITY = (
+    _tolerance("sigma", "angular_rate", "the first-order Gauss-Markov bias's 1 sigma, e.g. '0.005 deg/h'",
+               "gyro bias instability", default=REQUIRED, lo=0.0),
+    _k("correlation_time", "time", "its correlation time, e.g. '300 s'", default=REQUIRED, lo=0.0, lo_open=True),
+)
+
+#: the specification standard's error terms (IEEE Std 813, 952), each of a case input axis;
+#: a number or one distribution applies to both axes, each axis its own draw
+GYRO_ERRORS = (
+    _tolerance("bias", "angular_rate", "fixed drift, e.g. '0.02 deg/h'", "gyro bias", default=0.0),
+    _tolerance("turn_on_bias", "angular_rate", "run-to-run bias: a number is the 1 sigma of a zero-mean normal, "
+               "drawn per sample; a distribution is drawn as given", "gyro turn-on bias", default=0.0),
+    _tolerance("arw", "angle_random_walk", "angle random walk N, sigma_A^2(tau) = N^2/tau; '0.002 deg/sqrt(h)', or "
+               "a rate noise density in deg/h/sqrt(Hz), read as the standard's two-sided density (60 deg/h/sqrt(Hz) "
+               "= 1 deg/sqrt(h))", "gyro angle random walk", default=0.0, lo=0.0),
+    _k("bias_instability", SECTION, "a wandering bias: {sigma, correlation_time}, first-order Gauss-Markov",
+       items=BIAS_INSTABILITY),
+    _tolerance("rrw", "rate_random_walk", "rate random walk K, sigma_A^2(tau) = K^2 tau / 3, e.g. '0.01 deg/h/sqrt(h)'",
+               "gyro rate random walk", default=0.0, lo=0.0),
+    _tolerance("scale_factor", "dimensionless", "scale-factor error of the torquer and pick-off, e.g. '100 ppm'",
+               "gyro scale factor", default=0.0),
+    _tolerance("scale_factor_asymmetry", "dimensionless", "half the difference of the scale factor for positive and "
+               "negative rates, e.g. '20 ppm'", "gyro scale-factor asymmetry", default=0.0),
+    _tolerance("misalignment", "angle", "each input axis's tilt toward the other input axis and toward the spin axis "
+               "(four draws), e.g. '20 arcsec'", "gyro misalignment", default=0.0),
+    _k("quantisation", "angle", "the output's angle quantum, e.g. '0.1 arcsec' (the reading's, not the platform's)",
+       default=0.0, lo=0.0),
+)
+
 GYRO = (
     _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
        choices=tuple(PRESETS)),
@@ -102,6 +131,8 @@ GYRO = (
                "mass-centre offset x_c (along the bar)", default=FROM_PRESET),
     _tolerance("z_c", "length", "mass-centre offset along the spin axis", "mass-centre offset z_c (along the spin axis)",
                default=0.0),
+    _k("errors", SECTION, "the datasheet's error terms beside the unbalance: bias, noise, scale factor, misalignment",
+       items=GYRO_ERRORS),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order)
@@ -247,9 +278,14 @@ def labels() -> dict[str, str]:
     dict
         Key path ('gyro.A') -> label.
     """
-    out = {}
-    for section in ROOT:
-        for k in section.items if section.kind == SECTION else ():
-            if k.dispersible:
-                out[f"{section.name}.{k.name}"] = k.label
+    out: dict[str, str] = {}
+
+    def walk(keys: tuple[Key, ...], prefix: str) -> None:
+        for k in keys:
+            if k.kind == SECTION:
+                walk(k.items, f"{prefix}{k.name}.")
+            elif k.dispersible:
+                out[f"{prefix}{k.name}"] = k.label
+
+    walk(tuple(s for s in ROOT if s.kind == SECTION), "")
     return out

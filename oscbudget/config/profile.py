@@ -5,6 +5,7 @@ and freeze the result (config.schema)."""
 from __future__ import annotations
 
 import hashlib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -107,10 +108,13 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         r.error("ins.platform_loop", line_of(top["ins"].value, "platform_loop", top["ins"]) if "ins" in top else None,
                 "the motion file's rate_x, rate_y turn the gyro's case, which a servoed platform isolates from the "
                 "vehicle; set ins.platform_loop: open to apply them to the case (a rate-table test)")
-    if ins.navigated and run.output_step > MAX_NAV_STEP:
+    if gyro is not None and gyro.errors is not None and ins.model != "two_axis":
+        gyro = replace(gyro, errors=gyro.errors.carried(("y",)))  # the single channel reads the Y axis
+    if (ins.navigated or (gyro is not None and gyro.errors is not None)) and run.output_step > MAX_NAV_STEP:
         node = top["run"].value["output_step"]
-        r.error("run.output_step", node.line, f"at most {MAX_NAV_STEP:g} s with a two_axis platform, aiding or "
-                f"accelerometer noise (the platform's step is exact to 2e-8 there), got {run.output_step:g} s")
+        r.error("run.output_step", node.line, f"at most {MAX_NAV_STEP:g} s with a two_axis platform, aiding, "
+                f"accelerometer noise or gyro.errors (the platform's step is exact to 2e-8 there), got "
+                f"{run.output_step:g} s")
     if gyro is not None:
         g = top["gyro"].value
         nominal_gyro = {k: nominal(getattr(gyro, k)) for k in F.GYRO_PARAMETERS}

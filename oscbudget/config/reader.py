@@ -39,10 +39,18 @@ def did_you_mean(word: object, options: tuple[str, ...] | list[str], prefix: str
     return f"{prefix}did you mean '{close[0]}'?" if close else ""
 
 
+#: the unit a bound or value is shown in, per SI value, where an engineer would not write SI
+_SHOWN = {"angle": ("deg", math.degrees(1.0)), "angular_rate": ("rad/s", 1.0),
+          "angle_random_walk": ("deg/sqrt(h)", math.degrees(1.0) * 60.0),
+          "rate_random_walk": ("deg/h/sqrt(h)", math.degrees(1.0) * 3600.0 * 60.0)}
+
+
 def _shown(v: float, dimension: str) -> str:
-    """A bound or value as the user wrote its kind: an angle in degrees, the rest in SI."""
-    if dimension == "angle":
-        return f"{math.degrees(v):g} deg"
+    """A bound or value as the user wrote its kind: an angle in degrees, a rate in rad/s, a
+    gyro's noise in deg/sqrt(h) and deg/h/sqrt(h), the rest in SI."""
+    if dimension in _SHOWN:
+        unit, scale = _SHOWN[dimension]
+        return f"{v * scale:g} {unit}"
     return f"{v:g} (SI)"
 
 

@@ -4,14 +4,64 @@ bounds and defaults of each field are declared once, in config.fields."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 import numpy as np
 
 from oscbudget.distributions import Dist, Param, nominal
 
-__all__ = ["Aiding", "Dist", "FixSpec", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
+__all__ = ["Aiding", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
            "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]
+
+
+@dataclass(frozen=True)
+class GyroErrors:
+    """The datasheet's error terms (config.fields.GYRO_ERRORS), SI, per carried case input
+    axis (`axes`: x and y, or y alone on a single_axis platform, which reads the Y axis).
+
+    bias, turn_on_bias, scale_factor, scale_factor_asymmetry : one Param per axis [rad/s, -];
+    misalignment : two per axis, toward the other input axis, then toward the spin axis [rad];
+    arw [rad/sqrt(s)], rrw [rad/s^1.5], bias_instability [rad/s] : the noises' coefficients,
+    shared by the axes (each axis its own realisation); correlation_time [s] : the
+    Gauss-Markov bias's; quantisation [rad] : the reading's angle quantum."""
+
+    axes: tuple[str, ...]
+    bias: tuple[Param, ...]
+    turn_on_bias: tuple[Param, ...]
+    scale_factor: tuple[Param, ...]
+    scale_factor_asymmetry: tuple[Param, ...]
+    misalignment: tuple[Param, ...]
+    arw: Param = 0.0
+    rrw: Param = 0.0
+    bias_instability: Param = 0.0
+    correlation_time: float = 0.0
+    quantisation: float = 0.0
+
+    def carried(self, axes: tuple[str, ...]) -> GyroErrors:
+        """The terms of the given axes only.
+
+        Parameters
+        ----------
+        axes : tuple of str
+            Axes of self.axes to keep.
+
+        Returns
+        -------
+        GyroErrors
+        """
+        keep = [self.axes.index(a) for a in axes]
+        two = [j for a in keep for j in (2 * a, 2 * a + 1)]
+        return replace(self, axes=axes, bias=tuple(self.bias[j] for j in keep),
+                       turn_on_bias=tuple(self.turn_on_bias[j] for j in keep),
+                       scale_factor=tuple(self.scale_factor[j] for j in keep),
+                       scale_factor_asymmetry=tuple(self.scale_factor_asymmetry[j] for j in keep),
+                       misalignment=tuple(self.misalignment[j] for j in two))
+
+    @property
+    def noises(self) -> dict[str, Param]:
+        """The noise sources the platform draws per sample, by name: coefficient."""
+        out = {"gyro_arw": self.arw, "gyro_bias_instability": self.bias_instability, "gyro_rrw": self.rrw}
+        return {k: v for k, v in out.items() if isinstance(v, Dist) or v > 0}
 
 
 @dataclass(frozen=True)
@@ -27,6 +77,7 @@ class GyroSpec:
     damping_ratio: Param
     x_c: Param
     z_c: Param
+    errors: GyroErrors | None = None
 
 
 @dataclass(frozen=True)
@@ -171,6 +222,12 @@ class MissionProfile:
         reading with the loop open, or in either mode the servo's rate with the loop closed.
         Otherwise (a displacement gyro, open loop) an angle, which offsets the tilt."""
         return self.ins.closed or self.gyro.mode == "rate"
+
+    @property
+    def navigated(self) -> bool:
+        """Whether the INS layer (ins.linear, ins.kalman) runs beyond the engines' loop: as
+        the platform asks (InsSpec.navigated), or for the gyro's datasheet error terms."""
+        return self.ins.navigated or self.gyro.errors is not None
 
     def dispersed(self) -> list[Dist]:
         """Every dispersed parameter, in the profile's order (the sampling order): the

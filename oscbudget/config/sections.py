@@ -14,6 +14,7 @@ from oscbudget.config.schema import (
     Aiding,
     Dist,
     FixSpec,
+    GyroErrors,
     GyroSpec,
     InsSpec,
     Limit,
@@ -93,7 +94,57 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         return None
     if nominal(values["damping_ratio"]) >= 1.0:
         r.error("gyro.damping_ratio", line_of(m, "damping_ratio", node), "must be below 1 (an underdamped bar)")
-    return GyroSpec(preset=preset, mode=mode, **values)
+    return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")))
+
+
+#: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)
+AXES = ("x", "y")
+TOWARD = {"x": ("xy", "xz"), "y": ("yx", "yz")}
+
+
+def _per_axis(v: Param, suffixes: tuple[str, ...]) -> tuple[Param, ...]:
+    """A value for each of suffixes: a number for all, a distribution each its own draw."""
+    if isinstance(v, Dist):
+        return tuple(replace(v, path=f"{v.path}.{s}") for s in suffixes)
+    return tuple(float(v) for _ in suffixes)
+
+
+@shared
+def gyro_errors(r: Reader, node: YNode | None) -> GyroErrors | None:
+    """The gyro.errors section: each term for both case input axes (GyroErrors), a
+    turn-on bias given as a number made the zero-mean normal it stands for.
+
+    Parameters
+    ----------
+    {shared: r node}
+
+    Returns
+    -------
+    GyroErrors or None
+        None where the section is absent.
+    """
+    if node is None:
+        return None
+    m = r.section(node, "gyro.errors", F.GYRO_ERRORS) or {}
+    v = {k.name: r.value(m, "gyro.errors", k) for k in F.GYRO_ERRORS if k.quantity}
+    on = v["turn_on_bias"]
+    if not isinstance(on, Dist) and on < 0:
+        r.error("gyro.errors.turn_on_bias", m["turn_on_bias"].line, "a number is a 1-sigma bias and must be >= 0; "
+                "give a distribution for anything else")
+    elif not isinstance(on, Dist) and on > 0:
+        on = Dist("normal", {"mean": 0.0, "sd": float(on)}, "gyro.errors.turn_on_bias", m["turn_on_bias"].line)
+    sigma, tau = 0.0, 0.0
+    bm = r.section(m.get("bias_instability"), "gyro.errors.bias_instability", F.BIAS_INSTABILITY)
+    if bm and "sigma" in bm and "correlation_time" in bm:
+        sigma = r.value(bm, "gyro.errors.bias_instability", F.key(F.BIAS_INSTABILITY, "sigma"))
+        tau = r.value(bm, "gyro.errors.bias_instability", F.key(F.BIAS_INSTABILITY, "correlation_time"))
+        sigma, tau = (0.0, 0.0) if sigma is None or tau is None else (sigma, tau)
+    return GyroErrors(axes=AXES, bias=_per_axis(v["bias"], AXES), turn_on_bias=_per_axis(on, AXES),
+                      scale_factor=_per_axis(v["scale_factor"], AXES),
+                      scale_factor_asymmetry=_per_axis(v["scale_factor_asymmetry"], AXES),
+                      misalignment=_per_axis(v["misalignment"], TOWARD["x"] + TOWARD["y"]),
+                      arw=v["arw"], rrw=v["rrw"], bias_instability=sigma, correlation_time=float(tau),
+                      quantisation=float(v["quantisation"]))
 
 
 @shared

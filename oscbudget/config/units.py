@@ -28,6 +28,8 @@ acceleration          [length] / [time] ** 2                  m/s^2           '4
 acceleration_psd      [length] ** 2 / [time] ** 3             (m/s^2)^2/Hz    '0.002 g^2/Hz'
 acceleration_density  [length] / [time] ** 1.5                m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
 length_rate           [length] / [time]                       m/s             '0.5 m/s'
+angle_random_walk     1 / [time] ** 0.5                       rad/sqrt(s)     '0.005 deg/sqrt(h)' or '0.3 deg/h/sqrt(Hz)'
+rate_random_walk      1 / [time] ** 1.5                       rad/s^1.5       '0.01 deg/h/sqrt(h)'
 angular_rate          1 / [time]                              rad/s           '438.57 rad/s', '70 Hz' or '0.01 deg/h'
 angle                 -                                       rad             '20 urad' or '1 arcsec'
 dimensionless         -                                       -               a plain number like 1.3e-3
