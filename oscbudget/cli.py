@@ -212,7 +212,8 @@ def _run(req: _RunRequest) -> None:
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update)
-        sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES))
+        # the rate table needs the ODE tier: a run of the analytic tier leaves it to `oscbudget datasheet`
+        sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES), rate_table=prof.run.model == "ode")
         summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof),
                                 report=not req.no_report, templates=req.templates)
     except (KeyboardInterrupt, WorkerLost) as exc:

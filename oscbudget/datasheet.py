@@ -26,10 +26,23 @@ Each coefficient says how it was obtained. So far:
   states them.
 * **tuning**: the detuning p_d - omega.
 
-Not yet derived: the scale factor's nonlinearity against rate (from the ODE tier), vibration
-rectification, and the g^2 terms. For the g^2 terms the rigid rotor's parametric terms,
-m x_c f_perp sin(theta) and m z_c f_Z sin(theta), give products of forces that this module
-does not yet state.
+* **the scale factor against rate** (a rate gyro): a rate table by the ODE tier, steady turns
+  at the rates that swing the bar by SWEEP_SWINGS; at each the scale-factor error and the
+  cross-axis coupling, and over them the nonlinearity (IEEE Std 528: the largest deviation
+  from the least-squares line, of full scale). Eq. 2's softening detunes the resonance as
+  the swing grows; tests/test_datasheet.py checks the readings against harmonic balance.
+* **g^2 terms**: the anisoelastic drift is zero. The rigid rotor's mass centre does not move
+  under load; a compliance c_z along the spin axis and c_r across it would move it by c f
+  and give the drift -m (c_z - c_r) / H_eff per f_Z f_perp. The rigid rotor's parametric
+  terms do make a product of forces: m x_c f_perp sin(theta) acting on the static deflection
+  m x_c f_Z / (B p^2). It is of order (m x_c)^2 f_Z f_perp / (B p^2 H_eff), 1e-6 of the
+  g-drift of a 0.3 um z_c for OG1, and is not stated.
+
+* **vibration rectification** (closed form, vibration.line_mean_square): the steady reading
+  of a sine along the spin axis at omega and across it at 2 omega, where the demodulated
+  reading is steady (across it at 0 it is the g-sensitive drift); and the RMS reading of a
+  flat random vibration on each axis through the reading windows. tests/test_datasheet.py
+  checks the lines against the ODE tier.
 """
 
 from __future__ import annotations
@@ -44,13 +57,14 @@ import numpy as np
 from oscbudget import allan
 from oscbudget.budget import simulate
 from oscbudget.config.fields import GYRO_PARAMETERS
-from oscbudget.config.schema import MissionProfile, MotionSpec, Segment
+from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
 from oscbudget.distributions import nominal
 from oscbudget.docstrings import shared
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import quantile_ci
-from oscbudget.tiers import first_metric, gyro_inputs
+from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs
+from oscbudget.vibration import line_mean_square, vibration_noise_rms
 
 #: arcseconds per radian, and so deg/h per rad/s
 ARCSEC = 180.0 / math.pi * 3600.0
@@ -59,6 +73,10 @@ DEG_H = ARCSEC
 STEP_DECAYS = 3.0
 #: samples of the datasheet a run's summary.json and report carry (at most the run's own)
 REPORT_SAMPLES = 1000
+#: the rate sweep's bar swings [rad]: the rates that swing the calibrated bar this far
+SWEEP_SWINGS = (0.003, 0.01, 0.03, 0.06)
+#: the rate sweep's length in time constants 1 / (zeta p), and its samples (the ODE tier's)
+SWEEP_CONSTANTS, SWEEP_SAMPLES = 9.0, 100
 
 
 @dataclass(frozen=True)
@@ -106,13 +124,126 @@ def _axial_step(profile: MissionProfile, samples: SampleSet, decay: np.ndarray) 
     return out.metrics[first_metric(profile)], duration
 
 
+def _at_nominal(profile: MissionProfile) -> MissionProfile:
+    """The profile with the gyro's parameters at their nominal values."""
+    g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
+    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g))
+
+
 @shared
-def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficient]:
+def sweep_rates(profile: MissionProfile) -> np.ndarray:
+    """The rate sweep's rates: those that swing the nominal gyro's bar by SWEEP_SWINGS.
+
+    {sections: profile -> numpy.ndarray: [rad/s].}
+    """
+    at_nominal = _at_nominal(profile)
+    c = gyro_inputs(at_nominal, draw(at_nominal, 0, 1)).const
+    return np.array(SWEEP_SWINGS) / float(np.abs(c.gain[0]))
+
+
+@shared
+def rate_response(profile: MissionProfile, samples: SampleSet) -> list[Coefficient]:
+    """A rate gyro on a rate table, by the ODE tier: at each sweep rate about Y, the steady
+    reading on the turn's axis over the rate (its scale-factor error against the calibration)
+    and across it (the cross-axis coupling); and the scale factor's nonlinearity as IEEE Std
+    528 defines it: the largest deviation of the readings from their least-squares straight
+    line, over the full-scale reading (the top rate). The reading is odd in the rate, so the
+    line through +-Omega passes through zero. The error comes from eq. 2's softening, (C - A)
+    omega^2 (sin theta cos theta - theta), which detunes the resonance as the swing grows.
+
+    Parameters
+    ----------
+    {shared: profile samples}
+
+    Returns
+    -------
+    list of Coefficient
+        None for a displacement gyro (empty).
+    """
+    if profile.gyro.mode != "rate":
+        return []
+    rates = sweep_rates(profile)
+    m = min(len(samples), SWEEP_SAMPLES)
+    few = SampleSet(index=samples.index[:m], values={k: v[:m] for k, v in samples.values.items()})
+    c = gyro_inputs(profile, few).const
+    duration = float(SWEEP_CONSTANTS / np.min(c.zeta * c.p))
+    on, across = [], []
+    for om in rates:
+        t = np.array([0.0, duration])
+        table = MotionTable(path="<rate table>", t=t, a_x=np.zeros(2), a_y=np.zeros(2), a_z=np.full(2, G0),
+                            rate_x=np.zeros(2), rate_y=np.full(2, om), has_rates=True)
+        prof = dataclasses.replace(
+            profile, motion=MotionSpec(duration=duration, start="steady", segments=None, table=table, vibration=()),
+            ins=dataclasses.replace(profile.ins, platform_loop="open", servo_bandwidth=None, aiding=None),
+            run=dataclasses.replace(profile.run, model="ode", output_step=duration / 10))
+        h = simulate(prof, few, navigate=False, histories=True).histories
+        assert h is not None
+        reading = 1.0 + h.w[:, -1] / (-1j * om)  # (Y + i X) / Omega: on the turn's axis, and across it
+        on.append(reading.real - 1.0)
+        across.append(reading.imag)
+    err = np.array(on)  # (rates, m)
+    out = rates[:, None] * (1.0 + err)  # the readings on the turn's axis
+    slope = (rates @ out) / (rates @ rates)
+    nonlinearity = np.max(np.abs(out - slope * rates[:, None]), axis=0) / (slope * rates[-1])
+    how = f"ODE tier, steady turns about Y on a rate table, {duration:.3g} s each"
+    rows = [Coefficient("scale_factor_nonlinearity", f"scale-factor nonlinearity up to {math.degrees(rates[-1]):.3g} "
+                        "deg/s: the largest deviation from the least-squares line, of full scale", "ppm", 1e6, how,
+                        nonlinearity)]
+    for j, om in enumerate(rates):
+        at = f"{math.degrees(om):.3g} deg/s"
+        rows += [Coefficient(f"scale_factor_error_{j + 1}", f"scale-factor error at {at} (swing "
+                             f"{SWEEP_SWINGS[j]:g} rad)", "ppm", 1e6, how, err[j]),
+                 Coefficient(f"cross_coupling_{j + 1}", f"cross-axis coupling at {at}: reading about X per rate "
+                             "about Y", "ppm", 1e6, how, np.array(across[j]))]
+    return rows
+
+
+@shared
+def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]:
+    """Vibration rectification in closed form (vibration.line_mean_square, the analytic tier's
+    steady reading of one sine line): per sample the steady reading of a unit sine at the
+    frequencies where the demodulated reading is steady, axial at omega and lateral at 2
+    omega (lateral at 0 is the g-sensitive drift), and the RMS reading of a flat unit PSD on
+    each axis (vibration.vibration_noise_rms over the reading windows). Each sample at its
+    own spin rate. With the loop closed, the platform's drift.
+
+    Parameters
+    ----------
+    {shared: profile inp}
+
+    Returns
+    -------
+    list of Coefficient
+    """
+    c, (fp, fr) = inp.const, inp.filt
+    drift = profile.drift_output
+    unit, scale = ("deg/h/g", DEG_H * G0) if drift else ("arcsec/g", ARCSEC * G0)
+    what = "platform drift" if profile.ins.closed else ("rate reading" if drift else "angle reading")
+    how = "closed form: the analytic tier's steady reading of the line (vibration.line_mean_square)"
+    rows = []
+    for key, axis, k in (("rectification_axial", "z", 1.0), ("rectification_lateral", "x", 2.0)):
+        m = line_mean_square(c, fp, fr, axis, (k * c.omega)[:, None], inp.modes)[:, 0]
+        rows.append(Coefficient(key, f"steady {what} of a sine along {axis} at {k:g} omega, per g of amplitude",
+                                unit, scale, how, np.sqrt(m)))
+    for key, axis in (("random_axial", "z"), ("random_lateral", "x")):
+        band = RandomVibration(axis=axis, nu=(1e-3 * float(np.min(c.omega)), 3.0 * float(np.max(c.omega))),
+                               psd=(1.0, 1.0), path="<datasheet>")
+        rms = vibration_noise_rms((band,), c, fp, fr, inp.modes, inp.beta)
+        rows.append(Coefficient(key, f"RMS {what} of flat random vibration along {axis}, per g/sqrt(Hz)",
+                                unit.replace("/g", "/(g/sqrt(Hz))"), scale,
+                                "closed form: the PSD through the reading windows (vibration.vibration_noise_rms)", rms))
+    return rows
+
+
+@shared
+def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True) -> list[Coefficient]:
     """The datasheet's coefficients, per drawn sample.
 
     Parameters
     ----------
     {shared: profile samples}
+    rate_table : bool
+        Include the rate sweep (rate_response), which needs the ODE tier's kernel.
 
     Returns
     -------
@@ -156,6 +287,11 @@ def coefficients(profile: MissionProfile, samples: SampleSet) -> list[Coefficien
         Coefficient("output_axis_rotation", "output-axis rotation arg G (cross-axis coupling of the raw pick-off)",
                     "deg", 180.0 / math.pi, "closed form (gyro.params)", np.angle(c.gain)),
         Coefficient("detuning", "detuning p_d - omega", "rad/s", 1.0, "closed form", p_d - c.omega),
+        Coefficient("anisoelastic_drift", "g^2 (anisoelastic) drift per f_Z f_perp", "deg/h/g^2", DEG_H * G0**2,
+                    "zero: the rigid rotor's mass centre does not move under load (module docstring)",
+                    np.zeros_like(drift)),
+        *rectification(profile, inp),
+        *(rate_response(profile, samples) if rate_table else []),
     ]
 
 
@@ -172,6 +308,8 @@ ERROR_UNITS = {
 #: the Allan terms as shown: key -> (unit, shown per SI)
 ALLAN_UNITS = {"quantisation": ("arcsec", ARCSEC), "arw": ("deg/sqrt(h)", DEG_H / 60.0),
                "bias_instability": ("deg/h", DEG_H), "rrw": ("deg/h/sqrt(h)", DEG_H * 60.0)}
+ALLAN_LABELS = {"quantisation": "angle quantisation Q (the quantum / sqrt 12)", "arw": "angle random walk N",
+                "bias_instability": "bias instability B (the floor / 0.664)", "rrw": "rate random walk K"}
 #: the Allan deviation's intervals' confidence
 ALLAN_CONFIDENCE = 0.9
 
@@ -230,12 +368,41 @@ def _input_avar(profile: MissionProfile, tau: np.ndarray) -> tuple[np.ndarray, d
     return avar, {"quantisation": q, "arw": n, "rrw": k}
 
 
+def _curve(x: np.ndarray, tau0: float, ms: np.ndarray, axes: tuple[str, ...]) -> dict:
+    """One reading's Allan deviation (x: (n, axes, P) [rad]): its band over the samples,
+    the samples' mean with its interval, and the terms read from that mean and from each
+    sample."""
+    P, n = x.shape[-1], x.shape[0]
+    tau = ms * tau0
+    avar = allan.overlapping_avar(x, tau0, ms)  # (n, axes, T)
+    mean = avar.mean(axis=0)
+    alpha = allan.noise_alpha(tau, np.sqrt(mean[-1]))
+    dof = allan.edf(alpha, ms, P)
+    lo, hi = allan.interval(np.sqrt(mean), n * dof, ALLAN_CONFIDENCE)
+    fit_mean, fit_each = allan.read_terms(tau, mean, dof), allan.read_terms(tau, avar, dof)
+    adev = np.sqrt(avar) * DEG_H
+    terms = {}
+    for j, key in enumerate(allan.TERMS):
+        scale = ALLAN_UNITS[key][1]
+        terms[key] = {"readout": {ax: float(fit_mean[a, j] * scale) for a, ax in enumerate(axes)},
+                      "readout_p05": {ax: float(np.quantile(fit_each[:, a, j], 0.05) * scale) for a, ax in enumerate(axes)},
+                      "readout_p95": {ax: float(np.quantile(fit_each[:, a, j], 0.95) * scale) for a, ax in enumerate(axes)}}
+    return {"band": {ax: {q: np.quantile(adev[:, a], float(q[1:]) / 100, axis=0).tolist() for q in ("p05", "p50", "p95")}
+                     for a, ax in enumerate(axes)},
+            "mean": {ax: (np.sqrt(mean[a]) * DEG_H).tolist() for a, ax in enumerate(axes)},
+            "mean_low": {ax: (lo[a] * DEG_H).tolist() for a, ax in enumerate(axes)},
+            "mean_high": {ax: (hi[a] * DEG_H).tolist() for a, ax in enumerate(axes)},
+            "edf": dof.tolist(), "alpha": alpha.tolist(), "terms": terms}
+
+
 @shared
 def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
-    """The Allan deviation of each sample's indicated angle (the tier's error and the error
-    terms', navigation.fly's reading) per carried case axis: its band over the samples, the
-    samples' mean Allan variance with its interval, and the standard's terms read from it
-    (allan.fit) beside those the input terms give on the same taus.
+    """The Allan deviation of each sample's indicated angle per carried case axis
+    (navigation.fly's reading), twice: the error terms alone, as a static test reads them,
+    and in the mission, with the tier's response to its accelerations added. Each with its
+    band over the samples, the samples' mean Allan variance with its interval, and the
+    standard's terms read from it (allan.read_terms); beside them the curve the input terms
+    make and the same reading of it.
 
     Parameters
     ----------
@@ -244,47 +411,32 @@ def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
     Returns
     -------
     dict or None
-        tau [s], axes, band (axis -> p05, p50, p95 [deg/h]), mean, mean_low, mean_high
-        [deg/h], edf, alpha, input (the input terms' curve [deg/h]), terms (key -> unit,
-        input, expected, readout, readout_p05, readout_p95 per axis); None without gyro.errors.
+        tau [s], axes, samples, confidence, input (the input terms' curve [deg/h]), terms
+        (key -> label, unit, input, expected), static and mission (band (axis -> p05, p50, p95),
+        mean, mean_low, mean_high [deg/h], edf, alpha, terms (key -> readout, readout_p05,
+        readout_p95 per axis)); None without gyro.errors.
     """
     e = profile.gyro.errors
     if e is None:
         return None
     nav = simulate(profile, samples, reading=True).nav
     assert nav is not None and nav.reading is not None
-    x = np.moveaxis(nav.reading, 2, 1)  # (n, axes, P)
-    tau0, P = profile.run.output_step, x.shape[-1]
+    x = np.moveaxis(nav.reading, 2, 1)  # (n, axes, P, 2)
+    tau0, P = profile.run.output_step, x.shape[2]
     ms = allan.octave_factors(P)
     tau = ms * tau0
-    avar = allan.overlapping_avar(x, tau0, ms)  # (n, axes, T)
-    mean = avar.mean(axis=0)
-    alpha = allan.noise_alpha(tau, np.sqrt(mean[-1]))
-    dof = allan.edf(alpha, ms, P)
-    lo, hi = allan.interval(np.sqrt(mean), len(samples) * dof, ALLAN_CONFIDENCE)
+    static, mission = (_curve(x[..., k], tau0, ms, e.axes) for k in (0, 1))
     expect, given = _input_avar(profile, tau)
-    fit_mean, fit_each = allan.read_terms(tau, mean, dof), allan.read_terms(tau, avar, dof)
-    fit_input = allan.read_terms(tau, expect[None], dof)[0]
-    terms = {}
-    for j, key in enumerate(allan.TERMS):
-        unit, scale = ALLAN_UNITS[key]
-        terms[key] = {"unit": unit, "input": given[key] * scale if key in given else None,
-                      "expected": float(fit_input[j] * scale),
-                      "readout": {ax: float(fit_mean[a, j] * scale) for a, ax in enumerate(e.axes)},
-                      "readout_p05": {ax: float(np.quantile(fit_each[:, a, j], 0.05) * scale) for a, ax in enumerate(e.axes)},
-                      "readout_p95": {ax: float(np.quantile(fit_each[:, a, j], 0.95) * scale) for a, ax in enumerate(e.axes)}}
-    adev = np.sqrt(avar) * DEG_H
+    fit_input = allan.read_terms(tau, expect[None], np.array(static["edf"]))[0]
+    terms = {key: {"label": ALLAN_LABELS[key], "unit": ALLAN_UNITS[key][0],
+                   "input": given[key] * ALLAN_UNITS[key][1] if key in given else None,
+                   "expected": float(fit_input[j] * ALLAN_UNITS[key][1])} for j, key in enumerate(allan.TERMS)}
     return {"tau": tau.tolist(), "axes": list(e.axes), "samples": len(samples), "confidence": ALLAN_CONFIDENCE,
-            "band": {ax: {q: np.quantile(adev[:, a], float(q[1:]) / 100, axis=0).tolist() for q in ("p05", "p50", "p95")}
-                     for a, ax in enumerate(e.axes)},
-            "mean": {ax: (np.sqrt(mean[a]) * DEG_H).tolist() for a, ax in enumerate(e.axes)},
-            "mean_low": {ax: (lo[a] * DEG_H).tolist() for a, ax in enumerate(e.axes)},
-            "mean_high": {ax: (hi[a] * DEG_H).tolist() for a, ax in enumerate(e.axes)},
-            "edf": dof.tolist(), "alpha": alpha.tolist(), "input": (np.sqrt(expect) * DEG_H).tolist(), "terms": terms}
+            "input": (np.sqrt(expect) * DEG_H).tolist(), "terms": terms, "static": static, "mission": mission}
 
 
 @shared
-def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
+def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = True) -> dict:
     """The datasheet as plain data: each coefficient at the nominal gyro and its P5, P50 and
     P95 over n drawn samples, each with its 95 % distribution-free interval (a signed
     coefficient's band is P5 .. P95).
@@ -294,6 +446,8 @@ def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
     {shared: profile}
     n : int, optional
         Samples to draw (run.samples by default) [-].
+    rate_table : bool
+        Include the rate sweep, by the ODE tier (compiled on its first use, about 45 s).
 
     Returns
     -------
@@ -302,11 +456,10 @@ def datasheet(profile: MissionProfile, n: int | None = None) -> dict:
         and their intervals, in the shown unit.
     """
     n = n or profile.run.samples
-    at_nominal: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
-    nominal_profile = dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **at_nominal))
-    nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1))
+    nominal_profile = _at_nominal(profile)
+    nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1), rate_table)
     drawn = draw(profile, 0, n)
-    spread = coefficients(profile, drawn)
+    spread = coefficients(profile, drawn, rate_table)
     out: dict = {"name": profile.name, "samples": n, "coefficients": {}, "error_terms": error_terms(profile, drawn),
                  "allan": allan_deviation(profile, drawn)}
     for a, b in zip(nom, spread, strict=True):
@@ -333,28 +486,29 @@ def table(sheet: dict) -> str:
     str
         A plain-text table, then how each coefficient was obtained.
     """
-    head = f"{'coefficient':22s} {'unit':13s} {'nominal':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"
+    head = f"{'coefficient':26s} {'unit':18s} {'nominal':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"
     lines = [f"{sheet['name']}: datasheet over {sheet['samples']} samples", head, "-" * len(head)]
     for key, r in sheet["coefficients"].items():
-        lines.append(f"{key:22s} {r['unit']:13s} {r['nominal'] + 0.0:11.4g} {r['p05']:11.4g} {r['p50']:11.4g} "
+        lines.append(f"{key:26s} {r['unit']:18s} {r['nominal'] + 0.0:11.4g} {r['p05']:11.4g} {r['p50']:11.4g} "
                      f"{r['p95']:11.4g}")
     lines.append("")
     lines += [f"{key}: {r['label']}; {r['method']}" for key, r in sheet["coefficients"].items()]
     if sheet.get("error_terms"):
-        lines += ["", f"{'error term (input)':22s} {'unit':13s} {'':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"]
+        lines += ["", f"{'error term (input)':26s} {'unit':18s} {'':>11s} {'P5':>11s} {'P50':>11s} {'P95':>11s}"]
         for key, r in sheet["error_terms"].items():
-            lines.append(f"{key:22s} {r['unit']:13s} {'':11s} {r['p05']:11.4g} {r['p50']:11.4g} {r['p95']:11.4g}")
+            lines.append(f"{key:26s} {r['unit']:18s} {'':11s} {r['p05']:11.4g} {r['p50']:11.4g} {r['p95']:11.4g}")
         lines.append(f"bias_instability: correlation time {sheet['error_terms']['bias_instability']['correlation_time_s']:g} s;"
                      f" its Allan deviation tops at {sheet['error_terms']['bias_instability']['allan_top']}")
     a = sheet.get("allan")
     if a:
-        lines += ["", f"Allan deviation over {a['samples']} samples, taus {a['tau'][0]:g} .. {a['tau'][-1]:g} s: "
-                  "the terms read from it (allan.fit), beside what the input terms give on the same taus"]
-        lines.append(f"{'term':22s} {'unit':13s} {'input':>11s} {'expected':>11s} " +
-                     " ".join(f"{'readout ' + ax:>11s} {'one unit, P5 .. P95':>23s}" for ax in a["axes"]))
+        lines += ["", f"Allan deviation over {a['samples']} samples, taus {a['tau'][0]:g} .. {a['tau'][-1]:g} s: the terms "
+                  "read from it beside the same reading of the input terms' curve (expected); static: the error terms "
+                  "alone, mission: with the unbalance's response to the mission added"]
+        lines.append(f"{'term':26s} {'unit':18s} {'input':>11s} {'expected':>11s} " +
+                     " ".join(f"{w + ' ' + ax:>11s}" for w in ("static", "mission") for ax in a["axes"]))
         for key, r in a["terms"].items():
             given = "" if r["input"] is None else f"{r['input']:.4g}"
-            lines.append(f"{key:22s} {r['unit']:13s} {given:>11s} {r['expected']:11.4g} " +
-                         " ".join(f"{r['readout'][ax]:11.4g} {r['readout_p05'][ax]:11.4g} {r['readout_p95'][ax]:11.4g}"
+            lines.append(f"{key:26s} {r['unit']:18s} {given:>11s} {r['expected']:11.4g} " +
+                         " ".join(f"{a[w]['terms'][key]['readout'][ax]:11.4g}" for w in ("static", "mission")
                                   for ax in a["axes"]))
     return "\n".join(lines)

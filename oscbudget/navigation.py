@@ -109,7 +109,8 @@ class NavBlock:
     (n, E, s) the squared errors over the covariance's variance per assessed state (aided, and
     unaided against the mean-input solution); histories when asked for; reading, when asked
     for, the gyro's indicated angle per carried case axis at the output times (n, K + 1,
-    n_axes): the tier's error and the error terms', with the quantisation (reading)."""
+    n_axes, 2): [..., 0] the error terms' alone, with the quantisation, as a static test
+    reads them; [..., 1] with the tier's error in the mission added."""
 
     metrics: dict[str, np.ndarray]
     nees: np.ndarray | None
@@ -487,9 +488,9 @@ def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarra
 def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarray, w_mom: np.ndarray,
              qz: np.ndarray) -> np.ndarray:
     """The indicated angle per carried case axis (NavBlock.reading): the error states'
-    angle, propagated alone (nothing else drives them) with the truth's own draws, plus the
-    tier's error (the integral of a drift, or a displacement gyro's angle), plus the
-    quantisation."""
+    angle, propagated alone (nothing else drives them) with the truth's own draws, with the
+    quantisation; and that plus the tier's error (the integral of a drift, or a
+    displacement gyro's angle)."""
     e = p.errors
     assert e is not None
     idx = e.block
@@ -504,15 +505,14 @@ def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarr
         w = p.which[k]
         xe = xe @ Phis[w].T + (acc[:, k] @ roots[w].T if acc is not None else 0.0)
         out[:, k + 1] = xe[:, at]
+    if qz.size:
+        out += p.quantum * qz
     if e.rate_mode:
         W = np.concatenate([np.zeros((x0.shape[0], 1), complex), np.cumsum(w_mom[:, :, 0], axis=1)], axis=1)
     else:
         W = w_out
-    for j, ax in enumerate(e.axes):
-        out[:, :, j] += W.real if ax == "x" else -W.imag
-    if qz.size:
-        out += p.quantum * qz
-    return out
+    tier = np.stack([W.real if ax == "x" else -W.imag for ax in e.axes], axis=2)
+    return np.stack([out, out + tier], axis=-1)
 
 
 def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: frozenset[str]) -> np.ndarray | None:

@@ -113,3 +113,21 @@ def step_reading(g: GyroSpec, a, t):
             assert abs(H) < 2e-4
             out = out - H * coef * np.exp(kappa * np.asarray(t))
     return out / scale_factor(g)
+
+
+def harmonic_balance_error(g: GyroSpec, Om: float) -> complex:
+    """A rate gyro's indicated error in a steady turn at Om about Y (W = -i Om), from
+    harmonic balance: the bar's first harmonic swing theta_a softens the hinge by (C - A)
+    omega^2 theta_a^2 / 2 (eq. 2's sin theta cos theta - theta), which detunes the resonance;
+    iterated to a fixed point. The oracle of the scale factor against rate, apart from the
+    ODE tier."""
+    c0 = constants(g)
+    W = -1j * Om
+    th_a, err = 0.0, 0.0
+    for _ in range(200):
+        keff = g.stiffness - (g.C - g.A) * g.spin_rate**2 * th_a**2 / 2
+        p_eff = np.sqrt(keff / g.B + (g.C - g.A) * g.spin_rate**2 / g.B)
+        ce = gyro_constants(g.A, g.B, g.C, keff, g.spin_rate, g.mass, g.damping_ratio * c0.p / p_eff, 0, 0, "rate")
+        th_a = 0.5 * th_a + 0.5 * abs(ce.gain * W)
+        err = ce.gain / c0.gain * W - W
+    return complex(err)

@@ -89,12 +89,13 @@ def test_arw_and_bias_instability_are_recovered_from_simulated_gyros(tmp_path):
     tau = np.array(a["tau"])
     N, sig, T = 0.01 / 60 * math.pi / 180, 0.02 / 3600 * math.pi / 180, 60.0
     want = np.array([psd_avar(t, lambda f: N**2 + 2 * sig**2 * T / (1 + (2 * math.pi * f * T) ** 2)) for t in tau])
-    mean = np.array(a["mean"]["y"]) / DEG_H
-    dof = 64 * np.array(a["edf"])
+    st = a["static"]
+    mean = np.array(st["mean"]["y"]) / DEG_H
+    dof = 64 * np.array(st["edf"])
     lo, hi = allan.interval(mean, dof, 0.99)
     ok = (lo <= np.sqrt(want)) & (np.sqrt(want) <= hi)
     assert ok.all(), (tau[~ok], mean[~ok], np.sqrt(want[~ok]))
-    arw = a["terms"]["arw"]
+    arw = st["terms"]["arw"]
     rel = math.sqrt(2 / dof[0]) * 3  # the readout leans on the shortest taus: 3 sigma of tau = 1 s
     assert arw["readout"]["y"] == pytest.approx(0.01, rel=max(rel, 0.02))
     assert arw["readout_p05"]["y"] < 0.01 < arw["readout_p95"]["y"]
@@ -102,5 +103,46 @@ def test_arw_and_bias_instability_are_recovered_from_simulated_gyros(tmp_path):
     markov = math.sqrt(mean[j] ** 2 - N**2 / tau[j])
     assert markov == pytest.approx(math.sqrt(allan.markov_avar(tau[j:j + 1], sig, T)[0]), rel=0.05)
     assert markov == pytest.approx(allan.MARKOV_TOP * sig, rel=0.05)  # 128 s is near the top
-    band = a["band"]["y"]
+    # the gyro has no unbalance and a steady 1 g: the mission's reading is the static one
+    assert a["mission"]["mean"]["y"] == pytest.approx(st["mean"]["y"], rel=1e-9)
+    band = st["band"]["y"]
     assert np.all(np.array(band["p05"]) < np.array(band["p50"])) and np.all(np.array(band["p50"]) < np.array(band["p95"]))
+
+
+def test_the_navigator_example_carries_its_error_terms_and_allan_deviation_into_both_reports(tmp_path):
+    import json
+    from pathlib import Path
+
+    import pypdf
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    prof = Path(__file__).resolve().parent.parent / "profiles" / "og3-navigator.yaml"
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(tmp_path / "r"), "--samples", "12", "-q"])
+    assert r.exit_code == 0, r.output
+    sheet = json.loads((tmp_path / "r" / "summary.json").read_text())["datasheet"]
+    assert sheet["error_terms"]["arw"]["p50"] == pytest.approx(0.002, rel=1e-9)  # deg/sqrt(h), as given
+    assert sheet["allan"]["axes"] == ["x", "y"] and len(sheet["allan"]["tau"]) == 10  # 2 s .. 1024 s
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert "Allan deviation of the reading" in html and "angle random walk N" in html and "<svg" in html
+    pdf = "\n".join(p.extract_text() for p in pypdf.PdfReader(str(tmp_path / "r" / "report.pdf")).pages)
+    assert "Allan deviation of the reading" in pdf and "Error terms given" in pdf
+
+
+def test_one_sample_gives_an_allan_deviation_without_a_spread(tmp_path):
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    prof = Path(__file__).resolve().parent.parent / "profiles" / "og3-navigator.yaml"
+    r = CliRunner().invoke(cli, ["datasheet", str(prof), "--samples", "1", "--json", str(tmp_path / "d.json")])
+    assert r.exit_code == 0, r.output
+    import json
+    a = json.loads((tmp_path / "d.json").read_text())["allan"]
+    band = a["static"]["band"]["y"]
+    assert band["p05"] == band["p50"] == band["p95"]
+    assert all(lo < m < hi for lo, m, hi in zip(a["static"]["mean_low"]["y"], a["static"]["mean"]["y"],
+                                                 a["static"]["mean_high"]["y"], strict=True))

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from helpers import G0, gyro_spec, profile, run_one, step_reading
+from helpers import G0, gyro_spec, harmonic_balance_error, profile, run_one, step_reading
 
 from oscbudget import datasheet
 from oscbudget.cli import cli
@@ -124,3 +124,50 @@ def test_a_loop_that_cannot_be_stable_is_a_profile_error_not_a_traceback(tmp_pat
     bad.write_text(text.replace("  model: single_axis\n", "  model: single_axis\n  servo_bandwidth: 900 rad/s\n"))
     r = CliRunner().invoke(cli, ["datasheet", str(bad), "--samples", "4"])
     assert r.exit_code == 2 and "servo_bandwidth" in r.output and "Traceback" not in r.output
+
+
+def test_the_rate_sweep_reads_as_harmonic_balance_predicts():
+    # a tuned OG3 rate gyro on the datasheet's rate table: at each sweep rate the ODE tier's
+    # error, scale-factor error + i cross-axis coupling, against harmonic balance (helpers)
+    # within 0.5 % of its size (they agree to 0.16 % at every rate: the first harmonic's
+    # truncation); and the nonlinearity against the least-squares line through the harmonic-
+    # balance readings, within 3 %
+    g = gyro_spec("OG3", "rate", tuned=True)
+    prof = profile(g, [{"until": 10.0}], step=1.0)
+    rows = {c.key: c.values[0] for c in datasheet.rate_response(prof, SampleSet(index=np.arange(1), values={}))}
+    rates = datasheet.sweep_rates(prof)
+    hb = np.array([1 + harmonic_balance_error(g, om) / (-1j * om) for om in rates])
+    for j, want in enumerate(hb - 1):
+        got = rows[f"scale_factor_error_{j + 1}"] + 1j * rows[f"cross_coupling_{j + 1}"]
+        assert abs(got - want) <= 5e-3 * abs(want), (j, got, want)
+    out = rates * hb.real
+    assert 0.04 < rows["scale_factor_nonlinearity"] < 0.05  # 4.5 % of full scale at a swing of 0.06 rad
+    slope = rates @ out / (rates @ rates)
+    assert rows["scale_factor_nonlinearity"] == pytest.approx(np.max(np.abs(out - slope * rates)) / (slope * rates[-1]),
+                                                              rel=0.03)
+    assert datasheet.rate_response(dataclasses.replace(prof, gyro=gyro_spec("OG3", "displacement")),
+                                   SampleSet(index=np.arange(1), values={})) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["axial-open", "lateral-open", "axial-closed"])
+def test_vibration_rectification_is_the_steady_reading_the_ode_tier_gives(case):
+    # a sine at the rectifying frequency (axial at omega, lateral at 2 omega) of 0.05 g: the ODE
+    # tier, which integrates eq. (2) and the demodulator apart from the closed form, reads a
+    # steady error once the start's transient has gone (rate mode, zeta p = 0.57 /s: 40 s is 23
+    # time constants); its magnitude over the amplitude against the datasheet's coefficient.
+    # Tolerance 2 %: the reading keeps the line's ripple at 2 omega that the low-pass passes
+    axis, loop = case.split("-")
+    axis = "z" if axis == "axial" else "x"
+    g = gyro_spec("OG1", "rate", z_c=2e-6)
+    k = 1.0 if axis == "z" else 2.0
+    amp = 0.05 * G0
+    prof = profile(g, [{"until": 40.0, "a_z": G0}], start="rest", step=0.5, platform_loop=loop,
+                   vibration=[{"axis": axis, "amplitude": amp, "frequency": k * g.spin_rate}])
+    d = {c.key: c for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
+    coef = d["rectification_axial" if axis == "z" else "rectification_lateral"].values[0]
+    ode = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.5, design="random"))
+    w = run_one(ode).histories.w[0]
+    tail = w[-20:]  # the last 10 s
+    assert np.std(np.abs(tail)) < 0.02 * np.mean(np.abs(tail))  # steady: rectified
+    assert np.mean(np.abs(tail)) == pytest.approx(coef * amp, rel=0.02)

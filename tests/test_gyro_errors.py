@@ -292,3 +292,17 @@ def test_bad_values_name_the_key_the_line_and_what_was_expected(tmp_path, errors
     hit = [p for p in problems if p.path == key]
     assert hit, problems
     assert hit[0].line == 7 and words in hit[0].message, hit
+
+
+def test_blocks_do_not_change_a_samples_numbers(tmp_path):
+    # each sample's gyro noises come from its own stream: 6 samples in one block or in two
+    # give the same bits, and a sample's noises do not depend on the others'
+    text = "bias: {dist: normal, mean: 0 deg/h, sd: 0.01 deg/h}\narw: 0.01 deg/sqrt(h)\nrrw: 0.01 deg/h/sqrt(h)\n" \
+           "bias_instability: {sigma: 0.01 deg/h, correlation_time: 100 s}\nquantisation: 1 arcsec"
+    prof = write(tmp_path, text, model="two_axis", samples=6)
+    plan = nav_plan(prof)
+    whole = simulate(prof, draw(prof, 0, 6), plan=plan, reading=True)
+    parts = [simulate(prof, draw(prof, a, b), plan=plan, reading=True) for a, b in ((0, 2), (2, 6))]
+    for k, v in whole.metrics.items():
+        assert np.array_equal(v, np.concatenate([p.metrics[k] for p in parts])), k
+    assert np.array_equal(whole.nav.reading, np.concatenate([p.nav.reading for p in parts]))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import G0, bessel_modes, constants, gyro_spec, profile, run_one, scale_factor
+from helpers import G0, bessel_modes, constants, gyro_spec, harmonic_balance_error, profile, run_one, scale_factor
 from scipy.integrate import solve_ivp
 
 from oscbudget.budget import simulate
@@ -17,7 +17,6 @@ from oscbudget.config.schema import Dist, MotionSpec, MotionTable
 from oscbudget.engine.ode import RK_A, RK_B, RK_C
 from oscbudget.gyro.demod import DROP
 from oscbudget.gyro.ode import small_angle_trig
-from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet, draw
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -252,16 +251,9 @@ def test_rate_gyro_scale_factor_saturates_as_harmonic_balance_predicts():
     # (0.74 % short), and the cross-axis coupling, the reading about X per unit rate about Y,
     # -0.085: the output turns by 4.9 deg while its magnitude falls only 0.38 %.
     g = gyro_spec("OG3", "rate", tuned=True)
-    c0 = constants(g)
     Om = 0.01
     W = -1j * Om  # a turn about Y
-    th_a, err = 0.0, 0.0
-    for _ in range(200):
-        keff = g.stiffness - (g.C - g.A) * g.spin_rate**2 * th_a**2 / 2
-        p_eff = np.sqrt(keff / g.B + (g.C - g.A) * g.spin_rate**2 / g.B)
-        ce = gyro_constants(g.A, g.B, g.C, keff, g.spin_rate, g.mass, g.damping_ratio * c0.p / p_eff, 0, 0, "rate")
-        th_a = 0.5 * th_a + 0.5 * abs(ce.gain * W)
-        err = ce.gain / c0.gain * W - W
+    err = harmonic_balance_error(g, Om)
     got = run_one(turning(g, 30.0, step=1.0, start="steady", rate_y=Om)).histories.w[0, -1]  # settled: 30 s is 8.6 time constants
     assert abs(err) > 0.05 * Om
     assert abs(got - err) <= 0.01 * abs(err)

@@ -144,6 +144,9 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
         scale, unit = SCALES[metrics[name]["unit"]]
         panels.append((frame[name].to_numpy() * scale, name, unit, None if bound is None else bound * scale,
                        lim["percentile"] if lim else None))
+    allan = (summary.get("datasheet") or {}).get("allan")
+    if allan:
+        figs["allan"] = figures.allan_deviation(allan)
     figs["histograms"] = figures.histograms(panels)
     figs["convergence"] = figures.convergence({n: frame[n].to_numpy() for n in headline[:3]})
     pairs = [(n.split(".", 1)[1], n, "conventional." + n.split(".", 1)[1]) for n in headline if n.startswith("ins.")]

@@ -257,3 +257,36 @@ def contrast(names: list[str], units: list[str], oscillogyro: list[float], conve
     fig.suptitle("the seed's contrast: a wheel gyro of the same H_eff and offsets (its pendulosity m z_c drifts), same platform",
                  fontsize=8)
     return _svg(fig)
+
+
+def allan_deviation(a: dict) -> str:
+    """The Allan deviation of the gyros' readings: per carried axis, for the error terms
+    alone (a static test) the 5-95 % band of the samples and their mean with its interval, and
+    in the mission the samples' mean; and the curve the input error terms make.
+
+    Parameters
+    ----------
+    a : dict
+        datasheet.allan_deviation's result (deg/h, s).
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
+    tau = np.array(a["tau"])
+    fig, ax = plt.subplots(figsize=(WIDTH * 0.6, 3.0))
+    st, mi = a["static"], a["mission"]
+    for name, color in zip(a["axes"], ("tab:blue", "tab:orange"), strict=False):
+        ax.fill_between(tau, st["band"][name]["p05"], st["band"][name]["p95"], color=color, alpha=0.2, lw=0,
+                        label=f"{name}, static: 5-95 % of samples")
+        mean = np.array(st["mean"][name])
+        err = [mean - np.array(st["mean_low"][name]), np.array(st["mean_high"][name]) - mean]
+        ax.errorbar(tau, mean, yerr=err, color=color, lw=1.0, capsize=2,
+                    label=f"{name}, static: mean, {a['confidence']:.0%} interval")
+        ax.plot(tau, mi["mean"][name], color=color, lw=1.4, ls="-.", label=f"{name}, in the mission: mean")
+    ax.plot(tau, a["input"], color="k", lw=1.0, ls="--", label="the input error terms")
+    ax.set(xscale="log", yscale="log", xlabel="averaging time tau [s]", ylabel="Allan deviation [deg/h]")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    ax.legend(fontsize=6)
+    return _svg(fig)
