@@ -899,6 +899,9 @@ def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
         "unaided_mc_rms_over_sigma": ratio("se_free"),
         "filter": {"states": list(p.model.names) + [f"gyro_error_pc{k + 1}" for k in range(p.components)],
                    "process_noise": "accelerometer velocity random walk (Van Loan); the gyro's error is its pilot "
-                                    "ensemble's mean plus principal components as random constants of unit variance",
+                                    "ensemble's mean plus principal components as random constants of unit variance"
+                                    + ("; the gyro's error terms as states (gyro_*): random constants, Gauss-Markov, "
+                                       "random walk and white noise, each noise through its Van Loan covariance"
+                                       if p.errors is not None else ""),
                    "pilot": p.pilot},
     }

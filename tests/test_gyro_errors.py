@@ -283,6 +283,9 @@ def test_the_consistency_test_fails_when_the_truths_gyro_noise_is_larger_than_th
     ("scale_factor: 100 ppm/s", "gyro.errors.scale_factor", "expected dimensionless"),
     ("arw: {dist: normal, mean: 0.01 deg/sqrt(h), sd: 0.01 deg/sqrt(h)}", "gyro.errors.arw", "lies at or below"),
     ("bias_drift: 1 deg/h", "gyro.errors.bias_drift", "unknown key"),
+    ("arw: 1e30 deg/sqrt(h)", "gyro.errors.arw", "must be <= 1000 deg/sqrt(h)"),  # the covariances would overflow
+    ("bias_instability: {sigma: 0.01 deg/h, correlation_time: 0.5 s}", "gyro.errors.bias_instability.correlation_time",
+     "give it as gyro.errors.arw"),  # shorter than the 1 s step: white noise
 ])
 def test_bad_values_name_the_key_the_line_and_what_was_expected(tmp_path, errors, key, words):
     body = "\n".join(f"    {line}" for line in errors.splitlines())

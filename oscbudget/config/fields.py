@@ -80,10 +80,16 @@ def _tolerance(name: str, kind: str, doc: str, label: str = "", **kw: Any) -> Ke
     return Key(name, kind, doc, dispersible=True, label=label, **kw)
 
 
+#: the largest noise coefficients a profile may give, far beyond any gyro (1,000 deg/sqrt(h),
+#: 10,000 deg/h, 1,000 deg/h/sqrt(h)): above them the platform's covariances overflow
+_DEG = math.pi / 180.0
+MAX_ARW, MAX_BIAS_INSTABILITY, MAX_RRW = 1e3 * _DEG / 60.0, 1e4 * _DEG / 3600.0, 1e3 * _DEG / 3600.0 / 60.0
+
 BIAS_INSTABILITY = (
     _tolerance("sigma", "angular_rate", "the first-order Gauss-Markov bias's 1 sigma, e.g. '0.005 deg/h'",
-               "gyro bias instability", default=REQUIRED, lo=0.0),
-    _k("correlation_time", "time", "its correlation time, e.g. '300 s'", default=REQUIRED, lo=0.0, lo_open=True),
+               "gyro bias instability", default=REQUIRED, lo=0.0, hi=MAX_BIAS_INSTABILITY),
+    _k("correlation_time", "time", "its correlation time, e.g. '300 s', at least run.output_step (a shorter one is "
+       "white: give it as arw)", default=REQUIRED, lo=0.0, lo_open=True),
 )
 
 #: the specification standard's error terms (IEEE Std 813, 952), each of a case input axis;
@@ -94,11 +100,11 @@ GYRO_ERRORS = (
                "drawn per sample; a distribution is drawn as given", "gyro turn-on bias", default=0.0),
     _tolerance("arw", "angle_random_walk", "angle random walk N, sigma_A^2(tau) = N^2/tau; '0.002 deg/sqrt(h)', or "
                "a rate noise density in deg/h/sqrt(Hz), read as the standard's two-sided density (60 deg/h/sqrt(Hz) "
-               "= 1 deg/sqrt(h))", "gyro angle random walk", default=0.0, lo=0.0),
+               "= 1 deg/sqrt(h))", "gyro angle random walk", default=0.0, lo=0.0, hi=MAX_ARW),
     _k("bias_instability", SECTION, "a wandering bias: {sigma, correlation_time}, first-order Gauss-Markov",
        items=BIAS_INSTABILITY),
     _tolerance("rrw", "rate_random_walk", "rate random walk K, sigma_A^2(tau) = K^2 tau / 3, e.g. '0.01 deg/h/sqrt(h)'",
-               "gyro rate random walk", default=0.0, lo=0.0),
+               "gyro rate random walk", default=0.0, lo=0.0, hi=MAX_RRW),
     _tolerance("scale_factor", "dimensionless", "scale-factor error of the torquer and pick-off, e.g. '100 ppm'",
                "gyro scale factor", default=0.0),
     _tolerance("scale_factor_asymmetry", "dimensionless", "half the difference of the scale factor for positive and "

@@ -108,6 +108,12 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         r.error("ins.platform_loop", line_of(top["ins"].value, "platform_loop", top["ins"]) if "ins" in top else None,
                 "the motion file's rate_x, rate_y turn the gyro's case, which a servoed platform isolates from the "
                 "vehicle; set ins.platform_loop: open to apply them to the case (a rate-table test)")
+    if gyro is not None and gyro.errors is not None and 0 < gyro.errors.correlation_time < run.output_step:
+        bi = top["gyro"].value["errors"].value["bias_instability"].value["correlation_time"]
+        r.error("gyro.errors.bias_instability.correlation_time", bi.line,
+                f"shorter than run.output_step ({run.output_step:g} s), got {gyro.errors.correlation_time:g} s: a "
+                "bias that wanders faster than the platform's step is white noise; give it as gyro.errors.arw "
+                "(N = sigma sqrt(2 T))")
     if gyro is not None and gyro.errors is not None and ins.model != "two_axis":
         gyro = replace(gyro, errors=gyro.errors.carried(("y",)))  # the single channel reads the Y axis
     if (ins.navigated or (gyro is not None and gyro.errors is not None)) and run.output_step > MAX_NAV_STEP:
