@@ -24,6 +24,7 @@ from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
 from oscbudget.metrics import engine_metric_names
+from oscbudget.mission import force_moments, mission_arrays
 from oscbudget.navigation import NavBlock, NavPlan
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import OrderedSum
@@ -110,12 +111,16 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
                                 run=dataclasses.replace(profile.run, model=tier))
 
     t = output_times(profile.motion.duration, profile.run.output_step)
-    pilot = None
+    pilot, force = None, None
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
         h = simulate(quiet, navigation.pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
         assert h is not None and h.w_moments is not None
         pilot = (h.w, h.w_moments)
-    return navigation.plan(profile, t, pilot)
+        if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
+            nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
+                                values={d.path: np.array([d.nominal()]) for d in profile.dispersed()})
+            force = force_moments(mission_arrays(profile, nominal), t, navigation.N_MOMENTS)
+    return navigation.plan(profile, t, pilot, force)
 
 
 @shared
@@ -167,8 +172,11 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     if navigate:
         assert out.histories is not None and out.conventional_histories is not None  # moments were asked for
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
-        nav = navigation.fly(samples, plan or nav_plan(profile), out.histories.w, out.histories.w_moments,
-                             out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading)
+        plan = plan or nav_plan(profile)
+        force = force_moments(inp.mission, plan.t, navigation.N_MOMENTS) if plan.accel else None
+        nav = navigation.fly(samples, plan, out.histories.w, out.histories.w_moments,
+                             out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
+                             force=force)
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, out.histories, out.conventional_histories, out.agreement, nav)

@@ -203,3 +203,47 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
                 nus.append(nu)
                 phs.append(2.0 * np.pi * u[:, 1, w, line])
     return axes, amp, nus, phs
+
+
+def force_moments(m: MissionArrays, t: np.ndarray, n_mom: int) -> np.ndarray:
+    """The moments of the specific force over each output interval, exactly (the force is
+    linear within each piece): m_n = int_0^L (L - tau)^n / n! f(t_k + tau) d tau.
+
+    On a part [a, b] of an interval where f = f_a + s (tau - a), with U = L - tau,
+    int U^n / n! (f_a + s (L - a - U)) dU over [L - b, L - a], which is
+    (f_a + s (L - a)) [U^(n+1) / (n+1)!] - s (n + 1) [U^(n+2) / (n+2)!].
+
+    Parameters
+    ----------
+    m : MissionArrays
+        The block's missions (one row, or one per sample).
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    n_mom : int
+        Moments per interval [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        (rows, K, n_mom, 3) of a_x, a_y, a_z [m/s^2 s^(n+1)].
+    """
+    rows, K = m.tp.shape[0], t.size - 1
+    out = np.zeros((rows, K, n_mom, 3))
+    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, n_mom + 3)]))  # 0! .. (n_mom + 2)!
+    for r in range(rows):
+        tp, lev = m.tp[r], m.lev[r]
+        cuts = np.unique(np.concatenate([t, tp[(tp > t[0]) & (tp < t[-1])]]))
+        lo, hi = cuts[:-1], cuts[1:]
+        k = np.clip(np.searchsorted(t, lo, side="right") - 1, 0, K - 1)
+        p = np.clip(np.searchsorted(tp, lo, side="right") - 1, 0, lev.shape[0] - 1)
+        f0 = lev[p][:, [2, 4, 0]] + lev[p][:, [3, 5, 1]] * (lo - tp[p])[:, None]  # a_x, a_y, a_z at lo
+        slope = lev[p][:, [3, 5, 1]]
+        L = (t[k + 1] - t[k])
+        a, b = lo - t[k], hi - t[k]
+        ua, ub = L - a, L - b
+        for n in range(n_mom):
+            first = (ua ** (n + 1) - ub ** (n + 1)) / fact[n + 1]
+            second = (n + 1) * (ua ** (n + 2) - ub ** (n + 2)) / fact[n + 2]
+            part = (f0 + slope * ua[:, None]) * first[:, None] - slope * second[:, None]
+            np.add.at(out[r, :, n], k, part)
+    return out

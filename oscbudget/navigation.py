@@ -74,7 +74,11 @@ class NavPlan:
     accelerometer noise's factor on the conventional contrast's states;  errors : where the
     gyro's error terms sit (ins.errors), None without gyro.errors;  markov_start : the
     Gauss-Markov states' stationary sigma (a Param), drawn at t = 0;  quantum : the reading's
-    angle quantum [rad]. With these the flight (fly) needs nothing more of the profile."""
+    angle quantum [rad];  accel : per channel (the weights of a_x, a_y in its horizontal
+    force, its scale factor, its misalignment), empty without them;  accel_B : per step the
+    state increment per unit of each accelerometer error moment (M, d), M = n_mom n_c;
+    accel_names : the filter's accelerometer constants (they follow the gyro's components).
+    With these the flight (fly) needs nothing more of the profile."""
 
     model: LinearIns
     model_cv: LinearIns
@@ -100,6 +104,9 @@ class NavPlan:
     errors: gyro_errors.ErrorStates | None = None
     markov_start: Param = 0.0
     quantum: float = 0.0
+    accel: tuple[tuple[np.ndarray, Param, Param], ...] = ()
+    accel_B: list[np.ndarray] | None = None
+    accel_names: tuple[str, ...] = ()
     gyro_model: tuple[np.ndarray, np.ndarray] | None = None
 
 
@@ -139,6 +146,81 @@ def _with_errors(profile: MissionProfile, model: LinearIns,
     aug, states = gyro_errors.augment(model, rate_mode, profile.ins.gyro_x_axis, e.axes, tau, walk)
     return aug, states, [(name, c, gyro_errors.unit_intensity(aug, states, name, rate_mode, profile.ins.gyro_x_axis))
                          for name, c in e.noises.items()]
+
+
+def _accelerometers(profile: MissionProfile, model: LinearIns) -> tuple[tuple[np.ndarray, Param, Param], ...]:
+    """Per channel: the weights of a_x and a_y in the force along its accelerometer (the
+    single channel's along the case's X axis; two_axis north and east as the case is
+    mounted), its scale factor and its tilt toward the vertical; empty without either."""
+    ins = profile.ins
+    if not ins.accelerometer_terms:
+        return ()
+    if len(model.channels) == 1:
+        return ((np.array([1.0, 0.0]), ins.accelerometer_scale_factor, ins.accelerometer_misalignment),)
+    M = gyro_errors.axis_map(2, ins.gyro_x_axis, ("x", "y"))  # (north, east) = M (x, y), a rotation
+    return ((M[0], ins.accelerometer_scale_factor, ins.accelerometer_misalignment),
+            (M[1], ins.accelerometer_scale_factor_east, ins.accelerometer_misalignment_east))
+
+
+def _accel_maps(model: LinearIns, steps: list[Step], n_c: int) -> list[np.ndarray]:
+    """Per step F^n G_a (n_mom, d, n_c): how a unit accelerometer error moment on each
+    channel's velocity moves the state (Step.Gam's rule)."""
+    maps = []
+    Ga = np.zeros((model.dim, n_c))
+    for c in range(n_c):
+        Ga[model.vel[c], c] = 1.0
+    for _ in steps:
+        gam = np.empty((N_MOMENTS, model.dim, n_c))
+        g = Ga
+        for n in range(N_MOMENTS):
+            gam[n] = g
+            g = model.F @ g
+        maps.append(gam)
+    return maps
+
+
+def accel_moments(accel: tuple[tuple[np.ndarray, Param, Param], ...], samples: SampleSet | None,
+                  force: np.ndarray) -> np.ndarray:
+    """The accelerometers' error moments per interval: scale factor times the horizontal
+    force along each, plus misalignment times the vertical force.
+
+    Parameters
+    ----------
+    accel : tuple
+        NavPlan.accel.
+    samples : SampleSet or None
+        The drawn samples (None: every term at its mean).
+    force : numpy.ndarray
+        mission.force_moments (rows, K, n_mom, 3) [m/s^2 s^(n+1)].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n or rows, K, n_mom, n_c) [m/s^2 s^(n+1)].
+    """
+    def value(p: Param) -> np.ndarray:
+        return (samples.get(p) if samples is not None else np.array([_mean_sd(p)[0]]))[:, None, None]
+
+    chans = [value(sf) * (force[..., :2] @ w) + value(mis) * force[..., 2] for w, sf, mis in accel]
+    return np.stack(chans, axis=-1)
+
+
+def _accel_filter(accel: tuple[tuple[np.ndarray, Param, Param], ...], force: np.ndarray,
+                  gam: list[np.ndarray]) -> tuple[tuple[list[np.ndarray], np.ndarray, np.ndarray], tuple[str, ...]]:
+    """The filter's model of the accelerometer errors: the mean input, and a unit random
+    constant for each dispersed scale factor and misalignment with its sd times the
+    nominal mission's force as its shape."""
+    nominal = accel_moments(accel, None, force)[0]
+    shapes, names = [], []
+    for c, (w, sf, mis) in enumerate(accel):
+        for name, p, f in (("scale_factor", sf, force[0, ..., :2] @ w), ("misalignment", mis, force[0, ..., 2])):
+            sd = _mean_sd(p)[1]
+            if sd > 0:
+                s = np.zeros(nominal.shape)
+                s[..., c] = sd * f
+                shapes.append(s)
+                names.append(f"accelerometer_{name}_{c}")
+    return (gam, nominal, np.array(shapes).reshape(len(shapes), *nominal.shape)), tuple(names)
 
 
 def _rms(p: Param) -> float:
@@ -203,7 +285,8 @@ def _mean_sd(p: Param) -> tuple[float, float]:
 
 
 @shared
-def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None) -> NavPlan:
+def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None,
+         force: np.ndarray | None = None) -> NavPlan:
     """The models, the steps and, with aiding, the filter and its covariance history.
 
     Parameters
@@ -214,6 +297,10 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     pilot_output : (numpy.ndarray, numpy.ndarray) or None
         The gyro's output for pilot_samples (W at t, its moments per interval), which the
         filter's model of the gyro is drawn from; needed with aiding only [rad, rad/s].
+    force : numpy.ndarray, optional
+        The nominal mission's force moments (mission.force_moments, one row), the filter's
+        model of the accelerometers' errors; needed with their scale factor or misalignment
+        and aiding [m/s^2 s^(n+1)].
 
     Returns
     -------
@@ -228,6 +315,9 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     steps_cv, _, _ = _steps(model_cv, t, psd)
     roots, roots_cv, drawn = _roots(steps_cv, per_source, sources, model.dim)
     e = profile.gyro.errors
+    accel = _accelerometers(profile, model)
+    gam_a = _accel_maps(model, steps, len(model.channels)) if accel else []
+    accel_B = [g.transpose(0, 2, 1).reshape(-1, model.dim) for g in gam_a] if accel else None
     base: dict[str, Any] = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
                                 mount=ins.gyro_x_axis, roots=roots, seed=profile.run.seed,
                                 priors=tuple(_prior_rows(profile, model, err)),
@@ -235,7 +325,7 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
                                 aligned=profile.motion.start == "steady" and not profile.drift_output,
                                 sources=drawn, roots_cv=roots_cv, errors=err,
                                 markov_start=e.bias_instability if e is not None and err and err.markov else 0.0,
-                                quantum=e.quantisation if e is not None else 0.0)
+                                quantum=e.quantisation if e is not None else 0.0, accel=accel, accel_B=accel_B)
     empty = np.zeros(0, dtype=np.int64)
     if ins.aiding is None:
         return NavPlan(**base, design=None, cov=None, filter_arrays=None, components=0, pilot={},
@@ -244,31 +334,20 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     if pilot_output is None:
         raise ValueError("an aided plan needs the gyro's output for the pilot ensemble (pilot_samples)")
     u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, *pilot_output)
-    n_p = shapes.shape[0]
+    a_model: tuple[list[np.ndarray], np.ndarray, np.ndarray] | None = None
+    a_names: tuple[str, ...] = ()
+    if accel:
+        if force is None:
+            raise ValueError("an aided plan with accelerometer scale factor or misalignment needs the force's moments")
+        a_model, a_names = _accel_filter(accel, force, gam_a)
+        base["accel_names"] = a_names
+    n_g = shapes.shape[0]
+    n_p = n_g + len(a_names)
+    s0 = np.concatenate([s0, np.zeros((len(a_names), s0.shape[1]))])
 
-    # prior of the augmented state: the tilts and biases from their distributions, the
-    # gyro error's principal coefficients with unit variance; a displacement gyro read open
-    # loop in steady start is aligned to its error at t = 0, so psi starts at the tilt less
-    # the error (a cross-covariance with the coefficients)
-    d = model.dim
-    D = d + n_p
-    x0 = np.zeros(D)
-    P0 = np.zeros((D, D))
-    for state, sign, par in base["priors"]:
-        m, sd = _mean_sd(par)
-        x0[state] += sign * m
-        P0[state, state] += sign * sign * sd * sd
-    for g in err.markov if err is not None else ():
-        P0[g, g] += _rms(base["markov_start"]) ** 2  # the bias instability, stationary at t = 0
-    A = np.zeros((D, n_p))
-    A[d:, :] = np.eye(n_p)
-    if profile.motion.start == "steady" and not rate_mode:
-        x0[list(model.psi)] -= u0_mean
-        A[list(model.psi), :] -= s0.T
-    P0 += A @ A.T if n_p else 0.0
-
+    x0, P0 = _prior(profile, base, n_p, u0_mean, s0)
     fixes = _fixes(profile, model, t)
-    design = augmented_design(model, steps, which, u_mean, shapes, x0, P0, fixes)
+    design = augmented_design(model, steps, which, u_mean, shapes, x0, P0, fixes, a_model)
     cov = covariance(design)
     sched = fixes[0].epochs
     assess = np.flatnonzero(sched)
@@ -278,6 +357,33 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     states = np.array(keep, dtype=np.int64)
     return NavPlan(**base, design=design, cov=cov, filter_arrays=_filter_arrays(design, cov, assess, states),
                    components=n_p, pilot=pilot, assess=assess, nees_states=states, gyro_model=(u_mean, shapes))
+
+
+def _prior(profile: MissionProfile, base: dict[str, Any], n_p: int, u0_mean: np.ndarray,
+           s0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The prior of the filter's augmented state: the tilts, biases and the gyro's constant
+    error terms from their distributions, the Gauss-Markov states stationary, the carried
+    constants with unit variance; a displacement gyro read open loop in steady start is
+    aligned to its error at t = 0, so psi starts at the tilt less the error (a
+    cross-covariance with the gyro's components)."""
+    model, err = base["model"], base["errors"]
+    d = model.dim
+    D = d + n_p
+    x0 = np.zeros(D)
+    P0 = np.zeros((D, D))
+    for state, sign, par in base["priors"]:
+        m, sd = _mean_sd(par)
+        x0[state] += sign * m
+        P0[state, state] += sign * sign * sd * sd
+    for g in err.markov if err is not None else ():
+        P0[g, g] += _rms(base["markov_start"]) ** 2
+    A = np.zeros((D, n_p))
+    A[d:, :] = np.eye(n_p)
+    if profile.motion.start == "steady" and not profile.drift_output:
+        x0[list(model.psi)] -= u0_mean
+        A[list(model.psi), :] -= s0.T
+    P0 += A @ A.T if n_p else 0.0
+    return x0, P0
 
 
 def _roots(steps_cv: list[Step], per_source: list[list[np.ndarray]], sources: list[tuple[str, Param, np.ndarray]],
@@ -533,7 +639,8 @@ def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: fro
 
 @shared
 def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
-        keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False) -> NavBlock:
+        keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False,
+        force: np.ndarray | None = None) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     Parameters
@@ -556,6 +663,9 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
         either way; the budget table switches them one at a time.
     reading : bool
         Return the gyro's indicated angle (NavBlock.reading; needs gyro.errors).
+    force : numpy.ndarray, optional
+        The block's force moments (mission.force_moments; one row, or one per sample),
+        needed with the accelerometers' scale factor or misalignment [m/s^2 s^(n+1)].
 
     Returns
     -------
@@ -575,10 +685,18 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
     x0 = initial_state(samples, p.priors, model, w_out[:, 0] if p.aligned else None, p.mount)
     if p.errors is not None and p.errors.markov and "gyro_bias_instability" in noise:
         x0[:, list(p.errors.markov)] += samples.get(p.markov_start)[:, None] * z0  # stationary at t = 0
-    f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, acc, p.roots, keep, "ins", filt)
+    a_mom = None
+    if p.accel:
+        if force is None:
+            raise ValueError("the accelerometers' scale factor or misalignment need the force's moments")
+        a_mom = accel_moments(p.accel, samples, force).reshape(n, p.which.size, -1)
+    accel = (a_mom, p.accel_B) if a_mom is not None and p.accel_B is not None else None
+    f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, (acc, p.roots), keep, "ins", filt, accel)
     r_a = p.roots_cv[0].shape[1] if p.roots_cv else 0
+    cv_accel = (accel[0], [B[:, :p.model_cv.dim] for B in accel[1]]) if accel is not None else None
     cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(samples, p.priors_cv, p.model_cv, None, p.mount), cv_mom,
-              None, p.mount, acc[:, :, :r_a] if acc is not None and r_a else None, p.roots_cv, False, "conventional")
+              None, p.mount, (acc[:, :, :r_a] if acc is not None and r_a else None, p.roots_cv), False,
+              "conventional", accel=cv_accel)
     metrics = dict(f.metrics)
     metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels)})
     hist = {"t": p.t, "x": f.x, "xhat": f.xhat} if keep else None
@@ -683,7 +801,7 @@ def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.nda
     states : numpy.ndarray or None
         With keep, (n, K + 1, d) [SI].
     """
-    f = _fly(model, steps, which, x0, w_mom, w_out, mount, acc, roots, keep, prefix)
+    f = _fly(model, steps, which, x0, w_mom, w_out, mount, (acc, roots), keep, prefix)
     return f.metrics, f.x
 
 
@@ -736,9 +854,13 @@ class _Flight:
 
 
 def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
-         w_out: np.ndarray | None, mount: str, acc: np.ndarray | None, roots: list[np.ndarray] | None, keep: bool,
-         prefix: str = "ins", filt: tuple[kernel.Filter, np.ndarray, np.ndarray] | None = None) -> _Flight:
-    """One call of ins.kernel.fly; filt = (the filter, dp (n, n_p), the fix draws (n, n_draws))."""
+         w_out: np.ndarray | None, mount: str, noise: tuple[np.ndarray | None, list[np.ndarray] | None], keep: bool,
+         prefix: str = "ins", filt: tuple[kernel.Filter, np.ndarray, np.ndarray] | None = None,
+         accel: tuple[np.ndarray, list[np.ndarray]] | None = None) -> _Flight:
+    """One call of ins.kernel.fly; noise = (the noises' standard normals (n, K, r), their
+    factor on each step (d, r)); filt = (the filter, dp (n, n_p), the fix draws (n, n_draws));
+    accel = (the accelerometers' error moments (n, K, M), their state increments per step (M, d))."""
+    acc, roots = noise
     n, d = x0.shape
     K = which.size
     if w_out is None:
@@ -755,8 +877,10 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     aid = np.zeros((n, len(_aided_names(model)) if filt is not None else 0))
     nees, nse, nse_free = np.zeros((n, E)), np.zeros((n, E, s)), np.zeros((n, E, s))
     hist_xh = np.zeros((n, K + 1 if keep and filt is not None else 0, fa.xh0.size))
-    kernel.fly(kernel.Platform(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel),
-               kernel.Truth(*(np.ascontiguousarray(a) for a in (x0, w_mom, w_out, acc))),
+    a_mom, Bacc = (accel[0], np.stack(accel[1])) if accel is not None else (np.zeros((n, K, 0)),
+                                                                               np.zeros((len(steps), 0, d)))
+    kernel.fly(kernel.Platform(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel, np.ascontiguousarray(Bacc)),
+               kernel.Truth(*(np.ascontiguousarray(a) for a in (x0, w_mom, w_out, acc, a_mom))),
                fa._replace(aided=filt is not None, fz=fz, dp=dp),
                kernel.Outputs(metrics, aid, nees, nse, nse_free, hist_x, hist_xh))
     out = dict(zip(names, metrics.T, strict=True))
@@ -897,7 +1021,9 @@ def consistency(p: NavPlan, totals: dict[str, np.ndarray], n: int) -> dict:
         "time_average_inside": bool(lo <= mean <= hi),
         "mc_rms_over_sigma": ratio("se"),
         "unaided_mc_rms_over_sigma": ratio("se_free"),
-        "filter": {"states": list(p.model.names) + [f"gyro_error_pc{k + 1}" for k in range(p.components)],
+        "filter": {"states": list(p.model.names) + [f"gyro_error_pc{k + 1}"
+                                                    for k in range(p.components - len(p.accel_names))]
+                   + list(p.accel_names),
                    "process_noise": "accelerometer velocity random walk (Van Loan); the gyro's error is its pilot "
                                     "ensemble's mean plus principal components as random constants of unit variance"
                                     + ("; the gyro's error terms as states (gyro_*): random constants, Gauss-Markov, "

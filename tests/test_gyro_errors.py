@@ -219,6 +219,8 @@ ins:
   initial_tilt: {dist: normal, mean: 0 rad, sd: 10 urad}
   accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 30 ug}
   accelerometer_noise: 10 ug/sqrt(Hz)
+  accelerometer_scale_factor: {dist: normal, mean: 50 ppm, sd: 300 ppm}
+  accelerometer_misalignment: {dist: normal, mean: 0 arcsec, sd: 30 arcsec}
   aiding:
     position_fix: {every: 60 s, sigma: 10 m}
     outages:
@@ -243,6 +245,8 @@ def test_the_filter_with_the_error_terms_as_states_stays_consistent(tmp_path):
     assert [names[i] for i in (e.const[0], e.markov[1], e.walk[0], e.angle[1])] == [
         "gyro_bias_x", "gyro_markov_y", "gyro_walk_x", "gyro_angle_y"]
     assert names[e.first - 1] == "b_E" and len(names) == 9 + 8
+    assert c["filter"]["states"][-4:] == ["accelerometer_scale_factor_0", "accelerometer_misalignment_0",
+                                          "accelerometer_scale_factor_1", "accelerometer_misalignment_1"]
     # the unaided truth against the filter's unaided covariance, per state: RMS over sigma ~ 1
     assert all(0.85 < v < 1.15 for v in c["unaided_mc_rms_over_sigma"].values()), c
 
@@ -309,3 +313,82 @@ def test_blocks_do_not_change_a_samples_numbers(tmp_path):
     for k, v in whole.metrics.items():
         assert np.array_equal(v, np.concatenate([p.metrics[k] for p in parts])), k
     assert np.array_equal(whole.nav.reading, np.concatenate([p.nav.reading for p in parts]))
+
+
+# --- the accelerometers' scale factor and misalignment ---------------------------------------------
+
+ACCEL = """\
+name: accelerometer terms
+gyro: {{preset: OG1, mode: rate, x_c: 0 um}}
+motion:
+  duration: 3000 s
+  segments:
+    - {{until: 600 s, a_z: 1 g}}
+    - {{until: 1500 s, a_z: 1.2 g, a_x: 0.5 g, a_y: -0.3 g}}
+    - {{until: 3000 s, a_z: 1 g}}
+ins:
+  model: {model}
+  latitude: 40 deg
+  gyro_x_axis: {mount}
+  accelerometer_scale_factor: 200 ppm
+  accelerometer_misalignment: 30 arcsec
+run: {{samples: 2, output_step: 10 s}}
+"""
+
+
+def test_the_accelerometer_terms_move_the_single_axis_platform_as_the_closed_form(tmp_path):
+    # the accelerometer along the case's X axis: dv' = k a_x + m a_z, piecewise constant; each
+    # piece [t1, t2] of level d moves S(T) by d / W^2 (cos W(T - t2) - cos W(T - t1))
+    f = tmp_path / "a.yaml"
+    f.write_text(ACCEL.format(model="single_axis", mount="east").replace("  latitude: 40 deg\n  gyro_x_axis: east\n", ""))
+    prof = load_profile(f)
+    m = simulate(prof, draw(prof, 0, 2)).metrics
+    k, mis, T = 200e-6, 30 * DEG / 3600, 3000.0
+    S = 0.0
+    for t1, t2, ax, az in ((0, 600, 0, 1), (600, 1500, 0.5, 1.2), (1500, 3000, 0, 1)):
+        d = (k * ax + mis * az) * G0
+        S += d / W**2 * (math.cos(W * (T - t2)) - math.cos(W * (T - t1)))
+    assert m["ins.position_error_final"] == pytest.approx(abs(S), rel=1e-8)
+
+
+def test_the_accelerometer_terms_on_two_axes_against_an_independent_integration(tmp_path):
+    # two_axis with the case's X axis north (Y west): the north accelerometer reads a_x, the
+    # east one -a_y; each tilted toward the vertical. The 9-state platform integrated by scipy
+    f = tmp_path / "a.yaml"
+    f.write_text(ACCEL.format(model="two_axis", mount="north"))
+    prof = load_profile(f)
+    m = simulate(prof, draw(prof, 0, 1)).metrics
+    k, mis = 200e-6, 30 * DEG / 3600
+    model = two_axis_model(G0, R, 40 * DEG, True)
+
+    def force(t):
+        return (0.5 * G0, -0.3 * G0, 1.2 * G0) if 600 <= t < 1500 else (0.0, 0.0, G0)
+
+    def rhs(t, x):
+        ax, ay, az = force(t)
+        dx = model.F @ x
+        dx[2] += k * ax + mis * az  # north: a_x
+        dx[3] += k * -ay + mis * az  # east: -a_y
+        return dx
+
+    x = np.zeros(9)
+    for a, b in ((0, 600), (600, 1500), (1500, 3000)):
+        x = solve_ivp(rhs, (a, b), x, rtol=1e-11, atol=1e-10, max_step=20.0).y[:, -1]
+    assert m["ins.position_error_final_north"][0] == pytest.approx(abs(x[0]), rel=1e-6)
+    assert m["ins.position_error_final_east"][0] == pytest.approx(abs(x[1]), rel=1e-6)
+
+
+@pytest.mark.parametrize("line, key, words", [
+    ("  accelerometer_scale_factor: 100 ppm/s", "ins.accelerometer_scale_factor", "expected dimensionless"),
+    ("  accelerometer_misalignment: 3 um", "ins.accelerometer_misalignment", "expected angle"),
+])
+def test_bad_accelerometer_values_name_the_key_and_line(tmp_path, line, key, words):
+    text = ACCEL.format(model="single_axis", mount="east").replace("  accelerometer_scale_factor: 200 ppm\n", "")
+    text = text.replace("  accelerometer_misalignment: 30 arcsec\n", "")
+    text = text.replace("  model: single_axis\n", "  model: single_axis\n" + line + "\n")
+    text = text.replace("  latitude: 40 deg\n  gyro_x_axis: east\n", "")
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    _, problems = read_profile(f)
+    hit = [p for p in problems if p.path == key]
+    assert hit and hit[0].line == 11 and words in hit[0].message, problems

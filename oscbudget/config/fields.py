@@ -203,6 +203,10 @@ INS = (
                default=0.0),
     _k("accelerometer_noise", "acceleration_density", "velocity random walk of the level accelerometers",
        default=0.0, lo=0.0),
+    _tolerance("accelerometer_scale_factor", "dimensionless", "the level accelerometers' scale-factor error, e.g. "
+               "'100 ppm', on the horizontal specific force", "accelerometer scale factor", default=0.0),
+    _tolerance("accelerometer_misalignment", "angle", "each level accelerometer's tilt toward the vertical, e.g. "
+               "'20 arcsec', on the vertical specific force", "accelerometer misalignment", default=0.0),
     _k("gyro_x_axis", CHOICE, "which platform axis the gyro's x input axis points along (two_axis)",
        default="east", choices=("east", "north", "west", "south")),
     _k("aiding", SECTION, "position and velocity fixes for the Kalman filter", items=AIDING),

@@ -172,6 +172,18 @@ class InsSpec:
     #: seed's assumption, the platform held by something else while the gyro reads
     platform_loop: str = "closed"
     servo_bandwidth: float | None = None  # [rad/s]; None: gyro.loop.default_servo_bandwidth
+    #: the level accelerometers' scale factor [-] and tilt toward the vertical [rad], the
+    #: north channel's (the east's drawn apart, as the bias is)
+    accelerometer_scale_factor: Param = 0.0
+    accelerometer_misalignment: Param = 0.0
+    accelerometer_scale_factor_east: Param = 0.0
+    accelerometer_misalignment_east: Param = 0.0
+
+    @property
+    def accelerometer_terms(self) -> bool:
+        """Whether the accelerometers have a scale factor or misalignment."""
+        return any(isinstance(p, Dist) or p != 0.0 for p in (self.accelerometer_scale_factor,
+                                                              self.accelerometer_misalignment))
 
     @property
     def closed(self) -> bool:
@@ -180,7 +192,8 @@ class InsSpec:
     @property
     def navigated(self) -> bool:
         """Whether the INS layer (ins.linear, ins.kalman) runs beyond the engines' loop."""
-        return self.model == "two_axis" or self.aiding is not None or self.accelerometer_noise > 0
+        return (self.model == "two_axis" or self.aiding is not None or self.accelerometer_noise > 0
+                or self.accelerometer_terms)
 
 
 @dataclass(frozen=True)

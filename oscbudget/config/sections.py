@@ -174,6 +174,8 @@ def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> I
 
     return InsSpec(**v, initial_tilt_east=east(v["initial_tilt"]),
                    accelerometer_bias_east=east(v["accelerometer_bias"]),
+                   accelerometer_scale_factor_east=east(v["accelerometer_scale_factor"]),
+                   accelerometer_misalignment_east=east(v["accelerometer_misalignment"]),
                    aiding=aiding(r, m.get("aiding"), duration, step))
 
 

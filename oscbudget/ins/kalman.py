@@ -63,8 +63,10 @@ class FilterDesign:
 
 @shared
 def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,
-                     u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...]) -> FilterDesign:
-    """The filter's model: the platform model plus the gyro-input constants.
+                     u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...],
+                     accel: tuple[list[np.ndarray], np.ndarray, np.ndarray] | None = None) -> FilterDesign:
+    """The filter's model: the platform model plus the gyro-input constants, then the
+    accelerometers' error constants.
 
     Parameters
     ----------
@@ -79,13 +81,18 @@ def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_n
         The prior of the augmented state (D,), (D, D), D = d + n_p [SI, SI^2].
     fixes : tuple of Fix
         The measurement kinds.
+    accel : (list of numpy.ndarray, numpy.ndarray, numpy.ndarray), optional
+        The accelerometers' error input: per step its map F^n G_a (n_mom, d, n_c), the mean
+        input moments (K, n_mom, n_c), and per unit of each carried constant (n_q, K, n_mom,
+        n_c) [SI]; the constants follow the gyro's in the state.
 
     Returns
     -------
     FilterDesign
     """
     d = model.dim
-    n_p = u_shapes.shape[0]
+    n_g = u_shapes.shape[0]
+    n_p = n_g + (accel[2].shape[0] if accel is not None else 0)
     K = which.size
     D = d + n_p
     Phi = np.zeros((K, D, D))
@@ -94,9 +101,13 @@ def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_n
     for k in range(K):
         s = steps[which[k]]
         Phi[k, :d, :d] = s.Phi
-        Phi[k, :d, d:] = np.einsum("mdu,pmu->dp", s.Gam, u_shapes[:, k]) if n_p else 0.0
+        Phi[k, :d, d:d + n_g] = np.einsum("mdu,pmu->dp", s.Gam, u_shapes[:, k]) if n_g else 0.0
         Phi[k, d:, d:] = np.eye(n_p)
         c[k, :d] = np.einsum("mdu,mu->d", s.Gam, u_nominal[k])
+        if accel is not None:
+            gam, a_nom, a_shapes = accel
+            Phi[k, :d, d + n_g:] = np.einsum("mdc,qmc->dq", gam[which[k]], a_shapes[:, k])
+            c[k, :d] += np.einsum("mdc,mc->d", gam[which[k]], a_nom[k])
         Q[k, :d, :d] = s.Qd
     return FilterDesign(Phi, c, Q, x0, P0, fixes, d, n_p)
 

@@ -34,7 +34,9 @@ class Platform(NamedTuple):
     the state increment per unit real and imaginary part of each moment of W (the gyro's
     indicated error, mapped to the platform's axes);  Root : (S, d, r) the accelerometer
     noise's factor;  T : (n_c, d), Tre, Tim : (n_c,) the tilt per channel from the state and
-    from W at the output time;  pos, vel : (n_c,) state indices."""
+    from W at the output time;  pos, vel : (n_c,) state indices;  Bacc : (S, M, d) the state
+    increment per unit of each of the accelerometers' error moments (M = n_mom n_c; M = 0
+    without accelerometer scale factor or misalignment)."""
 
     which: np.ndarray
     Phi: np.ndarray
@@ -46,17 +48,20 @@ class Platform(NamedTuple):
     Tim: np.ndarray
     pos: np.ndarray
     vel: np.ndarray
+    Bacc: np.ndarray
 
 
 class Truth(NamedTuple):
     """Each sample's truth: x0 : (n, d) the state at t = 0;  w_mom : (n, K, n_mom) complex
     moments of W over each interval;  w_out : (n, K + 1) complex W at the output times;
-    acc : (n, K, r) standard normals of the accelerometer noise."""
+    acc : (n, K, r) standard normals of the accelerometer noise;  a_mom : (n, K, M) the
+    moments of the accelerometers' scale-factor and misalignment error over each interval."""
 
     x0: np.ndarray
     w_mom: np.ndarray
     w_out: np.ndarray
     acc: np.ndarray
+    a_mom: np.ndarray
 
 
 class Filter(NamedTuple):
@@ -107,7 +112,7 @@ class Outputs(NamedTuple):
 @njit(cache=True, inline="always")
 def _advance(P, tr, i, k, x, xn):
     """The truth over output interval k - 1 -> k: the platform's step, the gyro's moments,
-    the accelerometer noise."""
+    the accelerometer noise and the accelerometers' scale-factor and misalignment error."""
     d = x.size
     j = P.which[k - 1]
     _matvec(P.Phi[j], x, xn)
@@ -120,6 +125,10 @@ def _advance(P, tr, i, k, x, xn):
         e = tr.acc[i, k - 1, c]
         for q in range(d):
             xn[q] += P.Root[j, q, c] * e
+    for c in range(P.Bacc.shape[1]):
+        e = tr.a_mom[i, k - 1, c]
+        for q in range(d):
+            xn[q] += P.Bacc[j, c, q] * e
     for q in range(d):
         x[q] = xn[q]
 
