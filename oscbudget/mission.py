@@ -225,25 +225,30 @@ def force_moments(m: MissionArrays, t: np.ndarray, n_mom: int) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        (rows, K, n_mom, 3) of a_x, a_y, a_z [m/s^2 s^(n+1)].
+        (rows, K, n_mom, 3) of a_x, a_y, a_z [m/s^2 s^(n+1)]; one row where every sample's
+        mission is the same.
     """
-    rows, K = m.tp.shape[0], t.size - 1
-    out = np.zeros((rows, K, n_mom, 3))
+    K = t.size - 1
+    # samples whose missions are the same (nothing of the motion dispersed) are done once
+    flat = np.concatenate([m.tp, m.lev.reshape(m.lev.shape[0], -1)], axis=1)
+    distinct, which = np.unique(flat, axis=0, return_inverse=True)
+    out = np.zeros((distinct.shape[0], K, n_mom, 3))
     fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, n_mom + 3)]))  # 0! .. (n_mom + 2)!
-    for r in range(rows):
-        tp, lev = m.tp[r], m.lev[r]
+    n_tp = m.tp.shape[1]
+    for r, row in enumerate(distinct):
+        tp, lev = row[:n_tp], row[n_tp:].reshape(m.lev.shape[1:])
         cuts = np.unique(np.concatenate([t, tp[(tp > t[0]) & (tp < t[-1])]]))
         lo, hi = cuts[:-1], cuts[1:]
-        k = np.clip(np.searchsorted(t, lo, side="right") - 1, 0, K - 1)
+        k = np.clip(np.searchsorted(t, lo, side="right") - 1, 0, K - 1)  # nondecreasing, every k present
         p = np.clip(np.searchsorted(tp, lo, side="right") - 1, 0, lev.shape[0] - 1)
         f0 = lev[p][:, [2, 4, 0]] + lev[p][:, [3, 5, 1]] * (lo - tp[p])[:, None]  # a_x, a_y, a_z at lo
         slope = lev[p][:, [3, 5, 1]]
         L = (t[k + 1] - t[k])
-        a, b = lo - t[k], hi - t[k]
-        ua, ub = L - a, L - b
+        ua, ub = L - (lo - t[k]), L - (hi - t[k])
+        starts = np.flatnonzero(np.diff(k, prepend=-1))
         for n in range(n_mom):
             first = (ua ** (n + 1) - ub ** (n + 1)) / fact[n + 1]
             second = (n + 1) * (ua ** (n + 2) - ub ** (n + 2)) / fact[n + 2]
             part = (f0 + slope * ua[:, None]) * first[:, None] - slope * second[:, None]
-            np.add.at(out[r, :, n], k, part)
-    return out
+            out[r, :, n] = np.add.reduceat(part, starts, axis=0)
+    return out if out.shape[0] == 1 else out[which.ravel()]

@@ -545,7 +545,7 @@ def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fi
 def bytes_per_step(p: NavPlan) -> int:
     """Memory a block holds per sample and output step, for sizing blocks: the gyro
     tiers' histories (W, its moments, the single-axis loop's states; for the oscillogyro and
-    the conventional gyro) and the accelerometer noise.
+    the conventional gyro), the noises' draws, and the accelerometers' error moments.
 
     Parameters
     ----------
@@ -557,7 +557,8 @@ def bytes_per_step(p: NavPlan) -> int:
     int
         [bytes].
     """
-    return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1]
+    accel = 8 * N_MOMENTS * (len(p.accel) + 3) if p.accel else 0  # their moments, and the force's
+    return 16 + 24 + 2 * 16 * N_MOMENTS + 8 * p.roots[0].shape[1] + accel
 
 
 #: every random source the truth draws; fly(noise=...) keeps a subset of them on

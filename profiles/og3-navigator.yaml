@@ -1,9 +1,10 @@
 # A navigation-grade instrument as its datasheet states it: the OG3-class tuned rate gyro
 # (zeta = 1.3e-3) with its unbalance, and beside it the error terms a gyro specification
 # lists (IEEE Std 813 and 952): bias, turn-on bias, angle random walk, bias instability,
-# rate random walk, scale factor, input-axis misalignment and output quantisation. A
-# two-hour flight on a local-level platform at 52 deg N with position fixes every 60 s and
-# a 20-minute outage. `oscbudget datasheet profiles/og3-navigator.yaml` prints the gyro's
+# rate random walk, scale factor, input-axis misalignment and output quantisation, and the
+# accelerometers' scale factor and misalignment beside their bias and noise. A two-hour
+# flight on a local-level platform at 52 deg N with position fixes every 60 s and a
+# 20-minute outage. `oscbudget datasheet profiles/og3-navigator.yaml` prints the gyro's
 # coefficients, these terms, and the Allan deviation of its reading with the terms read
 # back from it.
 name: OG3 navigator, datasheet error terms, aided
@@ -38,6 +39,8 @@ ins:
   initial_tilt: {dist: normal, mean: 0 rad, sd: 10 urad}
   accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 30 ug}
   accelerometer_noise: 10 ug/sqrt(Hz)
+  accelerometer_scale_factor: {dist: normal, mean: 0 ppm, sd: 100 ppm}
+  accelerometer_misalignment: {dist: normal, mean: 0 arcsec, sd: 20 arcsec}
   aiding:
     position_fix: {every: 60 s, sigma: 10 m}
     outages:

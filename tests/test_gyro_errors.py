@@ -392,3 +392,63 @@ def test_bad_accelerometer_values_name_the_key_and_line(tmp_path, line, key, wor
     _, problems = read_profile(f)
     hit = [p for p in problems if p.path == key]
     assert hit and hit[0].line == 11 and words in hit[0].message, problems
+
+
+def test_a_rate_table_profile_refuses_the_scale_factor_it_could_not_apply(tmp_path):
+    # the scale factor acts on the platform's steady rate; a table turning the case would need
+    # it on the table's rate, which is not modelled: refused with the key and line, not ignored
+    import shutil
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parent / "data"
+    shutil.copy(data / "turn_rates.csv", tmp_path / "turn_rates.csv")
+    text = (data / "rate_table.yaml").read_text()
+    f = tmp_path / "table.yaml"
+    f.write_text(text.replace("  damping_ratio:", "  errors:\n    arw: 0.01 deg/sqrt(h)\n    scale_factor: 100 ppm\n"
+                                                  "  damping_ratio:"))
+    _, problems = read_profile(f)
+    assert [p.path for p in problems] == ["gyro.errors.scale_factor"] and problems[0].line == 10, problems
+    f.write_text(text.replace("  damping_ratio:", "  errors:\n    arw: 0.01 deg/sqrt(h)\n  damping_ratio:"))
+    assert read_profile(f)[1] == []  # the noise alone is fine on a table
+
+
+def test_the_force_moments_are_exact_against_quadrature():
+    # mission.force_moments against scipy's quad of (L - tau)^n / n! f, with the piece boundaries
+    # (ramps and segment ends inside output intervals) given to quad; 1e-9 relative
+    from math import factorial
+    from pathlib import Path
+
+    from scipy.integrate import quad
+
+    from oscbudget.mission import force_moments, mission_arrays
+
+    root = Path(__file__).resolve().parent.parent / "profiles"
+    # the navigator's mission is the same for every sample (one row); fighter-climb's levels
+    # and times are dispersed (a row per sample)
+    cases = (("og3-navigator.yaml", 7.0, (0, 42, 43, 68, 69, 430, 454)),
+             ("fighter-climb.yaml", 0.7, (1, 85, 86, 142, 143, 600)))
+    for name, step, ks in cases:
+        prof = load_profile(root / name)
+        m = mission_arrays(prof, draw(prof, 0, 2))
+        T = prof.motion.duration
+        t = np.arange(0, T + 1e-9, step)
+        t = np.append(t, T) if t[-1] < T else t
+        fm = force_moments(m, t, 5)
+        assert fm.shape[0] == (1 if name.startswith("og3") else 2)
+        tp, lev = m.tp[1], m.lev[1]
+
+        def f(x, c, tp=tp, lev=lev):
+            i = int(np.clip(np.searchsorted(tp, x, side="right") - 1, 0, lev.shape[0] - 1))
+            a, b = {0: (2, 3), 1: (4, 5), 2: (0, 1)}[c]
+            return lev[i, a] + lev[i, b] * (x - tp[i])
+
+        for k in (*ks, t.size - 2):
+            L = t[k + 1] - t[k]
+            inner = [x - t[k] for x in tp if t[k] < x < t[k + 1]] or None
+            for n in (0, 1, 4):
+                for c in (0, 1, 2):
+                    def kernel(u, L=L, n=n, t0=t[k], c=c):
+                        return (L - u) ** n / factorial(n) * f(t0 + u, c)
+
+                    want = quad(kernel, 0, L, points=inner, limit=200)[0]
+                    assert fm[-1, k, n, c] == pytest.approx(want, rel=1e-9, abs=1e-12), (name, k, n, c)

@@ -15,7 +15,7 @@ from oscbudget.config import fields as F
 from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
-from oscbudget.config.schema import Limit, MissionProfile, MotionSpec, nominal
+from oscbudget.config.schema import Dist, GyroErrors, Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
@@ -71,6 +71,11 @@ def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) ->
         return raw, None, [Problem("<file>", None, f"nested too deeply to be {deep}")]
 
 
+def _turns_the_axes(e: GyroErrors) -> bool:
+    """Whether any scale-factor or misalignment term is given."""
+    return any(isinstance(p, Dist) or p != 0.0 for p in (*e.scale_factor, *e.scale_factor_asymmetry, *e.misalignment))
+
+
 @shared
 def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
     """Read and validate a profile.
@@ -114,6 +119,14 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
                 f"shorter than run.output_step ({run.output_step:g} s), got {gyro.errors.correlation_time:g} s: a "
                 "bias that wanders faster than the platform's step is white noise; give it as gyro.errors.arw "
                 "(N = sigma sqrt(2 T))")
+    if (gyro is not None and gyro.errors is not None and motion is not None and motion.table is not None
+            and motion.table.has_rates and _turns_the_axes(gyro.errors)):
+        e = top["gyro"].value["errors"]
+        key = next(k for k in ("scale_factor", "scale_factor_asymmetry", "misalignment") if k in e.value)
+        r.error(f"gyro.errors.{key}", e.value[key].line,
+                "the scale factor and misalignment act on the platform's steady rate only; with the motion "
+                "file's rate_x, rate_y turning the case (a rate table) they would miss the table's rate: not "
+                "modelled, leave them out of a rate-table profile")
     if gyro is not None and gyro.errors is not None and ins.model != "two_axis":
         gyro = replace(gyro, errors=gyro.errors.carried(("y",)))  # the single channel reads the Y axis
     if (ins.navigated or (gyro is not None and gyro.errors is not None)) and run.output_step > MAX_NAV_STEP:
