@@ -412,7 +412,13 @@ def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
 
     The g-sensitive drift comes from the mass-centre offset along the spin axis
     (-m z_c / H_eff); the axial step's peak from the analytic tier through the profile's
-    platform loop; the scale factor and output-axis rotation are those of the raw pick-off.
+    platform loop; the scale factor and output-axis rotation are those of the raw pick-off;
+    vibration rectification in closed form; for a rate gyro, the scale factor's error,
+    nonlinearity and cross-axis coupling from a rate table run by the ODE tier.
+
+    With gyro.errors it lists the terms given (bias, noise, scale factor, misalignment) and
+    the Allan deviation of the gyro's reading, static and in the mission, with the
+    quantisation, angle random walk, bias instability and rate random walk read back from it.
     """
     from oscbudget import datasheet as ds
     from oscbudget.config import load_profile

@@ -29,6 +29,8 @@ def _table(text: str) -> dict[str, tuple[str, str]]:
 PARAMETERS = _table("""
 profile : MissionProfile
     The validated profile.
+result : BudgetResult
+    A finished run.
 tau : numpy.ndarray
     (T,) the averaging times [s].
 avar : numpy.ndarray

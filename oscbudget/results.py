@@ -21,11 +21,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
+from oscbudget.breakdown import headline_metrics
 from oscbudget.budget import BudgetResult
 from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
+from oscbudget.sensitivity import INDEX_SAMPLES, indices
 from oscbudget.stats import summarize
 from oscbudget.tiers import FINAL_RTOL, TIER_RTOL, first_metric, servo_bandwidth
 
@@ -128,17 +130,37 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
         "consistency": result.consistency,
+        "sensitivity": sensitivity(result),
         "provenance": provenance(),
     }
 
 
+@shared
+def sensitivity(result: BudgetResult) -> dict | None:
+    """summary.json's sensitivity: every headline metric's to every dispersed input, from the
+    run's own samples (oscbudget.sensitivity.indices).
+
+    {sections: result -> dict or None: method, and metrics: metric -> input -> its indices; None if nothing varies.}
+    """
+    cap = INDEX_SAMPLES
+    inputs = [k for k in result.inputs if np.ptp(result.inputs[k][:cap]) > 0]
+    names = [k for k in headline_metrics(result.profile) if k in result.metrics]
+    if result.n < 3 or not inputs or not names:
+        return None
+
+    def column(name: str) -> np.ndarray:
+        return np.asarray(result.inputs[name] if name in result.inputs else result.metrics[name])[:cap]
+
+    return indices(inputs, names, column, result.profile.run.seed)
+
+
+@shared
 def tier_agreement(result: BudgetResult) -> dict | None:
     """For an ODE run: how far the analytic tier, run on the same samples, is from it.
 
     Parameters
     ----------
-    result : BudgetResult
-        A finished run.
+    {shared: result}
 
     Returns
     -------

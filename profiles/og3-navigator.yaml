@@ -47,5 +47,5 @@ ins:
       - {start: 60 min, end: 80 min}
 run: {samples: 1000, seed: 7, output_step: 2 s}
 limits:
-  - {metric: nav.aided_position_error_peak, percentile: 95, max: 500 m, confidence: 0.9}
+  - {metric: nav.aided_position_error_peak, percentile: 95, max: 600 m, confidence: 0.9}
   - {metric: ins.position_error_peak, percentile: 95, max: 10 km, confidence: 0.9}

@@ -90,7 +90,8 @@ def context(outdir: str | Path) -> dict:
         "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
         "profile_text": profile_text, "provenance": summary.get("provenance", {}),
         "stats": _stats_rows(summary, limits, headline), "headline": headline,
-        "sensitivity": _sensitivity(frame, headline), "sens_metrics": headline,
+        "sensitivity": _sensitivity(frame, headline, summary.get("sensitivity")), "sens_metrics": headline,
+        "sens_method": (summary.get("sensitivity") or {}).get("method"),
         "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
@@ -190,10 +191,11 @@ def _headline(summary: dict) -> list[str]:
     return [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]
 
 
-def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
+def _sensitivity(frame: pd.DataFrame, headline: list[str], found: dict | None = None) -> list[dict]:
     """The rank correlations of each sampled input with each headline metric
     (sensitivity.rank_correlations), the stronger of the signed and the folded shown, the
-    folded marked |d|."""
+    folded marked |d|; beside each, the first-order index and its interval that summary.json
+    holds (found: its sensitivity)."""
     inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
     if not inputs or len(frame) < 3:
         return []
@@ -206,7 +208,11 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str]) -> list[dict]:
             use_b = math.isfinite(b) and (not math.isfinite(a) or abs(b) > abs(a))
             v = b if use_b else a
             text = "-" if not math.isfinite(v) else (f"|d| {v:+.2f}" if use_b else f"{v:+.2f}")
-            cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0})
+            idx = ((found or {}).get("metrics", {}).get(headline[j], {}).get(name.removeprefix("input."))) or {}
+            s1, ci = idx.get("first_order"), idx.get("first_order_ci") or [None, None]
+            first = (f"S1 {s1:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if s1 is not None and None not in ci
+                     else (f"S1 {s1:.2f}" if s1 is not None else ""))
+            cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0, "first": first})
         out.append({"input": name.removeprefix("input."), "rho": cells})
     return out
 
