@@ -73,6 +73,9 @@ DEG_H = ARCSEC
 STEP_DECAYS = 3.0
 #: samples of the datasheet a run's summary.json and report carry (at most the run's own)
 REPORT_SAMPLES = 1000
+#: points per reading window of the random-vibration rows: the tangent substitution resolves
+#: the Lorentzian with few (fighter-climb's 1,000 gyros: within 2e-8 of 1,201 points, 10x faster)
+RANDOM_GRID = 201
 #: the rate sweep's bar swings [rad]: the rates that swing the calibrated bar this far
 SWEEP_SWINGS = (0.003, 0.01, 0.03, 0.06)
 #: the rate sweep's length in time constants 1 / (zeta p), and its samples (the ODE tier's)
@@ -228,7 +231,7 @@ def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]
     for key, axis in (("random_axial", "z"), ("random_lateral", "x")):
         band = RandomVibration(axis=axis, nu=(1e-3 * float(np.min(c.omega)), 3.0 * float(np.max(c.omega))),
                                psd=(1.0, 1.0), path="<datasheet>")
-        rms = vibration_noise_rms((band,), c, fp, fr, inp.modes, inp.beta)
+        rms = vibration_noise_rms((band,), c, fp, fr, inp.modes, inp.beta, n_grid=RANDOM_GRID)
         rows.append(Coefficient(key, f"RMS {what} of flat random vibration along {axis}, per g/sqrt(Hz)",
                                 unit.replace("/g", "/(g/sqrt(Hz))"), scale,
                                 "closed form: the PSD through the reading windows (vibration.vibration_noise_rms)", rms))

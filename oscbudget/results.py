@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.breakdown import headline_metrics
-from oscbudget.budget import BudgetResult
+from oscbudget.budget import BudgetResult, Columns
 from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
@@ -143,13 +143,18 @@ def sensitivity(result: BudgetResult) -> dict | None:
     {sections: result -> dict or None: method, and metrics: metric -> input -> its indices; None if nothing varies.}
     """
     cap = INDEX_SAMPLES
-    inputs = [k for k in result.inputs if np.ptp(result.inputs[k][:cap]) > 0]
-    names = [k for k in headline_metrics(result.profile) if k in result.metrics]
+    ins, outs = result.inputs, result.metrics
+    if result.chunks is not None:  # read the chunks that hold the first samples only
+        store, tasks = result.chunks
+        head = [t for t in tasks if t[0] < cap]
+        ins, outs = Columns(store, "in", list(ins), head), Columns(store, "m", list(outs), head)
+    inputs = [k for k in ins if np.ptp(ins[k][:cap]) > 0]
+    names = [k for k in headline_metrics(result.profile) if k in outs]
     if result.n < 3 or not inputs or not names:
         return None
 
     def column(name: str) -> np.ndarray:
-        return np.asarray(result.inputs[name] if name in result.inputs else result.metrics[name])[:cap]
+        return np.asarray(ins[name] if name in ins else outs[name])[:cap]
 
     return indices(inputs, names, column, result.profile.run.seed)
 

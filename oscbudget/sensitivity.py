@@ -85,9 +85,9 @@ def first_order(x: np.ndarray, y: np.ndarray) -> float:
     return float(_estimates(np.argsort(x, kind="stable"), y[:, None])[0])
 
 
-#: the samples the indices are estimated over (the run's first ones): their intervals are
-#: already tight there, and each index costs HALVES sorts of its input
-INDEX_SAMPLES = 20_000
+#: the samples the indices are estimated over (the run's first ones): their 95 % intervals
+#: are about +-0.03 wide there, and each index costs HALVES sorts of its input
+INDEX_SAMPLES = 10_000
 
 
 def _estimates(order: np.ndarray, Y: np.ndarray) -> np.ndarray:
