@@ -130,17 +130,19 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
         "consistency": result.consistency,
-        "sensitivity": sensitivity(result),
+        **sensitivity(result),
         "provenance": provenance(),
     }
 
 
 @shared
-def sensitivity(result: BudgetResult) -> dict | None:
-    """summary.json's sensitivity: every headline metric's to every dispersed input, from the
-    run's own samples (oscbudget.sensitivity.indices).
+def sensitivity(result: BudgetResult) -> dict:
+    """summary.json's sensitivity (DESIGN.md: metric -> input -> rank_correlation,
+    first_order, first_order_ci) and sensitivity_method (the estimator and its samples):
+    every headline metric's to every dispersed input, from the run's own samples
+    (oscbudget.sensitivity.indices); both None where nothing varies.
 
-    {sections: result -> dict or None: method, and metrics: metric -> input -> its indices; None if nothing varies.}
+    {sections: result -> dict: sensitivity, sensitivity_method.}
     """
     cap = INDEX_SAMPLES
     ins, outs = result.inputs, result.metrics
@@ -151,12 +153,13 @@ def sensitivity(result: BudgetResult) -> dict | None:
     inputs = [k for k in ins if np.ptp(ins[k][:cap]) > 0]
     names = [k for k in headline_metrics(result.profile) if k in outs]
     if result.n < 3 or not inputs or not names:
-        return None
+        return {"sensitivity": None, "sensitivity_method": None}
 
     def column(name: str) -> np.ndarray:
         return np.asarray(ins[name] if name in ins else outs[name])[:cap]
 
-    return indices(inputs, names, column, result.profile.run.seed)
+    found = indices(inputs, names, column, result.profile.run.seed)
+    return {"sensitivity": found["metrics"], "sensitivity_method": found["method"]}
 
 
 @shared

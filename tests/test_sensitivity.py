@@ -77,10 +77,12 @@ def test_a_runs_summary_and_report_carry_the_indices_and_they_agree_with_the_bud
     r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(tmp_path / "r"), "--samples", "2000", "-q"])
     assert r.exit_code == 0, r.output
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
-    sens = s["sensitivity"]
-    assert sens["method"]["samples"] == 2000 and "Gamboa" in sens["method"]["first_order"]
+    sens = s["sensitivity"]  # DESIGN.md: metric -> input -> rank_correlation, first_order, first_order_ci
+    method = s["sensitivity_method"]
+    assert method["samples"] == 2000 and "Gamboa" in method["first_order"]
     metric = "gyro.angle_error_peak"
-    row = sens["metrics"][metric]
+    row = sens[metric]
+    assert set(row["gyro.x_c"]) >= {"rank_correlation", "first_order", "first_order_ci"}
     import pyarrow.parquet as pq
 
     drawn = [c.removeprefix("input.") for c in pq.read_table(tmp_path / "r" / "samples.parquet").column_names

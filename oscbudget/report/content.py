@@ -91,7 +91,7 @@ def context(outdir: str | Path) -> dict:
         "profile_text": profile_text, "provenance": summary.get("provenance", {}),
         "stats": _stats_rows(summary, limits, headline), "headline": headline,
         "sensitivity": _sensitivity(frame, headline, summary.get("sensitivity")), "sens_metrics": headline,
-        "sens_method": (summary.get("sensitivity") or {}).get("method"),
+        "sens_method": summary.get("sensitivity_method"),
         "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
@@ -208,7 +208,7 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str], found: dict | None = 
             use_b = math.isfinite(b) and (not math.isfinite(a) or abs(b) > abs(a))
             v = b if use_b else a
             text = "-" if not math.isfinite(v) else (f"|d| {v:+.2f}" if use_b else f"{v:+.2f}")
-            idx = ((found or {}).get("metrics", {}).get(headline[j], {}).get(name.removeprefix("input."))) or {}
+            idx = ((found or {}).get(headline[j], {}).get(name.removeprefix("input."))) or {}
             s1, ci = idx.get("first_order"), idx.get("first_order_ci") or [None, None]
             first = (f"S1 {s1:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if s1 is not None and None not in ci
                      else (f"S1 {s1:.2f}" if s1 is not None else ""))
