@@ -109,7 +109,7 @@ def indices(inputs: list[str], outputs: list[str], column: Callable[[str], np.nd
     """Every output's sensitivity to every input from the run's own samples (at most
     INDEX_SAMPLES of them): Spearman's rho, signed and of the input's distance from its
     median, and the first-order Sobol' index (first_order) with its interval
-    (first_order_ci's halves, shared by the outputs).
+    (the spread of HALVES random halves' estimates, the halves shared by the outputs).
 
     Parameters
     ----------
