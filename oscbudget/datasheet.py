@@ -74,8 +74,9 @@ STEP_DECAYS = 3.0
 #: samples of the datasheet a run's summary.json and report carry (at most the run's own)
 REPORT_SAMPLES = 1000
 #: points per reading window of the random-vibration rows: the tangent substitution resolves
-#: the Lorentzian with few (fighter-climb's 1,000 gyros: within 2e-8 of 1,201 points, 10x faster)
-RANDOM_GRID = 201
+#: the Lorentzian with few (fighter-climb's 1,000 gyros: within 4e-5 of 1,201 points, the
+#: fourth figure the datasheet prints, and 20x faster)
+RANDOM_GRID = 101
 #: the rate sweep's bar swings [rad]: the rates that swing the calibrated bar this far
 SWEEP_SWINGS = (0.003, 0.01, 0.03, 0.06)
 #: the rate sweep's length in time constants 1 / (zeta p), and its samples (the ODE tier's)

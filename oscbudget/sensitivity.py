@@ -92,12 +92,37 @@ INDEX_SAMPLES = 10_000
 
 def _estimates(order: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """first_order for every output column of Y (n, n_out) at once, the inputs' order given."""
-    ys = Y[order]
-    m = ys.mean(axis=0)
-    var = np.mean(ys * ys, axis=0) - m * m
-    cov = np.mean(ys * np.roll(ys, -1, axis=0), axis=0) - m * m
+    return _neighbour_ratio(Y[order], axis=0)
+
+
+def _neighbour_ratio(ys: np.ndarray, axis: int) -> np.ndarray:
+    """The covariance of rank neighbours over the variance, along axis of ys sorted by the input."""
+    m = ys.mean(axis=axis)
+    var = np.mean(ys * ys, axis=axis) - m * m
+    cov = np.mean(ys * np.roll(ys, -1, axis=axis), axis=axis) - m * m
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(var > 0, cov / np.where(var > 0, var, 1.0), np.nan)
+
+
+def _halves(n: int, seed: int) -> np.ndarray | None:
+    """HALVES random halves of n samples as a (HALVES, n) mask, shared by every input and
+    output (None below 8 samples, too few to halve)."""
+    if n < 8:
+        return None
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0,)))
+    keys = rng.random((HALVES, n))
+    return keys < np.partition(keys, n // 2, axis=1)[:, n // 2 : n // 2 + 1]
+
+
+def _half_estimates(order: np.ndarray, halves: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """first_order of every output on each half (HALVES, n_out): a half sorted by the input
+    is the whole's order with the others left out, so no half is sorted again."""
+    out = np.empty((halves.shape[0], Y.shape[1]))
+    for lo in range(0, halves.shape[0], 25):  # 25 halves at a time: (25, n / 2, n_out) values
+        mask = halves[lo:lo + 25][:, order]
+        pick = np.broadcast_to(order, mask.shape)[mask].reshape(mask.shape[0], -1)
+        out[lo:lo + 25] = _neighbour_ratio(Y[pick], axis=1)
+    return out
 
 
 def _num(v: float) -> float | None:
@@ -131,18 +156,15 @@ def indices(inputs: list[str], outputs: list[str], column: Callable[[str], np.nd
     n = Y.shape[0]
     signed, folded = rank_correlations(inputs, outputs, lambda name: column(name)[:INDEX_SAMPLES])
     z = float(sps.norm.ppf(0.5 + INDEX_CONFIDENCE / 2))
+    halves = _halves(n, seed)
     out: dict = {h: {} for h in outputs}
     for i, name in enumerate(inputs):
         x = column(name)[:INDEX_SAMPLES]
-        est = _estimates(np.argsort(x, kind="stable"), Y)
+        order = np.argsort(x, kind="stable")
+        est = _estimates(order, Y)
         lo = hi = np.full(len(outputs), np.nan)
-        if n >= 8:
-            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
-            halves = []
-            for _ in range(HALVES):
-                half = rng.permutation(n)[: n // 2]
-                halves.append(_estimates(half[np.argsort(x[half], kind="stable")], Y))
-            sd = np.std(np.array(halves), axis=0, ddof=1)
+        if halves is not None:
+            sd = np.std(_half_estimates(order, halves, Y), axis=0, ddof=1)
             lo, hi = est - z * sd, est + z * sd
         for j, h in enumerate(outputs):
             out[h][name] = {"rank_correlation": _num(signed[i, j]), "rank_correlation_of_distance": _num(folded[i, j]),

@@ -180,7 +180,7 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     for ax, (values, name, unit, limit, percentile) in zip(axes.flat, panels, strict=False):
-        ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75)
+        ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75, histtype="stepfilled")
         p95 = np.percentile(values, 95)
         ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
         if limit is not None:
