@@ -1,29 +1,53 @@
-"""Report generation against the run it reports.
+"""The whole `oscbudget run` against its Monte Carlo, and the budget table before and after
+its rows were interpolated.
 
     python benchmarks/report.py [--samples 10000] [--profile profiles/fighter-climb.yaml]
 
-Times the run as `oscbudget run` makes it (the Monte Carlo, the budget table's one-at-a-time
-runs, the traces, the results files) and then `oscbudget report` on its folder (both
-templates, every figure, typst's PDF), each in this process, and prints the ratio.
+In one process, after a warm-up that compiles or loads the kernels, times each step
+`oscbudget run` takes (the Monte Carlo; the budget table by contributor; the datasheet; the
+traces; the results files with the sensitivity indices; both reports), prints their sum over
+the Monte Carlo, then times the budget table as the first release made it (every row a
+one-at-a-time run of budget_samples samples, computed here sample by sample) for the ratio
+of the two tables, and the worst difference between their rows.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from oscbudget.breakdown import budget_table  # noqa: E402
-from oscbudget.budget import run_budget, with_overrides  # noqa: E402
+from oscbudget.breakdown import INTERPOLATION_TOLERANCE, SIGMA_FLOOR, budget_table, contributors  # noqa: E402
+from oscbudget.budget import run_budget, simulate, with_overrides  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
+from oscbudget.datasheet import REPORT_SAMPLES, datasheet  # noqa: E402
 from oscbudget.report import write_report  # noqa: E402
 from oscbudget.results import write_results  # noqa: E402
+from oscbudget.sampling import SampleSet, draw  # noqa: E402
 from oscbudget.traces import traces  # noqa: E402
+
+
+def sampled_rows(prof, names):
+    """Every row's one-at-a-time run sample by sample (the first release's table): key -> sigma."""
+    n = max(2, min(prof.run.samples, prof.run.budget_samples))
+    full = draw(prof, 0, n)
+    quiet = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, random=()))
+    nominal = {d.path: np.full(n, d.nominal()) for d in prof.dispersed()}
+    out = {}
+    for c in contributors(prof):
+        values = {k: (full.values[k] if k in c.paths else v) for k, v in nominal.items()}
+        m = simulate(prof if c.source == "random_vibration" else quiet, SampleSet(full.index, values),
+                     noise=frozenset({c.source} if c.source else ())).metrics
+        out[c.key] = {k: float(np.std(m[k], ddof=1)) for k in names}
+    return out
 
 
 def main() -> None:
@@ -32,25 +56,49 @@ def main() -> None:
     ap.add_argument("--profile", default=str(ROOT / "profiles" / "fighter-climb.yaml"))
     args = ap.parse_args()
     prof = with_overrides(load_profile(args.profile), samples=args.samples)
-    run_budget(with_overrides(prof, samples=4))  # compile or load the kernels first
+    small = with_overrides(prof, samples=4)  # compile or load the kernels, import the libraries first
+    with tempfile.TemporaryDirectory() as tmp:
+        write_results(run_budget(small), Path(tmp) / "warm", budget=budget_table(small), traces=traces(small),
+                      datasheet=datasheet(small, 4, rate_table=False), report=True)
+    t: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "res"
         t0 = time.perf_counter()
         result = run_budget(prof)
-        t_mc = time.perf_counter() - t0
-        table = budget_table(prof)
-        t_table = time.perf_counter() - t0 - t_mc
-        write_results(result, out, budget=table, traces=traces(prof))
-        t_run = time.perf_counter() - t0
+        t["Monte Carlo"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        table = budget_table(prof, everything=result.metrics)
+        t["budget table"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES), rate_table=prof.run.model == "ode")
+        t["datasheet"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        tr = traces(prof)
+        t["traces"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        write_results(result, out, budget=table, datasheet=sheet, traces=tr, report=False)
+        t["files and indices"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         write_report(out)
-        t_report = time.perf_counter() - t0
-        size = (out / "report.html").stat().st_size / 1e6, (out / "report.pdf").stat().st_size / 1e6
-    print(f"{prof.name}: N = {args.samples}")
-    print(f"run: {t_run:.1f} s (Monte Carlo {t_mc:.1f} s, budget table {t_table:.1f} s, traces and files "
-          f"{t_run - t_mc - t_table:.1f} s)")
-    print(f"report (HTML {size[0]:.1f} MB + PDF {size[1]:.1f} MB): {t_report:.1f} s = {100 * t_report / t_run:.1f} % "
-          f"of the run")
+        t["reports"] = time.perf_counter() - t0
+    whole = sum(t.values())
+    print(f"{prof.name}: N = {args.samples}, {prof.run.model} tier")
+    print("  " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()))
+    print(f"whole run {whole:.1f} s = {whole / t['Monte Carlo']:.2f} x its Monte Carlo")
+    t0 = time.perf_counter()
+    before = sampled_rows(prof, table["metrics"])
+    t_before = time.perf_counter() - t0
+    worst = 0.0
+    for row in table["rows"]:
+        for k, sd in before[row["key"]].items():
+            tol = max(INTERPOLATION_TOLERANCE * sd, SIGMA_FLOOR * table["totals"][k]["sigma"])
+            worst = max(worst, abs(row["sigma"][k] - sd) / tol if tol > 0 else 0.0)
+    ran = sum(r["ran"] for r in table["rows"])
+    print(f"budget table: {t['budget table']:.1f} s ({ran} samples run) against {t_before:.1f} s sampled row by row "
+          f"({len(table['rows'])} rows x {table['samples']}); the rows differ by at most {worst:.2f} of their tolerance "
+          f"(the larger of {INTERPOLATION_TOLERANCE:.0%} of the row and {SIGMA_FLOOR:g} of the metric's sigma)")
+    print(f"whole run before: {whole - t['budget table'] + t_before:.1f} s = "
+          f"{(whole - t['budget table'] + t_before) / t['Monte Carlo']:.2f} x its Monte Carlo")
 
 
 if __name__ == "__main__":

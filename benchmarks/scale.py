@@ -50,7 +50,7 @@ CHILD = textwrap.dedent("""
     t["monte_carlo"] = time.perf_counter() - t0
     if out.name != "none":
         t0 = time.perf_counter()
-        table = budget_table(prof)
+        table = budget_table(prof, everything=result.metrics)
         t["budget_table"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         write_results(result, out, budget=table, traces=traces(prof), report=True)

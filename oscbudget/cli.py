@@ -211,7 +211,7 @@ def _run(req: _RunRequest) -> None:
             result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=req.resume)
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
-            table = budget_table(prof, progress=bar.update)
+            table = budget_table(prof, progress=bar.update, everything=result.metrics)
         # the rate table needs the ODE tier: a run of the analytic tier leaves it to `oscbudget datasheet`
         sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES), rate_table=prof.run.model == "ode")
         summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof),

@@ -71,7 +71,7 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
                         table=None, vibration=())
     ins = InsSpec(model="single_axis", earth_radius=R_EARTH, gravity=G0, latitude=0.0,
                   initial_tilt=0.0, accelerometer_bias=0.0, platform_loop=loop)
-    run = RunSpec(samples=1, seed=0, model="analytic", output_step=step, design="random")
+    run = RunSpec(samples=1, seed=0, model="analytic", output_step=step, design="random", budget_samples=1000)
     return MissionProfile(name=f"{gyro} {mode} step", source="<paper>", sha256="", text="",
                           gyro=spec, motion=motion, ins=ins, run=run)
 

@@ -40,7 +40,7 @@ def profile(gyro: GyroSpec, segments, *, duration=None, start="rest", step=0.01,
         motion=MotionSpec(duration=duration, start=start, segments=segs, table=None, vibration=vib),
         ins=InsSpec(**{"model": "single_axis", "earth_radius": radius, "gravity": G0, "latitude": 0.0,
                        "initial_tilt": tilt, "accelerometer_bias": bias, "platform_loop": platform_loop, **ins}),
-        run=RunSpec(samples=samples, seed=seed, model="analytic", output_step=step, design="random"),
+        run=RunSpec(samples=samples, seed=seed, model="analytic", output_step=step, design="random", budget_samples=1000),
     )
 
 

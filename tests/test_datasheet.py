@@ -32,7 +32,7 @@ def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
     g = gyro_spec("OG1", "rate", x_c=0.0, z_c=5e-6)
     prof = profile(g, [{"until": 2.0, "a_x": G0, "a_y": 0.5 * G0, "a_z": G0}], start="steady", step=0.1,
                    platform_loop=loop)
-    prof = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.1, design="random"))
+    prof = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.1, design="random", budget_samples=1000))
     w = run_one(prof).histories.w[0, -1]
     d = {c.key: c.values[0] for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
     D = d["g_drift_x"]
@@ -166,7 +166,7 @@ def test_vibration_rectification_is_the_steady_reading_the_ode_tier_gives(case):
                    vibration=[{"axis": axis, "amplitude": amp, "frequency": k * g.spin_rate}])
     d = {c.key: c for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
     coef = d["rectification_axial" if axis == "z" else "rectification_lateral"].values[0]
-    ode = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.5, design="random"))
+    ode = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.5, design="random", budget_samples=1000))
     w = run_one(ode).histories.w[0]
     tail = w[-20:]  # the last 10 s
     assert np.std(np.abs(tail)) < 0.02 * np.mean(np.abs(tail))  # steady: rectified

@@ -224,6 +224,8 @@ RUN = (
     _k("output_step", "time", "the step of the platform's output grid", default=1.0, lo=0.0, lo_open=True),
     _k("design", CHOICE, "random: independent draws; sobol: a scrambled Sobol' sequence",
        default="random", choices=("random", "sobol")),
+    _k("budget_samples", INTEGER, "the samples of the budget table's one-at-a-time runs (the run's first ones); "
+       "1,000 puts a row's 1-sigma error at 2.2 %", default=1000, lo=2, hi=MAX_SAMPLES),
 )
 
 LIMIT = (

@@ -203,6 +203,7 @@ class RunSpec:
     model: str
     output_step: float
     design: str
+    budget_samples: int
 
 
 @dataclass(frozen=True)
