@@ -305,6 +305,17 @@ def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worke
     return chunk
 
 
+def _tasks(n: int, chunk: int, held: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The chunks of samples 0 .. n - 1: the held ones that run on from 0 (a finished run of
+    fewer samples, whose last chunk may be short), then new ones of chunk samples."""
+    tasks, start = [], 0
+    for a, b in held:
+        if a == start and b <= n:
+            tasks.append((a, b))
+            start = b
+    return tasks + [(s, min(n, s + chunk)) for s in range(start, n, chunk)]
+
+
 @shared
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
@@ -314,7 +325,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
 
     Each finished chunk goes to the store as it comes (oscbudget.chunks: a ChunkStore on
     disk, by default a MemoryStore) and is not kept; with resume the chunks already in the
-    store are not computed again. The result reads its columns from the store, so it is
+    store are not computed again, and a store of a run with fewer samples is grown (its
+    chunks, then new ones from its last sample on). The result reads its columns from the store, so it is
     valid while the store holds the run's chunks.
 
     Parameters
@@ -329,7 +341,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     store : Store, optional
         Where the finished chunks go.
     resume : bool
-        Load the chunks the store holds instead of computing them.
+        Load the chunks the store holds instead of computing them (and grow a run of fewer
+        samples).
 
     Returns
     -------
@@ -345,8 +358,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     n = profile.run.samples
     plan = nav_plan(profile) if profile.navigated else None
     chunk = store.begin(profile, _chunk_size(profile, plan, chunk, backend.workers), resume)
-    tasks = [(start, min(n, start + chunk)) for start in range(0, n, chunk)]
-    done = {t for t in tasks if resume and store.has(*t)}
+    tasks = _tasks(n, chunk, store.held() if resume else [])
+    done = set(store.held()) if resume else set()
     computed = backend.map(_run_chunk, (profile, plan), [t for t in tasks if t not in done])
     names: dict[str, list[str]] = {}
     checks: dict[str, OrderedSum] = {}

@@ -9,7 +9,11 @@ columns are read back one at a time (`column`) and whole chunks in order (`load`
 
 ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes (files.write_atomic), so a chunk file is either whole or absent whatever moment the run dies at. run.json
 there names the run (profile sha256, seed, samples, tier, design, output step, chunk size,
-oscbudget version, chunk file format); a resume continues only a run of the same name.
+oscbudget version, chunk file format); a resume continues only a run of the same name, and
+grows it when asked for more samples. The folder stays beside a finished run's results
+(folder.ResultsFolder.staged carries it over), so that run can be grown later: a sample's
+results depend on its index alone, so the chunks of samples 0 .. M - 1 and new ones from M
+on give what one run of N samples gives, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,9 +29,9 @@ from oscbudget import __version__
 from oscbudget.config.schema import MissionProfile
 from oscbudget.docstrings import implements, shared
 from oscbudget.errors import ResultsError
-from oscbudget.files import mark, owned, write_atomic
+from oscbudget.files import CHUNKS, mark, owned, write_atomic
 
-FOLDER = ".chunks"
+FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed
 FORMAT = 2
 KINDS = ("in", "m", "ag", "nav")
@@ -78,11 +82,13 @@ class Store(Protocol):
             The chunk size to use (a resumed run's own) [-].
         """
 
-    @shared
-    def has(self, start: int, stop: int) -> bool:
-        """Whether the chunk of samples start .. stop - 1 is held.
+    def held(self) -> list[tuple[int, int]]:
+        """The spans (start, stop) of the finished chunks held, in sample order.
 
-        {sections: start,stop=span -> bool: Whether the store holds it.}
+        Returns
+        -------
+        list of (int, int)
+            [-].
         """
 
     @shared
@@ -130,11 +136,12 @@ class MemoryStore:
         self._chunks: dict[tuple[int, int], Chunk] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        self._chunks.clear()
+        if not resume:
+            self._chunks.clear()
         return chunk
 
-    def has(self, start: int, stop: int) -> bool:
-        return (start, stop) in self._chunks
+    def held(self) -> list[tuple[int, int]]:
+        return sorted(self._chunks)
 
     def load(self, start: int, stop: int) -> Chunk:
         return self._chunks[(start, stop)]
@@ -158,13 +165,20 @@ class ChunkStore:
         meta = self.path / "run.json"
         if resume and meta.exists():
             have = json.loads(meta.read_text())
-            diff = [k for k in want if k != "chunk" and have.get(k) != want[k]]
+            diff = [k for k in want if k not in ("chunk", "samples") and have.get(k) != want[k]]
             if diff:
-                raise ResultsError(f"{self.path.parent} holds a partial run of another set-up ({', '.join(diff)} "
+                raise ResultsError(f"{self.path.parent} holds a run of another set-up ({', '.join(diff)} "
                                    "differ); run without --resume to start again, or choose another -o")
+            if int(have["samples"]) > want["samples"]:
+                raise ResultsError(f"{self.path.parent} holds a run of {have['samples']} samples; --resume finishes or "
+                                   f"grows it (--samples {have['samples']} or more), it does not shrink it: its first "
+                                   f"{want['samples']} samples are the first rows of samples.parquet")
+            if int(have["samples"]) < want["samples"]:  # grown: samples M .. N - 1 are added to the chunks held
+                write_atomic(meta, json.dumps({**have, "samples": want["samples"]}, indent=2) + "\n")
             return int(have["chunk"])
         if resume and not meta.exists():
-            raise ResultsError(f"{self.path.parent} holds no partial run to resume; run without --resume")
+            raise ResultsError(f"{self.path.parent} holds no partial run to resume, nor a finished run's chunks to "
+                               f"grow ({FOLDER} is absent); run without --resume")
         if self.path.exists():
             for f in self.path.iterdir():
                 f.unlink()
@@ -177,8 +191,12 @@ class ChunkStore:
     def _file(self, start: int, stop: int) -> Path:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
-    def has(self, start: int, stop: int) -> bool:
-        return self._file(start, stop).exists()
+    def held(self) -> list[tuple[int, int]]:
+        spans = []
+        for f in self.path.glob("chunk-*-*.npz"):
+            _, a, b = f.stem.split("-")
+            spans.append((int(a), int(b)))
+        return sorted(spans)
 
     def load(self, start: int, stop: int) -> Chunk:
         parts: Chunk = {k: {} for k in KINDS}

@@ -138,7 +138,9 @@ def cli() -> None:
 @click.option("--junit", type=click.Path(dir_okay=False), default=None, help="With --gate: write JUnit XML here.")
 @click.option("--resume", is_flag=True,
               help="Finish a run that was stopped (Ctrl-C, a kill, power loss) in OUTDIR: its finished chunks are "
-                   "loaded, not recomputed; refused if OUTDIR's partial run is of another profile or seed.")
+                   "loaded, not recomputed; or grow a finished run: with --samples N above its own, samples M .. N-1 "
+                   "are added and the results are those of one run of N samples, bit for bit. Refused if OUTDIR's "
+                   "run is of another profile or seed.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
 def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
         workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool,

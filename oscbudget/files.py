@@ -116,6 +116,8 @@ class FolderLock:
 
 #: the marker of a folder oscbudget writes results into: the names it wrote there
 MARKER = ".oscbudget.json"
+#: the run's finished chunks (oscbudget.chunks), kept beside its results
+CHUNKS = ".chunks"
 
 
 def owned(folder: str | Path) -> set[str] | None:
@@ -174,7 +176,7 @@ def strangers(folder: str | Path, names: set[str]) -> list[str]:
     out = []
     for e in Path(folder).iterdir():
         n = e.name
-        if n in names or n in (MARKER, ".chunks") or (n.startswith(".") and n.endswith(".tmp")) \
+        if n in names or n in (MARKER, CHUNKS) or (n.startswith(".") and n.endswith(".tmp")) \
                 or n.startswith(".report-"):
             continue
         out.append(n + ("/" if e.is_dir() else ""))

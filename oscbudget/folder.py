@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from oscbudget.errors import ResultsError
-from oscbudget.files import MARKER, mark, owned, strangers, write_atomic
+from oscbudget.files import CHUNKS, MARKER, mark, owned, strangers, write_atomic
 
 SUMMARY = "summary.json"
 SAMPLES = "samples.parquet"
@@ -232,6 +232,7 @@ class ResultsFolder:
         self.check_writable()
         out.parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
         try:
             yield stage
             mark(stage, sorted(p.name for p in stage.iterdir() if p.name != MARKER))
@@ -239,16 +240,16 @@ class ResultsFolder:
             os.umask(umask)
             os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes it 0700; the results folder follows the umask
             self.check_writable()  # again, just before the swap: nothing of anyone else's is replaced
-            old = None
+            if (out / CHUNKS).is_dir():  # the run's chunks stay with its results, so it can be grown
+                os.replace(out / CHUNKS, stage / CHUNKS)
             if out.exists():
-                old = out.parent / f".{out.name}.old-{os.getpid()}"
                 os.replace(out, old)
             os.replace(stage, out)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
         except BaseException:
+            _put_back(out, old, stage)
             shutil.rmtree(stage, ignore_errors=True)
             raise
+        shutil.rmtree(old, ignore_errors=True)
 
     def record(self, key: str, value: Any) -> None:
         """Set one top-level entry of summary.json (the gate's verdicts), by temp file and rename.
@@ -263,3 +264,12 @@ class ResultsFolder:
         summary = self.summary()
         summary[key] = value
         write_atomic(self.file(SUMMARY), json.dumps(summary, indent=2, allow_nan=False) + "\n")
+
+
+def _put_back(out: Path, old: Path, stage: Path) -> None:
+    """Undo a swap that failed part way: the old folder back in its place, and the run's
+    chunks back in it."""
+    if not out.exists() and old.is_dir():
+        os.replace(old, out)
+    if (stage / CHUNKS).is_dir() and out.is_dir() and not (out / CHUNKS).exists():
+        os.replace(stage / CHUNKS, out / CHUNKS)
