@@ -32,3 +32,30 @@ def test_the_bad_input_corpus_gives_the_messages_it_gave():
     assert sorted(now) == sorted(STORED["bad"])
     for name, messages in STORED["bad"].items():
         assert now[name] == messages, name
+
+
+def _avx2() -> bool:
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return False
+    flags = next((line.split(":", 1)[1].split() for line in text.splitlines() if line.startswith("flags")), [])
+    return {"avx2", "fma"} <= set(flags)
+
+
+@pytest.mark.skipif(not _avx2(), reason="the one instruction path is that of x86-64 with AVX2 and FMA")
+def test_oscbudget_asks_for_one_instruction_path_before_numpy_loads():
+    # the digests above were stored on an AVX2 machine: on an AVX-512 one (OpenBLAS's
+    # SkylakeX kernels, numpy's AVX-512 sin) every profile gave other last bits until this
+    import os
+    import subprocess
+
+    probe = ("import os, oscbudget; from numpy._core._multiarray_umath import __cpu_features__ as f; "
+             "off = os.environ['NPY_DISABLE_CPU_FEATURES'].split(); "
+             "print(os.environ['OPENBLAS_CORETYPE'], bool(off) and not any(f.get(t, False) for t in off))")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split() == ["Haswell", "True"], out
+    env["OPENBLAS_CORETYPE"] = "Prescott"  # a user's own setting wins
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split()[0] == "Prescott", out
