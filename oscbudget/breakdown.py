@@ -143,7 +143,7 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
     full = draw(profile, 0, n)
     plan = nav_plan(profile) if profile.navigated else None
     names = headline_metrics(profile)
-    if everything is None:
+    if everything is None or profile.run.samples < n:  # a run of one sample: the table runs two
         everything = simulate(profile, full, plan=plan).metrics
     total = {k: np.asarray(everything[k][:n], dtype=float) for k in names}
     scale = {k: float(np.max(np.abs(total[k]))) for k in names}

@@ -127,14 +127,14 @@ def test_a_scheduler_that_is_not_an_address_is_exit_2(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_one_sample_runs_and_leaves_no_partial_run(tmp_path):
+def test_one_sample_runs_and_keeps_its_chunk_for_growing(tmp_path):
     p = tmp_path / "one.yaml"
     p.write_text("name: one sample\ngyro: {preset: OG3, x_c: {dist: normal, mean: 3 um, sd: 1 um}}\n"
                  "motion:\n  duration: 10 s\n  segments: [{until: 10 s, a_z: 1 g}]\nrun: {samples: 1}\n")
     out = tmp_path / "o"
     r = invoke("run", p, "-o", out, "-q")
     assert r.exit_code == 0, r.output
-    assert not (out / ".chunks").exists()
+    assert [f.name for f in sorted((out / ".chunks").glob("chunk-*"))] == ["chunk-000000000000-000000000001.npz"]
     s = json.loads((out / "summary.json").read_text())
     assert s["samples"] == 1 and s["metrics"]["gyro.angle_error_peak"]["std"] == 0.0
     assert all(np.isfinite(v["sigma"]) for v in s["budget"]["totals"].values())

@@ -98,7 +98,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
     assert 2 <= len(done) < 8 and not (cut / "summary.json").exists()
     r = subprocess.run([*args, "-o", str(cut), "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert not chunks.exists()  # finished: the partial run is gone with the swap
+    assert len(list(chunks.glob("chunk-*.npz"))) == 8  # finished: its chunks stay beside it, to grow it
     whole = tmp_path / "whole"  # one process, its own chunk size (~350 samples)
     assert subprocess.run([*args, "-o", str(whole)], capture_output=True, timeout=600).returncode == 0
     assert (cut / "samples.parquet").read_bytes() == (whole / "samples.parquet").read_bytes()
@@ -108,8 +108,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
 
 def _run_until_a_chunk(out: Path):
     """Start the aided run with 2 workers in a session of its own; return once a chunk is on
-    disk: (its command without --workers, the process)."""
-    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q",
+    disk: (its command without --workers, the process). 1,200 samples are 24 chunks of 50: on
+    a loaded machine 400 were once all done before the signal came."""
+    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "1200", "--no-report", "-q",
             "-o", str(out)]
     proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -129,11 +130,11 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     kept = len(list((out / FOLDER).glob("chunk-*.npz")))
-    assert 1 <= kept < 8 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    assert 1 <= kept < 24 and f"{kept} finished chunks are kept" in err and "--resume" in err
     assert not (out / "summary.json").exists()
     r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert (out / "summary.json").exists() and not (out / FOLDER).exists()
+    assert (out / "summary.json").exists() and (out / FOLDER / "run.json").exists()
 
 
 def test_resume_refuses_a_run_whose_motion_file_has_changed(tmp_path):
@@ -154,7 +155,7 @@ def test_resume_refuses_a_run_whose_motion_file_has_changed(tmp_path):
     csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,4\n20,4\n")
     assert load_profile(prof).sha256 != first
     r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
-    assert r.exit_code == 2 and "partial run of another set-up (sha256" in r.output, r.output
+    assert r.exit_code == 2 and "holds a run of another set-up (sha256" in r.output, r.output
     assert store.done() == 2  # the old chunks are kept for the old CSV
     csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,3\n20,3\n")  # the same file again: the resume goes on
     r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
@@ -176,7 +177,7 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_and_leave_no_process(tmp_path, sig,
     assert proc.returncode == 128 + sig, err
     assert "Traceback" not in err and signal.Signals(sig).name in err
     kept = len(list((out / FOLDER).glob("chunk-*.npz")))
-    assert 1 <= kept < 8 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    assert 1 <= kept < 24 and f"{kept} finished chunks are kept" in err and "--resume" in err
     deadline = time.time() + 10
     while True:  # the workers and multiprocessing's resource tracker are gone with the run
         try:

@@ -67,7 +67,7 @@ def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path, monkeypat
         results.write_results(r, out)
         peaks[n] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        assert not (Path(out) / ".chunks").exists()  # the chunks go when the results are in
+        assert (Path(out) / ".chunks" / "run.json").exists()  # the chunks stay, for growing the run
     assert columns == 17
     assert peaks[32_000] - peaks[8000] < 5 * 8 * 24_000, peaks
 
