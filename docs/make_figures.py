@@ -1,6 +1,8 @@
 """Draw the README's figures from the analytic tier itself (needs matplotlib).
 
-    python docs/make_figures.py   # writes docs/step-response.png, docs/platform-loop.png, docs/aided-two-axis.png
+    python docs/make_figures.py        # writes docs/step-response.png, docs/platform-loop.png,
+                                       # docs/aided-two-axis.png, docs/gate-error-rates.png
+    python docs/make_figures.py gate   # only docs/gate-error-rates.png
 """
 
 from __future__ import annotations
@@ -152,7 +154,63 @@ def aided() -> None:
     fig.savefig(HERE / "aided-two-axis.png", dpi=110)
 
 
+def gate_error_rates(reps: int = 2000) -> None:
+    """`run --gate --until-decided` on samples of known P95 (exponential, ln 20): the share
+    of runs that pass and fail, and the samples they used, against where the true P95 lies,
+    with the looks spending alpha (gate.spending) and without (each look at the full 0.95)."""
+    from oscbudget import gate
+
+    ratios = np.array([0.85, 0.9, 0.95, 0.975, 1.0, 1.025, 1.05, 1.1, 1.15])
+    schedule = gate.looks(200, 3200)
+    naive = [1.0] * len(schedule)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
+    for label, shares, style in (("alpha spent over the looks", None, "-"), ("every look at 0.95", naive, ":")):
+        passed, failed, used = [], [], []
+        for r in ratios:
+            rng = np.random.default_rng(int(r * 1000))
+            spec = [{"metric": "m", "unit": "", "percentile": 95.0, "max": np.log(20.0) / r, "min": None,
+                     "confidence": 0.95}]
+            counts, n_used = {gate.PASS: 0, gate.FAIL: 0, gate.INCONCLUSIVE: 0}, 0
+            original = gate.spending
+            if shares is not None:
+                gate.spending = lambda s, shares=shares: shares
+            try:
+                for _ in range(reps):
+                    x = rng.exponential(size=schedule[-1])
+                    k, (v,) = gate.until_decided(lambda n, x=x: {"m": x}, spec, schedule, count_needed=False)
+                    counts[v.verdict] += 1
+                    n_used += schedule[k]
+            finally:
+                gate.spending = original
+            passed.append(counts[gate.PASS] / reps)
+            failed.append(counts[gate.FAIL] / reps)
+            used.append(n_used / reps)
+        ax.plot(ratios, passed, "g" + style, marker="o", ms=3, label=f"pass, {label}")
+        ax.plot(ratios, failed, "r" + style, marker="o", ms=3, label=f"fail, {label}")
+        bx.plot(ratios, used, "k" + style, marker="o", ms=3, label=label)
+        print(label, dict(zip(ratios.tolist(), zip(passed, failed, used, strict=True), strict=True)))
+    ax.axhline(0.05, color="0.4", lw=0.8, ls="--")
+    ax.axvline(1.0, color="0.4", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_ylim(1e-3, 1.2)
+    ax.set_xlabel("true P95 / limit")
+    ax.set_ylabel("share of runs")
+    ax.set_title("verdicts: wrong ones are pass right of 1, fail left of 1 (dashed: 5 %)", fontsize=9)
+    ax.legend(fontsize=7)
+    bx.set_xlabel("true P95 / limit")
+    bx.set_ylabel("mean samples at the verdict")
+    bx.set_title(f"looks at {', '.join(map(str, schedule))} samples", fontsize=9)
+    bx.legend(fontsize=7)
+    fig.savefig(HERE / "gate-error-rates.png", dpi=110)
+
+
 if __name__ == "__main__":
-    main()
-    platform_loop()
-    aided()
+    import sys
+
+    if sys.argv[1:] == ["gate"]:
+        gate_error_rates()
+    else:
+        main()
+        platform_loop()
+        aided()
+        gate_error_rates()

@@ -188,6 +188,20 @@ class ChunkStore:
         write_atomic(meta, json.dumps(want, indent=2) + "\n")
         return chunk
 
+    def samples(self) -> int | None:
+        """The samples of the run the store holds (finished or not; None: no run).
+
+        Returns
+        -------
+        int or None
+            [-].
+        """
+        meta = self.path / "run.json"
+        try:
+            return int(json.loads(meta.read_text())["samples"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
     def _file(self, start: int, stop: int) -> Path:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 

@@ -141,21 +141,32 @@ def cli() -> None:
                    "loaded, not recomputed; or grow a finished run: with --samples N above its own, samples M .. N-1 "
                    "are added and the results are those of one run of N samples, bit for bit. Refused if OUTDIR's "
                    "run is of another profile or seed.")
+@click.option("--until-decided", is_flag=True,
+              help="With --gate: grow the run (N, 2N, 4N, .. samples) until every limit is pass or fail, or "
+                   "--max-samples is reached; each look spends a share of the limit's 1 - confidence (linear "
+                   "alpha spending) so that the chance of a wrong verdict stays within it.")
+@click.option("--max-samples", type=click.IntRange(1, 100_000_000), default=None,
+              help="With --until-decided: the most samples the run grows to (default 16 x its own).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
 def run(profile: str, outdir: str | None, samples: int | None, seed: int | None, model: str | None,
         workers: int | None, scheduler: str | None, no_report: bool, templates: str | None, do_gate: bool,
-        limits: str | None, junit: str | None, resume: bool, quiet: bool) -> None:
+        limits: str | None, junit: str | None, resume: bool, until_decided: bool, max_samples: int | None,
+        quiet: bool) -> None:
     """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
     contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
     report.pdf unless --no-report. One run at a time holds OUTDIR; a second is refused."""
 
     if scheduler and workers:
         _fail("give --workers or --scheduler, not both")
+    if until_decided and not do_gate:
+        _fail("--until-decided grows the run until the gate decides: give it with --gate")
+    if max_samples is not None and not until_decided:
+        _fail("--max-samples caps --until-decided: give it with --gate --until-decided")
     target = Path(outdir) if outdir else Path("results") / Path(profile).stem
     lock = _lock(target)  # one run at a time in a folder, held to the end (gate included)
     try:
         _run(_RunRequest(profile, target, samples, seed, model, workers, scheduler, no_report, templates, do_gate,
-                         limits, junit, resume, quiet))
+                         limits, junit, resume, until_decided, max_samples, quiet))
     finally:
         lock.release()
 
@@ -177,6 +188,8 @@ class _RunRequest:
     limits: str | None
     junit: str | None
     resume: bool
+    until_decided: bool
+    max_samples: int | None
     quiet: bool
 
 
@@ -185,7 +198,7 @@ def _run(req: _RunRequest) -> None:
     and its report; then the gate if asked. Every way it can stop ends in a message and its
     exit code, with what was finished kept for --resume."""
     from oscbudget.breakdown import budget_table, contributors
-    from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.budget import with_overrides
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.config.profile import warnings_for
@@ -208,9 +221,8 @@ def _run(req: _RunRequest) -> None:
         show = not req.quiet and sys.stderr.isatty()
         if show:
             click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)", err=True)
-        with click.progressbar(length=prof.run.samples, label="samples", file=sys.stderr,
-                               hidden=not show) as bar:
-            result = run_budget(prof, progress=bar.update, backend=backend, store=store, resume=req.resume)
+        result, sequential = _monte_carlo(prof, req, lambda p, resume: _samples(p, backend, store, resume, show))
+        prof = result.profile
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update, everything=result.metrics)
@@ -244,10 +256,84 @@ def _run(req: _RunRequest) -> None:
     if not req.quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
-    _after_run(req, summary)
+    _after_run(req, summary, sequential)
 
 
-def _after_run(req: _RunRequest, summary: dict) -> None:
+def _samples(prof: Any, backend: Any, store: Any, resume: bool, show: bool) -> Any:
+    """One run_budget of prof's samples, with its progress bar."""
+    from oscbudget.budget import run_budget
+
+    with click.progressbar(length=prof.run.samples, label=f"samples (of {prof.run.samples})", file=sys.stderr,
+                           hidden=not show) as bar:
+        return run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)
+
+
+def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | None]:
+    """The run's samples: grow(prof, resume) once, or with --until-decided look by look
+    (gate.until_decided) until the limits decide or --max-samples; then (the run, what the
+    looks were, for summary.json's gate record). On --resume the run the folder holds (a
+    look that was stopped) is finished first and the looks before it judged on its first
+    samples, which are those of the smaller runs bit for bit."""
+    from oscbudget import gate
+    from oscbudget.budget import with_overrides
+    from oscbudget.chunks import ChunkStore
+
+    if not req.until_decided:
+        return grow(prof, req.resume), None
+    first = prof.run.samples
+    cap = req.max_samples if req.max_samples is not None else gate.GROWTH * first
+    if cap < first:
+        _fail(f"--max-samples {cap} is below the run's {first} samples: give at least {first}")
+    schedule = gate.looks(first, cap)
+    specs = _limit_specs(prof, req.limits)
+    held = ChunkStore(req.target).samples() if req.resume else None
+    now = [grow(with_overrides(prof, samples=max(first, min(held or first, cap))), req.resume)]
+
+    def draw(n: int) -> Any:
+        if n > now[-1].n:
+            if not req.quiet:
+                click.echo(f"until decided: undecided at {now[-1].n} samples, growing to {n} "
+                           f"(look {schedule.index(n) + 1} of {len(schedule)})", err=True)
+            now.append(grow(with_overrides(prof, samples=n), True))
+        missing = sorted({s["metric"] for s in specs} - set(now[-1].metrics))
+        if missing:
+            _fail(f"{specs[0]['source']}: metric {missing[0]} is not in these results (nav.* needs ins.aiding, "
+                  "*_north/_east a two_axis platform)")
+        return now[-1].metrics
+
+    k, verdicts = gate.until_decided(draw, specs, schedule)
+    if schedule[k] < now[-1].n:
+        _fail(f"the limits decide at {schedule[k]} samples, fewer than the {now[-1].n} of the run {req.target} "
+              "holds: they changed since it was stopped; run without --resume")
+    shares = gate.spending(schedule)
+    return now[-1], {"looks": schedule, "shares": shares, "stopped_at": schedule[k], "share": shares[k],
+                     "decided": all(v.verdict != gate.INCONCLUSIVE for v in verdicts),
+                     "rule": "look k judges each limit at confidence 1 - (1 - c) (n_k - n_(k-1)) / n_max "
+                             "(linear alpha spending); by Boole's inequality a wrong pass or a wrong fail has "
+                             "probability at most 1 - c over all the looks"}
+
+
+def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
+    """The limits the gate will judge, as gate.judge's keywords: the --limits file's, or the
+    profile's."""
+    from oscbudget.config.profile import read_limits
+    from oscbudget.stats import METRICS
+
+    source = f"profile {prof.source}"
+    chosen = prof.limits
+    if limits:
+        chosen, problems = read_limits(limits)
+        if problems:
+            _profile_errors(ProfileError(problems, source=limits))
+        source = limits
+    if not chosen:
+        _fail("no limits to gate: give them in the profile's limits: list or with --limits FILE")
+    return [{"metric": lim.metric, "unit": METRICS[lim.metric].unit if lim.metric in METRICS else "",
+             "percentile": lim.percentile, "max": lim.max, "min": lim.min, "confidence": lim.confidence,
+             "line": lim.line, "source": source} for lim in chosen]
+
+
+def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) -> None:
     """What a finished run says (unless quiet), its warnings, and the gate if asked."""
     target = req.target
     if not req.quiet:
@@ -262,7 +348,7 @@ def _after_run(req: _RunRequest, summary: dict) -> None:
                    "are what the filter achieves, its covariance is not to be trusted; see consistency in "
                    "summary.json", err=True)
     if req.do_gate:
-        _gate(str(target), req.limits, req.junit, None, 0.05)
+        _gate(str(target), req.limits, req.junit, None, 0.05, sequential)
     elif req.limits or req.junit:
         _fail("--limits and --junit act with --gate")
     agreement = summary.get("tier_agreement") or {}
@@ -305,7 +391,8 @@ def _tolerance(text: str) -> float:
     return value
 
 
-def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float) -> None:
+def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,
+          sequential: dict | None = None) -> None:
     from oscbudget import gate
     from oscbudget.config.profile import read_limits
 
@@ -315,7 +402,7 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
         if problems:
             _profile_errors(ProfileError(problems, source=limits))
     try:
-        res = gate.gate_results(outdir, loaded, limits, baseline, tolerance)
+        res = gate.gate_results(outdir, loaded, limits, baseline, tolerance, sequential)
     except ResultsError as exc:
         _fail(str(exc))
     click.echo(gate.table(res.verdicts))
@@ -326,6 +413,11 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
     for v in res.verdicts:
         if v.verdict != gate.PASS:
             click.echo(v.message(), err=True)
+    if sequential is not None:
+        click.echo(f"until decided: looks at {', '.join(map(str, sequential['looks']))} samples; stopped at "
+                   f"{sequential['stopped_at']}, " + ("every limit decided" if sequential["decided"] else
+                                                      "the cap, with limits undecided")
+                   + f"; this look judged at {sequential['share']:.3g} of each limit's 1 - confidence")
     click.echo(f"gate: {res.verdict.upper()}")
     if junit:  # by temp file and rename: a CI job never reads half a report
         try:

@@ -5,7 +5,10 @@ spec). Its verdict comes from distribution-free one-sided bounds on the percenti
 limit's confidence (stats.quantile_bounds): a max limit *passes* when the upper bound is
 below it, *fails* when the lower bound is above it, and is *inconclusive* otherwise, with
 the number of samples that would decide it at the current estimate. A min limit mirrors
-this; a two-sided one needs both sides to pass.
+this; a two-sided one needs both sides to pass. `run --gate --until-decided` grows the run at
+a fixed schedule (`looks`) and judges each look at its share of 1 - confidence (`spending`,
+`until_decided`: the derivation is there), so that the looks together keep the verdict at
+the limit's confidence.
 
 Against a baseline run, each gated metric's percentile is compared: the relative change with
 a bootstrap interval, and a two-sample test of the percentile itself (the samples of each run
@@ -19,8 +22,9 @@ shift does once there are samples enough to see it.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -89,7 +93,7 @@ class Verdict:
 
 
 def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max: float | None, min: float | None,
-          confidence: float, line: int | None = None, source: str = "the profile") -> Verdict:
+          confidence: float, line: int | None = None, source: str = "the profile", count_needed: bool = True) -> Verdict:
     """The verdict of one limit on the samples of its metric: pass where the percentile's
     one-sided bound at the limit's confidence lies inside the limit, fail where the other
     bound lies outside, inconclusive otherwise, with the samples that would decide it.
@@ -112,6 +116,9 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
         The limit's line in its file.
     source : str
         Where the limit comes from.
+    count_needed : bool
+        Count the samples that would decide an inconclusive limit (False: needed is None,
+        for a look that is not the last).
 
     Returns
     -------
@@ -121,7 +128,7 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
     p = percentile / 100.0
     xs = np.sort(v)  # once, for the bounds and for the limit's level
     est = float(np.percentile(xs, percentile))
-    rank_lo, rank_hi = order_bounds(xs.size, p, confidence)
+    rank_lo, rank_hi = _ranks(xs.size, p, confidence)
     lo = float(xs[rank_lo - 1]) if rank_lo else None
     hi = float(xs[rank_hi - 1]) if rank_hi else None
     level = (lambda x: float(np.interp(x, xs, np.linspace(0.0, 1.0, xs.size)))) if xs.size > 1 else (lambda x: p)
@@ -138,11 +145,14 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
         verdict = INCONCLUSIVE
     margin = float(np.min([m for _, _, m, _, _ in sides]))
     needed = None
-    if verdict == INCONCLUSIVE:
+    if verdict == INCONCLUSIVE and count_needed:
         needed = _samples_to_decide(p, confidence, [(f, up) for ok, _, _, f, up in sides if not ok])
     return Verdict(metric, unit, percentile, max, min, confidence, line, source, int(v.size), est, lo, hi, margin,
                    verdict, needed)
 
+
+#: the bounds' ranks, remembered: a sequential gate and its simulation ask for the same few
+_ranks = functools.lru_cache(maxsize=1024)(order_bounds)
 
 #: the probability with which the samples the gate asks for decide a limit
 DECIDE_POWER = 0.9
@@ -195,6 +205,116 @@ def _decide(p: float, confidence: float, f: float, cap: int = 10**9) -> int:
 #: how far below the bisection's N the first N that decides is looked for (the rank's steps
 #: repeat every 1 / (1 - p) samples or so: 20 at P95, 100 at P99)
 DECIDE_WINDOW = 1000
+
+
+#: --until-decided's default cap, in multiples of the run's samples (five looks: N, 2N, .. 16N)
+GROWTH = 16
+
+
+def looks(first: int, cap: int) -> list[int]:
+    """The sample counts at which `run --gate --until-decided` judges the limits: the run's
+    own, doubled at each look, and the cap last. The schedule is fixed before any sample is
+    seen, which the error bound of `until_decided` needs.
+
+    Parameters
+    ----------
+    first : int
+        The run's samples [-].
+    cap : int
+        The most samples the run may grow to [-].
+
+    Returns
+    -------
+    list of int
+        Increasing sample counts, the last `max(first, cap)`.
+    """
+    ns = [first]
+    while ns[-1] < cap:
+        ns.append(min(2 * ns[-1], cap))
+    return ns
+
+
+def spending(schedule: Sequence[int]) -> list[float]:
+    """The share of each limit's error allowance 1 - confidence spent at each look: the
+    linear alpha-spending function alpha(t) = alpha t of Lan and DeMets over the information
+    fraction t = n / cap, so look k spends (n_k - n_(k-1)) / cap, the first n_1 / cap, and
+    the shares sum to one. The late looks, where a close limit is decided, get the most.
+
+    Parameters
+    ----------
+    schedule : sequence of int
+        The looks' sample counts, increasing (from `looks`).
+
+    Returns
+    -------
+    list of float
+        One share per look [-], summing to 1.
+    """
+    cap = schedule[-1]
+    return [(b - a) / cap for a, b in zip([0, *schedule[:-1]], schedule, strict=True)]
+
+
+def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Sequence[Mapping[str, Any]],
+                  schedule: Sequence[int], count_needed: bool = True) -> tuple[int, list[Verdict]]:
+    """Judge the limits at each look of the schedule until every one is pass or fail, or
+    the last look is reached.
+
+    At look k a limit of confidence c is judged (`judge`) at confidence
+    1 - (1 - c) s_k, s_k its share from `spending`. Why the verdict keeps the limit's
+    confidence: a wrong pass needs the percentile's upper bound below the limit while the
+    true percentile is at or above it. At one look that happens with probability at most
+    (1 - c) s_k (the bound's distribution-free coverage), so over all the looks, whatever
+    the look the run stops at, with probability at most the sum, (1 - c) sum_k s_k = 1 - c
+    (Boole's inequality; a wrong fail likewise, by the lower bound). The stopping depends on
+    the data and the bound still holds, since the stopped look's verdict is one of the
+    looks' verdicts; what it needs is a schedule fixed in advance. Every limit is judged
+    at every look, and the run stops when all are decided at the same look, so the verdicts
+    returned are those `judge` gives on that look's samples.
+
+    Parameters
+    ----------
+    draw : callable
+        draw(n) -> {metric: values}, at least n values each: the run grown to n samples.
+    limits : sequence of mapping
+        Each with the keys of `judge` (metric, unit, percentile, max, min, confidence, line,
+        source).
+    schedule : sequence of int
+        The looks (from `looks`).
+    count_needed : bool
+        At the last look, count the samples that would decide an inconclusive limit.
+
+    Returns
+    -------
+    tuple of (int, list of Verdict)
+        The look the run stopped at (its index in schedule) and its verdicts.
+    """
+    shares = spending(schedule)
+    for k, (n, share) in enumerate(zip(schedule, shares, strict=True)):
+        values = draw(n)
+        last = k == len(schedule) - 1
+        verdicts = [judge(np.asarray(values[lim["metric"]])[:n], **{**lim, "confidence": spent(lim["confidence"], share)},
+                          count_needed=last and count_needed) for lim in limits]
+        if last or all(v.verdict != INCONCLUSIVE for v in verdicts):
+            return k, verdicts
+    raise AssertionError("unreachable: the last look returns")
+
+
+def spent(confidence: float, share: float) -> float:
+    """The confidence a look that spends `share` of the limit's allowance judges at.
+
+    Parameters
+    ----------
+    confidence : float
+        The limit's [-].
+    share : float
+        The look's share of 1 - confidence (from `spending`) [-].
+
+    Returns
+    -------
+    float
+        1 - (1 - confidence) share [-]; the limit's own where share is 1 (one look).
+    """
+    return confidence if share == 1.0 else 1.0 - (1.0 - confidence) * share
 
 
 @dataclass(frozen=True)
@@ -444,7 +564,7 @@ class GateResult:
 @shared
 def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
                  baseline: str | Path | None = None,
-                 tolerance: float = 0.05) -> GateResult:
+                 tolerance: float = 0.05, sequential: Mapping[str, Any] | None = None) -> GateResult:
     """Judge the limits on the samples in outdir, and compare with a baseline folder.
     Writes the verdicts into outdir/summary.json (the folder's record); raises ResultsError
     for a folder without results or a limit on a metric the results do not have.
@@ -459,6 +579,9 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     baseline : str or Path, optional
         A results folder to compare with.
     {shared: tolerance}
+    sequential : mapping, optional
+        The looks of `run --gate --until-decided` (looks, share, ..): each limit is judged at
+        the confidence its share gives (`spent`), and the looks are recorded with the verdicts.
 
     Returns
     -------
@@ -483,6 +606,7 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
                  for lim in limits]
     if not specs:
         raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
+    share = 1.0 if sequential is None else float(sequential["share"])
     verdicts = []
     for s in specs:
         if s["metric"] not in names:
@@ -490,7 +614,8 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
                                "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
         verdicts.append(judge(frame.column(s["metric"]), metric=s["metric"],
                               unit=summary["metrics"][s["metric"]]["unit"], percentile=s["percentile"], max=s["max"],
-                              min=s["min"], confidence=s["confidence"], line=s["line"], source=s["source"]))
+                              min=s["min"], confidence=spent(s["confidence"], share), line=s["line"],
+                              source=s["source"]))
     warnings, regressions = [], []
     if baseline is not None:
         old_summary, old, old_names = load(Path(baseline))
@@ -510,7 +635,8 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
                                        percentile=s["percentile"], upward_is_worse=s["max"] is not None,
                                        tolerance=tolerance))
     try:  # a gate judges results it may not write: the verdict stands, its record is skipped
-        frame.record("gate", as_json(verdicts, regressions, tolerance))
+        record = as_json(verdicts, regressions, tolerance)
+        frame.record("gate", record if sequential is None else {**record, "until_decided": _finite(dict(sequential))})
     except OSError as exc:
         warnings.append(f"the verdicts are not recorded in {frame.file(SUMMARY)} ({exc.strerror or exc})")
     return GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
