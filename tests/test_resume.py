@@ -112,8 +112,11 @@ def _run_until_a_chunk(out: Path):
     a loaded machine 400 were once all done before the signal came."""
     args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "1200", "--no-report", "-q",
             "-o", str(out)]
+    # SIGINT at its default, as at a terminal: a command started in the background by a shell
+    # without job control (`cmd &` in a script, as a CI runner may start the suite) inherits
+    # SIGINT ignored, and the run then rightly does not stop on it
     proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 300
     while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
         time.sleep(0.02)

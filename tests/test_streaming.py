@@ -3,14 +3,15 @@ sums over samples do not depend on how it was cut into chunks."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
 
-from oscbudget import results
 from oscbudget.budget import run_budget, with_overrides
-from oscbudget.chunks import ChunkStore
 from oscbudget.config import load_profile
 from oscbudget.stats import OrderedSum
 
@@ -50,26 +51,44 @@ def test_an_ordered_sum_is_the_same_for_any_cut_of_the_samples():
     np.testing.assert_allclose(totals[0], rows.sum(axis=0), rtol=1e-12)
 
 
-def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path, monkeypatch):
+_MEASURE = """
+import gc, json, sys, tracemalloc
+from pathlib import Path
+from oscbudget import results
+from oscbudget.budget import run_budget, with_overrides
+from oscbudget.chunks import ChunkStore
+from oscbudget.config import load_profile
+results.ROW_GROUP = 2000
+tmp = Path(sys.argv[1])
+base = load_profile(tmp / "p.yaml")
+peaks = {}
+for n in (500, 12_000, 32_000):  # the first warms the caches and kernels up
+    out = tmp / f"n{n}"
+    r = run_budget(with_overrides(base, samples=n), chunk=1000, store=ChunkStore(out))
+    gc.collect()
+    tracemalloc.start()
+    results.write_results(r, out)
+    peaks[n] = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert (out / ".chunks" / "run.json").exists()  # the chunks stay, for growing the run
+print(json.dumps({"columns": 1 + len(r.inputs) + len(r.metrics), "peaks": peaks}))
+"""
+
+
+def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path):
     # Python and numpy allocations (tracemalloc) while the results are written from the run's
-    # chunks on disk, at 8,000 and 32,000 samples. Held whole, the run's 17 columns would
-    # add 17 x 8 B per added sample; the bound allows 5.
-    monkeypatch.setattr(results, "ROW_GROUP", 2000)
-    path = tmp_path / "p.yaml"
-    path.write_text(PROFILE)
-    base = load_profile(path)
-    peaks = {}
-    for n in (500, 8000, 32_000):  # the first warms the caches and kernels up
-        out = tmp_path / f"n{n}"
-        r = run_budget(with_overrides(base, samples=n), chunk=1000, store=ChunkStore(out))
-        columns = 1 + len(r.inputs) + len(r.metrics)
-        tracemalloc.start()
-        results.write_results(r, out)
-        peaks[n] = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        assert (Path(out) / ".chunks" / "run.json").exists()  # the chunks stay, for growing the run
-    assert columns == 17
-    assert peaks[32_000] - peaks[8000] < 5 * 8 * 24_000, peaks
+    # chunks on disk, at 12,000 and 32,000 samples (both beyond the 10,000 the sensitivity
+    # indices read, whose halves take about 27 MB there). Held whole, the run's 17 columns
+    # would add 17 x 8 B per added sample; the bound allows 5. Measured in a plain
+    # interpreter: under pytest's assertion-rewriting import hook, tracemalloc saw 3.8 MB more
+    # at 32,000 samples than at 12,000 (and none with --assert=plain), which is not the writer's.
+    (tmp_path / "p.yaml").write_text(PROFILE)
+    r = subprocess.run([sys.executable, "-c", _MEASURE, str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    found = json.loads(r.stdout.strip().splitlines()[-1])
+    peaks = {int(k): v for k, v in found["peaks"].items()}
+    assert found["columns"] == 17
+    assert peaks[32_000] - peaks[12_000] < 5 * 8 * 20_000, peaks
 
 
 def _long(days: float):
