@@ -1,7 +1,7 @@
 """The whole `oscbudget run` against its Monte Carlo, and the budget table before and after
 its rows were interpolated.
 
-    python benchmarks/report.py [--samples 10000] [--profile profiles/fighter-climb.yaml]
+    python benchmarks/report.py [--samples 10000] [--profile profiles/fighter-climb.yaml] [--figure PNG]
 
 In one process, after a warm-up that compiles or loads the kernels, times each step
 `oscbudget run` takes (the Monte Carlo; the budget table by contributor; the datasheet; the
@@ -54,6 +54,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--profile", default=str(ROOT / "profiles" / "fighter-climb.yaml"))
+    ap.add_argument("--figure", default=None, help="draw the breakdown, before and after, into this PNG")
     args = ap.parse_args()
     prof = with_overrides(load_profile(args.profile), samples=args.samples)
     small = with_overrides(prof, samples=4)  # compile or load the kernels, import the libraries first
@@ -99,6 +100,35 @@ def main() -> None:
           f"(the larger of {INTERPOLATION_TOLERANCE:.0%} of the row and {SIGMA_FLOOR:g} of the metric's sigma)")
     print(f"whole run before: {whole - t['budget table'] + t_before:.1f} s = "
           f"{(whole - t['budget table'] + t_before) / t['Monte Carlo']:.2f} x its Monte Carlo")
+    if args.figure:
+        draw_breakdown(t, t_before, prof.name, args.samples, args.figure)
+
+
+def draw_breakdown(t: dict[str, float], t_before: float, name: str, samples: int, path: str) -> None:
+    """Two stacked bars: the whole run step by step, with the budget table sampled row by row
+    (before) and interpolated (now)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 2.7), constrained_layout=True)
+    bars = {"before (table row by row)": {**t, "budget table": t_before}, "now": t}
+    colours = dict(zip(t, plt.get_cmap("tab10").colors, strict=False))
+    for y, steps in enumerate(bars.values()):
+        left = 0.0
+        for step, seconds in steps.items():
+            ax.barh(y, seconds, left=left, color=colours[step], label=step if y == 0 else None)
+            left += seconds
+        ax.text(left + 0.3, y, f"{left:.1f} s = {left / t['Monte Carlo']:.2f} x the Monte Carlo", va="center",
+                fontsize=8)
+    ax.set_yticks(range(len(bars)), list(bars))
+    ax.invert_yaxis()
+    ax.set_xlabel("seconds")
+    ax.set_xlim(0, 1.35 * max(sum(v.values()) for v in bars.values()))
+    ax.set_title(f"oscbudget run {name}, {samples} samples: where the time goes", fontsize=9)
+    ax.legend(fontsize=7, ncol=6, loc="upper center", bbox_to_anchor=(0.5, -0.35), frameon=False)
+    fig.savefig(path, dpi=110)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 """Draw the README's figures from the analytic tier itself (needs matplotlib).
 
     python docs/make_figures.py        # writes docs/step-response.png, docs/platform-loop.png,
-                                       # docs/aided-two-axis.png, docs/gate-error-rates.png
+                                       # docs/aided-two-axis.png, docs/gate-error-rates.png,
+                                       # docs/sensitivity-indices.png
     python docs/make_figures.py gate   # only docs/gate-error-rates.png
+    python docs/make_figures.py indices   # only docs/sensitivity-indices.png
 """
 
 from __future__ import annotations
@@ -204,13 +206,57 @@ def gate_error_rates(reps: int = 2000) -> None:
     fig.savefig(HERE / "gate-error-rates.png", dpi=110)
 
 
+def indices(samples: int = 4000) -> None:
+    """The first-order Sobol' indices of fighter-climb and transport-aided, from their own
+    runs' samples (summary.json's sensitivity), with their 95 % intervals, beside the rank
+    correlations: where a metric is a peak |error| and an input enters it with either sign,
+    the rank correlation is near zero and the index is not."""
+    import json
+    import tempfile
+
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    cases = (("fighter-climb", "ins.position_error_peak"), ("transport-aided", "ins.position_error_peak"),
+             ("transport-aided", "nav.aided_position_error_peak"))
+    fig, axes = plt.subplots(1, len(cases), figsize=(13, 3.8), constrained_layout=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for ax, (name, metric) in zip(axes, cases, strict=True):
+            out = Path(tmp) / name
+            if not out.exists():
+                r = CliRunner().invoke(cli, ["run", str(HERE.parent / "profiles" / f"{name}.yaml"), "-o", str(out),
+                                             "--samples", str(samples), "--no-report", "-q"])
+                assert r.exit_code == 0, r.output
+            rows = json.loads((out / "summary.json").read_text())["sensitivity"][metric]
+            keys = sorted(rows, key=lambda k: rows[k]["first_order"])
+            y = np.arange(len(keys))
+            s1 = np.array([rows[k]["first_order"] for k in keys])
+            ci = np.array([rows[k]["first_order_ci"] for k in keys])
+            rank = np.array([rows[k]["rank_correlation"] for k in keys])
+            ax.barh(y, s1, height=0.6, color="tab:blue", alpha=0.7, label="first-order index S1")
+            ax.errorbar(s1, y, xerr=[s1 - ci[:, 0], ci[:, 1] - s1], fmt="none", ecolor="k", lw=0.8, capsize=2,
+                        label="95 % interval (random halves)")
+            ax.plot(rank, y, "D", color="tab:orange", ms=4, label="rank correlation")
+            ax.axvline(0.0, color="k", lw=0.6)
+            ax.set_yticks(y, [k.replace("gyro.", "").replace("ins.", "").replace("motion.", "") for k in keys],
+                          fontsize=7)
+            ax.set_xlim(-0.3, 1.05)
+            ax.set_title(f"{name}, {samples} samples\n{metric}", fontsize=9)
+        axes[0].legend(fontsize=7, loc="lower left")
+    fig.savefig(HERE / "sensitivity-indices.png", dpi=110)
+
+
 if __name__ == "__main__":
     import sys
 
     if sys.argv[1:] == ["gate"]:
         gate_error_rates()
+    elif sys.argv[1:] == ["indices"]:
+        indices()
     else:
         main()
         platform_loop()
         aided()
         gate_error_rates()
+        indices()
