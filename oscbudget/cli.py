@@ -275,8 +275,9 @@ def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | No
     look that was stopped) is finished first and the looks before it judged on its first
     samples, which are those of the smaller runs bit for bit."""
     from oscbudget import gate
-    from oscbudget.budget import with_overrides
+    from oscbudget.budget import nav_plan, simulate, with_overrides
     from oscbudget.chunks import ChunkStore
+    from oscbudget.sampling import draw as draw_samples
 
     if not req.until_decided:
         return grow(prof, req.resume), None
@@ -286,6 +287,12 @@ def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | No
         _fail(f"--max-samples {cap} is below the run's {first} samples: give at least {first}")
     schedule = gate.looks(first, cap)
     specs = _limit_specs(prof, req.limits)
+    one = with_overrides(prof, samples=1)  # which metrics the run gives, before anything is written
+    names = set(simulate(one, draw_samples(one, 0, 1), plan=nav_plan(one) if one.navigated else None).metrics)
+    missing = sorted({s["metric"] for s in specs} - names)
+    if missing:
+        _fail(f"{specs[0]['source']}: metric {missing[0]} is not in this run's results (nav.* needs ins.aiding, "
+              "*_north/_east a two_axis platform)")
     held = ChunkStore(req.target).samples() if req.resume else None
     now = [grow(with_overrides(prof, samples=max(first, min(held or first, cap))), req.resume)]
 
@@ -295,10 +302,6 @@ def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | No
                 click.echo(f"until decided: undecided at {now[-1].n} samples, growing to {n} "
                            f"(look {schedule.index(n) + 1} of {len(schedule)})", err=True)
             now.append(grow(with_overrides(prof, samples=n), True))
-        missing = sorted({s["metric"] for s in specs} - set(now[-1].metrics))
-        if missing:
-            _fail(f"{specs[0]['source']}: metric {missing[0]} is not in these results (nav.* needs ins.aiding, "
-                  "*_north/_east a two_axis platform)")
         return now[-1].metrics
 
     k, verdicts = gate.until_decided(draw, specs, schedule)

@@ -170,6 +170,12 @@ def test_the_options_are_refused_where_they_make_no_sense(tmp_path):
     assert r.exit_code == 2 and "--until-decided" in r.output
     r = _cli(tmp_path / "c", "--samples", "300", "--gate", "--until-decided", "--max-samples", "200")
     assert r.exit_code == 2 and "below the run's 300 samples" in r.output
-    assert not (tmp_path / "a").exists() and not (tmp_path / "c").exists()  # refused before anything ran
+    limits = tmp_path / "aided.yaml"  # a metric og2-rate's unaided run does not give
+    limits.write_text("limits:\n  - {metric: nav.aided_position_error_peak, percentile: 95, max: 1 m, confidence: 0.9}\n")
+    r = _cli(tmp_path / "d", "--samples", "5", "--gate", "--until-decided", "--limits", str(limits))
+    assert r.exit_code == 2 and "not in this run's results" in r.output, r.output
+    r = _cli(tmp_path / "e", "--samples", "5", "--gate", "--until-decided", "--limits", str(tmp_path / "none.yaml"))
+    assert r.exit_code == 2
+    assert not any((tmp_path / x).exists() for x in "acde")  # refused before anything ran or was written
     help_text = CliRunner().invoke(cli, ["run", "--help"]).output
     assert f"default {gate.GROWTH} x" in help_text.replace("\n", " ")
