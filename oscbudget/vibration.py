@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from oscbudget.config.schema import RandomVibration
 from oscbudget.docstrings import shared
@@ -51,21 +52,36 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
     ra, rw = vibration_terms([axis], [one], [nu.ravel()], [0.0 * one], rep(const.omega, k),
                              rep(const.mxB, k), rep(const.mzB, k))
     if modes is not None:
-        ms = np.zeros(n * k)
-        poles, resid = rep(modes.poles, k, axis=0), rep(modes.resid, k, axis=0)
-        fpk, frk = rep(fp, k, axis=0), rep(fr, k, axis=0)
-        w = rep(const.omega, k)
-        for r in range(ra.shape[1]):
-            for a, nuh in ((0.5 * ra[:, r], rw[:, r]), (0.5 * np.conj(ra[:, r]), -rw[:, r])):
-                s = 1j * nuh
-                t = np.sum(resid / (s[:, None] - poles), axis=1)
-                keep = np.abs(np.sum(frk / ((s - 1j * w)[:, None] - fpk), axis=1)) >= DROP
-                ms += np.where(keep, np.abs(t * a) ** 2, 0.0)
-        return ms.reshape(n, k)
+        return _closed_loop_mean_square(ra, rw, modes.poles, modes.resid, fp, fr, const.omega, k).reshape(n, k)
     _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
                                       rep(const.mxB, k), rep(const.mzB, k), np.zeros((1, 6)), np.zeros((1, 4)),
                                       ra, rw, rep(fp, k, axis=0), rep(fr, k, axis=0))
     return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
+
+
+@njit(cache=True, nogil=True)
+def _closed_loop_mean_square(ra: np.ndarray, rw: np.ndarray, poles: np.ndarray, resid: np.ndarray, fp: np.ndarray,
+                             fr: np.ndarray, omega: np.ndarray, k: int) -> np.ndarray:  # pragma: no cover - compiled
+    """line_mean_square's closed loop, point by point (n k points, gyro i // k): each half
+    of each forcing term through the loop's transfer, kept where the demodulator passes it at
+    DROP or more. Compiled: numpy's version formed (n k, N) arrays for every half and took
+    0.7 s of a 1,000-gyro datasheet."""
+    out = np.zeros(ra.shape[0])
+    for i in range(ra.shape[0]):
+        g = i // k
+        for r in range(ra.shape[1]):
+            for half in range(2):
+                a = 0.5 * ra[i, r] if half == 0 else 0.5 * np.conj(ra[i, r])
+                s = 1j * (rw[i, r] if half == 0 else -rw[i, r])
+                t = 0j
+                for j in range(poles.shape[1]):
+                    t += resid[g, j] / (s - poles[g, j])
+                d = 0j
+                for f in range(fp.shape[1]):
+                    d += fr[g, f] / ((s - 1j * omega[g]) - fp[g, f])
+                if abs(d) >= DROP:
+                    out[i] += abs(t * a) ** 2
+    return out
 
 
 @shared
