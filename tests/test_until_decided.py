@@ -179,3 +179,38 @@ def test_the_options_are_refused_where_they_make_no_sense(tmp_path):
     assert not any((tmp_path / x).exists() for x in "acde")  # refused before anything ran or was written
     help_text = CliRunner().invoke(cli, ["run", "--help"]).output
     assert f"default {gate.GROWTH} x" in help_text.replace("\n", " ")
+
+
+@pytest.mark.slow
+def test_a_signal_mid_growth_then_resume_gives_the_uninterrupted_verdict_and_files(tmp_path):
+    # hostile: Ctrl-C while the run grows to its third look (400 samples, 2 workers, chunks of
+    # 50); the same command with --resume finishes that look from the chunks kept and goes on
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "cut"
+    args = [sys.executable, "-m", "oscbudget", "run", str(ROOT / "profiles" / "og2-rate.yaml"), "-o", str(out),
+            "--samples", "100", "--no-report", "-q", "--gate", "--until-decided", "--workers", "2"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    meta = out / ".chunks" / "run.json"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if meta.exists() and '"samples": 400' in meta.read_text() and \
+                any(int(f.stem.split("-")[2]) > 200 for f in (out / ".chunks").glob("chunk-*.npz")):
+            break
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and not (out / "summary.json").exists()
+    r = _cli(out, "--samples", "100", "--gate", "--until-decided", "--resume")
+    assert r.exit_code == 1 and "stopped at 800" in r.output, r.output
+    whole = tmp_path / "whole"
+    assert _cli(whole, "--samples", "100", "--gate", "--until-decided").exit_code == 1
+    assert (out / "samples.parquet").read_bytes() == (whole / "samples.parquet").read_bytes()
+    a, b = (json.loads((d / "summary.json").read_text())["gate"] for d in (out, whole))
+    assert a["until_decided"] == b["until_decided"] and a["limits"] == b["limits"]
