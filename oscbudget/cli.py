@@ -320,6 +320,7 @@ def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
     """The limits the gate will judge, as gate.judge's keywords: the --limits file's, or the
     profile's."""
     from oscbudget.config.profile import read_limits
+    from oscbudget.gate import limit_specs
     from oscbudget.stats import METRICS
 
     source = f"profile {prof.source}"
@@ -331,9 +332,8 @@ def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
         source = limits
     if not chosen:
         _fail("no limits to gate: give them in the profile's limits: list or with --limits FILE")
-    return [{"metric": lim.metric, "unit": METRICS[lim.metric].unit if lim.metric in METRICS else "",
-             "percentile": lim.percentile, "max": lim.max, "min": lim.min, "confidence": lim.confidence,
-             "line": lim.line, "source": source} for lim in chosen]
+    return [{**s, "unit": METRICS[s["metric"]].unit if s["metric"] in METRICS else ""}
+            for s in limit_specs(chosen, source)]
 
 
 def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) -> None:

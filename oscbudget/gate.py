@@ -544,6 +544,25 @@ def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: f
     })
 
 
+def limit_specs(limits: Sequence[Limit], source: str) -> list[dict]:
+    """The limits as `judge`'s keywords (all but the unit, which the results know).
+
+    Parameters
+    ----------
+    limits : sequence of Limit
+        The profile's or a limits file's.
+    source : str
+        Where they come from, for messages.
+
+    Returns
+    -------
+    list of dict
+        metric, percentile, max, min, confidence, line, source.
+    """
+    return [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
+             "confidence": lim.confidence, "line": lim.line, "source": source} for lim in limits]
+
+
 @dataclass(frozen=True)
 class GateResult:
     name: str
@@ -601,9 +620,7 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     if limits is None:
         specs = [dict(lim, source=f"profile {summary['profile']['source']}") for lim in summary.get("limits", [])]
     else:
-        specs = [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
-                  "confidence": lim.confidence, "line": lim.line, "source": limits_source or "the limits file"}
-                 for lim in limits]
+        specs = limit_specs(limits, limits_source or "the limits file")
     if not specs:
         raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
     share = 1.0 if sequential is None else float(sequential["share"])
