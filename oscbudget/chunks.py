@@ -20,8 +20,11 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -214,11 +217,23 @@ class ChunkStore:
 
     def load(self, start: int, stop: int) -> Chunk:
         parts: Chunk = {k: {} for k in KINDS}
-        with np.load(self._file(start, stop)) as z:
+        with self._open(start, stop) as z:
             for key in z.files:
                 kind, name = key.split(":", 1)
                 parts[kind][name] = z[key]
         return parts
+
+    @contextmanager
+    def _open(self, start: int, stop: int) -> Iterator[Any]:
+        """A chunk file's arrays; a damaged file (cut short, overwritten) is a ResultsError
+        that names it and says how to have it computed again."""
+        path = self._file(start, stop)
+        try:  # the file opened here, so it is closed whatever np.load makes of it
+            with open(path, "rb") as fh, np.load(fh) as z:
+                yield z
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise ResultsError(f"the chunk file {path} is damaged ({type(exc).__name__}: {exc}); delete it and run "
+                               "the same command with --resume to compute its samples again") from None
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
@@ -229,7 +244,7 @@ class ChunkStore:
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
         parts = []
         for t in tasks:
-            with np.load(self._file(*t)) as z:
+            with self._open(*t) as z:
                 parts.append(z[f"{kind}:{name}"])
         return np.concatenate(parts)
 

@@ -83,3 +83,19 @@ def test_the_chunks_gone_the_run_cannot_be_grown_and_says_so(tmp_path):
     shutil.rmtree(out / FOLDER)
     r = _run(prof, out, 40, "--resume")
     assert r.exit_code == 2 and "no partial run to resume" in r.output
+
+
+def test_a_damaged_chunk_is_named_and_once_deleted_computed_again(tmp_path):
+    # hostile: a chunk file cut short (a full disk elsewhere, a careless copy) under a finished run
+    prof = ROOT / "profiles" / "og2-rate.yaml"
+    assert _run(prof, tmp_path / "grown", 40).exit_code == 0
+    before = (tmp_path / "grown" / "samples.parquet").read_bytes()
+    (chunk,) = sorted((tmp_path / "grown" / FOLDER).glob("chunk-*.npz"))
+    chunk.write_bytes(chunk.read_bytes()[:100])
+    r = _run(prof, tmp_path / "grown", 70, "--resume")
+    assert r.exit_code == 2 and f"the chunk file {chunk} is damaged" in r.output and "delete it" in r.output, r.output
+    assert (tmp_path / "grown" / "samples.parquet").read_bytes() == before  # the results are untouched
+    chunk.unlink()
+    assert _run(prof, tmp_path / "grown", 70, "--resume").exit_code == 0
+    assert _run(prof, tmp_path / "single", 70).exit_code == 0
+    _same_results(tmp_path / "grown", tmp_path / "single")
