@@ -36,10 +36,9 @@ from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import Dist, MissionProfile
 from oscbudget.docstrings import shared
-from oscbudget.metrics import engine_metric_names
 from oscbudget.navigation import NavPlan
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.tiers import first_metric
+from oscbudget.tiers import headline_metrics
 
 #: a computed midpoint within this fraction of the row's sigma of the interpolated one closes
 #: its interval: 1 %, below the 2.2 % standard error of a sigma from 1,000 samples
@@ -104,18 +103,6 @@ def _term(path: str) -> str:
     path = path.removesuffix(".east_channel")
     head, _, tail = path.rpartition(".")
     return head if path.startswith("gyro.errors.") and tail in ("x", "y", "xy", "xz", "yx", "yz") else path
-
-
-@shared
-def headline_metrics(profile: MissionProfile) -> list[str]:
-    """The metrics the budget table and the report lead with.
-
-    {sections: profile -> names}
-    """
-    names = list(engine_metric_names(first_metric(profile)))
-    if profile.ins.aiding is not None:
-        names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
-    return names
 
 
 @shared

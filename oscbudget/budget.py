@@ -26,9 +26,17 @@ from oscbudget.gyro.params import decay_time
 from oscbudget.metrics import engine_metric_names
 from oscbudget.mission import force_moments, mission_arrays
 from oscbudget.navigation import NavBlock, NavPlan
-from oscbudget.sampling import SampleSet, draw
+from oscbudget.sampling import SampleSet, draw, saltelli_rows
 from oscbudget.stats import OrderedSum
-from oscbudget.tiers import Histories, first_metric, gyro_inputs, gyro_stage, noise_metric, output_times
+from oscbudget.tiers import (
+    Histories,
+    first_metric,
+    gyro_inputs,
+    gyro_stage,
+    headline_metrics,
+    noise_metric,
+    output_times,
+)
 from oscbudget.vibration import vibration_noise_rms
 
 if TYPE_CHECKING:
@@ -66,6 +74,7 @@ class BudgetResult:
     metrics: Mapping[str, np.ndarray]
     runtime_s: float
     agreement: Mapping[str, np.ndarray] | None = None
+    design: Mapping[str, np.ndarray] | None = None  # the Saltelli design's rows: saltelli_column(row, metric)
     consistency: dict | None = None
     chunks: tuple[Store, list[tuple[int, int]]] | None = None
 
@@ -232,7 +241,34 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
     if block.nav is not None and block.nav.nees is not None:
         assert block.nav.nse is not None and block.nav.nse_free is not None
         nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free)
-    return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav}
+    return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav,
+            "sa": _saltelli_chunk(profile, plan, block.samples) if profile.run.design == "saltelli" else {}}
+
+
+def _saltelli_chunk(profile: MissionProfile, plan: NavPlan | None, samples: SampleSet) -> dict[str, np.ndarray]:
+    """The headline metrics of the Saltelli design's rows for these samples
+    (sampling.saltelli_rows), as columns saltelli_column(row, metric)."""
+    names = headline_metrics(profile)
+    out = {}
+    for row, s in saltelli_rows(profile, samples):
+        m = simulate(profile, s, plan=plan).metrics
+        out.update({saltelli_column(row, k): m[k] for k in names if k in m})
+    return out
+
+
+def saltelli_column(row: str, metric: str) -> str:
+    """The chunk column of a Saltelli row's metric: row is B or a factor (sampling.saltelli_factors).
+
+    Parameters
+    ----------
+    row, metric : str
+        The row and the metric.
+
+    Returns
+    -------
+    str
+    """
+    return f"{row}|{metric}"
 
 
 class Columns(Mapping):
@@ -387,6 +423,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
         metrics=Columns(store, "m", names["m"], tasks),
         runtime_s=time.perf_counter() - t0,
         agreement=Columns(store, "ag", names["ag"], tasks) if names["ag"] else None,
+        design=Columns(store, "sa", names["sa"], tasks) if names.get("sa") else None,
         consistency=consistency,
         chunks=(store, tasks),
     )

@@ -3,8 +3,8 @@ is killed can be resumed without recomputing them, or in memory for a run made t
 Python API.
 
 A chunk's results are its per-sample columns, by kind: "in" (the drawn inputs), "m" (the
-metrics), "ag" (the tiers' agreement, ODE runs) and "nav" (the filter's per-sample
-consistency sums, aided runs). A run never holds more than one chunk of them at a time;
+metrics), "ag" (the tiers' agreement, ODE runs), "nav" (the filter's per-sample
+consistency sums, aided runs) and "sa" (the Saltelli design's rows' metrics, budget.saltelli_column). A run never holds more than one chunk of them at a time;
 columns are read back one at a time (`column`) and whole chunks in order (`load`).
 
 ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes (files.write_atomic), so a chunk file is either whole or absent whatever moment the run dies at. run.json
@@ -37,7 +37,7 @@ from oscbudget.files import CHUNKS, mark, owned, write_atomic
 FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed
 FORMAT = 2
-KINDS = ("in", "m", "ag", "nav")
+KINDS = ("in", "m", "ag", "nav", "sa")
 #: a chunk's results: kind -> column name -> ndarray (n, ...)
 Chunk = dict[str, dict[str, np.ndarray]]
 

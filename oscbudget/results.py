@@ -12,6 +12,7 @@ import json
 import os
 import platform
 import subprocess
+from collections.abc import Callable
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -21,15 +22,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
-from oscbudget.breakdown import headline_metrics
-from oscbudget.budget import BudgetResult, Columns
+from oscbudget.budget import BudgetResult, Columns, saltelli_column
 from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
-from oscbudget.sensitivity import INDEX_SAMPLES, indices
+from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
+from oscbudget.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
 from oscbudget.stats import summarize
-from oscbudget.tiers import FINAL_RTOL, TIER_RTOL, first_metric, servo_bandwidth
+from oscbudget.tiers import FINAL_RTOL, TIER_RTOL, first_metric, headline_metrics, servo_bandwidth
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {
@@ -138,9 +139,11 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
 @shared
 def sensitivity(result: BudgetResult) -> dict:
     """summary.json's sensitivity (DESIGN.md: metric -> input -> rank_correlation,
-    first_order, first_order_ci) and sensitivity_method (the estimator and its samples):
-    every headline metric's to every dispersed input, from the run's own samples
-    (oscbudget.sensitivity.indices); both None where nothing varies.
+    first_order, first_order_ci; with run.design saltelli total_order, total_order_ci too)
+    and sensitivity_method (the estimators and their samples): every headline metric's to
+    every dispersed input, from the run's own samples (oscbudget.sensitivity.indices), the
+    first-order indices and the total-order ones from the Saltelli design's rows where the
+    run has them (sensitivity.saltelli_indices); both None where nothing varies.
 
     {sections: result -> dict: sensitivity, sensitivity_method.}
     """
@@ -152,14 +155,29 @@ def sensitivity(result: BudgetResult) -> dict:
         ins, outs = Columns(store, "in", list(ins), head), Columns(store, "m", list(outs), head)
     inputs = [k for k in ins if np.ptp(ins[k][:cap]) > 0]
     names = [k for k in headline_metrics(result.profile) if k in outs]
-    if result.n < 3 or not inputs or not names:
+    if result.n < 3 or not names or not (inputs or result.design):
         return {"sensitivity": None, "sensitivity_method": None}
 
     def column(name: str) -> np.ndarray:
         return np.asarray(ins[name] if name in ins else outs[name])[:cap]
 
     found = indices(inputs, names, column, result.profile.run.seed)
+    if result.design:
+        factors = [j for j in saltelli_factors(result.profile) if j == RANDOM_SOURCES or j in inputs]
+        found = saltelli_indices(found, factors, _design_rows(result, factors), result.profile.run.seed)
     return {"sensitivity": found["metrics"], "sensitivity_method": found["method"]}
+
+
+def _design_rows(result: BudgetResult, factors: list[str]) -> Callable[[str], tuple]:
+    """metric -> (f(A), f(B), f(A_B^j) for the factors) from the run's Saltelli rows."""
+    design = result.design
+    assert design is not None
+
+    def rows(h: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        fAB = np.column_stack([design[saltelli_column(j, h)] for j in factors]) if factors \
+            else np.empty((result.n, 0))
+        return np.asarray(result.metrics[h], dtype=float), np.asarray(design[saltelli_column("B", h)]), fAB
+    return rows
 
 
 @shared

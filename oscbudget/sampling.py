@@ -4,6 +4,12 @@ Sample i's uniforms come from its own stream, SeedSequence(seed, spawn_key=(i,))
 row i of one scrambled Sobol' sequence (scipy.stats.qmc) seeded by the run's seed; each is
 mapped through the parameter's inverse CDF. Either way a sample's inputs depend only on the
 seed and its index, never on how the run is cut into chunks or threads.
+
+The Saltelli design (run.design: saltelli) draws the run's samples as the random design does:
+they are its matrix A. Row i of its matrix B is sample streams.SALTELLI_B + i, drawn the
+same way, so it has inputs and random realisations of its own; A_B^j is A with factor j's
+column from B (saltelli_rows). A factor is a dispersed input, or every random source at
+once (RANDOM_SOURCES): A's inputs with B's realisations.
 """
 
 from __future__ import annotations
@@ -60,7 +66,7 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     Parameters
     ----------
     design : str
-        random or sobol.
+        random or sobol (saltelli draws as random does).
     {shared: seed}
     start, stop : int
         The sample indices [-].
@@ -109,3 +115,49 @@ def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
     u = uniforms(profile.run.design, profile.run.seed, start, stop, len(dists))
     values = {d.path: np.asarray(d.ppf(u[:, j]), dtype=float) for j, d in enumerate(dists)}
     return SampleSet(index=np.arange(start, stop), values=values)
+
+
+#: the Saltelli design's factor for every per-sample random source at once (a random
+#: vibration's realisation, the noises): its rows run A's inputs with B's realisations
+RANDOM_SOURCES = "random_sources"
+
+
+@shared
+def saltelli_factors(profile: MissionProfile) -> list[str]:
+    """The Saltelli design's factors: each dispersed input by its key path, then
+    RANDOM_SOURCES where the profile draws any (MissionProfile.random_sources).
+
+    {sections: profile -> names}
+    """
+    return [d.path for d in profile.dispersed()] + ([RANDOM_SOURCES] if profile.random_sources else [])
+
+
+@shared
+def saltelli_rows(profile: MissionProfile, A: SampleSet) -> list[tuple[str, SampleSet]]:
+    """The Saltelli design's rows for the samples of A (drawn by draw, contiguous): ("B", B)
+    and for each factor j (saltelli_factors) (j, A_B^j), A with j's column from B; none
+    where nothing is dispersed or random.
+
+    Parameters
+    ----------
+    {shared: profile}
+    A : SampleSet
+        The run's samples start .. stop - 1.
+
+    Returns
+    -------
+    list of (str, SampleSet)
+        [SI].
+    """
+    factors = saltelli_factors(profile)
+    if not factors or not len(A):
+        return []
+    start = streams.SALTELLI_B + int(A.index[0])
+    B = draw(profile, start, start + len(A))
+    rows = [("B", B)]
+    for j in factors:
+        if j == RANDOM_SOURCES:
+            rows.append((j, SampleSet(B.index, A.values)))
+        else:
+            rows.append((j, SampleSet(A.index, {**A.values, j: B.values[j]})))
+    return rows

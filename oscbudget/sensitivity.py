@@ -1,6 +1,8 @@
 """Sensitivity of the metrics to the drawn inputs, from the run's own samples: Spearman rank
 correlations, signed and of the input's distance from its median, and first-order Sobol'
-indices with their intervals (indices), from the same samples without a design of their own.
+indices with their intervals (indices), from the same samples without a design of their own;
+or, from the Saltelli design's rows (run.design: saltelli), first- and total-order indices
+with bootstrap intervals (saltelli).
 
 A peak is a magnitude: it grows with an input's distance from its median either way, which a
 signed correlation does not see (z_c with mean 0, say). So the correlation of that distance
@@ -15,6 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy import stats as sps
+
+from oscbudget import streams
 
 
 def rank_correlations(inputs: list[str], outputs: list[str],
@@ -109,8 +113,7 @@ def _halves(n: int, seed: int) -> np.ndarray | None:
     output (None below 8 samples, too few to halve)."""
     if n < 8:
         return None
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0,)))
-    keys = rng.random((HALVES, n))
+    keys = streams.halves(seed).random((HALVES, n))
     return keys < np.partition(keys, n // 2, axis=1)[:, n // 2 : n // 2 + 1]
 
 
@@ -173,3 +176,103 @@ def indices(inputs: list[str], outputs: list[str], column: Callable[[str], np.nd
                                       f"{INDEX_CONFIDENCE:.0%} interval from {HALVES} random halves",
                        "samples": n},
             "metrics": out}
+
+
+#: the bootstrap's resamples for the Saltelli design's intervals, and the rows whose
+#: Poisson(1) weights are drawn at a time (a fixed block: the weights depend on the seed and
+#: the number of samples alone, never on how the run was cut into chunks)
+RESAMPLES, WEIGHT_ROWS = 200, 8192
+
+
+def saltelli(fA: np.ndarray, fB: np.ndarray, fAB: np.ndarray, seed: int) -> dict[str, np.ndarray]:
+    """First- and total-order Sobol' indices of each factor from the Saltelli design's rows:
+
+        V    = the variance of f over the rows of A and B together
+        S_j  = mean(f(B) (f(A_B^j) - f(A))) / V           (Saltelli et al. 2010, their (b))
+        ST_j = mean((f(A) - f(A_B^j))^2) / (2 V)          (Jansen 1999)
+
+    f is centred on its mean over A and B first, which leaves every expectation as it is and
+    takes the mean's square out of S_j's variance. The intervals are the estimates plus or
+    minus the normal quantile times the spread of RESAMPLES Poisson-bootstrap estimates (each
+    row weighted by a Poisson(1) draw, as a resample with replacement weights it by a
+    binomial one, drawn a block of rows at a time).
+
+    Parameters
+    ----------
+    fA, fB : numpy.ndarray
+        (N,) the output on the rows of A and of B [any unit].
+    fAB : numpy.ndarray
+        (N, k) the output on the rows of A_B^j, column j for factor j [any unit].
+    seed : int
+        The bootstrap's stream (streams.bootstrap).
+
+    Returns
+    -------
+    dict
+        first_order, total_order (k,) and their intervals first_order_ci, total_order_ci
+        (k, 2) [-]; NaN where f is constant, the intervals NaN below 8 rows.
+    """
+    n, k = fAB.shape
+    c = (fA.sum() + fB.sum()) / (2 * n)
+    rng = streams.bootstrap(seed)
+    sums = np.zeros((RESAMPLES + 1, 5 + 2 * k))
+    for lo in range(0, n, WEIGHT_ROWS):
+        a, b = fA[lo:lo + WEIGHT_ROWS] - c, fB[lo:lo + WEIGHT_ROWS] - c
+        D = fAB[lo:lo + WEIGHT_ROWS] - fA[lo:lo + WEIGHT_ROWS, None]
+        T = np.column_stack([np.ones_like(a), a, b, a * a, b * b, b[:, None] * D, D * D])
+        w = np.vstack([np.ones((1, a.size)), rng.poisson(1.0, (RESAMPLES, a.size))])
+        sums += w @ T
+    W = sums[:, 0]  # a resample of a few rows may weigh them all 0: its estimates are NaN, left out
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (sums[:, 1] + sums[:, 2]) / (2 * W)
+        V = (sums[:, 3] + sums[:, 4]) / (2 * W) - mean * mean
+        good = V > 1e-24 * np.maximum((sums[:, 3] + sums[:, 4]) / (2 * W), 1e-300)
+        V = np.where(good, V, np.nan)[:, None]
+        S = sums[:, 5:5 + k] / W[:, None] / V
+        ST = sums[:, 5 + k:] / (2 * W[:, None]) / V
+    z = float(sps.norm.ppf(0.5 + INDEX_CONFIDENCE / 2))
+    out = {}
+    for name, est in (("first_order", S), ("total_order", ST)):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sd = np.nanstd(est[1:], axis=0, ddof=1) if n >= 8 and good[0] else np.full(k, np.nan)
+        out[name] = est[0]
+        out[f"{name}_ci"] = np.column_stack([est[0] - z * sd, est[0] + z * sd])
+    return out
+
+
+def saltelli_indices(found: dict, factors: list[str], rows: Callable[[str], tuple], seed: int) -> dict:
+    """found (indices) with its first-order indices replaced by the Saltelli design's and the
+    total-order ones added (saltelli), over all the design's rows; a factor that is not one
+    of found's inputs (the random sources') is added to them without rank correlations.
+
+    Parameters
+    ----------
+    found : dict
+        What indices gave.
+    factors : list of str
+        The design's factors, in the order of rows' columns.
+    rows : callable
+        rows(metric) -> (f(A), f(B), f(A_B^j)): (N,), (N,), (N, len(factors)) [any unit].
+    seed : int
+        The bootstrap's stream.
+
+    Returns
+    -------
+    dict
+        As found, with total_order and total_order_ci beside first_order and first_order_ci.
+    """
+    n = 0
+    for h, by_input in found["metrics"].items():
+        fA, fB, fAB = rows(h)
+        n = fA.size
+        est = saltelli(fA, fB, fAB, seed)
+        for i, j in enumerate(factors):
+            entry = by_input.setdefault(j, {"rank_correlation": None, "rank_correlation_of_distance": None})
+            for key in ("first_order", "total_order"):
+                entry[key] = _num(est[key][i])
+                entry[f"{key}_ci"] = [_num(v) for v in est[f"{key}_ci"][i]]
+    found["method"] = {**found["method"], "design": "saltelli", "saltelli_samples": n, "factors": factors,
+                       "first_order": "Saltelli et al. (2010) on the Saltelli design's rows A, B and A_B^j; "
+                                      f"{INDEX_CONFIDENCE:.0%} interval from {RESAMPLES} Poisson-bootstrap resamples",
+                       "total_order": "Jansen (1999) on the rows A and A_B^j; the same interval"}
+    return found

@@ -9,6 +9,10 @@ constant), and never reuses one: that would correlate what must be independent.
     (i, 1, k)       sample i's realisation of the k-th random vibration mission
     (i, 2)          sample i's accelerometer and fix noise              navigation
     (0, 3)          the pilot ensemble of the navigation filter's model navigation
+    (0, 4)          the random halves of the first-order indices' interval sensitivity
+    (0, 5)          the bootstrap weights of the Saltelli design's indices sensitivity
+    (B + i, ...)    the Saltelli design's B row i: every stream of a sample,  sampling
+                    at index SALTELLI_B + i, which no run reaches
     (no key, seed)  the scrambling of the Sobol' design                 sampling
 """
 
@@ -21,6 +25,11 @@ from oscbudget.docstrings import shared
 RANDOM_VIBRATION = 1
 NAVIGATION_NOISE = 2
 PILOT = (0, 3)
+HALVES = (0, 4)
+BOOTSTRAP = (0, 5)
+#: the index of the Saltelli design's B row 0: far above any run's samples (MAX_SAMPLES, 1e8),
+#: so a B row's inputs and realisations are independent of every sample's, and of each other's
+SALTELLI_B = 2**62
 
 
 @shared
@@ -75,3 +84,21 @@ def sobol_scramble(seed: int) -> np.random.Generator:
     {sections: seed -> generator}
     """
     return np.random.default_rng(seed)
+
+
+@shared
+def halves(seed: int) -> np.random.Generator:
+    """The stream of the random halves that give the first-order indices their interval, key (0, 4).
+
+    {sections: seed -> generator}
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=HALVES))
+
+
+@shared
+def bootstrap(seed: int) -> np.random.Generator:
+    """The stream of the Saltelli design's bootstrap weights, key (0, 5).
+
+    {sections: seed -> generator}
+    """
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=BOOTSTRAP))

@@ -29,7 +29,7 @@ from oscbudget.gyro.checks import check_gyro_physics
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
-from oscbudget.metrics import ENGINE_COLUMNS
+from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.mission import MissionArrays, mission_arrays, random_lines
 from oscbudget.sampling import SampleSet
 from oscbudget.vibration import ripple_bound
@@ -183,6 +183,18 @@ def noise_metric(profile: MissionProfile) -> str:
     {sections: profile -> metric}
     """
     return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
+
+
+@shared
+def headline_metrics(profile: MissionProfile) -> list[str]:
+    """The metrics the budget table and the report lead with.
+
+    {sections: profile -> names}
+    """
+    names = list(engine_metric_names(first_metric(profile)))
+    if profile.ins.aiding is not None:
+        names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
+    return names
 
 
 @dataclass(frozen=True)

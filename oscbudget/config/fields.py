@@ -222,8 +222,9 @@ RUN = (
     _k("model", CHOICE, "analytic: the linear closed form; ode: the full eq. (2) integrated",
        default="analytic", choices=("analytic", "ode")),
     _k("output_step", "time", "the step of the platform's output grid", default=1.0, lo=0.0, lo_open=True),
-    _k("design", CHOICE, "random: independent draws; sobol: a scrambled Sobol' sequence",
-       default="random", choices=("random", "sobol")),
+    _k("design", CHOICE, "random: independent draws; sobol: a scrambled Sobol' sequence; saltelli: the random "
+       "draws, each sample also run as Saltelli's B and A_B rows for first- and total-order Sobol' indices "
+       "(k + 2 runs a sample for k dispersed inputs)", default="random", choices=("random", "sobol", "saltelli")),
     _k("budget_samples", INTEGER, "the samples of the budget table's one-at-a-time runs (the run's first ones); "
        "1,000 puts a row's 1-sigma error at 2.2 %", default=1000, lo=2, hi=MAX_SAMPLES),
 )

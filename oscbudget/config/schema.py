@@ -243,6 +243,17 @@ class MissionProfile:
         the platform asks (InsSpec.navigated), or for the gyro's datasheet error terms."""
         return self.ins.navigated or self.gyro.errors is not None
 
+    @property
+    def random_sources(self) -> tuple[str, ...]:
+        """The random sources each sample draws a realisation of from its own streams
+        (streams.random_vibration, streams.navigation_noise), by name: random_vibration,
+        accelerometer_noise, the gyro's noises (GyroErrors.noises) and fix_noise."""
+        out = ["random_vibration"] if self.motion.random else []
+        out += ["accelerometer_noise"] if self.ins.accelerometer_noise > 0 else []
+        out += list(self.gyro.errors.noises) if self.gyro.errors is not None else []
+        out += ["fix_noise"] if self.ins.aiding is not None else []
+        return tuple(out)
+
     def dispersed(self) -> list[Dist]:
         """Every dispersed parameter, in the profile's order (the sampling order): the
         fields of gyro, motion (segments, then vibration) and ins, as the dataclasses declare

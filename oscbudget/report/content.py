@@ -195,26 +195,35 @@ def _sensitivity(frame: pd.DataFrame, headline: list[str], found: dict | None = 
     """The rank correlations of each sampled input with each headline metric
     (sensitivity.rank_correlations), the stronger of the signed and the folded shown, the
     folded marked |d|; beside each, the first-order index and its interval that summary.json
-    holds (found: its sensitivity)."""
+    holds (found: its sensitivity), and the total-order one where the run had the Saltelli
+    design, whose random sources' factor is a row of its own."""
     inputs = [c for c in frame.columns if c.startswith("input.") and frame[c].nunique() > 1]
-    if not inputs or len(frame) < 3:
+    if not (inputs or found) or len(frame) < 3:
         return []
     signed, folded = rank_correlations(inputs, headline, lambda name: frame[name].to_numpy())
+    names = [c.removeprefix("input.") for c in inputs]
+    names += [k for k in (found or {}).get(headline[0], {}) if k not in names]
     out = []
-    for i, name in enumerate(inputs):
+    for i, name in enumerate(names):
         cells = []
         for j in range(len(headline)):
-            a, b = signed[i, j], folded[i, j]
+            a, b = (signed[i, j], folded[i, j]) if i < len(inputs) else (math.nan, math.nan)
             use_b = math.isfinite(b) and (not math.isfinite(a) or abs(b) > abs(a))
             v = b if use_b else a
             text = "-" if not math.isfinite(v) else (f"|d| {v:+.2f}" if use_b else f"{v:+.2f}")
-            idx = ((found or {}).get(headline[j], {}).get(name.removeprefix("input."))) or {}
-            s1, ci = idx.get("first_order"), idx.get("first_order_ci") or [None, None]
-            first = (f"S1 {s1:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if s1 is not None and None not in ci
-                     else (f"S1 {s1:.2f}" if s1 is not None else ""))
-            cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0, "first": first})
-        out.append({"input": name.removeprefix("input."), "rho": cells})
+            idx = ((found or {}).get(headline[j], {}).get(name)) or {}
+            cells.append({"text": text, "strength": abs(v) if math.isfinite(v) else 0.0,
+                          "first": _index_text(idx, "first_order", "S1"), "total": _index_text(idx, "total_order", "ST")})
+        out.append({"input": name, "rho": cells})
     return out
+
+
+def _index_text(idx: dict, key: str, label: str) -> str:
+    """An index with its interval, as the sensitivity table shows it ('' where there is none)."""
+    v, ci = idx.get(key), idx.get(f"{key}_ci") or [None, None]
+    if v is None:
+        return ""
+    return f"{label} {v:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if None not in ci else f"{label} {v:.2f}"
 
 
 def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
