@@ -247,6 +247,52 @@ def indices(samples: int = 4000) -> None:
     fig.savefig(HERE / "sensitivity-indices.png", dpi=110)
 
 
+def interactions(samples: int = 2000) -> None:
+    """First- and total-order indices of og2-rate's tilt peak and fighter-climb's position
+    error peak from runs of the Saltelli design, with their 95 % intervals and the budget
+    table's one-at-a-time shares: where the total index stands well above the first-order
+    one, the input acts through interactions."""
+    import json
+    import tempfile
+
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    cases = (("og2-rate", "ins.tilt_peak"), ("fighter-climb", "ins.position_error_peak"))
+    fig, axes = plt.subplots(1, len(cases), figsize=(11, 3.8), constrained_layout=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        for ax, (name, metric) in zip(axes, cases, strict=True):
+            text = (HERE.parent / "profiles" / f"{name}.yaml").read_text()
+            line = next(ln for ln in text.splitlines() if ln.startswith("run: {"))
+            prof = Path(tmp) / f"{name}.yaml"
+            prof.write_text(text.replace(line, line.removesuffix("}") + ", design: saltelli}"))
+            out = Path(tmp) / name
+            r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", str(samples), "--no-report",
+                                         "-q"])
+            assert r.exit_code == 0, r.output
+            summary = json.loads((out / "summary.json").read_text())
+            rows = summary["sensitivity"][metric]
+            share = {b["key"]: b["share"][metric] for b in summary["budget"]["rows"]}
+            keys = [k for k in sorted(rows, key=lambda k: rows[k]["total_order"]) if rows[k]["total_order"] > 0.005]
+            y = np.arange(len(keys))
+            for dy, key, color, label in ((0.2, "first_order", "tab:blue", "first-order S1"),
+                                          (-0.2, "total_order", "tab:red", "total-order ST")):
+                v = np.array([rows[k][key] for k in keys])
+                ci = np.array([rows[k][f"{key}_ci"] for k in keys])
+                ax.barh(y + dy, v, height=0.38, color=color, alpha=0.7, label=label)
+                ax.errorbar(v, y + dy, xerr=[v - ci[:, 0], ci[:, 1] - v], fmt="none", ecolor="k", lw=0.8, capsize=2)
+            ax.plot([share.get(k, np.nan) for k in keys], y, "D", color="k", ms=4,
+                    label="one-at-a-time share (budget table)")
+            ax.axvline(0.0, color="k", lw=0.6)
+            ax.set_yticks(y, [k.replace("gyro.", "").replace("ins.", "").replace("motion.", "") for k in keys],
+                          fontsize=7)
+            ax.set_xlim(-0.1, 1.1)
+            ax.set_title(f"{name}, design: saltelli, {samples} samples\n{metric}", fontsize=9)
+        axes[0].legend(fontsize=7, loc="lower right")
+    fig.savefig(HERE / "sensitivity-total.png", dpi=110)
+
+
 if __name__ == "__main__":
     import sys
 
@@ -254,9 +300,12 @@ if __name__ == "__main__":
         gate_error_rates()
     elif sys.argv[1:] == ["indices"]:
         indices()
+    elif sys.argv[1:] == ["interactions"]:
+        interactions()
     else:
         main()
         platform_loop()
         aided()
         gate_error_rates()
         indices()
+        interactions()
