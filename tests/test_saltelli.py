@@ -6,6 +6,7 @@ given-data estimator and the one-at-a-time table, growth bit for bit, and small 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -244,3 +245,27 @@ def test_a_small_saltelli_run_says_what_it_can(tmp_path, samples, intervals):
         return
     e = sens["ins.position_error_peak"]["gyro.z_c"]
     assert e["total_order"] is not None and (None not in e["total_order_ci"]) == intervals
+
+
+def test_a_killed_saltelli_run_resumes_with_its_design_rows_whole(tmp_path):
+    # killed after two of five chunks, resumed on another chunk size: the chunks kept carry
+    # their B and A_B^j rows, only the missing three are computed, and every row's metric is
+    # the uninterrupted run's, bit for bit
+    from test_resume import Crashing
+
+    from oscbudget.budget import run_budget
+    from oscbudget.chunks import ChunkStore
+    from oscbudget.config import load_profile
+
+    prof = load_profile(_profile(tmp_path, "og2-rate", "saltelli"))
+    prof = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=50))
+    whole = run_budget(prof, chunk=17)
+    store = ChunkStore(tmp_path / "out")
+    with pytest.raises(KeyboardInterrupt):
+        run_budget(prof, chunk=10, backend=Crashing(2), store=store)
+    counting = Crashing(10**9)
+    again = run_budget(prof, chunk=999, backend=counting, store=store, resume=True)
+    assert counting.computed == 3
+    assert whole.design is not None and again.design is not None and len(whole.design) == 6 * 5  # (B + 5) x 5
+    for k in whole.design:
+        assert np.array_equal(whole.design[k], again.design[k]), k
