@@ -188,12 +188,9 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
         Each line's (n,) amplitude [m/s^2], frequency [rad/s] and phase [rad].
     """
     axes, amp, nus, phs = [], [], [], []
-    n = len(samples)
     for k, rv in enumerate(profile.motion.random):
-        u = np.empty((n, 2, len(reading_windows(rv, omega)), RANDOM_LINES))
-        for j, i in enumerate(samples.index):
-            rng = streams.random_vibration(profile.run.seed, i, k)
-            u[j] = rng.random(u.shape[1:])
+        u = streams.random_vibration(profile.run.seed, samples.index, k, (2, len(reading_windows(rv, omega)),
+                                                                           RANDOM_LINES))
         for w, (lo, hi) in enumerate(reading_windows(rv, omega)):
             width = (hi - lo) / RANDOM_LINES
             for line in range(RANDOM_LINES):

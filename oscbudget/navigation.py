@@ -580,8 +580,7 @@ def _draws(samples: SampleSet, p: NavPlan) -> tuple[np.ndarray | None, np.ndarra
     z0 = np.empty((n, len(p.errors.markov) if p.errors is not None else 0))
     qz = np.empty((n, K + 1, len(p.errors.axes) if p.errors is not None and p.quantum > 0 else 0))
     r_a = sum(rank for name, *_, rank in p.sources if name == "accelerometer_noise")
-    for row, i in enumerate(samples.index):
-        rng = streams.navigation_noise(p.seed, i)
+    for row, rng in enumerate(streams.navigation_noise(p.seed, samples.index)):
         if acc is not None:
             acc[row, :, :r_a] = rng.standard_normal((K, r_a))
         fz[row] = rng.standard_normal(fz.shape[1])

@@ -89,10 +89,7 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
             warnings.simplefilter("ignore", UserWarning)  # balance needs n = 2^k; blocks are fine
             u = engine.random(n)
     else:
-        u = np.empty((n, dims))
-        for row, i in enumerate(range(start, stop)):
-            rng = streams.inputs(seed, i)
-            u[row] = rng.random(dims)
+        u = streams.inputs(seed, np.arange(start, stop, dtype=np.uint64), dims)
     return np.clip(u + _EPS, _EPS, 1.0 - _EPS)
 
 

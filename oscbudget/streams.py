@@ -1,7 +1,8 @@
 """Every random stream of a run, in one registry. Each is a numpy Generator on PCG64 seeded
 by SeedSequence(run.seed, spawn_key=KEY): a sample's draws depend on the seed and its index
 only, never on how the run is cut into chunks, threads or workers, and no two streams share
-a key. A new stream takes a new key here (the first entry after the sample index, or a new
+a key. The per-sample streams are seeded for a block of samples at once in compiled code
+(oscbudget.seeding), bit for bit as numpy seeds them. A new stream takes a new key here (the first entry after the sample index, or a new
 constant), and never reuses one: that would correlate what must be independent.
 
     key             what it draws                                       module
@@ -18,8 +19,11 @@ constant), and never reuses one: that would correlate what must be independent.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
+from oscbudget import seeding
 from oscbudget.docstrings import shared
 
 RANDOM_VIBRATION = 1
@@ -32,40 +36,73 @@ BOOTSTRAP = (0, 5)
 SALTELLI_B = 2**62
 
 
-@shared
-def inputs(seed: int, i: int) -> np.random.Generator:
-    """Sample i's stream for the uniforms of its dispersed inputs, key (i,).
-
-    {sections: seed i -> generator}
-    """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),)))
+def _keys(index: np.ndarray, *rest: int) -> np.ndarray:
+    """The spawn keys (i, *rest) of the samples index, (n, 1 + len(rest)) uint64."""
+    index = np.asarray(index, dtype=np.uint64)
+    return np.column_stack([index, *(np.full(index.size, r, dtype=np.uint64) for r in rest)])
 
 
 @shared
-def random_vibration(seed: int, i: int, k: int) -> np.random.Generator:
-    """Sample i's stream for its realisation of the k-th random vibration, key (i, 1, k).
+def inputs(seed: int, index: np.ndarray, dims: int) -> np.ndarray:
+    """Each sample's uniforms for its dispersed inputs, key (i,): its stream's first dims
+    doubles, seeded in compiled code (seeding) and bit for bit numpy's.
 
     Parameters
     ----------
-    {shared: seed i}
-    k : int
-        The random vibration's index in the profile.
+    {shared: seed}
+    index : numpy.ndarray
+        (n,) the sample indices [-].
+    dims : int
+        The uniforms per sample [-].
 
     Returns
     -------
-    numpy.random.Generator
-        The stream, independent of every other.
+    numpy.ndarray
+        (n, dims) in [0, 1) [-].
     """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), RANDOM_VIBRATION, int(k))))
+    return seeding.doubles(seed, _keys(index), (dims,))
 
 
 @shared
-def navigation_noise(seed: int, i: int) -> np.random.Generator:
-    """Sample i's stream for its accelerometer noise and fix noise, key (i, 2).
+def random_vibration(seed: int, index: np.ndarray, k: int, shape: tuple[int, ...]) -> np.ndarray:
+    """Each sample's uniforms for its realisation of the k-th random vibration, key (i, 1, k).
 
-    {sections: seed i -> generator}
+    Parameters
+    ----------
+    {shared: seed}
+    index : numpy.ndarray
+        (n,) the sample indices [-].
+    k : int
+        The random vibration's index in the profile.
+    shape : tuple of int
+        Each sample's draw.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, *shape) in [0, 1) [-].
     """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), NAVIGATION_NOISE)))
+    return seeding.doubles(seed, _keys(index, RANDOM_VIBRATION, k), shape)
+
+
+@shared
+def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generator]:
+    """Each sample's stream for its accelerometer noise and fix noise, key (i, 2), in turn:
+    a Generator at the stream's seeded state (seeding.generator), whose normals are numpy's.
+
+    Parameters
+    ----------
+    {shared: seed}
+    index : numpy.ndarray
+        (n,) the sample indices [-].
+
+    Yields
+    ------
+    numpy.random.Generator
+        The stream, independent of every other.
+    """
+    for st in seeding.states(seed, _keys(index, NAVIGATION_NOISE)):
+        yield seeding.generator(st)
 
 
 @shared

@@ -8,24 +8,35 @@ import numpy as np
 from oscbudget import streams
 
 
-def _direct(seed, key):
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key)).random(4)
+def _direct(seed, key, shape=4):
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key)).random(shape)
 
 
 def test_each_stream_is_its_documented_key():
     seed = 12345
-    assert np.array_equal(streams.inputs(seed, 7).random(4), _direct(seed, (7,)))
-    assert np.array_equal(streams.random_vibration(seed, 7, 2).random(4), _direct(seed, (7, 1, 2)))
-    assert np.array_equal(streams.navigation_noise(seed, 7).random(4), _direct(seed, (7, 2)))
+    index = np.array([7, 2**62 + 3])  # a sample, and a Saltelli B row
+    got = streams.inputs(seed, index, 4)
+    vib = streams.random_vibration(seed, index, 2, (2, 3))
+    nav = streams.navigation_noise(seed, index)
+    for row, i in enumerate(index):
+        assert np.array_equal(got[row], _direct(seed, (int(i),)))
+        assert np.array_equal(vib[row], _direct(seed, (int(i), 1, 2), (2, 3)))
+        assert np.array_equal(next(nav).standard_normal(5),
+                              np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i), 2))).standard_normal(5))
     assert np.array_equal(streams.pilot(seed).random(4), _direct(seed, (0, 3)))
+    assert np.array_equal(streams.halves(seed).random(4), _direct(seed, (0, 4)))
+    assert np.array_equal(streams.bootstrap(seed).random(4), _direct(seed, (0, 5)))
 
 
 def test_no_two_streams_of_a_run_coincide():
     seed = 3
-    draws = [streams.inputs(seed, i).random(2) for i in range(4)]
-    draws += [streams.random_vibration(seed, i, k).random(2) for i in range(4) for k in range(3)]
-    draws += [streams.navigation_noise(seed, i).random(2) for i in range(4)]
-    draws += [streams.pilot(seed).random(2), streams.sobol_scramble(seed).random(2)]
+    index = np.arange(4)
+    draws = list(streams.inputs(seed, index, 2))
+    draws += [d for k in range(3) for d in streams.random_vibration(seed, index, k, (2,))]
+    draws += [g.random(2) for g in streams.navigation_noise(seed, index)]
+    draws += list(streams.inputs(seed, streams.SALTELLI_B + index, 2))
+    draws += [streams.pilot(seed).random(2), streams.sobol_scramble(seed).random(2), streams.halves(seed).random(2),
+              streams.bootstrap(seed).random(2)]
     assert len({tuple(d) for d in draws}) == len(draws)
 
 
