@@ -21,6 +21,8 @@ and keys.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from numba import njit
 
@@ -130,7 +132,7 @@ def _state(seed_words: np.ndarray, key: np.ndarray, entropy: np.ndarray) -> tupl
 
 @njit(cache=True, nogil=True)
 def _doubles(st: np.ndarray, out: np.ndarray) -> None:
-    """PCG64's next out.size doubles from the state st (hi, lo, inc hi, lo), which advances."""
+    """PCG64's next out.size doubles (out 1-D) from the state st (hi, lo, inc hi, lo), which advances."""
     hi, lo, ih, il = st[0], st[1], st[2], st[3]
     for j in range(out.size):
         m_hi, m_lo = _mul128(hi, lo, _M_HI, _M_LO)
@@ -138,7 +140,7 @@ def _doubles(st: np.ndarray, out: np.ndarray) -> None:
         x = hi ^ lo
         r = hi >> np.uint64(58)
         x = (x >> r) | (x << ((np.uint64(64) - r) & np.uint64(63)))
-        out.flat[j] = np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+        out[j] = np.float64(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
     st[0], st[1] = hi, lo
 
 
@@ -213,20 +215,24 @@ def doubles(seed: int, keys: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 
 
 @shared
-def generator(state: np.ndarray) -> np.random.Generator:
-    """A numpy Generator on PCG64 at one of states' rows: its draws of any kind (normals,
-    integers) are those of the stream the row was seeded as, with no SeedSequence made.
+def generators(states: np.ndarray) -> Iterator[np.random.Generator]:
+    """A numpy Generator on PCG64 at each row of states in turn: its draws of any kind
+    (normals, integers) are those of the stream the row was seeded as, with no SeedSequence
+    made. One Generator is set to each state in turn, so each is valid until the next is
+    asked for.
 
     Parameters
     ----------
-    state : numpy.ndarray
-        (4,) uint64, a row of states [-].
+    states : numpy.ndarray
+        (n, 4) uint64, as states gives [-].
 
-    Returns
-    -------
+    Yields
+    ------
     numpy.random.Generator
     """
     bg = np.random.PCG64(0)
-    bg.state = {"bit_generator": "PCG64", "has_uint32": 0, "uinteger": 0,
-                "state": {"state": int(state[0]) << 64 | int(state[1]), "inc": int(state[2]) << 64 | int(state[3])}}
-    return np.random.Generator(bg)
+    g = np.random.Generator(bg)
+    for st in states:
+        bg.state = {"bit_generator": "PCG64", "has_uint32": 0, "uinteger": 0,
+                    "state": {"state": int(st[0]) << 64 | int(st[1]), "inc": int(st[2]) << 64 | int(st[3])}}
+        yield g

@@ -88,7 +88,8 @@ def random_vibration(seed: int, index: np.ndarray, k: int, shape: tuple[int, ...
 @shared
 def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generator]:
     """Each sample's stream for its accelerometer noise and fix noise, key (i, 2), in turn:
-    a Generator at the stream's seeded state (seeding.generator), whose normals are numpy's.
+    a Generator at the stream's seeded state (seeding.generators), whose normals are numpy's;
+    one Generator, set to each sample's state in turn, so each is valid until the next.
 
     Parameters
     ----------
@@ -101,8 +102,7 @@ def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generat
     numpy.random.Generator
         The stream, independent of every other.
     """
-    for st in seeding.states(seed, _keys(index, NAVIGATION_NOISE)):
-        yield seeding.generator(st)
+    yield from seeding.generators(seeding.states(seed, _keys(index, NAVIGATION_NOISE)))
 
 
 @shared

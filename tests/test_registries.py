@@ -33,7 +33,7 @@ def test_no_two_streams_of_a_run_coincide():
     index = np.arange(4)
     draws = list(streams.inputs(seed, index, 2))
     draws += [d for k in range(3) for d in streams.random_vibration(seed, index, k, (2,))]
-    draws += [g.random(2) for g in streams.navigation_noise(seed, index)]
+    draws += [g.random(2).copy() for g in streams.navigation_noise(seed, index)]
     draws += list(streams.inputs(seed, streams.SALTELLI_B + index, 2))
     draws += [streams.pilot(seed).random(2), streams.sobol_scramble(seed).random(2), streams.halves(seed).random(2),
               streams.bootstrap(seed).random(2)]

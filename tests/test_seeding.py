@@ -54,8 +54,7 @@ def test_a_blocks_doubles_are_numpys_row_by_row():
 
 def test_a_generator_at_a_seeded_state_draws_numpys_normals():
     keys = np.array([[i, 2] for i in (0, 1, 17, 2**62 + 5)], dtype=np.uint64)
-    for st, key in zip(seeding.states(4, keys), keys, strict=True):
-        g = seeding.generator(st)
+    for g, key in zip(seeding.generators(seeding.states(4, keys)), keys, strict=True):
         want = np.random.default_rng(np.random.SeedSequence(4, spawn_key=tuple(int(v) for v in key)))
         assert np.array_equal(g.standard_normal(1000), want.standard_normal(1000))
         assert np.array_equal(g.uniform(-0.5, 0.5, 10), want.uniform(-0.5, 0.5, 10))
