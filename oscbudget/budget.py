@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oscbudget import navigation
+from oscbudget import navigation, streams
 from oscbudget.chunks import Chunk, Store
 from oscbudget.config.schema import MissionProfile
 from oscbudget.docstrings import shared
@@ -209,7 +209,7 @@ def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.nd
         if bad.size:
             k = bad[0]
             drawn = ", ".join(f"{p}={v[k]:.6g}" for p, v in samples.values.items()) or "no dispersed inputs"
-            raise NumericalError(f"{name} is not finite for sample {samples.index[k]} ({drawn}); "
+            raise NumericalError(f"{name} is not finite for {streams.sample_name(samples.index[k])} ({drawn}); "
                                  "the run is stopped and nothing is written")
 
 

@@ -108,7 +108,7 @@ def _check_segment(profile: MissionProfile, i: int, s: Segment, start: np.ndarra
             k = hits[0]
             src = getattr(s, key)
             raise ProfileError([Problem(f"{path}.{key}", src.line if isinstance(src, Dist) else None,
-                                        f"sample {samples.index[k]} drew {what(k)}; narrow the distributions")],
+                                        f"{streams.sample_name(samples.index[k])} drew {what(k)}; narrow the distributions")],
                                profile.source)
 
 

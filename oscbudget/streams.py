@@ -139,3 +139,21 @@ def bootstrap(seed: int) -> np.random.Generator:
     {sections: seed -> generator}
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=BOOTSTRAP))
+
+
+@shared
+def sample_name(i: int) -> str:
+    """How a message names sample index i: "sample i", or for the Saltelli design's B rows
+    (SALTELLI_B + j) "the Saltelli design's row j of B".
+
+    Parameters
+    ----------
+    i : int
+        The sample index [-].
+
+    Returns
+    -------
+    str
+    """
+    i = int(i)
+    return f"the Saltelli design's row {i - SALTELLI_B} of B" if i >= SALTELLI_B else f"sample {i}"

@@ -14,6 +14,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from oscbudget import streams
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
@@ -101,19 +102,19 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     for key, message, i in check_gyro_physics(values):
         par = getattr(profile.gyro, key)
         line = par.line if isinstance(par, Dist) else None
-        problems.append(Problem(f"gyro.{key}", line, f"sample {s.index[i]} violates: {message}"))
+        problems.append(Problem(f"gyro.{key}", line, f"{streams.sample_name(s.index[i])} violates: {message}"))
     for key in ("spin_rate", "mass", "stiffness"):  # A, B, C > 0 are among the physics checks
         bad = np.nonzero(values[key] <= 0)[0]
         if bad.size:
             par = getattr(profile.gyro, key)
             problems.append(Problem(f"gyro.{key}", par.line if isinstance(par, Dist) else None,
-                                    f"sample {s.index[bad[0]]} drew {values[key][bad[0]]:g}, must be > 0; bound the distribution"))
+                                    f"{streams.sample_name(s.index[bad[0]])} drew {values[key][bad[0]]:g}, must be > 0; bound the distribution"))
     z = values["damping_ratio"]
     bad = np.nonzero((z <= 0) | (z >= 1))[0]
     if bad.size:
         par = profile.gyro.damping_ratio
         problems.append(Problem("gyro.damping_ratio", par.line if isinstance(par, Dist) else None,
-                                f"sample {s.index[bad[0]]} drew {z[bad[0]]:g}, must be in (0, 1)"))
+                                f"{streams.sample_name(s.index[bad[0]])} drew {z[bad[0]]:g}, must be in (0, 1)"))
     if problems:
         raise ProfileError(problems, profile.source)
     return values
@@ -157,7 +158,7 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
     modes = loop.loop_modes(const, servo_bandwidth(profile), vectors=vectors)
     bad = loop.unstable(modes)
     if bad.size:
-        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of sample {samples.index[bad[0]]} "
+        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of {streams.sample_name(samples.index[bad[0]])} "
                                     f"is unstable at {servo_bandwidth(profile):.4g} rad/s: the demodulator's delay "
                                     f"allows about {loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} "
                                     "rad/s (a 60 deg phase margin)")], profile.source)

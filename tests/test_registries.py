@@ -47,3 +47,8 @@ def test_every_engine_column_becomes_a_known_metric():
                          ("conventional.drift_peak", "conventional")):
         names = engine_metric_names(gyro, system)
         assert len(names) == len(ENGINE_COLUMNS) and set(names) <= set(METRICS)
+
+
+def test_a_message_names_a_saltelli_row_as_such():
+    assert streams.sample_name(12) == "sample 12"
+    assert streams.sample_name(streams.SALTELLI_B + 7) == "the Saltelli design's row 7 of B"
