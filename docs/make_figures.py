@@ -206,29 +206,40 @@ def gate_error_rates(reps: int = 2000) -> None:
     fig.savefig(HERE / "gate-error-rates.png", dpi=110)
 
 
+def _summary(profile: Path, out: Path, samples: int) -> dict:
+    """summary.json of a run of profile into out (--no-report), made once."""
+    import json
+
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    if not out.exists():
+        r = CliRunner().invoke(cli, ["run", str(profile), "-o", str(out), "--samples", str(samples), "--no-report",
+                                     "-q"])
+        assert r.exit_code == 0, r.output
+    return json.loads((out / "summary.json").read_text())
+
+
+def _input_ticks(ax, y: np.ndarray, keys: list[str]) -> None:
+    """The inputs' names on the y axis, without their sections, and the zero line."""
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_yticks(y, [k.replace("gyro.", "").replace("ins.", "").replace("motion.", "") for k in keys], fontsize=7)
+
+
 def indices(samples: int = 4000) -> None:
     """The first-order Sobol' indices of fighter-climb and transport-aided, from their own
     runs' samples (summary.json's sensitivity), with their 95 % intervals, beside the rank
     correlations: where a metric is a peak |error| and an input enters it with either sign,
     the rank correlation is near zero and the index is not."""
-    import json
     import tempfile
-
-    from click.testing import CliRunner
-
-    from oscbudget.cli import cli
 
     cases = (("fighter-climb", "ins.position_error_peak"), ("transport-aided", "ins.position_error_peak"),
              ("transport-aided", "nav.aided_position_error_peak"))
     fig, axes = plt.subplots(1, len(cases), figsize=(13, 3.8), constrained_layout=True)
     with tempfile.TemporaryDirectory() as tmp:
         for ax, (name, metric) in zip(axes, cases, strict=True):
-            out = Path(tmp) / name
-            if not out.exists():
-                r = CliRunner().invoke(cli, ["run", str(HERE.parent / "profiles" / f"{name}.yaml"), "-o", str(out),
-                                             "--samples", str(samples), "--no-report", "-q"])
-                assert r.exit_code == 0, r.output
-            rows = json.loads((out / "summary.json").read_text())["sensitivity"][metric]
+            rows = _summary(HERE.parent / "profiles" / f"{name}.yaml", Path(tmp) / name, samples)["sensitivity"][metric]
             keys = sorted(rows, key=lambda k: rows[k]["first_order"])
             y = np.arange(len(keys))
             s1 = np.array([rows[k]["first_order"] for k in keys])
@@ -238,9 +249,7 @@ def indices(samples: int = 4000) -> None:
             ax.errorbar(s1, y, xerr=[s1 - ci[:, 0], ci[:, 1] - s1], fmt="none", ecolor="k", lw=0.8, capsize=2,
                         label="95 % interval (random halves)")
             ax.plot(rank, y, "D", color="tab:orange", ms=4, label="rank correlation")
-            ax.axvline(0.0, color="k", lw=0.6)
-            ax.set_yticks(y, [k.replace("gyro.", "").replace("ins.", "").replace("motion.", "") for k in keys],
-                          fontsize=7)
+            _input_ticks(ax, y, keys)
             ax.set_xlim(-0.3, 1.05)
             ax.set_title(f"{name}, {samples} samples\n{metric}", fontsize=9)
         axes[0].legend(fontsize=7, loc="lower left")
@@ -252,12 +261,7 @@ def interactions(samples: int = 2000) -> None:
     error peak from runs of the Saltelli design, with their 95 % intervals and the budget
     table's one-at-a-time shares: where the total index stands well above the first-order
     one, the input acts through interactions."""
-    import json
     import tempfile
-
-    from click.testing import CliRunner
-
-    from oscbudget.cli import cli
 
     cases = (("og2-rate", "ins.tilt_peak"), ("fighter-climb", "ins.position_error_peak"))
     fig, axes = plt.subplots(1, len(cases), figsize=(11, 3.8), constrained_layout=True)
@@ -267,11 +271,7 @@ def interactions(samples: int = 2000) -> None:
             line = next(ln for ln in text.splitlines() if ln.startswith("run: {"))
             prof = Path(tmp) / f"{name}.yaml"
             prof.write_text(text.replace(line, line.removesuffix("}") + ", design: saltelli}"))
-            out = Path(tmp) / name
-            r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", str(samples), "--no-report",
-                                         "-q"])
-            assert r.exit_code == 0, r.output
-            summary = json.loads((out / "summary.json").read_text())
+            summary = _summary(prof, Path(tmp) / name, samples)
             rows = summary["sensitivity"][metric]
             share = {b["key"]: b["share"][metric] for b in summary["budget"]["rows"]}
             keys = [k for k in sorted(rows, key=lambda k: rows[k]["total_order"]) if rows[k]["total_order"] > 0.005]
@@ -284,9 +284,7 @@ def interactions(samples: int = 2000) -> None:
                 ax.errorbar(v, y + dy, xerr=[v - ci[:, 0], ci[:, 1] - v], fmt="none", ecolor="k", lw=0.8, capsize=2)
             ax.plot([share.get(k, np.nan) for k in keys], y, "D", color="k", ms=4,
                     label="one-at-a-time share (budget table)")
-            ax.axvline(0.0, color="k", lw=0.6)
-            ax.set_yticks(y, [k.replace("gyro.", "").replace("ins.", "").replace("motion.", "") for k in keys],
-                          fontsize=7)
+            _input_ticks(ax, y, keys)
             ax.set_xlim(-0.1, 1.1)
             ax.set_title(f"{name}, design: saltelli, {samples} samples\n{metric}", fontsize=9)
         axes[0].legend(fontsize=7, loc="lower right")

@@ -53,8 +53,11 @@ FIRST_NODES = 5
 RSS_TOLERANCE = 0.10
 
 LABELS = labels()
-NOISE_LABELS = {"gyro_arw": "gyro angle random walk", "gyro_bias_instability": "gyro bias instability",
-                "gyro_rrw": "gyro rate random walk"}
+#: the rows of the random sources a sample draws (MissionProfile.random_sources)
+SOURCE_LABELS = {"random_vibration": "random vibration (each sample's realisation)",
+                 "accelerometer_noise": "accelerometer noise", "gyro_arw": "gyro angle random walk",
+                 "gyro_bias_instability": "gyro bias instability", "gyro_rrw": "gyro rate random walk",
+                 "fix_noise": "fix noise"}
 
 
 @dataclass(frozen=True)
@@ -85,15 +88,9 @@ def contributors(profile: MissionProfile) -> list[Contributor]:
         if d.path not in coefficient:
             groups.setdefault(_term(d.path), []).append(d.path)
     out = [Contributor(k, LABELS.get(k, k), tuple(v)) for k, v in groups.items()]
-    if profile.motion.random:
-        out.append(Contributor("random_vibration", "random vibration (each sample's realisation)", (),
-                               "random_vibration"))
-    if profile.ins.accelerometer_noise > 0:
-        out.append(Contributor("accelerometer_noise", "accelerometer noise", (), "accelerometer_noise"))
-    for name, c in noises.items():  # a noise's row draws its coefficient too, where that is dispersed
-        out.append(Contributor(name, NOISE_LABELS[name], (c.path,) if isinstance(c, Dist) else (), name))
-    if profile.ins.aiding is not None:
-        out.append(Contributor("fix_noise", "fix noise", (), "fix_noise"))
+    for source in profile.random_sources:  # a noise's row draws its coefficient too, where that is dispersed
+        c = noises.get(source)
+        out.append(Contributor(source, SOURCE_LABELS[source], (c.path,) if isinstance(c, Dist) else (), source))
     return out
 
 

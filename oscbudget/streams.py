@@ -36,6 +36,11 @@ BOOTSTRAP = (0, 5)
 SALTELLI_B = 2**62
 
 
+def _keyed(seed: int, key: tuple[int, ...]) -> np.random.Generator:
+    """The run's one stream of a key (not per sample)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
 def _keys(index: np.ndarray, *rest: int) -> np.ndarray:
     """The spawn keys (i, *rest) of the samples index, (n, 1 + len(rest)) uint64."""
     index = np.asarray(index, dtype=np.uint64)
@@ -111,7 +116,7 @@ def pilot(seed: int) -> np.random.Generator:
 
     {sections: seed -> generator}
     """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=PILOT))
+    return _keyed(seed, PILOT)
 
 
 @shared
@@ -129,7 +134,7 @@ def halves(seed: int) -> np.random.Generator:
 
     {sections: seed -> generator}
     """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=HALVES))
+    return _keyed(seed, HALVES)
 
 
 @shared
@@ -138,7 +143,7 @@ def bootstrap(seed: int) -> np.random.Generator:
 
     {sections: seed -> generator}
     """
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=BOOTSTRAP))
+    return _keyed(seed, BOOTSTRAP)
 
 
 @shared
