@@ -269,3 +269,18 @@ def test_a_killed_saltelli_run_resumes_with_its_design_rows_whole(tmp_path):
     assert whole.design is not None and again.design is not None and len(whole.design) == 6 * 5  # (B + 5) x 5
     for k in whole.design:
         assert np.array_equal(whole.design[k], again.design[k]), k
+
+
+def test_a_saltelli_run_with_nothing_dispersed_or_random_has_no_design_rows():
+    # a gyro built in code, nothing dispersed and no noise: no factors, so no B or A_B^j rows
+    # are run and the summary has no sensitivity, as a random run of it has none
+    from helpers import G0, gyro_spec, profile
+
+    from oscbudget.budget import run_budget
+    from oscbudget.results import sensitivity
+
+    prof = profile(gyro_spec("OG1", "rate"), [{"until": 20.0, "a_z": G0}], step=1.0)
+    prof = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=12, design="saltelli"))
+    result = run_budget(prof)
+    assert result.design is None
+    assert sensitivity(result) == {"sensitivity": None, "sensitivity_method": None}
