@@ -56,7 +56,7 @@ def case() -> MissionProfile:
         motion=MotionSpec(duration=DURATION, start="rest", segments=segs, table=None, vibration=()),
         ins=InsSpec(model="single_axis", earth_radius=R, gravity=G0, latitude=0.0, initial_tilt=0.0,
                     accelerometer_bias=0.0, platform_loop="open"),  # the system the scipy loop below writes
-        run=RunSpec(samples=1, seed=0, model="ode", output_step=OUT, design="random"),
+        run=RunSpec(samples=1, seed=0, model="ode", output_step=OUT, design="random", budget_samples=1000),
     )
 
 
