@@ -9,7 +9,9 @@ output every 0.1 s. Prints, in one run on this machine:
   scipy.integrate.solve_ivp DOP853 at rtol 1e-8 with atol scaled to each state (the same
   equations: eq. 2, the demodulator's low-pass, the Schuler loop; a few samples timed), and
   (ii) the oscbudget kernel on --samples samples, 1 and 2 threads, and the ratios;
-* the accuracy of both against a tight reference (DOP853, rtol 1e-11): the largest error of
+* the same for run.ode_tolerance 1e-6, 1e-8 and 1e-10 (the step the pilot chose, and the
+  pilot's own time);
+* the accuracy of each against a tight reference (DOP853, rtol 1e-13): the largest error of
   the indicated error W over the output times, relative to its peak;
 * the compile (or cache load) time apart, and the kernel's flops per step against the
   machine's peak, so the distance to the limit shows.
@@ -35,13 +37,15 @@ from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration
 from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet
-from oscbudget.tiers import output_times
+from oscbudget.tiers import output_times, resolve_step, step_phase
 
 G0 = 9.80665
 R = 6_371_000.0
 DURATION = 10.0
 STEP_AT = 1.0
 OUT = 0.1
+#: the reference's rtol: tight enough to judge a tolerance of 1e-10
+REF_RTOL = 1e-13
 
 
 def case() -> MissionProfile:
@@ -126,6 +130,18 @@ def machine_peak() -> tuple[float, float, int]:
     return ghz, ghz * 16 * cores, cores
 
 
+def kernel_rate(prof: MissionProfile, samples: int, threads: int) -> tuple[float, float]:
+    """(sample-s/s of the kernel, seconds of the step's choice) for a run of the profile on
+    so many threads: the choice for run.ode_tolerance (resolve_step) is timed apart."""
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    many = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=samples))
+    t0 = time.perf_counter()
+    many = resolve_step(many)
+    t1 = time.perf_counter()
+    simulate(many, SampleSet(index=np.arange(samples), values={}))
+    return samples * DURATION / (time.perf_counter() - t1), t1 - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=1000)
@@ -138,11 +154,9 @@ def main() -> None:
     simulate(prof, SampleSet(index=np.arange(1), values={}))
     compile_s = time.perf_counter() - t0
 
-    # accuracy of one sample against the tight reference
-    ref = scipy_solution(prof, 1e-11, t_out)
+    ref = scipy_solution(prof, REF_RTOL, t_out)
     peak = np.max(np.abs(ref))
-    mine = simulate(prof, SampleSet(index=np.arange(1), values={}), histories=True).histories.w[0]
-    err_kernel = np.max(np.abs(mine - ref)) / peak
+    ref_err = np.max(np.abs(scipy_solution(prof, 1e-11, t_out) - ref)) / peak
 
     t0 = time.perf_counter()
     for _ in range(args.baseline):
@@ -150,35 +164,41 @@ def main() -> None:
     base_rate = args.baseline * DURATION / (time.perf_counter() - t0)
     err_base = np.max(np.abs(base - ref)) / peak
 
-    many = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=args.samples))
-    rates = {}
-    for threads in (1, 2):
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-        t0 = time.perf_counter()
-        simulate(many, SampleSet(index=np.arange(args.samples), values={}))
-        rates[threads] = args.samples * DURATION / (time.perf_counter() - t0)
-
     p = float(gyro_constants(prof.gyro.A, prof.gyro.B, prof.gyro.C, prof.gyro.stiffness, prof.gyro.spin_rate,
                              prof.gyro.mass, prof.gyro.damping_ratio, 0, 0, "displacement").p)
-    steps_per_s = max(p, prof.gyro.spin_rate) / STEP_PHASE
+    fastest = max(p, prof.gyro.spin_rate)
     fl = flops_per_step()
     ghz, peak_gf, cores = machine_peak()
-    print(f"case: OG1 displacement, 1 g -> 4 g at {STEP_AT:g} s, {DURATION:g} s; step {STEP_PHASE} rad of "
-          f"max(p, omega): {steps_per_s:.0f} steps per simulated second; {LANES} samples per block")
+    print(f"case: OG1 displacement, 1 g -> 4 g at {STEP_AT:g} s, {DURATION:g} s; fixed step {STEP_PHASE} rad of "
+          f"max(p, omega): {fastest / STEP_PHASE:.0f} steps per simulated second; {LANES} samples per block")
+    print(f"errors are of the reading W at the output times, relative to its peak, against DOP853 at rtol "
+          f"{REF_RTOL:g} (which differs from rtol 1e-11 by {ref_err:.1e})")
     print(f"compile or cache load (first call): {compile_s:.1f} s")
     print(f"scipy solve_ivp DOP853 rtol 1e-8, per-sample loop: {base_rate:10.2f} sample-s/s   "
-          f"error {err_base:.1e} of the peak")
-    for threads, r in rates.items():
-        gf = r * steps_per_s * fl / 1e9
-        print(f"oscbudget kernel, {threads} thread(s), {args.samples} samples: {r:10.0f} sample-s/s   "
-              f"{r / base_rate:7.0f}x   error {err_kernel:.1e} of the peak   {gf:.1f} GFLOP/s")
+          f"error {err_base:.1e}")
+    for tol in (None, 1e-6, 1e-8, 1e-10):
+        run = dataclasses.replace(prof, run=dataclasses.replace(prof.run, ode_tolerance=tol))
+        chosen = resolve_step(run)
+        phase = step_phase(chosen)
+        mine = simulate(chosen, SampleSet(index=np.arange(1), values={}), histories=True).histories.w[0]
+        err = np.max(np.abs(mine - ref)) / peak
+        setting = "fixed step" if tol is None else f"ode_tolerance {tol:g}"
+        for threads in (1, 2):
+            rate, pilot = kernel_rate(run, args.samples, threads)
+            gf = rate * math.ceil(OUT * fastest / phase - 1e-9) / OUT * fl / 1e9  # whole steps per output step
+            share = f"   {gf / peak_gf:.0%} of the 256-bit peak" if ghz else ""
+            print(f"oscbudget kernel, {threads} thread(s), {setting} (step {phase:.2f} rad), {args.samples} samples: "
+                  f"{rate:10.0f} sample-s/s {rate / base_rate:7.0f}x   error {err:.1e}   "
+                  f"{gf:.1f} GFLOP/s{share}" + (f"   (choosing the step: {pilot:.2f} s, "
+                                                 f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)"
+                                                 if tol else ""))
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
     if ghz:
         print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
-              f"({2 * peak_gf:.0f} with 512-bit); the kernel reaches {rates[2] * steps_per_s * fl / 1e9 / peak_gf:.0%}"
-              " of the 256-bit peak on 2 threads")
-        limit = peak_gf * 1e9 / (steps_per_s * fl)
-        print(f"at that peak the kernel could do {limit:.0f} sample-s/s ({limit / base_rate:.0f}x the baseline)")
+              f"({2 * peak_gf:.0f} with 512-bit)")
+        limit = peak_gf * 1e9 / (fastest / STEP_PHASE * fl)
+        print(f"at that peak the kernel could do {limit:.0f} sample-s/s at the fixed step "
+              f"({limit / base_rate:.0f}x the baseline)")
 
 
 if __name__ == "__main__":

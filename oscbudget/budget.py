@@ -36,6 +36,7 @@ from oscbudget.tiers import (
     headline_metrics,
     noise_metric,
     output_times,
+    resolve_step,
 )
 from oscbudget.vibration import vibration_noise_rms
 
@@ -392,6 +393,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     store = store if store is not None else MemoryStore()
     assert store is not None
     n = profile.run.samples
+    profile = resolve_step(profile)
     plan = nav_plan(profile) if profile.navigated else None
     chunk = store.begin(profile, _chunk_size(profile, plan, chunk, backend.workers), resume)
     held = store.held() if resume else []

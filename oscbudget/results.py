@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 
 from oscbudget import __version__
 from oscbudget.budget import BudgetResult, Columns, saltelli_column
+from oscbudget.config.schema import MissionProfile
 from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
@@ -30,7 +31,15 @@ from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
 from oscbudget.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
 from oscbudget.stats import summarize
-from oscbudget.tiers import FINAL_RTOL, TIER_RTOL, first_metric, headline_metrics, servo_bandwidth
+from oscbudget.tiers import (
+    FINAL_RTOL,
+    PILOT_SAMPLES,
+    TIER_RTOL,
+    first_metric,
+    headline_metrics,
+    servo_bandwidth,
+    step_phase,
+)
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {
@@ -121,6 +130,7 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
                           **({"servo_bandwidth_rad_s": servo_bandwidth(p), "default": p.ins.servo_bandwidth is None}
                              if p.ins.closed else {})},
         "output_step": p.run.output_step,
+        "ode_step": ode_step(p),
         "runtime_s": result.runtime_s,
         "metrics": summarize(result.metrics),
         "budget": budget,
@@ -134,6 +144,27 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         **sensitivity(result),
         "provenance": provenance(),
     }
+
+
+@shared
+def ode_step(profile: MissionProfile) -> dict | None:
+    """summary.json's ode_step: the ODE tier's step, in radians of each sample's fastest
+    frequency, the run.ode_tolerance it was chosen for and the error measured then on the
+    run's first samples (tiers.choose_step); None on the analytic tier.
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    dict or None
+    """
+    r = profile.run
+    if r.model != "ode":
+        return None
+    return {"phase_rad": step_phase(profile), "tolerance": r.ode_tolerance, "measured_error": r.step_error,
+            "pilot_samples": PILOT_SAMPLES if r.ode_tolerance is not None else None}
 
 
 @shared

@@ -8,6 +8,8 @@ samples into plain arrays (GyroInputs); everything after takes those.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +24,7 @@ from oscbudget.docstrings import shared
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
-from oscbudget.engine.ode import LANES, N_STATE_FIXED, integrate, step_for
+from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHASE, integrate, step_for
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
@@ -32,7 +34,7 @@ from oscbudget.gyro.params import GyroConstants, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.mission import MissionArrays, mission_arrays, random_lines
-from oscbudget.sampling import SampleSet
+from oscbudget.sampling import SampleSet, draw
 from oscbudget.vibration import ripple_bound
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
@@ -211,7 +213,8 @@ class GyroInputs:
     conventional gyro;  filt : (fp, fr) the demodulator's modes;  t_out : (n_out,) output
     times, h [s] and n_sub the analytic tier's internal step;  tilt0, bias : (n,) the
     platform's initial tilt [rad] and accelerometer bias [m/s^2];  gravity, radius : the
-    Schuler loop's [m/s^2, m];  tier : analytic | ode."""
+    Schuler loop's [m/s^2, m];  tier : analytic | ode;  step_phase : the ODE tier's step in
+    radians of the fastest frequency."""
 
     index: np.ndarray
     g: dict[str, np.ndarray]
@@ -234,6 +237,7 @@ class GyroInputs:
     gravity: float
     radius: float
     tier: str
+    step_phase: float
 
     @property
     def n(self) -> int:
@@ -291,7 +295,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         beta=servo_bandwidth(profile) if ins.closed else 0.0, lines=(axes, amp, nu, ph), terms=terms,
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
-        gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model)
+        gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile))
 
 
 @shared
@@ -417,6 +421,127 @@ def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
     return GyroOutput(m_og, h_og, m_cv, h_cv, agreement)
 
 
+#: the run's first samples, on which run.ode_tolerance's step is measured (one block of lanes)
+PILOT_SAMPLES = 8
+#: a step is tried at most this many times
+PILOT_TRIES = 6
+#: each next step aims at this fraction of the tolerance
+PILOT_AIM = 0.7
+
+
+@shared
+def step_phase(profile: MissionProfile) -> float:
+    """The ODE tier's step in radians of the fastest frequency: STEP_PHASE, or the one
+    chosen for run.ode_tolerance (resolve_step; chosen here when the profile has not been
+    resolved).
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    float
+        [rad].
+    """
+    r = profile.run
+    if r.step_phase is not None:
+        return r.step_phase
+    if r.model != "ode" or r.ode_tolerance is None:
+        return STEP_PHASE
+    return choose_step(profile)[0]
+
+
+@shared
+def resolve_step(profile: MissionProfile) -> MissionProfile:
+    """The profile with the ODE tier's step for run.ode_tolerance chosen once
+    (run.step_phase and run.step_error; choose_step), so that the chunks of a run do not
+    choose it again. Unchanged without the tolerance or on the analytic tier.
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    MissionProfile
+    """
+    r = profile.run
+    if r.model != "ode" or r.ode_tolerance is None or r.step_phase is not None:
+        return profile
+    phase, err = choose_step(profile)
+    return dataclasses.replace(profile, run=dataclasses.replace(r, step_phase=phase, step_error=err))
+
+
+def _pilot_reading(profile: MissionProfile, samples: SampleSet, phase: float) -> np.ndarray:
+    """The samples' readings W at the output times, with a step of phase radians."""
+    p = dataclasses.replace(profile, run=dataclasses.replace(profile.run, step_phase=phase))
+    _, h = run_ode(gyro_inputs(p, samples), True, False)
+    assert h is not None
+    return h.w
+
+
+def _pilot_error(w: np.ndarray, ref: np.ndarray) -> float:
+    """The largest error of the readings w against ref, relative to each sample's peak of ref
+    (samples that read nothing are left out)."""
+    peak = np.max(np.abs(ref), axis=1)
+    live = peak > 0
+    if not live.any():
+        return 0.0
+    return float(np.max(np.max(np.abs(w - ref), axis=1)[live] / peak[live]))
+
+
+@shared
+def choose_step(profile: MissionProfile) -> tuple[float, float]:
+    """The longest step, up to MAX_STEP_PHASE, whose error meets run.ode_tolerance on the
+    run's first PILOT_SAMPLES samples: its difference from the readings at half the shortest
+    step tried (or less), whose own error is 2^-8 of it or less (the method is of order 8).
+    The first try is STEP_PHASE; each next one is scaled from the error measured as the
+    error scales, h^8, aiming at PILOT_AIM of the tolerance, until it would not be longer
+    than the longest met. Refused (ProfileError) when none of PILOT_TRIES steps meets it.
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    phase : float
+        The step in radians of the fastest frequency [rad].
+    error : float
+        Its error measured on those samples, relative to their peak readings [-].
+    """
+    tol = profile.run.ode_tolerance
+    assert tol is not None
+    samples = draw(profile, 0, PILOT_SAMPLES)
+    phase, lo, hi, tried = STEP_PHASE, None, MAX_STEP_PHASE * 1.02, []
+    ref_phase = phase / 2  # the reference: at half the shortest step tried, or shorter
+    ref = _pilot_reading(profile, samples, ref_phase)
+    for _ in range(PILOT_TRIES):
+        if ref_phase > phase / 2:
+            ref_phase, ref = phase / 2, _pilot_reading(profile, samples, phase / 2)
+        err = _pilot_error(_pilot_reading(profile, samples, phase), ref)
+        tried.append(f"{err:.2g} at {phase:.3g} rad")
+        if err <= tol:
+            lo = (phase, err)
+        else:
+            hi = phase
+        # the next try: the h^8 law's, aimed at PILOT_AIM of the tolerance, kept inside the
+        # bracket of the longest step met and the shortest one not met (its middle otherwise)
+        guess = phase * ((PILOT_AIM * tol / err) ** 0.125 if err > 0 else np.inf)
+        floor = lo[0] if lo else 0.0
+        phase = min(MAX_STEP_PHASE, guess if floor < guess < hi else math.sqrt(max(floor, 0.1 * hi) * hi))
+        if lo and phase <= 1.02 * lo[0]:
+            break
+    if lo:
+        return lo
+    line = next((i + 1 for i, text in enumerate(profile.text.splitlines())
+                 if text.strip().startswith("ode_tolerance:")), None)
+    raise ProfileError([Problem("run.ode_tolerance", line, f"{tol:g} is not met by the ODE tier on the run's first "
+                                f"{PILOT_SAMPLES} samples: it measured {'; '.join(tried)} (of the fastest frequency). "
+                                "Give a larger tolerance")], profile.source)
+
+
 @shared
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
@@ -467,7 +592,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     nv = len(axes)
     vaxis = np.array(["xyz".index(a) for a in axes], dtype=np.int64)
     vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
-    h = step_for(const.p, const.omega, vnu, inp.duration)
+    h = step_for(const.p, const.omega, vnu, inp.step_phase)
     nh = t_out.size if keep else 0
     metrics = np.zeros((n, len(ENGINE_COLUMNS)))
     hw = np.zeros((n, nh), np.complex128)

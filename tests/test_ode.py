@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import G0, bessel_modes, constants, gyro_spec, harmonic_balance_error, profile, run_one, scale_factor
-from scipy.integrate import solve_ivp
+from helpers import G0, constants, gyro_spec, harmonic_balance_error, ode_reference, profile, run_one
 
 from oscbudget.budget import simulate
 from oscbudget.config import load_profile
@@ -52,61 +51,6 @@ def test_the_tableau_is_eighth_order_and_the_series_exact():
     assert np.max(np.abs(s - np.sin(x))) <= 1e-16 and np.max(np.abs(c - np.cos(x))) <= 2.3e-16
 
 
-def _reference(g, segs, duration, t_eval, vib=(), rate_mode=False):
-    """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
-    demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol 1e-11
-    with atol scaled to each state (the default atol of 1e-6 is larger than theta)."""
-    poles, res = bessel_modes(g.spin_rate)  # from the filter's specification (helpers)
-    nf = poles.size
-    B, CmA, k, w = g.B, g.C - g.A, g.stiffness, g.spin_rate
-    p = np.sqrt(k / B + CmA * w**2 / B)
-    cdamp = 2 * g.damping_ratio * B * p
-    R = 6_371_000.0
-    inv_gain = 1 / scale_factor(g)
-
-    def force(t):
-        f = np.zeros(3)
-        for s in segs:
-            if t < s["until"]:
-                f = np.array([s.get("a_x", 0.0), s.get("a_y", 0.0), s.get("a_z", 0.0)])
-                break
-        for v in vib:
-            f["xyz".index(v["axis"])] += v["amplitude"] * np.sin(v["frequency"] * t + v.get("phase", 0.0))
-        return f
-
-    def rhs(t, y):
-        th, dth = y[0], y[1]
-        fX, fY, fZ = force(t)
-        cps, sps = np.cos(w * t), np.sin(w * t)
-        # the seed's eq. (2) as printed, with no turn (phi' = 0), psi = omega t, T_2 = 0
-        sth, cth = np.sin(th), np.cos(th)
-        acc = (-cdamp * dth - k * th - CmA * w**2 * sth * cth
-               - g.mass * g.z_c * (fX * cps * cth + fY * sps * cth - fZ * sth)
-               + g.mass * g.x_c * (fX * cps * sth + fY * sps * sth + fZ * cth)) / B
-        z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
-        dz = poles * z + res * 2 * th * (cps - 1j * sps)
-        W = z.sum() * inv_gain
-        S, v, bc, phi = y[2 + 2 * nf:]
-        tilt = bc + (phi if rate_mode else -W.imag)
-        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])
-
-    scale_th = g.mass * g.x_c * 4 * G0 / (B * p**2) + g.mass * abs(g.z_c) * G0 / (B * p**2)
-    atol = np.concatenate([[scale_th, scale_th * p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])
-    edges = sorted({0.0, *[s["until"] for s in segs if s["until"] < duration], duration})
-    out = []
-    y = np.zeros(4 + 2 * nf + 2)
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        te = t_eval[(t_eval >= a) & (t_eval <= b)]
-        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-11, atol=1e-11 * atol, t_eval=te,
-                        max_step=2 * np.pi / w)
-        out.append(sol.y[:, sol.t < b] if b < duration else sol.y)
-        y = sol.y[:, -1] if sol.t[-1] == b else solve_ivp(rhs, (sol.t[-1], b), sol.y[:, -1], method="DOP853",
-                                                            rtol=1e-11, atol=1e-11 * atol).y[:, -1]
-    Y = np.concatenate(out, axis=1)
-    W = (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * inv_gain
-    return W, Y[2 + 2 * nf]
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("preset,mode", [("OG1", "displacement"), ("OG3", "rate")])
 def test_matches_a_tight_adaptive_solution(preset, mode):
@@ -119,7 +63,7 @@ def test_matches_a_tight_adaptive_solution(preset, mode):
     vib = [{"axis": "z", "amplitude": 0.2 * G0, "frequency": 1.02 * g.spin_rate, "phase": 0.3}]
     res = run_one(ode(profile(g, segs, vibration=vib, step=0.01)))
     t = res.histories.t
-    W, S = _reference(g, segs, 1.5, t, vib, rate_mode=mode == "rate")
+    W, S = ode_reference(g, segs, 1.5, t, vib, rate_mode=mode == "rate")
     assert np.max(np.abs(res.histories.w[0] - W)) <= 1e-6 * np.max(np.abs(W))
     assert np.max(np.abs(res.histories.position[0] - S)) <= 5e-6 * np.max(np.abs(S))
 

@@ -88,7 +88,7 @@ def _dataclass_fields(cls):
 @pytest.mark.parametrize("keys, cls, extra", [
     (F.GYRO, S.GyroSpec, set()),
     (F.SEGMENT, S.Segment, set()),
-    (F.RUN, S.RunSpec, set()),
+    (F.RUN, S.RunSpec, {"step_phase", "step_error"}),  # chosen for ode_tolerance (tiers.resolve_step)
     (F.INS, S.InsSpec, {"initial_tilt_east", "accelerometer_bias_east", "accelerometer_scale_factor_east",
                         "accelerometer_misalignment_east"}),
     (F.GYRO_ERRORS, S.GyroErrors, {"axes", "correlation_time"}),

@@ -225,6 +225,9 @@ RUN = (
     _k("design", CHOICE, "random: independent draws; sobol: a scrambled Sobol' sequence; saltelli: the random "
        "draws, each sample also run as Saltelli's B and A_B rows for first- and total-order Sobol' indices "
        "(k + 2 runs a sample for k dispersed inputs)", default="random", choices=("random", "sobol", "saltelli")),
+    _k("ode_tolerance", "dimensionless", "the ODE tier's integration error at the output times, relative to the "
+       "peak of the reading, e.g. 1e-6: the step is the longest that meets it on the run's first samples; "
+       "absent: the fixed step of 1.3 rad of the fastest frequency", lo=1e-11, hi=1e-3),
     _k("budget_samples", INTEGER, "the samples of the budget table's one-at-a-time runs (the run's first ones); "
        "1,000 puts a row's 1-sigma error at 2.2 %", default=1000, lo=2, hi=MAX_SAMPLES),
 )

@@ -204,6 +204,12 @@ class RunSpec:
     output_step: float
     design: str
     budget_samples: int
+    ode_tolerance: float | None = None
+    #: the ODE tier's step in radians of the fastest frequency, chosen for ode_tolerance
+    #: (tiers.resolve_step); None: not chosen yet
+    step_phase: float | None = None
+    #: its error measured on the run's first samples, relative to their peak readings
+    step_error: float | None = None
 
 
 @dataclass(frozen=True)

@@ -87,13 +87,17 @@ def _hermite_moments(n_moments: int) -> np.ndarray:
 
 
 HERMITE_MOMENTS = _hermite_moments(N_INS_MOMENTS + 1)
-#: longest step, in radians of the fastest of p, omega and the vibration frequencies
+#: the step, in radians of the fastest of p, omega and the vibration frequencies, without
+#: run.ode_tolerance
 STEP_PHASE = 1.3
+#: the longest step run.ode_tolerance may choose: beyond it the stages no longer resolve the
+#: demodulator's ripple at twice the spin rate, and the error stops falling as h^8
+MAX_STEP_PHASE = 2.5
 
 
-def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, duration: float) -> np.ndarray:
-    """The step per sample: STEP_PHASE radians of the fastest of p, omega and the
-    vibration frequencies. Its accuracy is measured in tests/test_ode.py.
+def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, phase: float) -> np.ndarray:
+    """The step per sample: phase radians of the fastest of p, omega and the vibration
+    frequencies. Its accuracy is measured in tests/test_ode.py and tests/test_ode_tolerance.py.
 
     Parameters
     ----------
@@ -103,8 +107,8 @@ def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, duration: float) 
         The spin rate (n,) [rad/s].
     nu : numpy.ndarray
         The vibration frequencies (n, nv) [rad/s].
-    duration : float
-        The mission's length [s].
+    phase : float
+        The step in radians of the fastest frequency [rad].
 
     Returns
     -------
@@ -114,7 +118,7 @@ def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, duration: float) 
     fastest = np.maximum(p, omega)
     if nu.size:
         fastest = np.maximum(fastest, nu.max(axis=1))
-    return np.ascontiguousarray(STEP_PHASE / fastest)
+    return np.ascontiguousarray(phase / fastest)
 
 
 #: interior points of a step where |W| and the tilt are looked at when they could be a peak

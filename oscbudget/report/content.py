@@ -95,7 +95,7 @@ def context(outdir: str | Path) -> dict:
         "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
-        "datasheet": summary.get("datasheet"),
+        "datasheet": summary.get("datasheet"), "ode_text": _ode_text(summary.get("ode_step")),
         "notes": summary.get("physics_notes", {}), "num": num,
     }
 
@@ -238,3 +238,16 @@ def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
     return {"metric": name, "percentile": lim["percentile"], "bound": shown(bound, u),
             "kind": "max" if lim.get("max") is not None else "min", "estimate": shown(est, u),
             "margin": shown(margin, u), "ok": None if margin is None else margin >= 0, "unit": display_unit(u)}
+
+
+def _ode_text(step: dict | None) -> str:
+    """What the report says of the ODE tier's step (summary.json's ode_step)."""
+    if step is None:
+        return ""
+    head = f"The step is {step['phase_rad']:.3g} rad of each sample's fastest frequency"
+    if step["tolerance"] is None:
+        return (f"{head} (run.ode_tolerance not given): on the shipped and test cases this holds the reading to "
+                "4e-9 to 4e-6 of its peak; run.ode_tolerance has the step measured and held to a tolerance.")
+    return (f"{head}, the longest that held the reading within run.ode_tolerance = {step['tolerance']:g} of its "
+            f"peak on the run's first {step['pilot_samples']} samples: {step['measured_error']:.2g} there, "
+            "against the same samples at half the step.")
