@@ -144,3 +144,15 @@ def test_through_the_command_line_the_step_is_chosen_once_and_the_numbers_do_not
     a, b, c = (pd.read_parquet(outs[k] / "samples.parquet") for k in ("one", "two", "single"))
     pd.testing.assert_frame_equal(a, b)
     pd.testing.assert_frame_equal(a.iloc[:1], c)
+
+
+def test_a_tolerance_no_step_meets_stops_the_command_before_anything_is_written(tmp_path, monkeypatch):
+    # the refusal comes before the results folder is made: exit 2, the key and what was
+    # measured in the message, no traceback, and no folder
+    monkeypatch.setattr(tiers, "PILOT_TRIES", 1)
+    path, line = _write(tmp_path, "run:\n  samples: 4\n  model: ode\n  ode_tolerance: 1e-10")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["run", str(path), "-o", str(out), "-q"])
+    assert r.exit_code == 2, r.output
+    assert f"run.ode_tolerance (line {line}): 1e-10 is not met" in r.output and "Traceback" not in r.output
+    assert not out.exists()
