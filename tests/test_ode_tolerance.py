@@ -156,3 +156,17 @@ def test_a_tolerance_no_step_meets_stops_the_command_before_anything_is_written(
     assert r.exit_code == 2, r.output
     assert f"run.ode_tolerance (line {line}): 1e-10 is not met" in r.output and "Traceback" not in r.output
     assert not out.exists()
+
+
+def test_a_tolerance_on_the_analytic_tier_is_warned_of(tmp_path):
+    # the key is allowed there (--model ode may use it), but a run of the analytic tier says
+    # that it does nothing; with --model ode it does not
+    path, _ = _write(tmp_path, "run:\n  samples: 2\n  ode_tolerance: 1e-6")
+    warned = "warning: run.ode_tolerance sets the ODE tier's step, and this run is of the analytic tier"
+    r = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "a"), "-q", "--no-report"])
+    assert r.exit_code == 0, r.output
+    assert warned in r.output
+    r = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "o"), "-q", "--no-report", "--model", "ode"])
+    assert r.exit_code == 0, r.output
+    assert warned not in r.output
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["ode_step"]["tolerance"] == 1e-6

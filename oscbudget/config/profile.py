@@ -234,6 +234,9 @@ def warnings_for(profile: MissionProfile) -> list[str]:
         out.append(f"the bar's static deflection reaches {theta:.3g} rad at the largest specific force "
                    f"({a / G0:.3g} g), beyond {LINEAR_DEFLECTION:g} rad where the analytic tier's linear "
                    "equation holds: run with --model ode (the full eq. (2))")
+    if profile.run.model == "analytic" and profile.run.ode_tolerance is not None:
+        out.append("run.ode_tolerance sets the ODE tier's step, and this run is of the analytic tier: it has no "
+                   "effect (run.model: ode or --model ode uses it)")
     return out
 
 
