@@ -1,0 +1,31 @@
+"""The ODE benchmark runs (it had broken silently once, when RunSpec gained a field) and prints
+what the README's Speed section is drawn from, with each tolerance's error within it."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.slow
+def test_the_ode_benchmark_prints_every_setting_and_each_meets_its_tolerance():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "ode.py"), "--samples", "8", "--baseline", "1"],
+                         capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    lines = [line for line in out.splitlines() if line.startswith("oscbudget kernel")]
+    line = re.compile(r"oscbudget kernel, (\d) thread\(s\), (fixed step|ode_tolerance (\S+)) \(step ([\d.]+) rad\), "
+                      r"8 samples: +\d+ sample-s/s +\d+x +error (\S+) .* GFLOP/s( +\d+% of the 256-bit peak)?")
+    seen = []
+    for text in lines:
+        m = line.match(text)
+        assert m, text
+        seen.append((m.group(1), m.group(2)))
+        if m.group(3):  # the reading's error, against DOP853 at rtol 1e-13, within the tolerance asked for
+            assert float(m.group(5)) <= float(m.group(3)), text
+    assert seen == [(t, s) for s in ("fixed step", "ode_tolerance 1e-06", "ode_tolerance 1e-08", "ode_tolerance 1e-10")
+                    for t in ("1", "2")]
