@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -444,12 +445,8 @@ def step_phase(profile: MissionProfile) -> float:
     float
         [rad].
     """
-    r = profile.run
-    if r.step_phase is not None:
-        return r.step_phase
-    if r.model != "ode" or r.ode_tolerance is None:
-        return STEP_PHASE
-    return choose_step(profile)[0]
+    chosen = resolve_step(profile).run.step_phase
+    return STEP_PHASE if chosen is None else chosen
 
 
 @shared
@@ -536,7 +533,7 @@ def choose_step(profile: MissionProfile) -> tuple[float, float]:
     if lo:
         return lo
     line = next((i + 1 for i, text in enumerate(profile.text.splitlines())
-                 if text.strip().startswith("ode_tolerance:")), None)
+                 if re.search(r"\bode_tolerance\s*:", text.split("#")[0])), None)
     raise ProfileError([Problem("run.ode_tolerance", line, f"{tol:g} is not met by the ODE tier on the run's first "
                                 f"{PILOT_SAMPLES} samples: it measured {'; '.join(tried)} (of the fastest frequency). "
                                 "Give a larger tolerance")], profile.source)

@@ -146,11 +146,13 @@ def test_through_the_command_line_the_step_is_chosen_once_and_the_numbers_do_not
     pd.testing.assert_frame_equal(a.iloc[:1], c)
 
 
-def test_a_tolerance_no_step_meets_stops_the_command_before_anything_is_written(tmp_path, monkeypatch):
-    # the refusal comes before the results folder is made: exit 2, the key and what was
-    # measured in the message, no traceback, and no folder
+@pytest.mark.parametrize("run_line", ["run:\n  samples: 4\n  model: ode\n  ode_tolerance: 1e-10",
+                                      "run: {samples: 4, model: ode, ode_tolerance: 1e-10}"])
+def test_a_tolerance_no_step_meets_stops_the_command_before_anything_is_written(tmp_path, monkeypatch, run_line):
+    # the refusal comes before the results folder is made: exit 2, the key (its line, in
+    # block or inline form) and what was measured in the message, no traceback, and no folder
     monkeypatch.setattr(tiers, "PILOT_TRIES", 1)
-    path, line = _write(tmp_path, "run:\n  samples: 4\n  model: ode\n  ode_tolerance: 1e-10")
+    path, line = _write(tmp_path, run_line)
     out = tmp_path / "out"
     r = CliRunner().invoke(cli, ["run", str(path), "-o", str(out), "-q"])
     assert r.exit_code == 2, r.output
