@@ -228,3 +228,24 @@ def test_one_display_unit_per_quantity():
     histograms did already): 1 deg/h is 4.848e-6 rad/s, 1 urad 1e-6 rad."""
     assert shown(4.84813681e-6, "rad/s") == "1" and shown(2e-6, "rad") == "2" and shown(3.0, "m") == "3"
     assert SCALES["rad/s"][1] == "deg/h" and SCALES["rad"][1] == "urad"
+
+
+def test_the_report_closes_the_traces_file_it_read(tmp_path, monkeypatch):
+    # context() opened traces.npz and left it to the garbage collector: a ResourceWarning that
+    # pytest raised in whichever later test the collection fell in
+    from oscbudget.folder import ResultsFolder
+    from oscbudget.report.content import context
+
+    res = tmp_path / "res"
+    assert invoke("run", ROOT / "profiles" / "og3-tuned.yaml", "-o", res, "--samples", 8, "--no-report", "-q").exit_code == 0
+    opened = []
+    real = ResultsFolder.traces
+
+    def spy(self):
+        tr = real(self)
+        opened.append(tr)
+        return tr
+
+    monkeypatch.setattr(ResultsFolder, "traces", spy)
+    assert context(res)["figures"]
+    assert len(opened) == 1 and opened[0] is not None and opened[0].fid is None

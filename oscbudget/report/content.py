@@ -86,13 +86,18 @@ def context(outdir: str | Path) -> dict:
     metrics = summary["metrics"]
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
     headline = _headline(summary)
+    try:
+        figures = _figures(summary, frame, tr, limits, headline)
+    finally:  # the traces' file is open until closed (ResultsFolder.traces)
+        if tr is not None:
+            tr.close()
     return {
         "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
         "profile_text": profile_text, "provenance": summary.get("provenance", {}),
         "stats": _stats_rows(summary, limits, headline), "headline": headline,
         "sensitivity": _sensitivity(frame, headline, summary.get("sensitivity")), "sens_metrics": headline,
         "sens_method": summary.get("sensitivity_method"),
-        "figures": _figures(summary, frame, tr, limits, headline), "budget": _budget_view(summary, frame),
+        "figures": figures, "budget": _budget_view(summary, frame),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
         "datasheet": summary.get("datasheet"), "ode_text": _ode_text(summary.get("ode_step")),
