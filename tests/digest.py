@@ -12,6 +12,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+import oscbudget  # noqa: F401 - first: it picks numpy's one instruction path before numpy loads
+
+# isort: split
 import numpy as np
 import pyarrow.parquet as pq
 

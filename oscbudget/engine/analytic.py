@@ -25,9 +25,10 @@ from oscbudget.threads import over_threads
 
 #: relative tolerance of every peak metric (the refinement's sampling error bound)
 PEAK_RTOL = 1e-3
-#: refined sub-steps are at most this many radians of the fastest term's phase
-_PHASE_STEP = 0.04
+#: at most this many fine steps of a step for the tilt, v and S (_refine), and this many
+#: levels of bisection for |W| (_search)
 _MAX_FINE = 200_000
+_MAX_LEVELS = 18
 
 MODEL_OSCILLOGYRO = 0
 MODEL_CONVENTIONAL = 1
@@ -227,9 +228,11 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
 
 @njit(cache=True, inline="always")
 def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
-    """How many fine steps the step needs (0: none) so that no peak inside it is missed by
-    more than PEAK_RTOL: the exact values lie within `excess` of the chord between the
-    step's ends, and a closer look is taken only where that could beat the running peak.
+    """Where the step needs a closer look so that no peak inside it is missed by more than
+    PEAK_RTOL: the exact values lie within `excess` of the chord between the step's ends, and
+    a closer look is taken only where that could beat the running peak. Returns (depth, n):
+    the levels of _search's bisection for |W| (0: none) and the fine steps of _refine for the
+    tilt, v and S (0: none).
 
     ends : ((aw_a, aw), (tilt_a, tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a) at the step's
     two ends;  bounds : _excess's;  peaks : (pk_g, pk_t, pk_v, pk_s);  env : (g, R, eps)."""
@@ -244,43 +247,142 @@ def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
         ub_g = 1e300
     # |b_c''| = |g (b_c + phi_e) + eps| / R
     cv_bc = (gravity * (max(abs(tilt_a), abs(new_tilt)) + ex_u) + abs(eps)) / radius
-    ex_t = ex_u + 0.125 * Ls * Ls * cv_bc
+    ex_t = ex_u + 0.125 * Ls * Ls * cv_bc  # how far the tilt can leave its chord
     top_g = max(aw_a, aw)
     top_t = max(abs(tilt_a), abs(new_tilt))
-    ref_g = max(pk_g, top_g, ex_g)
-    ref_t = max(pk_t, top_t, ex_t)
-    need_g = min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL)
+    depth = 0
+    if min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL) and cv_g > 0:
+        # deep enough that a finest interval's curvature term is PEAK_RTOL of a value reached,
+        # or, where the terms cancel to less than PEAK_RTOL of the bound, PEAK_RTOL^2 of it
+        ref_g = max(pk_g, top_g, PEAK_RTOL * ex_g)
+        depth = min(_MAX_LEVELS, max(1, int(math.ceil(math.log2(Ls * math.sqrt(cv_g / (8.0 * PEAK_RTOL * ref_g)))))))
+    # v' = g tilt + eps and S' = v: each can peak inside the step only where its derivative
+    # may vanish there (a turn); elsewhere it is monotonic and its peak is at an end
+    top_v = max(abs(v_a), abs(v))
+    ex_v = 0.125 * Ls * Ls * gravity * (du + top_v / radius)
+    turn_v = gravity * (min(tilt_a, new_tilt) - ex_t) + eps <= 0.0 <= gravity * (max(tilt_a, new_tilt) + ex_t) + eps
+    turn_s = min(v_a, v) - ex_v <= 0.0 <= max(v_a, v) + ex_v
+    need_v = turn_v and top_v + ex_v > max(pk_v, top_v) * (1.0 + PEAK_RTOL)
+    top_s = max(abs(S_a), abs(S))
+    need_s = turn_s and top_s + 0.125 * Ls * Ls * (gravity * (top_t + ex_t) + abs(eps)) > (
+        max(pk_s, top_s) * (1.0 + PEAK_RTOL))
     if not drift:  # tilt = b_c + u with |u| <= ub_g
         ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
     need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
-    # v' = g tilt + eps: v can rise above its chord by L^2/8 g max|tilt'|
-    top_v = max(abs(v_a), abs(v))
-    ex_v = 0.125 * Ls * Ls * gravity * (du + top_v / radius)
-    need_v = top_v + ex_v > max(pk_v, top_v) * (1.0 + PEAK_RTOL)
-    # S'' = g tilt + eps
-    top_s = max(abs(S_a), abs(S))
-    need_s = top_s + 0.125 * Ls * Ls * (gravity * (top_t + ex_t) + abs(eps)) > (
-        max(pk_s, top_s) * (1.0 + PEAK_RTOL))
-    if not (need_g or need_t or need_v or need_s):
-        return 0
-    lf = Ls
-    if need_g and cv_g > 0:
-        lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_g / cv_g))
-    if (need_t or need_v or need_s) and cv_u + cv_bc > 0:
-        lf = min(lf, math.sqrt(8.0 * PEAK_RTOL * ref_t / (cv_u + cv_bc)))
-    return int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+    if not (need_t or need_v or need_s) or cv_u + cv_bc <= 0:
+        return depth, 0
+    lf = math.sqrt(8.0 * PEAK_RTOL * max(pk_t, top_t, ex_t) / (cv_u + cv_bc))
+    return depth, int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+
+
+@njit(cache=True)
+def _levels(nm, kap, Ls, depth, lev, work):
+    """The coefficients of _search's bisection for a step of length Ls into lev = (LE, LP,
+    LQ): at level j (0 .. depth - 1) the sub-step Ls 2^(j - depth)'s e^{kappa l} and the
+    integrals of e^{kappa s} and s e^{kappa s} over it, per term."""
+    LE, LP, LQ = lev
+    for j in range(depth):
+        sub = Ls * 2.0 ** (j - depth)
+        for t in range(nm):
+            step_coefficients(kap[t], sub, 1, LE[j, t:t + 1], LP[j, t:t + 1], LQ[j, t:t + 1], work)
+
+
+@njit(cache=True)
+def _search_buffers(nmax):
+    """_levels' arrays for nmax terms, and _search's scratch (a slot per level and two more)."""
+    levels = (np.zeros((_MAX_LEVELS, nmax), np.complex128), np.zeros((_MAX_LEVELS, nmax), np.complex128),
+              np.zeros((_MAX_LEVELS, nmax), np.complex128))
+    ns = _MAX_LEVELS + 2
+    scratch = (np.zeros((ns, nmax), np.complex128), np.zeros((ns, nmax), np.complex128), np.zeros(ns, np.complex128),
+               np.zeros(ns, np.int64), np.zeros(ns), np.zeros(ns, np.int64), np.zeros(ns, np.int64))
+    return levels, scratch
+
+
+@njit(cache=True)
+def _search(nm, start, ends, lev, depth, Ls, curv, pk, angle_of_drift, scratch):
+    """The peak of |W| (angle_of_drift: of |eg|) over the step just taken, to PEAK_RTOL, by
+    bisection: an interval is settled once the chord bound (the larger end value plus L^2/8
+    times curv, the metric's curvature bound over the step) cannot beat the running peak by
+    PEAK_RTOL, otherwise its midpoint is evaluated exactly and both halves are looked at,
+    left to right, the terms carried forward from the left end. An interval of the finest
+    level (depth set by _fine_steps) settles by that bound alone, since its curvature term is
+    PEAK_RTOL of a value reached. Most of the step is settled by a few wide intervals; the
+    cost goes where the metric comes near its peak.
+
+    start : (s0, s1, eg_a) the terms and eg at the step's start;  ends : the metric at its
+    ends;  lev : _levels';  scratch : (C0, C1, EG, pos, val, slot, free). Returns the peak."""
+    s0, s1, eg_a = start
+    LE, LP, LQ = lev
+    C0, C1, EG, pos, val, slot, free = scratch
+    top = 1.0 + PEAK_RTOL
+    pk = max(pk, ends[0], ends[1])
+    for k in range(depth + 1):
+        free[k] = k + 1
+    nfree = depth + 1
+    ls = 0  # the left end's slot (its terms and eg)
+    for m in range(nm):
+        C0[0, m] = s0[m]
+        C1[0, m] = s1[m]
+    EG[0] = eg_a
+    left = 0
+    v_left = ends[0]
+    pos[0] = 1 << depth  # the pending right ends, nearest on top; the step's end has no slot
+    val[0] = ends[1]
+    slot[0] = -1
+    sp = 1
+    unit = Ls / (1 << depth)
+    while sp > 0:
+        r = sp - 1
+        n = pos[r] - left
+        L = n * unit
+        if n == 1 or max(v_left, val[r]) + 0.125 * L * L * curv <= pk * top:
+            free[nfree] = ls
+            nfree += 1
+            ls = slot[r]
+            left = pos[r]
+            v_left = val[r]
+            sp -= 1
+            continue
+        half = n >> 1
+        j = 0
+        while (2 << j) <= half:
+            j += 1
+        ms = free[nfree - 1]
+        nfree -= 1
+        sub = half * unit
+        w = 0.0j
+        eg = EG[ls]
+        for m in range(nm):
+            a0 = C0[ls, m]
+            a1 = C1[ls, m]
+            e = LE[j, m]
+            if angle_of_drift:
+                eg += a0 * LP[j, m] + a1 * LQ[j, m]
+            a0 = (a0 + a1 * sub) * e
+            C0[ms, m] = a0
+            C1[ms, m] = a1 * e
+            w += a0
+        EG[ms] = eg
+        v = _mag(eg) if angle_of_drift else _mag(w)
+        if v > pk:
+            pk = v
+        pos[sp] = left + half
+        val[sp] = v
+        slot[sp] = ms
+        sp += 1
+    return pk
 
 
 @njit(cache=True, inline="always")
-def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift, angle_of_drift):
-    """The peaks over n_fine fine steps of the step just taken, from its start: the terms
-    advanced exactly, the platform by the trapezoid on the resolved tilt. coef : (s0, s1, E,
-    P, Q) the terms at the step's start and the fine step's coefficients (slot 2);  start :
-    (phi, eg, v, S, tilt, bc) at the step's start;  bc : b_c at its end;  peaks : (pk_g,
-    pk_t, pk_v, pk_s);  env : (g, R, eps). Returns the peaks."""
+def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift):
+    """The peaks of the tilt, v and S over n_fine fine steps of the step just taken, from its
+    start: the terms advanced exactly, the platform by the trapezoid on the resolved tilt.
+    coef : (s0, s1, E, P, Q) the terms at the step's start and the fine step's coefficients
+    (slot 2);  start : (phi, v, S, tilt, bc) at the step's start;  bc : b_c at its end;
+    peaks : (pk_t, pk_v, pk_s);  env : (g, R, eps). Returns the peaks."""
     s0, s1, E, P, Q = coef
-    phi_f, eg_f, vf, sf, tprev, bc_a = start
-    pk_g, pk_t, pk_v, pk_s = peaks
+    phi_f, vf, sf, tprev, bc_a = start
+    pk_t, pk_v, pk_s = peaks
     gravity, _, eps = env
     df = Ls / n_fine
     for k in range(1, n_fine):
@@ -293,14 +395,10 @@ def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift, angle_of_drift):
                 z0 = P[2, m, 0]
                 z1 = Q[2, m, 0]
                 phi_f -= a0.real * z0.imag + a0.imag * z0.real + a1.real * z1.imag + a1.imag * z1.real
-                eg_f += a0 * z0 + a1 * z1
             a0 = (a0 + a1 * df) * ef
             s0[m] = a0
             s1[m] = a1 * ef
             wf += a0
-        ag = _mag(eg_f) if angle_of_drift else _mag(wf)
-        if ag > pk_g:
-            pk_g = ag
         tf = bc_a + (bc - bc_a) * (k / n_fine) + (phi_f if drift else -wf.imag)
         if abs(tf) > pk_t:
             pk_t = abs(tf)
@@ -312,7 +410,37 @@ def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift, angle_of_drift):
             pk_v = abs(vf)
         if abs(sf) > pk_s:
             pk_s = abs(sf)
-    return pk_g, pk_t, pk_v, pk_s
+    return pk_t, pk_v, pk_s
+
+
+@njit(cache=True, inline="always")
+def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
+    """The peaks between the ends of the step just taken, where _fine_steps says they could
+    lie: |W| (or |eg|) by _search, the tilt, v and S by _refine. step : (Ls, regular,
+    lev_depth, looks) its length, whether it is the piece's regular step, the depth of the
+    levels held for that (-1: none) and _fine_steps' answer;  start : (s0, s1, phi) the terms and phi at its start;
+    ends : _fine_steps';  mode : (drift, angle_of_drift);  bufs : (levels, scratch, E, P, Q,
+    G, work). Returns the four peaks and the depth of the levels now held."""
+    Ls, regular, lev_depth, (depth, n_fine) = step
+    s0, s1, phi_a = start
+    (aw_a, aw), (tilt_a, _), (v_a, _), (S_a, _), (bc_a, bc), eg_a = ends
+    drift, angle_of_drift = mode
+    levels, scratch, E, P, Q, G, work = bufs
+    pk_g, pk_t, pk_v, pk_s = peaks
+    if depth > 0:
+        if not (regular and lev_depth >= depth):  # a regular step's levels serve the whole piece
+            lev_depth = depth
+            _levels(nm, kap, Ls, depth, levels, work)
+        used = lev_depth
+        if not regular:
+            lev_depth = -1
+        pk_g = _search(nm, (s0, s1, eg_a), (_mag(eg_a) if angle_of_drift else aw_a, aw), levels, used, Ls,
+                       bounds[4] if angle_of_drift else bounds[1], pk_g, angle_of_drift, scratch)
+    if n_fine > 0:
+        _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
+        pk_t, pk_v, pk_s = _refine(nm, (s0, s1, E, P, Q), n_fine, Ls, (phi_a, v_a, S_a, tilt_a, bc_a), bc,
+                                   (pk_t, pk_v, pk_s), env, drift)
+    return pk_g, pk_t, pk_v, pk_s, lev_depth
 
 
 @njit(cache=True, inline="always")
@@ -367,11 +495,8 @@ def _sample(i, st, gy, mis, plat, out):
     nmom = N_INS_MOMENTS + 1 if drift else N_INS_MOMENTS
     ip = np.int64(i) * np.int64(1 if tp.shape[0] > 1 else 0)
     il = np.int64(i) * np.int64(1 if lev.shape[0] > 1 else 0)
-    kap = np.zeros(nmax, np.complex128)
-    c0 = np.zeros(nmax, np.complex128)
-    c1 = np.zeros(nmax, np.complex128)
-    s0 = np.zeros(nmax, np.complex128)
-    s1 = np.zeros(nmax, np.complex128)
+    terms = np.zeros((5, nmax), np.complex128)  # kappa, c0, c1 and c0, c1 at the step's start
+    kap, c0, c1, s0, s1 = terms[0], terms[1], terms[2], terms[3], terms[4]
     z = np.zeros(nf, np.complex128)
     pz = np.zeros((2, nf), np.complex128)
     yl = np.zeros(nl, np.complex128)
@@ -389,6 +514,7 @@ def _sample(i, st, gy, mis, plat, out):
     cm = np.zeros(N_LIN_MOMENTS, np.complex128)
     acc = np.zeros(N_LIN_MOMENTS, np.complex128)
     mw = np.zeros(N_INS_MOMENTS)
+    levels, scratch = _search_buffers(nmax)
     ra, rb, rw = _forcing(i, ra_vib, rw_vib, gy.omega[i])
     S = v = phi = bc = tilt = 0.0  # phi: the integral of the rate error (rate-type gyros)
     q = wnow = eg = 0.0j  # eg: the drift's integral since t = 0 (loop closed)
@@ -426,6 +552,7 @@ def _sample(i, st, gy, mis, plat, out):
             if abs(tilt) > pk_t:
                 pk_t = abs(tilt)
         have_regular = False
+        lev_depth = -1  # levels of _search held for this piece's regular step (-1: none)
         while t < t1:
             tg = kgrid * h
             on_grid = tg <= t1 * (1.0 + 1e-15)
@@ -463,14 +590,12 @@ def _sample(i, st, gy, mis, plat, out):
                 new_tilt = bc + (phi if drift else -wnow.imag)
                 bounds = _excess(nm, kmag, s0, s1, G, slot, Ls, drift)
                 aw = _mag(eg) if angle_of_drift else _mag(wnow)
-                peaks = (pk_g, pk_t, pk_v, pk_s)
-                n_fine = _fine_steps(((aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a), bounds,
-                                     peaks, Ls, env, drift, angle_of_drift)
-                if n_fine > 0:
-                    _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
-                    pk_g, pk_t, pk_v, pk_s = _refine(nm, (s0, s1, E, P, Q), n_fine, Ls,
-                                                     (phi_a, eg_a, v_a, S_a, tilt_a, bc_a), bc, peaks, env, drift,
-                                                     angle_of_drift)
+                ends = ((aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a)
+                looks = _fine_steps(ends, bounds, (pk_g, pk_t, pk_v, pk_s), Ls, env, drift, angle_of_drift)
+                if looks[0] > 0 or looks[1] > 0:
+                    pk_g, pk_t, pk_v, pk_s, lev_depth = _look_inside(
+                        nm, kap, (Ls, regular, lev_depth, looks), (s0, s1, phi_a), ends, bounds,
+                        (pk_g, pk_t, pk_v, pk_s), env, (drift, angle_of_drift), (levels, scratch, E, P, Q, G, work))
                 tilt = new_tilt
                 if aw > pk_g:
                     pk_g = aw
@@ -481,7 +606,9 @@ def _sample(i, st, gy, mis, plat, out):
                 if abs(S) > pk_s:
                     pk_s = abs(S)
                 if regular:
-                    nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
+                    kept = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
+                    lev_depth = lev_depth if kept == nm else -1  # terms moved: the levels no longer match
+                    nm = kept
             t = tn
             if on_grid:
                 if n_hist > 0 and kgrid % n_sub == 0 and kgrid // n_sub < n_hist:
