@@ -559,7 +559,10 @@ def _sample(i, st, gy, mis, plat, out):
             tn = tg if on_grid else t1
             Ls = tn - t
             if Ls > 0.0:
-                regular = abs(Ls - h) <= 1e-12 * h
+                # one whole grid interval: its length is h up to the rounding of kgrid h, which
+                # grows with t / h (a 1e-12 test on Ls took every step of 0.25 ms after 2 s,
+                # or of 10 ms after 128 s, for a partial one and paid its exponentials)
+                regular = on_grid and t == (kgrid - 1) * h
                 if regular:
                     if not have_regular:
                         _coefficients(nm, kap, h, E, P, Q, G, 0, work)
