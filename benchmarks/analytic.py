@@ -4,8 +4,9 @@
 
 Prints (samples x output points) per second for a 1-hour mission at 1 s output (the platform
 loop closed, the default, and open; with a sine line; with a broadband random vibration, on
-N / 500 samples), with 1 and 2 threads, beside the same formulas run as
-plain per-sample Python (numba's JIT disabled, a few samples), and the peak resident memory
+N / 50 samples, and what a point of it costs against the mission without vibration), with 1
+and 2 threads, beside the same formulas run as plain per-sample Python (numba's JIT
+disabled, a few samples), and the peak resident memory
 of runs of increasing N (chunked, so it stays flat). Each measurement runs in its own
 process; compile time is reported apart.
 """
@@ -46,13 +47,13 @@ VIBRATION = """\
   vibration:
     - {axis: z, type: sine, amplitude: 0.05 g, frequency: 70 Hz}
 """
-#: a broadband random vibration (64 lines where the instrument reads, 2 g rms): its many
-#: lines make the exact peak search hundreds of times slower, so it runs on fewer samples
+#: a broadband random vibration (64 lines where the instrument reads, 2 g rms): the peak of
+#: |W| lies inside the output steps, where the search must prove it, so it runs on fewer samples
 RANDOM = """\
   vibration:
     - {axis: z, type: random, psd: [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]]}
 """
-RANDOM_SHARE = 500
+RANDOM_SHARE = 50
 
 CHILD = textwrap.dedent("""
     import json, resource, sys, time
@@ -106,13 +107,19 @@ def main() -> None:
     print(f"baseline: plain Python loop over the same formulas, 2 samples: {base['rate']:.3g} points/s")
     print("(points = samples x output points; 1 h at 1 s = 3601 points per sample)\n")
     print(f"{'case':34s} {'threads':>7s} {'N':>8s} {'seconds':>8s} {'points/s':>10s} {'x baseline':>11s} {'peak RSS':>9s}")
+    rates = {}
     for label, path, size in (("segments, dispersed", plain, n), ("segments, dispersed, open loop", open_loop, n),
                               ("segments + 70 Hz vibration", vib, n),
                               ("random vibration", rand, max(20, n // RANDOM_SHARE))):
         for threads in (1, 2):
             m = measure(path, size, threads)
+            rates[label, threads] = m["rate"]
             print(f"{label:34s} {threads:7d} {size:8d} {m['seconds']:8.1f} {m['rate']:10.3g} "
                   f"{m['rate'] / base['rate']:11.0f} {m['rss_mb']:7.0f} MB")
+    for threads in (1, 2):
+        slow = rates["segments, dispersed", threads] / rates["random vibration", threads]
+        print(f"random vibration, {threads} thread{'s' if threads > 1 else ''}: {slow:.0f}x the time a point of "
+              f"'segments, dispersed' takes (the issue's aim: within 5x)")
     print("\nmemory as N grows (2 threads, segments):")
     for size in (n // 10, n):
         m = measure(plain, size, 2)
