@@ -32,6 +32,9 @@ _MAX_LEVELS = 18
 
 MODEL_OSCILLOGYRO = 0
 MODEL_CONVENTIONAL = 1
+#: what _search looks for: |W|, |eg|, the tilt of a rate-type platform (b_c + phi), the tilt
+#: of a displacement gyro's (b_c - Im W)
+SEARCH_W, SEARCH_EG, SEARCH_TILT_DRIFT, SEARCH_TILT = 0, 1, 2, 3
 
 _NMOM = N_INS_MOMENTS + 1  # one more for a rate input's integral
 #: moments of W per output interval handed to the INS layer (m_0 .. m_4)
@@ -230,9 +233,10 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
 def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
     """Where the step needs a closer look so that no peak inside it is missed by more than
     PEAK_RTOL: the exact values lie within `excess` of the chord between the step's ends, and
-    a closer look is taken only where that could beat the running peak. Returns (depth, n):
-    the levels of _search's bisection for |W| (0: none) and the fine steps of _refine for the
-    tilt, v and S (0: none).
+    a closer look is taken only where that could beat the running peak. Returns (ref_g,
+    ref_t, cv_t, n): the values _search's bisection for |W| and for the tilt is good to
+    PEAK_RTOL of (0: no search), the tilt's curvature bound, and the fine steps of _refine
+    for v and S (0: none).
 
     ends : ((aw_a, aw), (tilt_a, tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a) at the step's
     two ends;  bounds : _excess's;  peaks : (pk_g, pk_t, pk_v, pk_s);  env : (g, R, eps)."""
@@ -250,12 +254,11 @@ def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
     ex_t = ex_u + 0.125 * Ls * Ls * cv_bc  # how far the tilt can leave its chord
     top_g = max(aw_a, aw)
     top_t = max(abs(tilt_a), abs(new_tilt))
-    depth = 0
+    ref_g = 0.0
     if min(top_g + ex_g, ub_g) > max(pk_g, top_g) * (1.0 + PEAK_RTOL) and cv_g > 0:
-        # deep enough that a finest interval's curvature term is PEAK_RTOL of a value reached,
-        # or, where the terms cancel to less than PEAK_RTOL of the bound, PEAK_RTOL^2 of it
+        # a value reached or, where the terms cancel to less than PEAK_RTOL of the bound,
+        # PEAK_RTOL of the bound
         ref_g = max(pk_g, top_g, PEAK_RTOL * ex_g)
-        depth = min(_MAX_LEVELS, max(1, int(math.ceil(math.log2(Ls * math.sqrt(cv_g / (8.0 * PEAK_RTOL * ref_g)))))))
     # v' = g tilt + eps and S' = v: each can peak inside the step only where its derivative
     # may vanish there (a turn); elsewhere it is monotonic and its peak is at an end
     top_v = max(abs(v_a), abs(v))
@@ -268,11 +271,21 @@ def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
         max(pk_s, top_s) * (1.0 + PEAK_RTOL))
     if not drift:  # tilt = b_c + u with |u| <= ub_g
         ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
-    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL)
-    if not (need_t or need_v or need_s) or cv_u + cv_bc <= 0:
-        return depth, 0
+    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL) and cv_u + cv_bc > 0
+    ref_t = max(pk_t, top_t, ex_t) if need_t else 0.0
+    if not (need_v or need_s) or cv_u + cv_bc <= 0:
+        return ref_g, ref_t, cv_u + cv_bc, 0
     lf = math.sqrt(8.0 * PEAK_RTOL * max(pk_t, top_t, ex_t) / (cv_u + cv_bc))
-    return depth, int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+    return ref_g, ref_t, cv_u + cv_bc, int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+
+
+@njit(cache=True, inline="always")
+def _depth(Ls, curv, ref):
+    """The levels of bisection at which an interval's curvature term L^2/8 curv is at most
+    PEAK_RTOL of ref (0: no search)."""
+    if ref <= 0.0:
+        return 0
+    return min(_MAX_LEVELS, max(1, int(math.ceil(math.log2(Ls * math.sqrt(curv / (8.0 * PEAK_RTOL * ref)))))))
 
 
 @njit(cache=True)
@@ -299,22 +312,28 @@ def _search_buffers(nmax):
 
 
 @njit(cache=True)
-def _search(nm, start, ends, lev, depth, Ls, curv, pk, angle_of_drift, scratch):
-    """The peak of |W| (angle_of_drift: of |eg|) over the step just taken, to PEAK_RTOL, by
-    bisection: an interval is settled once the chord bound (the larger end value plus L^2/8
-    times curv, the metric's curvature bound over the step) cannot beat the running peak by
-    PEAK_RTOL, otherwise its midpoint is evaluated exactly and both halves are looked at,
-    left to right, the terms carried forward from the left end. An interval of the finest
-    level (depth set by _fine_steps) settles by that bound alone, since its curvature term is
-    PEAK_RTOL of a value reached. Most of the step is settled by a few wide intervals; the
-    cost goes where the metric comes near its peak.
+def _search(nm, start, ends, lev, depth, Ls, bound, pk, kind, scratch):
+    """The peak of a metric over the step just taken, to PEAK_RTOL, by bisection: an interval
+    is settled once the chord bound (the larger end value plus L^2/8 times the metric's
+    curvature bound over the step) cannot beat the running peak by PEAK_RTOL, or once its
+    curvature term is PEAK_RTOL of ref (a value reached, or the floor _fine_steps sets);
+    otherwise its midpoint is evaluated exactly and both halves are looked at, left to right,
+    the terms carried forward from the left end. Most of the step is settled by a few wide
+    intervals; the cost goes where the metric comes near its peak.
 
-    start : (s0, s1, eg_a) the terms and eg at the step's start;  ends : the metric at its
-    ends;  lev : _levels';  scratch : (C0, C1, EG, pos, val, slot, free). Returns the peak."""
-    s0, s1, eg_a = start
+    kind : SEARCH_W |W|, SEARCH_EG |eg|, SEARCH_TILT_DRIFT |b_c + phi| (phi = phi_a -
+    Im(eg - eg_a)), SEARCH_TILT |b_c - Im W|, b_c taken on its chord (it leaves that by
+    L^2/8 |b_c''|, below 1e-10 of the Schuler loop's scale);  start : (s0, s1, eg_a, bc_a,
+    bc_b, phi_a) at the step's start (bc_b at its end);  ends : the metric at its ends;
+    bound : (curv, ref);  lev : _levels';  scratch : (C0, C1, EG, pos, val, slot, free).
+    Returns the peak."""
+    s0, s1, eg_a, bc_a, bc_b, phi_a = start
+    curv, ref = bound
     LE, LP, LQ = lev
     C0, C1, EG, pos, val, slot, free = scratch
     top = 1.0 + PEAK_RTOL
+    with_eg = kind == SEARCH_EG or kind == SEARCH_TILT_DRIFT
+    floor = PEAK_RTOL * ref
     pk = max(pk, ends[0], ends[1])
     for k in range(depth + 1):
         free[k] = k + 1
@@ -335,7 +354,8 @@ def _search(nm, start, ends, lev, depth, Ls, curv, pk, angle_of_drift, scratch):
         r = sp - 1
         n = pos[r] - left
         L = n * unit
-        if n == 1 or max(v_left, val[r]) + 0.125 * L * L * curv <= pk * top:
+        rem = 0.125 * L * L * curv
+        if n == 1 or rem <= floor or max(v_left, val[r]) + rem <= pk * top:
             free[nfree] = ls
             nfree += 1
             ls = slot[r]
@@ -356,14 +376,20 @@ def _search(nm, start, ends, lev, depth, Ls, curv, pk, angle_of_drift, scratch):
             a0 = C0[ls, m]
             a1 = C1[ls, m]
             e = LE[j, m]
-            if angle_of_drift:
+            if with_eg:
                 eg += a0 * LP[j, m] + a1 * LQ[j, m]
             a0 = (a0 + a1 * sub) * e
             C0[ms, m] = a0
             C1[ms, m] = a1 * e
             w += a0
         EG[ms] = eg
-        v = _mag(eg) if angle_of_drift else _mag(w)
+        if kind == SEARCH_W:
+            v = _mag(w)
+        elif kind == SEARCH_EG:
+            v = _mag(eg)
+        else:
+            b = bc_a + (bc_b - bc_a) * ((left + half) / (1 << depth))
+            v = abs(b + phi_a - (eg - eg_a).imag) if kind == SEARCH_TILT_DRIFT else abs(b - w.imag)
         if v > pk:
             pk = v
         pos[sp] = left + half
@@ -375,8 +401,9 @@ def _search(nm, start, ends, lev, depth, Ls, curv, pk, angle_of_drift, scratch):
 
 @njit(cache=True, inline="always")
 def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift):
-    """The peaks of the tilt, v and S over n_fine fine steps of the step just taken, from its
-    start: the terms advanced exactly, the platform by the trapezoid on the resolved tilt.
+    """The peaks of v and S (and of the tilt they are integrated from) over n_fine fine steps
+    of the step just taken, from its start: the terms advanced exactly, the platform by the
+    trapezoid on the resolved tilt.
     coef : (s0, s1, E, P, Q) the terms at the step's start and the fine step's coefficients
     (slot 2);  start : (phi, v, S, tilt, bc) at the step's start;  bc : b_c at its end;
     peaks : (pk_t, pk_v, pk_s);  env : (g, R, eps). Returns the peaks."""
@@ -416,17 +443,19 @@ def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift):
 @njit(cache=True, inline="always")
 def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
     """The peaks between the ends of the step just taken, where _fine_steps says they could
-    lie: |W| (or |eg|) by _search, the tilt, v and S by _refine. step : (Ls, regular,
+    lie: |W| (or |eg|) and the tilt by _search, v and S by _refine. step : (Ls, regular,
     lev_depth, looks) its length, whether it is the piece's regular step, the depth of the
-    levels held for that (-1: none) and _fine_steps' answer;  start : (s0, s1, phi) the terms and phi at its start;
-    ends : _fine_steps';  mode : (drift, angle_of_drift);  bufs : (levels, scratch, E, P, Q,
+    levels held for that (-1: none) and _fine_steps' answer;  start : (s0, s1, phi) the
+    terms and phi at its start;  ends : _fine_steps';  mode : (drift, angle_of_drift);  bufs : (levels, scratch, E, P, Q,
     G, work). Returns the four peaks and the depth of the levels now held."""
-    Ls, regular, lev_depth, (depth, n_fine) = step
+    Ls, regular, lev_depth, (ref_g, ref_t, cv_t, n_fine) = step
     s0, s1, phi_a = start
-    (aw_a, aw), (tilt_a, _), (v_a, _), (S_a, _), (bc_a, bc), eg_a = ends
+    (aw_a, aw), (tilt_a, tilt_b), (v_a, _), (S_a, _), (bc_a, bc), eg_a = ends
     drift, angle_of_drift = mode
     levels, scratch, E, P, Q, G, work = bufs
     pk_g, pk_t, pk_v, pk_s = peaks
+    cv_g = bounds[4] if angle_of_drift else bounds[1]
+    depth = max(_depth(Ls, cv_g, ref_g), _depth(Ls, cv_t, ref_t))
     if depth > 0:
         if not (regular and lev_depth >= depth):  # a regular step's levels serve the whole piece
             lev_depth = depth
@@ -434,8 +463,13 @@ def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
         used = lev_depth
         if not regular:
             lev_depth = -1
-        pk_g = _search(nm, (s0, s1, eg_a), (_mag(eg_a) if angle_of_drift else aw_a, aw), levels, used, Ls,
-                       bounds[4] if angle_of_drift else bounds[1], pk_g, angle_of_drift, scratch)
+        start = (s0, s1, eg_a, bc_a, bc, phi_a)
+        if ref_g > 0:
+            pk_g = _search(nm, start, (_mag(eg_a) if angle_of_drift else aw_a, aw), levels, used, Ls, (cv_g, ref_g),
+                           pk_g, SEARCH_EG if angle_of_drift else SEARCH_W, scratch)
+        if ref_t > 0:
+            pk_t = _search(nm, start, (abs(tilt_a), abs(tilt_b)), levels, used, Ls, (cv_t, ref_t), pk_t,
+                           SEARCH_TILT_DRIFT if drift else SEARCH_TILT, scratch)
     if n_fine > 0:
         _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
         pk_t, pk_v, pk_s = _refine(nm, (s0, s1, E, P, Q), n_fine, Ls, (phi_a, v_a, S_a, tilt_a, bc_a), bc,
@@ -595,7 +629,7 @@ def _sample(i, st, gy, mis, plat, out):
                 aw = _mag(eg) if angle_of_drift else _mag(wnow)
                 ends = ((aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a)
                 looks = _fine_steps(ends, bounds, (pk_g, pk_t, pk_v, pk_s), Ls, env, drift, angle_of_drift)
-                if looks[0] > 0 or looks[1] > 0:
+                if looks[0] > 0 or looks[1] > 0 or looks[3] > 0:
                     pk_g, pk_t, pk_v, pk_s, lev_depth = _look_inside(
                         nm, kap, (Ls, regular, lev_depth, looks), (s0, s1, phi_a), ends, bounds,
                         (pk_g, pk_t, pk_v, pk_s), env, (drift, angle_of_drift), (levels, scratch, E, P, Q, G, work))
