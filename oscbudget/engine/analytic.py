@@ -339,9 +339,11 @@ def _search(nm, start, ends, lev, depth, Ls, bound, pk, kind, scratch):
         free[k] = k + 1
     nfree = depth + 1
     ls = 0  # the left end's slot (its terms and eg)
+    ramps = False
     for m in range(nm):
         C0[0, m] = s0[m]
         C1[0, m] = s1[m]
+        ramps = ramps or s1[m] != 0
     EG[0] = eg_a
     left = 0
     v_left = ends[0]
@@ -372,16 +374,25 @@ def _search(nm, start, ends, lev, depth, Ls, bound, pk, kind, scratch):
         sub = half * unit
         w = 0.0j
         eg = EG[ls]
-        for m in range(nm):
-            a0 = C0[ls, m]
-            a1 = C1[ls, m]
-            e = LE[j, m]
-            if with_eg:
-                eg += a0 * LP[j, m] + a1 * LQ[j, m]
-            a0 = (a0 + a1 * sub) * e
-            C0[ms, m] = a0
-            C1[ms, m] = a1 * e
-            w += a0
+        if ramps:
+            for m in range(nm):
+                a0 = C0[ls, m]
+                a1 = C1[ls, m]
+                e = LE[j, m]
+                if with_eg:
+                    eg += a0 * LP[j, m] + a1 * LQ[j, m]
+                a0 = (a0 + a1 * sub) * e
+                C0[ms, m] = a0
+                C1[ms, m] = a1 * e
+                w += a0
+        else:  # no term grows linearly (no ramp in the piece): the cheaper loop
+            for m in range(nm):
+                a0 = C0[ls, m]
+                if with_eg:
+                    eg += a0 * LP[j, m]
+                a0 *= LE[j, m]
+                C0[ms, m] = a0
+                w += a0
         EG[ms] = eg
         if kind == SEARCH_W:
             v = _mag(w)
