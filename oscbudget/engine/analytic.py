@@ -4,8 +4,9 @@ One sample at a time (threads over samples), one piece at a time. Inside a piece
 indicated error is a short sum of exponential-polynomial terms (gyro.analytic), so every
 step is exact: the terms advance by multiplication, the Schuler loop takes the moments of
 its input in closed form (expoly, ins.schuler). A transient shorter than the output step is
-therefore integrated exactly, and peaks between output points are caught by refining a step
-wherever a bound on the terms says the running peak could be exceeded (PEAK_RTOL).
+therefore integrated exactly, and peaks between output points are caught by looking inside a
+step wherever a bound on the terms says the running peak could be exceeded (PEAK_RTOL): |W|
+and the tilt by bisection (_search), v and S on a fine grid where they can turn (_refine).
 Nothing here allocates per step; memory does not grow with mission length.
 """
 
