@@ -272,12 +272,13 @@ def _fine_steps(ends, bounds, peaks, Ls, env, drift, angle_of_drift):
         max(pk_s, top_s) * (1.0 + PEAK_RTOL))
     if not drift:  # tilt = b_c + u with |u| <= ub_g
         ex_t = min(ex_t, abs(bc_a) + abs(bc - bc_a) + ub_g - top_t)
-    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL) and cv_u + cv_bc > 0
-    ref_t = max(pk_t, top_t, ex_t) if need_t else 0.0
-    if not (need_v or need_s) or cv_u + cv_bc <= 0:
-        return ref_g, ref_t, cv_u + cv_bc, 0
-    lf = math.sqrt(8.0 * PEAK_RTOL * max(pk_t, top_t, ex_t) / (cv_u + cv_bc))
-    return ref_g, ref_t, cv_u + cv_bc, int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
+    cv_t = cv_u + cv_bc  # the tilt's curvature bound
+    ref_t = max(pk_t, top_t, ex_t)  # the tilt, v and S: PEAK_RTOL of the larger of peak and bound
+    need_t = top_t + ex_t > max(pk_t, top_t) * (1.0 + PEAK_RTOL) and cv_t > 0
+    if not (need_v or need_s) or cv_t <= 0:
+        return ref_g, ref_t if need_t else 0.0, cv_t, 0
+    lf = math.sqrt(8.0 * PEAK_RTOL * ref_t / cv_t)
+    return ref_g, ref_t if need_t else 0.0, cv_t, int(math.ceil(Ls / max(lf, Ls / _MAX_FINE)))
 
 
 @njit(cache=True, inline="always")
@@ -475,12 +476,12 @@ def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
         used = lev_depth
         if not regular:
             lev_depth = -1
-        start = (s0, s1, eg_a, bc_a, bc, phi_a)
+        at_start = (s0, s1, eg_a, bc_a, bc, phi_a)
         if ref_g > 0:
-            pk_g = _search(nm, start, (_mag(eg_a) if angle_of_drift else aw_a, aw), levels, used, Ls, (cv_g, ref_g),
+            pk_g = _search(nm, at_start, (_mag(eg_a) if angle_of_drift else aw_a, aw), levels, used, Ls, (cv_g, ref_g),
                            pk_g, SEARCH_EG if angle_of_drift else SEARCH_W, scratch)
         if ref_t > 0:
-            pk_t = _search(nm, start, (abs(tilt_a), abs(tilt_b)), levels, used, Ls, (cv_t, ref_t), pk_t,
+            pk_t = _search(nm, at_start, (abs(tilt_a), abs(tilt_b)), levels, used, Ls, (cv_t, ref_t), pk_t,
                            SEARCH_TILT_DRIFT if drift else SEARCH_TILT, scratch)
     if n_fine > 0:
         _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
