@@ -7,10 +7,12 @@ import sys
 def _one_instruction_path() -> None:
     """The same bits on every x86-64 machine with AVX2 and FMA: OpenBLAS picks its kernels
     by the CPU (a Sapphire Rapids server sums a matrix product in another order than a
-    laptop) and numpy its sin, cos and exp (AVX-512 ones where it finds them), so a profile
-    and seed gave other last bits on another machine. Asked for before numpy loads, both
-    take the AVX2 path everywhere: OpenBLAS's Haswell kernels, numpy without its AVX-512
-    targets (a run of fighter-climb is within 2 % as fast). A user's own setting wins; where
+    laptop), numpy its sin, cos and exp (AVX-512 ones where it finds them) and numba compiles
+    for the CPU it runs on (LLVM forms other FMAs for a Rocket Lake than for a Haswell), so a
+    profile and seed gave other last bits on another machine. Asked for before numpy loads,
+    all three take the AVX2 path everywhere: OpenBLAS's Haswell kernels, numpy without its
+    AVX-512 targets (a run of fighter-climb is within 2 % as fast), numba's kernels compiled
+    for Haswell (the kernels use 256-bit vectors either way). A user's own setting wins; where
     numpy is loaded already (a program that imported it first) nothing changes."""
     if "numpy" in sys.modules or not sys.platform.startswith("linux"):
         return
@@ -22,6 +24,10 @@ def _one_instruction_path() -> None:
     if {"avx2", "fma"} <= set(flags):
         os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
         os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", _avx512_targets())
+        if "NUMBA_CPU_NAME" not in os.environ and "NUMBA_CPU_FEATURES" not in os.environ:
+            # numba's kernels for Haswell, AVX2 and FMA (the features the name implies)
+            os.environ["NUMBA_CPU_NAME"] = "haswell"
+            os.environ["NUMBA_CPU_FEATURES"] = ""
 
 
 def _avx512_targets() -> str:

@@ -50,12 +50,19 @@ def test_oscbudget_asks_for_one_instruction_path_before_numpy_loads():
     import os
     import subprocess
 
+    # and on a Rocket Lake numba's kernels gave other last bits (LLVM forms other FMAs) until
+    # numba too was asked for Haswell's code
     probe = ("import os, oscbudget; from numpy._core._multiarray_umath import __cpu_features__ as f; "
+             "from numba.core import config; "
              "off = os.environ['NPY_DISABLE_CPU_FEATURES'].split(); "
-             "print(os.environ['OPENBLAS_CORETYPE'], bool(off) and not any(f.get(t, False) for t in off))")
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
+             "print(os.environ['OPENBLAS_CORETYPE'], bool(off) and not any(f.get(t, False) for t in off), "
+             "config.CPU_NAME, repr(config.CPU_FEATURES))")
+    ours = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")
+    env = {k: v for k, v in os.environ.items() if k not in ours}
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True).stdout
-    assert out.split() == ["Haswell", "True"], out
+    assert out.split() == ["Haswell", "True", "haswell", "''"], out
     env["OPENBLAS_CORETYPE"] = "Prescott"  # a user's own setting wins
+    env["NUMBA_CPU_NAME"] = "skylake-avx512"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True).stdout
     assert out.split()[0] == "Prescott", out
+    assert out.split()[2:] == ["skylake-avx512", "None"], out
