@@ -8,7 +8,9 @@ output every 0.1 s. Prints, in one run on this machine:
 * sample-seconds of simulated time per wall second for (i) a per-sample loop of
   scipy.integrate.solve_ivp DOP853 at rtol 1e-8 with atol scaled to each state (the same
   equations: eq. 2, the demodulator's low-pass, the Schuler loop; a few samples timed), and
-  (ii) the oscbudget kernel on --samples samples, 1 and 2 threads, and the ratios;
+  (ii) oscbudget's ODE gyro stage on --samples samples, 1 and 2 threads (what a run costs:
+  the kernel, the analytic tier beside it as a check, the set-up), and the ratios; the
+  kernel alone is timed too, and its flops are counted from that time;
 * the same for run.ode_tolerance 1e-6, 1e-8 and 1e-10 (the step the pilot chose, and the
   pilot's own time);
 * the accuracy of each against a tight reference (DOP853, rtol 1e-13): the largest error of
@@ -29,10 +31,12 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from oscbudget import tiers
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
 from oscbudget.engine.ode import LANES, N_STAGES, RK_A, RK_B, STEP_PHASE
+from oscbudget.engine.ode import integrate as ode_integrate
 from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
 from oscbudget.gyro.ode import hinge_acceleration
 from oscbudget.gyro.params import gyro_constants
@@ -130,16 +134,32 @@ def machine_peak() -> tuple[float, float, int]:
     return ghz, ghz * 16 * cores, cores
 
 
-def kernel_rate(prof: MissionProfile, samples: int, threads: int) -> tuple[float, float]:
-    """(sample-s/s of the kernel, seconds of the step's choice) for a run of the profile on
-    so many threads: the choice for run.ode_tolerance (resolve_step) is timed apart."""
+#: seconds spent in the compiled kernel itself (engine.ode.integrate), summed over its calls
+KERNEL_SECONDS = [0.0]
+
+
+def _timed_integrate(*args):
+    t0 = time.perf_counter()
+    ode_integrate(*args)
+    KERNEL_SECONDS[0] += time.perf_counter() - t0
+
+
+tiers.integrate = _timed_integrate  # the gyro stage calls the kernel by this name
+
+
+def kernel_rate(prof: MissionProfile, samples: int, threads: int) -> tuple[float, float, float]:
+    """(sample-s/s of the gyro stage, of the kernel alone, seconds of the step's choice) for a
+    run of the profile on so many threads. The stage is what a run costs (the kernel, the
+    analytic tier beside it as a check, the set-up); the choice for run.ode_tolerance
+    (resolve_step) is timed apart."""
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     many = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=samples))
     t0 = time.perf_counter()
     many = resolve_step(many)
     t1 = time.perf_counter()
+    KERNEL_SECONDS[0] = 0.0
     simulate(many, SampleSet(index=np.arange(samples), values={}))
-    return samples * DURATION / (time.perf_counter() - t1), t1 - t0
+    return samples * DURATION / (time.perf_counter() - t1), samples * DURATION / KERNEL_SECONDS[0], t1 - t0
 
 
 def main() -> None:
@@ -184,14 +204,14 @@ def main() -> None:
         err = np.max(np.abs(mine - ref)) / peak
         setting = "fixed step" if tol is None else f"ode_tolerance {tol:g}"
         for threads in (1, 2):
-            rate, pilot = kernel_rate(run, args.samples, threads)
-            gf = rate * math.ceil(OUT * fastest / phase - 1e-9) / OUT * fl / 1e9  # whole steps per output step
+            rate, alone, pilot = kernel_rate(run, args.samples, threads)
+            gf = alone * math.ceil(OUT * fastest / phase - 1e-9) / OUT * fl / 1e9  # whole steps per output step
             share = f"   {gf / peak_gf:.0%} of the 256-bit peak" if ghz else ""
             print(f"oscbudget kernel, {threads} thread(s), {setting} (step {phase:.2f} rad), {args.samples} samples: "
-                  f"{rate:10.0f} sample-s/s {rate / base_rate:7.0f}x   error {err:.1e}   "
-                  f"{gf:.1f} GFLOP/s{share}" + (f"   (choosing the step: {pilot:.2f} s, "
-                                                 f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)"
-                                                 if tol else ""))
+                  f"{rate:10.0f} sample-s/s {rate / base_rate:7.0f}x   error {err:.1e}   kernel alone "
+                  f"{alone:.0f} sample-s/s, {gf:.1f} GFLOP/s{share}"
+                  + (f"   (choosing the step: {pilot:.2f} s, "
+                     f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)" if tol else ""))
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
     if ghz:
         print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "

@@ -35,15 +35,22 @@ with the mission.
 **The code.** A block's lane arrays are bundled by what they hold (_Block: the hinge, the
 modes, the clock, the gyro's constants, the step's propagators, the forcing, the platform,
 what the outputs track); the kernel is a loop over blocks of set-up (_allocate, _load,
-_first_outputs) and, per step, _setup, the stages (_series_holds, then for each stage _stage_state,
-_stage_force, _stage_trig, _stage_modes, _stage_g; then _advance) and the step's end (_end_readings,
-_platform_steps, _step_moments, _peaks, _interval_ends). Every part is inlined into the kernel
-(numba inline="always"), so the compiler sees the lane arrays as the kernel's own allocations
-and vectorises the loops over lanes. Two rules keep it fast: a part takes the arrays shared
-by the threads (the mission, the output times) one by one, not from their bundle, since each
-member taken from a bundle counts a reference and the threads would contend for it; and the
-work at a step's end runs as passes over the lanes, not as per-lane calls, for the same
-reason.
+_first_outputs) and, per step, _setup, the stages (_series_holds, then for each stage
+_stage_state and, with the loop open, no vibration line and the series holding, _stage_point,
+else _stage_force, _stage_trig, _stage_modes, _stage_g; then _advance) and the step's end
+(_end_readings, _platform_steps, _step_moments, _peaks, _interval_ends). Every part is
+inlined into the kernel (numba inline="always"), so the compiler sees the lane arrays as the
+kernel's own allocations and vectorises the loops over lanes. Three rules keep it fast:
+(i) a part takes the arrays shared by the threads (the mission, the output times) one by
+one, not from their bundle, since each member taken from a bundle counts a reference and the
+threads would contend for it; (ii) the work at a step's end runs as passes over the lanes,
+not as per-lane calls, for the same reason; (iii) a step makes as few passes over the lanes
+as it can. A block's arrays are larger than L1, so every pass streams what it reads from L2,
+and every pass pays a loop's fixed cost (its set-up and checks); hence one pass for a
+stage's g (_stage_point), two earlier stages to a pass in _stage_state, and LANES = 128
+rather than 64, which spreads the fixed cost over twice the lanes (benchmarks/ode.py:
+together 1.6 - 1.7 times the throughput of the five passes a stage took at 64 lanes, the
+same bits).
 """
 
 from __future__ import annotations
@@ -64,7 +71,7 @@ from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 from oscbudget.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
-LANES = 64
+LANES = 128
 #: the tableau: 12 stages, order 8
 RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
 RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
@@ -72,6 +79,11 @@ RK_C = np.ascontiguousarray(DOP853.C, dtype=np.float64)
 N_STAGES = RK_B.size
 #: the stages with a nonzero weight in the update
 _BNZ = np.flatnonzero(RK_B).astype(np.int64)
+#: the earlier stages each stage's sum takes (RK_A's nonzeros below the diagonal), padded
+_A_NNZ = np.array([np.count_nonzero(RK_A[st, :st]) for st in range(N_STAGES)], dtype=np.int64)
+_A_NZ = np.zeros((N_STAGES, N_STAGES), dtype=np.int64)
+for _st in range(N_STAGES):
+    _A_NZ[_st, :_A_NNZ[_st]] = np.flatnonzero(RK_A[_st, :_st])
 N_STATE_FIXED = 6  # theta, theta', S, v, b_c, phi (plus 2 per low-pass mode)
 
 
@@ -622,21 +634,34 @@ def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
 
 
 @njit(cache=True, inline="always")
-def _stage_state(st, lanes, hg, md, stp):
-    """theta, theta' at stage st from the step's start and the earlier stages' g, and with
-    the loop closed the modes at the stage (Lawson)."""
+def _stage_state(st, lanes, hg, stp):
+    """theta, theta' at stage st from the step's start and the earlier stages' g (Lawson).
+    The earlier stages come two to a pass over the lanes, the first with the start, so that
+    the stage's theta and theta' are read and written once per pass; the sum is taken in the
+    tableau's order, term by term, whatever the passes."""
     th, dth, Xs, Vs, G = hg.th, hg.dth, hg.Xs, hg.Vs, hg.G
     Ec, Ac = stp.Ec, stp.Ac
+    nq = _A_NNZ[st]
+    q0 = _A_NZ[st, 0]
     for ln in range(lanes):
         x = Ec[st, 0, ln] * th[ln] + Ec[st, 1, ln] * dth[ln]
         y = Ec[st, 2, ln] * th[ln] + Ec[st, 3, ln] * dth[ln]
+        if nq > 0:
+            x += Ac[st, q0, 0, ln] * G[q0, ln]
+            y += Ac[st, q0, 1, ln] * G[q0, ln]
         Xs[st, ln] = x
         Vs[st, ln] = y
-    for q in range(st):
-        if RK_A[st, q] != 0.0:
-            for ln in range(lanes):
-                Xs[st, ln] += Ac[st, q, 0, ln] * G[q, ln]
-                Vs[st, ln] += Ac[st, q, 1, ln] * G[q, ln]
+    for j in range(1, nq - 1, 2):
+        q1 = _A_NZ[st, j]
+        q2 = _A_NZ[st, j + 1]
+        for ln in range(lanes):
+            Xs[st, ln] = Xs[st, ln] + Ac[st, q1, 0, ln] * G[q1, ln] + Ac[st, q2, 0, ln] * G[q2, ln]
+            Vs[st, ln] = Vs[st, ln] + Ac[st, q1, 1, ln] * G[q1, ln] + Ac[st, q2, 1, ln] * G[q2, ln]
+    if nq > 1 and nq % 2 == 0:
+        q1 = _A_NZ[st, nq - 1]
+        for ln in range(lanes):
+            Xs[st, ln] += Ac[st, q1, 0, ln] * G[q1, ln]
+            Vs[st, ln] += Ac[st, q1, 1, ln] * G[q1, ln]
 
 
 @njit(cache=True, inline="always")
@@ -740,6 +765,31 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
             dox += br * gre[ln] - bi * gim[ln]
             doy -= br * gim[ln] + bi * gre[ln]
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
+        G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
+
+
+@njit(cache=True, inline="always")
+def _stage_point(st, lanes, t, h, b):
+    """Stage st in one pass over the lanes, for a step with the loop open, no vibration line
+    and the series for sin and cos holding in every lane: the specific force, sin and cos of
+    theta and g (eq. 2), as _stage_force, _stage_trig and _stage_g give them, without their
+    arrays between."""
+    hg, cs, dv, stp = b.hinge, b.consts, b.drive, b.steps
+    Xs, Vs, G = hg.Xs, hg.Vs, hg.G
+    cw, sw, rc, rs, f0, f1, tps = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps
+    cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    cst = RK_C[st]
+    for ln in range(lanes):
+        x = Xs[st, ln]
+        y = Vs[st, ln]
+        ds = t[ln] + cst * h[ln] - tps[ln]
+        force = (f0[0, ln] + f1[0, ln] * ds, f0[1, ln] + f1[1, ln] * ds, f0[2, ln] + f1[2, ln] * ds)
+        s_th, c_th = small_angle_trig(x)
+        cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
+        sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
+        rate = (f0[3, ln] + f1[3, ln] * ds, f0[4, ln] + f1[4, ln] * ds, f1[3, ln], f1[4, ln])
+        acc = hinge_acceleration(x, y, s_th, c_th, cps, sps, force, rate,
                                  (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
@@ -1001,6 +1051,8 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     tp, lev, rates, vaxis, vnu, vph = mission.tp, mission.lev, mission.rates, mission.vaxis, mission.vnu, mission.vph
     t_out, h_target = start.t_out, start.h_target
     want_cm = out.hist_m.shape[1] > 0
+    # the stages in one pass over the lanes each (_stage_point) where nothing else is needed
+    plain = not setting.loop_closed and vaxis.size == 0
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
@@ -1018,13 +1070,18 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
             # called here, not from a function of their own, as numba copies an inlined
             # function's whole body at each level of inlining (compile time)
             big = not _series_holds(lanes, b.hinge, b.consts.p2)
-            for st in range(N_STAGES):
-                _stage_state(st, lanes, b.hinge, b.modes, b.steps)
-                _stage_force(st, lanes, vaxis, b.clock.t, b.clock.h, b.drive, b.steps)
-                _stage_trig(st, lanes, big, b.hinge, b.consts.p2)
-                if setting.loop_closed:
-                    _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
-                _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
+            if plain and not big:
+                for st in range(N_STAGES):
+                    _stage_state(st, lanes, b.hinge, b.steps)
+                    _stage_point(st, lanes, b.clock.t, b.clock.h, b)
+            else:
+                for st in range(N_STAGES):
+                    _stage_state(st, lanes, b.hinge, b.steps)
+                    _stage_force(st, lanes, vaxis, b.clock.t, b.clock.h, b.drive, b.steps)
+                    _stage_trig(st, lanes, big, b.hinge, b.consts.p2)
+                    if setting.loop_closed:
+                        _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
+                    _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
             _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
             _platform_steps(nl, drift, angle_of_drift, platform, ws, b)
