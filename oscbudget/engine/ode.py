@@ -802,26 +802,24 @@ def _advance(lanes, hg, md, stp, ck_, dv):
     zr, zi, ezr, ezi, gzr, gzi = md.zr, md.zi, stp.ezr, stp.ezi, stp.gzr, stp.gzi
     Eh, Eb, t, h = stp.Eh, stp.Eb, ck_.t, ck_.h
     for jf in range(zr.shape[0]):
-        for ln in range(lanes):
+        for ln in range(lanes):  # the sum's length is fixed, so the compiler unrolls it
             a = zr[jf, ln]
             b = zi[jf, ln]
-            zr[jf, ln] = ezr[jf, ln] * a - ezi[jf, ln] * b
-            zi[jf, ln] = ezr[jf, ln] * b + ezi[jf, ln] * a
-        for kb in range(_BNZ.size):
-            st = _BNZ[kb]
-            for ln in range(lanes):
-                zr[jf, ln] += gzr[jf, kb, ln] * Xs[st, ln]
-                zi[jf, ln] += gzi[jf, kb, ln] * Xs[st, ln]
+            ar = ezr[jf, ln] * a - ezi[jf, ln] * b
+            ai = ezr[jf, ln] * b + ezi[jf, ln] * a
+            for kb in range(_BNZ.size):
+                ar += gzr[jf, kb, ln] * Xs[_BNZ[kb], ln]
+                ai += gzi[jf, kb, ln] * Xs[_BNZ[kb], ln]
+            zr[jf, ln] = ar
+            zi[jf, ln] = ai
     for ln in range(lanes):
         x = Eh[0, ln] * th[ln] + Eh[1, ln] * dth[ln]
         y = Eh[2, ln] * th[ln] + Eh[3, ln] * dth[ln]
+        for kb in range(_BNZ.size):
+            x += Eb[_BNZ[kb], 0, ln] * G[_BNZ[kb], ln]
+            y += Eb[_BNZ[kb], 1, ln] * G[_BNZ[kb], ln]
         th[ln] = x
         dth[ln] = y
-    for st in range(N_STAGES):
-        if RK_B[st] != 0.0:
-            for ln in range(lanes):
-                th[ln] += Eb[st, 0, ln] * G[st, ln]
-                dth[ln] += Eb[st, 1, ln] * G[st, ln]
     cw, sw, ec, es = dv.cw, dv.sw, stp.ec, stp.es
     vc, vs, vec, ves = dv.vc, dv.vs, stp.vec, stp.ves
     for ln in range(lanes):
