@@ -209,7 +209,7 @@ def main() -> None:
             share = f"   {gf / peak_gf:.0%} of the 256-bit peak" if ghz else ""
             print(f"oscbudget kernel, {threads} thread(s), {setting} (step {phase:.2f} rad), {args.samples} samples: "
                   f"{rate:10.0f} sample-s/s {rate / base_rate:7.0f}x   error {err:.1e}   kernel alone "
-                  f"{alone:.0f} sample-s/s, {gf:.1f} GFLOP/s{share}"
+                  f"{alone:.0f} sample-s/s ({alone / base_rate:.0f}x), {gf:.1f} GFLOP/s{share}"
                   + (f"   (choosing the step: {pilot:.2f} s, "
                      f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)" if tol else ""))
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")

@@ -19,7 +19,7 @@ def test_the_ode_benchmark_prints_every_setting_and_each_meets_its_tolerance():
                          capture_output=True, text=True, check=True, cwd=ROOT).stdout
     lines = [line for line in out.splitlines() if line.startswith("oscbudget kernel")]
     line = re.compile(r"oscbudget kernel, (\d) thread\(s\), (fixed step|ode_tolerance (\S+)) \(step ([\d.]+) rad\), "
-                      r"8 samples: +\d+ sample-s/s +\d+x +error (\S+) +kernel alone \d+ sample-s/s, [\d.]+ GFLOP/s"
+                      r"8 samples: +\d+ sample-s/s +\d+x +error (\S+) +kernel alone \d+ sample-s/s \(\d+x\), [\d.]+ GFLOP/s"
                       r"( +\d+% of the 256-bit peak)?")
     seen = []
     for text in lines:
