@@ -705,20 +705,34 @@ def _stage_trig(st, lanes, big, hg, p2):
 
 @njit(cache=True, inline="always")
 def _stage_modes(st, lanes, hg, md, stp):
-    """With the loop closed, the modes at stage st: e^{mu c h} zeta and the stages' theta."""
+    """With the loop closed, the modes at stage st: e^{mu c h} zeta and the stages' theta,
+    the earlier stages two to a pass as in _stage_state."""
     zr, zi, szr, szi, Xs = md.zr, md.zi, md.szr, md.szi, hg.Xs
     ezsr, ezsi, gar, gai = stp.ezsr, stp.ezsi, stp.gar, stp.gai
+    nq = _A_NNZ[st]
+    q0 = _A_NZ[st, 0]
     for jf in range(szr.shape[1]):
         for ln in range(lanes):
             a = zr[jf, ln]
             b = zi[jf, ln]
-            szr[st, jf, ln] = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
-            szi[st, jf, ln] = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
-        for q in range(st):
-            if RK_A[st, q] != 0.0:
-                for ln in range(lanes):
-                    szr[st, jf, ln] += gar[st, q, jf, ln] * Xs[q, ln]
-                    szi[st, jf, ln] += gai[st, q, jf, ln] * Xs[q, ln]
+            sr = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
+            si = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
+            if nq > 0:
+                sr += gar[st, q0, jf, ln] * Xs[q0, ln]
+                si += gai[st, q0, jf, ln] * Xs[q0, ln]
+            szr[st, jf, ln] = sr
+            szi[st, jf, ln] = si
+        for j in range(1, nq - 1, 2):
+            q1 = _A_NZ[st, j]
+            q2 = _A_NZ[st, j + 1]
+            for ln in range(lanes):
+                szr[st, jf, ln] = szr[st, jf, ln] + gar[st, q1, jf, ln] * Xs[q1, ln] + gar[st, q2, jf, ln] * Xs[q2, ln]
+                szi[st, jf, ln] = szi[st, jf, ln] + gai[st, q1, jf, ln] * Xs[q1, ln] + gai[st, q2, jf, ln] * Xs[q2, ln]
+        if nq > 1 and nq % 2 == 0:
+            q1 = _A_NZ[st, nq - 1]
+            for ln in range(lanes):
+                szr[st, jf, ln] += gar[st, q1, jf, ln] * Xs[q1, ln]
+                szi[st, jf, ln] += gai[st, q1, jf, ln] * Xs[q1, ln]
 
 
 @njit(cache=True, inline="always")
