@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, harmonic_balance_error, ode_reference, profile, run_one
@@ -13,7 +14,7 @@ from helpers import G0, constants, gyro_spec, harmonic_balance_error, ode_refere
 from oscbudget.budget import simulate
 from oscbudget.config import load_profile
 from oscbudget.config.schema import Dist, MotionSpec, MotionTable
-from oscbudget.engine.ode import RK_A, RK_B, RK_C
+from oscbudget.engine.ode import LANES, RK_A, RK_B, RK_C
 from oscbudget.gyro.demod import DROP
 from oscbudget.gyro.ode import small_angle_trig
 from oscbudget.sampling import SampleSet, draw
@@ -220,18 +221,30 @@ def test_steady_rate_is_read_at_its_calibrated_scale_factor():
     assert np.max(np.abs(res.histories.w[0])) <= 1e-4 * Om
 
 
-def test_a_sample_gives_the_same_numbers_whatever_block_it_runs_in():
+@pytest.mark.parametrize("loop", ["closed", "open"])
+def test_a_sample_gives_the_same_numbers_whatever_block_it_runs_in(tmp_path, loop):
     # reproducibility: every sample's arithmetic is its own (no quantity is shared across the
-    # samples integrated in lockstep), so a sample run in a block of 64, of 8 or alone gives
-    # bit-identical metrics; dispersed inputs and event times make the lanes' steps differ
-    prof = load_profile(ROOT / "profiles" / "og1-step.yaml")
-    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, duration=15.0),
-                               run=dataclasses.replace(prof.run, model="ode", samples=70))
-    seg = prof.motion.segments
-    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, segments=(
-        seg[0], dataclasses.replace(seg[1], until=prof.motion.duration))))
-    whole = simulate(prof, draw(prof, 0, 70)).metrics
-    for start, stop in ((0, 1), (5, 13), (63, 70)):
+    # samples integrated in lockstep), so a sample run in a whole block of LANES, in the part
+    # block after it, in a block of 8 or alone gives bit-identical metrics. The step's time is
+    # dispersed, so the lanes' steps differ after it. The open loop takes the one-pass stages
+    # (_stage_point), the servoed platform the stages with the modes
+    n = LANES + 6
+    text = (ROOT / "profiles" / "og1-step.yaml").read_text()
+    text = text.replace("duration: 600 s", "duration: 15 s").replace(
+        "- {until: 10 s, a_z: 1 g}", "- {until: {dist: uniform, low: 5 s, high: 9 s}, a_z: 1 g}").replace(
+        "- {until: 60 s, a_z: 4 g}\n    - {until: 600 s, a_z: 1 g}", "- {until: 15 s, a_z: 4 g, ramp: 0.5 s}")
+    (tmp_path / "p.yaml").write_text(text)
+    prof = load_profile(tmp_path / "p.yaml")
+    assert len(prof.motion.segments) == 2
+    prof = dataclasses.replace(prof, ins=dataclasses.replace(prof.ins, platform_loop=loop),
+                               run=dataclasses.replace(prof.run, model="ode", samples=n))
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # one thread: the whole run's first block holds LANES samples
+    try:
+        whole = simulate(prof, draw(prof, 0, n)).metrics
+    finally:
+        numba.set_num_threads(threads)
+    for start, stop in ((0, 1), (5, 13), (LANES - 3, n)):
         part = simulate(prof, draw(prof, start, stop)).metrics
         for k, v in part.items():
             assert np.array_equal(v, whole[k][start:stop]), k
