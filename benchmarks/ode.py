@@ -16,7 +16,9 @@ output every 0.1 s. Prints, in one run on this machine:
 * the accuracy of each against a tight reference (DOP853, rtol 1e-13): the largest error of
   the indicated error W over the output times, relative to its peak;
 * the compile (or cache load) time apart, and the kernel's flops per step against the
-  machine's peak, so the distance to the limit shows.
+  machine's peak, so the distance to the limit shows;
+* the bytes a step moves through the kernel's lane arrays against what one core moves in
+  passes of the same shape over a working set of a block's size: the bound that stops it.
 """
 
 from __future__ import annotations
@@ -121,6 +123,51 @@ def flops_per_step(nf: int = DEMOD_ORDER, nv: int = 0) -> int:
     return stages + lowpass + update + step_end
 
 
+def bytes_per_step(nf: int = DEMOD_ORDER) -> int:
+    """Bytes each sample's step reads and writes in the kernel's lane arrays (8 per double),
+    counted from its passes with the loop open and no vibration line (the benchmark's case):
+    every pass reads and writes its arrays afresh, so this is the traffic the step moves
+    between the core and its caches."""
+    nq = [int(np.count_nonzero(RK_A[st, :st])) for st in range(N_STAGES)]
+    nb = int(np.count_nonzero(RK_B))
+    pairs = sum((q - 1) // 2 for q in nq if q > 1)
+    tails = sum(1 for q in nq if q > 1 and q % 2 == 0)
+    state = (N_STAGES * 8 + 3 * sum(1 for q in nq if q > 0)  # Ec, theta, theta', the first term
+             + pairs * 10 + tails * 7)                         # the passes of two terms, of one
+    point = N_STAGES * 28          # _stage_point: 27 arrays read, g written
+    advance = nf * (6 + 3 * nb) + 8 + 3 * nb + 9  # the modes; the hinge; the phasors and t
+    step_end = (6 * nf + 9) + 30 + 18 + 10        # the reading; the platform; the peaks; the ends
+    return 8 * (state + point + advance + step_end)
+
+
+#: the working set of the streaming probe: as large as a block's lane arrays at 128 lanes
+PROBE_BYTES = 512 * 1024
+
+
+@numba.njit(cache=True, fastmath={"contract"})
+def _passes(a, reps):
+    """Passes over the rows of a (rows, lanes), one row to a pass, as the kernel's passes go:
+    every lane's running sum is loaded, updated by one fused multiply-add and stored."""
+    lanes = a.shape[1]
+    acc = np.zeros(lanes)
+    for _ in range(reps):
+        for r in range(a.shape[0]):
+            for ln in range(lanes):
+                acc[ln] = acc[ln] * 0.999 + a[r, ln]
+    return acc.sum()
+
+
+def stream_rate(lanes: int = LANES) -> float:
+    """Bytes a second one core moves in passes over a PROBE_BYTES working set of (rows,
+    lanes) (the row read, the running sum read and written: 24 bytes a lane and row)."""
+    a = np.random.default_rng(0).random((PROBE_BYTES // (8 * lanes), lanes))
+    reps = max(1, int(2e8 // a.size))
+    _passes(a, 1)
+    t0 = time.perf_counter()
+    _passes(a, reps)
+    return 24 * a.size * reps / (time.perf_counter() - t0)
+
+
 def machine_peak() -> tuple[float, float, int]:
     """(GHz, peak GFLOP/s with 256-bit FMA, cores): 2 FMA units x 4 doubles x 2 flops per cycle."""
     ghz = 0.0
@@ -213,6 +260,15 @@ def main() -> None:
                   + (f"   (choosing the step: {pilot:.2f} s, "
                      f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)" if tol else ""))
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
+    by = bytes_per_step()
+    numba.set_num_threads(1)
+    rate_1 = kernel_rate(prof, args.samples, 1)[1] * math.ceil(OUT * fastest / STEP_PHASE - 1e-9) / OUT
+    stream = stream_rate()
+    print(f"memory: about {by} bytes read and written per sample and step (counted from its passes); one core "
+          f"moves {stream / 1e9:.0f} GB/s in such passes over {PROBE_BYTES // 1024} KB (a block's arrays at "
+          f"{LANES} lanes, beyond L1): at that rate the traffic alone takes {by / stream * 1e9:.0f} ns a sample and "
+          f"step, the fixed step on 1 thread takes {1e9 / rate_1:.0f} ns"
+          + (f", its flops at one core's 256-bit FMA peak {fl / (peak_gf / cores):.0f} ns" if ghz else ""))
     if ghz:
         print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
               f"({2 * peak_gf:.0f} with 512-bit)")
