@@ -252,6 +252,8 @@ def main() -> None:
         setting = "fixed step" if tol is None else f"ode_tolerance {tol:g}"
         for threads in (1, 2):
             rate, alone, pilot = kernel_rate(run, args.samples, threads)
+            if tol is None and threads == 1:
+                step_1 = 1.0 / (alone * math.ceil(OUT * fastest / phase - 1e-9) / OUT)  # [s] a sample and step
             gf = alone * math.ceil(OUT * fastest / phase - 1e-9) / OUT * fl / 1e9  # whole steps per output step
             share = f"   {gf / peak_gf:.0%} of the 256-bit peak" if ghz else ""
             print(f"oscbudget kernel, {threads} thread(s), {setting} (step {phase:.2f} rad), {args.samples} samples: "
@@ -261,13 +263,11 @@ def main() -> None:
                      f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)" if tol else ""))
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
     by = bytes_per_step()
-    numba.set_num_threads(1)
-    rate_1 = kernel_rate(prof, args.samples, 1)[1] * math.ceil(OUT * fastest / STEP_PHASE - 1e-9) / OUT
     stream = stream_rate()
     print(f"memory: about {by} bytes read and written per sample and step (counted from its passes); one core "
           f"moves {stream / 1e9:.0f} GB/s in such passes over {PROBE_BYTES // 1024} KB (a block's arrays at "
           f"{LANES} lanes, beyond L1): at that rate the traffic alone takes {by / stream * 1e9:.0f} ns a sample and "
-          f"step, the fixed step on 1 thread takes {1e9 / rate_1:.0f} ns"
+          f"step, the fixed step on 1 thread takes {step_1 * 1e9:.0f} ns"
           + (f", its flops at one core's 256-bit FMA peak {fl / (peak_gf / cores):.0f} ns" if ghz else ""))
     if ghz:
         print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
