@@ -51,18 +51,35 @@ class FolderLock:
         self.path = folder.parent / f".{folder.name}.lock"
         self._fd: int | None = None
 
-    def holder(self) -> str:
+    def holder(self, wait: float = 2.0) -> str:
         """What the lock file says of its holder.
+
+        A holder writes its line just after it takes the lock, so a process refused in that
+        instant finds the file empty (or, in principle, half written): it reads again until
+        the line is whole (it ends with a newline), for at most wait seconds.
+
+        Parameters
+        ----------
+        wait : float
+            How long to wait for a whole line [s].
 
         Returns
         -------
         str
             'pid command', or '?'.
         """
-        try:
-            return self.path.read_text(errors="replace").strip() or "?"
-        except OSError:
-            return "?"
+        import time
+
+        deadline = time.monotonic() + wait
+        text = ""
+        while True:
+            try:
+                text = self.path.read_text(errors="replace")
+            except OSError:
+                return "?"
+            if text.endswith("\n") or time.monotonic() >= deadline:
+                return text.strip() or "?"
+            time.sleep(0.01)
 
     def acquire(self) -> FolderLock:
         """Take the lock; raise BlockingIOError (held by another process) or OSError.

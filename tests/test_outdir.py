@@ -50,13 +50,20 @@ def test_a_second_run_into_a_busy_folder_is_refused_and_the_first_is_not_mixed(t
                          stderr=subprocess.PIPE, text=True)
     lock = out.parent / ".out.lock"
     deadline = time.monotonic() + 120
-    while not _held(lock):
-        assert a.poll() is None and time.monotonic() < deadline, a.communicate()
-        time.sleep(0.05)
-    r = invoke("run", PROFILE, "-o", out, "--seed", 2, "--samples", 3000, "--no-report", "-q")
-    assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr and str(a.pid) in r.stderr, r.output
-    assert "Traceback" not in r.output
-    stdout, stderr = a.communicate(timeout=300)
+    try:
+        # probed as soon as A holds the flock, before A may have written its line: the refusal
+        # must still name A (FolderLock.holder waits for the line; CI once saw '?' here)
+        while not _held(lock):
+            assert a.poll() is None and time.monotonic() < deadline, a.communicate()
+            time.sleep(0.05)
+        r = invoke("run", PROFILE, "-o", out, "--seed", 2, "--samples", 3000, "--no-report", "-q")
+        assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr and str(a.pid) in r.stderr, r.output
+        assert "Traceback" not in r.output
+        stdout, stderr = a.communicate(timeout=300)
+    finally:
+        if a.poll() is None:
+            a.kill()
+            a.communicate()
     assert a.returncode == 0, stderr
     alone = tmp_path / "alone"
     assert invoke("run", PROFILE, "-o", alone, "--seed", 1, "--samples", 3000, "--no-report", "-q").exit_code == 0
@@ -81,6 +88,31 @@ def test_the_lock_is_taken_over_after_its_holder_dies(tmp_path):
     assert (tmp_path / ".res.lock").exists()
     with FolderLock(folder):
         assert _held_by_me(tmp_path / ".res.lock")
+
+
+def test_a_refusal_names_a_holder_that_has_locked_but_not_yet_written(tmp_path):
+    """The instant between a holder's flock and its line: the refused process reads the file
+    empty. FolderLock.holder waits for the whole line (ending in a newline) instead of saying
+    '?'; a holder that never writes gets '?' after the wait, not a hang."""
+    code = ("import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+            "fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); time.sleep(float(sys.argv[2])); "
+            "os.write(fd, b'%d late writer\\n' % os.getpid()); time.sleep(60)")
+    for name, delay, wait, expected in (("late", 0.5, 5.0, "late writer"), ("never", 60.0, 0.3, "?")):
+        folder = tmp_path / name
+        p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / f".{name}.lock"), str(delay)],
+                             stdout=subprocess.PIPE, text=True)
+        try:
+            assert p.stdout.readline().strip() == "held"
+            with pytest.raises(BlockingIOError):
+                FolderLock(folder).acquire()
+            t0 = time.monotonic()
+            said = FolderLock(folder).holder(wait=wait)
+            assert expected in said and (expected == "?" or str(p.pid) in said), said
+            assert time.monotonic() - t0 < wait + 1.0
+        finally:
+            p.kill()
+            p.wait()
+            p.stdout.close()
 
 
 def _held_by_me(path: Path) -> bool:
