@@ -7,6 +7,8 @@ import pytest
 from helpers import G0, gyro_spec, profile, run_one, step_reading
 from scipy.integrate import solve_ivp
 
+from oscbudget.gyro.analytic import conventional_vibration_terms
+
 R = 6_371_000.0
 W = np.sqrt(G0 / R)
 PERIOD = 2 * np.pi / W
@@ -49,6 +51,34 @@ def test_constant_drift_gives_R_d_t_minus_sin():
     expected = drift_position_error(h.t, d)
     assert np.max(np.abs(h.position[0] - expected)) <= 1e-9 * np.max(np.abs(expected))
     assert res.metrics["conventional.drift_peak"][0] == pytest.approx(d, rel=1e-12)
+
+
+def test_the_conventional_gyro_drifts_with_a_lateral_line_and_not_with_an_axial_one():
+    # its drift is m z_c / H (a_x - i a_y) (conventional_drift, worked by hand): a line
+    # a_x = A sin(nu t + p) across the spin axis gives W = m z_c A sin(nu t + p) / H at every
+    # output time (1e-11 of its amplitude: the phase is carried by 2000 products of the step's
+    # e^{i nu h}, about 2000 roundings); one along the axis gives none, so the contrast's
+    # histories and metrics are those of the mission without it, bit for bit
+    g = gyro_spec("OG3", x_c=0.0, z_c=1e-7)
+    H = (g.B + g.C - g.A) * g.spin_rate
+    segs = [{"until": 20.0, "a_z": G0}]
+    line = {"amplitude": 3.0, "frequency": 2 * np.pi * 37.0, "phase": 0.4}
+    lateral = run_one(profile(g, segs, start="steady", step=0.01, vibration=[{"axis": "x", **line}])).conventional
+    amp = g.mass * 1e-7 * line["amplitude"] / H
+    want = amp * np.sin(line["frequency"] * lateral.t + line["phase"])
+    assert np.max(np.abs(lateral.w[0] - want)) <= 1e-11 * amp
+    plain = run_one(profile(g, segs, start="steady", step=0.01))
+    axial = run_one(profile(g, segs, start="steady", step=0.01, vibration=[{"axis": "z", **line}]))
+    for name in ("w", "tilt", "velocity", "position"):
+        assert np.array_equal(getattr(axial.conventional, name), getattr(plain.conventional, name)), name
+    for name, v in plain.metrics.items():
+        if name.startswith("conventional."):
+            assert np.array_equal(axial.metrics[name], v), name
+    # and the axial line is not stepped through as zero terms (a random vibration's 64 axial
+    # lines were 128 of them, 15x the contrast's time a point)
+    one = np.ones(1)
+    coef, _ = conventional_vibration_terms(["z", "x", "z"], [one] * 3, [one] * 3, [0 * one] * 3, 1e-3 * one)
+    assert coef.shape == (1, 2)
 
 
 @pytest.mark.parametrize("kind", ["tilt", "bias"])

@@ -368,8 +368,9 @@ def conventional_drift(mzH: np.ndarray | float, f_x: np.ndarray | float, f_y: np
 def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                                  phase: Sequence[np.ndarray], mzH: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drift terms of the conventional contrast (conventional_drift) under sine
-    vibration, two per vibration (e^{+i nu t} and e^{-i nu t}); vibration along the spin axis
-    gives none.
+    vibration, two per lateral vibration (e^{+i nu t} and e^{-i nu t}); vibration along the
+    spin axis gives none, and has no terms (a random vibration's 64 axial lines would
+    otherwise be 128 zero terms the analytic tier steps through).
 
     Parameters
     ----------
@@ -380,20 +381,21 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
     Returns
     -------
     coefficient : numpy.ndarray
-        At t = 0 (n, 2V) [rad/s], complex.
+        At t = 0 (n, 2V) [rad/s], complex; V the lateral vibrations.
     exponent : numpy.ndarray
         (n, 2V) [1/s], complex.
     """
     n = mzH.size
-    coef = np.zeros((n, 2 * len(axes)), np.complex128)
-    kap = np.zeros((n, 2 * len(axes)), np.complex128)
-    for k, axis in enumerate(axes):
-        g = {"z": 0.0 * mzH, "x": conventional_drift(mzH, 1.0, 0.0), "y": conventional_drift(mzH, 0.0, 1.0)}[axis]
+    lateral = [k for k, axis in enumerate(axes) if axis != "z"]
+    coef = np.zeros((n, 2 * len(lateral)), np.complex128)
+    kap = np.zeros((n, 2 * len(lateral)), np.complex128)
+    for j, k in enumerate(lateral):
+        g = conventional_drift(mzH, 1.0, 0.0) if axes[k] == "x" else conventional_drift(mzH, 0.0, 1.0)
         A = amplitude[k]
-        coef[:, 2 * k] = g * A * np.exp(1j * phase[k]) / 2j
-        coef[:, 2 * k + 1] = -g * A * np.exp(-1j * phase[k]) / 2j
-        kap[:, 2 * k] = 1j * nu[k]
-        kap[:, 2 * k + 1] = -1j * nu[k]
+        coef[:, 2 * j] = g * A * np.exp(1j * phase[k]) / 2j
+        coef[:, 2 * j + 1] = -g * A * np.exp(-1j * phase[k]) / 2j
+        kap[:, 2 * j] = 1j * nu[k]
+        kap[:, 2 * j + 1] = -1j * nu[k]
     return coef, kap
 
 
