@@ -110,10 +110,12 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
 
 
 @njit(cache=True, inline="always")
-def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor):
+def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor, lev, lev_depth):
     """Drop the decaying terms (the low-pass's settling, a transient) that have fallen below
-    floor: the last term takes the place (and the regular step's coefficients, slot 0) of
-    each dropped one. Returns the new number of terms."""
+    floor: the last term takes the place (and the regular step's coefficients, slot 0, and
+    the lev_depth levels of _search held for it) of each dropped one. Returns the new number
+    of terms."""
+    LE, LP, LQ = lev
     t = 0
     while t < nm:
         if kap[t].real < 0.0 and c1[t] == 0 and _mag(c0[t]) < floor:
@@ -127,6 +129,10 @@ def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor):
             for n in range(P.shape[2]):
                 P[0, t, n] = P[0, last, n]
                 Q[0, t, n] = Q[0, last, n]
+            for j in range(lev_depth):
+                LE[j, t] = LE[j, last]
+                LP[j, t] = LP[j, last]
+                LQ[j, t] = LQ[j, last]
             nm = last
         else:
             t += 1
@@ -291,12 +297,24 @@ def _depth(Ls, curv, ref):
 
 
 @njit(cache=True)
-def _levels(nm, kap, Ls, depth, lev, work):
+def _levels(nm, kap, Ls, depth, held, lev, work):
     """The coefficients of _search's bisection for a step of length Ls into lev = (LE, LP,
     LQ): at level j (0 .. depth - 1) the sub-step Ls 2^(j - depth)'s e^{kappa l} and the
-    integrals of e^{kappa s} and s e^{kappa s} over it, per term."""
+    integrals of e^{kappa s} and s e^{kappa s} over it, per term.
+
+    held (0 < held < depth) levels of the same step are in lev already, for depth held: level
+    j of those is level j + depth - held now (the same sub-step, bit for bit), so they move up
+    and only the depth - held finer ones are computed. A regular step's search deepens one
+    level at a time as the running peak and the curvature ask: computed afresh each time,
+    these were a quarter of a random-vibration run."""
     LE, LP, LQ = lev
-    for j in range(depth):
+    up = depth - held if 0 < held < depth else depth
+    for j in range(depth - 1, up - 1, -1):
+        for t in range(nm):
+            LE[j, t] = LE[j - up, t]
+            LP[j, t] = LP[j - up, t]
+            LQ[j, t] = LQ[j - up, t]
+    for j in range(up):
         sub = Ls * 2.0 ** (j - depth)
         for t in range(nm):
             step_coefficients(kap[t], sub, 1, LE[j, t:t + 1], LP[j, t:t + 1], LQ[j, t:t + 1], work)
@@ -471,8 +489,8 @@ def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
     depth = max(_depth(Ls, cv_g, ref_g), _depth(Ls, cv_t, ref_t))
     if depth > 0:
         if not (regular and lev_depth >= depth):  # a regular step's levels serve the whole piece
+            _levels(nm, kap, Ls, depth, lev_depth if regular else 0, levels, work)
             lev_depth = depth
-            _levels(nm, kap, Ls, depth, levels, work)
         used = lev_depth
         if not regular:
             lev_depth = -1
@@ -656,9 +674,7 @@ def _sample(i, st, gy, mis, plat, out):
                 if abs(S) > pk_s:
                     pk_s = abs(S)
                 if regular:
-                    kept = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g))
-                    lev_depth = lev_depth if kept == nm else -1  # terms moved: the levels no longer match
-                    nm = kept
+                    nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g), levels, lev_depth)
             t = tn
             if on_grid:
                 if n_hist > 0 and kgrid % n_sub == 0 and kgrid // n_sub < n_hist:
