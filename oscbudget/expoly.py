@@ -22,6 +22,8 @@ from numba import njit
 N_MOMENTS = 7
 _TAYLOR_RADIUS = 2.0
 _TAYLOR_TERMS = 34
+#: 2^-54: a number below this fraction of x is less than half an ulp of x
+_HALF_ULP = 2.0**-54
 
 
 @njit(cache=True)
@@ -45,6 +47,10 @@ def phi_functions(z, kmax, out):
         acc = term
         for j in range(1, _TAYLOR_TERMS):
             term = term * z / (j + kmax)
+            # the terms shrink (|z| / (j + kmax) < 1): once one is below half an ulp of both
+            # parts of the sum, adding it or any after it leaves the sum's bits as they are
+            if abs(term.real) + abs(term.imag) <= _HALF_ULP * min(abs(acc.real), abs(acc.imag)):
+                break
             acc += term
         out[kmax] = acc
         for k in range(kmax - 1, -1, -1):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 from scipy.integrate import quad
 
 from oscbudget.expoly import phi_functions, step_coefficients
@@ -28,6 +29,36 @@ def test_phi_functions_on_both_sides_of_the_branch(z):
     for k in range(10):
         ref = phi_reference(complex(z), k)
         assert abs(out[k] - ref) <= 1e-12 * abs(ref), k
+
+
+@njit
+def _phi_all_terms(z, kmax, out):
+    """phi_functions' series branch as it was, every one of its terms added (the reference for
+    the stop once the terms fall below half an ulp of the sum)."""
+    term = 1.0 / math.gamma(kmax + 1.0) + 0.0j
+    acc = term
+    for j in range(1, 34):
+        term = term * z / (j + kmax)
+        acc += term
+    out[kmax] = acc
+    for k in range(kmax - 1, -1, -1):
+        out[k] = 1.0 / math.gamma(k + 1.0) + z * out[k + 1]
+
+
+def test_the_series_stops_early_with_the_same_bits():
+    # where it stops adding terms the sum cannot change: 20,000 arguments inside the series'
+    # radius, from 1e-12 to 2 in size and of every phase (pure real and pure imaginary among
+    # them), for every kmax the tiers use, give exactly the bits of the sum of all 34 terms
+    rng = np.random.default_rng(3)
+    size = 10.0 ** rng.uniform(-12, np.log10(1.999), 20_000)
+    zs = size * np.exp(1j * rng.uniform(-np.pi, np.pi, size.size))
+    zs[:4] = [0.5, -1.5j, 1e-7, -1.2]
+    got, want = np.zeros(10, np.complex128), np.zeros(10, np.complex128)
+    for kmax in (2, 6, 7, 9):
+        for z in zs:
+            phi_functions(complex(z), kmax, got)
+            _phi_all_terms(complex(z), kmax, want)
+            assert got[:kmax + 1].tobytes() == want[:kmax + 1].tobytes(), (z, kmax)
 
 
 @pytest.mark.parametrize("kappa,L", [(-0.5 + 25.9j, 1.0), (0.0, 10.0), (1.25j, 0.3), (-1e-4 + 1e-3j, 7.0)])
