@@ -155,6 +155,18 @@ def _advance(nm, c0, c1, E, P, Q, slot, L, mom, nmom, cm, want_cm):
         a1 = c1[t]
         if a0 == 0 and a1 == 0:
             continue
+        if a1 == 0:  # a term that does not ramp: a1's products are zeros, which change no sum
+            iw += a0 * P[slot, t, 0]
+            for n in range(nmom):
+                z0 = P[slot, t, n]
+                mom[n] -= a0.real * z0.imag + a0.imag * z0.real
+            if want_cm:
+                for n in range(cm.size):
+                    cm[n] += a0 * P[slot, t, n]
+            a0 = a0 * E[slot, t]
+            c0[t] = a0
+            w += a0
+            continue
         iw += a0 * P[slot, t, 0] + a1 * Q[slot, t, 0]
         for n in range(nmom):
             z0 = P[slot, t, n]
