@@ -112,9 +112,9 @@ def _excess(nm, kmag, c0, c1, G, slot, L, rate_mode):
 @njit(cache=True, inline="always")
 def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor, lev, lev_depth):
     """Drop the decaying terms (the low-pass's settling, a transient) that have fallen below
-    floor: the last term takes the place (and the regular step's coefficients, slot 0, and
-    the lev_depth levels of _search held for it) of each dropped one. Returns the new number
-    of terms."""
+    floor: the last term takes the place (and the regular step's coefficients, slots 0 and 2,
+    and the lev_depth levels of _search held for it) of each dropped one. Returns the new
+    number of terms."""
     LE, LP, LQ = lev
     t = 0
     while t < nm:
@@ -124,11 +124,12 @@ def _prune(nm, kap, c0, c1, kmag, E, P, Q, G, floor, lev, lev_depth):
             c0[t] = c0[last]
             c1[t] = c1[last]
             kmag[t] = kmag[last]
-            E[0, t] = E[0, last]
-            G[0, t] = G[0, last]
-            for n in range(P.shape[2]):
-                P[0, t, n] = P[0, last, n]
-                Q[0, t, n] = Q[0, last, n]
+            for sl in (0, 2):
+                E[sl, t] = E[sl, last]
+                G[sl, t] = G[sl, last]
+                for n in range(P.shape[2]):
+                    P[sl, t, n] = P[sl, last, n]
+                    Q[sl, t, n] = Q[sl, last, n]
             for j in range(lev_depth):
                 LE[j, t] = LE[j, last]
                 LP[j, t] = LP[j, last]
@@ -487,11 +488,12 @@ def _refine(nm, coef, n_fine, Ls, start, bc, peaks, env, drift):
 def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
     """The peaks between the ends of the step just taken, where _fine_steps says they could
     lie: |W| (or |eg|) and the tilt by _search, v and S by _refine. step : (Ls, regular,
-    lev_depth, looks) its length, whether it is the piece's regular step, the depth of the
-    levels held for that (-1: none) and _fine_steps' answer;  start : (s0, s1, phi) the
-    terms and phi at its start;  ends : _fine_steps';  mode : (drift, angle_of_drift);  bufs : (levels, scratch, E, P, Q,
-    G, work). Returns the four peaks and the depth of the levels now held."""
-    Ls, regular, lev_depth, (ref_g, ref_t, cv_t, n_fine) = step
+    (lev_depth, fine, fine_L), looks) its length, whether it is the piece's regular step,
+    what is held for that (the depth of the levels, -1: none; the fine steps slot 2's
+    coefficients are for, 0: none, and the step they divide) and _fine_steps' answer;  start : (s0, s1, phi) the terms and phi at
+    its start;  ends : _fine_steps';  mode : (drift, angle_of_drift);  bufs : (levels,
+    scratch, E, P, Q, G, work). Returns the four peaks and what is now held."""
+    Ls, regular, (lev_depth, fine, fine_L), (ref_g, ref_t, cv_t, n_fine) = step
     s0, s1, phi_a = start
     (aw_a, aw), (tilt_a, tilt_b), (v_a, _), (S_a, _), (bc_a, bc), eg_a = ends
     drift, angle_of_drift = mode
@@ -514,10 +516,13 @@ def _look_inside(nm, kap, step, start, ends, bounds, peaks, env, mode, bufs):
             pk_t = _search(nm, at_start, (abs(tilt_a), abs(tilt_b)), levels, used, Ls, (cv_t, ref_t), pk_t,
                            SEARCH_TILT_DRIFT if drift else SEARCH_TILT, scratch)
     if n_fine > 0:
-        _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
+        if not (regular and fine == n_fine and fine_L == Ls):  # kept while a regular step asks the same
+            _coefficients(nm, kap, Ls / n_fine, E, P, Q, G, 2, work)
+        fine = n_fine if regular else 0
+        fine_L = Ls
         pk_t, pk_v, pk_s = _refine(nm, (s0, s1, E, P, Q), n_fine, Ls, (phi_a, v_a, S_a, tilt_a, bc_a), bc,
                                    (pk_t, pk_v, pk_s), env, drift)
-    return pk_g, pk_t, pk_v, pk_s, lev_depth
+    return pk_g, pk_t, pk_v, pk_s, (lev_depth, fine, fine_L)
 
 
 @njit(cache=True, inline="always")
@@ -629,7 +634,7 @@ def _sample(i, st, gy, mis, plat, out):
             if abs(tilt) > pk_t:
                 pk_t = abs(tilt)
         have_regular = False
-        lev_depth = -1  # levels of _search held for this piece's regular step (-1: none)
+        held = (-1, 0, 0.0)  # what this piece's regular step holds: _search's levels (-1: none), fine steps (0: none)
         while t < t1:
             tg = kgrid * h
             on_grid = tg <= t1 * (1.0 + 1e-15)
@@ -673,8 +678,8 @@ def _sample(i, st, gy, mis, plat, out):
                 ends = ((aw_a, aw), (tilt_a, new_tilt), (v_a, v), (S_a, S), (bc_a, bc), eg_a)
                 looks = _fine_steps(ends, bounds, (pk_g, pk_t, pk_v, pk_s), Ls, env, drift, angle_of_drift)
                 if looks[0] > 0 or looks[1] > 0 or looks[3] > 0:
-                    pk_g, pk_t, pk_v, pk_s, lev_depth = _look_inside(
-                        nm, kap, (Ls, regular, lev_depth, looks), (s0, s1, phi_a), ends, bounds,
+                    pk_g, pk_t, pk_v, pk_s, held = _look_inside(
+                        nm, kap, (Ls, regular, held, looks), (s0, s1, phi_a), ends, bounds,
                         (pk_g, pk_t, pk_v, pk_s), env, (drift, angle_of_drift), (levels, scratch, E, P, Q, G, work))
                 tilt = new_tilt
                 if aw > pk_g:
@@ -686,7 +691,7 @@ def _sample(i, st, gy, mis, plat, out):
                 if abs(S) > pk_s:
                     pk_s = abs(S)
                 if regular:
-                    nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g), levels, lev_depth)
+                    nm = _prune(nm, kap, c0, c1, kmag, E, P, Q, G, 1e-18 * max(aw, pk_g), levels, held[0])
             t = tn
             if on_grid:
                 if n_hist > 0 and kgrid % n_sub == 0 and kgrid // n_sub < n_hist:
