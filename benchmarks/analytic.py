@@ -1,6 +1,6 @@
 """Throughput of the analytic tier plus the Schuler loop, against a plain Python loop.
 
-    python benchmarks/analytic.py [--samples 100000] [--quick]
+    python benchmarks/analytic.py [--samples 100000] [--quick] [--repeat 3]
 
 Prints (samples x output points) per second for a 1-hour mission at 1 s output (the platform
 loop closed, the default, and open; with a sine line; with a broadband random vibration, on
@@ -8,7 +8,9 @@ N / 50 samples, and what a point of it costs against the mission without vibrati
 and 2 threads, beside the same formulas run as plain per-sample Python (numba's JIT
 disabled, a few samples), and the peak resident memory
 of runs of increasing N (chunked, so it stays flat). Each measurement runs in its own
-process; compile time is reported apart.
+process, the fastest of --repeat runs (a shared machine's noise only ever slows a run: on
+the 2-core machine one run's ratio of random vibration to segments varied from 31x to 38x);
+compile time is reported apart.
 """
 
 from __future__ import annotations
@@ -77,19 +79,24 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def measure(profile: Path, n: int, threads: int, jit: bool = True) -> dict:
+def measure(profile: Path, n: int, threads: int, jit: bool = True, repeat: int = 1) -> dict:
+    """The fastest of `repeat` runs of the profile, each in a process of its own."""
     env = dict(os.environ)
     if not jit:
         env["NUMBA_DISABLE_JIT"] = "1"
-    out = subprocess.run([sys.executable, "-c", CHILD, str(profile), str(n), str(threads)], env=env,
-                         capture_output=True, text=True, check=True, cwd=ROOT)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", CHILD, str(profile), str(n), str(threads)], env=env,
+                             capture_output=True, text=True, check=True, cwd=ROOT)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return min(runs, key=lambda m: m["seconds"])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--samples", type=int, default=100_000)
     ap.add_argument("--quick", action="store_true", help="10,000 samples, for a fast look")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each case, the fastest printed")
     args = ap.parse_args()
     n = 10_000 if args.quick else args.samples
     tmp = ROOT / "benchmarks" / ".profiles"
@@ -112,7 +119,7 @@ def main() -> None:
                               ("segments + 70 Hz vibration", vib, n),
                               ("random vibration", rand, max(20, n // RANDOM_SHARE))):
         for threads in (1, 2):
-            m = measure(path, size, threads)
+            m = measure(path, size, threads, repeat=args.repeat)
             rates[label, threads] = m["rate"]
             print(f"{label:34s} {threads:7d} {size:8d} {m['seconds']:8.1f} {m['rate']:10.3g} "
                   f"{m['rate'] / base['rate']:11.0f} {m['rss_mb']:7.0f} MB")

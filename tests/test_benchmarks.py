@@ -33,3 +33,16 @@ def test_the_ode_benchmark_prints_every_setting_and_each_meets_its_tolerance():
     # the bound beside the flops: the bytes a step moves, and what one core moves in such passes
     assert re.search(r"^memory: about \d+ bytes read and written per sample and step .* moves \d+ GB/s .* "
                      r"takes \d+ ns a sample and step, the fixed step on 1 thread takes \d+ ns", out, re.M), out
+
+
+@pytest.mark.slow
+def test_the_analytic_benchmark_prints_every_case_and_the_random_vibration_ratio():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "analytic.py"), "--samples", "40", "--repeat", "1"],
+                         capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    row = re.compile(r"^(.+?) +([12]) +(\d+) +[\d.]+ +([\d.e+]+) +\d+ +\d+ MB$")
+    seen = {(m.group(1), m.group(2)): int(m.group(3)) for m in map(row.match, out.splitlines()) if m}
+    cases = ("segments, dispersed", "segments, dispersed, open loop", "segments + 70 Hz vibration", "random vibration")
+    assert set(seen) == {(c, t) for c in cases for t in ("1", "2")}, out
+    assert seen["random vibration", "1"] == 20 and seen["segments, dispersed", "1"] == 40  # N / 50, at least 20
+    for t in ("1 thread", "2 threads"):
+        assert re.search(rf"^random vibration, {t}: \d+x the time a point of 'segments, dispersed' takes", out, re.M), out
