@@ -617,6 +617,7 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
 
     out = Path(outdir)
     summary, frame, names = load(out)
+    specs: list[dict[str, Any]]
     if limits is None:
         specs = [dict(lim, source=f"profile {summary['profile']['source']}") for lim in summary.get("limits", [])]
     else:
