@@ -7,6 +7,15 @@ to one of those alone (an edit, a `git pull` into an editable install), numba wo
 old kernel, with the old physics, and say nothing. So at import the package's source is
 hashed, and when the hash is not the one the cache was made from, every cached kernel of the
 package is deleted first; numba then compiles them afresh.
+
+numba also keeps, per process, the helpers it compiles for its own operations (a complex
+division, an integer power) and links them into every function that uses them, whatever
+that function's fastmath: a helper first compiled inside the ODE kernel (fastmath
+"contract") carried its fused multiply-adds into the analytic tier compiled after it. So
+the analytic tier's last bits depended on whether an ODE kernel had been compiled earlier
+in the process: og1-turn-ode's tier agreement differed between a fresh install and one that
+had run an analytic profile first. `keep_fastmath_apart` gives each fastmath setting its
+own helpers.
 """
 
 from __future__ import annotations
@@ -64,3 +73,34 @@ def keep_cache_true(package: Path = PACKAGE) -> bool:
     except OSError:
         return False
     return bool(stale)
+
+
+def keep_fastmath_apart() -> None:
+    """numba's helpers for its own operations compiled apart for each fastmath setting.
+
+    numba's compile_subroutine caches a helper by its code and signature in a dict its
+    target contexts share, so a helper compiled under one kernel's fastmath flags was linked
+    into functions compiled later without them. Here a target context made for a fastmath
+    setting other than its parent's gets that setting's own dict (one per setting, so
+    kernels of the same setting still share their helpers). Installed once, before any
+    kernel with fastmath is compiled (engine.ode imports it); idempotent.
+    """
+    from numba.core.base import BaseContext
+
+    if getattr(BaseContext.subtarget, "_keeps_fastmath_apart", False):
+        return
+    plain = BaseContext.subtarget
+    apart: dict[tuple[int, frozenset[str]], tuple[dict, dict]] = {}
+
+    def subtarget(self: BaseContext, **kws: object) -> BaseContext:
+        obj = plain(self, **kws)
+        flags = frozenset(getattr(obj.fastmath, "flags", ()) or ())
+        if flags != frozenset(getattr(self.fastmath, "flags", ()) or ()) \
+                and obj.cached_internal_func is self.cached_internal_func:
+            key = (id(self.cached_internal_func), flags)
+            # the parent's dict is held beside its own so its id is not reused
+            obj.cached_internal_func = apart.setdefault(key, (self.cached_internal_func, {}))[1]
+        return obj
+
+    subtarget._keeps_fastmath_apart = True  # type: ignore[attr-defined]
+    BaseContext.subtarget = subtarget  # type: ignore[method-assign]

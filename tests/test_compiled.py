@@ -112,3 +112,88 @@ def test_two_processes_starting_at_once_after_a_change_both_get_the_new_kernel(t
     assert [p.returncode for p in procs] == [0, 0], outs
     assert [int(o.strip()) for o, _ in outs] == [11, 11]
     assert _run(tmp_path) == 11  # and the cache they left is true
+
+
+# A process compiles a kernel with fastmath "contract" (as the ODE kernel is), then the
+# analytic tier's phi functions (no fastmath), each in a numba cache of its own; their bits
+# and the contract flags in their LLVM code are compared with a process that compiles the
+# phi functions alone (the oracle: a process where nothing else was compiled).
+PHI = """
+import os, sys
+import oscbudget
+{guard}
+import numpy as np
+from numba import njit
+from oscbudget.expoly import phi_functions
+
+@njit(fastmath={{"contract"}})
+def fused(z, w):
+    return z / w + z * w ** 3
+
+if {first}:
+    fused(1.0 + 2.0j, 3.0 - 1.0j)
+rng = np.random.default_rng(5)
+out = np.empty(34, np.complex128)
+bits = []
+for z in rng.normal(size=200) * 3 + 1j * rng.normal(size=200) * 3:
+    phi_functions(complex(z), 33, out)
+    bits.append(out.copy())
+sig = phi_functions.signatures[0]
+print(phi_functions.inspect_llvm(sig).count(" contract "), np.array(bits).view(np.uint64).sum(dtype=np.uint64))
+"""
+
+
+def _phi_process(tmp_path: Path, name: str, first: bool, guard: bool) -> tuple[int, int]:
+    import os
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / name))
+    code = PHI.format(first=first, guard="import oscbudget.engine.ode" if guard else "")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    flags, total = out.split()
+    return int(flags), int(total)
+
+
+def test_a_fastmath_kernel_compiled_first_leaves_the_analytic_tiers_bits_alone(tmp_path):
+    alone_flags, alone = _phi_process(tmp_path, "alone", first=False, guard=True)
+    after_flags, after = _phi_process(tmp_path, "after", first=True, guard=True)
+    assert alone_flags == 0 and after_flags == 0
+    assert after == alone
+    # numba, unguarded, links the kernel's contract helpers into the phi functions; when a
+    # numba release no longer does, this fails and keep_fastmath_apart can go
+    bare_flags, bare = _phi_process(tmp_path, "bare", first=True, guard=False)
+    assert bare_flags > 0 and bare != alone
+
+
+def _kernels() -> dict[str, tuple[Path, str, set[str]]]:
+    """Every compiled function of the package: name -> (module, decorator, jitted names it calls)."""
+    import ast
+
+    found = {}
+    for path in sorted(Path(compiled.__file__).parent.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef):
+                deco = " ".join(ast.unparse(d) for d in node.decorator_list)
+                if "njit" in deco:
+                    calls = {c.func.id for c in ast.walk(node) if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
+                    found[node.name] = (path, deco, calls)
+    return found
+
+
+def test_every_fastmath_kernel_keeps_its_flags_to_itself():
+    kernels = _kernels()
+    fast = [n for n, (_, deco, _) in kernels.items() if "fastmath" in deco]
+    assert "_integrate_range" in fast  # the audit sees the ODE kernel
+    for name in fast:
+        module = kernels[name][0].read_text()
+        # its module installs the guard at import, before the kernel can be compiled
+        assert "\nkeep_fastmath_apart()" in module, kernels[name][0]
+    # a callee that is not inlined and sets no fastmath of its own takes its first caller's
+    # (numba's flag inheritance) and keeps it for every later caller of the same signature
+    seen, stack = set(), list(fast)
+    while stack:
+        name = stack.pop()
+        if name not in seen:
+            seen.add(name)
+            stack += [c for c in kernels[name][2] if c in kernels]
+    leaky = [n for n in seen - set(fast) if "inline" not in kernels[n][1] and "fastmath" not in kernels[n][1]]
+    assert not leaky, leaky

@@ -63,12 +63,15 @@ from numba import njit
 from numpy.polynomial import polynomial as npoly
 from scipy.integrate import DOP853
 
+from oscbudget.compiled import keep_fastmath_apart
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 from oscbudget.threads import over_threads
+
+keep_fastmath_apart()  # before the kernel (fastmath "contract") is compiled: oscbudget.compiled
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 128

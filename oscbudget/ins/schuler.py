@@ -32,7 +32,7 @@ N_INS_MOMENTS = 4
 MAX_STEP = 10.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def schuler_trig(L, ws):
     """cos, sin and 1 - cos of W_s L, computed once per step length.
 
