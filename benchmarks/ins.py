@@ -26,6 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction path a run takes
+
+# isort: split
 import numba
 import numpy as np
 from filterpy.kalman import KalmanFilter

@@ -29,6 +29,9 @@ import math
 import os
 import time
 
+import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction path a run takes
+
+# isort: split
 import numba
 import numpy as np
 from scipy.integrate import solve_ivp

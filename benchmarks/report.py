@@ -20,6 +20,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction path a run takes
+
+# isort: split
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent

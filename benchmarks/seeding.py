@@ -19,6 +19,9 @@ import argparse
 import time
 from pathlib import Path
 
+import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction path a run takes
+
+# isort: split
 import numba
 import numpy as np
 
