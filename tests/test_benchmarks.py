@@ -46,3 +46,20 @@ def test_the_analytic_benchmark_prints_every_case_and_the_random_vibration_ratio
     assert seen["random vibration", "1"] == 20 and seen["segments, dispersed", "1"] == 40  # N / 50, at least 20
     for t in ("1 thread", "2 threads"):
         assert re.search(rf"^random vibration, {t}: \d+x the time a point of 'segments, dispersed' takes", out, re.M), out
+
+
+def test_every_benchmark_imports_oscbudget_before_numpy_and_numba():
+    # imported after them, oscbudget can no longer ask for the one instruction path, and the
+    # benchmark times code compiled for this host, not what a run runs
+    import ast
+
+    for path in sorted((ROOT / "benchmarks").glob("*.py")):
+        names = []
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Import):
+                names += [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.append(node.module.split(".")[0])
+        heavy = [k for k, n in enumerate(names) if n in ("numpy", "numba", "scipy", "pandas")]
+        if heavy:
+            assert "oscbudget" in names and names.index("oscbudget") < heavy[0], path.name
