@@ -92,12 +92,13 @@ def keep_fastmath_apart() -> None:
     plain = BaseContext.subtarget
     apart: dict[tuple[int, frozenset[str]], tuple[dict, dict]] = {}
 
+    def flags(ctx: BaseContext) -> frozenset[str]:
+        return frozenset(getattr(ctx.fastmath, "flags", ()))  # False, or numba's FastMathOptions
+
     def subtarget(self: BaseContext, **kws: object) -> BaseContext:
         obj = plain(self, **kws)
-        flags = frozenset(getattr(obj.fastmath, "flags", ()) or ())
-        if flags != frozenset(getattr(self.fastmath, "flags", ()) or ()) \
-                and obj.cached_internal_func is self.cached_internal_func:
-            key = (id(self.cached_internal_func), flags)
+        if flags(obj) != flags(self) and obj.cached_internal_func is self.cached_internal_func:
+            key = (id(self.cached_internal_func), flags(obj))
             # the parent's dict is held beside its own so its id is not reused
             obj.cached_internal_func = apart.setdefault(key, (self.cached_internal_func, {}))[1]
         return obj

@@ -3,6 +3,7 @@ callee changed in another file is compiled afresh, not loaded stale."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -119,7 +120,6 @@ def test_two_processes_starting_at_once_after_a_change_both_get_the_new_kernel(t
 # and the contract flags in their LLVM code are compared with a process that compiles the
 # phi functions alone (the oracle: a process where nothing else was compiled).
 PHI = """
-import os, sys
 import oscbudget
 {guard}
 import numpy as np
@@ -144,8 +144,6 @@ print(phi_functions.inspect_llvm(sig).count(" contract "), np.array(bits).view(n
 
 
 def _phi_process(tmp_path: Path, name: str, first: bool, guard: bool) -> tuple[int, int]:
-    import os
-
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / name))
     code = PHI.format(first=first, guard="import oscbudget.engine.ode" if guard else "")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
@@ -162,6 +160,16 @@ def test_a_fastmath_kernel_compiled_first_leaves_the_analytic_tiers_bits_alone(t
     # numba release no longer does, this fails and keep_fastmath_apart can go
     bare_flags, bare = _phi_process(tmp_path, "bare", first=True, guard=False)
     assert bare_flags > 0 and bare != alone
+
+
+def test_the_guard_installs_once():
+    from numba.core.base import BaseContext
+
+    import oscbudget.engine.ode  # noqa: F401 - installs it
+
+    installed = BaseContext.subtarget
+    compiled.keep_fastmath_apart()  # a second call (another module, a reload) wraps nothing again
+    assert BaseContext.subtarget is installed and installed._keeps_fastmath_apart
 
 
 def _kernels() -> dict[str, tuple[Path, str, set[str]]]:
