@@ -147,10 +147,10 @@ def bytes_per_step(nf: int = DEMOD_ORDER) -> int:
 PROBE_BYTES = 512 * 1024
 
 
-@numba.njit(cache=True, fastmath={"contract"})
+@numba.njit(cache=True)
 def _passes(a, reps):
     """Passes over the rows of a (rows, lanes), one row to a pass, as the kernel's passes go:
-    every lane's running sum is loaded, updated by one fused multiply-add and stored."""
+    every lane's running sum is loaded, updated by a multiply and an add and stored."""
     lanes = a.shape[1]
     acc = np.zeros(lanes)
     for _ in range(reps):

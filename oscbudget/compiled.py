@@ -10,12 +10,13 @@ package is deleted first; numba then compiles them afresh.
 
 numba also keeps, per process, the helpers it compiles for its own operations (a complex
 division, an integer power) and links them into every function that uses them, whatever
-that function's fastmath: a helper first compiled inside the ODE kernel (fastmath
-"contract") carried its fused multiply-adds into the analytic tier compiled after it. So
-the analytic tier's last bits depended on whether an ODE kernel had been compiled earlier
-in the process: og1-turn-ode's tier agreement differed between a fresh install and one that
-had run an analytic profile first. `keep_fastmath_apart` gives each fastmath setting its
-own helpers.
+that function's fastmath: a helper first compiled inside a function with fastmath
+"contract" (the ODE kernel had it once) carried its fused multiply-adds into the analytic
+tier compiled after it. So the analytic tier's last bits depended on what had been compiled
+earlier in the process: og1-turn-ode's tier agreement differed between a fresh install and
+one that had run an analytic profile first. No kernel of the package sets fastmath now
+(oscbudget.engine says why); `keep_fastmath_apart` gives each fastmath setting its own
+helpers, so that one compiled elsewhere in the process cannot reach them.
 """
 
 from __future__ import annotations
@@ -82,8 +83,8 @@ def keep_fastmath_apart() -> None:
     target contexts share, so a helper compiled under one kernel's fastmath flags was linked
     into functions compiled later without them. Here a target context made for a fastmath
     setting other than its parent's gets that setting's own dict (one per setting, so
-    kernels of the same setting still share their helpers). Installed once, before any
-    kernel with fastmath is compiled (engine.ode imports it); idempotent.
+    kernels of the same setting still share their helpers). Installed once, before the
+    package's kernels are compiled (oscbudget.engine installs it); idempotent.
     """
     from numba.core.base import BaseContext
 

@@ -115,8 +115,8 @@ def test_two_processes_starting_at_once_after_a_change_both_get_the_new_kernel(t
     assert _run(tmp_path) == 11  # and the cache they left is true
 
 
-# A process compiles a kernel with fastmath "contract" (as the ODE kernel is), then the
-# analytic tier's phi functions (no fastmath), each in a numba cache of its own; their bits
+# A process compiles a function with fastmath "contract" (a user's, a benchmark's probe), then
+# the analytic tier's phi functions (no fastmath), each in a numba cache of its own; their bits
 # and the contract flags in their LLVM code are compared with a process that compiles the
 # phi functions alone (the oracle: a process where nothing else was compiled).
 PHI = """
@@ -145,7 +145,7 @@ print(phi_functions.inspect_llvm(sig).count(" contract "), np.array(bits).view(n
 
 def _phi_process(tmp_path: Path, name: str, first: bool, guard: bool) -> tuple[int, int]:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / name))
-    code = PHI.format(first=first, guard="import oscbudget.engine.ode" if guard else "")
+    code = PHI.format(first=first, guard="import oscbudget.engine" if guard else "")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     flags, total = out.split()
     return int(flags), int(total)
@@ -165,15 +165,15 @@ def test_a_fastmath_kernel_compiled_first_leaves_the_analytic_tiers_bits_alone(t
 def test_the_guard_installs_once():
     from numba.core.base import BaseContext
 
-    import oscbudget.engine.ode  # noqa: F401 - installs it
+    import oscbudget.engine  # noqa: F401 - installs it
 
     installed = BaseContext.subtarget
     compiled.keep_fastmath_apart()  # a second call (another module, a reload) wraps nothing again
     assert BaseContext.subtarget is installed and installed._keeps_fastmath_apart
 
 
-def _kernels() -> dict[str, tuple[Path, str, set[str]]]:
-    """Every compiled function of the package: name -> (module, decorator, jitted names it calls)."""
+def _kernels() -> dict[str, tuple[Path, str]]:
+    """Every compiled function of the package: name -> (module, decorator)."""
     import ast
 
     found = {}
@@ -182,26 +182,23 @@ def _kernels() -> dict[str, tuple[Path, str, set[str]]]:
             if isinstance(node, ast.FunctionDef):
                 deco = " ".join(ast.unparse(d) for d in node.decorator_list)
                 if "njit" in deco:
-                    calls = {c.func.id for c in ast.walk(node) if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
-                    found[node.name] = (path, deco, calls)
+                    found[node.name] = (path, deco)
     return found
 
 
-def test_every_fastmath_kernel_keeps_its_flags_to_itself():
+def test_no_kernel_sets_fastmath():
+    # under fastmath "contract" LLVM fuses multiply-adds where the code's shape lets it, so a
+    # change of shape with the same operations in the same order moves the last bits (the
+    # ODE kernel's servo sums, taken in a pass of their own, did); without it they cannot move
     kernels = _kernels()
-    fast = [n for n, (_, deco, _) in kernels.items() if "fastmath" in deco]
-    assert "_integrate_range" in fast  # the audit sees the ODE kernel
-    for name in fast:
-        module = kernels[name][0].read_text()
-        # its module installs the guard at import, before the kernel can be compiled
-        assert "\nkeep_fastmath_apart()" in module, kernels[name][0]
-    # a callee that is not inlined and sets no fastmath of its own takes its first caller's
-    # (numba's flag inheritance) and keeps it for every later caller of the same signature
-    seen, stack = set(), list(fast)
-    while stack:
-        name = stack.pop()
-        if name not in seen:
-            seen.add(name)
-            stack += [c for c in kernels[name][2] if c in kernels]
-    leaky = [n for n in seen - set(fast) if "inline" not in kernels[n][1] and "fastmath" not in kernels[n][1]]
-    assert not leaky, leaky
+    assert "_integrate_range" in kernels and "_sample" in kernels  # the audit sees both tiers' kernels
+    fast = {n: str(path) for n, (path, deco) in kernels.items() if "fastmath" in deco}
+    assert not fast, fast
+
+
+@pytest.mark.parametrize("module", ["oscbudget.engine.analytic", "oscbudget.engine.ode"])
+def test_either_engine_alone_installs_the_guard(module):
+    code = f"import {module}\nfrom numba.core.base import BaseContext\n" \
+           "print(getattr(BaseContext.subtarget, '_keeps_fastmath_apart', False))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "True"

@@ -63,15 +63,12 @@ from numba import njit
 from numpy.polynomial import polynomial as npoly
 from scipy.integrate import DOP853
 
-from oscbudget.compiled import keep_fastmath_apart
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
 from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
 from oscbudget.threads import over_threads
-
-keep_fastmath_apart()  # before the kernel (fastmath "contract") is compiled: oscbudget.compiled
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 128
@@ -1049,7 +1046,7 @@ def _interval_ends(l0, nl, t_out, out, b):
     return done
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+@njit(cache=True, nogil=True)
 def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     """Blocks lo .. hi - 1 of setting.lanes samples each, as integrate describes; run by
     threads.over_threads on one part of them per call, without the GIL."""
