@@ -192,12 +192,14 @@ class _Hinge(NamedTuple):
 
 class _Modes(NamedTuple):
     """The low-pass modes zeta_k in the case frame: zr, zi (nf, lanes); with the loop closed
-    szr, szi (N_STAGES, nf, lanes) at each stage (else empty)."""
+    szr, szi (N_STAGES, nf, lanes) at each stage (else empty), and the servo's sums over
+    them at the stage being taken, sums (4, lanes)."""
 
     zr: np.ndarray
     zi: np.ndarray
     szr: np.ndarray
     szi: np.ndarray
+    sums: np.ndarray
 
 
 class _Clock(NamedTuple):
@@ -356,7 +358,7 @@ def _allocate(lanes, nf, nv, ncl):
     hinge = _Hinge(np.zeros(lanes), np.zeros(lanes), np.zeros((ns_, lanes)), np.zeros((ns_, lanes)),
                    np.zeros((ns_, lanes)), np.zeros(lanes), np.ones(lanes))
     modes = _Modes(np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((ns_, ncl, lanes)),
-                   np.zeros((ns_, ncl, lanes)))
+                   np.zeros((ns_, ncl, lanes)), np.zeros((4, lanes)))
     clock = _Clock(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes, np.int64),
                    np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
                    np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
@@ -736,21 +738,28 @@ def _stage_modes(st, lanes, hg, md, stp):
 
 
 @njit(cache=True, inline="always")
-def _servo_sum(st, ln, x, cps, sps, szr, szi, pre, pim, qre, qim):
-    """e^{-i psi} sum zeta_k and its rate at stage st of lane ln, as (re, im, rate re, rate im):
-    the servo's turn rate W and W' before the gain kappa."""
-    sr_ = 0.0
-    si_ = 0.0
-    dr_ = 0.0
-    di_ = 0.0
+def _servo_sums(st, lanes, Xs, md, cs):
+    """sum zeta_k and its rate at stage st, in the case frame, of every lane into md.sums
+    (re, im, rate re, rate im): the servo's turn rate W and W' before e^{-i psi} and the
+    gain kappa. A pass per mode over the lanes (a lane's sum still takes the modes in
+    order), so that it vectorises: summed inside eq. (2)'s pass, mode by mode per lane, it
+    kept that pass scalar."""
+    szr, szi, ss = md.szr, md.szi, md.sums
+    pre, pim, qre, qim = cs.pre, cs.pim, cs.qre, cs.qim
+    for ln in range(lanes):
+        ss[0, ln] = 0.0
+        ss[1, ln] = 0.0
+        ss[2, ln] = 0.0
+        ss[3, ln] = 0.0
     for jf in range(szr.shape[1]):
-        a = szr[st, jf, ln]
-        b = szi[st, jf, ln]
-        sr_ += a
-        si_ += b
-        dr_ += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
-        di_ += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
-    return (sr_ * cps + si_ * sps, si_ * cps - sr_ * sps, dr_ * cps + di_ * sps, di_ * cps - dr_ * sps)
+        for ln in range(lanes):
+            a = szr[st, jf, ln]
+            b = szi[st, jf, ln]
+            x = Xs[st, ln]
+            ss[0, ln] += a
+            ss[1, ln] += b
+            ss[2, ln] += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
+            ss[3, ln] += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
 
 
 @njit(cache=True, inline="always")
@@ -760,8 +769,10 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
     cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
-    szr, szi, pre, pim, qre, qim, gre, gim = md.szr, md.szi, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim
+    ss, gre, gim = md.sums, cs.gre, cs.gim
     cst = RK_C[st]
+    if loop_closed:
+        _servo_sums(st, lanes, Xs, md, cs)
     for ln in range(lanes):
         x = Xs[st, ln]
         y = Vs[st, ln]
@@ -773,7 +784,9 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
         dox = f1[3, ln]
         doy = f1[4, ln]
         if loop_closed:  # the servo's rate W = kappa e^{-i psi} sum zeta and its W'
-            ar, ai, br, bi = _servo_sum(st, ln, x, cps, sps, szr, szi, pre, pim, qre, qim)
+            sr_, si_, dr_, di_ = ss[0, ln], ss[1, ln], ss[2, ln], ss[3, ln]
+            ar, ai = sr_ * cps + si_ * sps, si_ * cps - sr_ * sps
+            br, bi = dr_ * cps + di_ * sps, di_ * cps - dr_ * sps
             ox += ar * gre[ln] - ai * gim[ln]
             oy -= ar * gim[ln] + ai * gre[ln]
             dox += br * gre[ln] - bi * gim[ln]
