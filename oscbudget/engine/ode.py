@@ -18,6 +18,9 @@ is used, so the two tiers check each other.
 case frame the low-pass's modes zeta_k = z_k e^{i psi} obey zeta_k' = (s_k + i omega) zeta_k
 + 2 r_k theta, a linear system driven by theta alone, integrated the same way (Lawson, exact in
 its own dynamics, theta from the stages). The indicated error is W = e^{-i psi} sum zeta_k / G.
+With the platform's servo in the loop the stages need W too, but only the modes' sums: the
+modes' propagators from the earlier stages' theta are summed over the modes once a step, so a
+stage adds them once and then each mode's own e^{mu c h} zeta_k (_stage_modes).
 
 **The platform.** Over one step the Schuler loop moves by parts in 1e-7, so it takes the
 analytic tier's exact step (ins.schuler) with the moments of its input from the cubic Hermite
@@ -192,13 +195,10 @@ class _Hinge(NamedTuple):
 
 class _Modes(NamedTuple):
     """The low-pass modes zeta_k in the case frame: zr, zi (nf, lanes); with the loop closed
-    szr, szi (N_STAGES, nf, lanes) at each stage (else empty), and the servo's sums over
-    them at the stage being taken, sums (4, lanes)."""
+    the servo's sums over them at the stage being taken, sums (4, lanes) (else empty)."""
 
     zr: np.ndarray
     zi: np.ndarray
-    szr: np.ndarray
-    szi: np.ndarray
     sums: np.ndarray
 
 
@@ -248,8 +248,11 @@ class _Consts(NamedTuple):
 class _Steps(NamedTuple):
     """What a lane's step length fixes: the hinge's propagators Ec (N_STAGES, 4), Ac
     (N_STAGES, N_STAGES, 2), Eb (N_STAGES, 2), Eh (4,); the modes' ezr, ezi (nf,) over the
-    step, gzr, gzi (nf, nb) from the stages' theta, and with the loop closed ezsr, ezsi
-    (N_STAGES, nf), gar, gai (N_STAGES, N_STAGES, nf) to each stage; the spin phasor's turn
+    step, gzr, gzi (nf, nb) from the stages' theta, and with the loop closed, for the servo's
+    sums over the modes at each stage (_stage_modes): ezsr, ezsi (N_STAGES, nf) the modes'
+    e^{mu c h}, mzsr, mzsi (N_STAGES, nf) those times their poles s_k, gsum (N_STAGES,
+    N_STAGES, 4) the sums over the modes of their propagators from each earlier stage's theta
+    and of those times s_k (re, im, rate re, rate im), qsum (2,) 2 sum r_k; the spin phasor's turn
     to each stage rc, rs and over the step ec, es; the vibration lines' vrc, vrs, vec, ves;
     the platform's trc, trs, trm (ins.schuler_trig) and the Hermite moments hm (nhm, 4) and
     h^(n+1) / (n+1)! fac (nhm,). Every array has a last axis of lanes."""
@@ -264,8 +267,10 @@ class _Steps(NamedTuple):
     gzi: np.ndarray
     ezsr: np.ndarray
     ezsi: np.ndarray
-    gar: np.ndarray
-    gai: np.ndarray
+    mzsr: np.ndarray
+    mzsi: np.ndarray
+    gsum: np.ndarray
+    qsum: np.ndarray
     rc: np.ndarray
     rs: np.ndarray
     ec: np.ndarray
@@ -357,8 +362,8 @@ def _allocate(lanes, nf, nv, ncl):
     nhm = N_INS_MOMENTS + 1
     hinge = _Hinge(np.zeros(lanes), np.zeros(lanes), np.zeros((ns_, lanes)), np.zeros((ns_, lanes)),
                    np.zeros((ns_, lanes)), np.zeros(lanes), np.ones(lanes))
-    modes = _Modes(np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((ns_, ncl, lanes)),
-                   np.zeros((ns_, ncl, lanes)), np.zeros((4, lanes)))
+    nsc = lanes if ncl else 0
+    modes = _Modes(np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((4, nsc)))
     clock = _Clock(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes, np.int64),
                    np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
                    np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
@@ -369,7 +374,8 @@ def _allocate(lanes, nf, nv, ncl):
     steps = _Steps(np.zeros((ns_, 4, lanes)), np.zeros((ns_, ns_, 2, lanes)), np.zeros((ns_, 2, lanes)),
                    np.zeros((4, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, nb, lanes)),
                    np.zeros((nf, nb, lanes)), np.zeros((ns_, ncl, lanes)), np.zeros((ns_, ncl, lanes)),
-                   np.zeros((ns_, ns_, ncl, lanes)), np.zeros((ns_, ns_, ncl, lanes)), np.zeros((ns_, lanes)),
+                   np.zeros((ns_, ncl, lanes)), np.zeros((ns_, ncl, lanes)), np.zeros((ns_, ns_, 4, nsc)),
+                   np.zeros((2, nsc)), np.zeros((ns_, lanes)),
                    np.zeros((ns_, lanes)), np.ones(lanes), np.zeros(lanes), np.zeros((ns_, nv, lanes)),
                    np.zeros((ns_, nv, lanes)), np.ones((nv, lanes)), np.zeros((nv, lanes)), np.zeros(lanes),
                    np.zeros(lanes), np.zeros(lanes), np.zeros((nhm, 4, lanes)), np.zeros((nhm, lanes)))
@@ -521,12 +527,20 @@ def _mode_propagators(nl, loop_closed, b):
     theta, and with the loop closed to each stage; for the lanes whose step is new."""
     stp, cs, fresh, h, cwr = b.steps, b.consts, b.clock.fresh, b.clock.h, b.consts.cwr
     pre, pim, qre, qim = cs.pre, cs.pim, cs.qre, cs.qim
-    ezr, ezi, ezsr, ezsi, gar, gai, gzr, gzi = stp.ezr, stp.ezi, stp.ezsr, stp.ezsi, stp.gar, stp.gai, stp.gzr, stp.gzi
+    ezr, ezi, ezsr, ezsi, gzr, gzi = stp.ezr, stp.ezi, stp.ezsr, stp.ezsi, stp.gzr, stp.gzi
+    mzsr, mzsi, gsum, qsum = stp.mzsr, stp.mzsi, stp.gsum, stp.qsum
     for ln in range(nl):
         if not fresh[ln]:
             continue
         hl = h[ln]
         wl = cwr[ln]
+        if loop_closed:
+            qsum[0, ln] = 0.0
+            qsum[1, ln] = 0.0
+            for st in range(N_STAGES):
+                for q in range(st):
+                    for c in range(4):
+                        gsum[st, q, c, ln] = 0.0
         for jf in range(pre.shape[0]):
             mr = pre[jf, ln]
             mi = pim[jf, ln] + wl
@@ -535,19 +549,34 @@ def _mode_propagators(nl, loop_closed, b):
             ex = math.exp(mr * hl)
             ezr[jf, ln] = ex * math.cos(mi * hl)
             ezi[jf, ln] = ex * math.sin(mi * hl)
+            sr = pre[jf, ln]  # the pole s_k that takes a mode's value to its rate
+            si = pim[jf, ln]
+            if loop_closed:
+                qsum[0, ln] += 2.0 * qr
+                qsum[1, ln] += 2.0 * qi
             for st in range(N_STAGES if loop_closed else 0):
                 d = RK_C[st] * hl
                 ex = math.exp(mr * d)
-                ezsr[st, jf, ln] = ex * math.cos(mi * d)
-                ezsi[st, jf, ln] = ex * math.sin(mi * d)
+                er = ex * math.cos(mi * d)
+                ei = ex * math.sin(mi * d)
+                ezsr[st, jf, ln] = er
+                ezsi[st, jf, ln] = ei
+                mzsr[st, jf, ln] = sr * er - si * ei
+                mzsi[st, jf, ln] = sr * ei + si * er
                 for q in range(st):
                     a = RK_A[st, q]
+                    if a == 0.0:
+                        continue
                     d = (RK_C[st] - RK_C[q]) * hl
                     ex = 2.0 * hl * a * math.exp(mr * d)
                     er = ex * math.cos(mi * d)
                     ei = ex * math.sin(mi * d)
-                    gar[st, q, jf, ln] = qr * er - qi * ei
-                    gai[st, q, jf, ln] = qr * ei + qi * er
+                    gr = qr * er - qi * ei
+                    gi = qr * ei + qi * er
+                    gsum[st, q, 0, ln] += gr
+                    gsum[st, q, 1, ln] += gi
+                    gsum[st, q, 2, ln] += sr * gr - si * gi
+                    gsum[st, q, 3, ln] += sr * gi + si * gr
             for kb in range(_BNZ.size):
                 st = _BNZ[kb]
                 d = (1.0 - RK_C[st]) * hl
@@ -707,59 +736,58 @@ def _stage_trig(st, lanes, big, hg, p2):
 
 @njit(cache=True, inline="always")
 def _stage_modes(st, lanes, hg, md, stp):
-    """With the loop closed, the modes at stage st: e^{mu c h} zeta and the stages' theta,
-    the earlier stages two to a pass as in _stage_state."""
-    zr, zi, szr, szi, Xs = md.zr, md.zi, md.szr, md.szi, hg.Xs
-    ezsr, ezsi, gar, gai = stp.ezsr, stp.ezsi, stp.gar, stp.gai
+    """With the loop closed, the servo's sums at stage st into md.sums: sum zeta_k and its
+    rate sum (s_k zeta_k + 2 r_k theta) (re, im, rate re, rate im), the servo's turn rate W
+    and W' before e^{-i psi} and the gain kappa. A mode at stage st is e^{mu c h} zeta_k
+    plus its propagators times the earlier stages' theta; the sums take the propagators
+    summed over the modes (_mode_propagators), the earlier stages two to a pass as in
+    _stage_state, and then the modes' own parts, a pass per mode."""
+    zr, zi, ss, Xs = md.zr, md.zi, md.sums, hg.Xs
+    ezsr, ezsi, mzsr, mzsi, gsum, qsum = stp.ezsr, stp.ezsi, stp.mzsr, stp.mzsi, stp.gsum, stp.qsum
     nq = _A_NNZ[st]
     q0 = _A_NZ[st, 0]
-    for jf in range(szr.shape[1]):
+    for ln in range(lanes):
+        x = Xs[st, ln]
+        s0 = 0.0
+        s1 = 0.0
+        s2 = qsum[0, ln] * x
+        s3 = qsum[1, ln] * x
+        if nq > 0:
+            xq = Xs[q0, ln]
+            s0 += gsum[st, q0, 0, ln] * xq
+            s1 += gsum[st, q0, 1, ln] * xq
+            s2 += gsum[st, q0, 2, ln] * xq
+            s3 += gsum[st, q0, 3, ln] * xq
+        ss[0, ln] = s0
+        ss[1, ln] = s1
+        ss[2, ln] = s2
+        ss[3, ln] = s3
+    for j in range(1, nq - 1, 2):
+        q1 = _A_NZ[st, j]
+        q2 = _A_NZ[st, j + 1]
+        for ln in range(lanes):
+            x1 = Xs[q1, ln]
+            x2 = Xs[q2, ln]
+            ss[0, ln] = ss[0, ln] + gsum[st, q1, 0, ln] * x1 + gsum[st, q2, 0, ln] * x2
+            ss[1, ln] = ss[1, ln] + gsum[st, q1, 1, ln] * x1 + gsum[st, q2, 1, ln] * x2
+            ss[2, ln] = ss[2, ln] + gsum[st, q1, 2, ln] * x1 + gsum[st, q2, 2, ln] * x2
+            ss[3, ln] = ss[3, ln] + gsum[st, q1, 3, ln] * x1 + gsum[st, q2, 3, ln] * x2
+    if nq > 1 and nq % 2 == 0:
+        q1 = _A_NZ[st, nq - 1]
+        for ln in range(lanes):
+            x1 = Xs[q1, ln]
+            ss[0, ln] += gsum[st, q1, 0, ln] * x1
+            ss[1, ln] += gsum[st, q1, 1, ln] * x1
+            ss[2, ln] += gsum[st, q1, 2, ln] * x1
+            ss[3, ln] += gsum[st, q1, 3, ln] * x1
+    for jf in range(zr.shape[0]):
         for ln in range(lanes):
             a = zr[jf, ln]
             b = zi[jf, ln]
-            sr = ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
-            si = ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
-            if nq > 0:
-                sr += gar[st, q0, jf, ln] * Xs[q0, ln]
-                si += gai[st, q0, jf, ln] * Xs[q0, ln]
-            szr[st, jf, ln] = sr
-            szi[st, jf, ln] = si
-        for j in range(1, nq - 1, 2):
-            q1 = _A_NZ[st, j]
-            q2 = _A_NZ[st, j + 1]
-            for ln in range(lanes):
-                szr[st, jf, ln] = szr[st, jf, ln] + gar[st, q1, jf, ln] * Xs[q1, ln] + gar[st, q2, jf, ln] * Xs[q2, ln]
-                szi[st, jf, ln] = szi[st, jf, ln] + gai[st, q1, jf, ln] * Xs[q1, ln] + gai[st, q2, jf, ln] * Xs[q2, ln]
-        if nq > 1 and nq % 2 == 0:
-            q1 = _A_NZ[st, nq - 1]
-            for ln in range(lanes):
-                szr[st, jf, ln] += gar[st, q1, jf, ln] * Xs[q1, ln]
-                szi[st, jf, ln] += gai[st, q1, jf, ln] * Xs[q1, ln]
-
-
-@njit(cache=True, inline="always")
-def _servo_sums(st, lanes, Xs, md, cs):
-    """sum zeta_k and its rate at stage st, in the case frame, of every lane into md.sums
-    (re, im, rate re, rate im): the servo's turn rate W and W' before e^{-i psi} and the
-    gain kappa. A pass per mode over the lanes (a lane's sum still takes the modes in
-    order), so that it vectorises: summed inside eq. (2)'s pass, mode by mode per lane, it
-    kept that pass scalar."""
-    szr, szi, ss = md.szr, md.szi, md.sums
-    pre, pim, qre, qim = cs.pre, cs.pim, cs.qre, cs.qim
-    for ln in range(lanes):
-        ss[0, ln] = 0.0
-        ss[1, ln] = 0.0
-        ss[2, ln] = 0.0
-        ss[3, ln] = 0.0
-    for jf in range(szr.shape[1]):
-        for ln in range(lanes):
-            a = szr[st, jf, ln]
-            b = szi[st, jf, ln]
-            x = Xs[st, ln]
-            ss[0, ln] += a
-            ss[1, ln] += b
-            ss[2, ln] += pre[jf, ln] * a - pim[jf, ln] * b + 2.0 * qre[jf, ln] * x
-            ss[3, ln] += pre[jf, ln] * b + pim[jf, ln] * a + 2.0 * qim[jf, ln] * x
+            ss[0, ln] += ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
+            ss[1, ln] += ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
+            ss[2, ln] += mzsr[st, jf, ln] * a - mzsi[st, jf, ln] * b
+            ss[3, ln] += mzsr[st, jf, ln] * b + mzsi[st, jf, ln] * a
 
 
 @njit(cache=True, inline="always")
@@ -771,8 +799,6 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
     ss, gre, gim = md.sums, cs.gre, cs.gim
     cst = RK_C[st]
-    if loop_closed:
-        _servo_sums(st, lanes, Xs, md, cs)
     for ln in range(lanes):
         x = Xs[st, ln]
         y = Vs[st, ln]
