@@ -134,10 +134,15 @@ def harmonic_balance_error(g: GyroSpec, Om: float) -> complex:
     return complex(err)
 
 
-def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11):
+def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11, kappa=None):
     """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
     demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol
-    (1e-11 by default) with atol scaled to each state (the default atol of 1e-6 is larger than theta)."""
+    (1e-11 by default) with atol scaled to each state (the default atol of 1e-6 is larger than theta).
+
+    With kappa (the servo's -beta_c / G_d) the platform's servo closes the loop as
+    docs/equations.md writes it: the case turns at W = Omega_X - i Omega_Y = kappa sum z, its
+    rate W' = kappa sum z', and eq. (2) takes its turn terms in full (the hinge's equation
+    there, from Euler's); W is then the drift returned (the platform is not integrated)."""
     poles, res = bessel_modes(g.spin_rate)  # from the filter's specification (helpers)
     nf = poles.size
     B, CmA, k, w = g.B, g.C - g.A, g.stiffness, g.spin_rate
@@ -160,14 +165,25 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
         th, dth = y[0], y[1]
         fX, fY, fZ = force(t)
         cps, sps = np.cos(w * t), np.sin(w * t)
-        # the seed's eq. (2) as printed, with no turn (phi' = 0), psi = omega t, T_2 = 0
         sth, cth = np.sin(th), np.cos(th)
-        acc = (-cdamp * dth - k * th - CmA * w**2 * sth * cth
-               - g.mass * g.z_c * (fX * cps * cth + fY * sps * cth - fZ * sth)
-               + g.mass * g.x_c * (fX * cps * sth + fY * sps * sth + fZ * cth)) / B
         z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
         dz = poles * z + res * 2 * th * (cps - 1j * sps)
-        W = z.sum() * inv_gain
+        if kappa is None:
+            # the seed's eq. (2) as printed, with no turn (phi' = 0), psi = omega t, T_2 = 0
+            acc = (-cdamp * dth - k * th - CmA * w**2 * sth * cth
+                   - g.mass * g.z_c * (fX * cps * cth + fY * sps * cth - fZ * sth)
+                   + g.mass * g.x_c * (fX * cps * sth + fY * sps * sth + fZ * cth)) / B
+            W = z.sum() * inv_gain
+        else:
+            W = kappa * z.sum()
+            dW = kappa * dz.sum()
+            OX, OY, dOX, dOY = W.real, -W.imag, dW.real, -dW.imag
+            o1 = OX * cps + OY * sps  # the turn about the rotor's hinge axis
+            ody = -dOX * sps + dOY * cps
+            fperp = fX * cps + fY * sps
+            acc = (-cdamp * dth - k * th - CmA * (w**2 - o1**2) * sth * cth - B * ody
+                   + (B + CmA * (cth**2 - sth**2)) * w * o1
+                   + g.mass * g.x_c * (fperp * sth + fZ * cth) - g.mass * g.z_c * (fperp * cth - fZ * sth)) / B
         S, v, bc, phi = y[2 + 2 * nf:]
         tilt = bc + (phi if rate_mode else -W.imag)
         return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])
@@ -185,5 +201,5 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
         y = sol.y[:, -1] if sol.t[-1] == b else solve_ivp(rhs, (sol.t[-1], b), sol.y[:, -1], method="DOP853",
                                                             rtol=rtol, atol=rtol * atol).y[:, -1]
     Y = np.concatenate(out, axis=1)
-    W = (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * inv_gain
+    W = (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * (inv_gain if kappa is None else kappa)
     return W, Y[2 + 2 * nf]

@@ -15,9 +15,12 @@ from oscbudget.budget import simulate
 from oscbudget.config import load_profile
 from oscbudget.config.schema import Dist, MotionSpec, MotionTable
 from oscbudget.engine.ode import LANES, RK_A, RK_B, RK_C
+from oscbudget.gyro import loop
 from oscbudget.gyro.demod import DROP
 from oscbudget.gyro.ode import small_angle_trig
+from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet, draw
+from oscbudget.tiers import servo_bandwidth
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -67,6 +70,28 @@ def test_matches_a_tight_adaptive_solution(preset, mode):
     W, S = ode_reference(g, segs, 1.5, t, vib, rate_mode=mode == "rate")
     assert np.max(np.abs(res.histories.w[0] - W)) <= 1e-6 * np.max(np.abs(W))
     assert np.max(np.abs(res.histories.position[0] - S)) <= 5e-6 * np.max(np.abs(S))
+
+
+@pytest.mark.slow
+def test_matches_a_tight_adaptive_solution_with_the_platform_loop_closed():
+    # the servoed platform: the case turns at the servo's W, which the kernel takes at every
+    # stage from the low-pass modes' sums (_stage_modes), against scipy's DOP853 on the same
+    # system written out from docs/equations.md (helpers.ode_reference with kappa). Steps of
+    # 1 g -> 4 g with lateral force and z_c, from rest (OG1 beats at -26 rad/s under the servo).
+    # At the default step (1.3 rad) the drift's error is 5.7e-7 of its peak (bound 1e-6); at
+    # 0.6 rad 2.3e-9 (bound 1e-8): the 250-fold drop of an 8th-order method's truncation error
+    # for a step 2.2 times shorter, so what is left is the kernel's step, not the oracle's
+    g = gyro_spec("OG1", z_c=0.4e-6, damping_ratio=5e-3)
+    segs = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]
+    prof = ode(profile(g, segs, step=0.01, platform_loop="closed"))
+    one = [np.atleast_1d(float(x)) for x in (g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio,
+                                           g.x_c, g.z_c)]
+    kappa = complex(loop.loop_modes(gyro_constants(*one, g.mode), servo_bandwidth(prof)).kappa[0])
+    for step_phase, bound in ((None, 1e-6), (0.6, 1e-8)):
+        run = dataclasses.replace(prof.run, step_phase=step_phase) if step_phase else prof.run
+        res = run_one(dataclasses.replace(prof, run=run))
+        W, _ = ode_reference(g, segs, 1.5, res.histories.t, kappa=kappa)
+        assert np.max(np.abs(res.histories.w[0] - W)) <= bound * np.max(np.abs(W)), step_phase
 
 
 CASES = {
