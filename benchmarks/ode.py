@@ -246,6 +246,7 @@ def main() -> None:
     print(f"compile or cache load (first call): {compile_s:.1f} s")
     print(f"scipy solve_ivp DOP853 rtol 1e-8, per-sample loop: {base_rate:10.2f} sample-s/s   "
           f"error {err_base:.1e}")
+    open_alone = {}
     for tol in (None, 1e-6, 1e-8, 1e-10):
         run = dataclasses.replace(prof, run=dataclasses.replace(prof.run, ode_tolerance=tol))
         chosen = resolve_step(run)
@@ -255,6 +256,8 @@ def main() -> None:
         setting = "fixed step" if tol is None else f"ode_tolerance {tol:g}"
         for threads in (1, 2):
             rate, alone, pilot = kernel_rate(run, args.samples, threads)
+            if tol is None:
+                open_alone[threads] = alone
             if tol is None and threads == 1:
                 step_1 = 1.0 / (alone * math.ceil(OUT * fastest / phase - 1e-9) / OUT)  # [s] a sample and step
             gf = alone * math.ceil(OUT * fastest / phase - 1e-9) / OUT * fl / 1e9  # whole steps per output step
@@ -264,6 +267,15 @@ def main() -> None:
                   f"{alone:.0f} sample-s/s ({alone / base_rate:.0f}x), {gf:.1f} GFLOP/s{share}"
                   + (f"   (choosing the step: {pilot:.2f} s, "
                      f"{pilot / (pilot + args.samples * DURATION / rate):.0%} of the run)" if tol else ""))
+    # the same case on the servoed platform, a profile's default: the servo's sums over the
+    # low-pass modes at every stage, beside the open loop's kernel of this run
+    servoed = dataclasses.replace(prof, ins=dataclasses.replace(prof.ins, platform_loop="closed"))
+    kernel_rate(servoed, 8, 1)  # its first call takes the servo's set-up apart from the timing
+    for threads in (1, 2):
+        alone = kernel_rate(servoed, args.samples, threads)[1]
+        print(f"servoed platform (the default), {threads} thread(s), fixed step, {args.samples} samples: kernel alone "
+              f"{alone:.0f} sample-s/s ({alone / base_rate:.0f}x), {alone / open_alone[threads]:.2f} of the open "
+              f"loop's")
     print(f"kernel: about {fl} flops per sample and step (counted from its loops; an FMA counts 2)")
     by = bytes_per_step()
     stream = stream_rate()

@@ -30,6 +30,10 @@ def test_the_ode_benchmark_prints_every_setting_and_each_meets_its_tolerance():
             assert float(m.group(5)) <= float(m.group(3)), text
     assert seen == [(t, s) for s in ("fixed step", "ode_tolerance 1e-06", "ode_tolerance 1e-08", "ode_tolerance 1e-10")
                     for t in ("1", "2")]
+    # the servoed platform's kernel beside the open loop's
+    servoed = re.findall(r"^servoed platform \(the default\), ([12]) thread\(s\), fixed step, 8 samples: kernel alone "
+                         r"\d+ sample-s/s \(\d+x\), [\d.]+ of the open loop's$", out, re.M)
+    assert servoed == ["1", "2"], out
     # the bound beside the flops: the bytes a step moves, and what one core moves in such passes
     assert re.search(r"^memory: about \d+ bytes read and written per sample and step .* moves \d+ GB/s .* "
                      r"takes \d+ ns a sample and step, the fixed step on 1 thread takes \d+ ns", out, re.M), out
