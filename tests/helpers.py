@@ -49,8 +49,11 @@ def run_one(prof: MissionProfile, histories=True):
     return simulate(prof, SampleSet(index=np.arange(1), values={}), histories=histories)
 
 
-def constants(g: GyroSpec):
-    return gyro_constants(g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, g.x_c, g.z_c, g.mode)
+def constants(g: GyroSpec, n: int | None = None):
+    """The gyro's constants; with n, as arrays of n samples (what the loop's and the tiers'
+    functions over a block take)."""
+    values = (g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, g.x_c, g.z_c)
+    return gyro_constants(*(values if n is None else (np.full(n, float(v)) for v in values)), g.mode)
 
 
 @functools.lru_cache(maxsize=64)
@@ -168,22 +171,16 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
         sth, cth = np.sin(th), np.cos(th)
         z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
         dz = poles * z + res * 2 * th * (cps - 1j * sps)
-        if kappa is None:
-            # the seed's eq. (2) as printed, with no turn (phi' = 0), psi = omega t, T_2 = 0
-            acc = (-cdamp * dth - k * th - CmA * w**2 * sth * cth
-                   - g.mass * g.z_c * (fX * cps * cth + fY * sps * cth - fZ * sth)
-                   + g.mass * g.x_c * (fX * cps * sth + fY * sps * sth + fZ * cth)) / B
-            W = z.sum() * inv_gain
-        else:
-            W = kappa * z.sum()
-            dW = kappa * dz.sum()
-            OX, OY, dOX, dOY = W.real, -W.imag, dW.real, -dW.imag
-            o1 = OX * cps + OY * sps  # the turn about the rotor's hinge axis
-            ody = -dOX * sps + dOY * cps
-            fperp = fX * cps + fY * sps
-            acc = (-cdamp * dth - k * th - CmA * (w**2 - o1**2) * sth * cth - B * ody
-                   + (B + CmA * (cth**2 - sth**2)) * w * o1
-                   + g.mass * g.x_c * (fperp * sth + fZ * cth) - g.mass * g.z_c * (fperp * cth - fZ * sth)) / B
+        # eq. (2) with psi = omega t, T_2 = 0; open loop the case does not turn (the seed's
+        # phi' = 0), closed it turns at the servo's W = Omega_X - i Omega_Y
+        W = z.sum() * (inv_gain if kappa is None else kappa)
+        turn, dturn = (0j, 0j) if kappa is None else (W, kappa * dz.sum())  # Omega_X - i Omega_Y and its rate
+        o1 = turn.real * cps - turn.imag * sps  # Omega_1, the turn about the hinge axis
+        ody = -dturn.real * sps - dturn.imag * cps  # Omega' . y'
+        fperp = fX * cps + fY * sps
+        acc = (-cdamp * dth - k * th - CmA * (w**2 - o1**2) * sth * cth - B * ody
+               + (B + CmA * (cth**2 - sth**2)) * w * o1
+               + g.mass * g.x_c * (fperp * sth + fZ * cth) - g.mass * g.z_c * (fperp * cth - fZ * sth)) / B
         S, v, bc, phi = y[2 + 2 * nf:]
         tilt = bc + (phi if rate_mode else -W.imag)
         return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])

@@ -18,7 +18,6 @@ from oscbudget.engine.ode import LANES, RK_A, RK_B, RK_C
 from oscbudget.gyro import loop
 from oscbudget.gyro.demod import DROP
 from oscbudget.gyro.ode import small_angle_trig
-from oscbudget.gyro.params import gyro_constants
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.tiers import servo_bandwidth
 
@@ -84,9 +83,7 @@ def test_matches_a_tight_adaptive_solution_with_the_platform_loop_closed():
     g = gyro_spec("OG1", z_c=0.4e-6, damping_ratio=5e-3)
     segs = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]
     prof = ode(profile(g, segs, step=0.01, platform_loop="closed"))
-    one = [np.atleast_1d(float(x)) for x in (g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio,
-                                           g.x_c, g.z_c)]
-    kappa = complex(loop.loop_modes(gyro_constants(*one, g.mode), servo_bandwidth(prof)).kappa[0])
+    kappa = complex(loop.loop_modes(constants(g, 1), servo_bandwidth(prof)).kappa[0])
     for step_phase, bound in ((None, 1e-6), (0.6, 1e-8)):
         run = dataclasses.replace(prof.run, step_phase=step_phase) if step_phase else prof.run
         res = run_one(dataclasses.replace(prof, run=run))

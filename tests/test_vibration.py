@@ -6,13 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from helpers import G0, gyro_spec, profile
+from helpers import G0, constants, gyro_spec, profile
 
 from oscbudget.budget import simulate
 from oscbudget.config.schema import RandomVibration
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.loop import loop_modes
-from oscbudget.gyro.params import gyro_constants
 from oscbudget.mission import psd_at, random_lines, reading_windows
 from oscbudget.sampling import SampleSet
 from oscbudget.tiers import servo_bandwidth
@@ -102,8 +101,7 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     res = simulate(prof, samples, histories=True)
     omega = np.full(n, g.spin_rate)
     _, amp, nu, _ = random_lines(prof, samples, omega)
-    c = gyro_constants(*(np.full(n, v) for v in (g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio,
-                                                   g.x_c, g.z_c)), g.mode)
+    c = constants(g, n)
     fp, fr = filter_modes(omega)
     modes = loop_modes(c, servo_bandwidth(prof)) if loop == "closed" else None
     m = line_mean_square(c, fp, fr, axis, np.asarray(nu).T, modes)
