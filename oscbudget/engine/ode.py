@@ -163,6 +163,13 @@ def _reading(ln, zr, zi, th, cw, sw, pre, pim, qre, qim, gre, gim):
         si_ += zi[j, ln]
         dr_ += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
         di_ += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
+    return _demodulated(ln, sr_, si_, dr_, di_, cw, sw, gre, gim)
+
+
+@njit(cache=True, inline="always")
+def _demodulated(ln, sr_, si_, dr_, di_, cw, sw, gre, gim):
+    """W and W' of lane ln (as _reading) from the modes' sums sum zeta_k (sr_, si_) and
+    sum (s_k zeta_k + 2 r_k theta) (dr_, di_)."""
     ar = sr_ * cw[ln] + si_ * sw[ln]
     ai = si_ * cw[ln] - sr_ * sw[ln]
     br = dr_ * cw[ln] + di_ * sw[ln]
@@ -911,10 +918,24 @@ def _end_readings(nl, turning, rate_mode, b):
     pre, pim, qre, qim, gre, gim = b.consts.pre, b.consts.pim, b.consts.qre, b.consts.qim, b.consts.gre, b.consts.gim
     f0, f1, tps, t, h, active = b.drive.f0, b.drive.f1, b.drive.tps, b.clock.t, b.clock.h, b.clock.active
     tar, tai, w1 = b.track.tar, b.track.tai, b.track.w1
+    # the modes' sums in a pass per mode over all the lanes, the additions in _reading's order
+    # (a lane at a time, a loop over the modes inside kept this scalar: 13 % of the kernel's
+    # instructions on the benchmark's case); an idle lane's w1 is never read again
+    for ln in range(nl):
+        w1[0, ln] = 0.0
+        w1[1, ln] = 0.0
+        w1[2, ln] = 0.0
+        w1[3, ln] = 0.0
+    for j in range(zr.shape[0]):
+        for ln in range(nl):
+            w1[0, ln] += zr[j, ln]
+            w1[1, ln] += zi[j, ln]
+            w1[2, ln] += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
+            w1[3, ln] += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
     for ln in range(nl):
         if not active[ln]:
             continue
-        w1r, w1i, d1r, d1i = _reading(ln, zr, zi, th, cw, sw, pre, pim, qre, qim, gre, gim)
+        w1r, w1i, d1r, d1i = _demodulated(ln, w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln], cw, sw, gre, gim)
         if turning:
             hl = h[ln]
             ds = t[ln] - tps[ln]
