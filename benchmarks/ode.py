@@ -16,9 +16,12 @@ output every 0.1 s. Prints, in one run on this machine:
 * the accuracy of each against a tight reference (DOP853, rtol 1e-13): the largest error of
   the indicated error W over the output times, relative to its peak;
 * the compile (or cache load) time apart, and the kernel's flops per step against the
-  machine's peak, so the distance to the limit shows;
+  machine's peak at the clock the cores run at (measured by a chain of dependent adds; a
+  virtual machine's /proc/cpuinfo gives the host's nominal clock), so the distance to the
+  limit shows;
 * the bytes a step moves through the kernel's lane arrays against what one core moves in
-  passes of the same shape over a working set of a block's size: the bound that stops it.
+  passes of the same shape over a working set of a block's size: not what stops it
+  (benchmarks/kernel_profile.py counts its instructions: that is).
 """
 
 from __future__ import annotations
@@ -171,17 +174,55 @@ def stream_rate(lanes: int = LANES) -> float:
     return 24 * a.size * reps / (time.perf_counter() - t0)
 
 
-def machine_peak() -> tuple[float, float, int]:
-    """(GHz, peak GFLOP/s with 256-bit FMA, cores): 2 FMA units x 4 doubles x 2 flops per cycle."""
-    ghz = 0.0
+#: the latency in cycles of a dependent double-precision add, by the CPU's vendor (AMD Zen 1-4: 3;
+#: Intel since Skylake: 4), which turns the time of a chain of them into the clock
+ADD_LATENCY = {"AuthenticAMD": 3, "GenuineIntel": 4}
+
+
+@numba.njit(cache=True)
+def _add_chain(n, c):
+    """n adds, each waiting for the last (no fastmath, so the compiler may not reorder them)."""
+    x = 0.0
+    for _ in range(n):
+        x = x + c
+    return x
+
+
+def clock_ghz() -> tuple[float, float]:
+    """(the clock the cores run at, measured, GHz; /proc/cpuinfo's "cpu MHz", GHz). A virtual
+    machine's cpuinfo gives the host's nominal clock, not the boost the core runs at; the
+    measure is the time of a chain of dependent adds at the vendor's add latency (0 where
+    the vendor is not known)."""
+    nominal, vendor = 0.0, ""
     try:
         with open("/proc/cpuinfo") as f:
-            mhz = [float(line.split(":")[1]) for line in f if line.startswith("cpu MHz")]
-        ghz = max(mhz) / 1000 if mhz else 0.0
+            text = f.read()
+        mhz = [float(ln.split(":")[1]) for ln in text.splitlines() if ln.startswith("cpu MHz")]
+        nominal = max(mhz) / 1000 if mhz else 0.0
+        vendor = next((ln.split(":")[1].strip() for ln in text.splitlines() if ln.startswith("vendor_id")), "")
     except OSError:
         pass
+    if vendor not in ADD_LATENCY:
+        return 0.0, nominal
+    n = 50_000_000
+    _add_chain(10, 1e-9)
+    best = min(_timed(_add_chain, n) for _ in range(5))
+    return ADD_LATENCY[vendor] * n / best / 1e9, nominal
+
+
+def _timed(f, n):
+    t0 = time.perf_counter()
+    f(n, 1e-9)
+    return time.perf_counter() - t0
+
+
+def machine_peak() -> tuple[float, float, int, float]:
+    """(GHz, peak GFLOP/s with 256-bit FMA, cores, cpuinfo's GHz): 2 FMA units x 4 doubles x 2
+    flops per cycle, at the measured clock (cpuinfo's where it cannot be measured)."""
+    measured, nominal = clock_ghz()
+    ghz = measured or nominal
     cores = os.cpu_count() or 1
-    return ghz, ghz * 16 * cores, cores
+    return ghz, ghz * 16 * cores, cores, nominal
 
 
 #: seconds spent in the compiled kernel itself (engine.ode.integrate), summed over its calls
@@ -238,7 +279,7 @@ def main() -> None:
                              prof.gyro.mass, prof.gyro.damping_ratio, 0, 0, "displacement").p)
     fastest = max(p, prof.gyro.spin_rate)
     fl = flops_per_step()
-    ghz, peak_gf, cores = machine_peak()
+    ghz, peak_gf, cores, nominal = machine_peak()
     print(f"case: OG1 displacement, 1 g -> 4 g at {STEP_AT:g} s, {DURATION:g} s; fixed step {STEP_PHASE} rad of "
           f"max(p, omega): {fastest / STEP_PHASE:.0f} steps per simulated second; {LANES} samples per block")
     print(f"errors are of the reading W at the output times, relative to its peak, against DOP853 at rtol "
@@ -285,7 +326,8 @@ def main() -> None:
           f"step, the fixed step on 1 thread takes {step_1 * 1e9:.0f} ns"
           + (f", its flops at one core's 256-bit FMA peak {fl / (peak_gf / cores):.0f} ns" if ghz else ""))
     if ghz:
-        print(f"machine: {cores} cores at {ghz:.2f} GHz, peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
+        print(f"machine: {cores} cores at {ghz:.2f} GHz (measured by a chain of dependent adds; /proc/cpuinfo says "
+              f"{nominal:.2f}), peak {peak_gf:.0f} GFLOP/s with 256-bit FMA "
               f"({2 * peak_gf:.0f} with 512-bit)")
         limit = peak_gf * 1e9 / (fastest / STEP_PHASE * fl)
         print(f"at that peak the kernel could do {limit:.0f} sample-s/s at the fixed step "

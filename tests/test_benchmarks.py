@@ -67,3 +67,65 @@ def test_every_benchmark_imports_oscbudget_before_numpy_and_numba():
         heavy = [k for k, n in enumerate(names) if n in ("numpy", "numba", "scipy", "pandas")]
         if heavy:
             assert "oscbudget" in names and names.index("oscbudget") < heavy[0], path.name
+
+
+def _kernel_profile():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("kernel_profile", ROOT / "benchmarks" / "kernel_profile.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+#: callgrind's format as --dump-instr=yes --cache-sim=yes writes it: compressed positions, a
+#: call's inclusive cost after its calls= line, trailing zero costs left out
+_CALLGRIND = """\
+version: 1
+positions: instr line
+events: Ir Dr Dw
+fl=(1) ???
+fn=(1) 0x1000
+0x1000 0 4 1 1
++5 * 4 2
++4 * 4
+calls=4 0x9000 0
+* * 400 100 100
++4 * 8 0 8
+-13 * 4
+fn=(2) 0x9000
+0x9000 0 400 100 100
+"""
+
+#: objdump -D -b binary lines at the same offsets (0x1000 is the entry)
+_OBJDUMP = """\
+       0:\tc5 fd 59 c1          \tvmulpd %ymm1,%ymm0,%ymm0
+       5:\tc5 fb 58 04 24       \tvaddsd (%rsp),%xmm0,%xmm0
+       9:\te8 00 00 00 00       \tcall   0x0
+       d:\tc5 fb 59 c1          \tvmulsd %xmm1,%xmm0,%xmm0
+      11:\tc4 e2 f9 a8 0f       \tvfmadd213sd (%rdi),%xmm0,%xmm1
+"""
+
+
+def test_the_kernel_profile_reads_callgrind_and_objdump_as_they_write():
+    kp = _kernel_profile()
+    ev = kp.instruction_costs(_CALLGRIND)
+    # 0x1000 is counted twice (its line, and -13 from 0x100d back to it); the call's inclusive
+    # 400 at 0x1009 is not 0x1009's own; 0x9000's 400 is its own
+    assert dict(ev["Ir"]) == {0x1000: 8, 0x1005: 4, 0x1009: 4, 0x100D: 8, 0x9000: 400}
+    assert {a: c for a, c in ev["Dr"].items() if c} == {0x1000: 1, 0x1005: 2, 0x9000: 100}
+    assert ev["Dw"][0x100D] == 8 and ev["Dw"][0x1005] == 0 and ev["Dw"][0x1000] == 1
+    code = kp.disassembly(_OBJDUMP)
+    assert code[0x9] == ("call", "0x0") and code[0x11][0] == "vfmadd213sd" and len(code) == 5
+    assert [kp.kind(*code[a]) for a in (0x0, 0x5, 0x9, 0xD, 0x11)] == [
+        "vector FP", "scalar FP", "integer", "scalar FP", "scalar FP"]
+    cost = {0x0: 8, 0x5: 4, 0x9: 4, 0xD: 8, 0x11: 2}
+    m = kp.mix(cost, code)
+    # 8 ymm multiplies of 4 lanes, 4 + 8 scalar, 2 scalar FMAs of 2 flops each
+    assert m["FP lane-ops"] == 8 * 4 + 4 + 8 + 2 * 2 and m["FMA"] == 2
+    assert m["stack operand"] == 4 and m["other memory operand"] == 2
+    # a lane at a time: runs with no ymm register executed at least once per sample and step
+    # (here 4): 0x5 .. 0x9 (4 times each, one scalar FP) counts; 0xd (8 times, 2 per sample
+    # and step) starts its own run and takes 0x11 only if the count matches, which it does not
+    runs = kp.lane_at_a_time(cost, code, sample_steps=4, least=0.0)
+    assert sorted((r[0], r[1], r[2], r[3], r[4]) for r in runs) == [(0x5, 2, 1.0, 1, 8), (0xD, 1, 2.0, 1, 8)]
