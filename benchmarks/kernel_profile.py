@@ -1,6 +1,6 @@
 """What the ODE kernel's instructions are, counted one by one: the profile that says what holds it.
 
-    python benchmarks/kernel_profile.py [--samples 256] [--loop open|closed]
+    python benchmarks/kernel_profile.py [--samples 256] [--loop open|closed] [--asm FILE]
 
 This machine's virtual CPU has no hardware counters (`perf stat` says "not supported"), so the
 kernel is run on the benchmark's case (benchmarks/ode.py) under valgrind's callgrind, which
@@ -192,6 +192,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=256)
     ap.add_argument("--loop", choices=("open", "closed"), default="open")
+    ap.add_argument("--asm", metavar="FILE", help="write the kernel's disassembly there, each instruction with its count")
     ap.add_argument("--_child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args._child:
@@ -205,6 +206,12 @@ def main() -> None:
 
     from oscbudget.gyro.params import gyro_constants
 
+    # timed first, natively: this compiles the kernel into numba's cache if it is not there,
+    # which the run under callgrind then loads (compiling under it would take half an hour)
+    prof = dataclasses.replace(bench.case(), ins=dataclasses.replace(bench.case().ins, platform_loop=args.loop))
+    bench.kernel_rate(prof, 8, 1)  # the first call's set-up (compiling or loading, the servo's) apart
+    alone = max(bench.kernel_rate(prof, args.samples, 1)[1] for _ in range(3))
+    ghz, _, _, nominal = bench.machine_peak()
     with tempfile.TemporaryDirectory() as tmp:
         code_file, cg = os.path.join(tmp, "code.bin"), os.path.join(tmp, "callgrind.out")
         subprocess.run(["valgrind", "--tool=callgrind", "--dump-instr=yes", "--cache-sim=yes", f"--D1={L1D}",
@@ -222,8 +229,11 @@ def main() -> None:
         return collections.Counter({a - entry: v for a, v in c.items() if 0 <= a - entry < size and a - entry in code})
 
     cost = kernel_part(every)
+    if args.asm:
+        with open(args.asm, "w") as f:
+            for a in sorted(code):
+                f.write(f"{a:8x} {cost.get(a, 0):12d}  {code[a][0]} {code[a][1]}\n")
     data = {e: sum(kernel_part(events[e]).values()) for e in ("Dr", "Dw", "D1mr", "D1mw")}
-    prof = dataclasses.replace(bench.case(), ins=dataclasses.replace(bench.case().ins, platform_loop=args.loop))
     g = prof.gyro
     p = float(gyro_constants(g.A, g.B, g.C, g.stiffness, g.spin_rate, g.mass, g.damping_ratio, 0, 0, g.mode).p)
     per_second = math.ceil(bench.OUT * max(p, g.spin_rate) / bench.STEP_PHASE - 1e-9) / bench.OUT
@@ -250,9 +260,6 @@ def main() -> None:
         print(f"  +{start:#07x}: {length:3d} instructions x {k:g}, {scalar:2d} scalar FP, {executed / total:5.1%}")
     print(f"  in all: {sum(r[4] for r in slow) / total:.1%} of the kernel's instructions")
     need = fl / HALF_PEAK
-    ghz, _, _, nominal = bench.machine_peak()
-    bench.kernel_rate(prof, 8, 1)  # the first call's set-up (compiling or loading, the servo's) apart
-    alone = max(bench.kernel_rate(prof, args.samples, 1)[1] for _ in range(3))
     cycles = ghz / (alone * per_second) * 1e9
     print(f"time: the same kernel run here, 1 thread, best of 3: {1e9 / (alone * per_second):.0f} ns a sample and step, "
           f"{cycles:.0f} cycles at the clock measured, {ghz:.2f} GHz (cpuinfo: {nominal:.2f}): "

@@ -102,6 +102,8 @@ def _hermite_moments(n_moments: int) -> np.ndarray:
 
 
 HERMITE_MOMENTS = _hermite_moments(N_INS_MOMENTS + 1)
+if N_INS_MOMENTS != 4:  # _platform_steps writes the platform's four velocity moments out
+    raise ImportError(f"_platform_steps writes 4 velocity moments, ins.schuler has {N_INS_MOMENTS}")
 #: the step, in radians of the fastest of p, omega and the vibration frequencies, without
 #: run.ode_tolerance
 STEP_PHASE = 1.3
@@ -325,9 +327,10 @@ class _Track(NamedTuple):
     """What the outputs need per lane: W and W' at the step's start w0r, w0i, d0r, d0i; the
     peaks pk (4, lanes: |W|, tilt, v, S); the true turn angle tar, tai (re, im of Phi_X -
     i Phi_Y); the platform angle eg_r, eg_i (loop closed); the moments of W over the output
-    interval macc (lanes, N_LIN_MOMENTS); cm, mw a step's moments (scratch); at the step's
+    interval macc (lanes, N_LIN_MOMENTS); cm a step's moments (scratch); at the step's
     end W and W' w1 (4, lanes: Re W, Im W, Re W', Im W') and the tilt at both ends tilt_a,
-    tilt with b_c at its start bc_a."""
+    tilt with b_c at its start bc_a; aw |W| (or the platform angle's) at the step's end and
+    look (2, lanes) whether a peak of |W|, of the tilt could lie inside the step (_peaks)."""
 
     w0r: np.ndarray
     w0i: np.ndarray
@@ -340,11 +343,12 @@ class _Track(NamedTuple):
     eg_i: np.ndarray
     macc: np.ndarray
     cm: np.ndarray
-    mw: np.ndarray
     w1: np.ndarray
     tilt_a: np.ndarray
     tilt: np.ndarray
     bc_a: np.ndarray
+    aw: np.ndarray
+    look: np.ndarray
 
 
 class _Block(NamedTuple):
@@ -393,7 +397,8 @@ def _allocate(lanes, nf, nv, ncl):
     track = _Track(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((4, lanes)),
                    np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                    np.zeros((lanes, N_LIN_MOMENTS), np.complex128), np.zeros(N_LIN_MOMENTS, np.complex128),
-                   np.zeros(N_INS_MOMENTS), np.zeros((4, lanes)), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
+                   np.zeros((4, lanes)), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                   np.zeros((2, lanes), np.bool_))
     return _Block(hinge, modes, clock, consts, steps, drive, plat, track)
 
 
@@ -911,7 +916,7 @@ def _series_holds(lanes, hg, p2):
 
 @njit(cache=True, inline="always")
 def _end_readings(nl, turning, rate_mode, b):
-    """W and W' at the step's end of every active lane, into track.w1 (Re W, Im W, Re W',
+    """W and W' at the step's end of every lane, into track.w1 (Re W, Im W, Re W',
     Im W'): the reading, and when the case turns less the true rate (rate gyros) or the true
     angle turned since t = 0 (displacement), the rate linear within the step."""
     zr, zi, th, cw, sw = b.modes.zr, b.modes.zi, b.hinge.th, b.drive.cw, b.drive.sw
@@ -932,74 +937,88 @@ def _end_readings(nl, turning, rate_mode, b):
             w1[1, ln] += zi[j, ln]
             w1[2, ln] += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
             w1[3, ln] += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
+    for ln in range(nl):  # every lane, so that the pass vectorises: a finished lane's is never read
+        w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln] = _demodulated(ln, w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln], cw,
+                                                                  sw, gre, gim)
+    if not turning:
+        return
     for ln in range(nl):
         if not active[ln]:
             continue
-        w1r, w1i, d1r, d1i = _demodulated(ln, w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln], cw, sw, gre, gim)
-        if turning:
-            hl = h[ln]
-            ds = t[ln] - tps[ln]
-            oxb = f0[3, ln] + f1[3, ln] * ds
-            oyb = f0[4, ln] + f1[4, ln] * ds
-            oxa = oxb - f1[3, ln] * hl
-            oya = oyb - f1[4, ln] * hl
-            tar[ln] += 0.5 * hl * (oxa + oxb)
-            tai[ln] -= 0.5 * hl * (oya + oyb)
-            if rate_mode:
-                w1r -= oxb
-                w1i += oyb
-                d1r -= f1[3, ln]
-                d1i += f1[4, ln]
-            else:
-                w1r -= tar[ln]
-                w1i -= tai[ln]
-                d1r -= oxb
-                d1i += oyb
-        w1[0, ln] = w1r
-        w1[1, ln] = w1i
-        w1[2, ln] = d1r
-        w1[3, ln] = d1i
+        hl = h[ln]
+        ds = t[ln] - tps[ln]
+        oxb = f0[3, ln] + f1[3, ln] * ds
+        oyb = f0[4, ln] + f1[4, ln] * ds
+        oxa = oxb - f1[3, ln] * hl
+        oya = oyb - f1[4, ln] * hl
+        tar[ln] += 0.5 * hl * (oxa + oxb)
+        tai[ln] -= 0.5 * hl * (oya + oyb)
+        if rate_mode:
+            w1[0, ln] -= oxb
+            w1[1, ln] += oyb
+            w1[2, ln] -= f1[3, ln]
+            w1[3, ln] += f1[4, ln]
+        else:
+            w1[0, ln] -= tar[ln]
+            w1[1, ln] -= tai[ln]
+            w1[2, ln] -= oxb
+            w1[3, ln] += oyb
+
+
+@njit(cache=True, inline="always")
+def _hermite_moment(hm, nn, ln, u0, u0d, u1, u1d):
+    """Moment nn of the Hermite interpolant of u over lane ln's step (steps.hm's weights)."""
+    return hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
 
 
 @njit(cache=True, inline="always")
 def _platform_steps(nl, drift, angle_of_drift, platform, ws, b):
-    """The platform over the step of every active lane, its input phi_e = -Im W (or with
-    drift its integral phi) by the moments of the Hermite interpolant; with the loop closed
-    the platform angle. Keeps the tilt at both ends (track.tilt_a, track.tilt) and b_c at
-    the start (track.bc_a) for the peaks."""
+    """The platform over the step of every lane, its input phi_e = -Im W (or with drift its
+    integral phi) by the moments of the Hermite interpolant; with the loop closed the
+    platform angle. Keeps the tilt at both ends (track.tilt_a, track.tilt) and b_c at the
+    start (track.bc_a) for the peaks.
+
+    A finished lane is stepped too, on its last step's coefficients: its block is dropped
+    once every lane is done and nothing reads its state after its metrics, and a pass with
+    no branch over the lanes vectorises (a lane at a time, this was 12 % of the kernel's
+    instructions, benchmarks/kernel_profile.py). The four velocity moments are written out
+    (N_INS_MOMENTS is 4, checked at import) in the order the loop over them took."""
     hm, fac, trc, trs, trm = b.steps.hm, b.steps.fac, b.steps.trc, b.steps.trs, b.steps.trm
-    S, v, bc, phi, eps, h, active = b.plat.S, b.plat.v, b.plat.bc, b.plat.phi, b.consts.eps, b.clock.h, b.clock.active
-    w0r, w0i, d0r, d0i, w1, mw = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1, b.track.mw
+    S, v, bc, phi, eps, h = b.plat.S, b.plat.v, b.plat.bc, b.plat.phi, b.consts.eps, b.clock.h
+    w0r, w0i, d0r, d0i, w1 = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1
     eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
     gravity, radius = platform.gravity, platform.radius
-    for ln in range(nl):
-        if not active[ln]:
-            continue
-        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
-        u0 = -w0i[ln]
-        u0d = -d0i[ln]
-        u1 = -w1i
-        u1d = -d1i
-        tilt_a[ln] = bc[ln] + (phi[ln] if drift else u0)
-        bc_a[ln] = bc[ln]
-        if angle_of_drift:  # the platform angle, by the interpolant's integral
-            eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1r + hm[0, 3, ln] * d1r
-            eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1i + hm[0, 3, ln] * d1i
-        if drift:
-            m0 = 0.0
-            for nn in range(N_INS_MOMENTS + 1):
-                mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
-                if nn == 0:
-                    m0 = mo
-                else:
-                    mw[nn - 1] = gravity * (phi[ln] * fac[nn - 1, ln] + mo) + eps[ln] * fac[nn - 1, ln]
-            phi[ln] += m0
-        else:
-            for nn in range(N_INS_MOMENTS):
-                mo = hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
-                mw[nn] = gravity * mo + eps[ln] * fac[nn, ln]
-        S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln], trm[ln])
-        tilt[ln] = bc[ln] + (phi[ln] if drift else u1)
+    if angle_of_drift:  # the platform angle, by the interpolant's integral
+        for ln in range(nl):
+            eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1[0, ln] + hm[0, 3, ln] * w1[2, ln]
+            eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1[1, ln] + hm[0, 3, ln] * w1[3, ln]
+    if drift:
+        for ln in range(nl):
+            u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln]
+            tilt_a[ln] = bc[ln] + phi[ln]
+            bc_a[ln] = bc[ln]
+            m0 = _hermite_moment(hm, 0, ln, u0, u0d, u1, u1d)
+            pf = phi[ln]
+            mw = (gravity * (pf * fac[0, ln] + _hermite_moment(hm, 1, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[0, ln],
+                  gravity * (pf * fac[1, ln] + _hermite_moment(hm, 2, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[1, ln],
+                  gravity * (pf * fac[2, ln] + _hermite_moment(hm, 3, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[2, ln],
+                  gravity * (pf * fac[3, ln] + _hermite_moment(hm, 4, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[3, ln])
+            phi[ln] = pf + m0
+            S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln],
+                                                trm[ln])
+            tilt[ln] = bc[ln] + phi[ln]
+    else:
+        for ln in range(nl):
+            u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln]
+            tilt_a[ln] = bc[ln] + u0
+            bc_a[ln] = bc[ln]
+            mw = (gravity * _hermite_moment(hm, 0, ln, u0, u0d, u1, u1d) + eps[ln] * fac[0, ln],
+                  gravity * _hermite_moment(hm, 1, ln, u0, u0d, u1, u1d) + eps[ln] * fac[1, ln],
+                  gravity * _hermite_moment(hm, 2, ln, u0, u0d, u1, u1d) + eps[ln] * fac[2, ln],
+                  gravity * _hermite_moment(hm, 3, ln, u0, u0d, u1, u1d) + eps[ln] * fac[3, ln])
+            S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln],
+                                                trm[ln])
+            tilt[ln] = bc[ln] + u1
 
 
 @njit(cache=True, inline="always")
@@ -1023,42 +1042,61 @@ def _step_moments(nl, b):
 def _peaks(nl, drift, angle_of_drift, b):
     """The peaks of |W|, the tilt, v and S of every active lane: at the step's end and,
     where the interpolant's bound says a new peak could lie between the ends, at
-    _PEAK_POINTS within the step."""
+    _PEAK_POINTS within the step.
+
+    In three passes, so that the two over every lane vectorise (a lane at a time, with the
+    points inside, this was the kernel's largest scalar code): the ends' values and whether
+    to look inside, against the peaks as the step found them; the points inside, a lane at a
+    time, where a lane looks; the ends' values into the peaks. A maximum does not depend on
+    the order its values come in, so the peaks are those of the one pass it was (the
+    comparisons are the same, so a NaN is passed over as it was). A finished
+    lane's peaks move on after its metrics are written, and are never read again."""
     pk, h, active, S, v, bc = b.track.pk, b.clock.h, b.clock.active, b.plat.S, b.plat.v, b.plat.bc
     w0r, w0i, d0r, d0i, w1 = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1
     eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
+    aw, look = b.track.aw, b.track.look
+    if angle_of_drift:  # |eps| at the step ends: it moves by parts in 1e-2 of itself a step
+        for ln in range(nl):
+            aw[ln] = math.sqrt(eg_r[ln] ** 2 + eg_i[ln] ** 2)
+            look[0, ln] = False
+    else:
+        for ln in range(nl):
+            a1 = math.sqrt(w1[0, ln] * w1[0, ln] + w1[1, ln] * w1[1, ln])
+            a0 = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
+            slope = (4.0 / 27.0) * h[ln] * (math.sqrt(d0r[ln] ** 2 + d0i[ln] ** 2)
+                                            + math.sqrt(w1[2, ln] * w1[2, ln] + w1[3, ln] * w1[3, ln]))
+            aw[ln] = a1
+            look[0, ln] = max(a0, a1) + slope > pk[0, ln]
+    if drift:
+        for ln in range(nl):
+            look[1, ln] = False
+    else:
+        for ln in range(nl):
+            tslope = (4.0 / 27.0) * h[ln] * (abs(d0i[ln]) + abs(w1[3, ln]))
+            look[1, ln] = max(abs(tilt_a[ln]), abs(tilt[ln])) + tslope > pk[1, ln]
     for ln in range(nl):
-        if not active[ln]:
+        if not active[ln] or not (look[0, ln] or look[1, ln]):
             continue
-        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
         hl = h[ln]
-        aw = math.sqrt(w1r * w1r + w1i * w1i)
-        a0 = math.sqrt(w0r[ln] ** 2 + w0i[ln] ** 2)
-        slope = (4.0 / 27.0) * hl * (math.sqrt(d0r[ln] ** 2 + d0i[ln] ** 2) + math.sqrt(d1r * d1r + d1i * d1i))
-        if angle_of_drift:  # |eps| at the step ends: it moves by parts in 1e-2 of itself a step
-            aw = math.sqrt(eg_r[ln] ** 2 + eg_i[ln] ** 2)
-        elif max(a0, aw) + slope > pk[0, ln]:
+        w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
+        if look[0, ln]:
             for x in _PEAK_POINTS:
                 xr = _hermite(w0r[ln], d0r[ln], w1r, d1r, hl, x)
                 xi = _hermite(w0i[ln], d0i[ln], w1i, d1i, hl, x)
                 am = math.sqrt(xr * xr + xi * xi)
                 if am > pk[0, ln]:
                     pk[0, ln] = am
-        u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1i, -d1i
-        tslope = (4.0 / 27.0) * hl * (abs(u0d) + abs(u1d)) if not drift else 0.0
-        if not drift and max(abs(tilt_a[ln]), abs(tilt[ln])) + tslope > pk[1, ln]:
+        if look[1, ln]:
+            u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1i, -d1i
             for x in _PEAK_POINTS:
                 tx = bc_a[ln] + (bc[ln] - bc_a[ln]) * x + _hermite(u0, u0d, u1, u1d, hl, x)
                 if abs(tx) > pk[1, ln]:
                     pk[1, ln] = abs(tx)
-        if aw > pk[0, ln]:
-            pk[0, ln] = aw
-        if abs(tilt[ln]) > pk[1, ln]:
-            pk[1, ln] = abs(tilt[ln])
-        if abs(v[ln]) > pk[2, ln]:
-            pk[2, ln] = abs(v[ln])
-        if abs(S[ln]) > pk[3, ln]:
-            pk[3, ln] = abs(S[ln])
+    for ln in range(nl):  # a NaN is passed over, as the comparison it was
+        pk[0, ln] = aw[ln] if aw[ln] > pk[0, ln] else pk[0, ln]
+        pk[1, ln] = abs(tilt[ln]) if abs(tilt[ln]) > pk[1, ln] else pk[1, ln]
+        pk[2, ln] = abs(v[ln]) if abs(v[ln]) > pk[2, ln] else pk[2, ln]
+        pk[3, ln] = abs(S[ln]) if abs(S[ln]) > pk[3, ln] else pk[3, ln]
 
 
 @njit(cache=True, inline="always")
@@ -1106,7 +1144,7 @@ def _interval_ends(l0, nl, t_out, out, b):
     return done
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     """Blocks lo .. hi - 1 of setting.lanes samples each, as integrate describes; run by
     threads.over_threads on one part of them per call, without the GIL."""
