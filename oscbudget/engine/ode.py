@@ -70,7 +70,7 @@ from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.engine.bundles import Mission, Outputs, Platform
 from oscbudget.expoly import append_moments
 from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
-from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
+from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_position, schuler_tilt, schuler_trig, schuler_velocity
 from oscbudget.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
@@ -102,8 +102,8 @@ def _hermite_moments(n_moments: int) -> np.ndarray:
 
 
 HERMITE_MOMENTS = _hermite_moments(N_INS_MOMENTS + 1)
-if N_INS_MOMENTS != 4:  # _platform_steps writes the platform's four velocity moments out
-    raise ImportError(f"_platform_steps writes 4 velocity moments, ins.schuler has {N_INS_MOMENTS}")
+if N_INS_MOMENTS != 4:  # _platform_steps passes the platform's four velocity moments as a tuple
+    raise ImportError(f"_platform_steps passes 4 velocity moments, ins.schuler has {N_INS_MOMENTS}")
 #: the step, in radians of the fastest of p, omega and the vibration frequencies, without
 #: run.ode_tolerance
 STEP_PHASE = 1.3
@@ -330,7 +330,9 @@ class _Track(NamedTuple):
     interval macc (lanes, N_LIN_MOMENTS); cm a step's moments (scratch); at the step's
     end W and W' w1 (4, lanes: Re W, Im W, Re W', Im W') and the tilt at both ends tilt_a,
     tilt with b_c at its start bc_a; aw |W| (or the platform angle's) at the step's end and
-    look (2, lanes) whether a peak of |W|, of the tilt could lie inside the step (_peaks)."""
+    look (2, lanes) whether a peak of |W|, of the tilt could lie inside the step (_peaks);
+    mwl (N_INS_MOMENTS, lanes) the platform's velocity moments over the step and vt its v
+    at the step's end (scratch, _platform_steps)."""
 
     w0r: np.ndarray
     w0i: np.ndarray
@@ -349,6 +351,8 @@ class _Track(NamedTuple):
     bc_a: np.ndarray
     aw: np.ndarray
     look: np.ndarray
+    mwl: np.ndarray
+    vt: np.ndarray
 
 
 class _Block(NamedTuple):
@@ -398,7 +402,7 @@ def _allocate(lanes, nf, nv, ncl):
                    np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                    np.zeros((lanes, N_LIN_MOMENTS), np.complex128), np.zeros(N_LIN_MOMENTS, np.complex128),
                    np.zeros((4, lanes)), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
-                   np.zeros((2, lanes), np.bool_))
+                   np.zeros((2, lanes), np.bool_), np.zeros((N_INS_MOMENTS, lanes)), np.zeros(lanes))
     return _Block(hinge, modes, clock, consts, steps, drive, plat, track)
 
 
@@ -981,44 +985,59 @@ def _platform_steps(nl, drift, angle_of_drift, platform, ws, b):
     A finished lane is stepped too, on its last step's coefficients: its block is dropped
     once every lane is done and nothing reads its state after its metrics, and a pass with
     no branch over the lanes vectorises (a lane at a time, this was 12 % of the kernel's
-    instructions, benchmarks/kernel_profile.py). The four velocity moments are written out
-    (N_INS_MOMENTS is 4, checked at import) in the order the loop over them took."""
+    instructions, benchmarks/kernel_profile.py). Each pass has few arrays, as the compiler
+    vectorises a loop only when it can check cheaply that its arrays do not overlap; the
+    arithmetic is schuler_step's, an output at a time."""
     hm, fac, trc, trs, trm = b.steps.hm, b.steps.fac, b.steps.trc, b.steps.trs, b.steps.trm
-    S, v, bc, phi, eps, h = b.plat.S, b.plat.v, b.plat.bc, b.plat.phi, b.consts.eps, b.clock.h
+    S, v, bc, phi, eps = b.plat.S, b.plat.v, b.plat.bc, b.plat.phi, b.consts.eps
     w0r, w0i, d0r, d0i, w1 = b.track.w0r, b.track.w0i, b.track.d0r, b.track.d0i, b.track.w1
     eg_r, eg_i, tilt_a, tilt, bc_a = b.track.eg_r, b.track.eg_i, b.track.tilt_a, b.track.tilt, b.track.bc_a
     gravity, radius = platform.gravity, platform.radius
+    mwl, vt = b.track.mwl, b.track.vt
     if angle_of_drift:  # the platform angle, by the interpolant's integral
         for ln in range(nl):
             eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1[0, ln] + hm[0, 3, ln] * w1[2, ln]
             eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1[1, ln] + hm[0, 3, ln] * w1[3, ln]
     if drift:
         for ln in range(nl):
-            u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln]
             tilt_a[ln] = bc[ln] + phi[ln]
-            bc_a[ln] = bc[ln]
-            m0 = _hermite_moment(hm, 0, ln, u0, u0d, u1, u1d)
-            pf = phi[ln]
-            mw = (gravity * (pf * fac[0, ln] + _hermite_moment(hm, 1, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[0, ln],
-                  gravity * (pf * fac[1, ln] + _hermite_moment(hm, 2, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[1, ln],
-                  gravity * (pf * fac[2, ln] + _hermite_moment(hm, 3, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[2, ln],
-                  gravity * (pf * fac[3, ln] + _hermite_moment(hm, 4, ln, u0, u0d, u1, u1d)) + eps[ln] * fac[3, ln])
-            phi[ln] = pf + m0
-            S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln],
-                                                trm[ln])
-            tilt[ln] = bc[ln] + phi[ln]
+    else:
+        for ln in range(nl):
+            tilt_a[ln] = bc[ln] + -w0i[ln]
+    for ln in range(nl):
+        bc_a[ln] = bc[ln]
+    if drift:  # the velocity moments with phi at the step's start, then phi at its end
+        for ln in range(nl):
+            u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln]
+            for nn in range(N_INS_MOMENTS):
+                mwl[nn, ln] = (gravity * (phi[ln] * fac[nn, ln] + _hermite_moment(hm, nn + 1, ln, u0, u0d, u1, u1d))
+                               + eps[ln] * fac[nn, ln])
+        for ln in range(nl):
+            phi[ln] += _hermite_moment(hm, 0, ln, -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln])
     else:
         for ln in range(nl):
             u0, u0d, u1, u1d = -w0i[ln], -d0i[ln], -w1[1, ln], -w1[3, ln]
-            tilt_a[ln] = bc[ln] + u0
-            bc_a[ln] = bc[ln]
-            mw = (gravity * _hermite_moment(hm, 0, ln, u0, u0d, u1, u1d) + eps[ln] * fac[0, ln],
-                  gravity * _hermite_moment(hm, 1, ln, u0, u0d, u1, u1d) + eps[ln] * fac[1, ln],
-                  gravity * _hermite_moment(hm, 2, ln, u0, u0d, u1, u1d) + eps[ln] * fac[2, ln],
-                  gravity * _hermite_moment(hm, 3, ln, u0, u0d, u1, u1d) + eps[ln] * fac[3, ln])
-            S[ln], v[ln], bc[ln] = schuler_step(S[ln], v[ln], bc[ln], h[ln], ws, radius, mw, trc[ln], trs[ln],
-                                                trm[ln])
-            tilt[ln] = bc[ln] + u1
+            for nn in range(N_INS_MOMENTS):
+                mwl[nn, ln] = gravity * _hermite_moment(hm, nn, ln, u0, u0d, u1, u1d) + eps[ln] * fac[nn, ln]
+    # the Schuler step an output at a time (S from the old v and b_c, then v aside, then b_c
+    # from the old v), so that no pass has more arrays than the compiler checks for overlap
+    for ln in range(nl):
+        S[ln] = schuler_position(S[ln], v[ln], bc[ln], ws, radius, (mwl[0, ln], mwl[1, ln], mwl[2, ln], mwl[3, ln]),
+                                 trs[ln], trm[ln])
+    for ln in range(nl):
+        vt[ln] = schuler_velocity(v[ln], bc[ln], ws, radius, (mwl[0, ln], mwl[1, ln], mwl[2, ln], mwl[3, ln]), trc[ln],
+                                  trs[ln])
+    for ln in range(nl):
+        bc[ln] = schuler_tilt(v[ln], bc[ln], ws, radius, (mwl[0, ln], mwl[1, ln], mwl[2, ln], mwl[3, ln]), trc[ln],
+                              trs[ln])
+    for ln in range(nl):
+        v[ln] = vt[ln]
+    if drift:
+        for ln in range(nl):
+            tilt[ln] = bc[ln] + phi[ln]
+    else:
+        for ln in range(nl):
+            tilt[ln] = bc[ln] + -w1[1, ln]
 
 
 @njit(cache=True, inline="always")

@@ -75,11 +75,83 @@ def schuler_step(S, v, bc, L, ws, R, mw, c, s, one_minus_c):
     S, v, bc : float
         At the step's end [m, m/s, rad].
     """
+    return (schuler_position(S, v, bc, ws, R, mw, s, one_minus_c), schuler_velocity(v, bc, ws, R, mw, c, s),
+            schuler_tilt(v, bc, ws, R, mw, c, s))
+
+
+@njit(cache=True, inline="always")
+def schuler_position(S, v, bc, ws, R, mw, s, one_minus_c):
+    """schuler_step's S at the step's end, alone (a kernel over lanes takes each output in a
+    pass of its own, so that each pass has few arrays).
+
+    Parameters
+    ----------
+    S, v, bc : float
+        At the step's start, as schuler_step's [m, m/s, rad].
+    ws, R : float
+        The Schuler frequency [rad/s] and the Earth's radius [m].
+    mw : sequence of float
+        The moments of the velocity input over the step, mw[0..3] [m/s s^n].
+    s, one_minus_c : float
+        The step's sine and 1 - cosine (schuler_trig) [-].
+
+    Returns
+    -------
+    float
+        S at the step's end [m].
+    """
+    w2 = -ws * ws
+    s_f = mw[1] + w2 * mw[3]
+    return S + v * s / ws + R * bc * one_minus_c + s_f
+
+
+@njit(cache=True, inline="always")
+def schuler_velocity(v, bc, ws, R, mw, c, s):
+    """schuler_step's v at the step's end, alone.
+
+    Parameters
+    ----------
+    v, bc : float
+        At the step's start [m/s, rad].
+    ws, R : float
+        The Schuler frequency [rad/s] and the Earth's radius [m].
+    mw : sequence of float
+        The moments of the velocity input over the step, mw[0..3] [m/s s^n].
+    c, s : float
+        The step's cosine and sine (schuler_trig) [-].
+
+    Returns
+    -------
+    float
+        v at the step's end [m/s].
+    """
+    rw = R * ws
+    w2 = -ws * ws
+    v_f = mw[0] + w2 * mw[2]
+    return v * c + rw * bc * s + v_f
+
+
+@njit(cache=True, inline="always")
+def schuler_tilt(v, bc, ws, R, mw, c, s):
+    """schuler_step's b_c at the step's end, alone.
+
+    Parameters
+    ----------
+    v, bc : float
+        At the step's start [m/s, rad].
+    ws, R : float
+        The Schuler frequency [rad/s] and the Earth's radius [m].
+    mw : sequence of float
+        The moments of the velocity input over the step, mw[0..3] [m/s s^n].
+    c, s : float
+        The step's cosine and sine (schuler_trig) [-].
+
+    Returns
+    -------
+    float
+        b_c at the step's end [rad].
+    """
     rw = R * ws
     w2 = -ws * ws
     s_f = mw[1] + w2 * mw[3]
-    v_f = mw[0] + w2 * mw[2]
-    S_new = S + v * s / ws + R * bc * one_minus_c + s_f
-    v_new = v * c + rw * bc * s + v_f
-    bc_new = bc * c - v * s / rw - s_f / R
-    return S_new, v_new, bc_new
+    return bc * c - v * s / rw - s_f / R
