@@ -14,14 +14,17 @@ count is put beside what it is. Prints, per sample and step:
   (spilled registers, base pointers reloaded);
 * the floating-point operations those do (4 a vector instruction, 1 a scalar): a check on the
   flops benchmarks/ode.py counts from the source;
-* the code still run a lane at a time: straight-line blocks executed once (or k times) per
-  sample and step, each with its share of the instructions;
-* the bound that sets: at the instruction count, the cycles a step needs at most 6
-  instructions a cycle (Zen 4's dispatch, the widest x86 core of its day), against the cycles
-  at half the 256-bit FMA peak (8 flops a cycle) the issue asks for.
+* how many of them miss a simulated 32 KB L1 (callgrind's cache model, Zen 4's sizes);
+* the code still run a lane at a time: straight-line blocks with no 4-wide instruction
+  executed once (or k times) per sample and step, each with its share of the instructions;
+* the same kernel timed natively, and its instructions a cycle at the clock measured as
+  benchmarks/ode.py measures it;
+* the bound that sets: the instructions a cycle that half the 256-bit FMA peak (8 flops a
+  cycle) would need at this instruction count, against what the kernel sustains and the 6
+  a Zen 4 core can dispatch at most.
 
-Takes about two minutes (callgrind is some 50 times slower than the kernel). Needs valgrind
-and objdump (binutils).
+Takes three to six minutes (callgrind is some 50 times slower than the kernel). Needs
+valgrind and objdump (binutils).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: the widest dispatch of an x86 core this kernel targets (AMD Zen 4: 6 macro-ops a cycle)
+#: the dispatch width of the core this was measured on (AMD Zen 4: 6 macro-ops a cycle)
 DISPATCH = 6
 #: the caches simulated: Zen 4's L1 data cache and L2, per core (size, ways, line)
 L1D, L2 = "32768,8,64", "1048576,8,64"

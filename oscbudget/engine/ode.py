@@ -43,7 +43,7 @@ _stage_state and, with the loop open, no vibration line and the series holding, 
 else _stage_force, _stage_trig, _stage_modes, _stage_g; then _advance) and the step's end
 (_end_readings, _platform_steps, _step_moments, _peaks, _interval_ends). Every part is
 inlined into the kernel (numba inline="always"), so the compiler sees the lane arrays as the
-kernel's own allocations and vectorises the loops over lanes. Three rules keep it fast:
+kernel's own allocations and vectorises the loops over lanes. Four rules keep it fast:
 (i) a part takes the arrays shared by the threads (the mission, the output times) one by
 one, not from their bundle, since each member taken from a bundle counts a reference and the
 threads would contend for it; (ii) the work at a step's end runs as passes over the lanes,
@@ -53,7 +53,11 @@ and every pass pays a loop's fixed cost (its set-up and checks); hence one pass 
 stage's g (_stage_point), two earlier stages to a pass in _stage_state, and LANES = 128
 rather than 64, which spreads the fixed cost over twice the lanes (benchmarks/ode.py:
 together 1.6 - 1.7 times the throughput of the five passes a stage took at 64 lanes, the
-same bits).
+same bits); (iv) a pass over the lanes vectorises only with no branch inside it (a finished
+lane is stepped with the others; the kernel is compiled with error_model="numpy", so a
+division has no zero test) and with few arrays (the compiler checks at run time that they
+do not overlap, and gives up past a handful): benchmarks/kernel_profile.py shows what is
+still run a lane at a time.
 """
 
 from __future__ import annotations
