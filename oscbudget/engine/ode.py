@@ -975,7 +975,8 @@ def _end_readings(nl, turning, rate_mode, b):
 
 @njit(cache=True, inline="always")
 def _hermite_moment(hm, nn, ln, u0, u0d, u1, u1d):
-    """Moment nn of the Hermite interpolant of u over lane ln's step (steps.hm's weights)."""
+    """Moment nn over lane ln's step of the Hermite interpolant of a signal with values u0, u1 and
+    rates u0d, u1d at the step's ends (steps.hm's weights)."""
     return hm[nn, 0, ln] * u0 + hm[nn, 1, ln] * u0d + hm[nn, 2, ln] * u1 + hm[nn, 3, ln] * u1d
 
 
@@ -1000,8 +1001,8 @@ def _platform_steps(nl, drift, angle_of_drift, platform, ws, b):
     mwl, vt = b.track.mwl, b.track.vt
     if angle_of_drift:  # the platform angle, by the interpolant's integral
         for ln in range(nl):
-            eg_r[ln] += hm[0, 0, ln] * w0r[ln] + hm[0, 1, ln] * d0r[ln] + hm[0, 2, ln] * w1[0, ln] + hm[0, 3, ln] * w1[2, ln]
-            eg_i[ln] += hm[0, 0, ln] * w0i[ln] + hm[0, 1, ln] * d0i[ln] + hm[0, 2, ln] * w1[1, ln] + hm[0, 3, ln] * w1[3, ln]
+            eg_r[ln] += _hermite_moment(hm, 0, ln, w0r[ln], d0r[ln], w1[0, ln], w1[2, ln])
+            eg_i[ln] += _hermite_moment(hm, 0, ln, w0i[ln], d0i[ln], w1[1, ln], w1[3, ln])
     if drift:
         for ln in range(nl):
             tilt_a[ln] = bc[ln] + phi[ln]
@@ -1055,9 +1056,8 @@ def _step_moments(nl, b):
             continue
         w1r, w1i, d1r, d1i = w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln]
         for nn in range(N_LIN_MOMENTS):
-            cm[nn] = complex(
-                hm[nn, 0, ln] * w0r[ln] + hm[nn, 1, ln] * d0r[ln] + hm[nn, 2, ln] * w1r + hm[nn, 3, ln] * d1r,
-                hm[nn, 0, ln] * w0i[ln] + hm[nn, 1, ln] * d0i[ln] + hm[nn, 2, ln] * w1i + hm[nn, 3, ln] * d1i)
+            cm[nn] = complex(_hermite_moment(hm, nn, ln, w0r[ln], d0r[ln], w1r, d1r),
+                             _hermite_moment(hm, nn, ln, w0i[ln], d0i[ln], w1i, d1i))
         append_moments(macc[ln], cm, h[ln])
 
 
