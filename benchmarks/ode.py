@@ -150,7 +150,10 @@ def bytes_per_step(nf: int = DEMOD_ORDER) -> int:
 PROBE_BYTES = 512 * 1024
 
 
-@numba.njit(cache=True)
+# the probes are not cached: numba's cache names the module a function was compiled in, and
+# kernel_profile.py imports this file as the module "ode"; loading such a cache in `python
+# benchmarks/ode.py` imported "ode" again, whose own timer then took tiers.integrate's calls
+@numba.njit
 def _passes(a, reps):
     """Passes over the rows of a (rows, lanes), one row to a pass, as the kernel's passes go:
     every lane's running sum is loaded, updated by a multiply and an add and stored."""
@@ -179,7 +182,7 @@ def stream_rate(lanes: int = LANES) -> float:
 ADD_LATENCY = {"AuthenticAMD": 3, "GenuineIntel": 4}
 
 
-@numba.njit(cache=True)
+@numba.njit
 def _add_chain(n, c):
     """n adds, each waiting for the last (no fastmath, so the compiler may not reorder them)."""
     x = 0.0

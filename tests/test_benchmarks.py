@@ -129,3 +129,22 @@ def test_the_kernel_profile_reads_callgrind_and_objdump_as_they_write():
     # and step) starts its own run and takes 0x11 only if the count matches, which it does not
     runs = kp.lane_at_a_time(cost, code, sample_steps=4, least=0.0)
     assert sorted((r[0], r[1], r[2], r[3], r[4]) for r in runs) == [(0x5, 2, 1.0, 1, 8), (0xD, 1, 2.0, 1, 8)]
+
+
+def test_the_ode_benchmark_times_the_kernel_after_a_run_that_imported_it_as_a_module():
+    # kernel_profile.py imports benchmarks/ode.py as the module "ode". Its probes were cached
+    # (numba cache=True) under that name, and loading them in `python benchmarks/ode.py`
+    # imported "ode" a second time: that copy put its own timer on tiers.integrate, and the
+    # script's own kernel timer stayed at 0 (ZeroDivisionError in kernel_rate)
+    bench = ROOT / "benchmarks"
+    as_module = (f"import sys; sys.path.insert(0, {str(bench)!r}); import numpy as np; import ode; "
+                 "ode._add_chain(10, 1e-9); ode._passes(np.ones((2, 4)), 1)")
+    subprocess.run([sys.executable, "-c", as_module], check=True, cwd=ROOT)
+    as_script = (f"import runpy, sys; sys.path.insert(0, {str(bench)!r}); import numpy as np; "
+                 f"g = runpy.run_path({str(bench / 'ode.py')!r}, run_name='script'); "
+                 "g['_add_chain'](10, 1e-9); g['_passes'](np.ones((2, 4)), 1); "
+                 "from oscbudget import tiers; "
+                 "assert 'ode' not in sys.modules, 'benchmarks/ode.py was imported a second time'; "
+                 "assert tiers.integrate is g['_timed_integrate']")
+    r = subprocess.run([sys.executable, "-c", as_script], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
