@@ -102,7 +102,7 @@ CASES = {
     "sd_negative.yaml": [("gyro.x_c", 4, "sd must be >= 0")],
     "low_above_high.yaml": [("gyro.damping_ratio", 4, "low must be below high")],
     "gsd_below_one.yaml": [("gyro.x_c", 4, "gsd")],
-    "damping_not_below_one.yaml": [("gyro.damping_ratio", 4, "must be <= 1")],
+    "damping_not_below_one.yaml": [("gyro.damping_ratio", 4, "must be < 1")],
     "output_step_too_long.yaml": [("run.output_step", 6, "longer than motion.duration")],
     "default_step_too_long.yaml": [("run.output_step", 6, "the default output step, 1 s, is longer")],
     "latitude_beyond_pole.yaml": [("ins.latitude", 6, "must be <= 90 deg, got")],

@@ -17,6 +17,14 @@ from oscbudget.config.units import G0
 from oscbudget.metrics import METRICS
 
 MAX_SAMPLES = 100_000_000
+#: the fastest spin a profile may give [rad/s] (1.6 MHz): beyond it the modal constants lose
+#: every digit (p^2 - omega^2 of omega^2 ~ 1e13 in double precision)
+MAX_SPIN = 1e7
+#: the slowest [rad/s]: a rotor turning once in six seconds is no gyro, and the servo's
+#: demodulator (its low-pass at omega / 6) would have no bandwidth left
+MIN_SPIN = 1.0
+#: the most output steps a mission may have (31 years at 1 s)
+MAX_OUTPUT_STEPS = 1e9
 
 
 class _Marker:
@@ -44,7 +52,10 @@ class Key:
     name : the YAML key;  kind : a dimension of config.units (the value is a quantity in SI),
     or one of CHOICE, INTEGER, TEXT, FILE, SECTION, LIST, PSD, METRIC_VALUE;  doc : one line
     for an engineer;  default : the value when absent, REQUIRED, or FROM_PRESET;  lo, hi
-    [SI] : bounds, lo_open for lo excluded;  dispersible : may be a distribution;
+    [SI] : bounds, lo_open and hi_open for a bound excluded;  usual [SI] : the range of
+    magnitudes a real instrument or mission has, outside which the reader warns (a bare
+    number is SI: `scale_factor: 50` is 5e7 ppm, `earth_radius: 6371` is 6371 m);  nonempty : a
+    LIST that may not be empty;  dispersible : may be a distribution;
     choices : a CHOICE's options;  items : a SECTION's keys, or a LIST item's keys;
     label : how the budget table names a dispersed key.
     """
@@ -56,6 +67,9 @@ class Key:
     lo: float | None = None
     lo_open: bool = False
     hi: float | None = None
+    hi_open: bool = False
+    usual: tuple[float, float] | None = None
+    nonempty: bool = False
     dispersible: bool = False
     choices: tuple[str, ...] = ()
     items: tuple[Key, ...] = ()
@@ -83,11 +97,20 @@ def _tolerance(name: str, kind: str, doc: str, label: str = "", **kw: Any) -> Ke
 #: the largest noise coefficients a profile may give, far beyond any gyro (1,000 deg/sqrt(h),
 #: 10,000 deg/h, 1,000 deg/h/sqrt(h)): above them the platform's covariances overflow
 _DEG = math.pi / 180.0
-MAX_ARW, MAX_BIAS_INSTABILITY, MAX_RRW = 1e3 * _DEG / 60.0, 1e4 * _DEG / 3600.0, 1e3 * _DEG / 3600.0 / 60.0
+_DEG_H = _DEG / 3600.0
+MAX_ARW, MAX_BIAS_INSTABILITY, MAX_RRW = 1e3 * _DEG / 60.0, 1e4 * _DEG_H, 1e3 * _DEG_H / 60.0
+
+#: the usual magnitudes (Key.usual), past which the reader warns: what the worst real
+#: instrument or mission reaches, not what the physics allows. A rate gyro's drift: 1,000
+#: deg/h (a MEMS part's bias); a ratio: 10,000 ppm; an angle: 1 deg (a platform's tilt or an
+#: axis's misalignment in arcsec or mrad); a specific force: 100 g (a missile's boost); a
+#: mass-centre offset: 1 mm (offsets are microns)
+USUAL_DRIFT, USUAL_RATIO, USUAL_ANGLE, USUAL_FORCE, USUAL_OFFSET = (
+    (0.0, 1e3 * _DEG_H), (0.0, 1e-2), (0.0, _DEG), (0.0, 100 * G0), (0.0, 1e-3))
 
 BIAS_INSTABILITY = (
     _tolerance("sigma", "angular_rate", "the first-order Gauss-Markov bias's 1 sigma, e.g. '0.005 deg/h'",
-               "gyro bias instability", default=REQUIRED, lo=0.0, hi=MAX_BIAS_INSTABILITY),
+               "gyro bias instability", default=REQUIRED, lo=0.0, hi=MAX_BIAS_INSTABILITY, usual=USUAL_DRIFT),
     _k("correlation_time", "time", "its correlation time, e.g. '300 s', at least run.output_step (a shorter one is "
        "white: give it as arw)", default=REQUIRED, lo=0.0, lo_open=True),
 )
@@ -95,24 +118,25 @@ BIAS_INSTABILITY = (
 #: the specification standard's error terms (IEEE Std 813, 952), each of a case input axis;
 #: a number or one distribution applies to both axes, each axis its own draw
 GYRO_ERRORS = (
-    _tolerance("bias", "angular_rate", "fixed drift, e.g. '0.02 deg/h'", "gyro bias", default=0.0),
+    _tolerance("bias", "angular_rate", "fixed drift, e.g. '0.02 deg/h'", "gyro bias", default=0.0, usual=USUAL_DRIFT),
     _tolerance("turn_on_bias", "angular_rate", "run-to-run bias: a number is the 1 sigma of a zero-mean normal, "
-               "drawn per sample; a distribution is drawn as given", "gyro turn-on bias", default=0.0),
+               "drawn per sample; a distribution is drawn as given", "gyro turn-on bias", default=0.0,
+               usual=USUAL_DRIFT),
     _tolerance("arw", "angle_random_walk", "angle random walk N, sigma_A^2(tau) = N^2/tau; '0.002 deg/sqrt(h)', or "
                "a rate noise density in deg/h/sqrt(Hz), read as the standard's two-sided density (60 deg/h/sqrt(Hz) "
-               "= 1 deg/sqrt(h))", "gyro angle random walk", default=0.0, lo=0.0, hi=MAX_ARW),
+               "= 1 deg/sqrt(h))", "gyro angle random walk", default=0.0, lo=0.0, hi=MAX_ARW, usual=(0.0, 10 * _DEG / 60.0)),
     _k("bias_instability", SECTION, "a wandering bias: {sigma, correlation_time}, first-order Gauss-Markov",
        items=BIAS_INSTABILITY),
     _tolerance("rrw", "rate_random_walk", "rate random walk K, sigma_A^2(tau) = K^2 tau / 3, e.g. '0.01 deg/h/sqrt(h)'",
-               "gyro rate random walk", default=0.0, lo=0.0, hi=MAX_RRW),
+               "gyro rate random walk", default=0.0, lo=0.0, hi=MAX_RRW, usual=(0.0, 100 * _DEG_H / 60.0)),
     _tolerance("scale_factor", "dimensionless", "scale-factor error of the torquer and pick-off, e.g. '100 ppm'",
-               "gyro scale factor", default=0.0),
+               "gyro scale factor", default=0.0, usual=USUAL_RATIO),
     _tolerance("scale_factor_asymmetry", "dimensionless", "half the difference of the scale factor for positive and "
-               "negative rates, e.g. '20 ppm'", "gyro scale-factor asymmetry", default=0.0),
+               "negative rates, e.g. '20 ppm'", "gyro scale-factor asymmetry", default=0.0, usual=USUAL_RATIO),
     _tolerance("misalignment", "angle", "each input axis's tilt toward the other input axis and toward the spin axis "
-               "(four draws), e.g. '20 arcsec'", "gyro misalignment", default=0.0),
+               "(four draws), e.g. '20 arcsec'", "gyro misalignment", default=0.0, usual=USUAL_ANGLE),
     _k("quantisation", "angle", "the output's angle quantum, e.g. '0.1 arcsec' (the reading's, not the platform's)",
-       default=0.0, lo=0.0),
+       default=0.0, lo=0.0, usual=USUAL_ANGLE),
 )
 
 GYRO = (
@@ -121,22 +145,23 @@ GYRO = (
     _k("mode", CHOICE, "displacement: the pick-off reads the bar's angle; rate: a damped bar reads the rate",
        default="displacement", choices=("displacement", "rate")),
     _tolerance("A", "inertia", "the bar's moment of inertia about its long axis", "inertia A",
-               default=FROM_PRESET, lo=0.0, lo_open=True),
+               default=FROM_PRESET, lo=0.0, lo_open=True, usual=(1e-9, 1e-2)),
     _tolerance("B", "inertia", "the bar's moment of inertia about the hinge axis", "inertia B",
-               default=FROM_PRESET, lo=0.0, lo_open=True),
+               default=FROM_PRESET, lo=0.0, lo_open=True, usual=(1e-9, 1e-2)),
     _tolerance("C", "inertia", "the bar's moment of inertia about the spin axis", "inertia C",
-               default=FROM_PRESET, lo=0.0, lo_open=True),
+               default=FROM_PRESET, lo=0.0, lo_open=True, usual=(1e-9, 1e-2)),
     _tolerance("spin_rate", "angular_rate", "the rotor's spin rate omega", "spin rate",
-               default=FROM_PRESET, lo=0.0, lo_open=True),
-    _tolerance("mass", "mass", "the bar's mass m", "bar mass", default=FROM_PRESET, lo=0.0, lo_open=True),
+               default=FROM_PRESET, lo=MIN_SPIN, hi=MAX_SPIN, usual=(10.0, 1e4)),
+    _tolerance("mass", "mass", "the bar's mass m", "bar mass", default=FROM_PRESET, lo=0.0, lo_open=True,
+               usual=(1e-4, 1.0)),
     _tolerance("stiffness", "stiffness", "the torsion hinge's stiffness k", "hinge stiffness",
-               default=FROM_PRESET, lo=0.0, lo_open=True),
+               default=FROM_PRESET, lo=0.0, lo_open=True, usual=(1e-4, 1e3)),
     _tolerance("damping_ratio", "dimensionless", "zeta, below 1 (the preset's: 0.1e-3 displacement, 1.3e-3 rate)",
-               "damping ratio", default=FROM_PRESET, lo=0.0, lo_open=True, hi=1.0),
+               "damping ratio", default=FROM_PRESET, lo=0.0, lo_open=True, hi=1.0, hi_open=True),
     _tolerance("x_c", "length", "mass-centre offset along the bar (the seed's x_c)",
-               "mass-centre offset x_c (along the bar)", default=FROM_PRESET),
+               "mass-centre offset x_c (along the bar)", default=FROM_PRESET, usual=USUAL_OFFSET),
     _tolerance("z_c", "length", "mass-centre offset along the spin axis", "mass-centre offset z_c (along the spin axis)",
-               default=0.0),
+               default=0.0, usual=USUAL_OFFSET),
     _k("errors", SECTION, "the datasheet's error terms beside the unbalance: bias, noise, scale factor, misalignment",
        items=GYRO_ERRORS),
 )
@@ -147,16 +172,16 @@ GYRO_PARAMETERS = tuple(k.name for k in GYRO if k.quantity)
 SEGMENT = (
     _tolerance("until", "time", "the segment ends at this mission time", default=REQUIRED,
                lo=0.0, lo_open=True),
-    _tolerance("a_x", "acceleration", "specific force along the case x axis", default=0.0),
-    _tolerance("a_y", "acceleration", "specific force along the case y axis", default=0.0),
-    _tolerance("a_z", "acceleration", "specific force along the case z (spin) axis", default=0.0),
+    _tolerance("a_x", "acceleration", "specific force along the case x axis", default=0.0, usual=USUAL_FORCE),
+    _tolerance("a_y", "acceleration", "specific force along the case y axis", default=0.0, usual=USUAL_FORCE),
+    _tolerance("a_z", "acceleration", "specific force along the case z (spin) axis", default=0.0, usual=USUAL_FORCE),
     _tolerance("ramp", "time", "a linear ramp from the last segment's level over this time", default=0.0, lo=0.0),
 )
 
 VIBRATION = (
     _k("axis", CHOICE, "the case axis it shakes", default=REQUIRED, choices=("x", "y", "z")),
     _k("type", CHOICE, "sine: one line; random: a band from its PSD", default=REQUIRED, choices=("sine", "random")),
-    _tolerance("amplitude", "acceleration", "the sine's amplitude (type: sine)", lo=0.0),
+    _tolerance("amplitude", "acceleration", "the sine's amplitude (type: sine)", lo=0.0, usual=USUAL_FORCE),
     _tolerance("frequency", "angular_rate", "the sine's frequency (type: sine)", lo=0.0, lo_open=True),
     _tolerance("phase", "angle", "the sine's phase; uniform over the circle if not given"),
     _k("psd", PSD, "one-sided PSD breakpoints [[frequency, PSD], ...], log-log between them (type: random)"),
@@ -166,7 +191,7 @@ MOTION = (
     _k("duration", "time", "the mission's length", default=REQUIRED, lo=0.0, lo_open=True),
     _k("start", CHOICE, "steady: the gyro in the first segment since long; rest: it starts at rest at t = 0",
        default="steady", choices=("steady", "rest")),
-    _k("segments", LIST, "piecewise-constant specific force (or give file)", items=SEGMENT),
+    _k("segments", LIST, "piecewise-constant specific force (or give file)", items=SEGMENT, nonempty=True),
     _k("file", FILE, "a CSV of t, a_x, a_y, a_z (and rate_x, rate_y) with units in brackets (or give segments)"),
     _k("vibration", LIST, "sine lines and random bands on top of the motion", items=VIBRATION),
 )
@@ -195,18 +220,22 @@ AIDING = (
 INS = (
     _k("model", CHOICE, "single_axis: one Schuler channel; two_axis: north and east with Earth rate",
        default="single_axis", choices=("single_axis", "two_axis")),
-    _k("earth_radius", "length", "the Schuler loop's radius", default=6_371_000.0, lo=0.0, lo_open=True),
-    _k("gravity", "acceleration", "the Schuler loop's gravity", default=G0, lo=0.0, lo_open=True),
+    _k("earth_radius", "length", "the Schuler loop's radius", default=6_371_000.0, lo=0.0, lo_open=True,
+       usual=(1e6, 1e8)),
+    _k("gravity", "acceleration", "the Schuler loop's gravity", default=G0, lo=0.0, lo_open=True, usual=(1.0, 30.0)),
     _k("latitude", "angle", "for the two_axis platform's Earth rate", default=0.0, lo=-math.pi / 2, hi=math.pi / 2),
-    _tolerance("initial_tilt", "angle", "the platform's levelling error at t = 0", "initial tilt", default=0.0),
+    _tolerance("initial_tilt", "angle", "the platform's levelling error at t = 0", "initial tilt", default=0.0,
+               usual=USUAL_ANGLE),
     _tolerance("accelerometer_bias", "acceleration", "the level accelerometer's bias", "accelerometer bias",
-               default=0.0),
+               default=0.0, usual=(0.0, 0.1 * G0)),
     _k("accelerometer_noise", "acceleration_density", "velocity random walk of the level accelerometers",
        default=0.0, lo=0.0),
     _tolerance("accelerometer_scale_factor", "dimensionless", "the level accelerometers' scale-factor error, e.g. "
-               "'100 ppm', on the horizontal specific force", "accelerometer scale factor", default=0.0),
+               "'100 ppm', on the horizontal specific force", "accelerometer scale factor", default=0.0,
+               usual=USUAL_RATIO),
     _tolerance("accelerometer_misalignment", "angle", "each level accelerometer's tilt toward the vertical, e.g. "
-               "'20 arcsec', on the vertical specific force", "accelerometer misalignment", default=0.0),
+               "'20 arcsec', on the vertical specific force", "accelerometer misalignment", default=0.0,
+               usual=USUAL_ANGLE),
     _k("gyro_x_axis", CHOICE, "which platform axis the gyro's x input axis points along (two_axis)",
        default="east", choices=("east", "north", "west", "south")),
     _k("aiding", SECTION, "position and velocity fixes for the Kalman filter", items=AIDING),
@@ -234,12 +263,12 @@ RUN = (
 
 LIMIT = (
     _k("metric", CHOICE, "a result name (DESIGN.md)", default=REQUIRED, choices=tuple(METRICS)),
-    _k("percentile", "dimensionless", "the percentile the limit holds, e.g. 95", default=REQUIRED,
-       lo=0.0, lo_open=True, hi=99.999),
+    _k("percentile", "percentile", "the percentile the limit holds, in per cent: 95 or '95%' (P95)",
+       default=REQUIRED, lo=0.0, lo_open=True, hi=99.999),
     _k("max", METRIC_VALUE, "the percentile must lie below this, in the metric's unit"),
     _k("min", METRIC_VALUE, "the percentile must lie above this, in the metric's unit"),
-    _k("confidence", "dimensionless", "the confidence a pass or fail needs", default=0.9, lo=0.0, lo_open=True,
-       hi=0.9999),
+    _k("confidence", "fraction", "the confidence a pass or fail needs: 0.9 or '90%'", default=0.9, lo=0.0,
+       lo_open=True, hi=0.9999),
 )
 
 ROOT = (

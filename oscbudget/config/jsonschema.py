@@ -2,9 +2,12 @@
 so that an editor completes keys, shows each key's meaning and flags a misspelt one.
 
 It checks what a key-by-key reading can: the keys, their kinds, choices, whole numbers, the
-bounds of a number given in SI, and the shape of a distribution. What ties keys together (a
-preset's defaults, segments against the duration, a limit's units) is checked by
-`oscbudget validate`, which also reads units.
+bounds of a number given in SI (a uniform's or a truncated normal's ends among them), a
+percentile's and a confidence's forms, and the shape of a distribution. What ties keys
+together (a preset's defaults, segments against the duration, a limit's units), a value with
+a unit, and how much of an unbounded distribution lies past a bound, are checked by
+`oscbudget validate`, which also reads units. Where both look, they agree
+(tests/test_schema.py).
 """
 
 from __future__ import annotations
@@ -64,27 +67,48 @@ def _node(k: F.Key) -> dict[str, Any]:
     elif k.kind == F.SECTION:
         node.update(type="object", **_members(k.items))
     elif k.kind == F.LIST:
-        node.update(type="array", minItems=1, items={"type": "object", **_members(k.items)})
+        node.update(type="array", items={"type": "object", **_members(k.items)}, **({"minItems": 1} if k.nonempty else {}))
     elif k.kind == F.PSD:
         pair = {"type": "array", "minItems": 2, "maxItems": 2, "items": _quantity(None, lo=0.0, lo_open=True)}
         node.update(type="array", minItems=2, items=pair)
     elif k.kind == F.METRIC_VALUE:
         node.update(_quantity(None))
     else:
-        q = _quantity(k.kind, lo=k.lo, lo_open=k.lo_open, hi=k.hi)
-        node.update({"anyOf": [q, {"$ref": "#/$defs/distribution"}]} if k.dispersible else q)
+        q = _quantity(k.kind, k.lo, k.lo_open, k.hi, k.hi_open)
+        node.update({"anyOf": [q, _bounded_distribution(k)]} if k.dispersible else q)
     return node
 
 
+#: a percentile or a confidence in per cent: '95%', '95 %', '95 percent'
+PER_CENT = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(%|percent)\s*$"
+
+
 def _quantity(dimension: str | None, lo: float | None = None, lo_open: bool = False,
-              hi: float | None = None) -> dict[str, Any]:
+              hi: float | None = None, hi_open: bool = False) -> dict[str, Any]:
     number: dict[str, Any] = {"type": "number"}
+    if dimension == "percentile":  # a bare number is in per cent, and one below 1 is refused (config.units)
+        lo, lo_open = max(lo or 0.0, 1.0), False
     if lo is not None:
         number["exclusiveMinimum" if lo_open else "minimum"] = lo
     if hi is not None:
-        number["maximum"] = hi
+        number["exclusiveMaximum" if hi_open else "maximum"] = hi
     unit = f" [{DIMENSIONS[dimension][1]}]" if dimension else ""
+    if dimension in ("percentile", "fraction"):
+        return {"anyOf": [number, {"type": "string", "pattern": PER_CENT}],
+                "description": f"a number{unit} or a per cent like '95%'"}
     return {"anyOf": [number, {"type": "string", "minLength": 1}], "description": QUANTITY_DOC + unit}
+
+
+def _bounded_distribution(k: F.Key) -> dict[str, Any]:
+    """A distribution whose ends (a uniform's, a truncated normal's), where given in SI, lie
+    within the key's bounds."""
+    if k.lo is None and k.hi is None:
+        return {"$ref": "#/$defs/distribution"}
+    end = _quantity(None, k.lo, False, k.hi, False)  # an open bound may be an end: it is drawn with probability 0
+    ends = {"low": end, "high": end}
+    return {"allOf": [{"$ref": "#/$defs/distribution"},
+                      {"if": {"properties": {"dist": {"enum": ["uniform", "truncnormal"]}}, "required": ["dist"]},
+                       "then": {"properties": ends}}]}
 
 
 def _distribution() -> dict[str, Any]:
@@ -92,7 +116,7 @@ def _distribution() -> dict[str, Any]:
     for kind, params in KINDS.items():
         props: dict[str, Any] = {"dist": {"const": kind}}
         for p in params:
-            props[p] = {"type": "number"} if p in DIMENSIONLESS else _quantity(None)
+            props[p] = _quantity("dimensionless" if p in DIMENSIONLESS else None)
         required = ["dist", *(p for p in params if not (kind == "tolerance" and p == "sigma"))]
         kinds.append({"type": "object", "properties": props, "required": required, "additionalProperties": False})
     return {"description": "a dispersed value: dist and its parameters (tolerance: nominal +/- tol at sigma standard deviations, sigma 3 if not given)",

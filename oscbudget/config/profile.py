@@ -5,6 +5,7 @@ and freeze the result (config.schema)."""
 from __future__ import annotations
 
 import hashlib
+import unicodedata
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -104,6 +105,10 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     name = top.get("name")
     if name is not None and not (isinstance(name.value, str) and name.value.strip()):
         r.error("name", name.line, "expected a non-empty string")
+    elif name is not None and any(unicodedata.category(c) == "Cc" for c in name.value):
+        c = next(c for c in name.value if unicodedata.category(c) == "Cc")
+        r.error("name", name.line, f"holds a control character (U+{ord(c):04X}), which a terminal, a JUnit file "
+                "and a report would each show otherwise; a name is one line of text")
     gyro = sections.gyro(r, top.get("gyro"))
     motion = read_motion(r, top.get("motion"), path.parent)
     run = sections.run(r, top.get("run"), motion.duration if motion else None)
@@ -148,7 +153,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         return None, r.problems
     profile = MissionProfile(
         name=str(name.value).strip(), source=str(path), sha256=profile_hash(raw, motion), text=text,
-        gyro=gyro, motion=motion, ins=ins, run=run, limits=limits,
+        gyro=gyro, motion=motion, ins=ins, run=run, limits=limits, warnings=tuple(str(w) for w in r.warnings),
     )
     return profile, []
 
@@ -213,7 +218,7 @@ def warnings_for(profile: MissionProfile) -> list[str]:
     list of str
         The warnings.
     """
-    out = []
+    out = list(profile.warnings)
     aid = profile.ins.aiding
     if aid is not None:
         t = np.arange(0.0, profile.motion.duration + 1e-9, profile.run.output_step)

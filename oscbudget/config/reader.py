@@ -8,8 +8,10 @@ import difflib
 import math
 from typing import Any
 
+import numpy as np
+
 from oscbudget.config.fields import CHOICE, FROM_PRESET, INTEGER, REQUIRED, Key, names
-from oscbudget.config.units import UnitProblem, expectation, to_si
+from oscbudget.config.units import DIMENSIONS, UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YNode
 from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
 from oscbudget.docstrings import shared
@@ -40,18 +42,25 @@ def did_you_mean(word: object, options: tuple[str, ...] | list[str], prefix: str
 
 
 #: the unit a bound or value is shown in, per SI value, where an engineer would not write SI
-_SHOWN = {"angle": ("deg", math.degrees(1.0)), "angular_rate": ("rad/s", 1.0),
+_SHOWN = {"angle": ("deg", math.degrees(1.0)),
           "angle_random_walk": ("deg/sqrt(h)", math.degrees(1.0) * 60.0),
           "rate_random_walk": ("deg/h/sqrt(h)", math.degrees(1.0) * 3600.0 * 60.0)}
 
 
 def _shown(v: float, dimension: str) -> str:
-    """A bound or value as the user wrote its kind: an angle in degrees, a rate in rad/s, a
-    gyro's noise in deg/sqrt(h) and deg/h/sqrt(h), the rest in SI."""
+    """A bound or value as the user wrote its kind: an angle in degrees, a rate in rad/s and
+    deg/h, a gyro's noise in deg/sqrt(h) and deg/h/sqrt(h), a ratio also in ppm, the rest
+    in SI."""
+    if dimension == "angular_rate":  # a drift in deg/h too
+        return f"{v:g} rad/s" + (f" ({math.degrees(v) * 3600.0:.4g} deg/h)" if 0 < abs(v) < 1.0 else "")
     if dimension in _SHOWN:
         unit, scale = _SHOWN[dimension]
         return f"{v * scale:g} {unit}"
-    return f"{v:g} (SI)"
+    if dimension == "dimensionless":
+        return f"{v:g}" + (f" ({v * 1e6:g} ppm)" if 0 < abs(v) < 1 or abs(v) > 1e3 else "")
+    if dimension in ("percentile", "fraction"):
+        return f"{v:g}"
+    return f"{v:g} {DIMENSIONS[dimension][1]}"
 
 
 class Reader:
@@ -59,6 +68,8 @@ class Reader:
 
     def __init__(self) -> None:
         self.problems: list[Problem] = []
+        #: values a run takes but an engineer would want to hear of (past a key's usual magnitude)
+        self.warnings: list[Problem] = []
 
     def error(self, path: str, line: int | None, message: str) -> None:
         """Record a problem.
@@ -107,66 +118,115 @@ class Reader:
                 self.error(f"{path}.{key}", node.line, "required key is missing")
         return node.value
 
-    @shared
-    def quantity(self, node: YNode, path: str, dimension: str, *, dist_ok: bool = True,
-                 lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> Param | None:
-        """A quantity in SI, or a distribution where dist_ok; its range checked (a
-        distribution by how much it puts outside, OUT_OF_RANGE).
+    def quantity(self, node: YNode, path: str, key: Key, dimension: str | None = None) -> Param | None:
+        """A quantity in SI by its declaration, or a distribution where the key is
+        dispersible; its bounds checked (a distribution's by how much it puts beyond them,
+        OUT_OF_RANGE), and a warning where it lies past the key's usual magnitude.
 
         Parameters
         ----------
-        {shared: node=node_value path=key_path dimension}
-        dist_ok : bool
-            A distribution may be given.
-        {shared: lo lo_open hi}
+        node : YNode
+            The value.
+        path : str
+            Its key path.
+        key : Key
+            Its declaration: dimension, bounds, usual magnitude, whether it may be dispersed.
+        dimension : str, optional
+            A dimension other than the declared (a limit's: its metric's).
 
         Returns
         -------
         float or Dist or None
             [SI]; None where it is bad (the problem reported).
         """
+        dimension = dimension or key.kind
+        lo, hi = key.lo, key.hi
         if isinstance(node.value, dict):
-            if not dist_ok:
+            if not key.dispersible:
                 self.error(path, node.line, f"a fixed value is needed here, not a distribution; {expectation(dimension)}")
                 return None
             d = self.distribution(node, path, dimension)
-            if d is not None and lo is not None and d.prob_below(lo) > OUT_OF_RANGE:
-                self.error(path, node.line, f"{d.prob_below(lo):.2g} of the {d.kind} distribution lies at or below "
-                           f"{lo:g} (SI), where the value must be {'>' if lo_open else '>='} {lo:g}; "
-                           "narrow it or bound it (truncnormal, uniform)")
+            if d is None:
+                return None
+            below = d.prob_below(lo) if lo is not None else 0.0
+            above = 1.0 - d.prob_below(hi) if hi is not None else 0.0
+            for outside, side, bound, is_open in ((below, "at or below", lo, key.lo_open),
+                                                  (above, "at or above", hi, key.hi_open)):
+                if outside > OUT_OF_RANGE:
+                    assert bound is not None
+                    limit = "<" if bound is hi else ">"
+                    self.error(path, node.line, f"{outside:.2g} of the {d.kind} distribution lies {side} "
+                               f"{_shown(bound, dimension)}, where the value must be "
+                               f"{limit if is_open else limit + '='} {_shown(bound, dimension)}; narrow it or bound "
+                               "it (truncnormal, uniform)")
+                    return None
+            if key.usual is not None:
+                lo_q, hi_q = (float(x) for x in d.ppf(np.array([1e-3, 1 - 1e-3])))
+                far = lo_q if abs(lo_q) > abs(hi_q) else hi_q
+                self._unusual(node, path, key, dimension, abs(far), f"its 0.1 % .. 99.9 % range reaches "
+                              f"{_shown(far, dimension)}")
             return d
         try:
             v = to_si(node.value, dimension)
         except UnitProblem as exc:
             self.error(path, node.line, str(exc))
             return None
-        if lo is not None and (v < lo or (lo_open and v <= lo)):
-            self.error(path, node.line, f"must be {'>' if lo_open else '>='} {_shown(lo, dimension)}, got "
+        if lo is not None and (v < lo or (key.lo_open and v <= lo)):
+            self.error(path, node.line, f"must be {'>' if key.lo_open else '>='} {_shown(lo, dimension)}, got "
                        f"{_shown(v, dimension)}")
             return None
-        if hi is not None and v > hi:
-            self.error(path, node.line, f"must be <= {_shown(hi, dimension)}, got {_shown(v, dimension)}")
+        if hi is not None and (v > hi or (key.hi_open and v >= hi)):
+            self.error(path, node.line, f"must be {'<' if key.hi_open else '<='} {_shown(hi, dimension)}, got "
+                       f"{_shown(v, dimension)}")
             return None
+        if key.usual is not None:
+            self._unusual(node, path, key, dimension, abs(v), f"it is {_shown(v, dimension)}")
         return v
 
-    @shared
-    def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None, lo_open: bool = False,
-               hi: float | None = None) -> float | None:
+    def _unusual(self, node: YNode, path: str, key: Key, dimension: str, size: float, what: str) -> None:
+        """A warning where a value's magnitude lies outside the key's usual range (a bare
+        number is SI: the hint says so where one was given)."""
+        assert key.usual is not None
+        least, most = key.usual
+        if least <= size <= most:
+            return
+        bare = isinstance(node.value, (int, float)) or (
+            isinstance(node.value, dict) and any(isinstance(c.value, (int, float)) for k, c in node.value.items()
+                                                 if k not in DIMENSIONLESS and k != "dist"))
+        hint = ""
+        if bare and dimension == "dimensionless":
+            hint = f"; a bare number is a plain ratio, not ppm: write '{size:g} ppm' if that is meant"
+        elif bare:
+            hint = f"; a bare number is in SI units ({DIMENSIONS[dimension][1]}): write its unit, e.g. {DIMENSIONS[dimension][2]}"
+        where = f"above {_shown(most, dimension)}" if size > most else f"below {_shown(least, dimension)}"
+        self.warnings.append(Problem(path, node.line, f"{what}, {where}, outside what a real gyro or mission "
+                                     f"has{hint}"))
+
+    def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None,
+               lo_open: bool = False) -> float | None:
         """A fixed value (no distribution) in SI, or None where it is bad (the problem
         reported).
 
         Parameters
         ----------
-        {shared: node=node_value path=key_path dimension}
-        {shared: lo lo_open hi}
+        node : YNode
+            The value.
+        path : str
+            Its key path.
+        dimension : str
+            A key of config.units.DIMENSIONS.
+        lo : float, optional
+            The least value [SI].
+        lo_open : bool
+            lo itself is excluded.
 
         Returns
         -------
         float or None
             [SI].
         """
-        v = self.quantity(node, path, dimension, dist_ok=False, lo=lo, lo_open=lo_open, hi=hi)
-        return None if v is None else float(v)  # type: ignore[arg-type]  # dist_ok=False: never a Dist
+        v = self.quantity(node, path, Key(path, dimension, "", lo=lo, lo_open=lo_open))
+        return None if v is None else float(v)  # type: ignore[arg-type]  # not dispersible: never a Dist
 
     def distribution(self, node: YNode, path: str, dimension: str) -> Dist | None:
         """A distribution: its kind, its parameters in SI, their consistency.
@@ -314,8 +374,7 @@ class Reader:
             return self.choice(node, path, key.choices, None)
         if key.kind == INTEGER:
             return self.integer(node, path, None, int(key.lo or 0), int(key.hi or 0))
-        return self.quantity(node, path, dimension or key.kind, dist_ok=key.dispersible, lo=key.lo,
-                             lo_open=key.lo_open, hi=key.hi)
+        return self.quantity(node, path, key, dimension)
 
     def value(self, m: dict[str, YNode], path: str, key: Key) -> Any:
         """The key of mapping m read by its declaration; its default where absent or bad.

@@ -235,6 +235,8 @@ class MissionProfile:
     ins: InsSpec
     run: RunSpec
     limits: tuple[Limit, ...] = field(default=())
+    #: values it takes that an engineer would want to hear of (past a key's usual magnitude)
+    warnings: tuple[str, ...] = field(default=())
 
     @property
     def drift_output(self) -> bool:

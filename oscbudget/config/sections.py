@@ -20,7 +20,6 @@ from oscbudget.config.schema import (
     Limit,
     Param,
     RunSpec,
-    nominal,
 )
 from oscbudget.config.yamltree import YNode
 from oscbudget.docstrings import shared
@@ -92,8 +91,6 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
     if len(values) < len(F.GYRO_PARAMETERS):
         return None
-    if nominal(values["damping_ratio"]) >= 1.0:
-        r.error("gyro.damping_ratio", line_of(m, "damping_ratio", node), "must be below 1 (an underdamped bar)")
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")))
 
 
@@ -270,7 +267,11 @@ def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
     m = r.section(node, "run", F.RUN) or {}
     v = {k.name: r.value(m, "run", k) for k in F.RUN}
     step = v["output_step"]
-    if duration is not None and step > duration:
+    if duration is not None and duration / step > F.MAX_OUTPUT_STEPS:
+        r.error("run.output_step", line_of(m, "output_step", node), f"{duration:g} s at {step:g} s is "
+                f"{duration / step:.3g} output steps, more than the {F.MAX_OUTPUT_STEPS:.0e} a run takes: give a "
+                "longer run.output_step")
+    elif duration is not None and step > duration:
         if "output_step" in m:
             r.error("run.output_step", m["output_step"].line, f"longer than motion.duration ({duration:g} s)")
         else:

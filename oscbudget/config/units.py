@@ -15,36 +15,45 @@ from typing import Any
 
 import pint
 
-#: each dimension a profile key may have: its pint dimensionality ("-": none), the SI unit shown
-#: to users, an example; columns apart by two spaces or more
+#: each dimension a profile key may have: its pint dimensionality ("-": none), the powers of an
+#: angle its units may carry (pint counts the radian as dimensionless, so `20 arcsec` would
+#: read as a ratio and `100 ppm` as an angle), the SI unit shown to users, an example; columns
+#: apart by two spaces or more. A bare number is SI in every field.
 _DIMENSIONS = """
-dimension             pint dimensionality                     SI unit         example
-length                [length]                                m               '3 um'
-mass                  [mass]                                  kg              '33.1 g'
-time                  [time]                                  s               '10 s'
-inertia               [mass] * [length] ** 2                  kg m^2          '69.76e-6 kg*m^2'
-stiffness             [mass] * [length] ** 2 / [time] ** 2    N m/rad         '0.446 N*m/rad'
-acceleration          [length] / [time] ** 2                  m/s^2           '4 g' or '50 ug'
-acceleration_psd      [length] ** 2 / [time] ** 3             (m/s^2)^2/Hz    '0.002 g^2/Hz'
-acceleration_density  [length] / [time] ** 1.5                m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
-length_rate           [length] / [time]                       m/s             '0.5 m/s'
-angle_random_walk     1 / [time] ** 0.5                       rad/sqrt(s)     '0.005 deg/sqrt(h)' or '0.3 deg/h/sqrt(Hz)'
-rate_random_walk      1 / [time] ** 1.5                       rad/s^1.5       '0.01 deg/h/sqrt(h)'
-angular_rate          1 / [time]                              rad/s           '438.57 rad/s', '70 Hz' or '0.01 deg/h'
-angle                 -                                       rad             '20 urad' or '1 arcsec'
-dimensionless         -                                       -               a plain number like 1.3e-3
+dimension             pint dimensionality                     angle  SI unit         example
+length                [length]                                0      m               '3 um'
+mass                  [mass]                                  0      kg              '33.1 g'
+time                  [time]                                  0      s               '10 s'
+inertia               [mass] * [length] ** 2                  0      kg m^2          '69.76e-6 kg*m^2'
+stiffness             [mass] * [length] ** 2 / [time] ** 2    -1 0   N m/rad         '0.446 N*m/rad'
+acceleration          [length] / [time] ** 2                  0      m/s^2           '4 g' or '50 ug'
+acceleration_psd      [length] ** 2 / [time] ** 3             0      (m/s^2)^2/Hz    '0.002 g^2/Hz'
+acceleration_density  [length] / [time] ** 1.5                0      m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
+length_rate           [length] / [time]                       0      m/s             '0.5 m/s'
+angle_random_walk     1 / [time] ** 0.5                       1 0    rad/sqrt(s)     '0.005 deg/sqrt(h)' or '0.3 deg/h/sqrt(Hz)'
+rate_random_walk      1 / [time] ** 1.5                       1 0    rad/s^1.5       '0.01 deg/h/sqrt(h)'
+angular_rate          1 / [time]                              1 0    rad/s           '438.57 rad/s', '70 Hz' or '0.01 deg/h'
+angle                 -                                       1      rad             '20 urad' or '1 arcsec'
+dimensionless         -                                       0      -               a plain number like 1.3e-3, or '100 ppm'
+percentile            -                                       0      %               95 or '95%'
+fraction              -                                       0      -               0.9 or '90%'
 """
 #: dimension name -> (pint dimensionality string, SI unit shown to users, example)
-DIMENSIONS: dict[str, tuple[str, str, str]] = {
-    name: ("" if pint_dims == "-" else pint_dims, si, example)
-    for name, pint_dims, si, example in (re.split(r"\s{2,}", row.strip()) for row in _DIMENSIONS.strip().splitlines()[1:])
-}
+DIMENSIONS: dict[str, tuple[str, str, str]] = {}
+#: dimension name -> the powers of an angle its units may carry
+ANGLE_POWERS: dict[str, tuple[int, ...]] = {}
+for _row in _DIMENSIONS.strip().splitlines()[1:]:
+    _name, _pint, _angle, _si, _example = re.split(r"\s{2,}", _row.strip())
+    DIMENSIONS[_name] = ("" if _pint == "-" else _pint, _si, _example)
+    ANGLE_POWERS[_name] = tuple(int(a) for a in _angle.split())
 
 _G_TOKEN = re.compile(r"(?<![A-Za-z_])(m|u|µ|μ)?g(?![A-Za-z_0-9])")
-_HZ_TOKEN = re.compile(r"(?<![A-Za-z_])(k|M)?Hz(?![A-Za-z_0-9])")
 _SQRT = re.compile(r"sqrt\(([^()]*)\)")
 _G_PREFIX = {None: "", "m": "1e-3*", "u": "1e-6*", "µ": "1e-6*", "μ": "1e-6*"}
-_HZ_PREFIX = {None: "", "k": "1e3*", "M": "1e6*"}
+#: the base units a profile's quantities are made of (pint's count, bit and the like are not)
+_BASES = {"meter", "gram", "second", "radian"}
+#: a percentile or a fraction written with a per-cent sign: '95%', '95 %', '95 percent'
+_PER_CENT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(?:%|percent)\s*$")
 
 
 #: standard gravity [m/s^2]: what `g` means in an acceleration field, and every "per g"
@@ -66,8 +75,6 @@ def _rewrite(text: str, dimension: str) -> str:
     text = _SQRT.sub(r"(\1)**0.5", text)
     if g_field:
         text = _G_TOKEN.sub(lambda m: f"({_G_PREFIX[m.group(1)]}g0)", text)
-    if dimension == "angular_rate":
-        text = _HZ_TOKEN.sub(lambda m: f"({_HZ_PREFIX[m.group(1)]}2*pi/s)", text)
     return text
 
 
@@ -90,7 +97,8 @@ def expectation(dimension: str) -> str:
 
 def to_si(value: object, dimension: str) -> float:
     """Convert a YAML scalar (number or string with unit) to a finite float in SI. A bare
-    number is taken as SI. Raises UnitProblem with a message naming the expectation.
+    number is taken as SI (a percentile as per cent, a fraction as itself). Raises
+    UnitProblem with a message naming the expectation.
 
     Parameters
     ----------
@@ -107,7 +115,12 @@ def to_si(value: object, dimension: str) -> float:
     if isinstance(value, bool) or value is None:
         raise UnitProblem(f"{expectation(dimension)}, got {value!r}")
     if isinstance(value, (int, float)):
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # a YAML integer of hundreds of digits
+            raise UnitProblem(f"{expectation(dimension)}, got a number too large for a float") from None
+        if dimension in ("percentile", "fraction"):
+            _check_share(number, dimension, per_cent=False)
     elif isinstance(value, str):
         number = _parse(value, dimension)
     else:
@@ -117,19 +130,76 @@ def to_si(value: object, dimension: str) -> float:
     return number
 
 
+def _check_share(number: float, dimension: str, per_cent: bool) -> None:
+    """A percentile or a confidence given one way only: a percentile is in per cent (a bare
+    0.95 would be P0.95, not P95), a confidence a fraction (a bare 90 is not 90 %)."""
+    if dimension == "percentile" and not per_cent and 0 < number < 1:
+        raise UnitProblem(f"a percentile is in per cent: {number:g} would be P{number:g}, not P{100 * number:g}; "
+                          f"write {100 * number:g} (or '{100 * number:g}%') for P{100 * number:g}, or "
+                          f"'{number:g}%' for P{number:g}")
+    if dimension == "fraction" and not per_cent and number >= 1:
+        raise UnitProblem(f"a confidence is a fraction below 1 or a per cent: write {number / 100:g} or "
+                          f"'{number:g}%', got {number:g}")
+
+
 def _parse(text: str, dimension: str) -> float:
+    if dimension in ("percentile", "fraction"):
+        m = _PER_CENT.match(text)
+        if m is None:
+            try:
+                number = float(text)
+            except ValueError:
+                raise UnitProblem(f"{expectation(dimension)}, got {text!r}") from None
+            _check_share(number, dimension, per_cent=False)
+            return number
+        number = float(m.group(1))
+        return number if dimension == "percentile" else number / 100.0
     ureg = registry()
     try:
         q: Any = ureg.Quantity(_rewrite(text.strip(), dimension))
+        if not isinstance(q, pint.Quantity):
+            q = ureg.Quantity(q)
+        number = float(q.to_base_units().magnitude)
+    except OverflowError:  # '2**1024 um': pint's integer arithmetic, then too large for a float
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}, too large for a float") from None
     except Exception as exc:  # pint raises many types for junk; all mean "cannot read"
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} ({type(exc).__name__})") from None
-    if not isinstance(q, pint.Quantity):
-        q = ureg.Quantity(q)
-    if q.unitless:
-        return float(q.to_base_units().magnitude)
+    if not dict(q.unit_items()):  # a plain number in a string
+        return number
     want = DIMENSIONS[dimension][0]
-    have = q.dimensionality
-    ok = have == ureg.get_dimensionality(want) if want else have == ureg.get_dimensionality("")
-    if not ok:
-        raise UnitProblem(f"{expectation(dimension)}, got {text!r} which is {have}")
-    return float(q.to_base_units().magnitude)
+    if q.dimensionality != ureg.get_dimensionality(want):
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r} which is {q.dimensionality}")
+    angle, ratio, cycles, other = _unit_kinds(q)
+    if other:
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: pint reads {other} there, which is no unit of "
+                          "a gyro's quantities")
+    if ratio and dimension != "dimensionless":
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {ratio} is a ratio, not a unit of "
+                          f"{dimension.replace('_', ' ')}")
+    if angle not in ANGLE_POWERS[dimension]:
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}, " + (
+            "an angle: this field is a ratio (a plain number, or in ppm or %)" if dimension == "dimensionless" else
+            "which is not an angle" if dimension == "angle" else f"an angle to the power {angle:g}"))
+    if dimension == "angular_rate" and angle == 0 and cycles:
+        number *= (2.0 * math.pi) ** cycles  # Hz, mHz, kHz, hertz: cycles a second
+    return number
+
+
+def _unit_kinds(q: Any) -> tuple[float, str, float, str]:
+    """What a quantity's units are made of: the power of an angle they carry (degree,
+    arcsecond and rpm are radians to pint), the name of a ratio unit among them (ppm,
+    percent: dimensionless with no base), the power of a frequency unit of the hertz
+    family (mHz, Hz, kHz: cycles a second), and the name of any unit made of other bases
+    (pint's count, as in 'cps')."""
+    ureg = registry()
+    angle, cycles, ratio, other = 0.0, 0.0, "", ""
+    for name, power in q.unit_items():
+        root = dict(ureg.Quantity(1.0, name).to_root_units().unit_items())
+        angle += power * root.get("radian", 0)
+        if not root:
+            ratio = ratio or name
+        if set(root) - _BASES:
+            other = other or name
+        if any(unit == "hertz" for _, unit, _ in ureg.parse_unit_name(name)):
+            cycles += power
+    return angle, ratio, cycles, other

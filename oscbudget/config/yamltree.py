@@ -16,7 +16,9 @@ from oscbudget.errors import Problem
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp")
 }
-MAX_NODES = 100_000
+#: the most values aliases may repeat (an anchor's value used again counts its nodes each
+#: time): a profile's own values are bounded by its size, an alias bomb's grow exponentially
+MAX_ALIASED = 100_000
 
 
 @dataclass
@@ -58,15 +60,26 @@ def parse_yaml(text: str) -> YNode:
         raise YamlProblem(Problem("<file>", None, f"not valid YAML: {exc}")) from None
     if root is None:
         raise YamlProblem(Problem("<file>", 1, "the file is empty; expected a mapping with name, gyro and motion"))
-    budget = [MAX_NODES]
-    return _convert(root, "<root>", budget, yaml.constructor.SafeConstructor())
+    return _convert(root, "<root>", _Budget(), yaml.constructor.SafeConstructor())
 
 
-def _convert(node: yaml.Node, path: str, budget: list[int], ctor: yaml.constructor.SafeConstructor) -> YNode:
-    budget[0] -= 1
+class _Budget:
+    """The nodes seen, and how many more an alias may repeat."""
+
+    def __init__(self) -> None:
+        self.seen: set[int] = set()
+        self.aliased = MAX_ALIASED
+
+
+def _convert(node: yaml.Node, path: str, budget: _Budget, ctor: yaml.constructor.SafeConstructor) -> YNode:
     line = node.start_mark.line + 1
-    if budget[0] < 0:
-        raise YamlProblem(Problem(path, line, f"more than {MAX_NODES} values (an alias bomb?)"))
+    if id(node) in budget.seen:  # an alias: the anchor's node again
+        budget.aliased -= 1
+        if budget.aliased < 0:
+            raise YamlProblem(Problem(path, line, f"aliases repeat more than {MAX_ALIASED} values (an alias bomb?); "
+                                      "write the values out"))
+    else:
+        budget.seen.add(id(node))
     if node.tag not in _STANDARD_TAGS:
         raise YamlProblem(Problem(path, line, f"tag {node.tag!r} is not allowed; plain YAML values only"))
     if isinstance(node, yaml.MappingNode):
