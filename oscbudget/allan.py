@@ -80,7 +80,10 @@ def overlapping_avar(x: np.ndarray, tau0: float, ms: np.ndarray) -> np.ndarray:
     for j, m in enumerate(ms):
         m = int(m)
         d2 = x[..., 2 * m:] - 2.0 * x[..., m:P - m] + x[..., :P - 2 * m]
-        out[..., j] = np.mean(d2 * d2, axis=-1) / (2.0 * (m * tau0) ** 2)
+        # summed in order along each reading (a running sum): np.mean's order depends on the
+        # array's shape, so a reading's value would depend on the block it was read in
+        total = np.cumsum(d2 * d2, axis=-1)[..., -1]
+        out[..., j] = total / d2.shape[-1] / (2.0 * (m * tau0) ** 2)
     return out
 
 

@@ -19,10 +19,11 @@ import numpy as np
 
 from oscbudget import navigation, streams
 from oscbudget.chunks import Chunk, Store
-from oscbudget.config.schema import MissionProfile
+from oscbudget.config.schema import Limit, MissionProfile
 from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
+from oscbudget.memory import available as memory_available
 from oscbudget.metrics import engine_metric_names
 from oscbudget.mission import force_moments, mission_arrays
 from oscbudget.navigation import NavBlock, NavPlan
@@ -99,6 +100,86 @@ class BudgetResult:
 
 
 
+
+
+@shared
+def metric_names(profile: MissionProfile) -> list[str]:
+    """The metrics a run of the profile gives, in the order `simulate` writes them, without
+    running it (a limit on a metric the run cannot give is refused before the Monte Carlo):
+    the gyro's, its decay time, the random vibration's RMS, the platform's and the
+    conventional gyro's; with the navigation layer the north and east channels of a
+    two_axis platform, and with aiding the aided errors and, where the fixes observe
+    something dispersed, the NEES (limit_problems settles that one with the navigation
+    plan).
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    list of str
+    """
+    og = engine_metric_names(first_metric(profile))
+    names = [og[0], "gyro.decay_time", *([noise_metric(profile)] if profile.motion.random else []), *og[1:],
+             *engine_metric_names("conventional.drift_peak", "conventional")]
+    if not profile.navigated:
+        return names
+    two = profile.ins.model == "two_axis"
+    if two:
+        names += [f"ins.{what}_{c}" for what in ("velocity_error_peak", "position_error_peak", "position_error_final")
+                  for c in ("north", "east")]
+    if profile.ins.aiding is not None:
+        names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
+        if two:
+            names += [f"nav.aided_position_error_{what}_{c}" for what in ("peak", "final") for c in ("north", "east")]
+        names.append("nav.nees_mean")
+    return names
+
+
+@shared
+def limit_problems(profile: MissionProfile, limits: tuple[Limit, ...], source: str) -> list[Problem]:
+    """The limits that name a metric a run of the profile does not give (metric_names), each
+    with its line and why; nav.nees_mean settled by the navigation plan.
+
+    Parameters
+    ----------
+    {shared: profile}
+    limits : tuple of Limit
+        The profile's or a limits file's.
+    source : str
+        The file they come from, for messages.
+
+    Returns
+    -------
+    list of Problem
+    """
+    names = set(metric_names(profile))
+    out = []
+    for i, lim in enumerate(limits):
+        why = None
+        if lim.metric not in names:
+            why = _why_not_given(profile, lim.metric)
+        elif lim.metric == "nav.nees_mean" and not nav_plan(resolve_step(profile)).nees_states.size:
+            why = "the fixes observe nothing dispersed, so the filter's consistency has no NEES to give"
+        if why:
+            out.append(Problem(f"limits[{i}].metric", lim.line, f"{lim.metric} is not in this run's results: {why}"
+                               + (f" ({source})" if source else "")))
+    return out
+
+
+def _why_not_given(profile: MissionProfile, metric: str) -> str:
+    """Why a run of the profile gives no such metric, in the profile's own terms."""
+    if metric in ("gyro.angle_error_peak", "gyro.rate_error_peak"):
+        return f"a {profile.gyro.mode} gyro gives {first_metric(profile)}"
+    if metric in ("gyro.angle_noise_rms", "gyro.rate_noise_rms"):
+        return (f"this run gives {noise_metric(profile)}" if profile.motion.random else
+                "it needs random vibration in motion.vibration")
+    if metric.endswith(("_north", "_east")):
+        return "the north and east channels need ins.model: two_axis"
+    if metric.startswith("nav."):
+        return "it needs ins.aiding"
+    return "not given by this profile"
 
 
 @shared
@@ -291,18 +372,8 @@ class Columns(Mapping):
         return len(self._names)
 
 
-def _physical_memory() -> float:
-    """The machine's physical memory [bytes] (or 1e18 where the OS does not say)."""
-    import os
-
-    try:
-        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 1e18
-
-
 @shared
-def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
+def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
     """The samples a chunk takes: at most chunk; with the navigation layer, which holds
     histories, what NAV_CHUNK_BYTES holds; with several workers, enough chunks to keep each
     busy.
@@ -325,18 +396,19 @@ def _chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worke
     Raises
     ------
     ProfileError
-        When one sample's navigation histories would not fit in half of this machine's
-        memory (said before the Monte Carlo, not found by a MemoryError after it).
+        When one sample's navigation histories would not fit in half of the memory this
+        process may take (memory.available: the machine's, ulimit's, the cgroup's), said
+        before the Monte Carlo, not found by a MemoryError after it.
     """
     if plan is not None:
         per_sample = plan.t.size * navigation.bytes_per_step(plan)
-        memory = _physical_memory()
-        if per_sample > 0.5 * memory:
+        room = 0.5 * memory_available()
+        if per_sample > room:
             raise ProfileError([Problem("run.output_step", None, f"one sample's navigation histories need "
-                                        f"{per_sample / 1e9:.3g} GB ({plan.t.size} output steps); this machine has "
-                                        f"{memory / 1e9:.3g} GB: use a longer run.output_step (up to 60 s)")],
-                               profile.source)
-        chunk = max(1, min(chunk, int(NAV_CHUNK_BYTES // per_sample)))
+                                        f"{per_sample / 1e9:.3g} GB ({plan.t.size} output steps); this process may "
+                                        f"take {2 * room / 1e9:.3g} GB (the machine, ulimit -v, the cgroup): use a "
+                                        "longer run.output_step (up to 60 s) or a shorter mission")], profile.source)
+        chunk = max(1, min(chunk, int(min(NAV_CHUNK_BYTES, room) // per_sample)))
     if workers > 1:
         chunk = max(1, min(chunk, -(-profile.run.samples // (4 * workers))))
     return chunk
@@ -395,7 +467,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     n = profile.run.samples
     profile = resolve_step(profile)
     plan = nav_plan(profile) if profile.navigated else None
-    chunk = store.begin(profile, _chunk_size(profile, plan, chunk, backend.workers), resume)
+    chunk = store.begin(profile, chunk_size(profile, plan, chunk, backend.workers), resume)
     held = store.held() if resume else []
     tasks = _tasks(n, chunk, held)
     done = set(held)

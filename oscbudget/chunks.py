@@ -167,7 +167,7 @@ class ChunkStore:
         want = identity(profile, chunk)
         meta = self.path / "run.json"
         if resume and meta.exists():
-            have = json.loads(meta.read_text())
+            have = self._meta(meta)
             diff = [k for k in want if k not in ("chunk", "samples") and have.get(k) != want[k]]
             if diff:
                 raise ResultsError(f"{self.path.parent} holds a run of another set-up ({', '.join(diff)} "
@@ -190,6 +190,19 @@ class ChunkStore:
             mark(self.path.parent, [])
         write_atomic(meta, json.dumps(want, indent=2) + "\n")
         return chunk
+
+    def _meta(self, meta: Path) -> dict:
+        """run.json, whole: a ResultsError where it is cut short, edited or not a run's."""
+        try:
+            have = json.loads(meta.read_text())
+            if not isinstance(have, dict):
+                raise ValueError("not a mapping")
+            int(have["samples"]), int(have["chunk"])
+            return have
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+            raise ResultsError(f"{meta} cannot be read ({type(exc).__name__}: {exc}): it is not the run's own record "
+                               "(cut short or edited), so its chunks cannot be trusted; run without --resume to "
+                               "start again") from None
 
     def samples(self) -> int | None:
         """The samples of the run the store holds (finished or not; None: no run).

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 
 from oscbudget import allan
-from oscbudget.budget import simulate
+from oscbudget.budget import chunk_size, nav_plan, simulate
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
@@ -63,7 +63,7 @@ from oscbudget.distributions import nominal
 from oscbudget.docstrings import shared
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import quantile_ci
-from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs
+from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs, output_times
 from oscbudget.vibration import line_mean_square, vibration_noise_rms
 
 #: arcseconds per radian, and so deg/h per rad/s
@@ -168,7 +168,7 @@ def rate_response(profile: MissionProfile, samples: SampleSet) -> list[Coefficie
         return []
     rates = sweep_rates(profile)
     m = min(len(samples), SWEEP_SAMPLES)
-    few = SampleSet(index=samples.index[:m], values={k: v[:m] for k, v in samples.values.items()})
+    few = samples.slice(0, m)
     c = gyro_inputs(profile, few).const
     duration = float(SWEEP_CONSTANTS / np.min(c.zeta * c.p))
     on, across = [], []
@@ -372,13 +372,11 @@ def _input_avar(profile: MissionProfile, tau: np.ndarray) -> tuple[np.ndarray, d
     return avar, {"quantisation": q, "arw": n, "rrw": k}
 
 
-def _curve(x: np.ndarray, tau0: float, ms: np.ndarray, axes: tuple[str, ...]) -> dict:
-    """One reading's Allan deviation (x: (n, axes, P) [rad]): its band over the samples,
-    the samples' mean with its interval, and the terms read from that mean and from each
-    sample."""
-    P, n = x.shape[-1], x.shape[0]
-    tau = ms * tau0
-    avar = allan.overlapping_avar(x, tau0, ms)  # (n, axes, T)
+def _curve(avar: np.ndarray, tau: np.ndarray, ms: np.ndarray, P: int, axes: tuple[str, ...]) -> dict:
+    """One reading's Allan deviation from each sample's Allan variance (avar: (n, axes, T)
+    [rad^2/s^2] of P points): its band over the samples, the samples' mean with its
+    interval, and the terms read from that mean and from each sample."""
+    n = avar.shape[0]
     mean = avar.mean(axis=0)
     alpha = allan.noise_alpha(tau, np.sqrt(mean[-1]))
     dof = allan.edf(alpha, ms, P)
@@ -399,6 +397,11 @@ def _curve(x: np.ndarray, tau0: float, ms: np.ndarray, axes: tuple[str, ...]) ->
             "edf": dof.tolist(), "alpha": alpha.tolist(), "terms": terms}
 
 
+#: the fewest output points an Allan deviation is read from: averaging factors 1, 2 and 4, each
+#: with 4 m + 1 points (allan.octave_factors), for the three terms the fit reads
+ALLAN_MIN_POINTS = 17
+
+
 @shared
 def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
     """The Allan deviation of each sample's indicated angle per carried case axis
@@ -406,7 +409,9 @@ def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
     and in the mission, with the tier's response to its accelerations added. Each with its
     band over the samples, the samples' mean Allan variance with its interval, and the
     standard's terms read from it (allan.read_terms); beside them the curve the input terms
-    make and the same reading of it.
+    make and the same reading of it. The readings are made a block of samples at a time
+    (budget.chunk_size: as many as the memory allows), so memory does not grow with the
+    samples.
 
     Parameters
     ----------
@@ -418,18 +423,25 @@ def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
         tau [s], axes, samples, confidence, input (the input terms' curve [deg/h]), terms
         (key -> label, unit, input, expected), static and mission (band (axis -> p05, p50, p95),
         mean, mean_low, mean_high [deg/h], edf, alpha, terms (key -> readout, readout_p05,
-        readout_p95 per axis)); None without gyro.errors.
+        readout_p95 per axis)); None without gyro.errors, or for a mission of fewer than
+        ALLAN_MIN_POINTS output points.
     """
     e = profile.gyro.errors
-    if e is None:
+    P = output_times(profile.motion.duration, profile.run.output_step).size
+    if e is None or P < ALLAN_MIN_POINTS:
         return None
-    nav = simulate(profile, samples, reading=True).nav
-    assert nav is not None and nav.reading is not None
-    x = np.moveaxis(nav.reading, 2, 1)  # (n, axes, P, 2)
-    tau0, P = profile.run.output_step, x.shape[2]
+    tau0 = profile.run.output_step
     ms = allan.octave_factors(P)
     tau = ms * tau0
-    static, mission = (_curve(x[..., k], tau0, ms, e.axes) for k in (0, 1))
+    plan = nav_plan(profile)
+    block = chunk_size(profile, plan, len(samples), 1)
+    parts: list[tuple[np.ndarray, np.ndarray]] = []
+    for a in range(0, len(samples), block):
+        nav = simulate(profile, samples.slice(a, a + block), reading=True, plan=plan).nav
+        assert nav is not None and nav.reading is not None
+        x = np.moveaxis(nav.reading, 2, 1)  # (n, axes, P, 2)
+        parts.append((allan.overlapping_avar(x[..., 0], tau0, ms), allan.overlapping_avar(x[..., 1], tau0, ms)))
+    static, mission = (_curve(np.concatenate([p[k] for p in parts]), tau, ms, P, e.axes) for k in (0, 1))
     expect, given = _input_avar(profile, tau)
     fit_input = allan.read_terms(tau, expect[None], np.array(static["edf"]))[0]
     terms = {key: {"label": ALLAN_LABELS[key], "unit": ALLAN_UNITS[key][0],
@@ -466,6 +478,10 @@ def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = 
     spread = coefficients(profile, drawn, rate_table)
     out: dict = {"name": profile.name, "samples": n, "coefficients": {}, "error_terms": error_terms(profile, drawn),
                  "allan": allan_deviation(profile, drawn)}
+    if profile.gyro.errors is not None and out["allan"] is None:
+        points = output_times(profile.motion.duration, profile.run.output_step).size
+        out["allan_note"] = (f"no Allan deviation: the mission's {points} output points are too few (it is read "
+                             f"from {ALLAN_MIN_POINTS} or more: averaging times of 1, 2 and 4 output steps)")
     for a, b in zip(nom, spread, strict=True):
         v = b.values * b.scale
         row = {"label": b.label, "unit": b.unit, "method": b.method, "nominal": float(a.values[0] * a.scale) + 0.0}
@@ -504,6 +520,8 @@ def table(sheet: dict) -> str:
         lines.append(f"bias_instability: correlation time {sheet['error_terms']['bias_instability']['correlation_time_s']:g} s;"
                      f" its Allan deviation tops at {sheet['error_terms']['bias_instability']['allan_top']}")
     a = sheet.get("allan")
+    if sheet.get("allan_note"):
+        lines += ["", sheet["allan_note"]]
     if a:
         lines += ["", f"Allan deviation over {a['samples']} samples, taus {a['tau'][0]:g} .. {a['tau'][-1]:g} s: the terms "
                   "read from it beside the same reading of the input terms' curve (expected); static: the error terms "

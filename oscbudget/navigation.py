@@ -609,7 +609,7 @@ def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarr
     out[:, 0] = xe[:, at]
     for k in range(K):
         w = p.which[k]
-        xe = xe @ Phis[w].T + (acc[:, k] @ roots[w].T if acc is not None else 0.0)
+        xe = _times(xe, Phis[w]) + (_times(acc[:, k], roots[w]) if acc is not None else 0.0)
         out[:, k + 1] = xe[:, at]
     if qz.size:
         out += p.quantum * qz
@@ -619,6 +619,16 @@ def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarr
         W = w_out
     tier = np.stack([W.real if ax == "x" else -W.imag for ax in e.axes], axis=2)
     return np.stack([out, out + tier], axis=-1)
+
+
+def _times(x: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """x @ M.T, (n, b) by (a, b), summed over b in order for each sample alone: a matrix
+    product's order depends on how many rows it is given (BLAS blocks them), and a sample's
+    reading would depend on the block it was read in."""
+    out = np.zeros((x.shape[0], M.shape[0]))
+    for j in range(M.shape[1]):
+        out = out + x[:, j:j + 1] * M[:, j]
+    return out
 
 
 def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: frozenset[str]) -> np.ndarray | None:

@@ -40,6 +40,20 @@ class SampleSet:
     def __len__(self) -> int:
         return int(self.index.size)
 
+    def slice(self, start: int, stop: int) -> SampleSet:
+        """The samples at positions start .. stop - 1 of this block.
+
+        Parameters
+        ----------
+        start, stop : int
+            Positions in the block [-].
+
+        Returns
+        -------
+        SampleSet
+        """
+        return SampleSet(self.index[start:stop], {k: v[start:stop] for k, v in self.values.items()})
+
     def get(self, param: Param) -> np.ndarray:
         """The per-sample values of a parameter, constant or dispersed.
 

@@ -171,3 +171,21 @@ def test_vibration_rectification_is_the_steady_reading_the_ode_tier_gives(case):
     tail = w[-20:]  # the last 10 s
     assert np.std(np.abs(tail)) < 0.02 * np.mean(np.abs(tail))  # steady: rectified
     assert np.mean(np.abs(tail)) == pytest.approx(coef * amp, rel=0.02)
+
+
+@pytest.mark.parametrize("duration", ["1 s", "2 s", "10 s"])
+def test_a_mission_too_short_for_an_allan_deviation_says_so(tmp_path, duration):
+    """The Allan deviation of a one-step mission raised ZeroDivisionError (exit 4) in the
+    datasheet and after a run; two steps gave a 'bias instability' read from one point."""
+    from click.testing import CliRunner
+
+    from oscbudget.cli import cli
+
+    f = tmp_path / "short.yaml"
+    f.write_text(f"name: short\ngyro:\n  preset: OG1\n  errors: {{bias: 0.01 deg/h, arw: 0.002 deg/sqrt(h)}}\n"
+                 f"motion:\n  duration: {duration}\n  segments:\n    - {{until: {duration}, a_z: 1 g}}\n"
+                 "run: {samples: 5, output_step: 1 s}\n")
+    r = CliRunner().invoke(cli, ["datasheet", str(f)], catch_exceptions=False)
+    assert r.exit_code == 0 and "no Allan deviation: the mission's" in r.output and "too few" in r.output, r.output
+    r = CliRunner().invoke(cli, ["run", str(f), "-o", str(tmp_path / "res"), "-q"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output

@@ -191,3 +191,18 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_and_leave_no_process(tmp_path, sig,
         time.sleep(0.05)
     r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("damage", ["not json {", "[1, 2]", '{"samples": "many", "chunk": 4}', ""])
+def test_a_run_record_that_is_not_a_runs_is_refused_on_resume_and_kept(tmp_path, damage):
+    """A .chunks/run.json that is not JSON gave a JSONDecodeError (exit 4) on --resume."""
+    out = tmp_path / "res"
+    prof = ROOT / "profiles" / "og2-rate.yaml"
+    assert CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "8", "--no-report",
+                                    "-q"]).exit_code == 0
+    (out / FOLDER / "run.json").write_text(damage)
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "16", "--resume", "--no-report", "-q"],
+                           catch_exceptions=False)
+    assert r.exit_code == 2 and "run.json cannot be read" in r.stderr and "run without --resume" in r.stderr, r.output
+    assert (out / FOLDER / "run.json").read_text() == damage  # nothing of it is touched
+    assert json.loads((out / "summary.json").read_text())["samples"] == 8

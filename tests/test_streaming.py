@@ -134,7 +134,7 @@ def test_a_run_that_cannot_fit_says_so_before_the_monte_carlo(tmp_path, monkeypa
     from oscbudget.errors import ProfileError
 
     prof = load_profile(Path(__file__).resolve().parent.parent / "profiles" / "transport-aided.yaml")
-    monkeypatch.setattr(budget, "_physical_memory", lambda: 1e6)  # a 1 MB machine
+    monkeypatch.setattr(budget, "memory_available", lambda: 1e6)  # a process that may take 1 MB
     called = []
     monkeypatch.setattr(budget, "_run_chunk", lambda *a: called.append(a))
     import pytest
