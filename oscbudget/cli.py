@@ -21,7 +21,7 @@ import click
 from oscbudget import __version__
 from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, Terminated, WorkerLost
-from oscbudget.files import MARKER, FolderLock, mark, write_atomic
+from oscbudget.files import MARKER, FolderLock, write_named
 
 EXIT_BAD_INPUT = 2
 #: a failure nobody foresaw (one line on stderr, the traceback in a file)
@@ -153,8 +153,9 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         limits: str | None, junit: str | None, resume: bool, until_decided: bool, max_samples: int | None,
         quiet: bool) -> None:
     """Run the Monte-Carlo budget of PROFILE: write summary.json (with the budget table by
-    contributor), samples.parquet, traces.npz and profile.yaml, and report.html and
-    report.pdf unless --no-report. One run at a time holds OUTDIR; a second is refused."""
+    contributor), samples.parquet, traces.npz and profile.yaml, gate them if asked, then
+    write report.html and report.pdf unless --no-report. One run at a time holds OUTDIR; a
+    second is refused."""
 
     if scheduler and workers:
         _fail("give --workers or --scheduler, not both")
@@ -162,13 +163,16 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
         _fail("--until-decided grows the run until the gate decides: give it with --gate")
     if max_samples is not None and not until_decided:
         _fail("--max-samples caps --until-decided: give it with --gate --until-decided")
+    if (limits or junit) and not do_gate:
+        _fail("--limits and --junit act with --gate: give --gate, or leave them out")
     target = Path(outdir) if outdir else Path("results") / Path(profile).stem
-    lock = _lock(target)  # one run at a time in a folder, held to the end (gate included)
+    lock = _lock(target)  # one run at a time in a folder, held to the end (gate and report included)
     try:
-        _run(_RunRequest(profile, target, samples, seed, model, workers, scheduler, no_report, templates, do_gate,
-                         limits, junit, resume, until_decided, max_samples, quiet))
+        code = _run(_RunRequest(profile, target, samples, seed, model, workers, scheduler, no_report, templates,
+                                do_gate, limits, junit, resume, until_decided, max_samples, quiet))
     finally:
         lock.release()
+    sys.exit(code)
 
 
 @dataclass(frozen=True)
@@ -193,15 +197,17 @@ class _RunRequest:
     quiet: bool
 
 
-def _run(req: _RunRequest) -> None:
-    """The run itself: load, run the chunks (resumable), the budget table, the results folder
-    and its report; then the gate if asked. Every way it can stop ends in a message and its
-    exit code, with what was finished kept for --resume."""
+def _run(req: _RunRequest) -> int:
+    """The run itself: load and check everything a run will need (its limits included), run
+    the chunks (resumable), the budget table and the results folder; then the gate if
+    asked, then the report. Every way it can stop ends in a message and its exit code, with
+    what was finished kept for --resume; a report that fails leaves the results, the
+    chunks and the gate's verdict as they are. Returns the exit code."""
     from oscbudget.breakdown import budget_table, contributors
-    from oscbudget.budget import with_overrides
+    from oscbudget.budget import limit_problems, with_overrides
     from oscbudget.chunks import FOLDER, ChunkStore
     from oscbudget.config import load_profile
-    from oscbudget.config.profile import warnings_for
+    from oscbudget.config.profile import run_problems, warnings_for
     from oscbudget.datasheet import REPORT_SAMPLES, datasheet
     from oscbudget.folder import ResultsFolder
     from oscbudget.results import write_results
@@ -211,25 +217,33 @@ def _run(req: _RunRequest) -> None:
     backend = None
     created = not target.exists()
     store = None
+    finished = False  # the Monte Carlo's chunks are all in the store
     try:
         prof = with_overrides(load_profile(req.profile), samples=req.samples, seed=req.seed, model=req.model)
+        specs = _limit_specs(prof, req.limits) if req.do_gate else None
+        problems = run_problems(prof) + limit_problems(prof, prof.limits, "")
+        if req.limits:
+            problems += limit_problems(prof, _read_limits(req.limits), req.limits)
+        if problems:
+            raise ProfileError(problems, source=req.profile)
         ResultsFolder(target).check_writable()
         for w in warnings_for(prof):
             click.echo(f"warning: {w}", err=True)
         backend = _backend(req.workers, req.scheduler)
-        store = ChunkStore(target)
+        store = ChunkStore(ResultsFolder(target).real)
         show = not req.quiet and sys.stderr.isatty()
         if show:
             click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)", err=True)
-        result, sequential = _monte_carlo(prof, req, lambda p, resume: _samples(p, backend, store, resume, show))
+        result, sequential = _monte_carlo(prof, req, specs,
+                                          lambda p, resume: _samples(p, backend, store, resume, show))
+        finished = True
         prof = result.profile
         with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
                                hidden=not show) as bar:
             table = budget_table(prof, progress=bar.update, everything=result.metrics)
         # the rate table needs the ODE tier: a run of the analytic tier leaves it to `oscbudget datasheet`
         sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES), rate_table=prof.run.model == "ode")
-        summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof),
-                                report=not req.no_report, templates=req.templates)
+        summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof))
     except (KeyboardInterrupt, WorkerLost) as exc:
         done = store.done() if store is not None and store.path.exists() else 0
         kept = (f"{done} finished chunks are kept in {target}/{FOLDER}; run the same command with --resume to "
@@ -238,25 +252,61 @@ def _run(req: _RunRequest) -> None:
             _fail(f"{exc}; {kept}")
         signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
         click.echo(f"\n{signal.Signals(signum).name}: stopped; {kept}", err=True)
-        sys.exit(128 + signum)
-    except (ProfileError, NumericalError, OSError) as exc:  # OSError: ResultsError, and a folder not writable
+        return 128 + signum
+    except (ProfileError, NumericalError, OSError, MemoryError) as exc:  # OSError: ResultsError, a folder not writable
+        if finished and isinstance(exc, (OSError, MemoryError)):  # the samples are done: kept for --resume
+            _fail(f"{_why(exc, target)}; the run's {store.done() if store else 0} chunks are kept in "
+                  f"{target}/{FOLDER}: the same command with --resume writes the results without recomputing them")
         if store is not None and not req.resume:  # nothing of this run is kept
             shutil.rmtree(store.path, ignore_errors=True)
             if created and target.is_dir() and {e.name for e in target.iterdir()} <= {MARKER}:
                 shutil.rmtree(target)  # the folder this run made, holding only its marker
         if isinstance(exc, ProfileError):
             _profile_errors(exc)
-        if isinstance(exc, OSError) and not isinstance(exc, ResultsError):
-            _fail(f"cannot write the results in {target}: {exc.strerror or exc}"
-                  + (f" ({exc.filename})" if getattr(exc, "filename", None) else ""))
-        _fail(str(exc))
+        _fail(_why(exc, target))
     finally:
         if backend is not None:
             backend.close()
     if not req.quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
                    f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
-    _after_run(req, summary, sequential)
+    code = _after_run(req, summary, sequential)
+    return code if req.no_report else _report(target, req.templates, code)
+
+
+def _report(target: Path, templates: str | None, code: int) -> int:
+    """The run's report, last: one that fails says so and leaves the results, their chunks
+    and the gate's verdict as they are. The exit code: the gate's where it failed or was
+    inconclusive (the verdict stands), else 2 for a template's failure, 4 for one nobody
+    foresaw."""
+    from oscbudget.report import write_report
+
+    try:
+        write_report(target, templates)
+    except ResultsError as exc:
+        click.echo(f"error: the report was not written: {exc}; the results are written in {target}, and "
+                   f"`oscbudget report {target}` writes it", err=True)
+        return code or EXIT_BAD_INPUT
+    except Exception as exc:
+        click.echo(f"error: the report was not written, an unforeseen failure ({type(exc).__name__}: {exc}); "
+                   f"{_traceback_file()}; the results are written in {target}; please report it", err=True)
+        return code or EXIT_UNFORESEEN
+    return code
+
+
+def _why(exc: BaseException, target: Path) -> str:
+    """What a failure to finish a run says: a results error as it is, an OSError as what
+    could not be written where, running out of memory as how much the process may take."""
+    if isinstance(exc, MemoryError):
+        from oscbudget.budget import memory_available
+
+        return (f"out of memory ({exc or 'MemoryError'}): this process may use about "
+                f"{memory_available() / 1e9:.3g} GB (its limits: ulimit -v, the cgroup's memory.max, the machine); "
+                "use a longer run.output_step, fewer samples per worker (--workers), or a machine with more")
+    if isinstance(exc, OSError) and not isinstance(exc, ResultsError):
+        return (f"cannot write the results in {target}: {exc.strerror or exc}"
+                + (f" ({exc.filename})" if getattr(exc, "filename", None) else ""))
+    return str(exc)
 
 
 def _samples(prof: Any, backend: Any, store: Any, resume: bool, show: bool) -> Any:
@@ -268,31 +318,25 @@ def _samples(prof: Any, backend: Any, store: Any, resume: bool, show: bool) -> A
         return run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)
 
 
-def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | None]:
+def _monte_carlo(prof: Any, req: _RunRequest, specs: list[dict] | None, grow: Any) -> tuple[Any, dict | None]:
     """The run's samples: grow(prof, resume) once, or with --until-decided look by look
-    (gate.until_decided) until the limits decide or --max-samples; then (the run, what the
-    looks were, for summary.json's gate record). On --resume the run the folder holds (a
-    look that was stopped) is finished first and the looks before it judged on its first
-    samples, which are those of the smaller runs bit for bit."""
+    (gate.until_decided) until the limits (specs) decide or --max-samples; then (the run,
+    what the looks were, for summary.json's gate record). On --resume the run the folder
+    holds is finished first (a look that was stopped, or a run grown since) and the looks
+    before it judged on its first samples, which are those of the smaller runs bit for
+    bit."""
     from oscbudget import gate
-    from oscbudget.budget import nav_plan, simulate, with_overrides
+    from oscbudget.budget import with_overrides
     from oscbudget.chunks import ChunkStore
-    from oscbudget.sampling import draw as draw_samples
 
     if not req.until_decided:
         return grow(prof, req.resume), None
+    assert specs is not None  # --until-decided comes with --gate
     first = prof.run.samples
     cap = req.max_samples if req.max_samples is not None else gate.GROWTH * first
     if cap < first:
         _fail(f"--max-samples {cap} is below the run's {first} samples: give at least {first}")
     schedule = gate.looks(first, cap)
-    specs = _limit_specs(prof, req.limits)
-    one = with_overrides(prof, samples=1)  # which metrics the run gives, before anything is written
-    names = set(simulate(one, draw_samples(one, 0, 1), plan=nav_plan(one) if one.navigated else None).metrics)
-    missing = sorted({s["metric"] for s in specs} - names)
-    if missing:
-        _fail(f"{specs[0]['source']}: metric {missing[0]} is not in this run's results (nav.* needs ins.aiding, "
-              "*_north/_east a two_axis platform)")
     held = ChunkStore(req.target).samples() if req.resume else None
     now = [grow(with_overrides(prof, samples=max(first, min(held or first, cap))), req.resume)]
 
@@ -304,10 +348,9 @@ def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | No
             now.append(grow(with_overrides(prof, samples=n), True))
         return now[-1].metrics
 
-    k, verdicts = gate.until_decided(draw, specs, schedule)
-    if schedule[k] < now[-1].n:
-        _fail(f"the limits decide at {schedule[k]} samples, fewer than the {now[-1].n} of the run {req.target} "
-              "holds: they changed since it was stopped; run without --resume")
+    # the looks before the samples the folder holds do not stop the run (it is not cut back to them)
+    earliest = next((j for j, n in enumerate(schedule) if n >= now[-1].n), len(schedule) - 1)
+    k, verdicts = gate.until_decided(draw, specs, schedule, earliest=earliest)
     shares = gate.spending(schedule)
     return now[-1], {"looks": schedule, "shares": shares, "stopped_at": schedule[k], "share": shares[k],
                      "decided": all(v.verdict != gate.INCONCLUSIVE for v in verdicts),
@@ -316,19 +359,26 @@ def _monte_carlo(prof: Any, req: _RunRequest, grow: Any) -> tuple[Any, dict | No
                              "probability at most 1 - c over all the looks"}
 
 
+def _read_limits(path: str) -> Any:
+    """A limits file's limits, or exit 2 with its problems."""
+    from oscbudget.config.profile import read_limits
+
+    chosen, problems = read_limits(path)
+    if problems:
+        _profile_errors(ProfileError(problems, source=path))
+    return chosen
+
+
 def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
     """The limits the gate will judge, as gate.judge's keywords: the --limits file's, or the
     profile's."""
-    from oscbudget.config.profile import read_limits
     from oscbudget.gate import limit_specs
     from oscbudget.stats import METRICS
 
     source = f"profile {prof.source}"
     chosen = prof.limits
     if limits:
-        chosen, problems = read_limits(limits)
-        if problems:
-            _profile_errors(ProfileError(problems, source=limits))
+        chosen = _read_limits(limits)
         source = limits
     if not chosen:
         _fail("no limits to gate: give them in the profile's limits: list or with --limits FILE")
@@ -336,8 +386,9 @@ def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
             for s in limit_specs(chosen, source)]
 
 
-def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) -> None:
-    """What a finished run says (unless quiet), its warnings, and the gate if asked."""
+def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) -> int:
+    """What a finished run says (unless quiet), its warnings, and the gate's verdict if asked;
+    returns the exit code (the gate's, else 0)."""
     target = req.target
     if not req.quiet:
         click.echo(summary_table(summary))
@@ -350,15 +401,14 @@ def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) 
         click.echo("warning: the Kalman filter is inconsistent (NEES outside its bounds at too many epochs); its aided errors "
                    "are what the filter achieves, its covariance is not to be trusted; see consistency in "
                    "summary.json", err=True)
-    if req.do_gate:
-        _gate(str(target), req.limits, req.junit, None, 0.05, sequential)
-    elif req.limits or req.junit:
-        _fail("--limits and --junit act with --gate")
     agreement = summary.get("tier_agreement") or {}
     if agreement.get("compared") and not agreement["agree"]:
         worst = [f"{k} ({v['samples_outside']} samples)" for k, v in agreement["metrics"].items() if v["samples_outside"]]
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
+    if req.do_gate:
+        return _gate(str(target), req.limits, req.junit, None, 0.05, sequential)
+    return 0
 
 
 def _backend(workers: int | None, scheduler: str | None) -> Any:
@@ -384,26 +434,30 @@ def _backend(workers: int | None, scheduler: str | None) -> Any:
 
 
 def _tolerance(text: str) -> float:
+    """--tolerance as a fraction: '5%' (per cent) or 0.05 (a fraction below 1); a bare 5,
+    which would be 500 %, is refused."""
     t = text.strip()
+    per_cent = t.endswith("%")
     try:
-        value = float(t[:-1]) / 100 if t.endswith("%") else float(t)
+        value = float(t[:-1]) / 100 if per_cent else float(t)
     except ValueError:
-        _fail(f"--tolerance: expected a fraction like 5% or 0.05, got {text!r}")
+        _fail(f"--tolerance: expected a per cent like 5% or a fraction like 0.05, got {text!r}")
+    if not per_cent and value >= 1:
+        _fail(f"--tolerance {text}: a bare number is a fraction ({value:g} would be {100 * value:g} %); write "
+              f"{value:g}% for {value:g} per cent, or {value / 100:g}")
     if not 0 <= value < 10:
-        _fail(f"--tolerance: expected a fraction like 5% or 0.05, got {text!r}")
+        _fail(f"--tolerance: expected a per cent like 5% or a fraction like 0.05 (at most 1000%), got {text!r}")
     return value
 
 
 def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,
-          sequential: dict | None = None) -> None:
+          sequential: dict | None = None) -> int:
+    """Judge outdir's results (gate.gate_results), say the verdicts, write the JUnit file
+    and the step summary; returns the gate's exit code."""
     from oscbudget import gate
-    from oscbudget.config.profile import read_limits
+    from oscbudget.folder import ResultsFolder
 
-    loaded = None
-    if limits:
-        loaded, problems = read_limits(limits)
-        if problems:
-            _profile_errors(ProfileError(problems, source=limits))
+    loaded = _read_limits(limits) if limits else None
     try:
         res = gate.gate_results(outdir, loaded, limits, baseline, tolerance, sequential)
     except ResultsError as exc:
@@ -421,19 +475,24 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
                    f"{sequential['stopped_at']}, " + ("every limit decided" if sequential["decided"] else
                                                       "the cap, with limits undecided")
                    + f"; this look judged at {sequential['share']:.3g} of each limit's 1 - confidence")
-    click.echo(f"gate: {res.verdict.upper()}")
-    if junit:  # by temp file and rename: a CI job never reads half a report
+    if junit:  # whole or not at all: a CI job never reads half a report
         try:
-            write_atomic(junit, gate.junit(res.verdicts, res.regressions, tolerance, res.name))
-            if Path(junit).resolve().parent == Path(outdir).resolve():  # a file of ours in the results
-                mark(outdir, [Path(junit).name])
+            written = write_named(junit, gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+            if written.parent == ResultsFolder(outdir).real:  # a file of ours in the results
+                ResultsFolder(outdir).claim([written.name])
         except OSError as exc:
-            _fail(f"--junit {junit}: cannot write it ({exc.strerror})")
+            _fail(f"--junit {junit}: cannot write it ({exc.strerror or exc}); the gate's verdict was "
+                  f"{res.verdict.upper()}")
     step = os.environ.get("GITHUB_STEP_SUMMARY")
     if step:
-        with open(step, "a", encoding="utf-8") as fh:
-            fh.write(gate.markdown(res.verdicts, res.regressions, tolerance, res.name))
-    sys.exit(res.exit_code)
+        try:
+            with open(step, "a", encoding="utf-8") as fh:
+                fh.write(gate.markdown(res.verdicts, res.regressions, tolerance, res.name))
+        except OSError as exc:  # the runner's summary file: not the verdict's business
+            click.echo(f"warning: GITHUB_STEP_SUMMARY={step}: cannot append the gate's table "
+                       f"({exc.strerror or exc})", err=True)
+    click.echo(f"gate: {res.verdict.upper()}")
+    return res.exit_code
 
 
 @cli.command("gate")
@@ -445,7 +504,8 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
 @click.option("--baseline", type=click.Path(file_okay=False), default=None,
               help="An earlier results folder: fail where a gated metric's percentile grew the worse way by more "
                    "than --tolerance and significantly (bootstrap interval and an exceedance test).")
-@click.option("--tolerance", default="5%", show_default=True, help="Allowed relative change against --baseline.")
+@click.option("--tolerance", default="5%", show_default=True,
+              help="Allowed relative change against --baseline: a per cent (5%) or a fraction below 1 (0.05).")
 def gate_command(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: str) -> None:
     """Judge OUTDIR's results against their limits: each limit passes when the upper
     confidence bound on its percentile is below it (max), fails when the lower bound is above
@@ -454,9 +514,10 @@ def gate_command(outdir: str, limits: str | None, junit: str | None, baseline: s
     GITHUB_STEP_SUMMARY set, a Markdown table is appended to it."""
     lock = _lock(Path(outdir), writable=False)  # not while a run writes the folder
     try:
-        _gate(outdir, limits, junit, baseline, _tolerance(tolerance))
+        code = _gate(outdir, limits, junit, baseline, _tolerance(tolerance))
     finally:
         lock.release()
+    sys.exit(code)
 
 
 @cli.command()
@@ -483,12 +544,13 @@ def report(outdir: str, templates: str | None) -> None:
 @click.argument("profile", type=click.Path(dir_okay=False))
 def validate(profile: str) -> None:
     """Check PROFILE and list every problem with its key path and line (exit 2 if any)."""
+    from oscbudget.budget import limit_problems
     from oscbudget.config import read_profile
     from oscbudget.config.profile import run_problems, warnings_for
 
     prof, problems = read_profile(profile)
     if prof is not None and not problems:
-        problems = run_problems(prof)
+        problems = run_problems(prof) + limit_problems(prof, prof.limits, "")
     if problems or prof is None:
         _profile_errors(ProfileError(problems, source=profile))
     for w in warnings_for(prof):
@@ -529,9 +591,9 @@ def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
     click.echo(ds.table(sheet))
     if json_out:
         try:
-            write_atomic(json_out, json.dumps(sheet, indent=2))
+            write_named(json_out, json.dumps(sheet, indent=2))
         except OSError as exc:
-            _fail(f"--json {json_out}: cannot write it ({exc.strerror})")
+            _fail(f"--json {json_out}: cannot write it ({exc.strerror or exc})")
 
 
 @cli.command()
@@ -604,6 +666,20 @@ class _PipeGuard:
         return getattr(self._stream, name)
 
 
+def _traceback_file() -> str:
+    """Write the traceback of the exception being handled to a file of its own; say where."""
+    import tempfile
+    import time
+    import traceback
+
+    path = Path(tempfile.gettempdir()) / f"oscbudget-failure-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+    try:
+        path.write_text(traceback.format_exc())
+        return f"its traceback is in {path}"
+    except OSError:
+        return "its traceback could not be written"
+
+
 def _terminate(signum: int, frame: object) -> None:
     raise Terminated(signum)
 
@@ -636,17 +712,15 @@ def main() -> None:
         sys.stdout = stdout
         os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())  # the interpreter's last flush fails not
         sys.exit(128 + signal.SIGPIPE)
-    except Exception as exc:  # a failure nobody foresaw: never a gate's verdict, never a bare traceback
-        import tempfile
-        import time
-        import traceback
+    except MemoryError as exc:  # a profile or a --samples too large for this process's memory: bad input
+        from oscbudget.budget import memory_available
 
-        path = Path(tempfile.gettempdir()) / f"oscbudget-failure-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
-        try:
-            path.write_text(traceback.format_exc())
-            where = f"its traceback is in {path}"
-        except OSError:
-            where = "its traceback could not be written"
-        click.echo(f"error: an unforeseen failure ({type(exc).__name__}: {exc}); {where}; please report it", err=True)
+        click.echo(f"error: out of memory ({exc or 'MemoryError'}): this process may use about "
+                   f"{memory_available() / 1e9:.3g} GB (its limits: ulimit -v, the cgroup's memory.max, the "
+                   "machine); ask for less (fewer samples, a shorter mission or a longer run.output_step)", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except Exception as exc:  # a failure nobody foresaw: never a gate's verdict, never a bare traceback
+        click.echo(f"error: an unforeseen failure ({type(exc).__name__}: {exc}); {_traceback_file()}; please report "
+                   "it", err=True)
         sys.exit(EXIT_UNFORESEEN)
     sys.exit(code if isinstance(code, int) else 0)

@@ -33,12 +33,48 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
     return path
 
 
+def write_named(path: str | Path, data: bytes | str) -> Path:
+    """Write data to a path the user named (--json, --junit): whole or not at all where it
+    is a file (write_atomic), to the file a symlink names (the link stays a link), and
+    straight into a device or a pipe (/dev/stdout, /dev/null: renaming over one would
+    replace it). A folder is refused; errors are OSErrors with their reason.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path given.
+    data : bytes or str
+        Its content (text as UTF-8).
+
+    Returns
+    -------
+    Path
+        Where it was written.
+    """
+    import stat
+
+    target = Path(os.path.realpath(path))
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return write_atomic(target, data)
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(21, "it is a folder", str(path))
+    if not stat.S_ISREG(mode):
+        with open(target, "wb") as fh:
+            fh.write(data.encode() if isinstance(data, str) else data)
+        return target
+    return write_atomic(target, data)
+
+
 class FolderLock:
     """An exclusive OS lock (flock) on a results folder, for one process at a time: a second
     run into the same folder is refused instead of mixing its chunks with the first's.
 
     The lock file stands beside the folder, `.NAME.lock`, not inside it (the folder is swapped
-    by rename, which would give a second process another file to lock). It holds the holder's
+    by rename, which would give a second process another file to lock), beside the folder
+    itself: its path with every symlink resolved, so that two paths to one folder (a link,
+    `..`) take one lock. It holds the holder's
     pid and command line, and its holder deletes it on release, while still holding it; a
     process that locked a file since deleted (it opened it before the delete) sees that the
     path no longer names its file and tries again. The OS releases the lock when the process
@@ -46,7 +82,7 @@ class FolderLock:
     """
 
     def __init__(self, folder: str | Path) -> None:
-        folder = Path(folder)
+        folder = Path(os.path.realpath(folder))
         self.folder = folder
         self.path = folder.parent / f".{folder.name}.lock"
         self._fd: int | None = None

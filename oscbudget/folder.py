@@ -33,6 +33,8 @@ SUMMARY = "summary.json"
 SAMPLES = "samples.parquet"
 PROFILE = "profile.yaml"
 TRACES = "traces.npz"
+#: the files a run (and its report) writes
+RESULT_FILES = (SUMMARY, SAMPLES, PROFILE, TRACES, "report.html", "report.pdf")
 #: what every reader of summary.json relies on: top-level keys, and keys of profile
 SUMMARY_KEYS = ("profile", "seed", "samples", "model", "metrics")
 PROFILE_KEYS = ("name", "sha256", "source")
@@ -197,25 +199,38 @@ class ResultsFolder:
 
     # ------------------------------------------------------------------ writing
 
+    @property
+    def real(self) -> Path:
+        """The folder itself: its path with every symlink resolved. A run writes there (a
+        link named by -o stays a link, its folder is swapped), and its lock and staging
+        folder stand beside it."""
+        return Path(os.path.realpath(self.path))
+
     def check_writable(self) -> None:
         """A folder oscbudget may write into: new, empty, or marked as its own (files.MARKER)
-        and holding nothing it did not write. Anything else is refused and left as it is."""
-        out = self.path
+        and holding nothing it did not write; and one that can be swapped whole, not a
+        mount point (its staging folder beside it would be on another filesystem). Anything
+        else is refused and left as it is."""
+        out = self.real
         if not out.exists():
             return
         if not out.is_dir():
-            raise ResultsError(f"{out} exists and is not a folder; choose another -o")
+            raise ResultsError(f"{self.path} exists and is not a folder; choose another -o")
+        if os.stat(out).st_dev != os.stat(out.parent).st_dev:
+            raise ResultsError(f"{self.path} is a mount point (another filesystem than {out.parent}): its results "
+                               "cannot be swapped in whole from beside it; give a folder inside it, e.g. "
+                               f"{self.path / 'results'}")
         if not any(out.iterdir()):
             return
         names = owned(out)
         if names is None:
-            raise ResultsError(f"{out} exists and is not an oscbudget results folder (it has no {MARKER}); nothing "
-                               "in it is touched: choose another -o")
+            raise ResultsError(f"{self.path} exists and is not an oscbudget results folder (it has no {MARKER}); "
+                               "nothing in it is touched: choose another -o")
         foreign = strangers(out, names)
         if foreign:
             shown = ", ".join(foreign[:6]) + (f" and {len(foreign) - 6} more" if len(foreign) > 6 else "")
-            raise ResultsError(f"{out} holds files oscbudget did not write ({shown}); they are kept: move them out of "
-                               "the results folder, or choose another -o")
+            raise ResultsError(f"{self.path} holds files oscbudget did not write ({shown}); they are kept: move them "
+                               "out of the results folder, or choose another -o")
 
     @contextmanager
     def staged(self) -> Iterator[Path]:
@@ -228,7 +243,7 @@ class ResultsFolder:
         Path
             The staging folder.
         """
-        out = self.path
+        out = self.real
         self.check_writable()
         out.parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
@@ -250,6 +265,21 @@ class ResultsFolder:
             shutil.rmtree(stage, ignore_errors=True)
             raise
         shutil.rmtree(old, ignore_errors=True)
+
+    def claim(self, names: list[str]) -> None:
+        """Add names to the folder's marker. A folder of results that lost its marker (an
+        artifact upload drops dotfiles) is marked with its results' own files as well, so
+        that the next run into it knows them as its own.
+
+        Parameters
+        ----------
+        names : list of str
+            The files oscbudget just wrote there.
+        """
+        if owned(self.path) is None and self.holds_results():
+            self.summary()  # a summary.json oscbudget wrote, or ResultsError
+            names = [*names, *(n for n in RESULT_FILES if self.file(n).exists())]
+        mark(self.path, names)
 
     def record(self, key: str, value: Any) -> None:
         """Set one top-level entry of summary.json (the gate's verdicts), by temp file and rename.

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,6 +34,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
+from oscbudget.config.fields import MAX_SAMPLES
 from oscbudget.docstrings import shared
 from oscbudget.stats import order_bounds, order_bounds_many
 
@@ -88,7 +90,8 @@ class Verdict:
                 f"(limit at {where})")
         if self.verdict == INCONCLUSIVE:
             text += (f"; about {self.needed} samples would decide it (9 times in 10)" if self.needed
-                     else "; the estimate sits on the limit, no sample count decides it")
+                     else f"; no run of up to {MAX_SAMPLES:,} samples (the most a run takes) would decide it 9 times "
+                          "in 10: the estimate sits too close to the limit")
         return text
 
 
@@ -131,7 +134,12 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
     rank_lo, rank_hi = _ranks(xs.size, p, confidence)
     lo = float(xs[rank_lo - 1]) if rank_lo else None
     hi = float(xs[rank_hi - 1]) if rank_hi else None
-    level = (lambda x: float(np.interp(x, xs, np.linspace(0.0, 1.0, xs.size)))) if xs.size > 1 else (lambda x: p)
+    if xs.size > 1:  # the limit's level in the empirical distribution, interpolated as np.percentile is
+        def level(x: float) -> float:
+            return float(np.interp(x, xs, np.linspace(0.0, 1.0, xs.size)))
+    else:  # one sample: the empirical distribution's step
+        def level(x: float) -> float:
+            return 1.0 if x >= xs[0] else 0.0
     sides = []  # (passes, fails, margin, the limit's level in the empirical distribution, upper side)
     if max is not None:
         sides.append((hi is not None and hi < max, lo is not None and lo > max, max - est, level(max), True))
@@ -165,20 +173,22 @@ def _samples_to_decide(p: float, confidence: float, sides: list[tuple[float, boo
     samples the count B below it is Binomial(N, f). Where f > p the upper bound x_(u) must fall
     below the limit, B >= u(N); where f < p the lower bound x_(l) must rise above it,
     B <= l(N) - 1 (u, l the ranks of stats.order_bounds). Where f = 1 (the limit beyond every
-    sample) that is Wilks' N; f = p decides never (None)."""
+    sample) that is Wilks' N; f = p decides never, nor a count past MAX_SAMPLES (None)."""
     worst = 0
     for f, _ in sides:
-        if f == p:
+        need = None if f == p else _decide(p, confidence, f)
+        if need is None:
             return None
-        worst = max(worst, _decide(p, confidence, f))
+        worst = max(worst, need)
     return worst
 
 
-def _decide(p: float, confidence: float, f: float, cap: int = 10**9) -> int:
+def _decide(p: float, confidence: float, f: float, cap: int = MAX_SAMPLES) -> int | None:
     """The fewest N at which P(the bound clears the limit at level f) >= DECIDE_POWER. The
     probability climbs with N but steps up and down with the bound's integer rank, so a
     doubling search and a bisection find where it climbs through DECIDE_POWER, and every N in
-    the DECIDE_WINDOW below that is looked at for the first that reaches it."""
+    the DECIDE_WINDOW below that is looked at for the first that reaches it. None where even
+    cap samples (the most a run takes) would not."""
 
     def power(ns: np.ndarray) -> np.ndarray:
         lo, up = order_bounds_many(ns, p, confidence)
@@ -192,8 +202,8 @@ def _decide(p: float, confidence: float, f: float, cap: int = 10**9) -> int:
     n = 1
     while not ok(n):
         if n >= cap:
-            return cap
-        n *= 2
+            return None
+        n = min(2 * n, cap)
     a, b = n // 2, n
     while b - a > 1:
         m = (a + b) // 2
@@ -255,7 +265,7 @@ def spending(schedule: Sequence[int]) -> list[float]:
 
 
 def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Sequence[Mapping[str, Any]],
-                  schedule: Sequence[int], count_needed: bool = True) -> tuple[int, list[Verdict]]:
+                  schedule: Sequence[int], count_needed: bool = True, earliest: int = 0) -> tuple[int, list[Verdict]]:
     """Judge the limits at each look of the schedule until every one is pass or fail, or
     the last look is reached.
 
@@ -282,6 +292,11 @@ def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Seque
         The looks (from `looks`).
     count_needed : bool
         At the last look, count the samples that would decide an inconclusive limit.
+    earliest : int
+        The first look taken (a run resumed with more samples than the looks before it
+        holds them already: it is not cut back to them). The looks before it are not
+        taken and their shares go unspent, which keeps the bound above: it sums over the
+        looks taken.
 
     Returns
     -------
@@ -289,7 +304,10 @@ def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Seque
         The look the run stopped at (its index in schedule) and its verdicts.
     """
     shares = spending(schedule)
+    earliest = min(earliest, len(schedule) - 1)
     for k, (n, share) in enumerate(zip(schedule, shares, strict=True)):
+        if k < earliest:
+            continue
         values = draw(n)
         last = k == len(schedule) - 1
         verdicts = [judge(np.asarray(values[lim["metric"]])[:n], **{**lim, "confidence": spent(lim["confidence"], share)},
@@ -329,10 +347,12 @@ class Regression:
     change_ci: tuple[float, float]
     pvalue: float              # the one-sided exceedance test (Fisher)
     worse: bool                # moved the way its limit forbids
-    regressed: bool
+    beyond: bool               # by more than the tolerance
+    regressed: bool            # beyond it, and significantly
 
     def message(self, tolerance: float) -> str:
-        """The comparison in one line.
+        """The comparison in one line: regressed (beyond the tolerance and significant),
+        beyond it but not significant, within it, or no worse.
 
         Parameters
         ----------
@@ -344,9 +364,22 @@ class Regression:
         str
         """
         lo, hi = self.change_ci
-        return (f"{self.metric} P{self.percentile:g}: {self.old:.4g} -> {self.new:.4g}, change {self.change:+.2%} "
-                f"(95 % bootstrap [{lo:+.2%}, {hi:+.2%}], exceedance test p = {self.pvalue:.3g}): "
-                f"{'REGRESSED beyond ' if self.regressed else 'within '}{tolerance:.1%}")
+        if self.regressed:
+            verdict = f"REGRESSED beyond {tolerance:.1%}"
+        elif self.beyond:
+            verdict = (f"beyond {tolerance:.1%} but not significant (the interval or the test does not rule out "
+                       "no change): not a regression")
+        elif self.worse:
+            verdict = f"within {tolerance:.1%}"
+        else:
+            verdict = "no worse"
+        return (f"{self.metric} P{self.percentile:g}: {self.old:.4g} -> {self.new:.4g}, change {_change(self.change)} "
+                f"(95 % bootstrap [{_change(lo)}, {_change(hi)}], exceedance test p = {self.pvalue:.3g}): {verdict}")
+
+
+def _change(x: float) -> str:
+    """A relative change as the messages show it; unbounded where the baseline's is zero."""
+    return f"{x:+.2%}" if math.isfinite(x) else ("unbounded (from 0)" if x > 0 else "undefined")
 
 
 def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float, upward_is_worse: bool,
@@ -378,10 +411,9 @@ def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float,
     q_new, q_old = np.percentile(new, percentile), np.percentile(old, percentile)
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     bn, bo = _bootstrap(new, percentile, rng), _bootstrap(old, percentile, rng)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = bn / bo - 1.0
-        change = float(q_new / q_old - 1.0) if q_old != 0 else math.inf
-    lo, hi = (float(x) for x in np.percentile(rel[np.isfinite(rel)], [100 * ALPHA / 2, 100 * (1 - ALPHA / 2)]))
+    rel, change = _relative(bn, bo), float(_relative(np.array([q_new]), np.array([q_old]))[0])
+    # the interval's ends are resampled values themselves (no interpolation between an unbounded one and another)
+    lo, hi = (float(x) for x in np.quantile(rel, [ALPHA / 2, 1 - ALPHA / 2], method="inverted_cdf"))
     cut = np.percentile(np.concatenate([new, old]), percentile)
     a, b = int(np.sum(new > cut)), int(np.sum(old > cut))
     table_ = [[a, new.size - a], [b, old.size - b]]
@@ -389,7 +421,14 @@ def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float,
     signed = change if upward_is_worse else -change
     significant = (lo > 0 if upward_is_worse else hi < 0) and pvalue < ALPHA
     return Regression(metric, percentile, float(q_new), float(q_old), change, (lo, hi), pvalue, signed > 0,
-                      bool(significant and signed > tolerance))
+                      signed > tolerance, bool(significant and signed > tolerance))
+
+
+def _relative(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """new / old - 1, where a baseline of zero gives no change (both zero) or an unbounded
+    one (+inf or -inf, the way new moved)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(old != 0, new / old - 1.0, np.where(new != 0, np.copysign(np.inf, new), 0.0))
 
 
 def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np.ndarray:
@@ -490,6 +529,7 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
     bytes
         The XML document.
     """
+    name = xml_text(name)
     suite = ET.Element("testsuite", name="oscbudget gate", tests=str(len(verdicts) + len(regressions)),
                        failures=str(sum(v.verdict == FAIL for v in verdicts) + sum(r.regressed for r in regressions)),
                        errors=str(sum(v.verdict == INCONCLUSIVE for v in verdicts)), skipped="0")
@@ -509,7 +549,29 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
             ET.SubElement(case, "system-out").text = r.message(tolerance)
     root = ET.Element("testsuites")
     root.append(suite)
+    for e in root.iter():  # a message carries the limits file's name: any text, made XML's
+        e.attrib = {k: xml_text(v) for k, v in e.attrib.items()}
+        e.text = None if e.text is None else xml_text(e.text)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+#: characters XML 1.0 cannot hold, not even escaped (the C0 controls but tab, newline, return)
+_NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def xml_text(text: str) -> str:
+    """text with every character XML 1.0 cannot hold written as its code point (U+001B).
+
+    Parameters
+    ----------
+    text : str
+        Any text.
+
+    Returns
+    -------
+    str
+    """
+    return _NOT_XML.sub(lambda m: f"U+{ord(m.group()):04X}", text)
 
 
 def _finite(x: Any) -> Any:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -196,3 +197,106 @@ def test_a_results_folder_follows_the_umask(tmp_path):
         assert out.stat().st_mode & 0o777 == 0o755
     finally:
         os.umask(old)
+
+
+# ----------------------------------------------------------------------------- other paths to a folder
+
+
+def test_a_second_run_through_a_symlink_to_a_busy_folder_is_refused(tmp_path):
+    """The lock was keyed on the path string: a run through a link into a folder another run
+    held was not refused, and the first folder's summary said seed 7 over seed 8's samples."""
+    real = tmp_path / "real"
+    assert invoke("run", PROFILE, "-o", real, "--samples", 4, "--no-report", "-q").exit_code == 0
+    (tmp_path / "link").symlink_to(real)
+    (tmp_path / "sub").mkdir()
+    for other in (tmp_path / "link", tmp_path / "sub" / ".." / "real"):
+        with FolderLock(real):
+            r = invoke("run", PROFILE, "-o", other, "--samples", 4, "--seed", 8, "--no-report", "-q")
+            assert r.exit_code == 2 and "in use by another oscbudget process" in r.stderr, (other, r.output)
+    assert json.loads((real / "summary.json").read_text())["seed"] != 8
+
+
+def test_a_results_folder_named_through_a_symlink_stays_behind_its_link(tmp_path):
+    """-o a symlink: the link was replaced by a folder and a dangling .link.old-PID was left."""
+    real = tmp_path / "data" / "real"
+    real.mkdir(parents=True)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    for seed in (1, 2):  # into an empty folder, then over its own results
+        assert invoke("run", PROFILE, "-o", link, "--samples", 4, "--seed", seed, "--no-report", "-q").exit_code == 0
+        assert link.is_symlink() and os.readlink(link) == str(real)
+        assert json.loads((real / "summary.json").read_text())["seed"] == seed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "link"]
+    assert sorted(p.name for p in real.parent.iterdir()) == ["real"]  # no staging, no .old, no lock left
+
+
+def test_a_mount_point_is_refused_before_the_monte_carlo(tmp_path, monkeypatch):
+    """To another filesystem the swap's rename failed after the whole Monte Carlo, and the
+    chunks went with it: a folder on another device than its parent is refused first."""
+    import oscbudget.folder as folder
+
+    out = tmp_path / "mnt"
+    out.mkdir()
+    real_stat = os.stat
+
+    def stat(path, *a, **kw):
+        st = real_stat(path, *a, **kw)
+        if Path(path) == out:
+            return os.stat_result((st.st_mode, st.st_ino, st.st_dev + 1, *tuple(st)[3:]))
+        return st
+
+    monkeypatch.setattr(folder.os, "stat", stat)
+    r = invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q")
+    assert r.exit_code == 2 and "is a mount point" in r.stderr and "give a folder inside it" in r.stderr, r.output
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("option", ["--json", "--junit"])
+def test_a_file_option_writes_through_a_symlink_and_into_a_device(tmp_path, option):
+    """--json and --junit replaced whatever stood at the path: a symlink became a file, and
+    as root `--json /dev/full` replaced the device node."""
+    import stat as st
+
+    res = tmp_path / "res"
+    if option == "--junit":
+        assert invoke("run", PROFILE, "-o", res, "--samples", 8, "--no-report", "-q").exit_code == 0
+
+    def command(path):
+        return ("datasheet", PROFILE, "--samples", 8, "--json", path) if option == "--json" else \
+            ("gate", res, "--junit", path)
+
+    target = tmp_path / "kept" / "out.xml"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "link.xml"
+    link.symlink_to(target)
+    r = CliRunner().invoke(cli, [str(a) for a in command(link)])
+    assert r.exit_code in (0, 1, 3), r.output
+    assert link.is_symlink() and target.read_text() != "old" and target.stat().st_size > 10
+    r = CliRunner().invoke(cli, [str(a) for a in command("/dev/null")])
+    assert r.exit_code in (0, 1, 3) and st.S_ISCHR(os.stat("/dev/null").st_mode), r.output
+    if Path("/dev/full").exists():
+        r = CliRunner().invoke(cli, [str(a) for a in command("/dev/full")])
+        assert r.exit_code == 2 and "No space left on device" in r.stderr, r.output
+        assert st.S_ISCHR(os.stat("/dev/full").st_mode)
+    r = CliRunner().invoke(cli, [str(a) for a in command(tmp_path)])
+    assert r.exit_code == 2 and "is a directory" in r.stderr, r.output  # click refuses a folder itself
+
+
+def test_a_report_rebuilt_in_a_folder_that_lost_its_marker_marks_the_results_too(tmp_path):
+    """An artifact upload drops dotfiles: `oscbudget report` then marked the folder with the
+    report alone, and the next run refused the folder's own files."""
+    out = tmp_path / "res"
+    assert invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q").exit_code == 0
+    (out / ".oscbudget.json").unlink()
+    shutil.rmtree(out / ".chunks")
+    assert invoke("report", out).exit_code == 0
+    assert set(json.loads((out / ".oscbudget.json").read_text())["files"]) == {
+        "summary.json", "samples.parquet", "profile.yaml", "traces.npz", "report.html", "report.pdf"}
+    r = invoke("run", PROFILE, "-o", out, "--samples", 4, "--seed", 5, "--no-report", "-q")
+    assert r.exit_code == 0, r.output
+    (out / ".oscbudget.json").unlink()
+    (out / "mine.txt").write_text("mine")  # what is not a result stays the user's
+    assert invoke("report", out).exit_code == 0
+    r = invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q")
+    assert r.exit_code == 2 and "mine.txt" in r.stderr

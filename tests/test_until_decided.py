@@ -154,9 +154,13 @@ def test_the_run_grows_until_decided_and_is_the_single_run_of_its_size(tmp_path)
     # judged on its first samples, and the run grows on from there to the same verdict
     r = _cli(tmp_path / "one", "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1 and "stopped at 800" in r.output, r.output  # the finished run is its own last look
+    # a run grown plainly past the looks: it is not cut back, the looks before its samples are
+    # not taken (their shares unspent) and the first at or past them judges it at its own share
     assert _cli(tmp_path / "more", "--samples", "1600").exit_code == 0
     r = _cli(tmp_path / "more", "--samples", "100", "--gate", "--until-decided", "--resume")
-    assert r.exit_code == 2 and "fewer than the 1600" in r.output, r.output  # it holds more than the verdict needs
+    assert r.exit_code == 1 and "stopped at 1600" in r.output, r.output
+    (limit,) = json.loads((tmp_path / "more" / "summary.json").read_text())["gate"]["limits"]
+    assert limit["samples"] == 1600 and math.isclose(limit["confidence"], 1 - 0.1 * 0.5, rel_tol=1e-12)
     assert _cli(tmp_path / "four", "--samples", "400").exit_code == 0
     r = _cli(tmp_path / "four", "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1, r.output

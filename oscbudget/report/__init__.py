@@ -10,17 +10,20 @@ the source tree, oscbudget/templates in the wheel).
 from __future__ import annotations
 
 import tempfile
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
 import jinja2
+import matplotlib
 from jinja2.exceptions import SecurityError
 from jinja2.sandbox import SandboxedEnvironment
 from markupsafe import Markup, escape
 
 from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
-from oscbudget.files import mark, write_atomic
+from oscbudget.files import write_atomic
+from oscbudget.folder import ResultsFolder
 
 HTML = "report.html"
 PDF = "report.pdf"
@@ -53,8 +56,40 @@ def template_dir(templates: str | Path | None = None) -> Path:
     return Path(__file__).resolve().parents[2] / "reports" / "templates"
 
 
+#: the fonts the PDF falls back to beside typst's own (it reads no system font): matplotlib's
+#: DejaVu, the same files on every install
+PDF_FONTS = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+
+
+@lru_cache(maxsize=1)
+def _pdf_glyphs() -> frozenset[int]:
+    """The characters the PDF's fallback font has a glyph for (DejaVu Sans's character map;
+    typst's own Libertinus covers no more of a name than it)."""
+    from matplotlib.ft2font import FT2Font
+
+    return frozenset(FT2Font(str(PDF_FONTS / "DejaVuSans.ttf")).get_charmap())
+
+
+def pdf_missing(text: str) -> list[str]:
+    """The characters of text the PDF has no glyph for (CJK, among others), in order.
+
+    Parameters
+    ----------
+    text : str
+        User text (a name, the profile).
+
+    Returns
+    -------
+    list of str
+    """
+    glyphs = _pdf_glyphs()
+    return sorted({c for c in text if not c.isspace() and ord(c) not in glyphs})
+
+
 def typst_string(value: object) -> str:
-    """A typst string literal: user text is shown as text, never read as markup or code.
+    """A typst string literal: user text is shown as text, never read as markup or code;
+    a character the PDF has no glyph for is written as its code point (U+4E2D), where it
+    would print as an empty box (report.html shows it as written).
 
     Parameters
     ----------
@@ -66,6 +101,8 @@ def typst_string(value: object) -> str:
     str
     """
     text = str(value)
+    for c in pdf_missing(text):
+        text = text.replace(c, f"U+{ord(c):04X}")
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\r", "") + '"'
 
 
@@ -96,10 +133,30 @@ def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[st
     except jinja2.TemplateNotFound as exc:
         raise ResultsError(f"no template {exc.name} in {folder}") from None
     except SecurityError as exc:
-        raise ResultsError(f"the report template in {folder} reaches outside its context, which the sandbox "
-                           f"refuses: {exc}") from None
+        raise ResultsError(f"the report template {_failing_line(exc, folder)} reaches outside its context, which "
+                           f"the sandbox refuses: {exc}") from None
+    except jinja2.TemplateSyntaxError as exc:
+        raise ResultsError(f"the report template {exc.filename or folder} line {exc.lineno} is not a template: "
+                           f"{exc.message}") from None
     except jinja2.TemplateError as exc:
-        raise ResultsError(f"the report template in {folder} failed: {exc}") from None
+        raise ResultsError(f"the report template {_failing_line(exc, folder)} failed: {exc}") from None
+    except Exception as exc:  # a user's template may divide by zero or call what fails; the shipped ones are ours
+        if templates is None:
+            raise
+        raise ResultsError(f"the report template {_failing_line(exc, folder)} failed: {type(exc).__name__}: "
+                           f"{exc}") from None
+
+
+def _failing_line(exc: BaseException, folder: Path) -> str:
+    """Where in a template an error was raised: 'NAME line N' (jinja2 puts the template's
+    own lines into the traceback), or the folder."""
+    tb, where = exc.__traceback__, str(folder)
+    while tb is not None:
+        name = tb.tb_frame.f_code.co_filename
+        if name.endswith(".j2"):
+            where = f"{name} line {tb.tb_lineno}"
+        tb = tb.tb_next
+    return where
 
 
 @shared
@@ -120,8 +177,12 @@ def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str
 
     ctx = context(outdir)
     ctx["libraries"] = ", ".join(f"{k} {v}" for k, v in (ctx["provenance"].get("libraries") or {}).items())
+    missing = pdf_missing(ctx["name"] + ctx["profile_text"])
+    ctx["pdf_note"] = (f"The PDF's fonts have no glyph for {len(missing)} character(s) of the name or the profile "
+                       f"({', '.join(f'U+{ord(c):04X}' for c in missing[:8])}{' ...' if len(missing) > 8 else ''}): "
+                       "each is written as its code point; report.html shows them as written.") if missing else ""
     html, typ = _render_pair("report", ctx, templates)
-    return html, typ, {f"{k}.svg": v for k, v in ctx["figures"].items()}
+    return html, typ, {f"{k}.svg": v for k, v in ctx["figures"].items() if v}
 
 
 def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str]) -> tuple[Path, Path]:
@@ -151,7 +212,8 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
             (src / name).write_text(svg)
         (src / f"{stem}.typ").write_text(typ)
         try:
-            pdf = typst.compile(str(src / f"{stem}.typ"), root=str(src), ignore_system_fonts=True)
+            pdf = typst.compile(str(src / f"{stem}.typ"), root=str(src), ignore_system_fonts=True,
+                                font_paths=[str(PDF_FONTS)])
         except Exception as exc:  # typst reports template errors as one exception type per release
             raise ResultsError(f"typst could not make the PDF: {exc}") from None
         for name, data in ((f"{stem}.html", html), (f"{stem}.pdf", pdf)):
@@ -178,12 +240,12 @@ def write_report(outdir: str | Path, templates: str | Path | None = None) -> tup
         html, typ, files = render(out, templates)
     except ResultsError:
         raise
-    except (OSError, KeyError, ValueError, TypeError, pa.ArrowException) as exc:
+    except (OSError, KeyError, ValueError, pa.ArrowException) as exc:
         raise ResultsError(f"{out}: the saved results cannot be read ({type(exc).__name__}: {exc}); run again to "
                            "rebuild them") from None
     try:
         pair = write_pair(out, "report", html, typ, files)
-        mark(out, [p.name for p in pair])
+        ResultsFolder(out).claim([p.name for p in pair])
     except ResultsError:
         raise
     except OSError as exc:

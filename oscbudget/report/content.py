@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from oscbudget.docstrings import shared
-from oscbudget.folder import ResultsFolder
+from oscbudget.folder import TRACES, ResultsFolder
 from oscbudget.report import figures
 from oscbudget.sensitivity import rank_correlations
 from oscbudget.stats import wilks_samples
@@ -98,6 +98,8 @@ def context(outdir: str | Path) -> dict:
         "sensitivity": _sensitivity(frame, headline, summary.get("sensitivity")), "sens_metrics": headline,
         "sens_method": summary.get("sensitivity_method"),
         "figures": figures, "budget": _budget_view(summary, frame),
+        "figures_note": "" if tr is not None else (f"The folder holds no {TRACES}, so the figures of the samples' "
+                                                   "histories are left out."),
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
         "datasheet": summary.get("datasheet"), "ode_text": _ode_text(summary.get("ode_step")),
@@ -129,7 +131,7 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
     """The report's figures (SVG): the traces', the headline metrics' histograms and
     convergence, and the contrast with the conventional gyro."""
     metrics = summary["metrics"]
-    figs = {}
+    figs = dict.fromkeys(("gyro", "position", "contrast", "allan"), "")  # each drawn where the results allow
     if tr is not None:
         closed = (summary.get("platform_loop") or {}).get("loop") == "closed"
         unit_si = "rad/s" if closed else metrics[headline[0]]["unit"]  # closed: W is the platform's drift
@@ -137,8 +139,8 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
         what = "platform drift" if closed else ("indicated angle error" if unit_si == "rad" else "indicated rate error")
         figs["gyro"] = figures.gyro_envelope(tr["t"], tr["w"], unit, scale, what)
         nav = "nav_position" in tr
-        unaided = np.hypot(*np.moveaxis(tr["nav_position"], 2, 0)) if nav else np.abs(tr["position"])
-        aided = np.hypot(*np.moveaxis(tr["nav_aided_error"], 2, 0)) if "nav_aided_error" in tr else None
+        unaided = horizontal(tr["nav_position"]) if nav else np.abs(tr["position"])
+        aided = horizontal(tr["nav_aided_error"]) if "nav_aided_error" in tr else None
         figs["position"] = figures.position_error(
             tr["t"], unaided, aided, tr["nav_sigma"] if "nav_sigma" in tr else None,
             None if nav else np.abs(tr["conventional_position"]),
@@ -162,6 +164,23 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
                                             [metrics[a]["p95"] for _, a, _ in pairs],
                                             [metrics[b]["p95"] for _, _, b in pairs])
     return figs
+
+
+def horizontal(error: np.ndarray) -> np.ndarray:
+    """The horizontal (radial) error of a trace of position errors: the length of its last
+    axis, one channel (single_axis: |x|) or north and east.
+
+    Parameters
+    ----------
+    error : numpy.ndarray
+        (..., channels) [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        (...) [m].
+    """
+    return np.sqrt(np.sum(np.square(error), axis=-1))
 
 
 def _budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
