@@ -36,8 +36,11 @@ from oscbudget.files import CHUNKS, mark, owned, write_atomic
 
 FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed
-FORMAT = 2
+#: the chunk files' format: 3 holds each chunk's sample span, checked on load
+FORMAT = 3
 KINDS = ("in", "m", "ag", "nav", "sa")
+#: the entry of a chunk file that holds its sample span (start, stop)
+SPAN = "meta:span"
 #: a chunk's results: kind -> column name -> ndarray (n, ...)
 Chunk = dict[str, dict[str, np.ndarray]]
 
@@ -192,12 +195,23 @@ class ChunkStore:
         return chunk
 
     def _meta(self, meta: Path) -> dict:
-        """run.json, whole: a ResultsError where it is cut short, edited or not a run's."""
+        """run.json, whole: a ResultsError where it is cut short, edited or not a run's
+        (its samples and chunk whole numbers a run can have)."""
+        from oscbudget.config.fields import MAX_SAMPLES
+
+        def counts(key: str, value: object) -> int:
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SAMPLES:
+                raise ValueError(f"{key} is {value!r}, not a count from 1 to {MAX_SAMPLES}")
+            return value
+
+        def not_finite(token: str) -> float:
+            raise ValueError(f"{token} in it")
+
         try:
-            have = json.loads(meta.read_text())
+            have = json.loads(meta.read_text(), parse_constant=not_finite)
             if not isinstance(have, dict):
                 raise ValueError("not a mapping")
-            int(have["samples"]), int(have["chunk"])
+            counts("samples", have["samples"]), counts("chunk", have["chunk"])
             return have
         except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
             raise ResultsError(f"{meta} cannot be read ({type(exc).__name__}: {exc}): it is not the run's own record "
@@ -231,9 +245,16 @@ class ChunkStore:
     def load(self, start: int, stop: int) -> Chunk:
         parts: Chunk = {k: {} for k in KINDS}
         with self._open(start, stop) as z:
+            span = tuple(int(x) for x in z[SPAN]) if SPAN in z.files else None
             for key in z.files:
-                kind, name = key.split(":", 1)
-                parts[kind][name] = z[key]
+                if key != SPAN:
+                    kind, name = key.split(":", 1)
+                    parts[kind][name] = z[key]
+        rows = {len(v) for kind in ("in", "m", "ag", "sa") for v in parts[kind].values()}
+        if span != (start, stop) or rows - {stop - start}:
+            raise ResultsError(f"the chunk file {self._file(start, stop)} holds samples {span} in {sorted(rows)} "
+                               f"rows where its name says {start} .. {stop - 1}: it was renamed or copied; delete it "
+                               "and run the same command with --resume to compute its samples again")
         return parts
 
     @contextmanager
@@ -250,6 +271,7 @@ class ChunkStore:
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
+        arrays[SPAN] = np.array([start, stop], dtype=np.int64)
         buf = io.BytesIO()
         np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
         write_atomic(self._file(start, stop), buf.getvalue())

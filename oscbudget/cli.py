@@ -8,6 +8,7 @@ Ctrl-C, 143 SIGTERM, 129 SIGHUP), the finished chunks kept for --resume.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -55,6 +56,27 @@ def _lock(folder: Path, writable: bool = True) -> FolderLock:
             return lock
         _fail(f"cannot write beside {folder}: {exc.strerror or exc}; choose a folder you can write in")
     raise AssertionError("unreachable")
+
+
+def _overwrites(path: str, inputs: tuple[str | None, ...], folders: tuple[str | Path | None, ...]) -> str | None:
+    """What of the user's a file option (--json, --junit, GITHUB_STEP_SUMMARY) would replace:
+    an input the command reads (the profile, the limits file), or a file of a results folder
+    that is not one an option writes (summary.json, the marker, the chunks); None if nothing."""
+    from oscbudget.files import CHUNKS
+    from oscbudget.folder import RESULT_FILES
+
+    target = Path(os.path.realpath(path))
+    for given in inputs:
+        if given and target == Path(os.path.realpath(given)):
+            return f"it is {given}, which this command reads"
+    for folder in folders:
+        real = Path(os.path.realpath(folder)) if folder else None
+        if real is None:
+            continue
+        if real / CHUNKS in target.parents or (target.parent == real and (target.name in RESULT_FILES
+                                                                           or target.name.startswith("."))):
+            return f"it is {target.name} of the results in {folder}"
+    return None
 
 
 def _format_value(x: float | None) -> str:
@@ -166,6 +188,9 @@ def run(profile: str, outdir: str | None, samples: int | None, seed: int | None,
     if (limits or junit) and not do_gate:
         _fail("--limits and --junit act with --gate: give --gate, or leave them out")
     target = Path(outdir) if outdir else Path("results") / Path(profile).stem
+    clobbered = _overwrites(junit, (profile, limits), (target,)) if junit else None
+    if clobbered:
+        _fail(f"--junit {junit}: {clobbered}; choose another path")
     lock = _lock(target)  # one run at a time in a folder, held to the end (gate and report included)
     try:
         code = _run(_RunRequest(profile, target, samples, seed, model, workers, scheduler, no_report, templates,
@@ -407,7 +432,7 @@ def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) 
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
     if req.do_gate:
-        return _gate(str(target), req.limits, req.junit, None, 0.05, sequential)
+        return _gate(str(target), req.limits, req.junit, None, 0.05, sequential, inputs=(req.profile,))
     return 0
 
 
@@ -434,29 +459,34 @@ def _backend(workers: int | None, scheduler: str | None) -> Any:
 
 
 def _tolerance(text: str) -> float:
-    """--tolerance as a fraction: '5%' (per cent) or 0.05 (a fraction below 1); a bare 5,
-    which would be 500 %, is refused."""
+    """--tolerance as a fraction: '5%' (per cent) or 0.05 (a fraction below 1), from 0 to
+    1000 %; a bare 5, which would be 500 %, is refused."""
     t = text.strip()
     per_cent = t.endswith("%")
     try:
         value = float(t[:-1]) / 100 if per_cent else float(t)
     except ValueError:
         _fail(f"--tolerance: expected a per cent like 5% or a fraction like 0.05, got {text!r}")
-    if not per_cent and value >= 1:
+    if not per_cent and math.isfinite(value) and 1 <= value <= 1000:
         _fail(f"--tolerance {text}: a bare number is a fraction ({value:g} would be {100 * value:g} %); write "
               f"{value:g}% for {value:g} per cent, or {value / 100:g}")
-    if not 0 <= value < 10:
-        _fail(f"--tolerance: expected a per cent like 5% or a fraction like 0.05 (at most 1000%), got {text!r}")
-    return value
+    if not (math.isfinite(value) and 0 <= value <= 10):
+        _fail(f"--tolerance: expected a per cent from 0% to 1000% (or a fraction from 0 to 0.99), got {text!r}")
+    return value + 0.0  # -0 is 0
 
 
 def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,
-          sequential: dict | None = None) -> int:
+          sequential: dict | None = None, inputs: tuple[str, ...] = ()) -> int:
     """Judge outdir's results (gate.gate_results), say the verdicts, write the JUnit file
-    and the step summary; returns the gate's exit code."""
+    and the step summary (neither over an input or a results file: inputs are the files
+    the command read beside the limits); returns the gate's exit code."""
     from oscbudget import gate
     from oscbudget.folder import ResultsFolder
 
+    guarded = ((*inputs, limits), (outdir, baseline))
+    clobbered = _overwrites(junit, *guarded) if junit else None
+    if clobbered:
+        _fail(f"--junit {junit}: {clobbered}; choose another path")
     loaded = _read_limits(limits) if limits else None
     try:
         res = gate.gate_results(outdir, loaded, limits, baseline, tolerance, sequential)
@@ -484,10 +514,12 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
             _fail(f"--junit {junit}: cannot write it ({exc.strerror or exc}); the gate's verdict was "
                   f"{res.verdict.upper()}")
     step = os.environ.get("GITHUB_STEP_SUMMARY")
-    if step:
+    clobbered = _overwrites(step, *guarded) if step else None
+    if clobbered:
+        click.echo(f"warning: GITHUB_STEP_SUMMARY={step}: {clobbered}; the gate's table is not appended", err=True)
+    elif step:
         try:
-            with open(step, "a", encoding="utf-8") as fh:
-                fh.write(gate.markdown(res.verdicts, res.regressions, tolerance, res.name))
+            write_named(step, gate.markdown(res.verdicts, res.regressions, tolerance, res.name), append=True)
         except OSError as exc:  # the runner's summary file: not the verdict's business
             click.echo(f"warning: GITHUB_STEP_SUMMARY={step}: cannot append the gate's table "
                        f"({exc.strerror or exc})", err=True)
@@ -562,8 +594,9 @@ def validate(profile: str) -> None:
 @click.argument("profile", type=click.Path(dir_okay=False))
 @click.option("--samples", type=click.IntRange(1, 1_000_000), default=None,
               help="Samples drawn for P50 and P95 (default: run.samples).")
-@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None,
-              help="Also write the datasheet as JSON to this file (written whole or not at all).")
+@click.option("--json", "json_out", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Also write the datasheet as JSON to this file (written whole or not at all); '-': the JSON "
+                   "alone on standard output, instead of the table.")
 def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
     """Print the gyro of PROFILE as a datasheet: the coefficients of the standard's model
     equation (IEEE Std 813), each with its unit, at the nominal gyro and as P50 and P95 over
@@ -582,12 +615,18 @@ def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
     from oscbudget import datasheet as ds
     from oscbudget.config import load_profile
 
+    clobbered = _overwrites(json_out, (profile,), ()) if json_out and json_out != "-" else None
+    if clobbered:
+        _fail(f"--json {json_out}: {clobbered}; choose another path")
     try:
         sheet = ds.datasheet(load_profile(profile), samples)
     except ProfileError as exc:  # a bad profile, or a drawn gyro that is not physical or whose loop is unstable
         _profile_errors(exc)
     except NumericalError as exc:
         _fail(str(exc))
+    if json_out == "-":  # the JSON alone on standard output
+        click.echo(json.dumps(sheet, indent=2))
+        return
     click.echo(ds.table(sheet))
     if json_out:
         try:
@@ -694,6 +733,35 @@ def main() -> None:
     stdout = sys.stdout
     sys.stdout = _PipeGuard(stdout)
     try:
+        code = _main(stdout)
+    except SystemExit as exc:  # a command's own exit, or one of _main's
+        code = exc.code
+    _end(code)
+
+
+def _end(code: object) -> NoReturn:
+    """Exit with code; stopped by a signal while a compiled loop still runs on a thread, at
+    once: Python would wait for the loop at exit, for hours on a long one.
+    What was finished is on disk whole (files.write_atomic) and the folder's lock is the OS's."""
+    import threading
+
+    if code is not None and not isinstance(code, int):  # sys.exit(message), as Python shows it
+        click.echo(str(code), err=True)
+    status = code if isinstance(code, int) else (0 if code is None else EXIT_BAD_INPUT)
+    if status >= 128 and any(t.is_alive() and not t.daemon for t in threading.enumerate()
+                             if t is not threading.main_thread()):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, _ReaderGone, _OutputFailed):
+                pass
+        os._exit(status)
+    sys.exit(status)
+
+
+def _main(stdout: Any) -> object:
+    """The CLI, every way it can end mapped to its exit code; returns the code."""
+    try:
         # not click's standalone mode, which ends a Ctrl-C, a SIGTERM or a closed pipe with
         # exit 1, a gate's "fail": each gets its own code here
         code = cli.main(prog_name="oscbudget", standalone_mode=False)
@@ -723,4 +791,4 @@ def main() -> None:
         click.echo(f"error: an unforeseen failure ({type(exc).__name__}: {exc}); {_traceback_file()}; please report "
                    "it", err=True)
         sys.exit(EXIT_UNFORESEEN)
-    sys.exit(code if isinstance(code, int) else 0)
+    return code if isinstance(code, int) else 0

@@ -33,11 +33,12 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
     return path
 
 
-def write_named(path: str | Path, data: bytes | str) -> Path:
-    """Write data to a path the user named (--json, --junit): whole or not at all where it
-    is a file (write_atomic), to the file a symlink names (the link stays a link), and
-    straight into a device or a pipe (/dev/stdout, /dev/null: renaming over one would
-    replace it). A folder is refused; errors are OSErrors with their reason.
+def write_named(path: str | Path, data: bytes | str, append: bool = False) -> Path:
+    """Write data to a path the user named (--json, --junit, GITHUB_STEP_SUMMARY): whole or
+    not at all where it is a file (write_atomic; with append, added to its end), to the file
+    a symlink names (the link stays a link), and straight into a device or a pipe
+    (/dev/stdout, /dev/null: renaming over one would replace it; a pipe nobody reads is
+    refused, not waited on). A folder is refused; errors are OSErrors with their reason.
 
     Parameters
     ----------
@@ -45,26 +46,42 @@ def write_named(path: str | Path, data: bytes | str) -> Path:
         The path given.
     data : bytes or str
         Its content (text as UTF-8).
+    append : bool
+        Add to the end of the file instead of replacing it.
 
     Returns
     -------
     Path
         Where it was written.
     """
+    import errno
     import stat
 
+    raw = data.encode() if isinstance(data, str) else data
     target = Path(os.path.realpath(path))
     try:
         mode = os.stat(target).st_mode
     except FileNotFoundError:
-        return write_atomic(target, data)
-    if stat.S_ISDIR(mode):
-        raise IsADirectoryError(21, "it is a folder", str(path))
-    if not stat.S_ISREG(mode):
-        with open(target, "wb") as fh:
-            fh.write(data.encode() if isinstance(data, str) else data)
+        mode = None
+    if mode is not None and stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, "it is a folder", str(path))
+    if mode is not None and not stat.S_ISREG(mode):
+        flags = os.O_WRONLY | (os.O_NONBLOCK if stat.S_ISFIFO(mode) else 0)
+        try:
+            fd = os.open(target, flags)
+        except OSError as exc:
+            if exc.errno == errno.ENXIO:
+                raise OSError(errno.ENXIO, "no process reads the pipe", str(path)) from None
+            raise
+        os.set_blocking(fd, True)
+        with open(fd, "wb") as fh:
+            fh.write(raw)
         return target
-    return write_atomic(target, data)
+    if append:
+        with open(target, "ab") as fh:
+            fh.write(raw)
+        return target
+    return write_atomic(target, raw)
 
 
 class FolderLock:

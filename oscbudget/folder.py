@@ -178,15 +178,25 @@ class ResultsFolder:
         first = str(exc).splitlines()[0] if str(exc) else ""
         return ResultsError(f"{self.file(SAMPLES)} cannot be read ({type(exc).__name__}: {first}): {_BROKEN}")
 
-    def traces(self) -> Any:
-        """The traces, or None if the run kept none.
+    def traces(self) -> dict[str, np.ndarray] | None:
+        """The traces, read whole (the file closed), or None if the run kept none;
+        ResultsError where the file is cut short or is not the run's.
 
         Returns
         -------
-        numpy.lib.npyio.NpzFile or None
-            To be closed by the caller [SI].
+        dict or None
+            Name -> array [SI].
         """
-        return np.load(self.file(TRACES)) if self.file(TRACES).exists() else None
+        import zipfile
+
+        path = self.file(TRACES)
+        if not path.exists():
+            return None
+        try:  # the file opened here, so that it is closed whatever np.load makes of it
+            with open(path, "rb") as fh, np.load(fh) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise ResultsError(f"{path} cannot be read ({type(exc).__name__}): {_BROKEN}") from None
 
     def profile_text(self) -> str:
         """The profile as it ran ('' where the run kept none).
@@ -223,6 +233,9 @@ class ResultsFolder:
         if not any(out.iterdir()):
             return
         names = owned(out)
+        if names is None and (out / MARKER).exists():
+            raise ResultsError(f"{self.path}/{MARKER} is not oscbudget's marker (damaged or edited), so what in the "
+                               "folder is oscbudget's is not known; nothing in it is touched: choose another -o")
         if names is None:
             raise ResultsError(f"{self.path} exists and is not an oscbudget results folder (it has no {MARKER}); "
                                "nothing in it is touched: choose another -o")

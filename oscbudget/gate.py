@@ -415,13 +415,26 @@ def compare(new: np.ndarray, old: np.ndarray, *, metric: str, percentile: float,
     # the interval's ends are resampled values themselves (no interpolation between an unbounded one and another)
     lo, hi = (float(x) for x in np.quantile(rel, [ALPHA / 2, 1 - ALPHA / 2], method="inverted_cdf"))
     cut = np.percentile(np.concatenate([new, old]), percentile)
-    a, b = int(np.sum(new > cut)), int(np.sum(old > cut))
+    # at or beyond the pooled percentile, the worse way: a metric that is not dispersed sits
+    # on the cut in every sample, and counting strictly beyond it would see no change at all
+    a, b = (int(np.sum(x >= cut if upward_is_worse else x <= cut)) for x in (new, old))
     table_ = [[a, new.size - a], [b, old.size - b]]
-    pvalue = float(sps.fisher_exact(table_, alternative="greater" if upward_is_worse else "less").pvalue)
+    pvalue = float(sps.fisher_exact(table_, alternative="greater").pvalue)  # more of the new run the worse side
     signed = change if upward_is_worse else -change
     significant = (lo > 0 if upward_is_worse else hi < 0) and pvalue < ALPHA
     return Regression(metric, percentile, float(q_new), float(q_old), change, (lo, hi), pvalue, signed > 0,
                       signed > tolerance, bool(significant and signed > tolerance))
+
+
+def _upward_is_worse(limit: Mapping[str, Any], before: np.ndarray) -> bool:
+    """Which way a limit's percentile regresses: toward its max, or its min; a two-sided
+    limit toward the bound the baseline's percentile is nearer (the margin that binds)."""
+    if limit["min"] is None:
+        return True
+    if limit["max"] is None:
+        return False
+    q = float(np.percentile(before, limit["percentile"]))
+    return limit["max"] - q <= q - limit["min"]
 
 
 def _relative(new: np.ndarray, old: np.ndarray) -> np.ndarray:
@@ -496,7 +509,8 @@ def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: 
     -------
     str
     """
-    lines = [f"### oscbudget gate: {name}", "", "| limit | estimate | bounds | margin | verdict |", "|---|---:|---|---:|---|"]
+    lines = [f"### oscbudget gate: {markdown_text(name)}", "", "| limit | estimate | bounds | margin | verdict |",
+             "|---|---:|---|---:|---|"]
     for v in verdicts:
         lo = "-" if v.lower is None else f"{v.lower:.4g}"
         hi = "-" if v.upper is None else f"{v.upper:.4g}"
@@ -553,6 +567,24 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
         e.attrib = {k: xml_text(v) for k, v in e.attrib.items()}
         e.text = None if e.text is None else xml_text(e.text)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+def markdown_text(text: str) -> str:
+    """text as Markdown shows it, never read as markup: HTML's special characters escaped,
+    and Markdown's own (a table's |, emphasis, links, code) behind a backslash.
+
+    Parameters
+    ----------
+    text : str
+        Any text (a profile's name).
+
+    Returns
+    -------
+    str
+    """
+    import html
+
+    return re.sub(r"([\\`*_{}\[\]()#+!|~-])", r"\\\1", html.escape(xml_text(text), quote=False))
 
 
 #: characters XML 1.0 cannot hold, not even escaped (the C0 controls but tab, newline, return)
@@ -711,8 +743,9 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
             if s["metric"] not in old_names:
                 warnings.append(f"the baseline has no {s['metric']}; not compared")
                 continue
-            regressions.append(compare(frame.column(s["metric"]), old.column(s["metric"]), metric=s["metric"],
-                                       percentile=s["percentile"], upward_is_worse=s["max"] is not None,
+            before = old.column(s["metric"])
+            regressions.append(compare(frame.column(s["metric"]), before, metric=s["metric"],
+                                       percentile=s["percentile"], upward_is_worse=_upward_is_worse(s, before),
                                        tolerance=tolerance))
     try:  # a gate judges results it may not write: the verdict stands, its record is skipped
         record = as_json(verdicts, regressions, tolerance)

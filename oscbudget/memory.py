@@ -24,14 +24,22 @@ def available() -> float:
     return min(_machine(), _rlimits(), _cgroup())
 
 
-def _machine() -> float:
-    """MemAvailable of /proc/meminfo, else the physical memory."""
+def _kib(path: str, field: str) -> float | None:
+    """A 'Field:  N kB' line of a /proc file, in bytes (None where there is none)."""
     try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
+        for line in Path(path).read_text().splitlines():
+            if line.startswith(field + ":"):
                 return float(line.split()[1]) * 1024.0
     except (OSError, ValueError, IndexError):
         pass
+    return None
+
+
+def _machine() -> float:
+    """MemAvailable of /proc/meminfo, else the physical memory."""
+    free = _kib("/proc/meminfo", "MemAvailable")
+    if free is not None:
+        return free
     try:
         return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):
@@ -55,13 +63,7 @@ def _rlimits() -> float:
 
 def _mapped() -> float:
     """The process's virtual size (VmSize) [bytes]."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmSize:"):
-                return float(line.split()[1]) * 1024.0
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0.0
+    return _kib("/proc/self/status", "VmSize") or 0.0
 
 
 def _cgroup() -> float:

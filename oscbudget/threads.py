@@ -32,12 +32,16 @@ def over_threads(kernel: Callable[..., None], n: int, *args: object) -> None:
     *args
         The kernel's other arguments.
     """
-    threads = min(numba.get_num_threads(), n)
-    if threads <= 1:
-        kernel(0, n, *args)
-        return
-    parts = min(n, threads * PARTS_PER_THREAD)
+    threads = max(1, min(numba.get_num_threads(), n))
+    parts = min(n, threads * PARTS_PER_THREAD) if threads > 1 else 1
     edges = [n * k // parts for k in range(parts + 1)]
-    with ThreadPoolExecutor(threads) as pool:
+    # on threads even when there is one: the main thread only waits, so a signal (Ctrl-C,
+    # SIGTERM) is handled at once, not when a compiled loop of hours returns
+    pool = ThreadPoolExecutor(threads)
+    try:
         for f in [pool.submit(kernel, lo, hi, *args) for lo, hi in zip(edges[:-1], edges[1:], strict=True)]:
             f.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # the parts running cannot be stopped: the process ends
+        raise
+    pool.shutdown()

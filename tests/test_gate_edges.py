@@ -152,3 +152,82 @@ def test_control_characters_never_reach_the_junit_file_or_the_terminal(tmp_path)
     root = ET.fromstring(xml)  # well-formed
     text = xml.decode()
     assert "\x1b" not in text and "\x00" not in text and "U+001B" in text and root.find("testsuite") is not None
+
+
+# ----------------------------------------------------------------------------- what a second look found
+
+
+def test_a_metric_that_is_not_dispersed_doubling_is_a_regression():
+    """Every sample of an undispersed metric sits on the pooled percentile: counted strictly
+    beyond it the exceedance test saw no change (p = 1) in a doubling, and the gate passed."""
+    r = gate.compare(np.full(200, 72.6), np.full(200, 36.3), metric="m", percentile=95, upward_is_worse=True,
+                     tolerance=0.05)
+    assert r.regressed and r.pvalue < 1e-50 and r.message(0.05).endswith("REGRESSED beyond 5.0%")
+    same = gate.compare(np.full(200, 36.3), np.full(200, 36.3), metric="m", percentile=95, upward_is_worse=True,
+                        tolerance=0.05)
+    assert not same.regressed and same.pvalue == 1.0
+
+
+def test_a_two_sided_limit_regresses_toward_the_bound_that_binds():
+    """A two-sided limit was compared upward only: a fall toward its min read 'no worse'."""
+    base = 50.0 + np.random.default_rng(8).standard_normal(2000)
+    spec = {"metric": "m", "percentile": 95, "min": 10.0, "max": 1000.0}
+    assert not gate._upward_is_worse(spec, base)  # P95 ~ 52: 42 above min, 948 below max
+    assert gate._upward_is_worse({**spec, "min": None}, base)
+    assert gate._upward_is_worse({**spec, "max": 60.0}, base)  # 8 below max binds
+    fell = gate.compare(0.5 * base, base, metric="m", percentile=95, upward_is_worse=gate._upward_is_worse(spec, base),
+                        tolerance=0.05)
+    assert fell.worse and fell.regressed
+
+
+@pytest.mark.parametrize("text, words", [("1000%", None), ("inf", "from 0% to 1000%"), ("1e400", "from 0% to 1000%"),
+                                          ("nan", "from 0% to 1000%"), ("-5%", "from 0% to 1000%"), ("-0", None)])
+def test_a_tolerance_out_of_range_says_the_range(og1, tmp_path, text, words):
+    lim = _limits(tmp_path, "{metric: ins.position_error_peak, percentile: 95, max: 1 km}")
+    r = invoke("gate", og1, "--limits", lim, "--baseline", og1, "--tolerance", text)
+    if words is None:
+        assert r.exit_code in (0, 1, 3) and "-0.0%" not in r.output, r.output
+    else:
+        assert r.exit_code == 2 and words in r.stderr, r.output
+
+
+def test_the_step_summary_shows_a_name_as_text():
+    """A name's | and <script> went into the Markdown raw."""
+    v = gate.judge(np.ones(3), metric="m", unit="m", percentile=50, max=2.0, min=None, confidence=0.5)
+    md = gate.markdown([v], [], 0.05, "<script>x</script> | a | *b*")
+    head = md.splitlines()[0]
+    assert "<script>" not in head and "&lt;script&gt;" in head and "\\|" in head and "\\*b\\*" in head
+
+
+def test_no_file_option_writes_over_an_input_or_a_result(og1, tmp_path):
+    """--junit and GITHUB_STEP_SUMMARY replaced the limits file and summary.json."""
+    lim = _limits(tmp_path, "{metric: ins.position_error_peak, percentile: 95, max: 1 km}")
+    before = lim.read_text()
+    r = invoke("gate", og1, "--limits", lim, "--junit", lim)
+    assert r.exit_code == 2 and "which this command reads" in r.stderr and lim.read_text() == before
+    summary = (og1 / "summary.json").read_text()
+    r = invoke("gate", og1, "--limits", lim, "--junit", og1 / "summary.json")
+    assert r.exit_code == 2 and "of the results in" in r.stderr and (og1 / "summary.json").read_text() == summary
+    r = invoke("gate", og1, "--limits", lim, env={"GITHUB_STEP_SUMMARY": str(og1 / "samples.parquet")})
+    assert r.exit_code == 0 and "is not appended" in r.stderr, r.output
+    r = invoke("datasheet", OG1, "--samples", 4, "--json", OG1)
+    assert r.exit_code == 2 and "which this command reads" in r.stderr
+    r = invoke("run", OG1, "-o", tmp_path / "res", "--samples", 4, "--gate", "--junit", OG1)
+    assert r.exit_code == 2 and not (tmp_path / "res").exists()
+
+
+def test_a_pipe_nobody_reads_is_refused_not_waited_on(og1, tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    lim = _limits(tmp_path, "{metric: ins.position_error_peak, percentile: 95, max: 1 km}")
+    r = invoke("gate", og1, "--limits", lim, "--junit", fifo)
+    assert r.exit_code == 2 and "no process reads the pipe" in r.stderr
+    r = invoke("gate", og1, "--limits", lim, env={"GITHUB_STEP_SUMMARY": str(fifo)})
+    assert r.exit_code == 0 and "no process reads the pipe" in r.stderr
+
+
+def test_the_datasheet_as_json_on_standard_output(tmp_path):
+    r = invoke("datasheet", OG1, "--samples", 4, "--json", "-")
+    assert r.exit_code == 0 and json.loads(r.stdout)["samples"] == 4 and not (Path.cwd() / "-").exists()

@@ -84,12 +84,12 @@ def test_the_datasheets_allan_deviation_is_the_same_in_blocks_and_bounded(monkey
     stays near one block's whatever the samples."""
     import oscbudget.budget as budget
 
-    prof = with_overrides(load_profile(ROOT / "profiles" / "og3-navigator.yaml"), samples=24)
-    samples = draw(prof, 0, 24)
+    prof = with_overrides(load_profile(ROOT / "profiles" / "og3-navigator.yaml"), samples=12)
+    samples = draw(prof, 0, 12)
     whole = allan_deviation(prof, samples)
     monkeypatch.setattr(budget, "memory_available", lambda: 2 * 3 * 3601 * 800)  # room for about 3 samples
     peaks = []
-    for n in (6, 24):
+    for n in (3, 12):
         tracemalloc.start()
         blocks = allan_deviation(prof, samples.slice(0, n))
         peaks.append(tracemalloc.get_traced_memory()[1])

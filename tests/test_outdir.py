@@ -300,3 +300,12 @@ def test_a_report_rebuilt_in_a_folder_that_lost_its_marker_marks_the_results_too
     assert invoke("report", out).exit_code == 0
     r = invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q")
     assert r.exit_code == 2 and "mine.txt" in r.stderr
+
+
+def test_a_damaged_marker_is_called_damaged(tmp_path):
+    """A marker holding {"x": 1} was reported as missing."""
+    out = tmp_path / "res"
+    assert invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q").exit_code == 0
+    (out / ".oscbudget.json").write_text('{"x": 1}')
+    r = invoke("run", PROFILE, "-o", out, "--samples", 4, "--no-report", "-q")
+    assert r.exit_code == 2 and "is not oscbudget's marker (damaged or edited)" in r.stderr, r.output

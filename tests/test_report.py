@@ -248,4 +248,5 @@ def test_the_report_closes_the_traces_file_it_read(tmp_path, monkeypatch):
 
     monkeypatch.setattr(ResultsFolder, "traces", spy)
     assert context(res)["figures"]
-    assert len(opened) == 1 and opened[0] is not None and opened[0].fid is None
+    assert len(opened) == 1 and isinstance(opened[0], dict)  # read whole: no file left open
+    assert all(isinstance(v, np.ndarray) for v in opened[0].values())

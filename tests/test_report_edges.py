@@ -126,3 +126,14 @@ def test_a_name_the_pdf_fonts_cannot_show_is_written_as_code_points_and_said_so(
     pdf = "".join(p.extract_text() for p in pypdf.PdfReader(io.BytesIO((out / "report.pdf").read_bytes())).pages)
     assert "U+9640U+87BAU+4EEA OG1 Ω" in pdf and "no glyph for 3 character(s)" in pdf
     assert "陀螺仪 OG1 Ω" in (out / "report.html").read_text()
+
+
+@pytest.mark.parametrize("damage", ["cut", "garbage"])
+def test_a_damaged_traces_file_is_named_not_a_traceback(tmp_path, damage):
+    """A traces.npz cut short was exit 4 (BadZipFile); garbage read as 'pickled data'."""
+    out = tmp_path / "res"
+    assert invoke("run", _profile(tmp_path), "-o", out, "-q", "--no-report").exit_code == 0
+    data = (out / "traces.npz").read_bytes()
+    (out / "traces.npz").write_bytes(data[:1000] if damage == "cut" else b"not a zip file")
+    r = CliRunner().invoke(cli, ["report", str(out)])
+    assert r.exit_code == 2 and "traces.npz cannot be read" in r.stderr and "not whole" in r.stderr, r.output

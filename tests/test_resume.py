@@ -206,3 +206,64 @@ def test_a_run_record_that_is_not_a_runs_is_refused_on_resume_and_kept(tmp_path,
     assert r.exit_code == 2 and "run.json cannot be read" in r.stderr and "run without --resume" in r.stderr, r.output
     assert (out / FOLDER / "run.json").read_text() == damage  # nothing of it is touched
     assert json.loads((out / "summary.json").read_text())["samples"] == 8
+
+
+@pytest.mark.parametrize("edit", [{"chunk": -5}, {"chunk": 0}, {"samples": 1e400}, {"samples": 2.5}, {"chunk": True}])
+def test_a_run_record_with_counts_no_run_has_is_refused(tmp_path, edit):
+    """chunk -5 resumed a 40-sample run as the 20 it held, exit 0; chunk 0 and samples
+    Infinity were exit 4."""
+    out = tmp_path / "res"
+    prof = ROOT / "profiles" / "og2-rate.yaml"
+    assert CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "8", "--no-report",
+                                    "-q"]).exit_code == 0
+    meta = out / FOLDER / "run.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), **edit}))
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "16", "--resume", "--no-report", "-q"],
+                           catch_exceptions=False)
+    assert r.exit_code == 2 and "run.json cannot be read" in r.stderr, r.output
+
+
+@pytest.mark.parametrize("how", ["renamed", "copied"])
+def test_a_chunk_file_under_another_name_is_refused(tmp_path, how):
+    """A chunk renamed 0-40 gave a '40-sample' run of 20 rows; one copied to 20-40 repeated
+    samples 0-19 as 20-39: a chunk holds its span and is checked against its name."""
+    out = tmp_path / "res"
+    prof = ROOT / "profiles" / "og2-rate.yaml"
+    assert CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "8", "--no-report",
+                                    "-q"]).exit_code == 0
+    (chunk,) = (out / FOLDER).glob("chunk-*.npz")
+    other = out / FOLDER / ("chunk-000000000000-000000000016.npz" if how == "renamed" else
+                            "chunk-000000000008-000000000016.npz")
+    if how == "renamed":
+        chunk.rename(other)
+    else:
+        other.write_bytes(chunk.read_bytes())
+    r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--samples", "16", "--resume", "--no-report", "-q"],
+                           catch_exceptions=False)
+    assert r.exit_code == 2 and "it was renamed or copied" in r.stderr and other.name in r.stderr, r.output
+
+
+def test_a_signal_stops_a_run_at_once_while_a_compiled_loop_runs(tmp_path):
+    """SIGTERM and SIGINT waited for a compiled loop to return (a year of random vibration: a
+    sample's loop takes minutes; an ODE run at 1e7 rad/s never ended under `timeout`): the
+    loops run on threads the main thread only waits on, and a run stopped by a signal exits
+    without waiting for them."""
+    f = tmp_path / "year.yaml"
+    f.write_text("name: a year of random vibration\ngyro: {preset: OG1}\nmotion:\n  duration: 365 d\n  segments:\n"
+                 "    - {until: 365 d, a_z: 1 g}\n  vibration:\n"
+                 "    - {axis: z, type: random, psd: [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]]}\n"
+                 "run: {samples: 2, seed: 1, output_step: 60 s}\n")
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        out = tmp_path / f"res-{sig}"
+        proc = subprocess.Popen([sys.executable, "-c", "from oscbudget.cli import main; main()", "run", str(f), "-o",
+                                 str(out), "--no-report", "-q"], stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 300
+        while not (out / FOLDER / "run.json").exists():  # the loop over samples has begun
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.1)
+        time.sleep(2.0)
+        sent = time.monotonic()
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 128 + sig and time.monotonic() - sent < 10, (proc.returncode, err)
+        assert "finished chunks are kept" in err

@@ -60,10 +60,38 @@ def test_the_right_kind_reads_as_before(text, dimension, si):
     assert to_si(text, dimension) == pytest.approx(si, rel=1e-12)
 
 
-@pytest.mark.parametrize("value", [10**400, "2**1024 um", "1e400 um", "9" * 400 + " um"])
+@pytest.mark.parametrize("value", [10**400, "2**1024 um", "1e400 um", "9" * 400 + " um", "10**308 * 10 um"])
 def test_a_number_too_large_for_a_float_is_a_message(value):
-    with pytest.raises(UnitProblem, match="too large|non-finite"):
+    with pytest.raises(UnitProblem, match="too large|non-finite|an exponent of"):
         to_si(value, "length")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("9**9**9 Hz", "a power of a power"),          # pint raised 9 to 9**9 exactly: validate hung
+    ("10**10**10 m", "a power of a power"),
+    ("2**(9**9) m", "a power of a power"),
+    ("3 m**1000", "an exponent of 1000"),
+    ("3 m**x", "an exponent must be a number"),
+])
+def test_a_power_that_would_take_hours_is_refused_at_once(text, words):
+    with pytest.raises(UnitProblem, match=words):
+        to_si(text, "length")
+
+
+@pytest.mark.parametrize("text, dimension", [
+    ("300 ∞", "angular_rate"), ("300 rad/s ∞", "angular_rate"), ("300 rad/s ½", "angular_rate"),  # pint skipped them
+    ("0.0001 m/m", "angle"), ("0.0001 dimensionless", "angle"), ("1e-4 s/s", "angle"),  # units that cancel
+])
+def test_what_pint_would_skip_or_cancel_is_refused(text, dimension):
+    with pytest.raises(UnitProblem, match="no part of a number or a unit|cancel to a plain ratio"):
+        to_si(text, dimension)
+
+
+@pytest.mark.parametrize("text, dimension, si", [("100 ppm*rad", "angle", 1e-4), ("0.5 m/m", "dimensionless", 0.5),
+                                                 ("1 °", "angle", DEG), ("3 µm", "length", 3e-6),
+                                                 ("1 m^-2 * m^3", "length", 1.0), ("2e3", "length", 2e3)])
+def test_what_is_an_angle_a_ratio_or_a_length_still_reads(text, dimension, si):
+    assert to_si(text, dimension) == pytest.approx(si, rel=1e-12)
 
 
 @pytest.mark.parametrize("value, p", [(95, 95.0), ("95%", 95.0), ("95 %", 95.0), ("95 percent", 95.0), ("99.9%", 99.9),
@@ -171,3 +199,27 @@ def test_validate_prints_the_warning_and_the_example_profiles_have_none(tmp_path
     from oscbudget.config import load_profile
     for p in sorted((Path(__file__).resolve().parent.parent / "profiles").glob("*.yaml")):
         assert load_profile(p).warnings == (), p
+
+
+@pytest.mark.parametrize("unit", ["um", "s", "min", "h", "deg/h", "deg/s", "rad/s", "Hz", "mHz", "kHz", "rpm", "arcsec",
+                                  "urad", "deg", "ppm", "m/s", "kg", "g", "mg", "ug", "N*m/rad", "kg*m^2", "deg/sqrt(h)",
+                                  "g^2/Hz", "ug/sqrt(Hz)", "m/s^2", "deg/h/sqrt(h)"])
+def test_a_units_factor_read_once_gives_pints_own_bits(unit):
+    """'x unit' is read as x times the unit's factor, found once per unit (a 35,000-segment
+    profile read in 20 s, 2.8 s so): it must give pint's number to the bit, the oracle being
+    pint's own reading of each text (units._read)."""
+    import random
+
+    from oscbudget.config import units
+
+    rng = random.Random(unit)
+    for dimension in units.DIMENSIONS:
+        try:
+            units._read(f"1 {unit}", dimension)
+        except UnitProblem:
+            continue
+        for _ in range(50):
+            x = rng.choice([rng.uniform(-1e3, 1e3), 10 ** rng.uniform(-12, 12), rng.randint(0, 10000)])
+            text = f"{x!r} {unit}"
+            base, turns = units._read(text, dimension)
+            assert units._parse(text, dimension) == base * turns, (text, dimension)

@@ -181,3 +181,46 @@ def test_more_output_steps_than_a_run_takes_are_refused(tmp_path):
     """A 1e-300 s output step: 'Maximum allowed size exceeded' in numpy, exit 4."""
     ok, output = _validate(tmp_path, _with("run", "output_step", 1e-300))
     assert not ok and "run.output_step" in output and "more than the 1e+09 a run takes" in output, output
+
+
+@pytest.mark.parametrize("name, code", [("a\\ud800 b", "U+D800"), ("a\\u202e b", "U+202E"), ("a\\u2028 b", "U+2028"),
+                                        ("a\\x1b[31m b", "U+001B")])
+def test_a_name_that_is_not_one_line_of_text_is_refused(tmp_path, name, code):
+    """A lone surrogate was exit 4 (UnicodeEncodeError) in validate and run; a bidi override
+    or a line separator passed."""
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(BASE).replace("name: agree", f'name: "{name}"'))
+    r = CliRunner().invoke(cli, ["validate", str(f)], catch_exceptions=False)
+    # libyaml refuses a surrogate's escape itself; PyYAML's own loader leaves it to the reader
+    assert r.exit_code == 2 and (code in r.output or "invalid Unicode character escape" in r.output), r.output
+
+
+def test_every_bad_segment_is_reported(tmp_path):
+    doc = copy.deepcopy(BASE)
+    doc["motion"]["segments"] = [{"until": 10.0, "a_z": "1 kg"}, {"until": 30.0, "a_z": "4 kg"},
+                                 {"until": 20.0, "a_z": 1.0}, {"until": 60.0, "a_z": 1.0}]
+    ok, output = _validate(tmp_path, doc)
+    assert not ok and "segments[0].a_z" in output and "segments[1].a_z" in output and "segments[2].until" in output
+
+
+@pytest.mark.parametrize("edit, ok", [
+    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": "95", "max": 1.0,
+                                         "confidence": "0.9"}]), True),
+    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": 95}]), False),
+    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "tolerance", "nominal": 3e-6, "tol": 1e-6, "sigma": 0}), False),
+    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "lognormal", "median": 3e-6, "gsd": 0.5}), False),
+])
+def test_what_a_second_look_found_agrees_too(tmp_path, edit, ok):
+    doc = copy.deepcopy(BASE)
+    edit(doc)
+    got, output = _validate(tmp_path, doc)
+    assert got == ok, output
+    assert _schema(doc) == ok, list(VALIDATOR.iter_errors(doc))
+
+
+def test_pyyamls_own_loader_leaves_no_lone_surrogate_either(monkeypatch):
+    import oscbudget.config.yamltree as tree
+
+    monkeypatch.setattr(tree, "_LOADER", yaml.SafeLoader)
+    with pytest.raises(tree.YamlProblem, match=r"lone surrogate \(U\+D800\)"):
+        tree.parse_yaml('name: "a\\ud800 b"\n')

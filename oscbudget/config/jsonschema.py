@@ -6,8 +6,9 @@ bounds of a number given in SI (a uniform's or a truncated normal's ends among t
 percentile's and a confidence's forms, and the shape of a distribution. What ties keys
 together (a preset's defaults, segments against the duration, a limit's units), a value with
 a unit, and how much of an unbounded distribution lies past a bound, are checked by
-`oscbudget validate`, which also reads units. Where both look, they agree
-(tests/test_schema.py).
+`oscbudget validate`, which also reads units, and so are what only the YAML shows (a
+duplicate key, a merge key, which validate refuses). Where both look, they agree
+(tests/test_validate_agrees.py).
 """
 
 from __future__ import annotations
@@ -67,7 +68,10 @@ def _node(k: F.Key) -> dict[str, Any]:
     elif k.kind == F.SECTION:
         node.update(type="object", **_members(k.items))
     elif k.kind == F.LIST:
-        node.update(type="array", items={"type": "object", **_members(k.items)}, **({"minItems": 1} if k.nonempty else {}))
+        item = {"type": "object", **_members(k.items)}
+        if k.items is F.LIMIT:  # a limit gives max, min or both
+            item["anyOf"] = [{"required": ["max"]}, {"required": ["min"]}]
+        node.update(type="array", items=item, **({"minItems": 1} if k.nonempty else {}))
     elif k.kind == F.PSD:
         pair = {"type": "array", "minItems": 2, "maxItems": 2, "items": _quantity(None, lo=0.0, lo_open=True)}
         node.update(type="array", minItems=2, items=pair)
@@ -79,8 +83,9 @@ def _node(k: F.Key) -> dict[str, Any]:
     return node
 
 
-#: a percentile or a confidence in per cent: '95%', '95 %', '95 percent'
-PER_CENT = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(%|percent)\s*$"
+#: a percentile or a confidence in per cent, '95%', '95 %', '95 percent', or a number in a string
+#: (which the reader takes as the number, its range checked by validate)
+PER_CENT = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(%|percent)?\s*$"
 
 
 def _quantity(dimension: str | None, lo: float | None = None, lo_open: bool = False,
@@ -115,8 +120,11 @@ def _distribution() -> dict[str, Any]:
     kinds = []
     for kind, params in KINDS.items():
         props: dict[str, Any] = {"dist": {"const": kind}}
-        for p in params:
-            props[p] = _quantity("dimensionless" if p in DIMENSIONLESS else None)
+        for p in params:  # gsd >= 1 and sigma > 0 (distributions.problem)
+            if p in DIMENSIONLESS:
+                props[p] = _quantity("dimensionless", 1.0) if p == "gsd" else _quantity("dimensionless", 0.0, True)
+            else:
+                props[p] = _quantity(None)
         required = ["dist", *(p for p in params if not (kind == "tolerance" and p == "sigma"))]
         kinds.append({"type": "object", "properties": props, "required": required, "additionalProperties": False})
     return {"description": "a dispersed value: dist and its parameters (tolerance: nominal +/- tol at sigma standard deviations, sigma 3 if not given)",

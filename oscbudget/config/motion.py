@@ -86,20 +86,27 @@ def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tupl
         r.error("motion.segments", node.line, "expected a non-empty list of {until, a_x, a_y, a_z, ramp}")
         return None
     out: list[Segment] = []
-    prev_until = 0.0
-    for i, s in enumerate(node.value):
+    prev_until: float | None = 0.0  # None after a segment whose end could not be read
+    whole = True
+    for i, s in enumerate(node.value):  # every segment read, every problem reported
         path = f"motion.segments[{i}]"
         m = r.section(s, path, F.SEGMENT)
         if m is None or "until" not in m:
-            return None
+            whole, prev_until = False, None
+            continue
         vals: dict[str, Param] = {}
         for k in F.SEGMENT:
             v = r.read(m[k.name], f"{path}.{k.name}", k) if k.name in m else k.default
-            if v is None:
-                return None
-            vals[k.name] = v
+            if v is not None:
+                vals[k.name] = v
+        if len(vals) < len(F.SEGMENT):
+            whole = False
+            prev_until = nominal(vals["until"]) if "until" in vals else None
+            continue
         until, ramp = nominal(vals["until"]), nominal(vals["ramp"])
-        if until <= prev_until:
+        if prev_until is None:
+            pass
+        elif until <= prev_until:
             r.error(f"{path}.until", m["until"].line,
                     f"segment ends at {until:g} s, not after it starts ({prev_until:g} s)")
         elif ramp >= until - prev_until:
@@ -110,6 +117,9 @@ def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tupl
                     "the first segment cannot ramp with motion.start: steady (the gyro is already in it); use start: rest")
         prev_until = until
         out.append(Segment(**vals))
+    if not whole:
+        return None
+    assert prev_until is not None
     if duration is not None and prev_until < duration * (1 - 1e-12):
         r.error(f"motion.segments[{len(out) - 1}].until", node.value[-1].line,
                 f"the last segment ends at {prev_until:g} s, before motion.duration ({duration:g} s)")

@@ -72,6 +72,17 @@ def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) ->
         return raw, None, [Problem("<file>", None, f"nested too deeply to be {deep}")]
 
 
+#: the bidirectional controls (embeddings, overrides, isolates, marks): they reorder the text
+#: around them on a terminal, so a name could show as another
+_BIDI = {0x200E, 0x200F, *range(0x202A, 0x202F), *range(0x2066, 0x206A)}
+
+
+def _not_in_a_name(c: str) -> bool:
+    """A control character (C0, C1), a line or paragraph separator, or a bidirectional
+    control: what a one-line name shown on a terminal and in a JUnit file cannot hold."""
+    return unicodedata.category(c) in ("Cc", "Cs", "Zl", "Zp") or ord(c) in _BIDI
+
+
 def _turns_the_axes(e: GyroErrors) -> bool:
     """Whether any scale-factor or misalignment term is given."""
     return any(isinstance(p, Dist) or p != 0.0 for p in (*e.scale_factor, *e.scale_factor_asymmetry, *e.misalignment))
@@ -105,8 +116,8 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     name = top.get("name")
     if name is not None and not (isinstance(name.value, str) and name.value.strip()):
         r.error("name", name.line, "expected a non-empty string")
-    elif name is not None and any(unicodedata.category(c) == "Cc" for c in name.value):
-        c = next(c for c in name.value if unicodedata.category(c) == "Cc")
+    elif name is not None and any(_not_in_a_name(c) for c in name.value):
+        c = next(c for c in name.value if _not_in_a_name(c))
         r.error("name", name.line, f"holds a control character (U+{ord(c):04X}), which a terminal, a JUnit file "
                 "and a report would each show otherwise; a name is one line of text")
     gyro = sections.gyro(r, top.get("gyro"))

@@ -142,7 +142,39 @@ def _check_share(number: float, dimension: str, per_cent: bool) -> None:
                           f"'{number:g}%', got {number:g}")
 
 
+@lru_cache(maxsize=4096)
 def _parse(text: str, dimension: str) -> float:
+    """A string with its unit, in SI: 'number unit' by the unit's factor where the unit is
+    names alone (found once per unit and dimension, _factor: a profile of 35,000 segments
+    read 70,000 values), anything else by pint; each text once."""
+    simple = _SIMPLE.match(text)
+    if simple and dimension not in ("percentile", "fraction") and _NAMES_ONLY.match(_rewrite(simple.group(2), dimension)):
+        try:
+            base, turns = _factor(simple.group(2), dimension)
+            return float(simple.group(1)) * base * turns
+        except UnitProblem:
+            pass  # said again below, of the text as given
+    base, turns = _read(text, dimension)
+    return base * turns
+
+
+@lru_cache(maxsize=1024)
+def _factor(unit: str, dimension: str) -> tuple[float, float]:
+    """One of unit in SI, as _read finds it (pint multiplies a magnitude by this same factor,
+    so 'x unit' is x times it to the bit), and its cycles' 2 pi."""
+    return _read(f"1 {unit}", dimension)
+
+
+#: a unit of names alone, which pint turns into one factor that multiplies the magnitude (no
+#: number inside it, as the rewritten 'mg' has, whose product pint takes in another order)
+_NAMES_ONLY = re.compile(r"^[A-Za-z_ ]+(?:\s*[*/]\s*[A-Za-z_]+)*\s*$")
+#: a plain number, then its unit (no operator between them)
+_SIMPLE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s+([A-Za-zµμ°%(][^*^]*?)\s*$")
+
+
+def _read(text: str, dimension: str) -> tuple[float, float]:
+    """A string in SI by pint, checked for its kind: its value without the 2 pi of a
+    frequency unit's cycles, and that 2 pi (1 where there is none)."""
     if dimension in ("percentile", "fraction"):
         m = _PER_CENT.match(text)
         if m is None:
@@ -151,12 +183,19 @@ def _parse(text: str, dimension: str) -> float:
             except ValueError:
                 raise UnitProblem(f"{expectation(dimension)}, got {text!r}") from None
             _check_share(number, dimension, per_cent=False)
-            return number
+            return number, 1.0
         number = float(m.group(1))
-        return number if dimension == "percentile" else number / 100.0
+        return (number if dimension == "percentile" else number / 100.0), 1.0
+    odd = _ODD_CHARACTER.search(text)
+    if odd:  # pint would skip it: '300 ∞' read as 300
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {odd.group()!r} is no part of a number or a unit")
+    rewritten = _rewrite(text.strip(), dimension)
+    power = _power_problem(rewritten)
+    if power:  # pint raises integers to their powers exactly: 9**9**9 would take hours
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {power}")
     ureg = registry()
     try:
-        q: Any = ureg.Quantity(_rewrite(text.strip(), dimension))
+        q: Any = ureg.Quantity(rewritten)
         if not isinstance(q, pint.Quantity):
             q = ureg.Quantity(q)
         number = float(q.to_base_units().magnitude)
@@ -164,8 +203,10 @@ def _parse(text: str, dimension: str) -> float:
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}, too large for a float") from None
     except Exception as exc:  # pint raises many types for junk; all mean "cannot read"
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} ({type(exc).__name__})") from None
-    if not dict(q.unit_items()):  # a plain number in a string
-        return number
+    if not dict(q.unit_items()):  # a plain number in a string, or units that cancel ('1e-4 m/m')
+        if dimension != "dimensionless" and re.search(r"[A-Za-z%]", _NUMBER.sub("", rewritten)):
+            raise UnitProblem(f"{expectation(dimension)}, got {text!r}, whose units cancel to a plain ratio")
+        return number, 1.0
     want = DIMENSIONS[dimension][0]
     if q.dimensionality != ureg.get_dimensionality(want):
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} which is {q.dimensionality}")
@@ -173,7 +214,7 @@ def _parse(text: str, dimension: str) -> float:
     if other:
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: pint reads {other} there, which is no unit of "
                           "a gyro's quantities")
-    if ratio and dimension != "dimensionless":
+    if ratio and dimension != "dimensionless" and angle == 0:  # '100 ppm*rad' is an angle
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {ratio} is a ratio, not a unit of "
                           f"{dimension.replace('_', ' ')}")
     if angle not in ANGLE_POWERS[dimension]:
@@ -181,8 +222,34 @@ def _parse(text: str, dimension: str) -> float:
             "an angle: this field is a ratio (a plain number, or in ppm or %)" if dimension == "dimensionless" else
             "which is not an angle" if dimension == "angle" else f"an angle to the power {angle:g}"))
     if dimension == "angular_rate" and angle == 0 and cycles:
-        number *= (2.0 * math.pi) ** cycles  # Hz, mHz, kHz, hertz: cycles a second
-    return number
+        return number, (2.0 * math.pi) ** cycles  # Hz, mHz, kHz, hertz: cycles a second
+    return number, 1.0
+
+
+#: what a number with its unit may be written with (pint's own syntax; anything else it skips)
+_ODD_CHARACTER = re.compile("[^A-Za-z0-9 .,+\\-*/^()_%µμ°'\"\t]")
+#: a number literal, its exponent included
+_NUMBER = re.compile(r"\d*\.?\d+(?:[eE][-+]?\d+)?")
+#: a power operator and what follows it
+_POWER = re.compile(r"(\*\*|\^)\s*")
+#: an exponent oscbudget takes: a number, or a fraction in parentheses, up to MAX_EXPONENT
+_EXPONENT = re.compile(r"\(?\s*([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)(?:\s*/\s*(\d*\.?\d+))?\s*\)?")
+MAX_EXPONENT = 100.0
+
+
+def _power_problem(text: str) -> str | None:
+    """Why a power in text is refused: its exponent is not a plain number (or fraction)
+    up to MAX_EXPONENT, or is itself raised to a power. None where every power is fine."""
+    for m in _POWER.finditer(text):
+        e = _EXPONENT.match(text, m.end())
+        if e is None:
+            return "an exponent must be a number, like ^2 or ^(1/2)"
+        value = float(e.group(1)) / (float(e.group(2)) if e.group(2) else 1.0)
+        if abs(value) > MAX_EXPONENT:
+            return f"an exponent of {value:g} is past any unit's (at most {MAX_EXPONENT:g})"
+        if _POWER.match(text, e.end()):
+            return "a power of a power (a ** b ** c) is no unit"
+    return None
 
 
 def _unit_kinds(q: Any) -> tuple[float, str, float, str]:

@@ -6,6 +6,7 @@ null. Tags that construct objects, duplicate keys and alias blow-ups are errors.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +17,9 @@ from oscbudget.errors import Problem
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp")
 }
+#: libyaml's safe loader where PyYAML was built with it (2.5x faster on a long profile), else
+#: PyYAML's own: the same nodes and marks
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: the most values aliases may repeat (an anchor's value used again counts its nodes each
 #: time): a profile's own values are bounded by its size, an alias bomb's grow exponentially
 MAX_ALIASED = 100_000
@@ -40,7 +44,7 @@ class YamlProblem(Exception):
 
 def parse_yaml(text: str) -> YNode:
     """Compose text with the safe loader and convert it to YNodes, each with its line.
-    Raises YamlProblem.
+    Raises YamlProblem, or RecursionError for a document nested too deeply.
 
     Parameters
     ----------
@@ -52,8 +56,10 @@ def parse_yaml(text: str) -> YNode:
     YNode
     """
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=_LOADER)
     except yaml.MarkedYAMLError as exc:
+        if "maximum nesting depth" in str(exc.problem):  # libyaml's own limit: what PyYAML's recursion hits
+            raise RecursionError(exc.problem) from None
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
         raise YamlProblem(Problem("<file>", line, f"not valid YAML: {exc.problem}")) from None
     except yaml.YAMLError as exc:
@@ -101,7 +107,14 @@ def _convert(node: yaml.Node, path: str, budget: _Budget, ctor: yaml.constructor
         value = ctor.construct_object(node)
     except yaml.YAMLError as exc:
         raise YamlProblem(Problem(path, line, f"cannot read value: {exc}")) from None
+    lone = _SURROGATE.search(value) if isinstance(value, str) else None
+    if lone:  # a "\ud800" escape: no character at all
+        raise YamlProblem(Problem(path, line, f"holds a lone surrogate (U+{ord(lone.group()):04X}), which is no "
+                                  "character: it cannot be written as text"))
     return YNode(value, line)
+
+
+_SURROGATE = re.compile("[\ud800-\udfff]")
 
 
 def _join(path: str, key: str) -> str:

@@ -86,11 +86,7 @@ def context(outdir: str | Path) -> dict:
     metrics = summary["metrics"]
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
     headline = _headline(summary)
-    try:
-        figures = _figures(summary, frame, tr, limits, headline)
-    finally:  # the traces' file is open until closed (ResultsFolder.traces)
-        if tr is not None:
-            tr.close()
+    figures = _figures(summary, frame, tr, limits, headline)
     return {
         "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
         "profile_text": profile_text, "provenance": summary.get("provenance", {}),
