@@ -32,7 +32,7 @@ from oscbudget import __version__
 from oscbudget.config.schema import MissionProfile
 from oscbudget.docstrings import implements, shared
 from oscbudget.errors import ResultsError
-from oscbudget.files import CHUNKS, mark, owned, write_atomic
+from oscbudget.files import CHUNKS, mark, not_finite, owned, write_atomic
 
 FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed
@@ -203,9 +203,6 @@ class ChunkStore:
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SAMPLES:
                 raise ValueError(f"{key} is {value!r}, not a count from 1 to {MAX_SAMPLES}")
             return value
-
-        def not_finite(token: str) -> float:
-            raise ValueError(f"{token} in it")
 
         try:
             have = json.loads(meta.read_text(), parse_constant=not_finite)

@@ -9,6 +9,23 @@ import os
 from pathlib import Path
 
 
+def not_finite(token: str) -> float:
+    """json.loads' parse_constant for the files oscbudget writes, which hold no NaN or
+    Infinity: one there was put there by hand.
+
+    Parameters
+    ----------
+    token : str
+        NaN, Infinity or -Infinity.
+
+    Returns
+    -------
+    float
+        Never: raises ValueError.
+    """
+    raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
+
+
 def write_atomic(path: str | Path, data: bytes | str) -> Path:
     """Write data to path atomically: a temporary file beside it, then a rename.
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from oscbudget.errors import ResultsError
-from oscbudget.files import CHUNKS, MARKER, mark, owned, strangers, write_atomic
+from oscbudget.files import CHUNKS, MARKER, mark, not_finite, owned, strangers, write_atomic
 
 SUMMARY = "summary.json"
 SAMPLES = "samples.parquet"
@@ -40,10 +40,6 @@ SUMMARY_KEYS = ("profile", "seed", "samples", "model", "metrics")
 PROFILE_KEYS = ("name", "sha256", "source")
 
 _BROKEN = "it is not whole (truncated, or edited); run again to rebuild the results"
-
-
-def _not_finite(token: str) -> float:
-    raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
 
 
 class ResultsFolder:
@@ -98,7 +94,7 @@ class ResultsFolder:
         if not path.is_file():
             raise ResultsError(f"{self.path} holds no oscbudget results (no {SUMMARY})")
         try:
-            summary = json.loads(path.read_text(), parse_constant=_not_finite)
+            summary = json.loads(path.read_text(), parse_constant=not_finite)
             missing = [k for k in SUMMARY_KEYS if k not in summary]
             missing += [f"profile.{k}" for k in PROFILE_KEYS if k not in summary["profile"]]
             if missing:

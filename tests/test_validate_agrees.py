@@ -95,6 +95,12 @@ def test_the_schema_and_validate_agree_at_every_bound(tmp_path, section, key, va
     (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": 95, "max": 1.0,
                                          "confidence": 90}]), False),
     (lambda d: d["motion"].__setitem__("segments", []), False),
+    # and what a second look found
+    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": "95", "max": 1.0,
+                                         "confidence": "0.9"}]), True),
+    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": 95}]), False),
+    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "tolerance", "nominal": 3e-6, "tol": 1e-6, "sigma": 0}), False),
+    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "lognormal", "median": 3e-6, "gsd": 0.5}), False),
 ])
 def test_the_issues_cases_agree(tmp_path, edit, ok):
     doc = copy.deepcopy(BASE)
@@ -201,21 +207,6 @@ def test_every_bad_segment_is_reported(tmp_path):
                                  {"until": 20.0, "a_z": 1.0}, {"until": 60.0, "a_z": 1.0}]
     ok, output = _validate(tmp_path, doc)
     assert not ok and "segments[0].a_z" in output and "segments[1].a_z" in output and "segments[2].until" in output
-
-
-@pytest.mark.parametrize("edit, ok", [
-    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": "95", "max": 1.0,
-                                         "confidence": "0.9"}]), True),
-    (lambda d: d.__setitem__("limits", [{"metric": "ins.tilt_peak", "percentile": 95}]), False),
-    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "tolerance", "nominal": 3e-6, "tol": 1e-6, "sigma": 0}), False),
-    (lambda d: d["gyro"].__setitem__("x_c", {"dist": "lognormal", "median": 3e-6, "gsd": 0.5}), False),
-])
-def test_what_a_second_look_found_agrees_too(tmp_path, edit, ok):
-    doc = copy.deepcopy(BASE)
-    edit(doc)
-    got, output = _validate(tmp_path, doc)
-    assert got == ok, output
-    assert _schema(doc) == ok, list(VALIDATOR.iter_errors(doc))
 
 
 def test_pyyamls_own_loader_leaves_no_lone_surrogate_either(monkeypatch):
