@@ -7,9 +7,10 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import NoReturn
 
 
-def not_finite(token: str) -> float:
+def not_finite(token: str) -> NoReturn:
     """json.loads' parse_constant for the files oscbudget writes, which hold no NaN or
     Infinity: one there was put there by hand.
 
@@ -18,10 +19,10 @@ def not_finite(token: str) -> float:
     token : str
         NaN, Infinity or -Infinity.
 
-    Returns
-    -------
-    float
-        Never: raises ValueError.
+    Raises
+    ------
+    ValueError
+        Always: the token is refused.
     """
     raise ValueError(f"{token} in it: a non-finite number, which oscbudget never writes")
 
