@@ -218,7 +218,10 @@ def to_markdown(rep: dict) -> str:
               "2 zeta m x_c a / ((B+C-A) p), eq. (11) with its missing 1/omega restored (as printed it is in 1/s^2).",
               "oscbudget: the analytic tier's peak indicated error for the seed's case (at rest, a_z applied at t = 0), "
               "divided by the calibrated scale factor, with detuning, read through the instrument's demodulator "
-              "(its low-pass reads a detuned gyro's beat a few per cent low: OG1 4 %).", "",
+              "(its low-pass reads a detuned gyro's beat a few per cent low: OG1 4 %). Every case is at spin phase 0: "
+              "the rotor along the case x axis at t = 0 (psi = omega t, the seed's theta = -phi cos(omega t)). A "
+              "profile draws the phase per sample (gyro.spin_phase): where the rotor stands at a step sets the "
+              "direction of its response, so a single-axis result spreads over the phase.", "",
               "## Claims", "", "| claim | printed | computed | rel. diff | flag | note |", "|---|---:|---:|---:|:---:|---|"]
     for c in rep["claims"]:
         lines.append(f"| {c['claim']} | {c['printed']:.5g} | {c['computed']:.5g} | {c['rel_diff']:+.1%} | "
@@ -277,7 +280,10 @@ def paper_context(rep: dict) -> dict:
     note = ("Seed formula: Table 2 = m x_c a / (B p^2) (eq. 9 with p for omega); Table 3 = 2 zeta m x_c a / ((B+C-A) p), "
             "eq. (11) with its missing 1/omega restored (as printed it is in 1/s^2). oscbudget: the analytic tier's peak "
             "indicated error for the seed's case, divided by the calibrated scale factor, with detuning, read through "
-            "the instrument's demodulator.")
+            "the instrument's demodulator. Every case is run at spin phase 0 (the rotor along the case x axis "
+            "at t = 0, psi = omega t, the seed's theta = -phi cos(omega t)); a profile draws the phase per sample, "
+            "and the single-axis results depend on it (the step's response is read in the direction the rotor "
+            "stands at the step).")
     return {"version": __version__, "flag_pct": f"{FLAG_RTOL:.1%}", "tables": tables, "claims": claims, "ins": ins,
             "gyros": gyros, "formula_note": note}
 

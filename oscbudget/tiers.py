@@ -205,8 +205,8 @@ def headline_metrics(profile: MissionProfile) -> list[str]:
 class GyroInputs:
     """One block's inputs to the gyro tiers, arrays over its n samples [SI].
 
-    index : (n,) sample indices;  g : the gyro's parameters (GYRO_PARAMETERS);  const : its modal
-    constants;  mode : displacement | rate;  start : steady | rest;  duration [s];
+    index : (n,) sample indices;  g : the gyro's parameters (GYRO_PARAMETERS);  psi0 : (n,)
+    the spin phase, the rotor's angle at t = 0 [rad];  const : its modal constants;  mode : displacement | rate;  start : steady | rest;  duration [s];
     mission : the piecewise mission (mission.MissionArrays);  modes : the closed platform
     loop (gyro.loop.LoopModes), None open loop;  beta : the servo's bandwidth [rad/s];
     lines : (axes, amp, nu, ph) every sine line, a random vibration's realisation included;
@@ -219,6 +219,7 @@ class GyroInputs:
 
     index: np.ndarray
     g: dict[str, np.ndarray]
+    psi0: np.ndarray
     const: GyroConstants
     mode: str
     start: str
@@ -284,14 +285,15 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         amp += r_amp
         nu += r_nu
         ph += r_ph
-    terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB)
+    psi0 = samples.get(profile.gyro.spin_phase)
+    terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB, psi0)
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
     step = profile.run.output_step
     n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
     ins = profile.ins
     return GyroInputs(
-        index=samples.index, g=g, const=const, mode=profile.gyro.mode, start=profile.motion.start,
+        index=samples.index, g=g, psi0=psi0, const=const, mode=profile.gyro.mode, start=profile.motion.start,
         duration=profile.motion.duration, mission=mis, modes=modes,
         beta=servo_bandwidth(profile) if ins.closed else 0.0, lines=(axes, amp, nu, ph), terms=terms,
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
@@ -333,7 +335,8 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     empty = np.zeros((1, 0))
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr,
-                            cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], cvc, cvk),
+                            cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], cvc, cvk,
+                            np.exp(1j * inp.psi0)),
               Mission(inp.mission.tp, inp.mission.lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty,
                       ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
@@ -567,19 +570,19 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
 
     y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
     y0[:, 4] = inp.tilt0
+    spin = np.exp(1j * inp.psi0)  # the rotor's angle at t = 0: the lateral force's phase
     if inp.start == "steady" and modes is not None:
         lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
         alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
-                                (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]))[:, None], vib_terms[0]], axis=1)
-        slope = np.concatenate([(const.mxB * lev0[:, 1])[:, None],
-                                (-const.mzB * (lev0[:, 3] - 1j * lev0[:, 5]))[:, None], 0 * vib_terms[0]], axis=1)
+                                (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
+        slope = np.zeros_like(alpha)  # the level at t = 0 held: a ramp starts there
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
         x = loop.steady_state(modes, alpha, slope, freq)
         y0[:, 0:2] = x[:, 0:2]
         y0[:, 6:] = x[:, 2:]
     elif inp.start == "steady":
-        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB,
-                                      mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, fp, fr)
+        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB, spin,
+                                         mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, (fp, fr))
         y0[:, 0] = 2 * q.real
         y0[:, 1] = 2 * (const.lam * q).real
         y0[:, 6::2] = z.real
@@ -601,7 +604,8 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
-                       full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr),
+                       full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr,
+                       full(inp.psi0)),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))

@@ -54,8 +54,9 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
     if modes is not None:
         return _closed_loop_mean_square(ra, rw, modes.poles, modes.resid, fp, fr, const.omega, k).reshape(n, k)
     _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
-                                      rep(const.mxB, k), rep(const.mzB, k), np.zeros((1, 6)), np.zeros((1, 4)),
-                                      ra, rw, rep(fp, k, axis=0), rep(fr, k, axis=0))
+                                      rep(const.mxB, k), rep(const.mzB, k), one.astype(np.complex128),
+                                      np.zeros((1, 6)), np.zeros((1, 4)),
+                                      ra, rw, (rep(fp, k, axis=0), rep(fr, k, axis=0)))
     return ms.reshape(n, k) / np.abs(const.gain)[:, None] ** 2
 
 

@@ -225,7 +225,7 @@ def test_warnings_an_engineer_wants_before_trusting_a_run(tmp_path, case):
 
 def test_a_run_with_nothing_dispersed_says_so_and_flags_no_interaction(tmp_path):
     p = tmp_path / "p.yaml"
-    p.write_text("name: nothing dispersed\ngyro: {preset: OG3}\nmotion:\n  duration: 10 s\n  start: rest\n"
+    p.write_text("name: nothing dispersed\ngyro: {preset: OG3, spin_phase: 0 deg}\nmotion:\n  duration: 10 s\n  start: rest\n"
                  "  segments: [{until: 10 s, a_z: 1 g}]\nrun: {samples: 8}\n")
     out = tmp_path / "o"
     r = invoke("run", p, "-o", out, "-q")

@@ -268,6 +268,7 @@ gyro:
   mode: displacement
   x_c: {{dist: normal, mean: 0 um, sd: 3 um}}
   z_c: 0 um
+  spin_phase: 0 deg
 motion:
   duration: 30 min
   start: steady
@@ -322,7 +323,8 @@ def test_the_pilot_model_carries_an_input_that_multiplies_x_c(tmp_path):
 
 def test_the_aided_example_profile_passes_the_per_epoch_test():
     """profiles/transport-aided.yaml (a servoed OG3 rate gyro, two hours, a 20-minute outage)
-    over 400 samples: consistent by the per-epoch test, its pilot carrying both offsets."""
+    over 400 samples: consistent by the per-epoch test, its pilot carrying both offsets and
+    the spin phase."""
     from pathlib import Path
 
     from oscbudget.budget import with_overrides
@@ -331,5 +333,8 @@ def test_the_aided_example_profile_passes_the_per_epoch_test():
                           samples=400)
     c = run_budget(prof).consistency
     assert c["consistent"], c
-    assert c["filter"]["pilot"]["inputs"] == ["gyro.x_c", "gyro.z_c"] and c["filter"]["pilot"]["components"] == 2
+    # x_c's step response turns with the spin phase (x_c cos and x_c sin of it: two
+    # components), z_c's drift does not (one)
+    assert c["filter"]["pilot"]["inputs"] == ["gyro.x_c", "gyro.z_c", "gyro.spin_phase"]
+    assert c["filter"]["pilot"]["components"] == 3
     assert all(abs(v - 1) < 0.1 for v in c["mc_rms_over_sigma"].values()), c["mc_rms_over_sigma"]

@@ -137,3 +137,14 @@ def test_a_damaged_traces_file_is_named_not_a_traceback(tmp_path, damage):
     (out / "traces.npz").write_bytes(data[:1000] if damage == "cut" else b"not a zip file")
     r = CliRunner().invoke(cli, ["report", str(out)])
     assert r.exit_code == 2 and "traces.npz cannot be read" in r.stderr and "not whole" in r.stderr, r.output
+
+
+@pytest.mark.parametrize("values", [np.array([1.0, 1.0 + 2e-16, 1.0]), np.full(5, 3.0), np.zeros(4),
+                                    np.array([1e-300, 2e-300])])
+def test_a_metric_that_moves_only_in_its_last_bits_gets_its_histogram(values):
+    # a metric the dispersion leaves unchanged but for rounding (a spin phase drawn where the
+    # metric does not depend on it) made numpy refuse the bins: "Too many bins for data range"
+    from oscbudget.report.figures import histograms
+
+    svg = histograms([(values, "gyro.drift_peak", "deg/h", None, 95.0)])
+    assert svg.lstrip().startswith("<") and "<svg" in svg

@@ -179,21 +179,24 @@ def test_the_designs_indices_agree_with_the_given_data_estimator(og2):
             h3 = (e["total_order_ci"][1] - e["total_order_ci"][0]) / 2
             assert e["first_order"] <= e["total_order"] + h1 + h3 + 1e-12, (metric, name, e)
             compared += 1
-    assert compared == 25  # five headline metrics, five dispersed inputs
+    assert compared == 30  # five headline metrics, six dispersed inputs (the spin phase among them)
 
 
 def test_the_designs_indices_agree_with_the_one_at_a_time_table(og2):
     # a contributor's one-at-a-time share of an additive metric is V_i / V = S_i = ST_i; og2's
     # ins.tilt_peak is a peak, not additive (the table's RSS is 1.6x its sigma there), so the
     # comparison is of order: the contributors ranked by share and by total index agree on
-    # the largest, for every headline metric, and a contributor without share has ST = 0
+    # the largest, for every headline metric, and a contributor without share has ST below
+    # 1e-4: the spin phase turns the rotor's response to a step against the lateral
+    # forcing's, an interaction alone (3.4e-6 of the rate error's variance), which one at a
+    # time cannot show
     s = _summary(og2 / "saltelli")
     for metric, row in s["sensitivity"].items():
         share = {r["key"]: r["share"][metric] for r in s["budget"]["rows"]}
         assert max(share, key=share.get) == max(row, key=lambda k: row[k]["total_order"]), metric
         for name, sh in share.items():
             if sh == 0.0:
-                assert abs(row[name]["total_order"]) < 1e-12, (metric, name)
+                assert abs(row[name]["total_order"]) < 1e-4, (metric, name)
 
 
 def test_the_report_shows_both_indices_and_says_how(og2):
@@ -266,7 +269,7 @@ def test_a_killed_saltelli_run_resumes_with_its_design_rows_whole(tmp_path):
     counting = Crashing(10**9)
     again = run_budget(prof, chunk=999, backend=counting, store=store, resume=True)
     assert counting.computed == 3
-    assert whole.design is not None and again.design is not None and len(whole.design) == 6 * 5  # (B + 5) x 5
+    assert whole.design is not None and again.design is not None and len(whole.design) == 7 * 5  # (B + 6) x 5
     for k in whole.design:
         assert np.array_equal(whole.design[k], again.design[k]), k
 

@@ -78,7 +78,7 @@ print(json.dumps({"columns": 1 + len(r.inputs) + len(r.metrics), "peaks": peaks}
 def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path):
     # Python and numpy allocations (tracemalloc) while the results are written from the run's
     # chunks on disk, at 12,000 and 32,000 samples (both beyond the 10,000 the sensitivity
-    # indices read, whose halves take about 27 MB there). Held whole, the run's 17 columns
+    # indices read, whose halves take about 27 MB there). Held whole, the run's 18 columns
     # would add 17 x 8 B per added sample; the bound allows 5. Measured in a plain
     # interpreter: under pytest's assertion-rewriting import hook, tracemalloc saw 3.8 MB more
     # at 32,000 samples than at 12,000 (and none with --assert=plain), which is not the writer's.
@@ -87,7 +87,7 @@ def test_writing_the_results_holds_a_few_columns_not_the_run(tmp_path):
     assert r.returncode == 0, r.stderr
     found = json.loads(r.stdout.strip().splitlines()[-1])
     peaks = {int(k): v for k, v in found["peaks"].items()}
-    assert found["columns"] == 17
+    assert found["columns"] == 18
     assert peaks[32_000] - peaks[12_000] < 5 * 8 * 20_000, peaks
 
 

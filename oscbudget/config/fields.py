@@ -39,6 +39,8 @@ class _Marker:
 REQUIRED = _Marker("REQUIRED")
 #: the key must be given unless gyro.preset gives it (the seed's Table 1)
 FROM_PRESET = _Marker("FROM_PRESET")
+#: an angle drawn uniform over [0, 2 pi) per sample unless given
+ON_THE_CIRCLE = _Marker("uniform over [0, 2 pi) per sample")
 
 #: kinds that are not a dimension of config.units
 CHOICE, INTEGER, TEXT, FILE, SECTION, LIST, PSD, METRIC_VALUE = (
@@ -162,12 +164,16 @@ GYRO = (
                "mass-centre offset x_c (along the bar)", default=FROM_PRESET, usual=USUAL_OFFSET),
     _tolerance("z_c", "length", "mass-centre offset along the spin axis", "mass-centre offset z_c (along the spin axis)",
                default=0.0, usual=USUAL_OFFSET),
+    _tolerance("spin_phase", "angle", "the rotor's angle from the case x axis at t = 0 (where the reference "
+               "generator's cosine peaks); uniform over the circle per sample unless given: a real spin motor is not "
+               "synchronised to the mission", "spin phase", default=ON_THE_CIRCLE),
     _k("errors", SECTION, "the datasheet's error terms beside the unbalance: bias, noise, scale factor, misalignment",
        items=GYRO_ERRORS),
 )
 
-#: the gyro's physical parameters, in their declared order (the sampling order)
-GYRO_PARAMETERS = tuple(k.name for k in GYRO if k.quantity)
+#: the gyro's physical parameters, in their declared order (the sampling order); the spin
+#: phase beside them is where the rotor stands at t = 0, not a property of the gyro
+GYRO_PARAMETERS = tuple(k.name for k in GYRO if k.quantity and k.name != "spin_phase")
 
 SEGMENT = (
     _tolerance("until", "time", "the segment ends at this mission time", default=REQUIRED,

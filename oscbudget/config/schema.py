@@ -66,6 +66,10 @@ class GyroErrors:
 
 @dataclass(frozen=True)
 class GyroSpec:
+    """The gyro section (config.fields.GYRO), SI. spin_phase [rad] is the rotor's angle from the
+    case x axis at t = 0: a profile draws it uniform over the circle per sample unless it gives
+    one; built in code (oscbudget paper) it is 0, the seed's theta = -phi cos(omega t)."""
+
     preset: str | None
     mode: str
     A: Param
@@ -77,6 +81,7 @@ class GyroSpec:
     damping_ratio: Param
     x_c: Param
     z_c: Param
+    spin_phase: Param = 0.0
     errors: GyroErrors | None = None
 
 

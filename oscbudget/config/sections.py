@@ -5,6 +5,7 @@ config.motion's."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from oscbudget.config import fields as F
@@ -63,6 +64,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         if node is None:
             r.error("gyro", None, "required section is missing")
         return None
+    assert node is not None  # the section was read from it
     preset = None
     base: dict[str, Param] = {}
     if "preset" in m:
@@ -82,6 +84,8 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
             values[k.name] = v
         elif k.name in base:
             values[k.name] = base[k.name]
+        elif k.default is F.ON_THE_CIRCLE:
+            values[k.name] = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"gyro.{k.name}", node.line)
         elif k.default is not F.FROM_PRESET:
             values[k.name] = k.default
         elif preset is not None and preset not in PRESETS:
@@ -89,7 +93,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         else:
             r.error(f"gyro.{k.name}", node.line if node else None,
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
-    if len(values) < len(F.GYRO_PARAMETERS):
+    if len(values) < len(F.GYRO_PARAMETERS) + 1:
         return None
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")))
 

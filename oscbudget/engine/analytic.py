@@ -204,7 +204,8 @@ class Gyro(NamedTuple):
     """The gyro per sample (ns,): mxB, mzB, lam, omega, b, inv_gain its constants (for the
     conventional model mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk (ns, nc) its
     vibration drift terms); fpole, fres (ns, n_f) the demodulator low-pass's poles and
-    residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop)."""
+    residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop); spin
+    e^{i psi0}, the rotor's angle at t = 0 (the spin phase)."""
 
     mxB: np.ndarray
     mzB: np.ndarray
@@ -218,6 +219,7 @@ class Gyro(NamedTuple):
     cres: np.ndarray
     cvc: np.ndarray
     cvk: np.ndarray
+    spin: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -234,16 +236,35 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     az0, az1, ax0, ax1, ay0, ay1 = (lev[il, j, 0], lev[il, j, 1], lev[il, j, 2], lev[il, j, 3], lev[il, j, 4],
                                     lev[il, j, 5])
     if st.model == MODEL_OSCILLOGYRO:
+        # the lateral force acts at the rotor's angle omega t + psi0 (spin e^{i psi0}): at
+        # omega with the phase psi0, as the vibration's terms already carry it
+        spin = gy.spin[i]
         ra[0] = gy.mxB[i] * az0
+        ra[1] = -gy.mzB[i] * (ax0 - 1j * ay0) * spin
+        rb[0] = 0.0
+        rb[1] = 0.0
+        # the demodulator's reference turns with the rotor: every term of the reading gains
+        # e^{-i psi0}, so that the filter's state is carried as if psi0 were 0 (the piece is linear)
+        inv_gain = gy.inv_gain[i] * np.conj(spin)
+        steady = st.steady and j == 0
+        if steady and (az1 != 0 or ax1 != 0 or ay1 != 0):
+            # a ramp at t = 0 starts from the steady state of the level there, not from a
+            # ramp since long ago: that state (a piece of no length), then the ramp's transient
+            if st.loop_closed:
+                closed_loop_piece(t0, 0.0, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
+                                  (ra, rb, rw, nvib + 2), yl, True, terms, (py[0], py[1]))
+            else:
+                _, q = oscillogyro_piece(t0, 0.0, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
+                                         (gy.fpole[i], gy.fres[i]), q, z, True, terms, (pz[0], pz[1]))
+            steady = False
         rb[0] = gy.mxB[i] * az1
-        ra[1] = -gy.mzB[i] * (ax0 - 1j * ay0)
-        rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1)
+        rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1) * spin
         if st.loop_closed:
-            nm = closed_loop_piece(t0, L, gy.omega[i], (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                   (ra, rb, rw, nvib + 2), yl, st.steady and j == 0, terms, (py[0], py[1]))
+            nm = closed_loop_piece(t0, L, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
+                                   (ra, rb, rw, nvib + 2), yl, steady, terms, (py[0], py[1]))
             return nm, q
-        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), gy.inv_gain[i], (ra, rb, rw, nvib + 2),
-                                 (gy.fpole[i], gy.fres[i]), q, z, st.steady and j == 0, terms, (pz[0], pz[1]))
+        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
+                                 (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
     return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q

@@ -235,9 +235,9 @@ class _Clock(NamedTuple):
 
 class _Consts(NamedTuple):
     """The gyro per lane, as Gyro names them: cB = B, iB = 1 / B, cA = C - A, ck = k,
-    cc = c, cx = m x_c, cz = m z_c, cwr = omega, p2 = p^2, tzp = 2 zeta p, gre, gim =
-    inv_gain, eps = the accelerometer bias; pre, pim, qre, qim (nf, lanes) the low-pass's
-    poles and residues."""
+    cc = c, cx = m x_c, cz = m z_c, cwr = omega, cph = the spin phase, p2 = p^2, tzp = 2 zeta
+    p, gre, gim = inv_gain, eps = the accelerometer bias; pre, pim, qre, qim (nf, lanes) the
+    low-pass's poles and residues."""
 
     cB: np.ndarray
     iB: np.ndarray
@@ -247,6 +247,7 @@ class _Consts(NamedTuple):
     cx: np.ndarray
     cz: np.ndarray
     cwr: np.ndarray
+    cph: np.ndarray
     p2: np.ndarray
     tzp: np.ndarray
     gre: np.ndarray
@@ -387,8 +388,8 @@ def _allocate(lanes, nf, nv, ncl):
                    np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
                    np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
     consts = _Consts(np.ones(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
-                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.ones(lanes), np.zeros(lanes),
-                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((nf, lanes)),
+                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.ones(lanes),
+                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((nf, lanes)),
                      np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)))
     steps = _Steps(np.zeros((ns_, 4, lanes)), np.zeros((ns_, ns_, 2, lanes)), np.zeros((ns_, 2, lanes)),
                    np.zeros((4, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, nb, lanes)),
@@ -436,6 +437,7 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
         cs.cx[ln] = gyro.mxc[i]
         cs.cz[ln] = gyro.mzc[i]
         cs.cwr[ln] = gyro.omega[i]
+        cs.cph[ln] = gyro.psi0[i]
         cs.p2[ln] = gyro.p[i] * gyro.p[i]
         cs.tzp[ln] = 2.0 * gyro.zeta[i] * gyro.p[i]
         cs.gre[ln] = gyro.inv_gain[i].real
@@ -451,8 +453,8 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
         ck_.active[ln] = True
         ck_.need_setup[ln] = True
         ck_.t[ln] = start.t_out[0]
-        dv.cw[ln] = math.cos(cs.cwr[ln] * ck_.t[ln])
-        dv.sw[ln] = math.sin(cs.cwr[ln] * ck_.t[ln])
+        dv.cw[ln] = math.cos(cs.cwr[ln] * ck_.t[ln] + cs.cph[ln])
+        dv.sw[ln] = math.sin(cs.cwr[ln] * ck_.t[ln] + cs.cph[ln])
 
 
 @njit(cache=True, inline="always")
@@ -640,7 +642,7 @@ def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
     t, h, h_set, left, ip, io, tend = ck_.t, ck_.h, ck_.h_set, ck_.left, ck_.ip, ck_.io, ck_.tend
     active, need_setup, fresh = ck_.active, ck_.need_setup, ck_.fresh
     cw, sw, vc, vs, f0, f1, tps = dv.cw, dv.sw, dv.vc, dv.vs, dv.f0, dv.f1, dv.tps
-    cwr = b.consts.cwr
+    cwr, cph = b.consts.cwr, b.consts.cph
     sp = np.int64(1 if tp.shape[0] > 1 else 0)
     sl = np.int64(1 if lev.shape[0] > 1 else 0)
     sr = np.int64(1 if rates.shape[0] > 1 else 0)
@@ -670,9 +672,8 @@ def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
         for q, c in enumerate((0, 2)):  # Omega_X, Omega_Y
             f0[3 + q, ln] = rates[ir, j, c]
             f1[3 + q, ln] = rates[ir, j, c + 1]
-        wl = cwr[ln]
-        cw[ln] = math.cos(wl * tl)
-        sw[ln] = math.sin(wl * tl)
+        cw[ln] = math.cos(cwr[ln] * tl + cph[ln])
+        sw[ln] = math.sin(cwr[ln] * tl + cph[ln])
         for m in range(vnu.shape[1]):
             ph = vnu[i, m] * tl + vph[i, m]
             vc[m, ln] = math.cos(ph)
@@ -1243,7 +1244,7 @@ class Gyro(NamedTuple):
     gyro.ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
     of the linear part; inv_gain 1 / the calibrated scale factor, or with loop_closed the
     servo's kappa = -beta / G_d (gyro.loop), so that W is the platform's drift; fpole, fres
-    (ns, nf) the low-pass."""
+    (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0."""
 
     B: np.ndarray
     CmA: np.ndarray
@@ -1257,6 +1258,7 @@ class Gyro(NamedTuple):
     inv_gain: np.ndarray
     fpole: np.ndarray
     fres: np.ndarray
+    psi0: np.ndarray
 
 
 class Start(NamedTuple):

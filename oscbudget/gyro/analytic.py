@@ -184,14 +184,14 @@ def oscillogyro_piece(t0, L, modal, inv_gain, forcing, filt, q_start, z, steady,
 
 
 @njit(cache=True)
-def closed_loop_piece(t0, L, omega, loop, filt, forcing, y, steady, terms, scratch):
+def closed_loop_piece(t0, L, spin, loop, filt, forcing, y, steady, terms, scratch):
     """Terms of the platform's drift W = X - i Y over one piece with the loop closed
     (gyro.loop), and the loop's modal state at its end.
 
     The forcing over B, Re[(alpha + beta s) e^{i nu t}] per real term, is split into its
     halves at +nu and -nu; each half (a0 + a1 s) e^{i nu s} passes through the loop's modes
-    y_j' = lam_j y_j + rho_j f in steady state, and the output Y = sum_j y_j = W e^{i omega t}
-    gives the drift term at i nu - i omega, left out where the demodulator passes that offset
+    y_j' = lam_j y_j + rho_j f in steady state, and the output Y = sum_j y_j = W e^{i psi},
+    psi = omega t + psi0 the rotor's angle, gives the drift term at i nu - i omega, left out where the demodulator passes that offset
     from the carrier at less than DROP, exactly as the open loop leaves it out of the
     reading; the modes' own terms e^{lam_j s} take up the continuity of y at the piece's
     start (none with steady).
@@ -200,8 +200,9 @@ def closed_loop_piece(t0, L, omega, loop, filt, forcing, y, steady, terms, scrat
     ----------
     t0, L : float
         The piece's start and length [s].
-    omega : float
-        The spin rate [rad/s].
+    spin : tuple
+        (omega [rad/s], e^{i psi0} [-]): the spin rate and the rotor's angle at t = 0, so
+        that W = Y e^{-i (omega t + psi0)}.
     loop : tuple
         (poles, resid): the loop's lam_j and rho_j [1/s] (numpy.ndarray, complex).
     filt : tuple
@@ -225,6 +226,7 @@ def closed_loop_piece(t0, L, omega, loop, filt, forcing, y, steady, terms, scrat
         The number of terms [-].
     """
     poles, resid = loop
+    omega, e_psi0 = spin
     fp, fr = filt
     ra, rb, rw, nr = forcing
     kap, c0, c1 = terms
@@ -234,7 +236,7 @@ def closed_loop_piece(t0, L, omega, loop, filt, forcing, y, steady, terms, scrat
     for j in range(n):
         py0[j] = 0.0
         pyl[j] = 0.0
-    out = np.exp(-1j * omega * t0)
+    out = np.exp(-1j * omega * t0) * np.conj(e_psi0)
     for r in range(nr):
         for half in range(2):
             al, be, nu = _half(ra[r], rb[r], rw[r], half)
@@ -295,11 +297,13 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
 @shared
 def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                     phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
-                    mzB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    mzB: np.ndarray, psi0: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Real forcing terms of sine vibrations, two slots per vibration. The vibration is
     a(t) = amplitude sin(nu t + phase) along the case axis, and the forcing over B
-    Re[alpha e^{i Omega t}]: along z m x_c a / B (Omega = nu); along x -m z_c a cos(wt) / B,
-    halves at nu + w and nu - w; along y -m z_c a sin(wt) / B, halves at nu - w and nu + w.
+    Re[alpha e^{i Omega t}]: along z m x_c a / B (Omega = nu); along x -m z_c a cos(psi) / B,
+    halves at nu + w and nu - w; along y -m z_c a sin(psi) / B, halves at nu - w and nu + w;
+    psi = w t + psi0 the rotor's angle, so that the half at nu + w carries e^{i psi0} and the
+    half at nu - w e^{-i psi0}.
 
     Parameters
     ----------
@@ -308,6 +312,8 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
         The spin rate (n,) [rad/s].
     mxB, mzB : numpy.ndarray
         m x_c / B and m z_c / B (n,) [1/m].
+    psi0 : numpy.ndarray or float
+        The spin phase (n,) [rad].
 
     Returns
     -------
@@ -319,6 +325,7 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
     n = omega.size
     alpha = np.zeros((n, 2 * len(axes)), np.complex128)
     freq = np.zeros((n, 2 * len(axes)))
+    up = np.exp(1j * np.asarray(psi0, dtype=float))  # the half at nu + w
     for k, axis in enumerate(axes):
         e = np.exp(1j * phase[k])
         A = amplitude[k]
@@ -327,13 +334,13 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
             freq[:, 2 * k] = nu[k]
             freq[:, 2 * k + 1] = nu[k]
         elif axis == "x":
-            alpha[:, 2 * k] = -mzB * 0.5 * A * (-1j * e)
-            alpha[:, 2 * k + 1] = -mzB * 0.5 * A * (-1j * e)
+            alpha[:, 2 * k] = -mzB * 0.5 * A * (-1j * e) * up
+            alpha[:, 2 * k + 1] = -mzB * 0.5 * A * (-1j * e) * np.conj(up)
             freq[:, 2 * k] = nu[k] + omega
             freq[:, 2 * k + 1] = nu[k] - omega
         else:
-            alpha[:, 2 * k] = -mzB * 0.5 * A * e
-            alpha[:, 2 * k + 1] = mzB * 0.5 * A * e
+            alpha[:, 2 * k] = -mzB * 0.5 * A * e * np.conj(up)
+            alpha[:, 2 * k + 1] = mzB * 0.5 * A * e * up
             freq[:, 2 * k] = nu[k] - omega
             freq[:, 2 * k + 1] = nu[k] + omega
     return alpha, freq
@@ -400,10 +407,12 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
 
 
 @njit(cache=True)
-def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib, fp, fr):
-    """The linear steady state at t = 0 under the first piece's force and the
+def linear_steady_state(lam, omega, b, K, mxB, mzB, spin, lev0, rates0, ra_vib, rw_vib, filt):
+    """The linear steady state at t = 0 under the force and the case rate there, held (a
+    ramp or a CSV row's slope starts at t = 0, it has not been ramping since long), and the
     vibration, per sample: the modal coordinate q (theta = 2 Re q, theta' = 2 Re(lam q)),
-    the demodulator low-pass's state z (every component), the mean demodulated reading u
+    the demodulator low-pass's modes in the case frame zeta_k = z_k e^{i psi0} (every
+    component; engine.ode carries them so), the mean demodulated reading u
     (the components the filter all but stops left out: what an alignment averaged over many
     spin periods sees), and ms, the mean square of that reading over time. The turn forcing
     is Re[(K omega W - i W') e^{i omega t}], W = Omega_X - i Omega_Y.
@@ -412,14 +421,16 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
     ----------
     lam, omega, b, K, mxB, mzB : numpy.ndarray
         (n,) as GyroConstants [1/s, rad/s, s, -, 1/m, 1/m].
+    spin : numpy.ndarray
+        (n,) e^{i psi0}, the rotor's angle at t = 0 [-], complex.
     lev0 : numpy.ndarray
         (n or 1, 6) the first piece's a_z, a_z', a_x, a_x', a_y, a_y' [m/s^2, m/s^3].
     rates0 : numpy.ndarray
         (n or 1, 4) its Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s, rad/s^2].
     ra_vib, rw_vib : numpy.ndarray
         (n, nv) the vibration forcing terms [1/s^2, rad/s].
-    fp, fr : numpy.ndarray
-        (n, nf) the low-pass [1/s], complex.
+    filt : tuple
+        (fp, fr): the low-pass's poles and residues (n, nf) [1/s] (numpy.ndarray, complex).
 
     Returns
     -------
@@ -434,6 +445,7 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
     """
     n = lam.size
     nv = ra_vib.shape[1]
+    fp, fr = filt
     nf = fp.shape[1]
     q = np.zeros(n, np.complex128)
     z = np.zeros((n, nf), np.complex128)
@@ -454,11 +466,8 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
         j = i * s
         jr = i * sr
         w0 = rates0[jr, 0] - 1j * rates0[jr, 2]
-        w1 = rates0[jr, 1] - 1j * rates0[jr, 3]
         ra[0] = mxB[i] * lev0[j, 0]
-        rb[0] = mxB[i] * lev0[j, 1]
-        ra[1] = -mzB[i] * (lev0[j, 2] - 1j * lev0[j, 4]) + K[i] * omega[i] * w0 - 1j * w1
-        rb[1] = -mzB[i] * (lev0[j, 3] - 1j * lev0[j, 5]) + K[i] * omega[i] * w1
+        ra[1] = (-mzB[i] * (lev0[j, 2] - 1j * lev0[j, 4]) + K[i] * omega[i] * w0) * spin[i]
         rw[1] = omega[i]
         for k in range(nv):
             ra[k + 2] = ra_vib[i, k]
@@ -466,7 +475,7 @@ def linear_steady_state(lam, omega, b, K, mxB, mzB, lev0, rates0, ra_vib, rw_vib
         zi = z[i]
         m, q[i] = oscillogyro_piece(0.0, 0.0, (lam[i], omega[i], b[i]), 1.0, (ra, rb, rw, nv + 2), (fp[i], fr[i]),
                                     0.0j, zi, True, (kap, c0, c1), (pz0, pzl))
-        u[i] = c0[:m].sum()
+        u[i] = c0[:m].sum() * np.conj(spin[i])  # the reference turns with the rotor
         for j in range(m):
             ms[i] += c0[j].real ** 2 + c0[j].imag ** 2
     return q, z, u, ms

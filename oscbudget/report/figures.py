@@ -180,7 +180,7 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     for ax, (values, name, unit, limit, percentile) in zip(axes.flat, panels, strict=False):
-        ax.hist(values, bins=min(60, max(10, values.size // 50)), color="tab:blue", alpha=0.75, histtype="stepfilled")
+        ax.hist(values, **_bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
         p95 = np.percentile(values, 95)
         ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
         if limit is not None:
@@ -188,6 +188,18 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
         ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
         ax.legend(fontsize=6)
     return _svg(fig)
+
+
+def _bins(values: np.ndarray) -> dict:
+    """The histogram's bins: up to 60 over the values' range, or one bar where the range is
+    a few rounding errors of the values (a metric the dispersion leaves unchanged but in its
+    last bits, which numpy cannot cut into finite bins)."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    scale = max(abs(lo), abs(hi))
+    if hi - lo <= 1e-9 * scale:
+        half = 1e-6 * scale if scale > 0 else 0.5
+        return {"bins": 1, "range": (lo - half, hi + half)}
+    return {"bins": min(60, max(10, values.size // 50))}
 
 
 @shared
