@@ -28,7 +28,7 @@ from oscbudget.metrics import engine_metric_names
 from oscbudget.mission import force_moments, mission_arrays
 from oscbudget.navigation import NavBlock, NavPlan
 from oscbudget.sampling import SampleSet, draw, saltelli_rows
-from oscbudget.stats import OrderedSum
+from oscbudget.stats import Largest, OrderedSum
 from oscbudget.tiers import (
     Histories,
     first_metric,
@@ -322,7 +322,8 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
     nav = {}
     if block.nav is not None and block.nav.nees is not None:
         assert block.nav.nse is not None and block.nav.nse_free is not None
-        nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free)
+        nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free,
+                                    navigation.windows(plan) if plan is not None else None)
     return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav,
             "sa": _saltelli_chunk(profile, plan, block.samples) if profile.run.design == "saltelli" else {}}
 
@@ -473,7 +474,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     done = set(held)
     computed = backend.map(_run_chunk, (profile, plan), [t for t in tasks if t not in done])
     names: dict[str, list[str]] = {}
-    checks: dict[str, OrderedSum] = {}
+    checks: dict[str, OrderedSum | Largest] = {}
     for t in tasks:  # in task order, so the consistency sums are taken in sample order
         if t in done:
             r = store.load(*t)
@@ -482,7 +483,7 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
             store.save(*t, r)
         names = names or {kind: list(cols) for kind, cols in r.items()}
         for k, v in r["nav"].items():
-            checks.setdefault(k, OrderedSum()).add(v)
+            checks.setdefault(k, Largest() if k in navigation.LARGEST else OrderedSum()).add(v)
         if progress:
             progress(t[1] - t[0])
     next(computed, None)  # let the backend finish (a process pool shuts down)

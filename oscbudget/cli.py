@@ -119,10 +119,11 @@ def consistency_line(summary: dict) -> str | None:
     lo, hi = c["nees_bounds"]
     worst = max(((v, k) for k, v in c["mc_rms_over_sigma"].items() if v is not None), default=(float("nan"), "-"))
     verdict = "consistent" if c["consistent"] else "INCONSISTENT: its covariance does not describe its errors"
-    return (f"Kalman filter: NEES inside its {c['confidence']:.0%} bounds at {c['epochs_inside_bounds']:.1%} of "
-            f"{c['epochs']} epochs (a consistent filter: {c['epochs_inside_band'][0]:.1%} or more), {c['samples']} "
-            f"samples; mean NEES {c['nees_mean']:.3g} over {c['dof']} states, bounds [{lo:.3g}, {hi:.3g}]; "
-            f"worst MC RMS / sigma {worst[0]:.3g} ({worst[1]}): {verdict}")
+    tests = "; ".join(f"{t['stretch']} {t['mean']:.3g} [{t['ci'][0]:.3g}, {t['ci'][1]:.3g}] (p {t['p_value']:.2g})"
+                      for t in c["stretches"])
+    return (f"Kalman filter: mean NEES over {c['samples']} samples against {c['dof']} states: {tests}; "
+            f"per epoch inside its {c['confidence']:.0%} bounds [{lo:.3g}, {hi:.3g}] at {c['epochs_inside_bounds']:.1%} "
+            f"of {c['epochs']} epochs; worst MC RMS / sigma {worst[0]:.3g} ({worst[1]}): {verdict}")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -423,7 +424,8 @@ def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) 
         click.echo(f"results in {target}/")
     cons = summary.get("consistency") or {}
     if cons.get("assessed") and not cons["consistent"]:
-        click.echo("warning: the Kalman filter is inconsistent (NEES outside its bounds at too many epochs); its aided errors "
+        click.echo("warning: the Kalman filter is inconsistent (its samples' mean NEES is not the number of states it "
+                   "assesses); its aided errors "
                    "are what the filter achieves, its covariance is not to be trusted; see consistency in "
                    "summary.json", err=True)
     agreement = summary.get("tier_agreement") or {}

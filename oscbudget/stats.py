@@ -223,3 +223,22 @@ class OrderedSum:
         rows = np.asarray(rows, dtype=float)
         head = np.zeros((1,) + rows.shape[1:]) if self.total is None else self.total[None]
         self.total = np.cumsum(np.concatenate([head, rows]), axis=0)[-1]
+
+
+class Largest:
+    """The largest value over samples, across the chunks a run is cut into (OrderedSum's
+    counterpart for a maximum). add(rows) with rows (n, ...) one row per sample."""
+
+    def __init__(self) -> None:
+        self.total: np.ndarray | None = None
+
+    def add(self, rows: np.ndarray) -> None:
+        """Take in one row per sample.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            (n, ...) [any unit].
+        """
+        top = np.max(np.asarray(rows, dtype=float), axis=0)
+        self.total = top if self.total is None else np.maximum(self.total, top)

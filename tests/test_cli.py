@@ -142,7 +142,8 @@ def test_an_aided_two_axis_run_reports_the_filter(tmp_path):
     out = tmp_path / "aided"
     r = invoke("run", ROOT / "profiles" / "transport-aided.yaml", "-o", out, "--samples", 200)
     assert r.exit_code == 0, r.output
-    assert "Kalman filter: NEES inside its 95% bounds at" in r.output and "mean NEES" in r.output
+    assert "Kalman filter: mean NEES over 200 samples against 6 states: all epochs" in r.output
+    assert "outage 1" in r.output and "per epoch inside its 95% bounds" in r.output
     assert r.output.rstrip().splitlines()[-2].endswith(": consistent")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["ins_model"] == "two_axis"

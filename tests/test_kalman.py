@@ -73,7 +73,7 @@ def test_a_mistuned_filter_is_reported_inconsistent(tmp_path):
     s = draw(truth, 0, 400)
     b = simulate(truth, s, plan=plan)
     sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
-    c = navigation.consistency(plan, {k: v.sum(axis=0) for k, v in sums.items()}, len(s))
+    c = navigation.consistency(plan, navigation.block_totals(sums), len(s))
     assert c["nees_mean"] > 1.5 * c["nees_bounds"][1]
     assert not c["consistent"]
     assert c["mc_rms_over_sigma"]["psi_E"] > 1.5
@@ -236,31 +236,6 @@ def test_epoch_band_holds_its_false_alarm_rate_for_correlated_epochs():
     assert band[0] == pytest.approx(stats.binom.ppf(0.025, 2000, 0.95) / 2000, abs=2e-3)
 
 
-def test_per_epoch_verdict_fails_a_filter_optimistic_in_an_outage_that_the_average_passes():
-    """NEES 15 % low for 100 epochs and 60 % high over a 25-epoch outage: its average over the
-    epochs is inside one epoch's bounds, the per-epoch test is not."""
-    n, s = 1000, 6
-    lo, hi = navigation.nees_bounds(s, n)
-    per_epoch = np.full(125, 0.85 * s)
-    per_epoch[60:85] = 1.6 * s
-    assert lo <= per_epoch.mean() <= hi
-    plan = dataclasses.replace(nav_plan_stub(), nees_states=np.arange(s))
-    totals = {"nees": per_epoch * n, "se": np.ones(s), "se_n": np.ones(s), "se_free": np.ones(s),
-              "se_free_n": np.ones(s)}
-    c = navigation.consistency(plan, totals, n)
-    assert c["time_average_inside"] and not c["consistent"]
-    assert c["epochs_inside_bounds"] == 0.0
-
-
-def nav_plan_stub():
-    from oscbudget.ins.linear import two_axis_model
-    m = two_axis_model(9.80665, 6_371_000.0, 0.5, True)
-    return navigation.NavPlan(model=m, model_cv=m, steps=[], steps_cv=[], which=np.zeros(0, dtype=np.int64),
-                              t=np.zeros(1), mount="east", roots=[], design=None, cov=None, filter_arrays=None,
-                              components=0, pilot={}, assess=np.zeros(0, dtype=np.int64),
-                              nees_states=np.zeros(0, dtype=np.int64), seed=0, priors=(), priors_cv=(), aligned=False)
-
-
 PRODUCT = """\
 name: an input that multiplies x_c, with E[x_c] = 0
 gyro:
@@ -317,13 +292,13 @@ def test_the_pilot_model_carries_an_input_that_multiplies_x_c(tmp_path):
         assert model / mc == pytest.approx(share, rel=0.1), (share, model / mc)
     b = simulate(truth, s, plan=plan)
     sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
-    c = navigation.consistency(plan, {k: v.sum(axis=0) for k, v in sums.items()}, len(s))
+    c = navigation.consistency(plan, navigation.block_totals(sums), len(s))
     assert c["consistent"], c
 
 
-def test_the_aided_example_profile_passes_the_per_epoch_test():
+def test_the_aided_example_profile_passes_the_consistency_test():
     """profiles/transport-aided.yaml (a servoed OG3 rate gyro, two hours, a 20-minute outage)
-    over 400 samples: consistent by the per-epoch test, its pilot carrying both offsets and
+    over 400 samples: consistent by the test over samples, its pilot carrying both offsets and
     the spin phase."""
     from pathlib import Path
 
