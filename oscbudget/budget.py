@@ -206,7 +206,8 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
         h = simulate(quiet, navigation.pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
         assert h is not None and h.w_moments is not None
-        pilot = (h.w, h.w_moments)
+        sign = navigation.platform_sign(profile)
+        pilot = (sign * h.w, sign * h.w_moments)
         if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
             nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
                                 values={d.path: np.array([d.nominal()]) for d in profile.dispersed()})
@@ -265,7 +266,8 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
         plan = plan or nav_plan(profile)
         force = force_moments(inp.mission, plan.t, navigation.N_MOMENTS) if plan.accel else None
-        nav = navigation.fly(samples, plan, out.histories.w, out.histories.w_moments,
+        sign = navigation.platform_sign(profile)
+        nav = navigation.fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
                              force=force)
         metrics.update(nav.metrics)

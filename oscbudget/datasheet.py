@@ -2,6 +2,11 @@
 (IEEE Std 813, two-degree-of-freedom tuned-rotor gyros), derived from the instrument's
 physics at the profile's nominal values and over its dispersion.
 
+One sign convention throughout, the standard's model equation (IEEE Std 1431/813): output =
+input rate + drift. A drift D turns a platform servoed to the gyro at -D, whether D is a
+coefficient here, a term of gyro.errors, or the physics of the run: a bias equal to a
+coefficient times a force drifts the platform as the force does (tests/test_sign.py).
+
 Each coefficient says how it was obtained. So far:
 
 * **g-sensitive drift** about X per f_X and about Y per f_Y, D = -m z_c / H_eff with
@@ -12,7 +17,8 @@ Each coefficient says how it was obtained. So far:
 * **the servoed platform's g-sensitive drift** (ins.platform_loop: closed): the servo does not
   hand the instrument's coefficient on unchanged. Its steady drift per f_X has a direct part
   (about X) and a cross part (about Y), from the analytic tier in the steady state of a
-  lateral force. It is the share F that gyro.loop's final-value theorem gives, applied to D
+  lateral force, stated as the gyro drift that turns the platform so (the platform turns at
+  minus it). It is the share F that gyro.loop's final-value theorem gives, applied to D
   (|F| = 0.71 for OG1 at its 12 rad/s default bandwidth, turned by 45 degrees: the residual
   spring of a detuned rotor). tests/test_datasheet.py checks both coefficients against the
   ODE tier.
@@ -110,12 +116,14 @@ def _with_motion(profile: MissionProfile, duration: float, start: str, a: tuple[
 
 
 def _platform_drift(profile: MissionProfile, samples: SampleSet) -> np.ndarray:
-    """The servoed platform's steady drift per unit f_X, complex (about X, about Y) per
-    sample [rad/s per m/s^2]: the analytic tier in the steady state of f_X = 1 g."""
+    """The servoed platform's steady g-drift per unit f_X as the gyro drift that turns it so,
+    complex (about X, about Y) per sample [rad/s per m/s^2]: minus the platform's rate (IEEE
+    Std 1431's output = input + drift, which a servo nulls), the analytic tier in the steady
+    state of f_X = 1 g. A bias of this times the force drifts the platform as the force does."""
     out = simulate(_with_motion(profile, 1.0, "steady", (G0, 0.0, 0.0), 0.5), samples, navigate=False,
                    histories=True)
     assert out.histories is not None
-    w = out.histories.w[:, -1] / G0  # W = X - i Y
+    w = -out.histories.w[:, -1] / G0  # W = X - i Y, the platform's rate
     return np.asarray(w.real - 1j * w.imag)
 
 
@@ -268,10 +276,10 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
         pd = _platform_drift(profile, samples)
         how = "analytic tier, steady f_X = 1 g through the platform servo (gyro.loop)"
         servoed = [
-            Coefficient("platform_g_drift", "servoed platform's drift about X per f_X (and Y per f_Y)", "deg/h/g",
-                        DEG_H * G0, how, pd.real),
-            Coefficient("platform_g_drift_cross", "servoed platform's drift about Y per f_X (and -X per f_Y)",
-                        "deg/h/g", DEG_H * G0, how, pd.imag),
+            Coefficient("platform_g_drift", "servoed platform's g-drift about X per f_X (and Y per f_Y), as a gyro "
+                        "drift: the platform turns at minus it", "deg/h/g", DEG_H * G0, how, pd.real),
+            Coefficient("platform_g_drift_cross", "servoed platform's g-drift about Y per f_X (and -X per f_Y), as "
+                        "a gyro drift", "deg/h/g", DEG_H * G0, how, pd.imag),
         ]
     return [
         Coefficient("g_drift_x", "g-sensitive drift about X per f_X (and about Y per f_Y)", "deg/h/g",

@@ -477,7 +477,7 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
         The output times (K + 1,) [s].
     w_out, w_mom : numpy.ndarray
         The gyro's output for pilot_samples: W at t (m, K + 1) and its moments per interval
-        (m, K, n_mom) [rad s^k], complex.
+        (m, K, n_mom), times platform_sign [rad s^k], complex.
 
     Returns
     -------
@@ -625,8 +625,28 @@ def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarr
         W = np.concatenate([np.zeros((x0.shape[0], 1), complex), np.cumsum(w_mom[:, :, 0], axis=1)], axis=1)
     else:
         W = w_out
-    tier = np.stack([W.real if ax == "x" else -W.imag for ax in e.axes], axis=2)
+    # W is the platform's drift (platform_sign): the gyro reads minus it
+    tier = np.stack([-W.real if ax == "x" else W.imag for ax in e.axes], axis=2)
     return np.stack([out, out + tier], axis=-1)
+
+
+def platform_sign(profile: MissionProfile) -> float:
+    """What the gyro tier's W is to the platform: +1 with the loop closed (the platform's
+    own drift: the case follows the rotor), -1 open loop (the indicated error, and the
+    platform turns at minus it: IEEE Std 1431's output = input rate + drift). fly and the
+    pilot take the tier's W times this, the platform's drift.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The run's profile.
+
+    Returns
+    -------
+    float
+        [-].
+    """
+    return 1.0 if profile.ins.closed else -1.0
 
 
 def _times(x: np.ndarray, M: np.ndarray) -> np.ndarray:
@@ -667,8 +687,8 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
     p : NavPlan
         The run's navigation plan.
     w_out : numpy.ndarray
-        The oscillogyro's indicated error at the output times (n, K + 1) [rad or rad/s],
-        complex.
+        The platform's drift from the oscillogyro at the output times (n, K + 1): the tier's W
+        times platform_sign [rad or rad/s], complex.
     w_mom : numpy.ndarray
         Its moments per interval (n, K, N_MOMENTS) [rad s^k or rad s^(k-1)], complex.
     cv_mom : numpy.ndarray

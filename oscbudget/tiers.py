@@ -333,14 +333,21 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     ht, hv, hs = (np.zeros((n, nh)) for _ in range(3))
     hm = np.zeros((n, t_out.size - 1 if keep and moments else 0, N_LIN_MOMENTS), np.complex128)
     empty = np.zeros((1, 0))
+    # the platform turns at minus a gyro's indicated error (IEEE Std 1431: output = input +
+    # drift), so open loop the kernel's platform is driven by minus the reading: it carries the
+    # reading negated, given back after. Closed, W is the platform's own drift (the case
+    # follows the rotor); the conventional wheel's W is its own precession
+    sign = 1.0 if conventional or closed else -1.0
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
-              analytic.Gyro(mx, mz, const.lam, const.omega, const.b, 1.0 / const.gain, fp, fr,
+              analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
                             cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], cvc, cvk,
                             np.exp(1j * inp.psi0)),
               Mission(inp.mission.tp, inp.mission.lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty,
                       ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
               Outputs(metrics, hw, ht, hv, hs, hm))
+    hw *= sign  # the reading again
+    hm *= sign
     hist = Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None
     return metrics, hist
 
@@ -587,8 +594,8 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
         y0[:, 1] = 2 * (const.lam * q).real
         y0[:, 6::2] = z.real
         y0[:, 7::2] = z.imag
-        if not rate_mode:  # aligned to the mean reading, as in the analytic tier
-            y0[:, 4] -= -(u / const.gain).imag
+        if not rate_mode:  # aligned to the mean reading, as in the analytic tier (the platform at minus it)
+            y0[:, 4] -= (u / const.gain).imag
     nv = len(axes)
     vaxis = np.array(["xyz".index(a) for a in axes], dtype=np.int64)
     vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
@@ -604,9 +611,12 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
-                       full(const.zeta), modes.kappa if modes is not None else 1.0 / const.gain, fp, fr,
-                       full(inp.psi0)),
+                       full(const.zeta), modes.kappa if modes is not None else -1.0 / const.gain, fp, fr,
+                       full(inp.psi0)),  # open loop minus the reading, as run_analytic
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
+    if modes is None:  # the reading again
+        hw *= -1.0
+        hm *= -1.0
     return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)

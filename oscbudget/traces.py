@@ -22,8 +22,10 @@ TRACE_BYTES = 300e6
 @shared
 def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS
-    times, for the report's figures: the indicated error W, the single-axis loop's tilt and
-    position, the conventional gyro's position, and with the navigation layer the platform's
+    times, for the report's figures: the gyro's drift in the standard's sign (output = input +
+    drift: the reading open loop, minus the platform's rate closed) with the error terms'
+    drift or angle added (their white noise, ARW, aside: it has no value at an instant), the
+    single-axis loop's tilt and position, the conventional gyro's position, and with the navigation layer the platform's
     horizontal position error unaided and aided and the filter's horizontal sigma.
 
     Thinned while computing, so memory does not grow with the mission: without the
@@ -58,11 +60,18 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
         sl = slice(None, None, stride)
     h, hc = b.histories, b.conventional
     assert h is not None and hc is not None  # histories=True
-    out = {"t": h.t[sl], "w": h.w[:, sl], "tilt": h.tilt[:, sl], "position": h.position[:, sl],
+    w = -navigation.platform_sign(profile) * h.w[:, sl]
+    out = {"t": h.t[sl], "w": w, "tilt": h.tilt[:, sl], "position": h.position[:, sl],
            "conventional_position": hc.position[:, sl]}
     if plan is not None and b.nav is not None and b.nav.histories is not None:
         x, xhat = b.nav.histories["x"], b.nav.histories.get("xhat")
         assert x is not None  # histories=True
+        e = plan.errors
+        for j, ax in enumerate(e.axes if e is not None else ()):
+            assert e is not None
+            states = [e.const[j], *e.markov[j:j + 1], *e.walk[j:j + 1]] if e.rate_mode else [e.angle[j]]
+            term = x[:, sl][:, :, states].sum(axis=2)  # about the axis, W = X - i Y
+            out["w"] = out["w"] + (term if ax == "x" else -1j * term)
         pos = list(plan.model.pos)
         out["nav_position"] = x[:, sl][:, :, pos]
         if xhat is not None and plan.cov is not None:

@@ -182,8 +182,11 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
                + (B + CmA * (cth**2 - sth**2)) * w * o1
                + g.mass * g.x_c * (fperp * sth + fZ * cth) - g.mass * g.z_c * (fperp * cth - fZ * sth)) / B
         S, v, bc, phi = y[2 + 2 * nf:]
-        tilt = bc + (phi if rate_mode else -W.imag)
-        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, -W.imag]])
+        # about Y (W = X - i Y): open loop the platform turns at minus the reading (IEEE Std
+        # 1431: output = input + drift), Y = Im W; closed, W is its drift, -Im W
+        u = W.imag if kappa is None else -W.imag
+        tilt = bc + (phi if rate_mode else u)
+        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, u]])
 
     scale_th = g.mass * g.x_c * 4 * G0 / (B * p**2) + g.mass * abs(g.z_c) * G0 / (B * p**2)
     atol = np.concatenate([[scale_th, scale_th * p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])

@@ -40,8 +40,10 @@ def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
     # the drift about X and about Y (W = X - i Y) of forces f_X and f_Y: open loop D f each;
     # servoed, the platform's direct coefficient P and cross coefficient Q, a drift about X of
     # P f_X - Q f_Y and about Y of Q f_X + P f_Y (a rotation, the loop being axisymmetric)
+    # P, Q are stated as gyro drifts (IEEE Std 1431): the platform turns at minus them
     P, Q = (d["platform_g_drift"], d["platform_g_drift_cross"]) if loop == "closed" else (D, 0.0)
     fx, fy = G0, 0.5 * G0
+    w = -w if loop == "closed" else w
     assert abs(w.real - (P * fx - Q * fy)) < 2e-3 * abs(D * G0)
     assert abs(-w.imag - (Q * fx + P * fy)) < 2e-3 * abs(D * G0)
     if loop == "closed":  # the servo does not hand the instrument's coefficient on unchanged

@@ -107,8 +107,8 @@ def test_fast_transient_is_integrated_exactly():
     prof = profile(g, [{"until": 600.0, "a_z": a}], step=10.0)
     res = run_one(prof)
 
-    def u(t):  # -Im(W): the indicated angle error about Y, in closed form
-        return -np.imag(step_reading(g, a, t))
+    def u(t):  # Im(W): minus the indicated angle error about Y (W = X - i Y), in closed form:
+        return np.imag(step_reading(g, a, t))  # the platform at minus it (IEEE Std 1431)
 
     def rhs(t, y):
         S, v, bc = y

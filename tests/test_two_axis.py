@@ -8,6 +8,7 @@ import pytest
 from helpers import G0, gyro_spec, profile
 from scipy.integrate import quad_vec, solve_ivp
 
+from oscbudget import navigation
 from oscbudget.budget import simulate
 from oscbudget.ins.linear import EARTH_RATE, discretise, gyro_inputs, single_axis_model, two_axis_model, van_loan
 from oscbudget.navigation import N_MOMENTS, fly_truth
@@ -159,18 +160,20 @@ def test_reduces_to_the_single_axis_loop(mode):
                    start="steady", step=0.5, tilt=15e-6, bias=40e-6 * G0)
     b = simulate(prof, SampleSet(index=np.arange(1), values={}), histories=True, moments=True, navigate=False)
     h = b.histories
+    sign = navigation.platform_sign(prof)  # open loop: the platform turns at minus the reading
+    w, w_moments = sign * h.w, sign * h.w_moments
     K = h.t.size - 1
     for model, mount in ((two_axis_model(G0, R, 0.3, mode == "rate", earth_rate=0.0), "south"),
                          (single_axis_model(G0, R, mode == "rate"), "")):
         nc = len(model.channels)
-        u_out = gyro_inputs(h.w[0][:, None], nc, mount or "east")[:, 0]
+        u_out = gyro_inputs(w[0][:, None], nc, mount or "east")[:, 0]
         x0 = np.zeros((1, model.dim))
         north = model.pos[0]
         psi = 5 if nc == 2 else 2
         x0[0, psi] = 15e-6 - (u_out[0, -1] if mode == "displacement" else 0.0)
         x0[0, 7 if nc == 2 else 3] = 40e-6 * G0
         step = discretise(model, 0.5, 0.0, N_MOMENTS)
-        _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0, h.w_moments, h.w, mount or "east",
+        _, x = fly_truth(model, [step], np.zeros(K, dtype=np.int64), x0, w_moments, w, mount or "east",
                          keep=True)
         x = x[0]  # the one sample
         tilt = x @ model.tilt.T + u_out @ model.tilt_gyro.T

@@ -468,16 +468,19 @@ def _first_outputs(l0, nl, rate_mode, drift, angle_of_drift, rates, out, b):
         i = l0 + ln
         tr.w0r[ln], tr.w0i[ln], tr.d0r[ln], tr.d0i[ln] = _reading(
             ln, md.zr, md.zi, hg.th, dv.cw, dv.sw, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim)
-        # the indicated error: less the true rate (rate gyros) or angle (displacement)
+        # the indicated error: less the true rate (rate gyros) or angle (displacement). Only
+        # an open loop turns, and there the kernel carries minus the reading (its gain is
+        # negated, tiers.run_ode): the platform turns at minus the indicated error, so the
+        # truth is added back
         ir = i * sr
         if rate_mode:
-            tr.w0r[ln] -= rates[ir, 0, 0]
-            tr.w0i[ln] += rates[ir, 0, 2]
-            tr.d0r[ln] -= rates[ir, 0, 1]
-            tr.d0i[ln] += rates[ir, 0, 3]
+            tr.w0r[ln] += rates[ir, 0, 0]
+            tr.w0i[ln] -= rates[ir, 0, 2]
+            tr.d0r[ln] += rates[ir, 0, 1]
+            tr.d0i[ln] -= rates[ir, 0, 3]
         else:
-            tr.d0r[ln] -= rates[ir, 0, 0]
-            tr.d0i[ln] += rates[ir, 0, 2]
+            tr.d0r[ln] += rates[ir, 0, 0]
+            tr.d0i[ln] -= rates[ir, 0, 2]
         tilt = pl.bc[ln] + (pl.phi[ln] if drift else -tr.w0i[ln])
         tr.pk[0, ln] = 0.0 if angle_of_drift else math.sqrt(tr.w0r[ln] ** 2 + tr.w0i[ln] ** 2)
         tr.pk[1, ln] = abs(tilt)
@@ -962,16 +965,16 @@ def _end_readings(nl, turning, rate_mode, b):
         oya = oyb - f1[4, ln] * hl
         tar[ln] += 0.5 * hl * (oxa + oxb)
         tai[ln] -= 0.5 * hl * (oya + oyb)
-        if rate_mode:
-            w1[0, ln] -= oxb
-            w1[1, ln] += oyb
-            w1[2, ln] -= f1[3, ln]
-            w1[3, ln] += f1[4, ln]
+        if rate_mode:  # minus the reading, so the truth added back (_first_outputs)
+            w1[0, ln] += oxb
+            w1[1, ln] -= oyb
+            w1[2, ln] += f1[3, ln]
+            w1[3, ln] -= f1[4, ln]
         else:
-            w1[0, ln] -= tar[ln]
-            w1[1, ln] -= tai[ln]
-            w1[2, ln] -= oxb
-            w1[3, ln] += oyb
+            w1[0, ln] += tar[ln]
+            w1[1, ln] += tai[ln]
+            w1[2, ln] += oxb
+            w1[3, ln] -= oyb
 
 
 @njit(cache=True, inline="always")

@@ -15,11 +15,11 @@ N^2 and K^2 are two-sided densities, the standard's (IEEE Std 952, annex C): the
 variance of the reading is N^2 / tau and K^2 tau / 3, and 1 deg/sqrt(h) is 60 deg/h/sqrt(Hz).
 A vendor's one-sided density is sqrt(2) larger for the same noise.
 
-The terms are drifts as the standard's servo test measures them: the platform servoed to the
-gyro drifts at e. A rate reading (a rate gyro read open loop, or the closed platform's servo
-rate) is such a drift, and e enters psi' through the model's input map G, as the tiers' output
-does. A displacement gyro read open loop offsets the tilt by its indicated angle, so there
-alpha enters as the model's u_d. The servo's own dynamics (its bandwidth, tens of rad/s
+The terms are drifts in the standard's model equation (IEEE Std 1431/813): output = input
+rate + drift. A platform servoed to null the gyro's output turns at minus its drift, so -e
+enters psi' through the model's input map G, which takes the platform's drift (the tiers' W
+times navigation.platform_sign). A displacement gyro read open loop offsets the tilt by
+minus its indicated angle, so there -alpha enters as the model's u_d. The servo's own dynamics (its bandwidth, tens of rad/s
 against the Schuler loop's 1.2e-3 rad/s) are not in the error terms' path.
 """
 
@@ -125,7 +125,7 @@ def augment(model: LinearIns, rate_mode: bool, mount: str, axes: tuple[str, ...]
         for kind, s in sorted(mine.items(), key=lambda kv: kv[1]):  # the names in the states' order
             idx[kind].append(s)
             names.append(f"gyro_{ {'c': 'bias', 'g': 'markov', 'r': 'walk', 'a': 'angle'}[kind]}_{ax}")
-        into = model.G @ M[:, j]
+        into = -(model.G @ M[:, j])  # the platform turns at minus the drift
         for kind in ("c", "g", "r"):
             if kind in mine:
                 F[mine["a"], mine[kind]] = 1.0
@@ -135,7 +135,7 @@ def augment(model: LinearIns, rate_mode: bool, mount: str, axes: tuple[str, ...]
             F[mine["g"], mine["g"]] = -1.0 / correlation_time
         if not rate_mode:
             F[:d0, mine["a"]] = into
-            tilt[:, mine["a"]] = model.tilt_gyro @ M[:, j]
+            tilt[:, mine["a"]] = -(model.tilt_gyro @ M[:, j])
         k += per
     G = np.zeros((d, model.G.shape[1]))
     G[:d0] = model.G

@@ -132,7 +132,8 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
         closed = (summary.get("platform_loop") or {}).get("loop") == "closed"
         unit_si = "rad/s" if closed else metrics[headline[0]]["unit"]  # closed: W is the platform's drift
         scale, unit = SCALES[unit_si]
-        what = "platform drift" if closed else ("indicated angle error" if unit_si == "rad" else "indicated rate error")
+        what = ("gyro drift (the platform turns at minus it)" if closed else
+                ("indicated angle error" if unit_si == "rad" else "indicated rate error"))
         figs["gyro"] = figures.gyro_envelope(tr["t"], tr["w"], unit, scale, what)
         nav = "nav_position" in tr
         unaided = horizontal(tr["nav_position"]) if nav else np.abs(tr["position"])
