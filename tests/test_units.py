@@ -223,3 +223,11 @@ def test_a_units_factor_read_once_gives_pints_own_bits(unit):
             text = f"{x!r} {unit}"
             base, turns = units._read(text, dimension)
             assert units._parse(text, dimension) == base * turns, (text, dimension)
+
+
+@pytest.mark.parametrize("text", ["nan", "inf", "-inf", "nan rad", "inf deg"])
+@pytest.mark.parametrize("dimension", ["angle", "dimensionless", "length"])
+def test_a_quoted_non_finite_number_is_called_so(text, dimension):
+    # 'nan' in quotes reached pint as a plain number and was refused as "units that cancel"
+    with pytest.raises(UnitProblem, match="non-finite"):
+        to_si(text, dimension)

@@ -203,6 +203,8 @@ def _read(text: str, dimension: str) -> tuple[float, float]:
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}, too large for a float") from None
     except Exception as exc:  # pint raises many types for junk; all mean "cannot read"
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} ({type(exc).__name__})") from None
+    if not math.isfinite(number):  # 'nan' or 'inf' in quotes: pint reads them as plain numbers
+        raise UnitProblem(f"{expectation(dimension)}, got a non-finite value {text!r}")
     if not dict(q.unit_items()):  # a plain number in a string, or units that cancel ('1e-4 m/m')
         if dimension != "dimensionless" and re.search(r"[A-Za-z%]", _NUMBER.sub("", rewritten)):
             raise UnitProblem(f"{expectation(dimension)}, got {text!r}, whose units cancel to a plain ratio")
