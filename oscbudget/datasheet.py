@@ -19,7 +19,7 @@ Each coefficient says how it was obtained. So far:
   (about X) and a cross part (about Y), from the analytic tier in the steady state of a
   lateral force, stated as the gyro drift that turns the platform so (the platform turns at
   minus it). It is the share F that gyro.loop's final-value theorem gives, applied to D
-  (|F| = 0.71 for OG1 at its 12 rad/s default bandwidth, turned by 45 degrees: the residual
+  (|F| = 0.71 for OG1 at its 12 rad/s default bandwidth, turned by 135 degrees: the residual
   spring of a detuned rotor). tests/test_datasheet.py checks both coefficients against the
   ODE tier.
 * **axial acceleration**: no steady drift. The static deflection m x_c f_z / (B p^2) is fixed

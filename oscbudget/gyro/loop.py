@@ -48,8 +48,8 @@ rotor's displacement after a step, phi_0 = 2 m x_c a / ((B + C - A) p^2), stays 
 but for the share zeta p / beta the damping takes back before the platform follows, and a
 lateral unbalance's drift m z_c a / H is followed by the same F. Detuned, F is about
 beta_c / (beta_c + zeta p - i Delta): the residual spring pulls the rotor back toward the case at
-the beat, and the platform keeps what a servo faster than |Delta| catches (OG1: 0.08 at
-2 rad/s, 0.68 at its default 12 rad/s).
+the beat, and the platform keeps what a servo faster than |Delta| catches (|F| for OG1:
+0.08 at 2 rad/s, 0.72 at its default 12 rad/s, arg F = -136 deg).
 """
 
 from __future__ import annotations
