@@ -106,6 +106,7 @@ def test_the_reports_traces_are_thinned_while_computed():
     (at full resolution they took 80 bytes a sample-point, 7 GB), and the values at those
     times are the full-resolution run's (to 1e-9 of their peak: the tiers are exact at any
     output time, whatever the step)."""
+    from oscbudget import navigation
     from oscbudget.budget import simulate
     from oscbudget.sampling import draw
     from oscbudget.traces import TRACE_POINTS, traces
@@ -123,7 +124,9 @@ def test_the_reports_traces_are_thinned_while_computed():
     full = simulate(short, draw(short, 0, 100), histories=True).histories
     idx = np.searchsorted(full.t, tr["t"])
     assert np.allclose(full.t[idx], tr["t"])
-    for key, h in (("w", full.w), ("position", full.position), ("tilt", full.tilt)):
+    # the traced drift is in the standard's sign: the reading open loop, minus the platform's rate closed
+    drift = -navigation.platform_sign(short) * full.w
+    for key, h in (("w", drift), ("position", full.position), ("tilt", full.tilt)):
         assert np.max(np.abs(tr[key] - h[:, idx])) <= 1e-9 * np.max(np.abs(h)), key
 
 
