@@ -206,7 +206,8 @@ class GyroInputs:
     """One block's inputs to the gyro tiers, arrays over its n samples [SI].
 
     index : (n,) sample indices;  g : the gyro's parameters (GYRO_PARAMETERS);  psi0 : (n,)
-    the spin phase, the rotor's angle at t = 0 [rad];  const : its modal constants;  mode : displacement | rate;  start : steady | rest;  duration [s];
+    the spin phase, the rotor's angle at t = 0 [rad];  const : its modal constants;  mode :
+    displacement | rate;  start : steady | rest;  duration [s];
     mission : the piecewise mission (mission.MissionArrays);  modes : the closed platform
     loop (gyro.loop.LoopModes), None open loop;  beta : the servo's bandwidth [rad/s];
     lines : (axes, amp, nu, ph) every sine line, a random vibration's realisation included;
@@ -565,6 +566,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     histories : Histories or None
     """
     g, const, modes, mis, t_out = inp.g, inp.const, inp.modes, inp.mission, inp.t_out
+    sign = 1.0 if modes is not None else -1.0  # open loop the kernel carries minus the reading (run_analytic)
     axes, amp, nu, ph = inp.lines
     vib_terms = inp.terms
     fp, fr = inp.filt
@@ -582,9 +584,8 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
         lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
         alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
                                 (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
-        slope = np.zeros_like(alpha)  # the level at t = 0 held: a ramp starts there
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
-        x = loop.steady_state(modes, alpha, slope, freq)
+        x = loop.steady_state(modes, alpha, freq)  # the level at t = 0 held: a ramp starts there
         y0[:, 0:2] = x[:, 0:2]
         y0[:, 6:] = x[:, 2:]
     elif inp.start == "steady":
@@ -611,12 +612,11 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
-                       full(const.zeta), modes.kappa if modes is not None else -1.0 / const.gain, fp, fr,
-                       full(inp.psi0)),  # open loop minus the reading, as run_analytic
+                       full(const.zeta), modes.kappa if modes is not None else sign / const.gain, fp, fr,
+                       full(inp.psi0)),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
-    if modes is None:  # the reading again
-        hw *= -1.0
-        hm *= -1.0
+    hw *= sign  # the reading again
+    hm *= sign
     return metrics, (Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None)

@@ -25,8 +25,8 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     times, for the report's figures: the gyro's drift in the standard's sign (output = input +
     drift: the reading open loop, minus the platform's rate closed) with the error terms'
     drift or angle added (their white noise, ARW, aside: it has no value at an instant), the
-    single-axis loop's tilt and position, the conventional gyro's position, and with the navigation layer the platform's
-    horizontal position error unaided and aided and the filter's horizontal sigma.
+    single-axis loop's tilt and position, the conventional gyro's position, and with the
+    navigation layer the platform's horizontal position error unaided and aided and the filter's horizontal sigma.
 
     Thinned while computing, so memory does not grow with the mission: without the
     navigation layer the gyro tiers and the single-axis loop are exact at their output times
@@ -66,16 +66,17 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     if plan is not None and b.nav is not None and b.nav.histories is not None:
         x, xhat = b.nav.histories["x"], b.nav.histories.get("xhat")
         assert x is not None  # histories=True
+        x = x[:, sl]
         e = plan.errors
-        for j, ax in enumerate(e.axes if e is not None else ()):
-            assert e is not None
-            states = [e.const[j], *e.markov[j:j + 1], *e.walk[j:j + 1]] if e.rate_mode else [e.angle[j]]
-            term = x[:, sl][:, :, states].sum(axis=2)  # about the axis, W = X - i Y
-            out["w"] = out["w"] + (term if ax == "x" else -1j * term)
+        if e is not None:  # the error terms' drift (or angle) about each axis, W = X - i Y
+            for j, ax in enumerate(e.axes):
+                states = [e.const[j], *e.markov[j:j + 1], *e.walk[j:j + 1]] if e.rate_mode else [e.angle[j]]
+                term = x[:, :, states].sum(axis=2)
+                out["w"] = out["w"] + (term if ax == "x" else -1j * term)
         pos = list(plan.model.pos)
-        out["nav_position"] = x[:, sl][:, :, pos]
+        out["nav_position"] = x[:, :, pos]
         if xhat is not None and plan.cov is not None:
-            out["nav_aided_error"] = x[:, sl][:, :, pos] - xhat[:, sl][:, :, pos]
+            out["nav_aided_error"] = x[:, :, pos] - xhat[:, sl][:, :, pos]
             P = plan.cov.P[sl]
             out["nav_sigma"] = np.sqrt(sum(P[:, i, i] for i in pos))
     return out

@@ -218,11 +218,10 @@ def unstable(modes: LoopModes) -> np.ndarray:
     return np.nonzero(modes.poles.real.max(axis=1) >= 0.0)[0]
 
 
-def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.ndarray) -> np.ndarray:
+def steady_state(modes: LoopModes, alpha: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """The closed loop's physical state at t = 0 in steady state under the real forcing
-    sum_r Re[(alpha_r + slope_r t) e^{i nu_r t}] over B. Per mode the particular solution of
-    y' = lam y + w f for (a0 + a1 t) e^{k t} is (d0 + d1 t) e^{k t}, d1 = w a1 / (k - lam),
-    d0 = (w a0 - d1) / (k - lam).
+    sum_r Re[alpha_r e^{i nu_r t}] over B, held (a ramp starts at t = 0). Per mode the
+    particular solution of y' = lam y + w f for a0 e^{k t} is w a0 / (k - lam) e^{k t}.
 
     Parameters
     ----------
@@ -230,8 +229,6 @@ def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.
         The closed loops, with their eigenvectors (loop_modes(..., vectors=True)).
     alpha : numpy.ndarray
         (n, R) [1/s^2], complex.
-    slope : numpy.ndarray
-        (n, R) [1/s^3], complex.
     nu : numpy.ndarray
         (n, R) [rad/s].
 
@@ -247,9 +244,7 @@ def steady_state(modes: LoopModes, alpha: np.ndarray, slope: np.ndarray, nu: np.
     lam = modes.poles[:, :, None]
     for half in (0, 1):
         a0 = 0.5 * (alpha if half == 0 else np.conj(alpha))[:, None, :]
-        a1 = 0.5 * (slope if half == 0 else np.conj(slope))[:, None, :]
         k = 1j * (nu if half == 0 else -nu)[:, None, :]
-        d1 = w * a1 / (k - lam)
-        d0 = (w * a0 - d1) / (k - lam)
+        d0 = w * a0 / (k - lam)
         x += np.einsum("nij,nj->ni", modes.V, d0.sum(axis=2))
     return x.real
