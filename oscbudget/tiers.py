@@ -124,9 +124,27 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
 
 
 @shared
+def servo(profile: MissionProfile) -> loop.Servo:
+    """The platform servo: the profile's ins.servo, its defaults for the nominal spin rate
+    (gyro.loop.make_servo).
+
+    Parameters
+    ----------
+    {shared: profile}
+
+    Returns
+    -------
+    Servo
+    """
+    sv = profile.ins.servo
+    return loop.make_servo(sv.kind, nominal(profile.gyro.spin_rate), profile.ins.servo_bandwidth, sv.integral_corner,
+                           sv.inertia)
+
+
+@shared
 def servo_bandwidth(profile: MissionProfile) -> float:
-    """The platform servo's bandwidth: the profile's, or the default for its nominal spin
-    rate (gyro.loop.default_servo_bandwidth).
+    """The platform servo's bandwidth (its crossover): the profile's, or the default for its
+    law and nominal spin rate (gyro.loop.default_servo_bandwidth).
 
     Parameters
     ----------
@@ -135,9 +153,9 @@ def servo_bandwidth(profile: MissionProfile) -> float:
     Returns
     -------
     float
-        beta [rad/s].
+        [rad/s].
     """
-    return profile.ins.servo_bandwidth or loop.default_servo_bandwidth(nominal(profile.gyro.spin_rate))
+    return servo(profile).bandwidth
 
 
 @shared
@@ -158,13 +176,15 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
     LoopModes
     """
     vectors = profile.run.model == "ode" and profile.motion.start == "steady"
-    modes = loop.loop_modes(const, servo_bandwidth(profile), vectors=vectors)
+    sv = servo(profile)
+    modes = loop.loop_modes(const, sv, vectors=vectors)
     bad = loop.unstable(modes)
     if bad.size:
-        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the platform loop of {streams.sample_name(samples.index[bad[0]])} "
-                                    f"is unstable at {servo_bandwidth(profile):.4g} rad/s: the demodulator's delay "
-                                    f"allows about {loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} "
-                                    "rad/s (a 60 deg phase margin)")], profile.source)
+        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the {sv.kind} platform loop of "
+                                    f"{streams.sample_name(samples.index[bad[0]])} is unstable at {sv.bandwidth:.4g} "
+                                    f"rad/s: the demodulator's delay allows about "
+                                    f"{loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} rad/s")],
+                           profile.source)
     return modes
 
 
@@ -210,6 +230,8 @@ class GyroInputs:
     displacement | rate;  start : steady | rest;  duration [s];
     mission : the piecewise mission (mission.MissionArrays);  modes : the closed platform
     loop (gyro.loop.LoopModes), None open loop;  beta : the servo's bandwidth [rad/s];
+    torque : (n,) the gimbal torque's (T / J) e^{i psi0}, T = T_X - i T_Y [rad/s^2] (zeros
+    but for a type-2 servo);
     lines : (axes, amp, nu, ph) every sine line, a random vibration's realisation included;
     terms : (ra, rw) their forcing of the oscillogyro;  conventional : (cvc, cvk, mzH) of the
     conventional gyro;  filt : (fp, fr) the demodulator's modes;  t_out : (n_out,) output
@@ -228,6 +250,7 @@ class GyroInputs:
     mission: MissionArrays
     modes: loop.LoopModes | None
     beta: float
+    torque: np.ndarray
     lines: tuple[list, list, list, list]
     terms: tuple[np.ndarray, np.ndarray]
     conventional: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -293,13 +316,65 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     step = profile.run.output_step
     n_sub = int(np.ceil(step / MAX_STEP - 1e-12))
     ins = profile.ins
+    sv = ins.servo
+    torque = ((samples.get(sv.torque_x) - 1j * samples.get(sv.torque_y)) / sv.inertia * np.exp(1j * psi0)
+              if ins.closed and sv.kind != "proportional" else np.zeros(samples.index.size, np.complex128))
     return GyroInputs(
         index=samples.index, g=g, psi0=psi0, const=const, mode=profile.gyro.mode, start=profile.motion.start,
         duration=profile.motion.duration, mission=mis, modes=modes,
-        beta=servo_bandwidth(profile) if ins.closed else 0.0, lines=(axes, amp, nu, ph), terms=terms,
+        beta=servo_bandwidth(profile) if ins.closed else 0.0, torque=np.ascontiguousarray(torque, np.complex128),
+        lines=(axes, amp, nu, ph), terms=terms,
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
         gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile))
+
+
+def torque_forcing(modes: loop.LoopModes, torque: np.ndarray) -> np.ndarray:
+    """The gimbal torque's forcing of each closed-loop mode at e^{i omega t} and
+    e^{-i omega t} (gyro.analytic.closed_loop_piece's torque).
+
+    Parameters
+    ----------
+    modes : LoopModes
+        The closed loops.
+    torque : numpy.ndarray
+        (T / J) e^{i psi0} per sample (n,) [rad/s^2], complex.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2, N) [rad/s^2], complex.
+    """
+    out = np.empty(modes.torque.shape, np.complex128)
+    out[:, 0] = modes.torque[:, 0] * torque[:, None]
+    out[:, 1] = modes.torque[:, 1] * np.conj(torque)[:, None]
+    return out
+
+
+def servo_arrays(sm: loop.ServoMatrices | None, torque: np.ndarray,
+                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ODE tier's servo (engine.ode.Gyro's sA, sb, sc, st): the system and the gimbal
+    torque's forcing g T / J in the case frame, empty without a type-2 servo.
+
+    Parameters
+    ----------
+    sm : ServoMatrices or None
+        The servo (LoopModes.servo), None open loop.
+    torque : numpy.ndarray
+        T / J per sample (n,) [rad/s^2], complex.
+    n : int
+        The samples.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        sA (n, S, S), sb (n, S), sc (S,), st (n, S), complex.
+    """
+    if sm is None or not sm.c.size:
+        return (np.zeros((n, 0, 0), np.complex128), np.zeros((n, 0), np.complex128), np.zeros(0, np.complex128),
+                np.zeros((n, 0), np.complex128))
+    return (np.ascontiguousarray(sm.A), np.ascontiguousarray(sm.b), np.ascontiguousarray(sm.c),
+            np.ascontiguousarray(torque[:, None] * sm.g[None, :]))
 
 
 @shared
@@ -328,6 +403,8 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     mx, mz = (0.0 * mzH, mzH) if conventional else (const.mxB, const.mzB)
     closed = inp.modes is not None and not conventional
     cpole, cres = (inp.modes.poles, inp.modes.resid) if inp.modes is not None else (np.zeros((n, 0), np.complex128),) * 2
+    ctorque = (torque_forcing(inp.modes, inp.torque) if closed and inp.modes is not None
+               else np.zeros((n, 2, cpole.shape[1] if closed else 0), np.complex128))
     nh = t_out.size if keep else 0
     metrics = np.zeros((n, len(ENGINE_COLUMNS)))
     hw = np.zeros((n, nh), np.complex128)
@@ -341,7 +418,7 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     sign = 1.0 if conventional or closed else -1.0
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
-                            cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], cvc, cvk,
+                            cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], ctorque, cvc, cvk,
                             np.exp(1j * inp.psi0)),
               Mission(inp.mission.tp, inp.mission.lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty,
                       ra, rw),
@@ -577,7 +654,9 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     def full(x: Any) -> np.ndarray:
         return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
 
-    y0 = np.zeros((n, N_STATE_FIXED + 2 * nf))
+    sm = modes.servo if modes is not None else None
+    nsv = sm.c.size if sm is not None else 0
+    y0 = np.zeros((n, N_STATE_FIXED + 2 * nf + 2 * nsv))
     y0[:, 4] = inp.tilt0
     spin = np.exp(1j * inp.psi0)  # the rotor's angle at t = 0: the lateral force's phase
     if inp.start == "steady" and modes is not None:
@@ -585,9 +664,13 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
         alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
                                 (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
-        x = loop.steady_state(modes, alpha, freq)  # the level at t = 0 held: a ramp starts there
+        x = loop.steady_state(modes, alpha, freq, inp.torque, const.omega)  # the level at t = 0 held
         y0[:, 0:2] = x[:, 0:2]
-        y0[:, 6:] = x[:, 2:]
+        y0[:, 6:6 + 2 * nf] = x[:, 2:2 + 2 * nf]
+        if nsv:  # the servo's states carried by e^{i psi} in the loop's matrix: at t = 0, by e^{i psi0}
+            sig = (x[:, 2 + 2 * nf::2] + 1j * x[:, 3 + 2 * nf::2]) * np.conj(spin)[:, None]
+            y0[:, 6 + 2 * nf::2] = sig.real
+            y0[:, 7 + 2 * nf::2] = sig.imag
     elif inp.start == "steady":
         q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB, spin,
                                          mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, (fp, fr))
@@ -613,7 +696,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
                        full(const.zeta), modes.kappa if modes is not None else sign / const.gain, fp, fr,
-                       full(inp.psi0)),
+                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n)),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))

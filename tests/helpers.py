@@ -137,7 +137,7 @@ def harmonic_balance_error(g: GyroSpec, Om: float) -> complex:
     return complex(err)
 
 
-def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11, kappa=None):
+def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11, kappa=None, servo=None):
     """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
     demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol
     (1e-11 by default) with atol scaled to each state (the default atol of 1e-6 is larger than theta).
@@ -145,7 +145,11 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
     With kappa (the servo's -beta_c / G_d) the platform's servo closes the loop as
     docs/equations.md writes it: the case turns at W = Omega_X - i Omega_Y = kappa sum z, its
     rate W' = kappa sum z', and eq. (2) takes its turn terms in full (the hinge's equation
-    there, from Euler's); W is then the drift returned (the platform is not integrated)."""
+    there, from Euler's); W is then the drift returned (the platform is not integrated).
+
+    With servo, a dict (beta, k_i, w_m, pick, torque), the type-2 servo of docs/equations.md
+    closes it instead: the pick-off angle e = pick sum z, the states I' = e and
+    W' = -w_m (W + beta e + k_i I) + torque (T / J), the case turning at W."""
     poles, res = bessel_modes(g.spin_rate)  # from the filter's specification (helpers)
     nf = poles.size
     B, CmA, k, w = g.B, g.C - g.A, g.stiffness, g.spin_rate
@@ -173,26 +177,34 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
         dz = poles * z + res * 2 * th * (cps - 1j * sps)
         # eq. (2) with psi = omega t, T_2 = 0; open loop the case does not turn (the seed's
         # phi' = 0), closed it turns at the servo's W = Omega_X - i Omega_Y
-        W = z.sum() * (inv_gain if kappa is None else kappa)
-        turn, dturn = (0j, 0j) if kappa is None else (W, kappa * dz.sum())  # Omega_X - i Omega_Y and its rate
+        if servo is not None:
+            W = y[-4] + 1j * y[-3]
+            e = servo["pick"] * z.sum()
+            dW = -servo["w_m"] * (W + servo["beta"] * e + servo["k_i"] * (y[-2] + 1j * y[-1])) + servo["torque"]
+            turn, dturn = W, dW
+        else:
+            W = z.sum() * (inv_gain if kappa is None else kappa)
+            turn, dturn = (0j, 0j) if kappa is None else (W, kappa * dz.sum())  # Omega_X - i Omega_Y and its rate
         o1 = turn.real * cps - turn.imag * sps  # Omega_1, the turn about the hinge axis
         ody = -dturn.real * sps - dturn.imag * cps  # Omega' . y'
         fperp = fX * cps + fY * sps
         acc = (-cdamp * dth - k * th - CmA * (w**2 - o1**2) * sth * cth - B * ody
                + (B + CmA * (cth**2 - sth**2)) * w * o1
                + g.mass * g.x_c * (fperp * sth + fZ * cth) - g.mass * g.z_c * (fperp * cth - fZ * sth)) / B
-        S, v, bc, phi = y[2 + 2 * nf:]
+        S, v, bc, phi = y[2 + 2 * nf:6 + 2 * nf]
         # about Y (W = X - i Y): open loop the platform turns at minus the reading (IEEE Std
         # 1431: output = input + drift), Y = Im W; closed, W is its drift, -Im W
-        u = W.imag if kappa is None else -W.imag
+        u = W.imag if kappa is None and servo is None else -W.imag
         tilt = bc + (phi if rate_mode else u)
-        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, u]])
+        extra = [] if servo is None else [dW.real, dW.imag, e.real, e.imag]
+        return np.concatenate([[dth, acc], dz.real, dz.imag, [v, G0 * tilt, -v / R, u], extra])
 
     scale_th = g.mass * g.x_c * 4 * G0 / (B * p**2) + g.mass * abs(g.z_c) * G0 / (B * p**2)
-    atol = np.concatenate([[scale_th, scale_th * p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th]])
+    atol = np.concatenate([[scale_th, scale_th * p], np.full(2 * nf, scale_th), [1e-12, 1e-12, scale_th, scale_th],
+                           [] if servo is None else np.full(4, scale_th)])
     edges = sorted({0.0, *[s["until"] for s in segs if s["until"] < duration], duration})
     out = []
-    y = np.zeros(4 + 2 * nf + 2)
+    y = np.zeros(4 + 2 * nf + 2 + (0 if servo is None else 4))
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         te = t_eval[(t_eval >= a) & (t_eval <= b)]
         sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=rtol, atol=rtol * atol, t_eval=te,
@@ -201,5 +213,7 @@ def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11
         y = sol.y[:, -1] if sol.t[-1] == b else solve_ivp(rhs, (sol.t[-1], b), sol.y[:, -1], method="DOP853",
                                                             rtol=rtol, atol=rtol * atol).y[:, -1]
     Y = np.concatenate(out, axis=1)
+    if servo is not None:
+        return Y[-4] + 1j * Y[-3], Y[2 + 2 * nf]
     W = (Y[2:2 + nf] + 1j * Y[2 + nf:2 + 2 * nf]).sum(axis=0) * (inv_gain if kappa is None else kappa)
     return W, Y[2 + 2 * nf]

@@ -13,13 +13,14 @@ from helpers import G0, constants, gyro_spec, harmonic_balance_error, ode_refere
 
 from oscbudget.budget import simulate
 from oscbudget.config import load_profile
-from oscbudget.config.schema import Dist, MotionSpec, MotionTable
+from oscbudget.config.schema import Dist, MotionSpec, MotionTable, ServoSpec
 from oscbudget.engine.ode import LANES, RK_A, RK_B, RK_C
 from oscbudget.gyro import loop
 from oscbudget.gyro.demod import DROP
 from oscbudget.gyro.ode import small_angle_trig
+from oscbudget.gyro.params import rate_gain
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.tiers import servo_bandwidth
+from oscbudget.tiers import servo
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -82,13 +83,35 @@ def test_matches_a_tight_adaptive_solution_with_the_platform_loop_closed():
     # for a step 2.2 times shorter, so what is left is the kernel's step, not the oracle's
     g = gyro_spec("OG1", z_c=0.4e-6, damping_ratio=5e-3)
     segs = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]
-    prof = ode(profile(g, segs, step=0.01, platform_loop="closed"))
-    kappa = complex(loop.loop_modes(constants(g, 1), servo_bandwidth(prof)).kappa[0])
+    prof = ode(profile(g, segs, step=0.01, platform_loop="closed", servo=ServoSpec(kind="proportional")))
+    kappa = complex(loop.loop_modes(constants(g, 1), servo(prof)).kappa[0])
     for step_phase, bound in ((None, 1e-6), (0.6, 1e-8)):
         run = dataclasses.replace(prof.run, step_phase=step_phase) if step_phase else prof.run
         res = run_one(dataclasses.replace(prof, run=run))
         W, _ = ode_reference(g, segs, 1.5, res.histories.t, kappa=kappa)
         assert np.max(np.abs(res.histories.w[0] - W)) <= bound * np.max(np.abs(W)), step_phase
+
+
+def test_matches_a_tight_adaptive_solution_with_the_type_2_servo():
+    # the type-2 servo (the default): its states (W, int e) integrated by the kernel's explicit
+    # stages in the case frame, against scipy's DOP853 on the system written out from
+    # docs/equations.md (helpers.ode_reference with servo), a gimbal torque on too. The
+    # servo's integral gain comes from the static gain's closed form e^{i Delta tau_d} G_r / G_d,
+    # not gyro.loop.static_gain's solve. The same case as above; bound 1e-6 of the peak.
+    g = gyro_spec("OG1", z_c=0.4e-6, damping_ratio=5e-3)
+    segs = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]
+    torque = 2e-6 - 1e-6j  # T_X - i T_Y [N m]
+    prof = ode(profile(g, segs, step=0.01, platform_loop="closed",
+                       servo=ServoSpec(torque_x=torque.real, torque_y=-torque.imag, inertia=0.02)))
+    sv = servo(prof)
+    c = constants(g, 1)
+    pick = complex(loop.servo_gain(c, 1.0)[0] / c.gain_d[0])
+    p0 = pick * complex(rate_gain(c.K, c.omega, c.lam, c.b)[0])
+    ref = {"beta": sv.bandwidth, "w_m": sv.motor_corner, "pick": pick, "torque": torque / 0.02,
+           "k_i": sv.integral_corner * (1 / p0 + sv.bandwidth)}
+    res = run_one(prof)
+    W, _ = ode_reference(g, segs, 1.5, res.histories.t, servo=ref)
+    assert np.max(np.abs(res.histories.w[0] - W)) <= 1e-6 * np.max(np.abs(W))
 
 
 CASES = {

@@ -18,6 +18,7 @@ import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
 from oscbudget.budget import simulate
+from oscbudget.config.schema import ServoSpec
 from oscbudget.errors import ProfileError
 from oscbudget.gyro.loop import default_servo_bandwidth, servo_gain
 from oscbudget.gyro.params import rate_gain
@@ -26,7 +27,9 @@ from oscbudget.tiers import servo_bandwidth
 
 
 def closed(g, segments, beta=None, **kw):
-    return profile(g, segments, platform_loop="closed", servo_bandwidth=beta, **kw)
+    """The proportional law (type: proportional), whose closed forms these tests check; the
+    type-2 servo's are in tests/test_servo.py."""
+    return profile(g, segments, platform_loop="closed", servo_bandwidth=beta, servo=ServoSpec(kind="proportional"), **kw)
 
 
 def platform_angle(r, step):

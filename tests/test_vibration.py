@@ -14,7 +14,7 @@ from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.loop import loop_modes
 from oscbudget.mission import psd_at, random_lines, reading_windows
 from oscbudget.sampling import SampleSet
-from oscbudget.tiers import servo_bandwidth
+from oscbudget.tiers import servo, servo_bandwidth
 from oscbudget.vibration import line_mean_square
 
 PSD = RandomVibration(axis="z", nu=(2 * np.pi * 20, 2 * np.pi * 80), psd=(0.001 * G0**2, 0.004 * G0**2),
@@ -103,7 +103,7 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     _, amp, nu, _ = random_lines(prof, samples, omega)
     c = constants(g, n)
     fp, fr = filter_modes(omega)
-    modes = loop_modes(c, servo_bandwidth(prof)) if loop == "closed" else None
+    modes = loop_modes(c, servo(prof)) if loop == "closed" else None
     m = line_mean_square(c, fp, fr, axis, np.asarray(nu).T, modes)
     predicted = np.sum(np.square(np.asarray(amp)).T * m, axis=1)
     got = np.mean(np.abs(res.histories.w) ** 2, axis=1)

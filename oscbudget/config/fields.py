@@ -223,6 +223,22 @@ AIDING = (
     _k("outages", LIST, "intervals without fixes", items=OUTAGE),
 )
 
+#: the platform servo: a torque motor on the platform's inertia with lead compensation (type-2),
+#: or the seed-era rate command in proportion to the pick-off (proportional)
+SERVO = (
+    _k("type", CHOICE, "type-2: a torque motor on the platform's inertia driven through a proportional-integral "
+       "compensator, so a constant drift leaves no standing error; proportional: the platform's rate commanded from "
+       "the pick-off angle (type 1)",
+       default="type-2", choices=("type-2", "proportional")),
+    _k("integral_corner", "angular_rate", "type-2: where the integral path takes over from the proportional, the "
+       "closed loop's slowest pole; default a tenth of the bandwidth", lo=0.0, lo_open=True),
+    _k("inertia", "inertia", "type-2: the platform's moment of inertia about each gimbal axis", default=0.02, lo=0.0,
+       lo_open=True, usual=(1e-5, 10.0)),
+    _tolerance("torque_x", "torque", "type-2: the gimbal's constant disturbance torque about X (bearing friction, "
+               "cable and slip-ring restraint), e.g. '1e-4 N*m'", "gimbal torque X", default=0.0, usual=(0.0, 0.1)),
+    _tolerance("torque_y", "torque", "type-2: the same about Y", "gimbal torque Y", default=0.0, usual=(0.0, 0.1)),
+)
+
 INS = (
     _k("model", CHOICE, "single_axis: one Schuler channel; two_axis: north and east with Earth rate",
        default="single_axis", choices=("single_axis", "two_axis")),
@@ -247,8 +263,11 @@ INS = (
     _k("aiding", SECTION, "position and velocity fixes for the Kalman filter", items=AIDING),
     _k("platform_loop", CHOICE, "closed: the servo nulls the gyro's pick-off; open: the seed's assumption",
        default="closed", choices=("closed", "open")),
-    _k("servo_bandwidth", "angular_rate", "the platform servo's bandwidth (closed loop); default 60 deg phase margin",
+    _k("servo_bandwidth", "angular_rate", "the platform servo's bandwidth: its proportional gain, the loop's crossover for a "
+       "free rotor (closed loop); default the fastest with a 60 deg phase margin against the demodulator's delay",
        lo=0.0, lo_open=True),
+    _k("servo", SECTION, "the platform servo (closed loop): its law, integral corner, the platform's inertia and the "
+       "gimbal's disturbance torques", items=SERVO),
 )
 
 RUN = (

@@ -16,7 +16,7 @@ from oscbudget.config import fields as F
 from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
-from oscbudget.config.schema import Dist, GyroErrors, Limit, MissionProfile, MotionSpec, nominal
+from oscbudget.config.schema import Dist, GyroErrors, InsSpec, Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
@@ -24,6 +24,7 @@ from oscbudget.config.yamltree import YamlProblem, parse_yaml
 from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.checks import check_gyro_physics, loop_instability
+from oscbudget.gyro.loop import make_servo
 
 #: longest output step of the navigation layer: its step series is exact to (W_s L)^5 / 120 [s]
 MAX_NAV_STEP = 60.0
@@ -156,10 +157,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         for key, message, _ in check_gyro_physics(nominal_gyro):
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
     if gyro is not None and ins.closed and not r.problems:
-        why = loop_instability(nominal_gyro, gyro.mode, ins.servo_bandwidth)
-        if why:
-            m = top["ins"].value if "ins" in top else {}
-            r.error("ins.servo_bandwidth", line_of(m, "servo_bandwidth", top.get("ins")), why)
+        _check_loop(r, top, nominal_gyro, gyro.mode, ins)
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
     profile = MissionProfile(
@@ -311,6 +309,23 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
     limits = sections.limits(r, top.get("limits")) if top else ()
     problems = [Problem(p.path.replace("<root>.", ""), p.line, p.message) for p in r.problems]
     return (limits if not problems else ()), problems
+
+
+def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str, ins: InsSpec) -> None:
+    """Refuse a servo whose loop is unstable with the nominal gyro, or whose integral corner
+    is not below its bandwidth, at the key to blame and its line (gyro.checks.loop_instability)."""
+    sv = make_servo(ins.servo.kind, nominal_gyro["spin_rate"], ins.servo_bandwidth, ins.servo.integral_corner,
+                    ins.servo.inertia)
+    why = loop_instability(nominal_gyro, mode, sv, ins.servo_bandwidth is not None)
+    if not why:
+        return
+    m = top["ins"].value if "ins" in top else {}
+    if why[0] == "ins.servo.integral_corner":
+        sm = m["servo"].value if "servo" in m else {}
+        line = line_of(sm, "integral_corner", m.get("servo"))
+    else:
+        line = line_of(m, "servo_bandwidth", top.get("ins"))
+    r.error(why[0], line, why[1])
 
 
 @shared

@@ -157,6 +157,19 @@ class Aiding:
 
 
 @dataclass(frozen=True)
+class ServoSpec:
+    """The platform servo (ins.servo; gyro.loop.Servo): its law, the lead's integral corner
+    (None: a quarter of the bandwidth) [rad/s], the platform's inertia about each gimbal
+    axis [kg m^2] and the gimbal's constant disturbance torques about X and Y [N m]."""
+
+    kind: str = "type-2"
+    integral_corner: float | None = None
+    inertia: float = 0.02
+    torque_x: Param = 0.0
+    torque_y: Param = 0.0
+
+
+@dataclass(frozen=True)
 class InsSpec:
     """The platform. With two_axis, initial_tilt and accelerometer_bias are the north
     channel's; the east channel draws its own values from the same distributions
@@ -183,6 +196,7 @@ class InsSpec:
     accelerometer_misalignment: Param = 0.0
     accelerometer_scale_factor_east: Param = 0.0
     accelerometer_misalignment_east: Param = 0.0
+    servo: ServoSpec = ServoSpec()
 
     @property
     def accelerometer_terms(self) -> bool:

@@ -21,6 +21,7 @@ from oscbudget.config.schema import (
     Limit,
     Param,
     RunSpec,
+    ServoSpec,
 )
 from oscbudget.config.yamltree import YNode
 from oscbudget.docstrings import shared
@@ -177,7 +178,44 @@ def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> I
                    accelerometer_bias_east=east(v["accelerometer_bias"]),
                    accelerometer_scale_factor_east=east(v["accelerometer_scale_factor"]),
                    accelerometer_misalignment_east=east(v["accelerometer_misalignment"]),
-                   aiding=aiding(r, m.get("aiding"), duration, step))
+                   aiding=aiding(r, m.get("aiding"), duration, step),
+                   servo=servo(r, m.get("servo"), v["platform_loop"] == "closed", v["servo_bandwidth"]))
+
+
+def servo(r: Reader, node: YNode | None, closed: bool, bandwidth: float | None) -> ServoSpec:
+    """The ins.servo section: its law first (it decides which keys may be given), then the
+    integral corner, the inertia and the gimbal torques.
+
+    Parameters
+    ----------
+    r : Reader
+        The profile's reader (problems are recorded on it).
+    node : YNode or None
+        The section.
+    closed : bool
+        Whether the platform loop is closed (only then is there a servo).
+    bandwidth : float or None
+        ins.servo_bandwidth [rad/s], None for the default.
+
+    Returns
+    -------
+    ServoSpec
+    """
+    m = r.section(node, "ins.servo", F.SERVO) or {}
+    if m and not closed:
+        r.error("ins.servo", node.line if node is not None else None, "only a closed platform loop has a servo")
+    kind = r.value(m, "ins.servo", F.key(F.SERVO, "type"))
+    v = {k.name: r.value(m, "ins.servo", k) for k in F.SERVO if k.quantity}
+    if kind == "proportional":
+        for name in ("integral_corner", "inertia", "torque_x", "torque_y"):
+            if name in m:
+                r.error(f"ins.servo.{name}", m[name].line, "a proportional servo commands the platform's rate and has "
+                        "no torque motor or inertia: give type: type-2 for this key")
+    corner = v["integral_corner"]
+    if corner is not None and bandwidth is not None and corner >= bandwidth:
+        r.error("ins.servo.integral_corner", m["integral_corner"].line, f"must lie below the bandwidth "
+                f"(ins.servo_bandwidth, {bandwidth:.4g} rad/s), got {corner:.4g} rad/s")
+    return ServoSpec(kind=kind, **v)
 
 
 @shared

@@ -204,7 +204,8 @@ class Gyro(NamedTuple):
     """The gyro per sample (ns,): mxB, mzB, lam, omega, b, inv_gain its constants (for the
     conventional model mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk (ns, nc) its
     vibration drift terms); fpole, fres (ns, n_f) the demodulator low-pass's poles and
-    residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop); spin
+    residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop), ctorque
+    (ns, 2, N) the gimbal torque's forcing of its modes (gyro.analytic.closed_loop_piece); spin
     e^{i psi0}, the rotor's angle at t = 0 (the spin phase)."""
 
     mxB: np.ndarray
@@ -217,6 +218,7 @@ class Gyro(NamedTuple):
     fres: np.ndarray
     cpole: np.ndarray
     cres: np.ndarray
+    ctorque: np.ndarray
     cvc: np.ndarray
     cvk: np.ndarray
     spin: np.ndarray
@@ -252,7 +254,7 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
             # ramp since long ago: that state (a piece of no length), then the ramp's transient
             if st.loop_closed:
                 closed_loop_piece(t0, 0.0, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                  (ra, rb, rw, nvib + 2), yl, True, terms, (py[0], py[1]))
+                                  (ra, rb, rw, nvib + 2), gy.ctorque[i], yl, True, terms, (py[0], py[1]))
             else:
                 _, q = oscillogyro_piece(t0, 0.0, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
                                          (gy.fpole[i], gy.fres[i]), q, z, True, terms, (pz[0], pz[1]))
@@ -261,7 +263,7 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
         rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1) * spin
         if st.loop_closed:
             nm = closed_loop_piece(t0, L, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                   (ra, rb, rw, nvib + 2), yl, steady, terms, (py[0], py[1]))
+                                   (ra, rb, rw, nvib + 2), gy.ctorque[i], yl, steady, terms, (py[0], py[1]))
             return nm, q
         return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
                                  (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))

@@ -185,6 +185,36 @@ def _demodulated(ln, sr_, si_, dr_, di_, cw, sw, gre, gim):
 
 
 @njit(cache=True, inline="always")
+def _servo_rates(ln, st, ur, ui, sv, xr, xi):
+    """The type-2 servo's state rates x' = A x + b u + t of lane ln at the state (xr, xi)
+    (S,) and the demodulated sum u = (ur, ui), into sv.kr, sv.ki at stage st; returns the
+    servo's W and W' (c x, c x') as (Re W, Im W, Re W', Im W')."""
+    wr = 0.0
+    wi = 0.0
+    dr = 0.0
+    di = 0.0
+    for j in range(xr.shape[0]):
+        kr = sv.br[j, ln] * ur - sv.bi[j, ln] * ui + sv.tr[j, ln]
+        ki = sv.br[j, ln] * ui + sv.bi[j, ln] * ur + sv.ti[j, ln]
+        for q in range(xr.shape[0]):
+            kr += sv.Ar[j, q, ln] * xr[q] - sv.Ai[j, q, ln] * xi[q]
+            ki += sv.Ar[j, q, ln] * xi[q] + sv.Ai[j, q, ln] * xr[q]
+        sv.kr[st, j, ln] = kr
+        sv.ki[st, j, ln] = ki
+        wr += sv.cr[j, ln] * xr[j] - sv.ci[j, ln] * xi[j]
+        wi += sv.cr[j, ln] * xi[j] + sv.ci[j, ln] * xr[j]
+        dr += sv.cr[j, ln] * kr - sv.ci[j, ln] * ki
+        di += sv.cr[j, ln] * ki + sv.ci[j, ln] * kr
+    return wr, wi, dr, di
+
+
+@njit(cache=True, inline="always")
+def _rotated(sr_, si_, c, s):
+    """e^{-i psi} (sr_ + i si_) for the spin phasor (c, s) = (cos psi, sin psi)."""
+    return sr_ * c + si_ * s, si_ * c - sr_ * s
+
+
+@njit(cache=True, inline="always")
 def _hermite(f0, d0, f1, d1, h, x):
     """The cubic Hermite interpolant at x in [0, 1] of a step of length h."""
     x2 = x * x
@@ -328,6 +358,29 @@ class _Plat(NamedTuple):
     phi: np.ndarray
 
 
+class _Servo(NamedTuple):
+    """The type-2 servo's states per lane in the case frame (gyro.loop.ServoMatrices), S of
+    them (none for the proportional law or an open loop): xr, xi (S, lanes); their rates at
+    each stage kr, ki (N_STAGES, S, lanes); the system Ar, Ai (S, S, lanes), br, bi, cr, ci
+    (S, lanes), the gimbal torque's forcing tr, ti (S, lanes) and a stage's states xsr, xsi
+    (S,) (scratch)."""
+
+    xr: np.ndarray
+    xi: np.ndarray
+    kr: np.ndarray
+    ki: np.ndarray
+    Ar: np.ndarray
+    Ai: np.ndarray
+    br: np.ndarray
+    bi: np.ndarray
+    cr: np.ndarray
+    ci: np.ndarray
+    tr: np.ndarray
+    ti: np.ndarray
+    xsr: np.ndarray
+    xsi: np.ndarray
+
+
 class _Track(NamedTuple):
     """What the outputs need per lane: W and W' at the step's start w0r, w0i, d0r, d0i; the
     peaks pk (4, lanes: |W|, tilt, v, S); the true turn angle tar, tai (re, im of Phi_X -
@@ -372,10 +425,11 @@ class _Block(NamedTuple):
     drive: _Drive
     plat: _Plat
     track: _Track
+    servo: _Servo
 
 
 @njit(cache=True, inline="always")
-def _allocate(lanes, nf, nv, ncl):
+def _allocate(lanes, nf, nv, ncl, nsv):
     """A block's arrays (_Block), every lane at rest: inactive lanes (h = 0) stay so."""
     ns_ = N_STAGES
     nb = _BNZ.size
@@ -408,7 +462,11 @@ def _allocate(lanes, nf, nv, ncl):
                    np.zeros((lanes, N_LIN_MOMENTS), np.complex128), np.zeros(N_LIN_MOMENTS, np.complex128),
                    np.zeros((4, lanes)), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                    np.zeros((2, lanes), np.bool_), np.zeros((N_INS_MOMENTS, lanes)), np.zeros(lanes))
-    return _Block(hinge, modes, clock, consts, steps, drive, plat, track)
+    servo = _Servo(np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((N_STAGES, nsv, lanes)),
+                   np.zeros((N_STAGES, nsv, lanes)), np.zeros((nsv, nsv, lanes)), np.zeros((nsv, nsv, lanes)),
+                   np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
+                   np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros(nsv), np.zeros(nsv))
+    return _Block(hinge, modes, clock, consts, steps, drive, plat, track, servo)
 
 
 @njit(cache=True, inline="always")
@@ -450,6 +508,19 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
             cs.qim[j, ln] = gyro.fres[i, j].imag
         for m in range(nv):
             dv.amp[m, ln] = vamp[i, m]
+        sv = b.servo
+        for j in range(sv.xr.shape[0]):
+            sv.xr[j, ln] = y0[i, 6 + 2 * nf + 2 * j]
+            sv.xi[j, ln] = y0[i, 7 + 2 * nf + 2 * j]
+            sv.br[j, ln] = gyro.sb[i, j].real
+            sv.bi[j, ln] = gyro.sb[i, j].imag
+            sv.cr[j, ln] = gyro.sc[j].real
+            sv.ci[j, ln] = gyro.sc[j].imag
+            sv.tr[j, ln] = gyro.st[i, j].real
+            sv.ti[j, ln] = gyro.st[i, j].imag
+            for q in range(sv.xr.shape[0]):
+                sv.Ar[j, q, ln] = gyro.sA[i, j, q].real
+                sv.Ai[j, q, ln] = gyro.sA[i, j, q].imag
         ck_.active[ln] = True
         ck_.need_setup[ln] = True
         ck_.t[ln] = start.t_out[0]
@@ -468,6 +539,19 @@ def _first_outputs(l0, nl, rate_mode, drift, angle_of_drift, rates, out, b):
         i = l0 + ln
         tr.w0r[ln], tr.w0i[ln], tr.d0r[ln], tr.d0i[ln] = _reading(
             ln, md.zr, md.zi, hg.th, dv.cw, dv.sw, cs.pre, cs.pim, cs.qre, cs.qim, cs.gre, cs.gim)
+        sv = b.servo
+        if sv.xr.shape[0] > 0:  # the type-2 servo's W is its state
+            sr_ = 0.0
+            si_ = 0.0
+            for j in range(md.zr.shape[0]):
+                sr_ += md.zr[j, ln]
+                si_ += md.zi[j, ln]
+            ur, ui = _rotated(sr_, si_, dv.cw[ln], dv.sw[ln])
+            wr, wi, dr, di = _servo_rates(ln, 0, ur, ui, sv, sv.xr[:, ln], sv.xi[:, ln])
+            tr.w0r[ln] += wr
+            tr.w0i[ln] += wi
+            tr.d0r[ln] += dr
+            tr.d0i[ln] += di
         # the indicated error: less the true rate (rate gyros) or angle (displacement). Only
         # an open loop turns, and there the kernel carries minus the reading (its gain is
         # negated, tiers.run_ode): the platform turns at minus the indicated error, so the
@@ -816,8 +900,12 @@ def _stage_modes(st, lanes, hg, md, stp):
 
 @njit(cache=True, inline="always")
 def _stage_g(st, lanes, loop_closed, t, h, b):
-    """g, theta'' less its linear part, at stage st of every lane (eq. 2)."""
-    hg, md, cs, dv, stp = b.hinge, b.modes, b.consts, b.drive, b.steps
+    """g, theta'' less its linear part, at stage st of every lane (eq. 2); with a type-2
+    servo its states at the stage from the earlier stages' rates (the tableau's explicit
+    sum: they are slow) and their rates at this one."""
+    hg, md, cs, dv, stp, sv = b.hinge, b.modes, b.consts, b.drive, b.steps, b.servo
+    nsv = sv.xr.shape[0]
+    xs_r, xs_i = sv.xsr, sv.xsi
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
     cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
@@ -841,6 +929,22 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
             oy -= ar * gim[ln] + ai * gre[ln]
             dox += br * gre[ln] - bi * gim[ln]
             doy -= br * gim[ln] + bi * gre[ln]
+            if nsv > 0:
+                for j in range(nsv):
+                    xr_ = sv.xr[j, ln]
+                    xi_ = sv.xi[j, ln]
+                    for q in range(st):
+                        a = RK_A[st, q]
+                        if a != 0.0:
+                            xr_ += h[ln] * a * sv.kr[q, j, ln]
+                            xi_ += h[ln] * a * sv.ki[q, j, ln]
+                    xs_r[j] = xr_
+                    xs_i[j] = xi_
+                wr, wi, wdr, wdi = _servo_rates(ln, st, ar, ai, sv, xs_r, xs_i)
+                ox += wr
+                oy -= wi
+                dox += wdr
+                doy -= wdi
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
                                  (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
@@ -872,9 +976,9 @@ def _stage_point(st, lanes, t, h, b):
 
 
 @njit(cache=True, inline="always")
-def _advance(lanes, hg, md, stp, ck_, dv):
-    """The step's end: the low-pass modes from the stages' theta, the hinge, time and the
-    phasors."""
+def _advance(lanes, hg, md, stp, ck_, dv, sv):
+    """The step's end: the low-pass modes from the stages' theta, the hinge, the servo's
+    states from their stage rates, time and the phasors."""
     th, dth, Xs, G = hg.th, hg.dth, hg.Xs, hg.G
     zr, zi, ezr, ezi, gzr, gzi = md.zr, md.zi, stp.ezr, stp.ezi, stp.gzr, stp.gzi
     Eh, Eb, t, h = stp.Eh, stp.Eb, ck_.t, ck_.h
@@ -897,6 +1001,12 @@ def _advance(lanes, hg, md, stp, ck_, dv):
             y += Eb[_BNZ[kb], 1, ln] * G[_BNZ[kb], ln]
         th[ln] = x
         dth[ln] = y
+    for j in range(sv.xr.shape[0]):
+        for ln in range(lanes):
+            for kb in range(_BNZ.size):
+                st = _BNZ[kb]
+                sv.xr[j, ln] += h[ln] * RK_B[st] * sv.kr[st, j, ln]
+                sv.xi[j, ln] += h[ln] * RK_B[st] * sv.ki[st, j, ln]
     cw, sw, ec, es = dv.cw, dv.sw, stp.ec, stp.es
     vc, vs, vec, ves = dv.vc, dv.vs, stp.vec, stp.ves
     for ln in range(lanes):
@@ -949,9 +1059,15 @@ def _end_readings(nl, turning, rate_mode, b):
             w1[1, ln] += zi[j, ln]
             w1[2, ln] += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * qre[j, ln] * th[ln]
             w1[3, ln] += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * qim[j, ln] * th[ln]
-    for ln in range(nl):  # every lane, so that the pass vectorises: a finished lane's is never read
-        w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln] = _demodulated(ln, w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln], cw,
-                                                                  sw, gre, gim)
+    sv = b.servo
+    if sv.xr.shape[0] > 0:  # the type-2 servo's W and W' from its states and the demodulated sum
+        for ln in range(nl):
+            ur, ui = _rotated(w1[0, ln], w1[1, ln], cw[ln], sw[ln])
+            w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln] = _servo_rates(ln, 0, ur, ui, sv, sv.xr[:, ln], sv.xi[:, ln])
+    else:
+        for ln in range(nl):  # every lane, so that the pass vectorises: a finished lane's is never read
+            w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln] = _demodulated(ln, w1[0, ln], w1[1, ln], w1[2, ln], w1[3, ln],
+                                                                      cw, sw, gre, gim)
     if not turning:
         return
     for ln in range(nl):
@@ -1193,7 +1309,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
-        b = _allocate(lanes, nf, vaxis.size, ncl)
+        b = _allocate(lanes, nf, vaxis.size, ncl, gyro.sc.size)
         _load(l0, nl, gyro, mission.vamp, platform.bias, start, b)
         _first_outputs(l0, nl, setting.rate_mode, drift, angle_of_drift, rates, out, b)
         n_active = nl
@@ -1219,7 +1335,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                     if setting.loop_closed:
                         _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
                     _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
-            _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive)
+            _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive, b.servo)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
             _platform_steps(nl, drift, angle_of_drift, platform, ws, b)
             if want_cm:
@@ -1247,7 +1363,9 @@ class Gyro(NamedTuple):
     gyro.ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
     of the linear part; inv_gain 1 / the calibrated scale factor, or with loop_closed the
     servo's kappa = -beta / G_d (gyro.loop), so that W is the platform's drift; fpole, fres
-    (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0."""
+    (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0;
+    with a type-2 servo its system in the case frame (gyro.loop.ServoMatrices), sA (ns, S, S),
+    sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without)."""
 
     B: np.ndarray
     CmA: np.ndarray
@@ -1262,11 +1380,15 @@ class Gyro(NamedTuple):
     fpole: np.ndarray
     fres: np.ndarray
     psi0: np.ndarray
+    sA: np.ndarray
+    sb: np.ndarray
+    sc: np.ndarray
+    st: np.ndarray
 
 
 class Start(NamedTuple):
-    """y0 (ns, 6 + 2 nf) the initial theta, theta', S, v, b_c, phi, then the modes zeta_k
-    (re, im); h_target (ns,) the longest step [s]; t_out (n_out,) the output times, the last
+    """y0 (ns, 6 + 2 nf + 2 S) the initial theta, theta', S, v, b_c, phi, then the modes zeta_k
+    (re, im) and the servo's states (re, im); h_target (ns,) the longest step [s]; t_out (n_out,) the output times, the last
     the mission's end."""
 
     y0: np.ndarray

@@ -184,7 +184,7 @@ def oscillogyro_piece(t0, L, modal, inv_gain, forcing, filt, q_start, z, steady,
 
 
 @njit(cache=True)
-def closed_loop_piece(t0, L, spin, loop, filt, forcing, y, steady, terms, scratch):
+def closed_loop_piece(t0, L, spin, loop, filt, forcing, torque, y, steady, terms, scratch):
     """Terms of the platform's drift W = X - i Y over one piece with the loop closed
     (gyro.loop), and the loop's modal state at its end.
 
@@ -210,6 +210,10 @@ def closed_loop_piece(t0, L, spin, loop, filt, forcing, y, steady, terms, scratc
     forcing : tuple
         (ra, rb, rw, nr): the real forcing terms alpha [1/s^2], beta [1/s^3], Omega [rad/s]
         (numpy.ndarray) and how many are used [-].
+    torque : numpy.ndarray
+        (2, N) the gimbal torque's forcing of each mode, at e^{i omega t} and e^{-i omega t}
+        (LoopModes.torque times (T / J) e^{i psi0} and its conjugate) [rad/s^2], complex;
+        zeros without a torque.
     y : numpy.ndarray
         The modal state at t0, overwritten with it at t0 + L [rad/s], complex.
     steady : bool
@@ -250,6 +254,19 @@ def closed_loop_piece(t0, L, spin, loop, filt, forcing, y, steady, terms, scratc
             ko = k - 1j * omega
             if abs(_transfer(ko, fp, fr)) >= DROP:
                 m = _add_term(m, kap, c0, c1, ko, o0 * out, o1 * out)
+    for half in range(2):  # the torque's halves, constant at +-omega: per mode its own forcing
+        k = 1j * omega if half == 0 else -1j * omega
+        ph = np.exp(k * t0)
+        ekl = np.exp(k * L)
+        o0 = 0.0j
+        for j in range(n):
+            e0 = torque[half, j] * ph / (k - poles[j])
+            o0 += e0
+            py0[j] += e0
+            pyl[j] += e0 * ekl
+        ko = k - 1j * omega
+        if o0 != 0 and abs(_transfer(ko, fp, fr)) >= DROP:
+            m = _add_term(m, kap, c0, c1, ko, o0 * out, 0.0j)
     for j in range(n):
         hj = 0.0j if steady else y[j] - py0[j]
         if hj != 0:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from oscbudget.gyro.demod import group_delay
-from oscbudget.gyro.loop import default_servo_bandwidth, loop_modes, unstable
+from oscbudget.gyro.loop import Servo, default_servo_bandwidth, loop_modes, unstable
 from oscbudget.gyro.params import gyro_constants
 
 
@@ -48,7 +48,7 @@ def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
     return out
 
 
-def loop_instability(values: dict[str, float], mode: str, beta: float | None) -> str | None:
+def loop_instability(values: dict[str, float], mode: str, servo: Servo, given: bool) -> tuple[str, str] | None:
     """Why the platform loop is unstable with this one gyro, or None where it is stable.
 
     Parameters
@@ -57,21 +57,25 @@ def loop_instability(values: dict[str, float], mode: str, beta: float | None) ->
         The gyro's parameters (gyro.params.gyro_constants' keys) [SI].
     mode : str
         'displacement' or 'rate'.
-    beta : float or None
-        The servo's bandwidth [rad/s]; None: the default.
+    servo : Servo
+        The platform servo (gyro.loop.make_servo).
+    given : bool
+        Whether the profile gave the bandwidth (else it is the default).
 
     Returns
     -------
-    str or None
-        The message.
+    (str, str) or None
+        The key to blame (ins.servo_bandwidth, ins.servo.integral_corner) and the message.
     """
     nom = {k: np.atleast_1d(float(v)) for k, v in values.items()}
     const = gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
                            nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)
-    default = default_servo_bandwidth(float(nom["spin_rate"][0]))
-    beta = beta or default
-    if not unstable(loop_modes(const, beta)).size:
+    if servo.states and servo.integral_corner >= servo.bandwidth:
+        return "ins.servo.integral_corner", (f"the integral corner ({servo.integral_corner:.4g} rad/s) must lie below the bandwidth "
+                f"({servo.bandwidth:.4g} rad/s{'' if given else ', the default'})")
+    if not unstable(loop_modes(const, servo)).size:
         return None
-    return (f"the platform loop is unstable at {beta:.4g} rad/s with the nominal gyro: the demodulator's delay "
-            f"({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} rad/s for a 60 deg "
-            "phase margin, and the loop goes unstable near three times that")
+    default = default_servo_bandwidth(float(nom["spin_rate"][0]))
+    return "ins.servo_bandwidth", (f"the {servo.kind} platform loop is unstable at {servo.bandwidth:.4g} rad/s with the nominal gyro: the "
+            f"demodulator's delay ({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} "
+            f"rad/s for a 60 deg phase margin")
