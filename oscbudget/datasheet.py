@@ -67,9 +67,10 @@ from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, Ran
 from oscbudget.config.units import G0
 from oscbudget.distributions import nominal
 from oscbudget.docstrings import shared
+from oscbudget.gyro import loop
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import quantile_ci
-from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs, output_times
+from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs, output_times, servo
 from oscbudget.vibration import line_mean_square, vibration_noise_rms
 
 #: arcseconds per radian, and so deg/h per rad/s
@@ -125,6 +126,46 @@ def _platform_drift(profile: MissionProfile, samples: SampleSet) -> np.ndarray:
     assert out.histories is not None
     w = -out.histories.w[:, -1] / G0  # W = X - i Y, the platform's rate
     return np.asarray(w.real - 1j * w.imag)
+
+
+def servo_lines(profile: MissionProfile, const: Any) -> list[Coefficient]:
+    """The platform servo's design (gyro.loop.Servo) and, for a type-2 servo, the loop's
+    static stiffness against a constant gimbal torque as the platform angle it leaves per
+    N m, about the torque's axis and across it (gyro.loop.stiffness: the final-value theorem;
+    tests/test_servo.py checks it against both tiers).
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        A closed loop's profile.
+    const : GyroConstants
+        The samples' gyros.
+
+    Returns
+    -------
+    list of Coefficient
+    """
+    sv = servo(profile)
+    n = const.omega.size
+    design = f"{sv.kind} servo (gyro.loop.Servo)"
+    out = [Coefficient("servo_bandwidth", f"platform servo bandwidth ({sv.kind})", "rad/s", 1.0, design,
+                       np.full(n, sv.bandwidth))]
+    if not sv.states:
+        return out
+    angle = 1.0 / loop.stiffness(const, sv)  # Theta_X - i Theta_Y per (T_X - i T_Y)
+    how = "closed form T / S, S = J omega_m omega_i (1 + beta P_0) (gyro.loop.stiffness)"
+    return out + [
+        Coefficient("servo_integral_corner", "servo integral corner: the closed loop's slowest pole", "rad/s", 1.0,
+                    design, np.full(n, sv.integral_corner)),
+        Coefficient("servo_motor_corner", "torque motor's corner D / J", "rad/s", 1.0, design,
+                    np.full(n, sv.motor_corner)),
+        Coefficient("servo_phase_margin", "servo phase margin at its bandwidth (free rotor, after the "
+                    "demodulator's delay)", "deg", 180.0 / math.pi, design, np.full(n, sv.phase_margin)),
+        Coefficient("platform_torque_angle", "platform angle about X per N m of constant gimbal torque about X "
+                    "(and Y per Y): 1 / the loop's stiffness", "urad/(mN*m)", 1e3, how, angle.real),
+        Coefficient("platform_torque_angle_cross", "platform angle about Y per N m of gimbal torque about X (and "
+                    "-X per Y)", "urad/(mN*m)", 1e3, how, -angle.imag),
+    ]
 
 
 def _axial_step(profile: MissionProfile, samples: SampleSet, decay: np.ndarray) -> tuple[np.ndarray, float]:
@@ -280,6 +321,7 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
                         "drift: the platform turns at minus it", "deg/h/g", DEG_H * G0, how, pd.real),
             Coefficient("platform_g_drift_cross", "servoed platform's g-drift about Y per f_X (and -X per f_Y), as "
                         "a gyro drift", "deg/h/g", DEG_H * G0, how, pd.imag),
+            *servo_lines(profile, c),
         ]
     return [
         Coefficient("g_drift_x", "g-sensitive drift about X per f_X (and about Y per f_Y)", "deg/h/g",

@@ -17,7 +17,7 @@ import numpy as np
 
 from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
-from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, ServoSpec
 from oscbudget.config.units import G0
 from oscbudget.docstrings import shared
 from oscbudget.files import write_atomic
@@ -41,9 +41,10 @@ PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [ra
 
 @shared
 def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0,
-                 loop: str = "open") -> MissionProfile:
+                 loop: str = "open", servo: str = "type-2") -> MissionProfile:
     """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else;
-    with the platform loop open (the seed's picture) unless loop = 'closed'.
+    with the platform loop open (the seed's picture) unless loop = 'closed', servoed by the
+    type-2 servo (the default) or the proportional law.
 
     Parameters
     ----------
@@ -58,6 +59,8 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
     {shared: step}
     loop : str
         open or closed.
+    servo : str
+        type-2 or proportional (gyro.loop.Servo), with loop = 'closed'.
 
     Returns
     -------
@@ -70,7 +73,7 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
                         segments=(Segment(until=duration, a_x=0.0, a_y=0.0, a_z=accel, ramp=0.0),),
                         table=None, vibration=())
     ins = InsSpec(model="single_axis", earth_radius=R_EARTH, gravity=G0, latitude=0.0,
-                  initial_tilt=0.0, accelerometer_bias=0.0, platform_loop=loop)
+                  initial_tilt=0.0, accelerometer_bias=0.0, platform_loop=loop, servo=ServoSpec(kind=servo))
     run = RunSpec(samples=1, seed=0, model="analytic", output_step=step, design="random", budget_samples=1000)
     return MissionProfile(name=f"{gyro} {mode} step", source="<paper>", sha256="", text="",
                           gyro=spec, motion=motion, ins=ins, run=run)
@@ -120,6 +123,7 @@ def _gyro(name: str, duration: float, out: dict) -> None:
         out["gyros"][name][f"decay_time_{mode}"] = {"seed_eq12_omega": LN20 / (z * w), "oscbudget_p": LN20 / (z * p)}
         ins = _one(step_profile(name, mode, G0, duration, 1.0))
         ins_cl = _one(step_profile(name, mode, G0, duration, 1.0, loop="closed"))
+        ins_pr = _one(step_profile(name, mode, G0, duration, 1.0, loop="closed", servo="proportional"))
         seed_amp = G0 / w**2 * (out["table2" if mode == "displacement" else "table3"][f"{name} a_z=1g"]["printed"])
         out["ins"][f"{name} {mode}"] = {
             "duration_s": duration,
@@ -129,6 +133,8 @@ def _gyro(name: str, duration: float, out: dict) -> None:
             "closed_loop_position_error_peak_m": ins_cl["ins.position_error_peak"],
             "closed_loop_position_error_final_m": ins_cl["ins.position_error_final"],
             "closed_loop_tilt_peak_rad": ins_cl["ins.tilt_peak"],
+            "proportional_position_error_peak_m": ins_pr["ins.position_error_peak"],
+            "proportional_position_error_final_m": ins_pr["ins.position_error_final"],
             "conventional_position_error_peak_m": ins["conventional.position_error_peak"],
             "conventional_drift_peak_rad_s": ins["conventional.drift_peak"],
         }
@@ -228,12 +234,14 @@ def to_markdown(rep: dict) -> str:
                      f"{'DISAGREES' if c['flag'] else 'ok'} | {c['note']} |")
     lines += ["", f"## Navigation error over one Schuler period ({rep['schuler_period_s']:.0f} s), a_z = 1 g step at t = 0", "",
               "| gyro, mode | seed: (g/omega^2) x error [m] | open loop (the seed's picture) peak / final [m] | "
-              "closed loop (servoed platform) peak / final [m] | conventional gyro peak [m] |",
-              "|---|---:|---:|---:|---:|"]
+              "closed loop (type-2 servo) peak / final [m] | proportional servo peak / final [m] | "
+              "conventional gyro peak [m] |",
+              "|---|---:|---:|---:|---:|---:|"]
     for key, r in rep["ins"].items():
         lines.append(f"| {key} | {r['seed_attenuation_estimate_m']:.3g} | {r['open_loop_position_error_peak_m']:.3g} / "
                      f"{r['open_loop_position_error_final_m']:.3g} | {r['closed_loop_position_error_peak_m']:.3g} / "
-                     f"{r['closed_loop_position_error_final_m']:.3g} | {r['conventional_position_error_peak_m']:.3g} |")
+                     f"{r['closed_loop_position_error_final_m']:.3g} | {r['proportional_position_error_peak_m']:.3g} / "
+                     f"{r['proportional_position_error_final_m']:.3g} | {r['conventional_position_error_peak_m']:.3g} |")
     lines += ["", "## The gyros", "", "| gyro | p [rad/s] | omega [rad/s] | detuning [rad/s] | tuned k [N m/rad] | "
               "decay time disp. seed / oscbudget [s] | decay time rate seed / oscbudget [s] |", "|---|---:|---:|---:|---:|---:|---:|"]
     for name, g in rep["gyros"].items():
@@ -270,6 +278,8 @@ def paper_context(rep: dict) -> dict:
     ins = [{"key": k, "seed": num(r["seed_attenuation_estimate_m"]),
             "open": f"{num(r['open_loop_position_error_peak_m'])} / {num(r['open_loop_position_error_final_m'])}",
             "closed": f"{num(r['closed_loop_position_error_peak_m'])} / {num(r['closed_loop_position_error_final_m'])}",
+            "proportional": (f"{num(r['proportional_position_error_peak_m'])} / "
+                             f"{num(r['proportional_position_error_final_m'])}"),
             "conventional": num(r["conventional_position_error_peak_m"])}
            for k, r in rep["ins"].items()]
     gyros = [{"name": n, "p": f"{g['p']:.2f}", "omega": f"{g['omega']:.2f}", "detuning": f"{g['detuning_rad_s']:+.2f}",

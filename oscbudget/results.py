@@ -37,6 +37,7 @@ from oscbudget.tiers import (
     TIER_RTOL,
     first_metric,
     headline_metrics,
+    servo,
     servo_bandwidth,
     step_phase,
 )
@@ -64,7 +65,11 @@ PHYSICS_NOTES = {
                      "pick-off, so the case follows the rotor and the displacement an acceleration step gives the "
                      "rotor stays on the platform as a tilt; the seed's picture, in which a displacement gyro's "
                      "error decays with its damping, holds only open loop. The gyro metrics are then the platform "
-                     "angle (displacement) or drift (rate) the gyro gives.",
+                     "angle (displacement) or drift (rate) the gyro gives. The servo (ins.servo) is by default "
+                     "type-2, a torque motor on the platform's inertia through a proportional-integral compensator: "
+                     "it leaves no standing error, so the platform takes on the whole of the rotor's error, and the "
+                     "gimbal's disturbance torques act on it; type: proportional keeps the type-1 law that keeps "
+                     "only part of it.",
     "conventional": "The conventional contrast is a two-axis spinning-wheel gyro with the same H_eff and mass-centre "
                     "offsets: it drifts from its pendulosity m z_c under the force across its spin axis, precessing "
                     "about that force's axis (90 deg from the torque). A radial offset such as x_c turns with a wheel, "
@@ -127,7 +132,10 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "gyro_mode": p.gyro.mode,
         "ins_model": p.ins.model,
         "platform_loop": {"loop": p.ins.platform_loop,
-                          **({"servo_bandwidth_rad_s": servo_bandwidth(p), "default": p.ins.servo_bandwidth is None}
+                          **({"servo": servo(p).kind, "servo_bandwidth_rad_s": servo_bandwidth(p),
+                              "default": p.ins.servo_bandwidth is None,
+                              **({"integral_corner_rad_s": servo(p).integral_corner,
+                                  "motor_corner_rad_s": servo(p).motor_corner} if servo(p).states else {})}
                              if p.ins.closed else {})},
         "output_step": p.run.output_step,
         "ode_step": ode_step(p),

@@ -14,14 +14,14 @@ from helpers import G0, gyro_spec, harmonic_balance_error, profile, run_one, ste
 
 from oscbudget import datasheet
 from oscbudget.cli import cli
-from oscbudget.config.schema import RunSpec
+from oscbudget.config.schema import RunSpec, ServoSpec
 from oscbudget.sampling import SampleSet
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("loop", ["open", "closed"])
+@pytest.mark.parametrize("loop", ["open", "closed", "proportional"])
 def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
     # OG1 in rate mode with only a z_c offset, in the steady state of a force across the spin
     # axis (a_x = 1 g, a_y = 0.5 g) and along it (a_z = 1 g): the ODE tier integrates eq. (2)
@@ -30,8 +30,9 @@ def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
     # datasheet's D = -m z_c / H_eff. Tolerance 2e-3 of D g: the demodulator's ripple and the
     # nonlinear terms are far below it.
     g = gyro_spec("OG1", "rate", x_c=0.0, z_c=5e-6)
+    kind = "proportional" if loop == "proportional" else "type-2"
     prof = profile(g, [{"until": 2.0, "a_x": G0, "a_y": 0.5 * G0, "a_z": G0}], start="steady", step=0.1,
-                   platform_loop=loop)
+                   platform_loop="open" if loop == "open" else "closed", servo=ServoSpec(kind=kind))
     prof = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model="ode", output_step=0.1, design="random", budget_samples=1000))
     w = run_one(prof).histories.w[0, -1]
     d = {c.key: c.values[0] for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}))}
@@ -41,13 +42,15 @@ def test_the_g_sensitive_drift_is_what_the_ode_tier_reads(loop):
     # servoed, the platform's direct coefficient P and cross coefficient Q, a drift about X of
     # P f_X - Q f_Y and about Y of Q f_X + P f_Y (a rotation, the loop being axisymmetric)
     # P, Q are stated as gyro drifts (IEEE Std 1431): the platform turns at minus them
-    P, Q = (d["platform_g_drift"], d["platform_g_drift_cross"]) if loop == "closed" else (D, 0.0)
+    P, Q = (d["platform_g_drift"], d["platform_g_drift_cross"]) if loop != "open" else (D, 0.0)
     fx, fy = G0, 0.5 * G0
-    w = -w if loop == "closed" else w
+    w = -w if loop != "open" else w
     assert abs(w.real - (P * fx - Q * fy)) < 2e-3 * abs(D * G0)
     assert abs(-w.imag - (Q * fx + P * fy)) < 2e-3 * abs(D * G0)
-    if loop == "closed":  # the servo does not hand the instrument's coefficient on unchanged
+    if loop == "proportional":  # the type-1 law does not hand the instrument's coefficient on unchanged
         assert abs(complex(P, Q)) < 0.9 * abs(D) and abs(Q) > 0.2 * abs(D)
+    if loop == "closed":  # the type-2 servo's integrator hands it on whole, along the force
+        assert P == pytest.approx(D, rel=1e-6) and abs(Q) < 1e-6 * abs(D)
 
 
 def test_the_axial_step_peak_is_the_one_the_run_of_that_step_gives():
