@@ -19,4 +19,4 @@ ins:
   accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 30 ug}
 run: {samples: 2000, seed: 2, output_step: 1 s}
 limits:
-  - {metric: ins.position_error_peak, percentile: 95, max: 100 m, confidence: 0.9}
+  - {metric: ins.position_error_peak, percentile: 95, max: 93 m, confidence: 0.9}

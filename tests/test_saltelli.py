@@ -167,7 +167,10 @@ def test_the_designs_indices_agree_with_the_given_data_estimator(og2):
     # design's run) estimate the same S_i; they differ by at most 1.5 times the root sum
     # square of their 95 % half-widths (a 2.9-sigma test of two independent estimates; they
     # share A, so it is looser than that), for every metric and input; and S <= ST within
-    # the intervals, as V_i <= V_Ti for every model
+    # the intervals, as V_i <= V_Ti for every model, to an absolute 1e-5 of the variance
+    # beside them: there the first-order estimator's difference of products has a bias its
+    # bootstrap interval does not cover (x_c on og2-rate's tilt peak: S = 1.5e-6, its
+    # interval [1.4e-7, 2.8e-6], against ST = 1.7e-10), and no budget reads an index that small
     sal, given = (_summary(og2 / d)["sensitivity"] for d in ("saltelli", "random"))
     assert "Saltelli" in _summary(og2 / "saltelli")["sensitivity_method"]["first_order"]
     compared = 0
@@ -177,7 +180,7 @@ def test_the_designs_indices_agree_with_the_given_data_estimator(og2):
             h1, h2 = ((ci[1] - ci[0]) / 2 for ci in (e["first_order_ci"], g["first_order_ci"]))
             assert abs(e["first_order"] - g["first_order"]) <= 1.5 * math.hypot(h1, h2) + 1e-9, (metric, name, e, g)
             h3 = (e["total_order_ci"][1] - e["total_order_ci"][0]) / 2
-            assert e["first_order"] <= e["total_order"] + h1 + h3 + 1e-12, (metric, name, e)
+            assert e["first_order"] <= e["total_order"] + h1 + h3 + 1e-5, (metric, name, e)
             compared += 1
     assert compared == 30  # five headline metrics, six dispersed inputs (the spin phase among them)
 

@@ -139,7 +139,8 @@ def _cli(out: Path, *more: str):
 
 
 def test_the_run_grows_until_decided_and_is_the_single_run_of_its_size(tmp_path):
-    # og2-rate's P95 <= 100 m at 0.9 is about 8 % over: undecided at 100 .. 400 samples, failed at 800
+    # og2-rate's P95 <= 93 m at 0.9 is about 8 % over (P95 100 m on its first 800 samples): undecided
+    # at 100 .. 400 samples, failed at 800
     r = _cli(tmp_path / "seq", "--samples", "100", "--gate", "--until-decided")
     assert r.exit_code == 1, r.output
     s = json.loads((tmp_path / "seq" / "summary.json").read_text())
