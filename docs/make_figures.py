@@ -5,6 +5,7 @@
                                        # docs/sensitivity-indices.png
     python docs/make_figures.py gate   # only docs/gate-error-rates.png
     python docs/make_figures.py indices   # only docs/sensitivity-indices.png
+    python docs/make_figures.py loop   # only docs/platform-loop.png
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np  # noqa: E402
 
 from oscbudget.budget import nav_plan, simulate  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
+from oscbudget.errors import ProfileError  # noqa: E402
 from oscbudget.ins.kalman import nees_bounds  # noqa: E402
 from oscbudget.ins.linear import EARTH_RATE, discretise, two_axis_model  # noqa: E402
 from oscbudget.navigation import N_MOMENTS, fly_truth  # noqa: E402
@@ -58,43 +60,55 @@ def main() -> None:
 
 def platform_loop() -> None:
     """The seed's case on a servoed platform: the open loop's reading against the platform
-    angle the closed loop keeps; the kept fraction against the servo bandwidth; one Schuler
-    period's position error."""
+    angle the closed loop keeps, with the type-2 servo and the proportional law; the kept
+    fraction against the servo bandwidth; one Schuler period's position error."""
     import dataclasses
+
+    def servoed(name, duration, step, kind, beta=None):
+        p = step_profile(name, "displacement", G0, duration, step, loop="closed", servo=kind)
+        return p if beta is None else dataclasses.replace(p, ins=dataclasses.replace(p.ins, servo_bandwidth=float(beta)))
+
+    def angle(h, step):
+        return np.abs(np.cumsum(np.r_[0, 0.5 * (h.w[0, 1:] + h.w[0, :-1])])) * step
 
     one = SampleSet(np.arange(1), {})
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), constrained_layout=True)
     ax = axes[0]
     op = simulate(step_profile("OG3", "displacement", G0, 400.0, 1.0), one, histories=True).histories
     ax.plot(op.t, np.abs(op.w[0]) * 1e9, color="tab:red", label="open loop: the reading decays at zeta p")
-    cl = step_profile("OG3", "displacement", G0, 400.0, 0.01, loop="closed")
-    h = simulate(cl, one, histories=True).histories
-    ax.plot(h.t, np.abs(np.cumsum(np.r_[0, 0.5 * (h.w[0, 1:] + h.w[0, :-1])])) * 0.01 * 1e9, color="tab:blue",
-            label=f"closed loop ({servo_bandwidth(cl):.1f} rad/s): the platform angle")
+    for kind, ls in (("type-2", "-"), ("proportional", "--")):
+        cl = servoed("OG3", 400.0, 0.01, kind)
+        h = simulate(cl, one, histories=True).histories
+        ax.plot(h.t, angle(h, 0.01) * 1e9, color="tab:blue", ls=ls,
+                label=f"{kind} servo ({servo_bandwidth(cl):.1f} rad/s): the platform angle")
     ax.set(xlabel="time [s]", ylabel="angle error [nrad]", title="OG3 (tuned), 1 g step along the spin axis",
            ylim=(0, None))
     ax = axes[1]
-    betas = np.geomspace(0.05, 18.0, 40)
+    betas = np.geomspace(0.05, 18.0, 24)
     for name, color in (("OG1", "tab:red"), ("OG2", "tab:orange"), ("OG3", "tab:blue")):
         op = simulate(step_profile(name, "displacement", G0, 0.3, 0.001), one, histories=True).histories
         first = np.abs(op.w[0]).max()
-        kept = []
-        for b in betas:
-            p = step_profile(name, "displacement", G0, 12.0 + 40.0 / b, 0.002, loop="closed")
-            p = dataclasses.replace(p, ins=dataclasses.replace(p.ins, servo_bandwidth=float(b)))
-            w = simulate(p, one, histories=True).histories.w[0]
-            kept.append(abs(np.sum(0.5 * (w[1:] + w[:-1])) * 0.002) / first)
-        ax.plot(betas, kept, color=color, label=name)
-        d = servo_bandwidth(step_profile(name, "displacement", G0, 1.0, loop="closed"))
-        ax.axvline(d, color=color, lw=0.8, ls=":")
+        for kind, ls, settle in (("proportional", "-", 40.0), ("type-2", "--", 200.0)):
+            kept = []
+            for b in betas:
+                try:
+                    w = simulate(servoed(name, 12.0 + settle / b, 0.002, kind, b), one, histories=True).histories.w[0]
+                except ProfileError:  # a loop the demodulator's delay makes unstable: not drawn
+                    kept.append(np.nan)
+                    continue
+                kept.append(abs(np.sum(0.5 * (w[1:] + w[:-1])) * 0.002) / first)
+            ax.plot(betas, kept, color=color, ls=ls, label=f"{name}, {kind}")
+        ax.axvline(servo_bandwidth(servoed(name, 1.0, 1.0, "type-2")), color=color, lw=0.8, ls=":")
     ax.set(xscale="log", xlabel="servo bandwidth [rad/s] (dotted: the default)", ylabel="kept / open loop's first error",
            title="the step error the platform keeps")
     ax = axes[2]
     period = 2 * np.pi / np.sqrt(G0 / 6_371_000.0)
-    for name, loop, color, ls in (("OG3", "open", "tab:blue", "--"), ("OG3", "closed", "tab:blue", "-"),
-                                  ("OG1", "closed", "tab:red", "-")):
-        h = simulate(step_profile(name, "displacement", G0, period, 5.0, loop=loop), one, histories=True).histories
-        ax.plot(h.t / 60, h.position[0], color=color, ls=ls, label=f"{name}, {loop} loop")
+    h = simulate(step_profile("OG3", "displacement", G0, period, 5.0), one, histories=True).histories
+    ax.plot(h.t / 60, h.position[0], color="tab:blue", ls=":", label="OG3, open loop")
+    for name, kind, color, ls in (("OG3", "type-2", "tab:blue", "-"), ("OG1", "type-2", "tab:red", "-"),
+                                  ("OG1", "proportional", "tab:red", "--")):
+        h = simulate(servoed(name, period, 5.0, kind), one, histories=True).histories
+        ax.plot(h.t / 60, h.position[0], color=color, ls=ls, label=f"{name}, {kind} servo")
     ax.set(xlabel="time [min]", ylabel="position error [m]", title="Schuler loop, one period")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -300,6 +314,8 @@ if __name__ == "__main__":
         indices()
     elif sys.argv[1:] == ["interactions"]:
         interactions()
+    elif sys.argv[1:] == ["loop"]:
+        platform_loop()
     else:
         main()
         platform_loop()
