@@ -362,8 +362,9 @@ class _Servo(NamedTuple):
     """The type-2 servo's states per lane in the case frame (gyro.loop.ServoMatrices), S of
     them (none for the proportional law or an open loop): xr, xi (S, lanes); their rates at
     each stage kr, ki (N_STAGES, S, lanes); the system Ar, Ai (S, S, lanes), br, bi, cr, ci
-    (S, lanes), the gimbal torque's forcing tr, ti (S, lanes) and a stage's states xsr, xsi
-    (S,) (scratch)."""
+    (S, lanes), the gimbal torque's forcing tr, ti (S, lanes); at the stage being taken the
+    states sr, si (S, lanes), the demodulated sum u (2, lanes) and the servo's W and W' w
+    (4, lanes: Re W, Im W, Re W', Im W')."""
 
     xr: np.ndarray
     xi: np.ndarray
@@ -377,8 +378,10 @@ class _Servo(NamedTuple):
     ci: np.ndarray
     tr: np.ndarray
     ti: np.ndarray
-    xsr: np.ndarray
-    xsi: np.ndarray
+    sr: np.ndarray
+    si: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
 
 
 class _Track(NamedTuple):
@@ -465,7 +468,8 @@ def _allocate(lanes, nf, nv, ncl, nsv):
     servo = _Servo(np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((N_STAGES, nsv, lanes)),
                    np.zeros((N_STAGES, nsv, lanes)), np.zeros((nsv, nsv, lanes)), np.zeros((nsv, nsv, lanes)),
                    np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
-                   np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros(nsv), np.zeros(nsv))
+                   np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
+                   np.zeros((2, lanes)), np.zeros((4, lanes)))
     return _Block(hinge, modes, clock, consts, steps, drive, plat, track, servo)
 
 
@@ -899,13 +903,63 @@ def _stage_modes(st, lanes, hg, md, stp):
 
 
 @njit(cache=True, inline="always")
+def _stage_servo(st, lanes, b):
+    """With a type-2 servo, its states at stage st from the step's start and the earlier
+    stages' rates (the tableau's explicit sum: they are slow), their rates there, and the
+    servo's W and W' into servo.w, in passes over the lanes that vectorise (within
+    _stage_g's pass they kept it scalar: 1.7 times the time of a step)."""
+    sv, ss, h = b.servo, b.modes.sums, b.clock.h
+    cw, sw, rc, rs = b.drive.cw, b.drive.sw, b.steps.rc, b.steps.rs
+    nsv = sv.xr.shape[0]
+    for j in range(nsv):
+        sr, si = sv.sr[j], sv.si[j]
+        for ln in range(lanes):
+            sr[ln] = sv.xr[j, ln]
+            si[ln] = sv.xi[j, ln]
+        for q in range(st):
+            a = RK_A[st, q]
+            if a == 0.0:
+                continue
+            kqr, kqi = sv.kr[q, j], sv.ki[q, j]
+            for ln in range(lanes):
+                sr[ln] += h[ln] * a * kqr[ln]
+                si[ln] += h[ln] * a * kqi[ln]
+    u, w = sv.u, sv.w
+    for ln in range(lanes):
+        cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
+        sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
+        u[0, ln] = ss[0, ln] * cps + ss[1, ln] * sps
+        u[1, ln] = ss[1, ln] * cps - ss[0, ln] * sps
+        w[0, ln] = 0.0
+        w[1, ln] = 0.0
+        w[2, ln] = 0.0
+        w[3, ln] = 0.0
+    kr, ki, sr, si = sv.kr[st], sv.ki[st], sv.sr, sv.si
+    for j in range(nsv):  # a pass per term, each with few arrays (rule iv of the module docstring)
+        br, bi, tr, ti = sv.br[j], sv.bi[j], sv.tr[j], sv.ti[j]
+        for ln in range(lanes):
+            kr[j, ln] = br[ln] * u[0, ln] - bi[ln] * u[1, ln] + tr[ln]
+            ki[j, ln] = br[ln] * u[1, ln] + bi[ln] * u[0, ln] + ti[ln]
+        for q in range(nsv):
+            ar, ai = sv.Ar[j, q], sv.Ai[j, q]
+            for ln in range(lanes):
+                kr[j, ln] += ar[ln] * sr[q, ln] - ai[ln] * si[q, ln]
+                ki[j, ln] += ar[ln] * si[q, ln] + ai[ln] * sr[q, ln]
+        cr, ci = sv.cr[j], sv.ci[j]
+        for ln in range(lanes):
+            w[0, ln] += cr[ln] * sr[j, ln] - ci[ln] * si[j, ln]
+            w[1, ln] += cr[ln] * si[j, ln] + ci[ln] * sr[j, ln]
+        for ln in range(lanes):
+            w[2, ln] += cr[ln] * kr[j, ln] - ci[ln] * ki[j, ln]
+            w[3, ln] += cr[ln] * ki[j, ln] + ci[ln] * kr[j, ln]
+
+
+@njit(cache=True, inline="always")
 def _stage_g(st, lanes, loop_closed, t, h, b):
     """g, theta'' less its linear part, at stage st of every lane (eq. 2); with a type-2
-    servo its states at the stage from the earlier stages' rates (the tableau's explicit
-    sum: they are slow) and their rates at this one."""
-    hg, md, cs, dv, stp, sv = b.hinge, b.modes, b.consts, b.drive, b.steps, b.servo
-    nsv = sv.xr.shape[0]
-    xs_r, xs_i = sv.xsr, sv.xsi
+    servo its W and W' from _stage_servo."""
+    hg, md, cs, dv, stp, sw_ = b.hinge, b.modes, b.consts, b.drive, b.steps, b.servo.w
+    nsv = b.servo.xr.shape[0]
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
     cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
@@ -929,22 +983,11 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
             oy -= ar * gim[ln] + ai * gre[ln]
             dox += br * gre[ln] - bi * gim[ln]
             doy -= br * gim[ln] + bi * gre[ln]
-            if nsv > 0:
-                for j in range(nsv):
-                    xr_ = sv.xr[j, ln]
-                    xi_ = sv.xi[j, ln]
-                    for q in range(st):
-                        a = RK_A[st, q]
-                        if a != 0.0:
-                            xr_ += h[ln] * a * sv.kr[q, j, ln]
-                            xi_ += h[ln] * a * sv.ki[q, j, ln]
-                    xs_r[j] = xr_
-                    xs_i[j] = xi_
-                wr, wi, wdr, wdi = _servo_rates(ln, st, ar, ai, sv, xs_r, xs_i)
-                ox += wr
-                oy -= wi
-                dox += wdr
-                doy -= wdi
+            if nsv > 0:  # the type-2 servo's, from _stage_servo
+                ox += sw_[0, ln]
+                oy -= sw_[1, ln]
+                dox += sw_[2, ln]
+                doy -= sw_[3, ln]
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
                                  (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
@@ -1295,6 +1338,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     lanes = setting.lanes
     nf = gyro.fpole.shape[1]
     ncl = nf if setting.loop_closed else 0
+    nsv = gyro.sc.size
     ws = math.sqrt(platform.gravity / platform.radius)
     # loop closed: the case turns at the servo's W = kappa e^{-i psi} sum zeta_k (inv_gain holds
     # kappa, so the output W is that drift); the platform integrates it, and a displacement
@@ -1309,7 +1353,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
     for blk in range(lo, hi):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
-        b = _allocate(lanes, nf, vaxis.size, ncl, gyro.sc.size)
+        b = _allocate(lanes, nf, vaxis.size, ncl, nsv)
         _load(l0, nl, gyro, mission.vamp, platform.bias, start, b)
         _first_outputs(l0, nl, setting.rate_mode, drift, angle_of_drift, rates, out, b)
         n_active = nl
@@ -1334,6 +1378,8 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                     _stage_trig(st, lanes, big, b.hinge, b.consts.p2)
                     if setting.loop_closed:
                         _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
+                    if nsv > 0:
+                        _stage_servo(st, lanes, b)
                     _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
             _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive, b.servo)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
