@@ -135,7 +135,8 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
                           **({"servo": servo(p).kind, "servo_bandwidth_rad_s": servo_bandwidth(p),
                               "default": p.ins.servo_bandwidth is None,
                               **({"integral_corner_rad_s": servo(p).integral_corner,
-                                  "motor_corner_rad_s": servo(p).motor_corner} if servo(p).states else {})}
+                                  "motor_corner_rad_s": servo(p).motor_corner,
+                                  "inertia_kg_m2": servo(p).inertia} if servo(p).states else {})}
                              if p.ins.closed else {})},
         "output_step": p.run.output_step,
         "ode_step": ode_step(p),

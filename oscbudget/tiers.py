@@ -29,7 +29,7 @@ from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHAS
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
-from oscbudget.gyro.checks import check_gyro_physics
+from oscbudget.gyro.checks import check_gyro_physics, unstable_key
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
 from oscbudget.ins.schuler import MAX_STEP
@@ -180,11 +180,14 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
     modes = loop.loop_modes(const, sv, vectors=vectors)
     bad = loop.unstable(modes)
     if bad.size:
-        raise ProfileError([Problem("ins.servo_bandwidth", None, f"the {sv.kind} platform loop of "
-                                    f"{streams.sample_name(samples.index[bad[0]])} is unstable at {sv.bandwidth:.4g} "
-                                    f"rad/s: the demodulator's delay allows about "
-                                    f"{loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} rad/s")],
-                           profile.source)
+        key = unstable_key(const, sv)
+        name = streams.sample_name(samples.index[bad[0]])
+        why = (f"the type-2 platform loop of {name} is unstable with its integral corner at "
+               f"{sv.integral_corner:.4g} rad/s; at the default, a tenth of the bandwidth, every sample's is stable"
+               if key == "ins.servo.integral_corner" else
+               f"the {sv.kind} platform loop of {name} is unstable at {sv.bandwidth:.4g} rad/s: the demodulator's delay "
+               f"allows about {loop.default_servo_bandwidth(float(const.omega[bad[0]])):.3g} rad/s")
+        raise ProfileError([Problem(key, None, why)], profile.source)
     return modes
 
 

@@ -21,10 +21,12 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
+from oscbudget.budget import simulate
 from oscbudget.config.profile import load_profile
 from oscbudget.config.schema import ServoSpec
 from oscbudget.errors import ProfileError
 from oscbudget.gyro import loop
+from oscbudget.sampling import draw
 from oscbudget.tiers import servo
 
 BASE = """name: servo keys
@@ -157,8 +159,16 @@ def test_gimbal_torque_tiers_agree():
     ("servo_bandwidth: 2 rad/s\n  servo: {integral_corner: 3 rad/s}", "ins.servo.integral_corner", "below the bandwidth"),
     ("servo: {integral_corner: 50 rad/s}", "ins.servo.integral_corner", "below the bandwidth"),
     ("servo: {torque_x: 1e-4 rad}", "ins.servo.torque_x", "expected torque"),
-    ("servo: {inertia: -1 kg*m^2}", "ins.servo.inertia", "must be > 0"),
+    ("servo: {inertia: -1 kg*m^2}", "ins.servo.inertia", "must be >= 1e-09"),
     ("servo: {type: type-3}", "ins.servo.type", "type-2"),
+    # a hostile pass: values that overflowed the stiffness (exit 4) or left the linear platform
+    ("servo: {integral_corner: 1e-320 rad/s}", "ins.servo.integral_corner", "must be >= 1e-06 rad/s"),
+    ("servo: {inertia: 1e-12 kg*m^2}", "ins.servo.inertia", "must be >= 1e-09"),
+    ("servo: {inertia: 1e-320 kg*m^2}", "ins.servo.inertia", "must be >= 1e-09"),
+    ("servo: {torque_x: 1e6 N*m}", "ins.servo.torque_x", "turns the platform by"),
+    ("servo: {torque_x: -1e6 N*m}", "ins.servo.torque_x", "turns the platform by"),
+    ("servo: {inertia: 1e-8 kg*m^2, torque_y: 1e-4 N*m}", "ins.servo.torque_y", "beyond the 0.01 rad"),
+    ("servo: {torque_y: {dist: normal, mean: 0 N*m, sd: 1 N*m}}", "ins.servo.torque_y", "3.09 N m turns"),
 ])
 def test_servo_keys_refused_with_the_key(tmp_path, ins, key, words):
     """Each bad servo key is refused naming it, its line and what was expected."""
@@ -177,3 +187,51 @@ def test_gimbal_torque_is_dispersed_in_gf_cm(tmp_path):
     p = load_profile(path)
     assert p.ins.servo.torque_x == pytest.approx(5 * 9.80665e-5, rel=1e-9)
     assert [d.path for d in p.dispersed()][-1] == "ins.servo.torque_y"
+
+
+def test_every_problem_is_listed_with_a_corner_above_the_default_bandwidth(tmp_path):
+    """An integral corner above the default bandwidth is listed beside the profile's other
+    problems (it was said only once the rest was clean)."""
+    f = tmp_path / "p.yaml"
+    f.write_text(BASE.format(ins="servo: {integral_corner: 20 rad/s}").replace("run: {samples: 4}",
+                                                                                  "run: {samples: 4, sampels: 3}"))
+    with pytest.raises(ProfileError) as e:
+        load_profile(f)
+    assert {p.path for p in e.value.problems} == {"run.sampels", "ins.servo.integral_corner"}
+
+
+def test_a_torque_under_a_steady_start_is_warned_of(tmp_path):
+    """A constant gimbal torque under start: steady is in the loop's steady state and leaves
+    no error: the profile says so as a warning (the run goes ahead)."""
+    f = write_profile(tmp_path, ins="servo: {torque_x: 1e-4 N*m}")
+    f.write_text(f.read_text().replace("duration: 10 s", "duration: 10 s\n  start: steady"))
+    p = load_profile(f)
+    assert any("ins.servo.torque_x" in w and "steady" in w for w in p.warnings)
+
+
+def test_an_unstable_sample_blames_the_integral_corner_when_the_default_is_stable(tmp_path):
+    """A dispersed spin rate with the integral corner next to the bandwidth: one sample's loop
+    goes unstable, and the error names ins.servo.integral_corner (it named the bandwidth, a
+    key the profile did not give)."""
+    f = tmp_path / "p.yaml"
+    f.write_text(BASE.format(ins="servo: {integral_corner: 11.99 rad/s}")
+                 .replace("{preset: OG3, mode: displacement}",
+                          "{preset: OG1, mode: displacement, spin_rate: {dist: normal, mean: 438.57 rad/s, sd: 40 rad/s}}")
+                 .replace("samples: 4", "samples: 64, seed: 1"))
+    prof = load_profile(f)
+    with pytest.raises(ProfileError) as e:
+        simulate(prof, draw(prof, 0, 64))
+    assert e.value.problems[0].path == "ins.servo.integral_corner"
+
+
+@pytest.mark.slow
+def test_tiers_agree_at_the_largest_torque_the_profile_takes():
+    """A torque near the 0.01 rad the reader allows (OG1, 0.015 N m: 8.1 mrad): the pick-off
+    stays within the hinge's small angles, and the ODE tier's platform angle peak is the
+    analytic tier's to 1e-5 (seen: 1.2e-7)."""
+    g = dataclasses.replace(gyro_spec("OG1", "displacement"), x_c=0.0)
+    prof = closed(g, [{"until": 1.0, "a_z": G0}, {"until": 3.0, "a_z": 4 * G0}], torque=(0.015, 0.0), step=0.5)
+    ode = dataclasses.replace(prof, run=dataclasses.replace(prof.run, model="ode"))
+    a, o = (float(run_one(p, histories=False).metrics["gyro.angle_error_peak"][0]) for p in (prof, ode))
+    assert a == pytest.approx(8.147e-3, rel=1e-3)
+    assert o == pytest.approx(a, rel=1e-5)

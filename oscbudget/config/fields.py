@@ -223,6 +223,12 @@ AIDING = (
     _k("outages", LIST, "intervals without fixes", items=OUTAGE),
 )
 
+#: the slowest integral corner [rad/s]: a loop whose integral acts over years is no servo, and
+#: below it the stiffness J omega_m omega_i (1 + beta P_0) leaves floating point
+MIN_INTEGRAL_CORNER = 1e-6
+#: a platform's inertia [kg m^2]: from a gyro's own case (1e-9, a microgram-metre-squared
+#: instrument) to a ship's stable element
+MIN_PLATFORM_INERTIA, MAX_PLATFORM_INERTIA = 1e-9, 1e4
 #: the platform servo: a torque motor on the platform's inertia with lead compensation (type-2),
 #: or the seed-era rate command in proportion to the pick-off (proportional)
 SERVO = (
@@ -231,9 +237,9 @@ SERVO = (
        "the pick-off angle (type 1)",
        default="type-2", choices=("type-2", "proportional")),
     _k("integral_corner", "angular_rate", "type-2: where the integral path takes over from the proportional, the "
-       "closed loop's slowest pole; default a tenth of the bandwidth", lo=0.0, lo_open=True),
-    _k("inertia", "inertia", "type-2: the platform's moment of inertia about each gimbal axis", default=0.02, lo=0.0,
-       lo_open=True, usual=(1e-5, 10.0)),
+       "closed loop's slowest pole; default a tenth of the bandwidth", lo=MIN_INTEGRAL_CORNER),
+    _k("inertia", "inertia", "type-2: the platform's moment of inertia about each gimbal axis", default=0.02,
+       lo=MIN_PLATFORM_INERTIA, hi=MAX_PLATFORM_INERTIA, usual=(1e-5, 10.0)),
     _tolerance("torque_x", "torque", "type-2: the gimbal's constant disturbance torque about X (bearing friction, "
                "cable and slip-ring restraint), e.g. '1e-4 N*m'", "gimbal torque X", default=0.0, usual=(0.0, 0.1)),
     _tolerance("torque_y", "torque", "type-2: the same about Y", "gimbal torque Y", default=0.0, usual=(0.0, 0.1)),

@@ -23,8 +23,8 @@ from oscbudget.config.units import G0
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
 from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
-from oscbudget.gyro.checks import check_gyro_physics, loop_instability
-from oscbudget.gyro.loop import make_servo
+from oscbudget.gyro.checks import check_gyro_physics, loop_instability, nominal_constants
+from oscbudget.gyro.loop import make_servo, stiffness
 
 #: longest output step of the navigation layer: its step series is exact to (W_s L)^5 / 120 [s]
 MAX_NAV_STEP = 60.0
@@ -156,8 +156,8 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         nominal_gyro = {k: nominal(getattr(gyro, k)) for k in F.GYRO_PARAMETERS}
         for key, message, _ in check_gyro_physics(nominal_gyro):
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
-    if gyro is not None and ins.closed and not r.problems:
-        _check_loop(r, top, nominal_gyro, gyro.mode, ins)
+    if gyro is not None and ins is not None and ins.closed:
+        _check_loop(r, top, nominal_gyro, gyro.mode, ins, motion)
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
     profile = MissionProfile(
@@ -311,21 +311,58 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
     return (limits if not problems else ()), problems
 
 
-def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str, ins: InsSpec) -> None:
-    """Refuse a servo whose loop is unstable with the nominal gyro, or whose integral corner
-    is not below its bandwidth, at the key to blame and its line (gyro.checks.loop_instability)."""
+#: the largest platform angle a constant gimbal torque may leave [rad]: the platform and the
+#: Schuler loop are linear in the tilt, good to its square (1e-2 of it here), and the pick-off
+#: angle of the transient stays within the hinge's small angles (tests/test_servo.py)
+MAX_TORQUE_ANGLE = 1e-2
+
+
+def _servo_lines(top: dict) -> tuple[dict, Any]:
+    """The ins.servo mapping and its node (empty and None where absent)."""
+    m = top["ins"].value if "ins" in top else {}
+    node = m.get("servo") if isinstance(m, dict) else None
+    return (node.value if node is not None and isinstance(node.value, dict) else {}), node
+
+
+def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str, ins: InsSpec,
+                motion: MotionSpec | None) -> None:
+    """Refuse a servo whose integral corner is not below its bandwidth, and, once the rest of
+    the profile is sound, one whose loop is unstable with the nominal gyro or whose gimbal
+    torque turns the platform beyond MAX_TORQUE_ANGLE (T / S, gyro.loop.stiffness, over the
+    torque's 0.1 % .. 99.9 % range), each at the key to blame and its line; warn where a
+    constant torque under a steady start leaves no error."""
+    sm, snode = _servo_lines(top)
     sv = make_servo(ins.servo.kind, nominal_gyro["spin_rate"], ins.servo_bandwidth, ins.servo.integral_corner,
                     ins.servo.inertia)
-    why = loop_instability(nominal_gyro, mode, sv, ins.servo_bandwidth is not None)
-    if not why:
+    if sv.states and sv.integral_corner >= sv.bandwidth:
+        r.error("ins.servo.integral_corner", line_of(sm, "integral_corner", snode),
+                f"the integral corner ({sv.integral_corner:.4g} rad/s) must lie below the bandwidth "
+                f"({sv.bandwidth:.4g} rad/s{'' if ins.servo_bandwidth is not None else ', the default'})")
         return
-    m = top["ins"].value if "ins" in top else {}
-    if why[0] == "ins.servo.integral_corner":
-        sm = m["servo"].value if "servo" in m else {}
-        line = line_of(sm, "integral_corner", m.get("servo"))
-    else:
-        line = line_of(m, "servo_bandwidth", top.get("ins"))
-    r.error(why[0], line, why[1])
+    if r.problems:
+        return
+    why = loop_instability(nominal_gyro, mode, sv, ins.servo_bandwidth is not None)
+    if why:
+        m = top["ins"].value if "ins" in top else {}
+        line = (line_of(sm, "integral_corner", snode) if why[0] == "ins.servo.integral_corner"
+                else line_of(m, "servo_bandwidth", top.get("ins")))
+        r.error(why[0], line, why[1])
+        return
+    if not sv.states:
+        return
+    stiff = abs(complex(stiffness(nominal_constants(nominal_gyro, mode), sv)[0]))
+    for axis in ("x", "y"):
+        t = getattr(ins.servo, f"torque_{axis}")
+        reach = (float(np.max(np.abs(t.ppf(np.array([1e-3, 1 - 1e-3]))))) if isinstance(t, Dist) else abs(t))
+        line = line_of(sm, f"torque_{axis}", snode)
+        if reach / stiff > MAX_TORQUE_ANGLE:
+            r.error(f"ins.servo.torque_{axis}", line, f"{reach:.3g} N m turns the platform by {reach / stiff:.3g} "
+                    f"rad against the loop's stiffness {stiff:.3g} N m/rad, beyond the {MAX_TORQUE_ANGLE:g} rad "
+                    "the linear platform holds: a smaller torque, or a stiffer loop (inertia, bandwidth)")
+        elif reach > 0 and motion is not None and motion.start == "steady":
+            r.warnings.append(Problem(f"ins.servo.torque_{axis}", line, "a constant gimbal torque under "
+                                      "motion.start: steady is in the loop's steady state at t = 0, with the platform "
+                                      "aligned under it, and leaves no error: give motion.start: rest for its onset"))
 
 
 @shared

@@ -199,8 +199,8 @@ class Reader:
         elif bare:
             hint = f"; a bare number is in SI units ({DIMENSIONS[dimension][1]}): write its unit, e.g. {DIMENSIONS[dimension][2]}"
         where = f"above {_shown(most, dimension)}" if size > most else f"below {_shown(least, dimension)}"
-        self.warnings.append(Problem(path, node.line, f"{what}, {where}, outside what a real gyro or mission "
-                                     f"has{hint}"))
+        self.warnings.append(Problem(path, node.line, f"{what}, in magnitude {where}, outside what a real gyro, "
+                                     f"platform or mission has{hint}"))
 
     def number(self, node: YNode, path: str, dimension: str, *, lo: float | None = None,
                lo_open: bool = False) -> float | None:

@@ -159,7 +159,7 @@ class Aiding:
 @dataclass(frozen=True)
 class ServoSpec:
     """The platform servo (ins.servo; gyro.loop.Servo): its law, the lead's integral corner
-    (None: a quarter of the bandwidth) [rad/s], the platform's inertia about each gimbal
+    (None: a tenth of the bandwidth) [rad/s], the platform's inertia about each gimbal
     axis [kg m^2] and the gimbal's constant disturbance torques about X and Y [N m]."""
 
     kind: str = "type-2"

@@ -3,13 +3,14 @@ the profile reader checks the nominal gyro, the budget every drawn sample."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 
 from oscbudget.gyro.demod import group_delay
-from oscbudget.gyro.loop import Servo, default_servo_bandwidth, loop_modes, unstable
-from oscbudget.gyro.params import gyro_constants
+from oscbudget.gyro.loop import SPREAD, Servo, default_servo_bandwidth, loop_modes, unstable
+from oscbudget.gyro.params import GyroConstants, gyro_constants
 
 
 def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
@@ -48,6 +49,25 @@ def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
     return out
 
 
+def nominal_constants(values: dict[str, float], mode: str) -> GyroConstants:
+    """The constants of one gyro (gyro.params.gyro_constants), as arrays of one sample.
+
+    Parameters
+    ----------
+    values : dict
+        The gyro's parameters (gyro.params.gyro_constants' keys) [SI].
+    mode : str
+        'displacement' or 'rate'.
+
+    Returns
+    -------
+    GyroConstants
+    """
+    nom = {k: np.atleast_1d(float(v)) for k, v in values.items()}
+    return gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
+                          nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)
+
+
 def loop_instability(values: dict[str, float], mode: str, servo: Servo, given: bool) -> tuple[str, str] | None:
     """Why the platform loop is unstable with this one gyro, or None where it is stable.
 
@@ -60,22 +80,45 @@ def loop_instability(values: dict[str, float], mode: str, servo: Servo, given: b
     servo : Servo
         The platform servo (gyro.loop.make_servo).
     given : bool
-        Whether the profile gave the bandwidth (else it is the default).
+        Whether the profile gave the bandwidth (else it is the default; unused).
 
     Returns
     -------
     (str, str) or None
         The key to blame (ins.servo_bandwidth, ins.servo.integral_corner) and the message.
     """
-    nom = {k: np.atleast_1d(float(v)) for k, v in values.items()}
-    const = gyro_constants(nom["A"], nom["B"], nom["C"], nom["stiffness"], nom["spin_rate"], nom["mass"],
-                           nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)
-    if servo.states and servo.integral_corner >= servo.bandwidth:
-        return "ins.servo.integral_corner", (f"the integral corner ({servo.integral_corner:.4g} rad/s) must lie below the bandwidth "
-                f"({servo.bandwidth:.4g} rad/s{'' if given else ', the default'})")
+    const = nominal_constants(values, mode)
     if not unstable(loop_modes(const, servo)).size:
         return None
-    default = default_servo_bandwidth(float(nom["spin_rate"][0]))
-    return "ins.servo_bandwidth", (f"the {servo.kind} platform loop is unstable at {servo.bandwidth:.4g} rad/s with the nominal gyro: the "
-            f"demodulator's delay ({float(group_delay(nom['spin_rate'])[0]) * 1e3:.3g} ms) allows about {default:.3g} "
-            f"rad/s for a 60 deg phase margin")
+    spin = float(values["spin_rate"])
+    key = unstable_key(const, servo)
+    if key == "ins.servo.integral_corner":
+        return key, (f"the type-2 platform loop is unstable with its integral corner at {servo.integral_corner:.4g} "
+                     f"rad/s and the nominal gyro; at the default, a tenth of the bandwidth "
+                     f"({servo.bandwidth / SPREAD:.4g} rad/s), it is stable")
+    return key, (f"the {servo.kind} platform loop is unstable at {servo.bandwidth:.4g} rad/s with the nominal gyro: the "
+                 f"demodulator's delay ({float(group_delay(np.array([spin]))[0]) * 1e3:.3g} ms) allows about "
+                 f"{default_servo_bandwidth(spin):.3g} rad/s for a 60 deg phase margin")
+
+
+def unstable_key(const: GyroConstants, servo: Servo) -> str:
+    """The key to blame for an unstable loop: the type-2 servo's integral corner where the
+    loop is stable at the default corner, else the bandwidth.
+
+    Parameters
+    ----------
+    const : GyroConstants
+        The gyros whose loop is unstable.
+    servo : Servo
+        The servo.
+
+    Returns
+    -------
+    str
+        ins.servo.integral_corner or ins.servo_bandwidth.
+    """
+    if servo.states and servo.integral_corner != servo.bandwidth / SPREAD:
+        default = dataclasses.replace(servo, integral_corner=servo.bandwidth / SPREAD)
+        if not unstable(loop_modes(const, default)).size:
+            return "ins.servo.integral_corner"
+    return "ins.servo_bandwidth"
