@@ -341,7 +341,7 @@ def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str,
         return
     if r.problems:
         return
-    why = loop_instability(nominal_gyro, mode, sv, ins.servo_bandwidth is not None)
+    why = loop_instability(nominal_gyro, mode, sv)
     if why:
         m = top["ins"].value if "ins" in top else {}
         line = (line_of(sm, "integral_corner", snode) if why[0] == "ins.servo.integral_corner"

@@ -68,7 +68,7 @@ def nominal_constants(values: dict[str, float], mode: str) -> GyroConstants:
                           nom["damping_ratio"], nom["x_c"], nom["z_c"], mode)
 
 
-def loop_instability(values: dict[str, float], mode: str, servo: Servo, given: bool) -> tuple[str, str] | None:
+def loop_instability(values: dict[str, float], mode: str, servo: Servo) -> tuple[str, str] | None:
     """Why the platform loop is unstable with this one gyro, or None where it is stable.
 
     Parameters
@@ -79,8 +79,6 @@ def loop_instability(values: dict[str, float], mode: str, servo: Servo, given: b
         'displacement' or 'rate'.
     servo : Servo
         The platform servo (gyro.loop.make_servo).
-    given : bool
-        Whether the profile gave the bandwidth (else it is the default; unused).
 
     Returns
     -------
