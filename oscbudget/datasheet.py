@@ -14,14 +14,17 @@ Each coefficient says how it was obtained. So far:
   with the rotor as a case rate does, (B + C - A) omega Omega_1, so a steady specific force
   across the spin axis reads as the rate -m z_c f / H_eff. The cross terms (about X per f_Y)
   are zero in this model. That is the instrument's coefficient, the open loop's reading.
-* **the servoed platform's g-sensitive drift** (ins.platform_loop: closed): the servo does not
-  hand the instrument's coefficient on unchanged. Its steady drift per f_X has a direct part
-  (about X) and a cross part (about Y), from the analytic tier in the steady state of a
-  lateral force, stated as the gyro drift that turns the platform so (the platform turns at
-  minus it). It is the share F that gyro.loop's final-value theorem gives, applied to D
-  (|F| = 0.71 for OG1 at its 12 rad/s default bandwidth, turned by 135 degrees: the residual
-  spring of a detuned rotor). tests/test_datasheet.py checks both coefficients against the
-  ODE tier.
+* **the servoed platform's g-sensitive drift** (ins.platform_loop: closed): its steady drift
+  per f_X, a direct part (about X) and a cross part (about Y), from the analytic tier in the
+  steady state of a lateral force, stated as the gyro drift that turns the platform so (the
+  platform turns at minus it). It is the share F that gyro.loop's final-value theorem gives,
+  applied to D: the type-2 servo hands the instrument's coefficient on whole (F = 1); the
+  proportional law keeps |F| = 0.71 of it for OG1 at 12 rad/s, turned by 135 degrees (the
+  residual spring of a detuned rotor against a type-1 loop). tests/test_datasheet.py checks
+  both coefficients against the ODE tier for both laws.
+* **the servo**: its bandwidth, integral and motor corners and phase margin (gyro.loop.Servo),
+  and for the type-2 servo the platform angle a constant gimbal torque leaves per N m, about
+  the torque's axis and across it: 1 / the loop's stiffness (gyro.loop.stiffness).
 * **axial acceleration**: no steady drift. The static deflection m x_c f_z / (B p^2) is fixed
   in the rotor, so it is at omega in the case frame and the demodulator removes it. What
   remains is the transient of an axial step, stated per g: its peak indicated error (the
