@@ -38,7 +38,6 @@ from oscbudget.tiers import (
     first_metric,
     headline_metrics,
     servo,
-    servo_bandwidth,
     step_phase,
 )
 
@@ -104,6 +103,19 @@ def provenance() -> dict:
             "platform": platform.platform(terse=True), "libraries": libs, "git_commit": commit}
 
 
+def _platform_loop(p: MissionProfile) -> dict:
+    """summary.json's platform_loop: the loop and, closed, its servo (gyro.loop.Servo)."""
+    if not p.ins.closed:
+        return {"loop": p.ins.platform_loop}
+    sv = servo(p)
+    out = {"loop": p.ins.platform_loop, "servo": sv.kind, "servo_bandwidth_rad_s": sv.bandwidth,
+           "default": p.ins.servo_bandwidth is None}
+    if sv.states:
+        out |= {"integral_corner_rad_s": sv.integral_corner, "motor_corner_rad_s": sv.motor_corner,
+                "inertia_kg_m2": sv.inertia}
+    return out
+
+
 def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: dict | None = None) -> dict:
     """summary.json of a run (DESIGN.md's names; SI).
 
@@ -131,13 +143,7 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "design": p.run.design,
         "gyro_mode": p.gyro.mode,
         "ins_model": p.ins.model,
-        "platform_loop": {"loop": p.ins.platform_loop,
-                          **({"servo": servo(p).kind, "servo_bandwidth_rad_s": servo_bandwidth(p),
-                              "default": p.ins.servo_bandwidth is None,
-                              **({"integral_corner_rad_s": servo(p).integral_corner,
-                                  "motor_corner_rad_s": servo(p).motor_corner,
-                                  "inertia_kg_m2": servo(p).inertia} if servo(p).states else {})}
-                             if p.ins.closed else {})},
+        "platform_loop": _platform_loop(p),
         "output_step": p.run.output_step,
         "ode_step": ode_step(p),
         "runtime_s": result.runtime_s,
