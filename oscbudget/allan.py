@@ -31,8 +31,6 @@ import allantools
 import numpy as np
 from scipy import optimize, stats
 
-from oscbudget.docstrings import shared
-
 #: sqrt(2 ln 2 / pi): the Allan deviation of flicker rate noise over its coefficient B
 FLICKER_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 #: the top of a Gauss-Markov bias's Allan deviation over its sigma, and where it is over T
@@ -128,14 +126,18 @@ def model_avar(tau: np.ndarray, q: float = 0.0, n: float = 0.0, b: float = 0.0, 
     return 3 * q**2 / tau**2 + n**2 / tau + b**2 * FLICKER_FLOOR**2 + k**2 * tau / 3
 
 
-@shared
 def fit(tau: np.ndarray, avar: np.ndarray, dof: np.ndarray) -> np.ndarray:
     """The four terms read from an Allan variance curve: non-negative least squares on the
     misfit of model_avar over each point's standard error, avar sqrt(2 / dof).
 
     Parameters
     ----------
-    {shared: tau avar dof}
+    tau : numpy.ndarray
+        (T,) the averaging times [s].
+    avar : numpy.ndarray
+        (..., T) an Allan variance curve [rad^2/s^2].
+    dof : numpy.ndarray
+        (T,) each point's equivalent degrees of freedom (allan.edf) [-].
 
     Returns
     -------
@@ -155,14 +157,25 @@ def fit(tau: np.ndarray, avar: np.ndarray, dof: np.ndarray) -> np.ndarray:
     return out.reshape(avar.shape[:-1] + (4,))
 
 
-@shared
 def read_terms(tau: np.ndarray, avar: np.ndarray, dof: np.ndarray) -> np.ndarray:
     """The standard's terms as a datasheet reads them from a curve: Q, N and K from the fit
     (fit), B from the curve's floor, its minimum Allan deviation over FLICKER_FLOOR (IEEE
     Std 952's reading of the flat part; of a Gauss-Markov bias's bump it reads the curve where
     the white noise meets the bump).
 
-    {sections: tau avar dof -> numpy.ndarray: (..., 4) in TERMS' order [SI].}
+    Parameters
+    ----------
+    tau : numpy.ndarray
+        (T,) the averaging times [s].
+    avar : numpy.ndarray
+        (..., T) an Allan variance curve [rad^2/s^2].
+    dof : numpy.ndarray
+        (T,) each point's equivalent degrees of freedom (allan.edf) [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 4) in TERMS' order [SI].
     """
     out = fit(tau, avar, dof)
     out[..., 2] = np.sqrt(np.min(avar, axis=-1)) / FLICKER_FLOOR

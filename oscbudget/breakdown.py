@@ -35,7 +35,6 @@ from scipy.interpolate import PchipInterpolator
 from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import Dist, MissionProfile
-from oscbudget.docstrings import shared
 from oscbudget.navigation import NavPlan
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.tiers import headline_metrics
@@ -68,14 +67,14 @@ class Contributor:
     source: str | None = None  # "random_vibration" | "accelerometer_noise" | "fix_noise"
 
 
-@shared
 def contributors(profile: MissionProfile) -> list[Contributor]:
     """The budget table's rows: each dispersed input (the two channels of a tilt or a bias
     as one), and each random source the run draws per sample.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -102,7 +101,6 @@ def _term(path: str) -> str:
     return head if path.startswith("gyro.errors.") and tail in ("x", "y", "xy", "xz", "yx", "yz") else path
 
 
-@shared
 def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None = None,
                  everything: Mapping[str, np.ndarray] | None = None) -> dict:
     """The budget table for summary.json: per contributor its 1-sigma contribution to
@@ -111,7 +109,8 @@ def budget_table(profile: MissionProfile, progress: Callable[[int], None] | None
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     progress : callable, optional
         progress(1) after each contributor's row.
     everything : mapping of str to numpy.ndarray, optional

@@ -20,7 +20,6 @@ import numpy as np
 from oscbudget import navigation, streams
 from oscbudget.chunks import Chunk, Store
 from oscbudget.config.schema import Limit, MissionProfile
-from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
 from oscbudget.memory import available as memory_available
@@ -102,7 +101,6 @@ class BudgetResult:
 
 
 
-@shared
 def metric_names(profile: MissionProfile) -> list[str]:
     """The metrics a run of the profile gives, in the order `simulate` writes them, without
     running it (a limit on a metric the run cannot give is refused before the Monte Carlo):
@@ -114,7 +112,8 @@ def metric_names(profile: MissionProfile) -> list[str]:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -137,14 +136,14 @@ def metric_names(profile: MissionProfile) -> list[str]:
     return names
 
 
-@shared
 def limit_problems(profile: MissionProfile, limits: tuple[Limit, ...], source: str) -> list[Problem]:
     """The limits that name a metric a run of the profile does not give (metric_names), each
     with its line and why; nav.nees_mean settled by the navigation plan.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     limits : tuple of Limit
         The profile's or a limits file's.
     source : str
@@ -182,7 +181,6 @@ def _why_not_given(profile: MissionProfile, metric: str) -> str:
     return "not given by this profile"
 
 
-@shared
 def nav_plan(profile: MissionProfile) -> NavPlan:
     """The run's navigation plan (navigation.plan), the filter's model of the gyro from
     the analytic tier (the ODE tier for turn rates) without random vibration, whose
@@ -190,7 +188,8 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -215,7 +214,6 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     return navigation.plan(profile, t, pilot, force)
 
 
-@shared
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
              navigate: bool = True, plan: NavPlan | None = None, noise: frozenset[str] | None = None,
              reading: bool = False) -> BlockResult:
@@ -227,7 +225,10 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
     histories : bool
         Keep the histories at the output times.
     moments : bool
@@ -297,13 +298,13 @@ def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.nd
                                  "the run is stopped and nothing is written")
 
 
-@shared
 def with_overrides(profile: MissionProfile, **run: Any) -> MissionProfile:
     """The profile with run-section values replaced (command-line options win).
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     **run
         run-section keys and their values; None leaves a key as it is.
 
@@ -375,7 +376,6 @@ class Columns(Mapping):
         return len(self._names)
 
 
-@shared
 def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
     """The samples a chunk takes: at most chunk; with the navigation layer, which holds
     histories, what NAV_CHUNK_BYTES holds; with several workers, enough chunks to keep each
@@ -383,7 +383,8 @@ def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worker
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     plan : NavPlan, optional
         The navigation plan, when the profile navigates.
     chunk : int
@@ -428,7 +429,6 @@ def _tasks(n: int, chunk: int, held: list[tuple[int, int]]) -> list[tuple[int, i
     return tasks + [(s, min(n, s + chunk)) for s in range(start, n, chunk)]
 
 
-@shared
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
@@ -443,7 +443,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     chunk : int
         Samples per chunk at most [-].
     progress : callable, optional

@@ -30,7 +30,6 @@ import numpy as np
 
 from oscbudget import __version__
 from oscbudget.config.schema import MissionProfile
-from oscbudget.docstrings import implements, shared
 from oscbudget.errors import ResultsError
 from oscbudget.files import CHUNKS, mark, not_finite, owned, write_atomic
 
@@ -45,13 +44,13 @@ SPAN = "meta:span"
 Chunk = dict[str, dict[str, np.ndarray]]
 
 
-@shared
 def identity(profile: MissionProfile, chunk: int) -> dict:
     """What names a run for its chunks (a resume continues only a run of the same name).
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     chunk : int
         Samples per chunk [-].
 
@@ -97,20 +96,27 @@ class Store(Protocol):
             [-].
         """
 
-    @shared
     def load(self, start: int, stop: int) -> Chunk:
         """The chunk of samples start .. stop - 1.
 
-        {sections: start,stop=span -> Chunk: kind -> column -> values [SI].}
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
         """
 
-    @shared
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
         """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
 
         Parameters
         ----------
-        {shared: start,stop=span}
+        start, stop : int
+            The chunk's sample indices [-].
         chunk : Chunk
             kind -> column -> values [SI].
         """
@@ -134,7 +140,6 @@ class Store(Protocol):
         """
 
 
-@implements(Store)
 class MemoryStore:
     """The chunks of a run made through the API, held in memory."""
 
@@ -142,24 +147,84 @@ class MemoryStore:
         self._chunks: dict[tuple[int, int], Chunk] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
+        """Start (or, with resume, continue) a run; refuse to continue a run of another
+        profile, seed or set-up.
+
+        Parameters
+        ----------
+        profile : MissionProfile
+            The run's profile.
+        chunk : int
+            The chunk size asked for [-].
+        resume : bool
+            Continue the chunks the store holds.
+
+        Returns
+        -------
+        int
+            The chunk size to use (a resumed run's own) [-].
+        """
         if not resume:
             self._chunks.clear()
         return chunk
 
     def held(self) -> list[tuple[int, int]]:
+        """The spans (start, stop) of the finished chunks held, in sample order.
+
+        Returns
+        -------
+        list of (int, int)
+            [-].
+        """
         return sorted(self._chunks)
 
     def load(self, start: int, stop: int) -> Chunk:
+        """The chunk of samples start .. stop - 1.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
+        """
         return self._chunks[(start, stop)]
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+        chunk : Chunk
+            kind -> column -> values [SI].
+        """
         self._chunks[(start, stop)] = chunk
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        """One column over the chunks, in their order.
+
+        Parameters
+        ----------
+        kind : str
+            in, m, ag or nav.
+        name : str
+            The column.
+        tasks : list of (int, int)
+            The chunks, in sample order.
+
+        Returns
+        -------
+        numpy.ndarray
+            [SI].
+        """
         return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
-@implements(Store)
 class ChunkStore:
     """The finished chunks of one run in outdir/.chunks."""
 
@@ -167,6 +232,23 @@ class ChunkStore:
         self.path = Path(outdir) / FOLDER
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
+        """Start (or, with resume, continue) a run; refuse to continue a run of another
+        profile, seed or set-up.
+
+        Parameters
+        ----------
+        profile : MissionProfile
+            The run's profile.
+        chunk : int
+            The chunk size asked for [-].
+        resume : bool
+            Continue the chunks the store holds.
+
+        Returns
+        -------
+        int
+            The chunk size to use (a resumed run's own) [-].
+        """
         want = identity(profile, chunk)
         meta = self.path / "run.json"
         if resume and meta.exists():
@@ -233,6 +315,13 @@ class ChunkStore:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
     def held(self) -> list[tuple[int, int]]:
+        """The spans (start, stop) of the finished chunks held, in sample order.
+
+        Returns
+        -------
+        list of (int, int)
+            [-].
+        """
         spans = []
         for f in self.path.glob("chunk-*-*.npz"):
             _, a, b = f.stem.split("-")
@@ -240,6 +329,18 @@ class ChunkStore:
         return sorted(spans)
 
     def load(self, start: int, stop: int) -> Chunk:
+        """The chunk of samples start .. stop - 1.
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+
+        Returns
+        -------
+        Chunk
+            kind -> column -> values [SI].
+        """
         parts: Chunk = {k: {} for k in KINDS}
         with self._open(start, stop) as z:
             span = tuple(int(x) for x in z[SPAN]) if SPAN in z.files else None
@@ -267,6 +368,15 @@ class ChunkStore:
                                "the same command with --resume to compute its samples again") from None
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
+        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
+
+        Parameters
+        ----------
+        start, stop : int
+            The chunk's sample indices [-].
+        chunk : Chunk
+            kind -> column -> values [SI].
+        """
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         arrays[SPAN] = np.array([start, stop], dtype=np.int64)
         buf = io.BytesIO()
@@ -274,6 +384,22 @@ class ChunkStore:
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
+        """One column over the chunks, in their order.
+
+        Parameters
+        ----------
+        kind : str
+            in, m, ag or nav.
+        name : str
+            The column.
+        tasks : list of (int, int)
+            The chunks, in sample order.
+
+        Returns
+        -------
+        numpy.ndarray
+            [SI].
+        """
         parts = []
         for t in tasks:
             with self._open(*t) as z:

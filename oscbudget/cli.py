@@ -20,7 +20,6 @@ from typing import Any, NoReturn
 import click
 
 from oscbudget import __version__
-from oscbudget.docstrings import shared
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, Terminated, WorkerLost
 from oscbudget.files import MARKER, FolderLock, write_named
 
@@ -83,11 +82,18 @@ def _format_value(x: float | None) -> str:
     return "-" if x is None else f"{x:.4g}"
 
 
-@shared
 def summary_table(summary: dict) -> str:
     """The table `run` prints: one line per metric, SI units.
 
-    {sections: summary -> table}
+    Parameters
+    ----------
+    summary : dict
+        summary.json.
+
+    Returns
+    -------
+    str
+        A plain-text table, one row a line.
     """
     head = f"{'metric':38s} {'unit':6s} {'mean':>10s} {'P50':>10s} {'P95':>10s} {'P95 95% CI':>23s} {'P99':>10s} {'max':>10s}"
     lines = [head, "-" * len(head)]
@@ -99,13 +105,13 @@ def summary_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-@shared
 def consistency_line(summary: dict) -> str | None:
     """One line on the Kalman filter's consistency (aided runs).
 
     Parameters
     ----------
-    {shared: summary}
+    summary : dict
+        summary.json.
 
     Returns
     -------

@@ -69,7 +69,6 @@ from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
 from oscbudget.distributions import nominal
-from oscbudget.docstrings import shared
 from oscbudget.gyro import loop
 from oscbudget.sampling import SampleSet, draw
 from oscbudget.stats import quantile_ci
@@ -186,18 +185,24 @@ def _at_nominal(profile: MissionProfile) -> MissionProfile:
     return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g))
 
 
-@shared
 def sweep_rates(profile: MissionProfile) -> np.ndarray:
     """The rate sweep's rates: those that swing the nominal gyro's bar by SWEEP_SWINGS.
 
-    {sections: profile -> numpy.ndarray: [rad/s].}
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    numpy.ndarray
+        [rad/s].
     """
     at_nominal = _at_nominal(profile)
     c = gyro_inputs(at_nominal, draw(at_nominal, 0, 1)).const
     return np.array(SWEEP_SWINGS) / float(np.abs(c.gain[0]))
 
 
-@shared
 def rate_response(profile: MissionProfile, samples: SampleSet) -> list[Coefficient]:
     """A rate gyro on a rate table, by the ODE tier: at each sweep rate about Y, the steady
     reading on the turn's axis over the rate (its scale-factor error against the calibration)
@@ -209,7 +214,10 @@ def rate_response(profile: MissionProfile, samples: SampleSet) -> list[Coefficie
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -254,7 +262,6 @@ def rate_response(profile: MissionProfile, samples: SampleSet) -> list[Coefficie
     return rows
 
 
-@shared
 def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]:
     """Vibration rectification in closed form (vibration.line_mean_square, the analytic tier's
     steady reading of one sine line): per sample the steady reading of a unit sine at the
@@ -265,7 +272,10 @@ def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]
 
     Parameters
     ----------
-    {shared: profile inp}
+    profile : MissionProfile
+        The validated profile.
+    inp : GyroInputs
+        The block's inputs.
 
     Returns
     -------
@@ -291,13 +301,15 @@ def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]
     return rows
 
 
-@shared
 def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True) -> list[Coefficient]:
     """The datasheet's coefficients, per drawn sample.
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
     rate_table : bool
         Include the rate sweep (rate_response), which needs the ODE tier's kernel.
 
@@ -376,14 +388,16 @@ def _spread(p: Any, samples: SampleSet) -> tuple[float, float, float]:
     return float(np.quantile(v, 0.05)), float(np.quantile(v, 0.5)), float(np.quantile(v, 0.95))
 
 
-@shared
 def error_terms(profile: MissionProfile, samples: SampleSet) -> dict:
     """The gyro.errors terms as given, in the units engineers use: each one's P5, P50 and
     P95 over the drawn samples (its first axis; the axes draw alike).
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -455,7 +469,6 @@ def _curve(avar: np.ndarray, tau: np.ndarray, ms: np.ndarray, P: int, axes: tupl
 ALLAN_MIN_POINTS = 17
 
 
-@shared
 def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
     """The Allan deviation of each sample's indicated angle per carried case axis
     (navigation.fly's reading), twice: the error terms alone, as a static test reads them,
@@ -468,7 +481,10 @@ def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -504,7 +520,6 @@ def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
             "input": (np.sqrt(expect) * DEG_H).tolist(), "terms": terms, "static": static, "mission": mission}
 
 
-@shared
 def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = True) -> dict:
     """The datasheet as plain data: each coefficient at the nominal gyro and its P5, P50 and
     P95 over n drawn samples, each with its 95 % distribution-free interval (a signed
@@ -512,7 +527,8 @@ def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = 
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     n : int, optional
         Samples to draw (run.samples by default) [-].
     rate_table : bool
@@ -545,7 +561,6 @@ def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = 
     return out
 
 
-@shared
 def table(sheet: dict) -> str:
     """The datasheet as the console shows it: a line per coefficient, its unit on the line.
 

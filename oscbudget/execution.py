@@ -16,7 +16,6 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
-from oscbudget.docstrings import implements
 from oscbudget.errors import WorkerLost
 
 
@@ -44,13 +43,28 @@ class Backend(Protocol):
         """
 
 
-@implements(Backend)
 class InProcess:
     """The chunks one after the other, in this process (numba's threads inside each)."""
 
     workers = 1
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         return (fn(shared, t) for t in tasks)
 
     def close(self) -> None:
@@ -96,7 +110,6 @@ def _start_resource_tracker() -> None:
         signal.signal(signal.SIGHUP, old)
 
 
-@implements(Backend)
 class Processes:
     """`workers` local processes (spawned, so no thread pool is forked), one numba thread
     each, started for each map; results come back in task order. The workers ignore Ctrl-C,
@@ -108,6 +121,22 @@ class Processes:
         self.workers = workers
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         _start_resource_tracker()
         # a process pool that says when a worker dies (killed, out of memory) instead of waiting for it
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
@@ -136,7 +165,6 @@ def _one_thread(fn: Callable[[Any, Any], Any], shared: Any, task: Any) -> Any:
     return fn(shared, task)
 
 
-@implements(Backend)
 class Dask:
     """A Dask distributed cluster at `address` (or a Client given directly). Each chunk runs
     on one thread of a worker (`dask worker --nthreads N` runs N chunks at once); `workers`
@@ -153,6 +181,22 @@ class Dask:
         self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
+        """fn(shared, task) for every task, the results in task order.
+
+        Parameters
+        ----------
+        fn : callable
+            fn(shared, task) -> result.
+        shared : object
+            What every task shares (sent once to each worker).
+        tasks : iterable
+            The tasks.
+
+        Returns
+        -------
+        iterator
+            The results, in task order.
+        """
         from distributed import KilledWorker
 
         tasks = list(tasks)

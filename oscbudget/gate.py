@@ -35,7 +35,6 @@ import numpy as np
 from scipy import stats as sps
 
 from oscbudget.config.fields import MAX_SAMPLES
-from oscbudget.docstrings import shared
 from oscbudget.stats import order_bounds, order_bounds_many
 
 if TYPE_CHECKING:
@@ -457,14 +456,16 @@ def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np
     return xs[np.clip(np.ceil(n * u).astype(np.int64) - 1, 0, n - 1)]
 
 
-@shared
 def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
     """The gate's verdict: fail if any limit fails or a metric regressed, else
     inconclusive if any limit is, else pass.
 
     Parameters
     ----------
-    {shared: verdicts regressions}
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
 
     Returns
     -------
@@ -478,11 +479,18 @@ def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
     return PASS
 
 
-@shared
 def table(verdicts: list[Verdict]) -> str:
     """The console table.
 
-    {sections: verdicts -> table}
+    Parameters
+    ----------
+    verdicts : list of Verdict
+        The limits judged.
+
+    Returns
+    -------
+    str
+        A plain-text table, one row a line.
     """
     head = f"{'limit':52s} {'estimate':>10s} {'bounds':>23s} {'margin':>11s} {'verdict':>13s}"
     rows = [head, "-" * len(head)]
@@ -495,13 +503,17 @@ def table(verdicts: list[Verdict]) -> str:
     return "\n".join(rows)
 
 
-@shared
 def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> str:
     """The table appended to GITHUB_STEP_SUMMARY.
 
     Parameters
     ----------
-    {shared: verdicts regressions tolerance}
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
     name : str
         The profile's name.
 
@@ -526,7 +538,6 @@ def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: 
     return "\n".join(lines) + "\n"
 
 
-@shared
 def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
     """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is
     a <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers
@@ -534,7 +545,12 @@ def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: flo
 
     Parameters
     ----------
-    {shared: verdicts regressions tolerance}
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
     name : str
         The test suite's name (the profile's).
 
@@ -616,13 +632,17 @@ def _finite(x: Any) -> Any:
     return x
 
 
-@shared
 def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: float) -> dict:
     """The verdicts for summary.json (non-finite numbers as null).
 
     Parameters
     ----------
-    {shared: verdicts regressions tolerance}
+    verdicts : list of Verdict
+        The limits judged.
+    regressions : list of Regression
+        The baseline comparisons.
+    tolerance : float
+        The allowed relative change against the baseline [-].
 
     Returns
     -------
@@ -674,7 +694,6 @@ class GateResult:
         return EXIT_CODES[self.verdict]
 
 
-@shared
 def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
                  baseline: str | Path | None = None,
                  tolerance: float = 0.05, sequential: Mapping[str, Any] | None = None) -> GateResult:
@@ -684,14 +703,16 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
 
     Parameters
     ----------
-    {shared: outdir}
+    outdir : str or Path
+        The results folder.
     limits : sequence of Limit, optional
         Limits from a limits file; None: the profile's, as saved in summary.json.
     limits_source : str, optional
         The limits file's name, for messages.
     baseline : str or Path, optional
         A results folder to compare with.
-    {shared: tolerance}
+    tolerance : float
+        The allowed relative change against the baseline [-].
     sequential : mapping, optional
         The looks of `run --gate --until-decided` (looks, share, ..): each limit is judged at
         the confidence its share gives (`spent`), and the looks are recorded with the verdicts.

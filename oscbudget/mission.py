@@ -14,7 +14,6 @@ import numpy as np
 
 from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, RandomVibration, Segment
-from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.demod import reading_band
 from oscbudget.sampling import SampleSet
@@ -32,14 +31,16 @@ class MissionArrays:
     rates: np.ndarray
 
 
-@shared
 def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
     """The mission of each sample as pieces of linear specific force and turn rate, every
     piece boundary (segment ends, ramp ends, CSV rows) at its sample's drawn time.
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -162,7 +163,6 @@ def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.nda
     return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
-@shared
 def random_lines(profile: MissionProfile, samples: SampleSet,
                  omega: np.ndarray) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
     """One realisation per sample of every random vibration, as sine lines.
@@ -176,7 +176,10 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
     omega : numpy.ndarray
         The spin rate per sample (n,) [rad/s].
 

@@ -23,7 +23,6 @@ from scipy.stats import qmc
 from oscbudget import streams
 from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Dist, MissionProfile, Param
-from oscbudget.docstrings import shared
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import errors as gyro_errors
 from oscbudget.ins import kernel
@@ -292,14 +291,14 @@ def _mean_sd(p: Param) -> tuple[float, float]:
     return p.mean_sd() if isinstance(p, Dist) else (float(p), 0.0)
 
 
-@shared
 def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None,
          force: np.ndarray | None = None) -> NavPlan:
     """The models, the steps and, with aiding, the filter and its covariance history.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     t : numpy.ndarray
         The output times (K + 1,) [s].
     pilot_output : (numpy.ndarray, numpy.ndarray) or None
@@ -421,7 +420,6 @@ def _carried(profile: MissionProfile) -> tuple[list[Dist], list[Dist]]:
     return dists, [d for d in dists if not d.path.startswith(("ins.", "gyro.errors.")) and d.mean_sd()[1] > 0]
 
 
-@shared
 def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     """The pilot ensemble the filter's model of the gyro is drawn from (pilot_model): a
     scrambled Sobol' sequence of the profile's own distributions, from its own stream
@@ -430,7 +428,8 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     t : numpy.ndarray
         The output times [s].
 
@@ -452,7 +451,6 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     return SampleSet(index=np.arange(m), values=values)
 
 
-@shared
 def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray,
                 w_mom: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
     """The filter's model of the gyro's error, by statistical linearisation over a pilot
@@ -472,7 +470,10 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
 
     Parameters
     ----------
-    {shared: profile model}
+    profile : MissionProfile
+        The validated profile.
+    model : LinearIns
+        The platform model.
     t : numpy.ndarray
         The output times (K + 1,) [s].
     w_out, w_mom : numpy.ndarray
@@ -675,7 +676,6 @@ def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: fro
     return acc
 
 
-@shared
 def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
         keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False,
         force: np.ndarray | None = None) -> NavBlock:
@@ -683,7 +683,8 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
 
     Parameters
     ----------
-    {shared: samples}
+    samples : SampleSet
+        The block's drawn inputs.
     p : NavPlan
         The run's navigation plan.
     w_out : numpy.ndarray
@@ -770,7 +771,6 @@ def _aided_names(model: LinearIns) -> list[str]:
     return names
 
 
-@shared
 def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ...], model: LinearIns,
                   w0: np.ndarray | None, mount: str) -> np.ndarray:
     """The platform's state at t = 0: the drawn tilts and biases and, given w0, aligned to
@@ -778,10 +778,12 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
 
     Parameters
     ----------
-    {shared: samples}
+    samples : SampleSet
+        The block's drawn inputs.
     priors : tuple of (int, float, Param)
         (state, sign, parameter) of each tilt and bias.
-    {shared: model}
+    model : LinearIns
+        The platform model.
     w0 : numpy.ndarray or None
         The gyro's error at t = 0 (n,) [rad], complex.
     mount : str
@@ -800,7 +802,6 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
     return x0
 
 
-@shared
 def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
               w_out: np.ndarray | None = None, mount: str = "east", acc: np.ndarray | None = None,
               roots: list[np.ndarray] | None = None, prefix: str = "ins",
@@ -810,7 +811,10 @@ def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.nda
 
     Parameters
     ----------
-    {shared: model steps}
+    model : LinearIns
+        The platform model.
+    steps : list of Step
+        Its distinct exact steps.
     which : numpy.ndarray
         The step of each of the K intervals [-].
     x0 : numpy.ndarray

@@ -19,7 +19,6 @@ from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, ServoSpec
 from oscbudget.config.units import G0
-from oscbudget.docstrings import shared
 from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
 from oscbudget.sampling import SampleSet
@@ -39,7 +38,6 @@ PRINTED_ATTENUATION = (5.1e-5, 2.01e-4)
 PRINTED_THETA_I = 0.232e-6           # Fig. 3: OG1, a_z = 2 g, zeta = 0.1e-3 [rad]
 
 
-@shared
 def step_profile(gyro: str, mode: str, accel: float, duration: float, step: float = 1.0,
                  loop: str = "open", servo: str = "type-2") -> MissionProfile:
     """The seed's case: the gyro at rest, a_z = accel applied at t = 0, nothing else;
@@ -56,7 +54,8 @@ def step_profile(gyro: str, mode: str, accel: float, duration: float, step: floa
         The step [m/s^2].
     duration : float
         [s].
-    {shared: step}
+    step : float
+        The output step [s].
     loop : str
         open or closed.
     servo : str
@@ -204,11 +203,18 @@ def _theta_i() -> float:
     return t["mass"] * t["x_c"] * 2 * G0 / (t["B"] * p * p) / math.sqrt(1 - z * z)
 
 
-@shared
 def to_markdown(rep: dict) -> str:
     """The reproduction as Markdown tables (values in SI; tables in units of 1e-9).
 
-    {sections: rep -> markdown}
+    Parameters
+    ----------
+    rep : dict
+        reproduce()'s result.
+
+    Returns
+    -------
+    str
+        Markdown.
     """
     lines = ["# The seed's results, reproduced from its Table 1", ""]
     for table, title, unit in (("table2", "Table 2: displacement error (phi_er)max", "rad"),
@@ -251,13 +257,13 @@ def to_markdown(rep: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-@shared
 def paper_context(rep: dict) -> dict:
     """The reproduction for the paper templates (numbers formatted as in every report).
 
     Parameters
     ----------
-    {shared: rep}
+    rep : dict
+        reproduce()'s result.
 
     Returns
     -------
@@ -310,16 +316,17 @@ def _step_figure() -> str:
     return step_response(curves)
 
 
-@shared
 def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = None) -> None:
     """paper.json, paper.md, and paper.html and paper.pdf from the paper templates.
 
     Parameters
     ----------
-    {shared: rep}
+    rep : dict
+        reproduce()'s result.
     outdir : str or Path
         Where to write them.
-    {shared: templates}
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
     """
     from oscbudget.report import _render_pair, write_pair
 

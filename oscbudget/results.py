@@ -24,7 +24,6 @@ import pyarrow.parquet as pq
 from oscbudget import __version__
 from oscbudget.budget import BudgetResult, Columns, saltelli_column
 from oscbudget.config.schema import MissionProfile
-from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
@@ -161,7 +160,6 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
     }
 
 
-@shared
 def ode_step(profile: MissionProfile) -> dict | None:
     """summary.json's ode_step: the ODE tier's step, in radians of each sample's fastest
     frequency, the run.ode_tolerance it was chosen for and the error measured then on the
@@ -169,7 +167,8 @@ def ode_step(profile: MissionProfile) -> dict | None:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -182,7 +181,6 @@ def ode_step(profile: MissionProfile) -> dict | None:
             "pilot_samples": PILOT_SAMPLES if r.ode_tolerance is not None else None}
 
 
-@shared
 def sensitivity(result: BudgetResult) -> dict:
     """summary.json's sensitivity (DESIGN.md: metric -> input -> rank_correlation,
     first_order, first_order_ci; with run.design saltelli total_order, total_order_ci too)
@@ -191,7 +189,15 @@ def sensitivity(result: BudgetResult) -> dict:
     first-order indices and the total-order ones from the Saltelli design's rows where the
     run has them (sensitivity.saltelli_indices); both None where nothing varies.
 
-    {sections: result -> dict: sensitivity, sensitivity_method.}
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+
+    Returns
+    -------
+    dict
+        sensitivity, sensitivity_method.
     """
     cap = INDEX_SAMPLES
     ins, outs = result.inputs, result.metrics
@@ -226,13 +232,13 @@ def _design_rows(result: BudgetResult, factors: list[str]) -> Callable[[str], tu
     return rows
 
 
-@shared
 def tier_agreement(result: BudgetResult) -> dict | None:
     """For an ODE run: how far the analytic tier, run on the same samples, is from it.
 
     Parameters
     ----------
-    {shared: result}
+    result : BudgetResult
+        A finished run.
 
     Returns
     -------
@@ -305,7 +311,6 @@ def write_samples(result: BudgetResult, path: Path) -> None:
             writer.close()
 
 
-@shared
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   datasheet: dict | None = None, traces: dict[str, np.ndarray] | None = None,
                   report: bool = False, templates: str | Path | None = None) -> dict:
@@ -327,7 +332,8 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         The report's histories (traces.traces).
     report : bool
         Write the report too.
-    {shared: templates}
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
 
     Returns
     -------

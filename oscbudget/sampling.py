@@ -22,7 +22,6 @@ from scipy.stats import qmc
 
 from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, Param
-from oscbudget.docstrings import shared
 
 _EPS = 2.0**-54
 
@@ -72,7 +71,6 @@ class SampleSet:
         return np.full(self.index.size, float(param))
 
 
-@shared
 def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.ndarray:
     """Uniforms in (0, 1) for sample indices start .. stop - 1, each sample's from its
     own stream (random) or from its row of one scrambled Sobol' sequence (sobol).
@@ -81,7 +79,8 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     ----------
     design : str
         random or sobol (saltelli draws as random does).
-    {shared: seed}
+    seed : int
+        The run's seed.
     start, stop : int
         The sample indices [-].
     dims : int
@@ -107,13 +106,13 @@ def uniforms(design: str, seed: int, start: int, stop: int, dims: int) -> np.nda
     return np.clip(u + _EPS, _EPS, 1.0 - _EPS)
 
 
-@shared
 def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
     """Draw the dispersed parameters of samples start .. stop - 1.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     start, stop : int
         The sample indices [-].
 
@@ -133,17 +132,23 @@ def draw(profile: MissionProfile, start: int, stop: int) -> SampleSet:
 RANDOM_SOURCES = "random_sources"
 
 
-@shared
 def saltelli_factors(profile: MissionProfile) -> list[str]:
     """The Saltelli design's factors: each dispersed input by its key path, then
     RANDOM_SOURCES where the profile draws any (MissionProfile.random_sources).
 
-    {sections: profile -> names}
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of str
+        In the order the report shows them.
     """
     return [d.path for d in profile.dispersed()] + ([RANDOM_SOURCES] if profile.random_sources else [])
 
 
-@shared
 def saltelli_rows(profile: MissionProfile, A: SampleSet) -> list[tuple[str, SampleSet]]:
     """The Saltelli design's rows for the samples of A (drawn by draw, contiguous): ("B", B)
     and for each factor j (saltelli_factors) (j, A_B^j), A with j's column from B; none
@@ -151,7 +156,8 @@ def saltelli_rows(profile: MissionProfile, A: SampleSet) -> list[tuple[str, Samp
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     A : SampleSet
         The run's samples start .. stop - 1.
 

@@ -26,8 +26,6 @@ from collections.abc import Iterator
 import numpy as np
 from numba import njit
 
-from oscbudget.docstrings import shared
-
 _U32 = np.uint64(0xFFFFFFFF)
 _INIT_A, _MULT_A = np.uint64(0x43B0D7E5), np.uint64(0x931E8875)
 _INIT_B, _MULT_B = np.uint64(0x8B51F9DD), np.uint64(0x58F38DED)
@@ -170,14 +168,14 @@ def _seed_words(seed: int) -> np.ndarray:
     return np.array(words, dtype=np.uint64)
 
 
-@shared
 def states(seed: int, keys: np.ndarray) -> np.ndarray:
     """PCG64's state after np.random.default_rng(SeedSequence(seed, spawn_key=key)) for each
     row of keys, as (state high, state low, increment high, increment low) words.
 
     Parameters
     ----------
-    {shared: seed}
+    seed : int
+        The run's seed.
     keys : numpy.ndarray
         (n, m) spawn keys of m entries below 2^64 (uint64) [-].
 
@@ -190,14 +188,14 @@ def states(seed: int, keys: np.ndarray) -> np.ndarray:
     return _block_states(_seed_words(int(seed)), keys)
 
 
-@shared
 def doubles(seed: int, keys: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """What np.random.default_rng(SeedSequence(seed, spawn_key=key)).random(shape) gives,
     for each row of keys: the uniform doubles in [0, 1) of a fresh stream per row.
 
     Parameters
     ----------
-    {shared: seed}
+    seed : int
+        The run's seed.
     keys : numpy.ndarray
         (n, m) spawn keys (states) [-].
     shape : tuple of int
@@ -214,7 +212,6 @@ def doubles(seed: int, keys: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     return out
 
 
-@shared
 def generators(states: np.ndarray) -> Iterator[np.random.Generator]:
     """A numpy Generator on PCG64 at each row of states in turn: its draws of any kind
     (normals, integers) are those of the stream the row was seeded as, with no SeedSequence

@@ -14,7 +14,6 @@ from collections.abc import Mapping
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.docstrings import shared
 from oscbudget.metrics import METRICS
 
 
@@ -93,7 +92,6 @@ def summarize(metrics: Mapping[str, np.ndarray]) -> dict[str, dict]:
     return {name: describe(name, v) for name, v in metrics.items()}
 
 
-@shared
 def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[float | None, float | None]:
     """One-sided distribution-free bounds on the q-quantile, each at `confidence`:
     lower = x_(l) with P(x_(l) <= xi_q) >= c, upper = x_(u) with P(x_(u) >= xi_q) >= c.
@@ -106,7 +104,10 @@ def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[fl
     ----------
     values : numpy.ndarray
         The samples [any unit].
-    {shared: q confidence}
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
 
     Returns
     -------
@@ -118,7 +119,6 @@ def quantile_bounds(values: np.ndarray, q: float, confidence: float) -> tuple[fl
     return (_order_statistic(v, lo) if lo else None), (_order_statistic(v, up) if up else None)
 
 
-@shared
 def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int | None]:
     """The 1-based ranks (l, u) of quantile_bounds: found from the binomial's quantile
     and checked against its CDF at the neighbouring ranks, so no CDF over all N ranks is
@@ -128,7 +128,10 @@ def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int |
     ----------
     n : int
         The number of samples [-].
-    {shared: q confidence}
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
 
     Returns
     -------
@@ -154,7 +157,6 @@ def order_bounds(n: int, q: float, confidence: float) -> tuple[int | None, int |
     return (low if low >= 1 else None), (u if u <= n else None)
 
 
-@shared
 def order_bounds_many(ns: np.ndarray, q: float, confidence: float) -> tuple[np.ndarray, np.ndarray]:
     """order_bounds for many sample counts at once (the same neighbouring-rank checks,
     vectorised, one step each way).
@@ -163,7 +165,10 @@ def order_bounds_many(ns: np.ndarray, q: float, confidence: float) -> tuple[np.n
     ----------
     ns : numpy.ndarray
         The numbers of samples [-].
-    {shared: q confidence}
+    q : float
+        The quantile [-].
+    confidence : float
+        Each bound's one-sided confidence [-].
 
     Returns
     -------

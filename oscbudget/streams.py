@@ -24,7 +24,6 @@ from collections.abc import Iterator
 import numpy as np
 
 from oscbudget import seeding
-from oscbudget.docstrings import shared
 
 RANDOM_VIBRATION = 1
 NAVIGATION_NOISE = 2
@@ -47,14 +46,14 @@ def _keys(index: np.ndarray, *rest: int) -> np.ndarray:
     return np.column_stack([index, *(np.full(index.size, r, dtype=np.uint64) for r in rest)])
 
 
-@shared
 def inputs(seed: int, index: np.ndarray, dims: int) -> np.ndarray:
     """Each sample's uniforms for its dispersed inputs, key (i,): its stream's first dims
     doubles, seeded in compiled code (seeding) and bit for bit numpy's.
 
     Parameters
     ----------
-    {shared: seed}
+    seed : int
+        The run's seed.
     index : numpy.ndarray
         (n,) the sample indices [-].
     dims : int
@@ -68,13 +67,13 @@ def inputs(seed: int, index: np.ndarray, dims: int) -> np.ndarray:
     return seeding.doubles(seed, _keys(index), (dims,))
 
 
-@shared
 def random_vibration(seed: int, index: np.ndarray, k: int, shape: tuple[int, ...]) -> np.ndarray:
     """Each sample's uniforms for its realisation of the k-th random vibration, key (i, 1, k).
 
     Parameters
     ----------
-    {shared: seed}
+    seed : int
+        The run's seed.
     index : numpy.ndarray
         (n,) the sample indices [-].
     k : int
@@ -90,7 +89,6 @@ def random_vibration(seed: int, index: np.ndarray, k: int, shape: tuple[int, ...
     return seeding.doubles(seed, _keys(index, RANDOM_VIBRATION, k), shape)
 
 
-@shared
 def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generator]:
     """Each sample's stream for its accelerometer noise and fix noise, key (i, 2), in turn:
     a Generator at the stream's seeded state (seeding.generators), whose normals are numpy's;
@@ -98,7 +96,8 @@ def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generat
 
     Parameters
     ----------
-    {shared: seed}
+    seed : int
+        The run's seed.
     index : numpy.ndarray
         (n,) the sample indices [-].
 
@@ -110,43 +109,70 @@ def navigation_noise(seed: int, index: np.ndarray) -> Iterator[np.random.Generat
     yield from seeding.generators(seeding.states(seed, _keys(index, NAVIGATION_NOISE)))
 
 
-@shared
 def pilot(seed: int) -> np.random.Generator:
     """The stream that scrambles the pilot ensemble's Sobol' sequence, key (0, 3).
 
-    {sections: seed -> generator}
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The stream, independent of every other.
     """
     return _keyed(seed, PILOT)
 
 
-@shared
 def sobol_scramble(seed: int) -> np.random.Generator:
     """The stream that scrambles the run's Sobol' design (the seed itself, no key).
 
-    {sections: seed -> generator}
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The stream, independent of every other.
     """
     return np.random.default_rng(seed)
 
 
-@shared
 def halves(seed: int) -> np.random.Generator:
     """The stream of the random halves that give the first-order indices their interval, key (0, 4).
 
-    {sections: seed -> generator}
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The stream, independent of every other.
     """
     return _keyed(seed, HALVES)
 
 
-@shared
 def bootstrap(seed: int) -> np.random.Generator:
     """The stream of the Saltelli design's bootstrap weights, key (0, 5).
 
-    {sections: seed -> generator}
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The stream, independent of every other.
     """
     return _keyed(seed, BOOTSTRAP)
 
 
-@shared
 def sample_name(i: int) -> str:
     """How a message names sample index i: "sample i", or for the Saltelli design's B rows
     (SALTELLI_B + j) "the Saltelli design's row j of B".

@@ -21,7 +21,6 @@ from oscbudget import streams
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
-from oscbudget.docstrings import shared
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
@@ -64,7 +63,6 @@ class Histories:
     w_moments: np.ndarray | None = None  # (n, n_out - 1, N_LIN_MOMENTS) moments of W per interval
 
 
-@shared
 def output_times(duration: float, step: float) -> np.ndarray:
     """The output grid: 0, step, 2 step, ... and the mission's end.
 
@@ -72,7 +70,8 @@ def output_times(duration: float, step: float) -> np.ndarray:
     ----------
     duration : float
         The mission's length [s].
-    {shared: step}
+    step : float
+        The output step [s].
 
     Returns
     -------
@@ -84,14 +83,14 @@ def output_times(duration: float, step: float) -> np.ndarray:
     return t if abs(t[-1] - duration) <= 1e-9 * duration else np.append(t, duration)
 
 
-@shared
 def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     """The gyro's parameters of each drawn sample, refused (ProfileError, the sample
     named) where a sample is not a physical gyro.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     s : SampleSet
         The block's drawn inputs.
 
@@ -123,14 +122,14 @@ def gyro_values(profile: MissionProfile, s: SampleSet) -> dict[str, np.ndarray]:
     return values
 
 
-@shared
 def servo(profile: MissionProfile) -> loop.Servo:
     """The platform servo: the profile's ins.servo, its defaults for the nominal spin rate
     (gyro.loop.make_servo).
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -141,14 +140,14 @@ def servo(profile: MissionProfile) -> loop.Servo:
                            sv.inertia)
 
 
-@shared
 def servo_bandwidth(profile: MissionProfile) -> float:
     """The platform servo's bandwidth (its crossover): the profile's, or the default for its
     law and nominal spin rate (gyro.loop.default_servo_bandwidth).
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -158,7 +157,6 @@ def servo_bandwidth(profile: MissionProfile) -> float:
     return servo(profile).bandwidth
 
 
-@shared
 def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: SampleSet) -> loop.LoopModes:
     """The closed loop of every sample, refused (ProfileError) where a sample's loop is
     unstable; with its eigenvectors where the ODE tier starts in steady state
@@ -166,10 +164,12 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
     const : GyroConstants
         The block's gyros.
-    {shared: samples}
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -191,32 +191,53 @@ def loop_modes_of(profile: MissionProfile, const: GyroConstants, samples: Sample
     return modes
 
 
-@shared
 def first_metric(profile: MissionProfile) -> str:
     """The gyro's own metric: the angle error peak (displacement) or rate error peak
     (rate); with the loop closed, of the platform's angle or drift that the gyro gives.
 
-    {sections: profile -> metric}
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    str
+        The metric's name.
     """
     return "gyro.angle_error_peak" if profile.gyro.mode == "displacement" else "gyro.rate_error_peak"
 
 
-@shared
 def noise_metric(profile: MissionProfile) -> str:
     """The random vibration's RMS metric: of the reading (open loop), of the platform's
     drift (closed loop, where the platform angle a random drift gives is a random walk, with
     no RMS).
 
-    {sections: profile -> metric}
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    str
+        The metric's name.
     """
     return "gyro.rate_noise_rms" if profile.drift_output else "gyro.angle_noise_rms"
 
 
-@shared
 def headline_metrics(profile: MissionProfile) -> list[str]:
     """The metrics the budget table and the report lead with.
 
-    {sections: profile -> names}
+    Parameters
+    ----------
+    profile : MissionProfile
+        The validated profile.
+
+    Returns
+    -------
+    list of str
+        In the order the report shows them.
     """
     names = list(engine_metric_names(first_metric(profile)))
     if profile.ins.aiding is not None:
@@ -277,7 +298,6 @@ class GyroInputs:
         return bool(np.any(self.mission.rates))
 
 
-@shared
 def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     """The block's inputs to the gyro tiers from the profile and the drawn samples;
     refused (ProfileError) where a drawn sample is not a physical gyro or its loop is
@@ -285,7 +305,10 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 
     Parameters
     ----------
-    {shared: profile samples}
+    profile : MissionProfile
+        The validated profile.
+    samples : SampleSet
+        The block's drawn inputs.
 
     Returns
     -------
@@ -380,16 +403,19 @@ def servo_arrays(sm: loop.ServoMatrices | None, torque: np.ndarray,
             np.ascontiguousarray(torque[:, None] * sm.g[None, :]))
 
 
-@shared
 def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The analytic tier for the oscillogyro, or the spinning-wheel gyro of the same H.
 
     Parameters
     ----------
-    {shared: inp}
+    inp : GyroInputs
+        The block's inputs.
     conventional : bool
         The conventional gyro instead of the oscillogyro.
-    {shared: keep moments}
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
 
     Returns
     -------
@@ -433,7 +459,6 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     return metrics, hist
 
 
-@shared
 def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:
     """The tiers' agreement per engine column and sample: |ode - analytic| over its
     tolerance, TIER_RTOL of the analytic value plus the ripple the analytic tier leaves out
@@ -441,7 +466,8 @@ def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.n
 
     Parameters
     ----------
-    {shared: inp}
+    inp : GyroInputs
+        The block's inputs.
     m_og, m_an : numpy.ndarray
         The ODE and the analytic tier's metrics (n, 5) [SI].
 
@@ -489,13 +515,17 @@ class GyroOutput:
     agreement: dict[str, np.ndarray] | None
 
 
-@shared
 def gyro_stage(inp: GyroInputs, keep: bool, moments: bool) -> GyroOutput:
     """Both gyros through the block's tier (the ODE tier judged by the analytic one).
 
     Parameters
     ----------
-    {shared: inp keep moments}
+    inp : GyroInputs
+        The block's inputs.
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
 
     Returns
     -------
@@ -521,7 +551,6 @@ PILOT_TRIES = 6
 PILOT_AIM = 0.7
 
 
-@shared
 def step_phase(profile: MissionProfile) -> float:
     """The ODE tier's step in radians of the fastest frequency: STEP_PHASE, or the one
     chosen for run.ode_tolerance (resolve_step; chosen here when the profile has not been
@@ -529,7 +558,8 @@ def step_phase(profile: MissionProfile) -> float:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -540,7 +570,6 @@ def step_phase(profile: MissionProfile) -> float:
     return STEP_PHASE if chosen is None else chosen
 
 
-@shared
 def resolve_step(profile: MissionProfile) -> MissionProfile:
     """The profile with the ODE tier's step for run.ode_tolerance chosen once
     (run.step_phase and run.step_error; choose_step), so that the chunks of a run do not
@@ -548,7 +577,8 @@ def resolve_step(profile: MissionProfile) -> MissionProfile:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -579,7 +609,6 @@ def _pilot_error(w: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.max(np.abs(w - ref), axis=1)[live] / peak[live]))
 
 
-@shared
 def choose_step(profile: MissionProfile) -> tuple[float, float]:
     """The longest step, up to MAX_STEP_PHASE, whose error meets run.ode_tolerance on the
     run's first PILOT_SAMPLES samples: its difference from the readings at half the shortest
@@ -590,7 +619,8 @@ def choose_step(profile: MissionProfile) -> tuple[float, float]:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -630,14 +660,18 @@ def choose_step(profile: MissionProfile) -> tuple[float, float]:
                                 "Give a larger tolerance")], profile.source)
 
 
-@shared
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
     (with inp.modes, the platform servo too).
 
     Parameters
     ----------
-    {shared: inp keep moments}
+    inp : GyroInputs
+        The block's inputs.
+    keep : bool
+        Keep the histories.
+    moments : bool
+        Keep W's moments over each output interval (with keep).
 
     Returns
     -------

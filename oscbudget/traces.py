@@ -7,7 +7,6 @@ import numpy as np
 from oscbudget import navigation
 from oscbudget.budget import nav_plan, simulate, with_overrides
 from oscbudget.config.schema import MissionProfile
-from oscbudget.docstrings import shared
 from oscbudget.sampling import draw
 from oscbudget.tiers import output_times
 
@@ -19,7 +18,6 @@ TRACE_POINTS = 1500
 TRACE_BYTES = 300e6
 
 
-@shared
 def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
     """Histories of the first TRACE_SAMPLES samples at no more than about TRACE_POINTS
     times, for the report's figures: the gyro's drift in the standard's sign (output = input +
@@ -37,7 +35,8 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------

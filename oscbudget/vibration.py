@@ -11,7 +11,6 @@ import numpy as np
 from numba import njit
 
 from oscbudget.config.schema import RandomVibration
-from oscbudget.docstrings import shared
 from oscbudget.gyro import loop
 from oscbudget.gyro.analytic import linear_steady_state, vibration_terms
 from oscbudget.gyro.demod import DROP
@@ -85,7 +84,6 @@ def _closed_loop_mean_square(ra: np.ndarray, rw: np.ndarray, poles: np.ndarray, 
     return out
 
 
-@shared
 def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
                         modes: loop.LoopModes | None = None,
                         beta: float = 0.0, n_grid: int = 1201) -> np.ndarray:
@@ -108,7 +106,8 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
         The low-pass's poles and residues (n, n_f) [1/s].
     modes : LoopModes, optional
         The closed loop (None: open loop).
-    {shared: beta}
+    beta : float
+        The servo's bandwidth [rad/s].
     n_grid : int
         Points per reading window [-].
 

@@ -61,23 +61,3 @@ def test_every_quantity_has_its_unit(name):
 
 def test_every_module_is_walked():
     assert len(MODULES) > 50 and len(FUNCTIONS) > 200
-
-
-def test_shared_parameters_expand_as_numpydoc_writes_them():
-    from oscbudget.docstrings import expand
-    doc = "    Sum.\n\n    Parameters\n    ----------\n    {shared: profile start,stop=span}\n    x : int\n        [-].\n"
-    assert expand(doc) == ("    Sum.\n\n    Parameters\n    ----------\n"
-                           "    profile : MissionProfile\n        The validated profile.\n"
-                           "    start, stop : int\n        The chunk's sample indices [-].\n"
-                           "    x : int\n        [-].\n")
-    assert expand("    {sections: seed -> float: zeta [-].}") == (
-        "    Parameters\n    ----------\n    seed : int\n        The run's seed.\n\n"
-        "    Returns\n    -------\n    float\n        zeta [-].")
-    with pytest.raises(KeyError):
-        expand("    {shared: no_such_parameter}")
-
-
-@pytest.mark.parametrize("name", FUNCTIONS)
-def test_no_docstring_is_left_unexpanded(name):
-    doc = getattr(OBJECTS[name], "__doc__", None) or ""
-    assert not re.search(r"^\s*\{(shared|sections): ", doc, re.M), f"{name}: put @shared below its other decorators"

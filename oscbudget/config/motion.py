@@ -12,16 +12,17 @@ from oscbudget.config.reader import Reader
 from oscbudget.config.schema import Dist, MotionSpec, Param, RandomVibration, Segment, Vibration, nominal
 from oscbudget.config.table import read_table
 from oscbudget.config.yamltree import YNode
-from oscbudget.docstrings import shared
 
 
-@shared
 def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
     """The motion section: its duration, segments or CSV file, and vibration.
 
     Parameters
     ----------
-    {shared: r node}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
     base_dir : Path
         Where a relative motion.file is.
 
@@ -64,19 +65,20 @@ def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
                       random=tuple(rnd))
 
 
-@shared
 def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:
     """The segments: each ending after the last, a ramp shorter than its segment, none
     in the first with a steady start, the last reaching the mission's end.
 
     Parameters
     ----------
-    {shared: r}
+    r : Reader
+        Collects every problem.
     node : YNode
         The list.
     start : str
         steady or rest.
-    {shared: duration}
+    duration : float or None
+        The mission's length [s].
 
     Returns
     -------
@@ -126,13 +128,13 @@ def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tupl
     return tuple(out)
 
 
-@shared
 def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration | None:
     """One vibration entry: a sine line, or a random band (random_vibration).
 
     Parameters
     ----------
-    {shared: r}
+    r : Reader
+        Collects every problem.
     node : YNode
         The entry.
     path : str
@@ -165,13 +167,13 @@ def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration 
     return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
 
 
-@shared
 def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axis: str) -> RandomVibration | None:
     """A random vibration's PSD breakpoints, frequencies increasing.
 
     Parameters
     ----------
-    {shared: r}
+    r : Reader
+        Collects every problem.
     m : dict
         The entry's children.
     node : YNode

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from oscbudget.docstrings import shared
-
 #: Table 1 of the seed: A, B, C [kg m^2], omega [rad/s], m [kg], k [N m/rad], x_c [m]
 PRESETS: dict[str, dict[str, float]] = {
     "OG1": {"A": 6.32e-6, "B": 69.76e-6, "C": 65.76e-6, "spin_rate": 438.57, "mass": 0.0331,
@@ -18,10 +16,17 @@ PRESETS: dict[str, dict[str, float]] = {
 DAMPING = {"displacement": 0.1e-3, "rate": 1.3e-3}
 
 
-@shared
 def preset_damping(mode: str) -> float:
     """The seed's damping ratio for a mode (its section 3.4).
 
-    {sections: mode -> float: zeta [-].}
+    Parameters
+    ----------
+    mode : str
+        displacement or rate.
+
+    Returns
+    -------
+    float
+        zeta [-].
     """
     return DAMPING[mode]

@@ -21,7 +21,6 @@ from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
-from oscbudget.docstrings import shared
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.checks import check_gyro_physics, loop_instability, nominal_constants
 from oscbudget.gyro.loop import make_servo, stiffness
@@ -89,13 +88,13 @@ def _turns_the_axes(e: GyroErrors) -> bool:
     return any(isinstance(p, Dist) or p != 0.0 for p in (*e.scale_factor, *e.scale_factor_asymmetry, *e.misalignment))
 
 
-@shared
 def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
     """Read and validate a profile.
 
     Parameters
     ----------
-    {shared: path}
+    path : str or Path
+        The YAML file.
 
     Returns
     -------
@@ -167,14 +166,14 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
     return profile, []
 
 
-@shared
 def run_problems(profile: MissionProfile) -> list[Problem]:
     """What `run` refuses in a profile as it stands, beyond reading it (with the command
     line's overrides applied, run checks again): `validate` refuses all of it too.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -214,13 +213,13 @@ def fix_epochs(t: np.ndarray, every: float, outages: tuple[tuple[float, float], 
     return sched, sched & ~out
 
 
-@shared
 def warnings_for(profile: MissionProfile) -> list[str]:
     """What a run may do, but an engineer would want to hear of before trusting it.
 
     Parameters
     ----------
-    {shared: profile}
+    profile : MissionProfile
+        The validated profile.
 
     Returns
     -------
@@ -365,11 +364,18 @@ def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str,
                                       "aligned under it, and leaves no error: give motion.start: rest for its onset"))
 
 
-@shared
 def load_profile(path: str | Path) -> MissionProfile:
     """Read and validate a profile; raise ProfileError listing every problem.
 
-    {sections: path -> MissionProfile: The profile, validated.}
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+
+    Returns
+    -------
+    MissionProfile
+        The profile, validated.
     """
     profile, problems = read_profile(path)
     if problems or profile is None:

@@ -14,7 +14,6 @@ from oscbudget.config.fields import CHOICE, FROM_PRESET, INTEGER, REQUIRED, Key,
 from oscbudget.config.units import DIMENSIONS, UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YNode
 from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
-from oscbudget.docstrings import shared
 from oscbudget.errors import Problem
 
 #: probability a distribution may put outside a parameter's range before it is an error
@@ -85,7 +84,6 @@ class Reader:
         """
         self.problems.append(Problem(path, line, message))
 
-    @shared
     def mapping(self, node: YNode | None, path: str, allowed: tuple[str, ...],
                 required: tuple[str, ...] = ()) -> dict[str, YNode] | None:
         """A mapping's children, its unknown keys (with a did-you-mean) and missing required
@@ -93,7 +91,10 @@ class Reader:
 
         Parameters
         ----------
-        {shared: node=node_opt path=msg_path}
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
         allowed : tuple of str
             The keys it may hold.
         required : tuple of str
@@ -280,13 +281,15 @@ class Reader:
             return None
         return Dist(kind, params, path, node.line)
 
-    @shared
     def choice(self, node: YNode | None, path: str, options: tuple[str, ...], default: Any) -> Any:
         """One of options (a did-you-mean where it is not).
 
         Parameters
         ----------
-        {shared: node=node_opt path=msg_path}
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
         options : tuple of str
             The choices.
         default : object
@@ -304,13 +307,15 @@ class Reader:
             return default
         return str(node.value)
 
-    @shared
     def integer(self, node: YNode | None, path: str, default: Any, lo: int, hi: int) -> Any:
         """A whole number from lo to hi.
 
         Parameters
         ----------
-        {shared: node=node_opt path=msg_path}
+        node : YNode or None
+            The value (None: absent).
+        path : str
+            Its key path, for messages.
         default : object
             Where absent or bad.
         lo, hi : int
@@ -331,14 +336,14 @@ class Reader:
             return default
         return int(v)
 
-    @shared
     def section(self, node: YNode | None, path: str, keys: tuple[Key, ...]) -> dict[str, YNode] | None:
         """A mapping holding the declared keys (unknown and missing required ones
         reported).
 
         Parameters
         ----------
-        {shared: node}
+        node : YNode or None
+            The section (None: absent).
         path : str
             Its key path.
         keys : tuple of Key

@@ -24,7 +24,6 @@ from oscbudget.config.schema import (
     ServoSpec,
 )
 from oscbudget.config.yamltree import YNode
-from oscbudget.docstrings import shared
 from oscbudget.metrics import METRICS
 
 
@@ -47,13 +46,15 @@ def line_of(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:
     return m[key].line if key in m else (parent.line if parent else None)
 
 
-@shared
 def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     """The gyro section: a preset's defaults, then each parameter by its declaration.
 
     Parameters
     ----------
-    {shared: r node}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
 
     Returns
     -------
@@ -111,14 +112,16 @@ def _per_axis(v: Param, suffixes: tuple[str, ...]) -> tuple[Param, ...]:
     return tuple(float(v) for _ in suffixes)
 
 
-@shared
 def gyro_errors(r: Reader, node: YNode | None) -> GyroErrors | None:
     """The gyro.errors section: each term for both case input axes (GyroErrors), a
     turn-on bias given as a number made the zero-mean normal it stands for.
 
     Parameters
     ----------
-    {shared: r node}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
 
     Returns
     -------
@@ -149,13 +152,19 @@ def gyro_errors(r: Reader, node: YNode | None) -> GyroErrors | None:
                       quantisation=float(v["quantisation"]))
 
 
-@shared
 def ins(r: Reader, node: YNode | None, duration: float | None, step: float) -> InsSpec:
     """The ins section: its choices first (they decide which keys may be given), then its quantities and aiding.
 
     Parameters
     ----------
-    {shared: r node duration step}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
+    step : float
+        The output step [s].
 
     Returns
     -------
@@ -218,13 +227,19 @@ def servo(r: Reader, node: YNode | None, closed: bool, bandwidth: float | None) 
     return ServoSpec(kind=kind, **v)
 
 
-@shared
 def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -> Aiding | None:
     """The aiding section: each fix kind's interval (a multiple of the output step) and noise, and the outages.
 
     Parameters
     ----------
-    {shared: r node duration step}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
+    step : float
+        The output step [s].
 
     Returns
     -------
@@ -260,13 +275,15 @@ def aiding(r: Reader, node: YNode | None, duration: float | None, step: float) -
     return Aiding(fixes.get("position_fix"), fixes.get("velocity_fix"), outages(r, m.get("outages")))
 
 
-@shared
 def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
     """The outages: each start before its end.
 
     Parameters
     ----------
-    {shared: r node}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
 
     Returns
     -------
@@ -294,13 +311,17 @@ def outages(r: Reader, node: YNode | None) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
-@shared
 def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
     """The run section, the output step against the mission's length.
 
     Parameters
     ----------
-    {shared: r node duration}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+    duration : float or None
+        The mission's length [s].
 
     Returns
     -------
@@ -323,13 +344,15 @@ def run(r: Reader, node: YNode | None, duration: float | None) -> RunSpec:
     return RunSpec(**v)
 
 
-@shared
 def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
     """The limits list.
 
     Parameters
     ----------
-    {shared: r node}
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
 
     Returns
     -------
@@ -348,13 +371,13 @@ def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
     return tuple(out)
 
 
-@shared
 def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     """One limit: a known metric, its percentile, max or min in the metric's unit.
 
     Parameters
     ----------
-    {shared: r}
+    r : Reader
+        Collects every problem.
     item : YNode
         The entry.
     path : str

@@ -15,7 +15,6 @@ from oscbudget.config.reader import Reader, did_you_mean
 from oscbudget.config.schema import MotionTable
 from oscbudget.config.units import UnitProblem, to_si
 from oscbudget.config.yamltree import YNode
-from oscbudget.docstrings import shared
 
 #: the largest profile or motion file read [bytes]
 MAX_FILE_BYTES = 5_000_000
@@ -100,18 +99,19 @@ def _columns(r: Reader, where: str, rows: list[list[str]],
     return data
 
 
-@shared
 def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -> MotionTable | None:
     """Read motion.file into SI, every problem (with its line) reported in r.
 
     Parameters
     ----------
-    {shared: r}
+    r : Reader
+        Collects every problem.
     node : YNode
         motion.file's value.
     base_dir : Path
         Where a relative path is.
-    {shared: duration}
+    duration : float or None
+        The mission's length [s].
 
     Returns
     -------

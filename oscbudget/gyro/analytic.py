@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from oscbudget.docstrings import shared
 from oscbudget.gyro.demod import DROP
 
 
@@ -311,7 +310,6 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
     return nc + 1
 
 
-@shared
 def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                     phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
                     mzB: np.ndarray, psi0: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -324,7 +322,14 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
 
     Parameters
     ----------
-    {shared: axes amplitude nu phase}
+    axes : sequence of str
+        x, y or z per vibration.
+    amplitude : sequence of numpy.ndarray
+        (n,) per vibration [m/s^2].
+    nu : sequence of numpy.ndarray
+        (n,) per vibration [rad/s].
+    phase : sequence of numpy.ndarray
+        (n,) per vibration [rad].
     omega : numpy.ndarray
         The spin rate (n,) [rad/s].
     mxB, mzB : numpy.ndarray
@@ -388,7 +393,6 @@ def conventional_drift(mzH: np.ndarray | float, f_x: np.ndarray | float, f_y: np
     return mzH * (f_x - 1j * f_y)
 
 
-@shared
 def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                                  phase: Sequence[np.ndarray], mzH: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drift terms of the conventional contrast (conventional_drift) under sine
@@ -398,7 +402,14 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
 
     Parameters
     ----------
-    {shared: axes amplitude nu phase}
+    axes : sequence of str
+        x, y or z per vibration.
+    amplitude : sequence of numpy.ndarray
+        (n,) per vibration [m/s^2].
+    nu : sequence of numpy.ndarray
+        (n,) per vibration [rad/s].
+    phase : sequence of numpy.ndarray
+        (n,) per vibration [rad].
     mzH : numpy.ndarray
         m z_c / H (n,) [1/(m/s)].
 

@@ -27,8 +27,6 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from oscbudget.docstrings import shared
-
 #: order of the Bessel low-pass
 DEMOD_ORDER = 8
 #: -3 dB bandwidth of the low-pass as a fraction of the spin rate
@@ -48,13 +46,13 @@ def _prototype() -> tuple[np.ndarray, np.ndarray]:
 _POLES, _RESIDUES = _prototype()
 
 
-@shared
 def filter_modes(omega: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """Poles and residues of the demodulator's low-pass, per sample.
 
     Parameters
     ----------
-    {shared: omega=omega_n}
+    omega : numeric
+        The spin rate (n,) [rad/s].
 
     Returns
     -------
@@ -79,14 +77,14 @@ def reading_band() -> float:
     return float(x[np.argmax(h < DROP)])
 
 
-@shared
 def group_delay(omega: np.ndarray | float) -> np.ndarray:
     """The low-pass's group delay at zero frequency, -H'(0)/H(0) = sum_k r_k / s_k^2
     (H(0) = 1), about 19 / omega.
 
     Parameters
     ----------
-    {shared: omega=omega_n}
+    omega : numeric
+        The spin rate (n,) [rad/s].
 
     Returns
     -------

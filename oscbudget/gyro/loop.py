@@ -54,7 +54,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget.docstrings import shared
 from oscbudget.gyro.demod import filter_modes, group_delay
 from oscbudget.gyro.params import GyroConstants
 
@@ -201,14 +200,16 @@ class LoopModes:
         return self.servo.d
 
 
-@shared
 def servo_gain(const: GyroConstants, beta: float) -> np.ndarray:
     """beta_c = beta e^{i Delta tau_d} per sample: the servo's bandwidth with its
     cross-coupling (module docstring); Delta = p_d - omega, tau_d the low-pass's delay.
 
     Parameters
     ----------
-    {shared: const beta}
+    const : GyroConstants
+        The gyro per sample.
+    beta : float
+        The servo's bandwidth [rad/s].
 
     Returns
     -------
@@ -388,7 +389,6 @@ def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
     return A, C, G
 
 
-@shared
 def loop_modes(const: GyroConstants, servo: Servo, vectors: bool = False) -> LoopModes:
     """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at
     a time (the eigenvectors take 10 kB a sample).

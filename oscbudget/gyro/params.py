@@ -23,8 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from oscbudget.docstrings import shared
-
 LN20 = float(np.log(20.0))
 
 
@@ -117,7 +115,6 @@ def decay_time(zeta: np.ndarray | float, p: np.ndarray | float) -> Any:
     return LN20 / (zeta * p)
 
 
-@shared
 def displacement_gain(K: np.ndarray, omega: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The calibrated displacement scale factor G_d.
 
@@ -128,7 +125,10 @@ def displacement_gain(K: np.ndarray, omega: np.ndarray, b: np.ndarray) -> np.nda
 
     Parameters
     ----------
-    {shared: K omega}
+    K : numpy.ndarray
+        (B + C - A) / B [-].
+    omega : numpy.ndarray
+        The spin rate [rad/s].
     b : numpy.ndarray
         The modal input gain -i / (2 p_d) [s], complex.
 
@@ -140,7 +140,6 @@ def displacement_gain(K: np.ndarray, omega: np.ndarray, b: np.ndarray) -> np.nda
     return b * K * omega
 
 
-@shared
 def rate_gain(K: np.ndarray, omega: np.ndarray, lam: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The calibrated rate scale factor G_r: the steady demodulated amplitude per unit
     steady rate W = Omega_X - i Omega_Y, from the exact steady state of the linear equation
@@ -152,7 +151,10 @@ def rate_gain(K: np.ndarray, omega: np.ndarray, lam: np.ndarray, b: np.ndarray) 
 
     Parameters
     ----------
-    {shared: K omega}
+    K : numpy.ndarray
+        (B + C - A) / B [-].
+    omega : numpy.ndarray
+        The spin rate [rad/s].
     lam : numpy.ndarray
         The modal eigenvalue -zeta p + i p_d [1/s], complex.
     b : numpy.ndarray

@@ -29,7 +29,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from oscbudget.docstrings import shared
 from oscbudget.ins.linear import LinearIns, gyro_inputs
 
 #: the noise sources, in the order their draws are taken
@@ -78,14 +77,14 @@ def axis_map(channels: int, mount: str, axes: tuple[str, ...]) -> np.ndarray:
     return np.stack([gyro_inputs(np.array([unit[a]]), channels, mount)[0] for a in axes], axis=1)
 
 
-@shared
 def augment(model: LinearIns, rate_mode: bool, mount: str, axes: tuple[str, ...], correlation_time: float,
             walk: bool) -> tuple[LinearIns, ErrorStates]:
     """The model with the error states appended (module docstring).
 
     Parameters
     ----------
-    {shared: model}
+    model : LinearIns
+        The platform model.
     rate_mode : bool
         The gyro's output is a drift the platform integrates (else a displacement gyro's
         angle, which offsets the tilt).
@@ -143,14 +142,14 @@ def augment(model: LinearIns, rate_mode: bool, mount: str, axes: tuple[str, ...]
     return replace(model, F=F, G=G, names=tuple(names), tilt=tilt), states
 
 
-@shared
 def unit_intensity(model: LinearIns, states: ErrorStates, source: str, rate_mode: bool, mount: str) -> np.ndarray:
     """A noise source's continuous intensity Qc at unit coefficient (N = 1, sigma = 1,
     K = 1), every axis its own realisation.
 
     Parameters
     ----------
-    {shared: model}
+    model : LinearIns
+        The platform model.
     states : ErrorStates
         Where the error states are.
     source : str

@@ -24,7 +24,6 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy import stats
 
-from oscbudget.docstrings import shared
 from oscbudget.ins.linear import LinearIns, Step
 
 
@@ -61,7 +60,6 @@ class FilterDesign:
         return self.Phi.shape[1]
 
 
-@shared
 def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,
                      u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...],
                      accel: tuple[list[np.ndarray], np.ndarray, np.ndarray] | None = None) -> FilterDesign:
@@ -70,7 +68,10 @@ def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_n
 
     Parameters
     ----------
-    {shared: model steps}
+    model : LinearIns
+        The platform model.
+    steps : list of Step
+        Its distinct exact steps.
     which : numpy.ndarray
         The step of each interval [-].
     u_nominal : numpy.ndarray

@@ -40,8 +40,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from oscbudget.docstrings import shared
-
 #: Earth's rotation rate (WGS 84) [rad/s]
 EARTH_RATE = 7.292115e-5
 #: the gyro case's X axis, pointing (its Y axis follows, right-handed with Z up)
@@ -75,13 +73,15 @@ class LinearIns:
         return self.F.shape[0]
 
 
-@shared
 def single_axis_model(gravity: float, radius: float, rate_mode: bool) -> LinearIns:
     """The seed's single-axis loop; the same loop as ins.schuler, in psi form.
 
     Parameters
     ----------
-    {shared: gravity radius}
+    gravity : float
+        [m/s^2].
+    radius : float
+        [m].
     rate_mode : bool
         The gyro's output is a drift the platform integrates.
 
@@ -101,14 +101,16 @@ def single_axis_model(gravity: float, radius: float, rate_mode: bool) -> LinearI
     return LinearIns(F, G, ("S", "v", "psi", "b"), (0,), (1,), (2,), (3,), tilt, tg, ("",))
 
 
-@shared
 def two_axis_model(gravity: float, radius: float, latitude: float, rate_mode: bool,
                    earth_rate: float = EARTH_RATE) -> LinearIns:
     """The local-level platform with Earth rate (module docstring); inputs u = (u_N, u_E).
 
     Parameters
     ----------
-    {shared: gravity radius}
+    gravity : float
+        [m/s^2].
+    radius : float
+        [m].
     latitude : float
         [rad].
     rate_mode : bool
@@ -184,14 +186,14 @@ class Step:
     Qd: np.ndarray
 
 
-@shared
 def discretise(model: LinearIns, L: float, accel_psd: float, n_moments: int) -> Step:
     """The exact step: Phi = e^{F L}; Gam[n] = F^n G; Qd by Van Loan's method from the
     white accelerometer noise on every velocity state.
 
     Parameters
     ----------
-    {shared: model}
+    model : LinearIns
+        The platform model.
     L : float
         The step [s].
     accel_psd : float

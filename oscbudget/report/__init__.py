@@ -20,7 +20,6 @@ from jinja2.exceptions import SecurityError
 from jinja2.sandbox import SandboxedEnvironment
 from markupsafe import Markup, escape
 
-from oscbudget.docstrings import shared
 from oscbudget.errors import ResultsError
 from oscbudget.files import write_atomic
 from oscbudget.folder import ResultsFolder
@@ -159,13 +158,15 @@ def _failing_line(exc: BaseException, folder: Path) -> str:
     return where
 
 
-@shared
 def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str, str, dict[str, str]]:
     """A run's report as text: the HTML, the typst source and its figure files.
 
     Parameters
     ----------
-    {shared: outdir templates}
+    outdir : str or Path
+        The results folder.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
 
     Returns
     -------
@@ -221,13 +222,15 @@ def write_pair(out: Path, stem: str, html: str, typ: str, files: dict[str, str])
     return out / f"{stem}.html", out / f"{stem}.pdf"
 
 
-@shared
 def write_report(outdir: str | Path, templates: str | Path | None = None) -> tuple[Path, Path]:
     """Write report.html and report.pdf into outdir (each by temp file and rename).
 
     Parameters
     ----------
-    {shared: outdir templates}
+    outdir : str or Path
+        The results folder.
+    templates : str or Path, optional
+        Templates to use instead of the shipped ones.
 
     Returns
     -------

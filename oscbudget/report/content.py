@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from oscbudget.docstrings import shared
 from oscbudget.folder import TRACES, ResultsFolder
 from oscbudget.report import figures
 from oscbudget.sensitivity import rank_correlations
@@ -57,11 +56,18 @@ def shown(x: float | None, unit_si: str) -> str:
     return num(None if x is None else x * SCALES.get(unit_si, (1.0, unit_si))[0])
 
 
-@shared
 def display_unit(unit_si: str) -> str:
     """The unit a quantity is shown in, in every table and figure of the report.
 
-    {sections: unit_si -> str: The unit's symbol as the report shows it.}
+    Parameters
+    ----------
+    unit_si : str
+        Its SI unit.
+
+    Returns
+    -------
+    str
+        The unit's symbol as the report shows it.
     """
     return SCALES.get(unit_si, (1.0, unit_si))[1]
 
@@ -76,11 +82,18 @@ def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
     return summary, frame, folder.traces(), folder.profile_text()
 
 
-@shared
 def context(outdir: str | Path) -> dict:
     """Everything the report's templates show, from the results folder.
 
-    {sections: outdir -> dict: In display units (SCALES).}
+    Parameters
+    ----------
+    outdir : str or Path
+        The results folder.
+
+    Returns
+    -------
+    dict
+        In display units (SCALES).
     """
     summary, frame, tr, profile_text = _load(Path(outdir))
     metrics = summary["metrics"]

@@ -18,7 +18,6 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
-from oscbudget.docstrings import shared
 from oscbudget.stats import quantile_ci  # noqa: E402
 
 plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "grid.alpha": 0.3,
@@ -202,7 +201,6 @@ def _bins(values: np.ndarray) -> dict:
     return {"bins": min(60, max(10, values.size // 50))}
 
 
-@shared
 def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str:
     """Running P95 against N with its distribution-free 95 % interval, relative to the
     final estimate.
@@ -211,7 +209,8 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
     ----------
     values_by_metric : dict
         name -> values over the samples [SI].
-    {shared: q}
+    q : float
+        The quantile [-].
 
     Returns
     -------
