@@ -248,7 +248,7 @@ def _fit(x: np.ndarray, known: dict[int, np.ndarray], at: list[int] | None) -> n
     return f
 
 
-def _compute(quiet: MissionProfile, full: SampleSet, nominal: dict[str, np.ndarray], single: list[Contributor],
+def _compute(quiet: MissionProfile, full: SampleSet, nominal: dict[str, np.ndarray], single: list[Contributor],  # noqa: PLR0913  (the breakdown's working tables, from its one caller _interpolated; a candidate for one dataclass)
              order: dict[str, np.ndarray], ask: dict[str, list[int]], known: dict[str, dict[int, np.ndarray]],
              plan: NavPlan | None, names: list[str]) -> None:
     """Run the asked sorted positions of every single input's one-at-a-time run as one block

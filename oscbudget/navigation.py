@@ -676,7 +676,7 @@ def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: fro
     return acc
 
 
-def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,
+def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,  # noqa: PLR0913  (a block's inputs, then four options with their defaults)
         keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False,
         force: np.ndarray | None = None) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
@@ -802,7 +802,7 @@ def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ..
     return x0
 
 
-def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
+def fly_truth(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,  # noqa: PLR0913  (the platform's inputs, then six options with their defaults)
               w_out: np.ndarray | None = None, mount: str = "east", acc: np.ndarray | None = None,
               roots: list[np.ndarray] | None = None, prefix: str = "ins",
               keep: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
@@ -895,7 +895,7 @@ class _Flight:
     nse_free: np.ndarray | None = None
 
 
-def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,
+def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,  # noqa: PLR0913  (one call of the compiled ins.kernel.fly: the arrays it packs into the kernel's tuples)
          w_out: np.ndarray | None, mount: str, noise: tuple[np.ndarray | None, list[np.ndarray] | None], keep: bool,
          prefix: str = "ins", filt: tuple[kernel.Filter, np.ndarray, np.ndarray] | None = None,
          accel: tuple[np.ndarray, list[np.ndarray]] | None = None) -> _Flight:

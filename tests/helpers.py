@@ -26,7 +26,7 @@ def gyro_spec(preset="OG3", mode="displacement", tuned=False, **over) -> GyroSpe
     return GyroSpec(preset=preset, mode=mode, **t)
 
 
-def profile(gyro: GyroSpec, segments, *, duration=None, start="rest", step=0.01, vibration=(),
+def profile(gyro: GyroSpec, segments, *, duration=None, start="rest", step=0.01, vibration=(),  # noqa: PLR0913  (keyword-only: one per profile key a test sets)
             tilt=0.0, bias=0.0, radius=6_371_000.0, samples=1, seed=0, platform_loop="open",
             **ins) -> MissionProfile:
     """A profile built in code. The platform loop is open by default here, unlike a profile's:
@@ -137,7 +137,7 @@ def harmonic_balance_error(g: GyroSpec, Om: float) -> complex:
     return complex(err)
 
 
-def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11, kappa=None, servo=None):
+def ode_reference(g, segs, duration, t_eval, vib=(), rate_mode=False, rtol=1e-11, kappa=None, servo=None):  # noqa: PLR0913  (the oracle's system and its options, one per term it may add)
     """The whole ODE-tier system written out for scipy: eq. (2) from rest, the low-pass in the
     demodulated frame (z' = s z + r 2 theta e^{-i psi}), the platform; DOP853 at rtol
     (1e-11 by default) with atol scaled to each state (the default atol of 1e-6 is larger than theta).

@@ -40,7 +40,7 @@ ins:
 """
 
 
-def write(tmp_path, name="p.yaml", *, mode="rate", duration="30 min", model="two_axis", tilt="20 urad",
+def write(tmp_path, name="p.yaml", *, mode="rate", duration="30 min", model="two_axis", tilt="20 urad",  # noqa: PLR0913  (one per YAML key the template fills)
           samples=400, step="2 s", extra="    outages: [{start: 600 s, end: 900 s}]\n"):
     path = tmp_path / name
     path.write_text(BASE.format(mode=mode, duration=duration, model=model, tilt=tilt, samples=samples, step=step,

@@ -243,7 +243,31 @@ class Limit:
 
 @dataclass(frozen=True)
 class MissionProfile:
-    """A validated, frozen mission profile (SI throughout)."""
+    """A validated, frozen mission profile (SI throughout).
+
+    Attributes
+    ----------
+    name : str
+        The profile's name.
+    source : str
+        The file it was read from (``<text>`` for a profile given as its text).
+    sha256 : str
+        The hash of its bytes and of every file it reads (motion.file).
+    text : str
+        The profile's YAML text.
+    gyro : GyroSpec
+        The gyro section.
+    motion : MotionSpec
+        The motion section.
+    ins : InsSpec
+        The platform section.
+    run : RunSpec
+        The run section.
+    limits : tuple of Limit
+        The limits the gate judges.
+    warnings : tuple of str
+        Values it takes that an engineer would want to hear of (past a key's usual magnitude).
+    """
 
     name: str
     source: str
@@ -289,6 +313,7 @@ class MissionProfile:
         Returns
         -------
         list of Dist
+            The distributions, one per dispersed parameter.
         """
         out: list[Dist] = []
         for section in (self.gyro, self.motion, self.ins):

@@ -173,7 +173,7 @@ _NAMES_ONLY = re.compile(r"^[A-Za-z_ ]+(?:\s*[*/]\s*[A-Za-z_]+)*\s*$")
 _SIMPLE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s+([A-Za-zµμ°%(][^*^]*?)\s*$")
 
 
-def _read(text: str, dimension: str) -> tuple[float, float]:
+def _read(text: str, dimension: str) -> tuple[float, float]:  # noqa: C901  (one refusal after another, each with its own message: a flat run of guards, not nesting)
     """A string in SI by pint, checked for its kind: its value without the 2 pi of a
     frequency unit's cycles, and that 2 pi (1 where there is none)."""
     if dimension in ("percentile", "fraction"):

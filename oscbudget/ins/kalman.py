@@ -60,7 +60,7 @@ class FilterDesign:
         return self.Phi.shape[1]
 
 
-def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,
+def augmented_design(model: LinearIns, steps: list[Step], which: np.ndarray, u_nominal: np.ndarray,  # noqa: PLR0913  (the platform model and its inputs, then the filter's prior, fixes and accelerometer terms; a candidate for one dataclass)
                      u_shapes: np.ndarray, x0: np.ndarray, P0: np.ndarray, fixes: tuple[Fix, ...],
                      accel: tuple[list[np.ndarray], np.ndarray, np.ndarray] | None = None) -> FilterDesign:
     """The filter's model: the platform model plus the gyro-input constants, then the
