@@ -1,4 +1,4 @@
-"""The platform loop's figures the README and docs/equations.md quote are what the tool computes
+"""The platform loop's figures the docs quote (docs/physics.md, docs/datasheet.md) are what the tool computes
 (they were once another quantity's: "68 %" and "45 degrees" for OG1, where |F| is 0.72 and the
 turn 136 degrees). The figures come from the datasheet's coefficients, the analytic tier in a
 steady lateral force: the servoed g-drift over the instrument's is F, the final-value
@@ -41,6 +41,7 @@ def test_the_quoted_loop_shares_are_the_tools(preset, mode, kind, size, turn, qu
     f = _share(preset, mode, kind)
     assert abs(f) == pytest.approx(size, abs=0.005)
     assert abs(math.degrees(np.angle(f))) == pytest.approx(turn, abs=0.5)
-    readme = (ROOT / "README.md").read_text()
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    docs = "\n".join(p.read_text(encoding="utf-8") for p in pages)
     for text in quoted:
-        assert text in readme, text
+        assert text in docs, text
