@@ -1,38 +1,90 @@
-"""oscbudget: Monte-Carlo error budgets for the oscillogyro in an inertial navigation system."""
+"""oscbudget: Monte-Carlo error budgets for the oscillogyro in an inertial navigation system.
+
+Importing the package changes nothing in the process: no environment variable is set and no
+other library is patched. A run's last bits depend on the machine (OpenBLAS, numpy and numba
+pick their kernels by the CPU) and, in a process that compiles numba functions of its own with
+fastmath, on what was compiled first. Where the same bits are wanted everywhere (the test
+suite's stored numbers, a result to be reproduced on another machine), set the environment
+variable ``OSCBUDGET_PORTABLE_BITS=1`` before Python starts (or in ``os.environ`` before the
+first ``import oscbudget``); it is read when oscbudget is imported, and has no effect when
+numpy was imported before oscbudget (numpy and OpenBLAS read their settings when they load).
+`portable_bits` says what it does.
+"""
 
 import os
 import sys
 
+#: the environment variable that asks for the same bits on every x86-64 machine with AVX2
+PORTABLE_BITS = "OSCBUDGET_PORTABLE_BITS"
 
-def _one_instruction_path() -> None:
-    """The same bits on every x86-64 machine with AVX2 and FMA: OpenBLAS picks its kernels
-    by the CPU (a Sapphire Rapids server sums a matrix product in another order than a
-    laptop), numpy its sin, cos and exp (AVX-512 ones where it finds them) and numba compiles
-    for the CPU it runs on (LLVM forms other FMAs for a Rocket Lake than for a Haswell), so a
-    profile and seed gave other last bits on another machine. Asked for before numpy loads,
-    all three take the AVX2 path everywhere: OpenBLAS's Haswell kernels, numpy without its
-    AVX-512 targets (a run of fighter-climb is within 2 % as fast), numba's kernels compiled
-    for Haswell (the kernels use 256-bit vectors either way). A user's own setting wins; where
-    numpy is loaded already (a program that imported it first) nothing changes."""
-    if "numpy" in sys.modules or not sys.platform.startswith("linux"):
-        return
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            flags = next((line.split(":", 1)[1].split() for line in fh if line.startswith("flags")), [])
-    except OSError:
-        return
-    if {"avx2", "fma"} <= set(flags):
+__version__ = "0.1.0"
+
+
+def portable_bits() -> bool:
+    """Ask numpy, OpenBLAS and numba for the AVX2 path, and numba for helpers kept apart per
+    fastmath setting, when ``OSCBUDGET_PORTABLE_BITS=1``.
+
+    On an x86-64 Linux machine with AVX2 and FMA, with numpy not yet loaded, this sets (each
+    unless the user set it already; the two NUMBA_CPU_ ones unless either is set):
+
+    - ``OPENBLAS_CORETYPE=Haswell``: OpenBLAS picks its kernels by the CPU, and a Sapphire
+      Rapids server sums a matrix product in another order than a laptop;
+    - ``NPY_DISABLE_CPU_FEATURES`` to numpy's AVX-512 targets: numpy's sin, cos and exp are
+      other ones where it finds AVX-512 (a run of fighter-climb is within 2 % as fast
+      without them);
+    - ``NUMBA_CPU_NAME=haswell``, ``NUMBA_CPU_FEATURES=""``: numba compiles for the CPU it
+      runs on, and LLVM forms other FMAs for a Rocket Lake than for a Haswell (the kernels
+      use 256-bit vectors either way).
+
+    and installs `oscbudget.compiled.keep_fastmath_apart` (which imports numba), so that a
+    fastmath function compiled elsewhere in the process cannot lend its fused helpers to the
+    package's kernels. Without the variable nothing of this is done.
+
+    Returns
+    -------
+    bool
+        Whether the variable asked for it (the CPU settings are made only where they apply).
+    """
+    if os.environ.get(PORTABLE_BITS) != "1":
+        return False
+    if "numpy" not in sys.modules and sys.platform.startswith("linux") and _avx2_and_fma():
         os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
         os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", _avx512_targets())
         if "NUMBA_CPU_NAME" not in os.environ and "NUMBA_CPU_FEATURES" not in os.environ:
             # numba's kernels for Haswell, AVX2 and FMA (the features the name implies)
             os.environ["NUMBA_CPU_NAME"] = "haswell"
             os.environ["NUMBA_CPU_FEATURES"] = ""
+    from oscbudget.compiled import keep_fastmath_apart
+
+    keep_fastmath_apart()
+    return True
+
+
+def _avx2_and_fma() -> bool:
+    """Whether /proc/cpuinfo lists both AVX2 and FMA.
+
+    Returns
+    -------
+    bool
+        False where the file cannot be read.
+    """
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            flags = next((line.split(":", 1)[1].split() for line in fh if line.startswith("flags")), [])
+    except OSError:
+        return False
+    return {"avx2", "fma"} <= set(flags)
 
 
 def _avx512_targets() -> str:
     """numpy's names for its AVX-512 dispatch targets (renamed in numpy 2.4), without
-    importing it."""
+    importing it.
+
+    Returns
+    -------
+    str
+        The names, space-separated; empty where numpy's version cannot be read.
+    """
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -44,10 +96,6 @@ def _avx512_targets() -> str:
     return "AVX512F AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"
 
 
-_one_instruction_path()
+portable_bits()  # first, before anything below loads numpy
 
-from oscbudget.compiled import keep_cache_true  # noqa: E402  (numpy loads here, after the setting)
-
-__version__ = "0.1.0"
-
-keep_cache_true()  # before any kernel is loaded from numba's cache (oscbudget.compiled)
+# The public API (load_profile, run, gate, ...) is exported below this line.
