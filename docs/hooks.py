@@ -72,6 +72,8 @@ def _kind(k: Any) -> str:
     from oscbudget.config import fields as F
     from oscbudget.config.units import DIMENSIONS
 
+    if k.kind == F.CHOICE and len(k.choices) > 8:
+        return "one of the [metric names](#metrics)" if k.name == "metric" else f"one of {len(k.choices)} names"
     if k.kind == F.CHOICE:
         return "one of " + ", ".join(f"`{c}`" for c in k.choices)
     if k.kind == F.INTEGER:
@@ -196,8 +198,9 @@ def profile_reference() -> str:
             + ", ".join(f"{_num(z)} in {mode} mode" for mode, z in DAMPING.items()) + ".", "",
             "| preset | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
     out += [f"| {p} | " + " | ".join(_num(v[n]) for n in names) + " |" for p, v in PRESETS.items()]
-    out += ["", "## Metrics (`limits[].metric`)", "",
-            "The names of `summary.json`'s metrics and `samples.parquet`'s columns; a limit names one of them.", "",
+    out += ["", "## Metrics", "",
+            "The metrics of `summary.json` and the columns of `samples.parquet`, in SI; `limits[].metric` names "
+            "one of them.", "",
             "| metric | unit | meaning |", "|---|---|---|"]
     out += [f"| `{m.name}` | {m.unit} | {_cell(m.meaning)} |" for m in METRICS.values()]
     return "\n".join(out) + "\n"
