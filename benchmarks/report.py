@@ -62,8 +62,10 @@ def main() -> None:
     prof = with_overrides(load_profile(args.profile), samples=args.samples)
     small = with_overrides(prof, samples=4)  # compile or load the kernels, import the libraries first
     with tempfile.TemporaryDirectory() as tmp:
-        write_results(run_budget(small), Path(tmp) / "warm", budget=budget_table(small), traces=traces(small),
-                      datasheet=datasheet(small, 4, rate_table=False), report=True)
+        warm = Path(tmp) / "warm"
+        write_results(run_budget(small), warm, budget=budget_table(small), traces=traces(small),
+                      datasheet=datasheet(small, 4, rate_table=False))
+        write_report(warm)
     t: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "res"
@@ -80,7 +82,7 @@ def main() -> None:
         tr = traces(prof)
         t["traces"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        write_results(result, out, budget=table, datasheet=sheet, traces=tr, report=False)
+        write_results(result, out, budget=table, datasheet=sheet, traces=tr)
         t["files and indices"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         write_report(out)

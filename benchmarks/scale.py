@@ -29,13 +29,14 @@ PROFILE = ANALYTIC_PROFILE.replace("name: benchmark,", "name: scale,") + (
 CHILD = textwrap.dedent("""
     import json, resource, sys, time
     from pathlib import Path
-    from oscbudget import gate
+    from oscbudget import gating as gate
     from oscbudget.breakdown import budget_table
     from oscbudget.traces import traces
     from oscbudget.budget import run_budget, with_overrides
     from oscbudget.chunks import ChunkStore
     from oscbudget.config import load_profile
     from oscbudget.execution import Processes
+    from oscbudget.report import write_report
     from oscbudget.results import write_results
     path, n, out, workers = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
     prof = with_overrides(load_profile(path), samples=n)
@@ -53,7 +54,8 @@ CHILD = textwrap.dedent("""
         table = budget_table(prof, everything=result.metrics)
         t["budget_table"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        write_results(result, out, budget=table, traces=traces(prof), report=True)
+        write_results(result, out, budget=table, traces=traces(prof))
+        write_report(out)
         t["files_and_report"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         g = gate.gate_results(out)

@@ -12,7 +12,7 @@ import json
 import os
 import platform
 import subprocess
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -24,7 +24,6 @@ import pyarrow.parquet as pq
 from oscbudget import __version__
 from oscbudget.budget import BudgetResult, Columns, saltelli_column
 from oscbudget.config.schema import MissionProfile
-from oscbudget.errors import ResultsError
 from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
 from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
@@ -115,7 +114,8 @@ def _platform_loop(p: MissionProfile) -> dict:
     return out
 
 
-def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: dict | None = None) -> dict:
+def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: dict | None = None, *,
+                 sensitivity: dict | None = None) -> dict:
     """summary.json of a run (DESIGN.md's names; SI).
 
     Parameters
@@ -126,6 +126,8 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         The budget table (breakdown.budget_table).
     datasheet : dict, optional
         The gyro's datasheet (datasheet.datasheet).
+    sensitivity : dict, optional
+        The run's `sensitivity`, where it is already made.
 
     Returns
     -------
@@ -155,7 +157,7 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
         "consistency": result.consistency,
-        **sensitivity(result),
+        **(sensitivity if sensitivity is not None else _sensitivity(result)),
         "provenance": provenance(),
     }
 
@@ -268,14 +270,45 @@ def tier_agreement(result: BudgetResult) -> dict | None:
     }
 
 
+#: `sensitivity` under the name summary_dict's keyword of that name leaves free
+_sensitivity = sensitivity
+
 #: rows per row group of samples.parquet: fixed, so the file's bytes do not depend on the chunks
 ROW_GROUP = 65_536
 
 
+def _tables(result: BudgetResult) -> Iterator[pa.Table]:
+    """samples.parquet's rows a chunk at a time, in sample order: a `sample` column, then
+    input.<key path> per drawn input, then the metrics."""
+    start = 0
+    for inputs, metrics in result.blocks():
+        n = next(iter(metrics.values())).size
+        cols = {"sample": np.arange(start, start + n)}
+        cols.update({f"input.{k}": v for k, v in inputs.items()})
+        cols.update(metrics)
+        start += n
+        yield pa.table(cols)
+
+
+def samples_table(result: BudgetResult) -> pa.Table:
+    """The rows of samples.parquet, in memory.
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+
+    Returns
+    -------
+    pyarrow.Table
+        A `sample` column, then input.<key path> per drawn input, then the metrics [SI].
+    """
+    return pa.concat_tables(_tables(result))
+
+
 def write_samples(result: BudgetResult, path: Path) -> None:
-    """samples.parquet, a chunk at a time (never the whole run in memory): a `sample`
-    column, then input.<key path> per drawn input, then the metrics; fixed row groups, so
-    the file's bytes do not depend on the chunks.
+    """samples.parquet, a chunk at a time (never the whole run in memory): the columns of
+    `samples_table`, in fixed row groups, so the file's bytes do not depend on the chunks.
 
     Parameters
     ----------
@@ -287,19 +320,12 @@ def write_samples(result: BudgetResult, path: Path) -> None:
     writer = None
     pending: list[pa.Table] = []
     rows = 0
-    start = 0
     try:
-        for inputs, metrics in result.blocks():
-            n = next(iter(metrics.values())).size
-            cols = {"sample": np.arange(start, start + n)}
-            cols.update({f"input.{k}": v for k, v in inputs.items()})
-            cols.update(metrics)
-            start += n
-            table = pa.table(cols)
+        for table in _tables(result):
             if writer is None:
                 writer = pq.ParquetWriter(path, table.schema)
             pending.append(table)
-            rows += n
+            rows += table.num_rows
             while rows >= ROW_GROUP:
                 whole = pa.concat_tables(pending)
                 writer.write_table(whole.slice(0, ROW_GROUP), row_group_size=ROW_GROUP)
@@ -313,10 +339,10 @@ def write_samples(result: BudgetResult, path: Path) -> None:
 
 def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | None = None,
                   datasheet: dict | None = None, traces: dict[str, np.ndarray] | None = None,
-                  report: bool = False, templates: str | Path | None = None) -> dict:
+                  summary: dict | None = None) -> dict:
     """Write summary.json, samples.parquet, profile.yaml and traces.npz (when given) into
-    outdir atomically (staged, then swapped in whole: folder.ResultsFolder.staged), then, with
-    report, report.html and report.pdf (each by temp file and rename).
+    outdir atomically: staged, then swapped in whole (folder.ResultsFolder.staged). The
+    report is written apart (oscbudget.report.write_report), after.
 
     Parameters
     ----------
@@ -330,10 +356,9 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         The gyro's datasheet.
     traces : dict, optional
         The report's histories (traces.traces).
-    report : bool
-        Write the report too.
-    templates : str or Path, optional
-        Templates to use instead of the shipped ones.
+    summary : dict, optional
+        summary.json's content where it is made already (budget and datasheet are then
+        not used).
 
     Returns
     -------
@@ -341,20 +366,12 @@ def write_results(result: BudgetResult, outdir: str | Path, *, budget: dict | No
         The summary written.
     """
     folder = ResultsFolder(outdir)
-    out = folder.path
-    summary = summary_dict(result, budget, datasheet)
+    if summary is None:
+        summary = summary_dict(result, budget, datasheet)
     with folder.staged() as stage:
         write_samples(result, stage / SAMPLES)
         (stage / SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
         (stage / PROFILE).write_text(result.profile.text)
         if traces is not None:
             np.savez(stage / TRACES, **traces)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
-    if report:  # after the results are in place, so a failed report leaves them whole
-        from oscbudget.report import write_report
-
-        try:
-            write_report(out, templates)
-        except ResultsError as exc:
-            raise ResultsError(f"{exc}; the results are written in {out}, `oscbudget report {out}` rebuilds the "
-                               "report") from None
     return summary

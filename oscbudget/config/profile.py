@@ -29,7 +29,8 @@ from oscbudget.gyro.loop import make_servo, stiffness
 MAX_NAV_STEP = 60.0
 
 
-def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) -> tuple[bytes, Any, list[Problem]]:
+def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None,
+               text: str | None = None) -> tuple[bytes, Any, list[Problem]]:
     """A YAML file's bytes and tree, or the problem that stops it being read: it cannot be
     read, is over MAX_FILE_BYTES, is empty (where empty says what was expected), is not
     UTF-8 or not YAML, or nests too deeply.
@@ -44,6 +45,8 @@ def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) ->
         What it is too deeply nested to be.
     empty : str, optional
         What was expected, where an empty file is a problem.
+    text : str, optional
+        The file's text, given in place of reading it.
 
     Returns
     -------
@@ -55,9 +58,11 @@ def _yaml_file(path: Path, what: str, deep: str, *, empty: str | None = None) ->
         Empty where it was read.
     """
     try:
-        raw = path.read_bytes()
+        raw = path.read_bytes() if text is None else text.encode("utf-8", "surrogateescape")
     except OSError as exc:
         return b"", None, [Problem(str(path), None, f"cannot read {what}: {exc.strerror}")]
+    except UnicodeEncodeError:
+        return b"", None, [Problem("<text>", None, f"{what} is not text (a lone surrogate)")]
     if len(raw) > MAX_FILE_BYTES:
         return raw, None, [Problem(str(path), None, f"{what} is larger than 5 MB")]
     if empty is not None and not raw.strip():
@@ -88,13 +93,16 @@ def _turns_the_axes(e: GyroErrors) -> bool:
     return any(isinstance(p, Dist) or p != 0.0 for p in (*e.scale_factor, *e.scale_factor_asymmetry, *e.misalignment))
 
 
-def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]]:
+def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProfile | None, list[Problem]]:
     """Read and validate a profile.
 
     Parameters
     ----------
     path : str or Path
-        The YAML file.
+        The YAML file; with text, the name the profile is known by (a motion file it
+        names is found beside it).
+    text : str, optional
+        The profile's YAML text, given in place of reading the file.
 
     Returns
     -------
@@ -104,7 +112,7 @@ def read_profile(path: str | Path) -> tuple[MissionProfile | None, list[Problem]
         Every problem found, with its key path and line.
     """
     path = Path(path)
-    raw, root, problems = _yaml_file(path, "the profile", "a profile (hundreds of levels)")
+    raw, root, problems = _yaml_file(path, "the profile", "a profile (hundreds of levels)", text=text)
     if problems:
         return None, problems
     text = raw.decode("utf-8")
@@ -283,14 +291,16 @@ def profile_hash(raw: bytes, motion: MotionSpec) -> str:
     return h.hexdigest()
 
 
-def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
+def read_limits(path: str | Path, text: str | None = None) -> tuple[tuple[Limit, ...], list[Problem]]:
     """Read a limits file: a YAML mapping whose one key `limits` is a list in the
     profile's format.
 
     Parameters
     ----------
     path : str or Path
-        The file.
+        The file; with text, the name the limits are known by.
+    text : str, optional
+        The limits' YAML text, given in place of reading the file.
 
     Returns
     -------
@@ -300,7 +310,8 @@ def read_limits(path: str | Path) -> tuple[tuple[Limit, ...], list[Problem]]:
         Every problem found, with its key path and line.
     """
     expected = "expected `limits:` and a list of {metric, percentile, max | min, confidence}"
-    _, root, problems = _yaml_file(Path(path), "the limits file", f"a limits file; {expected}", empty=expected)
+    _, root, problems = _yaml_file(Path(path), "the limits file", f"a limits file; {expected}", empty=expected,
+                                   text=text)
     if problems:
         return (), problems
     r = Reader()
@@ -364,20 +375,23 @@ def _check_loop(r: Reader, top: dict, nominal_gyro: dict[str, float], mode: str,
                                       "aligned under it, and leaves no error: give motion.start: rest for its onset"))
 
 
-def load_profile(path: str | Path) -> MissionProfile:
+def load_profile(path: str | Path, text: str | None = None) -> MissionProfile:
     """Read and validate a profile; raise ProfileError listing every problem.
 
     Parameters
     ----------
     path : str or Path
-        The YAML file.
+        The YAML file; with text, the name the profile is known by (a motion file it
+        names is found beside it).
+    text : str, optional
+        The profile's YAML text, given in place of reading the file.
 
     Returns
     -------
     MissionProfile
         The profile, validated.
     """
-    profile, problems = read_profile(path)
+    profile, problems = read_profile(path, text)
     if problems or profile is None:
         raise ProfileError(problems, source=str(path))
     return profile
