@@ -174,7 +174,7 @@ def gate_error_rates(reps: int = 2000) -> None:
     """`run --gate --until-decided` on samples of known P95 (exponential, ln 20): the share
     of runs that pass and fail, and the samples they used, against where the true P95 lies,
     with the looks spending alpha (gate.spending) and without (each look at the full 0.95)."""
-    from oscbudget import gate
+    from oscbudget import gating as gate
 
     ratios = np.array([0.85, 0.9, 0.95, 0.975, 1.0, 1.025, 1.05, 1.1, 1.15])
     schedule = gate.looks(200, 3200)

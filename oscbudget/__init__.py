@@ -13,6 +13,7 @@ numpy was imported before oscbudget (numpy and OpenBLAS read their settings when
 
 import os
 import sys
+from typing import TYPE_CHECKING
 
 #: the environment variable that asks for the same bits on every x86-64 machine with AVX2
 PORTABLE_BITS = "OSCBUDGET_PORTABLE_BITS"
@@ -98,4 +99,31 @@ def _avx512_targets() -> str:
 
 portable_bits()  # first, before anything below loads numpy
 
-# The public API (load_profile, run, gate, ...) is exported below this line.
+# The public API (oscbudget.api), loaded on first use: `oscbudget --help` does not wait for
+# pint, scipy and pandas. The names are imported here for type checkers and the docs.
+if TYPE_CHECKING:
+    from oscbudget.api import OscBudgetWarning, Profile, Run, gate, load_profile, run
+    from oscbudget.errors import NumericalError, OscBudgetError, ProfileError, ResultsError, RunError
+    from oscbudget.gating import LimitVerdict, Verdict
+
+_PUBLIC = {
+    "load_profile": "oscbudget.api", "run": "oscbudget.api", "gate": "oscbudget.api", "Run": "oscbudget.api",
+    "Profile": "oscbudget.api", "OscBudgetWarning": "oscbudget.api", "Verdict": "oscbudget.gating",
+    "LimitVerdict": "oscbudget.gating", "OscBudgetError": "oscbudget.errors", "ProfileError": "oscbudget.errors",
+    "ResultsError": "oscbudget.errors", "RunError": "oscbudget.errors", "NumericalError": "oscbudget.errors",
+}
+__all__ = ["LimitVerdict", "NumericalError", "OscBudgetError", "OscBudgetWarning", "Profile", "ProfileError",
+           "ResultsError", "Run", "RunError", "Verdict", "gate", "load_profile", "portable_bits", "run"]
+
+
+def __getattr__(name: str) -> object:
+    """The public API's names, imported when first asked for."""
+    if name in _PUBLIC:
+        import importlib
+
+        return getattr(importlib.import_module(_PUBLIC[name]), name)
+    raise AttributeError(f"module 'oscbudget' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_PUBLIC])

@@ -13,6 +13,8 @@ import os
 import shutil
 import signal
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -20,7 +22,7 @@ from typing import Any, NoReturn
 import click
 
 from oscbudget import __version__
-from oscbudget.errors import NumericalError, ProfileError, ResultsError, Terminated, WorkerLost
+from oscbudget.errors import NumericalError, ProfileError, ResultsError, RunError, Terminated, WorkerLost
 from oscbudget.files import MARKER, FolderLock, write_named
 
 EXIT_BAD_INPUT = 2
@@ -230,54 +232,39 @@ class _RunRequest:
 
 
 def _run(req: _RunRequest) -> int:
-    """The run itself: load and check everything a run will need (its limits included), run
-    the chunks (resumable), the budget table and the results folder; then the gate if
-    asked, then the report. Every way it can stop ends in a message and its exit code, with
-    what was finished kept for --resume; a report that fails leaves the results, the
-    chunks and the gate's verdict as they are. Returns the exit code."""
-    from oscbudget.breakdown import budget_table, contributors
-    from oscbudget.budget import limit_problems, with_overrides
-    from oscbudget.chunks import FOLDER, ChunkStore
-    from oscbudget.config import load_profile
-    from oscbudget.config.profile import run_problems, warnings_for
-    from oscbudget.datasheet import REPORT_SAMPLES, datasheet
+    """The run itself, on oscbudget's Python interface (oscbudget.api): load the profile
+    and check everything the run will need (its limits included), run the chunks
+    (resumable, kept in the results folder), write the results, gate them if asked, then
+    the report. Every way it can stop ends in a message and its exit code, with what was
+    finished kept for --resume; a report that fails leaves the results, the chunks and the
+    gate's verdict as they are. Returns the exit code."""
+    from oscbudget import api
+    from oscbudget.chunks import FOLDER
     from oscbudget.folder import ResultsFolder
-    from oscbudget.results import write_results
-    from oscbudget.traces import traces
 
     target = req.target
-    backend = None
     created = not target.exists()
-    store = None
-    finished = False  # the Monte Carlo's chunks are all in the store
+    finished = False  # the Monte Carlo's chunks are all in the results folder
+    chunks = ResultsFolder(target).real / FOLDER
+    show = not req.quiet and sys.stderr.isatty()
+    bars = _Bars(show)
     try:
-        prof = with_overrides(load_profile(req.profile), samples=req.samples, seed=req.seed, model=req.model)
-        specs = _limit_specs(prof, req.limits) if req.do_gate else None
-        problems = run_problems(prof) + limit_problems(prof, prof.limits, "")
-        if req.limits:
-            problems += limit_problems(prof, _read_limits(req.limits), req.limits)
-        if problems:
-            raise ProfileError(problems, source=req.profile)
-        ResultsFolder(target).check_writable()
-        for w in warnings_for(prof):
-            click.echo(f"warning: {w}", err=True)
-        backend = _backend(req.workers, req.scheduler)
-        store = ChunkStore(ResultsFolder(target).real)
-        show = not req.quiet and sys.stderr.isatty()
-        if show:
-            click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)", err=True)
-        result, sequential = _monte_carlo(prof, req, specs,
-                                          lambda p, resume: _samples(p, backend, store, resume, show))
-        finished = True
-        prof = result.profile
-        with click.progressbar(length=len(contributors(prof)), label="budget by contributor", file=sys.stderr,
-                               hidden=not show) as bar:
-            table = budget_table(prof, progress=bar.update, everything=result.metrics)
-        # the rate table needs the ODE tier: a run of the analytic tier leaves it to `oscbudget datasheet`
-        sheet = datasheet(prof, min(prof.run.samples, REPORT_SAMPLES), rate_table=prof.run.model == "ode")
-        summary = write_results(result, target, budget=table, datasheet=sheet, traces=traces(prof))
+        with _said(req.quiet):
+            prof = api.load_profile(req.profile)
+            if req.do_gate:
+                _gated_limits(prof, req.limits)
+            if show:
+                click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)",
+                           err=True)
+            run = api.run(prof, samples=req.samples, seed=req.seed, model=req.model, workers=req.workers,
+                          scheduler=req.scheduler, until_decided=req.until_decided, limits=req.limits,
+                          max_samples=req.max_samples, checkpoint=target, resume=req.resume, progress=bars)
+            finished = True
+            run.write(target)
+        bars.close()
     except (KeyboardInterrupt, WorkerLost) as exc:
-        done = store.done() if store is not None and store.path.exists() else 0
+        bars.close()
+        done = _chunks_done(chunks)
         kept = (f"{done} finished chunks are kept in {target}/{FOLDER}; run the same command with --resume to "
                 "finish without recomputing them")
         if isinstance(exc, WorkerLost):
@@ -285,36 +272,97 @@ def _run(req: _RunRequest) -> int:
         signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
         click.echo(f"\n{signal.Signals(signum).name}: stopped; {kept}", err=True)
         return 128 + signum
-    except (ProfileError, NumericalError, OSError, MemoryError) as exc:  # OSError: ResultsError, a folder not writable
+    except (ProfileError, RunError, NumericalError, OSError, MemoryError) as exc:  # OSError: ResultsError
+        bars.close()
         if finished and isinstance(exc, (OSError, MemoryError)):  # the samples are done: kept for --resume
-            _fail(f"{_why(exc, target)}; the run's {store.done() if store else 0} chunks are kept in "
+            _fail(f"{_why(exc, target)}; the run's {_chunks_done(chunks)} chunks are kept in "
                   f"{target}/{FOLDER}: the same command with --resume writes the results without recomputing them")
-        if store is not None and not req.resume:  # nothing of this run is kept
-            shutil.rmtree(store.path, ignore_errors=True)
+        if not req.resume:  # nothing of this run is kept
+            shutil.rmtree(chunks, ignore_errors=True)
             if created and target.is_dir() and {e.name for e in target.iterdir()} <= {MARKER}:
                 shutil.rmtree(target)  # the folder this run made, holding only its marker
         if isinstance(exc, ProfileError):
             _profile_errors(exc)
         _fail(_why(exc, target))
-    finally:
-        if backend is not None:
-            backend.close()
+    prof = run.profile
     if not req.quiet:
         click.echo(f"{prof.name}: {prof.run.samples} samples, seed {prof.run.seed}, {prof.run.model} tier, "
-                   f"{prof.gyro.mode} mode, {result.runtime_s:.1f} s")
-    code = _after_run(req, summary, sequential)
-    return code if req.no_report else _report(target, req.templates, code)
+                   f"{prof.gyro.mode} mode, {run.runtime_s:.1f} s")
+    code = _after_run(req, run)
+    return code if req.no_report else _report(run, req.templates, code)
 
 
-def _report(target: Path, templates: str | None, code: int) -> int:
+class _Bars:
+    """The progress bars of a run on stderr (hidden unless shown): one per stage the
+    interface reports (oscbudget.api.Progress), a new one when a stage begins again (a run
+    grown until decided)."""
+
+    def __init__(self, show: bool) -> None:
+        self.show = show
+        self.bar: Any = None
+        self.key: tuple[str, int] | None = None
+        self.done = 0
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if (stage, total) != self.key or done < self.done:
+            self.close()
+            label = f"samples (of {total})" if stage == "samples" else stage
+            self.bar = click.progressbar(length=total, label=label, file=sys.stderr, hidden=not self.show)
+            self.bar.__enter__()
+            self.key, self.done = (stage, total), 0
+        self.bar.update(done - self.done)
+        self.done = done
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+        self.key = None
+
+
+@contextmanager
+def _said(quiet: bool) -> Iterator[None]:
+    """The interface's warnings as `warning: ...` lines on stderr, as they come, and its
+    log (a run grown until decided says each growth) unless quiet."""
+    import logging
+    import warnings
+
+    from oscbudget.api import OscBudgetWarning, log
+
+    class Echo(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            click.echo(record.getMessage(), err=True)
+
+    handler = Echo(logging.INFO)
+    level = log.level
+    if not quiet:
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", OscBudgetWarning)
+            warnings.showwarning = lambda message, *_: click.echo(f"warning: {message}", err=True)
+            yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
+
+
+def _chunks_done(chunks: Path) -> int:
+    """How many finished chunks the folder's chunk store holds."""
+    from oscbudget.chunks import ChunkStore
+
+    return ChunkStore(chunks.parent).done() if chunks.exists() else 0
+
+
+def _report(run: Any, templates: str | None, code: int) -> int:
     """The run's report, last: one that fails says so and leaves the results, their chunks
     and the gate's verdict as they are. The exit code: the gate's where it failed or was
     inconclusive (the verdict stands), else 2 for a template's failure, 4 for one nobody
     foresaw."""
-    from oscbudget.report import write_report
-
+    target = run.folder
     try:
-        write_report(target, templates)
+        run.report(target, templates)
     except ResultsError as exc:
         click.echo(f"error: the report was not written: {exc}; the results are written in {target}, and "
                    f"`oscbudget report {target}` writes it", err=True)
@@ -341,56 +389,6 @@ def _why(exc: BaseException, target: Path) -> str:
     return str(exc)
 
 
-def _samples(prof: Any, backend: Any, store: Any, resume: bool, show: bool) -> Any:
-    """One run_budget of prof's samples, with its progress bar."""
-    from oscbudget.budget import run_budget
-
-    with click.progressbar(length=prof.run.samples, label=f"samples (of {prof.run.samples})", file=sys.stderr,
-                           hidden=not show) as bar:
-        return run_budget(prof, progress=bar.update, backend=backend, store=store, resume=resume)
-
-
-def _monte_carlo(prof: Any, req: _RunRequest, specs: list[dict] | None, grow: Any) -> tuple[Any, dict | None]:
-    """The run's samples: grow(prof, resume) once, or with --until-decided look by look
-    (gate.until_decided) until the limits (specs) decide or --max-samples; then (the run,
-    what the looks were, for summary.json's gate record). On --resume the run the folder
-    holds is finished first (a look that was stopped, or a run grown since) and the looks
-    before it judged on its first samples, which are those of the smaller runs bit for
-    bit."""
-    from oscbudget import gate
-    from oscbudget.budget import with_overrides
-    from oscbudget.chunks import ChunkStore
-
-    if not req.until_decided:
-        return grow(prof, req.resume), None
-    assert specs is not None  # --until-decided comes with --gate
-    first = prof.run.samples
-    cap = req.max_samples if req.max_samples is not None else gate.GROWTH * first
-    if cap < first:
-        _fail(f"--max-samples {cap} is below the run's {first} samples: give at least {first}")
-    schedule = gate.looks(first, cap)
-    held = ChunkStore(req.target).samples() if req.resume else None
-    now = [grow(with_overrides(prof, samples=max(first, min(held or first, cap))), req.resume)]
-
-    def draw(n: int) -> Any:
-        if n > now[-1].n:
-            if not req.quiet:
-                click.echo(f"until decided: undecided at {now[-1].n} samples, growing to {n} "
-                           f"(look {schedule.index(n) + 1} of {len(schedule)})", err=True)
-            now.append(grow(with_overrides(prof, samples=n), True))
-        return now[-1].metrics
-
-    # the looks before the samples the folder holds do not stop the run (it is not cut back to them)
-    earliest = next((j for j, n in enumerate(schedule) if n >= now[-1].n), len(schedule) - 1)
-    k, verdicts = gate.until_decided(draw, specs, schedule, earliest=earliest)
-    shares = gate.spending(schedule)
-    return now[-1], {"looks": schedule, "shares": shares, "stopped_at": schedule[k], "share": shares[k],
-                     "decided": all(v.verdict != gate.INCONCLUSIVE for v in verdicts),
-                     "rule": "look k judges each limit at confidence 1 - (1 - c) (n_k - n_(k-1)) / n_max "
-                             "(linear alpha spending); by Boole's inequality a wrong pass or a wrong fail has "
-                             "probability at most 1 - c over all the looks"}
-
-
 def _read_limits(path: str) -> Any:
     """A limits file's limits, or exit 2 with its problems."""
     from oscbudget.config.profile import read_limits
@@ -401,27 +399,19 @@ def _read_limits(path: str) -> Any:
     return chosen
 
 
-def _limit_specs(prof: Any, limits: str | None) -> list[dict]:
-    """The limits the gate will judge, as gate.judge's keywords: the --limits file's, or the
-    profile's."""
-    from oscbudget.gate import limit_specs
-    from oscbudget.stats import METRICS
-
-    source = f"profile {prof.source}"
-    chosen = prof.limits
-    if limits:
-        chosen = _read_limits(limits)
-        source = limits
+def _gated_limits(prof: Any, limits: str | None) -> None:
+    """Before the Monte Carlo of `run --gate`: exit 2 where there are no limits to gate, or
+    the --limits file has problems."""
+    chosen = _read_limits(limits) if limits else prof.limits
     if not chosen:
         _fail("no limits to gate: give them in the profile's limits: list or with --limits FILE")
-    return [{**s, "unit": METRICS[s["metric"]].unit if s["metric"] in METRICS else ""}
-            for s in limit_specs(chosen, source)]
 
 
-def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) -> int:
+def _after_run(req: _RunRequest, run: Any) -> int:
     """What a finished run says (unless quiet), its warnings, and the gate's verdict if asked;
     returns the exit code (the gate's, else 0)."""
     target = req.target
+    summary = run.summary
     if not req.quiet:
         click.echo(summary_table(summary))
         line = consistency_line(summary)
@@ -440,30 +430,8 @@ def _after_run(req: _RunRequest, summary: dict, sequential: dict | None = None) 
         click.echo("warning: the ODE and analytic tiers disagree beyond tolerance for " + ", ".join(worst)
                    + "; see tier_agreement in summary.json", err=True)
     if req.do_gate:
-        return _gate(str(target), req.limits, req.junit, None, 0.05, sequential, inputs=(req.profile,))
+        return _gate(run, req.limits, req.junit, None, 0.05, inputs=(req.profile,))
     return 0
-
-
-def _backend(workers: int | None, scheduler: str | None) -> Any:
-    """The execution backend the options ask for (None: this process, every thread)."""
-    from oscbudget import execution
-
-    if scheduler:
-        try:
-            return execution.Dask(scheduler)
-        except RuntimeError as exc:
-            _fail(str(exc))
-        except (OSError, ValueError) as exc:
-            _fail(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); give its address as "
-                  "tcp://host:port")
-    if workers is None:
-        return None
-    if workers == 1:
-        import numba
-
-        numba.set_num_threads(1)
-        return None
-    return execution.Processes(workers)
 
 
 def _tolerance(text: str) -> float:
@@ -483,30 +451,34 @@ def _tolerance(text: str) -> float:
     return value + 0.0  # -0 is 0
 
 
-def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,
-          sequential: dict | None = None, inputs: tuple[str, ...] = ()) -> int:
-    """Judge outdir's results (gate.gate_results), say the verdicts, write the JUnit file
-    and the step summary (neither over an input or a results file: inputs are the files
-    the command read beside the limits); returns the gate's exit code."""
-    from oscbudget import gate
+def _gate(source: Any, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,
+          inputs: tuple[str, ...] = ()) -> int:
+    """Judge a results folder, or a run written to one (oscbudget.api.gate, which keeps the
+    verdicts in its summary.json), say the verdicts, write the JUnit file and the step
+    summary (neither over an input or a results file: inputs are the files the command read
+    beside the limits); returns the gate's exit code."""
+    from oscbudget import api, gating
     from oscbudget.folder import ResultsFolder
 
+    outdir = str(source.folder) if isinstance(source, api.Run) else source
+    sequential = source.sequential if isinstance(source, api.Run) else None
     guarded = ((*inputs, limits), (outdir, baseline))
     clobbered = _overwrites(junit, *guarded) if junit else None
     if clobbered:
         _fail(f"--junit {junit}: {clobbered}; choose another path")
-    loaded = _read_limits(limits) if limits else None
     try:
-        res = gate.gate_results(outdir, loaded, limits, baseline, tolerance, sequential)
+        res = api.gate(source, limits, baseline=baseline, tolerance=tolerance)
+    except ProfileError as exc:
+        _profile_errors(exc)
     except ResultsError as exc:
         _fail(str(exc))
-    click.echo(gate.table(res.verdicts))
+    click.echo(gating.table(res.limits))
     for r in res.regressions:
         click.echo(r.message(tolerance))
     for w in res.warnings:
         click.echo(f"warning: {w}", err=True)
-    for v in res.verdicts:
-        if v.verdict != gate.PASS:
+    for v in res.limits:
+        if v.verdict != gating.PASS:
             click.echo(v.message(), err=True)
     if sequential is not None:
         click.echo(f"until decided: looks at {', '.join(map(str, sequential['looks']))} samples; stopped at "
@@ -515,7 +487,7 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
                    + f"; this look judged at {sequential['share']:.3g} of each limit's 1 - confidence")
     if junit:  # whole or not at all: a CI job never reads half a report
         try:
-            written = write_named(junit, gate.junit(res.verdicts, res.regressions, tolerance, res.name))
+            written = write_named(junit, gating.junit(res.limits, res.regressions, tolerance, res.name))
             if written.parent == ResultsFolder(outdir).real:  # a file of ours in the results
                 ResultsFolder(outdir).claim([written.name])
         except OSError as exc:
@@ -527,7 +499,7 @@ def _gate(outdir: str, limits: str | None, junit: str | None, baseline: str | No
         click.echo(f"warning: GITHUB_STEP_SUMMARY={step}: {clobbered}; the gate's table is not appended", err=True)
     elif step:
         try:
-            write_named(step, gate.markdown(res.verdicts, res.regressions, tolerance, res.name), append=True)
+            write_named(step, gating.markdown(res.limits, res.regressions, tolerance, res.name), append=True)
         except OSError as exc:  # the runner's summary file: not the verdict's business
             click.echo(f"warning: GITHUB_STEP_SUMMARY={step}: cannot append the gate's table "
                        f"({exc.strerror or exc})", err=True)

@@ -23,13 +23,26 @@ class Problem:
 
 
 class ProfileError(OscBudgetError, ValueError):
-    """A mission profile (or a file it names) is invalid. Holds every problem found."""
+    """A mission profile (or a file it names, or a limits file) is invalid.
+
+    Parameters
+    ----------
+    problems : list of Problem
+        Every problem found, each with its key path, its line and what was expected.
+    source : str
+        The file, for the message.
+    """
 
     def __init__(self, problems: list[Problem], source: str = "") -> None:
         self.problems = list(problems)
         self.source = source
         head = f"{source}: " if source else ""
         super().__init__(head + "; ".join(str(p) for p in self.problems))
+
+
+class RunError(OscBudgetError, ValueError):
+    """A run cannot be made as asked: arguments that contradict each other, or a scheduler
+    that cannot be reached."""
 
 
 class NumericalError(OscBudgetError, ArithmeticError):

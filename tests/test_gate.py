@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from junitparser import Error, Failure, JUnitXml
 from scipy import stats as sps
 
-from oscbudget import gate
+from oscbudget import gating as gate
 from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile

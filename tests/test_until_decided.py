@@ -19,7 +19,7 @@ import pytest
 from click.testing import CliRunner
 from scipy import stats as sps
 
-from oscbudget import gate
+from oscbudget import gating as gate
 from oscbudget.cli import cli
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -38,7 +38,7 @@ from oscbudget.config.fields import MAX_SAMPLES
 from oscbudget.stats import order_bounds, order_bounds_many
 
 if TYPE_CHECKING:
-    from oscbudget.config.schema import Limit
+    from oscbudget.config.schema import Limit, MissionProfile
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
 EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
@@ -49,9 +49,42 @@ BOOTSTRAP_SEED = 20261213
 
 
 @dataclass(frozen=True)
-class Verdict:
+class LimitVerdict:
     """One limit judged: the estimate of the percentile, its one-sided bounds at the
-    limit's confidence, the margin (positive: inside the limit) and the verdict."""
+    limit's confidence, the margin (positive: inside the limit) and the verdict.
+
+    Attributes
+    ----------
+    metric : str
+        The metric's name (DESIGN.md).
+    unit : str
+        Its SI unit.
+    percentile : float
+        The percentile limited, 0 to 100 [-].
+    max, min : float or None
+        The limit's upper and lower bound, where given [SI].
+    confidence : float
+        The confidence the limit was judged at (a look's share of it, for a run grown
+        until decided) [-].
+    line : int or None
+        The limit's line in its file.
+    source : str
+        Where the limit comes from, for messages.
+    samples : int
+        The samples judged [-].
+    estimate : float
+        The percentile's estimate from the samples [SI].
+    lower, upper : float or None
+        The percentile's one-sided distribution-free bounds at the confidence (None where
+        the samples are too few for one) [SI].
+    margin : float
+        How far the estimate is inside the limit (negative: outside) [SI].
+    verdict : str
+        ``"pass"``, ``"fail"`` or ``"inconclusive"``.
+    needed : int or None
+        For an inconclusive limit, the samples that would decide it 9 times in 10 (None:
+        no run of up to 100,000,000 samples would) [-].
+    """
 
     metric: str
     unit: str
@@ -71,6 +104,7 @@ class Verdict:
 
     @property
     def spec(self) -> str:
+        """The limit as text: ``P95 <= 2000``."""
         parts = [f"<= {self.max:.4g}" if self.max is not None else "", f">= {self.min:.4g}" if self.min is not None else ""]
         return f"P{self.percentile:g} " + " and ".join(p for p in parts if p)
 
@@ -80,6 +114,8 @@ class Verdict:
         Returns
         -------
         str
+            The metric, the limit, the estimate, its bounds, the margin and the verdict; for
+            an inconclusive one, the samples that would decide it.
         """
         lo = "-" if self.lower is None else f"{self.lower:.4g}"
         hi = "-" if self.upper is None else f"{self.upper:.4g}"
@@ -95,7 +131,7 @@ class Verdict:
 
 
 def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max: float | None, min: float | None,
-          confidence: float, line: int | None = None, source: str = "the profile", count_needed: bool = True) -> Verdict:
+          confidence: float, line: int | None = None, source: str = "the profile", count_needed: bool = True) -> LimitVerdict:
     """The verdict of one limit on the samples of its metric: pass where the percentile's
     one-sided bound at the limit's confidence lies inside the limit, fail where the other
     bound lies outside, inconclusive otherwise, with the samples that would decide it.
@@ -124,7 +160,7 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
 
     Returns
     -------
-    Verdict
+    LimitVerdict
     """
     v = np.asarray(values, dtype=float)
     p = percentile / 100.0
@@ -154,7 +190,7 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
     needed = None
     if verdict == INCONCLUSIVE and count_needed:
         needed = _samples_to_decide(p, confidence, [(f, up) for ok, _, _, f, up in sides if not ok])
-    return Verdict(metric, unit, percentile, max, min, confidence, line, source, int(v.size), est, lo, hi, margin,
+    return LimitVerdict(metric, unit, percentile, max, min, confidence, line, source, int(v.size), est, lo, hi, margin,
                    verdict, needed)
 
 
@@ -264,7 +300,7 @@ def spending(schedule: Sequence[int]) -> list[float]:
 
 
 def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Sequence[Mapping[str, Any]],
-                  schedule: Sequence[int], count_needed: bool = True, earliest: int = 0) -> tuple[int, list[Verdict]]:
+                  schedule: Sequence[int], count_needed: bool = True, earliest: int = 0) -> tuple[int, list[LimitVerdict]]:
     """Judge the limits at each look of the schedule until every one is pass or fail, or
     the last look is reached.
 
@@ -299,7 +335,7 @@ def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Seque
 
     Returns
     -------
-    tuple of (int, list of Verdict)
+    tuple of (int, list of LimitVerdict)
         The look the run stopped at (its index in schedule) and its verdicts.
     """
     shares = spending(schedule)
@@ -456,13 +492,13 @@ def _bootstrap(x: np.ndarray, percentile: float, rng: np.random.Generator) -> np
     return xs[np.clip(np.ceil(n * u).astype(np.int64) - 1, 0, n - 1)]
 
 
-def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
+def overall(verdicts: list[LimitVerdict], regressions: list[Regression]) -> str:
     """The gate's verdict: fail if any limit fails or a metric regressed, else
     inconclusive if any limit is, else pass.
 
     Parameters
     ----------
-    verdicts : list of Verdict
+    verdicts : list of LimitVerdict
         The limits judged.
     regressions : list of Regression
         The baseline comparisons.
@@ -479,12 +515,12 @@ def overall(verdicts: list[Verdict], regressions: list[Regression]) -> str:
     return PASS
 
 
-def table(verdicts: list[Verdict]) -> str:
+def table(verdicts: list[LimitVerdict]) -> str:
     """The console table.
 
     Parameters
     ----------
-    verdicts : list of Verdict
+    verdicts : list of LimitVerdict
         The limits judged.
 
     Returns
@@ -503,12 +539,12 @@ def table(verdicts: list[Verdict]) -> str:
     return "\n".join(rows)
 
 
-def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> str:
+def markdown(verdicts: list[LimitVerdict], regressions: list[Regression], tolerance: float, name: str) -> str:
     """The table appended to GITHUB_STEP_SUMMARY.
 
     Parameters
     ----------
-    verdicts : list of Verdict
+    verdicts : list of LimitVerdict
         The limits judged.
     regressions : list of Regression
         The baseline comparisons.
@@ -538,14 +574,14 @@ def markdown(verdicts: list[Verdict], regressions: list[Regression], tolerance: 
     return "\n".join(lines) + "\n"
 
 
-def junit(verdicts: list[Verdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
+def junit(verdicts: list[LimitVerdict], regressions: list[Regression], tolerance: float, name: str) -> bytes:
     """JUnit XML: one testcase per limit (and per baseline comparison); a failed limit is
     a <failure>, an inconclusive one an <error type="inconclusive">, each with the numbers
     and the line of the limit.
 
     Parameters
     ----------
-    verdicts : list of Verdict
+    verdicts : list of LimitVerdict
         The limits judged.
     regressions : list of Regression
         The baseline comparisons.
@@ -632,12 +668,12 @@ def _finite(x: Any) -> Any:
     return x
 
 
-def as_json(verdicts: list[Verdict], regressions: list[Regression], tolerance: float) -> dict:
+def as_json(verdicts: list[LimitVerdict], regressions: list[Regression], tolerance: float) -> dict:
     """The verdicts for summary.json (non-finite numbers as null).
 
     Parameters
     ----------
-    verdicts : list of Verdict
+    verdicts : list of LimitVerdict
         The limits judged.
     regressions : list of Regression
         The baseline comparisons.
@@ -678,25 +714,139 @@ def limit_specs(limits: Sequence[Limit], source: str) -> list[dict]:
 
 
 @dataclass(frozen=True)
-class GateResult:
+class Verdict:
+    """The gate's verdict on a run: each limit's, each comparison with a baseline's, and
+    the whole: pass when every limit passes and nothing regressed, fail when any limit fails
+    or anything regressed, inconclusive otherwise.
+
+    Attributes
+    ----------
+    name : str
+        The profile's name.
+    limits : list of LimitVerdict
+        Each limit judged, in the order given.
+    regressions : list of Regression
+        Each comparison with the baseline.
+    warnings : list of str
+        What the gate noticed but did not judge (a baseline of another profile, a verdict
+        that could not be recorded).
+    tolerance : float
+        The allowed relative change against the baseline [-].
+    """
+
     name: str
-    verdicts: list[Verdict]
+    limits: list[LimitVerdict]
     regressions: list[Regression]
     warnings: list[str]
     tolerance: float
 
     @property
     def verdict(self) -> str:
-        return overall(self.verdicts, self.regressions)
+        """``"pass"``, ``"fail"`` or ``"inconclusive"``."""
+        return overall(self.limits, self.regressions)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every limit passed and nothing regressed."""
+        return self.verdict == PASS
 
     @property
     def exit_code(self) -> int:
+        """The command line's exit code: 0 pass, 1 fail, 3 inconclusive."""
         return EXIT_CODES[self.verdict]
+
+    def __str__(self) -> str:
+        return table(self.limits) + f"\ngate: {self.verdict.upper()}"
+
+
+def _judged(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndarray], units: Mapping[str, str],
+            share: float) -> list[LimitVerdict]:
+    """Each limit (limit_specs' keywords) judged on its metric's samples at its share of
+    1 - confidence; ResultsError for a metric the results do not have."""
+    from oscbudget.errors import ResultsError
+
+    verdicts = []
+    for s in specs:
+        if s["metric"] not in units:
+            raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
+                               "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
+        verdicts.append(judge(column(s["metric"]), metric=s["metric"], unit=units[s["metric"]],
+                              percentile=s["percentile"], max=s["max"], min=s["min"],
+                              confidence=spent(s["confidence"], share), line=s["line"], source=s["source"]))
+    return verdicts
+
+
+def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndarray], sha256: str,
+             baseline: str | Path, tolerance: float) -> tuple[list[Regression], list[str]]:
+    """Each gated (metric, percentile) compared with the baseline folder's, and what was
+    not compared."""
+    from oscbudget.folder import ResultsFolder
+
+    old = ResultsFolder(baseline)
+    old.require()
+    old_summary = old.summary()
+    warnings, regressions = [], []
+    if old_summary["profile"]["sha256"] != sha256:
+        warnings.append(f"the baseline {baseline} ran a different profile (sha256 {old_summary['profile']['sha256'][:12]}"
+                        f" against {sha256[:12]}): the comparison is of two designs")
+    seen = set()
+    for s in specs:
+        key = (s["metric"], s["percentile"])
+        if key in seen:
+            continue
+        seen.add(key)
+        if s["metric"] not in old_summary["metrics"]:
+            warnings.append(f"the baseline has no {s['metric']}; not compared")
+            continue
+        before = old.column(s["metric"])
+        regressions.append(compare(column(s["metric"]), before, metric=s["metric"], percentile=s["percentile"],
+                                   upward_is_worse=_upward_is_worse(s, before), tolerance=tolerance))
+    return regressions, warnings
+
+
+def judge_run(profile: MissionProfile, metrics: Mapping[str, np.ndarray], limits: Sequence[Limit], source: str,
+              baseline: str | Path | None = None, tolerance: float = 0.05,
+              sequential: Mapping[str, Any] | None = None) -> Verdict:
+    """Judge limits on a run's samples in memory, and compare with a baseline folder.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The profile as run.
+    metrics : mapping of str to numpy.ndarray
+        Each metric's samples [SI].
+    limits : sequence of Limit
+        The limits.
+    source : str
+        Where they come from, for messages.
+    baseline : str or Path, optional
+        A results folder to compare with.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+    sequential : mapping, optional
+        The looks of a run grown until decided: each limit is judged at its share.
+
+    Returns
+    -------
+    Verdict
+    """
+    from oscbudget.errors import ResultsError
+    from oscbudget.stats import METRICS
+
+    specs = limit_specs(limits, source)
+    if not specs:
+        raise ResultsError("no limits to gate: give them in the profile's limits: list or as limits")
+    units = {k: METRICS[k].unit if k in METRICS else "" for k in metrics}
+    share = 1.0 if sequential is None else float(sequential["share"])
+    verdicts = _judged(specs, lambda k: np.asarray(metrics[k]), units, share)
+    regressions, warnings = ([], []) if baseline is None else \
+        _against(specs, lambda k: np.asarray(metrics[k]), profile.sha256, baseline, tolerance)
+    return Verdict(profile.name, verdicts, regressions, warnings, tolerance)
 
 
 def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limits_source: str | None = None,
                  baseline: str | Path | None = None,
-                 tolerance: float = 0.05, sequential: Mapping[str, Any] | None = None) -> GateResult:
+                 tolerance: float = 0.05, sequential: Mapping[str, Any] | None = None) -> Verdict:
     """Judge the limits on the samples in outdir, and compare with a baseline folder.
     Writes the verdicts into outdir/summary.json (the folder's record); raises ResultsError
     for a folder without results or a limit on a metric the results do not have.
@@ -719,19 +869,14 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
 
     Returns
     -------
-    GateResult
+    Verdict
     """
     from oscbudget.errors import ResultsError
     from oscbudget.folder import SUMMARY, ResultsFolder
 
-    def load(path: Path) -> tuple[dict, ResultsFolder, set[str]]:
-        folder = ResultsFolder(path)
-        folder.require()
-        summary = folder.summary()
-        return summary, folder, set(summary["metrics"])
-
-    out = Path(outdir)
-    summary, frame, names = load(out)
+    frame = ResultsFolder(outdir)
+    frame.require()
+    summary = frame.summary()
     specs: list[dict[str, Any]]
     if limits is None:
         specs = [dict(lim, source=f"profile {summary['profile']['source']}") for lim in summary.get("limits", [])]
@@ -740,37 +885,12 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     if not specs:
         raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
     share = 1.0 if sequential is None else float(sequential["share"])
-    verdicts = []
-    for s in specs:
-        if s["metric"] not in names:
-            raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
-                               "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
-        verdicts.append(judge(frame.column(s["metric"]), metric=s["metric"],
-                              unit=summary["metrics"][s["metric"]]["unit"], percentile=s["percentile"], max=s["max"],
-                              min=s["min"], confidence=spent(s["confidence"], share), line=s["line"],
-                              source=s["source"]))
-    warnings, regressions = [], []
-    if baseline is not None:
-        old_summary, old, old_names = load(Path(baseline))
-        if old_summary["profile"]["sha256"] != summary["profile"]["sha256"]:
-            warnings.append(f"the baseline {baseline} ran a different profile (sha256 {old_summary['profile']['sha256'][:12]}"
-                            f" against {summary['profile']['sha256'][:12]}): the comparison is of two designs")
-        seen = set()
-        for s in specs:
-            key = (s["metric"], s["percentile"])
-            if key in seen:
-                continue
-            seen.add(key)
-            if s["metric"] not in old_names:
-                warnings.append(f"the baseline has no {s['metric']}; not compared")
-                continue
-            before = old.column(s["metric"])
-            regressions.append(compare(frame.column(s["metric"]), before, metric=s["metric"],
-                                       percentile=s["percentile"], upward_is_worse=_upward_is_worse(s, before),
-                                       tolerance=tolerance))
+    verdicts = _judged(specs, frame.column, {k: v["unit"] for k, v in summary["metrics"].items()}, share)
+    regressions, warnings = ([], []) if baseline is None else \
+        _against(specs, frame.column, summary["profile"]["sha256"], baseline, tolerance)
     try:  # a gate judges results it may not write: the verdict stands, its record is skipped
         record = as_json(verdicts, regressions, tolerance)
         frame.record("gate", record if sequential is None else {**record, "until_decided": _finite(dict(sequential))})
     except OSError as exc:
         warnings.append(f"the verdicts are not recorded in {frame.file(SUMMARY)} ({exc.strerror or exc})")
-    return GateResult(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
+    return Verdict(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)

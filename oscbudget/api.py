@@ -1,0 +1,514 @@
+"""oscbudget in Python: load a profile, run its Monte Carlo in memory, look at what it gives,
+write the results folder and its report, gate it.
+
+The command line is built on these functions: ``oscbudget run`` is `load_profile`, `run`,
+`Run.write`, `gate` and `Run.report`, in that order. In a notebook::
+
+    import oscbudget
+
+    profile = oscbudget.load_profile("profiles/og1-step.yaml")
+    run = oscbudget.run(profile, samples=200, seed=1)  # in memory: writes nothing
+    run.samples.describe()                              # one row per sample
+    oscbudget.gate(run, "limits.yaml").passed
+
+Every number is in SI (radians, metres, seconds), as in summary.json; DESIGN.md names them.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from oscbudget.config.schema import Limit, MissionProfile
+from oscbudget.errors import OscBudgetError, Problem, ProfileError, RunError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from oscbudget.budget import BudgetResult
+    from oscbudget.gating import Verdict
+
+#: the type `load_profile` returns: a validated profile, frozen, in SI
+Profile = MissionProfile
+
+#: progress(stage, done, total): called as a stage ("samples", "budget by contributor") advances
+Progress = Callable[[str, int, int], None]
+
+log = logging.getLogger("oscbudget")
+
+#: the name a profile given as text is known by (a motion file it names is found in the current folder)
+TEXT = "<text>"
+
+
+class OscBudgetWarning(UserWarning):
+    """What a run may do, but an engineer would want to hear of before trusting it."""
+
+
+def load_profile(source: str | Path) -> Profile:
+    """Read and validate a mission profile.
+
+    Parameters
+    ----------
+    source : str or Path
+        A profile's path, or its YAML text (a string holding a line break). A motion file
+        the profile names is found beside the profile's file; for text, in the current
+        folder.
+
+    Returns
+    -------
+    Profile
+        The profile, validated, converted to SI and frozen.
+
+    Raises
+    ------
+    ProfileError
+        Listing every problem, each with its key, its line and what was expected.
+    """
+    from oscbudget.config.profile import load_profile as load
+
+    if isinstance(source, str) and "\n" in source:
+        return load(TEXT, text=source)
+    return load(source)
+
+
+def _limits(limits: str | Path | Sequence[Mapping[str, Any] | Limit] | None,
+            profile: MissionProfile | None) -> tuple[tuple[Limit, ...], str]:
+    """Limits as the profile's reader makes them, and where they come from (for messages):
+    None for the profile's own, a limits file's path, or a list of limits written as the
+    profile writes them (``{metric, percentile, max | min, confidence}``, units as text)."""
+    from oscbudget.config.profile import read_limits
+
+    if limits is None:
+        if profile is None:
+            raise ValueError("no limits given, and no profile to take them from")
+        return profile.limits, f"profile {profile.source}"
+    if isinstance(limits, str | Path):
+        chosen, problems = read_limits(limits)
+        source = str(limits)
+    else:
+        given = [limits] if isinstance(limits, Mapping) else list(limits)
+        if all(isinstance(lim, Limit) for lim in given):
+            return tuple(given), "the limits given"  # type: ignore[arg-type]
+        problems = [Problem(f"limits[{i}]", None, "expected a mapping {metric, percentile, max | min, confidence}, "
+                            f"got {type(lim).__name__}") for i, lim in enumerate(given) if not isinstance(lim, Mapping)]
+        if not problems:
+            import yaml
+
+            plain = [{str(k): _plain(v) for k, v in lim.items()} for lim in given if isinstance(lim, Mapping)]
+            chosen, problems = read_limits("the limits given", yaml.safe_dump({"limits": plain}, sort_keys=False))
+            problems = [Problem(q.path, None, q.message) for q in problems]  # lines of text nobody wrote
+        source = "the limits given"
+    if problems:
+        raise ProfileError(problems, source=source)
+    return chosen, source
+
+
+def _plain(value: Any) -> Any:
+    """A limit's value as YAML writes it: numpy's numbers as Python's, anything else as
+    its text (which the limit's reader then judges)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    return value if value is None or isinstance(value, bool | int | float | str) else str(value)
+
+
+def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int | None = None,
+        model: str | None = None, workers: int | None = None, scheduler: str | None = None,
+        until_decided: bool = False, limits: str | Path | Sequence[Mapping[str, Any]] | None = None,
+        max_samples: int | None = None, checkpoint: str | Path | None = None, resume: bool = False,
+        progress: Progress | None = None) -> Run:
+    """Run a profile's Monte Carlo, in memory: nothing is written unless `checkpoint` is given.
+
+    Parameters
+    ----------
+    profile : Profile, str or Path
+        The profile (`load_profile`), or its path or text.
+    samples : int, optional
+        Replaces run.samples [-].
+    seed : int, optional
+        Replaces run.seed [-].
+    model : {"analytic", "ode"}, optional
+        Replaces run.model.
+    workers : int, optional
+        Worker processes on this machine (default: this process, every core's thread).
+    scheduler : str, optional
+        A Dask scheduler's address (tcp://host:port) to run the chunks on.
+    until_decided : bool
+        Grow the run look by look until every limit is decided, or `max_samples` (each
+        look judged at its share of 1 - confidence, so that a wrong verdict stays as rare
+        as one limit's confidence allows).
+    limits : str, Path or list of dict, optional
+        The limits `until_decided` judges: a limits file, or a list written as the
+        profile's ``limits:`` (``{"metric": ..., "percentile": 95, "max": "1 mrad"}``);
+        default the profile's.
+    max_samples : int, optional
+        The most samples `until_decided` grows to (default 16 times run.samples) [-].
+    checkpoint : str or Path, optional
+        A folder that keeps each finished chunk (in its ``.chunks``), so that a stopped
+        run can be finished with `resume`.
+    resume : bool
+        Load the chunks `checkpoint` holds instead of computing them again.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as a stage advances.
+
+    Returns
+    -------
+    Run
+        The samples and what is made of them.
+
+    Raises
+    ------
+    ProfileError
+        The profile, with the overrides, cannot be run, or a limit names a metric it does
+        not give.
+    RunError
+        The arguments contradict each other, or the scheduler cannot be reached.
+    ResultsError
+        `checkpoint` is not a folder oscbudget may write into.
+    NumericalError
+        A sample gave a NaN or an infinity.
+    """
+    from oscbudget.budget import limit_problems, with_overrides
+    from oscbudget.config.profile import run_problems, warnings_for
+
+    if not isinstance(profile, MissionProfile):
+        profile = load_profile(profile)
+    _check_overrides(samples, seed, model, workers, max_samples)
+    if scheduler and workers:
+        raise RunError("give workers or scheduler, not both")
+    if max_samples is not None and not until_decided:
+        raise RunError("max_samples caps until_decided: give both")
+    prof = with_overrides(profile, samples=samples, seed=seed, model=model)
+    chosen, source = _limits(limits, prof) if until_decided else ((), "")
+    problems = run_problems(prof) + limit_problems(prof, prof.limits, "")
+    if limits is not None and until_decided:
+        problems += limit_problems(prof, chosen, source)
+    if problems:
+        raise ProfileError(problems, source=prof.source)
+    if checkpoint is not None:
+        from oscbudget.folder import ResultsFolder
+
+        ResultsFolder(checkpoint).check_writable()
+    if until_decided and not chosen:
+        raise RunError("until_decided judges limits: give them in the profile's limits: list or as limits")
+    for w in warnings_for(prof):
+        warnings.warn(w, OscBudgetWarning, stacklevel=2)
+    return _monte_carlo(prof, workers, scheduler, chosen, source, until_decided, max_samples, checkpoint,
+                        resume, progress)
+
+
+def _check_overrides(samples: int | None, seed: int | None, model: str | None, workers: int | None,
+                     max_samples: int | None) -> None:
+    """RunError for a value the command line's options would refuse."""
+    from oscbudget.config.fields import MAX_SAMPLES
+
+    def whole(name: str, value: int | None, lo: int, hi: int) -> None:
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int | np.integer)
+                                  or not lo <= value <= hi):
+            raise RunError(f"{name}: expected a whole number from {lo:,} to {hi:,}, got {value!r}")
+
+    whole("samples (run.samples)", samples, 1, MAX_SAMPLES)
+    whole("seed (run.seed)", seed, 0, 2**63 - 1)
+    whole("workers", workers, 1, 1024)
+    whole("max_samples", max_samples, 1, MAX_SAMPLES)
+    if model not in (None, "analytic", "ode"):
+        raise RunError(f"model (run.model): expected 'analytic' or 'ode', got {model!r}")
+
+
+def _monte_carlo(prof: MissionProfile, workers: int | None, scheduler: str | None, limits: tuple[Limit, ...],
+                 source: str, until_decided: bool, max_samples: int | None, checkpoint: str | Path | None,
+                 resume: bool, progress: Progress | None) -> Run:
+    """The samples, on the backend asked for: grown look by look with until_decided."""
+    import numba
+
+    from oscbudget import gating
+    from oscbudget.budget import run_budget, with_overrides
+    from oscbudget.chunks import ChunkStore, MemoryStore
+    from oscbudget.folder import ResultsFolder
+
+    store = ChunkStore(ResultsFolder(checkpoint).real) if checkpoint is not None else MemoryStore()
+    backend = _backend(workers, scheduler)
+    threads = numba.get_num_threads()
+    if workers == 1:
+        numba.set_num_threads(1)
+
+    def grow(p: MissionProfile, again: bool) -> BudgetResult:
+        n = p.run.samples
+
+        def step(k: int, done: list[int] = [0]) -> None:  # noqa: B006  (one counter per grow)
+            done[0] += k
+            if progress is not None:
+                progress("samples", done[0], n)
+        return run_budget(p, progress=step, backend=backend, store=store, resume=again)
+
+    try:
+        if not until_decided:
+            return Run(grow(prof, resume), progress=progress)
+        specs = [{**s, "unit": _unit(s["metric"])} for s in gating.limit_specs(limits, source)]
+        first = prof.run.samples
+        cap = max_samples if max_samples is not None else gating.GROWTH * first
+        if cap < first:
+            raise RunError(f"max_samples {cap} is below the run's {first} samples: give at least {first}")
+        schedule = gating.looks(first, cap)
+        held = store.samples() if resume and isinstance(store, ChunkStore) else None
+        now = [grow(with_overrides(prof, samples=max(first, min(held or first, cap))), resume)]
+
+        def draw(n: int) -> Mapping[str, np.ndarray]:
+            if n > now[-1].n:
+                log.info("until decided: undecided at %d samples, growing to %d (look %d of %d)", now[-1].n, n,
+                         schedule.index(n) + 1, len(schedule))
+                now.append(grow(with_overrides(prof, samples=n), True))
+            return now[-1].metrics
+
+        # the looks before the samples the store holds do not stop the run (it is not cut back to them)
+        earliest = next((j for j, n in enumerate(schedule) if n >= now[-1].n), len(schedule) - 1)
+        k, verdicts = gating.until_decided(draw, specs, schedule, earliest=earliest)
+        shares = gating.spending(schedule)
+        sequential = {"looks": schedule, "shares": shares, "stopped_at": schedule[k], "share": shares[k],
+                      "decided": all(v.verdict != gating.INCONCLUSIVE for v in verdicts),
+                      "rule": "look k judges each limit at confidence 1 - (1 - c) (n_k - n_(k-1)) / n_max "
+                              "(linear alpha spending); by Boole's inequality a wrong pass or a wrong fail has "
+                              "probability at most 1 - c over all the looks"}
+        return Run(now[-1], progress=progress, sequential=sequential, limits=(limits, source))
+    finally:
+        if backend is not None:
+            backend.close()
+        numba.set_num_threads(threads)
+
+
+def _unit(metric: str) -> str:
+    """A metric's SI unit, as summary.json gives it."""
+    from oscbudget.stats import METRICS
+
+    return METRICS[metric].unit if metric in METRICS else ""
+
+
+def _backend(workers: int | None, scheduler: str | None) -> Any:
+    """The execution backend asked for (None: this process, every thread)."""
+    from oscbudget import execution
+
+    if scheduler:
+        try:
+            return execution.Dask(scheduler)
+        except RuntimeError as exc:  # dask is not installed
+            raise RunError(str(exc)) from None
+        except (OSError, ValueError) as exc:
+            raise RunError(f"scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); give its address as "
+                           "tcp://host:port") from None
+    if workers is None or workers == 1:
+        return None
+    return execution.Processes(workers)
+
+
+class Run:
+    """A finished Monte Carlo, in memory: its samples, and what is made of them, each
+    computed when first asked for.
+
+    The budget table, the datasheet and the traces simulate again (the budget table once
+    per contributor): they take longer than the samples' own columns. `write` makes all of
+    them.
+
+    Parameters
+    ----------
+    result : BudgetResult
+        What `oscbudget.budget.run_budget` returned.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as a stage advances.
+    sequential : dict, optional
+        The looks of a run grown until decided (`run`'s until_decided).
+    limits : tuple, optional
+        (the limits, where they come from) that the looks judged.
+    """
+
+    def __init__(self, result: BudgetResult, *, progress: Progress | None = None,
+                 sequential: dict | None = None, limits: tuple[tuple[Limit, ...], str] | None = None) -> None:
+        self._result = result
+        self._progress = progress
+        self.sequential = sequential
+        self._judged = limits
+        #: the results folder the run was last written to (None: not written)
+        self.folder: Path | None = None
+
+    def __repr__(self) -> str:
+        p = self.profile
+        return f"<oscbudget.Run {p.name!r}: {p.run.samples} samples, seed {p.run.seed}, {p.run.model} tier>"
+
+    @property
+    def profile(self) -> Profile:
+        """The profile as run: the overrides applied, the ODE step chosen."""
+        return self._result.profile
+
+    @property
+    def runtime_s(self) -> float:
+        """The Monte Carlo's wall time [s]."""
+        return self._result.runtime_s
+
+    @property
+    def metrics(self) -> Mapping[str, np.ndarray]:
+        """Each metric's values, one per sample, by its name in DESIGN.md [SI]."""
+        return self._result.metrics
+
+    @cached_property
+    def samples(self) -> pd.DataFrame:
+        """The rows of samples.parquet: ``sample``, ``input.<key>`` per drawn input, then
+        the metrics [SI]."""
+        from oscbudget.results import samples_table
+
+        return samples_table(self._result).to_pandas()
+
+    @cached_property
+    def sensitivity(self) -> dict | None:
+        """Each headline metric's sensitivity to each dispersed input (summary.json's
+        ``sensitivity``): rank correlations and first-order indices with their intervals."""
+        return self._sensitivity["sensitivity"]
+
+    @cached_property
+    def _sensitivity(self) -> dict:
+        from oscbudget.results import sensitivity
+
+        return sensitivity(self._result)
+
+    @cached_property
+    def budget(self) -> dict:
+        """The budget table (summary.json's ``budget``): per contributor, its 1-sigma share
+        of each headline metric, by simulating with it alone dispersed."""
+        from oscbudget.breakdown import budget_table, contributors
+
+        total = len(contributors(self.profile))
+        done = [0]
+
+        def step(k: int) -> None:
+            done[0] += k
+            if self._progress is not None:
+                self._progress("budget by contributor", done[0], total)
+        return budget_table(self.profile, progress=step, everything=self.metrics)
+
+    @cached_property
+    def datasheet(self) -> dict:
+        """The gyro's datasheet (summary.json's ``datasheet``): its coefficients at the
+        nominal gyro and over the drawn gyros. The rate table needs the ODE tier: a run of
+        the analytic tier leaves it to ``oscbudget datasheet``."""
+        from oscbudget.datasheet import REPORT_SAMPLES, datasheet
+
+        p = self.profile
+        return datasheet(p, min(p.run.samples, REPORT_SAMPLES), rate_table=p.run.model == "ode")
+
+    @cached_property
+    def traces(self) -> dict[str, np.ndarray]:
+        """The histories of the first samples that the report draws (traces.npz) [SI]."""
+        from oscbudget.traces import traces
+
+        return traces(self.profile)
+
+    @cached_property
+    def summary(self) -> dict:
+        """The content of summary.json (before a gate adds its verdicts)."""
+        from oscbudget.results import summary_dict
+
+        return summary_dict(self._result, self.budget, self.datasheet, sensitivity=self._sensitivity)
+
+    def write(self, outdir: str | Path) -> Path:
+        """Write the results folder: summary.json, samples.parquet, traces.npz and
+        profile.yaml, staged and swapped in whole (a folder holds the old results or the
+        new, never half of each).
+
+        Parameters
+        ----------
+        outdir : str or Path
+            The results folder: new, empty or oscbudget's own (any other is refused).
+
+        Returns
+        -------
+        Path
+            The folder.
+
+        Raises
+        ------
+        ResultsError
+            The folder is not oscbudget's, or cannot be written.
+        """
+        from oscbudget.results import write_results
+
+        write_results(self._result, outdir, summary=self.summary, traces=self.traces)
+        self.folder = Path(outdir)
+        return self.folder
+
+    def report(self, outdir: str | Path | None = None, templates: str | Path | None = None) -> tuple[Path, Path]:
+        """Write report.html and report.pdf into the results folder, the results first if
+        they are not there yet.
+
+        Parameters
+        ----------
+        outdir : str or Path, optional
+            The results folder (default: where the run was written).
+        templates : str or Path, optional
+            A folder with report.html.j2 and report.typ.j2 to use instead of the shipped ones.
+
+        Returns
+        -------
+        tuple of Path
+            The HTML and the PDF report.
+        """
+        from oscbudget.report import write_report
+
+        if outdir is None and self.folder is None:
+            raise ValueError("give the results folder: the run has not been written")
+        folder = Path(outdir) if outdir is not None else self.folder
+        assert folder is not None
+        if self.folder is None or folder.resolve() != self.folder.resolve():
+            self.write(folder)
+        return write_report(folder, templates)
+
+
+def gate(source: Run | str | Path, limits: str | Path | Sequence[Mapping[str, Any]] | None = None, *,
+         baseline: str | Path | None = None, tolerance: float = 0.05) -> Verdict:
+    """Judge a run's limits: each passes when the confidence bound on its percentile is
+    inside it, fails when the other bound is outside, and is inconclusive otherwise.
+
+    A run grown until decided is judged at its last look's share of each confidence. A run
+    that has been written, and a results folder, keep the verdicts in their summary.json,
+    as ``oscbudget gate`` does.
+
+    Parameters
+    ----------
+    source : Run, str or Path
+        A run, or a results folder.
+    limits : str, Path or list of dict, optional
+        A limits file, or a list written as the profile's ``limits:``; default the profile's.
+    baseline : str or Path, optional
+        An earlier results folder: fail where a gated percentile grew the worse way by more
+        than `tolerance`, significantly.
+    tolerance : float
+        The allowed relative change against the baseline [-].
+
+    Returns
+    -------
+    Verdict
+        The verdict (``passed``, ``verdict``, ``exit_code``) and each limit's.
+
+    Raises
+    ------
+    ProfileError
+        A limit is not valid.
+    ResultsError
+        The folder holds no results, or a limit names a metric they do not have.
+    """
+    from oscbudget.gating import gate_results, judge_run
+
+    if isinstance(source, Run):
+        chosen, where = _limits(limits, source.profile) if limits is not None else (None, None)
+        if source.folder is not None:
+            return gate_results(source.folder, chosen, where, baseline, tolerance, source.sequential)
+        prof = source.profile
+        chosen, where = _limits(limits, prof)
+        return judge_run(prof, source.metrics, chosen, where, baseline, tolerance, source.sequential)
+    chosen, where = _limits(limits, None) if limits is not None else (None, None)
+    return gate_results(source, chosen, where, baseline, tolerance)
+
+
+__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "gate", "load_profile", "run"]
