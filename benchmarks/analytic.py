@@ -60,8 +60,8 @@ RANDOM_SHARE = 50
 CHILD = textwrap.dedent("""
     import json, resource, sys, time
     import numba
-    from oscbudget.budget import run_budget, with_overrides
-    from oscbudget.tiers import output_times
+    from oscbudget.montecarlo.run import run_budget, with_overrides
+    from oscbudget.montecarlo.tiers import output_times
     from oscbudget.config import load_profile
     path, n, threads = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     numba.set_num_threads(threads)

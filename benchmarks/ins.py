@@ -5,7 +5,7 @@
 A 1-hour mission at 1 s output (3600 steps), two-axis platform with accelerometer noise,
 position fixes every 60 s through an outage. Prints samples per second for
 
-* the two-axis propagation: oscbudget's compiled pass over samples (ins.kernel) against a
+* the two-axis propagation: oscbudget's compiled pass over samples (engine.platform) against a
   per-sample Python loop of the same exact step in numpy;
 * the filtering: one filterpy run for the shared covariance and gain (made once per run,
   reported apart), then every sample's estimate with that gain in the same compiled pass,
@@ -36,10 +36,11 @@ from filterpy.kalman import KalmanFilter
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from oscbudget import navigation  # noqa: E402
-from oscbudget.budget import nav_plan, run_budget, simulate, with_overrides  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
 from oscbudget.ins.linear import gyro_inputs  # noqa: E402
+from oscbudget.montecarlo.run import nav_plan, run_budget, simulate, with_overrides  # noqa: E402
+from oscbudget.navigation.flight import _draws, _fly, initial_state  # noqa: E402
+from oscbudget.navigation.plan import bytes_per_step  # noqa: E402
 from oscbudget.sampling import SampleSet, draw  # noqa: E402
 
 PROFILE = """\
@@ -115,7 +116,7 @@ def main() -> None:
     K = plan.which.size
     # one chunk of gyro outputs, reused for every chunk (the INS layer's work does not
     # depend on their values); the chunk size run_budget would use
-    per_sample = plan.t.size * navigation.bytes_per_step(plan)
+    per_sample = plan.t.size * bytes_per_step(plan)
     B = int(min(args.samples, args.chunk or 4e8 // per_sample))
     s = draw(prof, 0, B)
     block = simulate(prof, s, plan=plan, histories=True)
@@ -126,20 +127,20 @@ def main() -> None:
     for c in range(n_chunks):
         sc = SampleSet(index=np.arange(c * B, (c + 1) * B), values=s.values)
         t0 = time.perf_counter()
-        acc, fz = navigation._draws(sc, plan)
+        acc, fz = _draws(sc, plan)
         t_draw += time.perf_counter() - t0
-        x0 = navigation.initial_state(sc, plan.priors, plan.model, w_out[:, 0] if plan.aligned else None, plan.mount)
+        x0 = initial_state(sc, plan.priors, plan.model, w_out[:, 0] if plan.aligned else None, plan.mount)
         dp = np.zeros((B, plan.components))
         t0 = time.perf_counter()
-        navigation._fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False)
+        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False)
         t_prop += time.perf_counter() - t0
         t0 = time.perf_counter()
-        navigation._fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False,
+        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False,
                         filt=(plan.filter_arrays, dp, fz))
         t_aided += time.perf_counter() - t0
     t_filt = t_aided - t_prop
     n = n_chunks * B
-    acc, fz = navigation._draws(draw(prof, 0, args.loop), plan)
+    acc, fz = _draws(draw(prof, 0, args.loop), plan)
     sl = draw(prof, 0, args.loop)
     t_loop_prop = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, False)
     t_loop_filt = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, True) - t_loop_prop

@@ -163,9 +163,9 @@ def _child(samples: int, loop: str, code_file: str) -> None:
     sys.path.insert(0, str(Path(__file__).parent))
     import ode as bench
 
-    from oscbudget import tiers
-    from oscbudget.budget import simulate
     from oscbudget.engine import ode as kernel
+    from oscbudget.montecarlo import tiers
+    from oscbudget.montecarlo.run import simulate
     from oscbudget.sampling import SampleSet
 
     numba.set_num_threads(1)

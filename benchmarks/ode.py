@@ -39,17 +39,17 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from oscbudget import tiers
-from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment
+from oscbudget.engine.gyro_ode import hinge_acceleration
 from oscbudget.engine.ode import LANES, N_STAGES, RK_A, RK_B, STEP_PHASE
 from oscbudget.engine.ode import integrate as ode_integrate
 from oscbudget.gyro.demod import DEMOD_ORDER, filter_modes
-from oscbudget.gyro.ode import hinge_acceleration
 from oscbudget.gyro.params import gyro_constants
+from oscbudget.montecarlo import tiers
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import output_times, resolve_step, step_phase
 from oscbudget.sampling import SampleSet
-from oscbudget.tiers import output_times, resolve_step, step_phase
 
 G0 = 9.80665
 R = 6_371_000.0

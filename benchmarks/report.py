@@ -28,14 +28,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from oscbudget.breakdown import INTERPOLATION_TOLERANCE, SIGMA_FLOOR, budget_table, contributors  # noqa: E402
-from oscbudget.budget import run_budget, simulate, with_overrides  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
-from oscbudget.datasheet import REPORT_SAMPLES, datasheet  # noqa: E402
+from oscbudget.montecarlo.run import run_budget, simulate, with_overrides  # noqa: E402
 from oscbudget.report import write_report  # noqa: E402
-from oscbudget.results import write_results  # noqa: E402
+from oscbudget.results.write import write_results  # noqa: E402
 from oscbudget.sampling import SampleSet, draw  # noqa: E402
-from oscbudget.traces import traces  # noqa: E402
+from oscbudget.studies.breakdown import INTERPOLATION_TOLERANCE, SIGMA_FLOOR, budget_table, contributors  # noqa: E402
+from oscbudget.studies.datasheet import REPORT_SAMPLES, datasheet  # noqa: E402
+from oscbudget.studies.traces import traces  # noqa: E402
 
 
 def sampled_rows(prof, names):

@@ -30,14 +30,14 @@ CHILD = textwrap.dedent("""
     import json, resource, sys, time
     from pathlib import Path
     from oscbudget import gating as gate
-    from oscbudget.breakdown import budget_table
-    from oscbudget.traces import traces
-    from oscbudget.budget import run_budget, with_overrides
-    from oscbudget.chunks import ChunkStore
+    from oscbudget.studies.breakdown import budget_table
+    from oscbudget.studies.traces import traces
+    from oscbudget.montecarlo.run import run_budget, with_overrides
+    from oscbudget.montecarlo.chunks import ChunkStore
     from oscbudget.config import load_profile
-    from oscbudget.execution import Processes
+    from oscbudget.montecarlo.execution import Processes
     from oscbudget.report import write_report
-    from oscbudget.results import write_results
+    from oscbudget.results.write import write_results
     path, n, out, workers = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
     prof = with_overrides(load_profile(path), samples=n)
     t = {}

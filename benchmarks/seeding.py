@@ -1,5 +1,5 @@
 """The per-sample random streams: seeded in Python, as numpy does it one sample at a time,
-against oscbudget.seeding's compiled block; and what drawing costs of a run.
+against oscbudget.engine.seeding's compiled block; and what drawing costs of a run.
 
     python benchmarks/seeding.py [--samples 20000]
 
@@ -25,10 +25,9 @@ import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction
 import numba
 import numpy as np
 
-from oscbudget import streams
-from oscbudget.budget import run_budget, with_overrides
 from oscbudget.config import load_profile
-from oscbudget.sampling import draw
+from oscbudget.montecarlo.run import run_budget, with_overrides
+from oscbudget.sampling import draw, streams
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -167,10 +167,10 @@ def profile_reference() -> str:
     str
         Markdown.
     """
+    from oscbudget.config.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA
+    from oscbudget.config.metrics import METRICS
     from oscbudget.config.presets import DAMPING, PRESETS
     from oscbudget.config.units import DIMENSIONS
-    from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA
-    from oscbudget.metrics import METRICS
 
     out: list[str] = []
     for path, keys in sections():

@@ -18,15 +18,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from oscbudget.budget import nav_plan, simulate  # noqa: E402
 from oscbudget.config import load_profile  # noqa: E402
 from oscbudget.errors import ProfileError  # noqa: E402
 from oscbudget.ins.kalman import nees_bounds  # noqa: E402
 from oscbudget.ins.linear import EARTH_RATE, discretise, two_axis_model  # noqa: E402
-from oscbudget.navigation import N_MOMENTS, fly_truth  # noqa: E402
-from oscbudget.paper import step_profile  # noqa: E402
+from oscbudget.montecarlo.run import nav_plan, simulate  # noqa: E402
+from oscbudget.montecarlo.tiers import servo_bandwidth  # noqa: E402
+from oscbudget.navigation.flight import fly_truth  # noqa: E402
+from oscbudget.navigation.plan import N_MOMENTS  # noqa: E402
 from oscbudget.sampling import SampleSet, draw  # noqa: E402
-from oscbudget.tiers import servo_bandwidth  # noqa: E402
+from oscbudget.studies.paper import step_profile  # noqa: E402
 
 G0 = 9.80665
 HERE = Path(__file__).resolve().parent

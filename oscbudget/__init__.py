@@ -37,7 +37,7 @@ def portable_bits() -> bool:
       runs on, and LLVM forms other FMAs for a Rocket Lake than for a Haswell (the kernels
       use 256-bit vectors either way).
 
-    and installs `oscbudget.compiled.keep_fastmath_apart` (which imports numba), so that a
+    and installs `oscbudget.engine.cache.keep_fastmath_apart` (which imports numba), so that a
     fastmath function compiled elsewhere in the process cannot lend its fused helpers to the
     package's kernels. Without the variable nothing of this is done.
 
@@ -55,7 +55,7 @@ def portable_bits() -> bool:
             # numba's kernels for Haswell, AVX2 and FMA (the features the name implies)
             os.environ["NUMBA_CPU_NAME"] = "haswell"
             os.environ["NUMBA_CPU_FEATURES"] = ""
-    from oscbudget.compiled import keep_fastmath_apart
+    from oscbudget.engine.cache import keep_fastmath_apart
 
     keep_fastmath_apart()
     return True

@@ -31,8 +31,8 @@ from oscbudget.errors import OscBudgetError, Problem, ProfileError, RunError
 if TYPE_CHECKING:
     import pandas as pd
 
-    from oscbudget.budget import BudgetResult
     from oscbudget.gating import Verdict
+    from oscbudget.montecarlo.run import BudgetResult
 
 #: the type `load_profile` returns: a validated profile, frozen, in SI
 Profile = MissionProfile
@@ -173,8 +173,8 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
     NumericalError
         A sample gave a NaN or an infinity.
     """
-    from oscbudget.budget import limit_problems, with_overrides
     from oscbudget.config.profile import run_problems, warnings_for
+    from oscbudget.montecarlo.run import limit_problems, with_overrides
 
     if not isinstance(profile, MissionProfile):
         profile = load_profile(profile)
@@ -191,7 +191,7 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
     if problems:
         raise ProfileError(problems, source=prof.source)
     if checkpoint is not None:
-        from oscbudget.folder import ResultsFolder
+        from oscbudget.results.folder import ResultsFolder
 
         ResultsFolder(checkpoint).check_writable()
     if until_decided and not chosen:
@@ -227,9 +227,9 @@ def _monte_carlo(prof: MissionProfile, workers: int | None, scheduler: str | Non
     import numba
 
     from oscbudget import gating
-    from oscbudget.budget import run_budget, with_overrides
-    from oscbudget.chunks import ChunkStore, MemoryStore
-    from oscbudget.folder import ResultsFolder
+    from oscbudget.montecarlo.chunks import ChunkStore, MemoryStore
+    from oscbudget.montecarlo.run import run_budget, with_overrides
+    from oscbudget.results.folder import ResultsFolder
 
     store = ChunkStore(ResultsFolder(checkpoint).real) if checkpoint is not None else MemoryStore()
     backend = _backend(workers, scheduler)
@@ -283,14 +283,14 @@ def _monte_carlo(prof: MissionProfile, workers: int | None, scheduler: str | Non
 
 def _unit(metric: str) -> str:
     """A metric's SI unit, as summary.json gives it."""
-    from oscbudget.stats import METRICS
+    from oscbudget.analyses.stats import METRICS
 
     return METRICS[metric].unit if metric in METRICS else ""
 
 
 def _backend(workers: int | None, scheduler: str | None) -> Any:
     """The execution backend asked for (None: this process, every thread)."""
-    from oscbudget import execution
+    from oscbudget.montecarlo import execution
 
     if scheduler:
         try:
@@ -316,7 +316,7 @@ class Run:
     Parameters
     ----------
     result : BudgetResult
-        What `oscbudget.budget.run_budget` returned.
+        What `oscbudget.montecarlo.run.run_budget` returned.
     progress : callable, optional
         ``progress(stage, done, total)`` as a stage advances.
     sequential : dict, optional
@@ -357,7 +357,7 @@ class Run:
     def samples(self) -> pd.DataFrame:
         """The rows of samples.parquet: ``sample``, ``input.<key>`` per drawn input, then
         the metrics [SI]."""
-        from oscbudget.results import samples_table
+        from oscbudget.results.write import samples_table
 
         return samples_table(self._result).to_pandas()
 
@@ -369,7 +369,7 @@ class Run:
 
     @cached_property
     def _sensitivity(self) -> dict:
-        from oscbudget.results import sensitivity
+        from oscbudget.results.write import sensitivity
 
         return sensitivity(self._result)
 
@@ -377,7 +377,7 @@ class Run:
     def budget(self) -> dict:
         """The budget table (summary.json's ``budget``): per contributor, its 1-sigma share
         of each headline metric, by simulating with it alone dispersed."""
-        from oscbudget.breakdown import budget_table, contributors
+        from oscbudget.studies.breakdown import budget_table, contributors
 
         total = len(contributors(self.profile))
         done = [0]
@@ -393,7 +393,7 @@ class Run:
         """The gyro's datasheet (summary.json's ``datasheet``): its coefficients at the
         nominal gyro and over the drawn gyros. The rate table needs the ODE tier: a run of
         the analytic tier leaves it to ``oscbudget datasheet``."""
-        from oscbudget.datasheet import REPORT_SAMPLES, datasheet
+        from oscbudget.studies.datasheet import REPORT_SAMPLES, datasheet
 
         p = self.profile
         return datasheet(p, min(p.run.samples, REPORT_SAMPLES), rate_table=p.run.model == "ode")
@@ -401,14 +401,14 @@ class Run:
     @cached_property
     def traces(self) -> dict[str, np.ndarray]:
         """The histories of the first samples that the report draws (traces.npz) [SI]."""
-        from oscbudget.traces import traces
+        from oscbudget.studies.traces import traces
 
         return traces(self.profile)
 
     @cached_property
     def summary(self) -> dict:
         """The content of summary.json (before a gate adds its verdicts)."""
-        from oscbudget.results import summary_dict
+        from oscbudget.results.write import summary_dict
 
         return summary_dict(self._result, self.budget, self.datasheet, sensitivity=self._sensitivity)
 
@@ -432,7 +432,7 @@ class Run:
         ResultsError
             The folder is not oscbudget's, or cannot be written.
         """
-        from oscbudget.results import write_results
+        from oscbudget.results.write import write_results
 
         write_results(self._result, outdir, summary=self.summary, traces=self.traces)
         self.folder = Path(outdir)

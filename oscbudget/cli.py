@@ -23,7 +23,7 @@ import click
 
 from oscbudget import __version__
 from oscbudget.errors import NumericalError, ProfileError, ResultsError, RunError, Terminated, WorkerLost
-from oscbudget.files import MARKER, FolderLock, write_named
+from oscbudget.results.files import MARKER, FolderLock, write_named
 
 EXIT_BAD_INPUT = 2
 #: a failure nobody foresaw (one line on stderr, the traceback in a file)
@@ -63,8 +63,8 @@ def _overwrites(path: str, inputs: tuple[str | None, ...], folders: tuple[str | 
     """What of the user's a file option (--json, --junit, GITHUB_STEP_SUMMARY) would replace:
     an input the command reads (the profile, the limits file), or a file of a results folder
     that is not one an option writes (summary.json, the marker, the chunks); None if nothing."""
-    from oscbudget.files import CHUNKS
-    from oscbudget.folder import RESULT_FILES
+    from oscbudget.results.files import CHUNKS
+    from oscbudget.results.folder import RESULT_FILES
 
     target = Path(os.path.realpath(path))
     for given in inputs:
@@ -239,8 +239,8 @@ def _run(req: _RunRequest) -> int:
     finished kept for --resume; a report that fails leaves the results, the chunks and the
     gate's verdict as they are. Returns the exit code."""
     from oscbudget import api
-    from oscbudget.chunks import FOLDER
-    from oscbudget.folder import ResultsFolder
+    from oscbudget.montecarlo.chunks import FOLDER
+    from oscbudget.results.folder import ResultsFolder
 
     target = req.target
     created = not target.exists()
@@ -350,7 +350,7 @@ def _said(quiet: bool) -> Iterator[None]:
 
 def _chunks_done(chunks: Path) -> int:
     """How many finished chunks the folder's chunk store holds."""
-    from oscbudget.chunks import ChunkStore
+    from oscbudget.montecarlo.chunks import ChunkStore
 
     return ChunkStore(chunks.parent).done() if chunks.exists() else 0
 
@@ -378,7 +378,7 @@ def _why(exc: BaseException, target: Path) -> str:
     """What a failure to finish a run says: a results error as it is, an OSError as what
     could not be written where, running out of memory as how much the process may take."""
     if isinstance(exc, MemoryError):
-        from oscbudget.budget import memory_available
+        from oscbudget.montecarlo.run import memory_available
 
         return (f"out of memory ({exc or 'MemoryError'}): this process may use about "
                 f"{memory_available() / 1e9:.3g} GB (its limits: ulimit -v, the cgroup's memory.max, the machine); "
@@ -458,7 +458,7 @@ def _gate(source: Any, limits: str | None, junit: str | None, baseline: str | No
     summary (neither over an input or a results file: inputs are the files the command read
     beside the limits); returns the gate's exit code."""
     from oscbudget import api, gating
-    from oscbudget.folder import ResultsFolder
+    from oscbudget.results.folder import ResultsFolder
 
     outdir = str(source.folder) if isinstance(source, api.Run) else source
     sequential = source.sequential if isinstance(source, api.Run) else None
@@ -556,9 +556,9 @@ def report(outdir: str, templates: str | None) -> None:
 @click.argument("profile", type=click.Path(dir_okay=False))
 def validate(profile: str) -> None:
     """Check PROFILE and list every problem with its key path and line (exit 2 if any)."""
-    from oscbudget.budget import limit_problems
     from oscbudget.config import read_profile
     from oscbudget.config.profile import run_problems, warnings_for
+    from oscbudget.montecarlo.run import limit_problems
 
     prof, problems = read_profile(profile)
     if prof is not None and not problems:
@@ -592,8 +592,8 @@ def datasheet(profile: str, samples: int | None, json_out: str | None) -> None:
     the Allan deviation of the gyro's reading, static and in the mission, with the
     quantisation, angle random walk, bias instability and rate random walk read back from it.
     """
-    from oscbudget import datasheet as ds
     from oscbudget.config import load_profile
+    from oscbudget.studies import datasheet as ds
 
     clobbered = _overwrites(json_out, (profile,), ()) if json_out and json_out != "-" else None
     if clobbered:
@@ -639,7 +639,7 @@ def paper(outdir: str | None, templates: str | None) -> None:
     Each entry shows the printed value, the value the seed's own formula gives, their
     relative difference (flagged beyond 1 %), and the value of oscbudget's corrected physics.
     """
-    from oscbudget.paper import reproduce, to_markdown, write_paper
+    from oscbudget.studies.paper import reproduce, to_markdown, write_paper
 
     rep = reproduce()
     click.echo(to_markdown(rep))
@@ -761,7 +761,7 @@ def _main(stdout: Any) -> object:
         os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())  # the interpreter's last flush fails not
         sys.exit(128 + signal.SIGPIPE)
     except MemoryError as exc:  # a profile or a --samples too large for this process's memory: bad input
-        from oscbudget.budget import memory_available
+        from oscbudget.montecarlo.run import memory_available
 
         click.echo(f"error: out of memory ({exc or 'MemoryError'}): this process may use about "
                    f"{memory_available() / 1e9:.3g} GB (its limits: ulimit -v, the cgroup's memory.max, the "

@@ -34,8 +34,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
+from oscbudget.analyses.stats import order_bounds, order_bounds_many
 from oscbudget.config.fields import MAX_SAMPLES
-from oscbudget.stats import order_bounds, order_bounds_many
 
 if TYPE_CHECKING:
     from oscbudget.config.schema import Limit, MissionProfile
@@ -780,7 +780,7 @@ def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndar
              baseline: str | Path, tolerance: float) -> tuple[list[Regression], list[str]]:
     """Each gated (metric, percentile) compared with the baseline folder's, and what was
     not compared."""
-    from oscbudget.folder import ResultsFolder
+    from oscbudget.results.folder import ResultsFolder
 
     old = ResultsFolder(baseline)
     old.require()
@@ -830,8 +830,8 @@ def judge_run(profile: MissionProfile, metrics: Mapping[str, np.ndarray], limits
     -------
     Verdict
     """
+    from oscbudget.analyses.stats import METRICS
     from oscbudget.errors import ResultsError
-    from oscbudget.stats import METRICS
 
     specs = limit_specs(limits, source)
     if not specs:
@@ -872,7 +872,7 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     Verdict
     """
     from oscbudget.errors import ResultsError
-    from oscbudget.folder import SUMMARY, ResultsFolder
+    from oscbudget.results.folder import SUMMARY, ResultsFolder
 
     frame = ResultsFolder(outdir)
     frame.require()

@@ -8,10 +8,10 @@ import numpy as np
 from scipy import signal
 from scipy.integrate import solve_ivp
 
-from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, Vibration
 from oscbudget.gyro.params import gyro_constants, tuned_stiffness
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import SampleSet
 
 G0 = 9.80665

@@ -1,4 +1,4 @@
-"""Allan deviation (oscbudget.allan, datasheet.allan_deviation): the estimator and the
+"""Allan deviation (oscbudget.analyses.allan, datasheet.allan_deviation): the estimator and the
 Gauss-Markov closed form against IEEE Std 952's integral of the PSD, the intervals' coverage,
 and the recovery of given ARW and bias-instability inputs from simulated gyros."""
 
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from oscbudget import allan
+from oscbudget.analyses import allan
 from oscbudget.config.profile import load_profile
-from oscbudget.datasheet import allan_deviation
 from oscbudget.sampling import draw
+from oscbudget.studies.datasheet import allan_deviation
 
 DEG_H = 180 / math.pi * 3600
 

@@ -13,12 +13,12 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
-from oscbudget import results
-from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.errors import WorkerLost
-from oscbudget.execution import Dask, Processes
+from oscbudget.montecarlo.execution import Dask, Processes
+from oscbudget.montecarlo.run import run_budget, with_overrides
+from oscbudget.results import write
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -79,11 +79,11 @@ def test_workers_on_the_command_line_change_nothing_in_the_results(tmp_path):
 def test_samples_parquet_is_the_same_file_for_any_chunk_size(tmp_path, monkeypatch, profiles):
     # row groups of 50 rows, so that the 120 samples cross two row-group boundaries, neither
     # of them at a chunk's edge for chunks of 7, 11 or 120
-    monkeypatch.setattr(results, "ROW_GROUP", 50)
+    monkeypatch.setattr(write, "ROW_GROUP", 50)
     files = []
     for chunk in (7, 11, 120):
         out = tmp_path / f"c{chunk}"
-        results.write_results(run_budget(profiles["og2"], chunk=chunk), out)
+        write.write_results(run_budget(profiles["og2"], chunk=chunk), out)
         files.append((out / "samples.parquet").read_bytes())
     assert files[0] == files[1] == files[2]
     meta = pq.ParquetFile(tmp_path / "c7" / "samples.parquet").metadata

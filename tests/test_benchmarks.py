@@ -143,7 +143,7 @@ def test_the_ode_benchmark_times_the_kernel_after_a_run_that_imported_it_as_a_mo
     as_script = (f"import runpy, sys; sys.path.insert(0, {str(bench)!r}); import numpy as np; "
                  f"g = runpy.run_path({str(bench / 'ode.py')!r}, run_name='script'); "
                  "g['_add_chain'](10, 1e-9); g['_passes'](np.ones((2, 4)), 1); "
-                 "from oscbudget import tiers; "
+                 "from oscbudget.montecarlo import tiers; "
                  "assert 'ode' not in sys.modules, 'benchmarks/ode.py was imported a second time'; "
                  "assert tiers.integrate is g['_timed_integrate']")
     r = subprocess.run([sys.executable, "-c", as_script], capture_output=True, text=True, cwd=ROOT)

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oscbudget.breakdown import INTERPOLATION_TOLERANCE, SIGMA_FLOOR, budget_table, contributors
-from oscbudget.budget import run_budget, simulate, with_overrides
 from oscbudget.config import load_profile
+from oscbudget.montecarlo.run import run_budget, simulate, with_overrides
 from oscbudget.sampling import SampleSet, draw
+from oscbudget.studies.breakdown import INTERPOLATION_TOLERANCE, SIGMA_FLOOR, budget_table, contributors
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -13,10 +13,10 @@ import pytest
 import scipy.stats as sps
 from click.testing import CliRunner
 
-from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
-from oscbudget.metrics import METRICS
+from oscbudget.config.metrics import METRICS
+from oscbudget.montecarlo.run import run_budget, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "profiles" / "og1-step.yaml"

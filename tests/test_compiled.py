@@ -1,4 +1,4 @@
-"""numba's cache is kept true to the kernels' sources (oscbudget.compiled): a kernel whose
+"""numba's cache is kept true to the kernels' sources (oscbudget.engine.cache): a kernel whose
 inlined callee changed in another file is compiled afresh, not loaded stale; an edit of a
 module outside the kernels deletes nothing; only the package's own cache files go."""
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from numba.core import config
 
-from oscbudget import compiled
+from oscbudget.engine import cache
 
 KERNEL = """
 from numba import njit
@@ -54,7 +54,7 @@ def _data(stem: str, function: str, line: int, n: int) -> str:
 def _toy(root: Path, add: int, guarded: bool) -> Path:
     pkg = root / "pkg"
     pkg.mkdir(exist_ok=True)
-    init = "from pathlib import Path\nfrom oscbudget.compiled import keep_cache_true\n"
+    init = "from pathlib import Path\nfrom oscbudget.engine.cache import keep_cache_true\n"
     guard = "keep_cache_true(Path(__file__).parent, ('kernel.py', 'callee.py'))\n"
     (pkg / "__init__.py").write_text(init + (guard if guarded else ""))
     (pkg / "kernel.py").write_text(KERNEL)
@@ -66,7 +66,7 @@ RUN = [sys.executable, "-c", "from pkg.kernel import k; print(k(1))"]
 
 
 def _env(root: Path, cache_dir: str = "") -> dict[str, str]:
-    return {"PATH": "", "PYTHONPATH": f"{root}:{Path(compiled.__file__).parents[1]}", "NUMBA_CACHE_DIR": cache_dir}
+    return {"PATH": "", "PYTHONPATH": f"{root}:{cache.PACKAGE.parent}", "NUMBA_CACHE_DIR": cache_dir}
 
 
 def _run(root: Path, cache_dir: str = "") -> int:
@@ -79,14 +79,14 @@ def _run(root: Path, cache_dir: str = "") -> int:
 @pytest.mark.parametrize("in_cache_dir", [False, True])
 def test_a_changed_callee_is_compiled_afresh_only_with_the_guard(tmp_path, guarded, in_cache_dir):
     pkg = _toy(tmp_path, 1, guarded)
-    cache = str(tmp_path / "cache") if in_cache_dir else ""
-    assert _run(tmp_path, cache) == 2
+    cache_root = str(tmp_path / "cache") if in_cache_dir else ""
+    assert _run(tmp_path, cache_root) == 2
     # the kernel was cached, under the names and in the folder the fake caches below use
-    place = Path(cache, _subfolder(pkg)) if in_cache_dir else pkg / "__pycache__"
+    place = Path(cache_root, _subfolder(pkg)) if in_cache_dir else pkg / "__pycache__"
     assert (place / _index("kernel", "k", 5)).exists() and (place / _data("kernel", "k", 5, 1)).exists()
     (pkg / "callee.py").write_text(CALLEE.format(add=10))  # the kernel's own file unchanged
     # without the guard numba loads the kernel compiled with the old callee: the hazard is real
-    assert _run(tmp_path, cache) == (11 if guarded else 2)
+    assert _run(tmp_path, cache_root) == (11 if guarded else 2)
 
 
 @pytest.mark.slow
@@ -106,7 +106,7 @@ def test_two_processes_starting_at_once_after_a_change_both_get_the_new_kernel(t
 def _copy(tmp_path: Path) -> Path:
     """The package's sources, without its caches."""
     pkg = tmp_path / "src" / "oscbudget"
-    shutil.copytree(compiled.PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(cache.PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     return pkg
 
 
@@ -119,12 +119,12 @@ def _fake_caches(pkg: Path, cache_dir: Path | None) -> tuple[set[Path], set[Path
         return cache_dir / _subfolder(folder) if cache_dir else folder / "__pycache__"
 
     ours = set()
-    for rel in ("engine/ode.py", "engine/analytic.py", "gyro/ode.py", "gyro/analytic.py", "ins/kernel.py",
-                "ins/schuler.py", "expoly.py", "seeding.py", "vibration.py"):
+    for rel in ("engine/ode.py", "engine/analytic.py", "engine/gyro_ode.py", "engine/gyro_analytic.py",
+                "engine/platform.py", "engine/schuler.py", "engine/expoly.py", "engine/seeding.py", "engine/vibration.py"):
         where, stem = place((pkg / rel).parent), Path(rel).stem
         ours |= {where / _index(stem, "_kernel", 12), where / _data(stem, "_kernel", 12, 1),
                  where / _data(stem, "_kernel", 12, 2), where / _index(stem, "outer.locals.inner", 40)}
-    others = {pkg / "__pycache__" / "cli.cpython-311.pyc", pkg / "gyro" / "__pycache__" / "ode.cpython-311.pyc",
+    others = {pkg / "__pycache__" / "cli.cpython-311.pyc", pkg / "engine" / "__pycache__" / "ode.cpython-311.pyc",
               place(pkg / "gyro") / _index("loop", "poles", 30), place(pkg / "gyro") / _data("loop", "poles", 30, 1)}
     if cache_dir:
         other = cache_dir / _subfolder(pkg.parents[1] / "other" / "project")
@@ -146,16 +146,17 @@ def test_only_an_edit_of_a_kernels_source_deletes_and_only_the_packages_kernels(
     monkeypatch.setattr(config, "CACHE_DIR", str(cache_dir) if cache_dir else "")
     pkg = _copy(tmp_path)
     ours, others = _fake_caches(pkg, cache_dir)
-    assert compiled.keep_cache_true(pkg) is True  # no marker yet: taken as stale
+    assert cache.keep_cache_true(pkg) is True  # no marker yet: taken as stale
     assert _left(ours) == set() and _left(others) == others
     ours, others = _fake_caches(pkg, cache_dir)
-    assert compiled.keep_cache_true(pkg) is False  # made from these sources
+    assert cache.keep_cache_true(pkg) is False  # made from these sources
     (pkg / "cli.py").write_text((pkg / "cli.py").read_text() + "# --help says more\n")
     (pkg / "gyro" / "loop.py").write_text((pkg / "gyro" / "loop.py").read_text() + "\n")
-    assert compiled.keep_cache_true(pkg) is False
+    assert cache.keep_cache_true(pkg) is False
     assert _left(ours) == ours and _left(others) == others
-    (pkg / "gyro" / "ode.py").write_text((pkg / "gyro" / "ode.py").read_text() + "\n")  # engine.ode inlines it
-    assert compiled.keep_cache_true(pkg) is True
+    # the kernels of engine.gyro_analytic and engine.vibration freeze its DROP
+    (pkg / "gyro" / "demod.py").write_text((pkg / "gyro" / "demod.py").read_text() + "\n")
+    assert cache.keep_cache_true(pkg) is True
     assert _left(ours) == set() and _left(others) == others
 
 
@@ -168,7 +169,7 @@ def test_a_folder_that_cannot_be_written_is_left_alone(tmp_path, monkeypatch):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(Path, "unlink", refuse)
-    assert compiled.keep_cache_true(pkg) is False  # no exception
+    assert cache.keep_cache_true(pkg) is False  # no exception
     assert _left(ours) == ours
 
 
@@ -178,19 +179,19 @@ def test_the_hash_covers_the_kernels_sources_by_path_and_content(tmp_path):
     (pkg / "sub" / "a.py").write_text("x = 1\n")
     (pkg / "a.py").write_text("x = 1\n")
     (pkg / "b.py").write_text("y = 1\n")
-    h0 = compiled.source_hash(pkg, ["sub/a.py"])
-    h1 = compiled.source_hash(pkg, ["a.py"])
+    h0 = cache.source_hash(pkg, ["sub/a.py"])
+    h1 = cache.source_hash(pkg, ["a.py"])
     (pkg / "a.py").write_text("x = 1 \n")
-    h2 = compiled.source_hash(pkg, ["a.py"])
+    h2 = cache.source_hash(pkg, ["a.py"])
     (pkg / "b.py").write_text("y = 2\n")  # not a kernel's source
-    assert len({h0, h1, h2}) == 3 and compiled.source_hash(pkg, ["a.py"]) == h2
+    assert len({h0, h1, h2}) == 3 and cache.source_hash(pkg, ["a.py"]) == h2
 
 
 def _kernel_modules() -> dict[str, tuple[list[ast.FunctionDef], set[str]]]:
     """Every module of the package with njit functions: its path relative to the package ->
     (the functions, the modules of the package whose names the functions read)."""
     found = {}
-    for path in sorted(compiled.PACKAGE.rglob("*.py")):
+    for path in sorted(cache.PACKAGE.rglob("*.py")):
         tree = ast.parse(path.read_text())
         kernels = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
                    and any("njit" in ast.unparse(d) for d in n.decorator_list)]
@@ -201,10 +202,10 @@ def _kernel_modules() -> dict[str, tuple[list[ast.FunctionDef], set[str]]]:
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("oscbudget"):
                 for a in node.names:
                     full = f"{node.module}.{a.name}"
-                    is_module = (compiled.PACKAGE.parent / full.replace(".", "/")).with_suffix(".py").exists()
+                    is_module = (cache.PACKAGE.parent / full.replace(".", "/")).with_suffix(".py").exists()
                     imported[a.asname or a.name] = full if is_module else node.module
         read = {imported[n.id] for k in kernels for n in ast.walk(k) if isinstance(n, ast.Name) and n.id in imported}
-        found[path.relative_to(compiled.PACKAGE).as_posix()] = (kernels, read)
+        found[path.relative_to(cache.PACKAGE).as_posix()] = (kernels, read)
     return found
 
 
@@ -214,30 +215,29 @@ def _source(module: str) -> str:
 
 def test_the_guard_hashes_every_module_whose_code_the_kernels_hold():
     modules = _kernel_modules()
-    assert {"engine/ode.py", "engine/analytic.py", "gyro/ode.py", "ins/schuler.py"} <= set(modules)  # the audit sees them
+    assert {"engine/ode.py", "engine/analytic.py", "engine/gyro_ode.py", "engine/schuler.py"} <= set(modules)  # the audit sees them
+    # every kernel module is the engine's, so the guard oscbudget.engine runs comes before any
+    assert all(m.startswith("engine/") for m in modules), sorted(modules)
     needed = set(modules) | {_source(m) for _, read in modules.values() for m in read}
-    assert "gyro/demod.py" in needed  # DROP, a constant frozen into gyro.analytic's kernels
-    assert needed == set(compiled.KERNEL_SOURCES)
-
-
-# keep_cache_true replaced by a recorder before anything else of the package is imported
-RECORD = """
-import oscbudget.compiled as c
-calls = []
-c.keep_cache_true = lambda *a, **k: calls.append(1)
-import {module}
-print(len(calls))
-"""
+    assert "gyro/demod.py" in needed  # DROP, a constant frozen into engine.gyro_analytic's kernels
+    assert needed == set(cache.KERNEL_SOURCES)
 
 
 @pytest.mark.parametrize("module", sorted(m for m, (_, read) in _kernel_modules().items()
                                           if {_source(r) for r in read} - {m}))
-def test_a_module_whose_kernels_read_another_checks_the_cache_when_imported_alone(module):
-    # numba reads a kernel's cache at its first call: the check must come with the import
+def test_a_module_whose_kernels_read_another_checks_the_cache_when_imported_alone(tmp_path, module):
+    # numba reads a kernel's cache at its first call: the check must come with the import. A
+    # stale cache file of the module, in a cache with no marker, is gone after importing the
+    # module alone (without portable bits, which import the guard with the package)
+    stem = Path(module).stem
+    place = tmp_path / _subfolder((cache.PACKAGE / module).parent)
+    place.mkdir()
+    stale = place / _index(stem, "_kernel", 12)
+    stale.write_bytes(b"cache")
     name = "oscbudget." + module.removesuffix(".py").replace("/", ".")
-    out = subprocess.run([sys.executable, "-c", RECORD.format(module=name)], capture_output=True, text=True,
-                         check=True).stdout
-    assert int(out.strip()) >= 1
+    env = {k: v for k, v in os.environ.items() if k != "OSCBUDGET_PORTABLE_BITS"}
+    subprocess.run([sys.executable, "-c", f"import {name}"], env=dict(env, NUMBA_CACHE_DIR=str(tmp_path)), check=True)
+    assert not stale.exists() and (place / cache.MARKER).exists()
 
 
 # A process compiles a function with fastmath "contract" (a user's, a benchmark's probe), then
@@ -248,7 +248,7 @@ PHI = """
 import oscbudget
 import numpy as np
 from numba import njit
-from oscbudget.expoly import phi_functions
+from oscbudget.engine.expoly import phi_functions
 
 @njit(fastmath={{"contract"}})
 def fused(z, w):
@@ -293,7 +293,7 @@ def test_the_fastmath_guard_installs_once():
 
     installed = BaseContext.subtarget  # conftest asks for portable bits: installed at import
     assert installed._keeps_fastmath_apart
-    compiled.keep_fastmath_apart()  # a second call wraps nothing again
+    cache.keep_fastmath_apart()  # a second call wraps nothing again
     assert BaseContext.subtarget is installed
 
 

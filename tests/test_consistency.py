@@ -1,4 +1,4 @@
-"""The filter's consistency verdict: a test over the independent samples (navigation.consistency).
+"""The filter's consistency verdict: a test over the independent samples (navigation.consistency.consistency).
 
 Oracles: simulated filters whose errors are Gaussian with exactly the filter's covariance
 (consistent by construction) and with a known excess, their per-epoch NEES drawn here; the
@@ -13,15 +13,23 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from oscbudget import navigation
 from oscbudget.ins.linear import two_axis_model
+from oscbudget.navigation.consistency import (
+    NEES_TOLERANCE,
+    block_totals,
+    check_sums,
+    consistency,
+    largest_nees,
+    windows,
+)
+from oscbudget.navigation.plan import NavPlan
 
 S, E = 6, 100  # assessed states, assessed epochs
 
 
 def _plan():
     m = two_axis_model(9.80665, 6_371_000.0, 0.5, True)
-    return navigation.NavPlan(model=m, model_cv=m, steps=[], steps_cv=[], which=np.zeros(0, dtype=np.int64),
+    return NavPlan(model=m, model_cv=m, steps=[], steps_cv=[], which=np.zeros(0, dtype=np.int64),
                               t=np.zeros(1), mount="east", roots=[], design=None, cov=None, filter_arrays=None,
                               components=0, pilot={}, assess=np.arange(E), nees_states=np.arange(S), seed=0,
                               priors=(), priors_cv=(), aligned=False)
@@ -47,8 +55,8 @@ def _nees(rng, n, kind, scale=1.0):
 def _verdict(nees, stretches=None):
     n = nees.shape[0]
     ones = np.ones((n, E, S))
-    sums = navigation.check_sums(nees, ones, ones, stretches)
-    return navigation.consistency(_plan(), navigation.block_totals(sums), n)
+    sums = check_sums(nees, ones, ones, stretches)
+    return consistency(_plan(), block_totals(sums), n)
 
 
 @pytest.mark.parametrize("kind", ["white", "ar1", "persistent", "mixed"])
@@ -77,7 +85,7 @@ def test_a_filter_off_by_less_than_the_tolerance_passes_and_says_by_how_much():
     t = c["stretches"][0]
     assert c["consistent"] and t["p_value"] < 1e-3
     assert t["ci"][0] <= 1.04 * S <= t["ci"][1]
-    assert c["tolerance"] == navigation.NEES_TOLERANCE == 0.10
+    assert c["tolerance"] == NEES_TOLERANCE == 0.10
 
 
 def test_an_outage_is_judged_on_its_own_epochs():
@@ -107,7 +115,7 @@ def test_the_outage_stretches_come_from_the_fix_schedule():
     fix = Fix("position", (0, 1), 10.0, np.ones(E + 1, dtype=bool), taken)
     design = dataclasses.make_dataclass("D", ["fixes"])((fix,))
     plan = dataclasses.replace(_plan(), design=design, assess=np.arange(1, E + 1))
-    w = navigation.windows(plan)
+    w = windows(plan)
     assert w.shape == (3, E) and w[0].all()
     assert np.flatnonzero(w[1]).tolist() == list(range(9, 19)) and np.flatnonzero(w[2]).tolist() == [49]
 
@@ -122,7 +130,7 @@ def test_the_largest_samples_bound_holds_for_errors_constant_per_sample(n, level
     # the largest of n chi^2(s) (errors constant per sample: each average is chi^2(s) itself)
     # passes largest_nees with a chance of at most `level`: 1 - (1 - Q_s(c))^n; and the bound,
     # made for any correlation, is within 40 % of that case's own quantile
-    c = navigation.largest_nees(n, S, level)
+    c = largest_nees(n, S, level)
     assert 1 - (1 - stats.chi2.sf(c, S)) ** n <= level
     assert c <= 1.4 * stats.chi2.isf(level / n, S)
 
@@ -140,8 +148,8 @@ def test_an_unmodelled_vibration_fails_and_the_shipped_aided_profiles_pass(tmp_p
     # covariance, a few far off (the line that rectifies): the mean's interval is wide
     # ([3.4, 15.3] over 6 states) but one sample's average NEES (457) passes the bound (31),
     # so it fails; og3-navigator at 200 samples passes (transport-aided: test_kalman)
-    from oscbudget.budget import run_budget, with_overrides
     from oscbudget.config import load_profile
+    from oscbudget.montecarlo.run import run_budget, with_overrides
 
     root = Path(__file__).resolve().parent.parent / "profiles"
     text = (root / "transport-aided.yaml").read_text()

@@ -1,4 +1,4 @@
-"""The datasheet (oscbudget.datasheet, `oscbudget datasheet`): each derived coefficient
+"""The datasheet (oscbudget.studies.datasheet, `oscbudget datasheet`): each derived coefficient
 against an independent solution."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import pytest
 from click.testing import CliRunner
 from helpers import G0, gyro_spec, harmonic_balance_error, profile, run_one, step_reading
 
-from oscbudget import datasheet
 from oscbudget.cli import cli
 from oscbudget.config.schema import RunSpec, ServoSpec
 from oscbudget.sampling import SampleSet
+from oscbudget.studies import datasheet
 
 ROOT = Path(__file__).resolve().parent.parent
 

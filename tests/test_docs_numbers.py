@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from helpers import G0, gyro_spec, profile
 
-from oscbudget import datasheet
 from oscbudget.config.schema import ServoSpec
 from oscbudget.sampling import SampleSet
+from oscbudget.studies import datasheet
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -94,14 +94,14 @@ def _limits(tmp_path, mx):
 
 def test_a_gate_judges_results_it_may_not_write(results, tmp_path, monkeypatch):
     """The verdict stands (exit 0 here), a warning says it is not recorded."""
-    import oscbudget.folder
+    import oscbudget.results.folder
 
     d = _copy(results, tmp_path)
 
     def refuse(path, data):
         raise PermissionError(13, "Read-only file system", str(path))
 
-    monkeypatch.setattr(oscbudget.folder, "write_atomic", refuse)
+    monkeypatch.setattr(oscbudget.results.folder, "write_atomic", refuse)
     r = invoke("gate", d, "--limits", _limits(tmp_path, "1e12 m"))
     assert r.exit_code == 0 and "the verdicts are not recorded" in r.stderr and "gate: PASS" in r.output, r.output
 
@@ -141,7 +141,7 @@ def test_one_sample_runs_and_keeps_its_chunk_for_growing(tmp_path):
 
 
 def test_an_unforeseen_failure_is_exit_4_with_its_traceback_in_a_file(tmp_path):
-    code = ("import oscbudget.budget as b\n"
+    code = ("import oscbudget.montecarlo.run as b\n"
             "def boom(*a, **k):\n    raise ZeroDivisionError('planted')\n"
             "b.run_budget = boom\n"
             "from oscbudget.cli import main\nmain()\n")

@@ -9,7 +9,7 @@ import pytest
 from numba import njit
 from scipy.integrate import quad
 
-from oscbudget.expoly import phi_functions, step_coefficients
+from oscbudget.engine.expoly import phi_functions, step_coefficients
 
 
 def phi_reference(z: complex, k: int) -> complex:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from oscbudget.errors import ResultsError
-from oscbudget.folder import SUMMARY, ResultsFolder
+from oscbudget.results.folder import SUMMARY, ResultsFolder
 
 
 def _summary(tmp_path, data):

@@ -9,9 +9,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from oscbudget.budget import run_budget, with_overrides
 from oscbudget.config import read_profile
 from oscbudget.errors import NumericalError, ProfileError
+from oscbudget.montecarlo.run import run_budget, with_overrides
 
 KEYS = ["name", "gyro", "motion", "ins", "run", "limits", "preset", "mode", "A", "B", "C", "x_c", "z_c",
         "spin_rate", "mass", "stiffness", "damping_ratio", "duration", "start", "segments", "until", "a_z",

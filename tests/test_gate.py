@@ -14,11 +14,11 @@ from junitparser import Error, Failure, JUnitXml
 from scipy import stats as sps
 
 from oscbudget import gating as gate
-from oscbudget.budget import run_budget, with_overrides
+from oscbudget.analyses.stats import quantile_bounds
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
-from oscbudget.results import write_results
-from oscbudget.stats import quantile_bounds
+from oscbudget.montecarlo.run import run_budget, with_overrides
+from oscbudget.results.write import write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 OG2 = ROOT / "profiles" / "og2-rate.yaml"
@@ -252,7 +252,7 @@ def test_the_samples_asked_for_are_the_exact_binomials():
     """A limit beyond every one of 40 samples: no upper bound exists below Wilks' 45 samples,
     and 45 decide it (the normal approximation asked for 125). In general the smallest N at
     which the bound clears the limit 9 times in 10, found here by a plain scan over N."""
-    from oscbudget.stats import order_bounds
+    from oscbudget.analyses.stats import order_bounds
 
     v = verdict(normal(40, 3), max=100.0)
     assert v.verdict == gate.INCONCLUSIVE and v.needed == 45

@@ -16,11 +16,11 @@ import pytest
 from click.testing import CliRunner
 
 from oscbudget import gating as gate
-from oscbudget.budget import run_budget, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.config.fields import MAX_SAMPLES
-from oscbudget.results import write_results
+from oscbudget.montecarlo.run import run_budget, with_overrides
+from oscbudget.results.write import write_results
 
 ROOT = Path(__file__).resolve().parent.parent
 OG1 = ROOT / "profiles" / "og1-step.yaml"

@@ -11,10 +11,10 @@ import pytest
 from click.testing import CliRunner
 from test_resume import Crashing
 
-from oscbudget.budget import run_budget, with_overrides
-from oscbudget.chunks import FOLDER, ChunkStore
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
+from oscbudget.montecarlo.chunks import FOLDER, ChunkStore
+from oscbudget.montecarlo.run import run_budget, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
 

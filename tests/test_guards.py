@@ -7,10 +7,10 @@ import pytest
 from click.testing import CliRunner
 from helpers import G0, gyro_spec, profile
 
-from oscbudget.budget import _guard, simulate
 from oscbudget.cli import cli
 from oscbudget.config.schema import Dist
 from oscbudget.errors import NumericalError, ProfileError
+from oscbudget.montecarlo.run import _guard, simulate
 from oscbudget.sampling import SampleSet
 
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.profile import load_profile, read_profile
 from oscbudget.config.units import to_si
 from oscbudget.ins.linear import EARTH_RATE, two_axis_model
+from oscbudget.montecarlo.run import nav_plan, simulate
 from oscbudget.sampling import draw
 
 DEG = math.pi / 180.0
@@ -231,7 +231,7 @@ run: {samples: 400, seed: 5, output_step: 5 s}
 
 @pytest.mark.slow
 def test_the_filter_with_the_error_terms_as_states_stays_consistent(tmp_path):
-    from oscbudget.budget import run_budget
+    from oscbudget.montecarlo.run import run_budget
 
     f = tmp_path / "aided.yaml"
     f.write_text(AIDED)
@@ -254,10 +254,10 @@ def test_the_filter_with_the_error_terms_as_states_stays_consistent(tmp_path):
 @pytest.mark.slow
 def test_the_consistency_test_fails_when_the_truths_gyro_noise_is_larger_than_the_filters(tmp_path, monkeypatch):
     # the same run with the truth's gyro noises doubled behind the filter's back: it must fail
-    from oscbudget import navigation
-    from oscbudget.budget import run_budget
+    from oscbudget.montecarlo.run import run_budget
+    from oscbudget.navigation import flight
 
-    real = navigation._switched
+    real = flight._switched
 
     def louder(samples, p, acc, noise):
         out = real(samples, p, acc, noise)
@@ -265,7 +265,7 @@ def test_the_consistency_test_fails_when_the_truths_gyro_noise_is_larger_than_th
         out[:, :, r_a:] *= 2.0
         return out
 
-    monkeypatch.setattr(navigation, "_switched", louder)
+    monkeypatch.setattr(flight, "_switched", louder)
     f = tmp_path / "aided.yaml"
     f.write_text(AIDED)
     c = run_budget(load_profile(f)).consistency
@@ -420,7 +420,7 @@ def test_the_force_moments_are_exact_against_quadrature():
 
     from scipy.integrate import quad
 
-    from oscbudget.mission import force_moments, mission_arrays
+    from oscbudget.sampling.mission import force_moments, mission_arrays
 
     root = Path(__file__).resolve().parent.parent / "profiles"
     # the navigator's mission is the same for every sample (one row); fighter-climb's levels

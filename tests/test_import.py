@@ -40,12 +40,12 @@ def _python(code: str, env: dict[str, str]) -> dict:
 
 
 # the environment before and after importing the package, its CLI and its kernels, and whether
-# numba's BaseContext was patched (oscbudget.compiled.keep_fastmath_apart)
+# numba's BaseContext was patched (oscbudget.engine.cache.keep_fastmath_apart)
 IMPORTS = """
 import json, os
 before = dict(os.environ)
 {first}
-import oscbudget, oscbudget.cli, oscbudget.engine.analytic, oscbudget.engine.ode, oscbudget.tiers
+import oscbudget, oscbudget.cli, oscbudget.engine.analytic, oscbudget.engine.ode, oscbudget.montecarlo.tiers
 from numba.core.base import BaseContext
 after = dict(os.environ)
 print(json.dumps({{"changed": {{k: [before.get(k), after.get(k)] for k in set(before) | set(after)

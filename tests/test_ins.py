@@ -7,7 +7,7 @@ import pytest
 from helpers import G0, gyro_spec, profile, run_one, step_reading
 from scipy.integrate import solve_ivp
 
-from oscbudget.gyro.analytic import conventional_vibration_terms
+from oscbudget.engine.gyro_analytic import conventional_vibration_terms
 
 R = 6_371_000.0
 W = np.sqrt(G0 / R)

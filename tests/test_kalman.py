@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
-from oscbudget import navigation
-from oscbudget.budget import nav_plan, run_budget, simulate
 from oscbudget.config.profile import load_profile
+from oscbudget.ins.linear import gyro_inputs
+from oscbudget.montecarlo.run import nav_plan, run_budget, simulate
+from oscbudget.navigation.consistency import block_totals, check_sums, consistency, epoch_band
+from oscbudget.navigation.flight import _draws
 from oscbudget.sampling import draw
 
 BASE = """\
@@ -72,8 +74,8 @@ def test_a_mistuned_filter_is_reported_inconsistent(tmp_path):
     plan = nav_plan(told)
     s = draw(truth, 0, 400)
     b = simulate(truth, s, plan=plan)
-    sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
-    c = navigation.consistency(plan, navigation.block_totals(sums), len(s))
+    sums = check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
+    c = consistency(plan, block_totals(sums), len(s))
     assert c["nees_mean"] > 1.5 * c["nees_bounds"][1]
     assert not c["consistent"]
     assert c["mc_rms_over_sigma"]["psi_E"] > 1.5
@@ -90,7 +92,7 @@ def test_vectorised_estimate_equals_filterpy_per_sample(tmp_path):
     b = simulate(prof, s, plan=plan, histories=True)
     d, fa = plan.design, plan.filter_arrays
     x_truth = b.nav.histories["x"]
-    _, fz, _, _ = navigation._draws(s, plan)
+    _, fz, _, _ = _draws(s, plan)
     updates = 0
     for i in range(3):
         kf = KalmanFilter(dim_x=d.dim, dim_z=2)
@@ -227,11 +229,11 @@ def test_epoch_band_holds_its_false_alarm_rate_for_correlated_epochs():
             z[0] = rng.standard_normal()
             for k in range(1, E):
                 z[k] = rho * z[k - 1] + np.sqrt(1 - rho**2) * rng.standard_normal()
-            band, e_eff = navigation.epoch_band(6.0 + 0.1 * z, 0.95)
+            band, e_eff = epoch_band(6.0 + 0.1 * z, 0.95)
             fails += np.mean(np.abs(z) < 1.96) < band[0]
         assert fails / 2000 <= 0.05, (rho, fails)
     from scipy import stats
-    band, e_eff = navigation.epoch_band(rng.standard_normal(2000), 0.95)
+    band, e_eff = epoch_band(rng.standard_normal(2000), 0.95)
     assert e_eff > 1800
     assert band[0] == pytest.approx(stats.binom.ppf(0.025, 2000, 0.95) / 2000, abs=2e-3)
 
@@ -285,14 +287,14 @@ def test_the_pilot_model_carries_an_input_that_multiplies_x_c(tmp_path):
     assert plan.pilot["inputs"] == ["gyro.x_c", "motion.segments[1].a_z"] and plan.components == 1
     # the truth's gyro input over 2000 samples (the gyro tier alone)
     g = simulate(truth, draw(truth, 0, 2000), moments=True, navigate=False).histories.w_moments
-    u = navigation.gyro_inputs(g, 2)[:, :, 0]  # m_0 per interval, (n, K, n_u)
+    u = gyro_inputs(g, 2)[:, :, 0]  # m_0 per interval, (n, K, n_u)
     mc = np.sum(np.var(u, axis=0))  # the servo's drift is a pulse at the step: its integral, phi_0 x_c da
     for pl, share in ((plan, 1.0), (nav_plan(told), 9 / 13)):
         model = np.sum(np.square(pl.gyro_model[1][:, :, 0]))
         assert model / mc == pytest.approx(share, rel=0.1), (share, model / mc)
     b = simulate(truth, s, plan=plan)
-    sums = navigation.check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
-    c = navigation.consistency(plan, navigation.block_totals(sums), len(s))
+    sums = check_sums(b.nav.nees, b.nav.nse, b.nav.nse_free)
+    c = consistency(plan, block_totals(sums), len(s))
     assert c["consistent"], c
 
 
@@ -302,7 +304,7 @@ def test_the_aided_example_profile_passes_the_consistency_test():
     the spin phase."""
     from pathlib import Path
 
-    from oscbudget.budget import with_overrides
+    from oscbudget.montecarlo.run import with_overrides
 
     prof = with_overrides(load_profile(Path(__file__).resolve().parent.parent / "profiles" / "transport-aided.yaml"),
                           samples=400)

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
-import oscbudget.memory as memory
-from oscbudget.budget import with_overrides
+import oscbudget.montecarlo.memory as memory
 from oscbudget.config import load_profile
-from oscbudget.datasheet import allan_deviation
+from oscbudget.montecarlo.run import with_overrides
 from oscbudget.sampling import draw
+from oscbudget.studies.datasheet import allan_deviation
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -82,12 +82,12 @@ def test_the_datasheets_allan_deviation_is_the_same_in_blocks_and_bounded(monkey
     """A run of 20,000 samples held every history at once (5.4 GB for og3-navigator). In
     blocks the numbers are those of one block, bit for bit, and numpy's peak allocation
     stays near one block's whatever the samples."""
-    import oscbudget.budget as budget
+    from oscbudget.montecarlo import run
 
     prof = with_overrides(load_profile(ROOT / "profiles" / "og3-navigator.yaml"), samples=12)
     samples = draw(prof, 0, 12)
     whole = allan_deviation(prof, samples)
-    monkeypatch.setattr(budget, "memory_available", lambda: 2 * 3 * 3601 * 800)  # room for about 3 samples
+    monkeypatch.setattr(run, "memory_available", lambda: 2 * 3 * 3601 * 800)  # room for about 3 samples
     peaks = []
     for n in (3, 12):
         tracemalloc.start()

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, harmonic_balance_error, ode_reference, profile, run_one
 
-from oscbudget.budget import simulate
 from oscbudget.config import load_profile
 from oscbudget.config.schema import Dist, MotionSpec, MotionTable, ServoSpec
+from oscbudget.engine.gyro_ode import small_angle_trig
 from oscbudget.engine.ode import LANES, RK_A, RK_B, RK_C
 from oscbudget.gyro import loop
 from oscbudget.gyro.demod import DROP
-from oscbudget.gyro.ode import small_angle_trig
 from oscbudget.gyro.params import rate_gain
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import servo
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.tiers import servo
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -14,14 +14,14 @@ import pytest
 from click.testing import CliRunner
 from helpers import G0, gyro_spec, ode_reference, profile, run_one
 
-from oscbudget import tiers
-from oscbudget.budget import simulate
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.engine.ode import MAX_STEP_PHASE, STEP_PHASE
 from oscbudget.errors import ProfileError
+from oscbudget.montecarlo import tiers
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import resolve_step
 from oscbudget.sampling import draw
-from oscbudget.tiers import resolve_step
 
 ROOT = Path(__file__).resolve().parent.parent
 SEGS = [{"until": 0.4, "a_z": G0, "a_x": 0.5 * G0}, {"until": 1.5, "a_z": 4 * G0, "a_y": -G0}]

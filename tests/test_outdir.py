@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from oscbudget.cli import cli
-from oscbudget.files import FolderLock
+from oscbudget.results.files import FolderLock
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "profiles" / "og2-rate.yaml"
@@ -77,7 +77,7 @@ def test_the_lock_is_taken_over_after_its_holder_dies(tmp_path):
     """A holder killed outright leaves its lock file; the OS has released the flock, so the next
     run takes it over."""
     folder = tmp_path / "res"
-    code = (f"import sys, time; sys.path.insert(0, {str(ROOT)!r}); from oscbudget.files import FolderLock; "
+    code = (f"import sys, time; sys.path.insert(0, {str(ROOT)!r}); from oscbudget.results.files import FolderLock; "
             f"FolderLock({str(folder)!r}).acquire(); print('held', flush=True); time.sleep(60)")
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "held"
@@ -233,7 +233,7 @@ def test_a_results_folder_named_through_a_symlink_stays_behind_its_link(tmp_path
 def test_a_mount_point_is_refused_before_the_monte_carlo(tmp_path, monkeypatch):
     """To another filesystem the swap's rename failed after the whole Monte Carlo, and the
     chunks went with it: a folder on another device than its parent is refused first."""
-    import oscbudget.folder as folder
+    import oscbudget.results.folder as folder
 
     out = tmp_path / "mnt"
     out.mkdir()

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from helpers import G0, gyro_spec, step_reading
 
 from oscbudget.cli import cli
-from oscbudget.paper import reproduce
+from oscbudget.studies.paper import reproduce
 
 
 @pytest.fixture(scope="module")

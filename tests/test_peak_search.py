@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from helpers import G0, gyro_spec, profile
 
-from oscbudget.budget import simulate
 from oscbudget.config.schema import RandomVibration
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import SampleSet
 
 FLAT = RandomVibration(axis="z", nu=(2 * np.pi * 20, 2 * np.pi * 2000), psd=(0.002 * G0**2, 0.002 * G0**2),

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
-from oscbudget.budget import simulate
 from oscbudget.config.schema import ServoSpec
 from oscbudget.errors import ProfileError
 from oscbudget.gyro.loop import default_servo_bandwidth, servo_gain
 from oscbudget.gyro.params import rate_gain
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import servo_bandwidth
 from oscbudget.sampling import SampleSet
-from oscbudget.tiers import servo_bandwidth
 
 
 def closed(g, segments, beta=None, **kw):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from oscbudget import streams
+from oscbudget.sampling import streams
 
 
 def _direct(seed, key, shape=4):
@@ -41,7 +41,7 @@ def test_no_two_streams_of_a_run_coincide():
 
 
 def test_every_engine_column_becomes_a_known_metric():
-    from oscbudget.metrics import ENGINE_COLUMNS, METRICS, engine_metric_names
+    from oscbudget.config.metrics import ENGINE_COLUMNS, METRICS, engine_metric_names
 
     for gyro, system in (("gyro.angle_error_peak", "ins"), ("gyro.rate_error_peak", "ins"),
                          ("conventional.drift_peak", "conventional")):

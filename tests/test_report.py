@@ -16,14 +16,14 @@ import pytest
 import typst
 from click.testing import CliRunner
 
-from oscbudget.breakdown import budget_table, contributors
-from oscbudget.budget import run_budget, simulate, with_overrides
+from oscbudget.analyses.stats import wilks_samples
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
+from oscbudget.montecarlo.run import run_budget, simulate, with_overrides
 from oscbudget.report import template_dir, typst_string
 from oscbudget.report.content import SCALES, num, shown
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.stats import wilks_samples
+from oscbudget.studies.breakdown import budget_table, contributors
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "profiles").glob("*.yaml"))
@@ -233,8 +233,8 @@ def test_one_display_unit_per_quantity():
 def test_the_report_closes_the_traces_file_it_read(tmp_path, monkeypatch):
     # context() opened traces.npz and left it to the garbage collector: a ResourceWarning that
     # pytest raised in whichever later test the collection fell in
-    from oscbudget.folder import ResultsFolder
     from oscbudget.report.content import context
+    from oscbudget.results.folder import ResultsFolder
 
     res = tmp_path / "res"
     assert invoke("run", ROOT / "profiles" / "og3-tuned.yaml", "-o", res, "--samples", 8, "--no-report", "-q").exit_code == 0

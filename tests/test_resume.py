@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from oscbudget.budget import run_budget, with_overrides
-from oscbudget.chunks import FOLDER, ChunkStore
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
 from oscbudget.errors import ResultsError
-from oscbudget.execution import InProcess
+from oscbudget.montecarlo.chunks import FOLDER, ChunkStore
+from oscbudget.montecarlo.execution import InProcess
+from oscbudget.montecarlo.run import run_budget, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
 AIDED = ROOT / "profiles" / "transport-aided.yaml"

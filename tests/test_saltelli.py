@@ -16,8 +16,8 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
+from oscbudget.analyses.sensitivity import saltelli
 from oscbudget.cli import cli
-from oscbudget.sensitivity import saltelli
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -259,9 +259,9 @@ def test_a_killed_saltelli_run_resumes_with_its_design_rows_whole(tmp_path):
     # the uninterrupted run's, bit for bit
     from test_resume import Crashing
 
-    from oscbudget.budget import run_budget
-    from oscbudget.chunks import ChunkStore
     from oscbudget.config import load_profile
+    from oscbudget.montecarlo.chunks import ChunkStore
+    from oscbudget.montecarlo.run import run_budget
 
     prof = load_profile(_profile(tmp_path, "og2-rate", "saltelli"))
     prof = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=50))
@@ -282,8 +282,8 @@ def test_a_saltelli_run_with_nothing_dispersed_or_random_has_no_design_rows():
     # are run and the summary has no sensitivity, as a random run of it has none
     from helpers import G0, gyro_spec, profile
 
-    from oscbudget.budget import run_budget
-    from oscbudget.results import sensitivity
+    from oscbudget.montecarlo.run import run_budget
+    from oscbudget.results.write import sensitivity
 
     prof = profile(gyro_spec("OG1", "rate"), [{"until": 20.0, "a_z": G0}], step=1.0)
     prof = dataclasses.replace(prof, run=dataclasses.replace(prof.run, samples=12, design="saltelli"))

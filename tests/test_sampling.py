@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oscbudget.budget import with_overrides
 from oscbudget.config import load_profile
+from oscbudget.montecarlo.run import with_overrides
 from oscbudget.sampling import draw, uniforms
 
 PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "fighter-climb.yaml"

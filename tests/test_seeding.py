@@ -1,4 +1,4 @@
-"""The compiled seeding (oscbudget.seeding) against numpy itself: PCG64's state after
+"""The compiled seeding (oscbudget.engine.seeding) against numpy itself: PCG64's state after
 SeedSequence(seed, spawn_key=key), its doubles, and the normals of a Generator set to that
 state, bit for bit, over many seeds, indices and keys (single entries, the registry's
 shapes, entries of one and two 32-bit words, the Saltelli rows' 2^62 + i)."""
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from oscbudget import seeding
+from oscbudget.engine import seeding
 
 
 def _numpy(seed, key):

@@ -1,4 +1,4 @@
-"""First-order Sobol' indices from the given sample (oscbudget.sensitivity): the estimator
+"""First-order Sobol' indices from the given sample (oscbudget.analyses.sensitivity): the estimator
 against the Ishigami function's and a linear model's closed forms, its intervals' coverage,
 and what a run's summary.json and report carry."""
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from oscbudget.analyses.sensitivity import first_order, indices
 from oscbudget.cli import cli
-from oscbudget.sensitivity import first_order, indices
 
 ROOT = Path(__file__).resolve().parent.parent
 

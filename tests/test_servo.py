@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
-from oscbudget.budget import simulate
 from oscbudget.config.profile import load_profile
 from oscbudget.config.schema import ServoSpec
 from oscbudget.errors import ProfileError
 from oscbudget.gyro import loop
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import servo
 from oscbudget.sampling import draw
-from oscbudget.tiers import servo
 
 BASE = """name: servo keys
 gyro: {{preset: OG3, mode: displacement}}

@@ -14,10 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from oscbudget.budget import simulate
 from oscbudget.config import load_profile
-from oscbudget.datasheet import coefficients
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import draw
+from oscbudget.studies.datasheet import coefficients
 
 G0 = 9.80665
 PROFILE = """name: sign
@@ -78,7 +78,7 @@ def test_the_report_traces_carry_the_error_terms(tmp_path, mode):
     # a bias-only run drew a gyro trace of zeros beside a position error of kilometres. The
     # trace is the gyro's drift in the standard's sign (about Y: W = X - i Y = -i D): for a
     # rate gyro the bias itself, for a displacement gyro its angle, D t (closed forms, 1e-9)
-    from oscbudget.traces import traces
+    from oscbudget.studies.traces import traces
 
     path = tmp_path / "bias.yaml"
     path.write_text(PROFILE.format(mode=mode, zc=0.0, errors=", x_c: 0 um, errors: {bias: 1 deg/h}",

@@ -18,9 +18,9 @@ from scipy import stats
 from scipy.integrate import solve_ivp
 from test_analytic import _demodulate
 
-from oscbudget.budget import simulate
 from oscbudget.config import load_profile
 from oscbudget.gyro.demod import DROP
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import draw
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.stats import describe, quantile_ci
+from oscbudget.analyses.stats import describe, quantile_ci
 
 
 def test_p95_interval_covers_the_true_p95_as_often_as_stated():
@@ -38,7 +38,7 @@ def test_order_bounds_are_the_ranks_a_search_over_every_rank_finds():
     # the ranks from the binomial's quantile against the definition applied to every rank
     from scipy import stats as sps
 
-    from oscbudget.stats import order_bounds
+    from oscbudget.analyses.stats import order_bounds
 
     for n in (1, 2, 10, 44, 45, 59, 60, 299, 1000, 4321):
         for q in (0.5, 0.9, 0.95, 0.99):
@@ -51,7 +51,7 @@ def test_order_bounds_are_the_ranks_a_search_over_every_rank_finds():
 
 
 def test_a_constant_metrics_mean_is_never_outside_its_range():
-    from oscbudget.stats import describe
+    from oscbudget.analyses.stats import describe
 
     v = np.full(7, 0.1 + 0.2)  # a sum that rounds: its mean by pairwise sums can miss by one ulp
     for x in (v, np.full(1000, 1e-7 / 3), np.full(3, 2.0 / 3.0)):
@@ -60,7 +60,7 @@ def test_a_constant_metrics_mean_is_never_outside_its_range():
 
 
 def test_order_bounds_for_many_sample_counts_are_order_bounds_one_at_a_time():
-    from oscbudget.stats import order_bounds, order_bounds_many
+    from oscbudget.analyses.stats import order_bounds, order_bounds_many
 
     for q, c in ((0.95, 0.9), (0.99, 0.95), (0.5, 0.99), (0.05, 0.9)):
         ns = np.arange(1, 700)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from helpers import G0, gyro_spec, profile, run_one
 
-from oscbudget.budget import simulate
 from oscbudget.config import load_profile
 from oscbudget.gyro.demod import DROP
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import draw
 
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from oscbudget.budget import run_budget, with_overrides
+from oscbudget.analyses.stats import OrderedSum
 from oscbudget.config import load_profile
-from oscbudget.stats import OrderedSum
+from oscbudget.montecarlo.run import run_budget, with_overrides
 
 PROFILE = """\
 name: streaming
@@ -54,11 +54,11 @@ def test_an_ordered_sum_is_the_same_for_any_cut_of_the_samples():
 _MEASURE = """
 import gc, json, sys, tracemalloc
 from pathlib import Path
-from oscbudget import results
-from oscbudget.budget import run_budget, with_overrides
-from oscbudget.chunks import ChunkStore
+from oscbudget.results import write
+from oscbudget.montecarlo.run import run_budget, with_overrides
+from oscbudget.montecarlo.chunks import ChunkStore
 from oscbudget.config import load_profile
-results.ROW_GROUP = 2000
+write.ROW_GROUP = 2000
 tmp = Path(sys.argv[1])
 base = load_profile(tmp / "p.yaml")
 peaks = {}
@@ -67,7 +67,7 @@ for n in (500, 12_000, 32_000):  # the first warms the caches and kernels up
     r = run_budget(with_overrides(base, samples=n), chunk=1000, store=ChunkStore(out))
     gc.collect()
     tracemalloc.start()
-    results.write_results(r, out)
+    write.write_results(r, out)
     peaks[n] = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert (out / ".chunks" / "run.json").exists()  # the chunks stay, for growing the run
@@ -106,10 +106,10 @@ def test_the_reports_traces_are_thinned_while_computed():
     (at full resolution they took 80 bytes a sample-point, 7 GB), and the values at those
     times are the full-resolution run's (to 1e-9 of their peak: the tiers are exact at any
     output time, whatever the step)."""
-    from oscbudget import navigation
-    from oscbudget.budget import simulate
+    from oscbudget.montecarlo.run import simulate
+    from oscbudget.navigation.flight import platform_sign
     from oscbudget.sampling import draw
-    from oscbudget.traces import TRACE_POINTS, traces
+    from oscbudget.studies.traces import TRACE_POINTS, traces
 
     peaks = {}
     for days in (1.0, 10.0):
@@ -125,7 +125,7 @@ def test_the_reports_traces_are_thinned_while_computed():
     idx = np.searchsorted(full.t, tr["t"])
     assert np.allclose(full.t[idx], tr["t"])
     # the traced drift is in the standard's sign: the reading open loop, minus the platform's rate closed
-    drift = -navigation.platform_sign(short) * full.w
+    drift = -platform_sign(short) * full.w
     for key, h in (("w", drift), ("position", full.position), ("tilt", full.tilt)):
         assert np.max(np.abs(tr[key] - h[:, idx])) <= 1e-9 * np.max(np.abs(h)), key
 
@@ -133,13 +133,13 @@ def test_the_reports_traces_are_thinned_while_computed():
 def test_a_run_that_cannot_fit_says_so_before_the_monte_carlo(tmp_path, monkeypatch):
     """With the navigation layer one sample's histories grow with the mission: where one would
     not fit in memory the run stops before its first chunk, naming the need and the machine."""
-    import oscbudget.budget as budget
     from oscbudget.errors import ProfileError
+    from oscbudget.montecarlo import run
 
     prof = load_profile(Path(__file__).resolve().parent.parent / "profiles" / "transport-aided.yaml")
-    monkeypatch.setattr(budget, "memory_available", lambda: 1e6)  # a process that may take 1 MB
+    monkeypatch.setattr(run, "memory_available", lambda: 1e6)  # a process that may take 1 MB
     called = []
-    monkeypatch.setattr(budget, "_run_chunk", lambda *a: called.append(a))
+    monkeypatch.setattr(run, "_run_chunk", lambda *a: called.append(a))
     import pytest
 
     with pytest.raises(ProfileError, match=r"one sample's navigation histories need .* GB \(3601 output steps\)"):

@@ -11,9 +11,9 @@ import pytest
 
 import oscbudget.engine.analytic
 import oscbudget.engine.ode
-import oscbudget.ins.kernel
-from oscbudget.budget import simulate, with_overrides
+import oscbudget.engine.platform
 from oscbudget.config import load_profile
+from oscbudget.montecarlo.run import simulate, with_overrides
 from oscbudget.sampling import draw
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,7 +37,7 @@ def test_a_sample_is_the_same_alone_or_after_others(monkeypatch, name, model):
         together = simulate(prof, s).metrics
     finally:
         numba.set_num_threads(threads)
-    for module in (oscbudget.engine.analytic, oscbudget.engine.ode, oscbudget.ins.kernel):
+    for module in (oscbudget.engine.analytic, oscbudget.engine.ode, oscbudget.engine.platform):
         monkeypatch.setattr(module, "over_threads", one_range_per_sample)
     alone = simulate(prof, s).metrics
     assert together.keys() == alone.keys()

@@ -8,10 +8,10 @@ import pytest
 from helpers import G0, gyro_spec, profile
 from scipy.integrate import quad_vec, solve_ivp
 
-from oscbudget import navigation
-from oscbudget.budget import simulate
 from oscbudget.ins.linear import EARTH_RATE, discretise, gyro_inputs, single_axis_model, two_axis_model, van_loan
-from oscbudget.navigation import N_MOMENTS, fly_truth
+from oscbudget.montecarlo.run import simulate
+from oscbudget.navigation.flight import fly_truth, platform_sign
+from oscbudget.navigation.plan import N_MOMENTS
 from oscbudget.sampling import SampleSet
 
 R = 6_371_000.0
@@ -160,7 +160,7 @@ def test_reduces_to_the_single_axis_loop(mode):
                    start="steady", step=0.5, tilt=15e-6, bias=40e-6 * G0)
     b = simulate(prof, SampleSet(index=np.arange(1), values={}), histories=True, moments=True, navigate=False)
     h = b.histories
-    sign = navigation.platform_sign(prof)  # open loop: the platform turns at minus the reading
+    sign = platform_sign(prof)  # open loop: the platform turns at minus the reading
     w, w_moments = sign * h.w, sign * h.w_moments
     K = h.t.size - 1
     for model, mount in ((two_axis_model(G0, R, 0.3, mode == "rate", earth_rate=0.0), "south"),

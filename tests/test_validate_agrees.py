@@ -14,11 +14,11 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from oscbudget.budget import metric_names, nav_plan, simulate, with_overrides
 from oscbudget.cli import cli
 from oscbudget.config import fields as F
 from oscbudget.config import load_profile, read_profile
 from oscbudget.config.jsonschema import profile_schema
+from oscbudget.montecarlo.run import metric_names, nav_plan, simulate, with_overrides
 from oscbudget.sampling import draw
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from helpers import G0, constants, gyro_spec, profile
 
-from oscbudget.budget import simulate
 from oscbudget.config.schema import RandomVibration
+from oscbudget.engine.vibration import line_mean_square, psd_at, reading_windows
 from oscbudget.gyro.demod import DROP, filter_modes
 from oscbudget.gyro.loop import loop_modes
-from oscbudget.mission import psd_at, random_lines, reading_windows
+from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.tiers import servo, servo_bandwidth
 from oscbudget.sampling import SampleSet
-from oscbudget.tiers import servo, servo_bandwidth
-from oscbudget.vibration import line_mean_square
+from oscbudget.sampling.mission import random_lines
 
 PSD = RandomVibration(axis="z", nu=(2 * np.pi * 20, 2 * np.pi * 80), psd=(0.001 * G0**2, 0.004 * G0**2),
                       path="motion.vibration[0]")

@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from oscbudget.config.metrics import METRICS
 from oscbudget.config.presets import PRESETS
 from oscbudget.config.units import G0
-from oscbudget.metrics import METRICS
 
 MAX_SAMPLES = 100_000_000
 #: the fastest spin a profile may give [rad/s] (1.6 MHz): beyond it the modal constants lose

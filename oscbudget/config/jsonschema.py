@@ -16,8 +16,8 @@ from __future__ import annotations
 from typing import Any
 
 from oscbudget.config import fields as F
+from oscbudget.config.distributions import DIMENSIONLESS, KINDS
 from oscbudget.config.units import DIMENSIONS
-from oscbudget.distributions import DIMENSIONLESS, KINDS
 
 QUANTITY_DOC = "a number in SI, or a string with its unit, like '3 um', '4 g' or '0.01 deg/h'"
 

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from oscbudget.config.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
 from oscbudget.config.fields import CHOICE, FROM_PRESET, INTEGER, REQUIRED, Key, names
 from oscbudget.config.units import DIMENSIONS, UnitProblem, expectation, to_si
 from oscbudget.config.yamltree import YNode
-from oscbudget.distributions import DIMENSIONLESS, KINDS, TOLERANCE_SIGMA, Dist, Param, problem
 from oscbudget.errors import Problem
 
 #: probability a distribution may put outside a parameter's range before it is an error

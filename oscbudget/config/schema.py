@@ -1,5 +1,5 @@
 """The validated profile as frozen dataclasses, SI throughout: what every layer below the
-reader takes. Each value is a float or a `Dist` (oscbudget.distributions); the keys, units,
+reader takes. Each value is a float or a `Dist` (oscbudget.config.distributions); the keys, units,
 bounds and defaults of each field are declared once, in config.fields."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 import numpy as np
 
-from oscbudget.distributions import Dist, Param, nominal
+from oscbudget.config.distributions import Dist, Param, nominal
 
 __all__ = ["Aiding", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
            "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]

@@ -9,6 +9,7 @@ import math
 from dataclasses import replace
 
 from oscbudget.config import fields as F
+from oscbudget.config.metrics import METRICS
 from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.reader import Reader, did_you_mean
 from oscbudget.config.schema import (
@@ -24,7 +25,6 @@ from oscbudget.config.schema import (
     ServoSpec,
 )
 from oscbudget.config.yamltree import YNode
-from oscbudget.metrics import METRICS
 
 
 def line_of(m: dict[str, YNode], key: str, parent: YNode | None) -> int | None:

@@ -1,9 +1,9 @@
 """The compiled pass over samples: gyro envelope terms -> exact Schuler steps -> metrics.
 
 One sample at a time (threads over samples), one piece at a time. Inside a piece the gyro's
-indicated error is a short sum of exponential-polynomial terms (gyro.analytic), so every
+indicated error is a short sum of exponential-polynomial terms (engine.gyro_analytic), so every
 step is exact: the terms advance by multiplication, the Schuler loop takes the moments of
-its input in closed form (expoly, ins.schuler). A transient shorter than the output step is
+its input in closed form (expoly, engine.schuler). A transient shorter than the output step is
 therefore integrated exactly, and peaks between output points are caught by looking inside a
 step wherever a bound on the terms says the running peak could be exceeded (PEAK_RTOL): |W|
 and the tilt by bisection (_search), v and S on a fine grid where they can turn (_refine).
@@ -19,10 +19,10 @@ import numpy as np
 from numba import njit
 
 from oscbudget.engine.bundles import Mission, Outputs, Platform
-from oscbudget.expoly import append_moments, step_coefficients
-from oscbudget.gyro.analytic import closed_loop_piece, conventional_piece, oscillogyro_piece
-from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
-from oscbudget.threads import over_threads
+from oscbudget.engine.expoly import append_moments, step_coefficients
+from oscbudget.engine.gyro_analytic import closed_loop_piece, conventional_piece, oscillogyro_piece
+from oscbudget.engine.schuler import N_INS_MOMENTS, schuler_step, schuler_trig
+from oscbudget.engine.threads import over_threads
 
 #: relative tolerance of every peak metric (the refinement's sampling error bound)
 PEAK_RTOL = 1e-3
@@ -205,7 +205,7 @@ class Gyro(NamedTuple):
     conventional model mxB, mzB hold m x_c / H, m z_c / H and cvc, cvk (ns, nc) its
     vibration drift terms); fpole, fres (ns, n_f) the demodulator low-pass's poles and
     residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop), ctorque
-    (ns, 2, N) the gimbal torque's forcing of its modes (gyro.analytic.closed_loop_piece); spin
+    (ns, 2, N) the gimbal torque's forcing of its modes (engine.gyro_analytic.closed_loop_piece); spin
     e^{i psi0}, the rotor's angle at t = 0 (the spin phase)."""
 
     mxB: np.ndarray
@@ -267,7 +267,7 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
             return nm, q
         return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
                                  (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))
-    w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # gyro.analytic.conventional_drift
+    w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # engine.gyro_analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
     return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q
 

@@ -5,7 +5,7 @@ platform's S, v, b_c (and phi, the integral of a rate gyro's indicated rate).
 
 **The hinge.** Eq. (2) is written theta'' = -p^2 theta - 2 zeta p theta' + g(t, theta, theta'),
 where g holds everything else: the unbalance forcing, the turn terms and every nonlinear and
-parametric term (gyro.ode.hinge_acceleration less the linear part). It is integrated by the
+parametric term (engine.gyro_ode.hinge_acceleration less the linear part). It is integrated by the
 Lawson form of a Runge-Kutta method: the linear part is carried exactly by its 2 x 2
 propagator e^{A h}, the rest by the stages of Dormand and Prince's 8th-order DOP853 tableau
 (taken from scipy.integrate.DOP853, the solver a user would otherwise call) at a fixed step.
@@ -23,7 +23,7 @@ modes' propagators from the earlier stages' theta are summed over the modes once
 stage adds them once and then each mode's own e^{mu c h} zeta_k (_stage_modes).
 
 **The platform.** Over one step the Schuler loop moves by parts in 1e-7, so it takes the
-analytic tier's exact step (ins.schuler) with the moments of its input from the cubic Hermite
+analytic tier's exact step (engine.schuler) with the moments of its input from the cubic Hermite
 interpolant of W (W and W' are known exactly at both ends of every step). The same
 interpolant finds the peak of |W| and of the tilt between step ends.
 
@@ -72,10 +72,10 @@ from scipy.integrate import DOP853
 
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.engine.bundles import Mission, Outputs, Platform
-from oscbudget.expoly import append_moments
-from oscbudget.gyro.ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
-from oscbudget.ins.schuler import N_INS_MOMENTS, schuler_position, schuler_tilt, schuler_trig, schuler_velocity
-from oscbudget.threads import over_threads
+from oscbudget.engine.expoly import append_moments
+from oscbudget.engine.gyro_ode import SMALL_ANGLE, hinge_acceleration, small_angle_trig
+from oscbudget.engine.schuler import N_INS_MOMENTS, schuler_position, schuler_tilt, schuler_trig, schuler_velocity
+from oscbudget.engine.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 128
@@ -107,7 +107,7 @@ def _hermite_moments(n_moments: int) -> np.ndarray:
 
 HERMITE_MOMENTS = _hermite_moments(N_INS_MOMENTS + 1)
 if N_INS_MOMENTS != 4:  # _platform_steps passes the platform's four velocity moments as a tuple
-    raise ImportError(f"_platform_steps passes 4 velocity moments, ins.schuler has {N_INS_MOMENTS}")
+    raise ImportError(f"_platform_steps passes 4 velocity moments, engine.schuler has {N_INS_MOMENTS}")
 #: the step, in radians of the fastest of p, omega and the vibration frequencies, without
 #: run.ode_tolerance
 STEP_PHASE = 1.3
@@ -1406,7 +1406,7 @@ class Setting(NamedTuple):
 
 class Gyro(NamedTuple):
     """The gyro per sample (ns,): B, CmA, k, cdamp, mxc, mzc, omega as
-    gyro.ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
+    engine.gyro_ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
     of the linear part; inv_gain 1 / the calibrated scale factor, or with loop_closed the
     servo's kappa = -beta / G_d (gyro.loop), so that W is the platform's drift; fpole, fres
     (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0;

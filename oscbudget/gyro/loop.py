@@ -33,7 +33,7 @@ driven by the forcing f/B of the unbalance and vibration and by the gimbal torqu
 x = V y, it is a bank of first-order complex modes y_j' = lam_j y_j + (V^-1 e_theta')_j f/B
 with the output Y = sum_j (C V)_j y_j: poles lam_j and residues rho_j = (C V)_j
 (V^-1 e_theta')_j, the same form as the demodulator's own low-pass, so the analytic tier passes
-every piece of the forcing through it exactly (gyro.analytic.closed_loop_piece).
+every piece of the forcing through it exactly (engine.gyro_analytic.closed_loop_piece).
 
 **What the loop keeps** (the final-value theorem; docs/equations.md). In the demodulated frame
 the pick-off angle's response to a case rate W is P(s) W, P(0) = P_0; the servo closes

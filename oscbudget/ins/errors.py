@@ -18,7 +18,7 @@ A vendor's one-sided density is sqrt(2) larger for the same noise.
 The terms are drifts in the standard's model equation (IEEE Std 1431/813): output = input
 rate + drift. A platform servoed to null the gyro's output turns at minus its drift, so -e
 enters psi' through the model's input map G, which takes the platform's drift (the tiers' W
-times navigation.platform_sign). A displacement gyro read open loop offsets the tilt by
+times navigation.flight.platform_sign). A displacement gyro read open loop offsets the tilt by
 minus its indicated angle, so there -alpha enters as the model's u_d. The servo's own dynamics (its bandwidth, tens of rad/s
 against the Schuler loop's 1.2e-3 rad/s) are not in the error terms' path.
 """

@@ -4,7 +4,7 @@ gain, applied to every Monte-Carlo sample at once.
 The filter's state is the platform model's (ins.linear) augmented with random constants that
 carry the gyro's error: its model is u_mean(t) + sum_k c_k phi_k(t), the mean and leading
 principal components of the gyro's error over a pilot ensemble of the profile's own
-distributions (navigation.pilot_model), each c_k of unit variance. That is a statistical
+distributions (navigation.plan.pilot_model), each c_k of unit variance. That is a statistical
 linearisation of the error in all the dispersed inputs at once, their products included. So
 the prior covariance of every gyro error comes from the sampled distributions; the process
 noise Q is what is truly white: the accelerometers' velocity random walk (exact, by Van

@@ -74,7 +74,7 @@ class LinearIns:
 
 
 def single_axis_model(gravity: float, radius: float, rate_mode: bool) -> LinearIns:
-    """The seed's single-axis loop; the same loop as ins.schuler, in psi form.
+    """The seed's single-axis loop; the same loop as engine.schuler, in psi form.
 
     Parameters
     ----------

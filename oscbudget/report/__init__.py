@@ -21,8 +21,8 @@ from jinja2.sandbox import SandboxedEnvironment
 from markupsafe import Markup, escape
 
 from oscbudget.errors import ResultsError
-from oscbudget.files import write_atomic
-from oscbudget.folder import ResultsFolder
+from oscbudget.results.files import write_atomic
+from oscbudget.results.folder import ResultsFolder
 
 HTML = "report.html"
 PDF = "report.pdf"

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from oscbudget.folder import TRACES, ResultsFolder
+from oscbudget.analyses.sensitivity import rank_correlations
+from oscbudget.analyses.stats import wilks_samples
 from oscbudget.report import figures
-from oscbudget.sensitivity import rank_correlations
-from oscbudget.stats import wilks_samples
+from oscbudget.results.folder import TRACES, ResultsFolder
 
 #: display scale per SI unit: (factor, unit shown)
 SCALES = {"rad": (1e6, "urad"), "rad/s": (180 / math.pi * 3600, "deg/h"), "m": (1.0, "m"), "m/s": (1.0, "m/s"),

@@ -18,7 +18,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
 
-from oscbudget.stats import quantile_ci  # noqa: E402
+from oscbudget.analyses.stats import quantile_ci  # noqa: E402
 
 plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "grid.alpha": 0.3,
                      "svg.fonttype": "none", "svg.hashsalt": "oscbudget", "figure.constrained_layout.use": True})

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import qmc
 
-from oscbudget import streams
 from oscbudget.config.schema import Dist, MissionProfile, Param
+from oscbudget.sampling import streams
 
 _EPS = 2.0**-54
 

@@ -2,19 +2,17 @@
 
 numba caches each compiled function by the file it is written in, and takes a cached kernel
 as valid while that one file is unchanged. A kernel inlines functions and freezes constants
-from other modules (gyro.ode.hinge_acceleration into engine.ode, ins.schuler into both
-engines, gyro.demod.DROP into gyro.analytic and vibration): after a change to one of those
+from other modules (engine.gyro_ode.hinge_acceleration into engine.ode, engine.schuler into
+both tiers' engines, gyro.demod.DROP into engine.gyro_analytic and engine.vibration): after a change to one of those
 alone (an edit, a `git pull` into an editable install), numba would load the old kernel,
 with the old physics, and say nothing. So the sources of the modules whose code ends up in
 kernels (KERNEL_SOURCES, not every file: an edit of the CLI costs no recompile) are hashed,
 and where the hash is not the one the cache was made from, the cached kernels of those
 modules are deleted; numba then compiles them afresh.
 
-The guard, `keep_cache_true`, runs when the packages that hold kernels reading other
-modules are imported (oscbudget.gyro, which engine.analytic, engine.ode and vibration import
-before they define their kernels, and oscbudget.engine), before any of their kernels is first
-called (numba reads its cache at a kernel's first call). The other kernel modules' kernels
-read only their own module, which numba's own check of the file covers. It looks where numba
+The guard, `keep_cache_true`, runs when oscbudget.engine, the package that holds every
+kernel module, is imported: before any of its modules is, and so before any kernel is first
+called (numba reads its cache at a kernel's first call). It looks where numba
 keeps the cache (`cache_dir`: under NUMBA_CACHE_DIR when that is set, else the
 ``__pycache__`` beside each source, else numba's user-wide cache) and deletes there only the
 index (.nbi) and data (.nbc) files numba names after these modules: never another project's
@@ -41,20 +39,21 @@ from collections.abc import Sequence
 from pathlib import Path
 
 #: the package's folder, as numba sees its files (absolute, links not resolved)
-PACKAGE = Path(os.path.abspath(__file__)).parent
+PACKAGE = Path(os.path.abspath(__file__)).parent.parent
 #: the modules whose code ends up in compiled kernels, relative to the package: those that
-#: define njit functions and those whose names the kernels read (gyro/demod: DROP)
+#: define njit functions (all in engine/) and those whose names the kernels read (gyro/demod:
+#: DROP)
 KERNEL_SOURCES = (
     "engine/analytic.py",
+    "engine/expoly.py",
+    "engine/gyro_analytic.py",
+    "engine/gyro_ode.py",
     "engine/ode.py",
-    "expoly.py",
-    "gyro/analytic.py",
+    "engine/platform.py",
+    "engine/schuler.py",
+    "engine/seeding.py",
+    "engine/vibration.py",
     "gyro/demod.py",
-    "gyro/ode.py",
-    "ins/kernel.py",
-    "ins/schuler.py",
-    "seeding.py",
-    "vibration.py",
 )
 #: the file, in each folder of the cache, that holds the hash of the sources it was made from
 MARKER = "numba-source.sha256"

@@ -1,21 +1,75 @@
-"""Vibration in closed form: the mean square of the steady reading of one sine line
-(line_mean_square), the random vibration's expected RMS from its PSD (vibration_noise_rms),
-and the bound on what the analytic tier leaves out of the reading (ripple_bound), which the
-tiers' judge allows for."""
+"""Vibration in closed form: a random vibration's PSD (psd_at) and the windows the
+instrument reads it in (reading_windows), the mean square of the steady reading of one sine
+line (line_mean_square), the random vibration's expected RMS from its PSD
+(vibration_noise_rms), and the bound on what the analytic tier leaves out of the reading
+(ripple_bound), which the tiers' judge allows for.
+
+Here, not beside the tiers, because line_mean_square's closed loop is a compiled kernel that
+freezes the demodulator's DROP; nothing here reads the profile (a RandomVibration and the
+mission's arrays are taken as they are)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
-from oscbudget.config.schema import RandomVibration
+from oscbudget.engine.gyro_analytic import linear_steady_state, vibration_terms
 from oscbudget.gyro import loop
-from oscbudget.gyro.analytic import linear_steady_state, vibration_terms
-from oscbudget.gyro.demod import DROP
+from oscbudget.gyro.demod import DROP, reading_band
 from oscbudget.gyro.params import GyroConstants
-from oscbudget.mission import MissionArrays, psd_at, reading_windows
+
+if TYPE_CHECKING:
+    from oscbudget.config.schema import RandomVibration
+    from oscbudget.sampling.mission import MissionArrays
+
+
+def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
+    """The one-sided PSD: straight lines on log-log axes between the breakpoints, zero
+    outside them.
+
+    Parameters
+    ----------
+    rv : RandomVibration
+        The random vibration.
+    nu : numpy.ndarray
+        Angular frequencies [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        S(nu) [(m/s^2)^2/Hz], shaped as nu.
+    """
+    nu = np.asarray(nu, dtype=float)
+    x, y = np.log(rv.nu), np.log(rv.psd)
+    inside = (nu >= rv.nu[0]) & (nu <= rv.nu[-1])
+    out = np.zeros_like(nu)
+    out[inside] = np.exp(np.interp(np.log(nu[inside]), x, y))
+    return out
+
+
+def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where the instrument reads a vibration along rv.axis, per sample, cut to the PSD's
+    band: axial vibration within reading_band() omega of omega; lateral, which the spin
+    turns into nu +- omega, within that of 0 and of 2 omega.
+
+    Parameters
+    ----------
+    rv : RandomVibration
+        The random vibration.
+    omega : numpy.ndarray
+        The spin rate per sample (n,) [rad/s].
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        (lo, hi) (n,) per window [rad/s].
+    """
+    edge = reading_band() * omega
+    centres = (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
+    return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
 def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis: str, nu: np.ndarray,
@@ -25,7 +79,7 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
     scale factor, the squared magnitudes of its components summed. With the loop closed
     (modes), of the platform's drift: each half of the forcing at i nu_h through the loop's
     transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where the
-    demodulator passes it at less than DROP, as gyro.analytic.closed_loop_piece does.
+    demodulator passes it at less than DROP, as engine.gyro_analytic.closed_loop_piece does.
 
     Parameters
     ----------

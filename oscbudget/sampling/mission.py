@@ -12,11 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget import streams
-from oscbudget.config.schema import Dist, MissionProfile, RandomVibration, Segment
+from oscbudget.config.schema import Dist, MissionProfile, Segment
+from oscbudget.engine.vibration import psd_at, reading_windows
 from oscbudget.errors import Problem, ProfileError
-from oscbudget.gyro.demod import reading_band
-from oscbudget.sampling import SampleSet
+from oscbudget.sampling import SampleSet, streams
 
 
 @dataclass(frozen=True)
@@ -115,52 +114,6 @@ def _check_segment(profile: MissionProfile, i: int, s: Segment, start: np.ndarra
 
 #: lines per window of a random vibration's realisation
 RANDOM_LINES = 64
-
-
-def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
-    """The one-sided PSD: straight lines on log-log axes between the breakpoints, zero
-    outside them.
-
-    Parameters
-    ----------
-    rv : RandomVibration
-        The random vibration.
-    nu : numpy.ndarray
-        Angular frequencies [rad/s].
-
-    Returns
-    -------
-    numpy.ndarray
-        S(nu) [(m/s^2)^2/Hz], shaped as nu.
-    """
-    nu = np.asarray(nu, dtype=float)
-    x, y = np.log(rv.nu), np.log(rv.psd)
-    inside = (nu >= rv.nu[0]) & (nu <= rv.nu[-1])
-    out = np.zeros_like(nu)
-    out[inside] = np.exp(np.interp(np.log(nu[inside]), x, y))
-    return out
-
-
-def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Where the instrument reads a vibration along rv.axis, per sample, cut to the PSD's
-    band: axial vibration within reading_band() omega of omega; lateral, which the spin
-    turns into nu +- omega, within that of 0 and of 2 omega.
-
-    Parameters
-    ----------
-    rv : RandomVibration
-        The random vibration.
-    omega : numpy.ndarray
-        The spin rate per sample (n,) [rad/s].
-
-    Returns
-    -------
-    list of (numpy.ndarray, numpy.ndarray)
-        (lo, hi) (n,) per window [rad/s].
-    """
-    edge = reading_band() * omega
-    centres = (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
-    return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
 def random_lines(profile: MissionProfile, samples: SampleSet,

@@ -2,7 +2,7 @@
 by SeedSequence(run.seed, spawn_key=KEY): a sample's draws depend on the seed and its index
 only, never on how the run is cut into chunks, threads or workers, and no two streams share
 a key. The per-sample streams are seeded for a block of samples at once in compiled code
-(oscbudget.seeding), bit for bit as numpy seeds them. A new stream takes a new key here (the first entry after the sample index, or a new
+(oscbudget.engine.seeding), bit for bit as numpy seeds them. A new stream takes a new key here (the first entry after the sample index, or a new
 constant), and never reuses one: that would correlate what must be independent.
 
     key             what it draws                                       module
@@ -23,7 +23,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from oscbudget import seeding
+from oscbudget.engine import seeding
 
 RANDOM_VIBRATION = 1
 NAVIGATION_NOISE = 2

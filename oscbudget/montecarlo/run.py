@@ -1,7 +1,7 @@
 """The Monte-Carlo run: the stages chained, one block of samples at a time, over chunks.
 
     profile -> drawn inputs (sampling.draw) -> gyro output (tiers.gyro_inputs, gyro_stage)
-            -> platform and filter (navigation.fly) -> metrics per sample
+            -> platform and filter (navigation.flight.fly) -> metrics per sample
 
 `simulate` runs one block of samples (optionally keeping histories); `run_budget` runs the
 whole profile in chunks on a backend, so memory stays flat in the number of samples.
@@ -17,18 +17,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oscbudget import navigation, streams
-from oscbudget.chunks import Chunk, Store
+from oscbudget.analyses.stats import Largest, OrderedSum
+from oscbudget.config.metrics import engine_metric_names
 from oscbudget.config.schema import Limit, MissionProfile
+from oscbudget.engine.vibration import vibration_noise_rms
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
-from oscbudget.memory import available as memory_available
-from oscbudget.metrics import engine_metric_names
-from oscbudget.mission import force_moments, mission_arrays
-from oscbudget.navigation import NavBlock, NavPlan
-from oscbudget.sampling import SampleSet, draw, saltelli_rows
-from oscbudget.stats import Largest, OrderedSum
-from oscbudget.tiers import (
+from oscbudget.montecarlo.chunks import Chunk, Store
+from oscbudget.montecarlo.memory import available as memory_available
+from oscbudget.montecarlo.tiers import (
     Histories,
     first_metric,
     gyro_inputs,
@@ -38,10 +35,16 @@ from oscbudget.tiers import (
     output_times,
     resolve_step,
 )
-from oscbudget.vibration import vibration_noise_rms
+from oscbudget.navigation.consistency import LARGEST, check_sums, windows
+from oscbudget.navigation.consistency import consistency as filter_consistency
+from oscbudget.navigation.flight import NavBlock, fly, platform_sign
+from oscbudget.navigation.plan import N_MOMENTS, NavPlan, bytes_per_step, pilot_samples
+from oscbudget.navigation.plan import plan as navigation_plan
+from oscbudget.sampling import SampleSet, draw, saltelli_rows, streams
+from oscbudget.sampling.mission import force_moments, mission_arrays
 
 if TYPE_CHECKING:
-    from oscbudget.execution import Backend
+    from oscbudget.montecarlo.execution import Backend
 
 #: samples per chunk: bounds memory (the kernel itself needs O(1) per sample)
 CHUNK = 20_000
@@ -182,7 +185,7 @@ def _why_not_given(profile: MissionProfile, metric: str) -> str:
 
 
 def nav_plan(profile: MissionProfile) -> NavPlan:
-    """The run's navigation plan (navigation.plan), the filter's model of the gyro from
+    """The run's navigation plan (navigation.plan.plan), the filter's model of the gyro from
     the analytic tier (the ODE tier for turn rates) without random vibration, whose
     realisation the filter cannot know.
 
@@ -203,15 +206,15 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     t = output_times(profile.motion.duration, profile.run.output_step)
     pilot, force = None, None
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
-        h = simulate(quiet, navigation.pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
+        h = simulate(quiet, pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
         assert h is not None and h.w_moments is not None
-        sign = navigation.platform_sign(profile)
+        sign = platform_sign(profile)
         pilot = (sign * h.w, sign * h.w_moments)
         if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
             nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
                                 values={d.path: np.array([d.nominal()]) for d in profile.dispersed()})
-            force = force_moments(mission_arrays(profile, nominal), t, navigation.N_MOMENTS)
-    return navigation.plan(profile, t, pilot, force)
+            force = force_moments(mission_arrays(profile, nominal), t, N_MOMENTS)
+    return navigation_plan(profile, t, pilot, force)
 
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
@@ -238,9 +241,9 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
     plan : NavPlan, optional
         The run's navigation plan (made here when not given).
     noise : frozenset of str, optional
-        The navigation truth's random sources kept on (navigation.NOISES); None: all.
+        The navigation truth's random sources kept on (navigation.flight.NOISES); None: all.
     reading : bool
-        Keep the gyro's indicated angle (navigation.fly; with gyro.errors).
+        Keep the gyro's indicated angle (navigation.flight.fly; with gyro.errors).
 
     Returns
     -------
@@ -266,9 +269,9 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         assert out.histories is not None and out.conventional_histories is not None  # moments were asked for
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
         plan = plan or nav_plan(profile)
-        force = force_moments(inp.mission, plan.t, navigation.N_MOMENTS) if plan.accel else None
-        sign = navigation.platform_sign(profile)
-        nav = navigation.fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
+        force = force_moments(inp.mission, plan.t, N_MOMENTS) if plan.accel else None
+        sign = platform_sign(profile)
+        nav = fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
                              force=force)
         metrics.update(nav.metrics)
@@ -317,7 +320,7 @@ def with_overrides(profile: MissionProfile, **run: Any) -> MissionProfile:
 
 
 def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
-    """One chunk of sample indices, for any backend: its columns by kind (oscbudget.chunks).
+    """One chunk of sample indices, for any backend: its columns by kind (oscbudget.montecarlo.chunks).
     shared = (profile, navigation plan)."""
     profile, plan = shared
     start, stop = task
@@ -325,8 +328,8 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
     nav = {}
     if block.nav is not None and block.nav.nees is not None:
         assert block.nav.nse is not None and block.nav.nse_free is not None
-        nav = navigation.check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free,
-                                    navigation.windows(plan) if plan is not None else None)
+        nav = check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free,
+                                    windows(plan) if plan is not None else None)
     return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav,
             "sa": _saltelli_chunk(profile, plan, block.samples) if profile.run.design == "saltelli" else {}}
 
@@ -405,7 +408,7 @@ def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worker
         before the Monte Carlo, not found by a MemoryError after it.
     """
     if plan is not None:
-        per_sample = plan.t.size * navigation.bytes_per_step(plan)
+        per_sample = plan.t.size * bytes_per_step(plan)
         room = 0.5 * memory_available()
         if per_sample > room:
             raise ProfileError([Problem("run.output_step", None, f"one sample's navigation histories need "
@@ -432,10 +435,10 @@ def _tasks(n: int, chunk: int, held: list[tuple[int, int]]) -> list[tuple[int, i
 def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callable[[int], None] | None = None,
                backend: Backend | None = None, store: Store | None = None, resume: bool = False) -> BudgetResult:
     """Run every sample of the profile, in chunks of sample indices, on a backend of
-    oscbudget.execution (in this process by default). The numbers do not depend on the
+    oscbudget.montecarlo.execution (in this process by default). The numbers do not depend on the
     backend, its worker count or the chunk size.
 
-    Each finished chunk goes to the store as it comes (oscbudget.chunks: a ChunkStore on
+    Each finished chunk goes to the store as it comes (oscbudget.montecarlo.chunks: a ChunkStore on
     disk, by default a MemoryStore) and is not kept; with resume the chunks already in the
     store are not computed again, and a store of a run with fewer samples is grown (its
     chunks, then new ones from its last sample on). The result reads its columns from the store, so it is
@@ -461,8 +464,8 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
     -------
     BudgetResult
     """
-    from oscbudget.chunks import MemoryStore
-    from oscbudget.execution import InProcess
+    from oscbudget.montecarlo.chunks import MemoryStore
+    from oscbudget.montecarlo.execution import InProcess
 
     t0 = time.perf_counter()
     backend = backend or InProcess()
@@ -486,13 +489,13 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
             store.save(*t, r)
         names = names or {kind: list(cols) for kind, cols in r.items()}
         for k, v in r["nav"].items():
-            checks.setdefault(k, Largest() if k in navigation.LARGEST else OrderedSum()).add(v)
+            checks.setdefault(k, Largest() if k in LARGEST else OrderedSum()).add(v)
         if progress:
             progress(t[1] - t[0])
     next(computed, None)  # let the backend finish (a process pool shuts down)
     consistency = None
     if plan is not None and plan.design is not None:
-        consistency = navigation.consistency(plan, {k: v.total for k, v in checks.items() if v.total is not None},
+        consistency = filter_consistency(plan, {k: v.total for k, v in checks.items() if v.total is not None},
                                              n) if checks \
             else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
     return BudgetResult(

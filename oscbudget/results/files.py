@@ -204,7 +204,7 @@ class FolderLock:
 
 #: the marker of a folder oscbudget writes results into: the names it wrote there
 MARKER = ".oscbudget.json"
-#: the run's finished chunks (oscbudget.chunks), kept beside its results
+#: the run's finished chunks (oscbudget.montecarlo.chunks), kept beside its results
 CHUNKS = ".chunks"
 
 

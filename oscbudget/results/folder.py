@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from oscbudget.errors import ResultsError
-from oscbudget.files import CHUNKS, MARKER, mark, not_finite, owned, strangers, write_atomic
+from oscbudget.results.files import CHUNKS, MARKER, mark, not_finite, owned, strangers, write_atomic
 
 SUMMARY = "summary.json"
 SAMPLES = "samples.parquet"

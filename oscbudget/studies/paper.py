@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from oscbudget.budget import simulate
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, ServoSpec
 from oscbudget.config.units import G0
-from oscbudget.files import write_atomic
 from oscbudget.gyro.params import LN20, natural_frequency
+from oscbudget.montecarlo.run import simulate
+from oscbudget.results.files import write_atomic
 from oscbudget.sampling import SampleSet
 
 R_EARTH = 6_371_000.0

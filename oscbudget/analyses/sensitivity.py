@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget import streams
+from oscbudget.sampling import streams
 
 
 def rank_correlations(inputs: list[str], outputs: list[str],

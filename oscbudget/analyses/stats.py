@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.metrics import METRICS
+from oscbudget.config.metrics import METRICS
 
 
 def quantile_ci(values: np.ndarray, q: float, confidence: float = 0.95) -> tuple[float | None, float | None]:
@@ -51,7 +51,7 @@ def describe(name: str, values: np.ndarray) -> dict:
     Parameters
     ----------
     name : str
-        A metric name (metrics.METRICS).
+        A metric name (config.metrics.METRICS).
     values : numpy.ndarray
         Its values over the samples [SI].
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from oscbudget import navigation
-from oscbudget.budget import nav_plan, simulate, with_overrides
 from oscbudget.config.schema import MissionProfile
+from oscbudget.montecarlo.run import nav_plan, simulate, with_overrides
+from oscbudget.montecarlo.tiers import output_times
+from oscbudget.navigation.flight import platform_sign
+from oscbudget.navigation.plan import bytes_per_step
 from oscbudget.sampling import draw
-from oscbudget.tiers import output_times
 
 #: samples whose histories a report draws
 TRACE_SAMPLES = 100
@@ -52,14 +53,14 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
         b = simulate(coarse, draw(profile, 0, n), histories=True)
         sl = slice(None)
     else:
-        per_sample = t_run.size * (navigation.bytes_per_step(plan) + 2 * 8 * plan.design.dim if plan.design else
-                                   navigation.bytes_per_step(plan) + 8 * plan.model.dim)
+        per_sample = t_run.size * (bytes_per_step(plan) + 2 * 8 * plan.design.dim if plan.design else
+                                   bytes_per_step(plan) + 8 * plan.model.dim)
         n = max(1, min(n, int(TRACE_BYTES // per_sample)))
         b = simulate(profile, draw(profile, 0, n), histories=True, plan=plan)
         sl = slice(None, None, stride)
     h, hc = b.histories, b.conventional
     assert h is not None and hc is not None  # histories=True
-    w = -navigation.platform_sign(profile) * h.w[:, sl]
+    w = -platform_sign(profile) * h.w[:, sl]
     out = {"t": h.t[sl], "w": w, "tilt": h.tilt[:, sl], "position": h.position[:, sl],
            "conventional_position": hc.position[:, sl]}
     if plan is not None and b.nav is not None and b.nav.histories is not None:

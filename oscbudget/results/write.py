@@ -1,4 +1,4 @@
-"""A run's results written into its folder (oscbudget.folder): summary.json and its numbers,
+"""A run's results written into its folder (oscbudget.results.folder): summary.json and its numbers,
 samples.parquet a chunk at a time, the profile and the traces.
 
 Everything is staged in a hidden sibling folder and swapped in whole (ResultsFolder.staged),
@@ -22,14 +22,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
-from oscbudget.budget import BudgetResult, Columns, saltelli_column
+from oscbudget.montecarlo.run import BudgetResult, Columns, saltelli_column
 from oscbudget.config.schema import MissionProfile
-from oscbudget.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
-from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
+from oscbudget.results.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
+from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
-from oscbudget.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
-from oscbudget.stats import summarize
-from oscbudget.tiers import (
+from oscbudget.analyses.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
+from oscbudget.analyses.stats import summarize
+from oscbudget.montecarlo.tiers import (
     FINAL_RTOL,
     PILOT_SAMPLES,
     TIER_RTOL,
@@ -187,7 +187,7 @@ def sensitivity(result: BudgetResult) -> dict:
     """summary.json's sensitivity (DESIGN.md: metric -> input -> rank_correlation,
     first_order, first_order_ci; with run.design saltelli total_order, total_order_ci too)
     and sensitivity_method (the estimators and their samples): every headline metric's to
-    every dispersed input, from the run's own samples (oscbudget.sensitivity.indices), the
+    every dispersed input, from the run's own samples (oscbudget.analyses.sensitivity.indices), the
     first-order indices and the total-order ones from the Saltelli design's rows where the
     run has them (sensitivity.saltelli_indices); both None where nothing varies.
 

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from oscbudget.threads import over_threads
+from oscbudget.engine.threads import over_threads
 
 
 @njit(cache=True, inline="always")

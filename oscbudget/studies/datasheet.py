@@ -63,17 +63,17 @@ from typing import Any
 
 import numpy as np
 
-from oscbudget import allan
-from oscbudget.budget import chunk_size, nav_plan, simulate
+from oscbudget.analyses import allan
+from oscbudget.analyses.stats import quantile_ci
+from oscbudget.config.distributions import nominal
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
-from oscbudget.distributions import nominal
+from oscbudget.engine.vibration import line_mean_square, vibration_noise_rms
 from oscbudget.gyro import loop
+from oscbudget.montecarlo.run import chunk_size, nav_plan, simulate
+from oscbudget.montecarlo.tiers import GyroInputs, first_metric, gyro_inputs, output_times, servo
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.stats import quantile_ci
-from oscbudget.tiers import GyroInputs, first_metric, gyro_inputs, output_times, servo
-from oscbudget.vibration import line_mean_square, vibration_noise_rms
 
 #: arcseconds per radian, and so deg/h per rad/s
 ARCSEC = 180.0 / math.pi * 3600.0
@@ -471,12 +471,12 @@ ALLAN_MIN_POINTS = 17
 
 def allan_deviation(profile: MissionProfile, samples: SampleSet) -> dict | None:
     """The Allan deviation of each sample's indicated angle per carried case axis
-    (navigation.fly's reading), twice: the error terms alone, as a static test reads them,
+    (navigation.flight.fly's reading), twice: the error terms alone, as a static test reads them,
     and in the mission, with the tier's response to its accelerations added. Each with its
     band over the samples, the samples' mean Allan variance with its interval, and the
     standard's terms read from it (allan.read_terms); beside them the curve the input terms
     make and the same reading of it. The readings are made a block of samples at a time
-    (budget.chunk_size: as many as the memory allows), so memory does not grow with the
+    (montecarlo.run.chunk_size: as many as the memory allows), so memory does not grow with the
     samples.
 
     Parameters

@@ -31,7 +31,7 @@ import numpy as np
 from oscbudget import __version__
 from oscbudget.config.schema import MissionProfile
 from oscbudget.errors import ResultsError
-from oscbudget.files import CHUNKS, mark, not_finite, owned, write_atomic
+from oscbudget.results.files import CHUNKS, mark, not_finite, owned, write_atomic
 
 FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed

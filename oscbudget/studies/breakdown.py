@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from oscbudget.budget import nav_plan, simulate
 from oscbudget.config.fields import labels
 from oscbudget.config.schema import Dist, MissionProfile
-from oscbudget.navigation import NavPlan
+from oscbudget.montecarlo.run import nav_plan, simulate
+from oscbudget.montecarlo.tiers import headline_metrics
+from oscbudget.navigation.plan import NavPlan
 from oscbudget.sampling import SampleSet, draw
-from oscbudget.tiers import headline_metrics
 
 #: a computed midpoint within this fraction of the row's sigma of the interpolated one closes
 #: its interval: 1 %, below the 2.2 % standard error of a sigma from 1,000 samples

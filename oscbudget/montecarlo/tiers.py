@@ -17,25 +17,24 @@ from typing import Any
 import numba
 import numpy as np
 
-from oscbudget import streams
 from oscbudget.config.fields import GYRO_PARAMETERS
+from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
 from oscbudget.config.profile import run_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
+from oscbudget.engine.gyro_analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHASE, integrate, step_for
+from oscbudget.engine.schuler import MAX_STEP
+from oscbudget.engine.vibration import ripple_bound
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro import loop
-from oscbudget.gyro.analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.gyro.checks import check_gyro_physics, unstable_key
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
-from oscbudget.ins.schuler import MAX_STEP
-from oscbudget.metrics import ENGINE_COLUMNS, engine_metric_names
-from oscbudget.mission import MissionArrays, mission_arrays, random_lines
-from oscbudget.sampling import SampleSet, draw
-from oscbudget.vibration import ripple_bound
+from oscbudget.sampling import SampleSet, draw, streams
+from oscbudget.sampling.mission import MissionArrays, mission_arrays, random_lines
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
 #: bound of vibration.ripple_bound): both peak searches are good to PEAK_RTOL = 1e-3, the ODE tier's
@@ -357,7 +356,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 
 def torque_forcing(modes: loop.LoopModes, torque: np.ndarray) -> np.ndarray:
     """The gimbal torque's forcing of each closed-loop mode at e^{i omega t} and
-    e^{-i omega t} (gyro.analytic.closed_loop_piece's torque).
+    e^{-i omega t} (engine.gyro_analytic.closed_loop_piece's torque).
 
     Parameters
     ----------

@@ -1,0 +1,2 @@
+"""Analyses on a result's samples, without simulating again: statistics and confidence
+bounds (`stats`), sensitivity indices (`sensitivity`), Allan deviation (`allan`)."""
