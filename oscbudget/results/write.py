@@ -22,13 +22,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
-from oscbudget.montecarlo.run import BudgetResult, Columns, saltelli_column
-from oscbudget.config.schema import MissionProfile
-from oscbudget.results.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
-from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
-from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
 from oscbudget.analyses.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
 from oscbudget.analyses.stats import summarize
+from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
+from oscbudget.config.schema import MissionProfile
+from oscbudget.montecarlo.run import BudgetResult, Columns, saltelli_column
 from oscbudget.montecarlo.tiers import (
     FINAL_RTOL,
     PILOT_SAMPLES,
@@ -38,6 +36,8 @@ from oscbudget.montecarlo.tiers import (
     servo,
     step_phase,
 )
+from oscbudget.results.folder import PROFILE, SAMPLES, SUMMARY, TRACES, ResultsFolder
+from oscbudget.sampling import RANDOM_SOURCES, saltelli_factors
 
 #: where the physics departs from the seed; carried into every summary (and report)
 PHYSICS_NOTES = {
