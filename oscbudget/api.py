@@ -16,6 +16,8 @@ Every number is in SI (radians, metres, seconds), as in summary.json; DESIGN.md 
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import logging
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -26,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from oscbudget.config.schema import Limit, MissionProfile
-from oscbudget.errors import OscBudgetError, Problem, ProfileError, RunError
+from oscbudget.errors import OscBudgetError, Problem, ProfileError, ResultsError, RunError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -44,6 +46,8 @@ log = logging.getLogger("oscbudget")
 
 #: the name a profile given as text is known by (a motion file it names is found in the current folder)
 TEXT = "<text>"
+#: a string longer than this is a profile's text, not a file's name (Linux's PATH_MAX)
+MAX_PATH = 4096
 
 
 class OscBudgetWarning(UserWarning):
@@ -56,9 +60,9 @@ def load_profile(source: str | Path) -> Profile:
     Parameters
     ----------
     source : str or Path
-        A profile's path, or its YAML text (a string holding a line break). A motion file
-        the profile names is found beside the profile's file; for text, in the current
-        folder.
+        A profile's path, or its YAML text (a string holding a line break, or empty). A
+        motion file the profile names is found beside the profile's file; for text, in the
+        current folder.
 
     Returns
     -------
@@ -72,8 +76,11 @@ def load_profile(source: str | Path) -> Profile:
     """
     from oscbudget.config.profile import load_profile as load
 
-    if isinstance(source, str) and "\n" in source:
+    if isinstance(source, str) and (not source.strip() or "\n" in source or "\r" in source
+                                    or len(source) > MAX_PATH):
         return load(TEXT, text=source)
+    if not isinstance(source, str | Path):
+        raise TypeError(f"load_profile: expected a path or the YAML text (str), got {type(source).__name__}")
     return load(source)
 
 
@@ -88,25 +95,44 @@ def _limits(limits: str | Path | Sequence[Mapping[str, Any] | Limit] | None,
         if profile is None:
             raise ValueError("no limits given, and no profile to take them from")
         return profile.limits, f"profile {profile.source}"
-    if isinstance(limits, str | Path):
+    if isinstance(limits, str) and ("\n" in limits or "\r" in limits):
+        chosen, problems = read_limits("the limits given", limits)
+        source = "the limits given"
+    elif isinstance(limits, str | Path):
         chosen, problems = read_limits(limits)
         source = str(limits)
-    else:
-        given = [limits] if isinstance(limits, Mapping) else list(limits)
-        if all(isinstance(lim, Limit) for lim in given):
-            return tuple(given), "the limits given"  # type: ignore[arg-type]
-        problems = [Problem(f"limits[{i}]", None, "expected a mapping {metric, percentile, max | min, confidence}, "
-                            f"got {type(lim).__name__}") for i, lim in enumerate(given) if not isinstance(lim, Mapping)]
-        if not problems:
-            import yaml
-
-            plain = [{str(k): _plain(v) for k, v in lim.items()} for lim in given if isinstance(lim, Mapping)]
-            chosen, problems = read_limits("the limits given", yaml.safe_dump({"limits": plain}, sort_keys=False))
-            problems = [Problem(q.path, None, q.message) for q in problems]  # lines of text nobody wrote
+    elif isinstance(limits, Limit | Mapping) or (isinstance(limits, Sequence) and not isinstance(limits, bytes)):
+        chosen, problems = _listed([limits] if isinstance(limits, Limit | Mapping) else list(limits))
         source = "the limits given"
+    else:
+        raise TypeError(f"limits: expected a limits file, its text, or a list of limits, got {type(limits).__name__}")
     if problems:
         raise ProfileError(problems, source=source)
     return chosen, source
+
+
+def _listed(given: list[Any]) -> tuple[tuple[Limit, ...], list[Problem]]:
+    """Limits given in Python, each a Limit or a mapping in the profile's syntax (read by the
+    profile's own reader, so a unit is checked as it is in a profile), in their order."""
+    import yaml
+
+    from oscbudget.config.profile import read_limits
+
+    out: list[Limit] = []
+    problems: list[Problem] = []
+    for i, lim in enumerate(given):
+        if isinstance(lim, Limit):
+            out.append(lim)
+        elif not isinstance(lim, Mapping):
+            problems.append(Problem(f"limits[{i}]", None, "expected a mapping {metric, percentile, max | min, "
+                                    f"confidence}}, got {type(lim).__name__}"))
+        else:
+            text = yaml.safe_dump({"limits": [{str(k): _plain(v) for k, v in lim.items()}]}, sort_keys=False)
+            read, found = read_limits("the limits given", text)
+            # the lines are those of text nobody wrote: left out
+            problems += [Problem(q.path.replace("limits[0]", f"limits[{i}]", 1), None, q.message) for q in found]
+            out.extend(read)
+    return (tuple(out) if not problems else ()), problems
 
 
 def _plain(value: Any) -> Any:
@@ -132,10 +158,12 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
         Replaces run.samples [-].
     seed : int, optional
         Replaces run.seed [-].
-    model : {"analytic", "ode"}, optional
-        Replaces run.model.
+    model : str, optional
+        Replaces run.model: "analytic" or "ode".
     workers : int, optional
         Worker processes on this machine (default: this process, every core's thread).
+        The workers are started afresh and import the calling script: in a script, call
+        `run` under ``if __name__ == "__main__":``.
     scheduler : str, optional
         A Dask scheduler's address (tcp://host:port) to run the chunks on.
     until_decided : bool
@@ -149,8 +177,10 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
     max_samples : int, optional
         The most samples `until_decided` grows to (default 16 times run.samples) [-].
     checkpoint : str or Path, optional
-        A folder that keeps each finished chunk (in its ``.chunks``), so that a stopped
-        run can be finished with `resume`.
+        A results folder (new, empty or oscbudget's own) that keeps each finished chunk in
+        its ``.chunks``, so that a stopped run can be finished with `resume`; one run at a
+        time holds it. The run reads its columns from there: a later run in the same
+        folder replaces them (the first run's columns then raise ResultsError).
     resume : bool
         Load the chunks `checkpoint` holds instead of computing them again.
     progress : callable, optional
@@ -173,7 +203,7 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
     NumericalError
         A sample gave a NaN or an infinity.
     """
-    from oscbudget.config.profile import run_problems, warnings_for
+    from oscbudget.config.profile import run_problems
     from oscbudget.montecarlo.run import limit_problems, with_overrides
 
     if not isinstance(profile, MissionProfile):
@@ -183,6 +213,12 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
         raise RunError("give workers or scheduler, not both")
     if max_samples is not None and not until_decided:
         raise RunError("max_samples caps until_decided: give both")
+    if limits is not None and not until_decided:
+        raise RunError("limits are what until_decided judges: to judge a run, give them to gate(run, limits)")
+    if resume and checkpoint is None:
+        raise RunError("resume finishes the run a checkpoint folder holds: give checkpoint")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise RunError(f"scheduler: expected a Dask scheduler's address (tcp://host:port), got {scheduler!r}")
     prof = with_overrides(profile, samples=samples, seed=seed, model=model)
     chosen, source = _limits(limits, prof) if until_decided else ((), "")
     problems = run_problems(prof) + limit_problems(prof, prof.limits, "")
@@ -190,16 +226,34 @@ def run(profile: Profile | str | Path, *, samples: int | None = None, seed: int 
         problems += limit_problems(prof, chosen, source)
     if problems:
         raise ProfileError(problems, source=prof.source)
-    if checkpoint is not None:
-        from oscbudget.results.folder import ResultsFolder
-
-        ResultsFolder(checkpoint).check_writable()
     if until_decided and not chosen:
         raise RunError("until_decided judges limits: give them in the profile's limits: list or as limits")
+    if checkpoint is None:
+        return _warned(prof, workers, scheduler, chosen, source, until_decided, max_samples, None, False, progress)
+    from oscbudget.results.files import FolderLock
+    from oscbudget.results.folder import ResultsFolder
+
+    ResultsFolder(checkpoint).check_writable()
+    lock = FolderLock(checkpoint)
+    try:
+        lock.acquire()  # one run at a time in a folder (a command's own run holds it already: re-entrant)
+    except BlockingIOError:
+        raise ResultsError(f"{checkpoint} is in use by another oscbudget process (pid and command: {lock.holder()}); "
+                           "wait for it to finish, or choose another folder") from None
+    try:
+        return _warned(prof, workers, scheduler, chosen, source, until_decided, max_samples, checkpoint, resume,
+                       progress)
+    finally:
+        lock.release()
+
+
+def _warned(prof: MissionProfile, *args: Any) -> Run:
+    """The profile's warnings (OscBudgetWarning), then its Monte Carlo (_monte_carlo's arguments)."""
+    from oscbudget.config.profile import warnings_for
+
     for w in warnings_for(prof):
-        warnings.warn(w, OscBudgetWarning, stacklevel=2)
-    return _monte_carlo(prof, workers, scheduler, chosen, source, until_decided, max_samples, checkpoint,
-                        resume, progress)
+        warnings.warn(w, OscBudgetWarning, stacklevel=3)
+    return _monte_carlo(prof, *args)
 
 
 def _check_overrides(samples: int | None, seed: int | None, model: str | None, workers: int | None,
@@ -281,6 +335,20 @@ def _monte_carlo(prof: MissionProfile, workers: int | None, scheduler: str | Non
         numba.set_num_threads(threads)
 
 
+def _chunk_record(result: BudgetResult) -> str | None:
+    """The record (run.json) of the chunk store a result reads its columns from, where that
+    is a folder's (None: in memory; "" where it is gone)."""
+    from oscbudget.montecarlo.chunks import ChunkStore
+
+    store = result.chunks[0] if result.chunks is not None else None
+    if not isinstance(store, ChunkStore):
+        return None
+    try:
+        return (store.path / "run.json").read_text()
+    except OSError:
+        return ""
+
+
 def _unit(metric: str) -> str:
     """A metric's SI unit, as summary.json gives it."""
     from oscbudget.analyses.stats import METRICS
@@ -333,6 +401,7 @@ class Run:
         self._judged = limits
         #: the results folder the run was last written to (None: not written)
         self.folder: Path | None = None
+        self._record = _chunk_record(result)
 
     def __repr__(self) -> str:
         p = self.profile
@@ -351,7 +420,17 @@ class Run:
     @property
     def metrics(self) -> Mapping[str, np.ndarray]:
         """Each metric's values, one per sample, by its name in DESIGN.md [SI]."""
-        return self._result.metrics
+        return self._data.metrics
+
+    @property
+    def _data(self) -> BudgetResult:
+        """The run's result, whose columns a checkpointed run reads from its folder's chunks:
+        ResultsError where those are no longer this run's (another run used the folder)."""
+        if self._record is not None and _chunk_record(self._result) != self._record:
+            where = getattr(self._result.chunks[0] if self._result.chunks else None, "path", "its folder")
+            raise ResultsError(f"the chunks of this run in {where} were replaced or removed after it ran "
+                               "(another run used the folder): run it again")
+        return self._result
 
     @cached_property
     def samples(self) -> pd.DataFrame:
@@ -359,7 +438,7 @@ class Run:
         the metrics [SI]."""
         from oscbudget.results.write import samples_table
 
-        return samples_table(self._result).to_pandas()
+        return samples_table(self._data).to_pandas()
 
     @cached_property
     def sensitivity(self) -> dict | None:
@@ -371,7 +450,7 @@ class Run:
     def _sensitivity(self) -> dict:
         from oscbudget.results.write import sensitivity
 
-        return sensitivity(self._result)
+        return sensitivity(self._data)
 
     @cached_property
     def budget(self) -> dict:
@@ -405,12 +484,28 @@ class Run:
 
         return traces(self.profile)
 
-    @cached_property
+    @property
     def summary(self) -> dict:
-        """The content of summary.json (before a gate adds its verdicts)."""
+        """The content of summary.json (before a gate adds its verdicts): a copy, so that
+        editing it changes nothing the run writes."""
+        return copy.deepcopy(self._summary)
+
+    @cached_property
+    def _summary(self) -> dict:
         from oscbudget.results.write import summary_dict
 
-        return summary_dict(self._result, self.budget, self.datasheet, sensitivity=self._sensitivity)
+        return summary_dict(self._data, self.budget, self.datasheet, sensitivity=self._sensitivity)
+
+    def _written_in(self, folder: Path) -> bool:
+        """Whether folder holds this run's results as it wrote them."""
+        import json
+
+        try:
+            held = json.loads((folder / "summary.json").read_text())
+        except (OSError, ValueError):
+            return False
+        held.pop("gate", None)
+        return bool(held == json.loads(json.dumps(self._summary)))
 
     def write(self, outdir: str | Path) -> Path:
         """Write the results folder: summary.json, samples.parquet, traces.npz and
@@ -434,7 +529,7 @@ class Run:
         """
         from oscbudget.results.write import write_results
 
-        write_results(self._result, outdir, summary=self.summary, traces=self.traces)
+        write_results(self._data, outdir, summary=self._summary, traces=self.traces)
         self.folder = Path(outdir)
         return self.folder
 
@@ -460,7 +555,7 @@ class Run:
             raise ValueError("give the results folder: the run has not been written")
         folder = Path(outdir) if outdir is not None else self.folder
         assert folder is not None
-        if self.folder is None or folder.resolve() != self.folder.resolve():
+        if not self._written_in(folder):
             self.write(folder)
         return write_report(folder, templates)
 
@@ -497,18 +592,69 @@ def gate(source: Run | str | Path, limits: str | Path | Sequence[Mapping[str, An
         A limit is not valid.
     ResultsError
         The folder holds no results, or a limit names a metric they do not have.
+    RunError
+        The tolerance is not a fraction from 0 to 10 (or a per cent from 0 % to 1000 %).
     """
-    from oscbudget.gating import gate_results, judge_run
+    from oscbudget.gating import gate_results, judge_run, record_verdict
+    from oscbudget.results.folder import ResultsFolder
 
+    tol = tolerance_of(tolerance)
     if isinstance(source, Run):
-        chosen, where = _limits(limits, source.profile) if limits is not None else (None, None)
-        if source.folder is not None:
-            return gate_results(source.folder, chosen, where, baseline, tolerance, source.sequential)
         prof = source.profile
-        chosen, where = _limits(limits, prof)
-        return judge_run(prof, source.metrics, chosen, where, baseline, tolerance, source.sequential)
-    chosen, where = _limits(limits, None) if limits is not None else (None, None)
-    return gate_results(source, chosen, where, baseline, tolerance)
+        chosen, where = source._judged if limits is None and source._judged else _limits(limits, prof)
+        verdict = judge_run(prof, source.metrics, chosen, where, baseline, tol, source.sequential)
+        if source.folder is None:
+            return verdict
+        if not source._written_in(source.folder):
+            return dataclasses.replace(verdict, warnings=[*verdict.warnings, f"the verdicts are not recorded in "
+                                                          f"{source.folder}: it no longer holds this run's results"])
+        return record_verdict(ResultsFolder(source.folder), verdict, source.sequential)
+    if not isinstance(source, str | Path):
+        raise TypeError(f"gate: expected a Run or a results folder (str or Path), got {type(source).__name__}")
+    if limits is None:
+        return gate_results(source, None, None, baseline, tol)
+    return gate_results(source, *_limits(limits, None), baseline, tol)
 
 
-__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "gate", "load_profile", "run"]
+def tolerance_of(value: float | str) -> float:
+    """A baseline tolerance as a fraction: a number from 0 to 10, or a per cent as text
+    ("5%", from 0 % to 1000 %); a bare number of 1 or more as text ("5") is refused, since
+    it would be 500 %.
+
+    Parameters
+    ----------
+    value : float or str
+        The tolerance.
+
+    Returns
+    -------
+    float
+        The fraction [-].
+
+    Raises
+    ------
+    RunError
+        It is none of those.
+    """
+    import math
+
+    text = value.strip() if isinstance(value, str) else None
+    try:
+        if text is not None:
+            fraction = float(text[:-1]) / 100 if text.endswith("%") else float(text)
+        elif isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+            raise TypeError
+        else:
+            fraction = float(value)
+    except (TypeError, ValueError):
+        raise RunError(f"tolerance: expected a per cent like 5% or a fraction like 0.05, got {value!r}") from None
+    if text is not None and not text.endswith("%") and math.isfinite(fraction) and 1 <= fraction <= 1000:
+        raise RunError(f"tolerance {value}: a bare number is a fraction ({fraction:g} would be {100 * fraction:g} %); "
+                       f"write {fraction:g}% for {fraction:g} per cent, or {fraction / 100:g}")
+    if not (math.isfinite(fraction) and 0 <= fraction <= 10):
+        raise RunError(f"tolerance: expected a per cent from 0% to 1000% (or a fraction from 0 to 10), got {value!r}")
+    return fraction + 0.0  # -0 is 0
+
+
+__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "gate", "load_profile", "run",
+           "tolerance_of"]

@@ -8,7 +8,6 @@ Ctrl-C, 143 SIGTERM, 129 SIGHUP), the finished chunks kept for --resume.
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import signal
@@ -46,7 +45,7 @@ def _lock(folder: Path, writable: bool = True) -> FolderLock:
     """The results folder's lock for this process (files.FolderLock), or exit 2 naming who holds
     it. Where nothing can be written beside the folder and writable is False (a gate judging
     results it may not write), no lock is needed: no run can write there either."""
-    lock = FolderLock(folder)
+    lock = FolderLock(folder, reentrant=True)  # the command's run (oscbudget.api.run) takes it again
     try:
         return lock.acquire()
     except BlockingIOError:
@@ -435,20 +434,14 @@ def _after_run(req: _RunRequest, run: Any) -> int:
 
 
 def _tolerance(text: str) -> float:
-    """--tolerance as a fraction: '5%' (per cent) or 0.05 (a fraction below 1), from 0 to
-    1000 %; a bare 5, which would be 500 %, is refused."""
-    t = text.strip()
-    per_cent = t.endswith("%")
+    """--tolerance as a fraction (oscbudget.api.tolerance_of): '5%' or 0.05; a bare 5, which
+    would be 500 %, is refused."""
+    from oscbudget.api import tolerance_of
+
     try:
-        value = float(t[:-1]) / 100 if per_cent else float(t)
-    except ValueError:
-        _fail(f"--tolerance: expected a per cent like 5% or a fraction like 0.05, got {text!r}")
-    if not per_cent and math.isfinite(value) and 1 <= value <= 1000:
-        _fail(f"--tolerance {text}: a bare number is a fraction ({value:g} would be {100 * value:g} %); write "
-              f"{value:g}% for {value:g} per cent, or {value / 100:g}")
-    if not (math.isfinite(value) and 0 <= value <= 10):
-        _fail(f"--tolerance: expected a per cent from 0% to 1000% (or a fraction from 0 to 0.99), got {text!r}")
-    return value + 0.0  # -0 is 0
+        return tolerance_of(text)
+    except RunError as exc:
+        _fail(f"--{exc}")
 
 
 def _gate(source: Any, limits: str | None, junit: str | None, baseline: str | None, tolerance: float,

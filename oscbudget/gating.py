@@ -22,6 +22,7 @@ shift does once there are samples enough to see it.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import re
@@ -39,6 +40,7 @@ from oscbudget.config.fields import MAX_SAMPLES
 
 if TYPE_CHECKING:
     from oscbudget.config.schema import Limit, MissionProfile
+    from oscbudget.results.folder import ResultsFolder
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
 EXIT_CODES = {PASS: 0, FAIL: 1, INCONCLUSIVE: 3}
@@ -872,7 +874,7 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     Verdict
     """
     from oscbudget.errors import ResultsError
-    from oscbudget.results.folder import SUMMARY, ResultsFolder
+    from oscbudget.results.folder import ResultsFolder
 
     frame = ResultsFolder(outdir)
     frame.require()
@@ -888,9 +890,35 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     verdicts = _judged(specs, frame.column, {k: v["unit"] for k, v in summary["metrics"].items()}, share)
     regressions, warnings = ([], []) if baseline is None else \
         _against(specs, frame.column, summary["profile"]["sha256"], baseline, tolerance)
+    return record_verdict(frame, Verdict(summary["profile"]["name"], verdicts, regressions, warnings, tolerance),
+                          sequential)
+
+
+def record_verdict(folder: ResultsFolder, verdict: Verdict, sequential: Mapping[str, Any] | None = None) -> Verdict:
+    """Keep the verdicts in the folder's summary.json (its ``gate``), as ``oscbudget gate``
+    does; a folder that cannot be written keeps its summary, and the verdict says so in
+    its warnings.
+
+    Parameters
+    ----------
+    folder : ResultsFolder
+        The results the verdict judged.
+    verdict : Verdict
+        The gate's verdict.
+    sequential : mapping, optional
+        The looks of a run grown until decided, recorded with the verdicts.
+
+    Returns
+    -------
+    Verdict
+        The verdict, with a warning where it could not be recorded.
+    """
+    from oscbudget.results.folder import SUMMARY
+
     try:  # a gate judges results it may not write: the verdict stands, its record is skipped
-        record = as_json(verdicts, regressions, tolerance)
-        frame.record("gate", record if sequential is None else {**record, "until_decided": _finite(dict(sequential))})
+        record = as_json(verdict.limits, verdict.regressions, verdict.tolerance)
+        folder.record("gate", record if sequential is None else {**record, "until_decided": _finite(dict(sequential))})
     except OSError as exc:
-        warnings.append(f"the verdicts are not recorded in {frame.file(SUMMARY)} ({exc.strerror or exc})")
-    return Verdict(summary["profile"]["name"], verdicts, regressions, warnings, tolerance)
+        return dataclasses.replace(verdict, warnings=[*verdict.warnings, f"the verdicts are not recorded in "
+                                                      f"{folder.file(SUMMARY)} ({exc.strerror or exc})"])
+    return verdict

@@ -171,3 +171,164 @@ def test_the_public_names_are_the_documented_ones():
         assert getattr(oscbudget, name) is not None, name
     with pytest.raises(AttributeError):
         oscbudget.no_such_thing  # noqa: B018
+
+
+# --- what a careless or hostile user of the API tried (each case once found broken or checked)
+
+def _limit(max_="2 km", percentile=95):
+    return [{"metric": "ins.position_error_peak", "percentile": percentile, "max": max_}]
+
+
+def test_a_checkpointed_run_refuses_columns_another_run_replaced(tmp_path):
+    first = oscbudget.run(OG1, samples=12, seed=1, checkpoint=tmp_path / "ck")
+    own = first.samples.copy()
+    oscbudget.run(OG1, samples=12, seed=2, checkpoint=tmp_path / "ck")  # the same folder, another seed
+    with pytest.raises(oscbudget.ResultsError, match="replaced or removed after it ran"):
+        first.metrics  # noqa: B018
+    assert first.samples.equals(own)  # made before: kept
+    assert not own.equals(oscbudget.run(OG1, samples=12, seed=2).samples)
+
+
+def test_a_checkpoint_another_process_holds_is_refused(tmp_path):
+    import subprocess
+    import sys
+
+    folder = tmp_path / "busy"
+    code = (f"from oscbudget.results.files import FolderLock; FolderLock({str(folder)!r}).acquire(); "
+            "print('held', flush=True); import time; time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(oscbudget.ResultsError, match="in use by another oscbudget process"):
+            oscbudget.run(OG1, samples=2, checkpoint=folder)
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+
+
+def test_the_lock_is_reentrant_in_a_process_and_released_by_its_last_holder(tmp_path):
+    import subprocess
+    import sys
+
+    from oscbudget.results.files import FolderLock
+
+    folder = tmp_path / "f"
+    probe = [sys.executable, "-c", f"from oscbudget.results.files import FolderLock; FolderLock({str(folder)!r}).acquire()"]
+    outer = FolderLock(folder, reentrant=True).acquire()
+    inner = FolderLock(folder).acquire()  # the command's lock, then its run's
+    inner.release()
+    assert subprocess.run(probe, capture_output=True).returncode != 0  # still held by outer
+    outer.release()
+    assert subprocess.run(probe, capture_output=True).returncode == 0
+    plain = FolderLock(folder).acquire()  # taken without reentrant: a second taking is refused, here too
+    with pytest.raises(BlockingIOError):
+        FolderLock(folder).acquire()
+    plain.release()
+
+
+def test_the_gate_of_a_written_run_judges_its_own_samples(tmp_path):
+    a = oscbudget.run(OG1, samples=50, seed=3)
+    a.write(tmp_path / "g")
+    oscbudget.run(OG1, samples=120, seed=9).write(tmp_path / "g")  # another run over it
+    v = oscbudget.gate(a, _limit())
+    assert v.limits[0].samples == 50
+    assert v.limits[0].estimate == oscbudget.gate(oscbudget.run(OG1, samples=50, seed=3), _limit()).limits[0].estimate
+    assert any("no longer holds this run" in w for w in v.warnings)
+    assert "gate" not in json.loads((tmp_path / "g" / "summary.json").read_text())  # not recorded in another's
+
+
+@pytest.mark.parametrize("tolerance", [float("nan"), float("inf"), -1, 100, "5", "five", None, True])
+def test_a_tolerance_that_would_hide_a_regression_is_refused(tolerance, tmp_path):
+    run = oscbudget.run(OG1, samples=10, seed=1)
+    run.write(tmp_path / "base")
+    with pytest.raises(oscbudget.RunError, match="tolerance"):
+        oscbudget.gate(run, _limit(), baseline=tmp_path / "base", tolerance=tolerance)
+
+
+def test_a_tolerance_as_a_per_cent_or_a_fraction():
+    assert oscbudget.api.tolerance_of("5%") == oscbudget.api.tolerance_of(0.05) == 0.05
+    assert oscbudget.api.tolerance_of("0.05") == 0.05 and oscbudget.api.tolerance_of(5) == 5.0  # 500 % as a number
+
+
+def test_a_run_grown_until_decided_is_gated_on_the_limits_it_judged():
+    limits = [{"metric": "ins.position_error_peak", "percentile": 50, "max": "100 km"}]
+    run = oscbudget.run(ROOT / "profiles" / "fighter-climb.yaml", samples=20, until_decided=True, limits=limits,
+                        max_samples=80)
+    v = oscbudget.gate(run)
+    assert [(lim.percentile, lim.max) for lim in v.limits] == [(50.0, 100e3)]  # not the profile's own P95 <= 2 km
+    share, c = run.sequential["share"], oscbudget.api._limits(limits, None)[0][0].confidence
+    assert share < 1 and v.limits[0].confidence == pytest.approx(1 - (1 - c) * share, rel=1e-12)  # its look's share
+
+
+def test_editing_the_summary_changes_nothing_the_run_writes(tmp_path):
+    run = oscbudget.run(OG1, samples=6, seed=1)
+    p95 = run.summary["metrics"]["ins.position_error_peak"]["p95"]
+    run.summary["metrics"]["ins.position_error_peak"]["p95"] = -1.0
+    run.summary["hacked"] = True
+    run.write(tmp_path / "w")
+    written = json.loads((tmp_path / "w" / "summary.json").read_text())
+    assert "hacked" not in written and written["metrics"]["ins.position_error_peak"]["p95"] == p95
+
+
+def test_arguments_run_would_ignore_are_refused():
+    with pytest.raises(oscbudget.RunError, match="gate\\(run, limits\\)"):
+        oscbudget.run(OG1, samples=5, limits="no-such-file.yaml")
+    with pytest.raises(oscbudget.RunError, match="give checkpoint"):
+        oscbudget.run(OG1, samples=5, resume=True)
+    with pytest.raises(oscbudget.RunError, match="scheduler"):
+        oscbudget.run(OG1, samples=5, scheduler=123)
+
+
+def test_a_report_into_a_folder_emptied_since_writes_the_results_again(tmp_path):
+    run = oscbudget.run(OG1, samples=4, seed=1)
+    run.write(tmp_path / "r")
+    shutil.rmtree(tmp_path / "r")
+    html, pdf = run.report()
+    assert html.is_file() and pdf.is_file() and (tmp_path / "r" / "samples.parquet").is_file()
+
+
+def test_profile_text_that_is_empty_or_cr_only_is_read_as_text():
+    with pytest.raises(oscbudget.ProfileError, match="empty"):
+        oscbudget.load_profile("")
+    with pytest.raises(oscbudget.ProfileError, match="empty"):
+        oscbudget.load_profile("   ")
+    text = OG1.read_text()
+    assert oscbudget.load_profile(text.replace("\n", "\r")).gyro == oscbudget.load_profile(OG1).gyro
+    with pytest.raises(TypeError, match="expected a path or the YAML text"):
+        oscbudget.load_profile(text.encode())
+
+
+def test_limits_in_any_form_a_user_would_give():
+    from oscbudget.config.schema import Limit
+
+    run = oscbudget.run(OG1, samples=20, seed=1)
+    (one,) = oscbudget.api._limits(_limit(), None)[0]
+    assert isinstance(one, Limit) and one.max == 2000.0
+    as_text = "limits:\n  - {metric: ins.position_error_peak, percentile: 95, max: 2 km}\n"
+    for given in (one, [one], (one,), _limit()[0], as_text, [one, _limit("3 km")[0]]):
+        assert oscbudget.gate(run, given).limits[0].max == 2000.0, given
+    with pytest.raises(oscbudget.ProfileError, match=r"limits\[1\]: expected a mapping"):
+        oscbudget.gate(run, [one, "P95 < 2 km"])
+    with pytest.raises(oscbudget.ProfileError, match=r"limits\[1\]\.percentile"):
+        oscbudget.gate(run, [_limit()[0], {"metric": "ins.position_error_peak", "percentile": 0.95, "max": "2 km"}])
+    with pytest.raises(TypeError, match="expected a Run or a results folder"):
+        oscbudget.gate(run.profile, _limit())
+
+
+def test_a_checkpoint_that_cannot_be_written_is_refused_before_the_run(tmp_path, monkeypatch):
+    import errno
+    import tempfile
+
+    from oscbudget.results import folder
+
+    (tmp_path / "ro").mkdir()
+
+    def read_only(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(folder.tempfile, "TemporaryFile", read_only)
+    with pytest.raises(oscbudget.ResultsError, match="cannot be written \\(Read-only file system\\)"):
+        oscbudget.run(OG1, samples=2, checkpoint=tmp_path / "ro")
+    monkeypatch.setattr(folder.tempfile, "TemporaryFile", tempfile.TemporaryFile)
+    assert list((tmp_path / "ro").iterdir()) == []

@@ -380,7 +380,12 @@ class ChunkStore:
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         arrays[SPAN] = np.array([start, stop], dtype=np.int64)
         buf = io.BytesIO()
-        np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
+        try:
+            np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
+        except ValueError as exc:  # Ctrl-C inside zipfile's write: its close then masks the interrupt
+            if isinstance(exc.__context__, KeyboardInterrupt):
+                raise exc.__context__ from None
+            raise
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:

@@ -144,7 +144,9 @@ class Processes:
         try:
             yield from pool.map(_call, list(tasks))
         except BrokenProcessPool:
-            raise WorkerLost("a worker process died under a chunk (killed, or out of memory)") from None
+            raise WorkerLost("a worker process died under a chunk (killed, or out of memory; from a Python script, "
+                             "the workers import it again: call oscbudget.run under `if __name__ == \"__main__\":`)"
+                             ) from None
         except BaseException:  # Ctrl-C, an error, or the caller stopped: do not finish the chunks in hand
             for proc in list((getattr(pool, "_processes", None) or {}).values()):  # 3.14: kill_workers()
                 proc.kill()  # they ignore SIGTERM

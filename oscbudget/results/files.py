@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import NoReturn
+from typing import ClassVar, NoReturn
 
 
 def not_finite(token: str) -> NoReturn:
@@ -114,12 +114,21 @@ class FolderLock:
     process that locked a file since deleted (it opened it before the delete) sees that the
     path no longer names its file and tries again. The OS releases the lock when the process
     ends, however it ends (the file then stays, and the next run takes it over).
+
+    A lock taken with ``reentrant=True`` may be taken again by the same thread (a count,
+    released with the last holder): `oscbudget run` holds it for the whole command, and the
+    run it makes through oscbudget.api takes it again. Any other second taking, in this
+    process or another, is refused.
     """
 
-    def __init__(self, folder: str | Path) -> None:
+    #: the locks this process holds: lock file -> [descriptor, holders, thread, re-entrant]
+    _held: ClassVar[dict[Path, list[int]]] = {}
+
+    def __init__(self, folder: str | Path, reentrant: bool = False) -> None:
         folder = Path(os.path.realpath(folder))
         self.folder = folder
         self.path = folder.parent / f".{folder.name}.lock"
+        self.reentrant = reentrant
         self._fd: int | None = None
 
     def holder(self, wait: float = 2.0) -> str:
@@ -162,7 +171,17 @@ class FolderLock:
         """
         import fcntl
         import sys
+        import threading
 
+        if self._fd is not None:
+            return self
+        held = FolderLock._held.get(self.path)
+        if held is not None:  # this process holds it already
+            if not (held[3] and held[2] == threading.get_ident()):
+                raise BlockingIOError(f"{self.folder} is locked by this process")
+            held[1] += 1
+            self._fd = held[0]
+            return self
         self.folder.parent.mkdir(parents=True, exist_ok=True)
         for _ in range(100):
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -179,6 +198,7 @@ class FolderLock:
                 os.ftruncate(fd, 0)
                 os.write(fd, f"{os.getpid()} {' '.join(sys.argv)}\n".encode())
                 self._fd = fd
+                FolderLock._held[self.path] = [fd, 1, threading.get_ident(), self.reentrant]
                 return self
             os.close(fd)  # the file was deleted by its last holder after this process opened it
         raise OSError(f"could not take the lock {self.path}")
@@ -187,13 +207,21 @@ class FolderLock:
         """Release the lock and remove its file (while still holding it, so that no
         second holder loses its file).
         """
-        if self._fd is not None:
-            try:
-                os.unlink(self.path)
-            except OSError:
-                pass
-            os.close(self._fd)  # closing the descriptor releases the flock
-            self._fd = None
+        if self._fd is None:
+            return
+        self._fd = None
+        held = FolderLock._held.get(self.path)
+        if held is None:
+            return
+        held[1] -= 1
+        if held[1] > 0:  # another holder in this process keeps it
+            return
+        del FolderLock._held[self.path]
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(held[0])  # closing the descriptor releases the flock
 
     def __enter__(self) -> FolderLock:
         return self.acquire()

@@ -226,6 +226,11 @@ class ResultsFolder:
             raise ResultsError(f"{self.path} is a mount point (another filesystem than {out.parent}): its results "
                                "cannot be swapped in whole from beside it; give a folder inside it, e.g. "
                                f"{self.path / 'results'}")
+        try:  # a read-only mount, or permissions that refuse this user: found before the run, not after it
+            with tempfile.TemporaryFile(dir=out):
+                pass
+        except OSError as exc:
+            raise ResultsError(f"{self.path} cannot be written ({exc.strerror or exc}); choose another folder") from None
         if not any(out.iterdir()):
             return
         names = owned(out)
