@@ -9,7 +9,7 @@ repository's profiles/ linked in, so a command reads and writes just as the page
     python docs/outputs.py run gate     # only those blocks
     python docs/outputs.py --check      # exit 1, with a diff, where a block is not what its command prints
 
-tests/test_docs_site.py checks the README's block against its command on every test run; the
+tests/meta/test_docs_site.py checks the README's block against its command on every test run; the
 others take minutes (the ODE tier compiles, a 4,000-sample run) and are regenerated here.
 """
 

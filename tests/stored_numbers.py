@@ -1,5 +1,5 @@
 """Stored numbers of what every example profile gives at its own seed and 24 samples, and the
-messages of the bad-input corpus: the oracle of tests/test_stored_numbers.py.
+messages of the bad-input corpus: the oracle of tests/pipeline/test_stored_numbers.py.
 
 `python tests/stored_numbers.py > tests/data/numbers.json` regenerates them; do that only for a
 change that is meant to move a number, and say so in the commit. (Not tests/numbers.py: on

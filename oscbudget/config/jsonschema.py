@@ -8,7 +8,7 @@ together (a preset's defaults, segments against the duration, a limit's units), 
 a unit, and how much of an unbounded distribution lies past a bound, are checked by
 `oscbudget validate`, which also reads units, and so are what only the YAML shows (a
 duplicate key, a merge key, which validate refuses). Where both look, they agree
-(tests/test_validate_agrees.py).
+(tests/cli/test_validate_agrees.py).
 """
 
 from __future__ import annotations

@@ -323,7 +323,7 @@ def read_limits(path: str | Path, text: str | None = None) -> tuple[tuple[Limit,
 
 #: the largest platform angle a constant gimbal torque may leave [rad]: the platform and the
 #: Schuler loop are linear in the tilt, good to its square (1e-2 of it here), and the pick-off
-#: angle of the transient stays within the hinge's small angles (tests/test_servo.py)
+#: angle of the transient stays within the hinge's small angles (tests/physics/test_servo.py)
 MAX_TORQUE_ANGLE = 1e-2
 
 

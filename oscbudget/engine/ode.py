@@ -118,7 +118,7 @@ MAX_STEP_PHASE = 2.5
 
 def step_for(p: np.ndarray, omega: np.ndarray, nu: np.ndarray, phase: float) -> np.ndarray:
     """The step per sample: phase radians of the fastest of p, omega and the vibration
-    frequencies. Its accuracy is measured in tests/test_ode.py and tests/test_ode_tolerance.py.
+    frequencies. Its accuracy is measured in tests/physics/test_ode.py and tests/physics/test_ode_tolerance.py.
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ construction): for a sample of a fast tier that is most of its cost, and on many
 would be the bound. Here each is a few hundred nanoseconds. The algorithms are numpy's,
 written again from their published definitions (O'Neill's PCG64 XSL-RR 128/64 with its
 default multiplier; SeedSequence's hashmix and mix of the entropy pool, numpy's
-bit_generator); tests/test_seeding.py holds them to numpy's own over many seeds, indices
+bit_generator); tests/pipeline/test_seeding.py holds them to numpy's own over many seeds, indices
 and keys.
 
     SeedSequence(seed, spawn_key=key): entropy = seed's 32-bit words, padded with zeros to

@@ -5,7 +5,7 @@ physics at the profile's nominal values and over its dispersion.
 One sign convention throughout, the standard's model equation (IEEE Std 1431/813): output =
 input rate + drift. A drift D turns a platform servoed to the gyro at -D, whether D is a
 coefficient here, a term of gyro.errors, or the physics of the run: a bias equal to a
-coefficient times a force drifts the platform as the force does (tests/test_sign.py).
+coefficient times a force drifts the platform as the force does (tests/physics/test_sign.py).
 
 Each coefficient says how it was obtained. So far:
 
@@ -20,7 +20,7 @@ Each coefficient says how it was obtained. So far:
   platform turns at minus it). It is the share F that gyro.loop's final-value theorem gives,
   applied to D: the type-2 servo hands the instrument's coefficient on whole (F = 1); the
   proportional law keeps |F| = 0.71 of it for OG1 at 12 rad/s, turned by 135 degrees (the
-  residual spring of a detuned rotor against a type-1 loop). tests/test_datasheet.py checks
+  residual spring of a detuned rotor against a type-1 loop). tests/physics/test_datasheet.py checks
   both coefficients against the ODE tier for both laws.
 * **the servo**: its bandwidth, integral and motor corners and phase margin (gyro.loop.Servo),
   and for the type-2 servo the platform angle a constant gimbal torque leaves per N m, about
@@ -39,7 +39,7 @@ Each coefficient says how it was obtained. So far:
   at the rates that swing the bar by SWEEP_SWINGS; at each the scale-factor error and the
   cross-axis coupling, and over them the nonlinearity (IEEE Std 528: the largest deviation
   from the least-squares line, of full scale). Eq. 2's softening detunes the resonance as
-  the swing grows; tests/test_datasheet.py checks the readings against harmonic balance.
+  the swing grows; tests/physics/test_datasheet.py checks the readings against harmonic balance.
 * **g^2 terms**: the anisoelastic drift is zero. The rigid rotor's mass centre does not move
   under load; a compliance c_z along the spin axis and c_r across it would move it by c f
   and give the drift -m (c_z - c_r) / H_eff per f_Z f_perp. The rigid rotor's parametric
@@ -50,7 +50,7 @@ Each coefficient says how it was obtained. So far:
 * **vibration rectification** (closed form, vibration.line_mean_square): the steady reading
   of a sine along the spin axis at omega and across it at 2 omega, where the demodulated
   reading is steady (across it at 0 it is the g-sensitive drift); and the RMS reading of a
-  flat random vibration on each axis through the reading windows. tests/test_datasheet.py
+  flat random vibration on each axis through the reading windows. tests/physics/test_datasheet.py
   checks the lines against the ODE tier.
 """
 
@@ -134,7 +134,7 @@ def servo_lines(profile: MissionProfile, const: Any) -> list[Coefficient]:
     """The platform servo's design (gyro.loop.Servo) and, for a type-2 servo, the loop's
     static stiffness against a constant gimbal torque as the platform angle it leaves per
     N m, about the torque's axis and across it (gyro.loop.stiffness: the final-value theorem;
-    tests/test_servo.py checks it against both tiers).
+    tests/physics/test_servo.py checks it against both tiers).
 
     Parameters
     ----------
