@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import oscbudget  # noqa: F401 - first: numpy and numba take the one instruction path a run takes
+import oscbudget  # noqa: F401 - first: under OSCBUDGET_PORTABLE_BITS=1 it pins the CPU paths before numpy loads
 
 # isort: split
 import numba

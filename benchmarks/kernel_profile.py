@@ -152,7 +152,7 @@ def lane_at_a_time(cost: collections.Counter, code: dict[int, tuple[str, str]], 
 
 def _child(samples: int, loop: str, code_file: str) -> None:
     """Under callgrind: run the benchmark's case through the kernel and write its machine code."""
-    import oscbudget  # noqa: F401 - first: numba compiles for the one instruction path a run takes
+    import oscbudget  # noqa: F401 - first: under OSCBUDGET_PORTABLE_BITS=1 it pins the CPU paths before numba loads
 
     # isort: split
     import dataclasses

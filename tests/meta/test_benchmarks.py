@@ -53,8 +53,8 @@ def test_the_analytic_benchmark_prints_every_case_and_the_random_vibration_ratio
 
 
 def test_every_benchmark_imports_oscbudget_before_numpy_and_numba():
-    # imported after them, oscbudget can no longer ask for the one instruction path, and the
-    # benchmark times code compiled for this host, not what a run runs
+    # imported after them, oscbudget cannot pin the CPU paths that OSCBUDGET_PORTABLE_BITS=1 asks
+    # for, and a benchmark run with it would time other code than a run with it runs
     import ast
 
     for path in sorted((ROOT / "benchmarks").glob("*.py")):
