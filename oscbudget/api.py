@@ -303,7 +303,7 @@ def _monte_carlo(prof: MissionProfile, workers: int | None, scheduler: str | Non
     try:
         if not until_decided:
             return Run(grow(prof, resume), progress=progress)
-        specs = [{**s, "unit": _unit(s["metric"])} for s in gating.limit_specs(limits, source)]
+        specs = [{**s, "unit": gating.unit_of(s["metric"])} for s in gating.limit_specs(limits, source)]
         first = prof.run.samples
         cap = max_samples if max_samples is not None else gating.GROWTH * first
         if cap < first:
@@ -347,13 +347,6 @@ def _chunk_record(result: BudgetResult) -> str | None:
         return (store.path / "run.json").read_text()
     except OSError:
         return ""
-
-
-def _unit(metric: str) -> str:
-    """A metric's SI unit, as summary.json gives it."""
-    from oscbudget.analyses.stats import METRICS
-
-    return METRICS[metric].unit if metric in METRICS else ""
 
 
 def _backend(workers: int | None, scheduler: str | None) -> Any:

@@ -35,7 +35,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
-from oscbudget.analyses.stats import order_bounds, order_bounds_many
+from oscbudget.analyses.stats import METRICS, order_bounds, order_bounds_many
 from oscbudget.config.fields import MAX_SAMPLES
 
 if TYPE_CHECKING:
@@ -806,6 +806,22 @@ def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndar
     return regressions, warnings
 
 
+def unit_of(metric: str) -> str:
+    """A metric's SI unit, as summary.json gives it ("" for one the registry does not name).
+
+    Parameters
+    ----------
+    metric : str
+        The metric's name.
+
+    Returns
+    -------
+    str
+        Its unit.
+    """
+    return METRICS[metric].unit if metric in METRICS else ""
+
+
 def judge_run(profile: MissionProfile, metrics: Mapping[str, np.ndarray], limits: Sequence[Limit], source: str,
               baseline: str | Path | None = None, tolerance: float = 0.05,
               sequential: Mapping[str, Any] | None = None) -> Verdict:
@@ -832,13 +848,12 @@ def judge_run(profile: MissionProfile, metrics: Mapping[str, np.ndarray], limits
     -------
     Verdict
     """
-    from oscbudget.analyses.stats import METRICS
     from oscbudget.errors import ResultsError
 
     specs = limit_specs(limits, source)
     if not specs:
         raise ResultsError("no limits to gate: give them in the profile's limits: list or as limits")
-    units = {k: METRICS[k].unit if k in METRICS else "" for k in metrics}
+    units = {k: unit_of(k) for k in metrics}
     share = 1.0 if sequential is None else float(sequential["share"])
     verdicts = _judged(specs, lambda k: np.asarray(metrics[k]), units, share)
     regressions, warnings = ([], []) if baseline is None else \

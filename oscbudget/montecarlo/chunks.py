@@ -147,81 +147,25 @@ class MemoryStore:
         self._chunks: dict[tuple[int, int], Chunk] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        """Start (or, with resume, continue) a run; refuse to continue a run of another
-        profile, seed or set-up.
-
-        Parameters
-        ----------
-        profile : MissionProfile
-            The run's profile.
-        chunk : int
-            The chunk size asked for [-].
-        resume : bool
-            Continue the chunks the store holds.
-
-        Returns
-        -------
-        int
-            The chunk size to use (a resumed run's own) [-].
-        """
+        """As `Store.begin`."""
         if not resume:
             self._chunks.clear()
         return chunk
 
     def held(self) -> list[tuple[int, int]]:
-        """The spans (start, stop) of the finished chunks held, in sample order.
-
-        Returns
-        -------
-        list of (int, int)
-            [-].
-        """
+        """As `Store.held`."""
         return sorted(self._chunks)
 
     def load(self, start: int, stop: int) -> Chunk:
-        """The chunk of samples start .. stop - 1.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        Chunk
-            kind -> column -> values [SI].
-        """
+        """As `Store.load`."""
         return self._chunks[(start, stop)]
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
-        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-        chunk : Chunk
-            kind -> column -> values [SI].
-        """
+        """As `Store.save`."""
         self._chunks[(start, stop)] = chunk
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
-        """One column over the chunks, in their order.
-
-        Parameters
-        ----------
-        kind : str
-            in, m, ag or nav.
-        name : str
-            The column.
-        tasks : list of (int, int)
-            The chunks, in sample order.
-
-        Returns
-        -------
-        numpy.ndarray
-            [SI].
-        """
+        """As `Store.column`."""
         return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
@@ -232,23 +176,7 @@ class ChunkStore:
         self.path = Path(outdir) / FOLDER
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
-        """Start (or, with resume, continue) a run; refuse to continue a run of another
-        profile, seed or set-up.
-
-        Parameters
-        ----------
-        profile : MissionProfile
-            The run's profile.
-        chunk : int
-            The chunk size asked for [-].
-        resume : bool
-            Continue the chunks the store holds.
-
-        Returns
-        -------
-        int
-            The chunk size to use (a resumed run's own) [-].
-        """
+        """As `Store.begin`."""
         want = identity(profile, chunk)
         meta = self.path / "run.json"
         if resume and meta.exists():
@@ -315,13 +243,7 @@ class ChunkStore:
         return self.path / f"chunk-{start:012d}-{stop:012d}.npz"
 
     def held(self) -> list[tuple[int, int]]:
-        """The spans (start, stop) of the finished chunks held, in sample order.
-
-        Returns
-        -------
-        list of (int, int)
-            [-].
-        """
+        """As `Store.held`."""
         spans = []
         for f in self.path.glob("chunk-*-*.npz"):
             _, a, b = f.stem.split("-")
@@ -329,18 +251,7 @@ class ChunkStore:
         return sorted(spans)
 
     def load(self, start: int, stop: int) -> Chunk:
-        """The chunk of samples start .. stop - 1.
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-
-        Returns
-        -------
-        Chunk
-            kind -> column -> values [SI].
-        """
+        """As `Store.load`."""
         parts: Chunk = {k: {} for k in KINDS}
         with self._open(start, stop) as z:
             span = tuple(int(x) for x in z[SPAN]) if SPAN in z.files else None
@@ -368,15 +279,7 @@ class ChunkStore:
                                "the same command with --resume to compute its samples again") from None
 
     def save(self, start: int, stop: int, chunk: Chunk) -> None:
-        """Keep a finished chunk (on disk: whole or absent, whenever the run dies).
-
-        Parameters
-        ----------
-        start, stop : int
-            The chunk's sample indices [-].
-        chunk : Chunk
-            kind -> column -> values [SI].
-        """
+        """As `Store.save`."""
         arrays = {f"{kind}:{name}": v for kind, cols in chunk.items() for name, v in cols.items()}
         arrays[SPAN] = np.array([start, stop], dtype=np.int64)
         buf = io.BytesIO()
@@ -389,22 +292,7 @@ class ChunkStore:
         write_atomic(self._file(start, stop), buf.getvalue())
 
     def column(self, kind: str, name: str, tasks: list[tuple[int, int]]) -> np.ndarray:
-        """One column over the chunks, in their order.
-
-        Parameters
-        ----------
-        kind : str
-            in, m, ag or nav.
-        name : str
-            The column.
-        tasks : list of (int, int)
-            The chunks, in sample order.
-
-        Returns
-        -------
-        numpy.ndarray
-            [SI].
-        """
+        """As `Store.column`."""
         parts = []
         for t in tasks:
             with self._open(*t) as z:

@@ -49,22 +49,7 @@ class InProcess:
     workers = 1
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
-        """fn(shared, task) for every task, the results in task order.
-
-        Parameters
-        ----------
-        fn : callable
-            fn(shared, task) -> result.
-        shared : object
-            What every task shares (sent once to each worker).
-        tasks : iterable
-            The tasks.
-
-        Returns
-        -------
-        iterator
-            The results, in task order.
-        """
+        """As `Backend.map`."""
         return (fn(shared, t) for t in tasks)
 
     def close(self) -> None:
@@ -121,22 +106,7 @@ class Processes:
         self.workers = workers
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
-        """fn(shared, task) for every task, the results in task order.
-
-        Parameters
-        ----------
-        fn : callable
-            fn(shared, task) -> result.
-        shared : object
-            What every task shares (sent once to each worker).
-        tasks : iterable
-            The tasks.
-
-        Returns
-        -------
-        iterator
-            The results, in task order.
-        """
+        """As `Backend.map`."""
         _start_resource_tracker()
         # a process pool that says when a worker dies (killed, out of memory) instead of waiting for it
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
@@ -183,22 +153,7 @@ class Dask:
         self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
 
     def map(self, fn: Callable[[Any, Any], Any], shared: Any, tasks: Iterable[Any]) -> Iterator[Any]:
-        """fn(shared, task) for every task, the results in task order.
-
-        Parameters
-        ----------
-        fn : callable
-            fn(shared, task) -> result.
-        shared : object
-            What every task shares (sent once to each worker).
-        tasks : iterable
-            The tasks.
-
-        Returns
-        -------
-        iterator
-            The results, in task order.
-        """
+        """As `Backend.map`."""
         from distributed import KilledWorker
 
         tasks = list(tasks)
