@@ -208,7 +208,7 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
         h = simulate(quiet, pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
         assert h is not None and h.w_moments is not None
-        sign = platform_sign(profile)
+        sign = platform_sign(profile.ins.closed)
         pilot = (sign * h.w, sign * h.w_moments)
         if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
             nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
@@ -270,7 +270,7 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         assert out.histories.w_moments is not None and out.conventional_histories.w_moments is not None
         plan = plan or nav_plan(profile)
         force = force_moments(inp.mission, plan.t, N_MOMENTS) if plan.accel else None
-        sign = platform_sign(profile)
+        sign = platform_sign(profile.ins.closed)
         nav = fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
                              force=force)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oscbudget.config.metrics import engine_metric_names
-from oscbudget.config.schema import Dist, MissionProfile, Param
+from oscbudget.config.schema import Dist, Param
 from oscbudget.engine import platform
 from oscbudget.ins import errors as gyro_errors
 from oscbudget.ins.linear import LinearIns, Step, gyro_inputs
@@ -99,7 +99,7 @@ def _reading(p: NavPlan, x0: np.ndarray, acc: np.ndarray | None, w_out: np.ndarr
     return np.stack([out, out + tier], axis=-1)
 
 
-def platform_sign(profile: MissionProfile) -> float:
+def platform_sign(closed: bool) -> float:
     """What the gyro tier's W is to the platform: +1 with the loop closed (the platform's
     own drift: the case follows the rotor), -1 open loop (the indicated error, and the
     platform turns at minus it: IEEE Std 1431's output = input rate + drift). fly and the
@@ -107,15 +107,15 @@ def platform_sign(profile: MissionProfile) -> float:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The run's profile.
+    closed : bool
+        Whether the platform's loop is closed on the gyro (ins.loop).
 
     Returns
     -------
     float
         [-].
     """
-    return 1.0 if profile.ins.closed else -1.0
+    return 1.0 if closed else -1.0
 
 
 def _times(x: np.ndarray, M: np.ndarray) -> np.ndarray:

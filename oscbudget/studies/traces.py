@@ -60,7 +60,7 @@ def traces(profile: MissionProfile) -> dict[str, np.ndarray]:
         sl = slice(None, None, stride)
     h, hc = b.histories, b.conventional
     assert h is not None and hc is not None  # histories=True
-    w = -platform_sign(profile) * h.w[:, sl]
+    w = -platform_sign(profile.ins.closed) * h.w[:, sl]
     out = {"t": h.t[sl], "w": w, "tilt": h.tilt[:, sl], "position": h.position[:, sl],
            "conventional_position": hc.position[:, sl]}
     if plan is not None and b.nav is not None and b.nav.histories is not None:

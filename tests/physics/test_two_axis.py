@@ -160,7 +160,7 @@ def test_reduces_to_the_single_axis_loop(mode):
                    start="steady", step=0.5, tilt=15e-6, bias=40e-6 * G0)
     b = simulate(prof, SampleSet(index=np.arange(1), values={}), histories=True, moments=True, navigate=False)
     h = b.histories
-    sign = platform_sign(prof)  # open loop: the platform turns at minus the reading
+    sign = platform_sign(prof.ins.closed)  # open loop: the platform turns at minus the reading
     w, w_moments = sign * h.w, sign * h.w_moments
     K = h.t.size - 1
     for model, mount in ((two_axis_model(G0, R, 0.3, mode == "rate", earth_rate=0.0), "south"),

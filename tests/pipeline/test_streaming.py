@@ -125,7 +125,7 @@ def test_the_reports_traces_are_thinned_while_computed():
     idx = np.searchsorted(full.t, tr["t"])
     assert np.allclose(full.t[idx], tr["t"])
     # the traced drift is in the standard's sign: the reading open loop, minus the platform's rate closed
-    drift = -platform_sign(short) * full.w
+    drift = -platform_sign(short.ins.closed) * full.w
     for key, h in (("w", drift), ("position", full.position), ("tilt", full.tilt)):
         assert np.max(np.abs(tr[key] - h[:, idx])) <= 1e-9 * np.max(np.abs(h)), key
 
