@@ -38,7 +38,7 @@ from oscbudget.montecarlo.tiers import (
 from oscbudget.navigation.consistency import LARGEST, check_sums, windows
 from oscbudget.navigation.consistency import consistency as filter_consistency
 from oscbudget.navigation.flight import NavBlock, fly, platform_sign
-from oscbudget.navigation.plan import N_MOMENTS, NavPlan, bytes_per_step, pilot_samples
+from oscbudget.navigation.plan import N_MOMENTS, NavInputs, NavPlan, bytes_per_step, pilot_samples
 from oscbudget.navigation.plan import plan as navigation_plan
 from oscbudget.sampling import SampleSet, draw, saltelli_rows, streams
 from oscbudget.sampling.mission import force_moments, mission_arrays
@@ -203,18 +203,22 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     quiet = dataclasses.replace(profile, motion=dataclasses.replace(profile.motion, random=()),
                                 run=dataclasses.replace(profile.run, model=tier))
 
+    inputs = NavInputs(ins=profile.ins, errors=profile.gyro.errors, rate_mode=profile.drift_output,
+                       aligned=profile.motion.start == "steady" and not profile.drift_output, seed=profile.run.seed,
+                       dispersed=tuple(profile.dispersed()))
     t = output_times(profile.motion.duration, profile.run.output_step)
     pilot, force = None, None
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
-        h = simulate(quiet, pilot_samples(profile, t), histories=True, moments=True, navigate=False).histories
+        h = simulate(quiet, pilot_samples(inputs.dispersed, inputs.seed, t), histories=True, moments=True,
+                     navigate=False).histories
         assert h is not None and h.w_moments is not None
         sign = platform_sign(profile.ins.closed)
         pilot = (sign * h.w, sign * h.w_moments)
         if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
             nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
-                                values={d.path: np.array([d.nominal()]) for d in profile.dispersed()})
-            force = force_moments(mission_arrays(profile, nominal), t, N_MOMENTS)
-    return navigation_plan(profile, t, pilot, force)
+                                values={d.path: np.array([d.nominal()]) for d in inputs.dispersed})
+            force = force_moments(mission_arrays(profile.motion, nominal, profile.source), t, N_MOMENTS)
+    return navigation_plan(inputs, t, pilot, force)
 
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
@@ -277,18 +281,6 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         metrics.update(nav.metrics)
     _guard(profile, samples, metrics)
     return BlockResult(samples, metrics, out.histories, out.conventional_histories, out.agreement, nav)
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.ndarray]) -> None:

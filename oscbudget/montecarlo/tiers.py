@@ -316,7 +316,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     """
     g = gyro_values(profile, samples)
     const = gyro_constants(mode=profile.gyro.mode, **g)
-    mis = mission_arrays(profile, samples)
+    mis = mission_arrays(profile.motion, samples, profile.source)
     if profile.run.model == "analytic" and np.any(mis.rates):
         raise ProfileError(run_problems(profile), profile.source)
     if profile.ins.closed and np.any(mis.rates):
@@ -329,7 +329,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
     nu = [samples.get(v.frequency) for v in vib]
     ph = [samples.get(v.phase) for v in vib]
     if profile.motion.random:  # one realisation per sample, as sine lines for both tiers
-        r_axes, r_amp, r_nu, r_ph = random_lines(profile, samples, const.omega)
+        r_axes, r_amp, r_nu, r_ph = random_lines(profile.motion.random, profile.run.seed, samples, const.omega)
         axes += r_axes
         amp += r_amp
         nu += r_nu

@@ -2,7 +2,9 @@
 gyro's error states (ins.errors), its exact steps and noise factors, the accelerometers'
 model, the drawn tilts' and biases' priors, and with aiding the Kalman filter (ins.kalman):
 its model of the gyro from a pilot ensemble (pilot_samples, pilot_model), its covariance and
-gain, shared by every sample. The flight (navigation.flight) needs nothing more of the
+gain, shared by every sample. It is made from NavInputs, what the profile says of the
+platform and of the gyro's error terms, resolved once per run (montecarlo.run.nav_plan);
+the flight (navigation.flight) takes the plan and a block's arrays. Nothing here reads the
 profile.
 """
 
@@ -17,7 +19,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from oscbudget.config.profile import fix_epochs
-from oscbudget.config.schema import Dist, MissionProfile, Param
+from oscbudget.config.schema import Dist, GyroErrors, InsSpec, Param
 from oscbudget.engine import platform
 from oscbudget.engine.analytic import N_LIN_MOMENTS
 from oscbudget.ins import errors as gyro_errors
@@ -52,6 +54,35 @@ PILOT_MIN, PILOT_MAX = 64, 512
 
 
 PILOT_BYTES = 200e6
+
+
+@dataclass(frozen=True)
+class NavInputs:
+    """What the navigation plan reads of a profile, resolved once per run.
+
+    Attributes
+    ----------
+    ins : InsSpec
+        The platform section (ins).
+    errors : GyroErrors or None
+        The gyro's datasheet error terms (gyro.errors).
+    rate_mode : bool
+        The gyro tier hands the platform a drift, which it integrates (MissionProfile.drift_output);
+        otherwise an angle, which offsets the tilt.
+    aligned : bool
+        The platform starts aligned to a displacement gyro's error at t = 0 (a steady start, open loop).
+    seed : int
+        The run's seed (run.seed).
+    dispersed : tuple of Dist
+        Every dispersed input, in the sampling order (MissionProfile.dispersed).
+    """
+
+    ins: InsSpec
+    errors: GyroErrors | None
+    rate_mode: bool
+    aligned: bool
+    seed: int
+    dispersed: tuple[Dist, ...]
 
 
 @dataclass(frozen=True)
@@ -110,32 +141,29 @@ class NavPlan:
     gyro_model: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def _model(profile: MissionProfile, rate_mode: bool) -> LinearIns:
-    ins = profile.ins
+def _model(ins: InsSpec, rate_mode: bool) -> LinearIns:
     if ins.model == "two_axis":
         return two_axis_model(ins.gravity, ins.earth_radius, ins.latitude, rate_mode)
     return single_axis_model(ins.gravity, ins.earth_radius, rate_mode)
 
 
-def _with_errors(profile: MissionProfile, model: LinearIns,
+def _with_errors(e: GyroErrors | None, mount: str, model: LinearIns,
                  rate_mode: bool) -> tuple[LinearIns, gyro_errors.ErrorStates | None, list[tuple[str, Param, np.ndarray]]]:
     """The model with the gyro's error states, and each noise source's (name, coefficient,
     unit intensity)."""
-    e = profile.gyro.errors
     if e is None:
         return model, None, []
     walk = isinstance(e.rrw, Dist) or e.rrw > 0
     tau = e.correlation_time if (isinstance(e.bias_instability, Dist) or e.bias_instability > 0) else 0.0
-    aug, states = gyro_errors.augment(model, rate_mode, profile.ins.gyro_x_axis, e.axes, tau, walk)
-    return aug, states, [(name, c, gyro_errors.unit_intensity(aug, states, name, rate_mode, profile.ins.gyro_x_axis))
+    aug, states = gyro_errors.augment(model, rate_mode, mount, e.axes, tau, walk)
+    return aug, states, [(name, c, gyro_errors.unit_intensity(aug, states, name, rate_mode, mount))
                          for name, c in e.noises.items()]
 
 
-def _accelerometers(profile: MissionProfile, model: LinearIns) -> tuple[tuple[np.ndarray, Param, Param], ...]:
+def _accelerometers(ins: InsSpec, model: LinearIns) -> tuple[tuple[np.ndarray, Param, Param], ...]:
     """Per channel: the weights of a_x and a_y in the force along its accelerometer (the
     single channel's along the case's X axis; two_axis north and east as the case is
     mounted), its scale factor and its tilt toward the vertical; empty without either."""
-    ins = profile.ins
     if not ins.accelerometer_terms:
         return ()
     if len(model.channels) == 1:
@@ -228,29 +256,25 @@ def _steps(model: LinearIns, t: np.ndarray, psd: float,
     return steps, which, per
 
 
-def _prior_rows(profile: MissionProfile, model: LinearIns,
+def _prior_rows(ins: InsSpec, model: LinearIns, errors: GyroErrors | None = None,
                 states: gyro_errors.ErrorStates | None = None) -> list[tuple[int, float, Param]]:
     """(state, coefficient, parameter) of the initial tilt and accelerometer bias per
     channel and, with gyro.errors, of each axis's constant error: in two_axis psi_E and b_N
     belong to the north channel (v_N' = g psi_E + b_N), -psi_N and b_E to the east channel
     (v_E' = -g psi_N + b_E). A state's value is the sum of its rows'."""
-    ins = profile.ins
     if len(model.channels) == 1:
         rows = [(2, 1.0, ins.initial_tilt), (3, 1.0, ins.accelerometer_bias)]
     else:
         rows = [(5, 1.0, ins.initial_tilt), (4, -1.0, ins.initial_tilt_east),
                 (7, 1.0, ins.accelerometer_bias), (8, 1.0, ins.accelerometer_bias_east)]
-    return rows + (_constant_rows(profile, states) if states is not None else [])
+    return rows + (_constant_rows(ins, errors, states) if errors is not None and states is not None else [])
 
 
-def _constant_rows(profile: MissionProfile, states: gyro_errors.ErrorStates) -> list[tuple[int, float, Param]]:
+def _constant_rows(ins: InsSpec, e: GyroErrors, states: gyro_errors.ErrorStates) -> list[tuple[int, float, Param]]:
     """Each axis's constant drift: bias + turn-on bias + (scale factor + asymmetry sign w) w
     + its misalignments times the cross rates, w the platform's steady rate about the case
     axes (Earth rate on a two_axis platform; none on the single_axis one, which does not
     turn)."""
-    e = profile.gyro.errors
-    assert e is not None
-    ins = profile.ins
     rate = (gyro_errors.platform_rates(ins.latitude, ins.gyro_x_axis, EARTH_RATE) if ins.model == "two_axis"
             else {"x": 0.0, "y": 0.0, "z": 0.0})
     rows: list[tuple[int, float, Param]] = []
@@ -267,14 +291,14 @@ def _mean_sd(p: Param) -> tuple[float, float]:
     return p.mean_sd() if isinstance(p, Dist) else (float(p), 0.0)
 
 
-def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None,
+def plan(inputs: NavInputs, t: np.ndarray, pilot_output: tuple[np.ndarray, np.ndarray] | None,
          force: np.ndarray | None = None) -> NavPlan:
     """The models, the steps and, with aiding, the filter and its covariance history.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    inputs : NavInputs
+        What the profile says of the platform and the gyro's error terms.
     t : numpy.ndarray
         The output times (K + 1,) [s].
     pilot_output : (numpy.ndarray, numpy.ndarray) or None
@@ -289,23 +313,21 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     -------
     NavPlan
     """
-    ins = profile.ins
-    rate_mode = profile.drift_output
-    model, err, sources = _with_errors(profile, _model(profile, rate_mode), rate_mode)
-    model_cv = _model(profile, True)
+    ins, e = inputs.ins, inputs.errors
+    model, err, sources = _with_errors(e, ins.gyro_x_axis, _model(ins, inputs.rate_mode), inputs.rate_mode)
+    model_cv = _model(ins, True)
     psd = ins.accelerometer_noise**2
     steps, which, per_source = _steps(model, t, psd, sources)
     steps_cv, _, _ = _steps(model_cv, t, psd)
     roots, roots_cv, drawn = _roots(steps_cv, per_source, sources, model.dim)
-    e = profile.gyro.errors
-    accel = _accelerometers(profile, model)
+    accel = _accelerometers(ins, model)
     gam_a = _accel_maps(model, steps, len(model.channels)) if accel else []
     accel_B = [g.transpose(0, 2, 1).reshape(-1, model.dim) for g in gam_a] if accel else None
     base: dict[str, Any] = dict(model=model, model_cv=model_cv, steps=steps, steps_cv=steps_cv, which=which, t=t,
-                                mount=ins.gyro_x_axis, roots=roots, seed=profile.run.seed,
-                                priors=tuple(_prior_rows(profile, model, err)),
-                                priors_cv=tuple(_prior_rows(profile, model_cv)),
-                                aligned=profile.motion.start == "steady" and not profile.drift_output,
+                                mount=ins.gyro_x_axis, roots=roots, seed=inputs.seed,
+                                priors=tuple(_prior_rows(ins, model, e, err)),
+                                priors_cv=tuple(_prior_rows(ins, model_cv)),
+                                aligned=inputs.aligned,
                                 sources=drawn, roots_cv=roots_cv, errors=err,
                                 markov_start=e.bias_instability if e is not None and err and err.markov else 0.0,
                                 quantum=e.quantisation if e is not None else 0.0, accel=accel, accel_B=accel_B)
@@ -316,7 +338,7 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
 
     if pilot_output is None:
         raise ValueError("an aided plan needs the gyro's output for the pilot ensemble (pilot_samples)")
-    u_mean, u0_mean, shapes, s0, pilot = pilot_model(profile, model, t, *pilot_output)
+    u_mean, u0_mean, shapes, s0, pilot = pilot_model(inputs.dispersed, ins.gyro_x_axis, model, t, *pilot_output)
     a_model: tuple[list[np.ndarray], np.ndarray, np.ndarray] | None = None
     a_names: tuple[str, ...] = ()
     if accel:
@@ -328,8 +350,8 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
     n_p = n_g + len(a_names)
     s0 = np.concatenate([s0, np.zeros((len(a_names), s0.shape[1]))])
 
-    x0, P0 = _prior(profile, base, n_p, u0_mean, s0)
-    fixes = _fixes(profile, model, t)
+    x0, P0 = _prior(base, n_p, u0_mean, s0)
+    fixes = _fixes(ins, model, t)
     design = augmented_design(model, steps, which, u_mean, shapes, x0, P0, fixes, a_model)
     cov = covariance(design)
     sched = fixes[0].epochs
@@ -342,8 +364,7 @@ def plan(profile: MissionProfile, t: np.ndarray, pilot_output: tuple[np.ndarray,
                    components=n_p, pilot=pilot, assess=assess, nees_states=states, gyro_model=(u_mean, shapes))
 
 
-def _prior(profile: MissionProfile, base: dict[str, Any], n_p: int, u0_mean: np.ndarray,
-           s0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _prior(base: dict[str, Any], n_p: int, u0_mean: np.ndarray, s0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The prior of the filter's augmented state: the tilts, biases and the gyro's constant
     error terms from their distributions, the Gauss-Markov states stationary, the carried
     constants with unit variance; a displacement gyro read open loop in steady start is
@@ -362,7 +383,7 @@ def _prior(profile: MissionProfile, base: dict[str, Any], n_p: int, u0_mean: np.
         P0[g, g] += _rms(base["markov_start"]) ** 2
     A = np.zeros((D, n_p))
     A[d:, :] = np.eye(n_p)
-    if profile.motion.start == "steady" and not profile.drift_output:
+    if base["aligned"]:
         x0[list(model.psi)] -= u0_mean
         A[list(model.psi), :] -= s0.T
     P0 += A @ A.T if n_p else 0.0
@@ -389,14 +410,13 @@ def _roots(steps_cv: list[Step], per_source: list[list[np.ndarray]], sources: li
     return roots, roots_cv, drawn
 
 
-def _carried(profile: MissionProfile) -> tuple[list[Dist], list[Dist]]:
-    """The dispersed inputs, and those of them that drive the gyro (the filter's model): not
-    the platform's, nor the gyro's error terms, which the platform takes as its own states."""
-    dists = profile.dispersed()
-    return dists, [d for d in dists if not d.path.startswith(("ins.", "gyro.errors.")) and d.mean_sd()[1] > 0]
+def _carried(dists: tuple[Dist, ...]) -> list[Dist]:
+    """The dispersed inputs that drive the gyro (the filter's model): not the platform's,
+    nor the gyro's error terms, which the platform takes as its own states."""
+    return [d for d in dists if not d.path.startswith(("ins.", "gyro.errors.")) and d.mean_sd()[1] > 0]
 
 
-def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
+def pilot_samples(dispersed: tuple[Dist, ...], seed: int, t: np.ndarray) -> SampleSet:
     """The pilot ensemble the filter's model of the gyro is drawn from (pilot_model): a
     scrambled Sobol' sequence of the profile's own distributions, from its own stream
     (streams.pilot), the inputs that do not drive the gyro at their means; or, with nothing
@@ -404,8 +424,10 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    dispersed : tuple of Dist
+        Every dispersed input, in the sampling order.
+    seed : int
+        The run's seed.
     t : numpy.ndarray
         The output times [s].
 
@@ -413,11 +435,11 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     -------
     SampleSet
     """
-    dists, carried = _carried(profile)
+    dists, carried = dispersed, _carried(dispersed)
     if not carried:
         return SampleSet(index=np.zeros(1, dtype=np.int64), values={d.path: np.array([d.mean_sd()[0]]) for d in dists})
     m = pilot_size(t.size)
-    rng = streams.pilot(profile.run.seed)
+    rng = streams.pilot(seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         uni = qmc.Sobol(d=len(carried), scramble=True, seed=rng).random(m)
@@ -427,7 +449,7 @@ def pilot_samples(profile: MissionProfile, t: np.ndarray) -> SampleSet:
     return SampleSet(index=np.arange(m), values=values)
 
 
-def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out: np.ndarray,
+def pilot_model(dispersed: tuple[Dist, ...], mount: str, model: LinearIns, t: np.ndarray, w_out: np.ndarray,
                 w_mom: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
     """The filter's model of the gyro's error, by statistical linearisation over a pilot
     ensemble: its mean and its principal components.
@@ -446,8 +468,11 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    dispersed : tuple of Dist
+        Every dispersed input, in the sampling order (those that drive the gyro were the
+        pilot's; pilot_samples).
+    mount : str
+        The case axis along north (ins.gyro_x_axis).
     model : LinearIns
         The platform model.
     t : numpy.ndarray
@@ -469,16 +494,16 @@ def pilot_model(profile: MissionProfile, model: LinearIns, t: np.ndarray, w_out:
     summary : dict
         What the pilot was and kept, for summary.json.
     """
-    _, carried = _carried(profile)
+    carried = _carried(dispersed)
     m = w_out.shape[0]
     nc = len(model.channels)
     u_shape = (t.size - 1, N_MOMENTS, nc)
     if not carried:  # nothing dispersed drives the gyro: its error is known
-        u = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)[0]
-        u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[0, 0]
+        u = gyro_inputs(w_mom, nc, mount)[0]
+        u0 = gyro_inputs(w_out[:, :1], nc, mount)[0, 0]
         return u, u0, np.zeros((0, *u_shape)), np.zeros((0, nc)), {"samples": 0, "components": 0}
-    u_mom = gyro_inputs(w_mom, nc, profile.ins.gyro_x_axis)  # (m, K, n_mom, n_u)
-    u0 = gyro_inputs(w_out[:, :1], nc, profile.ins.gyro_x_axis)[:, 0]  # (m, n_u)
+    u_mom = gyro_inputs(w_mom, nc, mount)  # (m, K, n_mom, n_u)
+    u0 = gyro_inputs(w_out[:, :1], nc, mount)[:, 0]  # (m, n_u)
     X = np.concatenate([u0, u_mom.reshape(m, -1)], axis=1)
     mean = X.mean(axis=0)
     dev = X - mean
@@ -515,8 +540,8 @@ def pilot_size(n_times: int) -> int:
     return int(min(PILOT_MAX, max(PILOT_MIN, m)))
 
 
-def _fixes(profile: MissionProfile, model: LinearIns, t: np.ndarray) -> tuple[Fix, ...]:
-    aid = profile.ins.aiding
+def _fixes(ins: InsSpec, model: LinearIns, t: np.ndarray) -> tuple[Fix, ...]:
+    aid = ins.aiding
     if aid is None:
         return ()
     out = []

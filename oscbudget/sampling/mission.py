@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget.config.schema import Dist, MissionProfile, Segment
+from oscbudget.config.schema import Dist, MotionSpec, RandomVibration, Segment
 from oscbudget.engine.vibration import psd_at, reading_windows
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.sampling import SampleSet, streams
@@ -30,23 +30,24 @@ class MissionArrays:
     rates: np.ndarray
 
 
-def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays:
+def mission_arrays(motion: MotionSpec, samples: SampleSet, source: str) -> MissionArrays:
     """The mission of each sample as pieces of linear specific force and turn rate, every
     piece boundary (segment ends, ramp ends, CSV rows) at its sample's drawn time.
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    motion : MotionSpec
+        The profile's motion section.
     samples : SampleSet
         The block's drawn inputs.
+    source : str
+        The profile's file, named by a drawn segment that cannot be flown.
 
     Returns
     -------
     MissionArrays
         tp [s], lev [m/s^2, m/s^3] and rates [rad/s, rad/s^2] per piece (see the class).
     """
-    motion = profile.motion
     if motion.table is not None:
         tab = motion.table
         keep = np.searchsorted(tab.t, motion.duration, side="left") + 1
@@ -74,7 +75,7 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
         until = samples.get(s.until)
         ramp = samples.get(s.ramp)
         start = bounds[-1]
-        _check_segment(profile, i, s, start, until, ramp, samples)
+        _check_segment(source, i, s, start, until, ramp, samples)
         level = [samples.get(s.a_z), samples.get(s.a_x), samples.get(s.a_y)]
         if isinstance(s.ramp, Dist) or float(s.ramp) > 0:
             safe = np.where(ramp > 0, ramp, 1.0)
@@ -93,7 +94,7 @@ def mission_arrays(profile: MissionProfile, samples: SampleSet) -> MissionArrays
     return MissionArrays(tp=tp, lev=lev, rates=np.zeros((1, lev.shape[1], 4)))
 
 
-def _check_segment(profile: MissionProfile, i: int, s: Segment, start: np.ndarray, until: np.ndarray,
+def _check_segment(source: str, i: int, s: Segment, start: np.ndarray, until: np.ndarray,
                    ramp: np.ndarray, samples: SampleSet) -> None:
     """A drawn segment must end after it starts and ramp for less than its length."""
     path = f"motion.segments[{i}]"
@@ -109,14 +110,14 @@ def _check_segment(profile: MissionProfile, i: int, s: Segment, start: np.ndarra
             src = getattr(s, key)
             raise ProfileError([Problem(f"{path}.{key}", src.line if isinstance(src, Dist) else None,
                                         f"{streams.sample_name(samples.index[k])} drew {what(k)}; narrow the distributions")],
-                               profile.source)
+                               source)
 
 
 #: lines per window of a random vibration's realisation
 RANDOM_LINES = 64
 
 
-def random_lines(profile: MissionProfile, samples: SampleSet,
+def random_lines(random: tuple[RandomVibration, ...], seed: int, samples: SampleSet,
                  omega: np.ndarray) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
     """One realisation per sample of every random vibration, as sine lines.
 
@@ -129,8 +130,10 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
 
     Parameters
     ----------
-    profile : MissionProfile
-        The validated profile.
+    random : tuple of RandomVibration
+        The profile's random vibrations (motion.vibration's PSDs).
+    seed : int
+        The run's seed.
     samples : SampleSet
         The block's drawn inputs.
     omega : numpy.ndarray
@@ -144,9 +147,8 @@ def random_lines(profile: MissionProfile, samples: SampleSet,
         Each line's (n,) amplitude [m/s^2], frequency [rad/s] and phase [rad].
     """
     axes, amp, nus, phs = [], [], [], []
-    for k, rv in enumerate(profile.motion.random):
-        u = streams.random_vibration(profile.run.seed, samples.index, k, (2, len(reading_windows(rv, omega)),
-                                                                           RANDOM_LINES))
+    for k, rv in enumerate(random):
+        u = streams.random_vibration(seed, samples.index, k, (2, len(reading_windows(rv, omega)), RANDOM_LINES))
         for w, (lo, hi) in enumerate(reading_windows(rv, omega)):
             width = (hi - lo) / RANDOM_LINES
             for line in range(RANDOM_LINES):

@@ -429,7 +429,7 @@ def test_the_force_moments_are_exact_against_quadrature():
              ("fighter-climb.yaml", 0.7, (1, 85, 86, 142, 143, 600)))
     for name, step, ks in cases:
         prof = load_profile(root / name)
-        m = mission_arrays(prof, draw(prof, 0, 2))
+        m = mission_arrays(prof.motion, draw(prof, 0, 2), prof.source)
         T = prof.motion.duration
         t = np.arange(0, T + 1e-9, step)
         t = np.append(t, T) if t[-1] < T else t

@@ -42,7 +42,7 @@ def test_a_realisation_carries_the_psd_where_the_instrument_reads_it(axis):
     rv = dataclasses.replace(PSD, axis=axis)
     prof = vib_profile(g, rv, samples=2000)
     omega = np.full(2000, g.spin_rate)
-    _, amp, _, _ = random_lines(prof, SampleSet(index=np.arange(2000), values={}), omega)
+    _, amp, _, _ = random_lines(prof.motion.random, prof.run.seed, SampleSet(index=np.arange(2000), values={}), omega)
     ms = 0.5 * np.sum(np.square(amp), axis=0)
     expected = 0.0
     for lo, hi in reading_windows(rv, omega[:1]):
@@ -51,9 +51,9 @@ def test_a_realisation_carries_the_psd_where_the_instrument_reads_it(axis):
     assert expected > 0
     assert ms.mean() == pytest.approx(expected, abs=4 * ms.std() / np.sqrt(ms.size))
     # the realisation is the sample's own: drawn again alone, sample 1234 has the same lines
-    _, amp1, nu1, ph1 = random_lines(prof, SampleSet(index=np.array([1234]), values={}), omega[:1])
+    _, amp1, nu1, ph1 = random_lines(prof.motion.random, prof.run.seed, SampleSet(index=np.array([1234]), values={}), omega[:1])
     assert np.array_equal(np.ravel(amp1), np.asarray(amp)[:, 1234])
-    _, _, nu_all, ph_all = random_lines(prof, SampleSet(index=np.arange(2000), values={}), omega)
+    _, _, nu_all, ph_all = random_lines(prof.motion.random, prof.run.seed, SampleSet(index=np.arange(2000), values={}), omega)
     assert np.array_equal(np.ravel(nu1), np.asarray(nu_all)[:, 1234])
     assert np.array_equal(np.ravel(ph1), np.asarray(ph_all)[:, 1234])
 
@@ -100,7 +100,7 @@ def test_each_realisation_is_read_as_the_sum_of_its_lines(preset, mode, tuned, a
     samples = SampleSet(index=np.arange(n), values={})
     res = simulate(prof, samples, histories=True)
     omega = np.full(n, g.spin_rate)
-    _, amp, nu, _ = random_lines(prof, samples, omega)
+    _, amp, nu, _ = random_lines(prof.motion.random, prof.run.seed, samples, omega)
     c = constants(g, n)
     fp, fr = filter_modes(omega)
     modes = loop_modes(c, servo(prof)) if loop == "closed" else None
