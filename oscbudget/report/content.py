@@ -12,7 +12,7 @@ import pandas as pd
 
 from oscbudget.analyses.sensitivity import rank_correlations
 from oscbudget.analyses.stats import wilks_samples
-from oscbudget.report import figures
+from oscbudget.report import figures, navigation
 from oscbudget.results.folder import TRACES, ResultsFolder
 
 #: display scale per SI unit: (factor, unit shown)
@@ -78,6 +78,7 @@ def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
     folder = ResultsFolder(outdir)
     summary = folder.summary()
     want = set(_headline(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
+    want |= set(navigation.columns_wanted(summary))
     frame = folder.columns([c for c in folder.column_names() if c.startswith("input.") or c in want])
     return summary, frame, folder.traces(), folder.profile_text()
 
@@ -100,6 +101,8 @@ def context(outdir: str | Path) -> dict:
     limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
     headline = _headline(summary)
     figures = _figures(summary, frame, tr, limits, headline)
+    nav, nav_figures = navigation.page(summary, frame, tr, profile_text)
+    figures.update(nav_figures)
     return {
         "summary": summary, "name": summary["profile"]["name"], "sha256": summary["profile"]["sha256"],
         "profile_text": profile_text, "provenance": summary.get("provenance", {}),
@@ -112,7 +115,7 @@ def context(outdir: str | Path) -> dict:
         "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
         "datasheet": summary.get("datasheet"), "ode_text": _ode_text(summary.get("ode_step")),
-        "notes": summary.get("physics_notes", {}), "num": num,
+        "notes": summary.get("physics_notes", {}), "num": num, "navigation": nav,
     }
 
 

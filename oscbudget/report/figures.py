@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import re
+import textwrap
 from collections.abc import Sequence
 
 import matplotlib
@@ -16,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.ticker import FuncFormatter, NullFormatter  # noqa: E402
+from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter  # noqa: E402
 
 from oscbudget.analyses.stats import quantile_ci  # noqa: E402
 
@@ -300,4 +301,179 @@ def allan_deviation(a: dict) -> str:
     ax.set(xscale="log", yscale="log", xlabel="averaging time tau [s]", ylabel="Allan deviation [deg/h]")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     ax.legend(fontsize=6)
+    return _svg(fig)
+
+
+#: the international nautical mile [m], for the navigation page's second axes
+_NMI = 1852.0
+
+
+def _time_axis(t: np.ndarray) -> tuple[float, str]:
+    """The time unit of a mission's figure: hours past two hours, else minutes."""
+    return (3600.0, "h") if t[-1] > 7200 else (60.0, "min")
+
+
+def radial_histogram(panels: list[tuple[str, np.ndarray, float, float]]) -> str:
+    """single_axis: the radial error |x| of each system over the samples, with CEP50 and CEP95.
+
+    Parameters
+    ----------
+    panels : list of tuple
+        (title, |x| per sample [m], CEP50 [m], CEP95 [m]).
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
+    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 2.4), squeeze=False)
+    for ax, (title, values, cep50, cep95) in zip(axes[0], panels, strict=True):
+        ax.hist(values, **_bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
+        ax.axvline(cep50, color="k", lw=1.0, label=f"CEP50 {cep50:.4g} m ({cep50 / _NMI:.3g} nmi)")
+        ax.axvline(cep95, color="tab:red", lw=1.0, ls="--", label=f"CEP95 {cep95:.4g} m ({cep95 / _NMI:.3g} nmi)")
+        ax.set(xlabel="radial error |x| at the end [m]", ylabel="samples", title=title)
+        ax.legend(fontsize=6)
+    return _svg(fig)
+
+
+def error_scatter(panels: list[dict]) -> str:
+    """two_axis: the signed final errors, north against east, with the 50 % and 95 % error
+    ellipses, their eigen-axes, and the CEP circle about the true position.
+
+    Parameters
+    ----------
+    panels : list of dict
+        Each: title, north and east (the samples drawn) [m], samples (how many the ellipse
+        is of), ellipse (navigation.Ellipse), cep50 [m].
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
+    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 3.9 if len(panels) > 1 else 4.4), squeeze=False)
+    for ax, p in zip(axes[0], panels, strict=True):
+        e = p["ellipse"]
+        ax.scatter(p["east"], p["north"], s=3, color="0.35", alpha=0.6, lw=0,
+                   label=f"samples ({p['north'].size} of {p['samples']})")
+        for prob, color, ls in ((0.50, "tab:blue", "-"), (0.95, "tab:red", "-")):
+            ring = e.outline(prob)
+            a, b = e.semi_axes(prob)
+            ax.plot(ring[:, 1], ring[:, 0], color=color, lw=1.1, ls=ls,
+                    label=f"{prob:.0%} ellipse ({a / e.sigma[0]:.4g} sigma)")
+        a, b = e.semi_axes(0.95)
+        for half, v in ((a, e.axes[:, 0]), (b, e.axes[:, 1])):
+            ends = e.centre + np.outer([-half, half], v)
+            ax.plot(ends[:, 1], ends[:, 0], color="tab:red", lw=0.7, ls=":")
+        ax.plot([], [], color="tab:red", lw=0.7, ls=":",
+                label=f"eigen-axes: sigma {e.sigma[0]:.4g} m at {np.degrees(e.azimuth):.0f} deg, {e.sigma[1]:.4g} m")
+        th = np.linspace(0, 2 * np.pi, 181)
+        r = p["cep50"]
+        ax.plot(r * np.sin(th), r * np.cos(th), color="k", lw=1.0, ls="--",
+                label=f"CEP circle, r = CEP50 {r:.4g} m ({r / _NMI:.3g} nmi), about the origin")
+        ax.plot([0], [0], "k+", ms=9, mew=1.2, label="true position (origin)")
+        ax.plot([e.centre[1]], [e.centre[0]], "x", color="tab:red", ms=6, label="samples' mean (ellipses' centre)")
+        ax.set(xlabel="east error [m]", ylabel="north error [m]", title=p["title"])
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.xaxis.set_major_locator(MaxNLocator(5))
+        ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1 if len(panels) > 1 else 2)
+    fig.suptitle("final position error, north against east (azimuths from north toward east)", fontsize=8)
+    return _svg(fig)
+
+
+def cep_history(panels: list[dict]) -> str:
+    """CEP50 over the mission with its 95 % band, and the fitted line whose slope is the CEP
+    rate.
+
+    Parameters
+    ----------
+    panels : list of dict
+        Each: title, t [s], cep50, lo, hi [m] (NaN where there is no bound), fit (None or
+        {from, to [s], slope [m/s], intercept [m]}), rate [m/s] and rate_ci ([lo, hi] or None).
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
+    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 2.8), squeeze=False)
+    for ax, p in zip(axes[0], panels, strict=True):
+        k, unit = _time_axis(p["t"])
+        th = p["t"] / k
+        ax.fill_between(th, p["lo"], p["hi"], color="tab:blue", alpha=0.2, lw=0, label="95 % interval")
+        ax.plot(th, p["cep50"], color="tab:blue", lw=1.2, label="CEP50(t)")
+        fit = p.get("fit")
+        if fit:
+            tf = np.array([fit["from"], fit["to"]])
+            rate = p["rate"] if p.get("rate") is not None else fit["slope"]
+            ci = p.get("rate_ci") or [None, None]
+            band = "" if None in ci else f"95 %: [{ci[0] * 3600 / _NMI:.3g}, {ci[1] * 3600 / _NMI:.3g}] nmi/h, "
+            ax.plot(tf / k, fit["intercept"] + fit["slope"] * tf, color="k", lw=1.0, ls="--",
+                    label=f"fit: CEP rate {rate * 3600 / _NMI:.3g} nmi/h\n({band}{rate * 3600:.4g} m/h)")
+        top = np.nanmax(np.r_[p["cep50"], p["hi"]])
+        ax.set(xlabel=f"time [{unit}]", ylabel="CEP50 [m]", title=p["title"],
+               ylim=(0, 1.5 * top if top > 0 else 1.0))  # room for the legend above the curves
+        nmi = ax.secondary_yaxis("right", functions=(lambda m: m / _NMI, lambda n: n * _NMI))
+        nmi.set_ylabel("[nmi]")
+        ax.legend(fontsize=6, loc="upper left")
+    return _svg(fig)
+
+
+def schuler_foucault(t: np.ndarray, north: np.ndarray, east: np.ndarray, sample: int,  # noqa: PLR0913  (the trace and the two periods it is read against)
+                     schuler: float, foucault: float, latitude_deg: float) -> str:
+    """One sample's unaided position error, north and east over time with the Schuler period's
+    multiples marked (and the Foucault period's, where the mission holds one), and its path in
+    the north/east plane, whose Schuler swing turns at the Foucault rate.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (T,) [s].
+    north, east : numpy.ndarray
+        (T,) the sample's errors [m].
+    sample : int
+        Its index.
+    schuler, foucault : float
+        The periods [s] (foucault inf at the equator).
+    latitude_deg : float
+        [deg].
+
+    Returns
+    -------
+    str
+        The SVG figure.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 3.0), gridspec_kw={"width_ratios": [2.2, 1]})
+    ax = axes[0]
+    k, unit = _time_axis(t)
+    ax.plot(t / k, north, color="tab:blue", lw=1.0, label="north")
+    ax.plot(t / k, east, color="tab:orange", lw=1.0, label="east")
+    span = t[-1] - t[0]
+    for j in range(1, int(span // schuler) + 1):
+        ax.axvline((t[0] + j * schuler) / k, color="tab:green", lw=0.7, ls=":",
+                   label=f"Schuler period {schuler / 60:.1f} min, multiples" if j == 1 else None)
+    turn = 360.0 * span / foucault if np.isfinite(foucault) else 0.0
+    way = "clockwise" if latitude_deg > 0 else "anticlockwise"
+    if np.isfinite(foucault) and span >= foucault:
+        for j in range(1, int(span // foucault) + 1):
+            ax.axvline((t[0] + j * foucault) / k, color="tab:purple", lw=1.2, ls="--",
+                       label=f"Foucault period {foucault / 3600:.2f} h at {latitude_deg:.0f} deg" if j == 1 else None)
+        said = (f"Foucault: the Schuler swing's plane turns {way} (seen from above) once in {foucault / 3600:.2f} h "
+                f"at {latitude_deg:.0f} deg, {turn / 360:.2g} turns over the mission")
+    elif np.isfinite(foucault):
+        said = (f"Foucault period 2 pi / (Omega sin L) = {foucault / 3600:.2f} h at {latitude_deg:.0f} deg: longer than "
+                f"this {span / 3600:.3g} h mission, so it holds no Foucault period; the Schuler swing's plane turns "
+                f"{turn:.0f} deg {way} over it")
+    else:
+        said = "At the equator the Schuler swing's plane does not turn: no Foucault oscillation."
+    ax.set(xlabel=f"time [{unit}]", ylabel="position error, unaided [m]", title=f"sample {sample}: Schuler oscillation")
+    ax.legend(fontsize=6, loc="upper left")
+    ax = axes[1]
+    ax.plot(east, north, color="0.3", lw=0.8)
+    ax.plot([east[0]], [north[0]], "o", color="tab:green", ms=4, label="start")
+    ax.plot([east[-1]], [north[-1]], "s", color="tab:red", ms=4, label="end")
+    ax.set(xlabel="east [m]", ylabel="north [m]", title="its path, north against east")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=6)
+    fig.supxlabel(textwrap.fill(said, 140), fontsize=6.5, color="tab:purple")
     return _svg(fig)
