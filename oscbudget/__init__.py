@@ -102,18 +102,21 @@ portable_bits()  # first, before anything below loads numpy
 # The public API (oscbudget.api), loaded on first use: `oscbudget --help` does not wait for
 # pint, scipy and pandas. The names are imported here for type checkers and the docs.
 if TYPE_CHECKING:
-    from oscbudget.api import OscBudgetWarning, Profile, Run, gate, load_profile, run
+    from oscbudget.api import OscBudgetWarning, Profile, Run, compare, gate, load_profile, run
     from oscbudget.errors import NumericalError, OscBudgetError, ProfileError, ResultsError, RunError
     from oscbudget.gating import LimitVerdict, Verdict
+    from oscbudget.report.compare import Comparison
 
 _PUBLIC = {
     "load_profile": "oscbudget.api", "run": "oscbudget.api", "gate": "oscbudget.api", "Run": "oscbudget.api",
-    "Profile": "oscbudget.api", "OscBudgetWarning": "oscbudget.api", "Verdict": "oscbudget.gating",
+    "Profile": "oscbudget.api", "OscBudgetWarning": "oscbudget.api", "compare": "oscbudget.api",
+    "Comparison": "oscbudget.report.compare", "Verdict": "oscbudget.gating",
     "LimitVerdict": "oscbudget.gating", "OscBudgetError": "oscbudget.errors", "ProfileError": "oscbudget.errors",
     "ResultsError": "oscbudget.errors", "RunError": "oscbudget.errors", "NumericalError": "oscbudget.errors",
 }
-__all__ = ["LimitVerdict", "NumericalError", "OscBudgetError", "OscBudgetWarning", "Profile", "ProfileError",
-           "ResultsError", "Run", "RunError", "Verdict", "gate", "load_profile", "portable_bits", "run"]
+__all__ = ["Comparison", "LimitVerdict", "NumericalError", "OscBudgetError", "OscBudgetWarning", "Profile",
+           "ProfileError", "ResultsError", "Run", "RunError", "Verdict", "compare", "gate", "load_profile",
+           "portable_bits", "run"]
 
 
 def __getattr__(name: str) -> object:

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
     from oscbudget.gating import Verdict
     from oscbudget.montecarlo.run import BudgetResult
+    from oscbudget.report.compare import Comparison
 
 #: the type `load_profile` returns: a validated profile, frozen, in SI
 Profile = MissionProfile
@@ -649,5 +650,45 @@ def tolerance_of(value: float | str) -> float:
     return fraction + 0.0  # -0 is 0
 
 
-__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "gate", "load_profile", "run",
-           "tolerance_of"]
+def compare(a: str | Path, b: str | Path, *, pair: bool = True) -> Comparison:
+    """Compare two results folders: for each headline metric both runs have, A's and B's
+    mean, P50 and P95 with their intervals, and the difference B - A of each with its 95 %
+    interval.
+
+    The difference is paired (the interval of the differences b_i - a_i, much narrower) when
+    the runs share their random numbers: the same seed, the same sample count, inputs drawn
+    the same way, every dispersed input both have at the same position in their sampling
+    order, and the same random sources; otherwise it is the two-sample interval.
+    `Comparison.paired` and `Comparison.why` say which, and why. A run compared with itself
+    gives differences of exactly 0, each interval from 0 to 0.
+
+    Parameters
+    ----------
+    a, b : str or Path
+        The results folders of runs A and B (each read under its lock, not while a run
+        writes it).
+    pair : bool
+        Use the paired intervals where the runs pair; False for the two-sample intervals
+        always (to see what pairing gains).
+
+    Returns
+    -------
+    Comparison
+        The comparison, in memory: `Comparison.write` writes comparison.json and its report.
+
+    Raises
+    ------
+    ResultsError
+        A folder holds no results, or results that are not whole, or is in use; or the two
+        have no headline metric in common.
+    """
+    from oscbudget.report.compare import compare_folders
+
+    for name, given in (("a", a), ("b", b)):
+        if not isinstance(given, str | Path):
+            raise TypeError(f"compare: {name} is a results folder (str or Path), got {type(given).__name__}")
+    return compare_folders(a, b, pair=pair)
+
+
+__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "compare", "gate", "load_profile",
+           "run", "tolerance_of"]

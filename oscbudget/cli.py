@@ -545,6 +545,42 @@ def report(outdir: str, templates: str | None) -> None:
     click.echo(f"wrote {html} and {pdf}")
 
 
+@cli.command("compare")
+@click.argument("dir_a", type=click.Path(file_okay=False))
+@click.argument("dir_b", type=click.Path(file_okay=False))
+@click.option("-o", "--outdir", type=click.Path(file_okay=False), default=None,
+              help="Folder for comparison.json, report.html and report.pdf (default: results/<A>-vs-<B>, from the "
+                   "folders' names). New, empty or an earlier comparison; never a run's results folder.")
+@click.option("--unpaired", is_flag=True,
+              help="The two-sample intervals even where the runs share their random numbers (to see what pairing "
+                   "gains).")
+@click.option("--templates", type=click.Path(file_okay=False), default=None,
+              help="Folder with compare.html.j2 and compare.typ.j2 to use instead of the shipped templates.")
+@click.option("-q", "--quiet", is_flag=True, help="No table.")
+def compare_command(dir_a: str, dir_b: str, outdir: str | None, unpaired: bool, templates: str | None,
+                    quiet: bool) -> None:
+    """Compare two results folders, A and B: for each headline metric both have, A's and B's
+    mean, P50 and P95 with their intervals, and the difference B - A of each with its 95 %
+    interval. The difference is paired (the interval of the per-sample differences) when the
+    runs share their random numbers: the same seed, sample count and draws (dispersed inputs
+    at the same positions, the same random sources); otherwise it is the two-sample interval.
+    Writes comparison.json, report.html and report.pdf into OUTDIR, all three or none."""
+    from oscbudget import api
+
+    def name(folder: str) -> str:
+        return Path(os.path.realpath(folder)).name
+
+    target = Path(outdir) if outdir else Path("results") / f"{name(dir_a)}-vs-{name(dir_b)}"
+    try:
+        comparison = api.compare(dir_a, dir_b, pair=not unpaired)
+        comparison.write(target, templates)
+    except ResultsError as exc:
+        _fail(str(exc))
+    if not quiet:
+        click.echo(comparison.table())
+    click.echo(f"wrote {target / 'comparison.json'}, {target / 'report.html'} and {target / 'report.pdf'}")
+
+
 @cli.command()
 @click.argument("profile", type=click.Path(dir_okay=False))
 def validate(profile: str) -> None:

@@ -1,0 +1,289 @@
+"""Two runs side by side: each run's mean, P50 and P95 with their intervals, and the difference
+B - A of each with its 95 % interval, paired where the runs share their random numbers.
+
+When two runs pair (common random numbers)
+-------------------------------------------
+A sample's numbers come from streams keyed by the run's seed and the sample's index
+(oscbudget.sampling.streams): sample i's uniforms for the dispersed inputs are the first doubles
+of stream (i,), the j-th dispersed input (in the profile's sampling order, the order of the
+``input.*`` columns of samples.parquet) taking the j-th double; its random vibration
+realisations come from streams (i, 1, k) and its accelerometer, gyro and fix noises from stream
+(i, 2). Sample i of run A and sample i of run B therefore saw the same numbers when
+
+1. the seeds are the same;
+2. the sample counts are the same (sample i of one run has a partner in the other);
+3. the inputs are drawn the same way: each sample from its own stream (the random design, and
+   the Saltelli design, whose samples are drawn as the random design's), or both from one
+   scrambled Sobol' sequence (whose scrambling depends on the number of inputs, so that both
+   runs must disperse the same inputs in the same order);
+4. every dispersed input both runs have sits at the same position in both (the stream's first
+   doubles do not depend on how many are drawn, so an input dispersed in one run only and
+   placed after the shared ones leaves them their numbers, one placed before them does not),
+   and they share at least one dispersed input or random source;
+5. they draw the same random sources (by name, in order: random vibration, accelerometer
+   noise, the gyro's noises, fix noise), so that each noise stream is consumed for the same
+   purposes; two runs of one profile (the same sha256) do.
+
+A changed distribution (a spread doubled, a mean moved) keeps the pairing: the same uniform is
+mapped through another inverse CDF. So does a changed mission, noise level or time grid: the
+noise streams give the same numbers, taken for other epochs or scaled otherwise, so the pairs
+are less alike. Either way the paired interval stays valid, since the pairs (a_i, b_i) are
+independent of one another and identically distributed; what pairing buys is the correlation
+between a_i and b_i, which takes the common part of their scatter out of the difference.
+
+How the intervals are made (95 %)
+----------------------------------
+Each run on its own: the mean's t-interval; P50 and P95 distribution-free, from order
+statistics (oscbudget.analyses.stats.quantile_ci, as in summary.json).
+
+The difference B - A, paired: the mean's t-interval of the differences d_i = b_i - a_i (n - 1
+degrees of freedom); P50 and P95 from RESAMPLES bootstrap resamples that draw the sample
+indices with replacement once for both runs (so each resample keeps the pairs), the interval
+the 2.5 and 97.5 % points of P_q(B*) - P_q(A*). Unpaired: Welch's two-sample t-interval
+(Welch-Satterthwaite degrees of freedom) for the mean; for P50 and P95, RESAMPLES bootstrap
+resamples of each run drawn independently. The resampled indices come from numpy's PCG64
+seeded with SeedSequence(BOOTSTRAP_SEED): the first of its two spawned streams draws A's
+indices (and, paired, B's), the second B's when unpaired. Nothing else is random, so a
+comparison is a function of its two runs alone, and a run compared with itself gives
+differences of exactly 0 with intervals [0, 0].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as sps
+
+from oscbudget.analyses.stats import quantile_ci
+
+#: the intervals' two-sided confidence
+CONFIDENCE = 0.95
+#: the bootstrap's resamples for the percentiles' differences
+RESAMPLES = 2000
+#: the bootstrap's seed: fixed, so that a comparison depends on its two runs alone
+BOOTSTRAP_SEED = 20261224
+#: the statistics compared, and the percentile of each but the mean
+STATISTICS = ("mean", "p50", "p95")
+PERCENTILES = (50.0, 95.0)
+#: values resampled per block of the bootstrap (a block of resamples times the samples): memory
+#: stays near 32 MB a run whatever the sample count
+BLOCK = 1 << 22
+
+PAIRED_INTERVALS = (f"B - A: the mean's t-interval of the paired differences b_i - a_i; P50 and P95 from {RESAMPLES} "
+                    "paired bootstrap resamples (the sample indices drawn with replacement, the same for A and B), "
+                    f"their 2.5-97.5 % points; PCG64 seeded with SeedSequence({BOOTSTRAP_SEED})")
+UNPAIRED_INTERVALS = (f"B - A: Welch's two-sample t-interval for the mean; P50 and P95 from {RESAMPLES} bootstrap "
+                      "resamples of each run drawn independently, their 2.5-97.5 % points; PCG64 seeded with "
+                      f"SeedSequence({BOOTSTRAP_SEED})")
+OWN_INTERVALS = "each run: the mean's t-interval; P50 and P95 distribution-free, from order statistics"
+
+
+@dataclass(frozen=True)
+class Draws:
+    """What decides which numbers a run's samples drew (the module's docstring, 1 to 5).
+
+    Attributes
+    ----------
+    name : str
+        How messages name the run ("A", "B").
+    seed : int
+        The run's seed [-].
+    samples : int
+        Its sample count [-].
+    design : str
+        random, saltelli or sobol.
+    inputs : tuple of str
+        The dispersed inputs' key paths, in sampling order.
+    sha256 : str
+        The profile's hash: two runs of one profile draw the same random sources.
+    random_sources : tuple of str or None
+        The random sources (MissionProfile.random_sources); None where they are not known.
+    unknown : str
+        Why they are not known ('' where they are).
+    """
+
+    name: str
+    seed: int
+    samples: int
+    design: str
+    inputs: tuple[str, ...]
+    sha256: str
+    random_sources: tuple[str, ...] | None = None
+    unknown: str = ""
+
+
+def _drawing(design: str) -> str:
+    """How a design draws its samples: the Saltelli design's samples are the random design's."""
+    return "sobol" if design == "sobol" else "random"
+
+
+def pairing(a: Draws, b: Draws) -> tuple[bool, str]:
+    """Whether sample i of run A and of run B saw the same numbers (the module's rules 1 to 5),
+    and why, in one sentence.
+
+    Parameters
+    ----------
+    a, b : Draws
+        The two runs.
+
+    Returns
+    -------
+    paired : bool
+    why : str
+    """
+    if a.seed != b.seed:
+        return False, f"The seeds differ ({a.seed} and {b.seed}), so sample i of A and of B drew independent numbers."
+    if a.samples != b.samples:
+        return False, f"The sample counts differ ({a.samples} and {b.samples}): not every sample has a partner."
+    if _drawing(a.design) != _drawing(b.design):
+        return False, (f"The inputs are drawn differently ({a.design} and {b.design} designs), so sample i of A and "
+                       "of B took other uniforms.")
+    if a.sha256 != b.sha256:
+        for r in (a, b):
+            if r.random_sources is None:
+                return False, (f"The profiles differ and {r.name}'s random sources are not known ({r.unknown}), so "
+                               "whether its noise streams are consumed as the other's cannot be told.")
+        if a.random_sources != b.random_sources:
+            return False, (f"The random sources differ ({_listed(a.random_sources)} and {_listed(b.random_sources)}), "
+                           "so the noise streams are consumed for other purposes.")
+    if _drawing(a.design) == "sobol" and a.inputs != b.inputs:
+        return False, ("A Sobol' sequence is scrambled by its dimension and the runs disperse other inputs, so every "
+                       "sample took other uniforms.")
+    shared = [k for k in a.inputs if k in b.inputs]
+    moved = [k for k in shared if a.inputs.index(k) != b.inputs.index(k)]
+    if moved:
+        k = moved[0]
+        return False, (f"{k} is dispersed input {a.inputs.index(k) + 1} of A and {b.inputs.index(k) + 1} of B, so it "
+                       "took another uniform (as do the inputs after it).")
+    if not shared and (a.inputs or b.inputs) and not a.random_sources:
+        return False, "The runs share no dispersed input and no random source: nothing of theirs drew the same numbers."
+    if a.inputs == b.inputs:
+        inputs = f"the same {len(shared)} dispersed inputs in the same order"
+    else:
+        inputs = f"their {len(shared)} shared dispersed inputs at the same positions"
+    if a.random_sources is None or b.random_sources is None:  # one profile (rule 5), not read back
+        noise = " and one profile's random sources"
+    else:
+        noise = f" and the same random sources ({_listed(a.random_sources)})" if a.random_sources else ""
+    return True, (f"The same seed ({a.seed}), the same {a.samples} samples drawn the same way, {inputs}{noise}: "
+                  "sample i of A and of B drew the same numbers.")
+
+
+def _listed(names: tuple[str, ...] | None) -> str:
+    return ", ".join(names) if names else "none"
+
+
+def _t(df: float) -> float:
+    return float(sps.t.ppf(0.5 + CONFIDENCE / 2, df))
+
+
+def mean_interval(values: np.ndarray) -> list[float | None]:
+    """The t-interval on the mean of values, at CONFIDENCE.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        (n,) [any unit].
+
+    Returns
+    -------
+    list
+        [low, high] [the values' unit]; [None, None] with fewer than 2 values.
+    """
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return [None, None]
+    m = float(np.mean(v))
+    half = _t(v.size - 1) * float(np.std(v, ddof=1)) / np.sqrt(v.size)
+    return [m - half, m + half]
+
+
+def own(values: np.ndarray) -> dict[str, dict]:
+    """One run's mean, P50 and P95, each with its interval at CONFIDENCE (the mean's
+    t-interval, the percentiles' distribution-free one).
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        A metric over the run's samples (n,) [SI].
+
+    Returns
+    -------
+    dict
+        {mean, p50, p95: {value, ci: [low, high]}} [SI]; a bound is None where the samples
+        are too few for it.
+    """
+    v = np.asarray(values, dtype=float)
+    out = {"mean": {"value": float(np.mean(v)), "ci": mean_interval(v)}}
+    for name, q in zip(STATISTICS[1:], PERCENTILES, strict=True):
+        out[name] = {"value": float(np.percentile(v, q)), "ci": list(quantile_ci(v, q / 100, CONFIDENCE))}
+    return out
+
+
+def difference(a: np.ndarray, b: np.ndarray, paired: bool) -> dict[str, dict]:
+    """The difference B - A of the mean, P50 and P95, each with its interval at CONFIDENCE:
+    paired, from the differences b_i - a_i and a bootstrap that resamples the pairs; or
+    unpaired, Welch's interval and independent bootstraps (the module's docstring).
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        A metric over each run's samples, (n_a,) and (n_b,) [SI]; paired, n_a = n_b and
+        a[i], b[i] the same sample.
+    paired : bool
+        Whether the samples pair.
+
+    Returns
+    -------
+    dict
+        {mean, p50, p95: {value, ci: [low, high]}} [SI]; the ci's bounds None with fewer than 2
+        samples.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if paired and a.size != b.size:
+        raise ValueError(f"paired samples must be as many: {a.size} and {b.size}")
+    value = float(np.mean(b)) - float(np.mean(a))
+    if min(a.size, b.size) < 2:
+        ci: list[float | None] = [None, None]
+    elif paired:
+        half = _t(a.size - 1) * float(np.std(b - a, ddof=1)) / np.sqrt(a.size)
+        ci = [value - half, value + half]
+    else:
+        ci = _welch(a, b, value)
+    out = {"mean": {"value": value, "ci": ci}}
+    resampled = _bootstrap(a, b, paired) if min(a.size, b.size) >= 2 else None
+    for j, (name, q) in enumerate(zip(STATISTICS[1:], PERCENTILES, strict=True)):
+        d = float(np.percentile(b, q)) - float(np.percentile(a, q))
+        bounds: list[float | None] = [None, None]
+        if resampled is not None:
+            bounds = [float(x) for x in np.quantile(resampled[:, j], [0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2])]
+        out[name] = {"value": d, "ci": bounds}
+    return out
+
+
+def _welch(a: np.ndarray, b: np.ndarray, value: float) -> list[float | None]:
+    """Welch's interval on mean(b) - mean(a), centred on value."""
+    va, vb = float(np.var(a, ddof=1)) / a.size, float(np.var(b, ddof=1)) / b.size
+    se2 = va + vb
+    if se2 == 0.0:  # neither run scatters: the difference is known exactly
+        return [value, value]
+    df = se2 ** 2 / ((va ** 2 / (a.size - 1) if va else 0.0) + (vb ** 2 / (b.size - 1) if vb else 0.0))
+    half = _t(df) * np.sqrt(se2)
+    return [value - half, value + half]
+
+
+def _bootstrap(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
+    """RESAMPLES resampled differences P_q(B*) - P_q(A*), (RESAMPLES, len(PERCENTILES)): A's
+    indices from the first stream of SeedSequence(BOOTSTRAP_SEED), B's the same (paired) or
+    from the second, a block of resamples at a time."""
+    first, second = (np.random.default_rng(s) for s in np.random.SeedSequence(BOOTSTRAP_SEED).spawn(2))
+    block = max(1, min(RESAMPLES, BLOCK // max(a.size, b.size)))
+    out = []
+    for start in range(0, RESAMPLES, block):
+        k = min(block, RESAMPLES - start)
+        ia = first.integers(0, a.size, (k, a.size))
+        ib = ia if paired else second.integers(0, b.size, (k, b.size))
+        out.append(np.percentile(b[ib], PERCENTILES, axis=1).T - np.percentile(a[ia], PERCENTILES, axis=1).T)
+    return np.concatenate(out)
