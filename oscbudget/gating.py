@@ -5,7 +5,11 @@ spec). Its verdict comes from distribution-free one-sided bounds on the percenti
 limit's confidence (stats.quantile_bounds): a max limit *passes* when the upper bound is
 below it, *fails* when the lower bound is above it, and is *inconclusive* otherwise, with
 the number of samples that would decide it at the current estimate. A min limit mirrors
-this; a two-sided one needs both sides to pass. `run --gate --until-decided` grows the run at
+this; a two-sided one needs both sides to pass. A limit may name a navigation statistic of a
+radial metric in place of a percentile (`statistic: cep50`, config.metrics.STATISTICS),
+judged the same way from that statistic's one-sided bounds (`judge_statistic`): cep50 and
+cep95 are the P50 and P95, judged as those; drms and twice_drms by the mean square's
+chi-square bounds, cep_rate by its bootstrap standard error (analyses.navigation). `run --gate --until-decided` grows the run at
 a fixed schedule (`looks`) and judges each look at its share of 1 - confidence (`spending`,
 `until_decided`: the derivation is there), so that the looks together keep the verdict at
 the limit's confidence.
@@ -35,8 +39,10 @@ from xml.etree import ElementTree as ET
 import numpy as np
 from scipy import stats as sps
 
+from oscbudget.analyses import navigation
 from oscbudget.analyses.stats import METRICS, order_bounds, order_bounds_many
 from oscbudget.config.fields import MAX_SAMPLES
+from oscbudget.config.metrics import STATISTICS
 
 if TYPE_CHECKING:
     from oscbudget.config.schema import Limit, MissionProfile
@@ -61,8 +67,9 @@ class LimitVerdict:
         The metric's name (DESIGN.md).
     unit : str
         Its SI unit.
-    percentile : float
-        The percentile limited, 0 to 100 [-].
+    percentile : float or None
+        The percentile limited, 0 to 100 [-] (a statistic's own for cep50 and cep95; None for
+        drms, twice_drms and cep_rate).
     max, min : float or None
         The limit's upper and lower bound, where given [SI].
     confidence : float
@@ -86,11 +93,13 @@ class LimitVerdict:
     needed : int or None
         For an inconclusive limit, the samples that would decide it 9 times in 10 (None:
         no run of up to 100,000,000 samples would) [-].
+    statistic : str or None
+        The navigation statistic limited (config.metrics.STATISTICS), None for a percentile.
     """
 
     metric: str
     unit: str
-    percentile: float
+    percentile: float | None
     max: float | None
     min: float | None
     confidence: float
@@ -103,12 +112,14 @@ class LimitVerdict:
     margin: float
     verdict: str
     needed: int | None  # samples that would decide an inconclusive limit 9 times in 10 (None: none would)
+    statistic: str | None = None
 
     @property
     def spec(self) -> str:
-        """The limit as text: ``P95 <= 2000``."""
+        """The limit as text: ``P95 <= 2000``, ``CEP50 <= 1852``."""
         parts = [f"<= {self.max:.4g}" if self.max is not None else "", f">= {self.min:.4g}" if self.min is not None else ""]
-        return f"P{self.percentile:g} " + " and ".join(p for p in parts if p)
+        what = STATISTICS[self.statistic].label if self.statistic else f"P{self.percentile:g}"
+        return f"{what} " + " and ".join(p for p in parts if p)
 
     def message(self) -> str:
         """The verdict in one line, with its numbers and the limit's line.
@@ -194,6 +205,112 @@ def judge(values: np.ndarray, *, metric: str, unit: str, percentile: float, max:
         needed = _samples_to_decide(p, confidence, [(f, up) for ok, _, _, f, up in sides if not ok])
     return LimitVerdict(metric, unit, percentile, max, min, confidence, line, source, int(v.size), est, lo, hi, margin,
                    verdict, needed)
+
+
+def judge_statistic(values: np.ndarray | None, *, metric: str, statistic: str, max: float | None,
+                    min: float | None, confidence: float, line: int | None = None, source: str = "the profile",
+                    count_needed: bool = True, rate: navigation.Rate | None = None) -> LimitVerdict:
+    """The verdict of one limit on a navigation statistic of a radial metric
+    (config.metrics.STATISTICS), from the statistic's one-sided bounds at the limit's
+    confidence as `judge` takes a percentile's: pass where the bound lies inside the limit,
+    fail where the other bound lies outside, inconclusive otherwise.
+
+    cep50 and cep95 are the P50 and P95 and are judged as those (`judge`: distribution-free).
+    drms and twice_drms take the mean square's chi-square bounds (analyses.navigation.
+    drms_bounds), cep_rate slope -/+ z se (analyses.navigation.Rate): both asymptotic, not
+    distribution-free. The samples that would decide an inconclusive one come from the
+    normal approximation of the estimate: its standard error falls as 1 / sqrt(N), so N =
+    ((z_c + z_0.9) sd / |limit - estimate|)^2 (sd: of r^2 against the limit's mean square for
+    the DRMS, sqrt(N) se for the rate).
+
+    Parameters
+    ----------
+    values : numpy.ndarray or None
+        The radial metric over the samples [m] (not read for cep_rate).
+    metric : str
+        Its name (config.metrics.RADIAL).
+    statistic : str
+        cep50, cep95, drms, twice_drms or cep_rate.
+    max, min : float or None
+        The limit's bounds [SI: m, or m/s for cep_rate].
+    confidence : float
+        The confidence a pass or a fail needs [-].
+    line : int, optional
+        The limit's line in its file.
+    source : str
+        Where the limit comes from.
+    count_needed : bool
+        Count the samples that would decide an inconclusive limit.
+    rate : analyses.navigation.Rate, optional
+        The metric's CEP rate (needed for cep_rate).
+
+    Returns
+    -------
+    LimitVerdict
+    """
+    spec = STATISTICS[statistic]
+    if spec.percentile is not None:
+        v = judge(np.asarray(values, dtype=float), metric=metric, unit=spec.unit, percentile=spec.percentile, max=max,
+                  min=min, confidence=confidence, line=line, source=source, count_needed=count_needed)
+        return dataclasses.replace(v, statistic=statistic)
+    if statistic == "cep_rate":
+        assert rate is not None
+        n, est = rate.n, rate.slope
+        lo, hi = rate.bounds(confidence)
+        spread = (rate.se or 0.0) * math.sqrt(n)
+
+        def gap(limit: float) -> tuple[float, float]:
+            return abs(limit - est), spread
+    else:
+        r = np.asarray(values, dtype=float)
+        n = int(r.size)
+        est, lo, hi = navigation.statistic_bounds(statistic, r, confidence)
+        ms, sd = navigation.mean_square_spread(r)
+        k = 2.0 if statistic == "twice_drms" else 1.0
+
+        def gap(limit: float) -> tuple[float, float]:  # in the mean square, whose spread is sd
+            return abs((limit / k) ** 2 - ms), sd
+    verdict, margin, open_sides = _verdict(est, lo, hi, max, min)
+    needed = None
+    if verdict == INCONCLUSIVE and count_needed:
+        needed = _samples_by_spread([gap(b) for b in open_sides], confidence, n)
+    return LimitVerdict(metric, spec.unit, spec.percentile, max, min, confidence, line, source, n, est, lo, hi,
+                        margin, verdict, needed, statistic)
+
+
+def _verdict(est: float, lo: float | None, hi: float | None, max: float | None,
+             min: float | None) -> tuple[str, float, list[float]]:
+    """A limit's verdict from an estimate's one-sided bounds, as `judge` decides it; its
+    margin, and the bounds of the limit not passed yet."""
+    sides = []  # (passes, fails, margin, the limit's bound)
+    if max is not None:
+        sides.append((hi is not None and hi < max, lo is not None and lo > max, max - est, max))
+    if min is not None:
+        sides.append((lo is not None and lo > min, hi is not None and hi < min, est - min, min))
+    if any(f for _, f, _, _ in sides):
+        verdict = FAIL
+    elif all(ok for ok, _, _, _ in sides):
+        verdict = PASS
+    else:
+        verdict = INCONCLUSIVE
+    return verdict, float(np.min([m for _, _, m, _ in sides])), [b for ok, _, _, b in sides if not ok]
+
+
+def _samples_by_spread(gaps: list[tuple[float, float]], confidence: float, n: int) -> int | None:
+    """The samples at which an estimate of standard error sd / sqrt(N) clears each
+    (gap, sd) with probability DECIDE_POWER at one-sided `confidence`: ((z_c + z_p) sd /
+    gap)^2, at least n + 1 (the limit is undecided at n); None where a gap is zero or the
+    count passes MAX_SAMPLES."""
+    z = float(sps.norm.ppf(confidence) + sps.norm.ppf(DECIDE_POWER))
+    worst = n + 1
+    for g, sd in gaps:
+        if g <= 0:
+            return None
+        need = (z * sd / g) ** 2
+        if need > MAX_SAMPLES:
+            return None
+        worst = max(worst, math.ceil(need))
+    return worst
 
 
 #: the bounds' ranks, remembered: a sequential gate and its simulation ask for the same few
@@ -318,13 +435,19 @@ def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Seque
     at every look, and the run stops when all are decided at the same look, so the verdicts
     returned are those `judge` gives on that look's samples.
 
+    A statistic limit is judged at each look as `judge_statistic` judges it: cep50 and cep95
+    are percentiles and keep the bound above exactly; drms, twice_drms and cep_rate have
+    asymptotic bounds (a chi-square, a bootstrap standard error), so the bound holds as far
+    as those do. A cep_rate needs the run's own CEP history, which the metrics of a run
+    (montecarlo.run.Metrics) carry.
+
     Parameters
     ----------
     draw : callable
         draw(n) -> {metric: values}, at least n values each: the run grown to n samples.
     limits : sequence of mapping
         Each with the keys of `judge` (metric, unit, percentile, max, min, confidence, line,
-        source).
+        source), and statistic where one is limited.
     schedule : sequence of int
         The looks (from `looks`).
     count_needed : bool
@@ -347,11 +470,58 @@ def until_decided(draw: Callable[[int], Mapping[str, np.ndarray]], limits: Seque
             continue
         values = draw(n)
         last = k == len(schedule) - 1
-        verdicts = [judge(np.asarray(values[lim["metric"]])[:n], **{**lim, "confidence": spent(lim["confidence"], share)},
-                          count_needed=last and count_needed) for lim in limits]
+        rates = _rates_of(values, n)
+        column = functools.partial(_first, values, n)
+        verdicts = [_judge_spec(lim, column, spent(lim["confidence"], share), rates, count_needed=last and count_needed)
+                    for lim in limits]
         if last or all(v.verdict != INCONCLUSIVE for v in verdicts):
             return k, verdicts
     raise AssertionError("unreachable: the last look returns")
+
+
+def _first(values: Mapping[str, np.ndarray], n: int, name: str) -> np.ndarray:
+    """A metric's first n samples."""
+    return np.asarray(values[name])[:n]
+
+
+def _judge_spec(spec: Mapping[str, Any], column: Callable[[str], np.ndarray], confidence: float,
+                rates: Callable[[str], navigation.Rate | None] | None, count_needed: bool = True) -> LimitVerdict:
+    """One limit (limit_specs' keywords, with the unit) judged at `confidence`: `judge` for a
+    percentile, `judge_statistic` for a statistic (its CEP rate from `rates`; ResultsError
+    where the results have none)."""
+    statistic = spec.get("statistic")
+    if not statistic:
+        return judge(column(spec["metric"]), metric=spec["metric"], unit=spec["unit"], percentile=spec["percentile"],
+                     max=spec["max"], min=spec["min"], confidence=confidence, line=spec["line"],
+                     source=spec["source"], count_needed=count_needed)
+    rate = None
+    if statistic == "cep_rate":
+        from oscbudget.errors import ResultsError
+
+        where = f"{spec['source']} line {spec['line']}" if spec["line"] else spec["source"]
+        if rates is None:
+            raise ResultsError(f"{where}: a cep_rate limit needs the run's CEP history, which these results do not "
+                               "carry (a results folder written by this oscbudget, or the run itself, do)")
+        rate = rates(spec["metric"])
+        if rate is None or rate.se is None:
+            raise ResultsError(f"{where}: {spec['metric']} has no CEP rate in these results: "
+                               + ("the aided solution has no stretch without fixes of 3 CEP epochs or more (a long "
+                                  "outage gives one)" if spec["metric"].startswith("nav.aided_") else
+                                  "too few samples (2 at least)"))
+    return judge_statistic(None if rate is not None else column(spec["metric"]), metric=spec["metric"],
+                           statistic=statistic, max=spec["max"], min=spec["min"], confidence=confidence,
+                           line=spec["line"], source=spec["source"], count_needed=count_needed, rate=rate)
+
+
+def _rates_of(metrics: Mapping[str, np.ndarray], n: int | None = None) -> Callable[[str], navigation.Rate | None] | None:
+    """The CEP rate of each radial metric of a run's metrics (montecarlo.run.Metrics carries
+    the run's radial history), over its first n samples where that is all of them; None
+    for a plain mapping, or one of more samples than are judged."""
+    from oscbudget.montecarlo.run import Metrics
+
+    if not isinstance(metrics, Metrics) or metrics.radial is None or (n is not None and metrics.radial.n != n):
+        return None
+    return metrics.radial.rate
 
 
 def spent(confidence: float, share: float) -> float:
@@ -709,10 +879,10 @@ def limit_specs(limits: Sequence[Limit], source: str) -> list[dict]:
     Returns
     -------
     list of dict
-        metric, percentile, max, min, confidence, line, source.
+        metric, percentile, statistic, max, min, confidence, line, source.
     """
-    return [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
-             "confidence": lim.confidence, "line": lim.line, "source": source} for lim in limits]
+    return [{"metric": lim.metric, "percentile": lim.percentile, "statistic": lim.statistic, "max": lim.max,
+             "min": lim.min, "confidence": lim.confidence, "line": lim.line, "source": source} for lim in limits]
 
 
 @dataclass(frozen=True)
@@ -762,9 +932,10 @@ class Verdict:
 
 
 def _judged(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndarray], units: Mapping[str, str],
-            share: float) -> list[LimitVerdict]:
+            share: float, rates: Callable[[str], navigation.Rate | None] | None = None) -> list[LimitVerdict]:
     """Each limit (limit_specs' keywords) judged on its metric's samples at its share of
-    1 - confidence; ResultsError for a metric the results do not have."""
+    1 - confidence (a statistic's CEP rate from `rates`); ResultsError for a metric the
+    results do not have."""
     from oscbudget.errors import ResultsError
 
     verdicts = []
@@ -772,10 +943,26 @@ def _judged(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndarr
         if s["metric"] not in units:
             raise ResultsError(f"{s['source']} line {s['line']}: metric {s['metric']} is not in these results "
                                "(nav.* needs ins.aiding, *_north/_east a two_axis platform)")
-        verdicts.append(judge(column(s["metric"]), metric=s["metric"], unit=units[s["metric"]],
-                              percentile=s["percentile"], max=s["max"], min=s["min"],
-                              confidence=spent(s["confidence"], share), line=s["line"], source=s["source"]))
+        verdicts.append(_judge_spec({**s, "unit": units[s["metric"]]}, column, spent(s["confidence"], share), rates))
     return verdicts
+
+
+def _summary_rates(summary: Mapping[str, Any]) -> Callable[[str], navigation.Rate | None] | None:
+    """The CEP rates a results folder's summary.json holds (navigation_statistics), as
+    analyses.navigation.Rate; None where it holds none (an older oscbudget's folder)."""
+    stats = summary.get("navigation_statistics")
+    if not stats:
+        return None
+
+    def rate(metric: str) -> navigation.Rate | None:
+        entry = (stats.get(metric) or {}).get("cep_rate") or {}
+        if entry.get("value") is None:
+            return None
+        fit = ((summary.get("cep_history") or {}).get(metric) or {}).get("fit") or {}
+        a, b = entry.get("window") or (math.nan, math.nan)
+        return navigation.Rate(float(entry["value"]), float(fit.get("intercept", math.nan)), entry.get("se"),
+                               (float(a), float(b)), int(entry.get("epochs") or 0), int(summary["samples"]))
+    return rate
 
 
 def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndarray], sha256: str,
@@ -797,6 +984,10 @@ def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndar
         if key in seen:
             continue
         seen.add(key)
+        if s["percentile"] is None:  # drms, twice_drms, cep_rate: the comparison is of percentiles
+            warnings.append(f"{s['metric']} {STATISTICS[s['statistic']].label} is not compared with the baseline "
+                            "(the comparison is of percentiles; cep50 and cep95 are compared as P50 and P95)")
+            continue
         if s["metric"] not in old_summary["metrics"]:
             warnings.append(f"the baseline has no {s['metric']}; not compared")
             continue
@@ -855,7 +1046,7 @@ def judge_run(profile: MissionProfile, metrics: Mapping[str, np.ndarray], limits
         raise ResultsError("no limits to gate: give them in the profile's limits: list or as limits")
     units = {k: unit_of(k) for k in metrics}
     share = 1.0 if sequential is None else float(sequential["share"])
-    verdicts = _judged(specs, lambda k: np.asarray(metrics[k]), units, share)
+    verdicts = _judged(specs, lambda k: np.asarray(metrics[k]), units, share, _rates_of(metrics))
     regressions, warnings = ([], []) if baseline is None else \
         _against(specs, lambda k: np.asarray(metrics[k]), profile.sha256, baseline, tolerance)
     return Verdict(profile.name, verdicts, regressions, warnings, tolerance)
@@ -902,7 +1093,8 @@ def gate_results(outdir: str | Path, limits: Sequence[Limit] | None = None, limi
     if not specs:
         raise ResultsError("no limits to gate: give them in the profile's limits: list or with --limits FILE")
     share = 1.0 if sequential is None else float(sequential["share"])
-    verdicts = _judged(specs, frame.column, {k: v["unit"] for k, v in summary["metrics"].items()}, share)
+    verdicts = _judged(specs, frame.column, {k: v["unit"] for k, v in summary["metrics"].items()}, share,
+                       _summary_rates(summary))
     regressions, warnings = ([], []) if baseline is None else \
         _against(specs, frame.column, summary["profile"]["sha256"], baseline, tolerance)
     return record_verdict(frame, Verdict(summary["profile"]["name"], verdicts, regressions, warnings, tolerance),

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from oscbudget.config.metrics import METRICS
+from oscbudget.config.metrics import METRICS, RADIAL, STATISTICS
 from oscbudget.config.presets import PRESETS
 from oscbudget.config.units import G0
 
@@ -294,10 +294,15 @@ RUN = (
 
 LIMIT = (
     _k("metric", CHOICE, "a result name (DESIGN.md)", default=REQUIRED, choices=tuple(METRICS)),
-    _k("percentile", "percentile", "the percentile the limit holds, in per cent: 95 or '95%' (P95)",
-       default=REQUIRED, lo=0.0, lo_open=True, hi=99.999),
-    _k("max", METRIC_VALUE, "the percentile must lie below this, in the metric's unit"),
-    _k("min", METRIC_VALUE, "the percentile must lie above this, in the metric's unit"),
+    _k("percentile", "percentile", "the percentile the limit holds, in per cent: 95 or '95%' (P95); or give "
+       "statistic", lo=0.0, lo_open=True, hi=99.999),
+    _k("statistic", CHOICE, "in place of a percentile, a navigation statistic of a horizontal radial error ("
+       + ", ".join(RADIAL) + "): " + "; ".join(f"{s.name} {s.meaning}" for s in STATISTICS.values()),
+       choices=tuple(STATISTICS)),
+    _k("max", METRIC_VALUE, "the percentile (or statistic) must lie below this, in the metric's unit (a cep_rate's "
+       "in m/s or nmi/h)"),
+    _k("min", METRIC_VALUE, "the percentile (or statistic) must lie above this, in the metric's unit (a cep_rate's "
+       "in m/s or nmi/h)"),
     _k("confidence", "fraction", "the confidence a pass or fail needs: 0.9 or '90%'", default=0.9, lo=0.0,
        lo_open=True, hi=0.9999),
 )
@@ -308,10 +313,11 @@ ROOT = (
     _k("motion", SECTION, "the mission's specific force and vibration", default=REQUIRED, items=MOTION),
     _k("ins", SECTION, "the platform and its navigation", items=INS),
     _k("run", SECTION, "the Monte-Carlo run", items=RUN),
-    _k("limits", LIST, "percentile limits the gate checks", items=LIMIT),
+    _k("limits", LIST, "percentile (or navigation statistic) limits the gate checks", items=LIMIT),
 )
 
-LIMITS_FILE = (_k("limits", LIST, "percentile limits the gate checks", default=REQUIRED, items=LIMIT),)
+LIMITS_FILE = (_k("limits", LIST, "percentile (or navigation statistic) limits the gate checks", default=REQUIRED,
+                  items=LIMIT),)
 
 
 def names(keys: tuple[Key, ...]) -> tuple[str, ...]:

@@ -17,6 +17,7 @@ from typing import Any
 
 from oscbudget.config import fields as F
 from oscbudget.config.distributions import DIMENSIONLESS, KINDS
+from oscbudget.config.metrics import RADIAL
 from oscbudget.config.units import DIMENSIONS
 
 QUANTITY_DOC = "a number in SI, or a string with its unit, like '3 um', '4 g' or '0.01 deg/h'"
@@ -69,8 +70,10 @@ def _node(k: F.Key) -> dict[str, Any]:
         node.update(type="object", **_members(k.items))
     elif k.kind == F.LIST:
         item = {"type": "object", **_members(k.items)}
-        if k.items is F.LIMIT:  # a limit gives max, min or both
-            item["anyOf"] = [{"required": ["max"]}, {"required": ["min"]}]
+        if k.items is F.LIMIT:  # a limit gives max, min or both, and a percentile or a statistic of a radial metric
+            item["allOf"] = [{"anyOf": [{"required": ["max"]}, {"required": ["min"]}]},
+                             {"oneOf": [{"required": ["percentile"]}, {"required": ["statistic"]}]},
+                             {"if": {"required": ["statistic"]}, "then": {"properties": {"metric": {"enum": list(RADIAL)}}}}]
         node.update(type="array", items=item, **({"minItems": 1} if k.nonempty else {}))
     elif k.kind == F.PSD:
         pair = {"type": "array", "minItems": 2, "maxItems": 2, "items": _quantity(None, lo=0.0, lo_open=True)}

@@ -233,12 +233,19 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class Limit:
+    """A limit the gate judges: a percentile of a metric, or a navigation statistic of a
+    radial one (config.metrics.STATISTICS), below max and/or above min [SI], at confidence.
+
+    percentile [%] is the statistic's own for cep50 and cep95 (50, 95), None for drms,
+    twice_drms and cep_rate; statistic None for a percentile limit. line : its line."""
+
     metric: str
-    percentile: float
+    percentile: float | None
     max: float | None
     min: float | None
     confidence: float
     line: int
+    statistic: str | None = None
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import math
 from dataclasses import replace
 
 from oscbudget.config import fields as F
-from oscbudget.config.metrics import METRICS
+from oscbudget.config.metrics import METRICS, RADIAL, STATISTICS
 from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.reader import Reader, did_you_mean
 from oscbudget.config.schema import (
@@ -372,7 +372,9 @@ def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
 
 
 def limit(r: Reader, item: YNode, path: str) -> Limit | None:
-    """One limit: a known metric, its percentile, max or min in the metric's unit.
+    """One limit: a known metric, its percentile or navigation statistic (statistic, on a
+    radial metric: config.metrics.STATISTICS), max or min in the metric's unit (a cep_rate's
+    in a length rate: m/s, nmi/h).
 
     Parameters
     ----------
@@ -388,23 +390,46 @@ def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     Limit or None
     """
     m = r.section(item, path, F.LIMIT)
-    if m is None or "metric" not in m or "percentile" not in m:
+    if m is None or "metric" not in m:
         return None
     name = m["metric"].value
     if not isinstance(name, str) or name not in METRICS:
         r.error(f"{path}.metric", m["metric"].line, f"unknown metric {name!r}{did_you_mean(name, list(METRICS))}")
         return None
-    pct = r.read(m["percentile"], f"{path}.percentile", F.key(F.LIMIT, "percentile"))
+    if "percentile" in m and "statistic" in m:
+        r.error(path, m["statistic"].line, f"give percentile or statistic, not both: {m['statistic'].value} is its own "
+                "estimate (cep50 is P50, cep95 P95; drms, twice_drms and cep_rate are no percentile)")
+        return None
+    if "percentile" not in m and "statistic" not in m:
+        r.error(f"{path}.percentile", item.line, "required key is missing (or give statistic: "
+                f"{', '.join(STATISTICS)}, on {', '.join(RADIAL)})")
+        return None
+    statistic = None
+    if "statistic" in m:
+        statistic = r.choice(m["statistic"], f"{path}.statistic", tuple(STATISTICS), None)
+        if statistic is None:
+            return None
+        if name not in RADIAL:
+            r.error(f"{path}.statistic", m["statistic"].line, f"{statistic} is a statistic of a horizontal radial error; "
+                    f"{name} has none (it is one of {', '.join(RADIAL)})")
+            return None
+        pct = STATISTICS[statistic].percentile
+    else:
+        pct = r.read(m["percentile"], f"{path}.percentile", F.key(F.LIMIT, "percentile"))
+        if pct is None:
+            return None
     confidence = F.key(F.LIMIT, "confidence")
     conf = r.read(m["confidence"], f"{path}.confidence", confidence) if "confidence" in m else confidence.default
-    bounds = {k: r.number(m[k], f"{path}.{k}", METRICS[name].dimension) for k in ("max", "min") if k in m}
+    dimension = STATISTICS[statistic].dimension if statistic else METRICS[name].dimension
+    bounds = {k: r.number(m[k], f"{path}.{k}", dimension) for k in ("max", "min") if k in m}
     if not bounds:
         r.error(path, item.line, "give max, min or both")
         return None
-    if pct is None or conf is None or any(b is None for b in bounds.values()):
+    if conf is None or any(b is None for b in bounds.values()):
         return None
     hi, lo = bounds.get("max"), bounds.get("min")
     if hi is not None and lo is not None and not lo < hi:
         r.error(path, item.line, f"min must be below max, got min {lo:g} and max {hi:g}")
         return None
-    return Limit(metric=name, percentile=float(pct), max=hi, min=lo, confidence=float(conf), line=item.line)
+    return Limit(metric=name, percentile=None if pct is None else float(pct), max=hi, min=lo, confidence=float(conf),
+                 line=item.line, statistic=statistic)

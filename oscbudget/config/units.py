@@ -4,6 +4,10 @@ Two traps of pint's default registry are closed here, by the dimension a field e
 in an acceleration field `g` is standard gravity and `mg`, `ug`, `µg` are milli- and micro-g
 (pint alone reads them as grams); in an angular-rate field `Hz` means cycles per second,
 2 pi rad/s (pint treats rad as dimensionless, so `70 Hz` would silently be 70 rad/s).
+
+The navigator's units are pint's own and need no rewriting: `nmi` is the international
+nautical mile, 1852 m exactly, and `nmi/h` (the knot, `kn`) 1852/3600 m/s, in which a review
+reads CEP and the CEP rate (a limit `{statistic: cep_rate, max: 0.8 nmi/h}`).
 """
 
 from __future__ import annotations

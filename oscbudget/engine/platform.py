@@ -94,11 +94,15 @@ class Filter(NamedTuple):
 
 
 class Outputs(NamedTuple):
-    """What the kernel writes: metrics (n, 4 [+ 3 n_c]) tilt, velocity, position peaks and
-    final position (then per channel velocity and position peaks and final position); aid
-    (n, 2 [+ 2 n_c]) aided position peak and final (then per channel); nees (n, E); nse,
-    nse_free (n, E, s); and, when their second axis is not empty, the histories of the state
-    hist_x (n, K + 1, d) and of the estimate hist_xh (n, K + 1, D)."""
+    """What the kernel writes: metrics (n, 4 [+ 4 n_c]) tilt, velocity, position peaks and
+    final position (then per channel velocity and position peaks, final position's
+    magnitude, and the final position signed); aid (n, 2 [+ 3 n_c]) aided position peak and
+    final (then per channel the peak, the final's magnitude and the final signed); nees (n,
+    E); nse, nse_free (n, E, s); radial, radial_aid (n, G) the horizontal radial position
+    error of the truth and of the aided solution (truth less estimate) at the output indices
+    k with at[k] = g >= 0 (at (K + 1,), -1 elsewhere), each where its second axis is not
+    empty; and, when their second axis is not empty, the histories of the state hist_x (n,
+    K + 1, d) and of the estimate hist_xh (n, K + 1, D)."""
 
     metrics: np.ndarray
     aid: np.ndarray
@@ -107,6 +111,9 @@ class Outputs(NamedTuple):
     nse_free: np.ndarray
     hist_x: np.ndarray
     hist_xh: np.ndarray
+    at: np.ndarray
+    radial: np.ndarray
+    radial_aid: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -136,7 +143,8 @@ def _advance(P, tr, i, k, x, xn):
 @njit(cache=True, inline="always")
 def _truth_peaks(P, tr, i, k, x, pk):
     """The truth's squared tilt, velocity and position at output k into the peaks pk (and
-    each channel's velocity and position with two channels)."""
+    each channel's velocity and position with two channels); returns the squared
+    horizontal position error."""
     nc = P.pos.size
     wr = tr.w_out[i, k].real
     wi = tr.w_out[i, k].imag
@@ -163,6 +171,7 @@ def _truth_peaks(P, tr, i, k, x, pk):
         pk[1] = v2
     if r2 > pk[2]:
         pk[2] = r2
+    return r2
 
 
 @njit(cache=True)
@@ -206,6 +215,7 @@ def _finish(P, F, out, i, x, xh, pk, pka):
             out.metrics[i, 4 + c] = pk[3 + c]
             out.metrics[i, 4 + nc + c] = pk[3 + nc + c]
             out.metrics[i, 4 + 2 * nc + c] = abs(x[P.pos[c]])
+            out.metrics[i, 4 + 3 * nc + c] = x[P.pos[c]]
     if F.aided:
         out.aid[i, 0] = math.sqrt(pka[0])
         ef2 = 0.0
@@ -215,6 +225,7 @@ def _finish(P, F, out, i, x, xh, pk, pka):
             if nc == 2:
                 out.aid[i, 2 + c] = pka[1 + c]
                 out.aid[i, 2 + nc + c] = abs(ec)
+                out.aid[i, 2 + 2 * nc + c] = ec
         out.aid[i, 1] = math.sqrt(ef2)
 
 
@@ -228,6 +239,8 @@ def _fly_range(lo, hi, P, tr, F, out):
     D = F.xh0.size
     keep_x = out.hist_x.shape[1] > 0
     keep_h = out.hist_xh.shape[1] > 0
+    keep_r = out.radial.shape[1] > 0
+    keep_ra = out.radial_aid.shape[1] > 0
     nc = P.pos.size
     pos = P.pos
     PhiA, cA, gain, grow, gsig, gdraw, ngain, fz = F.PhiA, F.cA, F.gain, F.grow, F.gsig, F.gdraw, F.ngain, F.fz
@@ -243,7 +256,10 @@ def _fly_range(lo, hi, P, tr, F, out):
         for k in range(K + 1):
             if k > 0:
                 _advance(P, tr, i, k, x, xn)
-            _truth_peaks(P, tr, i, k, x, pk)
+            r2 = _truth_peaks(P, tr, i, k, x, pk)
+            g = out.at[k]
+            if keep_r and g >= 0:
+                out.radial[i, g] = math.sqrt(r2)
             if keep_x:
                 for q in range(d):
                     out.hist_x[i, k, q] = x[q]
@@ -270,6 +286,8 @@ def _fly_range(lo, hi, P, tr, F, out):
                     pka[1 + c] = abs(ec)
             if e2 > pka[0]:
                 pka[0] = e2
+            if keep_ra and g >= 0:
+                out.radial_aid[i, g] = math.sqrt(e2)
             if keep_h:
                 for q in range(D):
                     out.hist_xh[i, k, q] = xh[q]
@@ -290,6 +308,7 @@ def fly(platform: Platform, truth: Truth, filt: Filter, out: Outputs) -> None:
     filt : Filter
         The Kalman filter as the kernel takes it.
     out : Outputs
-        Metrics, aided metrics, NEES terms and histories, written [SI].
+        Metrics, aided metrics, NEES terms, radial errors at the CEP epochs and histories,
+        written [SI].
     """
     over_threads(_fly_range, truth.x0.shape[0], platform, truth, filt, out)

@@ -4,7 +4,9 @@ Python API.
 
 A chunk's results are its per-sample columns, by kind: "in" (the drawn inputs), "m" (the
 metrics), "ag" (the tiers' agreement, ODE runs), "nav" (the filter's per-sample
-consistency sums, aided runs) and "sa" (the Saltelli design's rows' metrics, budget.saltelli_column). A run never holds more than one chunk of them at a time;
+consistency sums, aided runs), "sa" (the Saltelli design's rows' metrics,
+budget.saltelli_column) and "cep" (each radial metric's error at each CEP epoch,
+radial_column, for CEP(t)). A run never holds more than one chunk of them at a time;
 columns are read back one at a time (`column`) and whole chunks in order (`load`).
 
 ChunkStore writes each chunk to OUTDIR/.chunks/ as it finishes (files.write_atomic), so a chunk file is either whole or absent whatever moment the run dies at. run.json
@@ -35,13 +37,31 @@ from oscbudget.results.files import CHUNKS, mark, not_finite, owned, write_atomi
 
 FOLDER = CHUNKS
 #: the layout of a chunk file; a partial run written in another layout is not resumed
-#: the chunk files' format: 3 holds each chunk's sample span, checked on load
-FORMAT = 3
-KINDS = ("in", "m", "ag", "nav", "sa")
+#: the chunk files' format: 3 holds each chunk's sample span, checked on load; 4 the "cep" columns
+FORMAT = 4
+KINDS = ("in", "m", "ag", "nav", "sa", "cep")
 #: the entry of a chunk file that holds its sample span (start, stop)
 SPAN = "meta:span"
 #: a chunk's results: kind -> column name -> ndarray (n, ...)
 Chunk = dict[str, dict[str, np.ndarray]]
+
+
+def radial_column(metric: str, epoch: int) -> str:
+    """The "cep" column of a radial metric's error at the epoch-th CEP epoch
+    (config.metrics.radial_epochs).
+
+    Parameters
+    ----------
+    metric : str
+        A radial metric (config.metrics.RADIAL).
+    epoch : int
+        The epoch's position among the CEP epochs [-].
+
+    Returns
+    -------
+    str
+    """
+    return f"{metric}@{epoch}"
 
 
 def identity(profile: MissionProfile, chunk: int) -> dict:
@@ -127,7 +147,7 @@ class Store(Protocol):
         Parameters
         ----------
         kind : str
-            in, m, ag or nav.
+            in, m, ag, nav, sa or cep.
         name : str
             The column.
         tasks : list of (int, int)
@@ -259,7 +279,7 @@ class ChunkStore:
                 if key != SPAN:
                     kind, name = key.split(":", 1)
                     parts[kind][name] = z[key]
-        rows = {len(v) for kind in ("in", "m", "ag", "sa") for v in parts[kind].values()}
+        rows = {len(v) for kind in ("in", "m", "ag", "sa", "cep") for v in parts[kind].values()}
         if span != (start, stop) or rows - {stop - start}:
             raise ResultsError(f"the chunk file {self._file(start, stop)} holds samples {span} in {sorted(rows)} "
                                f"rows where its name says {start} .. {stop - 1}: it was renamed or copied; delete it "

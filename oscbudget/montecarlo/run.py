@@ -17,13 +17,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from oscbudget.analyses.navigation import Rate, rate_of
 from oscbudget.analyses.stats import Largest, OrderedSum
-from oscbudget.config.metrics import engine_metric_names
+from oscbudget.config.metrics import RADIAL, engine_metric_names, radial_epochs
 from oscbudget.config.schema import Limit, MissionProfile
 from oscbudget.engine.vibration import vibration_noise_rms
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
-from oscbudget.montecarlo.chunks import Chunk, Store
+from oscbudget.montecarlo.chunks import Chunk, Store, radial_column
 from oscbudget.montecarlo.memory import available as memory_available
 from oscbudget.montecarlo.tiers import (
     Histories,
@@ -50,6 +51,9 @@ if TYPE_CHECKING:
 CHUNK = 20_000
 #: memory for one chunk's histories when the navigation layer runs [bytes]
 NAV_CHUNK_BYTES = 400e6
+#: the engines' histories of both gyros per sample and output step: W (complex), tilt,
+#: velocity and position, for the radial errors at the CEP epochs [bytes]
+ENGINE_BYTES_PER_STEP = 2 * (16 + 3 * 8)
 
 
 
@@ -65,6 +69,7 @@ class BlockResult:
     conventional: Histories | None
     agreement: dict[str, np.ndarray] | None = None
     nav: NavBlock | None = None
+    radial: dict[str, np.ndarray] | None = None  # radial metric -> (n, G) its error at the CEP epochs [m]
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,11 @@ class BudgetResult:
     @property
     def n(self) -> int:
         return self.profile.run.samples
+
+    @property
+    def radial(self) -> RadialHistory | None:
+        """Each radial metric's error per sample at the CEP epochs (None: not kept)."""
+        return self.metrics.radial if isinstance(self.metrics, Metrics) else None
 
     def blocks(self) -> Iterator[tuple[dict[str, np.ndarray], dict[str, np.ndarray]]]:
         """(inputs, metrics) of one chunk after the other, in sample order."""
@@ -129,13 +139,16 @@ def metric_names(profile: MissionProfile) -> list[str]:
         return names
     two = profile.ins.model == "two_axis"
     if two:
-        names += [f"ins.{what}_{c}" for what in ("velocity_error_peak", "position_error_peak", "position_error_final")
-                  for c in ("north", "east")]
+        names += [f"ins.{what}_{c}" for what in ("velocity_error_peak", "position_error_peak", "position_error_final",
+                                                 "position_final") for c in ("north", "east")]
     if profile.ins.aiding is not None:
         names += ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
         if two:
-            names += [f"nav.aided_position_error_{what}_{c}" for what in ("peak", "final") for c in ("north", "east")]
+            names += [f"nav.aided_position_{what}_{c}" for what in ("error_peak", "error_final", "final")
+                      for c in ("north", "east")]
         names.append("nav.nees_mean")
+    if two:
+        names += [f"conventional.position_final_{c}" for c in ("north", "east")]
     return names
 
 
@@ -221,9 +234,9 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     return navigation_plan(inputs, t, pilot, force)
 
 
-def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,
+def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,  # noqa: PLR0913  (a block, then its options with their defaults)
              navigate: bool = True, plan: NavPlan | None = None, noise: frozenset[str] | None = None,
-             reading: bool = False) -> BlockResult:
+             reading: bool = False, radial: bool = False) -> BlockResult:
     """Run one block of samples through the stages: the gyro stage (tiers.gyro_stage:
     the analytic tier, or the ODE tier with the analytic tier beside it as a check, the
     single-axis Schuler loop, and the conventional-gyro contrast); then, when the profile
@@ -248,16 +261,21 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         The navigation truth's random sources kept on (navigation.flight.NOISES); None: all.
     reading : bool
         Keep the gyro's indicated angle (navigation.flight.fly; with gyro.errors).
+    radial : bool
+        Keep each radial metric's error at the CEP epochs (BlockResult.radial, for CEP(t)):
+        from the platform kernel with the navigation layer, else from the engines' histories.
 
     Returns
     -------
     BlockResult
-        The metrics per sample [SI], histories, the tiers' agreement, the navigation's block.
+        The metrics per sample [SI], histories, the tiers' agreement, the navigation's
+        block, the radial errors.
     """
     navigate = navigate and profile.navigated
     moments = moments or navigate
     inp = gyro_inputs(profile, samples)
-    out = gyro_stage(inp, histories or moments, moments)  # the navigation layer reads the gyro's histories
+    keep = histories or moments or (radial and not navigate)  # the navigation layer reads the gyro's histories
+    out = gyro_stage(inp, keep, moments)
     og = engine_metric_names(first_metric(profile))
     metrics = {
         og[0]: out.metrics[:, 0],
@@ -277,10 +295,19 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         sign = platform_sign(profile.ins.closed)
         nav = fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
                              out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
-                             force=force)
+                             force=force, radial=radial)
         metrics.update(nav.metrics)
+    kept = None
+    if radial and nav is not None:
+        kept = nav.radial
+    elif radial:  # the engines' single-axis loop: |x| at the CEP epochs of its histories
+        assert out.histories is not None and out.conventional_histories is not None
+        at = radial_epochs(out.histories.position.shape[1])
+        kept = {"ins.position_error_final": np.abs(out.histories.position[:, at]),
+                "conventional.position_error_final": np.abs(out.conventional_histories.position[:, at])}
     _guard(profile, samples, metrics)
-    return BlockResult(samples, metrics, out.histories, out.conventional_histories, out.agreement, nav)
+    return BlockResult(samples, metrics, out.histories if histories or moments else None,
+                       out.conventional_histories if histories or moments else None, out.agreement, nav, kept)
 
 
 def _guard(profile: MissionProfile, samples: SampleSet, metrics: dict[str, np.ndarray]) -> None:
@@ -316,14 +343,17 @@ def _run_chunk(shared: tuple, task: tuple[int, int]) -> Chunk:
     shared = (profile, navigation plan)."""
     profile, plan = shared
     start, stop = task
-    block = simulate(profile, draw(profile, start, stop), plan=plan)
+    block = simulate(profile, draw(profile, start, stop), plan=plan, radial=True)
+    assert block.radial is not None
+    cep = {radial_column(k, g): np.ascontiguousarray(v[:, g]) for k, v in block.radial.items() for g in range(v.shape[1])}
     nav = {}
     if block.nav is not None and block.nav.nees is not None:
         assert block.nav.nse is not None and block.nav.nse_free is not None
         nav = check_sums(block.nav.nees, block.nav.nse, block.nav.nse_free,
                                     windows(plan) if plan is not None else None)
     return {"in": block.samples.values, "m": block.metrics, "ag": block.agreement or {}, "nav": nav,
-            "sa": _saltelli_chunk(profile, plan, block.samples) if profile.run.design == "saltelli" else {}}
+            "sa": _saltelli_chunk(profile, plan, block.samples) if profile.run.design == "saltelli" else {},
+            "cep": cep}
 
 
 def _saltelli_chunk(profile: MissionProfile, plan: NavPlan | None, samples: SampleSet) -> dict[str, np.ndarray]:
@@ -371,6 +401,61 @@ class Columns(Mapping):
         return len(self._names)
 
 
+class RadialHistory:
+    """Each radial metric's error (config.metrics.RADIAL) per sample at the CEP epochs, read
+    from a run's chunks an epoch at a time (analyses.navigation.History), and the CEP rate
+    made of it.
+
+    Parameters
+    ----------
+    profile : MissionProfile
+        The run's profile.
+    store : Store
+        Its chunks.
+    names : list of str
+        The radial metrics kept.
+    tasks : list of (int, int)
+        The chunks, in sample order.
+    """
+
+    def __init__(self, profile: MissionProfile, store: Store, names: list[str], tasks: list[tuple[int, int]]) -> None:
+        self._profile, self._store, self._tasks = profile, store, tasks
+        self.names = names
+        self.t_out = output_times(profile.motion.duration, profile.run.output_step)
+        #: the CEP epochs' times [s]
+        self.t = self.t_out[radial_epochs(self.t_out.size)]
+        #: the samples [-]
+        self.n = tasks[-1][1] if tasks else 0
+
+    def epoch(self, metric: str, g: int) -> np.ndarray:
+        """The metric's radial error of every sample at epoch g, (n,) [m]."""
+        return self._store.column("cep", radial_column(metric, g), self._tasks)
+
+    def head(self, metric: str, m: int) -> np.ndarray:
+        """The first m samples' radial errors at every epoch, (m, G) [m]."""
+        head = [t for t in self._tasks if t[0] < m]
+        return np.column_stack([self._store.column("cep", radial_column(metric, g), head)[:m]
+                                for g in range(self.t.size)])
+
+    def rate(self, metric: str) -> Rate | None:
+        """The metric's CEP rate (analyses.navigation.rate_of; None where it has none)."""
+        if metric not in self.names:
+            return None
+        p = self._profile
+        return rate_of(self, metric, self.t_out, p.ins.aiding, p.run.seed)
+
+
+class Metrics(Columns):
+    """A run's metrics (Columns of kind "m"), with its radial history beside them (kind
+    "cep"; None where the chunks hold none), so that a gate given a run's metrics can judge
+    a limit on its CEP rate."""
+
+    def __init__(self, store: Store, names: list[str], tasks: list[tuple[int, int]],
+                 radial: RadialHistory | None) -> None:
+        super().__init__(store, "m", names, tasks)
+        self.radial = radial
+
+
 def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, workers: int) -> int:
     """The samples a chunk takes: at most chunk; with the navigation layer, which holds
     histories, what NAV_CHUNK_BYTES holds; with several workers, enough chunks to keep each
@@ -408,6 +493,9 @@ def chunk_size(profile: MissionProfile, plan: NavPlan | None, chunk: int, worker
                                         f"take {2 * room / 1e9:.3g} GB (the machine, ulimit -v, the cgroup): use a "
                                         "longer run.output_step (up to 60 s) or a shorter mission")], profile.source)
         chunk = max(1, min(chunk, int(min(NAV_CHUNK_BYTES, room) // per_sample)))
+    else:  # the engines keep both gyros' histories for the CEP epochs (simulate's radial)
+        per_sample = output_times(profile.motion.duration, profile.run.output_step).size * ENGINE_BYTES_PER_STEP
+        chunk = max(1, min(chunk, int(min(NAV_CHUNK_BYTES, 0.5 * memory_available()) // per_sample)))
     if workers > 1:
         chunk = max(1, min(chunk, -(-profile.run.samples // (4 * workers))))
     return chunk
@@ -490,10 +578,12 @@ def run_budget(profile: MissionProfile, *, chunk: int = CHUNK, progress: Callabl
         consistency = filter_consistency(plan, {k: v.total for k, v in checks.items() if v.total is not None},
                                              n) if checks \
             else {"assessed": False, "reason": "nothing dispersed is observed by the fixes"}
+    radial = RadialHistory(profile, store, [k for k in RADIAL if k in names["m"]], tasks) \
+        if any(names.get("cep", ())) else None
     return BudgetResult(
         profile=profile,
         inputs=Columns(store, "in", names["in"], tasks),
-        metrics=Columns(store, "m", names["m"], tasks),
+        metrics=Metrics(store, names["m"], tasks, radial),
         runtime_s=time.perf_counter() - t0,
         agreement=Columns(store, "ag", names["ag"], tasks) if names["ag"] else None,
         design=Columns(store, "sa", names["sa"], tasks) if names.get("sa") else None,

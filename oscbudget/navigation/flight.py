@@ -8,11 +8,11 @@ drops), so no sample's numbers depend on the block it is in or on another fix's 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from oscbudget.config.metrics import engine_metric_names
+from oscbudget.config.metrics import engine_metric_names, radial_epochs
 from oscbudget.config.schema import Dist, Param
 from oscbudget.engine import platform
 from oscbudget.ins import errors as gyro_errors
@@ -28,7 +28,9 @@ class NavBlock:
     unaided against the mean-input solution); histories when asked for; reading, when asked
     for, the gyro's indicated angle per carried case axis at the output times (n, K + 1,
     n_axes, 2): [..., 0] the error terms' alone, with the quantisation, as a static test
-    reads them; [..., 1] with the tier's error in the mission added."""
+    reads them; [..., 1] with the tier's error in the mission added; radial, when asked for,
+    each radial metric's (config.metrics.RADIAL) horizontal error at the CEP epochs
+    (config.metrics.radial_epochs), (n, G) [m]."""
 
     metrics: dict[str, np.ndarray]
     nees: np.ndarray | None
@@ -36,6 +38,7 @@ class NavBlock:
     nse_free: np.ndarray | None
     histories: dict[str, np.ndarray | None] | None
     reading: np.ndarray | None = None
+    radial: dict[str, np.ndarray] | None = None
 
 
 #: every random source the truth draws; fly(noise=...) keeps a subset of them on
@@ -144,9 +147,9 @@ def _switched(samples: SampleSet, p: NavPlan, acc: np.ndarray | None, noise: fro
     return acc
 
 
-def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,  # noqa: PLR0913  (a block's inputs, then four options with their defaults)
+def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv_mom: np.ndarray,  # noqa: PLR0913  (a block's inputs, then five options with their defaults)
         keep: bool = False, noise: frozenset[str] | None = None, reading: bool = False,
-        force: np.ndarray | None = None) -> NavBlock:
+        force: np.ndarray | None = None, radial: bool = False) -> NavBlock:
     """Every sample of the block through the platform (and the filter): metrics per sample.
 
     Parameters
@@ -173,11 +176,13 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
     force : numpy.ndarray, optional
         The block's force moments (mission.force_moments; one row, or one per sample),
         needed with the accelerometers' scale factor or misalignment [m/s^2 s^(n+1)].
+    radial : bool
+        Keep each radial metric's error at the CEP epochs (NavBlock.radial), for CEP(t).
 
     Returns
     -------
     NavBlock
-        The metrics [SI], the NEES terms and the histories.
+        The metrics [SI], the NEES terms, the histories and the radial errors.
     """
     model = p.model
     n = len(samples)
@@ -198,17 +203,18 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
             raise ValueError("the accelerometers' scale factor or misalignment need the force's moments")
         a_mom = accel_moments(p.accel, samples, force).reshape(n, p.which.size, -1)
     accel = (a_mom, p.accel_B) if a_mom is not None and p.accel_B is not None else None
-    f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, (acc, p.roots), keep, "ins", filt, accel)
+    f = _fly(model, p.steps, p.which, x0, w_mom, w_out, p.mount, (acc, p.roots), keep, "ins", filt, accel, radial)
     r_a = p.roots_cv[0].shape[1] if p.roots_cv else 0
     cv_accel = (accel[0], [B[:, :p.model_cv.dim] for B in accel[1]]) if accel is not None else None
     cv = _fly(p.model_cv, p.steps_cv, p.which, initial_state(samples, p.priors_cv, p.model_cv, None, p.mount), cv_mom,
               None, p.mount, (acc[:, :, :r_a] if acc is not None and r_a else None, p.roots_cv), False,
-              "conventional", accel=cv_accel)
+              "conventional", accel=cv_accel, radial=radial)
     metrics = dict(f.metrics)
-    metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels)})
+    # of the conventional gyro's channels only the signed final pair (the peaks per channel are the oscillogyro's)
+    metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels) or ".position_final_" in k})
     hist = {"t": p.t, "x": f.x, "xhat": f.xhat} if keep else None
     angle = _reading(p, x0, acc, w_out, w_mom, qz) if reading and p.errors is not None else None
-    return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist, angle)
+    return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist, angle, {**f.radial, **cv.radial} if radial else None)
 
 
 def _kernel_model(model: LinearIns, steps: list[Step], mount: str) -> tuple[np.ndarray, ...]:
@@ -224,19 +230,41 @@ def _kernel_model(model: LinearIns, steps: list[Step], mount: str) -> tuple[np.n
 
 
 def _metric_names(model: LinearIns, prefix: str) -> list[str]:
+    """The names of engine.platform's metrics columns, in order (Outputs.metrics)."""
     names = list(engine_metric_names("", prefix)[1:])
     if len(model.channels) == 2:
-        for what in ("velocity_error_peak", "position_error_peak", "position_error_final"):
+        for what in ("velocity_error_peak", "position_error_peak", "position_error_final", "position_final"):
             names += [f"{prefix}.{what}_{c}" for c in model.channels]
     return names
 
 
 def _aided_names(model: LinearIns) -> list[str]:
+    """The names of engine.platform's aid columns, in order (Outputs.aid)."""
     names = ["nav.aided_position_error_peak", "nav.aided_position_error_final"]
     if len(model.channels) == 2:
-        for what in ("peak", "final"):
-            names += [f"nav.aided_position_error_{what}_{c}" for c in model.channels]
+        for what in ("error_peak", "error_final", "final"):
+            names += [f"nav.aided_position_{what}_{c}" for c in model.channels]
     return names
+
+
+def radial_slots(n_times: int) -> np.ndarray:
+    """engine.platform's Outputs.at: each output index's column among the CEP epochs
+    (config.metrics.radial_epochs), -1 where it is none.
+
+    Parameters
+    ----------
+    n_times : int
+        The output times, K + 1 [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n_times,) int64 [-].
+    """
+    at = np.full(n_times, -1, dtype=np.int64)
+    epochs = radial_epochs(n_times)
+    at[epochs] = np.arange(epochs.size)
+    return at
 
 
 def initial_state(samples: SampleSet, priors: tuple[tuple[int, float, Param], ...], model: LinearIns,
@@ -323,15 +351,17 @@ class _Flight:
     nees: np.ndarray | None = None
     nse: np.ndarray | None = None
     nse_free: np.ndarray | None = None
+    radial: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray, w_mom: np.ndarray,  # noqa: PLR0913  (one call of the compiled engine.platform.fly: the arrays it packs into the kernel's tuples)
          w_out: np.ndarray | None, mount: str, noise: tuple[np.ndarray | None, list[np.ndarray] | None], keep: bool,
          prefix: str = "ins", filt: tuple[platform.Filter, np.ndarray, np.ndarray] | None = None,
-         accel: tuple[np.ndarray, list[np.ndarray]] | None = None) -> _Flight:
+         accel: tuple[np.ndarray, list[np.ndarray]] | None = None, radial: bool = False) -> _Flight:
     """One call of engine.platform.fly; noise = (the noises' standard normals (n, K, r), their
     factor on each step (d, r)); filt = (the filter, dp (n, n_p), the fix draws (n, n_draws));
-    accel = (the accelerometers' error moments (n, K, M), their state increments per step (M, d))."""
+    accel = (the accelerometers' error moments (n, K, M), their state increments per step (M, d));
+    radial: keep the radial errors at the CEP epochs."""
     acc, roots = noise
     n, d = x0.shape
     K = which.size
@@ -351,20 +381,27 @@ def _fly(model: LinearIns, steps: list[Step], which: np.ndarray, x0: np.ndarray,
     hist_xh = np.zeros((n, K + 1 if keep and filt is not None else 0, fa.xh0.size))
     a_mom, Bacc = (accel[0], np.stack(accel[1])) if accel is not None else (np.zeros((n, K, 0)),
                                                                                np.zeros((len(steps), 0, d)))
+    at = radial_slots(K + 1)
+    G = int(at.max()) + 1 if radial else 0
+    rad = np.zeros((n, G))
+    rad_aid = np.zeros((n, G if filt is not None else 0))
     platform.fly(platform.Platform(which, Phi, Bre, Bim, root, T, Tre, Tim, pos, vel, np.ascontiguousarray(Bacc)),
                platform.Truth(*(np.ascontiguousarray(a) for a in (x0, w_mom, w_out, acc, a_mom))),
                fa._replace(aided=filt is not None, fz=fz, dp=dp),
-               platform.Outputs(metrics, aid, nees, nse, nse_free, hist_x, hist_xh))
+               platform.Outputs(metrics, aid, nees, nse, nse_free, hist_x, hist_xh, at, rad, rad_aid))
     out = dict(zip(names, metrics.T, strict=True))
+    kept = {f"{prefix}.position_error_final": rad} if radial else {}
     x = hist_x if keep else None
     if filt is None:
-        return _Flight(out, x)
+        return _Flight(out, x, radial=kept)
     out.update(zip(_aided_names(model), aid.T, strict=True))
+    if radial:
+        kept["nav.aided_position_error_final"] = rad_aid
     xh = hist_xh if keep else None
     if not s:
-        return _Flight(out, x, xh)
+        return _Flight(out, x, xh, radial=kept)
     out["nav.nees_mean"] = nees.mean(axis=1)
-    return _Flight(out, x, xh, nees, nse, nse_free)
+    return _Flight(out, x, xh, nees, nse, nse_free, kept)
 
 
 _NO_FILTER = platform.Filter(

@@ -22,6 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from oscbudget import __version__
+from oscbudget.analyses.navigation import navigation_statistics
 from oscbudget.analyses.sensitivity import INDEX_SAMPLES, indices, saltelli_indices
 from oscbudget.analyses.stats import summarize
 from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
@@ -33,6 +34,7 @@ from oscbudget.montecarlo.tiers import (
     TIER_RTOL,
     first_metric,
     headline_metrics,
+    output_times,
     servo,
     step_phase,
 )
@@ -151,15 +153,40 @@ def summary_dict(result: BudgetResult, budget: dict | None = None, datasheet: di
         "metrics": summarize(result.metrics),
         "budget": budget,
         "datasheet": datasheet,
-        "limits": [{"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min,
-                    "confidence": lim.confidence, "line": lim.line} for lim in p.limits],
+        "limits": [{"metric": lim.metric, "percentile": lim.percentile, "statistic": lim.statistic, "max": lim.max,
+                    "min": lim.min, "confidence": lim.confidence, "line": lim.line} for lim in p.limits],
         "aiding": {"outages": [list(o) for o in p.ins.aiding.outages]} if p.ins.aiding else None,
         "physics_notes": PHYSICS_NOTES,
         "tier_agreement": tier_agreement(result),
         "consistency": result.consistency,
+        **navigation_summary(result),
         **(sensitivity if sensitivity is not None else _sensitivity(result)),
         "provenance": provenance(),
     }
+
+
+def navigation_summary(result: BudgetResult) -> dict:
+    """summary.json's navigation_statistics and cep_history (analyses.navigation): CEP50,
+    CEP95, DRMS, 2DRMS and the CEP rate of each horizontal radial error the run has
+    (config.metrics.RADIAL), with their 95 % intervals, and CEP50(t) over all the samples
+    at the CEP epochs with its band and the rate's fitted line.
+
+    Parameters
+    ----------
+    result : BudgetResult
+        A finished run.
+
+    Returns
+    -------
+    dict
+        navigation_statistics, cep_history (empty mappings where the run has no radial
+        metric).
+    """
+    p = result.profile
+    stats, curves = navigation_statistics(
+        lambda k: np.asarray(result.metrics[k], dtype=float), list(result.metrics), result.radial,
+        output_times(p.motion.duration, p.run.output_step), p.ins.aiding, p.run.seed, p.ins.model == "two_axis")
+    return {"navigation_statistics": stats, "cep_history": curves}
 
 
 def ode_step(profile: MissionProfile) -> dict | None:
