@@ -285,5 +285,18 @@ def _bootstrap(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
         k = min(block, RESAMPLES - start)
         ia = first.integers(0, a.size, (k, a.size))
         ib = ia if paired else second.integers(0, b.size, (k, b.size))
-        out.append(np.percentile(b[ib], PERCENTILES, axis=1).T - np.percentile(a[ia], PERCENTILES, axis=1).T)
+        out.append(_percentiles(b[ib]) - _percentiles(a[ia]))
     return np.concatenate(out)
+
+
+def _percentiles(rows: np.ndarray) -> np.ndarray:
+    """PERCENTILES of each row (numpy's linear interpolation between the order statistics
+    around (n - 1) q / 100), (rows, len(PERCENTILES)): the rows partitioned in place at those
+    order statistics only, a third of np.percentile's time on large resamples."""
+    n = rows.shape[1]
+    h = (n - 1) * np.asarray(PERCENTILES) / 100.0
+    lo = np.floor(h).astype(np.int64)
+    hi = np.minimum(lo + 1, n - 1)
+    rows.partition(np.unique(np.concatenate([lo, hi])), axis=1)
+    below, above = rows[:, lo], rows[:, hi]
+    return below + (h - lo) * (above - below)
