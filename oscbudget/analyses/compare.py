@@ -30,6 +30,8 @@ noise streams give the same numbers, taken for other epochs or scaled otherwise,
 are less alike. Either way the paired interval stays valid, since the pairs (a_i, b_i) are
 independent of one another and identically distributed; what pairing buys is the correlation
 between a_i and b_i, which takes the common part of their scatter out of the difference.
+(A Sobol' design's samples are not independent draws; the intervals treat them as if they
+were, as summary.json's do.)
 
 How the intervals are made (95 %)
 ----------------------------------

@@ -184,13 +184,14 @@ def test_the_report_holds_both_runs_and_every_metric(runs, tmp_path):
     assert {"paired", "why", "a", "b", "metrics"} <= set(got)
     assert got["a"]["folder"] == "a" and got["b"]["folder"] == "wide" and got["b"]["seed"] == 1
     assert got["a"]["samples"] == SAMPLES
-    html = re.sub(r"<svg.*?</svg>", " ", (out / "report.html").read_text(), flags=re.S).replace("<wbr>", "")
+    raw = (out / "report.html").read_text()
+    assert raw.count("<svg") == 3  # the histograms, the running P95s, the pairs
+    html = re.sub(r"<[^>]+>", "", re.sub(r"<svg.*?</svg>", " ", raw, flags=re.S))  # the visible text
     pdf = pdf_text(out / "report.pdf").replace("\n", "")
     for body in (html, pdf):
-        assert "Paired" in body and "budget of" in body
+        assert "Paired." in body and "The budget of A: OG1" in body and "The budget of B: OG1" in body
         for name in got["metrics"]:
             assert name in body, name
-    assert html.count("<svg") == 0 and (out / "report.html").read_text().count("<svg") == 3  # histograms, P95, pairs
 
 
 def test_the_default_folder_is_beside_the_runs_results(runs, tmp_path, monkeypatch):
