@@ -338,7 +338,8 @@ def radial_histogram(panels: list[tuple[str, np.ndarray, float, float]]) -> str:
 
 def error_scatter(panels: list[dict]) -> str:
     """two_axis: the signed final errors, north against east, with the 50 % and 95 % error
-    ellipses, their eigen-axes, and the CEP circle about the true position.
+    ellipses, their eigen-axes, and the CEP circle about the true position; one panel per
+    system, each titled with its sigmas, major axis and CEP50.
 
     Parameters
     ----------
@@ -351,32 +352,33 @@ def error_scatter(panels: list[dict]) -> str:
     str
         The SVG figure.
     """
-    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 3.9 if len(panels) > 1 else 4.4), squeeze=False)
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(WIDTH if n > 1 else WIDTH * 0.6, 3.7), squeeze=False)
+    th = np.linspace(0, 2 * np.pi, 181)
     for ax, p in zip(axes[0], panels, strict=True):
         e = p["ellipse"]
         ax.scatter(p["east"], p["north"], s=3, color="0.35", alpha=0.6, lw=0,
-                   label=f"samples ({p['north'].size} of {p['samples']})")
-        for prob, color, ls in ((0.50, "tab:blue", "-"), (0.95, "tab:red", "-")):
+                   label=f"samples ({p['north'].size} of {p['samples']} drawn)")
+        for prob, color in ((0.50, "tab:blue"), (0.95, "tab:red")):
             ring = e.outline(prob)
-            a, b = e.semi_axes(prob)
-            ax.plot(ring[:, 1], ring[:, 0], color=color, lw=1.1, ls=ls,
-                    label=f"{prob:.0%} ellipse ({a / e.sigma[0]:.4g} sigma)")
-        a, b = e.semi_axes(0.95)
-        for half, v in ((a, e.axes[:, 0]), (b, e.axes[:, 1])):
+            ax.plot(ring[:, 1], ring[:, 0], color=color, lw=1.1,
+                    label=f"{prob:.0%} error ellipse ({e.semi_axes(prob)[0] / e.sigma[0]:.4g} σ)")
+        for half, v in zip(e.semi_axes(0.95), e.axes.T, strict=True):
             ends = e.centre + np.outer([-half, half], v)
             ax.plot(ends[:, 1], ends[:, 0], color="tab:red", lw=0.7, ls=":")
-        ax.plot([], [], color="tab:red", lw=0.7, ls=":",
-                label=f"eigen-axes: sigma {e.sigma[0]:.4g} m at {np.degrees(e.azimuth):.0f} deg, {e.sigma[1]:.4g} m")
-        th = np.linspace(0, 2 * np.pi, 181)
+        ax.plot([], [], color="tab:red", lw=0.7, ls=":", label="eigen-axes (to the 95 % ellipse)")
         r = p["cep50"]
-        ax.plot(r * np.sin(th), r * np.cos(th), color="k", lw=1.0, ls="--",
-                label=f"CEP circle, r = CEP50 {r:.4g} m ({r / _NMI:.3g} nmi), about the origin")
+        ax.plot(r * np.sin(th), r * np.cos(th), color="k", lw=1.0, ls="--", label="CEP circle (CEP50, about the origin)")
         ax.plot([0], [0], "k+", ms=9, mew=1.2, label="true position (origin)")
         ax.plot([e.centre[1]], [e.centre[0]], "x", color="tab:red", ms=6, label="samples' mean (ellipses' centre)")
-        ax.set(xlabel="east error [m]", ylabel="north error [m]", title=p["title"])
+        ax.set_title(f"{p['title']}\nσ {e.sigma[0]:.4g}, {e.sigma[1]:.4g} m; major at {np.degrees(e.azimuth):.0f} deg"
+                     f"\nCEP50 {r:.4g} m = {r / _NMI:.3g} nmi", fontsize=6.5)
+        ax.set(xlabel="east error [m]", ylabel="north error [m]")
         ax.set_aspect("equal", adjustable="datalim")
-        ax.xaxis.set_major_locator(MaxNLocator(5))
-        ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1 if len(panels) > 1 else 2)
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.yaxis.set_major_locator(MaxNLocator(5))
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=6, ncol=4 if n > 1 else 2, loc="outside lower center")
     fig.suptitle("final position error, north against east (azimuths from north toward east)", fontsize=8)
     return _svg(fig)
 
@@ -396,26 +398,30 @@ def cep_history(panels: list[dict]) -> str:
     str
         The SVG figure.
     """
-    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 2.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH if len(panels) > 1 else WIDTH * 0.6, 3.0), squeeze=False)
     for ax, p in zip(axes[0], panels, strict=True):
         k, unit = _time_axis(p["t"])
         th = p["t"] / k
-        ax.fill_between(th, p["lo"], p["hi"], color="tab:blue", alpha=0.2, lw=0, label="95 % interval")
-        ax.plot(th, p["cep50"], color="tab:blue", lw=1.2, label="CEP50(t)")
-        fit = p.get("fit")
+        ax.fill_between(th, p["lo"], p["hi"], color="tab:blue", alpha=0.2, lw=0, label="CEP50's 95 % interval")
+        ax.plot(th, p["cep50"], color="tab:blue", lw=1.2, label="CEP50(t), all samples")
+        fit, title = p.get("fit"), p["title"]
         if fit:
             tf = np.array([fit["from"], fit["to"]])
             rate = p["rate"] if p.get("rate") is not None else fit["slope"]
             ci = p.get("rate_ci") or [None, None]
-            band = "" if None in ci else f"95 %: [{ci[0] * 3600 / _NMI:.3g}, {ci[1] * 3600 / _NMI:.3g}] nmi/h, "
+            band = "" if None in ci else f" [{ci[0] * 3600 / _NMI:.3g}, {ci[1] * 3600 / _NMI:.3g}]"
             ax.plot(tf / k, fit["intercept"] + fit["slope"] * tf, color="k", lw=1.0, ls="--",
-                    label=f"fit: CEP rate {rate * 3600 / _NMI:.3g} nmi/h\n({band}{rate * 3600:.4g} m/h)")
+                    label="least-squares line: its slope is the CEP rate")
+            title += f"\nCEP rate {rate * 3600 / _NMI:.3g}{band} nmi/h\n= {rate * 3600:.4g} m/h"
+        else:
+            title += "\nno CEP rate (no span to fit)\n"
         top = np.nanmax(np.r_[p["cep50"], p["hi"]])
-        ax.set(xlabel=f"time [{unit}]", ylabel="CEP50 [m]", title=p["title"],
-               ylim=(0, 1.5 * top if top > 0 else 1.0))  # room for the legend above the curves
+        ax.set(xlabel=f"time [{unit}]", ylabel="CEP50 [m]", ylim=(0, 1.1 * top if top > 0 else 1.0))
+        ax.set_title(title, fontsize=7)
         nmi = ax.secondary_yaxis("right", functions=(lambda m: m / _NMI, lambda n: n * _NMI))
         nmi.set_ylabel("[nmi]")
-        ax.legend(fontsize=6, loc="upper left")
+    handles, labels = max((ax.get_legend_handles_labels() for ax in axes[0]), key=lambda hl: len(hl[0]))
+    fig.legend(handles, labels, fontsize=6, ncol=3, loc="outside lower center")
     return _svg(fig)
 
 

@@ -116,15 +116,15 @@ def single(tmp_path_factory):
 
 def _summary(res: Path) -> dict:
     summary = json.loads((res / "summary.json").read_text())
-    if "navigation_statistics" not in summary:  # TEMPORARY: until helper A's summary.json fields land (issue 35)
-        pytest.skip("TEMPORARY: summary.json has no navigation_statistics yet (issue 35 item 1, another helper's)")
+    assert "navigation_statistics" in summary and "cep_history" in summary
     return summary
 
 
 def test_the_page_holds_every_statistic_in_nmi_and_m(navigator):
     summary = _summary(navigator)
     stats = summary["navigation_statistics"]
-    assert set(stats) >= {"ins.position_error_final", "nav.aided_position_error_final"}
+    assert set(stats) == {"ins.position_error_final", "conventional.position_error_final",
+                          "nav.aided_position_error_final"}
     html, pdf = html_text(navigator / "report.html"), pdf_text(navigator / "report.pdf")
     for body in (html, pdf):
         assert "Navigation" in body and "CEP50" in body and "2DRMS" in body and "CEP rate" in body
@@ -149,9 +149,13 @@ def test_the_page_draws_the_scatter_cep_and_schuler_figures(navigator):
     import pandas as pd
 
     frame = pd.read_parquet(navigator / "samples.parquet")
-    for metric in summary["navigation_statistics"]:
-        assert all(c in frame for c in SIGNED[metric]), metric
-    assert "sigma" in figs["nav_scatter"] and "CEP circle" in figs["nav_scatter"]
+    for metric, entry in summary["navigation_statistics"].items():
+        north, east = (frame[c].to_numpy() for c in SIGNED[metric])
+        # each panel's title: the covariance's principal sigmas (largest first) and CEP50
+        s1, s2 = np.sqrt(np.linalg.eigvalsh(np.cov(north, east)))[::-1]
+        assert f"σ {s1:.4g}, {s2:.4g} m; major at" in figs["nav_scatter"], metric
+        assert f"CEP50 {entry['cep50']['value']:.4g} m" in figs["nav_scatter"], metric
+    assert "CEP circle" in figs["nav_scatter"] and "95% error ellipse (2.448 σ)" in figs["nav_scatter"]
     assert "CEP rate" in figs["nav_cep"] and "nmi/h" in figs["nav_cep"]
     # 2 h at 52 deg: the figure says the mission holds no Foucault period
     assert "Schuler period 84.3 min" in figs["nav_schuler"] and "longer than this 2 h mission" in figs["nav_schuler"]
