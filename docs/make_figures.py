@@ -6,6 +6,7 @@
     python docs/make_figures.py gate   # only docs/gate-error-rates.png
     python docs/make_figures.py indices   # only docs/sensitivity-indices.png
     python docs/make_figures.py loop   # only docs/platform-loop.png
+    python docs/make_figures.py navigation   # only docs/navigation.png (the report's own figures)
 """
 
 from __future__ import annotations
@@ -306,6 +307,30 @@ def interactions(samples: int = 2000) -> None:
     fig.savefig(HERE / "sensitivity-total.png", dpi=110)
 
 
+def navigation(samples: int = 1000) -> None:
+    """The report's navigation page on og3-navigator: the final errors' scatter with the error
+    ellipses and the CEP circle, CEP(t) with its fitted rate, and the Schuler and Foucault
+    figure, the very SVGs report.pdf holds, set by typst (its fonts) into one PNG."""
+    import tempfile
+
+    import typst
+
+    from oscbudget.report import PDF_FONTS
+    from oscbudget.report.content import context
+
+    names = ("nav_scatter", "nav_cep", "nav_schuler")
+    with tempfile.TemporaryDirectory() as tmp:
+        _summary(HERE.parent / "profiles" / "og3-navigator.yaml", Path(tmp) / "res", samples)
+        figs = context(Path(tmp) / "res")["figures"]
+        for name in names:
+            (Path(tmp) / f"{name}.svg").write_text(figs[name])
+        (Path(tmp) / "page.typ").write_text("#set page(width: 18.3cm, height: auto, margin: 6pt)\n" + "\n".join(
+            f'#image("{name}.svg", width: 100%)' for name in names))
+        png = typst.compile(str(Path(tmp) / "page.typ"), root=tmp, format="png", ppi=120, ignore_system_fonts=True,
+                            font_paths=[str(PDF_FONTS)])
+    (HERE / "navigation.png").write_bytes(png)
+
+
 if __name__ == "__main__":
     import sys
 
@@ -317,6 +342,8 @@ if __name__ == "__main__":
         interactions()
     elif sys.argv[1:] == ["loop"]:
         platform_loop()
+    elif sys.argv[1:] == ["navigation"]:
+        navigation()
     else:
         main()
         platform_loop()
@@ -324,3 +351,4 @@ if __name__ == "__main__":
         gate_error_rates()
         indices()
         interactions()
+        navigation()
