@@ -490,15 +490,16 @@ def _judge_spec(spec: Mapping[str, Any], column: Callable[[str], np.ndarray], co
     percentile, `judge_statistic` for a statistic (its CEP rate from `rates`; ResultsError
     where the results have none)."""
     statistic = spec.get("statistic")
+    line, source = spec.get("line"), spec.get("source", "the profile")
     if not statistic:
         return judge(column(spec["metric"]), metric=spec["metric"], unit=spec["unit"], percentile=spec["percentile"],
-                     max=spec["max"], min=spec["min"], confidence=confidence, line=spec["line"],
-                     source=spec["source"], count_needed=count_needed)
+                     max=spec.get("max"), min=spec.get("min"), confidence=confidence, line=line, source=source,
+                     count_needed=count_needed)
     rate = None
     if statistic == "cep_rate":
         from oscbudget.errors import ResultsError
 
-        where = f"{spec['source']} line {spec['line']}" if spec["line"] else spec["source"]
+        where = f"{source} line {line}" if line else source
         if rates is None:
             raise ResultsError(f"{where}: a cep_rate limit needs the run's CEP history, which these results do not "
                                "carry (a results folder written by this oscbudget, or the run itself, do)")
@@ -509,8 +510,8 @@ def _judge_spec(spec: Mapping[str, Any], column: Callable[[str], np.ndarray], co
                                   "outage gives one)" if spec["metric"].startswith("nav.aided_") else
                                   "too few samples (2 at least)"))
     return judge_statistic(None if rate is not None else column(spec["metric"]), metric=spec["metric"],
-                           statistic=statistic, max=spec["max"], min=spec["min"], confidence=confidence,
-                           line=spec["line"], source=spec["source"], count_needed=count_needed, rate=rate)
+                           statistic=statistic, max=spec.get("max"), min=spec.get("min"), confidence=confidence,
+                           line=line, source=source, count_needed=count_needed, rate=rate)
 
 
 def _rates_of(metrics: Mapping[str, np.ndarray], n: int | None = None) -> Callable[[str], navigation.Rate | None] | None:
