@@ -411,7 +411,7 @@ def limit(r: Reader, item: YNode, path: str) -> Limit | None:
             return None
         if name not in RADIAL:
             r.error(f"{path}.statistic", m["statistic"].line, f"{statistic} is a statistic of a horizontal radial error; "
-                    f"{name} has none (it is one of {', '.join(RADIAL)})")
+                    f"{name} has none (the radial errors are {', '.join(RADIAL)})")
             return None
         pct = STATISTICS[statistic].percentile
     else:
