@@ -45,6 +45,7 @@ from oscbudget.analyses.stats import quantile_bounds, quantile_ci
 from oscbudget.config.metrics import RADIAL, STATISTICS
 from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Aiding
+from oscbudget.sampling import streams
 
 #: the two-sided confidence of every interval in summary.json
 CONFIDENCE = 0.95
@@ -52,9 +53,6 @@ CONFIDENCE = 0.95
 RATE_SAMPLES = 2000
 #: the CEP rate's bootstrap resamples
 RATE_RESAMPLES = 300
-#: the spawn key of the CEP rate's bootstrap stream, before the metric's place in RADIAL
-#: (sampling.streams' registry has (0, 3) .. (0, 5))
-RATE_STREAM = (0, 6)
 #: the fewest CEP epochs a fit takes
 FIT_EPOCHS = 3
 
@@ -291,8 +289,8 @@ class Rate:
 
 
 def rate_stream(seed: int, metric: str) -> np.random.Generator:
-    """The CEP rate's bootstrap stream of a metric: SeedSequence(seed, spawn_key=(0, 6, j)),
-    j its place in config.metrics.RADIAL.
+    """The CEP rate's bootstrap stream of a metric (sampling.streams.cep_rate):
+    SeedSequence(seed, spawn_key=(0, 6, j)), j its place in config.metrics.RADIAL.
 
     Parameters
     ----------
@@ -305,8 +303,7 @@ def rate_stream(seed: int, metric: str) -> np.random.Generator:
     -------
     numpy.random.Generator
     """
-    j = list(RADIAL).index(metric)
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(*RATE_STREAM, j)))
+    return streams.cep_rate(seed, list(RADIAL).index(metric))
 
 
 def cep_rate(t: np.ndarray, cep50: np.ndarray, head: np.ndarray, n: int, window: tuple[float, float],

@@ -12,6 +12,7 @@ import pandas as pd
 
 from oscbudget.analyses.sensitivity import rank_correlations
 from oscbudget.analyses.stats import wilks_samples
+from oscbudget.config.metrics import STATISTICS
 from oscbudget.report import figures, navigation
 from oscbudget.results.folder import TRACES, ResultsFolder
 
@@ -97,8 +98,9 @@ def context(outdir: str | Path) -> dict:
         In display units (SCALES).
     """
     summary, frame, tr, profile_text = _load(Path(outdir))
-    metrics = summary["metrics"]
-    limits = {lim["metric"]: lim for lim in summary.get("limits", [])}
+    # a limit on a percentile of the metric (cep50 and cep95 are the radial error's P50 and P95)
+    # is drawn on its histogram and sets its Wilks count; drms and the CEP rate are not percentiles
+    limits = {lim["metric"]: lim for lim in summary.get("limits", []) if lim.get("percentile") is not None}
     headline = _headline(summary)
     figures = _figures(summary, frame, tr, limits, headline)
     nav, nav_figures = navigation.page(summary, frame, tr, profile_text)
@@ -112,7 +114,7 @@ def context(outdir: str | Path) -> dict:
         "figures": figures, "budget": _budget_view(summary, frame),
         "figures_note": "" if tr is not None else (f"The folder holds no {TRACES}, so the figures of the samples' "
                                                    "histories are left out."),
-        "limits": [_limit_view(lim, metrics, frame) for lim in summary.get("limits", [])],
+        "limits": [_limit_view(lim, summary, frame) for lim in summary.get("limits", [])],
         "consistency": summary.get("consistency"), "agreement": summary.get("tier_agreement"),
         "datasheet": summary.get("datasheet"), "ode_text": _ode_text(summary.get("ode_step")),
         "notes": summary.get("physics_notes", {}), "num": num, "navigation": nav,
@@ -212,11 +214,11 @@ def _budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
             "totals": [{"rss": shown(budget["totals"][m]["rss"], metrics[m]["unit"]),
                         "sigma": shown(budget["totals"][m]["sigma"], metrics[m]["unit"]),
                         "flag": budget["totals"][m]["flag"]} for m in budget["metrics"]],
-            "limits": [_limit_view(lim, metrics, frame) for lim in budget.get("limits", [])],
+            "limits": [_limit_view(lim, summary, frame) for lim in budget.get("limits", [])],
         }
         by_metric = {lv["metric"]: lv for lv in budget_view["limits"]}
         budget_view["limit_cells"] = [
-            {"text": f"{by_metric[m]['kind']} {by_metric[m]['bound']} at P{by_metric[m]['percentile']:g}",
+            {"text": f"{by_metric[m]['kind']} {by_metric[m]['bound']} at {by_metric[m]['statistic']}",
              "margin": by_metric[m]["margin"], "ok": by_metric[m]["ok"]} if m in by_metric else None
             for m in budget["metrics"]]
     return budget_view
@@ -263,16 +265,25 @@ def _index_text(idx: dict, key: str, label: str) -> str:
     return f"{label} {v:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if None not in ci else f"{label} {v:.2f}"
 
 
-def _limit_view(lim: dict, metrics: dict, frame: pd.DataFrame) -> dict:
-    """A limit beside the run's estimate of its percentile and the margin left."""
-    name = lim["metric"]
+def _limit_view(lim: dict, summary: dict, frame: pd.DataFrame) -> dict:
+    """A limit beside the run's estimate of its statistic (a percentile, or a navigation
+    statistic from summary.json's navigation_statistics) and the margin left."""
+    name, stat = lim["metric"], lim.get("statistic")
     bound = lim.get("max") if lim.get("max") is not None else lim.get("min")
-    est = float(np.percentile(frame[name], lim["percentile"])) if name in frame else None
+    metrics = summary["metrics"]
+    if stat is None:
+        label = f"P{lim['percentile']:g}"
+        est = float(np.percentile(frame[name], lim["percentile"])) if name in frame else None
+        u = metrics[name]["unit"] if name in metrics else ""
+    else:
+        label = STATISTICS[stat].label
+        entry = ((summary.get("navigation_statistics") or {}).get(name) or {}).get(stat) or {}
+        est = entry.get("value")
+        u = entry.get("unit") or STATISTICS[stat].unit
     margin = None
     if est is not None and bound is not None:
         margin = (bound - est) if lim.get("max") is not None else (est - bound)
-    u = metrics[name]["unit"] if name in metrics else ""
-    return {"metric": name, "percentile": lim["percentile"], "bound": shown(bound, u),
+    return {"metric": name, "statistic": label, "percentile": lim.get("percentile"), "bound": shown(bound, u),
             "kind": "max" if lim.get("max") is not None else "min", "estimate": shown(est, u),
             "margin": shown(margin, u), "ok": None if margin is None else margin >= 0, "unit": display_unit(u)}
 

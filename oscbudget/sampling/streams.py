@@ -12,6 +12,7 @@ constant), and never reuses one: that would correlate what must be independent.
     (0, 3)          the pilot ensemble of the navigation filter's model navigation
     (0, 4)          the random halves of the first-order indices' interval sensitivity
     (0, 5)          the bootstrap weights of the Saltelli design's indices sensitivity
+    (0, 6, j)       the CEP rate's bootstrap of the j-th radial metric  analyses.navigation
     (B + i, ...)    the Saltelli design's B row i: every stream of a sample,  sampling
                     at index SALTELLI_B + i, which no run reaches
     (no key, seed)  the scrambling of the Sobol' design                 sampling
@@ -30,6 +31,7 @@ NAVIGATION_NOISE = 2
 PILOT = (0, 3)
 HALVES = (0, 4)
 BOOTSTRAP = (0, 5)
+CEP_RATE = (0, 6)
 #: the index of the Saltelli design's B row 0: far above any run's samples (MAX_SAMPLES, 1e8),
 #: so a B row's inputs and realisations are independent of every sample's, and of each other's
 SALTELLI_B = 2**62
@@ -171,6 +173,24 @@ def bootstrap(seed: int) -> np.random.Generator:
         The stream, independent of every other.
     """
     return _keyed(seed, BOOTSTRAP)
+
+
+def cep_rate(seed: int, j: int) -> np.random.Generator:
+    """The stream of the CEP rate's bootstrap of the j-th radial metric, key (0, 6, j).
+
+    Parameters
+    ----------
+    seed : int
+        The run's seed.
+    j : int
+        The metric's place in config.metrics.RADIAL.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The stream, independent of every other.
+    """
+    return _keyed(seed, (*CEP_RATE, j))
 
 
 def sample_name(i: int) -> str:

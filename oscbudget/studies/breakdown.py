@@ -158,9 +158,10 @@ def _table(profile: MissionProfile, n: int, names: list[str], rows: list[dict[st
         totals[k] = {"rss": rss, "sigma": sigma, "rss_over_sigma": rss / sigma if sigma > 0 else None,
                      "flag": bool(diff > RSS_TOLERANCE)}
     limits = []
-    for lim in profile.limits:
-        if lim.metric in names:
-            limits.append({"metric": lim.metric, "percentile": lim.percentile, "max": lim.max, "min": lim.min})
+    for lim in profile.limits:  # a percentile's (cep50 and cep95 are the radial error's): drms and the rate are not
+        if lim.metric in names and lim.percentile is not None:
+            limits.append({"metric": lim.metric, "percentile": lim.percentile, "statistic": lim.statistic,
+                           "max": lim.max, "min": lim.min})
     note = None if rows else "nothing is dispersed: every sample is the same, and there is no spread to split"
     return {"samples": n, "metrics": names, "rows": rows, "totals": totals, "limits": limits, "note": note,
             "rule": f"one-at-a-time runs over the first {n} samples: a single dispersed input computed at the "

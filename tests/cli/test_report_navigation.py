@@ -187,3 +187,35 @@ def test_an_older_results_folder_omits_the_page_and_says_why(navigator, tmp_path
         assert "Navigation" in body and why in body.replace("\n", " ")
         assert "2DRMS" not in body
     assert not any(k.startswith("nav_") for k, v in context(old)["figures"].items() if v)
+
+
+def test_a_limit_on_each_statistic_is_shown_beside_its_estimate(tmp_path):
+    """A profile whose own limits name every navigation statistic: the run, its gate and its
+    report go through (a drms or CEP-rate limit is no percentile, and the report once took it
+    for one), and the report's limits table shows each statistic's estimate from summary.json."""
+    text = (ROOT / "profiles" / "og1-step.yaml").read_text()
+    assert "\nlimits:" not in text
+    text += ("\nlimits:\n"
+             "  - {metric: ins.position_error_final, statistic: cep50, max: 1 nmi}\n"
+             "  - {metric: ins.position_error_final, statistic: cep95, max: 1 nmi}\n"
+             "  - {metric: ins.position_error_final, statistic: drms, max: 1 nmi}\n"
+             "  - {metric: ins.position_error_final, statistic: twice_drms, max: 1 nmi}\n"
+             "  - {metric: ins.position_error_final, statistic: cep_rate, max: 1 nmi/h}\n")
+    prof = tmp_path / "limited.yaml"
+    prof.write_text(text)
+    out = tmp_path / "res"
+    r = invoke("run", prof, "-o", out, "--samples", 60, "-q", "--gate")
+    assert r.exit_code in (0, 2, 3), r.output  # pass, fail or inconclusive: the gate's, not a crash
+    assert (out / "report.html").is_file() and (out / "report.pdf").is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    stats = summary["navigation_statistics"]["ins.position_error_final"]
+    views = {v["statistic"]: v for v in context(out)["limits"]}
+    assert set(views) == {"CEP50", "CEP95", "DRMS", "2DRMS", "CEP rate"}
+    html, pdf = html_text(out / "report.html"), pdf_text(out / "report.pdf")
+    for label, key in (("CEP50", "cep50"), ("CEP95", "cep95"), ("DRMS", "drms"), ("2DRMS", "twice_drms"),
+                       ("CEP rate", "cep_rate")):
+        value, bound = stats[key]["value"], 1852.0 / (3600.0 if key == "cep_rate" else 1.0)
+        view = views[label]
+        assert view["ok"] == (value <= bound), label
+        for body in (html, pdf):
+            assert view["estimate"] in body and view["margin"] in body, label

@@ -138,6 +138,6 @@ def test_the_rate_streams_are_new_keys_of_the_registry_one_per_metric():
     draws = [nav.rate_stream(seed, m).random(3) for m in RADIAL]
     direct = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0, 6, 0))).random(3)
     assert np.array_equal(draws[0], direct)
-    assert nav.RATE_STREAM not in (streams.PILOT, streams.HALVES, streams.BOOTSTRAP)
+    assert streams.CEP_RATE not in (streams.PILOT, streams.HALVES, streams.BOOTSTRAP)
     others = [streams.pilot(seed).random(3), streams.halves(seed).random(3), streams.bootstrap(seed).random(3)]
     assert len({tuple(d) for d in draws + others}) == len(draws) + len(others)
