@@ -123,7 +123,7 @@ def _environments(folder: Path) -> tuple[jinja2.Environment, jinja2.Environment]
     return html_env, typ_env
 
 
-def _render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[str, str]:
+def render_pair(stem: str, ctx: dict, templates: str | Path | None) -> tuple[str, str]:
     folder = template_dir(templates)
     html_env, typ_env = _environments(folder)
     try:
@@ -182,7 +182,7 @@ def render(outdir: str | Path, templates: str | Path | None = None) -> tuple[str
     ctx["pdf_note"] = (f"The PDF's fonts have no glyph for {len(missing)} character(s) of the name or the profile "
                        f"({', '.join(f'U+{ord(c):04X}' for c in missing[:8])}{' ...' if len(missing) > 8 else ''}): "
                        "each is written as its code point; report.html shows them as written.") if missing else ""
-    html, typ = _render_pair("report", ctx, templates)
+    html, typ = render_pair("report", ctx, templates)
     return html, typ, {f"{k}.svg": v for k, v in ctx["figures"].items() if v}
 
 

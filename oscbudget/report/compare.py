@@ -31,9 +31,9 @@ from matplotlib.ticker import NullFormatter
 
 from oscbudget.analyses import compare as stats
 from oscbudget.errors import ResultsError
-from oscbudget.report import _render_pair, pdf_missing, write_pair
-from oscbudget.report.content import SCALES, _budget_view, _headline, display_unit, num, shown
-from oscbudget.report.figures import WIDTH, _bins, _svg
+from oscbudget.report import pdf_missing, render_pair, write_pair
+from oscbudget.report.content import SCALES, budget_view, display_unit, headline_metrics, num, shown
+from oscbudget.report.figures import WIDTH, bins, svg
 from oscbudget.results.files import FolderLock, owned, write_atomic
 from oscbudget.results.folder import PROFILE, RESULT_FILES, ResultsFolder
 
@@ -124,11 +124,11 @@ def compare_folders(a: str | Path, b: str | Path, *, pair: bool = True) -> Compa
         fa, fb = stack.enter_context(_reading(pa_)), stack.enter_context(_reading(pb_))
         sa, sb = fa.summary(), fb.summary()
         ca, cb = fa.column_names(), fb.column_names()
-        heads = _headline(sa) + [m for m in _headline(sb) if m not in _headline(sa)]
+        heads = headline_metrics(sa) + [m for m in headline_metrics(sb) if m not in headline_metrics(sa)]
         common = [m for m in heads if m in sa["metrics"] and m in sb["metrics"] and m in ca and m in cb]
         if not common:
-            raise ResultsError(f"{a} and {b} have no headline metric in common ({a}: {', '.join(_headline(sa))}; "
-                               f"{b}: {', '.join(_headline(sb))})")
+            raise ResultsError(f"{a} and {b} have no headline metric in common ({a}: {', '.join(headline_metrics(sa))}; "
+                               f"{b}: {', '.join(headline_metrics(sb))})")
         sides = [_side(f, p, s, names, common, label) for f, p, s, names, label in
                  ((fa, pa_, sa, ca, "A"), (fb, pb_, sb, cb, "B"))]
     return Comparison(*sides, pair=pair)
@@ -292,7 +292,7 @@ class Comparison:
             Figure file name -> SVG.
         """
         ctx = self._context()
-        html, typ = _render_pair("compare", ctx, templates)
+        html, typ = render_pair("compare", ctx, templates)
         return html, typ, {f"{k}.svg": v for k, v in ctx["figures"].items() if v}
 
     def _context(self) -> dict:
@@ -347,7 +347,7 @@ def _run_view(side: Side) -> dict:
     """A run as the report shows it: its entry and its budget table (content's view)."""
     entry = _run_entry(side)
     return {**entry, "name": entry["profile"]["name"], "sha256": entry["profile"]["sha256"],
-            "budget": _budget_view(side.summary, side.limited) if side.summary.get("budget") else None}
+            "budget": budget_view(side.summary, side.limited) if side.summary.get("budget") else None}
 
 
 def _refused(out: Path) -> str:
@@ -399,14 +399,14 @@ def histograms(panels: list[tuple[str, str, np.ndarray, np.ndarray]]) -> str:
     fig, axes = _grid(len(panels), 2.1)
     for ax, (name, unit, va, vb) in zip(axes, panels, strict=True):
         both = np.concatenate([va, vb])
-        edges = np.histogram_bin_edges(both, **_bins(both))
+        edges = np.histogram_bin_edges(both, **bins(both))
         for label, v in (("A", va), ("B", vb)):
             ax.hist(v, bins=list(edges), color=COLOURS[label], alpha=0.45, histtype="stepfilled", label=label)
             p95 = float(np.percentile(v, 95))
             ax.axvline(p95, color=COLOURS[label], lw=1.0, ls="--", label=f"{label} P95 {p95:.3g}")
         ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
 def convergence(panels: list[tuple[str, str, np.ndarray, np.ndarray]], q: float = 0.95) -> str:
@@ -441,7 +441,7 @@ def convergence(panels: list[tuple[str, str, np.ndarray, np.ndarray]], q: float 
         ax.xaxis.set_minor_formatter(NullFormatter())  # matplotlib's minor labels in mathtext overlap
         ax.title.set_fontsize(7)
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
 def pairs(panels: list[tuple[str, str, np.ndarray, np.ndarray]]) -> str:
@@ -465,4 +465,4 @@ def pairs(panels: list[tuple[str, str, np.ndarray, np.ndarray]]) -> str:
         ax.set(xlabel=f"A, sample i [{unit}]", ylabel=f"B, sample i [{unit}]", title=name)
         ax.title.set_fontsize(7)
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)

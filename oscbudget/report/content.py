@@ -78,7 +78,7 @@ def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
     limited metrics: not every column of a large run), the traces and the profile."""
     folder = ResultsFolder(outdir)
     summary = folder.summary()
-    want = set(_headline(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
+    want = set(headline_metrics(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
     want |= set(navigation.columns_wanted(summary))
     frame = folder.columns([c for c in folder.column_names() if c.startswith("input.") or c in want])
     return summary, frame, folder.traces(), folder.profile_text()
@@ -101,7 +101,7 @@ def context(outdir: str | Path) -> dict:
     # a limit on a percentile of the metric (cep50 and cep95 are the radial error's P50 and P95)
     # is drawn on its histogram and sets its Wilks count; drms and the CEP rate are not percentiles
     limits = {lim["metric"]: lim for lim in summary.get("limits", []) if lim.get("percentile") is not None}
-    headline = _headline(summary)
+    headline = headline_metrics(summary)
     figures = _figures(summary, frame, tr, limits, headline)
     nav, nav_figures = navigation.page(summary, frame, tr, profile_text)
     figures.update(nav_figures)
@@ -111,7 +111,7 @@ def context(outdir: str | Path) -> dict:
         "stats": _stats_rows(summary, limits, headline), "headline": headline,
         "sensitivity": _sensitivity(frame, headline, summary.get("sensitivity")), "sens_metrics": headline,
         "sens_method": summary.get("sensitivity_method"),
-        "figures": figures, "budget": _budget_view(summary, frame),
+        "figures": figures, "budget": budget_view(summary, frame),
         "figures_note": "" if tr is not None else (f"The folder holds no {TRACES}, so the figures of the samples' "
                                                    "histories are left out."),
         "limits": [_limit_view(lim, summary, frame) for lim in summary.get("limits", [])],
@@ -198,7 +198,7 @@ def horizontal(error: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sum(np.square(error), axis=-1))
 
 
-def _budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
+def budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
     """The budget table in display units, with the limits' cells."""
     metrics = summary["metrics"]
     budget = summary.get("budget")
@@ -224,7 +224,7 @@ def _budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
     return budget_view
 
 
-def _headline(summary: dict) -> list[str]:
+def headline_metrics(summary: dict) -> list[str]:
     """The metrics the report's figures and sensitivity show: the budget table's."""
     metrics = summary["metrics"]
     return [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]

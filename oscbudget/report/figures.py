@@ -26,7 +26,7 @@ plt.rcParams.update({"font.size": 8, "axes.titlesize": 9, "axes.grid": True, "gr
 WIDTH = 7.2  # inches: the text width of the PDF
 
 
-def _svg(fig: Figure) -> str:
+def svg(fig: Figure) -> str:
     buf = io.StringIO()
     fig.savefig(buf, format="svg", metadata={"Date": None})
     plt.close(fig)
@@ -77,7 +77,7 @@ def gyro_envelope(t: np.ndarray, w: np.ndarray, unit: str, scale: float, quantit
         axes[1].plot(row.real * scale, -row.imag * scale, lw=0.6)
     axes[1].set(xlabel=f"about X [{unit}]", ylabel=f"about Y [{unit}]", title="two-axis path, 5 samples")
     axes[1].set_aspect("equal", adjustable="datalim")
-    return _svg(fig)
+    return svg(fig)
 
 
 def step_response(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
@@ -102,7 +102,7 @@ def step_response(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
     axes[1].set_aspect("equal", adjustable="datalim")
     for ax in axes:
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
 def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None = None,
@@ -158,7 +158,7 @@ def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None 
     ax.set(xlabel=f"time [{unit}]", ylabel="horizontal position error [m]", title="position error over the mission")
     ax.yaxis.set_major_formatter(_PLAIN)
     fig.legend(fontsize=6, ncol=4, loc="outside lower center")
-    return _svg(fig)
+    return svg(fig)
 
 
 def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | None]]) -> str:
@@ -180,17 +180,17 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     for ax, (values, name, unit, limit, percentile) in zip(axes.flat, panels, strict=False):
-        ax.hist(values, **_bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
+        ax.hist(values, **bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
         p95 = np.percentile(values, 95)
         ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
         if limit is not None:
             ax.axvline(limit, color="tab:red", lw=1.2, label=f"limit {limit:.3g} at P{percentile:g}")
         ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
-def _bins(values: np.ndarray) -> dict:
+def bins(values: np.ndarray) -> dict:
     """The histogram's bins: up to 60 over the values' range, or one bar where the range is
     a few rounding errors of the values (a metric the dispersion leaves unchanged but in its
     last bits, which numpy cannot cut into finite bins)."""
@@ -237,7 +237,7 @@ def convergence(values_by_metric: dict[str, np.ndarray], q: float = 0.95) -> str
         ax.set(xscale="log", xlabel="samples N", title=name, ylim=(0.5, 1.5))
         ax.xaxis.set_minor_formatter(NullFormatter())
     axes[0][0].set_ylabel("P95 / final P95")
-    return _svg(fig)
+    return svg(fig)
 
 
 def contrast(names: list[str], units: list[str], oscillogyro: list[float], conventional: list[float]) -> str:
@@ -268,7 +268,7 @@ def contrast(names: list[str], units: list[str], oscillogyro: list[float], conve
         ax.grid(False, axis="x")
     fig.suptitle("the seed's contrast: a wheel gyro of the same H_eff and offsets (its pendulosity m z_c drifts), same platform",
                  fontsize=8)
-    return _svg(fig)
+    return svg(fig)
 
 
 def allan_deviation(a: dict) -> str:
@@ -301,7 +301,7 @@ def allan_deviation(a: dict) -> str:
     ax.set(xscale="log", yscale="log", xlabel="averaging time tau [s]", ylabel="Allan deviation [deg/h]")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
 #: the international nautical mile [m], for the navigation page's second axes
@@ -328,12 +328,12 @@ def radial_histogram(panels: list[tuple[str, np.ndarray, float, float]]) -> str:
     """
     fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 2.4), squeeze=False)
     for ax, (title, values, cep50, cep95) in zip(axes[0], panels, strict=True):
-        ax.hist(values, **_bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
+        ax.hist(values, **bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
         ax.axvline(cep50, color="k", lw=1.0, label=f"CEP50 {cep50:.4g} m ({cep50 / _NMI:.3g} nmi)")
         ax.axvline(cep95, color="tab:red", lw=1.0, ls="--", label=f"CEP95 {cep95:.4g} m ({cep95 / _NMI:.3g} nmi)")
         ax.set(xlabel="radial error |x| at the end [m]", ylabel="samples", title=title)
         ax.legend(fontsize=6)
-    return _svg(fig)
+    return svg(fig)
 
 
 def error_scatter(panels: list[dict]) -> str:
@@ -380,7 +380,7 @@ def error_scatter(panels: list[dict]) -> str:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=6, ncol=4 if n > 1 else 2, loc="outside lower center")
     fig.suptitle("final position error, north against east (azimuths from north toward east)", fontsize=8)
-    return _svg(fig)
+    return svg(fig)
 
 
 def cep_history(panels: list[dict]) -> str:
@@ -422,7 +422,7 @@ def cep_history(panels: list[dict]) -> str:
         nmi.set_ylabel("[nmi]")
     handles, labels = max((ax.get_legend_handles_labels() for ax in axes[0]), key=lambda hl: len(hl[0]))
     fig.legend(handles, labels, fontsize=6, ncol=3, loc="outside lower center")
-    return _svg(fig)
+    return svg(fig)
 
 
 def schuler_foucault(t: np.ndarray, north: np.ndarray, east: np.ndarray, sample: int,  # noqa: PLR0913  (the trace and the two periods it is read against)
@@ -482,4 +482,4 @@ def schuler_foucault(t: np.ndarray, north: np.ndarray, east: np.ndarray, sample:
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=6)
     fig.supxlabel(textwrap.fill(said, 140), fontsize=6.5, color="tab:purple")
-    return _svg(fig)
+    return svg(fig)

@@ -328,7 +328,7 @@ def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = No
     templates : str or Path, optional
         Templates to use instead of the shipped ones.
     """
-    from oscbudget.report import _render_pair, write_pair
+    from oscbudget.report import render_pair, write_pair
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -337,5 +337,5 @@ def write_paper(rep: dict, outdir: str | Path, templates: str | Path | None = No
     fig = _step_figure()
     ctx = paper_context(rep)
     ctx["figure"] = fig
-    html, typ = _render_pair("paper", ctx, templates)
+    html, typ = render_pair("paper", ctx, templates)
     write_pair(out, "paper", html, typ, {"step.svg": fig})
