@@ -42,7 +42,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PROFILES = sorted((ROOT / "profiles").glob("*.yaml"))
 BAD = ROOT / "tests" / "data" / "bad"
 SAMPLES = 24
-SUMMARY_KEYS = ("metrics", "budget", "tier_agreement", "consistency", "platform_loop", "limits")
+SUMMARY_KEYS = ("metrics", "budget", "tier_agreement", "consistency", "platform_loop", "limits",
+                "navigation_statistics", "cep_history")
 
 
 def _leaves(x: Any, path: str) -> dict[str, Any]:
