@@ -1,9 +1,11 @@
 """The command outputs README.md and the docs show, written by running the commands.
 
 Each block sits between `<!-- output: NAME -->` and `<!-- /output -->` in its page, as a
-console block whose first line is `$ COMMAND` and whose rest is what the command prints
-(or the part of it the page quotes). The commands run in a scratch folder with the
-repository's profiles/ linked in, so a command reads and writes just as the page shows it.
+console block whose first line is `$ COMMAND` (after the commands that set it up, where the
+page shows them) and whose rest is what the command prints (or the part of it the page
+quotes). The commands run in a scratch folder with the repository's profiles/ linked in, so
+a command reads and writes just as the page shows it; a file the page shows (a limits file)
+is taken from the page itself.
 
     python docs/outputs.py              # run every block's command and rewrite the blocks
     python docs/outputs.py run gate     # only those blocks
@@ -49,15 +51,39 @@ def _table(first: str) -> Callable[[str], str]:
     return part
 
 
+def _head_tail(head: int, tail: int) -> Callable[[str], str]:
+    """The first `head` and last `tail` lines of an output, `...` between them."""
+
+    def part(text: str) -> str:
+        lines = text.splitlines()
+        if len(lines) <= head + tail:
+            return text
+        return "\n".join([*lines[:head], "...", *lines[-tail:]]) + "\n"
+
+    return part
+
+
+def _fenced(page: str, heading: str, language: str) -> str:
+    """The first fenced block of a language after a heading of a page: a file the page shows."""
+    text = (ROOT / page).read_text(encoding="utf-8")
+    after = text[text.index(heading):]
+    m = re.search(rf"```{language}\n(.*?)```", after, re.DOTALL)
+    assert m is not None, (page, heading)
+    return m.group(1)
+
+
 @dataclass(frozen=True)
 class Block:
     """One quoted output: the page it is in, the command shown, the commands run before it
-    (not shown), and the part of the output the page quotes."""
+    (oscbudget's, or a shell's), whether the page shows them, the files they read (name,
+    text), and the part of the output the page quotes."""
 
     page: str
     command: str
     setup: tuple[str, ...] = ()
     part: Callable[[str], str] = field(default=_whole)
+    show_setup: bool = False
+    files: tuple[tuple[str, str], ...] = ()
 
 
 BLOCKS: dict[str, Block] = {
@@ -66,13 +92,23 @@ BLOCKS: dict[str, Block] = {
     "allan": Block("docs/datasheet.md", "oscbudget datasheet profiles/og3-navigator.yaml", part=_table("term ")),
     "gate": Block("docs/gate.md", "oscbudget gate results/fighter-climb",
                   setup=("oscbudget run profiles/fighter-climb.yaml --no-report -q",)),
+    "gate-statistics": Block("docs/gate.md", "oscbudget gate results/transport-aided --limits limits.yaml",
+                             setup=("oscbudget run profiles/transport-aided.yaml --no-report -q",),
+                             files=(("limits.yaml", _fenced("docs/gate.md", "## Limits on navigation statistics",
+                                                            "yaml")),)),
+    "compare": Block("docs/compare.md", "oscbudget compare results/og1 results/og1-wide",
+                     setup=("oscbudget run profiles/og1-step.yaml -o results/og1 --samples 400 --no-report -q",
+                            "sed 's/sd: 1 um}/sd: 2 um}/' profiles/og1-step.yaml > og1-wide.yaml",
+                            "oscbudget run og1-wide.yaml -o results/og1-wide --samples 400 --no-report -q"),
+                     show_setup=True, part=_head_tail(7, 2)),
 }
 
 
 def _oscbudget(command: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     args = shlex.split(command)
-    assert args[0] == "oscbudget", command
     env = {**os.environ, "COLUMNS": "200"}
+    if args[0] != "oscbudget":  # a shell's (the page shows it as a user would type it)
+        return subprocess.run(["bash", "-c", command], cwd=cwd, env=env, capture_output=True, text=True, timeout=60)
     return subprocess.run([sys.executable, "-m", "oscbudget", *args[1:]], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=3600)
 
@@ -93,6 +129,8 @@ def produce(block: Block) -> str:
     with tempfile.TemporaryDirectory(prefix="oscbudget-outputs-") as tmp:
         cwd = Path(tmp)
         (cwd / "profiles").symlink_to(ROOT / "profiles", target_is_directory=True)
+        for name, text in block.files:
+            (cwd / name).write_text(text, encoding="utf-8")
         for command in block.setup:
             done = _oscbudget(command, cwd)
             if done.returncode != 0:
@@ -100,7 +138,8 @@ def produce(block: Block) -> str:
         done = _oscbudget(block.command, cwd)
         if done.returncode not in (0, 1, 3):  # a gate's verdict is an output too
             raise RuntimeError(f"{block.command}: exit {done.returncode}\n{done.stderr}")
-    return f"$ {block.command}\n" + block.part(done.stdout)
+    shown = "".join(f"$ {c}\n" for c in block.setup) if block.show_setup else ""
+    return shown + f"$ {block.command}\n" + block.part(done.stdout)
 
 
 def _span(text: str, name: str) -> tuple[int, int]:
