@@ -331,6 +331,34 @@ def navigation(samples: int = 1000) -> None:
     (HERE / "navigation.png").write_bytes(png)
 
 
+def comparison(samples: int = 400) -> None:
+    """docs/compare.md's example: og1-step against its x_c spread doubled, same seed; the
+    comparison report's overlaid histograms and its sample-by-sample pairs, the SVGs
+    report.pdf holds, set by typst into one PNG."""
+    import tempfile
+
+    import typst
+
+    import oscbudget
+    from oscbudget.report import PDF_FONTS
+
+    step = HERE.parent / "profiles" / "og1-step.yaml"
+    with tempfile.TemporaryDirectory() as tmp:
+        wide = Path(tmp) / "og1-wide.yaml"
+        wide.write_text(step.read_text().replace("sd: 1 um}", "sd: 2 um}"))
+        _summary(step, Path(tmp) / "og1", samples)
+        _summary(wide, Path(tmp) / "og1-wide", samples)
+        _, _, files = oscbudget.compare(Path(tmp) / "og1", Path(tmp) / "og1-wide").render()
+        names = [n for n in ("histograms.svg", "pairs.svg") if n in files]
+        for name in names:
+            (Path(tmp) / name).write_text(files[name])
+        (Path(tmp) / "page.typ").write_text("#set page(width: 18.3cm, height: auto, margin: 6pt)\n" + "\n".join(
+            f'#image("{name}", width: 100%)' for name in names))
+        png = typst.compile(str(Path(tmp) / "page.typ"), root=tmp, format="png", ppi=110, ignore_system_fonts=True,
+                            font_paths=[str(PDF_FONTS)])
+    (HERE / "compare.png").write_bytes(png)
+
+
 if __name__ == "__main__":
     import sys
 
@@ -344,6 +372,8 @@ if __name__ == "__main__":
         platform_loop()
     elif sys.argv[1:] == ["navigation"]:
         navigation()
+    elif sys.argv[1:] == ["compare"]:
+        comparison()
     else:
         main()
         platform_loop()
@@ -352,3 +382,4 @@ if __name__ == "__main__":
         indices()
         interactions()
         navigation()
+        comparison()
