@@ -127,20 +127,20 @@ def main() -> None:
     for c in range(n_chunks):
         sc = SampleSet(index=np.arange(c * B, (c + 1) * B), values=s.values)
         t0 = time.perf_counter()
-        acc, fz = _draws(sc, plan)
+        acc, fz, _, _ = _draws(sc, plan)
         t_draw += time.perf_counter() - t0
         x0 = initial_state(sc, plan.priors, plan.model, w_out[:, 0] if plan.aligned else None, plan.mount)
         dp = np.zeros((B, plan.components))
         t0 = time.perf_counter()
-        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False)
+        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, (acc, plan.roots), False)
         t_prop += time.perf_counter() - t0
         t0 = time.perf_counter()
-        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, acc, plan.roots, False,
-                        filt=(plan.filter_arrays, dp, fz))
+        _fly(plan.model, plan.steps, plan.which, x0, w_mom, w_out, plan.mount, (acc, plan.roots), False,
+             filt=(plan.filter_arrays, dp, fz))
         t_aided += time.perf_counter() - t0
     t_filt = t_aided - t_prop
     n = n_chunks * B
-    acc, fz = _draws(draw(prof, 0, args.loop), plan)
+    acc, fz, _, _ = _draws(draw(prof, 0, args.loop), plan)
     sl = draw(prof, 0, args.loop)
     t_loop_prop = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, False)
     t_loop_filt = per_sample_loop(prof, plan, sl, w_mom[: args.loop], acc, fz, None, True) - t_loop_prop
