@@ -148,3 +148,13 @@ def test_the_ode_benchmark_times_the_kernel_after_a_run_that_imported_it_as_a_mo
                  "assert tiers.integrate is g['_timed_integrate']")
     r = subprocess.run([sys.executable, "-c", as_script], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.slow
+def test_the_ins_benchmark_runs_and_prints_its_ratios():
+    # it broke silently once, when the flight's private draws and noise arguments changed
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "ins.py"), "--samples", "200", "--loop", "2"],
+                         capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    for row in ("two-axis propagation", "filtering (estimates + NEES)", "both"):
+        assert re.search(rf"^{re.escape(row)} +\d+ /s +[\d.]+ /s +\d+x$", out, re.M), out
+    assert re.search(r"^the whole run .*: [\d.]+ s, \d+ samples/s$", out, re.M), out
