@@ -256,7 +256,8 @@ def _run(req: _RunRequest) -> int:
                 click.echo("(the first run on a machine compiles the kernels, 20 - 60 s; later runs load them)",
                            err=True)
             run = api.run(prof, samples=req.samples, seed=req.seed, model=req.model, workers=req.workers,
-                          scheduler=req.scheduler, until_decided=req.until_decided, limits=req.limits,
+                          scheduler=req.scheduler, until_decided=req.until_decided,
+                          limits=req.limits if req.until_decided else None,  # else the gate's, after the write
                           max_samples=req.max_samples, checkpoint=target, resume=req.resume, progress=bars)
             finished = True
             run.write(target)

@@ -269,3 +269,18 @@ def test_an_output_that_cannot_be_written_is_exit_2_with_a_message():
         r = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120, check=False)
     assert r.returncode == 2 and "cannot write the output: No space left on device" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("limit, code, verdict", [("max: 1 km", 0, "pass"), ("max: 1 mm", 1, "fail")])
+def test_run_gate_with_a_limits_file_judges_the_run_it_writes(tmp_path, limit, code, verdict):
+    """`run --gate --limits FILE` without --until-decided: the run is written, then gated
+    against the file's limits (the file once reached the run itself, which refused it)."""
+    f = tmp_path / "limits.yaml"
+    f.write_text(f"limits:\n  - {{metric: ins.position_error_peak, percentile: 95, {limit}}}\n")
+    out = tmp_path / "r"
+    r = invoke("run", ROOT / "profiles" / "og1-step.yaml", "-o", out, "--samples", 60, "--gate", "--limits", f,
+               "--no-report", "-q")
+    assert r.exit_code == code, r.output
+    _no_traceback(r)
+    gate = json.loads((out / "summary.json").read_text())["gate"]
+    assert gate["verdict"] == verdict and [v["metric"] for v in gate["limits"]] == ["ins.position_error_peak"]
