@@ -46,8 +46,33 @@ the 2.5 and 97.5 % points of P_q(B*) - P_q(A*). Unpaired: Welch's two-sample t-i
 resamples of each run drawn independently. The resampled indices come from numpy's PCG64
 seeded with SeedSequence(BOOTSTRAP_SEED): the first of its two spawned streams draws A's
 indices (and, paired, B's), the second B's when unpaired. Nothing else is random, so a
-comparison is a function of its two runs alone, and a run compared with itself gives
-differences of exactly 0 with intervals [0, 0].
+comparison is a function of its two runs alone.
+
+The percentile bootstrap undercovers at small sample counts (a P95 is set by the few largest
+samples, which a resample repeats or leaves out), so below MIN_SAMPLES (of the smaller run) a
+percentile's difference gets no interval (null), and comparison.json and the report say why.
+The minimums were measured on a known case: A exponential, B = 1.1 A paired (true differences
+0.1 ln 2 and 0.1 ln 20), and A, B independent exponentials unpaired (true difference 0), 400
+comparisons at each n (1000 at 400), the share of 95 % intervals that missed the truth (its
+standard error about 1.1 points, 0.7 at 400):
+
+=====  ============  ============  ==============  ==============
+n      P50 paired    P95 paired    P50 unpaired    P95 unpaired
+=====  ============  ============  ==============  ==============
+20     5.5 %         37.8 %        3.5 %           7.2 %
+50     3.5 %         12.8 %        4.3 %           5.0 %
+100    5.0 %         13.3 %        3.7 %           2.5 %
+200    3.7 %         6.8 %         4.3 %           3.7 %
+400    5.4 %         8.0 %         4.7 %           3.7 %
+=====  ============  ============  ==============  ==============
+
+So P50 is given from 20 samples and P95 from 400 (MIN_SAMPLES), where the miss rate is within
+COVERAGE_TOLERANCE (3 points) of the 5 % meant. The paired P95's miss rate stays at 7 to 8 %
+from 200 samples up (a percentile bootstrap of a tail quantile undercovers at any n): its
+interval covers some 92 %, not 95 %, even where it is given. The mean's t-interval needs 2
+samples. A run compared with itself gives differences of exactly 0, with intervals [0, 0]
+wherever an interval is given (the mean from 2 samples, the percentiles from their minimums) and null
+below, as for any two runs: the rule depends on the sample count alone.
 """
 
 from __future__ import annotations
@@ -68,6 +93,12 @@ BOOTSTRAP_SEED = 20261224
 #: the statistics compared, and the percentile of each but the mean
 STATISTICS = ("mean", "p50", "p95")
 PERCENTILES = (50.0, 95.0)
+#: the fewest samples (of the smaller run) at which a percentile's difference gets a bootstrap
+#: interval: below, its measured coverage falls short of CONFIDENCE by more than
+#: COVERAGE_TOLERANCE (the module's docstring)
+MIN_SAMPLES = {50.0: 20, 95.0: 400}
+#: how far below CONFIDENCE a difference's measured coverage may fall at MIN_SAMPLES
+COVERAGE_TOLERANCE = 0.03
 #: values resampled per block of the bootstrap (a block of resamples times the samples): memory
 #: stays near 32 MB a run whatever the sample count
 BLOCK = 1 << 22
@@ -240,7 +271,7 @@ def difference(a: np.ndarray, b: np.ndarray, paired: bool) -> dict[str, dict]:
     -------
     dict
         {mean, p50, p95: {value, ci: [low, high]}} [SI]; the ci's bounds None with fewer than 2
-        samples.
+        samples (the mean) or MIN_SAMPLES (a percentile).
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -255,13 +286,36 @@ def difference(a: np.ndarray, b: np.ndarray, paired: bool) -> dict[str, dict]:
     else:
         ci = _welch(a, b, value)
     out = {"mean": {"value": value, "ci": ci}}
-    resampled = _bootstrap(a, b, paired) if min(a.size, b.size) >= 2 else None
+    n = min(a.size, b.size)
+    resampled = _bootstrap(a, b, paired) if n >= min(MIN_SAMPLES.values()) else None
     for j, (name, q) in enumerate(zip(STATISTICS[1:], PERCENTILES, strict=True)):
         d = float(np.percentile(b, q)) - float(np.percentile(a, q))
         bounds: list[float | None] = [None, None]
-        if resampled is not None:
+        if resampled is not None and n >= MIN_SAMPLES[q]:
             bounds = [float(x) for x in np.quantile(resampled[:, j], [0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2])]
         out[name] = {"value": d, "ci": bounds}
+    return out
+
+
+def too_few(samples: int) -> list[str]:
+    """Why the differences of a comparison whose smaller run has samples samples lack an
+    interval, a sentence for each statistic that does (MIN_SAMPLES; the mean's needs 2).
+
+    Parameters
+    ----------
+    samples : int
+        The smaller run's sample count [-].
+
+    Returns
+    -------
+    list of str
+    """
+    out = ["the mean's difference has no interval below 2 samples"] if samples < 2 else []
+    for name, q in zip(STATISTICS[1:], PERCENTILES, strict=True):
+        if samples < MIN_SAMPLES[q]:
+            out.append(f"the {name.upper()} difference has no interval below {MIN_SAMPLES[q]} samples (the smaller "
+                       f"run has {samples}): there its bootstrap interval was measured to cover the true difference "
+                       f"less often than {100 * (CONFIDENCE - COVERAGE_TOLERANCE):g} % of the time")
     return out
 
 

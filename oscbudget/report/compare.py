@@ -1,7 +1,9 @@
 """`oscbudget compare`: two results folders side by side, as comparison.json and a report.
 
-Each folder is read under its lock (not while a run writes it), checked as every reader of a
-results folder checks it (folder.ResultsFolder), and the headline metrics both runs have are
+Each folder is read without its lock (a reader writes nothing: two compares may share a folder,
+and a compare may run beside a gate or a report), checked as every reader of a results folder
+checks it (folder.ResultsFolder) and for a run's results swapped in while it was read (refused),
+and the headline metrics both runs have are
 compared: each run's mean, P50 and P95 with their intervals, and the difference B - A of each
 with its 95 % interval, paired where the runs share their random numbers (the rules and the
 intervals: oscbudget.analyses.compare).
@@ -71,22 +73,28 @@ class Side:
 
 @contextmanager
 def _reading(path: Path) -> Iterator[ResultsFolder]:
-    """The results folder at path, its lock held (re-entrant: a run compared with itself
-    takes it twice); where nothing can be written beside it, read without one (no run can
-    write there either)."""
-    ResultsFolder(path).require()  # first: the lock's file would make a folder's missing parents
-    lock = FolderLock(path, reentrant=True)
+    """The results folder at path, read without its lock: compare writes nothing there, so two
+    compares sharing a folder, or a compare beside a gate or a report, do not refuse each
+    other (files.FolderLock is exclusive only). A run writes its results beside the folder and
+    swaps them in whole (folder.ResultsFolder.staged), so what is read is the results before
+    the run or after it; a swap while it is read (the folder then names another directory) is
+    refused, as is a folder whose samples.parquet and summary.json disagree (Comparison's
+    sides check their counts)."""
+    ResultsFolder(path).require()
+    real = Path(os.path.realpath(path))
+    before = _identity(real)
+    yield ResultsFolder(path)
+    if _identity(real) != before:
+        raise ResultsError(f"{path} was replaced while it was read (a run swapped its results in): compare again")
+
+
+def _identity(folder: Path) -> tuple[int, int] | None:
+    """The folder's directory (device, inode), None where it is gone: a swap gives another."""
     try:
-        lock.acquire()
-    except BlockingIOError:
-        raise ResultsError(f"{path} is in use by another oscbudget process (pid and command: {lock.holder()}); wait "
-                           "for it to finish") from None
+        st = folder.stat()
     except OSError:
-        pass
-    try:
-        yield ResultsFolder(path)
-    finally:
-        lock.release()
+        return None
+    return st.st_dev, st.st_ino
 
 
 def _random_sources(folder: ResultsFolder) -> tuple[tuple[str, ...] | None, str]:
@@ -182,6 +190,12 @@ class Comparison:
         shares, why = stats.pairing(a.draws, b.draws)
         self.paired = shares and pair
         self.why = why if pair or not shares else why[:-1] + "; the two-sample intervals were asked for instead."
+        self.no_interval = stats.too_few(min(a.draws.samples, b.draws.samples))
+        ma, mb = a.summary.get("ins_model"), b.summary.get("ins_model")
+        self.axes_note = (f"The runs' INS models differ (A {ma}, B {mb}): a radial error (ins.position_error_*, "
+                          "nav.*) is |x| on single_axis and sqrt(N^2 + E^2) on two_axis, so A's and B's radial metrics "
+                          "measure different things and their difference is not a design change alone."
+                          if ma != mb else "")
         self.metrics = {m: {"unit": a.summary["metrics"][m]["unit"], "a": stats.own(a.values[m]),
                             "b": stats.own(b.values[m]),
                             "difference": stats.difference(a.values[m], b.values[m], self.paired)}
@@ -197,7 +211,9 @@ class Comparison:
         Returns
         -------
         dict
-            {paired, why, confidence, intervals, a, b, metrics} [SI].
+            {paired, why, confidence, intervals, no_interval, axes_note, a, b, metrics} [SI]:
+            no_interval the sentences saying which differences have no interval and why,
+            axes_note a sentence where the runs' INS models differ ('' where not).
         """
         from oscbudget import __version__
 
@@ -205,6 +221,7 @@ class Comparison:
                 "confidence": stats.CONFIDENCE,
                 "intervals": {"each": stats.OWN_INTERVALS,
                               "difference": stats.PAIRED_INTERVALS if self.paired else stats.UNPAIRED_INTERVALS},
+                "no_interval": self.no_interval, "axes_note": self.axes_note,
                 "a": _run_entry(self._a), "b": _run_entry(self._b), "metrics": self.metrics}
 
     def table(self) -> str:
@@ -218,7 +235,8 @@ class Comparison:
         head = (f"{'metric':32s} {'unit':6s} {'stat':5s} {'A':>11s} {'B':>11s} {'B - A':>11s} "
                 f"{'B - A 95% CI':>25s}")
         lines = [f"A: {self._a.path}   B: {self._b.path}",
-                 f"{'paired' if self.paired else 'unpaired'}: {self.why}", head, "-" * len(head)]
+                 f"{'paired' if self.paired else 'unpaired'}: {self.why}",
+                 *[f"note: {t}" for t in (*self.no_interval, self.axes_note) if t], head, "-" * len(head)]
         for name, m in self.metrics.items():
             for s in stats.STATISTICS:
                 d = m["difference"][s]
@@ -302,7 +320,8 @@ class Comparison:
         missing = pdf_missing("".join(r["name"] + r["path"] for r in runs.values()))
         return {
             "runs": runs, "paired": self.paired, "why": self.why, "num": num,
-            "intervals": self.as_dict()["intervals"], "rows": [self._row(m) for m in names],
+            "intervals": self.as_dict()["intervals"], "no_interval": self.no_interval,
+            "axes_note": self.axes_note, "rows": [self._row(m) for m in names],
             "figures": _figures(self._a, self._b, names, self.paired),
             "pdf_note": (f"The PDF's fonts have no glyph for {len(missing)} character(s) of the names: each is written "
                          "as its code point; report.html shows them as written.") if missing else "",
@@ -340,7 +359,8 @@ def _run_entry(side: Side) -> dict:
     s = side.summary
     return {"folder": Path(os.path.realpath(side.path)).name, "path": str(side.path),
             "profile": {"name": s["profile"]["name"], "sha256": s["profile"]["sha256"]},
-            "seed": s["seed"], "samples": s["samples"], "design": s.get("design"), "model": s.get("model")}
+            "seed": s["seed"], "samples": s["samples"], "design": s.get("design"), "model": s.get("model"),
+            "ins_model": s.get("ins_model")}
 
 
 def _run_view(side: Side) -> dict:
@@ -352,12 +372,16 @@ def _run_view(side: Side) -> dict:
 
 def _refused(out: Path) -> str:
     """Why out may not take a comparison ('' where it may): a run's results folder, a folder
-    inside one, or a folder of anything but an earlier comparison."""
+    inside one or inside an earlier comparison (which could then not be replaced: it would hold
+    a stranger), or a folder of anything but an earlier comparison."""
     real = Path(os.path.realpath(out))
     for folder in (real, *real.parents):
         if ResultsFolder(folder).holds_results() or (owned(folder) or set()) & set(RESULT_FILES[:4]):
             return ("is a run's results folder" if folder == real else f"is inside the results folder {folder}") + \
                 ": a comparison is written into a folder of its own"
+        if folder != real and (folder / COMPARISON).is_file():
+            return (f"is inside the earlier comparison {folder}, which could then not be replaced: a comparison is "
+                    "written into a folder of its own")
     if real.is_dir() and any(real.iterdir()) and not (real / COMPARISON).is_file():
         return "exists and holds no earlier comparison (nothing in it is touched)"
     return ""

@@ -26,7 +26,7 @@ from oscbudget.sampling import streams
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = ROOT / "profiles" / "og1-step.yaml"
-SAMPLES = 300
+SAMPLES = 400  # stats.MIN_SAMPLES: the P95 difference's interval is given from 400 samples
 ANGLE = "gyro.angle_error_peak"  # og1-step's headline gyro metric (displacement mode)
 #: og1-step and its variants: the text replaced in the profile
 VARIANTS = {
@@ -226,9 +226,32 @@ def test_a_folder_not_whole_is_refused(runs, tmp_path, broken):
     one_line_error(invoke("compare", runs["a"], d, "-o", tmp_path / "o"), name, "not whole")
 
 
-def test_a_folder_a_run_holds_is_refused(runs, tmp_path):
+def test_a_locked_folder_is_read_so_two_compares_or_a_compare_and_a_gate_share_it(runs, tmp_path):
+    # another process's lock (a compare, a gate, a run that will swap its results in whole) does not refuse it
     with FolderLock(runs["seed2"]):
-        one_line_error(invoke("compare", runs["a"], runs["seed2"], "-o", tmp_path / "o"), "in use")
+        r = invoke("compare", runs["a"], runs["seed2"], "-o", tmp_path / "o", "-q")
+        assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "o" / "comparison.json").read_text())["b"]["folder"] == "seed2"
+
+
+def test_a_folder_swapped_while_it_is_read_is_refused(runs, tmp_path, monkeypatch):
+    from oscbudget.results.folder import ResultsFolder
+
+    d = tmp_path / "d"
+    shutil.copytree(runs["a"], d)
+    shutil.copytree(runs["a"], tmp_path / "next")
+    summary = ResultsFolder.summary
+
+    def swapping(self):  # a run's swap (folder.ResultsFolder.staged) between reading summary.json and the samples
+        out = summary(self)
+        if Path(self.path) == d and (tmp_path / "next").exists():
+            d.rename(tmp_path / "old")
+            (tmp_path / "next").rename(d)
+        return out
+
+    monkeypatch.setattr(ResultsFolder, "summary", swapping)
+    one_line_error(invoke("compare", runs["a"], d, "-o", tmp_path / "o"), "replaced while it was read")
+    assert not (tmp_path / "o").exists()
 
 
 def test_folders_with_no_metric_in_common_are_refused(runs, tmp_path):
@@ -254,6 +277,71 @@ def test_the_output_never_replaces_a_run_or_a_strangers_folder(runs, tmp_path):
     (mine / "notes.txt").write_text("keep")
     one_line_error(invoke("compare", runs["a"], runs["wide"], "-o", mine), "holds no earlier comparison")
     assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+def test_the_output_may_not_be_inside_an_earlier_comparison(runs, tmp_path):
+    out = tmp_path / "cmp"
+    assert invoke("compare", runs["a"], runs["a"], "-o", out, "-q").exit_code == 0
+    one_line_error(invoke("compare", runs["a"], runs["wide"], "-o", out / "inner"), "inside the earlier comparison")
+    assert not (out / "inner").exists()
+    assert invoke("compare", runs["a"], runs["wide"], "-o", out, "-q").exit_code == 0  # it can still be replaced
+
+
+def test_the_percentiles_differences_have_no_interval_below_their_minimums():
+    rng = np.random.default_rng(3)
+    for n, given in ((19, set()), (20, {"p50"}), (399, {"p50"}), (400, {"p50", "p95"})):
+        a = rng.exponential(1.0, n)
+        for paired in (True, False):
+            d = stats.difference(a, 1.1 * a, paired)
+            assert d["mean"]["ci"][0] is not None
+            for s in ("p50", "p95"):
+                lo, hi = d[s]["ci"]
+                assert (lo is not None and hi is not None and lo < hi) if s in given else lo is hi is None, (n, s)
+        sentences = stats.too_few(n)
+        assert len(sentences) == 2 - len(given) and all("no interval below" in t for t in sentences)
+    assert len(stats.too_few(1)) == 3
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """og1-step at 1 and 10 samples, and its two_axis variant at 10: seed 1 all."""
+    root = tmp_path_factory.mktemp("small")
+    two = root / "two.yaml"
+    text = PROFILE.read_text()
+    assert "  model: single_axis" in text
+    two.write_text(text.replace("  model: single_axis", "  model: two_axis"))
+    out = {}
+    for name, profile, n in (("one", PROFILE, 1), ("ten", PROFILE, 10), ("two", two, 10)):
+        r = invoke("run", profile, "-o", root / name, "--samples", n, "--no-report", "-q")
+        assert r.exit_code == 0, r.output
+        out[name] = root / name
+    return out
+
+
+def test_a_small_self_compare_gives_null_intervals_and_says_why(small, tmp_path):
+    for name, mean_ci in (("one", [None, None]), ("ten", [0.0, 0.0])):
+        r = invoke("compare", small[name], small[name], "-o", tmp_path / name)
+        assert r.exit_code == 0, r.output
+        got = json.loads((tmp_path / name / "comparison.json").read_text())
+        for m in got["metrics"].values():
+            assert m["difference"]["mean"] == {"value": 0.0, "ci": mean_ci}
+            assert m["difference"]["p50"]["ci"] == m["difference"]["p95"]["ci"] == [None, None]
+        assert len(got["no_interval"]) == (3 if name == "one" else 2)
+        assert r.output.count("note: ") == len(got["no_interval"])
+        assert "below 400 samples" in (tmp_path / name / "report.html").read_text()
+
+
+def test_runs_of_other_ins_models_are_said_to_measure_radial_errors_otherwise(small, tmp_path):
+    r = invoke("compare", small["ten"], small["two"], "-o", tmp_path / "o")
+    assert r.exit_code == 0, r.output
+    got = json.loads((tmp_path / "o" / "comparison.json").read_text())
+    assert (got["a"]["ins_model"], got["b"]["ins_model"]) == ("single_axis", "two_axis")
+    assert "single_axis" in got["axes_note"] and "two_axis" in got["axes_note"]
+    assert "note: The runs' INS models differ" in r.output
+    assert "Not like for like" in (tmp_path / "o" / "report.html").read_text()
+    r = invoke("compare", small["ten"], small["ten"], "-o", tmp_path / "s", "-q")
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "s" / "comparison.json").read_text())["axes_note"] == ""
 
 
 def test_the_output_is_written_whole_or_not_at_all(runs, tmp_path):
