@@ -95,6 +95,9 @@ class LimitVerdict:
         no run of up to 100,000,000 samples would) [-].
     statistic : str or None
         The navigation statistic limited (config.metrics.STATISTICS), None for a percentile.
+    note : str or None
+        Why a limit that could not be judged is inconclusive (a cep_rate without a rate or an
+        interval), in place of the samples that would decide it.
     """
 
     metric: str
@@ -113,6 +116,7 @@ class LimitVerdict:
     verdict: str
     needed: int | None  # samples that would decide an inconclusive limit 9 times in 10 (None: none would)
     statistic: str | None = None
+    note: str | None = None
 
     @property
     def spec(self) -> str:
@@ -136,8 +140,12 @@ class LimitVerdict:
         text = (f"{self.metric} {self.spec} {self.unit}: estimate {self.estimate:.4g}, {self.confidence:g} one-sided "
                 f"bounds [{lo}, {hi}] from {self.samples} samples, margin {self.margin:.4g}: {self.verdict.upper()} "
                 f"(limit at {where})")
-        if self.verdict == INCONCLUSIVE:
-            text += (f"; about {self.needed} samples would decide it (9 times in 10)" if self.needed
+        if self.verdict == INCONCLUSIVE and self.note:
+            text += f"; {self.note}"
+        elif self.verdict == INCONCLUSIVE:
+            text += (f"; at least {self.needed} samples are needed: {navigation.FEW_SAMPLES}"
+                     if self.needed and self.statistic in NO_INTERVAL_BELOW and self.samples < navigation.MIN_SAMPLES
+                     else f"; about {self.needed} samples would decide it (9 times in 10)" if self.needed
                      else f"; no run of up to {MAX_SAMPLES:,} samples (the most a run takes) would decide it 9 times "
                           "in 10: the estimate sits too close to the limit")
         return text
@@ -296,13 +304,19 @@ def _verdict(est: float, lo: float | None, hi: float | None, max: float | None,
     return verdict, float(np.min([m for _, _, m, _ in sides])), [b for ok, _, _, b in sides if not ok]
 
 
+#: the statistics given no interval below analyses.navigation.MIN_SAMPLES
+NO_INTERVAL_BELOW = ("drms", "twice_drms", "cep_rate")
+
+
 def _samples_by_spread(gaps: list[tuple[float, float]], confidence: float, n: int) -> int | None:
     """The samples at which an estimate of standard error sd / sqrt(N) clears each
     (gap, sd) with probability DECIDE_POWER at one-sided `confidence`: ((z_c + z_p) sd /
-    gap)^2, at least n + 1 (the limit is undecided at n); None where a gap is zero or the
-    count passes MAX_SAMPLES."""
+    gap)^2, at least n + 1 (the limit is undecided at n) and at least
+    analyses.navigation.MIN_SAMPLES (no interval is given below it; at N = 1 the spread is
+    unknown and that minimum is the count); None where a gap is zero or the count passes
+    MAX_SAMPLES."""
     z = float(sps.norm.ppf(confidence) + sps.norm.ppf(DECIDE_POWER))
-    worst = n + 1
+    worst = max(n + 1, navigation.MIN_SAMPLES)
     for g, sd in gaps:
         if g <= 0:
             return None
@@ -504,11 +518,13 @@ def _judge_spec(spec: Mapping[str, Any], column: Callable[[str], np.ndarray], co
             raise ResultsError(f"{where}: a cep_rate limit needs the run's CEP history, which these results do not "
                                "carry (a results folder written by this oscbudget, or the run itself, do)")
         rate = rates(spec["metric"])
-        if rate is None or rate.se is None:
-            raise ResultsError(f"{where}: {spec['metric']} has no CEP rate in these results: "
-                               + ("the aided solution has no stretch without fixes of 3 CEP epochs or more (a long "
-                                  "outage gives one)" if spec["metric"].startswith("nav.aided_") else
-                                  "too few samples (2 at least)"))
+        if rate is None:  # no fit window: no run of this profile decides it
+            why = ("no CEP rate: the aided solution has no outage of 3 CEP epochs or more (its CEP rate is fitted "
+                   "over an outage only)" if spec["metric"].startswith("nav.aided_") else
+                   "no CEP rate: the results have too few CEP epochs")
+            return LimitVerdict(spec["metric"], STATISTICS[statistic].unit, None, spec.get("max"), spec.get("min"),
+                                confidence, line, source, 0, math.nan, None, None, math.nan, INCONCLUSIVE, None,
+                                statistic, why)
     return judge_statistic(None if rate is not None else column(spec["metric"]), metric=spec["metric"],
                            statistic=statistic, max=spec.get("max"), min=spec.get("min"), confidence=confidence,
                            line=line, source=source, count_needed=count_needed, rate=rate)
@@ -735,7 +751,8 @@ def markdown(verdicts: list[LimitVerdict], regressions: list[Regression], tolera
     for v in verdicts:
         lo = "-" if v.lower is None else f"{v.lower:.4g}"
         hi = "-" if v.upper is None else f"{v.upper:.4g}"
-        mark = {PASS: "✅ pass", FAIL: "❌ fail", INCONCLUSIVE: f"⚠️ inconclusive (~{v.needed} samples)"}[v.verdict]
+        open_mark = f"⚠️ inconclusive (~{v.needed} samples)" if v.needed else "⚠️ inconclusive"
+        mark = {PASS: "✅ pass", FAIL: "❌ fail", INCONCLUSIVE: open_mark}[v.verdict]
         lines.append(f"| `{v.metric}` {v.spec} {v.unit} | {v.estimate:.4g} | [{lo}, {hi}] | {v.margin:.4g} | {mark} |")
     if regressions:
         lines += ["", f"Against the baseline (tolerance {tolerance:.1%}):", "", "| metric | baseline | now | change | 95 % CI | test p | |",
@@ -981,14 +998,14 @@ def _against(specs: Sequence[Mapping[str, Any]], column: Callable[[str], np.ndar
                         f" against {sha256[:12]}): the comparison is of two designs")
     seen = set()
     for s in specs:
+        if s["percentile"] is None:  # drms, twice_drms, cep_rate: the comparison is of percentiles; one warning a limit
+            warnings.append(f"{s['metric']} {STATISTICS[s['statistic']].label} is not compared with the baseline "
+                            "(the comparison is of percentiles; cep50 and cep95 are compared as P50 and P95)")
+            continue
         key = (s["metric"], s["percentile"])
         if key in seen:
             continue
         seen.add(key)
-        if s["percentile"] is None:  # drms, twice_drms, cep_rate: the comparison is of percentiles
-            warnings.append(f"{s['metric']} {STATISTICS[s['statistic']].label} is not compared with the baseline "
-                            "(the comparison is of percentiles; cep50 and cep95 are compared as P50 and P95)")
-            continue
         if s["metric"] not in old_summary["metrics"]:
             warnings.append(f"the baseline has no {s['metric']}; not compared")
             continue

@@ -17,8 +17,15 @@ two_axis platform, and |x| on a single_axis one (config.metrics.RADIAL names the
   is right as N grows. Why not the plain normal interval on the mean: r^2 is skewed
   (exponential for the textbook case), and at N = 1000 the normal interval misses above 3.5 %
   of the time where 2.5 % is meant, against 2.3 % for this one (measured, 4,000 repetitions).
-  It is not distribution-free: a heavy-tailed error (a t-distribution of 5 degrees of freedom
-  per axis) is covered about 93 % of the time at N = 1000.
+  nu is estimated from the samples, so the interval is not exact even for a normal error of
+  equal sigmas (where nu = 2 N would be): at small N the variance of r^2 is underestimated as
+  often as not, and the upper bound falls short. Hence MIN_SAMPLES: below 50 samples no DRMS
+  interval is given (null, with a note) and a gate on it is inconclusive. Measured wrong-pass
+  rate of a one-sided 0.95 gate with the limit at the true DRMS (20,000 repetitions, +/-0.3 %),
+  5 % meant: equal-sigma normal errors 11.2 % at N = 5, 8.4 % at 10, 6.8 % at 20, 6.4 % at 30,
+  5.8 % at 50, 5.3 % at 100; a t-distribution of 5 degrees of freedom per axis (heavier
+  tails) 17.6, 14.8, 13.9, 12.8, 11.1 and 10.7 %, so the minimum does not make the interval
+  hold for heavy tails: it is not distribution-free (about 93 % two-sided coverage at N = 1000).
 * **CEP rate**: the least-squares slope of CEP50(t) over the unaided part of the mission
   (`fit_window`), CEP50(t) taken over all the run's samples at the CEP epochs
   (config.metrics.radial_epochs). Its interval is normal, slope +/- z se, with se the bootstrap
@@ -28,7 +35,11 @@ two_axis platform, and |x| on a single_axis one (config.metrics.RADIAL names the
   of sample medians, whose standard error falls as 1 / sqrt(N)). Normal because a gate then
   takes its bound at any confidence from (slope, se), which summary.json keeps; the
   resamples are drawn from the run's own stream, SeedSequence(seed, spawn_key=(0, 6, j)),
-  j the metric's place in RADIAL, never from global state.
+  j the metric's place in RADIAL, never from global state. Below MIN_SAMPLES there is no se
+  (null, with a note): the bootstrap of a median over few rows undercovers (a gate with the
+  limit at the true rate, CEP50(t) = sqrt(2 ln 2) sigma t with Rayleigh slopes, passed
+  wrongly, 5 % meant, 400 repetitions each, +/-1.1 %: 5.8 % at N = 5, 7.5 % at 10, 8.3 % at
+  20, 6.2 % at 30, 5.0 % at 50; 19.5 % at N = 2).
 """
 
 from __future__ import annotations
@@ -55,15 +66,21 @@ RATE_SAMPLES = 2000
 RATE_RESAMPLES = 300
 #: the fewest CEP epochs a fit takes
 FIT_EPOCHS = 3
+#: the fewest samples the DRMS, 2DRMS and CEP-rate intervals are given at (module docstring:
+#: below it they undercover, and a gate on them passes wrongly too often); fewer: no interval
+MIN_SAMPLES = 50
+#: why a DRMS or CEP-rate interval is null below MIN_SAMPLES
+FEW_SAMPLES = (f"no interval below {MIN_SAMPLES} samples: the asymptotic interval undercovers there (a gate with the "
+               "limit at the true value would pass wrongly more often than its confidence allows)")
 
 #: how summary.json says what the radial error is
 RADIAL_TWO_AXIS = "sqrt(north^2 + east^2)"
 RADIAL_SINGLE_AXIS = "|x| (single_axis)"
 INTERVALS = ("95 % two-sided: cep50 and cep95 distribution-free (order statistics); drms and twice_drms from "
-             "the mean square's scaled chi-square (Satterthwaite-Patnaik, nu = 2 N mean(r^2)^2 / var(r^2); exact "
-             "for a normal error of equal sigmas); cep_rate normal, slope +/- 1.96 se, se the bootstrap standard "
+             "the mean square's scaled chi-square (Satterthwaite-Patnaik, nu = 2 N mean(r^2)^2 / var(r^2) estimated, "
+             f"so not exact; none below {MIN_SAMPLES} samples); cep_rate normal, slope +/- 1.96 se, se the bootstrap standard "
              f"error of the least-squares slope of CEP50(t) ({RATE_RESAMPLES} resamples of the first "
-             f"{RATE_SAMPLES} samples' histories, scaled by sqrt(m / N))")
+             f"{RATE_SAMPLES} samples' histories, scaled by sqrt(m / N); none below {MIN_SAMPLES} samples)")
 
 
 class History(Protocol):
@@ -119,13 +136,13 @@ def drms_bounds(r: np.ndarray, confidence: float) -> tuple[float, float | None, 
     Returns
     -------
     drms, lower, upper : float, float or None, float or None
-        [m]; the bounds None with fewer than two samples.
+        [m]; the bounds None with fewer than MIN_SAMPLES samples.
     """
     r2 = np.square(np.asarray(r, dtype=float))
     n = r2.size
     ms = float(r2.mean())
     value = math.sqrt(ms)
-    if n < 2:
+    if n < MIN_SAMPLES:
         return value, None, None
     s2 = float(r2.var(ddof=1))
     if ms == 0.0 or s2 == 0.0:  # every sample alike: no spread, the mean square is known
@@ -136,8 +153,12 @@ def drms_bounds(r: np.ndarray, confidence: float) -> tuple[float, float | None, 
     return value, math.sqrt(lower), math.sqrt(upper)
 
 
-def _entry(value: float | None, ci: tuple[float | None, float | None], unit: str) -> dict:
-    return {"value": value, "ci": list(ci), "unit": unit}
+def _entry(value: float | None, ci: tuple[float | None, float | None], unit: str, n: int | None = None) -> dict:
+    """{value, ci, unit}, and for a DRMS entry of fewer than MIN_SAMPLES samples the note why ci is null."""
+    entry = {"value": value, "ci": list(ci), "unit": unit}
+    if n is not None and n < MIN_SAMPLES:
+        entry["note"] = FEW_SAMPLES
+    return entry
 
 
 def radial_statistics(r: np.ndarray) -> dict[str, dict]:
@@ -159,8 +180,9 @@ def radial_statistics(r: np.ndarray) -> dict[str, dict]:
     return {
         "cep50": _entry(percentile(r, 50.0), quantile_ci(r, 0.50, CONFIDENCE), "m"),
         "cep95": _entry(percentile(r, 95.0), quantile_ci(r, 0.95, CONFIDENCE), "m"),
-        "drms": _entry(drms, (lo, hi), "m"),
-        "twice_drms": _entry(2.0 * drms, (None if lo is None else 2.0 * lo, None if hi is None else 2.0 * hi), "m"),
+        "drms": _entry(drms, (lo, hi), "m", r.size),
+        "twice_drms": _entry(2.0 * drms, (None if lo is None else 2.0 * lo, None if hi is None else 2.0 * hi), "m",
+                             r.size),
     }
 
 
@@ -218,11 +240,11 @@ def fit_window(metric: str, t_out: np.ndarray, aiding: Aiding | None) -> tuple[f
     """The unaided part of the mission over which the CEP rate is fitted, (from, to) [s].
 
     Unaided systems (ins.*, conventional.*) are unaided throughout: the whole mission. The
-    aided solution (nav.aided_*) is free-inertial only where no fix comes: before the first
-    fix, between two fixes, and through an outage. Its CEP rate is that of the longest such
-    stretch, from a fix (or t = 0) up to the output time before the next fix (or the
-    mission's end): with fixes on schedule that is one fix interval, which holds no CEP
-    epochs to speak of, so an aided run without a long outage has no CEP rate (None).
+    aided solution (nav.aided_*) is unaided only through an outage: its CEP rate is that of
+    the longest stretch without fixes that holds an outage, from the fix before it (or t = 0)
+    up to the output time before the next fix (or the mission's end). The stretch before the
+    first fix and those between fixes on schedule are not fitted, whatever the mission's
+    length, so an aided run without an outage has no CEP rate (None).
 
     Parameters
     ----------
@@ -250,8 +272,17 @@ def fit_window(metric: str, t_out: np.ndarray, aiding: Aiding | None) -> tuple[f
     marks = np.flatnonzero(taken)
     starts = np.concatenate([[0], marks])  # a free stretch begins at t = 0 or at a fix
     ends = np.concatenate([marks - 1, [t_out.size - 1]])  # ... and lasts to the output before the next fix
-    longest = int(np.argmax(t_out[ends] - t_out[starts]))
-    return float(t_out[starts[longest]]), float(t_out[ends[longest]])
+    a, b = t_out[starts], t_out[ends]
+    # only a stretch through an outage: the one before the first fix, or between fixes on
+    # schedule, is how long the schedule leaves the solution free, not an unaided spell
+    through = np.zeros(a.size, dtype=bool)
+    for lo, hi in aiding.outages:
+        through |= (a <= hi + 1e-9) & (b >= lo - 1e-9)
+    if not through.any():
+        return None
+    length = np.where(through, b - a, -np.inf)
+    longest = int(np.argmax(length))
+    return float(a[longest]), float(b[longest])
 
 
 @dataclass(frozen=True)
@@ -259,7 +290,7 @@ class Rate:
     """The CEP rate of one metric: the slope of CEP50(t) over the fit window and its
     bootstrap standard error.
 
-    slope [m/s], intercept [m], se [m/s] (None where the samples are too few: fewer than 2),
+    slope [m/s], intercept [m], se [m/s] (None where the samples are too few: fewer than MIN_SAMPLES),
     window (from, to) [s], epochs : the CEP epochs fitted [-], n : the samples [-]."""
 
     slope: float
@@ -340,7 +371,7 @@ def cep_rate(t: np.ndarray, cep50: np.ndarray, head: np.ndarray, n: int, window:
     h = np.asarray(head, dtype=float)[:, inside]
     m = h.shape[0]
     se = None
-    if m >= 2:
+    if m >= 2 and n >= MIN_SAMPLES:
         medians = _resampled_medians(h, rng)
         slopes, _ = least_squares_line(tw, medians)
         se = float(np.std(slopes, ddof=1)) * math.sqrt(m / n)
@@ -464,12 +495,15 @@ def rate_entry(rate: Rate | None, metric: str, kept: bool = True) -> dict:
         [m/s].
     """
     if rate is None:
-        why = ("the aided solution has no stretch without fixes (an outage) of 3 CEP epochs or more"
+        why = ("the aided solution has no outage of 3 CEP epochs or more (its CEP rate is fitted over an outage only)"
                if kept and metric.startswith("nav.aided_") else "the run kept no radial history")
         return {"value": None, "ci": [None, None], "unit": "m/s", "se": None, "note": why}
     lo, hi = rate.bounds(1.0 - (1.0 - CONFIDENCE) / 2.0)
-    return {"value": rate.slope, "ci": [lo, hi], "unit": "m/s", "se": rate.se,
-            "window": list(rate.window), "epochs": rate.epochs}
+    entry = {"value": rate.slope, "ci": [lo, hi], "unit": "m/s", "se": rate.se,
+             "window": list(rate.window), "epochs": rate.epochs}
+    if rate.se is None:
+        entry["note"] = FEW_SAMPLES
+    return entry
 
 
 def statistic_bounds(statistic: str, r: np.ndarray, confidence: float) -> tuple[float, float | None, float | None]:

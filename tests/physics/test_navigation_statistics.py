@@ -55,19 +55,60 @@ def test_each_interval_covers_its_true_value_95_percent_of_the_time():
         assert within_three_binomial_sigma(h, reps), (k, h / reps)
 
 
-def test_the_drms_interval_is_the_exact_chi_square_one_when_the_spread_is_that_of_a_normal_error():
-    # r^2 / sigma^2 ~ chi-square(2): nu = 2 N when the samples' var(r^2) is 4 sigma^4, ms^2 = 4 sigma^4
+def test_the_drms_interval_is_the_satterthwaite_chi_square_of_the_samples_nu():
+    # nu = 2 N ms^2 / var(r^2), estimated from the samples (not the textbook 2 N)
     from scipy import stats as sps
 
-    r = np.sqrt(np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.5]) * 2.0)  # mean(r^2) = 3.666..
+    r = np.sqrt(np.tile([0.5, 1.0, 1.5, 2.0, 2.5, 3.5], 10) * 2.0)  # 60 samples, past MIN_SAMPLES
     r2 = r ** 2
     nu = 2 * r.size * r2.mean() ** 2 / r2.var(ddof=1)
     value, lo, hi = nav.drms_bounds(r, 0.975)
     assert value == pytest.approx(math.sqrt(r2.mean()), rel=1e-15)
     assert lo == pytest.approx(math.sqrt(nu * r2.mean() / sps.chi2.ppf(0.975, nu)), rel=1e-12)
     assert hi == pytest.approx(math.sqrt(nu * r2.mean() / sps.chi2.ppf(0.025, nu)), rel=1e-12)
-    assert nav.drms_bounds(np.full(5, 2.0), 0.975) == (2.0, 2.0, 2.0)  # no spread: known
+    assert nav.drms_bounds(np.full(nav.MIN_SAMPLES, 2.0), 0.975) == (2.0, 2.0, 2.0)  # no spread: known
     assert nav.drms_bounds(np.array([2.0]), 0.975)[1:] == (None, None)
+
+
+def test_no_drms_or_rate_interval_below_the_minimum_samples_and_the_entry_says_why():
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 10, nav.MIN_SAMPLES - 1):
+        r = np.hypot(*rng.normal(0, 1, (2, n)))
+        got = nav.radial_statistics(r)
+        for k in ("drms", "twice_drms"):
+            assert got[k]["ci"] == [None, None] and str(nav.MIN_SAMPLES) in got[k]["note"]
+        assert "note" not in got["cep50"]
+    r = np.hypot(*rng.normal(0, 1, (2, nav.MIN_SAMPLES)))
+    got = nav.radial_statistics(r)
+    assert None not in got["drms"]["ci"] and "note" not in got["drms"]
+    t = np.linspace(0.0, 100.0, 16)
+    for n, has in ((nav.MIN_SAMPLES - 1, False), (nav.MIN_SAMPLES, True)):
+        h = np.hypot(*rng.normal(0, 1, (2, n)))[:, None] * t[None, :]
+        rate = nav.cep_rate(t, np.percentile(h, 50, axis=0), h, n, (0.0, 100.0), np.random.default_rng(0))
+        entry = nav.rate_entry(rate, "ins.position_error_final")
+        assert (rate.se is not None) == has and (entry["ci"][0] is not None) == has and ("note" in entry) != has
+
+
+def _wrong_pass_rate_drms(n: int, reps: int, rng: np.random.Generator, df: float | None) -> float:
+    """The share of runs of n samples whose one-sided 0.95 upper DRMS bound falls below the true DRMS
+    (a gate with the limit there passes wrongly); normal (df None) or t(df) errors per axis, vectorised."""
+    from scipy import stats as sps
+
+    x = rng.standard_normal((reps, n, 2)) if df is None else rng.standard_t(df, (reps, n, 2))
+    true = math.sqrt(2.0 if df is None else 2.0 * df / (df - 2.0))
+    r2 = (x ** 2).sum(-1)
+    ms, s2 = r2.mean(1), r2.var(1, ddof=1)
+    nu = 2 * n * ms * ms / s2
+    return float(np.mean(np.sqrt(nu * ms / sps.chi2.ppf(0.05, nu)) < true))
+
+
+def test_the_drms_gate_passes_wrongly_near_its_allowed_rate_from_the_minimum_samples_on():
+    # the measurement behind MIN_SAMPLES (module docstring): at MIN_SAMPLES, equal-sigma normal
+    # errors, the wrong-pass rate is near 5 % (5.8 % measured); at 10 samples it is well above
+    rng = np.random.default_rng(11)
+    at_min = _wrong_pass_rate_drms(nav.MIN_SAMPLES, 8000, rng, None)
+    assert 0.04 < at_min < 0.07, at_min
+    assert _wrong_pass_rate_drms(10, 8000, rng, None) > 0.07
 
 
 def _linear_growth(rng, n, t):
@@ -104,11 +145,12 @@ def test_the_cep_rate_recovers_a_known_linear_growth_and_its_interval_covers_it(
 def test_the_rate_is_fitted_over_the_window_only_and_needs_three_epochs():
     t = np.arange(0.0, 10.0)
     cep = np.where(t < 5, 0.0, 3.0 * (t - 5))  # flat, then 3 m/s
-    head = np.tile(cep, (4, 1))
-    rate = nav.cep_rate(t, cep, head, 4, (5.0, 9.0), np.random.default_rng(0))
+    n = nav.MIN_SAMPLES
+    head = np.tile(cep, (n, 1))
+    rate = nav.cep_rate(t, cep, head, n, (5.0, 9.0), np.random.default_rng(0))
     assert rate.slope == pytest.approx(3.0, rel=1e-12) and rate.window == (5.0, 9.0) and rate.epochs == 5
     assert rate.se == 0.0  # every sample alike: no spread
-    assert nav.cep_rate(t, cep, head, 4, (7.5, 9.0), np.random.default_rng(0)) is None
+    assert nav.cep_rate(t, cep, head, n, (7.5, 9.0), np.random.default_rng(0)) is None
 
 
 def test_the_aided_solution_is_fitted_over_its_longest_stretch_without_fixes():
@@ -120,10 +162,21 @@ def test_the_aided_solution_is_fitted_over_its_longest_stretch_without_fixes():
     assert nav.fit_window("ins.position_error_final", t, aiding) == (0.0, 7200.0)
     assert nav.fit_window("conventional.position_error_final", t, None) == (0.0, 7200.0)
     on_schedule = Aiding(position_fix=fixes, velocity_fix=None, outages=())
-    a, b = nav.fit_window("nav.aided_position_error_final", t, on_schedule)
-    assert b - a == 58.0  # one fix interval: no CEP epochs to fit (radial_epochs are ~114 s apart here)
+    assert nav.fit_window("nav.aided_position_error_final", t, on_schedule) is None  # no outage: no rate
+
+
+def test_an_aided_run_without_an_outage_has_no_rate_on_a_short_mission_either():
+    # hostile 35 item 7: 30 min, fixes every 60 s; the stretch before the first fix holds 3 CEP
+    # epochs (~28.6 s apart) but is no outage
+    t = np.arange(0.0, 1801.0, 2.0)
+    fixes = FixSpec(every=60.0, sigma=10.0, line=1)
     epochs = t[radial_epochs(t.size)]
-    assert np.sum((epochs >= a) & (epochs <= b)) < nav.FIT_EPOCHS
+    assert np.sum(epochs <= 58.0) >= nav.FIT_EPOCHS  # the stretch would be fitted were it taken
+    assert nav.fit_window("nav.aided_position_error_final", t, Aiding(fixes, None, ())) is None
+    # an outage of 10-20 min is fitted, the early stretch not, though the outage is shorter than the mission
+    got = nav.fit_window("nav.aided_position_error_final", t, Aiding(fixes, None, ((600.0, 1200.0),)))
+    assert got == (540.0, 1258.0)
+    assert "outage" in nav.rate_entry(None, "nav.aided_position_error_final")["note"]
 
 
 def test_the_cep_epochs_span_the_mission_on_the_output_grid():

@@ -215,3 +215,17 @@ def test_until_decided_takes_statistic_limits(aided):
             "confidence": 0.9, "line": 4, "source": "limits.yaml", "unit": "m"}
     with pytest.raises(ResultsError, match=r"limits.yaml line 4: a cep_rate limit needs the run's CEP history"):
         gating.until_decided(lambda n: {"ins.position_error_final": np.ones(n)}, [spec], [10])
+
+
+def test_a_baseline_gate_warns_once_for_each_statistic_limit_it_does_not_compare(aided):
+    # hostile 35 item 11: drms, twice_drms and cep_rate on one metric are three warnings, not one
+    _, out, _ = aided
+    metric = "ins.position_error_final"
+    limits = [{"metric": metric, "statistic": k, "max": "1000 nmi" if k != "cep_rate" else "1000 nmi/h"}
+              for k in ("drms", "twice_drms", "cep_rate", "cep50")]
+    v = oscbudget.gate(out, limits=limits, baseline=out)
+    not_compared = [w for w in v.warnings if "is not compared with the baseline" in w]
+    assert len(not_compared) == 3
+    for label in ("DRMS", "2DRMS", "CEP rate"):
+        assert sum(f"{metric} {label} is not compared" in w for w in not_compared) == 1
+    assert len(v.regressions) == 1  # cep50, as P50

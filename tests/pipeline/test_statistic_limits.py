@@ -140,3 +140,41 @@ def test_a_cep_rate_limit_is_judged_from_the_rate_and_its_standard_error():
     # se at N is 0.01 sqrt(1000 / N): the bound clears 0.305 nine times in ten at N = 1000 ((z_0.9 + z_0.9) 0.01 / 0.005)^2
     assert near.needed == math.ceil(1000 * (2 * z * 0.01 / 0.005) ** 2)
     assert judged(max=0.30).needed is None  # on the estimate: no run decides it
+
+
+@pytest.mark.parametrize("statistic", ["drms", "twice_drms"])
+def test_below_the_minimum_samples_a_drms_limit_is_inconclusive_and_asks_for_the_minimum_at_least(statistic):
+    # hostile 35 items 5 and 9: no interval below nav.MIN_SAMPLES, and never "about 2 samples" at N = 1
+    for n in (1, 2, 10, nav.MIN_SAMPLES - 1):
+        r = np.hypot(*np.random.default_rng(n).normal(0, SIGMA, (2, n)))
+        far = 100.0 * TRUE[statistic]  # a limit the estimate is far inside: still not a pass
+        v = gating.judge_statistic(r, metric="ins.position_error_final", statistic=statistic, max=far, min=None,
+                                   confidence=0.95)
+        assert v.verdict == gating.INCONCLUSIVE and (v.lower, v.upper) == (None, None)
+        assert v.needed is not None and v.needed >= nav.MIN_SAMPLES
+        assert f"at least {v.needed} samples are needed" in v.message() and "about" not in v.message()
+    r = np.hypot(*np.random.default_rng(0).normal(0, SIGMA, (2, nav.MIN_SAMPLES)))
+    assert gating.judge_statistic(r, metric="ins.position_error_final", statistic=statistic,
+                                  max=100.0 * TRUE[statistic], min=None, confidence=0.95).verdict == gating.PASS
+
+
+def test_a_cep_rate_without_an_interval_is_inconclusive_and_asks_for_the_minimum():
+    rate = nav.Rate(slope=0.30, intercept=0.0, se=None, window=(0.0, 7200.0), epochs=64, n=2)
+    v = gating.judge_statistic(None, metric="ins.position_error_final", statistic="cep_rate", max=100.0, min=None,
+                               confidence=0.95, rate=rate)
+    assert v.verdict == gating.INCONCLUSIVE and v.needed == nav.MIN_SAMPLES
+
+
+def test_a_cep_rate_limit_with_no_rate_is_inconclusive_with_its_reason_and_the_others_are_judged():
+    # hostile 35 item 8: an aided run with no outage has no CEP rate; the gate goes on
+    r = np.hypot(*np.random.default_rng(3).normal(0, SIGMA, (2, 100)))
+    specs = [{"metric": "nav.aided_position_error_final", "statistic": "cep_rate", "percentile": None, "max": 1.0,
+              "min": None, "confidence": 0.9, "line": 3, "source": "limits.yaml"},
+             {"metric": "nav.aided_position_error_final", "statistic": "cep50", "percentile": 50.0, "max": 1e6,
+              "min": None, "confidence": 0.9, "line": 4, "source": "limits.yaml"}]
+    got = gating._judged(specs, lambda m: r, {"nav.aided_position_error_final": "m"}, 1.0, rates=lambda m: None)
+    assert [v.verdict for v in got] == [gating.INCONCLUSIVE, gating.PASS]
+    assert got[0].needed is None and "outage" in got[0].note and "outage" in got[0].message()
+    assert gating.as_json(got, [], 0.05)["limits"][0]["estimate"] is None  # NaN is written as null
+    assert "⚠️ inconclusive |" in gating.markdown(got, [], 0.05, "p")  # no "(~None samples)"
+    assert b"outage" in gating.junit(got, [], 0.05, "p")
