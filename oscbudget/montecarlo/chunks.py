@@ -203,10 +203,12 @@ class ChunkStore:
             have = self._meta(meta)
             diff = [k for k in want if k not in ("chunk", "samples") and have.get(k) != want[k]]
             if diff:
-                raise ResultsError(f"{self.path.parent} holds a run of another set-up ({', '.join(diff)} "
-                                   "differ); run without --resume to start again, or choose another -o")
+                differ = "differs" if len(diff) == 1 else "differ"
+                raise ResultsError(f"{self.path.parent} holds a run of another set-up (its {', '.join(diff)} {differ}); "
+                                   "run without --resume (resume=False) to start again, or choose another folder")
             if int(have["samples"]) > want["samples"]:
-                raise ResultsError(f"{self.path.parent} holds a run of {have['samples']} samples; --resume finishes or "
+                raise ResultsError(f"{self.path.parent} holds a run of {have['samples']} sample"
+                                   f"{'' if int(have['samples']) == 1 else 's'}; --resume finishes or "
                                    f"grows it (--samples {have['samples']} or more), it does not shrink it: its first "
                                    f"{want['samples']} samples are the first rows of samples.parquet")
             if int(have["samples"]) < want["samples"]:  # grown: samples M .. N - 1 are added to the chunks held

@@ -69,7 +69,7 @@ def test_a_run_is_not_shrunk_nor_grown_from_another_seed(tmp_path):
     r = _run(prof, out, 30, "--resume")
     assert r.exit_code == 2 and "does not shrink it" in r.output
     r = _run(prof, out, 80, "--resume", "--seed", "5")
-    assert r.exit_code == 2 and "another set-up (seed differ)" in r.output
+    assert r.exit_code == 2 and "another set-up (its seed differs)" in r.output
     assert (out / "samples.parquet").read_bytes() == before  # refused: the results as they were
     assert (out / FOLDER / "run.json").exists()
 
