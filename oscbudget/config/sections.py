@@ -371,6 +371,10 @@ def limits(r: Reader, node: YNode | None) -> tuple[Limit, ...]:
     return tuple(out)
 
 
+#: the statistics that are lengths, never negative (a cep_rate may fall)
+NON_NEGATIVE = ("cep50", "cep95", "drms", "twice_drms")
+
+
 def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     """One limit: a known metric, its percentile or navigation statistic (statistic, on a
     radial metric: config.metrics.STATISTICS), max or min in the metric's unit (a cep_rate's
@@ -396,6 +400,11 @@ def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     if not isinstance(name, str) or name not in METRICS:
         r.error(f"{path}.metric", m["metric"].line, f"unknown metric {name!r}{did_you_mean(name, list(METRICS))}")
         return None
+    if "statistic" in m and m["statistic"].value is None:  # `statistic: null` (or empty) is read as absent
+        m = {k: v for k, v in m.items() if k != "statistic"}
+    if "statistic" in m and isinstance(m["statistic"].value, str) and m["statistic"].value.lower() in STATISTICS:
+        # CEP50, DRMS as a review writes them: the statistics are read case-insensitively
+        m = {**m, "statistic": YNode(m["statistic"].value.lower(), m["statistic"].line)}
     if "percentile" in m and "statistic" in m:
         r.error(path, m["statistic"].line, f"give percentile or statistic, not both: {m['statistic'].value} is its own "
                 "estimate (cep50 is P50, cep95 P95; drms, twice_drms and cep_rate are no percentile)")
@@ -428,6 +437,10 @@ def limit(r: Reader, item: YNode, path: str) -> Limit | None:
     if conf is None or any(b is None for b in bounds.values()):
         return None
     hi, lo = bounds.get("max"), bounds.get("min")
+    if statistic in NON_NEGATIVE and hi is not None and hi < 0:
+        r.error(f"{path}.max", m["max"].line, f"{statistic} is a length, never negative: a max of {hi:g} m could "
+                "only fail")
+        return None
     if hi is not None and lo is not None and not lo < hi:
         r.error(path, item.line, f"min must be below max, got min {lo:g} and max {hi:g}")
         return None

@@ -206,6 +206,12 @@ def _read(text: str, dimension: str) -> tuple[float, float]:  # noqa: C901  (one
         number = float(q.to_base_units().magnitude)
     except OverflowError:  # '2**1024 um': pint's integer arithmetic, then too large for a float
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}, too large for a float") from None
+    except pint.errors.UndefinedUnitError as exc:  # a unit pint does not know: name it, and the navigator's
+        names = ", ".join(repr(u) for u in (exc.unit_names if isinstance(exc.unit_names, tuple | list)
+                                            else (exc.unit_names,)))
+        hint = ("; write nmi for the nautical mile (1852 m) and nmi/h or kn for the knot"
+                if re.search(r"NM|nmile|naut", text, flags=re.IGNORECASE) else "")
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: unknown unit {names}{hint}") from None
     except Exception as exc:  # pint raises many types for junk; all mean "cannot read"
         raise UnitProblem(f"{expectation(dimension)}, got {text!r} ({type(exc).__name__})") from None
     if not math.isfinite(number):  # 'nan' or 'inf' in quotes: pint reads them as plain numbers

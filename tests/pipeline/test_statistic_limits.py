@@ -178,3 +178,25 @@ def test_a_cep_rate_limit_with_no_rate_is_inconclusive_with_its_reason_and_the_o
     assert gating.as_json(got, [], 0.05)["limits"][0]["estimate"] is None  # NaN is written as null
     assert "⚠️ inconclusive |" in gating.markdown(got, [], 0.05, "p")  # no "(~None samples)"
     assert b"outage" in gating.junit(got, [], 0.05, "p")
+
+
+def test_limit_parsing_quirks_are_refused_or_read_plainly():
+    # hostile 35 item 15
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: cep50, max: -1 nmi}\n")
+    assert got == () and [(p.path, p.line) for p in problems] == [("limits[0].max", 2)]
+    assert "never negative" in problems[0].message
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: cep50, max: 1 NM}\n")
+    assert got == () and [(p.path, p.line) for p in problems] == [("limits[0].max", 2)]
+    assert "unknown unit 'NM'" in problems[0].message and "write nmi" in problems[0].message
+    # the statistics are read case-insensitively: CEP50 is cep50
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: CEP50, max: 1 nmi}\n"
+                           "  - {metric: ins.position_error_final, statistic: DRMS, max: 1 nmi}\n")
+    assert problems == [] and [g.statistic for g in got] == ["cep50", "drms"] and got[0].percentile == 50.0
+    # statistic: null beside a percentile is read as absent
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: null, percentile: 95, max: 1 nmi}\n")
+    assert problems == [] and (got[0].statistic, got[0].percentile) == (None, 95.0)
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: null, max: 1 nmi}\n")
+    assert got == () and "required key is missing" in problems[0].message
+    # a cep_rate may be bounded below zero (a CEP that must shrink), a percentile limit as before
+    got, problems = limits("  - {metric: ins.position_error_final, statistic: cep_rate, max: -0.1 nmi/h}\n")
+    assert problems == [] and got[0].max < 0
