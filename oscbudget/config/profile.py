@@ -16,7 +16,7 @@ from oscbudget.config import fields as F
 from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
-from oscbudget.config.schema import Dist, GyroErrors, InsSpec, Limit, MissionProfile, MotionSpec, nominal
+from oscbudget.config.schema import Aiding, Dist, GyroErrors, InsSpec, Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
@@ -93,6 +93,19 @@ def _turns_the_axes(e: GyroErrors) -> bool:
     return any(isinstance(p, Dist) or p != 0.0 for p in (*e.scale_factor, *e.scale_factor_asymmetry, *e.misalignment))
 
 
+def _check_aided_rate(r: Reader, limits: tuple[Limit, ...], aiding: Aiding | None, entries: list) -> None:
+    """Refuse a cep_rate limit on the aided solution where the aiding has no outage: its CEP
+    rate is fitted over an outage only (analyses.navigation.fit_window), so it has none."""
+    if aiding is None or aiding.outages:
+        return
+    for lim in limits:
+        if lim.statistic == "cep_rate" and lim.metric.startswith("nav.aided_"):
+            i = next((k for k, e in enumerate(entries) if e.line == lim.line), 0)
+            r.error(f"limits[{i}].statistic", lim.line, f"{lim.metric} has no CEP rate: ins.aiding has no outage, "
+                    "and the aided solution's CEP rate is fitted over an outage only (add one to ins.aiding.outages, "
+                    "or limit its cep50 or drms)")
+
+
 def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProfile | None, list[Problem]]:
     """Read and validate a profile.
 
@@ -133,6 +146,7 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
     run = sections.run(r, top.get("run"), motion.duration if motion else None)
     ins = sections.ins(r, top.get("ins"), motion.duration if motion else None, run.output_step)
     limits = sections.limits(r, top.get("limits"))
+    _check_aided_rate(r, limits, ins.aiding, top["limits"].value if "limits" in top else [])
     if ins.closed and motion is not None and motion.table is not None and motion.table.has_rates:
         r.error("ins.platform_loop", line_of(top["ins"].value, "platform_loop", top["ins"]) if "ins" in top else None,
                 "the motion file's rate_x, rate_y turn the gyro's case, which a servoed platform isolates from the "

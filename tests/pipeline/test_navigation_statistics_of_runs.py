@@ -229,3 +229,22 @@ def test_a_baseline_gate_warns_once_for_each_statistic_limit_it_does_not_compare
     for label in ("DRMS", "2DRMS", "CEP rate"):
         assert sum(f"{metric} {label} is not compared" in w for w in not_compared) == 1
     assert len(v.regressions) == 1  # cep50, as P50
+
+
+def test_validation_refuses_an_aided_cep_rate_limit_where_the_aiding_has_no_outage():
+    # hostile 35 item 7: with no outage the aided solution has no CEP rate, which the profile settles
+    from oscbudget.config.profile import read_profile
+
+    text = AIDED.read_text()
+    no_outage = text.replace("    outages:\n      - {start: 60 min, end: 80 min}\n", "")
+    assert no_outage != text
+    rate_limit = "  - {metric: nav.aided_position_error_final, statistic: cep_rate, max: 1 nmi/h}\n"
+    profile, problems = read_profile(AIDED, no_outage + rate_limit)
+    assert profile is None and len(problems) == 1
+    line = (no_outage + rate_limit).count("\n")
+    assert (problems[0].path, problems[0].line) == ("limits[2].statistic", line)
+    assert "no outage" in problems[0].message
+    assert read_profile(AIDED, text + rate_limit)[1] == []  # with the outage it is valid
+    # an unaided metric's rate, or the aided one's cep50, is fine without an outage
+    other = "  - {metric: ins.position_error_final, statistic: cep_rate, max: 1 nmi/h}\n"
+    assert read_profile(AIDED, no_outage + other)[1] == []
