@@ -100,7 +100,11 @@ def context(outdir: str | Path) -> dict:
     summary, frame, tr, profile_text = _load(Path(outdir))
     # a limit on a percentile of the metric (cep50 and cep95 are the radial error's P50 and P95)
     # is drawn on its histogram and sets its Wilks count; drms and the CEP rate are not percentiles
-    limits = {lim["metric"]: lim for lim in summary.get("limits", []) if lim.get("percentile") is not None}
+    # (each metric's list: a metric may have several, a P95 and a cep50, all drawn)
+    limits: dict[str, list[dict]] = {}
+    for lim in summary.get("limits", []):
+        if lim.get("percentile") is not None:
+            limits.setdefault(lim["metric"], []).append(lim)
     headline = headline_metrics(summary)
     figures = _figures(summary, frame, tr, limits, headline)
     nav, nav_figures = navigation.page(summary, frame, tr, profile_text)
@@ -121,15 +125,13 @@ def context(outdir: str | Path) -> dict:
     }
 
 
-def _stats_rows(summary: dict, limits: dict, headline: list[str]) -> list[dict]:
+def _stats_rows(summary: dict, limits: dict[str, list[dict]], headline: list[str]) -> list[dict]:
     """The statistics table: each metric in its display unit, and whether the run has the
-    samples (Wilks) for its limit's percentile, or P95 at 95 %."""
+    samples (Wilks) for its limits' percentiles (the most demanding of them), or P95 at 95 %."""
     rows = []
     for name, m in summary["metrics"].items():
-        lim = limits.get(name)
-        p = (lim["percentile"] / 100) if lim else 0.95
-        c = lim["confidence"] if lim else 0.95
-        need = wilks_samples(p, c)
+        need, p, c = max((wilks_samples(lim["percentile"] / 100, lim["confidence"]), lim["percentile"] / 100,
+                          lim["confidence"]) for lim in limits.get(name) or [{"percentile": 95.0, "confidence": 0.95}])
         u = m["unit"]
         rows.append({
             "name": name, "unit": display_unit(u), "mean": shown(m["mean"], u), "std": shown(m["std"], u),
@@ -141,7 +143,7 @@ def _stats_rows(summary: dict, limits: dict, headline: list[str]) -> list[dict]:
     return rows
 
 
-def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline: list[str]) -> dict:
+def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict[str, list[dict]], headline: list[str]) -> dict:
     """The report's figures (SVG): the traces', the headline metrics' histograms and
     convergence, and the contrast with the conventional gyro."""
     metrics = summary["metrics"]
@@ -162,11 +164,10 @@ def _figures(summary: dict, frame: pd.DataFrame, tr: Any, limits: dict, headline
             [tuple(o) for o in (summary.get("aiding") or {}).get("outages", [])])
     panels = []
     for name in headline:
-        lim = limits.get(name)
-        bound = (lim.get("max") if lim.get("max") is not None else lim.get("min")) if lim else None
         scale, unit = SCALES[metrics[name]["unit"]]
-        panels.append((frame[name].to_numpy() * scale, name, unit, None if bound is None else bound * scale,
-                       lim["percentile"] if lim else None))
+        marks = [((lim["max"] if lim.get("max") is not None else lim["min"]) * scale, lim["percentile"])
+                 for lim in limits.get(name, []) if lim.get("max") is not None or lim.get("min") is not None]
+        panels.append((frame[name].to_numpy() * scale, name, unit, marks))
     allan = (summary.get("datasheet") or {}).get("allan")
     if allan:
         figs["allan"] = figures.allan_deviation(allan)

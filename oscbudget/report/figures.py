@@ -161,13 +161,14 @@ def position_error(t: np.ndarray, unaided: np.ndarray, aided: np.ndarray | None 
     return svg(fig)
 
 
-def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | None]]) -> str:
-    """One small histogram per metric, with the P95 and the limit drawn.
+def histograms(panels: Sequence[tuple]) -> str:
+    """One small histogram per metric, with the P95 and every percentile limit drawn.
 
     Parameters
     ----------
     panels : list of tuple
-        (values, name, unit, limit, its percentile), in the unit shown.
+        (values, name, unit, limits), in the unit shown: limits a list of (bound, its
+        percentile), or None for none.
 
     Returns
     -------
@@ -179,15 +180,29 @@ def histograms(panels: list[tuple[np.ndarray, str, str, float | None, float | No
     fig, axes = plt.subplots(rows, cols, figsize=(WIDTH, 2.0 * rows), squeeze=False)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
-    for ax, (values, name, unit, limit, percentile) in zip(axes.flat, panels, strict=False):
-        ax.hist(values, **bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
+    for ax, panel in zip(axes.flat, panels, strict=False):
+        values, name, unit, marks = panel[:4]
+        _hist(ax, values)
         p95 = np.percentile(values, 95)
         ax.axvline(p95, color="k", lw=0.8, ls="--", label=f"P95 {p95:.3g}")
-        if limit is not None:
-            ax.axvline(limit, color="tab:red", lw=1.2, label=f"limit {limit:.3g} at P{percentile:g}")
+        for (limit, percentile), ls in zip(marks or [], ("-", "-.", ":", (0, (5, 1))) * 8, strict=False):
+            ax.axvline(limit, color="tab:red", lw=1.2, ls=ls, label=f"limit {limit:.3g} at P{percentile:g}")
         ax.set(xlabel=f"{name} [{unit}]", ylabel="samples")
         ax.legend(fontsize=6)
     return svg(fig)
+
+
+def _hist(ax: Axes, values: np.ndarray) -> None:
+    """A histogram of the values; where they are one value (bins: one bar), the axis spans 5 %
+    of it either side, whose ticks need no offset (a bar 1e-6 wide had '1e-5+3.09565e1')."""
+    b = bins(values)
+    ax.hist(values, **b, color="tab:blue", alpha=0.75, histtype="stepfilled")
+    if b["bins"] == 1:
+        lo, hi = b["range"]
+        mid, scale = (lo + hi) / 2, max(abs(lo), abs(hi))
+        half = 0.05 * scale if scale > 0 else 0.5
+        ax.set_xlim(mid - half, mid + half)
+        ax.ticklabel_format(axis="x", useOffset=False)
 
 
 def bins(values: np.ndarray) -> dict:
@@ -328,7 +343,7 @@ def radial_histogram(panels: list[tuple[str, np.ndarray, float, float]]) -> str:
     """
     fig, axes = plt.subplots(1, len(panels), figsize=(WIDTH, 2.4), squeeze=False)
     for ax, (title, values, cep50, cep95) in zip(axes[0], panels, strict=True):
-        ax.hist(values, **bins(values), color="tab:blue", alpha=0.75, histtype="stepfilled")
+        _hist(ax, values)
         ax.axvline(cep50, color="k", lw=1.0, label=f"CEP50 {cep50:.4g} m ({cep50 / _NMI:.3g} nmi)")
         ax.axvline(cep95, color="tab:red", lw=1.0, ls="--", label=f"CEP95 {cep95:.4g} m ({cep95 / _NMI:.3g} nmi)")
         ax.set(xlabel="radial error |x| at the end [m]", ylabel="samples", title=title)
@@ -352,6 +367,8 @@ def error_scatter(panels: list[dict]) -> str:
     str
         The SVG figure.
     """
+    from oscbudget.report.navigation import chi2_scale  # navigation imports this module
+
     n = len(panels)
     fig, axes = plt.subplots(1, n, figsize=(WIDTH if n > 1 else WIDTH * 0.6, 3.7), squeeze=False)
     th = np.linspace(0, 2 * np.pi, 181)
@@ -360,19 +377,25 @@ def error_scatter(panels: list[dict]) -> str:
         ax.scatter(p["east"], p["north"], s=3, color="0.35", alpha=0.6, lw=0,
                    label=f"samples ({p['north'].size} of {p['samples']} drawn)")
         for prob, color in ((0.50, "tab:blue"), (0.95, "tab:red")):
-            ring = e.outline(prob)
+            ring = e.outline(prob) if e.spread else np.empty((0, 2))  # no spread: no ellipse to draw
             ax.plot(ring[:, 1], ring[:, 0], color=color, lw=1.1,
-                    label=f"{prob:.0%} error ellipse ({e.semi_axes(prob)[0] / e.sigma[0]:.4g} σ)")
-        for half, v in zip(e.semi_axes(0.95), e.axes.T, strict=True):
-            ends = e.centre + np.outer([-half, half], v)
-            ax.plot(ends[:, 1], ends[:, 0], color="tab:red", lw=0.7, ls=":")
+                    label=f"{prob:.0%} error ellipse ({chi2_scale(prob):.4g} σ)")
+        if e.spread and not e.round:  # equal sigmas: every direction is an eigen-axis
+            for half, v in zip(e.semi_axes(0.95), e.axes.T, strict=True):
+                ends = e.centre + np.outer([-half, half], v)
+                ax.plot(ends[:, 1], ends[:, 0], color="tab:red", lw=0.7, ls=":")
         ax.plot([], [], color="tab:red", lw=0.7, ls=":", label="eigen-axes (to the 95 % ellipse)")
         r = p["cep50"]
         ax.plot(r * np.sin(th), r * np.cos(th), color="k", lw=1.0, ls="--", label="CEP circle (CEP50, about the origin)")
         ax.plot([0], [0], "k+", ms=9, mew=1.2, label="true position (origin)")
         ax.plot([e.centre[1]], [e.centre[0]], "x", color="tab:red", ms=6, label="samples' mean (ellipses' centre)")
-        ax.set_title(f"{p['title']}\nσ {e.sigma[0]:.4g}, {e.sigma[1]:.4g} m; major at {np.degrees(e.azimuth):.0f} deg"
-                     f"\nCEP50 {r:.4g} m = {r / _NMI:.3g} nmi", fontsize=6.5)
+        if not e.spread:
+            shape = "no spread: every sample's error is the same, no ellipse"
+        elif e.round:
+            shape = f"σ {e.sigma[0]:.4g}, {e.sigma[1]:.4g} m; equal: no major axis"
+        else:
+            shape = f"σ {e.sigma[0]:.4g}, {e.sigma[1]:.4g} m; major at {np.degrees(e.azimuth):.0f} deg"
+        ax.set_title(f"{p['title']}\n{shape}\nCEP50 {r:.4g} m = {r / _NMI:.3g} nmi", fontsize=6.5)
         ax.set(xlabel="east error [m]", ylabel="north error [m]")
         ax.set_aspect("equal", adjustable="datalim")
         ax.xaxis.set_major_locator(MaxNLocator(4))
@@ -472,6 +495,9 @@ def schuler_foucault(t: np.ndarray, north: np.ndarray, east: np.ndarray, sample:
                 f"{turn:.0f} deg {way} over it")
     else:
         said = "At the equator the Schuler swing's plane does not turn: no Foucault oscillation."
+    if span < schuler:
+        said = (f"The mission, {span / 60:.3g} min, is shorter than the Schuler period {schuler / 60:.1f} min: it "
+                f"holds no whole Schuler oscillation, and none is marked. {said}")
     ax.set(xlabel=f"time [{unit}]", ylabel="position error, unaided [m]", title=f"sample {sample}: Schuler oscillation")
     ax.legend(fontsize=6, loc="upper left")
     ax = axes[1]

@@ -36,6 +36,8 @@ SYSTEMS = {"ins": "oscillogyro, unaided", "conventional": "conventional gyro, un
 ELLIPSE_P = (0.50, 0.95)
 #: the most samples the scatter draws (the ellipses use every sample)
 SCATTER_POINTS = 3000
+#: the fewest samples the scatter and its ellipses are drawn of (a covariance of 2 is one direction)
+MIN_SCATTER = 3
 
 
 def chi2_scale(p: float) -> float:
@@ -80,6 +82,19 @@ class Ellipse:
     sigma: tuple[float, float]
     axes: np.ndarray
     azimuth: float
+
+    @property
+    def spread(self) -> bool:
+        """Whether the errors spread at all: False where the major sigma is zero, or a few
+        rounding errors of the mean (every sample's error the same: nothing dispersed, no
+        noise), when there is no ellipse to draw."""
+        return self.sigma[0] > 1e-9 * float(np.max(np.abs(self.centre)))
+
+    @property
+    def round(self) -> bool:
+        """Whether the two sigmas are equal (to 1e-9): the covariance is a multiple of the
+        identity, every direction an eigen-axis, and the azimuth means nothing."""
+        return self.sigma[0] - self.sigma[1] <= 1e-9 * self.sigma[0]
 
     def semi_axes(self, p: float) -> tuple[float, float]:
         """The semi-axes of the ellipse holding probability p of a normal error.
@@ -135,6 +150,8 @@ def error_ellipse(north: np.ndarray, east: np.ndarray) -> Ellipse:
     Returns
     -------
     Ellipse
+        Where every error is the same, sigma is (0, 0) (spread False); where the sigmas are
+        equal (round True), the azimuth is that of numpy's eigenvector, not of the errors.
     """
     x = np.column_stack([np.asarray(north, dtype=float), np.asarray(east, dtype=float)])
     cov = np.cov(x, rowvar=False)
@@ -283,7 +300,8 @@ def page(summary: dict, frame: Any, tr: dict | None, profile_text: str) -> tuple
         None where the run has no horizontal position metric; else 'shown' and, when shown,
         the table's rows and the figures' captions, otherwise 'reason'.
     figs : dict
-        Figure name -> SVG (nav_scatter, nav_cep, nav_schuler), where drawn.
+        Figure name -> SVG (nav_scatter, nav_cep and, two_axis, nav_schuler), '' where it is
+        not drawn (its note then says why).
     """
     if "ins.position_error_final" not in summary["metrics"]:
         return None, {}
@@ -307,7 +325,7 @@ def page(summary: dict, frame: Any, tr: dict | None, profile_text: str) -> tuple
     figs["nav_cep"], view["cep_note"] = _cep(summary)
     if two_axis:
         figs["nav_schuler"], view["schuler_note"] = _schuler(tr, profile_text)
-    return view, {k: v for k, v in figs.items() if v}
+    return view, figs
 
 
 def _scatter(summary: dict, frame: Any, two_axis: bool) -> tuple[str, str]:
@@ -323,19 +341,23 @@ def _scatter(summary: dict, frame: Any, two_axis: bool) -> tuple[str, str]:
             "The radial error of the single-axis loop is |x|: its histogram over the samples, with CEP50 (the median) "
             "and CEP95 from summary.json.")
     panels: list[dict] = []
-    missing = []
+    missing, few = [], 0
     for m in stats:
         pair = SIGNED.get(m)
         if pair is None or not all(c in frame for c in pair):
             missing.append(m)
             continue
         north, east = frame[pair[0]].to_numpy(), frame[pair[1]].to_numpy()
-        if north.size < 3:
-            missing.append(m)
+        if north.size < MIN_SCATTER:
+            few = north.size
             continue
         panels.append({"title": system_of(m), "north": north[:SCATTER_POINTS], "east": east[:SCATTER_POINTS],
                        "samples": north.size, "ellipse": error_ellipse(north, east),
                        "cep50": stats[m]["cep50"]["value"]})
+    if few:
+        return "", (f"The run has {few} sample{'s' if few != 1 else ''}: the scatter of the final errors and their "
+                    f"error ellipses need {MIN_SCATTER} at least (a covariance of fewer is no estimate), so they are "
+                    "not drawn. The statistics above are the run's.")
     note = ("Each sample's signed final error, north against east (the first "
             f"{SCATTER_POINTS} samples drawn where there are more; the ellipses use every sample). The 50 % and 95 % "
             "error ellipses are those of a normal error with the samples' mean and covariance: semi-axes "
@@ -345,7 +367,13 @@ def _scatter(summary: dict, frame: Any, two_axis: bool) -> tuple[str, str]:
     if missing:
         note += (" samples.parquet has no signed north/east pair of " + ", ".join(missing) + " (a run before they "
                  "were added), so no scatter of it is drawn.")
-    return (figures.error_scatter(panels) if panels else ""), note
+    if not panels:
+        return "", ("samples.parquet has no signed north/east pair of " + ", ".join(missing) + " (a run before they "
+                    "were added), so the scatter of the final errors and their error ellipses are not drawn.")
+    if any(not p["ellipse"].spread for p in panels):
+        note += (" Where every sample's final error is the same (nothing dispersed and no noise), there is no spread: "
+                 "no ellipse is drawn, and the panel says so.")
+    return figures.error_scatter(panels), note
 
 
 def _cep(summary: dict) -> tuple[str, str]:
@@ -391,5 +419,5 @@ def _schuler(tr: dict | None, profile_text: str) -> tuple[str, str]:
                  "oscillation of a local-level platform is the Schuler oscillation, period "
                  "2 pi / sqrt(g / R + (Omega sin L)^2), in a plane that turns at Omega sin L (clockwise seen from "
                  "above in the northern hemisphere): the Foucault period 2 pi / (Omega sin L). The markers are "
-                 "multiples of each period from the start; a Foucault period longer than the mission is said so "
-                 "on the figure.")
+                 "multiples of each period from the start; a period longer than the mission (the Foucault period, "
+                 "or the Schuler period on a short mission) is said so on the figure.")

@@ -219,3 +219,169 @@ def test_a_limit_on_each_statistic_is_shown_beside_its_estimate(tmp_path):
         assert view["ok"] == (value <= bound), label
         for body in (html, pdf):
             assert view["estimate"] in body and view["margin"] in body, label
+
+
+#: og3-navigator cut to 30 min, unaided: a short two_axis run for the small and degenerate cases
+SHORT = """name: short navigator
+gyro:
+  preset: OG3
+  mode: rate
+  damping_ratio: 1.3e-3
+  x_c: {dist: normal, mean: 2 um, sd: 1 um}
+  z_c: {dist: normal, mean: 0 um, sd: 0.2 um}
+motion:
+  duration: 30 min
+  segments:
+    - {until: 5 min, a_z: 1 g}
+    - {until: 8 min, a_z: 1.15 g, a_x: 0.25 g, ramp: 10 s}
+    - {until: 30 min, a_z: 1 g, ramp: 10 s}
+ins:
+  model: two_axis
+  latitude: 52 deg
+  gyro_x_axis: east
+  initial_tilt: {dist: normal, mean: 0 rad, sd: 10 urad}
+  accelerometer_bias: {dist: normal, mean: 0 m/s^2, sd: 30 ug}
+  accelerometer_noise: 10 ug/sqrt(Hz)
+run: {samples: 20, seed: 7, output_step: 2 s}
+"""
+
+#: the same with nothing dispersed and no error source: every final error is zero
+STILL = """name: still navigator
+gyro:
+  preset: OG3
+  mode: rate
+  damping_ratio: 1.3e-3
+  x_c: 0 um
+  z_c: 0 um
+motion:
+  duration: 30 min
+  segments:
+    - {until: 30 min, a_z: 1 g}
+ins:
+  model: two_axis
+  latitude: 52 deg
+  gyro_x_axis: east
+  initial_tilt: 0 urad
+  accelerometer_bias: 0 ug
+run: {samples: 10, seed: 5, output_step: 2 s}
+"""
+
+
+def _run(tmp_path: Path, text: str, *args) -> Path:
+    prof = tmp_path / "p.yaml"
+    prof.write_text(text)
+    out = tmp_path / "res"
+    r = invoke("run", prof, "-o", out, "-q", *args)
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def _page(res: Path) -> str:
+    """The navigation section of both formats' text, whitespace folded."""
+    html = html_text(res / "report.html")
+    pdf = pdf_text(res / "report.pdf")
+    return " ".join((html + " " + pdf).split())
+
+
+@pytest.mark.parametrize("samples", [1, 2])
+def test_a_run_of_one_or_two_samples_writes_its_page_without_the_scatter(tmp_path, samples):
+    """A covariance of 1 or 2 samples is no ellipse: the page says so, and the report is
+    written by the run and by `oscbudget report` alike (the run's hint sent the user there)."""
+    out = _run(tmp_path, SHORT, "--samples", samples)
+    assert (out / "report.html").is_file() and (out / "report.pdf").is_file()
+    figs = context(out)["figures"]
+    assert not figs["nav_scatter"] and figs["nav_cep"] and figs["nav_schuler"]
+    said = f"The run has {samples} sample{'s' if samples > 1 else ''}: the scatter of the final errors"
+    assert said in _page(out)
+    assert "a run before they were added" not in _page(out)  # the old-folder reason is not the one
+    (out / "report.html").unlink()
+    r = invoke("report", out)
+    assert r.exit_code == 0, r.output
+    assert said in " ".join(html_text(out / "report.html").split())
+
+
+@pytest.mark.parametrize("damage", ["traces", "cep_history", "signed"])
+def test_a_folder_missing_a_figures_input_says_why_in_its_place(navigator, tmp_path, damage):
+    import pandas as pd
+
+    res = tmp_path / "res"
+    shutil.copytree(navigator, res)
+    if damage == "traces":
+        (res / "traces.npz").unlink()
+    elif damage == "cep_history":
+        summary = json.loads((res / "summary.json").read_text())
+        del summary["cep_history"]
+        (res / "summary.json").write_text(json.dumps(summary))
+    else:
+        frame = pd.read_parquet(res / "samples.parquet")
+        frame.drop(columns=[c for pair in SIGNED.values() for c in pair]).to_parquet(res / "samples.parquet")
+    r = invoke("report", res)
+    assert r.exit_code == 0, r.output
+    figs = context(res)["figures"]
+    name, said = {"traces": ("nav_schuler", "holds no traces of the two-axis platform"),
+                  "cep_history": ("nav_cep", "holds no cep_history, so CEP over the mission is not drawn"),
+                  "signed": ("nav_scatter", "has no signed north/east pair of ins.position_error_final")}[damage]
+    assert not figs[name]
+    assert all(figs[k] for k in ("nav_scatter", "nav_cep", "nav_schuler") if k != name)
+    assert said in _page(res)
+
+
+def test_final_errors_all_zero_draw_no_ellipse_and_say_there_is_no_spread(tmp_path):
+    out = _run(tmp_path, STILL)
+    frame = __import__("pandas").read_parquet(out / "samples.parquet")
+    assert not np.any(frame[list(SIGNED["ins.position_error_final"])].to_numpy())  # the case: all zero
+    svg = context(out)["figures"]["nav_scatter"]
+    assert "no spread" in svg and "major at" not in svg
+    assert "there is no spread" in _page(out)
+
+
+def test_identical_final_errors_or_equal_sigmas_name_no_axis():
+    north, east = np.full(10, 5.0), np.full(10, -3.0)
+    e = error_ellipse(north, east)
+    assert e.sigma == (0.0, 0.0) and not e.spread
+    svg = figures.error_scatter([{"title": "x", "north": north, "east": east, "samples": 10, "ellipse": e,
+                                  "cep50": math.hypot(5.0, 3.0)}])
+    assert "no spread" in svg and "major at" not in svg
+    # four points on a square about the origin: covariance (2/3) I, every direction an eigen-axis
+    north, east = np.array([1.0, -1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0, -1.0])
+    e = error_ellipse(north, east)
+    assert e.spread and e.round and e.sigma[0] == pytest.approx(math.sqrt(2 / 3), rel=1e-12)
+    svg = figures.error_scatter([{"title": "x", "north": north, "east": east, "samples": 4, "ellipse": e,
+                                  "cep50": 1.0}])
+    assert "no major axis" in svg and "major at" not in svg
+
+
+def test_a_mission_shorter_than_a_schuler_period_says_so():
+    ts, tf = schuler_period(9.80665, 6_371_000.0), foucault_period(math.radians(52.0))
+    t = np.linspace(0, 1800.0, 901)
+    svg = figures.schuler_foucault(t, np.sin(t / 800), np.cos(t / 800), 0, ts, tf, 52.0)
+    assert "The mission, 30 min, is shorter than the Schuler period 84.4 min" in svg
+    assert "Schuler period 84.4 min, multiples" not in svg  # no marker drawn
+    t = np.linspace(0, 7200.0, 901)
+    svg = figures.schuler_foucault(t, np.sin(t / 800), np.cos(t / 800), 0, ts, tf, 52.0)
+    assert "shorter than the Schuler period" not in svg
+
+
+def test_a_one_valued_histogram_has_no_axis_offset():
+    # a 1-sample run's histogram: one bar at 30.9565; its ticks once read '1e-5+3.09565e1'
+    for draw in (lambda v: figures.histograms([(v, "ins.position_error_final", "m", None)]),
+                 lambda v: figures.radial_histogram([("x", v, float(v[0]), float(v[0]))])):
+        labels = re.findall(r">([^<>]{1,40})</text>", draw(np.array([30.9565])))
+        assert not any(re.search(r"e[-\u2212]?\d+\s*\+", s) for s in labels), labels  # no offset text
+        ticks = [float(s) for s in labels if re.fullmatch(r"-?\d+(\.\d+)?", s)]
+        assert any(29.0 < v < 33.0 for v in ticks), labels  # plain ticks about the value
+
+
+def test_every_percentile_limit_of_a_metric_is_drawn(tmp_path):
+    """A P95 limit and a cep50 limit (the P50) on one metric: both are drawn on its histogram,
+    and its Wilks count is the more demanding one's (P95 at 0.95: 59; P50 at 0.95: 5)."""
+    text = SHORT + ("limits:\n"
+                    "  - {metric: ins.position_error_final, percentile: 95, max: 50 km, confidence: 0.95}\n"
+                    "  - {metric: ins.position_error_final, statistic: cep50, max: 20 km}\n")
+    out = _run(tmp_path, text, "--samples", 10)
+    ctx = context(out)
+    assert "ins.position_error_final" in ctx["headline"]
+    svg = ctx["figures"]["histograms"]
+    assert "limit 5e+04 at P95" in svg and "limit 2e+04 at P50" in svg
+    row = next(s for s in ctx["stats"] if s["name"] == "ins.position_error_final")
+    assert row["wilks"] == 59 and row["wilks_at"] == "P95 at 0.95"
