@@ -523,7 +523,8 @@ def _judge_spec(spec: Mapping[str, Any], column: Callable[[str], np.ndarray], co
                    "over an outage only)" if spec["metric"].startswith("nav.aided_") else
                    "no CEP rate: the results have too few CEP epochs")
             return LimitVerdict(spec["metric"], STATISTICS[statistic].unit, None, spec.get("max"), spec.get("min"),
-                                confidence, line, source, 0, math.nan, None, None, math.nan, INCONCLUSIVE, None,
+                                confidence, line, source, int(np.asarray(column(spec["metric"])).size), math.nan,
+                                None, None, math.nan, INCONCLUSIVE, None,
                                 statistic, why)
     return judge_statistic(None if rate is not None else column(spec["metric"]), metric=spec["metric"],
                            statistic=statistic, max=spec.get("max"), min=spec.get("min"), confidence=confidence,

@@ -175,6 +175,7 @@ def test_a_cep_rate_limit_with_no_rate_is_inconclusive_with_its_reason_and_the_o
     got = gating._judged(specs, lambda m: r, {"nav.aided_position_error_final": "m"}, 1.0, rates=lambda m: None)
     assert [v.verdict for v in got] == [gating.INCONCLUSIVE, gating.PASS]
     assert got[0].needed is None and "outage" in got[0].note and "outage" in got[0].message()
+    assert got[0].samples == 100
     assert gating.as_json(got, [], 0.05)["limits"][0]["estimate"] is None  # NaN is written as null
     assert "⚠️ inconclusive |" in gating.markdown(got, [], 0.05, "p")  # no "(~None samples)"
     assert b"outage" in gating.junit(got, [], 0.05, "p")
