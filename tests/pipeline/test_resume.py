@@ -158,7 +158,7 @@ def test_resume_refuses_a_run_whose_motion_file_has_changed(tmp_path):
     csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,4\n20,4\n")
     assert load_profile(prof).sha256 != first
     r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
-    assert r.exit_code == 2 and "holds a run of another set-up (sha256" in r.output, r.output
+    assert r.exit_code == 2 and "holds a run of another set-up (its sha256 differs)" in r.output, r.output
     assert store.done() == 2  # the old chunks are kept for the old CSV
     csv.write_text("t [s],a_z [g]\n0,1\n5,1\n5.5,3\n20,3\n")  # the same file again: the resume goes on
     r = CliRunner().invoke(cli, ["run", str(prof), "-o", str(out), "--resume", "--no-report"])
