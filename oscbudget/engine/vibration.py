@@ -53,7 +53,9 @@ def psd_at(rv: RandomVibration, nu: np.ndarray) -> np.ndarray:
 def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """Where the instrument reads a vibration along rv.axis, per sample, cut to the PSD's
     band: axial vibration within reading_band() omega of omega; lateral, which the spin
-    turns into nu +- omega, within that of 0 and of 2 omega.
+    turns into nu +- omega, within that of 0 and of 2 omega; an angular one (rv.kind rate)
+    within that of 2 omega only, where its lower sideband is read (near 0 the gyro reads
+    the case's turn as it is: config.profile refuses an angular sine there).
 
     Parameters
     ----------
@@ -68,14 +70,15 @@ def reading_windows(rv: RandomVibration, omega: np.ndarray) -> list[tuple[np.nda
         (lo, hi) (n,) per window [rad/s].
     """
     edge = reading_band() * omega
-    centres = (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
+    centres = (2.0 * omega,) if rv.kind == "rate" else (omega,) if rv.axis == "z" else (0.0 * omega, 2.0 * omega)
     return [(np.clip(c - edge, rv.nu[0], rv.nu[-1]), np.clip(c + edge, rv.nu[0], rv.nu[-1])) for c in centres]
 
 
 def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis: str, nu: np.ndarray,
-                     modes: loop.LoopModes | None = None) -> np.ndarray:
-    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration along
-    `axis`, per sample and frequency: the analytic tier's terms through the low-pass and the
+                     modes: loop.LoopModes | None = None, phase: float = 0.0) -> np.ndarray:
+    """M(nu): the time-mean |W|^2 of the steady reading of a unit sine vibration
+    sin(nu t + phase) along `axis` (x, y, z; rx, ry an angular vibration of a unit rate: at
+    nu = 0 and phase pi / 2 a steady unit rate), per sample and frequency: the analytic tier's terms through the low-pass and the
     scale factor, the squared magnitudes of its components summed. With the loop closed
     (modes), of the platform's drift: each half of the forcing at i nu_h through the loop's
     transfer sum_j rho_j / (i nu_h - lam_j), at i (nu_h - omega), left out where the
@@ -93,17 +96,19 @@ def line_mean_square(const: GyroConstants, fp: np.ndarray, fr: np.ndarray, axis:
         The frequencies (n, k) [rad/s].
     modes : LoopModes, optional
         The closed loop (None: open loop).
+    phase : float
+        The sine's phase [rad].
 
     Returns
     -------
     numpy.ndarray
-        (n, k) [rad^2 or (rad/s)^2 per (m/s^2)^2].
+        (n, k) [rad^2 or (rad/s)^2 per (m/s^2)^2, or per (rad/s)^2 for rx, ry].
     """
     n, k = nu.shape
     rep = np.repeat
     one = np.ones(n * k)
-    ra, rw = vibration_terms([axis], [one], [nu.ravel()], [0.0 * one], rep(const.omega, k),
-                             rep(const.mxB, k), rep(const.mzB, k))
+    ra, rw = vibration_terms([axis], [one], [nu.ravel()], [phase * one], rep(const.omega, k),
+                             rep(const.mxB, k), rep(const.mzB, k), rep(const.K, k))
     if modes is not None:
         return _closed_loop_mean_square(ra, rw, modes.poles, modes.resid, fp, fr, const.omega, k).reshape(n, k)
     _, _, _, ms = linear_steady_state(rep(const.lam, k), rep(const.omega, k), rep(const.b, k), rep(const.K, k),
@@ -121,20 +126,36 @@ def _closed_loop_mean_square(ra: np.ndarray, rw: np.ndarray, poles: np.ndarray, 
     DROP or more. Compiled: numpy's version formed (n k, N) arrays for every half and took
     0.7 s of a 1,000-gyro datasheet."""
     out = np.zeros(ra.shape[0])
+    nh = 2 * ra.shape[1]
+    freq = np.zeros(nh)
+    amp = np.zeros(nh, np.complex128)
     for i in range(ra.shape[0]):
         g = i // k
+        m = 0  # the components at distinct frequencies: halves at one frequency add before squaring
         for r in range(ra.shape[1]):
             for half in range(2):
                 a = 0.5 * ra[i, r] if half == 0 else 0.5 * np.conj(ra[i, r])
-                s = 1j * (rw[i, r] if half == 0 else -rw[i, r])
+                f = rw[i, r] if half == 0 else -rw[i, r]
+                s = 1j * f
                 t = 0j
                 for j in range(poles.shape[1]):
                     t += resid[g, j] / (s - poles[g, j])
                 d = 0j
-                for f in range(fp.shape[1]):
-                    d += fr[g, f] / ((s - 1j * omega[g]) - fp[g, f])
-                if abs(d) >= DROP:
-                    out[i] += abs(t * a) ** 2
+                for q in range(fp.shape[1]):
+                    d += fr[g, q] / ((s - 1j * omega[g]) - fp[g, q])
+                if abs(d) < DROP:
+                    continue
+                for q in range(m + 1):
+                    if q == m:
+                        freq[m] = f
+                        amp[m] = t * a
+                        m += 1
+                        break
+                    if freq[q] == f:
+                        amp[q] += t * a
+                        break
+        for q in range(m):
+            out[i] += abs(amp[q]) ** 2
     return out
 
 
@@ -175,22 +196,29 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
     width = -const.lam.real + (beta if modes is not None else 0.0)
     for rv in random:
         wins = reading_windows(rv, const.omega)
-        res = [const.lam.imag] if rv.axis == "z" else [np.abs(const.lam.imag - const.omega), const.lam.imag + const.omega]
+        if rv.kind == "rate":  # the lower sideband nu - omega at p_d
+            res, axis = [const.lam.imag + const.omega], "r" + rv.axis
+        else:
+            res = [const.lam.imag] if rv.axis == "z" else [np.abs(const.lam.imag - const.omega),
+                                                           const.lam.imag + const.omega]
+            axis = rv.axis
         for (lo, hi), nu_r in zip(wins, res, strict=True):
             tlo, thi = np.arctan((lo - nu_r) / width), np.arctan((hi - nu_r) / width)
             tt = tlo[:, None] + (thi - tlo)[:, None] * t01[None, :]
             grid = nu_r[:, None] + width[:, None] * np.tan(tt)
             jac = width[:, None] / np.cos(tt) ** 2 * (thi - tlo)[:, None] / n_grid
-            m = line_mean_square(const, fp, fr, rv.axis, grid, modes)
+            m = line_mean_square(const, fp, fr, axis, grid, modes)
             total += np.sum(2.0 * psd_at(rv, grid) * m * jac, axis=1) / (2.0 * np.pi)
     return np.sqrt(total)
 
 
 def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArrays, axes: Sequence[str],
-                 amp: Sequence[np.ndarray]) -> np.ndarray:
+                 amp: Sequence[np.ndarray], nu: Sequence[np.ndarray]) -> np.ndarray:
     """A bound on what the analytic tier leaves out of the reading, per sample: the
     components the low-pass passes at less than DROP, chiefly the static deflection
-    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}).
+    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}), and of
+    an angular vibration's line the bar's swing at each sideband, A |K w +- nu| / (2 |D(nu +-
+    w)|), D(W) = p^2 - W^2 + 2 i zeta p W, whose images at -2 w and beyond are dropped.
 
     Parameters
     ----------
@@ -203,7 +231,9 @@ def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArr
     axes : sequence of str
         Each sine line's case axis.
     amp : sequence of numpy.ndarray
-        Each sine line's amplitude (n,) [m/s^2].
+        Each sine line's amplitude (n,) [m/s^2, or rad/s for rx, ry].
+    nu : sequence of numpy.ndarray
+        Each sine line's frequency (n,) [rad/s].
 
     Returns
     -------
@@ -213,10 +243,16 @@ def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArr
     lev = mis.lev
     az = np.abs(lev[..., 0]).max(axis=1)
     alat = np.hypot(lev[..., 2], lev[..., 4]).max(axis=1)
-    for axis, a in zip(axes, amp, strict=True):
+    swing = np.zeros_like(az)
+    p, zp, w = const.p, const.zeta * const.p, const.omega
+    for axis, a, f in zip(axes, amp, nu, strict=True):
         if axis == "z":
             az = az + np.abs(a)
-        else:
+        elif axis in ("x", "y"):
             alat = alat + np.abs(a)
-    theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2)
+        else:
+            for s in (1.0, -1.0):
+                W = f + s * w
+                swing = swing + 0.5 * np.abs(a) * np.abs(const.K * w + s * f) / np.abs(p**2 - W**2 + 2j * zp * W)
+    theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2) + swing
     return 2.0 * DROP * theta / np.abs(const.gain)
