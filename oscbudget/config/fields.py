@@ -187,10 +187,14 @@ SEGMENT = (
 VIBRATION = (
     _k("axis", CHOICE, "the case axis it shakes", default=REQUIRED, choices=("x", "y", "z")),
     _k("type", CHOICE, "sine: one line; random: a band from its PSD", default=REQUIRED, choices=("sine", "random")),
-    _tolerance("amplitude", "acceleration", "the sine's amplitude (type: sine)", lo=0.0, usual=USUAL_FORCE),
+    _tolerance("amplitude", "acceleration", "the sine's amplitude (type: sine): a specific force along the axis, "
+               "'2 g', or an angular vibration about it, an angular rate '0.01 deg/s' or an angle '1 urad' (about x or "
+               "y, above the gyro's reading band: it rectifies at twice the spin rate)", lo=0.0, usual=USUAL_FORCE),
     _tolerance("frequency", "angular_rate", "the sine's frequency (type: sine)", lo=0.0, lo_open=True),
     _tolerance("phase", "angle", "the sine's phase; uniform over the circle if not given"),
-    _k("psd", PSD, "one-sided PSD breakpoints [[frequency, PSD], ...], log-log between them (type: random)"),
+    _k("psd", PSD, "one-sided PSD breakpoints [[frequency, PSD], ...], log-log between them (type: random): of "
+       "the specific force, '0.002 g^2/Hz', or of an angular rate about the axis, '1e-10 (rad/s)^2/Hz' (read near "
+       "twice the spin rate only)"),
 )
 
 MOTION = (

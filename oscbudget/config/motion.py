@@ -8,9 +8,11 @@ import math
 from pathlib import Path
 
 from oscbudget.config import fields as F
+from oscbudget.config.distributions import DIMENSIONLESS
 from oscbudget.config.reader import Reader
 from oscbudget.config.schema import Dist, MotionSpec, Param, RandomVibration, Segment, Vibration, nominal
 from oscbudget.config.table import read_table
+from oscbudget.config.units import UnitProblem, to_si
 from oscbudget.config.yamltree import YNode
 
 
@@ -157,14 +159,49 @@ def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration 
             return None
     if "psd" in m:
         r.error(f"{path}.psd", m["psd"].line, "psd belongs to type: random")
-    amp = r.read(m["amplitude"], f"{path}.amplitude", F.key(F.VIBRATION, "amplitude"))
+    kind = _amplitude_kind(m["amplitude"])
+    if kind is None:
+        r.error(f"{path}.amplitude", m["amplitude"].line, f"expected {_AMPLITUDES}, got {m['amplitude'].value!r}")
+        return None
+    if kind != "force" and axis == "z":
+        r.error(f"{path}.axis", m["axis"].line, "an angular vibration about z, the spin axis, is not modelled (it "
+                "turns the case about the rotor's own axis); give it about x or y")
+        return None
+    amp = r.read(m["amplitude"], f"{path}.amplitude", F.key(F.VIBRATION, "amplitude"), _DIMENSION[kind])
     freq = r.read(m["frequency"], f"{path}.frequency", F.key(F.VIBRATION, "frequency"))
     phase: Param | None = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"{path}.phase", node.line)
     if "phase" in m:
         phase = r.read(m["phase"], f"{path}.phase", F.key(F.VIBRATION, "phase"))
     if amp is None or freq is None or phase is None:
         return None
-    return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase)
+    return Vibration(axis=axis, amplitude=amp, frequency=freq, phase=phase, kind=kind)
+
+
+#: a sine's kind by its amplitude's dimension: a specific force, or an angular rate or angle
+#: (an angular vibration of the case about the axis)
+_DIMENSION = {"force": "acceleration", "rate": "angular_rate", "angle": "angle"}
+_AMPLITUDES = ("an acceleration like '2 g' (a vibration along the axis), or an angular rate like '0.01 deg/s' or "
+               "an angle like '1 urad' (an angular vibration about it)")
+
+
+def _amplitude_kind(node: YNode) -> str | None:
+    """What a sine's amplitude is, by the dimension its units have: force, rate or angle.
+    A bare number is SI of a specific force, as before there were angular vibrations; a
+    distribution is of the kind its quantities share. None where no kind reads them all."""
+    value = node.value
+    texts = [value] if isinstance(value, str) else (
+        [v.value for k, v in value.items() if isinstance(v.value, str) and k != "dist" and k not in DIMENSIONLESS]
+        if isinstance(value, dict) else [])
+    if not texts:
+        return "force"
+    for kind, dimension in _DIMENSION.items():
+        try:
+            for t in texts:
+                to_si(t, dimension)
+        except UnitProblem:
+            continue
+        return kind
+    return None
 
 
 def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axis: str) -> RandomVibration | None:
@@ -190,19 +227,25 @@ def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axi
     for name in ("amplitude", "frequency", "phase"):
         if name in m:
             r.error(f"{path}.{name}", m[name].line, "belongs to type: sine; a random vibration takes psd")
-    expect = "a list of [frequency, PSD] pairs like [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]]"
+    expect = ("a list of [frequency, PSD] pairs like [[20 Hz, 0.002 g^2/Hz], [2000 Hz, 0.002 g^2/Hz]] (a vibration "
+              "along the axis) or [[60 Hz, 1e-10 (rad/s)^2/Hz], [80 Hz, 1e-10 (rad/s)^2/Hz]] (an angular one about it)")
     if "psd" not in m or not isinstance(m["psd"].value, list) or len(m["psd"].value) < 2:
         r.error(f"{path}.psd", m["psd"].line if "psd" in m else node.line, f"expected {expect}")
         return None
     nus: list[float] = []
     psds: list[float] = []
+    kind = _psd_kind(m["psd"].value)
+    if kind == "rate" and axis == "z":
+        r.error(f"{path}.axis", m["axis"].line, "an angular vibration about z, the spin axis, is not modelled (it "
+                "turns the case about the rotor's own axis); give it about x or y")
+        return None
     for j, pair in enumerate(m["psd"].value):
         where = f"{path}.psd[{j}]"
         if not isinstance(pair.value, list) or len(pair.value) != 2:
             r.error(where, pair.line, f"expected a [frequency, PSD] pair; {expect}")
             return None
         nu = r.number(pair.value[0], f"{where}[0]", "angular_rate", lo=0.0, lo_open=True)
-        s = r.number(pair.value[1], f"{where}[1]", "acceleration_psd", lo=0.0, lo_open=True)
+        s = r.number(pair.value[1], f"{where}[1]", _PSD_DIMENSION[kind], lo=0.0, lo_open=True)
         if nu is None or s is None:
             return None
         if nus and nu <= nus[-1]:
@@ -210,4 +253,20 @@ def random_vibration(r: Reader, m: dict[str, YNode], node: YNode, path: str, axi
             return None
         nus.append(float(nu))
         psds.append(float(s))
-    return RandomVibration(axis=axis, nu=tuple(nus), psd=tuple(psds), path=path)
+    return RandomVibration(axis=axis, nu=tuple(nus), psd=tuple(psds), path=path, kind=kind)
+
+
+_PSD_DIMENSION = {"force": "acceleration_psd", "rate": "angular_rate_psd"}
+
+
+def _psd_kind(pairs: list[YNode]) -> str:
+    """A PSD's kind by its first level with a unit: rate where it reads as an angular rate's
+    PSD, else force (whose reading then says what is wrong with each level)."""
+    for pair in pairs:
+        if isinstance(pair.value, list) and len(pair.value) == 2 and isinstance(pair.value[1].value, str):
+            try:
+                to_si(pair.value[1].value, "angular_rate_psd")
+            except UnitProblem:
+                return "force"
+            return "rate"
+    return "force"

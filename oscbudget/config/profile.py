@@ -23,6 +23,7 @@ from oscbudget.config.units import G0
 from oscbudget.config.yamltree import YamlProblem, parse_yaml
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro.checks import check_gyro_physics, loop_instability, nominal_constants
+from oscbudget.gyro.demod import reading_band
 from oscbudget.gyro.loop import make_servo, stiffness
 
 #: longest output step of the navigation layer: its step series is exact to (W_s L)^5 / 120 [s]
@@ -179,6 +180,8 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
     if gyro is not None and ins is not None and ins.closed:
         _check_loop(r, top, nominal_gyro, gyro.mode, ins, motion)
+    if gyro is not None and motion is not None:
+        _check_angular_lines(r, motion, nominal_gyro["spin_rate"], top["motion"].value.get("vibration"))
     if r.problems or gyro is None or motion is None or name is None:
         return None, r.problems
     profile = MissionProfile(
@@ -186,6 +189,28 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
         gyro=gyro, motion=motion, ins=ins, run=run, limits=limits, warnings=tuple(str(w) for w in r.warnings),
     )
     return profile, []
+
+
+def _check_angular_lines(r: Reader, motion: MotionSpec, omega: float, entries: Any) -> None:
+    """Refuse an angular sine line the instrument reads as the motion it is: within
+    gyro.demod.reading_band() of zero frequency (at the nominal spin), the case's own slow
+    turn, which the indicated error (the reading less the mission's rate) would count whole.
+    An angular vibration is a disturbance read through the spin's modulation, chiefly the
+    steady rate a line at twice the spin rate rectifies to (docs/physics.md)."""
+    if omega is None or entries is None or r.problems:  # every entry read: motion.vibration holds each sine
+        return
+    band = reading_band() * omega
+    lines = iter(motion.vibration)
+    for i, node in enumerate(entries.value):
+        if node.value["type"].value != "sine":
+            continue
+        v = next(lines)
+        if v.kind != "force" and nominal(v.frequency) < band:
+            r.error(f"motion.vibration[{i}].frequency", node.line,
+                    f"an angular vibration at {nominal(v.frequency) / (2 * np.pi):.4g} Hz lies within the gyro's "
+                    f"reading band (below {band / (2 * np.pi):.4g} Hz, {reading_band():.2f} of the spin rate): the gyro reads it as "
+                    "the case's turn it is, not as an error; give a slow turn as rate_x, rate_y columns of motion.file "
+                    "(run.model: ode), and angular vibration near twice the spin rate, where it rectifies")
 
 
 def run_problems(profile: MissionProfile) -> list[Problem]:

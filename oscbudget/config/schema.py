@@ -112,21 +112,28 @@ class MotionTable:
 
 @dataclass(frozen=True)
 class RandomVibration:
-    """Random vibration along a case axis from its one-sided PSD: breakpoints nu [rad/s] and
-    psd [(m/s^2)^2/Hz], straight lines between them on log-log axes, nothing outside."""
+    """Random vibration along a case axis (kind force) or about it (kind rate: an angular
+    vibration) from its one-sided PSD: breakpoints nu [rad/s] and psd [(m/s^2)^2/Hz or
+    (rad/s)^2/Hz], straight lines between them on log-log axes, nothing outside."""
 
     axis: str
     nu: tuple[float, ...]
     psd: tuple[float, ...]
     path: str
+    kind: str = "force"
 
 
 @dataclass(frozen=True)
 class Vibration:
+    """A sine line, amplitude sin(frequency t + phase): of the specific force along a case
+    axis (kind force [m/s^2]), or of the case's angular rate (kind rate [rad/s]) or angle
+    (kind angle [rad]) about it, an angular vibration."""
+
     axis: str
     amplitude: Param
     frequency: Param  # angular frequency [rad/s]
     phase: Param
+    kind: str = "force"
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ torque                [mass] * [length] ** 2 / [time] ** 2    0      N m        
 acceleration          [length] / [time] ** 2                  0      m/s^2           '4 g' or '50 ug'
 acceleration_psd      [length] ** 2 / [time] ** 3             0      (m/s^2)^2/Hz    '0.002 g^2/Hz'
 acceleration_density  [length] / [time] ** 1.5                0      m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
+angular_rate_psd      1 / [time]                              2      (rad/s)^2/Hz    '1e-10 (rad/s)^2/Hz' or '0.01 (deg/h)^2/Hz'
 length_rate           [length] / [time]                       0      m/s             '0.5 m/s'
 angle_random_walk     1 / [time] ** 0.5                       1 0    rad/sqrt(s)     '0.005 deg/sqrt(h)' or '0.3 deg/h/sqrt(Hz)'
 rate_random_walk      1 / [time] ** 1.5                       1 0    rad/s^1.5       '0.01 deg/h/sqrt(h)'

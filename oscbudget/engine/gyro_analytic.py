@@ -312,7 +312,7 @@ def conventional_piece(t0, w0, w1, cvc, cvk, nc, kap, c0, c1):
 
 def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Sequence[np.ndarray],
                     phase: Sequence[np.ndarray], omega: np.ndarray, mxB: np.ndarray,
-                    mzB: np.ndarray, psi0: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                    mzB: np.ndarray, K: np.ndarray, psi0: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Real forcing terms of sine vibrations, two slots per vibration. The vibration is
     a(t) = amplitude sin(nu t + phase) along the case axis, and the forcing over B
     Re[alpha e^{i Omega t}]: along z m x_c a / B (Omega = nu); along x -m z_c a cos(psi) / B,
@@ -320,12 +320,20 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
     psi = w t + psi0 the rotor's angle, so that the half at nu + w carries e^{i psi0} and the
     half at nu - w e^{-i psi0}.
 
+    An angular vibration, the case's rate Omega(t) = amplitude sin(nu t + phase) about x
+    (rx) or y (ry), forces through eq. (2)'s turn terms, linearised Re[(K w W - i W')
+    e^{i psi}] with W = Omega_X - i Omega_Y: the same halves as the lateral force's, with the
+    weight K w + nu at nu + w and K w - nu at nu - w in place of -m z_c / B (W' = i nu W
+    for each half). The half at nu - w of a line at nu = 2 w is at w, where a steady rate
+    forces: the instrument reads it as the steady rate kappa amplitude, kappa = (K w - 2 w) /
+    (2 K w) = (C - A - B) / (2 (B + C - A)), in a direction set by phase - 2 psi0 (docs/physics.md).
+
     Parameters
     ----------
     axes : sequence of str
-        x, y or z per vibration.
+        x, y or z per vibration of the specific force; rx or ry per angular vibration.
     amplitude : sequence of numpy.ndarray
-        (n,) per vibration [m/s^2].
+        (n,) per vibration [m/s^2, or rad/s for rx, ry].
     nu : sequence of numpy.ndarray
         (n,) per vibration [rad/s].
     phase : sequence of numpy.ndarray
@@ -334,6 +342,8 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
         The spin rate (n,) [rad/s].
     mxB, mzB : numpy.ndarray
         m x_c / B and m z_c / B (n,) [1/m].
+    K : numpy.ndarray
+        (B + C - A) / B (n,) [-].
     psi0 : numpy.ndarray or float
         The spin phase (n,) [rad].
 
@@ -351,18 +361,20 @@ def vibration_terms(axes: Sequence[str], amplitude: Sequence[np.ndarray], nu: Se
     for k, axis in enumerate(axes):
         e = np.exp(1j * phase[k])
         A = amplitude[k]
+        # the weights of the halves at nu + w and nu - w
+        w_up, w_down = (K * omega + nu[k], K * omega - nu[k]) if axis in ("rx", "ry") else (-mzB, -mzB)
         if axis == "z":
             alpha[:, 2 * k] = mxB * (-1j * A * e)
             freq[:, 2 * k] = nu[k]
             freq[:, 2 * k + 1] = nu[k]
-        elif axis == "x":
-            alpha[:, 2 * k] = -mzB * 0.5 * A * (-1j * e) * up
-            alpha[:, 2 * k + 1] = -mzB * 0.5 * A * (-1j * e) * np.conj(up)
+        elif axis in ("x", "rx"):
+            alpha[:, 2 * k] = w_up * 0.5 * A * (-1j * e) * up
+            alpha[:, 2 * k + 1] = w_down * 0.5 * A * (-1j * e) * np.conj(up)
             freq[:, 2 * k] = nu[k] + omega
             freq[:, 2 * k + 1] = nu[k] - omega
         else:
-            alpha[:, 2 * k] = -mzB * 0.5 * A * e * np.conj(up)
-            alpha[:, 2 * k + 1] = mzB * 0.5 * A * e * up
+            alpha[:, 2 * k] = w_down * 0.5 * A * e * np.conj(up)
+            alpha[:, 2 * k + 1] = -w_up * 0.5 * A * e * up
             freq[:, 2 * k] = nu[k] - omega
             freq[:, 2 * k + 1] = nu[k] + omega
     return alpha, freq
@@ -398,7 +410,9 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
     """Drift terms of the conventional contrast (conventional_drift) under sine
     vibration, two per lateral vibration (e^{+i nu t} and e^{-i nu t}); vibration along the
     spin axis gives none, and has no terms (a random vibration's 64 axial lines would
-    otherwise be 128 zero terms the analytic tier steps through).
+    otherwise be 128 zero terms the analytic tier steps through). Nor does an angular
+    vibration (rx, ry): the wheel is symmetric about its spin axis, so nothing of a case
+    rate at 2 w is rectified; it would read the case's turn as its motion.
 
     Parameters
     ----------
@@ -421,7 +435,7 @@ def conventional_vibration_terms(axes: Sequence[str], amplitude: Sequence[np.nda
         (n, 2V) [1/s], complex.
     """
     n = mzH.size
-    lateral = [k for k, axis in enumerate(axes) if axis != "z"]
+    lateral = [k for k, axis in enumerate(axes) if axis in ("x", "y")]
     coef = np.zeros((n, 2 * len(lateral)), np.complex128)
     kap = np.zeros((n, 2 * len(lateral)), np.complex128)
     for j, k in enumerate(lateral):

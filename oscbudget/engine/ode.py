@@ -79,6 +79,9 @@ from oscbudget.engine.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 128
+#: a vibration line's axis, by its index in Mission.vaxis: the specific force along the case
+#: x, y, z, or the case's angular rate about x, y (sampling.mission.line_axis)
+LINE_AXES = ("x", "y", "z", "rx", "ry")
 #: the tableau: 12 stages, order 8
 RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
 RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
@@ -332,21 +335,27 @@ class _Steps(NamedTuple):
 
 class _Drive(NamedTuple):
     """The forcing per lane: the spin phasor cw, sw at t; the vibration lines' phasors vc,
-    vs and amplitudes amp (nv, lanes); the piece's force and rate at its start f0 and slopes
-    f1 (5, lanes: f_X, f_Y, f_Z, Omega_X, Omega_Y), its start tps; fx, fy, fz the stage's
-    specific force."""
+    vs, amplitudes amp and amp nu, ampd (nv, lanes); the piece's force and rate at its start
+    f0 and slopes f1 (5, lanes: f_X, f_Y, f_Z, Omega_X, Omega_Y), its start tps; fx, fy, fz
+    the stage's specific force and ox, oy, dox, doy the case's rate Omega_X, Omega_Y and
+    its derivative there (the piece's and the angular vibration's)."""
 
     cw: np.ndarray
     sw: np.ndarray
     vc: np.ndarray
     vs: np.ndarray
     amp: np.ndarray
+    ampd: np.ndarray
     f0: np.ndarray
     f1: np.ndarray
     tps: np.ndarray
     fx: np.ndarray
     fy: np.ndarray
     fz: np.ndarray
+    ox: np.ndarray
+    oy: np.ndarray
+    dox: np.ndarray
+    doy: np.ndarray
 
 
 class _Plat(NamedTuple):
@@ -457,7 +466,8 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                    np.zeros((ns_, nv, lanes)), np.ones((nv, lanes)), np.zeros((nv, lanes)), np.zeros(lanes),
                    np.zeros(lanes), np.zeros(lanes), np.zeros((nhm, 4, lanes)), np.zeros((nhm, lanes)))
     drive = _Drive(np.zeros(lanes), np.zeros(lanes), np.zeros((nv, lanes)), np.zeros((nv, lanes)),
-                   np.zeros((nv, lanes)), np.zeros((5, lanes)), np.zeros((5, lanes)), np.zeros(lanes),
+                   np.zeros((nv, lanes)), np.zeros((nv, lanes)), np.zeros((5, lanes)), np.zeros((5, lanes)),
+                   np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                    np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
     plat = _Plat(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
     track = _Track(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((4, lanes)),
@@ -474,7 +484,7 @@ def _allocate(lanes, nf, nv, ncl, nsv):
 
 
 @njit(cache=True, inline="always")
-def _load(l0, nl, gyro, vamp, bias, start, b):
+def _load(l0, nl, gyro, vamp, vnu, bias, start, b):
     """The block's lanes l0 .. l0 + nl - 1: their constants and initial state."""
     hg, md, ck_, cs, dv, pl = b.hinge, b.modes, b.clock, b.consts, b.drive, b.plat
     y0 = start.y0
@@ -512,6 +522,7 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
             cs.qim[j, ln] = gyro.fres[i, j].imag
         for m in range(nv):
             dv.amp[m, ln] = vamp[i, m]
+            dv.ampd[m, ln] = vamp[i, m] * vnu[i, m]
         sv = b.servo
         for j in range(sv.xr.shape[0]):
             sv.xr[j, ln] = y0[i, 6 + 2 * nf + 2 * j]
@@ -809,25 +820,39 @@ def _stage_state(st, lanes, hg, stp):
 
 @njit(cache=True, inline="always")
 def _stage_force(st, lanes, vaxis, t, h, dv, stp):
-    """The specific force at stage st: the piece's line and the vibration lines."""
+    """The specific force and the case's rate at stage st: the piece's lines and the
+    vibration lines (LINE_AXES), an angular one's derivative exactly, amp nu cos, as eq. (2)'s
+    -B (Omega' . y') needs it (a finite difference's error would move the 2 omega
+    rectification by its share of B / (B + C - A))."""
     f0, f1, tps, fx, fy, fz = dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
-    amp, vc, vs, vrc, vrs = dv.amp, dv.vc, dv.vs, stp.vrc, stp.vrs
+    ox, oy, dox, doy = dv.ox, dv.oy, dv.dox, dv.doy
+    amp, ampd, vc, vs, vrc, vrs = dv.amp, dv.ampd, dv.vc, dv.vs, stp.vrc, stp.vrs
     cst = RK_C[st]
     for ln in range(lanes):
         ds = t[ln] + cst * h[ln] - tps[ln]
         fx[ln] = f0[0, ln] + f1[0, ln] * ds
         fy[ln] = f0[1, ln] + f1[1, ln] * ds
         fz[ln] = f0[2, ln] + f1[2, ln] * ds
+        ox[ln] = f0[3, ln] + f1[3, ln] * ds
+        oy[ln] = f0[4, ln] + f1[4, ln] * ds
+        dox[ln] = f1[3, ln]
+        doy[ln] = f1[4, ln]
     for m in range(vaxis.size):
         ax = vaxis[m]
-        for ln in range(lanes):
-            val = amp[m, ln] * (vs[m, ln] * vrc[st, m, ln] + vc[m, ln] * vrs[st, m, ln])
-            if ax == 0:
-                fx[ln] += val
-            elif ax == 1:
-                fy[ln] += val
-            else:
-                fz[ln] += val
+        if ax < 3:
+            for ln in range(lanes):
+                val = amp[m, ln] * (vs[m, ln] * vrc[st, m, ln] + vc[m, ln] * vrs[st, m, ln])
+                if ax == 0:
+                    fx[ln] += val
+                elif ax == 1:
+                    fy[ln] += val
+                else:
+                    fz[ln] += val
+        else:
+            rate, accel = (ox, dox) if ax == 3 else (oy, doy)
+            for ln in range(lanes):
+                rate[ln] += amp[m, ln] * (vs[m, ln] * vrc[st, m, ln] + vc[m, ln] * vrs[st, m, ln])
+                accel[ln] += ampd[m, ln] * (vc[m, ln] * vrc[st, m, ln] - vs[m, ln] * vrs[st, m, ln])
 
 
 @njit(cache=True, inline="always")
@@ -955,26 +980,25 @@ def _stage_servo(st, lanes, b):
 
 
 @njit(cache=True, inline="always")
-def _stage_g(st, lanes, loop_closed, t, h, b):
+def _stage_g(st, lanes, loop_closed, b):
     """g, theta'' less its linear part, at stage st of every lane (eq. 2); with a type-2
     servo its W and W' from _stage_servo."""
     hg, md, cs, dv, stp, sw_ = b.hinge, b.modes, b.consts, b.drive, b.steps, b.servo.w
     nsv = b.servo.xr.shape[0]
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
-    cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
+    cw, sw, rc, rs, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.fx, dv.fy, dv.fz
+    sox, soy, sdox, sdoy = dv.ox, dv.oy, dv.dox, dv.doy
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
     ss, gre, gim = md.sums, cs.gre, cs.gim
-    cst = RK_C[st]
     for ln in range(lanes):
         x = Xs[st, ln]
         y = Vs[st, ln]
         cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
         sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
-        ds = t[ln] + cst * h[ln] - tps[ln]
-        ox = f0[3, ln] + f1[3, ln] * ds
-        oy = f0[4, ln] + f1[4, ln] * ds
-        dox = f1[3, ln]
-        doy = f1[4, ln]
+        ox = sox[ln]
+        oy = soy[ln]
+        dox = sdox[ln]
+        doy = sdoy[ln]
         if loop_closed:  # the servo's rate W = kappa e^{-i psi} sum zeta and its W'
             sr_, si_, dr_, di_ = ss[0, ln], ss[1, ln], ss[2, ln], ss[3, ln]
             ar, ai = sr_ * cps + si_ * sps, si_ * cps - sr_ * sps
@@ -1354,7 +1378,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
         l0 = np.int64(blk) * lanes
         nl = min(lanes, ns - l0)
         b = _allocate(lanes, nf, vaxis.size, ncl, nsv)
-        _load(l0, nl, gyro, mission.vamp, platform.bias, start, b)
+        _load(l0, nl, gyro, mission.vamp, vnu, platform.bias, start, b)
         _first_outputs(l0, nl, setting.rate_mode, drift, angle_of_drift, rates, out, b)
         n_active = nl
         while n_active > 0:
@@ -1380,7 +1404,7 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                         _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
                     if nsv > 0:
                         _stage_servo(st, lanes, b)
-                    _stage_g(st, lanes, setting.loop_closed, b.clock.t, b.clock.h, b)
+                    _stage_g(st, lanes, setting.loop_closed, b)
             _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive, b.servo)
             _end_readings(nl, setting.turning, setting.rate_mode, b)
             _platform_steps(nl, drift, angle_of_drift, platform, ws, b)

@@ -34,7 +34,7 @@ from oscbudget.gyro.checks import check_gyro_physics, unstable_key
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
 from oscbudget.sampling import SampleSet, draw, streams
-from oscbudget.sampling.mission import MissionArrays, mission_arrays, random_lines
+from oscbudget.sampling.mission import MissionArrays, mission_arrays, random_lines, sine_lines
 
 #: the tiers agree to this fraction of each metric (plus, for the reading and the tilt, the
 #: bound of vibration.ripple_bound): both peak searches are good to PEAK_RTOL = 1e-3, the ODE tier's
@@ -323,11 +323,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         raise ProfileError([Problem("ins.platform_loop", None, "the motion's case turn rates need ins.platform_loop: "
                                     "open (a servoed platform is isolated from the vehicle's turns)")], profile.source)
     modes = loop_modes_of(profile, const, samples) if profile.ins.closed else None
-    vib = profile.motion.vibration
-    axes = [v.axis for v in vib]
-    amp = [samples.get(v.amplitude) for v in vib]
-    nu = [samples.get(v.frequency) for v in vib]
-    ph = [samples.get(v.phase) for v in vib]
+    axes, amp, nu, ph = sine_lines(profile.motion.vibration, samples)
     if profile.motion.random:  # one realisation per sample, as sine lines for both tiers
         r_axes, r_amp, r_nu, r_ph = random_lines(profile.motion.random, profile.run.seed, samples, const.omega)
         axes += r_axes
@@ -335,7 +331,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         nu += r_nu
         ph += r_ph
     psi0 = samples.get(profile.gyro.spin_phase)
-    terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB, psi0)
+    terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB, const.K, psi0)
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
     step = profile.run.output_step
@@ -476,7 +472,7 @@ def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.n
         Column -> (n,) [-], at most 1 where the tiers agree.
     """
     const = inp.const
-    ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1])
+    ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1], inp.lines[2])
     agreement = {}
     # the ripple's floor for the reading and tilt, and what it does integrated once
     # (velocity, g ripple / omega) and twice (position, g ripple / omega^2); with the
@@ -717,7 +713,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
         if not rate_mode:  # aligned to the mean reading, as in the analytic tier (the platform at minus it)
             y0[:, 4] -= (u / const.gain).imag
     nv = len(axes)
-    vaxis = np.array(["xyz".index(a) for a in axes], dtype=np.int64)
+    vaxis = np.array([ode.LINE_AXES.index(a) for a in axes], dtype=np.int64)
     vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
     h = step_for(const.p, const.omega, vnu, inp.step_phase)
     nh = t_out.size if keep else 0

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oscbudget.config.schema import Dist, MotionSpec, RandomVibration, Segment
+from oscbudget.config.schema import Dist, MotionSpec, RandomVibration, Segment, Vibration
 from oscbudget.engine.vibration import psd_at, reading_windows
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.sampling import SampleSet, streams
@@ -117,6 +117,44 @@ def _check_segment(source: str, i: int, s: Segment, start: np.ndarray, until: np
 RANDOM_LINES = 64
 
 
+def line_axis(axis: str, kind: str) -> str:
+    """A line's axis as the engines take it: x, y, z for a specific force along the case
+    axis; rx, ry for the case's angular rate about x or y (an angular vibration)."""
+    return axis if kind == "force" else "r" + axis
+
+
+def sine_lines(vibration: tuple[Vibration, ...],
+               samples: SampleSet) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+    """The profile's sine vibrations as the engines' lines, amplitude sin(nu t + phase) per
+    sample: a specific force [m/s^2] (axis x, y, z) or an angular rate [rad/s] (rx, ry). An
+    angle theta0 sin(nu t + phi) is the rate nu theta0 sin(nu t + phi + pi / 2).
+
+    Parameters
+    ----------
+    vibration : tuple of Vibration
+        motion.vibration's sine lines.
+    samples : SampleSet
+        The block's drawn inputs.
+
+    Returns
+    -------
+    axes : list of str
+        Each line's axis (line_axis).
+    amplitude, nu, phase : list of numpy.ndarray
+        Each line's (n,) amplitude [m/s^2 or rad/s], frequency [rad/s] and phase [rad].
+    """
+    axes, amp, nus, phs = [], [], [], []
+    for v in vibration:
+        a, nu, ph = samples.get(v.amplitude), samples.get(v.frequency), samples.get(v.phase)
+        if v.kind == "angle":
+            a, ph = a * nu, ph + 0.5 * np.pi
+        axes.append(line_axis(v.axis, v.kind))
+        amp.append(a)
+        nus.append(nu)
+        phs.append(ph)
+    return axes, amp, nus, phs
+
+
 def random_lines(random: tuple[RandomVibration, ...], seed: int, samples: SampleSet,
                  omega: np.ndarray) -> tuple[list[str], list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
     """One realisation per sample of every random vibration, as sine lines.
@@ -142,9 +180,9 @@ def random_lines(random: tuple[RandomVibration, ...], seed: int, samples: Sample
     Returns
     -------
     axes : list of str
-        Each line's case axis.
+        Each line's axis (line_axis).
     amplitude, nu, phase : list of numpy.ndarray
-        Each line's (n,) amplitude [m/s^2], frequency [rad/s] and phase [rad].
+        Each line's (n,) amplitude [m/s^2 or rad/s], frequency [rad/s] and phase [rad].
     """
     axes, amp, nus, phs = [], [], [], []
     for k, rv in enumerate(random):
@@ -153,7 +191,7 @@ def random_lines(random: tuple[RandomVibration, ...], seed: int, samples: Sample
             width = (hi - lo) / RANDOM_LINES
             for line in range(RANDOM_LINES):
                 nu = lo + (line + u[:, 0, w, line]) * width
-                axes.append(rv.axis)
+                axes.append(line_axis(rv.axis, rv.kind))
                 amp.append(np.sqrt(2.0 * psd_at(rv, nu) * width / (2.0 * np.pi)))
                 nus.append(nu)
                 phs.append(2.0 * np.pi * u[:, 1, w, line])
