@@ -52,6 +52,11 @@ Each coefficient says how it was obtained. So far:
   reading is steady (across it at 0 it is the g-sensitive drift); and the RMS reading of a
   flat random vibration on each axis through the reading windows. tests/physics/test_datasheet.py
   checks the lines against the ODE tier.
+* **angular vibration** (angular_rectification): a case rate about X or Y at 2 omega reads
+  as a steady rate of |C - A - B| / (2 (B + C - A)) of its amplitude (0.130 for OG3, 0.040
+  for OG1), in every mode and loop, since it forces the bar at omega as a steady rate does;
+  per angle amplitude 2 omega times that; and the RMS reading of a flat PSD of the case's
+  rate through its window at 2 omega (a random angular vibration has no mean reading).
 """
 
 from __future__ import annotations
@@ -298,7 +303,50 @@ def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]
         rows.append(Coefficient(key, f"RMS {what} of flat random vibration along {axis}, per g/sqrt(Hz)",
                                 unit.replace("/g", "/(g/sqrt(Hz))"), scale,
                                 "closed form: the PSD through the reading windows (vibration.vibration_noise_rms)", rms))
-    return rows
+    return rows + angular_rectification(inp, what, drift)
+
+
+def angular_rectification(inp: GyroInputs, what: str, drift: bool) -> list[Coefficient]:
+    """An angular vibration's rectification: the steady reading of a unit rate line about x
+    at 2 omega over the steady reading of a unit steady rate about x, both the analytic
+    tier's (vibration.line_mean_square; a steady rate is the line at nu = 0, phase pi / 2),
+    so the equivalent input rate per unit rate amplitude whatever the mode and the loop. The
+    closed form it meets is |C - A - B| / (2 (B + C - A)) (docs/physics.md), about y alike.
+    Per angle amplitude at 2 omega it is 2 omega times that. And the RMS reading of a flat
+    unit PSD of the case's rate about x, through its window at 2 omega.
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    what : str
+        What the output is (rate reading, angle reading, platform drift).
+    drift : bool
+        Whether the output is a rate (else an angle).
+
+    Returns
+    -------
+    list of Coefficient
+    """
+    c, (fp, fr), modes = inp.const, inp.filt, inp.modes
+    at_2w = line_mean_square(c, fp, fr, "rx", (2.0 * c.omega)[:, None], modes)[:, 0]
+    steady = line_mean_square(c, fp, fr, "rx", np.zeros((c.omega.size, 1)), modes, phase=0.5 * math.pi)[:, 0]
+    ratio = np.sqrt(at_2w / steady)
+    how = ("the analytic tier's steady reading of a rate line about x at 2 omega over that of a steady rate "
+           "(vibration.line_mean_square)")
+    band = RandomVibration(axis="x", nu=(1.0 * float(np.min(c.omega)), 3.0 * float(np.max(c.omega))), psd=(1.0, 1.0),
+                           path="<datasheet>", kind="rate")
+    rms = vibration_noise_rms((band,), c, fp, fr, modes, inp.beta, n_grid=RANDOM_GRID)
+    unit, scale = ("deg/h/((deg/h)/sqrt(Hz))", 1.0) if drift else ("arcsec/((deg/h)/sqrt(Hz))", ARCSEC / DEG_H)
+    return [
+        Coefficient("rectification_angular", "steady rate an angular vibration about X (and about Y) at 2 omega reads "
+                    "as, per unit rate amplitude", "-", 1.0, how, ratio),
+        Coefficient("rectification_angular_angle", "the same per angle amplitude at 2 omega", "deg/h/urad",
+                    DEG_H * 1e-6, "2 omega times the row above", 2.0 * c.omega * ratio),
+        Coefficient("random_angular", f"RMS {what} of flat random angular vibration about X, per (deg/h)/sqrt(Hz)",
+                    unit, scale, "closed form: the PSD through its window at 2 omega (vibration.vibration_noise_rms)",
+                    rms),
+    ]
 
 
 def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True) -> list[Coefficient]:
