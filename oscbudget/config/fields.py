@@ -141,6 +141,17 @@ GYRO_ERRORS = (
        default=0.0, lo=0.0, usual=USUAL_ANGLE),
 )
 
+#: the elastic hinge's translational compliance (the rotor's mass centre moves by c m f under
+#: its load -m f): the anisoelastic g^2 drift m^2 (c_z - c_r) f_Z f_perp / H_eff; a real
+#: hinge's is 1e-8 .. 1e-5 m/N (a translational stiffness of 1e5 .. 1e8 N/m)
+USUAL_COMPLIANCE = (0.0, 1e-4)
+COMPLIANCE = (
+    _tolerance("axial", "compliance", "the hinge's translational compliance along the spin axis c_z, e.g. '1e-7 m/N'",
+               "hinge compliance, axial (along the spin axis)", default=0.0, lo=0.0, usual=USUAL_COMPLIANCE),
+    _tolerance("radial", "compliance", "its compliance across the spin axis, along the bar, c_r, e.g. '0.1 um/N'",
+               "hinge compliance, radial (across the spin axis)", default=0.0, lo=0.0, usual=USUAL_COMPLIANCE),
+)
+
 GYRO = (
     _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
        choices=tuple(PRESETS)),
@@ -169,6 +180,9 @@ GYRO = (
                "synchronised to the mission", "spin phase", default=ON_THE_CIRCLE),
     _k("errors", SECTION, "the datasheet's error terms beside the unbalance: bias, noise, scale factor, misalignment",
        items=GYRO_ERRORS),
+    _k("compliance", SECTION, "the hinge's translational compliance {axial, radial} [m/N]: unequal, the mass "
+       "centre moves under load and the drift gains the anisoelastic term m^2 (c_z - c_r) f_Z f_perp / H_eff",
+       items=COMPLIANCE),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order); the spin

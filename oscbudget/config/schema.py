@@ -83,6 +83,10 @@ class GyroSpec:
     z_c: Param
     spin_phase: Param = 0.0
     errors: GyroErrors | None = None
+    #: the hinge's translational compliance along the spin axis and across it [m/N]
+    #: (config.fields.COMPLIANCE); last, so that a profile without them draws as before
+    compliance_axial: Param = 0.0
+    compliance_radial: Param = 0.0
 
 
 @dataclass(frozen=True)

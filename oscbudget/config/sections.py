@@ -97,7 +97,10 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
     if len(values) < len(F.GYRO_PARAMETERS) + 1:
         return None
-    return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")))
+    cm = r.section(m.get("compliance"), "gyro.compliance", F.COMPLIANCE) or {}
+    comp = {k.name: r.value(cm, "gyro.compliance", k) for k in F.COMPLIANCE}
+    return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
+                    compliance_axial=comp["axial"], compliance_radial=comp["radial"])
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)

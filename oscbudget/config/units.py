@@ -31,6 +31,7 @@ time                  [time]                                  0      s          
 inertia               [mass] * [length] ** 2                  0      kg m^2          '69.76e-6 kg*m^2'
 stiffness             [mass] * [length] ** 2 / [time] ** 2    -1 0   N m/rad         '0.446 N*m/rad'
 torque                [mass] * [length] ** 2 / [time] ** 2    0      N m             '1e-4 N*m' or '5 gf*cm'
+compliance            [time] ** 2 / [mass]                    0      m/N             '1e-7 m/N' or '0.1 um/N'
 acceleration          [length] / [time] ** 2                  0      m/s^2           '4 g' or '50 ug'
 acceleration_psd      [length] ** 2 / [time] ** 3             0      (m/s^2)^2/Hz    '0.002 g^2/Hz'
 acceleration_density  [length] / [time] ** 1.5                0      m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
