@@ -206,7 +206,10 @@ class Gyro(NamedTuple):
     vibration drift terms); fpole, fres (ns, n_f) the demodulator low-pass's poles and
     residues (gyro.demod); cpole, cres (ns, N) the closed loop's (N = 0 open loop), ctorque
     (ns, 2, N) the gimbal torque's forcing of its modes (engine.gyro_analytic.closed_loop_piece); spin
-    e^{i psi0}, the rotor's angle at t = 0 (the spin phase)."""
+    e^{i psi0}, the rotor's angle at t = 0 (the spin phase); kB (ns,) the hinge compliance's
+    m^2 (c_z - c_r) / B [s^2/m^2], and xu, xw (ns, nx) the lines' unit terms its static x line
+    products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
+    (engine.compliance.line_units; nx = 0 without compliance)."""
 
     mxB: np.ndarray
     mzB: np.ndarray
@@ -222,6 +225,10 @@ class Gyro(NamedTuple):
     cvc: np.ndarray
     cvk: np.ndarray
     spin: np.ndarray
+    kB: np.ndarray
+    xu: np.ndarray
+    xw: np.ndarray
+    xz: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -229,7 +236,12 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     """The terms of piece j (oscillogyro, closed or open loop, or conventional gyro) into
     terms = (kap, c0, c1); returns their number and the oscillogyro's modal state q. span :
     (t0, L) the piece;  forcing : (ra, rb, rw, nvib);  state : (q, z, yl) the open loop's
-    modal and filter state and the closed loop's;  scratch : (pz, py)."""
+    modal and filter state and the closed loop's;  scratch : (pz, py).
+
+    The hinge compliance (engine.compliance) adds k_B f_Z (f_X - i f_Y) to the lateral slot:
+    within a ramp its product is quadratic, and the slot takes its chord over the piece
+    (split_ramps cuts the pieces where that matters); and k_B times the piece's f_Z or
+    f_X - i f_Y to each line's unit term in the slots after the vibration's."""
     t0, L = span
     ra, rb, rw, nvib = forcing
     q, z, yl = state
@@ -241,10 +253,16 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
         # the lateral force acts at the rotor's angle omega t + psi0 (spin e^{i psi0}): at
         # omega with the phase psi0, as the vibration's terms already carry it
         spin = gy.spin[i]
+        kB = gy.kB[i]
         ra[0] = gy.mxB[i] * az0
-        ra[1] = -gy.mzB[i] * (ax0 - 1j * ay0) * spin
+        ra[1] = (-gy.mzB[i] + kB * az0) * (ax0 - 1j * ay0) * spin
         rb[0] = 0.0
         rb[1] = 0.0
+        nx = gy.xz.size
+        for k in range(nx):
+            by = az0 + 0j if gy.xz[k] == 1 else ax0 - 1j * ay0
+            ra[nvib + 2 + k] = kB * by * gy.xu[i, k]
+            rb[nvib + 2 + k] = 0.0
         # the demodulator's reference turns with the rotor: every term of the reading gains
         # e^{-i psi0}, so that the filter's state is carried as if psi0 were 0 (the piece is linear)
         inv_gain = gy.inv_gain[i] * np.conj(spin)
@@ -254,18 +272,24 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
             # ramp since long ago: that state (a piece of no length), then the ramp's transient
             if st.loop_closed:
                 closed_loop_piece(t0, 0.0, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                  (ra, rb, rw, nvib + 2), gy.ctorque[i], yl, True, terms, (py[0], py[1]))
+                                  (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, True, terms, (py[0], py[1]))
             else:
-                _, q = oscillogyro_piece(t0, 0.0, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
-                                         (gy.fpole[i], gy.fres[i]), q, z, True, terms, (pz[0], pz[1]))
+                _, q = oscillogyro_piece(t0, 0.0, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain,
+                                         (ra, rb, rw, nvib + 2 + nx), (gy.fpole[i], gy.fres[i]), q, z, True, terms,
+                                         (pz[0], pz[1]))
             steady = False
         rb[0] = gy.mxB[i] * az1
-        rb[1] = -gy.mzB[i] * (ax1 - 1j * ay1) * spin
+        # the product's chord over the piece: (f_Z f_perp)(L) - (f_Z f_perp)(0), over L
+        chord = az1 * (ax0 - 1j * ay0) + (az0 + az1 * L) * (ax1 - 1j * ay1)
+        rb[1] = (-gy.mzB[i] * (ax1 - 1j * ay1) + kB * chord) * spin
+        for k in range(nx):
+            by = az1 + 0j if gy.xz[k] == 1 else ax1 - 1j * ay1
+            rb[nvib + 2 + k] = kB * by * gy.xu[i, k]
         if st.loop_closed:
             nm = closed_loop_piece(t0, L, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                   (ra, rb, rw, nvib + 2), gy.ctorque[i], yl, steady, terms, (py[0], py[1]))
+                                   (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, steady, terms, (py[0], py[1]))
             return nm, q
-        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2),
+        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2 + nx),
                                  (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # engine.gyro_analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
@@ -564,16 +588,20 @@ def _store(out, i, o, wnow, tilt, v, S, acc, clear):
 
 
 @njit(cache=True, inline="always")
-def _forcing(i, ra_vib, rw_vib, omega):
+def _forcing(i, ra_vib, rw_vib, omega, xw):
     """Sample i's forcing terms: slot 0 the axial unbalance, 1 the lateral (at omega), then the
-    vibration lines (alpha over B [1/s^2], Omega [rad/s]); the piece fills 0 and 1's alpha."""
+    vibration lines (alpha over B [1/s^2], Omega [rad/s]), then the hinge compliance's static
+    x line products at xw; the piece fills 0, 1 and the products' alpha and beta."""
     nvib = ra_vib.shape[1]
-    ra = np.zeros(nvib + 2, np.complex128)
-    rb = np.zeros(nvib + 2, np.complex128)
-    rw = np.zeros(nvib + 2)
+    nx = xw.shape[1]
+    ra = np.zeros(nvib + 2 + nx, np.complex128)
+    rb = np.zeros(nvib + 2 + nx, np.complex128)
+    rw = np.zeros(nvib + 2 + nx)
     for k in range(nvib):
         ra[k + 2] = ra_vib[i, k]
         rw[k + 2] = rw_vib[i, k]
+    for k in range(nx):
+        rw[nvib + 2 + k] = xw[i, k]
     rw[1] = omega
     return ra, rb, rw
 
@@ -587,7 +615,8 @@ def _sample(i, st, gy, mis, plat, out):
     n_pieces = tp.shape[1] - 1
     nf = gy.fpole.shape[1]
     nl = gy.cpole.shape[1]
-    nmax = max(2 + 4 * (nvib + 2) + nf, 2 * (nvib + 2) + nl)
+    nr = nvib + 2 + gy.xz.size  # the forcing terms (_forcing)
+    nmax = max(2 + 4 * nr + nf, 2 * nr + nl)
     n_hist = out.hist_w.shape[1]
     # with the loop closed the gyro's output is the platform's drift, which the platform
     # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then
@@ -620,7 +649,7 @@ def _sample(i, st, gy, mis, plat, out):
     acc = np.zeros(N_LIN_MOMENTS, np.complex128)
     mw = np.zeros(N_INS_MOMENTS)
     levels, scratch = _search_buffers(nmax)
-    ra, rb, rw = _forcing(i, ra_vib, rw_vib, gy.omega[i])
+    ra, rb, rw = _forcing(i, ra_vib, rw_vib, gy.omega[i], gy.xw)
     S = v = phi = bc = tilt = 0.0  # phi: the integral of the rate error (rate-type gyros)
     q = wnow = eg = 0.0j  # eg: the drift's integral since t = 0 (loop closed)
     eps = plat.bias[i]

@@ -7,13 +7,17 @@ Omega = Omega_X X + Omega_Y Y and its specific force f = (f_X, f_Y, f_Z) in case
 .. math::
     B\\ddot\\theta = -k\\theta - c\\dot\\theta - (C - A)(\\omega^2 - \\Omega_1^2)\\sin\\theta\\cos\\theta
         - B(\\dot\\Omega\\cdot y') + [B + (C - A)\\cos 2\\theta]\\,\\omega\\,\\Omega_1
-        + m x_c f_z - m z_c f_x
+        + m x_c f_z - m z_c f_x + m^2 (c_z - c_r) f_x f_z
 
     \\Omega_1 = \\Omega_X\\cos\\psi + \\Omega_Y\\sin\\psi, \\quad
     \\dot\\Omega\\cdot y' = -\\dot\\Omega_X\\sin\\psi + \\dot\\Omega_Y\\cos\\psi,
 
     f_x = (f_X\\cos\\psi + f_Y\\sin\\psi)\\cos\\theta - f_Z\\sin\\theta, \\quad
     f_z = (f_X\\cos\\psi + f_Y\\sin\\psi)\\sin\\theta + f_Z\\cos\\theta .
+
+The last term is the hinge's translational compliance: under its load -m f the mass centre
+moves to (x_c - c_r m f_x, ., z_c - c_z m f_z), which the unbalance torque m x f_z - m z f_x
+takes exactly (docs/equations.md, "Hinge compliance").
 
 Nothing is linearised: the softening (C - A) omega^2 sin(theta) cos(theta) at large theta, the
 Omega_1^2 and cos(2 theta) turn-rate terms and the parametric unbalance terms
@@ -70,7 +74,8 @@ def hinge_acceleration(th, dth, sth, cth, cps, sps, force, rate, gyro):
         derivative [rad/s^2], in that order.
     gyro : tuple of float
         (B [kg m^2], 1 / B [1/(kg m^2)], C - A [kg m^2], the hinge's stiffness k [N m/rad],
-        its damping c [N m s/rad], m x_c [kg m], m z_c [kg m], the spin rate omega [rad/s]).
+        its damping c [N m s/rad], m x_c [kg m], m z_c [kg m], the spin rate omega [rad/s],
+        m^2 (c_z - c_r) [kg^2 m/N], the compliance's anisoelastic torque per f_x f_z).
 
     Returns
     -------
@@ -79,7 +84,7 @@ def hinge_acceleration(th, dth, sth, cth, cps, sps, force, rate, gyro):
     """
     fX, fY, fZ = force
     OX, OY, dOX, dOY = rate
-    B, iB, CmA, k, c, mxc, mzc, w = gyro
+    B, iB, CmA, k, c, mxc, mzc, w, aniso = gyro
     o1 = OX * cps + OY * sps
     ody = dOY * cps - dOX * sps
     fperp = fX * cps + fY * sps
@@ -87,5 +92,5 @@ def hinge_acceleration(th, dth, sth, cth, cps, sps, force, rate, gyro):
     fz = fperp * sth + fZ * cth
     c2 = 1.0 - 2.0 * sth * sth
     torque = (-k * th - c * dth - CmA * (w * w - o1 * o1) * sth * cth - B * ody
-              + (B + CmA * c2) * w * o1 + mxc * fz - mzc * fx)
+              + (B + CmA * c2) * w * o1 + mxc * fz - mzc * fx + aniso * fx * fz)
     return torque * iB

@@ -265,7 +265,7 @@ class _Clock(NamedTuple):
 
 class _Consts(NamedTuple):
     """The gyro per lane, as Gyro names them: cB = B, iB = 1 / B, cA = C - A, ck = k,
-    cc = c, cx = m x_c, cz = m z_c, cwr = omega, cph = the spin phase, p2 = p^2, tzp = 2 zeta
+    cc = c, cx = m x_c, cz = m z_c, can = m^2 (c_z - c_r), cwr = omega, cph = the spin phase, p2 = p^2, tzp = 2 zeta
     p, gre, gim = inv_gain, eps = the accelerometer bias; pre, pim, qre, qim (nf, lanes) the
     low-pass's poles and residues."""
 
@@ -276,6 +276,7 @@ class _Consts(NamedTuple):
     cc: np.ndarray
     cx: np.ndarray
     cz: np.ndarray
+    can: np.ndarray
     cwr: np.ndarray
     cph: np.ndarray
     p2: np.ndarray
@@ -445,8 +446,9 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                    np.zeros(lanes, np.int64), np.ones(lanes, np.int64), np.zeros(lanes),
                    np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_), np.zeros(lanes, np.bool_))
     consts = _Consts(np.ones(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
-                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.ones(lanes),
-                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((nf, lanes)),
+                     np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                     np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                     np.zeros((nf, lanes)),
                      np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)))
     steps = _Steps(np.zeros((ns_, 4, lanes)), np.zeros((ns_, ns_, 2, lanes)), np.zeros((ns_, 2, lanes)),
                    np.zeros((4, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, nb, lanes)),
@@ -498,6 +500,7 @@ def _load(l0, nl, gyro, vamp, bias, start, b):
         cs.cc[ln] = gyro.cdamp[i]
         cs.cx[ln] = gyro.mxc[i]
         cs.cz[ln] = gyro.mzc[i]
+        cs.can[ln] = gyro.aniso[i]
         cs.cwr[ln] = gyro.omega[i]
         cs.cph[ln] = gyro.psi0[i]
         cs.p2[ln] = gyro.p[i] * gyro.p[i]
@@ -963,6 +966,7 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
     cw, sw, rc, rs, f0, f1, tps, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    can = cs.can
     ss, gre, gim = md.sums, cs.gre, cs.gim
     cst = RK_C[st]
     for ln in range(lanes):
@@ -989,7 +993,7 @@ def _stage_g(st, lanes, loop_closed, t, h, b):
                 dox += sw_[2, ln]
                 doy -= sw_[3, ln]
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
@@ -1003,6 +1007,7 @@ def _stage_point(st, lanes, t, h, b):
     Xs, Vs, G = hg.Xs, hg.Vs, hg.G
     cw, sw, rc, rs, f0, f1, tps = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    can = cs.can
     cst = RK_C[st]
     for ln in range(lanes):
         x = Xs[st, ln]
@@ -1014,7 +1019,7 @@ def _stage_point(st, lanes, t, h, b):
         sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
         rate = (f0[3, ln] + f1[3, ln] * ds, f0[4, ln] + f1[4, ln] * ds, f1[3, ln], f1[4, ln])
         acc = hinge_acceleration(x, y, s_th, c_th, cps, sps, force, rate,
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
@@ -1405,13 +1410,14 @@ class Setting(NamedTuple):
 
 
 class Gyro(NamedTuple):
-    """The gyro per sample (ns,): B, CmA, k, cdamp, mxc, mzc, omega as
+    """The gyro per sample (ns,): B, CmA, k, cdamp, mxc, mzc, omega, aniso as
     engine.gyro_ode.hinge_acceleration takes them; p, zeta the natural frequency and damping ratio
     of the linear part; inv_gain 1 / the calibrated scale factor, or with loop_closed the
     servo's kappa = -beta / G_d (gyro.loop), so that W is the platform's drift; fpole, fres
     (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0;
     with a type-2 servo its system in the case frame (gyro.loop.ServoMatrices), sA (ns, S, S),
-    sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without)."""
+    sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without);
+    aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]."""
 
     B: np.ndarray
     CmA: np.ndarray
@@ -1430,6 +1436,7 @@ class Gyro(NamedTuple):
     sb: np.ndarray
     sc: np.ndarray
     st: np.ndarray
+    aniso: np.ndarray
 
 
 class Start(NamedTuple):

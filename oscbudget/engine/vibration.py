@@ -23,6 +23,7 @@ from oscbudget.gyro.params import GyroConstants
 
 if TYPE_CHECKING:
     from oscbudget.config.schema import RandomVibration
+    from oscbudget.engine.compliance import ComplianceTerms
     from oscbudget.sampling.mission import MissionArrays
 
 
@@ -187,10 +188,14 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
 
 
 def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArrays, axes: Sequence[str],
-                 amp: Sequence[np.ndarray]) -> np.ndarray:
+                 amp: Sequence[np.ndarray], compliance: ComplianceTerms | None = None) -> np.ndarray:
     """A bound on what the analytic tier leaves out of the reading, per sample: the
     components the low-pass passes at less than DROP, chiefly the static deflection
-    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}).
+    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}), the hinge
+    compliance's m^2 |c_z - c_r| a_z a_lat beside m z_c a_lat; and with a compliance, the
+    line products it leaves out (engine.compliance.omitted_torque, those of a random
+    vibration's lines), which may be read whole: their torque T at the hinge's resonance at
+    most, theta = T / (B 2 zeta p^2), read as 2 theta.
 
     Parameters
     ----------
@@ -219,4 +224,8 @@ def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArr
         else:
             alat = alat + np.abs(a)
     theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2)
-    return 2.0 * DROP * theta / np.abs(const.gain)
+    if compliance is None or not compliance.active:
+        return 2.0 * DROP * theta / np.abs(const.gain)
+    theta = theta + np.abs(compliance.mmdc) * az * alat / (g["B"] * const.p**2)
+    omitted = compliance.omitted / (g["B"] * 2.0 * const.zeta * const.p**2)
+    return 2.0 * (DROP * theta + omitted) / np.abs(const.gain)

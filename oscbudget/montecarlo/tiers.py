@@ -24,6 +24,7 @@ from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
 from oscbudget.engine.bundles import Mission, Outputs, Platform
+from oscbudget.engine.compliance import ComplianceTerms, compliance_terms, split_ramps, steady_forcing
 from oscbudget.engine.gyro_analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHASE, integrate, step_for
 from oscbudget.engine.schuler import MAX_STEP
@@ -261,7 +262,8 @@ class GyroInputs:
     times, h [s] and n_sub the analytic tier's internal step;  tilt0, bias : (n,) the
     platform's initial tilt [rad] and accelerometer bias [m/s^2];  gravity, radius : the
     Schuler loop's [m/s^2, m];  tier : analytic | ode;  step_phase : the ODE tier's step in
-    radians of the fastest frequency."""
+    radians of the fastest frequency;  compliance : the hinge compliance's terms
+    (engine.compliance.ComplianceTerms; their line products are in terms already)."""
 
     index: np.ndarray
     g: dict[str, np.ndarray]
@@ -287,6 +289,7 @@ class GyroInputs:
     radius: float
     tier: str
     step_phase: float
+    compliance: ComplianceTerms
 
     @property
     def n(self) -> int:
@@ -336,6 +339,10 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         ph += r_ph
     psi0 = samples.get(profile.gyro.spin_phase)
     terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB, psi0)
+    comp = compliance_terms(g["mass"], g["B"], samples.get(profile.gyro.compliance_axial),
+                            samples.get(profile.gyro.compliance_radial), const.omega, psi0, (axes, amp, nu, ph), len(vib))
+    if comp.active:  # the sine lines' products, constant terms beside the lines' own
+        terms = (np.concatenate([terms[0], comp.ra], axis=1), np.concatenate([terms[1], comp.rw], axis=1))
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
     step = profile.run.output_step
@@ -351,7 +358,8 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         lines=(axes, amp, nu, ph), terms=terms,
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
-        gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile))
+        gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile),
+        compliance=comp)
 
 
 def torque_forcing(modes: loop.LoopModes, torque: np.ndarray) -> np.ndarray:
@@ -444,12 +452,20 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     # reading negated, given back after. Closed, W is the platform's own drift (the case
     # follows the rotor); the conventional wheel's W is its own precession
     sign = 1.0 if conventional or closed else -1.0
+    # the hinge compliance (the oscillogyro's only): the product of two ramps is quadratic
+    # within a piece, whose forcing takes its chord; the pieces are cut for it (split_ramps)
+    cm = inp.compliance
+    tp, lev = inp.mission.tp, inp.mission.lev
+    if cm.active and not conventional:
+        tp, lev = split_ramps(tp, lev)
+        xk = (cm.kB, cm.xu, cm.xw, cm.xz)
+    else:
+        xk = (np.zeros(n), np.zeros((n, 0), np.complex128), np.zeros((n, 0)), np.zeros(0, np.int64))
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
                             cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], ctorque, cvc, cvk,
-                            np.exp(1j * inp.psi0)),
-              Mission(inp.mission.tp, inp.mission.lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty,
-                      ra, rw),
+                            np.exp(1j * inp.psi0), *xk),
+              Mission(tp, lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty, ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
               Outputs(metrics, hw, ht, hv, hs, hm))
     hw *= sign  # the reading again
@@ -476,7 +492,7 @@ def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.n
         Column -> (n,) [-], at most 1 where the tiers agree.
     """
     const = inp.const
-    ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1])
+    ripple = ripple_bound(inp.g, const, inp.mission, inp.lines[0], inp.lines[1], inp.compliance)
     agreement = {}
     # the ripple's floor for the reading and tilt, and what it does integrated once
     # (velocity, g ripple / omega) and twice (position, g ripple / omega^2); with the
@@ -695,10 +711,13 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     y0 = np.zeros((n, N_STATE_FIXED + 2 * nf + 2 * nsv))
     y0[:, 4] = inp.tilt0
     spin = np.exp(1j * inp.psi0)  # the rotor's angle at t = 0: the lateral force's phase
+    # the hinge compliance at the force held at t = 0: -m z_c f_perp gains m^2 (c_z - c_r) f_Z f_perp,
+    # each line its products with the static force (engine.compliance.steady_forcing)
+    mzB0, vib_terms = steady_forcing(inp.compliance, const.mzB, mis.lev[:, 0, :], vib_terms)
     if inp.start == "steady" and modes is not None:
         lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
         alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
-                                (-const.mzB * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
+                                (-mzB0 * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
         x = loop.steady_state(modes, alpha, freq, inp.torque, const.omega)  # the level at t = 0 held
         y0[:, 0:2] = x[:, 0:2]
@@ -708,7 +727,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
             y0[:, 6 + 2 * nf::2] = sig.real
             y0[:, 7 + 2 * nf::2] = sig.imag
     elif inp.start == "steady":
-        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, const.mzB, spin,
+        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, mzB0, spin,
                                          mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, (fp, fr))
         y0[:, 0] = 2 * q.real
         y0[:, 1] = 2 * (const.lam * q).real
@@ -732,7 +751,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
                        full(const.zeta), modes.kappa if modes is not None else sign / const.gain, fp, fr,
-                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n)),
+                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc)),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
