@@ -40,12 +40,19 @@ Each coefficient says how it was obtained. So far:
   cross-axis coupling, and over them the nonlinearity (IEEE Std 528: the largest deviation
   from the least-squares line, of full scale). Eq. 2's softening detunes the resonance as
   the swing grows; tests/physics/test_datasheet.py checks the readings against harmonic balance.
-* **g^2 terms**: the anisoelastic drift is zero. The rigid rotor's mass centre does not move
-  under load; a compliance c_z along the spin axis and c_r across it would move it by c f
-  and give the drift -m (c_z - c_r) / H_eff per f_Z f_perp. The rigid rotor's parametric
-  terms do make a product of forces: m x_c f_perp sin(theta) acting on the static deflection
-  m x_c f_Z / (B p^2). It is of order (m x_c)^2 f_Z f_perp / (B p^2 H_eff), 1e-6 of the
-  g-drift of a 0.3 um z_c for OG1, and is not stated.
+* **g^2 terms** (gyro.compliance): the hinge's translational compliance c_z along the spin
+  axis and c_r across it moves the mass centre under the load -m f to (x_c - c_r m f_x, .,
+  z_c - c_z m f_z), and the hinge torque gains m^2 (c_z - c_r) f_x f_z: the z_c torque with
+  z_c replaced by z_c - m (c_z - c_r) f_Z. The anisoelastic drift is therefore
+  +m^2 (c_z - c_r) / H_eff about X per f_Z f_X (and about Y per f_Z f_Y), zero when
+  c_z = c_r (the mass centre then moves along f, and r x f gains nothing). The same
+  coefficient rectifies correlated axial and lateral vibration: per unit mean product
+  a_z a_x cos(phi_z - phi_x) / 2 = 1 g^2 of two sines at one frequency nu away from omega.
+  With the loop closed the servoed platform's share comes from the analytic tier (the steady
+  f = (1, 0, 1) g less f = (1, 0, 0) g); the type-2 servo hands it on whole.
+  The rigid rotor's parametric terms make a product of forces too: m x_c f_perp sin(theta)
+  acting on the static deflection m x_c f_Z / (B p^2), of order (m x_c)^2 f_Z f_perp /
+  (B p^2 H_eff), 1e-6 of the g-drift of a 0.3 um z_c for OG1; it is not stated.
 
 * **vibration rectification** (closed form, vibration.line_mean_square): the steady reading
   of a sine along the spin axis at omega and across it at 2 omega, where the demodulated
@@ -65,7 +72,7 @@ import numpy as np
 
 from oscbudget.analyses import allan
 from oscbudget.analyses.stats import quantile_ci
-from oscbudget.config.distributions import nominal
+from oscbudget.config.distributions import Dist, nominal
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
@@ -118,12 +125,13 @@ def _with_motion(profile: MissionProfile, duration: float, start: str, a: tuple[
     )
 
 
-def _platform_drift(profile: MissionProfile, samples: SampleSet) -> np.ndarray:
+def _platform_drift(profile: MissionProfile, samples: SampleSet, a_z: float = 0.0) -> np.ndarray:
     """The servoed platform's steady g-drift per unit f_X as the gyro drift that turns it so,
     complex (about X, about Y) per sample [rad/s per m/s^2]: minus the platform's rate (IEEE
     Std 1431's output = input + drift, which a servo nulls), the analytic tier in the steady
-    state of f_X = 1 g. A bias of this times the force drifts the platform as the force does."""
-    out = simulate(_with_motion(profile, 1.0, "steady", (G0, 0.0, 0.0), 0.5), samples, navigate=False,
+    state of f_X = 1 g (and f_Z = a_z [m/s^2]). A bias of this times the force drifts the
+    platform as the force does."""
+    out = simulate(_with_motion(profile, 1.0, "steady", (G0, 0.0, a_z), 0.5), samples, navigate=False,
                    histories=True)
     assert out.histories is not None
     w = -out.histories.w[:, -1] / G0  # W = X - i Y, the platform's rate
@@ -181,8 +189,18 @@ def _axial_step(profile: MissionProfile, samples: SampleSet, decay: np.ndarray) 
 
 def _at_nominal(profile: MissionProfile) -> MissionProfile:
     """The profile with the gyro's parameters at their nominal values."""
-    g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
+    g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in (*GYRO_PARAMETERS, *COMPLIANCE_FIELDS)}
     return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g))
+
+
+#: the GyroSpec fields of the hinge compliance (gyro.compliance)
+COMPLIANCE_FIELDS = ("compliance_axial", "compliance_radial")
+
+
+def _compliant(profile: MissionProfile) -> bool:
+    """Whether the profile gives the hinge a compliance (a nonzero or dispersed one)."""
+    return any(isinstance(getattr(profile.gyro, k), Dist) or getattr(profile.gyro, k) != 0
+               for k in COMPLIANCE_FIELDS)
 
 
 def sweep_rates(profile: MissionProfile) -> np.ndarray:
@@ -301,7 +319,8 @@ def rectification(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]
     return rows
 
 
-def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True) -> list[Coefficient]:
+def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True,
+                 compliant: bool | None = None) -> list[Coefficient]:
     """The datasheet's coefficients, per drawn sample.
 
     Parameters
@@ -312,6 +331,9 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
         The block's drawn inputs.
     rate_table : bool
         Include the rate sweep (rate_response), which needs the ODE tier's kernel.
+    compliant : bool, optional
+        Include the servoed platform's g^2 row (a closed loop with a hinge compliance);
+        by default where the profile gives a compliance.
 
     Returns
     -------
@@ -327,15 +349,26 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
     loop = "servoed platform" if profile.ins.closed else "open loop"
     sf_unit = "mrad/(rad/s)" if rate else "rad/rad"
     p_d = c.p * np.sqrt(1.0 - c.zeta**2)
+    # the hinge compliance's anisoelastic drift, +m^2 (c_z - c_r) / H_eff per f_Z f_perp
+    aniso = inp.compliance.mmdc / c.H
     servoed = []
     if profile.ins.closed:
         pd = _platform_drift(profile, samples)
+        if _compliant(profile) if compliant is None else compliant:
+            pa = (_platform_drift(profile, samples, G0) - pd) / G0
+            extra = [Coefficient(
+                "platform_anisoelastic_drift", "servoed platform's g^2 drift about X per f_Z f_X (and Y per f_Z f_Y), "
+                "as a gyro drift", "deg/h/g^2", DEG_H * G0**2,
+                "analytic tier, steady f = (1, 0, 1) g less (1, 0, 0) g through the platform servo", pa.real)]
+        else:
+            extra = []
         how = "analytic tier, steady f_X = 1 g through the platform servo (gyro.loop)"
         servoed = [
             Coefficient("platform_g_drift", "servoed platform's g-drift about X per f_X (and Y per f_Y), as a gyro "
                         "drift: the platform turns at minus it", "deg/h/g", DEG_H * G0, how, pd.real),
             Coefficient("platform_g_drift_cross", "servoed platform's g-drift about Y per f_X (and -X per f_Y), as "
                         "a gyro drift", "deg/h/g", DEG_H * G0, how, pd.imag),
+            *extra,
             *servo_lines(profile, c),
         ]
     return [
@@ -356,9 +389,12 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
         Coefficient("output_axis_rotation", "output-axis rotation arg G (cross-axis coupling of the raw pick-off)",
                     "deg", 180.0 / math.pi, "closed form (gyro.params)", np.angle(c.gain)),
         Coefficient("detuning", "detuning p_d - omega", "rad/s", 1.0, "closed form", p_d - c.omega),
-        Coefficient("anisoelastic_drift", "g^2 (anisoelastic) drift per f_Z f_perp", "deg/h/g^2", DEG_H * G0**2,
-                    "zero: the rigid rotor's mass centre does not move under load (module docstring)",
-                    np.zeros_like(drift)),
+        Coefficient("anisoelastic_drift", "g^2 (anisoelastic) drift about X per f_Z f_X (and about Y per f_Z f_Y)",
+                    "deg/h/g^2", DEG_H * G0**2, "closed form +m^2 (c_z - c_r) / H_eff, the hinge's compliance "
+                    "(gyro.compliance; zero when c_z = c_r; module docstring)", aniso),
+        Coefficient("rectification_correlated", "steady drift of correlated axial and lateral sines, per "
+                    "a_z a_x cos(phi_z - phi_x) / 2 = 1 g^2 (nu away from omega)", "deg/h/g^2", DEG_H * G0**2,
+                    "closed form +m^2 (c_z - c_r) / H_eff: the anisoelastic torque's mean", aniso),
         *rectification(profile, inp),
         *(rate_response(profile, samples) if rate_table else []),
     ]
@@ -542,9 +578,10 @@ def datasheet(profile: MissionProfile, n: int | None = None, rate_table: bool = 
     """
     n = n or profile.run.samples
     nominal_profile = _at_nominal(profile)
-    nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1), rate_table)
+    compliant = _compliant(profile)
+    nom = coefficients(nominal_profile, draw(nominal_profile, 0, 1), rate_table, compliant)
     drawn = draw(profile, 0, n)
-    spread = coefficients(profile, drawn, rate_table)
+    spread = coefficients(profile, drawn, rate_table, compliant)
     out: dict = {"name": profile.name, "samples": n, "coefficients": {}, "error_terms": error_terms(profile, drawn),
                  "allan": allan_deviation(profile, drawn)}
     if profile.gyro.errors is not None and out["allan"] is None:
