@@ -10,7 +10,7 @@ import numpy as np
 
 from oscbudget.config.distributions import Dist, Param, nominal
 
-__all__ = ["Aiding", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
+__all__ = ["Aiding", "Compliance", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
            "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]
 
 
@@ -65,6 +65,15 @@ class GyroErrors:
 
 
 @dataclass(frozen=True)
+class Compliance:
+    """The hinge's translational compliance (config.fields.COMPLIANCE), SI: axial c_z along
+    the spin axis, radial c_r across it [m/N]."""
+
+    axial: Param = 0.0
+    radial: Param = 0.0
+
+
+@dataclass(frozen=True)
 class GyroSpec:
     """The gyro section (config.fields.GYRO), SI. spin_phase [rad] is the rotor's angle from the
     case x axis at t = 0: a profile draws it uniform over the circle per sample unless it gives
@@ -83,10 +92,8 @@ class GyroSpec:
     z_c: Param
     spin_phase: Param = 0.0
     errors: GyroErrors | None = None
-    #: the hinge's translational compliance along the spin axis and across it [m/N]
-    #: (config.fields.COMPLIANCE); last, so that a profile without them draws as before
-    compliance_axial: Param = 0.0
-    compliance_radial: Param = 0.0
+    #: last, so that a profile without it draws as before (the sampling order)
+    compliance: Compliance = field(default_factory=Compliance)
 
 
 @dataclass(frozen=True)

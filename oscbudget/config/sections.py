@@ -14,6 +14,7 @@ from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.reader import Reader, did_you_mean
 from oscbudget.config.schema import (
     Aiding,
+    Compliance,
     Dist,
     FixSpec,
     GyroErrors,
@@ -100,7 +101,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     cm = r.section(m.get("compliance"), "gyro.compliance", F.COMPLIANCE) or {}
     comp = {k.name: r.value(cm, "gyro.compliance", k) for k in F.COMPLIANCE}
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
-                    compliance_axial=comp["axial"], compliance_radial=comp["radial"])
+                    compliance=Compliance(**comp))
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)

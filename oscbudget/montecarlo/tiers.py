@@ -339,8 +339,9 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         ph += r_ph
     psi0 = samples.get(profile.gyro.spin_phase)
     terms = vibration_terms(axes, amp, nu, ph, const.omega, const.mxB, const.mzB, psi0)
-    comp = compliance_terms(g["mass"], g["B"], samples.get(profile.gyro.compliance_axial),
-                            samples.get(profile.gyro.compliance_radial), const.omega, psi0, (axes, amp, nu, ph), len(vib))
+    hinge = profile.gyro.compliance
+    comp = compliance_terms(g["mass"], g["B"], samples.get(hinge.axial), samples.get(hinge.radial), const.omega, psi0,
+                            (axes, amp, nu, ph), len(vib))
     if comp.active:  # the sine lines' products, constant terms beside the lines' own
         terms = (np.concatenate([terms[0], comp.ra], axis=1), np.concatenate([terms[1], comp.rw], axis=1))
     mzH = g["mass"] * g["z_c"] / const.H

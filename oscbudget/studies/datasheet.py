@@ -189,18 +189,16 @@ def _axial_step(profile: MissionProfile, samples: SampleSet, decay: np.ndarray) 
 
 def _at_nominal(profile: MissionProfile) -> MissionProfile:
     """The profile with the gyro's parameters at their nominal values."""
-    g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in (*GYRO_PARAMETERS, *COMPLIANCE_FIELDS)}
-    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g))
-
-
-#: the GyroSpec fields of the hinge compliance (gyro.compliance)
-COMPLIANCE_FIELDS = ("compliance_axial", "compliance_radial")
+    g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
+    c = profile.gyro.compliance
+    hinge = dataclasses.replace(c, axial=nominal(c.axial), radial=nominal(c.radial))
+    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g, compliance=hinge))
 
 
 def _compliant(profile: MissionProfile) -> bool:
     """Whether the profile gives the hinge a compliance (a nonzero or dispersed one)."""
-    return any(isinstance(getattr(profile.gyro, k), Dist) or getattr(profile.gyro, k) != 0
-               for k in COMPLIANCE_FIELDS)
+    c = profile.gyro.compliance
+    return any(isinstance(v, Dist) or v != 0 for v in (c.axial, c.radial))
 
 
 def sweep_rates(profile: MissionProfile) -> np.ndarray:

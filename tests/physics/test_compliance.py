@@ -20,7 +20,7 @@ import pytest
 from helpers import G0, gyro_spec, profile, run_one
 
 from oscbudget.config.profile import load_profile
-from oscbudget.config.schema import RunSpec
+from oscbudget.config.schema import Compliance, RunSpec
 from oscbudget.engine.compliance import CHORD_RTOL, split_ramps
 from oscbudget.errors import ProfileError
 from oscbudget.sampling import SampleSet, saltelli_factors
@@ -61,7 +61,7 @@ def test_a_steady_force_reads_the_anisoelastic_drift(model, preset, axial, radia
     fx, fy, fz = force
     seg = [{"until": 2.0, "a_x": fx, "a_y": fy, "a_z": fz}]
     g0 = gyro_spec(preset, "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, compliance_axial=axial, compliance_radial=radial)
+    g1 = dataclasses.replace(g0, compliance=Compliance(axial, radial))
     w0 = _reading(g0, seg, model)[1][-1]
     w1 = _reading(g1, seg, model)[1][-1]
     zc_part = -g0.mass * ZC * (fx - 1j * fy) / _h(g0)  # the closed form's z_c drift
@@ -90,7 +90,7 @@ def test_equal_compliances_read_exactly_the_z_c_drift(model):
     # stiffness, see above)
     seg = [{"until": 2.0, "a_x": G0, "a_z": G0}]
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, compliance_axial=0.7e-6, compliance_radial=0.7e-6)
+    g1 = dataclasses.replace(g0, compliance=Compliance(0.7e-6, 0.7e-6))
     w0, w1 = _reading(g0, seg, model)[1], _reading(g1, seg, model)[1]
     np.testing.assert_array_equal(w1, w0)
     assert abs(w0[-1]) * DEG_H == pytest.approx(1.48091, rel=1e-4)
@@ -107,7 +107,7 @@ def test_correlated_sines_rectify(model):
     # trapezoid's error on the 2 nu ripple is below it), 1e-4 for the ODE tier (eq. 2's own
     # parametric stiffness of the compliance, m^2 dc (f_perp^2 - f_Z^2) theta, which the
     # derivation's integration found at 1e-4 too)
-    g = gyro_spec("OG3", "rate", x_c=0.0, spin_phase=0.0, compliance_axial=1.0e-6, compliance_radial=0.5e-6)
+    g = gyro_spec("OG3", "rate", x_c=0.0, spin_phase=0.0, compliance=Compliance(1.0e-6, 0.5e-6))
     nu = g.spin_rate / 3.0
     full = g.mass**2 * 0.5e-6 * (5 * G0) ** 2 / 2.0 / _h(g)
     assert full * DEG_H == pytest.approx(10.0147, rel=1e-5)
@@ -133,14 +133,14 @@ def test_the_tiers_agree_on_ramps_and_lines():
     # tier's, which integrates eq. 2 with m^2 dc f_x f_z point by point. Tolerance 2e-3 of
     # the peak reading (the tiers' judge's TIER_RTOL); the judge passes every metric but the
     # Schuler loop's (velocity and position, judged apart)
-    g = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.4, compliance_axial=2.0e-6, compliance_radial=0.4e-6)
+    g = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.4, compliance=Compliance(2.0e-6, 0.4e-6))
     segs = [{"until": 0.5, "a_z": G0}, {"until": 1.5, "a_z": -2 * G0, "a_x": 3 * G0, "ramp": 0.8},
             {"until": 2.5, "a_z": -2 * G0, "a_x": 3 * G0, "a_y": -G0}]
     vib = ({"axis": "z", "amplitude": 2 * G0, "frequency": 1.1 * g.spin_rate, "phase": 0.3},
            {"axis": "y", "amplitude": 1.5 * G0, "frequency": 0.2 * g.spin_rate, "phase": 1.0})
     _, wa = _reading(g, segs, "analytic", vibration=vib, step=0.01)
     _, wo = _reading(g, segs, "ode", vibration=vib, step=0.01)
-    g_rigid = dataclasses.replace(g, compliance_axial=0.0, compliance_radial=0.0)
+    g_rigid = dataclasses.replace(g, compliance=Compliance(0.0, 0.0))
     _, wr = _reading(g_rigid, segs, "analytic", vibration=vib, step=0.01)
     peak = np.max(np.abs(wo))
     assert np.max(np.abs(wa - wr)) > 0.1 * peak  # the compliance is a large part of the reading
@@ -175,7 +175,7 @@ def test_the_datasheet_states_the_g2_drift():
     # the same per a_z a_x cos(dphi) / 2 = 1 g^2 (closed forms, 1e-12)
     for preset, want in (("OG3", 0.80118), ("OG1", 0.1918)):
         for axial, radial, scale in ((1.0e-6, 0.5e-6, 1.0), (0.5e-6, 1.0e-6, -1.0), (0.6e-6, 0.6e-6, 0.0)):
-            g = gyro_spec(preset, "rate", compliance_axial=axial, compliance_radial=radial)
+            g = gyro_spec(preset, "rate", compliance=Compliance(axial, radial))
             prof = profile(g, [{"until": 1.0}])
             d = {c.key: c for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}), False)}
             closed = g.mass**2 * (axial - radial) / _h(g)
@@ -207,7 +207,7 @@ def test_a_dispersed_compliance_is_a_budget_row_and_a_sobol_factor(tmp_path):
     assert "gyro.compliance.axial" in saltelli_factors(p)
     rows = {c.key: c.label for c in contributors(p)}
     assert rows["gyro.compliance.axial"] == "hinge compliance, axial (along the spin axis)"
-    assert p.gyro.compliance_radial == pytest.approx(0.5e-6)
+    assert p.gyro.compliance.radial == pytest.approx(0.5e-6)
 
 
 @pytest.mark.parametrize("axial, radial, key, words", [

@@ -92,6 +92,7 @@ def _dataclass_fields(cls):
     (F.INS, S.InsSpec, {"initial_tilt_east", "accelerometer_bias_east", "accelerometer_scale_factor_east",
                         "accelerometer_misalignment_east"}),
     (F.GYRO_ERRORS, S.GyroErrors, {"axes", "correlation_time"}),
+    (F.COMPLIANCE, S.Compliance, set()),
     (F.LIMIT, S.Limit, {"line"}),
 ])
 def test_each_declared_key_is_a_field_of_its_dataclass(keys, cls, extra):
