@@ -14,6 +14,7 @@ from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.reader import Reader, did_you_mean
 from oscbudget.config.schema import (
     Aiding,
+    Compliance,
     Dist,
     FixSpec,
     GyroErrors,
@@ -97,7 +98,10 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
                     "required (or give gyro.preset: OG1, OG2 or OG3 to take it from the seed's Table 1)")
     if len(values) < len(F.GYRO_PARAMETERS) + 1:
         return None
-    return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")))
+    cm = r.section(m.get("compliance"), "gyro.compliance", F.COMPLIANCE) or {}
+    comp = {k.name: r.value(cm, "gyro.compliance", k) for k in F.COMPLIANCE}
+    return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
+                    compliance=Compliance(**comp))
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)

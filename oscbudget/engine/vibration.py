@@ -23,6 +23,7 @@ from oscbudget.gyro.params import GyroConstants
 
 if TYPE_CHECKING:
     from oscbudget.config.schema import RandomVibration
+    from oscbudget.engine.compliance import ComplianceTerms
     from oscbudget.sampling.mission import MissionArrays
 
 
@@ -213,12 +214,17 @@ def vibration_noise_rms(random: tuple[RandomVibration, ...], const: GyroConstant
 
 
 def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArrays, axes: Sequence[str],
-                 amp: Sequence[np.ndarray], nu: Sequence[np.ndarray]) -> np.ndarray:
+                 amp: Sequence[np.ndarray], nu: Sequence[np.ndarray],
+                 compliance: ComplianceTerms | None = None) -> np.ndarray:
     """A bound on what the analytic tier leaves out of the reading, per sample: the
     components the low-pass passes at less than DROP, chiefly the static deflection
-    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}), and of
-    an angular vibration's line the bar's swing at each sideband, A |K w +- nu| / (2 |D(nu +-
-    w)|), D(W) = p^2 - W^2 + 2 i zeta p W, whose images at -2 w and beyond are dropped.
+    m (x_c a_z + z_c a_lat) / (B p^2) at -omega, twice over (2 theta e^{-i psi}), the hinge
+    compliance's m^2 |c_z - c_r| a_z a_lat beside m z_c a_lat, and of an angular
+    vibration's line the bar's swing at each sideband, A |K w +- nu| / (2 |D(nu +- w)|),
+    D(W) = p^2 - W^2 + 2 i zeta p W, whose images at -2 w and beyond are dropped; and with
+    a compliance, the line products it leaves out (engine.compliance.omitted_torque, those
+    of a random vibration's lines), which may be read whole: their torque T at the hinge's
+    resonance at most, theta = T / (B 2 zeta p^2), read as 2 theta.
 
     Parameters
     ----------
@@ -255,4 +261,8 @@ def ripple_bound(g: dict[str, np.ndarray], const: GyroConstants, mis: MissionArr
                 W = f + s * w
                 swing = swing + 0.5 * np.abs(a) * np.abs(const.K * w + s * f) / np.abs(p**2 - W**2 + 2j * zp * W)
     theta = g["mass"] * (np.abs(g["x_c"]) * az + np.abs(g["z_c"]) * alat) / (g["B"] * const.p**2) + swing
-    return 2.0 * DROP * theta / np.abs(const.gain)
+    if compliance is None or not compliance.active:
+        return 2.0 * DROP * theta / np.abs(const.gain)
+    theta = theta + np.abs(compliance.mmdc) * az * alat / (g["B"] * const.p**2)
+    omitted = compliance.omitted / (g["B"] * 2.0 * const.zeta * const.p**2)
+    return 2.0 * (DROP * theta + omitted) / np.abs(const.gain)
