@@ -15,7 +15,7 @@ import numpy as np
 from oscbudget.config import fields as F
 from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
-from oscbudget.config.reader import Reader
+from oscbudget.config.reader import OUT_OF_RANGE, Reader
 from oscbudget.config.schema import Aiding, Dist, GyroErrors, InsSpec, Limit, MissionProfile, MotionSpec, nominal
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
@@ -205,9 +205,12 @@ def _check_angular_lines(r: Reader, motion: MotionSpec, omega: float, entries: A
         if node.value["type"].value != "sine":
             continue
         v = next(lines)
-        if v.kind != "force" and nominal(v.frequency) < band:
+        f = v.frequency
+        inside = f.prob_below(band) > OUT_OF_RANGE if isinstance(f, Dist) else f < band
+        if v.kind != "force" and inside:
             r.error(f"motion.vibration[{i}].frequency", node.line,
-                    f"an angular vibration at {nominal(v.frequency) / (2 * np.pi):.4g} Hz lies within the gyro's "
+                    f"an angular vibration at {nominal(f) / (2 * np.pi):.4g} Hz"
+                    f"{' (or some of its draws)' if isinstance(f, Dist) else ''} lies within the gyro's "
                     f"reading band (below {band / (2 * np.pi):.4g} Hz, {reading_band():.2f} of the spin rate): the gyro reads it as "
                     "the case's turn it is, not as an error; give a slow turn as rate_x, rate_y columns of motion.file "
                     "(run.model: ode), and angular vibration near twice the spin rate, where it rectifies")

@@ -193,6 +193,9 @@ def test_the_profile_refuses_what_it_cannot_model():
         "{axis: z, type: sine, amplitude: 1 urad, frequency: 70 Hz}": "motion.vibration[0].axis",
         "{axis: x, type: sine, amplitude: 1 kg, frequency: 70 Hz}": "motion.vibration[0].amplitude",
         "{axis: x, type: sine, amplitude: 0.01 deg/s, frequency: 5 Hz}": "motion.vibration[0].frequency",
+        # a dispersion reaching into the reading band (32.6 Hz): 70 Hz +- 10 Hz puts 1e-4 below it
+        "{axis: x, type: sine, amplitude: 0.01 deg/s, frequency: {dist: normal, mean: 70 Hz, sd: 10 Hz}}":
+            "motion.vibration[0].frequency",
         "{axis: z, type: random, psd: [[60 Hz, 1e-10 (rad/s)^2/Hz], [80 Hz, 1e-10 (rad/s)^2/Hz]]}":
             "motion.vibration[0].axis",
         "{axis: x, type: random, psd: [[60 Hz, 1e-10 (rad/s)^2/Hz], [80 Hz, 1e-3 g^2/Hz]]}":
@@ -212,6 +215,8 @@ def test_a_profile_reads_each_kind_and_a_bare_number_stays_a_force():
     for amp, kind in kinds.items():
         prof = load_profile(base.replace(line, f"    - {{axis: x, type: sine, amplitude: {amp}, frequency: 70 Hz}}"))
         assert prof.motion.vibration[0].kind == kind, amp
+    narrow = "    - {axis: x, type: sine, amplitude: 1 urad, frequency: {dist: normal, mean: 70.3 Hz, sd: 0.5 Hz}}"
+    assert load_profile(base.replace(line, narrow)).motion.vibration[0].kind == "angle"
     psd = "    - {axis: y, type: random, psd: [[60 Hz, 0.01 (deg/h)^2/Hz], [80 Hz, 0.01 (deg/h)^2/Hz]]}"
     rv = load_profile(base.replace(line, psd)).motion.random[0]
     assert rv.kind == "rate" and rv.psd[0] == pytest.approx(0.01 * (np.pi / 180 / 3600) ** 2, rel=1e-12)
