@@ -152,6 +152,26 @@ COMPLIANCE = (
                "hinge compliance, radial (across the spin axis)", default=0.0, lo=0.0, usual=USUAL_COMPLIANCE),
 )
 
+#: the gyro's temperature coefficients (docs/equations.md, "Temperature"): per kelvin of
+#: motion.temperature's change from the calibration's temperature; gas damping moves about
+#: +0.24 %/K, a hinge's modulus about -2.5e-4/K, an offset some nm/K
+USUAL_PER_K, USUAL_OFFSET_PER_K = (0.0, 1e-2), (0.0, 1e-6)
+TEMPERATURE_COEFFICIENTS = (
+    _tolerance("damping", "per_temperature", "the hinge damping's c (1 + k_d dT), e.g. '0.24 %/K' (gas damping)",
+               "damping temperature coefficient", default=0.0, usual=USUAL_PER_K),
+    _tolerance("stiffness", "per_temperature", "the hinge stiffness's k (1 + k_s dT), e.g. '-2.5e-4 /K' (the "
+               "modulus): it detunes the rotor, p^2 + k k_s dT / B", "stiffness temperature coefficient", default=0.0,
+               usual=USUAL_PER_K),
+    _tolerance("x_c", "length_per_temperature", "the mass centre's move along the bar, x_c + k_x dT, e.g. '10 nm/K'",
+               "x_c temperature coefficient", default=0.0, usual=USUAL_OFFSET_PER_K),
+    _tolerance("z_c", "length_per_temperature", "its move along the spin axis, z_c + k_z dT, e.g. '10 nm/K': the "
+               "g-drift moves by -m k_z / H_eff per g per K", "z_c temperature coefficient", default=0.0,
+               usual=USUAL_OFFSET_PER_K),
+    _tolerance("scale_factor", "per_temperature", "a direct scale-factor term k_sf dT on the reading beside "
+               "gyro.errors.scale_factor (the torquer's and pick-off's), e.g. '50 ppm/K'",
+               "scale-factor temperature coefficient", default=0.0, usual=USUAL_PER_K),
+)
+
 GYRO = (
     _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
        choices=tuple(PRESETS)),
@@ -183,6 +203,8 @@ GYRO = (
     _k("compliance", SECTION, "the hinge's translational compliance {axial, radial} [m/N]: unequal, the mass "
        "centre moves under load and the drift gains the anisoelastic term m^2 (c_z - c_r) f_Z f_perp / H_eff",
        items=COMPLIANCE),
+    _k("temperature_coefficients", SECTION, "per kelvin of motion.temperature: damping, stiffness [1/K], x_c, z_c "
+       "[m/K] and a direct scale_factor [1/K]", items=TEMPERATURE_COEFFICIENTS),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order); the spin
@@ -211,6 +233,14 @@ VIBRATION = (
        "twice the spin rate only)"),
 )
 
+TEMPERATURE = (
+    _k("until", "time", "the temperature segment ends at this mission time", default=REQUIRED, lo=0.0, lo_open=True),
+    _k("dT", "temperature_change", "the instrument's temperature less its calibration's, e.g. '5 K'", default=0.0,
+       usual=(0.0, 100.0)),
+    _k("ramp", "time", "a linear ramp from the last segment's dT (0 K before the first) over this time", default=0.0,
+       lo=0.0),
+)
+
 MOTION = (
     _k("duration", "time", "the mission's length", default=REQUIRED, lo=0.0, lo_open=True),
     _k("start", CHOICE, "steady: the gyro in the first segment since long; rest: it starts at rest at t = 0",
@@ -218,6 +248,8 @@ MOTION = (
     _k("segments", LIST, "piecewise-constant specific force (or give file)", items=SEGMENT, nonempty=True),
     _k("file", FILE, "a CSV of t, a_x, a_y, a_z (and rate_x, rate_y) with units in brackets (or give segments)"),
     _k("vibration", LIST, "sine lines and random bands on top of the motion", items=VIBRATION),
+    _k("temperature", LIST, "the instrument's temperature change from its calibration, segments {until, dT, ramp} "
+       "(or a column 'dT [K]' of motion.file); none: at calibration throughout", items=TEMPERATURE, nonempty=True),
 )
 
 FIX = ("every", "sigma")

@@ -10,7 +10,16 @@ from pathlib import Path
 from oscbudget.config import fields as F
 from oscbudget.config.distributions import DIMENSIONLESS
 from oscbudget.config.reader import Reader
-from oscbudget.config.schema import Dist, MotionSpec, Param, RandomVibration, Segment, Vibration, nominal
+from oscbudget.config.schema import (
+    Dist,
+    MotionSpec,
+    Param,
+    RandomVibration,
+    Segment,
+    TemperatureSegment,
+    Vibration,
+    nominal,
+)
 from oscbudget.config.table import read_table
 from oscbudget.config.units import UnitProblem, to_si
 from oscbudget.config.yamltree import YNode
@@ -61,10 +70,58 @@ def motion(r: Reader, node: YNode | None, base_dir: Path) -> MotionSpec | None:
                     rnd.append(item)
                 elif item:
                     vib.append(item)
+    temp = None
+    if "temperature" in m:
+        if table is not None and table.dT is not None:
+            r.error("motion.temperature", m["temperature"].line, "motion.file has a dT column already; give the "
+                    "temperature one way")
+        temp = temperature(r, m["temperature"])
     if duration is None or (segs is None and table is None):
         return None
     return MotionSpec(duration=float(duration), start=start, segments=segs, table=table, vibration=tuple(vib),
-                      random=tuple(rnd))
+                      random=tuple(rnd), temperature=temp)
+
+
+def temperature(r: Reader, node: YNode) -> tuple[TemperatureSegment, ...] | None:
+    """motion.temperature's segments: each ending after the last, a ramp shorter than its
+    segment; the last one's dT held to the mission's end.
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode
+        The list.
+
+    Returns
+    -------
+    tuple of TemperatureSegment or None
+    """
+    if not isinstance(node.value, list) or not node.value:
+        r.error("motion.temperature", node.line, "expected a non-empty list of {until, dT, ramp}, e.g. "
+                "[{until: 600 s, dT: 5 K, ramp: 300 s}]")
+        return None
+    out: list[TemperatureSegment] = []
+    prev = 0.0
+    for i, s in enumerate(node.value):
+        path = f"motion.temperature[{i}]"
+        m = r.section(s, path, F.TEMPERATURE)
+        if m is None or "until" not in m:
+            return None
+        vals = {k.name: r.value(m, path, k) for k in F.TEMPERATURE}
+        if any(v is None for v in vals.values()):
+            return None
+        until, ramp = float(vals["until"]), float(vals["ramp"])
+        if until <= prev:
+            r.error(f"{path}.until", m["until"].line, f"segment ends at {until:g} s, not after it starts ({prev:g} s)")
+            return None
+        if ramp >= until - prev and ramp > 0:
+            r.error(f"{path}.ramp", m["ramp"].line,
+                    f"ramp of {ramp:g} s is not shorter than the segment ({until - prev:g} s)")
+            return None
+        out.append(TemperatureSegment(until=until, dT=float(vals["dT"]), ramp=ramp))
+        prev = until
+    return tuple(out)
 
 
 def segments(r: Reader, node: YNode, start: str, duration: float | None) -> tuple[Segment, ...] | None:

@@ -11,7 +11,8 @@ import numpy as np
 from oscbudget.config.distributions import Dist, Param, nominal
 
 __all__ = ["Aiding", "Compliance", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
-           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]
+           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "TemperatureCoefficients", "TemperatureSegment", "Vibration",
+           "nominal"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,25 @@ class Compliance:
 
 
 @dataclass(frozen=True)
+class TemperatureCoefficients:
+    """The gyro's temperature coefficients (config.fields.TEMPERATURE_COEFFICIENTS), SI, per
+    kelvin of motion.temperature: damping k_d and stiffness k_s [1/K] (c (1 + k_d dT),
+    k (1 + k_s dT)), the offsets' k_x, k_z [m/K] and a direct scale factor k_sf [1/K]."""
+
+    damping: Param = 0.0
+    stiffness: Param = 0.0
+    x_c: Param = 0.0
+    z_c: Param = 0.0
+    scale_factor: Param = 0.0
+
+    @property
+    def given(self) -> bool:
+        """Whether any coefficient is nonzero or dispersed."""
+        return any(isinstance(v, Dist) or v != 0 for v in (self.damping, self.stiffness, self.x_c, self.z_c,
+                                                           self.scale_factor))
+
+
+@dataclass(frozen=True)
 class GyroSpec:
     """The gyro section (config.fields.GYRO), SI. spin_phase [rad] is the rotor's angle from the
     case x axis at t = 0: a profile draws it uniform over the circle per sample unless it gives
@@ -94,6 +114,8 @@ class GyroSpec:
     errors: GyroErrors | None = None
     #: last, so that a profile without it draws as before (the sampling order)
     compliance: Compliance = field(default_factory=Compliance)
+    #: last, as the compliance
+    temperature: TemperatureCoefficients = field(default_factory=TemperatureCoefficients)
 
 
 @dataclass(frozen=True)
@@ -103,6 +125,17 @@ class Segment:
     a_y: Param
     a_z: Param
     ramp: Param
+
+
+@dataclass(frozen=True)
+class TemperatureSegment:
+    """One of motion.temperature's segments (config.fields.TEMPERATURE): the change dT [K]
+    from the calibration's temperature held until `until` [s], reached by a linear ramp [s]
+    from the last segment's (0 K before the first)."""
+
+    until: float
+    dT: float
+    ramp: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -119,6 +152,8 @@ class MotionTable:
     rate_y: np.ndarray
     has_rates: bool
     sha256: str = ""  # of the file's bytes: part of the profile's hash
+    #: the instrument's temperature change from its calibration [K] (a 'dT' column), or None
+    dT: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -155,6 +190,15 @@ class MotionSpec:
     table: MotionTable | None
     vibration: tuple[Vibration, ...]
     random: tuple[RandomVibration, ...] = ()
+    #: motion.temperature's segments, or None (the table's dT column, or at calibration)
+    temperature: tuple[TemperatureSegment, ...] | None = None
+
+    @property
+    def has_temperature(self) -> bool:
+        """Whether the mission leaves the calibration's temperature anywhere."""
+        if self.temperature is not None:
+            return any(s.dT != 0 for s in self.temperature)
+        return self.table is not None and self.table.dT is not None and bool((self.table.dT != 0).any())
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""A motion file: a CSV of t, a_x, a_y, a_z (and rate_x, rate_y), units in the header's
+"""A motion file: a CSV of t, a_x, a_y, a_z (and rate_x, rate_y, dT), units in the header's
 brackets, read into SI with every row checked (the line of the first bad one named)."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from oscbudget.config.yamltree import YNode
 MAX_FILE_BYTES = 5_000_000
 
 _CSV_COLUMNS = {"t": "time", "a_x": "acceleration", "a_y": "acceleration", "a_z": "acceleration",
-                "rate_x": "angular_rate", "rate_y": "angular_rate"}
+                "rate_x": "angular_rate", "rate_y": "angular_rate", "dT": "temperature_change"}
 
 
 def _raw(r: Reader, node: YNode, base_dir: Path) -> bytes | None:
@@ -154,5 +154,8 @@ def read_table(r: Reader, node: YNode, base_dir: Path, duration: float | None) -
     arr = {k: np.asarray(data[k]) if k in data else zeros for k in ("a_x", "a_y", "a_z", "rate_x", "rate_y")}
     for a in (t, *arr.values()):
         a.setflags(write=False)
+    dT = np.asarray(data["dT"]) if "dT" in data else None  # the temperature's change [K]
+    if dT is not None:
+        dT.setflags(write=False)
     return MotionTable(path=str(node.value), t=t, has_rates="rate_x" in data or "rate_y" in data,
-                       sha256=hashlib.sha256(raw).hexdigest(), **arr)
+                       sha256=hashlib.sha256(raw).hexdigest(), **arr, dT=dT)

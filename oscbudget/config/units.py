@@ -32,6 +32,9 @@ inertia               [mass] * [length] ** 2                  0      kg m^2     
 stiffness             [mass] * [length] ** 2 / [time] ** 2    -1 0   N m/rad         '0.446 N*m/rad'
 torque                [mass] * [length] ** 2 / [time] ** 2    0      N m             '1e-4 N*m' or '5 gf*cm'
 compliance            [time] ** 2 / [mass]                    0      m/N             '1e-7 m/N' or '0.1 um/N'
+temperature_change    [temperature]                           0      K               '5 K' or '500 mK'
+per_temperature       1 / [temperature]                       0      1/K             '-2.5e-4 /K', '0.24 %/K' or '-2400 ppm/K'
+length_per_temperature  [length] / [temperature]              0      m/K             '10 nm/K'
 acceleration          [length] / [time] ** 2                  0      m/s^2           '4 g' or '50 ug'
 acceleration_psd      [length] ** 2 / [time] ** 3             0      (m/s^2)^2/Hz    '0.002 g^2/Hz'
 acceleration_density  [length] / [time] ** 1.5                0      m/s^2/sqrt(Hz)  '20 ug/sqrt(Hz)'
@@ -58,7 +61,7 @@ _G_TOKEN = re.compile(r"(?<![A-Za-z_])(m|u|µ|μ)?g(?![A-Za-z_0-9])")
 _SQRT = re.compile(r"sqrt\(([^()]*)\)")
 _G_PREFIX = {None: "", "m": "1e-3*", "u": "1e-6*", "µ": "1e-6*", "μ": "1e-6*"}
 #: the base units a profile's quantities are made of (pint's count, bit and the like are not)
-_BASES = {"meter", "gram", "second", "radian"}
+_BASES = {"meter", "gram", "second", "radian", "kelvin"}
 #: a percentile or a fraction written with a per-cent sign: '95%', '95 %', '95 percent'
 _PER_CENT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(?:%|percent)\s*$")
 
@@ -197,6 +200,9 @@ def _read(text: str, dimension: str) -> tuple[float, float]:  # noqa: C901  (one
     if odd:  # pint would skip it: '300 ∞' read as 300
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {odd.group()!r} is no part of a number or a unit")
     rewritten = _rewrite(text.strip(), dimension)
+    if "temperature" in dimension and _OFFSET_TEMPERATURE.search(rewritten):
+        raise UnitProblem(f"{expectation(dimension)}, got {text!r}: a temperature in degC or degF is a point on a "
+                          "scale, not a change; write the change in K (a change of 1 degC is 1 K, of 1 degF 5/9 K)")
     power = _power_problem(rewritten)
     if power:  # pint raises integers to their powers exactly: 9**9**9 would take hours
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {power}")
@@ -229,7 +235,7 @@ def _read(text: str, dimension: str) -> tuple[float, float]:  # noqa: C901  (one
     if other:
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: pint reads {other} there, which is no unit of "
                           "a gyro's quantities")
-    if ratio and dimension != "dimensionless" and angle == 0:  # '100 ppm*rad' is an angle
+    if ratio and dimension not in ("dimensionless", "per_temperature") and angle == 0:  # '100 ppm*rad' is an angle
         raise UnitProblem(f"{expectation(dimension)}, got {text!r}: {ratio} is a ratio, not a unit of "
                           f"{dimension.replace('_', ' ')}")
     if angle not in ANGLE_POWERS[dimension]:
@@ -240,6 +246,10 @@ def _read(text: str, dimension: str) -> tuple[float, float]:  # noqa: C901  (one
         return number, (2.0 * math.pi) ** cycles  # Hz, mHz, kHz, hertz: cycles a second
     return number, 1.0
 
+
+#: the temperature units with an offset (pint's degC, degF and their spellings): refused in a
+#: temperature change, whose zero is the calibration's temperature, not the scale's
+_OFFSET_TEMPERATURE = re.compile(r"deg_?C|deg_?F|°\s*[CF]|celsius|fahrenheit|degree_[CF]|\b[CF]\b", re.IGNORECASE)
 
 #: what a number with its unit may be written with (pint's own syntax; anything else it skips)
 _ODD_CHARACTER = re.compile("[^A-Za-z0-9 .,+\\-*/^()_%µμ°'\"\t]")

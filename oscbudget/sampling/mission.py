@@ -63,8 +63,9 @@ def mission_arrays(motion: MotionSpec, samples: SampleSet, source: str) -> Missi
         for k, c in enumerate(comps):
             both[0, :, 2 * k] = c[:-1]
             both[0, :, 2 * k + 1] = np.diff(c) / dt
-        return MissionArrays(tp=t[None, :], lev=np.ascontiguousarray(both[..., :6]),
-                             rates=np.ascontiguousarray(both[..., 6:]))
+        out = MissionArrays(tp=t[None, :], lev=np.ascontiguousarray(both[..., :6]),
+                            rates=np.ascontiguousarray(both[..., 6:]))
+        return with_temperature(out, temperature_pieces(motion))
 
     n = len(samples)
     segs = motion.segments or ()
@@ -91,7 +92,94 @@ def mission_arrays(motion: MotionSpec, samples: SampleSet, source: str) -> Missi
         for k, (v0, v1) in enumerate(row):
             lev[:, j, 2 * k] = v0
             lev[:, j, 2 * k + 1] = v1
-    return MissionArrays(tp=tp, lev=lev, rates=np.zeros((1, lev.shape[1], 4)))
+    return with_temperature(MissionArrays(tp=tp, lev=lev, rates=np.zeros((1, lev.shape[1], 4))),
+                            temperature_pieces(motion))
+
+
+def temperature_pieces(motion: MotionSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The instrument's temperature change from its calibration as pieces linear in time:
+    from motion.temperature's segments (a ramp from the last level, 0 K before the first; the
+    last level held to the end) or the table's dT column (linear between rows).
+
+    Parameters
+    ----------
+    motion : MotionSpec
+        The profile's motion section.
+
+    Returns
+    -------
+    (t0, dT0, slope) or None
+        Each piece's start [s] (the first 0), its dT there [K] and its slope [K/s]; None
+        where the mission stays at the calibration's temperature (nothing changes).
+    """
+    if not motion.has_temperature:
+        return None
+    if motion.temperature is None:
+        tab = motion.table
+        assert tab is not None and tab.dT is not None
+        t, v = tab.t, tab.dT
+        return t[:-1].copy(), v[:-1].copy(), np.diff(v) / np.diff(t)
+    starts, levels, slopes = [], [], []
+    prev_until, prev_dT = 0.0, 0.0
+    for s in motion.temperature:
+        if s.ramp > 0:
+            starts.append(prev_until)
+            levels.append(prev_dT)
+            slopes.append((s.dT - prev_dT) / s.ramp)
+        starts.append(prev_until + s.ramp)
+        levels.append(s.dT)
+        slopes.append(0.0)
+        prev_until, prev_dT = s.until, s.dT
+    return np.asarray(starts), np.asarray(levels), np.asarray(slopes)
+
+
+def with_temperature(m: MissionArrays, temp: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> MissionArrays:
+    """The mission with the temperature's change in lev's columns 6 and 7 (dT [K] at each
+    piece's start and its slope [K/s]), the pieces cut at the temperature's own breaks; the
+    mission unchanged (six columns) where temp is None.
+
+    Parameters
+    ----------
+    m : MissionArrays
+        The mission's force (and rate) pieces.
+    temp : tuple or None
+        temperature_pieces.
+
+    Returns
+    -------
+    MissionArrays
+    """
+    if temp is None:
+        return m
+    t0, v0, sl = temp
+    rows = max(m.tp.shape[0], m.lev.shape[0])
+    tp_b = np.broadcast_to(m.tp, (rows, m.tp.shape[1]))
+    end = tp_b[:, -1:]
+    cuts = np.broadcast_to(t0[None, 1:], (rows, t0.size - 1))
+    cuts = np.minimum(cuts, end)  # a break past the mission's end: a piece of no length there
+    new = np.sort(np.concatenate([tp_b, cuts], axis=1), axis=1, kind="stable")
+    if rows == 1:
+        new = np.unique(new)[None, :]
+    starts = new[:, :-1]
+    lev_b = np.broadcast_to(m.lev, (rows, *m.lev.shape[1:]))
+    rates_b = np.broadcast_to(m.rates, (rows if m.rates.shape[0] > 1 else 1, *m.rates.shape[1:]))
+    n_new = starts.shape[1]
+    lev = np.empty((rows, n_new, 8))
+    rates = np.empty((rates_b.shape[0], n_new, 4))
+    for r in range(rows):
+        p = np.clip(np.searchsorted(tp_b[r], starts[r], side="right") - 1, 0, lev_b.shape[1] - 1)
+        ds = starts[r] - tp_b[r, p]
+        for c in (0, 2, 4):
+            lev[r, :, c] = lev_b[r, p, c] + lev_b[r, p, c + 1] * ds
+            lev[r, :, c + 1] = lev_b[r, p, c + 1]
+        if r < rates.shape[0]:
+            for c in (0, 2):
+                rates[r, :, c] = rates_b[r, p, c] + rates_b[r, p, c + 1] * ds
+                rates[r, :, c + 1] = rates_b[r, p, c + 1]
+        k = np.clip(np.searchsorted(t0, starts[r], side="right") - 1, 0, t0.size - 1)
+        lev[r, :, 6] = v0[k] + sl[k] * (starts[r] - t0[k])
+        lev[r, :, 7] = sl[k]
+    return MissionArrays(tp=np.ascontiguousarray(new), lev=lev, rates=rates)
 
 
 def _check_segment(source: str, i: int, s: Segment, start: np.ndarray, until: np.ndarray,
