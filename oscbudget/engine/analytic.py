@@ -209,7 +209,9 @@ class Gyro(NamedTuple):
     e^{i psi0}, the rotor's angle at t = 0 (the spin phase); kB (ns,) the hinge compliance's
     m^2 (c_z - c_r) / B [s^2/m^2], and xu, xw (ns, nx) the lines' unit terms its static x line
     products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
-    (engine.compliance.line_units; nx = 0 without compliance)."""
+    (engine.compliance.line_units; nx = 0 without compliance); tco (ns, 4) per kelvin of the
+    piece's dT (lev's column 6, constant per piece here: engine.temperature.split_temperature):
+    d(zeta p)/dT, d(p^2)/dT, d(m x_c / B)/dT, d(m z_c / B)/dT (zeros at calibration)."""
 
     mxB: np.ndarray
     mzB: np.ndarray
@@ -229,6 +231,19 @@ class Gyro(NamedTuple):
     xu: np.ndarray
     xw: np.ndarray
     xz: np.ndarray
+    tco: np.ndarray
+
+
+@njit(cache=True, inline="always")
+def _modal_at(gy, i, dT):
+    """lam, b, m x_c / B, m z_c / B of sample i at the temperature change dT [K]: zeta p and
+    p^2 moved by their coefficients (engine.temperature.modal_at, the same in numpy)."""
+    if dT == 0.0:
+        return gy.lam[i], gy.b[i], gy.mxB[i], gy.mzB[i]
+    zp = -gy.lam[i].real + gy.tco[i, 0] * dT
+    lr, li = gy.lam[i].real, gy.lam[i].imag
+    pd = math.sqrt(lr * lr + li * li + gy.tco[i, 1] * dT - zp * zp)
+    return -zp + 1j * pd, -0.5j / pd, gy.mxB[i] + gy.tco[i, 2] * dT, gy.mzB[i] + gy.tco[i, 3] * dT
 
 
 @njit(cache=True, inline="always")
@@ -241,7 +256,11 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     The hinge compliance (engine.compliance) adds k_B f_Z (f_X - i f_Y) to the lateral slot:
     within a ramp its product is quadratic, and the slot takes its chord over the piece
     (split_ramps cuts the pieces where that matters); and k_B times the piece's f_Z or
-    f_X - i f_Y to each line's unit term in the slots after the vibration's."""
+    f_X - i f_Y to each line's unit term in the slots after the vibration's.
+
+    The temperature (lev's column 6, one dT per piece) sets the piece's modal constants
+    (_modal_at); where it differs from the last piece's, q is carried over by theta and
+    theta' (theta = 2 Re q, theta' = 2 Re(lam q)), which are continuous."""
     t0, L = span
     ra, rb, rw, nvib = forcing
     q, z, yl = state
@@ -250,12 +269,20 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     az0, az1, ax0, ax1, ay0, ay1 = (lev[il, j, 0], lev[il, j, 1], lev[il, j, 2], lev[il, j, 3], lev[il, j, 4],
                                     lev[il, j, 5])
     if st.model == MODEL_OSCILLOGYRO:
+        lam, bm, mxB, mzB = gy.lam[i], gy.b[i], gy.mxB[i], gy.mzB[i]
+        if lev.shape[2] > 6:
+            dT = lev[il, j, 6]
+            lam, bm, mxB, mzB = _modal_at(gy, i, dT)
+            if j > 0 and lev[il, j - 1, 6] != dT:  # theta, theta' continuous across the change
+                lp = _modal_at(gy, i, lev[il, j - 1, 6])[0]
+                a = q.real
+                q = a + 1j * (lam.real * a - (lp * q).real) / lam.imag
         # the lateral force acts at the rotor's angle omega t + psi0 (spin e^{i psi0}): at
         # omega with the phase psi0, as the vibration's terms already carry it
         spin = gy.spin[i]
         kB = gy.kB[i]
-        ra[0] = gy.mxB[i] * az0
-        ra[1] = (-gy.mzB[i] + kB * az0) * (ax0 - 1j * ay0) * spin
+        ra[0] = mxB * az0
+        ra[1] = (-mzB + kB * az0) * (ax0 - 1j * ay0) * spin
         rb[0] = 0.0
         rb[1] = 0.0
         nx = gy.xz.size
@@ -274,14 +301,14 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
                 closed_loop_piece(t0, 0.0, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
                                   (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, True, terms, (py[0], py[1]))
             else:
-                _, q = oscillogyro_piece(t0, 0.0, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain,
+                _, q = oscillogyro_piece(t0, 0.0, (lam, gy.omega[i], bm), inv_gain,
                                          (ra, rb, rw, nvib + 2 + nx), (gy.fpole[i], gy.fres[i]), q, z, True, terms,
                                          (pz[0], pz[1]))
             steady = False
-        rb[0] = gy.mxB[i] * az1
+        rb[0] = mxB * az1
         # the product's chord over the piece: (f_Z f_perp)(L) - (f_Z f_perp)(0), over L
         chord = az1 * (ax0 - 1j * ay0) + (az0 + az1 * L) * (ax1 - 1j * ay1)
-        rb[1] = (-gy.mzB[i] * (ax1 - 1j * ay1) + kB * chord) * spin
+        rb[1] = (-mzB * (ax1 - 1j * ay1) + kB * chord) * spin
         for k in range(nx):
             by = az1 + 0j if gy.xz[k] == 1 else ax1 - 1j * ay1
             rb[nvib + 2 + k] = kB * by * gy.xu[i, k]
@@ -289,7 +316,7 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
             nm = closed_loop_piece(t0, L, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
                                    (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, steady, terms, (py[0], py[1]))
             return nm, q
-        return oscillogyro_piece(t0, L, (gy.lam[i], gy.omega[i], gy.b[i]), inv_gain, (ra, rb, rw, nvib + 2 + nx),
+        return oscillogyro_piece(t0, L, (lam, gy.omega[i], bm), inv_gain, (ra, rb, rw, nvib + 2 + nx),
                                  (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # engine.gyro_analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)

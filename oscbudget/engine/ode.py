@@ -270,7 +270,7 @@ class _Consts(NamedTuple):
     """The gyro per lane, as Gyro names them: cB = B, iB = 1 / B, cA = C - A, ck = k,
     cc = c, cx = m x_c, cz = m z_c, can = m^2 (c_z - c_r), cwr = omega, cph = the spin phase, p2 = p^2, tzp = 2 zeta
     p, gre, gim = inv_gain, eps = the accelerometer bias; pre, pim, qre, qim (nf, lanes) the
-    low-pass's poles and residues."""
+    low-pass's poles and residues; ctc (4, lanes) Gyro.tc, per kelvin of the piece's dT."""
 
     cB: np.ndarray
     iB: np.ndarray
@@ -291,6 +291,7 @@ class _Consts(NamedTuple):
     pim: np.ndarray
     qre: np.ndarray
     qim: np.ndarray
+    ctc: np.ndarray
 
 
 class _Steps(NamedTuple):
@@ -337,7 +338,7 @@ class _Steps(NamedTuple):
 class _Drive(NamedTuple):
     """The forcing per lane: the spin phasor cw, sw at t; the vibration lines' phasors vc,
     vs, amplitudes amp and amp nu, ampd (nv, lanes); the piece's force and rate at its start
-    f0 and slopes f1 (5, lanes: f_X, f_Y, f_Z, Omega_X, Omega_Y), its start tps; fx, fy, fz
+    f0 and slopes f1 (6, lanes: f_X, f_Y, f_Z, Omega_X, Omega_Y, dT), its start tps; fx, fy, fz
     the stage's specific force and ox, oy, dox, doy the case's rate Omega_X, Omega_Y and
     its derivative there (the piece's and the angular vibration's)."""
 
@@ -458,7 +459,7 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                      np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                      np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                      np.zeros((nf, lanes)),
-                     np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)))
+                     np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((4, lanes)))
     steps = _Steps(np.zeros((ns_, 4, lanes)), np.zeros((ns_, ns_, 2, lanes)), np.zeros((ns_, 2, lanes)),
                    np.zeros((4, lanes)), np.zeros((nf, lanes)), np.zeros((nf, lanes)), np.zeros((nf, nb, lanes)),
                    np.zeros((nf, nb, lanes)), np.zeros((ns_, ncl, lanes)), np.zeros((ns_, ncl, lanes)),
@@ -468,7 +469,7 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                    np.zeros((ns_, nv, lanes)), np.ones((nv, lanes)), np.zeros((nv, lanes)), np.zeros(lanes),
                    np.zeros(lanes), np.zeros(lanes), np.zeros((nhm, 4, lanes)), np.zeros((nhm, lanes)))
     drive = _Drive(np.zeros(lanes), np.zeros(lanes), np.zeros((nv, lanes)), np.zeros((nv, lanes)),
-                   np.zeros((nv, lanes)), np.zeros((nv, lanes)), np.zeros((5, lanes)), np.zeros((5, lanes)),
+                   np.zeros((nv, lanes)), np.zeros((nv, lanes)), np.zeros((6, lanes)), np.zeros((6, lanes)),
                    np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
                    np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
     plat = _Plat(np.zeros(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes))
@@ -518,6 +519,8 @@ def _load(l0, nl, gyro, vamp, vnu, bias, start, b):
         cs.gre[ln] = gyro.inv_gain[i].real
         cs.gim[ln] = gyro.inv_gain[i].imag
         cs.eps[ln] = bias[i]
+        for j in range(4):
+            cs.ctc[j, ln] = gyro.tc[i, j]
         for j in range(nf):
             cs.pre[j, ln] = gyro.fpole[i, j].real
             cs.pim[j, ln] = gyro.fpole[i, j].imag
@@ -777,6 +780,9 @@ def _setup(l0, nl, tp, lev, rates, vnu, vph, t_out, h_target, b):
         for q, c in enumerate((0, 2)):  # Omega_X, Omega_Y
             f0[3 + q, ln] = rates[ir, j, c]
             f1[3 + q, ln] = rates[ir, j, c + 1]
+        if lev.shape[2] > 6:  # the temperature's change from the calibration's [K]
+            f0[5, ln] = lev[il, j, 6]
+            f1[5, ln] = lev[il, j, 7]
         cw[ln] = math.cos(cwr[ln] * tl + cph[ln])
         sw[ln] = math.sin(cwr[ln] * tl + cph[ln])
         for m in range(vnu.shape[1]):
@@ -992,11 +998,15 @@ def _stage_g(st, lanes, loop_closed, b):
     cw, sw, rc, rs, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.fx, dv.fy, dv.fz
     sox, soy, sdox, sdoy = dv.ox, dv.oy, dv.dox, dv.doy
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
-    can = cs.can
+    can, ctc, f0, f1, tps, t, h = cs.can, cs.ctc, dv.f0, dv.f1, dv.tps, b.clock.t, b.clock.h
     ss, gre, gim = md.sums, cs.gre, cs.gim
+    cst = RK_C[st]
     for ln in range(lanes):
         x = Xs[st, ln]
         y = Vs[st, ln]
+        # the temperature's change at the stage: c, k, m x_c, m z_c at it (the linear part
+        # p2, tzp stays at the calibration's: g carries the difference)
+        dT = f0[5, ln] + f1[5, ln] * (t[ln] + cst * h[ln] - tps[ln])
         cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
         sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
         ox = sox[ln]
@@ -1017,7 +1027,8 @@ def _stage_g(st, lanes, loop_closed, b):
                 dox += sw_[2, ln]
                 doy -= sw_[3, ln]
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln] + ctc[1, ln] * dT, cc[ln] + ctc[0, ln] * dT,
+                                  cx[ln] + ctc[2, ln] * dT, cz[ln] + ctc[3, ln] * dT, cwr[ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
@@ -1031,19 +1042,21 @@ def _stage_point(st, lanes, t, h, b):
     Xs, Vs, G = hg.Xs, hg.Vs, hg.G
     cw, sw, rc, rs, f0, f1, tps = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
-    can = cs.can
+    can, ctc = cs.can, cs.ctc
     cst = RK_C[st]
     for ln in range(lanes):
         x = Xs[st, ln]
         y = Vs[st, ln]
         ds = t[ln] + cst * h[ln] - tps[ln]
+        dT = f0[5, ln] + f1[5, ln] * ds
         force = (f0[0, ln] + f1[0, ln] * ds, f0[1, ln] + f1[1, ln] * ds, f0[2, ln] + f1[2, ln] * ds)
         s_th, c_th = small_angle_trig(x)
         cps = cw[ln] * rc[st, ln] - sw[ln] * rs[st, ln]
         sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
         rate = (f0[3, ln] + f1[3, ln] * ds, f0[4, ln] + f1[4, ln] * ds, f1[3, ln], f1[4, ln])
         acc = hinge_acceleration(x, y, s_th, c_th, cps, sps, force, rate,
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln] + ctc[1, ln] * dT, cc[ln] + ctc[0, ln] * dT,
+                                  cx[ln] + ctc[2, ln] * dT, cz[ln] + ctc[3, ln] * dT, cwr[ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
@@ -1441,7 +1454,9 @@ class Gyro(NamedTuple):
     (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0;
     with a type-2 servo its system in the case frame (gyro.loop.ServoMatrices), sA (ns, S, S),
     sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without);
-    aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]."""
+    aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]; tc (ns, 4) per
+    kelvin of the mission's dT (lev's column 6): dc/dT, dk/dT, d(m x_c)/dT, d(m z_c)/dT
+    (gyro.temperature_coefficients; zeros at the calibration's temperature)."""
 
     B: np.ndarray
     CmA: np.ndarray
@@ -1461,6 +1476,7 @@ class Gyro(NamedTuple):
     sc: np.ndarray
     st: np.ndarray
     aniso: np.ndarray
+    tc: np.ndarray
 
 
 class Start(NamedTuple):

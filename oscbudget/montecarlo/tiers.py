@@ -28,6 +28,7 @@ from oscbudget.engine.compliance import ComplianceTerms, compliance_terms, split
 from oscbudget.engine.gyro_analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHASE, integrate, step_for
 from oscbudget.engine.schuler import MAX_STEP
+from oscbudget.engine.temperature import TemperatureTerms, modal_at, split_temperature
 from oscbudget.engine.vibration import ripple_bound
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro import loop
@@ -263,7 +264,8 @@ class GyroInputs:
     platform's initial tilt [rad] and accelerometer bias [m/s^2];  gravity, radius : the
     Schuler loop's [m/s^2, m];  tier : analytic | ode;  step_phase : the ODE tier's step in
     radians of the fastest frequency;  compliance : the hinge compliance's terms
-    (engine.compliance.ComplianceTerms; their line products are in terms already)."""
+    (engine.compliance.ComplianceTerms; their line products are in terms already);
+    temperature : the temperature coefficients drawn (engine.temperature.TemperatureTerms)."""
 
     index: np.ndarray
     g: dict[str, np.ndarray]
@@ -290,6 +292,7 @@ class GyroInputs:
     tier: str
     step_phase: float
     compliance: ComplianceTerms
+    temperature: TemperatureTerms
 
     @property
     def n(self) -> int:
@@ -356,7 +359,26 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
         gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile),
-        compliance=comp)
+        compliance=comp, temperature=temperature_terms(profile, samples, mis))
+
+
+def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionArrays) -> TemperatureTerms:
+    """The block's temperature coefficients drawn; refused (ProfileError) where the analytic
+    tier's closed loop would need its modes at another temperature."""
+    tc = profile.gyro.temperature
+    n = samples.index.size
+    v = {k: np.broadcast_to(samples.get(getattr(tc, k)), (n,)).astype(float)
+         for k in ("damping", "stiffness", "x_c", "z_c", "scale_factor")}
+    active = mis.lev.shape[2] > 6 and tc.given
+    if active and profile.run.model == "analytic" and profile.ins.closed and (np.any(v["damping"]) or
+                                                                            np.any(v["stiffness"])):
+        key = "damping" if np.any(v["damping"]) else "stiffness"
+        src = getattr(tc, key)
+        raise ProfileError([Problem(f"gyro.temperature_coefficients.{key}", src.line if isinstance(src, Dist) else None,
+                                    "the analytic tier's closed platform loop keeps its modes at the calibration's "
+                                    "temperature; give run.model: ode (eq. 2 with the loop), or ins.platform_loop: "
+                                    "open")], profile.source)
+    return TemperatureTerms(**v, active=bool(active))
 
 
 def torque_forcing(modes: loop.LoopModes, torque: np.ndarray) -> np.ndarray:
@@ -458,10 +480,16 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
         xk = (cm.kB, cm.xu, cm.xw, cm.xz)
     else:
         xk = (np.zeros(n), np.zeros((n, 0), np.complex128), np.zeros((n, 0)), np.zeros(0, np.int64))
+    # the temperature: each piece at its midpoint's (engine.temperature.split_temperature)
+    tco = np.zeros((n, 4))
+    if lev.shape[2] > 6:
+        tp, lev = split_temperature(tp, lev)
+        if inp.temperature.active and not conventional:
+            tco = inp.temperature.analytic(inp.g, -const.lam.real)
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
                             cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], ctorque, cvc, cvk,
-                            np.exp(1j * inp.psi0), *xk),
+                            np.exp(1j * inp.psi0), *xk, tco),
               Mission(tp, lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty, ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
               Outputs(metrics, hw, ht, hv, hs, hm))
@@ -711,9 +739,14 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     # the hinge compliance at the force held at t = 0: -m z_c f_perp gains m^2 (c_z - c_r) f_Z f_perp,
     # each line its products with the static force (engine.compliance.steady_forcing)
     mzB0, vib_terms = steady_forcing(inp.compliance, const.mzB, mis.lev[:, 0, :], vib_terms)
+    lam0, b0, mxB0 = const.lam, const.b, const.mxB
+    if inp.temperature.active:  # the steady state at the temperature at t = 0 (the loop's modes stay at calibration)
+        lam0, b0, mxB0, mzT = modal_at(const.lam, const.mxB, const.mzB, inp.temperature.analytic(g, -const.lam.real),
+                                       mis.lev[:, 0, 6])
+        mzB0 = mzB0 + (mzT - const.mzB)
     if inp.start == "steady" and modes is not None:
         lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
-        alpha = np.concatenate([(const.mxB * lev0[:, 0])[:, None],
+        alpha = np.concatenate([(mxB0 * lev0[:, 0])[:, None],
                                 (-mzB0 * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
         x = loop.steady_state(modes, alpha, freq, inp.torque, const.omega)  # the level at t = 0 held
@@ -724,10 +757,10 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
             y0[:, 6 + 2 * nf::2] = sig.real
             y0[:, 7 + 2 * nf::2] = sig.imag
     elif inp.start == "steady":
-        q, z, u, _ = linear_steady_state(const.lam, const.omega, const.b, const.K, const.mxB, mzB0, spin,
-                                         mis.lev[:, 0, :], mis.rates[:, 0, :], *vib_terms, (fp, fr))
+        q, z, u, _ = linear_steady_state(lam0, const.omega, b0, const.K, mxB0, mzB0, spin,
+                                         mis.lev[:, 0, :6], mis.rates[:, 0, :], *vib_terms, (fp, fr))
         y0[:, 0] = 2 * q.real
-        y0[:, 1] = 2 * (const.lam * q).real
+        y0[:, 1] = 2 * (lam0 * q).real
         y0[:, 6::2] = z.real
         y0[:, 7::2] = z.imag
         if not rate_mode:  # aligned to the mean reading, as in the analytic tier (the platform at minus it)
@@ -748,7 +781,9 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
                        full(const.zeta), modes.kappa if modes is not None else sign / const.gain, fp, fr,
-                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc)),
+                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc),
+                       inp.temperature.ode(g, full(2 * const.zeta * g["B"] * const.p)) if inp.temperature.active
+                       else np.zeros((n, 4))),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
