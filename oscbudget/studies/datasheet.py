@@ -442,8 +442,54 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
                     "a_z a_x cos(phi_z - phi_x) / 2 = 1 g^2 (nu away from omega)", "deg/h/g^2", DEG_H * G0**2,
                     "closed form +m^2 (c_z - c_r) / H_eff: the anisoelastic torque's mean", aniso),
         *rectification(profile, inp),
+        *(temperature_rows(profile, inp) if profile.gyro.temperature.given else []),
         *(rate_response(profile, samples) if rate_table else []),
     ]
+
+
+def temperature_rows(profile: MissionProfile, inp: GyroInputs) -> list[Coefficient]:
+    """The temperature coefficients (gyro.temperature_coefficients) per sample, first order
+    about the calibration's temperature (docs/equations.md, "Temperature").
+
+    Rate mode: G_r = K omega / D, D = p^2 - omega^2 + 2 i zeta p omega, so
+    d ln G_r / dT = -(dD/dT) / D with dD/dT = k k_s / B + 2 i omega zeta p k_d: its real part
+    the scale-factor TC (-k_d / (1 + (Delta / zeta p)^2) for the damping alone), its imaginary
+    part the output axis's turn. Displacement mode: G_d = -i K omega / (2 p_d), so
+    -d ln p_d / dT = -(k k_s / B - 2 k_d (zeta p)^2) / (2 p_d^2). The direct scale_factor
+    coefficient adds to either. The bias TC is -m k_z / H_eff per g; open loop in rate mode
+    the g-drift is also read through G_r(T) / G_r(0), which turns and scales it."""
+    c, g, tt = inp.const, inp.g, inp.temperature
+    zp = c.zeta * c.p
+    rate = profile.gyro.mode == "rate"
+    dD = tt.stiffness * g["stiffness"] / g["B"] + 2j * c.omega * zp * tt.damping
+    D = c.p**2 - c.omega**2 + 2j * zp * c.omega
+    p_d2 = c.p**2 - zp**2
+    if rate:
+        dlng = -dD / D
+        sf, how = dlng.real, "closed form -Re(dD/dT / D), D = p^2 - omega^2 + 2 i zeta p omega, plus scale_factor"
+    else:
+        dlng = -(tt.stiffness * g["stiffness"] / g["B"] - 2 * tt.damping * zp**2) / (2 * p_d2) + 0j
+        sf, how = dlng.real, "closed form -d ln p_d / dT (G_d = -i K omega / (2 p_d)), plus scale_factor"
+    rows = [
+        Coefficient("temperature_g_drift", "g-drift's temperature coefficient about X per f_X (and Y per f_Y), "
+                    "from the z_c coefficient", "deg/h/g/K", DEG_H * G0, "closed form -m k_z / H_eff",
+                    -g["mass"] * tt.z_c / c.H),
+        Coefficient("temperature_scale_factor", "scale factor's temperature coefficient (calibrated at dT = 0)",
+                    "ppm/K", 1e6, how, sf + tt.scale_factor),
+        Coefficient("temperature_output_rotation", "output axis's turn per kelvin", "deg/K", 180.0 / math.pi,
+                    "closed form -Im(dD/dT / D)" if rate else "zero: G_d's phase does not move", dlng.imag),
+    ]
+    if rate and not profile.ins.closed:
+        drift = -g["mass"] * g["z_c"] / c.H * dlng  # D G_r(T) / G_r(0): W = X - i Y per f_X
+        rows += [
+            Coefficient("temperature_g_drift_turn", "open loop: the g-drift's change per kelvin about X per f_X, "
+                        "read through G_r(T) / G_r(0)", "deg/h/g/K", DEG_H * G0,
+                        "closed form -m z_c / H_eff times d ln G_r / dT (the type-2 closed loop removes it)",
+                        drift.real),
+            Coefficient("temperature_g_drift_turn_cross", "open loop: the same about Y per f_X (and -X per f_Y)",
+                        "deg/h/g/K", DEG_H * G0, "closed form, as above", -drift.imag),
+        ]
+    return rows
 
 
 #: the error terms as the datasheet shows them: key -> (label, unit, shown per SI)
