@@ -24,6 +24,7 @@ from oscbudget.config.schema import (
     Param,
     RunSpec,
     ServoSpec,
+    TemperatureCoefficients,
 )
 from oscbudget.config.yamltree import YNode
 

@@ -378,6 +378,12 @@ def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionA
                                     "the analytic tier's closed platform loop keeps its modes at the calibration's "
                                     "temperature; give run.model: ode (eq. 2 with the loop), or ins.platform_loop: "
                                     "open")], profile.source)
+    if active and np.any(v["scale_factor"]):  # the datasheet's row only, as yet
+        src = tc.scale_factor
+        raise ProfileError([Problem("gyro.temperature_coefficients.scale_factor", src.line if isinstance(src, Dist)
+                                    else None, "a direct scale-factor temperature coefficient is shown by the "
+                                    "datasheet but not yet carried into a run's reading; leave it out of a run "
+                                    "with motion.temperature")], profile.source)
     return TemperatureTerms(**v, active=bool(active))
 
 

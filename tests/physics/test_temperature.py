@@ -1,0 +1,221 @@
+"""The instrument's temperature (motion.temperature, gyro.temperature_coefficients) through
+both tiers and the datasheet, against closed forms derived apart from the code
+(docs/equations.md, "Temperature"; the numbers were also checked by a direct scipy
+integration of eq. 2, derive36 section 3).
+
+The closed forms: c -> c (1 + k_d dT), k -> k (1 + k_s dT), z_c -> z_c + k_z dT, the
+calibration kept at dT = 0. A rate gyro reads through G_r = K omega / D(omega),
+D = p^2 - omega^2 + 2 i zeta p omega, so a steady g-drift read at dT is the drift at
+calibration times D(0) / D(T) exactly (quasi-static). To first order the scale factor's TC is
+-[k_d (zeta p)^2 + Delta dDelta/dT] / ((zeta p)^2 + Delta^2), Delta = p_d - omega,
+dDelta/dT = k k_s / (2 B p): -k_d for a tuned rotor only, -k_d / (1 + (Delta / zeta p)^2) in
+general.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from helpers import G0, constants, gyro_spec, profile, run_one
+
+from oscbudget.config.profile import load_profile
+from oscbudget.config.schema import RunSpec, TemperatureCoefficients, TemperatureSegment
+from oscbudget.engine.temperature import DT_PIECE, split_temperature
+from oscbudget.errors import ProfileError
+from oscbudget.sampling import SampleSet
+from oscbudget.studies import datasheet
+
+DEG_H = 180.0 / math.pi * 3600.0
+ZC = 0.3e-6
+KD, KS = 0.0024, -2.5e-4
+
+
+def _reading(g, model, temp, duration=30.0, step=0.5):
+    prof = profile(g, [{"until": duration, "a_x": G0}], start="steady", step=step)
+    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=temp),
+                               run=RunSpec(samples=1, seed=0, model=model, output_step=step, design="random",
+                                           budget_samples=1000))
+    out = run_one(prof)
+    return out.histories.t, out.histories.w[0]
+
+
+def _ratio_closed(g, kd, ks, dT):
+    """D(0) / D(T): the rate gyro's reading at dT over its reading at calibration."""
+    c = constants(g)
+    zp = c.zeta * c.p
+    d0 = c.p**2 - g.spin_rate**2 + 2j * zp * g.spin_rate
+    d1 = c.p**2 + g.stiffness * ks * dT / g.B - g.spin_rate**2 + 2j * zp * (1 + kd * dT) * g.spin_rate
+    return d0 / d1
+
+
+def _first_order_sf(g, kd, ks):
+    """The scale factor's TC, first order, in the derivation's form (Delta = p_d - omega)."""
+    c = constants(g)
+    zp = c.zeta * c.p
+    delta = c.p * math.sqrt(1 - c.zeta**2) - g.spin_rate
+    dd = g.stiffness * ks / (2 * g.B * c.p)
+    return -(kd * zp**2 + delta * dd) / (zp**2 + delta**2)
+
+
+def test_the_closed_forms_printed_numbers():
+    # derive36 section 3: OG3 -2395 ppm/K (damping), -2.274 deg/K (stiffness, 1 K step), OG1
+    # -1.0 ppm/K; the tuned limit -k_d; OG3's detuning -0.01141 rad/s/K
+    og3, og1 = gyro_spec("OG3", "rate"), gyro_spec("OG1", "rate")
+    assert _first_order_sf(og3, KD, 0.0) * 1e6 == pytest.approx(-2395, abs=1)
+    assert _first_order_sf(og1, KD, 0.0) * 1e6 == pytest.approx(-1.0, abs=0.1)
+    c = constants(og3)
+    assert og3.stiffness * KS / (2 * og3.B * c.p) == pytest.approx(-0.01141, rel=1e-3)
+    assert math.degrees(np.angle(_ratio_closed(og3, 0.0, KS, 1.0))) == pytest.approx(-2.2741, abs=1e-4)
+    tuned = gyro_spec("OG3", "rate", tuned=True)
+    assert _first_order_sf(tuned, KD, 0.0) == pytest.approx(-KD, rel=1e-3)  # p = omega: p_d - omega = O(zeta^2)
+
+
+@pytest.mark.parametrize("preset, mode, tuned", [("OG3", "rate", False), ("OG1", "rate", False),
+                                                 ("OG3", "rate", True), ("OG3", "displacement", False)])
+def test_datasheet_rows_follow_the_closed_forms(preset, mode, tuned):
+    # first order, to 1e-3 of each: the rate SF TC in the derivation's form (general, and the
+    # tuned limit -k_d), the output rotation's d arg G_r / dT = zeta p dDelta/dT / ((zeta p)^2
+    # + Delta^2), displacement -k k_s / (2 B p^2) (+51.6 ppm/K OG3), bias -m k_z / H
+    g = gyro_spec(preset, mode, tuned=tuned, z_c=ZC,
+                  temperature=TemperatureCoefficients(damping=KD, stiffness=KS, z_c=10e-9))
+    rows = {r.key: float(r.values[0]) for r in datasheet.coefficients(
+        profile(g, [{"until": 1.0}]), SampleSet(index=np.arange(1), values={}), rate_table=False)}
+    c = constants(g)
+    H = (g.B + g.C - g.A) * g.spin_rate
+    assert rows["temperature_g_drift"] * G0 * DEG_H == pytest.approx(-g.mass * 10e-9 / H * G0 * DEG_H, rel=1e-12)
+    if preset == "OG3":
+        assert rows["temperature_g_drift"] * G0 * DEG_H == pytest.approx(-0.04936, abs=1e-5)
+    if mode == "rate":
+        # the exact D's first order, by a difference of the exact ratio at 1e-5 K (to 1e-4 of
+        # it); the derivation's (zeta p - i Delta) form to 5 % (its O(Delta / omega, zeta^2))
+        r = _ratio_closed(g, KD, KS, 1e-5)
+        assert rows["temperature_scale_factor"] == pytest.approx((abs(r) - 1) / 1e-5, rel=1e-4)
+        assert rows["temperature_output_rotation"] == pytest.approx(np.angle(r) / 1e-5, rel=1e-4, abs=1e-9)
+        assert rows["temperature_scale_factor"] == pytest.approx(_first_order_sf(g, KD, KS), rel=5e-2)
+        if tuned:
+            assert rows["temperature_scale_factor"] == pytest.approx(-KD, rel=1e-3)  # the tuned limit
+    else:
+        want = -g.stiffness * KS / (2 * g.B * c.p**2)
+        assert rows["temperature_scale_factor"] == pytest.approx(want, rel=1e-3)
+        assert want * 1e6 == pytest.approx(51.6, abs=0.1)
+
+
+def test_the_open_loop_g_drift_turn():
+    # derive36: OG3, z_c 0.3 um, k_s -2.5e-4/K: -0.05871 deg/h/g per K across the force
+    g = gyro_spec("OG3", "rate", z_c=ZC, temperature=TemperatureCoefficients(stiffness=KS))
+    rows = {r.key: float(r.values[0]) for r in datasheet.coefficients(
+        profile(g, [{"until": 1.0}]), SampleSet(index=np.arange(1), values={}), rate_table=False)}
+    assert rows["temperature_g_drift_turn_cross"] * G0 * DEG_H == pytest.approx(-0.0587, abs=2e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, tol", [("analytic", 1e-9), ("ode", 1e-6)])
+@pytest.mark.parametrize("kd, ks", [(KD, 0.0), (0.0, KS), (KD, KS)])
+def test_a_constant_temperature_reads_the_drift_through_g_r(model, tol, kd, ks):
+    # OG3 rate, z_c 0.3 um, 1 g along X, dT = 1 K from t = 0 (steady start at it): the
+    # reading over the calibration's is D(0) / D(T) exactly. Tolerance of the ratio: 1e-9
+    # (analytic: exact in a constant piece) and 1e-6 (ODE: eq. 2 in full, its parametric
+    # terms and integration error; 2e-8 seen)
+    g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
+    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(damping=kd, stiffness=ks))
+    w0 = _reading(g0, model, None)[1][-1]
+    w1 = _reading(g1, model, (TemperatureSegment(30.0, 1.0),))[1][-1]
+    assert abs(w1 / w0 - _ratio_closed(g0, kd, ks, 1.0)) < tol
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["analytic", "ode"])
+def test_the_offset_coefficient_moves_the_drift(model):
+    # k_z 10 nm/K at dT = 2 K: z_c 0.3 um -> 0.32 um, the drift by 20/300 (to 1e-6 analytic,
+    # 1e-4 ODE: the parametric stiffness m z_c f_Z sin(theta) of the full eq. 2)
+    g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
+    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(z_c=10e-9))
+    w0 = _reading(g0, model, None, duration=10.0)[1][-1]
+    w1 = _reading(g1, model, (TemperatureSegment(10.0, 2.0),), duration=10.0)[1][-1]
+    assert abs(w1 / w0 - (ZC + 20e-9) / ZC) < (1e-6 if model == "analytic" else 1e-4)
+
+
+@pytest.mark.slow
+def test_a_ramp_through_both_tiers():
+    # a 2 K ramp over 20 s, held to 40 s: the analytic tier holds each piece at its
+    # midpoint's temperature (at most DT_PIECE = 0.01 K a piece), the ODE tier integrates the
+    # ramp itself. They agree along the ramp to the quasi-static bound |dU/dT| DT_PIECE / 2
+    # (OG3: about 2e-3 of the reading per K, so 1e-5 of it) plus the ODE's 1e-6; after the
+    # ramp both settle on D(0) / D(2 K)
+    g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
+    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(damping=KD, stiffness=KS))
+    temp = (TemperatureSegment(40.0, 2.0, ramp=20.0),)
+    w0 = _reading(g0, "analytic", None, duration=40.0)[1][-1]
+    _, wa = _reading(g1, "analytic", temp, duration=40.0)
+    _, wo = _reading(g1, "ode", temp, duration=40.0)
+    assert np.max(np.abs(wa - wo)) < 2e-5 * abs(w0)
+    assert abs(wa[-1] / w0 - _ratio_closed(g0, KD, KS, 2.0)) < 1e-6
+
+
+def test_split_temperature_bounds_each_piece():
+    tp = np.array([[0.0, 10.0, 30.0]])
+    lev = np.zeros((1, 2, 8))
+    lev[0, 0, 1] = 0.5  # an a_z ramp, kept exact
+    lev[0, 1, 6], lev[0, 1, 7] = 0.0, 0.1  # 2 K over 20 s
+    t2, l2 = split_temperature(tp, lev)
+    assert t2.shape[1] - 1 == 1 + int(round(2.0 / DT_PIECE))
+    L = np.diff(t2[0])
+    assert np.all(L[1:] * 0.1 <= DT_PIECE * (1 + 1e-9))
+    mids = t2[0, 1:-1] + 0.5 * L[1:] - 10.0
+    np.testing.assert_allclose(l2[0, 1:, 6], 0.1 * mids, rtol=1e-12)
+    np.testing.assert_allclose(l2[0, 0, 0] + l2[0, 0, 1] * 10.0, 5.0)
+
+
+_BASE = """
+name: t
+gyro: {preset: OG3, mode: rate, z_c: 0.3 um%s}
+motion:
+  duration: 10 s
+  segments: [{until: 10 s, a_x: 1 g}]
+%s
+run: {samples: 4, output_step: 0.5 s}
+ins: {platform_loop: open}
+"""
+
+
+def _load(tmp_path, gyro_extra="", motion_extra=""):
+    p = tmp_path / "p.yaml"
+    p.write_text(_BASE % (gyro_extra, motion_extra))
+    return load_profile(p)
+
+
+@pytest.mark.parametrize("text, key", [
+    ("  temperature: [{until: 10 s, dT: 5 degC}]", "motion.temperature[0].dT"),
+    ("  temperature: [{until: 10 s, dT: 5 m}]", "motion.temperature[0].dT"),
+    ("  temperature: [{until: 5 s, dT: 1 K}, {until: 4 s, dT: 2 K}]", "motion.temperature[1].until"),
+    ("  temperature: [{until: 5 s, dT: 1 K, ramp: 6 s}]", "motion.temperature[0].ramp"),
+])
+def test_the_reader_refuses_with_key_and_line(tmp_path, text, key):
+    with pytest.raises(ProfileError) as e:
+        _load(tmp_path, motion_extra=text)
+    assert key in str(e.value)
+    assert any(p.line is not None for p in e.value.problems)
+
+
+def test_the_reader_refuses_a_coefficient_in_the_wrong_unit(tmp_path):
+    with pytest.raises(ProfileError) as e:
+        _load(tmp_path, gyro_extra=", temperature_coefficients: {z_c: 10 nm}")
+    assert "gyro.temperature_coefficients.z_c" in str(e.value)
+
+
+def test_the_reader_takes_the_documented_units(tmp_path):
+    prof = _load(tmp_path, ", temperature_coefficients: {damping: 0.24 %/K, stiffness: -2.5e-4 /K, z_c: 10 nm/K}",
+                 "  temperature: [{until: 10 s, dT: 500 mK, ramp: 2 s}]")
+    tc = prof.gyro.temperature
+    assert (tc.damping, tc.stiffness, tc.z_c) == pytest.approx((0.0024, -2.5e-4, 1e-8))
+    assert prof.motion.temperature == (TemperatureSegment(10.0, 0.5, 2.0),)
+
+
+def test_a_dispersed_coefficient_is_a_factor(tmp_path):
+    prof = _load(tmp_path, ", temperature_coefficients: {z_c: {dist: normal, mean: 10 nm/K, sd: 2 nm/K}}",
+                 "  temperature: [{until: 10 s, dT: 5 K}]")
+    names = [d.path for d in prof.dispersed()]
+    assert "gyro.temperature_coefficients.z_c" in names
