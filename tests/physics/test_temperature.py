@@ -140,19 +140,28 @@ def test_the_offset_coefficient_moves_the_drift(model):
 
 @pytest.mark.slow
 def test_a_ramp_through_both_tiers():
-    # a 2 K ramp over 20 s, held to 40 s: the analytic tier holds each piece at its
+    # a 2 K ramp over 20 s, held to 60 s: the analytic tier holds each piece at its
     # midpoint's temperature (at most DT_PIECE = 0.01 K a piece), the ODE tier integrates the
-    # ramp itself. They agree along the ramp to the quasi-static bound |dU/dT| DT_PIECE / 2
-    # (OG3: about 2e-3 of the reading per K, so 1e-5 of it) plus the ODE's 1e-6; after the
-    # ramp both settle on D(0) / D(2 K)
+    # ramp itself. They agree along the ramp to the quasi-static bound |d ln G_r / dT|
+    # DT_PIECE / 2 of the reading (OG3: |dD/dT / D| = 0.040 /K, mostly the output axis's
+    # turn, so 2.0e-4; the first piece's steady start, at 0.005 K, meets it) plus the ODE's
+    # 1e-6; after the ramp both settle on D(0) / D(2 K) (to 1e-6 and 2e-6: the ramp's lag,
+    # 0.1 K/s over 1 / (zeta p) = 4 s at 0.04 /K, has decayed for 40 s, e^-10 of it)
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
     g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(damping=KD, stiffness=KS))
-    temp = (TemperatureSegment(40.0, 2.0, ramp=20.0),)
-    w0 = _reading(g0, "analytic", None, duration=40.0)[1][-1]
-    _, wa = _reading(g1, "analytic", temp, duration=40.0)
-    _, wo = _reading(g1, "ode", temp, duration=40.0)
-    assert np.max(np.abs(wa - wo)) < 2e-5 * abs(w0)
+    temp = (TemperatureSegment(60.0, 2.0, ramp=20.0),)
+    c = constants(g0)
+    zp = c.zeta * c.p
+    D = c.p**2 - g0.spin_rate**2 + 2j * zp * g0.spin_rate
+    dD = g0.stiffness * KS / g0.B + 2j * g0.spin_rate * zp * KD
+    bound = abs(dD / D) * DT_PIECE / 2
+    assert bound == pytest.approx(2.0e-4, rel=0.02)
+    w0 = _reading(g0, "analytic", None, duration=60.0)[1][-1]
+    _, wa = _reading(g1, "analytic", temp, duration=60.0)
+    _, wo = _reading(g1, "ode", temp, duration=60.0)
+    assert np.max(np.abs(wa - wo)) < (1.01 * bound + 1e-6) * abs(w0)
     assert abs(wa[-1] / w0 - _ratio_closed(g0, KD, KS, 2.0)) < 1e-6
+    assert abs(wo[-1] / w0 - _ratio_closed(g0, KD, KS, 2.0)) < 2e-6
 
 
 def test_split_temperature_bounds_each_piece():
@@ -219,3 +228,84 @@ def test_a_dispersed_coefficient_is_a_factor(tmp_path):
                  "  temperature: [{until: 10 s, dT: 5 K}]")
     names = [d.path for d in prof.dispersed()]
     assert "gyro.temperature_coefficients.z_c" in names
+
+
+def test_a_dispersed_coefficient_is_a_budget_row_and_each_sample_reads_its_own(tmp_path):
+    # k_z normal(10, 2) nm/K at dT = 2 K, OG3 rate open loop, 1 g along X, analytic tier:
+    # each sample's drift is -m (z_c + k_z dT) f / H_eff (W's sign that of the z_c drift), to
+    # 1e-6 of it (the steady reading at the end of 10 s: exact in a constant piece)
+    from oscbudget.montecarlo.run import simulate
+    from oscbudget.sampling import draw, saltelli_factors
+    from oscbudget.studies.breakdown import contributors
+
+    prof = _load(tmp_path, ", spin_phase: 0, temperature_coefficients: {z_c: {dist: normal, mean: 10 nm/K, "
+                 "sd: 2 nm/K}}", "  temperature: [{until: 10 s, dT: 2 K}]")
+    assert "gyro.temperature_coefficients.z_c" in saltelli_factors(prof)
+    rows = {c.key: c.label for c in contributors(prof)}
+    assert rows["gyro.temperature_coefficients.z_c"] == "z_c temperature coefficient"
+    s = draw(prof, 0, 4)
+    kz = s.get(prof.gyro.temperature.z_c)
+    assert np.ptp(kz) > 0
+    w = simulate(prof, s, histories=True, navigate=False).histories.w[:, -1]
+    g = prof.gyro
+    H = (g.B + g.C - g.A) * g.spin_rate
+    want = -g.mass * (ZC + kz * 2.0) * G0 / H
+    sign = np.sign((w / want).real)
+    np.testing.assert_allclose(w, sign * want, rtol=1e-6)
+
+
+def test_absent_keys_leave_the_mission_as_it_was():
+    # no motion.temperature: six columns, the pieces of the force alone (so every kernel takes
+    # the path it took before; tests/pipeline/test_stored_numbers.py checks the numbers)
+    from oscbudget.sampling.mission import mission_arrays
+
+    g = gyro_spec("OG3", "rate", temperature=TemperatureCoefficients(damping=KD))
+    prof = profile(g, [{"until": 5.0, "a_x": G0}, {"until": 10.0, "a_z": G0, "ramp": 1.0}])
+    m = mission_arrays(prof.motion, SampleSet(index=np.arange(2), values={}), "t")
+    assert m.lev.shape[2] == 6 and m.tp.shape[1] == 4
+
+
+def test_a_csv_column_gives_the_temperature(tmp_path):
+    from oscbudget.sampling.mission import mission_arrays
+
+    (tmp_path / "m.csv").write_text("t [s],a_x [g],dT [mK]\n0,1,0\n10,1,2000\n20,1,2000\n")
+    p = tmp_path / "p.yaml"
+    p.write_text("name: t\ngyro: {preset: OG3, mode: rate}\nmotion: {duration: 20 s, file: m.csv}\n"
+                 "run: {samples: 1, output_step: 1 s}\n")
+    prof = load_profile(p)
+    m = mission_arrays(prof.motion, SampleSet(index=np.arange(1), values={}), "t")
+    np.testing.assert_allclose(m.lev[0, :, 6:], [[0.0, 0.2], [2.0, 0.0]])
+    p.write_text(p.read_text().replace("file: m.csv", "file: m.csv, temperature: [{until: 20 s, dT: 1 K}]"))
+    with pytest.raises(ProfileError) as e:
+        load_profile(p)
+    assert "motion.temperature" in str(e.value) and "dT column" in str(e.value)
+
+
+def test_the_analytic_closed_loop_refuses_damping_and_stiffness():
+    from oscbudget.montecarlo.tiers import gyro_inputs
+
+    g = gyro_spec("OG3", "rate", temperature=TemperatureCoefficients(stiffness=KS))
+    prof = profile(g, [{"until": 10.0, "a_x": G0}], platform_loop="closed")
+    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=(TemperatureSegment(10.0, 1.0),)))
+    with pytest.raises(ProfileError) as e:
+        gyro_inputs(prof, SampleSet(index=np.arange(1), values={}))
+    assert "gyro.temperature_coefficients.stiffness" in str(e.value) and "run.model: ode" in str(e.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, tol", [("analytic", 1e-6), ("ode", 1e-4)])
+def test_the_closed_loop_platform_drift_follows_the_offset(model, tol):
+    # the servoed platform's drift (type-2: the whole g-drift, whatever the gyro's gain) at
+    # dT = 2 K, k_z 10 nm/K: (z_c + 20 nm) / z_c times its drift at calibration (analytic
+    # 1e-6: a steady piece; ODE 1e-4, eq. 2's parametric terms, as the compliance's tests)
+    g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
+    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(z_c=10e-9))
+
+    def drift(g, temp):
+        prof = profile(g, [{"until": 10.0, "a_x": G0}], start="steady", step=0.5, platform_loop="closed")
+        prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=temp),
+                                   run=RunSpec(samples=1, seed=0, model=model, output_step=0.5, design="random",
+                                               budget_samples=1000))
+        return run_one(prof).histories.w[0][-1]
+
+    assert abs(drift(g1, (TemperatureSegment(10.0, 2.0),)) / drift(g0, None) - (ZC + 20e-9) / ZC) < tol
