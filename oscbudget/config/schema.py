@@ -115,7 +115,7 @@ class GyroSpec:
     #: last, so that a profile without it draws as before (the sampling order)
     compliance: Compliance = field(default_factory=Compliance)
     #: last, as the compliance
-    temperature: TemperatureCoefficients = field(default_factory=TemperatureCoefficients)
+    temperature_coefficients: TemperatureCoefficients = field(default_factory=TemperatureCoefficients)
 
 
 @dataclass(frozen=True)

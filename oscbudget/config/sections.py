@@ -104,7 +104,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     tm = r.section(m.get("temperature_coefficients"), "gyro.temperature_coefficients", F.TEMPERATURE_COEFFICIENTS) or {}
     tc = {k.name: r.value(tm, "gyro.temperature_coefficients", k) for k in F.TEMPERATURE_COEFFICIENTS}
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
-                    compliance=Compliance(**comp), temperature=TemperatureCoefficients(**tc))
+                    compliance=Compliance(**comp), temperature_coefficients=TemperatureCoefficients(**tc))
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)

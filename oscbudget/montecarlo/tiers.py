@@ -365,7 +365,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionArrays) -> TemperatureTerms:
     """The block's temperature coefficients drawn; refused (ProfileError) where the analytic
     tier's closed loop would need its modes at another temperature."""
-    tc = profile.gyro.temperature
+    tc = profile.gyro.temperature_coefficients
     n = samples.index.size
     v = {k: np.broadcast_to(samples.get(getattr(tc, k)), (n,)).astype(float)
          for k in ("damping", "stiffness", "x_c", "z_c", "scale_factor")}

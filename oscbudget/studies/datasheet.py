@@ -197,7 +197,10 @@ def _at_nominal(profile: MissionProfile) -> MissionProfile:
     g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
     c = profile.gyro.compliance
     hinge = dataclasses.replace(c, axial=nominal(c.axial), radial=nominal(c.radial))
-    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g, compliance=hinge))
+    tc = profile.gyro.temperature_coefficients
+    temp = dataclasses.replace(tc, **{f.name: nominal(getattr(tc, f.name)) for f in dataclasses.fields(tc)})
+    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g, compliance=hinge,
+                                                                 temperature_coefficients=temp))
 
 
 def _compliant(profile: MissionProfile) -> bool:
@@ -442,7 +445,7 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
                     "a_z a_x cos(phi_z - phi_x) / 2 = 1 g^2 (nu away from omega)", "deg/h/g^2", DEG_H * G0**2,
                     "closed form +m^2 (c_z - c_r) / H_eff: the anisoelastic torque's mean", aniso),
         *rectification(profile, inp),
-        *(temperature_rows(profile, inp) if profile.gyro.temperature.given else []),
+        *(temperature_rows(profile, inp) if profile.gyro.temperature_coefficients.given else []),
         *(rate_response(profile, samples) if rate_table else []),
     ]
 

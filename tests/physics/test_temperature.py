@@ -80,7 +80,7 @@ def test_datasheet_rows_follow_the_closed_forms(preset, mode, tuned):
     # tuned limit -k_d), the output rotation's d arg G_r / dT = zeta p dDelta/dT / ((zeta p)^2
     # + Delta^2), displacement -k k_s / (2 B p^2) (+51.6 ppm/K OG3), bias -m k_z / H
     g = gyro_spec(preset, mode, tuned=tuned, z_c=ZC,
-                  temperature=TemperatureCoefficients(damping=KD, stiffness=KS, z_c=10e-9))
+                  temperature_coefficients=TemperatureCoefficients(damping=KD, stiffness=KS, z_c=10e-9))
     rows = {r.key: float(r.values[0]) for r in datasheet.coefficients(
         profile(g, [{"until": 1.0}]), SampleSet(index=np.arange(1), values={}), rate_table=False)}
     c = constants(g)
@@ -105,7 +105,7 @@ def test_datasheet_rows_follow_the_closed_forms(preset, mode, tuned):
 
 def test_the_open_loop_g_drift_turn():
     # derive36: OG3, z_c 0.3 um, k_s -2.5e-4/K: -0.05871 deg/h/g per K across the force
-    g = gyro_spec("OG3", "rate", z_c=ZC, temperature=TemperatureCoefficients(stiffness=KS))
+    g = gyro_spec("OG3", "rate", z_c=ZC, temperature_coefficients=TemperatureCoefficients(stiffness=KS))
     rows = {r.key: float(r.values[0]) for r in datasheet.coefficients(
         profile(g, [{"until": 1.0}]), SampleSet(index=np.arange(1), values={}), rate_table=False)}
     assert rows["temperature_g_drift_turn_cross"] * G0 * DEG_H == pytest.approx(-0.0587, abs=2e-4)
@@ -120,7 +120,7 @@ def test_a_constant_temperature_reads_the_drift_through_g_r(model, tol, kd, ks):
     # (analytic: exact in a constant piece) and 1e-6 (ODE: eq. 2 in full, its parametric
     # terms and integration error; 2e-8 seen)
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(damping=kd, stiffness=ks))
+    g1 = dataclasses.replace(g0, temperature_coefficients=TemperatureCoefficients(damping=kd, stiffness=ks))
     w0 = _reading(g0, model, None)[1][-1]
     w1 = _reading(g1, model, (TemperatureSegment(30.0, 1.0),))[1][-1]
     assert abs(w1 / w0 - _ratio_closed(g0, kd, ks, 1.0)) < tol
@@ -132,7 +132,7 @@ def test_the_offset_coefficient_moves_the_drift(model):
     # k_z 10 nm/K at dT = 2 K: z_c 0.3 um -> 0.32 um, the drift by 20/300 (to 1e-6 analytic,
     # 1e-4 ODE: the parametric stiffness m z_c f_Z sin(theta) of the full eq. 2)
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(z_c=10e-9))
+    g1 = dataclasses.replace(g0, temperature_coefficients=TemperatureCoefficients(z_c=10e-9))
     w0 = _reading(g0, model, None, duration=10.0)[1][-1]
     w1 = _reading(g1, model, (TemperatureSegment(10.0, 2.0),), duration=10.0)[1][-1]
     assert abs(w1 / w0 - (ZC + 20e-9) / ZC) < (1e-6 if model == "analytic" else 1e-4)
@@ -148,7 +148,7 @@ def test_a_ramp_through_both_tiers():
     # 1e-6; after the ramp both settle on D(0) / D(2 K) (to 1e-6 and 2e-6: the ramp's lag,
     # 0.1 K/s over 1 / (zeta p) = 4 s at 0.04 /K, has decayed for 40 s, e^-10 of it)
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(damping=KD, stiffness=KS))
+    g1 = dataclasses.replace(g0, temperature_coefficients=TemperatureCoefficients(damping=KD, stiffness=KS))
     temp = (TemperatureSegment(60.0, 2.0, ramp=20.0),)
     c = constants(g0)
     zp = c.zeta * c.p
@@ -218,7 +218,7 @@ def test_the_reader_refuses_a_coefficient_in_the_wrong_unit(tmp_path):
 def test_the_reader_takes_the_documented_units(tmp_path):
     prof = _load(tmp_path, ", temperature_coefficients: {damping: 0.24 %/K, stiffness: -2.5e-4 /K, z_c: 10 nm/K}",
                  "  temperature: [{until: 10 s, dT: 500 mK, ramp: 2 s}]")
-    tc = prof.gyro.temperature
+    tc = prof.gyro.temperature_coefficients
     assert (tc.damping, tc.stiffness, tc.z_c) == pytest.approx((0.0024, -2.5e-4, 1e-8))
     assert prof.motion.temperature == (TemperatureSegment(10.0, 0.5, 2.0),)
 
@@ -244,7 +244,7 @@ def test_a_dispersed_coefficient_is_a_budget_row_and_each_sample_reads_its_own(t
     rows = {c.key: c.label for c in contributors(prof)}
     assert rows["gyro.temperature_coefficients.z_c"] == "z_c temperature coefficient"
     s = draw(prof, 0, 4)
-    kz = s.get(prof.gyro.temperature.z_c)
+    kz = s.get(prof.gyro.temperature_coefficients.z_c)
     assert np.ptp(kz) > 0
     w = simulate(prof, s, histories=True, navigate=False).histories.w[:, -1]
     g = prof.gyro
@@ -259,7 +259,7 @@ def test_absent_keys_leave_the_mission_as_it_was():
     # the path it took before; tests/pipeline/test_stored_numbers.py checks the numbers)
     from oscbudget.sampling.mission import mission_arrays
 
-    g = gyro_spec("OG3", "rate", temperature=TemperatureCoefficients(damping=KD))
+    g = gyro_spec("OG3", "rate", temperature_coefficients=TemperatureCoefficients(damping=KD))
     prof = profile(g, [{"until": 5.0, "a_x": G0}, {"until": 10.0, "a_z": G0, "ramp": 1.0}])
     m = mission_arrays(prof.motion, SampleSet(index=np.arange(2), values={}), "t")
     assert m.lev.shape[2] == 6 and m.tp.shape[1] == 4
@@ -284,7 +284,7 @@ def test_a_csv_column_gives_the_temperature(tmp_path):
 def test_the_analytic_closed_loop_refuses_damping_and_stiffness():
     from oscbudget.montecarlo.tiers import gyro_inputs
 
-    g = gyro_spec("OG3", "rate", temperature=TemperatureCoefficients(stiffness=KS))
+    g = gyro_spec("OG3", "rate", temperature_coefficients=TemperatureCoefficients(stiffness=KS))
     prof = profile(g, [{"until": 10.0, "a_x": G0}], platform_loop="closed")
     prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=(TemperatureSegment(10.0, 1.0),)))
     with pytest.raises(ProfileError) as e:
@@ -299,7 +299,7 @@ def test_the_closed_loop_platform_drift_follows_the_offset(model, tol):
     # dT = 2 K, k_z 10 nm/K: (z_c + 20 nm) / z_c times its drift at calibration (analytic
     # 1e-6: a steady piece; ODE 1e-4, eq. 2's parametric terms, as the compliance's tests)
     g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
-    g1 = dataclasses.replace(g0, temperature=TemperatureCoefficients(z_c=10e-9))
+    g1 = dataclasses.replace(g0, temperature_coefficients=TemperatureCoefficients(z_c=10e-9))
 
     def drift(g, temp):
         prof = profile(g, [{"until": 10.0, "a_x": G0}], start="steady", step=0.5, platform_loop="closed")
@@ -309,3 +309,12 @@ def test_the_closed_loop_platform_drift_follows_the_offset(model, tol):
         return run_one(prof).histories.w[0][-1]
 
     assert abs(drift(g1, (TemperatureSegment(10.0, 2.0),)) / drift(g0, None) - (ZC + 20e-9) / ZC) < tol
+
+
+def test_the_datasheet_of_a_dispersed_coefficient(tmp_path):
+    # the sheet's nominal is the closed form at the nominal k_z; its percentiles spread
+    prof = _load(tmp_path, ", temperature_coefficients: {z_c: {dist: normal, mean: 10 nm/K, sd: 2 nm/K}}")
+    row = datasheet.datasheet(prof, n=64, rate_table=False)["coefficients"]["temperature_g_drift"]
+    assert row["unit"] == "deg/h/g/K"
+    assert row["nominal"] == pytest.approx(-0.04936, abs=1e-5)
+    assert row["p05"] > row["p50"] > row["p95"] or row["p05"] < row["p50"] < row["p95"]
