@@ -234,6 +234,38 @@ def run_problems(profile: MissionProfile) -> list[Problem]:
     if table is not None and (np.any(table.rate_x) or np.any(table.rate_y)) and profile.run.model == "analytic":
         out.append(Problem("motion.file", None, "the rate_x, rate_y columns (case turn rates) are integrated by the "
                                               "ODE tier only; run with --model ode (or run.model: ode)"))
+    tc = profile.gyro.temperature_coefficients
+    if profile.motion.has_temperature and tc.given:
+        out += temperature_problems(profile, tc)
+    return out
+
+
+def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
+    """What a run with motion.temperature cannot take of gyro.temperature_coefficients: a
+    direct scale-factor coefficient (the datasheet states it; a run's reading does not carry
+    it yet), and on the analytic tier with the proportional servo the damping's and the
+    stiffness's, whose loop modes it keeps at the calibration's temperature (its steady share
+    F of the drift depends on them; the type-2 servo's, F = 1, does not, so it takes them:
+    the gyro's own modes move, the loop's transient stays at calibration)."""
+    out = []
+    def given(v: Any) -> bool:
+        return isinstance(v, Dist) or v != 0
+
+    def line(v: Any) -> int | None:
+        return v.line if isinstance(v, Dist) else None
+
+    if given(tc.scale_factor):
+        out.append(Problem("gyro.temperature_coefficients.scale_factor", line(tc.scale_factor),
+                           "a direct scale-factor temperature coefficient is shown by the datasheet but not yet "
+                           "carried into a run's reading; leave it out of a profile with motion.temperature"))
+    closed, proportional = profile.ins.closed, profile.ins.servo.kind == "proportional"
+    for key in ("damping", "stiffness"):
+        v = getattr(tc, key)
+        if given(v) and profile.run.model == "analytic" and closed and proportional:
+            out.append(Problem(f"gyro.temperature_coefficients.{key}", line(v),
+                               "the analytic tier keeps the proportional servo's loop at the calibration's "
+                               "temperature, and that loop's steady share of the drift depends on it; give "
+                               "run.model: ode (eq. 2 with the loop), or the type-2 servo"))
     return out
 
 

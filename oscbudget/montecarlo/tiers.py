@@ -19,7 +19,7 @@ import numpy as np
 
 from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.metrics import ENGINE_COLUMNS, engine_metric_names
-from oscbudget.config.profile import run_problems
+from oscbudget.config.profile import run_problems, temperature_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
@@ -363,27 +363,16 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
 
 
 def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionArrays) -> TemperatureTerms:
-    """The block's temperature coefficients drawn; refused (ProfileError) where the analytic
-    tier's closed loop would need its modes at another temperature."""
+    """The block's temperature coefficients drawn; refused (ProfileError) as
+    config.profile.run_problems refuses them."""
     tc = profile.gyro.temperature_coefficients
     n = samples.index.size
     v = {k: np.broadcast_to(samples.get(getattr(tc, k)), (n,)).astype(float)
          for k in ("damping", "stiffness", "x_c", "z_c", "scale_factor")}
     active = mis.lev.shape[2] > 6 and tc.given
-    if active and profile.run.model == "analytic" and profile.ins.closed and (np.any(v["damping"]) or
-                                                                            np.any(v["stiffness"])):
-        key = "damping" if np.any(v["damping"]) else "stiffness"
-        src = getattr(tc, key)
-        raise ProfileError([Problem(f"gyro.temperature_coefficients.{key}", src.line if isinstance(src, Dist) else None,
-                                    "the analytic tier's closed platform loop keeps its modes at the calibration's "
-                                    "temperature; give run.model: ode (eq. 2 with the loop), or ins.platform_loop: "
-                                    "open")], profile.source)
-    if active and np.any(v["scale_factor"]):  # the datasheet's row only, as yet
-        src = tc.scale_factor
-        raise ProfileError([Problem("gyro.temperature_coefficients.scale_factor", src.line if isinstance(src, Dist)
-                                    else None, "a direct scale-factor temperature coefficient is shown by the "
-                                    "datasheet but not yet carried into a run's reading; leave it out of a run "
-                                    "with motion.temperature")], profile.source)
+    problems = temperature_problems(profile, tc) if active else []
+    if problems:  # config.profile.run_problems refuses them before a run
+        raise ProfileError(problems, profile.source)
     return TemperatureTerms(**v, active=bool(active))
 
 

@@ -281,15 +281,36 @@ def test_a_csv_column_gives_the_temperature(tmp_path):
     assert "motion.temperature" in str(e.value) and "dT column" in str(e.value)
 
 
-def test_the_analytic_closed_loop_refuses_damping_and_stiffness():
-    from oscbudget.montecarlo.tiers import gyro_inputs
+def test_the_analytic_proportional_loop_refuses_damping_and_stiffness_and_the_type_2_takes_them():
+    # the analytic tier keeps the closed loop's modes at calibration: the proportional law's
+    # steady share F of the drift depends on them, so validate and the run refuse it there; the
+    # type-2 servo's F = 1 does not, so its steady drift is the offset's alone, as at calibration
+    from oscbudget.api import load_profile
+    from oscbudget.config.profile import run_problems
+    from oscbudget.montecarlo.run import simulate
+    from oscbudget.sampling import draw
 
-    g = gyro_spec("OG3", "rate", temperature_coefficients=TemperatureCoefficients(stiffness=KS))
-    prof = profile(g, [{"until": 10.0, "a_x": G0}], platform_loop="closed")
-    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=(TemperatureSegment(10.0, 1.0),)))
+    text = """name: t
+gyro: {preset: OG3, mode: rate, damping_ratio: 1.3e-3, x_c: 0 um, z_c: 0.3 um, spin_phase: 0,
+       temperature_coefficients: {stiffness: -2.5e-4 /K, damping: 0.24 %/K}}
+motion:
+  duration: 20 s
+  segments: [{until: 20 s, a_x: 1 g}]
+  temperature: [{until: 20 s, dT: 5 K}]
+ins: {servo: {type: SERVO}}
+run: {samples: 1, seed: 1, output_step: 1 s}
+"""
+    prop = load_profile(text.replace("SERVO", "proportional"))
+    keys = [p.path for p in run_problems(prop)]
+    assert keys == ["gyro.temperature_coefficients.damping", "gyro.temperature_coefficients.stiffness"]
     with pytest.raises(ProfileError) as e:
-        gyro_inputs(prof, SampleSet(index=np.arange(1), values={}))
-    assert "gyro.temperature_coefficients.stiffness" in str(e.value) and "run.model: ode" in str(e.value)
+        simulate(prop, draw(prop, 0, 1), navigate=False)
+    assert "run.model: ode" in str(e.value)
+    hot = load_profile(text.replace("SERVO", "type-2"))
+    assert run_problems(hot) == []
+    cold = load_profile(text.replace("SERVO", "type-2").replace("dT: 5 K", "dT: 0 K"))
+    w = [simulate(p, draw(p, 0, 1), histories=True, navigate=False).histories.w[0, -1] for p in (hot, cold)]
+    assert w[0] == pytest.approx(w[1], rel=1e-9)
 
 
 @pytest.mark.slow
