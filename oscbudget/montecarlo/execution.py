@@ -95,6 +95,19 @@ def _start_resource_tracker() -> None:
         signal.signal(signal.SIGHUP, old)
 
 
+def _end_of_results(pool: ProcessPoolExecutor) -> None:
+    """Close this process's end for writing of the pool's result pipe, once its workers are
+    killed. The pool's thread may be reading a result that a killed worker had half sent (a
+    chunk's columns are many pipe buffers long); this process holds the pipe's other end
+    too, so without this the thread waits for the rest for ever, and shutdown(wait=True)
+    with it: a Ctrl-C that never ends the run. With no writer left the thread reads the end
+    of the pipe, finds the pool broken and stops."""
+    queue = getattr(pool, "_result_queue", None)  # a multiprocessing SimpleQueue (3.11 to 3.14)
+    writer = getattr(queue, "_writer", None)
+    if writer is not None:
+        writer.close()
+
+
 class Processes:
     """`workers` local processes (spawned, so no thread pool is forked), one numba thread
     each, started for each map; results come back in task order. The workers ignore Ctrl-C,
@@ -112,7 +125,11 @@ class Processes:
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_start_worker, initargs=(fn, shared))
         try:
-            yield from pool.map(_call, list(tasks))
+            # submitted one by one, not by pool.map, whose iterator cancels the futures left when
+            # it is stopped: the pool's thread then fails on them as it breaks (InvalidStateError)
+            futures = [pool.submit(_call, t) for t in tasks]
+            for f in futures:
+                yield f.result()
         except BrokenProcessPool:
             raise WorkerLost("a worker process died under a chunk (killed, or out of memory; from a Python script, "
                              "the workers import it again: call oscbudget.run under `if __name__ == \"__main__\":`)"
@@ -120,6 +137,7 @@ class Processes:
         except BaseException:  # Ctrl-C, an error, or the caller stopped: do not finish the chunks in hand
             for proc in list((getattr(pool, "_processes", None) or {}).values()):  # 3.14: kill_workers()
                 proc.kill()  # they ignore SIGTERM
+            _end_of_results(pool)
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
