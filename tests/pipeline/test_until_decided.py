@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -138,26 +139,37 @@ def _cli(out: Path, *more: str):
                                     "-q", *more])
 
 
-def test_the_run_grows_until_decided_and_is_the_single_run_of_its_size(tmp_path):
+@pytest.fixture(scope="module")
+def grown(tmp_path_factory):
+    """og2-rate grown from 100 samples until decided, uninterrupted: the folder (one run for
+    the tests below, which each check it against another way to the same samples)."""
+    out = tmp_path_factory.mktemp("grown") / "seq"
+    r = _cli(out, "--samples", "100", "--gate", "--until-decided")
+    assert r.exit_code == 1, r.output
+    return out
+
+
+def test_the_run_grows_until_decided_and_is_the_single_run_of_its_size(grown, tmp_path):
     # og2-rate's P95 <= 93 m at 0.9 is about 8 % over (P95 100 m on its first 800 samples): undecided
     # at 100 .. 400 samples, failed at 800
-    r = _cli(tmp_path / "seq", "--samples", "100", "--gate", "--until-decided")
-    assert r.exit_code == 1, r.output
-    s = json.loads((tmp_path / "seq" / "summary.json").read_text())
+    s = json.loads((grown / "summary.json").read_text())
     record = s["gate"]["until_decided"]
     assert record["looks"] == [100, 200, 400, 800, 1600] and record["stopped_at"] == 800 and record["decided"]
     (limit,) = s["gate"]["limits"]
     assert limit["samples"] == 800 and math.isclose(limit["confidence"], 1 - 0.1 * 0.25, rel_tol=1e-12)
     assert s["samples"] == 800
     assert _cli(tmp_path / "one", "--samples", "800").exit_code == 0
-    assert (tmp_path / "seq" / "samples.parquet").read_bytes() == (tmp_path / "one" / "samples.parquet").read_bytes()
+    assert (grown / "samples.parquet").read_bytes() == (tmp_path / "one" / "samples.parquet").read_bytes()
     # resumed on a folder whose run was stopped at its 400-sample look: the looks before it are
     # judged on its first samples, and the run grows on from there to the same verdict
     r = _cli(tmp_path / "one", "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1 and "stopped at 800" in r.output, r.output  # the finished run is its own last look
-    # a run grown plainly past the looks: it is not cut back, the looks before its samples are
-    # not taken (their shares unspent) and the first at or past them judges it at its own share
-    assert _cli(tmp_path / "more", "--samples", "1600").exit_code == 0
+    # a run grown plainly past the looks (the 800-sample run grown to 1,600, which test_grow
+    # checks is the single run of that size): it is not cut back, the looks before its samples
+    # are not taken (their shares unspent) and the first at or past them judges it at its own share
+    shutil.copytree(tmp_path / "one", tmp_path / "more")
+    assert _cli(tmp_path / "more", "--samples", "1600", "--resume").exit_code == 0
+    assert json.loads((tmp_path / "more" / "summary.json").read_text())["samples"] == 1600
     r = _cli(tmp_path / "more", "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1 and "stopped at 1600" in r.output, r.output
     (limit,) = json.loads((tmp_path / "more" / "summary.json").read_text())["gate"]["limits"]
@@ -187,9 +199,11 @@ def test_the_options_are_refused_where_they_make_no_sense(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_signal_mid_growth_then_resume_gives_the_uninterrupted_verdict_and_files(tmp_path):
+def test_a_signal_mid_growth_then_resume_gives_the_uninterrupted_verdict_and_files(grown, tmp_path):
     # hostile: Ctrl-C while the run grows to its third look (400 samples, 2 workers, chunks of
-    # 50); the same command with --resume finishes that look from the chunks kept and goes on
+    # 13, each about 59 kB, so a worker may be killed half-way through sending one: the pool once
+    # waited for the rest for ever); the same command with --resume finishes that look from the
+    # chunks kept and goes on
     import os
     import signal
     import subprocess
@@ -214,8 +228,6 @@ def test_a_signal_mid_growth_then_resume_gives_the_uninterrupted_verdict_and_fil
     assert "--resume" in err and not (out / "summary.json").exists()
     r = _cli(out, "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1 and "stopped at 800" in r.output, r.output
-    whole = tmp_path / "whole"
-    assert _cli(whole, "--samples", "100", "--gate", "--until-decided").exit_code == 1
-    assert (out / "samples.parquet").read_bytes() == (whole / "samples.parquet").read_bytes()
-    a, b = (json.loads((d / "summary.json").read_text())["gate"] for d in (out, whole))
+    assert (out / "samples.parquet").read_bytes() == (grown / "samples.parquet").read_bytes()
+    a, b = (json.loads((d / "summary.json").read_text())["gate"] for d in (out, grown))
     assert a["until_decided"] == b["until_decided"] and a["limits"] == b["limits"]
