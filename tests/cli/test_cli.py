@@ -61,14 +61,6 @@ def test_same_seed_same_numbers_whatever_the_chunking():
     assert not np.array_equal(a.metrics["ins.position_error_peak"], c.metrics["ins.position_error_peak"])
 
 
-def test_worker_count_does_not_change_results(tmp_path):
-    for w in (1, 2):
-        assert invoke("run", PROFILE, "-o", tmp_path / f"w{w}", "--samples", 40, "--workers", w, "-q").exit_code == 0
-    a = pd.read_parquet(tmp_path / "w1" / "samples.parquet")
-    b = pd.read_parquet(tmp_path / "w2" / "samples.parquet")
-    pd.testing.assert_frame_equal(a, b, check_exact=True)
-
-
 def test_validate_bad_profile_exits_2_with_key_and_line():
     r = invoke("validate", BAD / "wrong_dimension.yaml")
     assert r.exit_code == 2

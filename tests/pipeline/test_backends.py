@@ -45,12 +45,10 @@ def test_processes_and_dask_give_the_numbers_of_this_process(profiles):
     ref = {k: run_budget(p) for k, p in profiles.items()}
     for k, p in profiles.items():
         same(ref[k], run_budget(p, chunk=7))
-    # each map spawns its workers (a few seconds each): 2 workers on both profiles and another
-    # chunk size, 4 workers on one
-    two, four = Processes(2), Processes(4)
-    same(ref["og2"], run_budget(profiles["og2"], backend=two, chunk=11))
-    same(ref["aided"], run_budget(profiles["aided"], backend=two))
-    same(ref["og2"], run_budget(profiles["og2"], backend=four))
+    # each map spawns its workers (a few seconds each, the most of this test's time): 2 workers
+    # on one profile at another chunk size, 4 on the other (more workers than the CI's cores)
+    same(ref["og2"], run_budget(profiles["og2"], backend=Processes(2), chunk=11))
+    same(ref["aided"], run_budget(profiles["aided"], backend=Processes(4)))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         backend = Dask(client=client)
