@@ -101,11 +101,13 @@ def test_a_tolerance_no_step_meets_is_refused_with_what_was_measured(monkeypatch
     assert "run.ode_tolerance" in text and "1e-10 is not met" in text and "at 1.3 rad" in text
 
 
-def _write(tmp_path, run_line):
+def _write(tmp_path, run_line, duration=None):
     src = (ROOT / "profiles" / "og1-turn-ode.yaml").read_text()
     (tmp_path / "og1-turn.csv").write_text((ROOT / "profiles" / "og1-turn.csv").read_text())
     text = src.replace("run: {samples: 256, seed: 3, model: ode, output_step: 0.5 s}", run_line)
     assert text != src
+    if duration is not None:
+        text = text.replace("duration: 40 s", f"duration: {duration}")
     path = tmp_path / "p.yaml"
     path.write_text(text)
     return path, text.splitlines().index(run_line.splitlines()[-1]) + 1
@@ -125,8 +127,11 @@ def test_a_bad_tolerance_is_refused_naming_the_key_and_its_line(tmp_path, value,
 def test_through_the_command_line_the_step_is_chosen_once_and_the_numbers_do_not_depend_on_the_workers(tmp_path):
     # 12 samples of the shipped ODE profile with ode_tolerance 1e-6, in this process and on
     # 2 workers, and 1 sample: summary.json and the report say the step and its measured error; samples
-    # 0 .. 11 are the same bit for bit on both, and sample 0 the same in the 1-sample run.
-    path, _ = _write(tmp_path, "run: {samples: 12, seed: 3, model: ode, output_step: 0.5 s, ode_tolerance: 1e-6}")
+    # 0 .. 11 are the same bit for bit on both, and sample 0 the same in the 1-sample run. The
+    # mission is cut to its first 8 s (the pull-up's 3 g step at 5 s inside): the step's choice and
+    # its independence of the workers do not need the rest, which took 4/5 of the test's time.
+    path, _ = _write(tmp_path, "run: {samples: 12, seed: 3, model: ode, output_step: 0.5 s, ode_tolerance: 1e-6}",
+                     duration="8 s")
     outs = {}
     for name, extra in (("one", []), ("two", ["--workers", "2", "--no-report"]), ("single", ["--samples", "1",
                                                                                           "--no-report"])):
