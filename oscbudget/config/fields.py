@@ -152,6 +152,17 @@ COMPLIANCE = (
                "hinge compliance, radial (across the spin axis)", default=0.0, lo=0.0, usual=USUAL_COMPLIANCE),
 )
 
+#: the spin motor's hunting, psi' = omega (1 + h sin(nu t)) (gyro.hunting): a synchronous motor's rotor
+#: swings about the supply's phase at a fraction of a per cent, at ~ 0.1 .. 10 Hz
+SPIN_HUNTING = (
+    _tolerance("amplitude", "dimensionless", "the spin rate's swing h, a fraction of the spin rate, e.g. '0.05 %'",
+               "spin hunting amplitude", default=REQUIRED, lo=0.0, hi=0.1, usual=(0.0, 1e-2)),
+    _tolerance("frequency", "angular_rate", "the hunting's frequency nu, e.g. '1 Hz'", "spin hunting frequency",
+               default=REQUIRED, lo=0.0, lo_open=True, usual=(0.1, 100.0)),
+    _k("reference", CHOICE, "the demodulator's reference: shaft (a spin pick-off, following the rotor) or drive "
+       "(the motor's supply, which the hunting rotor lags and leads)", default="shaft", choices=("shaft", "drive")),
+)
+
 GYRO = (
     _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
        choices=tuple(PRESETS)),
@@ -183,6 +194,8 @@ GYRO = (
     _k("compliance", SECTION, "the hinge's translational compliance {axial, radial} [m/N]: unequal, the mass "
        "centre moves under load and the drift gains the anisoelastic term m^2 (c_z - c_r) f_Z f_perp / H_eff",
        items=COMPLIANCE),
+    _k("spin_hunting", SECTION, "the spin motor's hunting {amplitude, frequency, reference}: the spin rate "
+       "oscillates, psi' = omega (1 + h sin(nu t)), modulating the reading (open loop only)", items=SPIN_HUNTING),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order); the spin

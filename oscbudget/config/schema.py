@@ -11,7 +11,7 @@ import numpy as np
 from oscbudget.config.distributions import Dist, Param, nominal
 
 __all__ = ["Aiding", "Compliance", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
-           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "Vibration", "nominal"]
+           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "SpinHunting", "Vibration", "nominal"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,17 @@ class Compliance:
 
 
 @dataclass(frozen=True)
+class SpinHunting:
+    """The spin motor's hunting (config.fields.SPIN_HUNTING), SI: psi' = omega (1 + amplitude
+    sin(frequency t)), amplitude [-], frequency [rad/s]; reference: the demodulator's, shaft
+    or drive (gyro.hunting)."""
+
+    amplitude: Param
+    frequency: Param
+    reference: str = "shaft"
+
+
+@dataclass(frozen=True)
 class GyroSpec:
     """The gyro section (config.fields.GYRO), SI. spin_phase [rad] is the rotor's angle from the
     case x axis at t = 0: a profile draws it uniform over the circle per sample unless it gives
@@ -94,6 +105,8 @@ class GyroSpec:
     errors: GyroErrors | None = None
     #: last, so that a profile without it draws as before (the sampling order)
     compliance: Compliance = field(default_factory=Compliance)
+    #: None: the spin rate is steady; last, so that a profile without it draws as before
+    spin_hunting: SpinHunting | None = None
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from oscbudget.config.schema import (
     Param,
     RunSpec,
     ServoSpec,
+    SpinHunting,
 )
 from oscbudget.config.yamltree import YNode
 
@@ -101,7 +102,30 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     cm = r.section(m.get("compliance"), "gyro.compliance", F.COMPLIANCE) or {}
     comp = {k.name: r.value(cm, "gyro.compliance", k) for k in F.COMPLIANCE}
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
-                    compliance=Compliance(**comp))
+                    compliance=Compliance(**comp), spin_hunting=spin_hunting(r, m.get("spin_hunting")))
+
+
+def spin_hunting(r: Reader, node: YNode | None) -> SpinHunting | None:
+    """The gyro.spin_hunting section (SpinHunting), None where absent (a steady spin rate).
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+
+    Returns
+    -------
+    SpinHunting or None
+    """
+    if node is None:
+        return None
+    m = r.section(node, "gyro.spin_hunting", F.SPIN_HUNTING) or {}
+    v = {k.name: r.value(m, "gyro.spin_hunting", k) for k in F.SPIN_HUNTING}
+    if v["amplitude"] is None or v["frequency"] is None:
+        return None  # reported: required
+    return SpinHunting(**v)
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)
