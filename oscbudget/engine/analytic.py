@@ -209,7 +209,9 @@ class Gyro(NamedTuple):
     e^{i psi0}, the rotor's angle at t = 0 (the spin phase); kB (ns,) the hinge compliance's
     m^2 (c_z - c_r) / B [s^2/m^2], and xu, xw (ns, nx) the lines' unit terms its static x line
     products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
-    (engine.compliance.line_units; nx = 0 without compliance)."""
+    (engine.compliance.line_units; nx = 0 without compliance); hunt (ns, 3) the spin's
+    hunting's R_0, R_+, R_- as read (gyro.hunting.read_ratios) and hnu (ns,) its frequency
+    [rad/s] (both empty without hunting: _hunted)."""
 
     mxB: np.ndarray
     mzB: np.ndarray
@@ -229,6 +231,8 @@ class Gyro(NamedTuple):
     xu: np.ndarray
     xw: np.ndarray
     xz: np.ndarray
+    hunt: np.ndarray
+    hnu: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -294,6 +298,27 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # engine.gyro_analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
     return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q
+
+
+@njit(cache=True, inline="always")
+def _hunted(nm, t0, ratio, nu, kap, c0, c1):
+    """The spin's hunting on a piece's nm terms: the reading times R(t) = R_0 + R_+ e^{i nu t}
+    + R_- e^{-i nu t} (gyro.hunting; t from the mission's start, the piece's from t0), each
+    term (c0 + c1 tau) e^{kappa tau} three, at kappa and kappa +- i nu; returns 3 nm."""
+    r0, rp, rm = ratio[0], ratio[1], ratio[2]
+    ep = rp * complex(math.cos(nu * t0), math.sin(nu * t0))
+    em = rm * complex(math.cos(nu * t0), -math.sin(nu * t0))
+    for m in range(nm):
+        k, a, b = kap[m], c0[m], c1[m]
+        kap[nm + m] = k + 1j * nu
+        c0[nm + m] = ep * a
+        c1[nm + m] = ep * b
+        kap[2 * nm + m] = k - 1j * nu
+        c0[2 * nm + m] = em * a
+        c1[2 * nm + m] = em * b
+        c0[m] = r0 * a
+        c1[m] = r0 * b
+    return 3 * nm
 
 
 @njit(cache=True, inline="always")
@@ -617,6 +642,9 @@ def _sample(i, st, gy, mis, plat, out):
     nl = gy.cpole.shape[1]
     nr = nvib + 2 + gy.xz.size  # the forcing terms (_forcing)
     nmax = max(2 + 4 * nr + nf, 2 * nr + nl)
+    hunting = gy.hnu.size > 0
+    if hunting:  # each term three (_hunted)
+        nmax *= 3
     n_hist = out.hist_w.shape[1]
     # with the loop closed the gyro's output is the platform's drift, which the platform
     # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then
@@ -662,6 +690,8 @@ def _sample(i, st, gy, mis, plat, out):
         t1 = tp[ip, j + 1]
         nm, q = _piece_terms(st, gy, i, j, (t0, t1 - t0), lev, il, (ra, rb, rw, nvib), (q, z, yl), (kap, c0, c1),
                              (pz, py))
+        if hunting:
+            nm = _hunted(nm, t0, gy.hunt[i], gy.hnu[i], kap, c0, c1)
         wnow = 0.0j
         for m in range(nm):
             wnow += c0[m]

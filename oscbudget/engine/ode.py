@@ -426,6 +426,24 @@ class _Track(NamedTuple):
     vt: np.ndarray
 
 
+class _Hunt(NamedTuple):
+    """The spin's hunting per lane (Gyro.hunt): aw = omega h [rad/s], nu [rad/s], beta =
+    omega h / nu [rad], shaft (1.0: the demodulator's reference is the shaft, 0.0: the drive);
+    at each stage of the step the spin rate wst (N_STAGES, lanes) [rad/s] (omega throughout
+    without hunting) and the modes' input phasor e^{-i shaft dpsi} uc, us (N_STAGES, lanes),
+    dpsi = -beta cos(nu t) the rotor's lead on the drive; ue (2, lanes) that phasor at the
+    step's end (_hunt_stages)."""
+
+    aw: np.ndarray
+    nu: np.ndarray
+    beta: np.ndarray
+    shaft: np.ndarray
+    wst: np.ndarray
+    uc: np.ndarray
+    us: np.ndarray
+    ue: np.ndarray
+
+
 class _Block(NamedTuple):
     """A block's lane arrays, allocated in the kernel (each a separate allocation, so that the
     compiler can prove them apart and vectorise the loops over lanes)."""
@@ -439,6 +457,7 @@ class _Block(NamedTuple):
     plat: _Plat
     track: _Track
     servo: _Servo
+    hunt: _Hunt
 
 
 @njit(cache=True, inline="always")
@@ -482,7 +501,9 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                    np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
                    np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
                    np.zeros((2, lanes)), np.zeros((4, lanes)))
-    return _Block(hinge, modes, clock, consts, steps, drive, plat, track, servo)
+    hunt = _Hunt(np.zeros(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((ns_, lanes)),
+                 np.ones((ns_, lanes)), np.zeros((ns_, lanes)), np.zeros((2, lanes)))
+    return _Block(hinge, modes, clock, consts, steps, drive, plat, track, servo, hunt)
 
 
 @njit(cache=True, inline="always")
@@ -539,6 +560,13 @@ def _load(l0, nl, gyro, vamp, vnu, bias, start, b):
             for q in range(sv.xr.shape[0]):
                 sv.Ar[j, q, ln] = gyro.sA[i, j, q].real
                 sv.Ai[j, q, ln] = gyro.sA[i, j, q].imag
+        hu = b.hunt
+        hu.aw[ln] = gyro.hunt[i, 0]
+        hu.nu[ln] = gyro.hunt[i, 1]
+        hu.beta[ln] = gyro.hunt[i, 2]
+        hu.shaft[ln] = gyro.hunt[i, 3]
+        for st in range(N_STAGES):
+            hu.wst[st, ln] = gyro.omega[i]
         ck_.active[ln] = True
         ck_.need_setup[ln] = True
         ck_.t[ln] = start.t_out[0]
@@ -735,6 +763,34 @@ def _platform_moments(nl, ws, b):
             hm[nn, 1, ln] = sc * hl * HERMITE_MOMENTS[nn, 1]
             hm[nn, 2, ln] = sc * HERMITE_MOMENTS[nn, 2]
             hm[nn, 3, ln] = sc * hl * HERMITE_MOMENTS[nn, 3]
+
+
+@njit(cache=True, inline="always")
+def _hunt_stages(lanes, b):
+    """With the spin hunting, psi' = omega (1 + h sin(nu t)), psi = omega t + psi0 + dpsi,
+    dpsi = -beta cos(nu t): every step, the rotor's turn to each stage from the drive's phasor
+    at the step's start, into steps.rc, rs (so that the stages' cos and sin of psi are the
+    shaft's, while drive.cw, sw and steps.ec, es stay the drive's), the spin rate at each stage
+    (hunt.wst) and the modes' input phasor (hunt.uc, us, ue; 1 with the drive's reference).
+    Not called without hunting, whose rc, rs and wst (_phasor_turns, _load) stand."""
+    t, h, cwr, rc, rs = b.clock.t, b.clock.h, b.consts.cwr, b.steps.rc, b.steps.rs
+    hu = b.hunt
+    aw, nu, beta, shaft, wst, uc, us, ue = hu.aw, hu.nu, hu.beta, hu.shaft, hu.wst, hu.uc, hu.us, hu.ue
+    for ln in range(lanes):
+        tl = t[ln]
+        hl = h[ln]
+        wl = cwr[ln]
+        for st in range(N_STAGES):
+            ts = tl + RK_C[st] * hl
+            dpsi = -beta[ln] * math.cos(nu[ln] * ts)
+            rc[st, ln] = math.cos(wl * RK_C[st] * hl + dpsi)
+            rs[st, ln] = math.sin(wl * RK_C[st] * hl + dpsi)
+            wst[st, ln] = wl + aw[ln] * math.sin(nu[ln] * ts)
+            uc[st, ln] = math.cos(shaft[ln] * dpsi)
+            us[st, ln] = -math.sin(shaft[ln] * dpsi)
+        dpsi = -beta[ln] * math.cos(nu[ln] * (tl + hl))
+        ue[0, ln] = math.cos(shaft[ln] * dpsi)
+        ue[1, ln] = -math.sin(shaft[ln] * dpsi)
 
 
 @njit(cache=True, inline="always")
@@ -992,7 +1048,7 @@ def _stage_g(st, lanes, loop_closed, b):
     cw, sw, rc, rs, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.fx, dv.fy, dv.fz
     sox, soy, sdox, sdoy = dv.ox, dv.oy, dv.dox, dv.doy
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
-    can = cs.can
+    can, wst = cs.can, b.hunt.wst
     ss, gre, gim = md.sums, cs.gre, cs.gim
     for ln in range(lanes):
         x = Xs[st, ln]
@@ -1017,7 +1073,7 @@ def _stage_g(st, lanes, loop_closed, b):
                 dox += sw_[2, ln]
                 doy -= sw_[3, ln]
         acc = hinge_acceleration(x, y, Sn[ln], Cs[ln], cps, sps, (fx[ln], fy[ln], fz[ln]), (ox, oy, dox, doy),
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], wst[st, ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
@@ -1031,7 +1087,7 @@ def _stage_point(st, lanes, t, h, b):
     Xs, Vs, G = hg.Xs, hg.Vs, hg.G
     cw, sw, rc, rs, f0, f1, tps = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps
     cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
-    can = cs.can
+    can, wst = cs.can, b.hunt.wst
     cst = RK_C[st]
     for ln in range(lanes):
         x = Xs[st, ln]
@@ -1043,18 +1099,37 @@ def _stage_point(st, lanes, t, h, b):
         sps = sw[ln] * rc[st, ln] + cw[ln] * rs[st, ln]
         rate = (f0[3, ln] + f1[3, ln] * ds, f0[4, ln] + f1[4, ln] * ds, f1[3, ln], f1[4, ln])
         acc = hinge_acceleration(x, y, s_th, c_th, cps, sps, force, rate,
-                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], cwr[ln], can[ln]))
+                                 (cB[ln], iB[ln], cA[ln], ck[ln], cc[ln], cx[ln], cz[ln], wst[st, ln], can[ln]))
         G[st, ln] = acc + p2[ln] * x + tzp[ln] * y
 
 
 @njit(cache=True, inline="always")
-def _advance(lanes, hg, md, stp, ck_, dv, sv):
+def _advance(lanes, hg, md, stp, ck_, dv, sv, hunting, hu):
     """The step's end: the low-pass modes from the stages' theta, the hinge, the servo's
-    states from their stage rates, time and the phasors."""
+    states from their stage rates, time and the phasors. With the spin hunting and the
+    shaft's reference, the modes (in the drive's frame, turning at omega) take the complex
+    input theta e^{-i dpsi} (_hunt_stages): the demodulator multiplies by e^{-i psi}, and
+    psi = omega t + psi0 + dpsi."""
     th, dth, Xs, G = hg.th, hg.dth, hg.Xs, hg.G
     zr, zi, ezr, ezi, gzr, gzi = md.zr, md.zi, stp.ezr, stp.ezi, stp.gzr, stp.gzi
     Eh, Eb, t, h = stp.Eh, stp.Eb, ck_.t, ck_.h
-    for jf in range(zr.shape[0]):
+    if hunting:
+        uc, us = hu.uc, hu.us
+        for jf in range(zr.shape[0]):
+            for ln in range(lanes):
+                a = zr[jf, ln]
+                b = zi[jf, ln]
+                ar = ezr[jf, ln] * a - ezi[jf, ln] * b
+                ai = ezr[jf, ln] * b + ezi[jf, ln] * a
+                for kb in range(_BNZ.size):
+                    st = _BNZ[kb]
+                    xr = Xs[st, ln] * uc[st, ln]
+                    xi = Xs[st, ln] * us[st, ln]
+                    ar += gzr[jf, kb, ln] * xr - gzi[jf, kb, ln] * xi
+                    ai += gzr[jf, kb, ln] * xi + gzi[jf, kb, ln] * xr
+                zr[jf, ln] = ar
+                zi[jf, ln] = ai
+    for jf in range(zr.shape[0] if not hunting else 0):
         for ln in range(lanes):  # the sum's length is fixed, so the compiler unrolls it
             a = zr[jf, ln]
             b = zi[jf, ln]
@@ -1109,10 +1184,11 @@ def _series_holds(lanes, hg, p2):
 
 
 @njit(cache=True, inline="always")
-def _end_readings(nl, turning, rate_mode, b):
+def _end_readings(nl, turning, rate_mode, hunting, b):
     """W and W' at the step's end of every lane, into track.w1 (Re W, Im W, Re W',
     Im W'): the reading, and when the case turns less the true rate (rate gyros) or the true
-    angle turned since t = 0 (displacement), the rate linear within the step."""
+    angle turned since t = 0 (displacement), the rate linear within the step. With the spin
+    hunting, the modes' input in W' is theta e^{-i dpsi} (hunt.ue, as _advance)."""
     zr, zi, th, cw, sw = b.modes.zr, b.modes.zi, b.hinge.th, b.drive.cw, b.drive.sw
     pre, pim, qre, qim, gre, gim = b.consts.pre, b.consts.pim, b.consts.qre, b.consts.qim, b.consts.gre, b.consts.gim
     f0, f1, tps, t, h, active = b.drive.f0, b.drive.f1, b.drive.tps, b.clock.t, b.clock.h, b.clock.active
@@ -1125,7 +1201,16 @@ def _end_readings(nl, turning, rate_mode, b):
         w1[1, ln] = 0.0
         w1[2, ln] = 0.0
         w1[3, ln] = 0.0
-    for j in range(zr.shape[0]):
+    ue = b.hunt.ue
+    for j in range(zr.shape[0] if hunting else 0):
+        for ln in range(nl):
+            xr = th[ln] * ue[0, ln]
+            xi = th[ln] * ue[1, ln]
+            w1[0, ln] += zr[j, ln]
+            w1[1, ln] += zi[j, ln]
+            w1[2, ln] += pre[j, ln] * zr[j, ln] - pim[j, ln] * zi[j, ln] + 2.0 * (qre[j, ln] * xr - qim[j, ln] * xi)
+            w1[3, ln] += pre[j, ln] * zi[j, ln] + pim[j, ln] * zr[j, ln] + 2.0 * (qre[j, ln] * xi + qim[j, ln] * xr)
+    for j in range(zr.shape[0] if not hunting else 0):
         for ln in range(nl):
             w1[0, ln] += zr[j, ln]
             w1[1, ln] += zi[j, ln]
@@ -1392,6 +1477,8 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
             _hinge_propagators(nl, b)
             _mode_propagators(nl, setting.loop_closed, b)
             _platform_moments(nl, ws, b)
+            if setting.hunting:
+                _hunt_stages(lanes, b)
             # one step of every lane (inactive lanes have h = 0 and stay put); the parts are
             # called here, not from a function of their own, as numba copies an inlined
             # function's whole body at each level of inlining (compile time)
@@ -1410,8 +1497,8 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                     if nsv > 0:
                         _stage_servo(st, lanes, b)
                     _stage_g(st, lanes, setting.loop_closed, b)
-            _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive, b.servo)
-            _end_readings(nl, setting.turning, setting.rate_mode, b)
+            _advance(lanes, b.hinge, b.modes, b.steps, b.clock, b.drive, b.servo, setting.hunting, b.hunt)
+            _end_readings(nl, setting.turning, setting.rate_mode, setting.hunting, b)
             _platform_steps(nl, drift, angle_of_drift, platform, ws, b)
             if want_cm:
                 _step_moments(nl, b)
@@ -1425,12 +1512,14 @@ class Setting(NamedTuple):
     them); rate_mode: the gyro reads a rate; loop_closed: the case servoed to null the
     pick-off (gyro.loop), W is then the platform's drift, which the platform integrates;
     turning: whether mission.rates holds any turn (the indicated error is then the reading
-    less the true rate, or for a displacement gyro the true angle turned since t = 0)."""
+    less the true rate, or for a displacement gyro the true angle turned since t = 0);
+    hunting: whether any sample's spin hunts (Gyro.hunt; open loop only)."""
 
     lanes: int
     rate_mode: bool
     loop_closed: bool
     turning: bool
+    hunting: bool = False
 
 
 class Gyro(NamedTuple):
@@ -1441,7 +1530,9 @@ class Gyro(NamedTuple):
     (ns, nf) the low-pass; psi0 the spin phase, the rotor's angle psi = omega t + psi0 at t = 0;
     with a type-2 servo its system in the case frame (gyro.loop.ServoMatrices), sA (ns, S, S),
     sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without);
-    aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]."""
+    aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]; hunt (ns, 4)
+    the spin's hunting psi' = omega (1 + h sin(nu t)): omega h [rad/s], nu [rad/s], omega h / nu
+    [rad] and 1.0 for the shaft's reference, 0.0 for the drive's (zeros: none)."""
 
     B: np.ndarray
     CmA: np.ndarray
@@ -1461,6 +1552,7 @@ class Gyro(NamedTuple):
     sc: np.ndarray
     st: np.ndarray
     aniso: np.ndarray
+    hunt: np.ndarray
 
 
 class Start(NamedTuple):

@@ -30,7 +30,7 @@ from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHAS
 from oscbudget.engine.schuler import MAX_STEP
 from oscbudget.engine.vibration import ripple_bound
 from oscbudget.errors import Problem, ProfileError
-from oscbudget.gyro import loop
+from oscbudget.gyro import hunting, loop
 from oscbudget.gyro.checks import check_gyro_physics, unstable_key
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
@@ -263,7 +263,8 @@ class GyroInputs:
     platform's initial tilt [rad] and accelerometer bias [m/s^2];  gravity, radius : the
     Schuler loop's [m/s^2, m];  tier : analytic | ode;  step_phase : the ODE tier's step in
     radians of the fastest frequency;  compliance : the hinge compliance's terms
-    (engine.compliance.ComplianceTerms; their line products are in terms already)."""
+    (engine.compliance.ComplianceTerms; their line products are in terms already);  hunting :
+    the spin's hunting (h (n,) [-], nu (n,) [rad/s], reference), None without."""
 
     index: np.ndarray
     g: dict[str, np.ndarray]
@@ -290,6 +291,7 @@ class GyroInputs:
     tier: str
     step_phase: float
     compliance: ComplianceTerms
+    hunting: tuple[np.ndarray, np.ndarray, str] | None = None
 
     @property
     def n(self) -> int:
@@ -340,6 +342,17 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
                             (axes, amp, nu, ph), len(profile.motion.vibration))
     if comp.active:  # the sine lines' products, constant terms beside the lines' own
         terms = (np.concatenate([terms[0], comp.ra], axis=1), np.concatenate([terms[1], comp.rw], axis=1))
+    hunting = None
+    if profile.gyro.spin_hunting is not None:
+        sh = profile.gyro.spin_hunting
+        nu_h = samples.get(sh.frequency)
+        bad = np.nonzero(nu_h <= 0)[0]
+        if bad.size:
+            par = sh.frequency
+            raise ProfileError([Problem("gyro.spin_hunting.frequency", par.line if isinstance(par, Dist) else None,
+                                        f"{streams.sample_name(samples.index[bad[0]])} drew {nu_h[bad[0]]:g} rad/s, "
+                                        "must be > 0; bound the distribution")], profile.source)
+        hunting = (samples.get(sh.amplitude), nu_h, sh.reference)
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
     step = profile.run.output_step
@@ -356,7 +369,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
         gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile),
-        compliance=comp)
+        compliance=comp, hunting=hunting)
 
 
 def torque_forcing(modes: loop.LoopModes, torque: np.ndarray) -> np.ndarray:
@@ -458,10 +471,12 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
         xk = (cm.kB, cm.xu, cm.xw, cm.xz)
     else:
         xk = (np.zeros(n), np.zeros((n, 0), np.complex128), np.zeros((n, 0)), np.zeros(0, np.int64))
+    hk = (hunting_ratios(inp), np.ascontiguousarray(inp.hunting[1], dtype=float)) if (
+        inp.hunting is not None and not conventional) else (np.zeros((n, 0), np.complex128), np.zeros(0))
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
                             cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], ctorque, cvc, cvk,
-                            np.exp(1j * inp.psi0), *xk),
+                            np.exp(1j * inp.psi0), *xk, *hk),
               Mission(tp, lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty, ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
               Outputs(metrics, hw, ht, hv, hs, hm))
@@ -469,6 +484,48 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
     hm *= sign
     hist = Histories(t_out, hw, ht, hv, hs, hm if moments else None) if keep else None
     return metrics, hist
+
+
+def hunting_ratios(inp: GyroInputs) -> np.ndarray:
+    """The spin's hunting's factor on the analytic tier's reading, R_0, R_+, R_- as read
+    (gyro.hunting.read_ratios, the unbalance's forcing: the analytic tier's reading is the
+    g-drift, no case turn), open loop.
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs (inp.hunting not None).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 3) [-], complex.
+    """
+    assert inp.hunting is not None
+    amp, nu_h, ref = inp.hunting
+    g, const = inp.g, inp.const
+    r = hunting.read_ratios(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
+    return np.ascontiguousarray(np.stack(np.broadcast_arrays(*r), axis=1), dtype=np.complex128)
+
+
+def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tuple[Any, tuple]:
+    """What the judge allows the spin's hunting (judge): the analytic tier multiplies its
+    reading by the steady state's R(t), first order in h (gyro.hunting), so the second order,
+    wob^2 of each metric, wob = |R_+| + |R_-|; and the ODE tier starts from the unhunted steady
+    state, whose passage to the hunted one, a wobble of up to wob |W| decaying over 1 / (zeta p),
+    the analytic tier leaves out. Its integral, at most wob |W| / (zeta p), offsets a rate
+    gyro's tilt, and a tilt offset d moves v by up to g d min(T, 1 / w_s) and S by
+    g d min(T^2 / 2, 2 / w_s^2) (w_s the Schuler rate, T the mission)."""
+    r = hunting_ratios(inp)
+    wob = np.abs(r[:, 1]) + np.abs(r[:, 2])
+    const = inp.const
+    f_w = wob * np.abs(m_an[:, 0])
+    tilt = f_w / (const.zeta * const.p) if inp.mode == "rate" else f_w
+    ws = math.sqrt(inp.gravity / inp.radius)
+    v = inp.gravity * tilt * min(inp.duration, 1.0 / ws)
+    pos = inp.gravity * tilt * min(0.5 * inp.duration**2, 2.0 / ws**2)
+    extra = (f_w, tilt, v, pos, pos)
+    return TIER_RTOL + wob**2, tuple(f + e for f, e in zip(floors, extra, strict=True))
 
 
 def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:
@@ -508,8 +565,11 @@ def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.n
     # step): it is judged against the trajectory's size too, the ODE tier's position
     # accuracy of 2.2e-6 of its peak with a margin (FINAL_RTOL)
     floors = (*floors[:4], floors[4] + FINAL_RTOL * np.abs(m_an[:, 3]))
+    rtol = TIER_RTOL
+    if inp.hunting is not None:
+        rtol, floors = _hunting_allowance(inp, m_an, floors)
     for j, name in enumerate(ENGINE_COLUMNS):
-        tol = TIER_RTOL * np.abs(m_an[:, j]) + floors[j] + 1e-300
+        tol = rtol * np.abs(m_an[:, j]) + floors[j] + 1e-300
         agreement[name] = np.abs(m_og[:, j] - m_an[:, j]) / tol
     return agreement
 
@@ -744,11 +804,19 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     # blocks of up to LANES samples, small enough that every thread gets one
     lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
     empty = np.zeros((n, 0))
-    integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning),
+    hunt = np.zeros((n, 4))
+    if inp.hunting is not None:  # psi' = omega (1 + h sin(nu t)): omega h, nu, omega h / nu, the reference
+        amp, nu_h, ref = inp.hunting
+        hunt[:, 0] = const.omega * amp
+        hunt[:, 1] = nu_h
+        hunt[:, 2] = const.omega * amp / nu_h
+        hunt[:, 3] = 1.0 if ref == "shaft" else 0.0
+    integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning, inp.hunting is not None),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
                        full(const.zeta), modes.kappa if modes is not None else sign / const.gain, fp, fr,
-                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc)),
+                       full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc),
+                       hunt),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))
