@@ -34,6 +34,11 @@ Each coefficient says how it was obtained. So far:
   (closed form, gyro.params). oscbudget calibrates both out of the reading; a datasheet
   states them.
 * **tuning**: the detuning p_d - omega.
+* **spin hunting** (gyro.spin_hunting, hunting_rows): the spin rate's swing omega h moves p
+  by dp/domega = (C - A) omega / (B p) of it, so the detuning p - omega by (dp/domega - 1)
+  omega h; the reading of a steady rate is multiplied by R_0 + R_+ e^{i nu t} + R_- e^{-i nu t}
+  (gyro.hunting): the steady scale-factor error Re(R_0 - 1) and cross-coupling Im(R_0 - 1),
+  and the output axis's wobble |R_+| + |R_-| at nu, through the demodulator's low-pass.
 
 * **the scale factor against rate** (a rate gyro): a rate table by the ODE tier, steady turns
   at the rates that swing the bar by SWEEP_SWINGS; at each the scale-factor error and the
@@ -82,7 +87,7 @@ from oscbudget.config.fields import GYRO_PARAMETERS
 from oscbudget.config.schema import MissionProfile, MotionSpec, MotionTable, RandomVibration, Segment
 from oscbudget.config.units import G0
 from oscbudget.engine.vibration import line_mean_square, vibration_noise_rms
-from oscbudget.gyro import loop
+from oscbudget.gyro import hunting, loop
 from oscbudget.montecarlo.run import chunk_size, nav_plan, simulate
 from oscbudget.montecarlo.tiers import GyroInputs, first_metric, gyro_inputs, output_times, servo
 from oscbudget.sampling import SampleSet, draw
@@ -365,6 +370,44 @@ def angular_rectification(inp: GyroInputs, what: str, drift: bool) -> list[Coeff
     ]
 
 
+def hunting_rows(inp: GyroInputs) -> list[Coefficient]:
+    """The spin's hunting (gyro.spin_hunting), none without: the detuning's swing
+    (dp/domega - 1) omega h, and of the reading of a steady rate as the demodulator gives it
+    (gyro.hunting.read_ratios, perturbative: R_0 to second order in h, R_+- to first) the
+    steady scale-factor error Re(R_0 - 1), the cross-coupling Im(R_0 - 1) (a rate about X read
+    about Y as -Im(R_0 - 1) of it: a steady output-axis rotation) and the wobble's amplitude
+    |R_+| + |R_-| at the hunting's frequency (the output axis's rotation, rad per rad).
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+
+    Returns
+    -------
+    list of Coefficient
+    """
+    if inp.hunting is None:
+        return []
+    amp, nu_h, ref = inp.hunting
+    c, g = inp.const, inp.g
+    args = (g["A"], g["B"], g["C"], c.p, c.zeta, c.omega, amp, nu_h, ref)
+    r0, rp, rm = hunting.read_ratios(*args, "rate")
+    how = (f"closed form (gyro.hunting, {ref} reference): the steady reading of a steady rate, R_0 to second "
+           "order in h, R_+- to first, through the demodulator's low-pass")
+    return [
+        Coefficient("hunting_detuning", "spin hunting's swing of the detuning p - omega, (dp/domega - 1) omega h",
+                    "rad/s", 1.0, "closed form, p^2 = k / B + (C - A) omega^2 / B",
+                    hunting.detuning_swing(g["A"], g["B"], g["C"], c.p, c.omega, amp)),
+        Coefficient("hunting_scale_factor", "spin hunting's steady scale-factor error Re(R_0 - 1)", "ppm", 1e6, how,
+                    np.real(r0 - 1.0)),
+        Coefficient("hunting_cross_coupling", "spin hunting's steady cross-coupling Im(R_0 - 1) (output-axis rotation)",
+                    "ppm", 1e6, how, np.imag(r0 - 1.0)),
+        Coefficient("hunting_wobble", "spin hunting's output-axis wobble at its frequency, |R_+| + |R_-|",
+                    "deg", 180.0 / math.pi, how, hunting.wobble(rp, rm)),
+    ]
+
+
 def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool = True,
                  compliant: bool | None = None) -> list[Coefficient]:
     """The datasheet's coefficients, per drawn sample.
@@ -435,6 +478,7 @@ def coefficients(profile: MissionProfile, samples: SampleSet, rate_table: bool =
         Coefficient("output_axis_rotation", "output-axis rotation arg G (cross-axis coupling of the raw pick-off)",
                     "deg", 180.0 / math.pi, "closed form (gyro.params)", np.angle(c.gain)),
         Coefficient("detuning", "detuning p_d - omega", "rad/s", 1.0, "closed form", p_d - c.omega),
+        *hunting_rows(inp),
         Coefficient("anisoelastic_drift", "g^2 (anisoelastic) drift about X per f_Z f_X (and about Y per f_Z f_Y)",
                     "deg/h/g^2", DEG_H * G0**2, "closed form +m^2 (c_z - c_r) / H_eff, the hinge's compliance "
                     "(gyro.compliance; zero when c_z = c_r; module docstring)", aniso),
