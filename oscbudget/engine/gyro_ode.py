@@ -74,7 +74,8 @@ def hinge_acceleration(th, dth, sth, cth, cps, sps, force, rate, gyro):
         derivative [rad/s^2], in that order.
     gyro : tuple of float
         (B [kg m^2], 1 / B [1/(kg m^2)], C - A [kg m^2], the hinge's stiffness k [N m/rad],
-        its damping c [N m s/rad], m x_c [kg m], m z_c [kg m], the spin rate omega [rad/s],
+        its damping c [N m s/rad], m x_c [kg m], m z_c [kg m], the spin rate psi' [rad/s] (omega,
+        or with the spin hunting its value at the point; eq. 2 has no psi'' term about the hinge),
         m^2 (c_z - c_r) [kg^2 m/N], the compliance's anisoelastic torque per f_x f_z).
 
     Returns

@@ -22,6 +22,11 @@ With the platform's servo in the loop the stages need W too, but only the modes'
 modes' propagators from the earlier stages' theta are summed over the modes once a step, so a
 stage adds them once and then each mode's own e^{mu c h} zeta_k (_stage_modes).
 
+**The spin's hunting** (gyro.spin_hunting, Setting.hunting): psi' = omega (1 + h sin(nu t)).
+Each step _hunt_stages turns the stages' spin phasor to the shaft's psi and sets their spin
+rate; the demodulator keeps the drive's phasor omega t + psi0, and with the shaft's reference
+its modes take theta e^{-i (psi - omega t - psi0)}. Without hunting those passes are skipped.
+
 **The platform.** Over one step the Schuler loop moves by parts in 1e-7, so it takes the
 analytic tier's exact step (engine.schuler) with the moments of its input from the cubic Hermite
 interpolant of W (W and W' are known exactly at both ends of every step). The same

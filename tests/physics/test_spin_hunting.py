@@ -145,7 +145,7 @@ def test_the_ode_tier_reads_a_rate_with_the_rate_closed_forms(tmp_path):
     # effect on the scale factor's mean and its wobble. Tolerance as above.
     csv = tmp_path / "rate.csv"
     csv.write_text("t [s],a_z [g],rate_y [deg/s]\n0,0,0.01\n80,0,0.01\n")
-    text = ("name: rate table\ngyro:\n  preset: OG3\n  mode: rate\n  x_c: 0\n{hunt}motion:\n  duration: 80 s\n"
+    text = ("name: rate table\ngyro:\n  preset: OG3\n  mode: rate\n  x_c: 0\n  spin_phase: 0\n{hunt}motion:\n  duration: 80 s\n"
             "  start: steady\n  file: rate.csv\nins:\n  platform_loop: open\n"
             "run: {{samples: 1, seed: 0, model: ode, output_step: 0.01 s}}\n")
     runs = []
@@ -169,11 +169,20 @@ def test_the_ode_tier_reads_a_rate_with_the_rate_closed_forms(tmp_path):
 def test_no_rate_no_drift_no_reading(model):
     # x_c = 3 um alone under f_Z = 1 g, h = 0.5 %: the static deflection stays in the rotor's
     # frame and is demodulated away, hunting or not (derive36: 1e-19 rad of components
-    # against 2.8e-5 for 1e-5 rad/s). The reading's peak after the steady start's settling is
-    # below 1e-12 rad/s (the ODE's ripple from the 2 omega of the pick-off is in it)
+    # against 2.8e-5 for 1e-5 rad/s). The analytic tier reads nothing (1e-20 rad/s). The ODE
+    # tier's reading holds only the pick-off's 2 omega ripple the low-pass leaves (5e-11
+    # rad/s, 7e-6 of a 0.3 um z_c's drift, hunted or not). Hunting moves its components at
+    # 0 and +-nu, where a rectified reading would be, by less than 5e-12 rad/s (1e-6 deg/h,
+    # 7e-7 of that drift; 1.7e-12 seen): a demodulator that let the static deflection
+    # through under the hunt's phase swing would read ~1e-8 rad/s
     g = gyro_spec("OG3", "rate", x_c=3e-6)
-    t, w, _ = _history(g, model, SpinHunting(5e-3, NU, "shaft"), [{"until": 20.0, "a_z": G0}])
-    assert np.max(np.abs(w[t > 5.0])) < 1e-12
+    seg = [{"until": 20.0, "a_z": G0}]
+    t, w, _ = _history(g, model, SpinHunting(5e-3, NU, "shaft"), seg)
+    _, w0, _ = _history(g, model, None, seg)
+    late = t > 5.0
+    assert np.max(np.abs(w[late])) < (1e-10 if model == "ode" else 1e-20)
+    moved = _fit(t[late], w[late], NU) - _fit(t[late], w0[late], NU)
+    assert np.max(np.abs(moved)) < 5e-12, moved
 
 
 def test_the_datasheet_states_the_hunting_rows():

@@ -93,6 +93,7 @@ def _dataclass_fields(cls):
                         "accelerometer_misalignment_east"}),
     (F.GYRO_ERRORS, S.GyroErrors, {"axes", "correlation_time"}),
     (F.COMPLIANCE, S.Compliance, set()),
+    (F.SPIN_HUNTING, S.SpinHunting, set()),
     (F.LIMIT, S.Limit, {"line"}),
 ])
 def test_each_declared_key_is_a_field_of_its_dataclass(keys, cls, extra):
