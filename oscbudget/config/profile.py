@@ -16,8 +16,17 @@ from oscbudget.config import fields as F
 from oscbudget.config import sections
 from oscbudget.config.motion import motion as read_motion
 from oscbudget.config.reader import Reader
-from oscbudget.config.schema import (Aiding, Dist, GyroErrors, GyroSpec, InsSpec, Limit, MissionProfile, MotionSpec,
-                                     nominal)
+from oscbudget.config.schema import (
+    Aiding,
+    Dist,
+    GyroErrors,
+    GyroSpec,
+    InsSpec,
+    Limit,
+    MissionProfile,
+    MotionSpec,
+    nominal,
+)
 from oscbudget.config.sections import line_of
 from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
@@ -181,8 +190,7 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
     if gyro is not None and ins is not None and ins.closed:
         _check_loop(r, top, nominal_gyro, gyro.mode, ins, motion)
-    if gyro is not None and gyro.spin_hunting is not None:
-        _check_hunting(r, top["gyro"].value["spin_hunting"], gyro, ins)
+    _check_hunting(r, top, gyro, ins)
     if gyro is not None and motion is not None:
         _check_angular_lines(r, motion, nominal_gyro["spin_rate"], top["motion"].value.get("vibration"))
     if r.problems or gyro is None or motion is None or name is None:
@@ -194,16 +202,19 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
     return profile, []
 
 
-def _check_hunting(r: Reader, node: YNode, gyro: GyroSpec, ins: InsSpec) -> None:
+def _check_hunting(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None, ins: InsSpec) -> None:
     """Refuse the spin's hunting where it is not modelled: with the platform loop closed (the
     servo nulls the forcing, so hunting is second order there; neither tier carries it), and a
     hunting frequency at or above half the spin rate (the closed forms and the analytic tier
     take the reading as slow against it, gyro.hunting)."""
+    if gyro is None or gyro.spin_hunting is None:
+        return
+    node = top["gyro"].value["spin_hunting"]
     m = node.value
     if ins.closed:
         r.error("gyro.spin_hunting", node.line, "needs ins.platform_loop: open: with the loop closed the servo "
                 "nulls the forcing and hunting is second order, which neither tier models")
-    nu = nominal(gyro.spin_hunting.frequency) if gyro.spin_hunting is not None else None
+    nu = nominal(gyro.spin_hunting.frequency)
     w = nominal(gyro.spin_rate)
     if nu is not None and w is not None and nu >= 0.5 * w:
         r.error("gyro.spin_hunting.frequency", m["frequency"].line if "frequency" in m else node.line,

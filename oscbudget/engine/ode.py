@@ -1052,7 +1052,7 @@ def _stage_g(st, lanes, loop_closed, b):
     Xs, Vs, G, Sn, Cs = hg.Xs, hg.Vs, hg.G, hg.Sn, hg.Cs
     cw, sw, rc, rs, fx, fy, fz = dv.cw, dv.sw, stp.rc, stp.rs, dv.fx, dv.fy, dv.fz
     sox, soy, sdox, sdoy = dv.ox, dv.oy, dv.dox, dv.doy
-    cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    cB, iB, cA, ck, cc, cx, cz, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.p2, cs.tzp
     can, wst = cs.can, b.hunt.wst
     ss, gre, gim = md.sums, cs.gre, cs.gim
     for ln in range(lanes):
@@ -1091,7 +1091,7 @@ def _stage_point(st, lanes, t, h, b):
     hg, cs, dv, stp = b.hinge, b.consts, b.drive, b.steps
     Xs, Vs, G = hg.Xs, hg.Vs, hg.G
     cw, sw, rc, rs, f0, f1, tps = dv.cw, dv.sw, stp.rc, stp.rs, dv.f0, dv.f1, dv.tps
-    cB, iB, cA, ck, cc, cx, cz, cwr, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.cwr, cs.p2, cs.tzp
+    cB, iB, cA, ck, cc, cx, cz, p2, tzp = cs.cB, cs.iB, cs.cA, cs.ck, cs.cc, cs.cx, cs.cz, cs.p2, cs.tzp
     can, wst = cs.can, b.hunt.wst
     cst = RK_C[st]
     for ln in range(lanes):

@@ -97,7 +97,7 @@ def detuning_swing(A: Any, B: Any, C: Any, p: Any, omega: Any, h: Any) -> Any:
     return (dp_domega(A, B, C, p, omega) - 1.0) * omega * h
 
 
-def ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any, reference: str = "shaft",
+def ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any, reference: str = "shaft",  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
            forcing: str = "rate") -> tuple[Any, Any, Any]:
     """R_0, R_+, R_-: the reading's factor under hunting, before the demodulator's low-pass
     (the module docstring's closed forms; R_+- exact to first order in h, R_0 to second).
@@ -144,7 +144,7 @@ def ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: An
     return r0, rp, rm
 
 
-def read_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any, reference: str = "shaft",
+def read_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any, reference: str = "shaft",  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
                 forcing: str = "rate") -> tuple[Any, Any, Any]:
     """ratios as the instrument reads them: R_+- through the demodulator's low-pass,
     H(+-i nu) / H(0) (H(0) = 1), the steady state's (gyro.demod).
@@ -157,7 +157,7 @@ def read_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, n
     return r0, rp * response(1j * nu_, poles, res), rm * response(-1j * nu_, poles, res)
 
 
-def envelope_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: float, nu: float,
+def envelope_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: float, nu: float,  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
                     reference: str = "shaft", n_max: int = 40) -> np.ndarray:
     """The envelope (Bessel) form, not perturbative in the detuning's swing eps = delta Delta
     (accurate to O(nu / 2 omega); for eps / nu large, where the perturbative form fails):

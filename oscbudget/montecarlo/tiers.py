@@ -806,11 +806,11 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     empty = np.zeros((n, 0))
     hunt = np.zeros((n, 4))
     if inp.hunting is not None:  # psi' = omega (1 + h sin(nu t)): omega h, nu, omega h / nu, the reference
-        amp, nu_h, ref = inp.hunting
-        hunt[:, 0] = const.omega * amp
-        hunt[:, 1] = nu_h
-        hunt[:, 2] = const.omega * amp / nu_h
-        hunt[:, 3] = 1.0 if ref == "shaft" else 0.0
+        h_amp, h_nu, h_ref = inp.hunting
+        hunt[:, 0] = const.omega * h_amp
+        hunt[:, 1] = h_nu
+        hunt[:, 2] = const.omega * h_amp / h_nu
+        hunt[:, 3] = 1.0 if h_ref == "shaft" else 0.0
     integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning, inp.hunting is not None),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
