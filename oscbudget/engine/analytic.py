@@ -209,8 +209,8 @@ class Gyro(NamedTuple):
     e^{i psi0}, the rotor's angle at t = 0 (the spin phase); kB (ns,) the hinge compliance's
     m^2 (c_z - c_r) / B [s^2/m^2], and xu, xw (ns, nx) the lines' unit terms its static x line
     products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
-    (engine.compliance.line_units; nx = 0 without compliance); hunt (ns, 3) the spin's
-    hunting's R_0, R_+, R_- as read (gyro.hunting.read_ratios) and hnu (ns,) its frequency
+    (engine.compliance.line_units; nx = 0 without compliance); hunt (ns, 2 Q + 1) the spin's
+    hunting's R_q, q = -Q .. Q, as read (gyro.hunting.harmonics) and hnu (ns,) its frequency
     [rad/s] (both empty without hunting: _hunted)."""
 
     mxB: np.ndarray
@@ -302,23 +302,27 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
 
 @njit(cache=True, inline="always")
 def _hunted(nm, t0, ratio, nu, kap, c0, c1):
-    """The spin's hunting on a piece's nm terms: the reading times R(t) = R_0 + R_+ e^{i nu t}
-    + R_- e^{-i nu t} (gyro.hunting; t from the mission's start, the piece's from t0), each
-    term (c0 + c1 tau) e^{kappa tau} three, at kappa and kappa +- i nu; returns 3 nm."""
-    r0, rp, rm = ratio[0], ratio[1], ratio[2]
-    ep = rp * complex(math.cos(nu * t0), math.sin(nu * t0))
-    em = rm * complex(math.cos(nu * t0), -math.sin(nu * t0))
+    """The spin's hunting on a piece's nm terms: the reading times R(t) = sum_q R_q e^{i q nu t},
+    q = -Q .. Q (ratio (2 Q + 1,), gyro.hunting.harmonics; t from the mission's start, the
+    piece's tau from t0), each term (c0 + c1 tau) e^{kappa tau} 2 Q + 1, at kappa + i q nu;
+    returns (2 Q + 1) nm."""
+    nq = ratio.size
+    qc = nq // 2
+    slot = 1
+    for k in range(nq):
+        if k == qc:
+            continue
+        q = k - qc
+        e = ratio[k] * complex(math.cos(q * nu * t0), math.sin(q * nu * t0))
+        for m in range(nm):
+            kap[slot * nm + m] = kap[m] + 1j * q * nu
+            c0[slot * nm + m] = e * c0[m]
+            c1[slot * nm + m] = e * c1[m]
+        slot += 1
     for m in range(nm):
-        k, a, b = kap[m], c0[m], c1[m]
-        kap[nm + m] = k + 1j * nu
-        c0[nm + m] = ep * a
-        c1[nm + m] = ep * b
-        kap[2 * nm + m] = k - 1j * nu
-        c0[2 * nm + m] = em * a
-        c1[2 * nm + m] = em * b
-        c0[m] = r0 * a
-        c1[m] = r0 * b
-    return 3 * nm
+        c0[m] = ratio[qc] * c0[m]
+        c1[m] = ratio[qc] * c1[m]
+    return nq * nm
 
 
 @njit(cache=True, inline="always")
@@ -643,8 +647,8 @@ def _sample(i, st, gy, mis, plat, out):
     nr = nvib + 2 + gy.xz.size  # the forcing terms (_forcing)
     nmax = max(2 + 4 * nr + nf, 2 * nr + nl)
     hunting = gy.hnu.size > 0
-    if hunting:  # each term three (_hunted)
-        nmax *= 3
+    if hunting:  # each term 2 Q + 1 (_hunted)
+        nmax *= gy.hunt.shape[1]
     n_hist = out.hist_w.shape[1]
     # with the loop closed the gyro's output is the platform's drift, which the platform
     # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then

@@ -157,7 +157,7 @@ def read_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, n
     return r0, rp * response(1j * nu_, poles, res), rm * response(-1j * nu_, poles, res)
 
 
-def envelope_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: float, nu: float,  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
+def envelope_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any,  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
                     reference: str = "shaft", n_max: int = 40) -> np.ndarray:
     """The envelope (Bessel) form, not perturbative in the detuning's swing eps = delta Delta
     (accurate to O(nu / 2 omega); for eps / nu large, where the perturbative form fails):
@@ -166,28 +166,66 @@ def envelope_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: fl
     .. math::
         R_q = a_0 \\sum_n (-i)^{q-n} J_{q-n}(\\gamma)\\, i^n J_n(\\beta) / (a_0 + in\\nu),
 
-    gamma = beta for the shaft reference, beta + omega h / nu for the drive. One sample
-    (scalars).
+    gamma = beta for the shaft reference, beta + omega h / nu for the drive. Before the
+    demodulator's low-pass, as ratios.
 
     Parameters
     ----------
     A, B, C, p, zeta, omega, h, nu, reference
-        As ratios (scalars).
+        As ratios (arrays broadcast together, shape S).
     n_max : int
         The harmonics kept, -n_max .. n_max.
 
     Returns
     -------
     numpy.ndarray
-        R_q for q = -2 .. 2 (index q + 2) [-], complex.
+        R_q for q = -2 .. 2 (last index q + 2), shape S + (5,) [-], complex.
     """
-    a0 = zeta * p - 1j * (p**2 - omega**2) / (2 * omega)
+    a0 = np.asarray(zeta * p - 1j * (p**2 - omega**2) / (2 * omega))[..., None]
     dd = (C - A) / B - 1.0 - (p**2 - omega**2) / (2 * omega**2)
-    beta = dd * omega * h / nu
-    gam = beta + (omega * h / nu if reference == "drive" else 0.0)
+    beta = np.asarray(dd * omega * h / nu, dtype=float)[..., None]
+    gam = beta + (np.asarray(omega * h / nu, dtype=float)[..., None] if reference == "drive" else 0.0)
+    nu_ = np.asarray(nu, dtype=float)[..., None]
     n = np.arange(-n_max, n_max + 1)
-    return np.array([a0 * np.sum((-1j) ** (q - n) * jv(q - n, gam) * 1j**n * jv(n, beta) / (a0 + 1j * n * nu))
-                     for q in range(-2, 3)])
+    inner = 1j**n * jv(n, beta) / (a0 + 1j * n * nu_)
+    return np.stack([a0[..., 0] * np.sum((-1j) ** (q - n) * jv(q - n, gam) * inner, axis=-1) for q in range(-2, 3)],
+                    axis=-1)
+
+
+#: the reading's harmonics of the hunting's frequency the tiers carry, -Q_HARMONICS .. Q_HARMONICS
+Q_HARMONICS = 2
+#: beyond this |eps / nu| (the detuning's swing over the hunting's frequency) harmonics takes
+#: the envelope form, where the perturbative one's error grows as h (derive36 4.4: 4-9 % at 0.46)
+ENVELOPE_BETA = 0.2
+
+
+def harmonics(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any, reference: str = "shaft",  # noqa: PLR0913  (the gyro's constants, as gyro.params takes them)
+              forcing: str = "rate") -> np.ndarray:
+    """The reading's factor as the analytic tier applies it, sum_q R_q e^{i q nu t} for
+    q = -2 .. 2: per sample the perturbative form (ratios; R_+-2 = 0) where |eps / nu| <=
+    ENVELOPE_BETA, else the envelope form; through the demodulator's low-pass, H(i q nu).
+
+    Parameters and the arrays as ratios (shape (n,)).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 5) [-], complex.
+    """
+    args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (A, B, C, p, zeta, omega, h, nu)))
+    A_, B_, C_, p_, z_, w_, h_, nu_ = (np.atleast_1d(x) for x in args)
+    r0, rp, rm = ratios(A_, B_, C_, p_, z_, w_, h_, nu_, reference, forcing)
+    out = np.zeros(w_.shape + (2 * Q_HARMONICS + 1,), np.complex128)
+    out[:, 1], out[:, 2], out[:, 3] = rm, r0, rp
+    beta = np.abs(detuning_swing(A_, B_, C_, p_, w_, h_) / nu_)
+    big = beta > ENVELOPE_BETA
+    if np.any(big):
+        out[big] = envelope_ratios(A_[big], B_[big], C_[big], p_[big], z_[big], w_[big], h_[big], nu_[big], reference)
+    poles, res = filter_modes(w_)
+    for k, q in enumerate(range(-Q_HARMONICS, Q_HARMONICS + 1)):
+        if q:
+            out[:, k] *= response(1j * q * nu_, poles, res)
+    return out
 
 
 def wobble(rp: Any, rm: Any) -> Any:

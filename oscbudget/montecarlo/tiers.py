@@ -487,8 +487,9 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
 
 
 def hunting_ratios(inp: GyroInputs) -> np.ndarray:
-    """The spin's hunting's factor on the analytic tier's reading, R_0, R_+, R_- as read
-    (gyro.hunting.read_ratios, the unbalance's forcing: the analytic tier's reading is the
+    """The spin's hunting's factor on the analytic tier's reading, R_q for q = -2 .. 2 as
+    read (gyro.hunting.harmonics: perturbative, or the envelope form where the detuning's
+    swing is not small against nu; the unbalance's forcing: the analytic tier's reading is the
     g-drift, no case turn), open loop.
 
     Parameters
@@ -499,33 +500,39 @@ def hunting_ratios(inp: GyroInputs) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        (n, 3) [-], complex.
+        (n, 5) [-], complex.
     """
     assert inp.hunting is not None
     amp, nu_h, ref = inp.hunting
     g, const = inp.g, inp.const
-    r = hunting.read_ratios(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
-    return np.ascontiguousarray(np.stack(np.broadcast_arrays(*r), axis=1), dtype=np.complex128)
+    r = hunting.harmonics(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
+    return np.ascontiguousarray(r, dtype=np.complex128)
 
 
 def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tuple[Any, tuple]:
-    """What the judge allows the spin's hunting (judge): the analytic tier multiplies its
-    reading by the steady state's R(t), first order in h (gyro.hunting), so the second order,
-    wob^2 of each metric, wob = |R_+| + |R_-|; and the ODE tier starts from the unhunted steady
-    state, whose passage to the hunted one, a wobble of up to wob |W| decaying over 1 / (zeta p),
-    the analytic tier leaves out. Its integral, at most wob |W| / (zeta p), offsets a rate
-    gyro's tilt, and a tilt offset d moves v by up to g d min(T, 1 / w_s) and S by
-    g d min(T^2 / 2, 2 / w_s^2) (w_s the Schuler rate, T the mission)."""
+    """What the judge allows the spin's hunting (judge), with wob = sum of |R_q| but R_0's
+    (hunting_ratios): the analytic tier multiplies its reading by the steady state's R(t),
+    perturbative (to first order in h: the second order, wob^2 of each metric, is left) or
+    where the detuning's swing is large the envelope form (to O(nu / 2 omega): nu / omega of
+    wob is allowed); and the ODE tier starts from the unhunted steady state, whose passage to
+    the hunted one, a wobble of up to wob |W| decaying over 1 / (zeta p), the analytic tier
+    leaves out. Its integral, at most wob |W| / (zeta p), offsets a rate gyro's tilt, and a
+    tilt offset d moves v by up to g d min(T, 1 / w_s) and S by g d min(T^2 / 2, 2 / w_s^2)
+    (w_s the Schuler rate, T the mission)."""
+    assert inp.hunting is not None
     r = hunting_ratios(inp)
-    wob = np.abs(r[:, 1]) + np.abs(r[:, 2])
-    const = inp.const
+    wob = np.sum(np.abs(r), axis=1) - np.abs(r[:, hunting.Q_HARMONICS])
+    const, g = inp.const, inp.g
+    amp, nu_h, _ = inp.hunting
+    big = np.abs(hunting.detuning_swing(g["A"], g["B"], g["C"], const.p, const.omega, amp) / nu_h) > hunting.ENVELOPE_BETA
+    rtol = TIER_RTOL + np.where(big, wob * nu_h / const.omega, wob**2)
     f_w = wob * np.abs(m_an[:, 0])
     tilt = f_w / (const.zeta * const.p) if inp.mode == "rate" else f_w
     ws = math.sqrt(inp.gravity / inp.radius)
     v = inp.gravity * tilt * min(inp.duration, 1.0 / ws)
     pos = inp.gravity * tilt * min(0.5 * inp.duration**2, 2.0 / ws**2)
     extra = (f_w, tilt, v, pos, pos)
-    return TIER_RTOL + wob**2, tuple(f + e for f, e in zip(floors, extra, strict=True))
+    return rtol, tuple(f + e for f, e in zip(floors, extra, strict=True))
 
 
 def judge(inp: GyroInputs, m_og: np.ndarray, m_an: np.ndarray) -> dict[str, np.ndarray]:

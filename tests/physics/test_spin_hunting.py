@@ -137,6 +137,42 @@ def test_the_ode_tier_meets_the_closed_forms_and_the_analytic_tier(reference):
             assert max(float(np.max(v)) for v in out.agreement.values()) <= 1.0, out.agreement
 
 
+def _fit5(t, x, nu):
+    """Least-squares R_q, q = -2 .. 2, of x(t) = sum_q R_q e^{i q nu t}."""
+    m = np.stack([np.exp(1j * q * nu * t) for q in range(-2, 3)], axis=1)
+    return np.linalg.lstsq(m, x, rcond=None)[0]
+
+
+@pytest.mark.slow
+def test_a_large_detuning_swing_takes_the_envelope_form():
+    # h = 0.5 % at nu = omega0 / 221 (1.0 rad/s): eps / nu = 0.46, where the perturbative form
+    # is off by 4 - 9 % (derive36 4.4) and the analytic tier takes the envelope (Bessel) form
+    # (gyro.hunting.harmonics), R_0 - 1 = -9.26 %. The ODE tier's reading over the unhunted
+    # one's, fitted at q = -2 .. 2 after 50 s, meets it to the envelope form's O(nu / 2 omega):
+    # Re(R_0 - 1) to 1e-2 of itself (3e-4 seen), Im R_0 to 2e-2 of |R_0 - 1| (the envelope
+    # form leaves out the small cross-coupling: 1.3e-2 seen), R_+-1 to 1e-2 and R_+-2 (2.3e-2 of
+    # the reading) to 0.1 of each; the analytic tier applies it to rounding, and the judge
+    # passes the ODE tier
+    g = gyro_spec("OG3", "rate", z_c=0.3e-6)
+    nu = 220.9 / 221
+    hunt = SpinHunting(5e-3, nu, "shaft")
+    seg = [{"until": 80.0, "a_y": G0, "a_z": G0}]
+    c = constants(g)
+    want = hunting.harmonics(g.A, g.B, g.C, c.p, c.zeta, c.omega, 5e-3, nu, "shaft", "unbalance")[0]
+    assert (want[2] - 1.0).real == pytest.approx(-0.0926, rel=1e-2)
+    for model in ("ode", "analytic"):
+        t, w0, _ = _history(g, model, None, seg)
+        _, w1, out = _history(g, model, hunt, seg)
+        late = t > 50.0
+        got = _fit5(t[late], w1[late] / w0[late], nu)
+        assert abs((got[2] - want[2]).real) < 1e-2 * abs(want[2] - 1.0), (model, got, want)
+        assert abs((got[2] - want[2]).imag) < 2e-2 * abs(want[2] - 1.0), (model, got, want)
+        for k, rtol in ((1, 1e-2), (3, 1e-2), (0, 0.1), (4, 0.1)):
+            assert abs(got[k] - want[k]) < rtol * abs(want[k]), (model, k, got[k], want[k])
+        if model == "ode":
+            assert max(float(np.max(v)) for v in out.agreement.values()) <= 1.0, out.agreement
+
+
 @pytest.mark.slow
 def test_the_ode_tier_reads_a_rate_with_the_rate_closed_forms(tmp_path):
     # a steady case rate (the rate table of a motion file, 0.01 deg/s about Y: a bar swing of
