@@ -202,7 +202,11 @@ def _at_nominal(profile: MissionProfile) -> MissionProfile:
     g: dict[str, Any] = {k: nominal(getattr(profile.gyro, k)) for k in GYRO_PARAMETERS}
     c = profile.gyro.compliance
     hinge = dataclasses.replace(c, axial=nominal(c.axial), radial=nominal(c.radial))
-    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g, compliance=hinge))
+    sh = profile.gyro.spin_hunting
+    hunt = None if sh is None else dataclasses.replace(sh, amplitude=nominal(sh.amplitude),
+                                                       frequency=nominal(sh.frequency))
+    return dataclasses.replace(profile, gyro=dataclasses.replace(profile.gyro, **g, compliance=hinge,
+                                                                 spin_hunting=hunt))
 
 
 def _compliant(profile: MissionProfile) -> bool:

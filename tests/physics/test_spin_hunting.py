@@ -273,6 +273,18 @@ def test_a_dispersed_amplitude_is_a_budget_row_and_a_sobol_factor(tmp_path):
     assert p.gyro.spin_hunting.reference == "shaft"
 
 
+def test_the_datasheet_s_nominal_takes_the_nominal_hunting(tmp_path):
+    # a dispersed amplitude: the nominal column is the closed form at its nominal value (the
+    # uniform's midpoint, 0.05 %), the percentiles spread about it (closed forms, 1e-9)
+    p = load_profile(_write(tmp_path, amplitude="{dist: uniform, low: 0.02 %, high: 0.08 %}", reference="drive"))
+    rows = datasheet.datasheet(p, n=16, rate_table=False)["coefficients"]
+    g = gyro_spec("OG3", "rate")
+    r0 = _r(g, nu=2 * math.pi, reference="drive", read=True)[0]
+    assert rows["hunting_scale_factor"]["nominal"] == pytest.approx((r0 - 1.0).real * 1e6, rel=1e-9)
+    row = rows["hunting_scale_factor"]
+    assert row["p05"] < row["nominal"] < row["p95"]
+
+
 @pytest.mark.parametrize("over, key, line, words", [
     ({"amplitude": "-0.05 %"}, "gyro.spin_hunting.amplitude", 6, ">= 0"),
     ({"amplitude": "0.05 deg"}, "gyro.spin_hunting.amplitude", 6, "dimensionless"),
