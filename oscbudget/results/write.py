@@ -291,7 +291,10 @@ def tier_agreement(result: BudgetResult) -> dict | None:
         "rule": f"|ode - analytic| <= {TIER_RTOL:g} |analytic| + the bound on the ripple the analytic tier "
                 "leaves out of its reading (integrated once for the velocity, twice for the position; with the "
                 "platform loop closed, through the servo); the final position also "
-                f"+ {FINAL_RTOL:g} of the position's peak (a final value near zero by cancellation)",
+                f"+ {FINAL_RTOL:g} of the position's peak (a final value near zero by cancellation)"
+                + ("; with the spin hunting also the closed form's neglected order and the ODE tier's passage from "
+                   "the unhunted start, integrated alike (tiers._hunting_allowance)"
+                   if result.profile.gyro.spin_hunting is not None else ""),
         "agree": all(m["samples_outside"] == 0 for m in per.values()),
         "metrics": per,
     }
