@@ -172,6 +172,17 @@ TEMPERATURE_COEFFICIENTS = (
                "scale-factor temperature coefficient", default=0.0, usual=USUAL_PER_K),
 )
 
+#: the spin motor's hunting, psi' = omega (1 + h sin(nu t)) (gyro.hunting): a synchronous motor's rotor
+#: swings about the supply's phase at a fraction of a per cent, at ~ 0.1 .. 10 Hz
+SPIN_HUNTING = (
+    _tolerance("amplitude", "dimensionless", "the spin rate's swing h, a fraction of the spin rate, e.g. '0.05 %'",
+               "spin hunting amplitude", default=REQUIRED, lo=0.0, hi=0.1, usual=(0.0, 1e-2)),
+    _tolerance("frequency", "angular_rate", "the hunting's frequency nu, e.g. '1 Hz'", "spin hunting frequency",
+               default=REQUIRED, lo=0.0, lo_open=True, usual=(0.1, 100.0)),
+    _k("reference", CHOICE, "the demodulator's reference: shaft (a spin pick-off, following the rotor) or drive "
+       "(the motor's supply, which the hunting rotor lags and leads)", default="shaft", choices=("shaft", "drive")),
+)
+
 GYRO = (
     _k("preset", CHOICE, "take A, B, C, spin_rate, mass, stiffness, x_c and the damping from the seed's Table 1",
        choices=tuple(PRESETS)),
@@ -205,6 +216,8 @@ GYRO = (
        items=COMPLIANCE),
     _k("temperature_coefficients", SECTION, "per kelvin of motion.temperature: damping, stiffness [1/K], x_c, z_c "
        "[m/K] and a direct scale_factor [1/K]", items=TEMPERATURE_COEFFICIENTS),
+    _k("spin_hunting", SECTION, "the spin motor's hunting {amplitude, frequency, reference}: the spin rate "
+       "oscillates, psi' = omega (1 + h sin(nu t)), modulating the reading (open loop only)", items=SPIN_HUNTING),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order); the spin

@@ -11,8 +11,8 @@ import numpy as np
 from oscbudget.config.distributions import Dist, Param, nominal
 
 __all__ = ["Aiding", "Compliance", "Dist", "FixSpec", "GyroErrors", "GyroSpec", "InsSpec", "Limit", "MissionProfile", "MotionSpec",
-           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "TemperatureCoefficients", "TemperatureSegment", "Vibration",
-           "nominal"]
+           "MotionTable", "Param", "RandomVibration", "RunSpec", "Segment", "SpinHunting", "TemperatureCoefficients",
+           "TemperatureSegment", "Vibration", "nominal"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,17 @@ class TemperatureCoefficients:
 
 
 @dataclass(frozen=True)
+class SpinHunting:
+    """The spin motor's hunting (config.fields.SPIN_HUNTING), SI: psi' = omega (1 + amplitude
+    sin(frequency t)), amplitude [-], frequency [rad/s]; reference: the demodulator's, shaft
+    or drive (gyro.hunting)."""
+
+    amplitude: Param
+    frequency: Param
+    reference: str = "shaft"
+
+
+@dataclass(frozen=True)
 class GyroSpec:
     """The gyro section (config.fields.GYRO), SI. spin_phase [rad] is the rotor's angle from the
     case x axis at t = 0: a profile draws it uniform over the circle per sample unless it gives
@@ -116,6 +127,8 @@ class GyroSpec:
     compliance: Compliance = field(default_factory=Compliance)
     #: last, as the compliance
     temperature_coefficients: TemperatureCoefficients = field(default_factory=TemperatureCoefficients)
+    #: None: the spin rate is steady; last, so that a profile without it draws as before
+    spin_hunting: SpinHunting | None = None
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from oscbudget.config.schema import (
     Param,
     RunSpec,
     ServoSpec,
+    SpinHunting,
     TemperatureCoefficients,
 )
 from oscbudget.config.yamltree import YNode
@@ -104,7 +105,31 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
     tm = r.section(m.get("temperature_coefficients"), "gyro.temperature_coefficients", F.TEMPERATURE_COEFFICIENTS) or {}
     tc = {k.name: r.value(tm, "gyro.temperature_coefficients", k) for k in F.TEMPERATURE_COEFFICIENTS}
     return GyroSpec(preset=preset, mode=mode, **values, errors=gyro_errors(r, m.get("errors")),
-                    compliance=Compliance(**comp), temperature_coefficients=TemperatureCoefficients(**tc))
+                    compliance=Compliance(**comp), temperature_coefficients=TemperatureCoefficients(**tc),
+                    spin_hunting=spin_hunting(r, m.get("spin_hunting")))
+
+
+def spin_hunting(r: Reader, node: YNode | None) -> SpinHunting | None:
+    """The gyro.spin_hunting section (SpinHunting), None where absent (a steady spin rate).
+
+    Parameters
+    ----------
+    r : Reader
+        Collects every problem.
+    node : YNode or None
+        The section (None: absent).
+
+    Returns
+    -------
+    SpinHunting or None
+    """
+    if node is None:
+        return None
+    m = r.section(node, "gyro.spin_hunting", F.SPIN_HUNTING) or {}
+    v = {k.name: r.value(m, "gyro.spin_hunting", k) for k in F.SPIN_HUNTING}
+    if v["amplitude"] is None or v["frequency"] is None:
+        return None  # reported: required
+    return SpinHunting(**v)
 
 
 #: the case input axes, and each one's misalignments (toward the other input axis, the spin axis)

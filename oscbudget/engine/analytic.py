@@ -211,7 +211,9 @@ class Gyro(NamedTuple):
     products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
     (engine.compliance.line_units; nx = 0 without compliance); tco (ns, 4) per kelvin of the
     piece's dT (lev's column 6, constant per piece here: engine.temperature.split_temperature):
-    d(zeta p)/dT, d(p^2)/dT, d(m x_c / B)/dT, d(m z_c / B)/dT (zeros at calibration)."""
+    d(zeta p)/dT, d(p^2)/dT, d(m x_c / B)/dT, d(m z_c / B)/dT (zeros at calibration); hunt (ns, 2 Q + 1) the spin's
+    hunting's R_q, q = -Q .. Q, as read (gyro.hunting.harmonics) and hnu (ns,) its frequency
+    [rad/s] (both empty without hunting: _hunted)."""
 
     mxB: np.ndarray
     mzB: np.ndarray
@@ -232,6 +234,8 @@ class Gyro(NamedTuple):
     xw: np.ndarray
     xz: np.ndarray
     tco: np.ndarray
+    hunt: np.ndarray
+    hnu: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -321,6 +325,31 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     w0 = gy.mzB[i] * (ax0 - 1j * ay0)  # engine.gyro_analytic.conventional_drift
     w1 = gy.mzB[i] * (ax1 - 1j * ay1)
     return conventional_piece(t0, w0, w1, gy.cvc[i], gy.cvk[i], gy.cvc.shape[1], kap, c0, c1), q
+
+
+@njit(cache=True, inline="always")
+def _hunted(nm, t0, ratio, nu, kap, c0, c1):
+    """The spin's hunting on a piece's nm terms: the reading times R(t) = sum_q R_q e^{i q nu t},
+    q = -Q .. Q (ratio (2 Q + 1,), gyro.hunting.harmonics; t from the mission's start, the
+    piece's tau from t0), each term (c0 + c1 tau) e^{kappa tau} 2 Q + 1, at kappa + i q nu;
+    returns (2 Q + 1) nm."""
+    nq = ratio.size
+    qc = nq // 2
+    slot = 1
+    for k in range(nq):
+        if k == qc:
+            continue
+        q = k - qc
+        e = ratio[k] * complex(math.cos(q * nu * t0), math.sin(q * nu * t0))
+        for m in range(nm):
+            kap[slot * nm + m] = kap[m] + 1j * q * nu
+            c0[slot * nm + m] = e * c0[m]
+            c1[slot * nm + m] = e * c1[m]
+        slot += 1
+    for m in range(nm):
+        c0[m] = ratio[qc] * c0[m]
+        c1[m] = ratio[qc] * c1[m]
+    return nq * nm
 
 
 @njit(cache=True, inline="always")
@@ -644,6 +673,9 @@ def _sample(i, st, gy, mis, plat, out):
     nl = gy.cpole.shape[1]
     nr = nvib + 2 + gy.xz.size  # the forcing terms (_forcing)
     nmax = max(2 + 4 * nr + nf, 2 * nr + nl)
+    hunting = gy.hnu.size > 0
+    if hunting:  # each term 2 Q + 1 (_hunted)
+        nmax *= gy.hunt.shape[1]
     n_hist = out.hist_w.shape[1]
     # with the loop closed the gyro's output is the platform's drift, which the platform
     # integrates (as a rate gyro's reading, open loop); a displacement gyro's metric is then
@@ -689,6 +721,8 @@ def _sample(i, st, gy, mis, plat, out):
         t1 = tp[ip, j + 1]
         nm, q = _piece_terms(st, gy, i, j, (t0, t1 - t0), lev, il, (ra, rb, rw, nvib), (q, z, yl), (kap, c0, c1),
                              (pz, py))
+        if hunting:
+            nm = _hunted(nm, t0, gy.hunt[i], gy.hnu[i], kap, c0, c1)
         wnow = 0.0j
         for m in range(nm):
             wnow += c0[m]

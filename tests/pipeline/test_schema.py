@@ -95,6 +95,7 @@ def _dataclass_fields(cls):
     (F.COMPLIANCE, S.Compliance, set()),
     (F.TEMPERATURE_COEFFICIENTS, S.TemperatureCoefficients, set()),
     (F.TEMPERATURE, S.TemperatureSegment, set()),
+    (F.SPIN_HUNTING, S.SpinHunting, set()),
     (F.LIMIT, S.Limit, {"line"}),
 ])
 def test_each_declared_key_is_a_field_of_its_dataclass(keys, cls, extra):
