@@ -90,6 +90,7 @@ BLOCKS: dict[str, Block] = {
     "run": Block("README.md", "oscbudget run profiles/fighter-climb.yaml --samples 200 --no-report"),
     "datasheet": Block("docs/datasheet.md", "oscbudget datasheet profiles/og1-turn-ode.yaml", part=_table("coefficient ")),
     "allan": Block("docs/datasheet.md", "oscbudget datasheet profiles/og3-navigator.yaml", part=_table("term ")),
+    "sources": Block("docs/datasheet.md", "oscbudget datasheet profiles/og3-sources.yaml", part=_table("coefficient ")),
     "gate": Block("docs/gate.md", "oscbudget gate results/fighter-climb",
                   setup=("oscbudget run profiles/fighter-climb.yaml --no-report -q",)),
     "gate-statistics": Block("docs/gate.md", "oscbudget gate results/transport-aided --limits limits.yaml",
