@@ -90,7 +90,7 @@ def scipy_solution(prof: MissionProfile, rtol: float, t_eval: np.ndarray):
         th, dth = y[0], y[1]
         cps, sps = math.cos(g.spin_rate * t), math.sin(g.spin_rate * t)
         a = acc(th, dth, math.sin(th), math.cos(th), cps, sps, (0.0, 0.0, fz), (0.0, 0.0, 0.0, 0.0),
-                (g.B, 1 / g.B, g.C - g.A, g.stiffness, cdamp, g.mass * g.x_c, 0.0, g.spin_rate))
+                (g.B, 1 / g.B, g.C - g.A, g.stiffness, cdamp, g.mass * g.x_c, 0.0, g.spin_rate, 0.0))
         z = y[2:2 + nf] + 1j * y[2 + nf:2 + 2 * nf]
         dz = poles * z + res * (2 * th * complex(cps, -sps))
         w = z.sum() * inv_gain
