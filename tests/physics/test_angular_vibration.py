@@ -220,3 +220,21 @@ def test_a_profile_reads_each_kind_and_a_bare_number_stays_a_force():
     psd = "    - {axis: y, type: random, psd: [[60 Hz, 0.01 (deg/h)^2/Hz], [80 Hz, 0.01 (deg/h)^2/Hz]]}"
     rv = load_profile(base.replace(line, psd)).motion.random[0]
     assert rv.kind == "rate" and rv.psd[0] == pytest.approx(0.01 * (np.pi / 180 / 3600) ** 2, rel=1e-12)
+
+
+def test_a_dispersed_angular_amplitude_is_a_budget_row_and_a_sobol_factor():
+    # the line's amplitude, an angle drawn per sample, is a contributor and a Saltelli factor;
+    # each sample's reading is its own |kappa| 2 omega theta0 (to 1e-9)
+    from oscbudget.sampling import saltelli_factors
+    from oscbudget.studies.breakdown import contributors
+    base = _profile("OG3", "rate", "open", [("x", f"{OMEGA0} rad/s", 2.0, PHASE)], samples=4).text
+    line = next(s for s in base.splitlines() if "type: sine" in s)
+    w2 = 2.0 * PRESETS["OG3"]["spin_rate"]
+    prof = load_profile(base.replace(line, f"    - {{axis: x, type: sine, amplitude: {{dist: uniform, low: 0.5 urad, "
+                                           f"high: 1.5 urad}}, frequency: {w2!r} rad/s, phase: 0.3}}"))
+    assert "motion.vibration[0].amplitude" in saltelli_factors(prof)
+    assert "motion.vibration[0].amplitude" in {c.key for c in contributors(prof)}
+    samples = draw(prof, 0, 4)
+    theta0 = samples.get(prof.motion.vibration[0].amplitude)
+    w, _ = _reading(prof)
+    assert np.abs(w) == pytest.approx(abs(kappa("OG3")) * w2 * theta0, rel=1e-9)
