@@ -33,12 +33,19 @@ class Platform(NamedTuple):
     bias: np.ndarray
 
 
+#: a vibration line's axis, by its index in Mission.vaxis: the specific force along the case
+#: x, y, z, or the case's angular rate about x, y (sampling.mission.line_axis)
+LINE_AXES = ("x", "y", "z", "rx", "ry")
+#: the lines that carry a specific force (the first three); rx, ry load the rotor with none
+FORCE_AXES = LINE_AXES[:3]
+
+
 class Mission(NamedTuple):
     """The mission in pieces: tp (ns or 1, n_pieces + 1) piece boundaries [s]; lev (ns or 1,
     n_pieces, 6) a_z, a_z', a_x, a_x', a_y, a_y' at each piece start [m/s^2] and slopes
     [m/s^3]; rates (ns or 1, n_pieces, 4) Omega_X, Omega_X', Omega_Y, Omega_Y' [rad/s,
     rad/s^2] (the ODE tier's); vaxis (nv,) 0, 1, 2 for the specific force along x, y, z and
-    3, 4 for the case's angular rate about x, y (engine.ode.LINE_AXES), and vamp, vnu, vph (ns,
+    3, 4 for the case's angular rate about x, y (LINE_AXES), and vamp, vnu, vph (ns,
     nv) the sine lines a = amp sin(nu t + ph) [m/s^2 or rad/s, rad/s, rad] (the ODE tier's); ra, rw (ns, nvib)
     the lines' forcing terms (alpha over B [1/s^2], Omega [rad/s]; the analytic tier's)."""
 

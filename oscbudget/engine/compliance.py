@@ -36,6 +36,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from oscbudget.engine.bundles import FORCE_AXES
+
 #: the chord of the product of two ramps within a piece is within this fraction of the
 #: product's scale over the mission (split_ramps)
 CHORD_RTOL = 1e-4
@@ -59,11 +61,6 @@ def k_over_b(mass: np.ndarray, axial: np.ndarray, radial: np.ndarray, B: np.ndar
         (n,) [s^2/m^2].
     """
     return np.asarray(mass) ** 2 * (np.asarray(axial) - np.asarray(radial)) / np.asarray(B)
-
-
-#: the lines of a specific force (sampling.mission.line_axis); rx, ry, an angular vibration's,
-#: load the rotor with no force
-FORCE_AXES = ("x", "y", "z")
 
 
 def _unit(axis: str, a: np.ndarray, ph: np.ndarray, nu: np.ndarray, omega: np.ndarray,

@@ -84,9 +84,6 @@ from oscbudget.engine.threads import over_threads
 
 #: samples integrated in lockstep (a multiple of the SIMD width)
 LANES = 128
-#: a vibration line's axis, by its index in Mission.vaxis: the specific force along the case
-#: x, y, z, or the case's angular rate about x, y (sampling.mission.line_axis)
-LINE_AXES = ("x", "y", "z", "rx", "ry")
 #: the tableau: 12 stages, order 8
 RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
 RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
@@ -891,7 +888,7 @@ def _stage_state(st, lanes, hg, stp):
 @njit(cache=True, inline="always")
 def _stage_force(st, lanes, vaxis, t, h, dv, stp):
     """The specific force and the case's rate at stage st: the piece's lines and the
-    vibration lines (LINE_AXES), an angular one's derivative exactly, amp nu cos, as eq. (2)'s
+    vibration lines (engine.bundles.LINE_AXES), an angular one's derivative exactly, amp nu cos, as eq. (2)'s
     -B (Omega' . y') needs it (a finite difference's error would move the 2 omega
     rectification by its share of B / (B + C - A))."""
     f0, f1, tps, fx, fy, fz = dv.f0, dv.f1, dv.tps, dv.fx, dv.fy, dv.fz

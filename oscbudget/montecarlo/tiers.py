@@ -23,7 +23,7 @@ from oscbudget.config.profile import run_problems, temperature_problems
 from oscbudget.config.schema import Dist, MissionProfile, nominal
 from oscbudget.engine import analytic, ode
 from oscbudget.engine.analytic import MODEL_CONVENTIONAL, MODEL_OSCILLOGYRO, N_LIN_MOMENTS, propagate
-from oscbudget.engine.bundles import Mission, Outputs, Platform
+from oscbudget.engine.bundles import LINE_AXES, Mission, Outputs, Platform
 from oscbudget.engine.compliance import ComplianceTerms, compliance_terms, split_ramps, steady_forcing
 from oscbudget.engine.gyro_analytic import conventional_vibration_terms, linear_steady_state, vibration_terms
 from oscbudget.engine.ode import LANES, MAX_STEP_PHASE, N_STATE_FIXED, STEP_PHASE, integrate, step_for
@@ -828,7 +828,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
         if not rate_mode:  # aligned to the mean reading, as in the analytic tier (the platform at minus it)
             y0[:, 4] -= (u / const.gain).imag
     nv = len(axes)
-    vaxis = np.array([ode.LINE_AXES.index(a) for a in axes], dtype=np.int64)
+    vaxis = np.array([LINE_AXES.index(a) for a in axes], dtype=np.int64)
     vamp, vnu, vph = (np.stack(x, axis=1) if nv else np.zeros((n, 0)) for x in (amp, nu, ph))
     h = step_for(const.p, const.omega, vnu, inp.step_phase)
     nh = t_out.size if keep else 0
