@@ -32,7 +32,7 @@ from oscbudget.config.table import MAX_FILE_BYTES
 from oscbudget.config.units import G0
 from oscbudget.config.yamltree import YamlProblem, YNode, parse_yaml
 from oscbudget.errors import Problem, ProfileError
-from oscbudget.gyro.checks import check_gyro_physics, loop_instability, nominal_constants
+from oscbudget.gyro.checks import check_gyro_physics, loop_instability, nominal_constants, temperature_limits
 from oscbudget.gyro.demod import reading_band
 from oscbudget.gyro.loop import make_servo, stiffness
 
@@ -190,6 +190,7 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
             r.error(f"gyro.{key}", line_of(g, key, top["gyro"]), message + " at the nominal values")
     if gyro is not None and ins is not None and ins.closed:
         _check_loop(r, top, nominal_gyro, gyro.mode, ins, motion)
+    _check_temperature_range(r, top, gyro, motion)
     _check_hunting(r, top, gyro, ins)
     if gyro is not None and motion is not None:
         _check_angular_lines(r, motion, nominal_gyro["spin_rate"], top["motion"].value.get("vibration"))
@@ -200,6 +201,22 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
         gyro=gyro, motion=motion, ins=ins, run=run, limits=limits, warnings=tuple(str(w) for w in r.warnings),
     )
     return profile, []
+
+
+def _check_temperature_range(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None, motion: MotionSpec | None) -> None:
+    """Refuse temperature coefficients whose nominal values leave the gyro unphysical
+    somewhere in motion.temperature's range (gyro.checks.temperature_limits); the budget
+    checks every drawn sample the same way."""
+    if gyro is None or motion is None or not motion.has_temperature or r.problems:
+        return
+    tc = gyro.temperature_coefficients
+    nominal_gyro = {k: nominal(getattr(gyro, k)) for k in F.GYRO_PARAMETERS}
+    c = nominal_constants(nominal_gyro, gyro.mode)
+    node = top["gyro"].value["temperature_coefficients"] if "temperature_coefficients" in top["gyro"].value else None
+    for key, message, _ in temperature_limits(c.zeta, c.p, nominal_gyro["stiffness"] / nominal_gyro["B"],
+                                              nominal(tc.damping), nominal(tc.stiffness), motion.temperature_range):
+        line = line_of(node.value, key, node) if node is not None else top["gyro"].line
+        r.error(f"gyro.temperature_coefficients.{key}", line, message + " at the nominal values")
 
 
 def _check_hunting(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None, ins: InsSpec) -> None:

@@ -213,6 +213,18 @@ class MotionSpec:
             return any(s.dT != 0 for s in self.temperature)
         return self.table is not None and self.table.dT is not None and bool((self.table.dT != 0).any())
 
+    @property
+    def temperature_range(self) -> tuple[float, float]:
+        """The least and greatest change from the calibration's temperature over the mission
+        [K], the calibration (0 K, where the mission starts) included."""
+        if self.temperature is not None:
+            levels = [0.0, *(s.dT for s in self.temperature)]
+        elif self.table is not None and self.table.dT is not None:
+            levels = [0.0, *self.table.dT.tolist()]
+        else:
+            levels = [0.0]
+        return min(levels), max(levels)
+
 
 @dataclass(frozen=True)
 class FixSpec:

@@ -49,6 +49,50 @@ def check_gyro_physics(values: dict[str, Any]) -> list[tuple[str, str, int]]:
     return out
 
 
+def temperature_limits(zeta: Any, p: Any, k_over_B: Any, k_d: Any, k_s: Any,
+                       dT_range: tuple[float, float]) -> list[tuple[str, str, int]]:
+    """Where a temperature change leaves the gyro unphysical, element-wise: the damping
+    c (1 + k_d dT) and the hinge stiffness k (1 + k_s dT) must stay positive and the rotor
+    underdamped, p(T)^2 = p^2 + (k / B) k_s dT above (zeta p (1 + k_d dT))^2, over the
+    mission's range of dT (engine.temperature). Each condition is linear or concave in dT,
+    so its ends decide it.
+
+    Parameters
+    ----------
+    zeta, p : float or numpy.ndarray
+        The damping ratio [-] and the natural frequency [rad/s] at the calibration.
+    k_over_B : float or numpy.ndarray
+        The hinge stiffness over B [1/s^2].
+    k_d, k_s : float or numpy.ndarray
+        gyro.temperature_coefficients' damping and stiffness [1/K].
+    dT_range : (float, float)
+        MotionSpec.temperature_range [K].
+
+    Returns
+    -------
+    list of (str, str, int)
+        (key under gyro.temperature_coefficients, message, index of the first failing element).
+    """
+    zeta, p, kB, kd, ks = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=float))
+                                                for x in (zeta, p, k_over_B, k_d, k_s)))
+    out: list[tuple[str, str, int]] = []
+    lo, hi = dT_range
+    underdamped = "the rotor must stay underdamped, p(T)^2 > (zeta p (1 + k_d dT))^2"
+    for key, what, value in (
+            ("damping", "the damping c (1 + k_d dT) must stay > 0", lambda dT: 1 + kd * dT),
+            ("stiffness", "the hinge stiffness k (1 + k_s dT) must stay > 0", lambda dT: 1 + ks * dT),
+            # the rotor's own frequency falling below its calibration's damping: the stiffness's doing
+            ("stiffness", underdamped, lambda dT: p**2 + kB * ks * dT - (zeta * p) ** 2),
+            ("damping", underdamped, lambda dT: p**2 + kB * ks * dT - (zeta * p * (1 + kd * dT)) ** 2)):
+        for dT in (lo, hi):
+            bad = np.nonzero(value(dT) <= 0)[0]
+            if bad.size:
+                out.append((key, f"{what} over motion.temperature's range [{lo:g}, {hi:g}] K; it fails at "
+                                 f"dT = {dT:g} K", int(bad[0])))
+                return out  # the first failure: the later conditions follow from it
+    return out
+
+
 def nominal_constants(values: dict[str, float], mode: str) -> GyroConstants:
     """The constants of one gyro (gyro.params.gyro_constants), as arrays of one sample.
 

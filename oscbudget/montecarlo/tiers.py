@@ -32,7 +32,7 @@ from oscbudget.engine.temperature import TemperatureTerms, modal_at, split_tempe
 from oscbudget.engine.vibration import ripple_bound
 from oscbudget.errors import Problem, ProfileError
 from oscbudget.gyro import hunting, loop
-from oscbudget.gyro.checks import check_gyro_physics, unstable_key
+from oscbudget.gyro.checks import check_gyro_physics, temperature_limits, unstable_key
 from oscbudget.gyro.demod import filter_modes
 from oscbudget.gyro.params import GyroConstants, gyro_constants
 from oscbudget.sampling import SampleSet, draw, streams
@@ -372,12 +372,14 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
         conventional=(cvc, cvk, mzH), filt=filter_modes(const.omega), t_out=output_times(profile.motion.duration, step),
         h=step / n_sub, n_sub=n_sub, tilt0=samples.get(ins.initial_tilt), bias=samples.get(ins.accelerometer_bias),
         gravity=ins.gravity, radius=ins.earth_radius, tier=profile.run.model, step_phase=step_phase(profile),
-        compliance=comp, temperature=temperature_terms(profile, samples, mis), hunting=hunting)
+        compliance=comp, temperature=temperature_terms(profile, samples, mis, g, const), hunting=hunting)
 
 
-def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionArrays) -> TemperatureTerms:
+def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionArrays, g: dict[str, np.ndarray],
+                      const: GyroConstants) -> TemperatureTerms:
     """The block's temperature coefficients drawn; refused (ProfileError) as
-    config.profile.run_problems refuses them."""
+    config.profile.run_problems refuses them, or where a drawn sample's gyro (g, const)
+    leaves physics somewhere in the mission's temperature range (gyro.checks.temperature_limits)."""
     tc = profile.gyro.temperature_coefficients
     n = samples.index.size
     v = {k: np.broadcast_to(samples.get(getattr(tc, k)), (n,)).astype(float)
@@ -386,6 +388,15 @@ def temperature_terms(profile: MissionProfile, samples: SampleSet, mis: MissionA
     problems = temperature_problems(profile, tc) if active else []
     if problems:  # config.profile.run_problems refuses them before a run
         raise ProfileError(problems, profile.source)
+    if active:  # every drawn sample physical over the mission's temperatures (the nominal one is checked on reading)
+        for key, message, i in temperature_limits(const.zeta, const.p, g["stiffness"] / g["B"], v["damping"],
+                                                  v["stiffness"], profile.motion.temperature_range):
+            par = getattr(tc, key)
+            problems.append(Problem(f"gyro.temperature_coefficients.{key}", par.line if isinstance(par, Dist) else None,
+                                    f"{streams.sample_name(samples.index[i])} violates: {message}; bound the "
+                                    "distribution"))
+        if problems:
+            raise ProfileError(problems, profile.source)
     return TemperatureTerms(**v, active=bool(active))
 
 
