@@ -109,6 +109,9 @@ MAX_ARW, MAX_BIAS_INSTABILITY, MAX_RRW = 1e3 * _DEG / 60.0, 1e4 * _DEG_H, 1e3 * 
 #: mass-centre offset: 1 mm (offsets are microns)
 USUAL_DRIFT, USUAL_RATIO, USUAL_ANGLE, USUAL_FORCE, USUAL_OFFSET = (
     (0.0, 1e3 * _DEG_H), (0.0, 1e-2), (0.0, _DEG), (0.0, 100 * G0), (0.0, 1e-3))
+#: an angular vibration's amplitude (motion.vibration), by kind: a case shakes by microradians,
+#: so 1 mrad, or 0.1 rad/s of rate (1 mrad at 16 Hz), is already far past a real mount
+USUAL_ANGULAR_VIBRATION = {"rate": (0.0, 0.1), "angle": (0.0, 1e-3)}
 
 BIAS_INSTABILITY = (
     _tolerance("sigma", "angular_rate", "the first-order Gauss-Markov bias's 1 sigma, e.g. '0.005 deg/h'",

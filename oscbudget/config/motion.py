@@ -4,6 +4,7 @@ a sine line against a random vibration."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -224,7 +225,10 @@ def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration 
         r.error(f"{path}.axis", m["axis"].line, "an angular vibration about z, the spin axis, is not modelled (it "
                 "turns the case about the rotor's own axis); give it about x or y")
         return None
-    amp = r.read(m["amplitude"], f"{path}.amplitude", F.key(F.VIBRATION, "amplitude"), _DIMENSION[kind])
+    key = F.key(F.VIBRATION, "amplitude")
+    if kind != "force":  # the usual magnitude of its own kind
+        key = dataclasses.replace(key, usual=F.USUAL_ANGULAR_VIBRATION[kind])
+    amp = r.read(m["amplitude"], f"{path}.amplitude", key, _DIMENSION[kind])
     freq = r.read(m["frequency"], f"{path}.frequency", F.key(F.VIBRATION, "frequency"))
     phase: Param | None = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"{path}.phase", node.line)
     if "phase" in m:

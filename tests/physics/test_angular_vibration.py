@@ -222,6 +222,18 @@ def test_a_profile_reads_each_kind_and_a_bare_number_stays_a_force():
     assert rv.kind == "rate" and rv.psd[0] == pytest.approx(0.01 * (np.pi / 180 / 3600) ** 2, rel=1e-12)
 
 
+@pytest.mark.parametrize("amp, warned", [("0.5 rad", True), ("2 mrad", True), ("0.5 mrad", False),
+                                         ("10 deg/s", True), ("1 deg/s", False), ("20 g", False)])
+def test_an_angular_amplitude_past_a_real_mount_is_warned_of_by_its_own_kind(amp, warned):
+    # 0.5 rad at 2 omega passed silently (the force's usual range, 100 g, was applied to rad);
+    # the angle's usual is 1 mrad, the rate's 0.1 rad/s = 5.73 deg/s
+    base = _profile("OG3", "rate", "open", [("x", f"{OMEGA0} rad/s", 2.0, PHASE)]).text
+    line = next(s for s in base.splitlines() if "type: sine" in s)
+    prof = load_profile(base.replace(line, f"    - {{axis: x, type: sine, amplitude: {amp}, frequency: 70 Hz}}"))
+    said = [w for w in prof.warnings if "motion.vibration[0].amplitude" in w]
+    assert bool(said) == warned, (amp, prof.warnings)
+
+
 def test_a_dispersed_angular_amplitude_is_a_budget_row_and_a_sobol_factor():
     # the line's amplitude, an angle drawn per sample, is a contributor and a Saltelli factor;
     # each sample's reading is its own |kappa| 2 omega theta0 (to 1e-9)
