@@ -87,7 +87,7 @@ def temperature_limits(zeta: Any, p: Any, k_over_B: Any, k_d: Any, k_s: Any,
         for dT in (lo, hi):
             bad = np.nonzero(value(dT) <= 0)[0]
             if bad.size:
-                out.append((key, f"{what} over motion.temperature's range [{lo:g}, {hi:g}] K; it fails at "
+                out.append((key, f"{what} over the mission's temperature change, {lo:g} .. {hi:g} K; it fails at "
                                  f"dT = {dT:g} K", int(bad[0])))
                 return out  # the first failure: the later conditions follow from it
     return out
