@@ -74,6 +74,9 @@ def _node(k: F.Key) -> dict[str, Any]:
             item["allOf"] = [{"anyOf": [{"required": ["max"]}, {"required": ["min"]}]},
                              {"oneOf": [{"required": ["percentile"]}, {"required": ["statistic"]}]},
                              {"if": {"required": ["statistic"]}, "then": {"properties": {"metric": {"enum": list(RADIAL)}}}}]
+            # the reader takes a statistic in any case (CEP50 as a review writes it): both cases here
+            stat = item["properties"]["statistic"]
+            stat["enum"] = [*stat["enum"], *(s.upper() for s in stat["enum"])]
         node.update(type="array", items=item, **({"minItems": 1} if k.nonempty else {}))
     elif k.kind == F.PSD:
         pair = {"type": "array", "minItems": 2, "maxItems": 2, "items": _quantity(None, lo=0.0, lo_open=True)}

@@ -75,6 +75,24 @@ def test_an_ill_shaped_profile_does_not_validate(edit):
     assert _errors(doc)
 
 
+@pytest.mark.parametrize("statistic, valid", [("cep50", True), ("CEP50", True), ("DRMS", True), ("cep51", False)])
+def test_a_statistic_validates_in_either_case_as_the_reader_takes_it(tmp_path, statistic, valid):
+    from oscbudget.api import load_profile
+    from oscbudget.errors import ProfileError
+
+    doc = _doc("transport-aided.yaml")
+    doc["limits"] = [{"metric": "ins.position_error_final", "statistic": statistic, "max": "1 km"}]
+    assert (_errors(doc) == []) == valid
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    try:  # the reader, the other judge: the same verdict
+        load_profile(path)
+        read = True
+    except ProfileError:
+        read = False
+    assert read == valid
+
+
 def test_the_schema_command_prints_the_schema():
     r = CliRunner().invoke(cli, ["schema"], catch_exceptions=False)
     assert r.exit_code == 0
