@@ -34,7 +34,7 @@ from matplotlib.ticker import NullFormatter
 from oscbudget.analyses import compare as stats
 from oscbudget.errors import ResultsError
 from oscbudget.report import pdf_missing, render_pair, write_pair
-from oscbudget.report.content import SCALES, budget_view, display_unit, headline_metrics, num, shown
+from oscbudget.report.content import SCALES, budget_view, display_unit, num, shown, shown_metrics
 from oscbudget.report.figures import WIDTH, bins, svg
 from oscbudget.results.files import FolderLock, owned, write_atomic
 from oscbudget.results.folder import PROFILE, RESULT_FILES, ResultsFolder
@@ -132,11 +132,11 @@ def compare_folders(a: str | Path, b: str | Path, *, pair: bool = True) -> Compa
         fa, fb = stack.enter_context(_reading(pa_)), stack.enter_context(_reading(pb_))
         sa, sb = fa.summary(), fb.summary()
         ca, cb = fa.column_names(), fb.column_names()
-        heads = headline_metrics(sa) + [m for m in headline_metrics(sb) if m not in headline_metrics(sa)]
+        heads = shown_metrics(sa) + [m for m in shown_metrics(sb) if m not in shown_metrics(sa)]
         common = [m for m in heads if m in sa["metrics"] and m in sb["metrics"] and m in ca and m in cb]
         if not common:
-            raise ResultsError(f"{a} and {b} have no headline metric in common ({a}: {', '.join(headline_metrics(sa))}; "
-                               f"{b}: {', '.join(headline_metrics(sb))})")
+            raise ResultsError(f"{a} and {b} have no headline metric in common ({a}: {', '.join(shown_metrics(sa))}; "
+                               f"{b}: {', '.join(shown_metrics(sb))})")
         sides = [_side(f, p, s, names, common, label) for f, p, s, names, label in
                  ((fa, pa_, sa, ca, "A"), (fb, pb_, sb, cb, "B"))]
     return Comparison(*sides, pair=pair)

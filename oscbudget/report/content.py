@@ -78,7 +78,7 @@ def _load(outdir: Path) -> tuple[dict, pd.DataFrame, Any, str]:
     limited metrics: not every column of a large run), the traces and the profile."""
     folder = ResultsFolder(outdir)
     summary = folder.summary()
-    want = set(headline_metrics(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
+    want = set(shown_metrics(summary)) | {lim["metric"] for lim in summary.get("limits", [])}
     want |= set(navigation.columns_wanted(summary))
     frame = folder.columns([c for c in folder.column_names() if c.startswith("input.") or c in want])
     return summary, frame, folder.traces(), folder.profile_text()
@@ -105,7 +105,7 @@ def context(outdir: str | Path) -> dict:
     for lim in summary.get("limits", []):
         if lim.get("percentile") is not None:
             limits.setdefault(lim["metric"], []).append(lim)
-    headline = headline_metrics(summary)
+    headline = shown_metrics(summary)
     figures = _figures(summary, frame, tr, limits, headline)
     nav, nav_figures = navigation.page(summary, frame, tr, profile_text)
     figures.update(nav_figures)
@@ -225,8 +225,9 @@ def budget_view(summary: dict, frame: pd.DataFrame) -> dict | None:
     return budget_view
 
 
-def headline_metrics(summary: dict) -> list[str]:
-    """The metrics the report's figures and sensitivity show: the budget table's."""
+def shown_metrics(summary: dict) -> list[str]:
+    """The metrics the report's figures and sensitivity show: the budget table's (the run's
+    montecarlo.tiers.headline_metrics when it was written), else the summary's first six."""
     metrics = summary["metrics"]
     return [m for m in (summary.get("budget") or {}).get("metrics", []) if m in metrics] or list(metrics)[:6]
 
