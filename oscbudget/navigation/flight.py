@@ -210,8 +210,11 @@ def fly(samples: SampleSet, p: NavPlan, w_out: np.ndarray, w_mom: np.ndarray, cv
               None, p.mount, (acc[:, :, :r_a] if acc is not None and r_a else None, p.roots_cv), False,
               "conventional", accel=cv_accel, radial=radial)
     metrics = dict(f.metrics)
-    # of the conventional gyro's channels only the signed final pair (the peaks per channel are the oscillogyro's)
-    metrics.update({k: v for k, v in cv.metrics.items() if not k.endswith(model.channels) or ".position_final_" in k})
+    # of the conventional gyro's channels only the signed final pair (the peaks per channel are the
+    # oscillogyro's); a single channel, named '', has no per-channel metrics
+    per_channel = tuple(f"_{c}" for c in model.channels if c)
+    metrics.update({k: v for k, v in cv.metrics.items()
+                    if not (per_channel and k.endswith(per_channel)) or ".position_final_" in k})
     hist = {"t": p.t, "x": f.x, "xhat": f.xhat} if keep else None
     angle = _reading(p, x0, acc, w_out, w_mom, qz) if reading and p.errors is not None else None
     return NavBlock(metrics, f.nees, f.nse, f.nse_free, hist, angle, {**f.radial, **cv.radial} if radial else None)

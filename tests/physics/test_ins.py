@@ -153,3 +153,24 @@ def test_tilt_peak_includes_the_jump_at_a_step():
     assert coarse["ins.tilt_peak"][0] == pytest.approx(fine.metrics["ins.tilt_peak"][0], rel=1e-3)
     y_after = np.max(np.abs(fine.histories.w[0].imag))
     assert y_after > 1e-7 and fine.metrics["ins.tilt_peak"][0] >= 0.999 * y_after
+
+
+def test_the_conventional_contrast_flies_the_same_noisy_accelerometers_on_a_single_axis():
+    # the conventional gyro's contrast flies the oscillogyro's platform: with no drift in
+    # either gyro the two see the same accelerometer noise, so every navigation metric is
+    # the same sample for sample (a two_axis run always did this; single_axis kept the
+    # engines' noise-free contrast, its conventional.* bit-identical with and without the noise)
+    from oscbudget.api import load_profile
+    from oscbudget.api import run as run_api
+
+    text = """
+name: contrast
+gyro: {preset: OG1, mode: displacement, x_c: 0 um, z_c: 0 um}
+motion: {duration: 300 s, segments: [{until: 300 s, a_z: 1 g, a_y: 0.5 g}]}
+ins: {model: single_axis, accelerometer_noise: 100 ug/sqrt(Hz)}
+run: {samples: 8, seed: 2, output_step: 1 s}
+"""
+    m = run_api(load_profile(text)).metrics
+    for what in ("tilt_peak", "velocity_error_peak", "position_error_peak", "position_error_final"):
+        assert np.all(m[f"ins.{what}"] > 0), what
+        np.testing.assert_allclose(m[f"conventional.{what}"], m[f"ins.{what}"], rtol=1e-9, err_msg=what)
