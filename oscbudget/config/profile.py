@@ -273,8 +273,9 @@ def run_problems(profile: MissionProfile) -> list[Problem]:
 
 def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
     """What a run with motion.temperature cannot take of gyro.temperature_coefficients: a
-    direct scale-factor coefficient (the datasheet states it; a run's reading does not carry
-    it yet), and on the analytic tier with the proportional servo the damping's and the
+    direct scale-factor coefficient with the motion file's rate_x, rate_y turning the case
+    (it acts on the platform's steady rate only, as gyro.errors.scale_factor, and would miss
+    the table's), and on the analytic tier with the proportional servo the damping's and the
     stiffness's, whose loop modes it keeps at the calibration's temperature (its steady share
     F of the drift depends on them; the type-2 servo's, F = 1, does not, so it takes them:
     the gyro's own modes move, the loop's transient stays at calibration)."""
@@ -285,10 +286,12 @@ def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
     def line(v: Any) -> int | None:
         return v.line if isinstance(v, Dist) else None
 
-    if given(tc.scale_factor):
+    table = profile.motion.table
+    if given(tc.scale_factor) and table is not None and table.has_rates:
         out.append(Problem("gyro.temperature_coefficients.scale_factor", line(tc.scale_factor),
-                           "a direct scale-factor temperature coefficient is shown by the datasheet but not yet "
-                           "carried into a run's reading; leave it out of a profile with motion.temperature"))
+                           "the direct scale-factor temperature coefficient acts on the platform's steady rate "
+                           "only; with the motion file's rate_x, rate_y turning the case (a rate table) it would "
+                           "miss the table's rate: not modelled, leave it out of a rate-table profile"))
     closed, proportional = profile.ins.closed, profile.ins.servo.kind == "proportional"
     for key in ("damping", "stiffness"):
         v = getattr(tc, key)

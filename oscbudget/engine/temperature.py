@@ -14,6 +14,7 @@ The hinge compliance (gyro.compliance) is left at its calibration value. docs/eq
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,3 +116,117 @@ def split_temperature(tp: np.ndarray, lev: np.ndarray, dt_piece: float = DT_PIEC
         k += m
     new_tp[:, -1] = tp_b[:, -1]
     return np.ascontiguousarray(new_tp), np.ascontiguousarray(new_lev)
+
+
+#: Gauss-Legendre nodes on each part of an output interval within one temperature piece
+#: (error_moments): exact for a polynomial of degree below 2 * GL_NODES (dT's own moments, of
+#: degree n_mom + 1), to rounding for the rate gyro's D(0) / D(T) - 1, whose pole in dT lies
+#: |D / (dD/dT)| away (25 K for OG3), far beyond any part's span
+GL_NODES = 8
+
+
+def rate_gain_ratio(D0: np.ndarray, dD: np.ndarray, dT: np.ndarray) -> np.ndarray:
+    """A rate gyro's reading of a steady case rate at dT over its calibration's, less one:
+    G_r(T) / G_r(0) - 1 = D(0) / D(T) - 1, with D(T) = p^2(T) - omega^2 + 2 i zeta p(T) omega
+    = D(0) + dD dT exactly (p^2 and zeta p are linear in dT).
+
+    Parameters
+    ----------
+    D0 : numpy.ndarray
+        D at calibration (n,) [1/s^2], complex.
+    dD : numpy.ndarray
+        dD/dT = k k_s / B + 2 i omega zeta p k_d (n,) [1/(s^2 K)], complex.
+    dT : numpy.ndarray
+        (P,) [K].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, P) [-], complex: a scale (its real part) and a turn of the reading (its phase).
+    """
+    x = dD[:, None] * dT[None, :]
+    return -x / (D0[:, None] + x)
+
+
+def temperature_at(pieces: tuple[np.ndarray, np.ndarray, np.ndarray], t: np.ndarray) -> np.ndarray:
+    """dT at the times t, from the pieces (sampling.mission.temperature_pieces: each piece's
+    start [s], dT there [K] and slope [K/s]; the last held on).
+
+    Parameters
+    ----------
+    pieces : tuple of numpy.ndarray
+        (t0, dT0, slope).
+    t : numpy.ndarray
+        [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        [K].
+    """
+    t0, v0, sl = pieces
+    k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, t0.size - 1)
+    return v0[k] + sl[k] * (t - t0[k])
+
+
+def error_moments(q: Callable[[np.ndarray], np.ndarray], pieces: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  t: np.ndarray, n_mom: int, integrate: bool) -> tuple[np.ndarray, np.ndarray]:
+    r"""A reading error e(t) = q(dT(t)) (a drift), or its integral from t = 0 (a displacement
+    gyro's angle), at the output times and its moments per output interval,
+
+        m_n = \int_0^L (L - \tau)^n / n! e(t_k + \tau) d\tau,
+
+    as the platform's step takes them (ins.linear). Each interval is cut at the temperature's
+    breaks, and each part integrated by Gauss-Legendre (GL_NODES): exact where q is linear in
+    dT (a reading scale factor k_sf dT), to rounding for rate_gain_ratio. The integral's
+    moments follow from the drift's: with E(t) = \int_0^t e,
+
+        m_n[E] = E(t_k) L^(n+1) / (n+1)! + m_(n+1)[e],
+
+    (exchange the order of integration), E(t_k) the sum of the earlier intervals' m_0[e].
+
+    Parameters
+    ----------
+    q : callable
+        dT (P,) [K] -> (n, P) the error per unit of the rate it scales [-].
+    pieces : tuple of numpy.ndarray
+        sampling.mission.temperature_pieces.
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    n_mom : int
+        Moments per interval [-].
+    integrate : bool
+        The integral of q(dT(t)) instead of q itself.
+
+    Returns
+    -------
+    at_t : numpy.ndarray
+        (n, K + 1) e at t [-] (or [s], integrated).
+    moments : numpy.ndarray
+        (n, K, n_mom) [s^(n+1)] (or [s^(n+2)]).
+    """
+    K = t.size - 1
+    cuts = np.unique(np.concatenate([t, pieces[0][(pieces[0] > t[0]) & (pieces[0] < t[-1])]]))
+    lo, hi = cuts[:-1], cuts[1:]
+    k = np.clip(np.searchsorted(t, lo, side="right") - 1, 0, K - 1)
+    L = t[k + 1] - t[k]
+    starts = np.flatnonzero(np.diff(k, prepend=-1))
+    x, w = np.polynomial.legendre.leggauss(GL_NODES)
+    need = n_mom + 1 if integrate else n_mom
+    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, need + 1)]))
+    mom = None
+    for xj, wj in zip(x, w, strict=True):
+        s = lo + 0.5 * (xj + 1.0) * (hi - lo)  # the node in each part
+        qv = q(temperature_at(pieces, s))
+        u = L - (s - t[k])  # L - tau
+        if mom is None:
+            mom = np.zeros((qv.shape[0], K, need), np.result_type(qv, float))
+        for n in range(need):
+            mom[:, :, n] += np.add.reduceat(qv * (0.5 * wj * (hi - lo) * u**n / fact[n]), starts, axis=1)
+    assert mom is not None
+    at = q(temperature_at(pieces, t))
+    if not integrate:
+        return at, mom
+    E = np.concatenate([np.zeros((mom.shape[0], 1), mom.dtype), np.cumsum(mom[:, :, 0], axis=1)], axis=1)
+    dt = np.diff(t)
+    return E, np.stack([E[:, :-1] * (dt ** (n + 1) / fact[n + 1]) + mom[:, :, n + 1] for n in range(n_mom)], axis=2)

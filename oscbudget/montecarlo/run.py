@@ -20,13 +20,15 @@ import numpy as np
 from oscbudget.analyses.navigation import Rate, rate_of
 from oscbudget.analyses.stats import Largest, OrderedSum
 from oscbudget.config.metrics import RADIAL, engine_metric_names, radial_epochs
-from oscbudget.config.schema import Limit, MissionProfile
+from oscbudget.config.schema import Dist, Limit, MissionProfile
+from oscbudget.engine.temperature import rate_gain_ratio
 from oscbudget.engine.vibration import vibration_noise_rms
 from oscbudget.errors import NumericalError, Problem, ProfileError
 from oscbudget.gyro.params import decay_time
 from oscbudget.montecarlo.chunks import Chunk, Store, radial_column
 from oscbudget.montecarlo.memory import available as memory_available
 from oscbudget.montecarlo.tiers import (
+    GyroInputs,
     Histories,
     first_metric,
     gyro_inputs,
@@ -39,10 +41,10 @@ from oscbudget.montecarlo.tiers import (
 from oscbudget.navigation.consistency import LARGEST, check_sums, windows
 from oscbudget.navigation.consistency import consistency as filter_consistency
 from oscbudget.navigation.flight import NavBlock, fly, platform_sign
-from oscbudget.navigation.plan import N_MOMENTS, NavInputs, NavPlan, bytes_per_step, pilot_samples
+from oscbudget.navigation.plan import N_MOMENTS, NavInputs, NavPlan, bytes_per_step, pilot_samples, temperature_drift
 from oscbudget.navigation.plan import plan as navigation_plan
 from oscbudget.sampling import SampleSet, draw, saltelli_rows, streams
-from oscbudget.sampling.mission import force_moments, mission_arrays
+from oscbudget.sampling.mission import force_moments, mission_arrays, temperature_pieces
 
 if TYPE_CHECKING:
     from oscbudget.montecarlo.execution import Backend
@@ -222,16 +224,58 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     t = output_times(profile.motion.duration, profile.run.output_step)
     pilot, force = None, None
     if profile.ins.aiding is not None:  # the filter's model of the gyro, from a pilot ensemble
-        h = simulate(quiet, pilot_samples(inputs.dispersed, inputs.seed, t), histories=True, moments=True,
-                     navigate=False).histories
+        pset = pilot_samples(inputs.dispersed, inputs.seed, t)
+        h = simulate(quiet, pset, histories=True, moments=True, navigate=False).histories
         assert h is not None and h.w_moments is not None
         sign = platform_sign(profile.ins.closed)
         pilot = (sign * h.w, sign * h.w_moments)
+        if _scale_factor_moves(quiet):  # and the reading's temperature scale factor (simulate)
+            extra = _temperature_drift(quiet, gyro_inputs(quiet, pset), t)
+            if extra is not None:
+                pilot = (pilot[0] + extra[0], pilot[1] + extra[1])
         if profile.ins.accelerometer_terms:  # and of the accelerometers', on the nominal mission
             nominal = SampleSet(index=np.zeros(1, dtype=np.int64),
                                 values={d.path: np.array([d.nominal()]) for d in inputs.dispersed})
             force = force_moments(mission_arrays(profile.motion, nominal, profile.source), t, N_MOMENTS)
     return navigation_plan(inputs, t, pilot, force)
+
+
+def _scale_factor_moves(profile: MissionProfile) -> bool:
+    """Whether the reading's scale factor moves with the temperature on a platform that turns
+    (_temperature_drift): motion.temperature on a two_axis platform, with the direct
+    scale_factor coefficient or, open loop in rate mode, the damping's or stiffness's."""
+    tc = profile.gyro.temperature_coefficients
+    own = profile.gyro.mode == "rate" and not profile.ins.closed and any(
+        isinstance(v, Dist) or v != 0 for v in (tc.damping, tc.stiffness))
+    return (profile.motion.has_temperature and profile.ins.model == "two_axis"
+            and (own or isinstance(tc.scale_factor, Dist) or tc.scale_factor != 0))
+
+
+def _temperature_drift(profile: MissionProfile, inp: GyroInputs,
+                       t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The platform's drift from the reading's scale factor 1 + q(dT) on its steady rate
+    (navigation.plan.temperature_drift), per sample: q = k_sf dT (the direct coefficient,
+    in every mode and loop, as gyro.errors.scale_factor) plus, open loop in rate mode, the
+    rotor's own G_r(T) / G_r(0) - 1 (engine.temperature.rate_gain_ratio), which the tiers
+    never apply to the Earth's rate (it is no input of theirs). With the loop closed the
+    platform's commanded rate reaches it through the torquer, not the rotor; a displacement
+    gyro's pick-off reads the error angle, not the rate (docs/equations.md, "Temperature").
+    None where nothing moves."""
+    if not (_scale_factor_moves(profile) and inp.temperature.active):
+        return None
+    pieces = temperature_pieces(profile.motion)
+    assert pieces is not None
+    tt, c = inp.temperature, inp.const
+    k_sf = tt.scale_factor
+    own = profile.gyro.mode == "rate" and not profile.ins.closed and bool(np.any(tt.damping) or np.any(tt.stiffness))
+    if own:
+        zp = c.zeta * c.p
+        tco = tt.analytic(inp.g, zp)  # d(zeta p)/dT, d(p^2)/dT
+        D0 = c.p**2 - c.omega**2 + 2j * zp * c.omega
+        dD = tco[:, 1] + 2j * c.omega * tco[:, 0]
+        return temperature_drift(profile.ins, profile.drift_output, pieces, t,
+                                 lambda dT: k_sf[:, None] * dT[None, :] + rate_gain_ratio(D0, dD, dT))
+    return temperature_drift(profile.ins, profile.drift_output, pieces, t, lambda dT: k_sf[:, None] * dT[None, :])
 
 
 def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = False, moments: bool = False,  # noqa: PLR0913  (a block, then its options with their defaults)
@@ -293,9 +337,12 @@ def simulate(profile: MissionProfile, samples: SampleSet, *, histories: bool = F
         plan = plan or nav_plan(profile)
         force = force_moments(inp.mission, plan.t, N_MOMENTS) if plan.accel else None
         sign = platform_sign(profile.ins.closed)
-        nav = fly(samples, plan, sign * out.histories.w, sign * out.histories.w_moments,
-                             out.conventional_histories.w_moments, keep=histories, noise=noise, reading=reading,
-                             force=force, radial=radial)
+        w, w_mom = sign * out.histories.w, sign * out.histories.w_moments
+        extra = _temperature_drift(profile, inp, plan.t)
+        if extra is not None:  # the reading's temperature scale factor on the platform's steady rate
+            w, w_mom = w + extra[0], w_mom + extra[1]
+        nav = fly(samples, plan, w, w_mom, out.conventional_histories.w_moments, keep=histories, noise=noise,
+                  reading=reading, force=force, radial=radial)
         metrics.update(nav.metrics)
     kept = None
     if radial and nav is not None:

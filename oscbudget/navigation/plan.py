@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,6 +23,7 @@ from oscbudget.config.profile import fix_epochs
 from oscbudget.config.schema import Dist, GyroErrors, InsSpec, Param
 from oscbudget.engine import platform
 from oscbudget.engine.analytic import N_LIN_MOMENTS
+from oscbudget.engine.temperature import error_moments
 from oscbudget.ins import errors as gyro_errors
 from oscbudget.ins.kalman import Covariance, FilterDesign, Fix, augmented_design, covariance
 from oscbudget.ins.linear import (
@@ -285,6 +287,43 @@ def _constant_rows(ins: InsSpec, e: GyroErrors, states: gyro_errors.ErrorStates)
                  (c, abs(w), e.scale_factor_asymmetry[j]), (c, rate[other], e.misalignment[2 * j]),
                  (c, rate["z"], e.misalignment[2 * j + 1])]
     return rows
+
+
+def temperature_drift(ins: InsSpec, rate_mode: bool, pieces: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      t: np.ndarray, q: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The platform's drift from a reading whose scale factor moves with the temperature,
+    1 + q(dT(t)), on the platform's steady rate w (the Earth's, on a two_axis platform, about
+    the case axes: _constant_rows' w): the reading's error q(dT(t)) W_w, W_w = w_x - i w_y,
+    which the platform takes as it takes the tiers' W (navigation.flight.platform_sign: it
+    turns at minus the indicated error), W_P = -q W_w as a drift, or, for a displacement gyro
+    read open loop, minus its integral from t = 0 as an angle (docs/equations.md,
+    "Temperature"). None on a single_axis platform, which does not turn.
+
+    Parameters
+    ----------
+    ins : InsSpec
+        The platform section.
+    rate_mode : bool
+        The platform integrates the gyro's output (MissionProfile.drift_output).
+    pieces : tuple of numpy.ndarray
+        sampling.mission.temperature_pieces.
+    t : numpy.ndarray
+        The output times (K + 1,) [s].
+    q : callable
+        dT (P,) [K] -> (n, P) the reading's change of scale factor [-], complex or real.
+
+    Returns
+    -------
+    (w_out, w_mom) or None
+        What to add to fly's w_out (n, K + 1) and w_mom (n, K, N_MOMENTS), complex
+        [rad/s s^(k+1)] or, as an angle, [rad s^(k+1)].
+    """
+    if ins.model != "two_axis":
+        return None
+    rate = gyro_errors.platform_rates(ins.latitude, ins.gyro_x_axis, EARTH_RATE)
+    w = rate["x"] - 1j * rate["y"]
+    at, mom = error_moments(q, pieces, t, N_MOMENTS, integrate=not rate_mode)
+    return -w * at, -w * mom
 
 
 def _mean_sd(p: Param) -> tuple[float, float]:
