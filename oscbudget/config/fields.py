@@ -168,7 +168,9 @@ TEMPERATURE_COEFFICIENTS = (
                "g-drift moves by -m k_z / H_eff per g per K", "z_c temperature coefficient", default=0.0,
                usual=USUAL_OFFSET_PER_K),
     _tolerance("scale_factor", "per_temperature", "a direct scale-factor term k_sf dT on the reading beside "
-               "gyro.errors.scale_factor (the torquer's and pick-off's), e.g. '50 ppm/K'",
+               "gyro.errors.scale_factor (the torquer's and pick-off's), e.g. '50 ppm/K': on a two_axis platform a "
+               "drift k_sf dT w on the Earth's rate w about each case axis, in every mode and loop; zero on a "
+               "single_axis platform, which does not turn",
                "scale-factor temperature coefficient", default=0.0, usual=USUAL_PER_K),
 )
 
