@@ -240,15 +240,20 @@ def nav_plan(profile: MissionProfile) -> NavPlan:
     return navigation_plan(inputs, t, pilot, force)
 
 
+def _rotor_reads_w(profile: MissionProfile) -> bool:
+    """Whether the rotor's own rate scale factor G_r reads the platform's steady rate: open
+    loop in rate mode (docs/equations.md, "Temperature")."""
+    return profile.gyro.mode == "rate" and not profile.ins.closed
+
+
 def _scale_factor_moves(profile: MissionProfile) -> bool:
     """Whether the reading's scale factor moves with the temperature on a platform that turns
     (_temperature_drift): motion.temperature on a two_axis platform, with the direct
-    scale_factor coefficient or, open loop in rate mode, the damping's or stiffness's."""
+    scale_factor coefficient or, where the rotor reads w, the damping's or stiffness's."""
     tc = profile.gyro.temperature_coefficients
-    own = profile.gyro.mode == "rate" and not profile.ins.closed and any(
-        isinstance(v, Dist) or v != 0 for v in (tc.damping, tc.stiffness))
+    given = [isinstance(v, Dist) or v != 0 for v in (tc.scale_factor, tc.damping, tc.stiffness)]
     return (profile.motion.has_temperature and profile.ins.model == "two_axis"
-            and (own or isinstance(tc.scale_factor, Dist) or tc.scale_factor != 0))
+            and (given[0] or (_rotor_reads_w(profile) and any(given[1:]))))
 
 
 def _temperature_drift(profile: MissionProfile, inp: GyroInputs,
@@ -267,8 +272,7 @@ def _temperature_drift(profile: MissionProfile, inp: GyroInputs,
     assert pieces is not None
     tt, c = inp.temperature, inp.const
     k_sf = tt.scale_factor
-    own = profile.gyro.mode == "rate" and not profile.ins.closed and bool(np.any(tt.damping) or np.any(tt.stiffness))
-    if own:
+    if _rotor_reads_w(profile) and (np.any(tt.damping) or np.any(tt.stiffness)):
         zp = c.zeta * c.p
         tco = tt.analytic(inp.g, zp)  # d(zeta p)/dT, d(p^2)/dT
         D0 = c.p**2 - c.omega**2 + 2j * zp * c.omega

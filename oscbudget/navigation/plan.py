@@ -315,8 +315,8 @@ def temperature_drift(ins: InsSpec, rate_mode: bool, pieces: tuple[np.ndarray, n
     Returns
     -------
     (w_out, w_mom) or None
-        What to add to fly's w_out (n, K + 1) and w_mom (n, K, N_MOMENTS), complex
-        [rad/s s^(k+1)] or, as an angle, [rad s^(k+1)].
+        What to add to fly's w_out (n, K + 1) [rad/s; as an angle rad] and w_mom
+        (n, K, N_MOMENTS) [rad s^k; as an angle rad s^(k+1)], complex.
     """
     if ins.model != "two_axis":
         return None
