@@ -22,10 +22,12 @@ With the platform's servo in the loop the stages need W too, but only the modes'
 modes' propagators from the earlier stages' theta are summed over the modes once a step, so a
 stage adds them once and then each mode's own e^{mu c h} zeta_k (_stage_modes).
 
-**The spin's hunting** (gyro.spin_hunting, Setting.hunting): psi' = omega (1 + h sin(nu t)).
-Each step _hunt_stages turns the stages' spin phasor to the shaft's psi and sets their spin
-rate; the demodulator keeps the drive's phasor omega t + psi0, and with the shaft's reference
-its modes take theta e^{-i (psi - omega t - psi0)}. Without hunting those passes are skipped.
+**The spin's hunting** (gyro.spin_hunting, Setting.hunting): psi' = omega (1 + h sin(nu t +
+phi_h)). Each step _hunt_stages turns the stages' spin phasor to the shaft's psi and sets their
+spin rate; the demodulator keeps the drive's phasor omega t + psi0, and with the shaft's
+reference its modes take theta e^{-i (psi - omega t - psi0)}. With the loop closed the servo's
+sums take that input too and are turned to the drive's phasor (_stage_modes_hunted). Without
+hunting those passes are skipped.
 
 **The platform.** Over one step the Schuler loop moves by parts in 1e-7, so it takes the
 analytic tier's exact step (engine.schuler) with the moments of its input from the cubic Hermite
@@ -434,19 +436,24 @@ class _Track(NamedTuple):
 
 class _Hunt(NamedTuple):
     """The spin's hunting per lane (Gyro.hunt): aw = omega h [rad/s], nu [rad/s], beta =
-    omega h / nu [rad], shaft (1.0: the demodulator's reference is the shaft, 0.0: the drive);
-    at each stage of the step the spin rate wst (N_STAGES, lanes) [rad/s] (omega throughout
-    without hunting) and the modes' input phasor e^{-i shaft dpsi} uc, us (N_STAGES, lanes),
-    dpsi = -beta cos(nu t) the rotor's lead on the drive; ue (2, lanes) that phasor at the
+    omega h / nu [rad], shaft (1.0: the demodulator's reference is the shaft, 0.0: the drive),
+    ph the hunt's phase phi_h [rad]; at each stage of the step the spin rate wst (N_STAGES,
+    lanes) [rad/s] (omega throughout without hunting), the modes' input phasor e^{-i shaft
+    dpsi} uc, us (N_STAGES, lanes), dpsi = -beta cos(nu t + phi_h) the rotor's lead on the
+    drive, and e^{i dpsi} pc, ps (N_STAGES, lanes), which turns the closed loop's sums from the
+    shaft's phasor to the drive's (_stage_modes_hunted); ue (2, lanes) the input phasor at the
     step's end (_hunt_stages)."""
 
     aw: np.ndarray
     nu: np.ndarray
     beta: np.ndarray
     shaft: np.ndarray
+    ph: np.ndarray
     wst: np.ndarray
     uc: np.ndarray
     us: np.ndarray
+    pc: np.ndarray
+    ps: np.ndarray
     ue: np.ndarray
 
 
@@ -507,8 +514,9 @@ def _allocate(lanes, nf, nv, ncl, nsv):
                    np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
                    np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)), np.zeros((nsv, lanes)),
                    np.zeros((2, lanes)), np.zeros((4, lanes)))
-    hunt = _Hunt(np.zeros(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros((ns_, lanes)),
-                 np.ones((ns_, lanes)), np.zeros((ns_, lanes)), np.zeros((2, lanes)))
+    hunt = _Hunt(np.zeros(lanes), np.ones(lanes), np.zeros(lanes), np.zeros(lanes), np.zeros(lanes),
+                 np.zeros((ns_, lanes)), np.ones((ns_, lanes)), np.zeros((ns_, lanes)), np.ones((ns_, lanes)),
+                 np.zeros((ns_, lanes)), np.zeros((2, lanes)))
     return _Block(hinge, modes, clock, consts, steps, drive, plat, track, servo, hunt)
 
 
@@ -573,6 +581,7 @@ def _load(l0, nl, gyro, vamp, vnu, bias, start, b):
         hu.nu[ln] = gyro.hunt[i, 1]
         hu.beta[ln] = gyro.hunt[i, 2]
         hu.shaft[ln] = gyro.hunt[i, 3]
+        hu.ph[ln] = gyro.hunt[i, 4]
         for st in range(N_STAGES):
             hu.wst[st, ln] = gyro.omega[i]
         ck_.active[ln] = True
@@ -775,28 +784,32 @@ def _platform_moments(nl, ws, b):
 
 @njit(cache=True, inline="always")
 def _hunt_stages(lanes, b):
-    """With the spin hunting, psi' = omega (1 + h sin(nu t)), psi = omega t + psi0 + dpsi,
-    dpsi = -beta cos(nu t): every step, the rotor's turn to each stage from the drive's phasor
-    at the step's start, into steps.rc, rs (so that the stages' cos and sin of psi are the
-    shaft's, while drive.cw, sw and steps.ec, es stay the drive's), the spin rate at each stage
-    (hunt.wst) and the modes' input phasor (hunt.uc, us, ue; 1 with the drive's reference).
-    Not called without hunting, whose rc, rs and wst (_phasor_turns, _load) stand."""
+    """With the spin hunting, psi' = omega (1 + h sin(nu t + phi_h)), psi = omega t + psi0 +
+    dpsi, dpsi = -beta cos(nu t + phi_h): every step, the rotor's turn to each stage from the
+    drive's phasor at the step's start, into steps.rc, rs (so that the stages' cos and sin of
+    psi are the shaft's, while drive.cw, sw and steps.ec, es stay the drive's), the spin rate at
+    each stage (hunt.wst), the modes' input phasor (hunt.uc, us, ue; 1 with the drive's
+    reference) and e^{i dpsi} (hunt.pc, ps). Not called without hunting, whose rc, rs and wst
+    (_phasor_turns, _load) stand."""
     t, h, cwr, rc, rs = b.clock.t, b.clock.h, b.consts.cwr, b.steps.rc, b.steps.rs
     hu = b.hunt
-    aw, nu, beta, shaft, wst, uc, us, ue = hu.aw, hu.nu, hu.beta, hu.shaft, hu.wst, hu.uc, hu.us, hu.ue
+    aw, nu, beta, shaft, ph, wst, uc, us, ue = hu.aw, hu.nu, hu.beta, hu.shaft, hu.ph, hu.wst, hu.uc, hu.us, hu.ue
+    pc, ps = hu.pc, hu.ps
     for ln in range(lanes):
         tl = t[ln]
         hl = h[ln]
         wl = cwr[ln]
         for st in range(N_STAGES):
             ts = tl + RK_C[st] * hl
-            dpsi = -beta[ln] * math.cos(nu[ln] * ts)
+            dpsi = -beta[ln] * math.cos(nu[ln] * ts + ph[ln])
             rc[st, ln] = math.cos(wl * RK_C[st] * hl + dpsi)
             rs[st, ln] = math.sin(wl * RK_C[st] * hl + dpsi)
-            wst[st, ln] = wl + aw[ln] * math.sin(nu[ln] * ts)
+            wst[st, ln] = wl + aw[ln] * math.sin(nu[ln] * ts + ph[ln])
             uc[st, ln] = math.cos(shaft[ln] * dpsi)
             us[st, ln] = -math.sin(shaft[ln] * dpsi)
-        dpsi = -beta[ln] * math.cos(nu[ln] * (tl + hl))
+            pc[st, ln] = math.cos(dpsi)
+            ps[st, ln] = math.sin(dpsi)
+        dpsi = -beta[ln] * math.cos(nu[ln] * (tl + hl) + ph[ln])
         ue[0, ln] = math.cos(shaft[ln] * dpsi)
         ue[1, ln] = -math.sin(shaft[ln] * dpsi)
 
@@ -995,6 +1008,52 @@ def _stage_modes(st, lanes, hg, md, stp):
             ss[1, ln] += ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
             ss[2, ln] += mzsr[st, jf, ln] * a - mzsi[st, jf, ln] * b
             ss[3, ln] += mzsr[st, jf, ln] * b + mzsi[st, jf, ln] * a
+
+
+@njit(cache=True, inline="always")
+def _stage_modes_hunted(st, lanes, hg, md, stp, hu):
+    """_stage_modes with the spin hunting. The modes' input at each stage is theta e^{-i shaft
+    dpsi} (hunt.uc, us), complex, so the propagators' sums take it a complex product at a time
+    (the earlier stages one to a pass: this pass runs only with hunting); and the sums are
+    turned by e^{i dpsi} (hunt.pc, ps), so that the e^{-i psi} at the shaft's psi with which
+    _stage_servo and _stage_g demodulate them is the drive's e^{-i psi_c} (the modes' frame,
+    psi_c = psi - dpsi), as _end_readings demodulates them at the step's end."""
+    zr, zi, ss, Xs = md.zr, md.zi, md.sums, hg.Xs
+    ezsr, ezsi, mzsr, mzsi, gsum, qsum = stp.ezsr, stp.ezsi, stp.mzsr, stp.mzsi, stp.gsum, stp.qsum
+    uc, us, pc, ps = hu.uc, hu.us, hu.pc, hu.ps
+    for ln in range(lanes):
+        xr = Xs[st, ln] * uc[st, ln]
+        xi = Xs[st, ln] * us[st, ln]
+        ss[0, ln] = 0.0
+        ss[1, ln] = 0.0
+        ss[2, ln] = qsum[0, ln] * xr - qsum[1, ln] * xi
+        ss[3, ln] = qsum[0, ln] * xi + qsum[1, ln] * xr
+    for j in range(_A_NNZ[st]):
+        q = _A_NZ[st, j]
+        for ln in range(lanes):
+            xr = Xs[q, ln] * uc[q, ln]
+            xi = Xs[q, ln] * us[q, ln]
+            ss[0, ln] += gsum[st, q, 0, ln] * xr - gsum[st, q, 1, ln] * xi
+            ss[1, ln] += gsum[st, q, 0, ln] * xi + gsum[st, q, 1, ln] * xr
+            ss[2, ln] += gsum[st, q, 2, ln] * xr - gsum[st, q, 3, ln] * xi
+            ss[3, ln] += gsum[st, q, 2, ln] * xi + gsum[st, q, 3, ln] * xr
+    for jf in range(zr.shape[0]):
+        for ln in range(lanes):
+            a = zr[jf, ln]
+            b = zi[jf, ln]
+            ss[0, ln] += ezsr[st, jf, ln] * a - ezsi[st, jf, ln] * b
+            ss[1, ln] += ezsr[st, jf, ln] * b + ezsi[st, jf, ln] * a
+            ss[2, ln] += mzsr[st, jf, ln] * a - mzsi[st, jf, ln] * b
+            ss[3, ln] += mzsr[st, jf, ln] * b + mzsi[st, jf, ln] * a
+    for ln in range(lanes):
+        c = pc[st, ln]
+        s = ps[st, ln]
+        a, b = ss[0, ln], ss[1, ln]
+        ss[0, ln] = a * c - b * s
+        ss[1, ln] = a * s + b * c
+        a, b = ss[2, ln], ss[3, ln]
+        ss[2, ln] = a * c - b * s
+        ss[3, ln] = a * s + b * c
 
 
 @njit(cache=True, inline="always")
@@ -1510,7 +1569,9 @@ def _integrate_range(lo, hi, setting, gyro, mission, platform, start, out):
                     _stage_state(st, lanes, b.hinge, b.steps)
                     _stage_force(st, lanes, vaxis, b.clock.t, b.clock.h, b.drive, b.steps)
                     _stage_trig(st, lanes, big, b.hinge, b.consts.p2)
-                    if setting.loop_closed:
+                    if setting.loop_closed and setting.hunting:
+                        _stage_modes_hunted(st, lanes, b.hinge, b.modes, b.steps, b.hunt)
+                    elif setting.loop_closed:
                         _stage_modes(st, lanes, b.hinge, b.modes, b.steps)
                     if nsv > 0:
                         _stage_servo(st, lanes, b)
@@ -1531,7 +1592,7 @@ class Setting(NamedTuple):
     pick-off (gyro.loop), W is then the platform's drift, which the platform integrates;
     turning: whether mission.rates holds any turn (the indicated error is then the reading
     less the true rate, or for a displacement gyro the true angle turned since t = 0);
-    hunting: whether any sample's spin hunts (Gyro.hunt; open loop only)."""
+    hunting: whether any sample's spin hunts (Gyro.hunt), open loop or closed."""
 
     lanes: int
     rate_mode: bool
@@ -1550,9 +1611,10 @@ class Gyro(NamedTuple):
     sb (ns, S), sc (S,), and st (ns, S) the gimbal torque's forcing g T / J (S = 0 without);
     aniso m^2 (c_z - c_r), the hinge compliance's torque per f_x f_z [kg^2 m/N]; tc (ns, 4) per
     kelvin of the mission's dT (lev's column 6): dc/dT, dk/dT, d(m x_c)/dT, d(m z_c)/dT
-    (gyro.temperature_coefficients; zeros at the calibration's temperature); hunt (ns, 4)
-    the spin's hunting psi' = omega (1 + h sin(nu t)): omega h [rad/s], nu [rad/s], omega h / nu
-    [rad] and 1.0 for the shaft's reference, 0.0 for the drive's (zeros: none)."""
+    (gyro.temperature_coefficients; zeros at the calibration's temperature); hunt (ns, 5)
+    the spin's hunting psi' = omega (1 + h sin(nu t + phi_h)): omega h [rad/s], nu [rad/s],
+    omega h / nu [rad], 1.0 for the shaft's reference, 0.0 for the drive's, and phi_h [rad]
+    (zeros: none)."""
 
     B: np.ndarray
     CmA: np.ndarray
