@@ -228,6 +228,93 @@ def harmonics(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu:
     return out
 
 
+def loop_response(poles: np.ndarray, resid: np.ndarray, omega: Any, s: Any) -> np.ndarray:
+    """The closed platform loop's drift W per unit of an envelope forcing S e^{s t} of the
+    hinge (the forcing Re[S e^{(i omega + s) t}] over B), T_f(s) = (1/2) sum_j rho_j /
+    (i omega + s - lam_j), from the loop's modes (gyro.loop.LoopModes: the map from the forcing
+    f/B to Y = W e^{i omega t}); the half at e^{-i omega t} reaches W at -2 omega and is left.
+
+    Parameters
+    ----------
+    poles, resid : numpy.ndarray
+        lam_j and rho_j (n, N) [1/s].
+    omega : numeric
+        The spin rate (n,) [rad/s].
+    s : numeric
+        The envelope's frequency (n,) or scalar [1/s], complex.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) [s], complex (type-2: T_f(0) = -1 / (K omega), the whole forcing nulled).
+    """
+    om = np.asarray(omega, dtype=float)[..., None]
+    sj = np.asarray(s, dtype=np.complex128)[..., None]
+    return 0.5 * np.sum(resid / (1j * om + sj - poles), axis=-1)
+
+
+def closed_ratios(A: Any, B: Any, C: Any, p: Any, zeta: Any, omega: Any, h: Any, nu: Any,  # noqa: PLR0913  (the gyro's constants, as ratios, and the loop's three responses)
+                  tf: tuple[Any, Any, Any], reference: str = "shaft") -> tuple[Any, Any, Any]:
+    """R_0, R_+, R_-: the servoed platform's drift under hunting over the unhunted drift, for a
+    constant unbalance forcing f_u (docs/equations.md, "Spin hunting", the loop closed). R_+-
+    exact to first order in h, R_0 to second.
+
+    With psi' = omega + phi, the envelope operator is L_0 + L_1 + L_2, L_1 Theta = 2 i phi
+    Theta' + (-2 k2 omega phi + 2 i zeta p phi + i phi') Theta, L_2 Theta = -k2 phi^2 Theta, and
+    the forcing f_u + K psi' W - i W' (the servo's W turns the case: its gyroscopic forcing
+    follows psi', the unbalance's does not). Order by order, with the loop's T_f (loop_response)
+    carrying any extra envelope forcing S to the drift, per unit of the unhunted drift W_0 =
+    T_f(0) f_u:
+
+    * Theta_0 = (1 / T_f(0) + K omega) / D(omega) (0 for the type-2 servo, which nulls the pick-off);
+    * S_1 = -phi L_1-coefficient Theta_0 + K phi W_0, W_1 = T_f(+-i nu) S_1 at +-nu, and the rotor's
+      Theta_1 = (S_1 + (K omega +- nu) W_1) / D(omega +- nu);
+    * the mean S_2 = -(L_1 Theta_1 + L_2 Theta_0 - K phi W_1)'s mean, W_2 = T_f(0) S_2.
+
+    With the drive's reference the demodulator reads e^{i eta} Theta: its extra pick-off e_d,
+    i eta Theta_0 at +-nu and (i eta Theta_1 - eta^2 Theta_0 / 2)'s mean, is the forcing
+    D(omega + s) e_d. The type-2 loop's Theta_0 = 0 leaves S_1 = K phi W_0 only: the mean moves
+    at second order, and the drift wobbles by about h |T_f(i nu) K omega| / 2 each side.
+
+    Parameters
+    ----------
+    A, B, C, p, zeta, omega, h, nu, reference
+        As ratios (arrays (n,)).
+    tf : tuple of numeric
+        T_f(0), T_f(i nu), T_f(-i nu) (loop_response) (n,) [s], complex.
+
+    Returns
+    -------
+    R0, Rp, Rm : numeric
+        [-], complex; the demodulator's low-pass is inside T_f.
+    """
+    if reference not in REFERENCES:
+        raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")
+    t0, tp, tm = tf
+    K = (B + C - A) / B
+    k2 = (A + B - C) / B
+    zp = zeta * p
+    th0 = (1.0 / t0 + K * omega) / _d(p, zeta, omega)
+    ap, am = omega * h / 2j, -omega * h / 2j  # phi = omega h sin(nu t) = ap e^{i nu t} + am e^{-i nu t}
+    bh = omega * h / nu                        # eta = psi - psi_c = -bh cos(nu t)
+    drive = 1.0 if reference == "drive" else 0.0
+
+    def ell(sig: Any, s: Any) -> Any:  # L_1's coefficient for phi at e^{sig t} on Theta at e^{s t}
+        return 2j * s - 2 * k2 * omega + 2j * zp + 1j * sig
+
+    s1p = -ap * ell(1j * nu, 0.0) * th0 + K * ap
+    s1m = -am * ell(-1j * nu, 0.0) * th0 + K * am
+    w1p = tp * (s1p + drive * _d(p, zeta, omega + nu) * (-0.5j * bh) * th0)
+    w1m = tm * (s1m + drive * _d(p, zeta, omega - nu) * (-0.5j * bh) * th0)
+    th1p = (s1p + (K * omega + nu) * w1p) / _d(p, zeta, omega + nu)
+    th1m = (s1m + (K * omega - nu) * w1m) / _d(p, zeta, omega - nu)
+    s2 = (-(ap * ell(1j * nu, -1j * nu) * th1m + am * ell(-1j * nu, 1j * nu) * th1p)
+          + k2 * 2 * ap * am * th0 + K * (ap * w1m + am * w1p))
+    e2 = -0.5j * bh * (th1p + th1m) + (jv(0, bh) - 1.0) * th0  # the drive's pick-off, its mean
+    r0 = 1.0 + t0 * (s2 + drive * _d(p, zeta, omega) * e2)
+    return r0, w1p, w1m
+
+
 def wobble(rp: Any, rm: Any) -> Any:
     """The oscillating part's amplitude, max over a cycle of |R_+ e^{i nu t} + R_- e^{-i nu t}|
     = |R_+| + |R_-|: with R_+- mostly imaginary, the output axis's rotation at nu [rad per rad].

@@ -266,7 +266,7 @@ class GyroInputs:
     radians of the fastest frequency;  compliance : the hinge compliance's terms
     (engine.compliance.ComplianceTerms; their line products are in terms already);
     temperature : the temperature coefficients drawn (engine.temperature.TemperatureTerms);  hunting :
-    the spin's hunting (h (n,) [-], nu (n,) [rad/s], reference), None without."""
+    the spin's hunting (h (n,) [-], nu (n,) [rad/s], reference, phi_h (n,) [rad]), None without."""
 
     index: np.ndarray
     g: dict[str, np.ndarray]
@@ -294,7 +294,7 @@ class GyroInputs:
     step_phase: float
     compliance: ComplianceTerms
     temperature: TemperatureTerms
-    hunting: tuple[np.ndarray, np.ndarray, str] | None = None
+    hunting: tuple[np.ndarray, np.ndarray, str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -355,7 +355,7 @@ def gyro_inputs(profile: MissionProfile, samples: SampleSet) -> GyroInputs:
             raise ProfileError([Problem("gyro.spin_hunting.frequency", par.line if isinstance(par, Dist) else None,
                                         f"{streams.sample_name(samples.index[bad[0]])} drew {nu_h[bad[0]]:g} rad/s, "
                                         "must be > 0; bound the distribution")], profile.source)
-        hunting = (samples.get(sh.amplitude), nu_h, sh.reference)
+        hunting = (samples.get(sh.amplitude), nu_h, sh.reference, samples.get(sh.phase))
     mzH = g["mass"] * g["z_c"] / const.H
     cvc, cvk = conventional_vibration_terms(axes, amp, nu, ph, mzH)
     step = profile.run.output_step
@@ -510,10 +510,12 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
 
 
 def hunting_ratios(inp: GyroInputs) -> np.ndarray:
-    """The spin's hunting's factor on the analytic tier's reading, R_q for q = -2 .. 2 as
-    read (gyro.hunting.harmonics: perturbative, or the envelope form where the detuning's
-    swing is not small against nu; the unbalance's forcing: the analytic tier's reading is the
-    g-drift, no case turn), open loop.
+    """The spin's hunting's factor on the analytic tier's reading, R_q e^{i q phi_h} for
+    q = -2 .. 2 (phi_h the hunt's phase, sin(nu t + phi_h)). Open loop as read
+    (gyro.hunting.harmonics: perturbative, or the envelope form where the detuning's swing is
+    not small against nu; the unbalance's forcing: the analytic tier's reading is the g-drift,
+    no case turn); the loop closed, the servoed drift's (gyro.hunting.closed_ratios, R_0 to
+    second order in h, R_+- to first, R_+-2 = 0).
 
     Parameters
     ----------
@@ -526,10 +528,19 @@ def hunting_ratios(inp: GyroInputs) -> np.ndarray:
         (n, 5) [-], complex.
     """
     assert inp.hunting is not None
-    amp, nu_h, ref = inp.hunting
+    amp, nu_h, ref, phase = inp.hunting
     g, const = inp.g, inp.const
-    r = hunting.harmonics(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
-    return np.ascontiguousarray(r, dtype=np.complex128)
+    if inp.modes is None:
+        r = hunting.harmonics(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
+    else:
+        lm = inp.modes
+        tf = tuple(hunting.loop_response(lm.poles, lm.resid, const.omega, s) for s in (0.0, 1j * nu_h, -1j * nu_h))
+        r0, rp, rm = hunting.closed_ratios(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, tf, ref)
+        r = np.zeros((const.omega.size, 2 * hunting.Q_HARMONICS + 1), np.complex128)
+        r[:, hunting.Q_HARMONICS - 1], r[:, hunting.Q_HARMONICS], r[:, hunting.Q_HARMONICS + 1] = rm, r0, rp
+    q = np.arange(-hunting.Q_HARMONICS, hunting.Q_HARMONICS + 1)
+    return np.ascontiguousarray(r * np.exp(1j * q[None, :] * np.asarray(phase, dtype=float)[:, None]),
+                                dtype=np.complex128)
 
 
 def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tuple[Any, tuple]:
@@ -537,20 +548,27 @@ def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tupl
     (hunting_ratios): the analytic tier multiplies its reading by the steady state's R(t),
     perturbative (to first order in h: the second order, wob^2 of each metric, is left) or
     where the detuning's swing is large the envelope form (to O(nu / 2 omega): nu / omega of
-    wob is allowed); and the ODE tier starts from the unhunted steady state, whose passage to
-    the hunted one, a wobble of up to wob |W| decaying over 1 / (zeta p), the analytic tier
-    leaves out. Its integral, at most wob |W| / (zeta p), offsets a rate gyro's tilt, and a
-    tilt offset d moves v by up to g d min(T, 1 / w_s) and S by g d min(T^2 / 2, 2 / w_s^2)
-    (w_s the Schuler rate, T the mission)."""
+    wob is allowed; the loop closed there is no envelope form, and the perturbative one's
+    error is allowed as large as its own |R_0 - 1| + wob); and the ODE tier starts from the
+    unhunted steady state, whose passage to the hunted one, a wobble of up to wob |W| decaying
+    at r = zeta p (the loop closed: its slowest pole's |Re lam|), the analytic tier leaves
+    out. Its integral, at most wob |W| / r, offsets a rate gyro's tilt (a displacement gyro's
+    metric, the servoed platform's angle, is allowed wob of itself), and a tilt offset d moves v by up to g d min(T, 1 / w_s) and S by
+    g d min(T^2 / 2, 2 / w_s^2) (w_s the Schuler rate, T the mission)."""
     assert inp.hunting is not None
     r = hunting_ratios(inp)
     wob = np.sum(np.abs(r), axis=1) - np.abs(r[:, hunting.Q_HARMONICS])
     const, g = inp.const, inp.g
-    amp, nu_h, _ = inp.hunting
+    amp, nu_h = inp.hunting[0], inp.hunting[1]
     big = np.abs(hunting.detuning_swing(g["A"], g["B"], g["C"], const.p, const.omega, amp) / nu_h) > hunting.ENVELOPE_BETA
-    rtol = TIER_RTOL + np.where(big, wob * nu_h / const.omega, wob**2)
+    if inp.modes is None:
+        rtol = TIER_RTOL + np.where(big, wob * nu_h / const.omega, wob**2)
+        decay = const.zeta * const.p
+    else:
+        rtol = TIER_RTOL + np.where(big, np.abs(r[:, hunting.Q_HARMONICS] - 1.0) + wob, wob**2)
+        decay = np.min(np.abs(inp.modes.poles.real), axis=1)
     f_w = wob * np.abs(m_an[:, 0])
-    tilt = f_w / (const.zeta * const.p) if inp.mode == "rate" else f_w
+    tilt = f_w / decay if inp.mode == "rate" else f_w
     ws = math.sqrt(inp.gravity / inp.radius)
     v = inp.gravity * tilt * min(inp.duration, 1.0 / ws)
     pos = inp.gravity * tilt * min(0.5 * inp.duration**2, 2.0 / ws**2)
@@ -762,6 +780,21 @@ def choose_step(profile: MissionProfile) -> tuple[float, float]:
                                 "Give a larger tolerance")], profile.source)
 
 
+def hunt_array(inp: GyroInputs) -> np.ndarray:
+    """The ODE tier's spin hunting (engine.ode.Gyro.hunt), psi' = omega (1 + h sin(nu t +
+    phi_h)): omega h [rad/s], nu [rad/s], omega h / nu [rad], 1.0 for the shaft's reference
+    (0.0 the drive's) and phi_h [rad] per sample (n, 5); zeros without hunting."""
+    hunt = np.zeros((inp.n, 5))
+    if inp.hunting is not None:
+        h_amp, h_nu, h_ref, h_ph = inp.hunting
+        hunt[:, 0] = inp.const.omega * h_amp
+        hunt[:, 1] = h_nu
+        hunt[:, 2] = inp.const.omega * h_amp / h_nu
+        hunt[:, 3] = 1.0 if h_ref == "shaft" else 0.0
+        hunt[:, 4] = h_ph
+    return hunt
+
+
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
     (with inp.modes, the platform servo too).
@@ -839,13 +872,6 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     # blocks of up to LANES samples, small enough that every thread gets one
     lanes = int(min(LANES, 8 * -(-n // (8 * numba.get_num_threads()))))
     empty = np.zeros((n, 0))
-    hunt = np.zeros((n, 4))
-    if inp.hunting is not None:  # psi' = omega (1 + h sin(nu t)): omega h, nu, omega h / nu, the reference
-        h_amp, h_nu, h_ref = inp.hunting
-        hunt[:, 0] = const.omega * h_amp
-        hunt[:, 1] = h_nu
-        hunt[:, 2] = const.omega * h_amp / h_nu
-        hunt[:, 3] = 1.0 if h_ref == "shaft" else 0.0
     integrate(ode.Setting(lanes, rate_mode, modes is not None, inp.turning, inp.hunting is not None),
               ode.Gyro(full(g["B"]), full(g["C"] - g["A"]), full(g["stiffness"]), full(2 * const.zeta * g["B"] * const.p),
                        full(g["mass"] * g["x_c"]), full(g["mass"] * g["z_c"]), full(const.omega), full(const.p),
@@ -853,7 +879,7 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
                        full(inp.psi0), *servo_arrays(sm, inp.torque * np.conj(spin), n), full(inp.compliance.mmdc),
                        inp.temperature.ode(g, full(2 * const.zeta * g["B"] * const.p)) if inp.temperature.active
                        else np.zeros((n, 4)),
-                       hunt),
+                       hunt_array(inp)),
               Mission(mis.tp, mis.lev, mis.rates, vaxis, vamp, vnu, vph, empty, empty),
               Platform(inp.gravity, inp.radius, full(inp.tilt0), full(inp.bias)),
               ode.Start(y0, h, t_out), Outputs(metrics, hw, ht, hv, hs, hm))

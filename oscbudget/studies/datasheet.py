@@ -395,7 +395,7 @@ def hunting_rows(inp: GyroInputs) -> list[Coefficient]:
     """
     if inp.hunting is None:
         return []
-    amp, nu_h, ref = inp.hunting
+    amp, nu_h, ref, _ = inp.hunting  # the rows do not depend on the hunt's phase
     c, g = inp.const, inp.g
     args = (g["A"], g["B"], g["C"], c.p, c.zeta, c.omega, amp, nu_h, ref)
     r0, rp, rm = hunting.read_ratios(*args, "rate")
