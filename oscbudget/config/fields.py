@@ -172,7 +172,7 @@ TEMPERATURE_COEFFICIENTS = (
                "scale-factor temperature coefficient", default=0.0, usual=USUAL_PER_K),
 )
 
-#: the spin motor's hunting, psi' = omega (1 + h sin(nu t)) (gyro.hunting): a synchronous motor's rotor
+#: the spin motor's hunting, psi' = omega (1 + h sin(nu t + phi_h)) (gyro.hunting): a synchronous motor's rotor
 #: swings about the supply's phase at a fraction of a per cent, at ~ 0.1 .. 10 Hz
 SPIN_HUNTING = (
     _tolerance("amplitude", "dimensionless", "the spin rate's swing h, a fraction of the spin rate, e.g. '0.05 %'",
@@ -181,6 +181,9 @@ SPIN_HUNTING = (
                default=REQUIRED, lo=0.0, lo_open=True, usual=(0.1, 100.0)),
     _k("reference", CHOICE, "the demodulator's reference: shaft (a spin pick-off, following the rotor) or drive "
        "(the motor's supply, which the hunting rotor lags and leads)", default="shaft", choices=("shaft", "drive")),
+    _tolerance("phase", "angle", "the hunt's phase phi_h at t = 0, psi' = omega (1 + h sin(nu t + phi_h)); uniform "
+               "over the circle per sample unless given: a motor's hunt is not synchronised to the mission",
+               "spin hunting phase", default=ON_THE_CIRCLE),
 )
 
 GYRO = (

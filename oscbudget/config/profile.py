@@ -203,17 +203,13 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
 
 
 def _check_hunting(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None, ins: InsSpec) -> None:
-    """Refuse the spin's hunting where it is not modelled: with the platform loop closed (the
-    servo nulls the forcing, so hunting is second order there; neither tier carries it), and a
-    hunting frequency at or above half the spin rate (the closed forms and the analytic tier
-    take the reading as slow against it, gyro.hunting)."""
+    """Refuse the spin's hunting where it is not modelled: a hunting frequency at or above half
+    the spin rate (the closed forms and the analytic tier take the reading as slow against it,
+    gyro.hunting). Both platform loops are modelled (gyro.hunting.closed_ratios closed)."""
     if gyro is None or gyro.spin_hunting is None:
         return
     node = top["gyro"].value["spin_hunting"]
     m = node.value
-    if ins.closed:
-        r.error("gyro.spin_hunting", node.line, "needs ins.platform_loop: open: with the loop closed the servo "
-                "nulls the forcing and hunting is second order, which neither tier models")
     nu = nominal(gyro.spin_hunting.frequency)
     w = nominal(gyro.spin_rate)
     if nu is not None and w is not None and nu >= 0.5 * w:

@@ -96,12 +96,14 @@ class TemperatureCoefficients:
 @dataclass(frozen=True)
 class SpinHunting:
     """The spin motor's hunting (config.fields.SPIN_HUNTING), SI: psi' = omega (1 + amplitude
-    sin(frequency t)), amplitude [-], frequency [rad/s]; reference: the demodulator's, shaft
-    or drive (gyro.hunting)."""
+    sin(frequency t + phase)), amplitude [-], frequency [rad/s], phase [rad] (a profile draws it
+    uniform over the circle per sample unless it gives one; built in code it is 0); reference:
+    the demodulator's, shaft or drive (gyro.hunting)."""
 
     amplitude: Param
     frequency: Param
     reference: str = "shaft"
+    phase: Param = 0.0
 
 
 @dataclass(frozen=True)

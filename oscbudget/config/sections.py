@@ -129,6 +129,8 @@ def spin_hunting(r: Reader, node: YNode | None) -> SpinHunting | None:
     v = {k.name: r.value(m, "gyro.spin_hunting", k) for k in F.SPIN_HUNTING}
     if v["amplitude"] is None or v["frequency"] is None:
         return None  # reported: required
+    if v["phase"] is F.ON_THE_CIRCLE:  # a motor's hunt is not synchronised to the mission, as the spin phase
+        v["phase"] = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, "gyro.spin_hunting.phase", node.line)
     return SpinHunting(**v)
 
 

@@ -22,7 +22,7 @@ from oscbudget.config.profile import load_profile
 from oscbudget.config.schema import RunSpec, SpinHunting
 from oscbudget.errors import ProfileError
 from oscbudget.gyro import hunting
-from oscbudget.sampling import SampleSet, saltelli_factors
+from oscbudget.sampling import SampleSet, draw, saltelli_factors
 from oscbudget.studies import datasheet
 from oscbudget.studies.breakdown import contributors
 
@@ -247,7 +247,7 @@ gyro:
     amplitude: {amplitude}
     frequency: {frequency}
     reference: {reference}
-motion:
+{phase}motion:
   duration: 10 s
   segments:
     - {{until: 10 s, a_x: 1 g, a_z: 1 g}}
@@ -258,9 +258,10 @@ run:
 """
 
 
-def _write(tmp_path, amplitude="0.05 %", frequency="1 Hz", reference="shaft", loop="open"):
+def _write(tmp_path, amplitude="0.05 %", frequency="1 Hz", reference="shaft", loop="open", phase=None):
     path = tmp_path / "h.yaml"
-    path.write_text(PROFILE.format(amplitude=amplitude, frequency=frequency, reference=reference, loop=loop))
+    path.write_text(PROFILE.format(amplitude=amplitude, frequency=frequency, reference=reference, loop=loop,
+                                   phase="" if phase is None else f"    phase: {phase}\n"))
     return path
 
 
@@ -291,7 +292,9 @@ def test_the_datasheet_s_nominal_takes_the_nominal_hunting(tmp_path):
     ({"frequency": "1 m"}, "gyro.spin_hunting.frequency", 7, "rad/s"),
     ({"frequency": "30 Hz"}, "gyro.spin_hunting.frequency", 7, "half the spin rate"),
     ({"reference": "clock"}, "gyro.spin_hunting.reference", 8, "shaft, drive"),
-    ({"loop": "closed"}, "gyro.spin_hunting", 6, "platform_loop: open"),
+    ({"phase": "1 m"}, "gyro.spin_hunting.phase", 9, "angle"),
+    ({"phase": "big"}, "gyro.spin_hunting.phase", 9, "unknown unit"),
+    ({"phase": "{dist: uniform, low: 0 deg}"}, "gyro.spin_hunting.phase.high", 9, "required"),
 ])
 def test_the_reader_refuses_a_bad_hunting(tmp_path, over, key, line, words):
     with pytest.raises(ProfileError) as err:
@@ -300,3 +303,21 @@ def test_the_reader_refuses_a_bad_hunting(tmp_path, over, key, line, words):
     assert probs, err.value.problems
     assert probs[0].line == line, probs[0]
     assert words in probs[0].message, probs[0].message
+
+
+def test_the_hunt_s_phase_is_drawn_per_sample_unless_given(tmp_path):
+    # absent, the phase is uniform over the turn, a factor of its own drawn per sample (as
+    # gyro.spin_phase); given, it is that angle for every sample; a closed platform loop is
+    # taken (no refusal), and a profile without the hunting draws nothing for it
+    p = load_profile(_write(tmp_path, loop="closed"))
+    ph = p.gyro.spin_hunting.phase
+    assert ph.kind == "uniform" and ph.params == {"low": 0.0, "high": pytest.approx(2 * math.pi)}
+    assert "gyro.spin_hunting.phase" in saltelli_factors(p)
+    drawn = draw(p, 0, 64).values["gyro.spin_hunting.phase"]
+    assert np.all((drawn > 0) & (drawn < 2 * math.pi)) and np.ptp(drawn) > math.pi
+    assert draw(p, 3, 5).values["gyro.spin_hunting.phase"] == pytest.approx(drawn[3:5], rel=0, abs=0)
+    given = load_profile(_write(tmp_path, phase="30 deg"))
+    assert given.gyro.spin_hunting.phase == pytest.approx(math.radians(30))
+    assert "gyro.spin_hunting.phase" not in saltelli_factors(given)
+    rows = {c.key: c.label for c in contributors(p)}
+    assert rows["gyro.spin_hunting.phase"] == "spin hunting phase"
