@@ -19,9 +19,10 @@ import pytest
 from helpers import G0, constants, gyro_spec, profile, run_one
 
 from oscbudget.config.profile import load_profile
-from oscbudget.config.schema import RunSpec, SpinHunting
+from oscbudget.config.schema import Dist, RunSpec, ServoSpec, SpinHunting
 from oscbudget.errors import ProfileError
-from oscbudget.gyro import hunting
+from oscbudget.gyro import hunting, loop
+from oscbudget.montecarlo.run import simulate
 from oscbudget.sampling import SampleSet, draw, saltelli_factors
 from oscbudget.studies import datasheet
 from oscbudget.studies.breakdown import contributors
@@ -101,9 +102,9 @@ def _fit(t, x, nu):
     return np.linalg.lstsq(m, x, rcond=None)[0]
 
 
-def _history(g, model, hunt, segments, step=0.01):
+def _history(g, model, hunt, segments, step=0.01, **ins):
     g = dataclasses.replace(g, spin_hunting=hunt)
-    prof = profile(g, segments, start="steady", step=step)
+    prof = profile(g, segments, start="steady", step=step, **ins)
     prof = dataclasses.replace(prof, run=RunSpec(samples=1, seed=0, model=model, output_step=step, design="random",
                                                  budget_samples=1000))
     out = run_one(prof)
@@ -135,6 +136,94 @@ def test_the_ode_tier_meets_the_closed_forms_and_the_analytic_tier(reference):
         if model == "ode":
             assert out.agreement is not None
             assert max(float(np.max(v)) for v in out.agreement.values()) <= 1.0, out.agreement
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["type-2", "proportional"])
+def test_the_servoed_drift_meets_the_closed_loop_forms(kind):
+    # OG3 rate mode, x_c = 1 um, z_c = 0.3 um, f = (0, 1, 1) g, the platform loop closed, a
+    # 0.05 % hunt at 1 Hz (2 pi rad/s, not the omega0 / 35 above: a hunt commensurate with the
+    # spin lets the ODE tier's 2 omega ripple into the fit, 3e-3 of R_0 - 1 here, while at
+    # 1 Hz it averages out): the servo's drift over the unhunted run's, fitted after 50 s (34
+    # time constants of the type-2 loop's slowest pole, 0.68 /s), against
+    # hunting.closed_ratios. The loop's forcing-to-drift response T_f is taken here from the
+    # loop's modes directly, not from hunting.loop_response. type-2: T_f(0) = -1 / (K omega)
+    # (F = 1: no standing pick-off, nothing for the hunting to pump), so the closed form is
+    # R_+- = +-(h / 2i) K omega T_f(+-i nu), the gyroscopic forcing's own hunt, and R_0 - 1 is
+    # second order: at 10 h the ODE tier's is 100 times (to 1e-2). proportional: the small standing
+    # pick-off, pumped by the hunting, gives an open-loop-sized wobble and mean (-22.4 ppm, not
+    # the (R_0 - 1)(1 - F) F = -1.2 ppm of the reading's steady factor alone). The ODE tier
+    # integrates eq. (2) with the servo in the loop. Tolerances: R_0 - 1 to 2e-3 of itself
+    # (1e-4 seen, the 2 omega ripple's share), R_+- to 3e-4 (3e-5 seen); the analytic tier
+    # applies closed_ratios (1e-6); the judge passes the ODE tier
+    nu = 2 * math.pi
+    g = gyro_spec("OG3", "rate", x_c=1e-6, z_c=0.3e-6)
+    c = constants(g, 1)
+    modes = loop.loop_modes(c, loop.make_servo(kind, float(c.omega[0])))
+    w0, K = float(c.omega[0]), float(c.K[0])
+    tf = [np.array([0.5 * np.sum(modes.resid[0] / (1j * (w0 + q * nu) - modes.poles[0]))]) for q in (0, 1, -1)]
+    want = np.array([x[0] for x in hunting.closed_ratios(g.A, g.B, g.C, c.p, c.zeta, c.omega, H, nu, tf)])
+    if kind == "type-2":
+        assert tf[0][0] * K * w0 == pytest.approx(-1.0, abs=1e-9)
+        assert want[1] == pytest.approx(H / 2j * K * w0 * tf[1][0], rel=1e-12)
+        assert want[2] == pytest.approx(-H / 2j * K * w0 * tf[2][0], rel=1e-12)
+    else:
+        open_r0 = hunting.harmonics(g.A, g.B, g.C, c.p, c.zeta, c.omega, H, nu, "shaft", "unbalance")[0, 2]
+        share = -tf[0][0] * K * w0
+        assert abs(want[0] - 1.0) > 10 * abs((open_r0 - 1.0) * (1.0 - share) * share)
+    servo = ServoSpec(kind=kind, inertia=0.02)
+    seg = [{"until": 80.0, "a_y": G0, "a_z": G0}]
+    for model, rtol in (("ode", (2e-3, 3e-4)), ("analytic", (1e-6, 1e-6))):
+        t, u0, _ = _history(g, model, None, seg, platform_loop="closed", servo=servo)
+        _, u1, out = _history(g, model, SpinHunting(H, nu, "shaft"), seg, platform_loop="closed", servo=servo)
+        late = t > 50.0
+        got = _fit(t[late], u1[late] / u0[late], nu)
+        assert abs(got[0] - want[0]) < rtol[0] * abs(want[0] - 1.0), (model, got[0] - 1.0, want[0] - 1.0)
+        for k in (1, 2):
+            assert abs(got[k] - want[k]) < rtol[1] * abs(want[k]), (model, k, got[k], want[k])
+        if model == "ode":
+            assert max(float(np.max(v)) for v in out.agreement.values()) <= 1.0, out.agreement
+        if model == "ode" and kind == "type-2":
+            _, u10, _ = _history(g, model, SpinHunting(10 * H, nu, "shaft"), seg, platform_loop="closed", servo=servo)
+            got10 = _fit(t[late], u10[late] / u0[late], nu)
+            assert (got10[0] - 1.0) / (got[0] - 1.0) == pytest.approx(100.0, rel=1e-2)
+            assert got10[1] / got[1] == pytest.approx(10.0, rel=1e-2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["ode", "analytic"])
+def test_the_hunt_s_phase_turns_the_wobble(model):
+    # psi' = omega (1 + h sin(nu t + phi_h)) is the phase-0 hunt shifted by phi_h / nu, so the
+    # reading's factor is R_0 + R_+ e^{i (nu t + phi_h)} + R_- e^{-i (nu t + phi_h)}: the
+    # wobble's phase moves by phi_h, R_0 and |R_+-| do not. Two samples, phi_h drawn per sample
+    # (uniform over the turn), the spin phase 0 for both; open loop, OG3 rate mode, the g-drift
+    # of z_c = 0.3 um read under a 0.05 % hunt at 1 Hz. Each sample's reading over the
+    # unhunted one's, fitted after 50 s, against the phase-0 closed forms (read_ratios, the
+    # unbalance's forcing) turned by e^{+-i phi_h}: tolerances as in the test above (2e-2 of
+    # R_0 - 1, 2e-3 of R_+-); and the two samples' R_+ differ by e^{i (phi_1 - phi_0)} to 2e-3
+    g = dataclasses.replace(gyro_spec("OG3", "rate", z_c=0.3e-6), spin_phase=0.0)
+    ph = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, "gyro.spin_hunting.phase", None)
+    seg = [{"until": 80.0, "a_y": G0, "a_z": G0}]
+    runs = []
+    for hunt in (None, SpinHunting(H, NU, "shaft", ph)):
+        prof = profile(dataclasses.replace(g, spin_hunting=hunt), seg, start="steady", samples=2)
+        prof = dataclasses.replace(prof, run=RunSpec(samples=2, seed=3, model=model, output_step=0.01,
+                                                     design="random", budget_samples=1000))
+        samples = draw(prof, 0, 2)
+        runs.append((simulate(prof, samples, histories=True).histories, samples))
+    (h0, _), (h1, samples) = runs
+    phi = samples.values["gyro.spin_hunting.phase"]
+    assert abs(math.remainder(phi[1] - phi[0], 2 * math.pi)) > 0.3  # the draws differ (seed 3)
+    want = np.array(_r(g, reference="shaft", forcing="unbalance", read=True))
+    late = h0.t > 50.0
+    got = [_fit(h0.t[late], h1.w[i][late] / h0.w[i][late], NU) for i in range(2)]
+    for i in range(2):
+        turned = want * np.exp(1j * np.array([0.0, 1.0, -1.0]) * phi[i])
+        assert abs(got[i][0] - turned[0]) < 2e-2 * abs(want[0] - 1.0), (i, got[i], turned)
+        for k in (1, 2):
+            assert abs(got[i][k] - turned[k]) < 2e-3 * abs(want[k]), (i, k, got[i], turned)
+    assert got[1][1] / got[0][1] == pytest.approx(np.exp(1j * (phi[1] - phi[0])), abs=2e-3)
+    assert got[1][2] / got[0][2] == pytest.approx(np.exp(-1j * (phi[1] - phi[0])), abs=2e-3)
 
 
 def _fit5(t, x, nu):
