@@ -551,9 +551,11 @@ def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tupl
     wob is allowed; the loop closed there is no envelope form, and the perturbative one's
     error is allowed as large as its own |R_0 - 1| + wob); and the ODE tier starts from the
     unhunted steady state, whose passage to the hunted one, a wobble of up to wob |W| decaying
-    at r = zeta p (the loop closed: its slowest pole's |Re lam|), the analytic tier leaves
-    out. Its integral, at most wob |W| / r, offsets a rate gyro's tilt (a displacement gyro's
-    metric, the servoed platform's angle, is allowed wob of itself), and a tilt offset d moves v by up to g d min(T, 1 / w_s) and S by
+    at r = zeta p, the analytic tier leaves out. The loop closed, a transient's pick-off is
+    pumped as the open loop's is: the wobble is up to the open loop's wob (if larger) of |W|,
+    decaying at r = the loop's slowest pole's |Re lam|. Its integral, at most wob |W| / r,
+    offsets a rate gyro's tilt (a displacement gyro's metric, the servoed platform's angle, is
+    allowed wob of itself), and a tilt offset d moves v by up to g d min(T, 1 / w_s) and S by
     g d min(T^2 / 2, 2 / w_s^2) (w_s the Schuler rate, T the mission)."""
     assert inp.hunting is not None
     r = hunting_ratios(inp)
@@ -564,10 +566,17 @@ def _hunting_allowance(inp: GyroInputs, m_an: np.ndarray, floors: tuple) -> tupl
     if inp.modes is None:
         rtol = TIER_RTOL + np.where(big, wob * nu_h / const.omega, wob**2)
         decay = const.zeta * const.p
+        f_w = wob * np.abs(m_an[:, 0])
     else:
         rtol = TIER_RTOL + np.where(big, np.abs(r[:, hunting.Q_HARMONICS] - 1.0) + wob, wob**2)
         decay = np.min(np.abs(inp.modes.poles.real), axis=1)
-    f_w = wob * np.abs(m_an[:, 0])
+        # in a transient the pick-off is not nulled and the hunting pumps it as open loop
+        # (the ODE tier: up to 7e-3 of |W| after a g step on OG3 at 0.05 %, type-2's steady
+        # wobble 6e-4), which the steady R(t) leaves out: the open loop's wobble bounds it
+        ro = hunting.harmonics(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h,
+                               inp.hunting[2], "unbalance")
+        wob_open = np.sum(np.abs(ro), axis=1) - np.abs(ro[:, hunting.Q_HARMONICS])
+        f_w = np.maximum(wob, wob_open) * np.abs(m_an[:, 0])
     tilt = f_w / decay if inp.mode == "rate" else f_w
     ws = math.sqrt(inp.gravity / inp.radius)
     v = inp.gravity * tilt * min(inp.duration, 1.0 / ws)
