@@ -219,8 +219,9 @@ GYRO = (
        items=COMPLIANCE),
     _k("temperature_coefficients", SECTION, "per kelvin of motion.temperature: damping, stiffness [1/K], x_c, z_c "
        "[m/K] and a direct scale_factor [1/K]", items=TEMPERATURE_COEFFICIENTS),
-    _k("spin_hunting", SECTION, "the spin motor's hunting {amplitude, frequency, reference}: the spin rate "
-       "oscillates, psi' = omega (1 + h sin(nu t)), modulating the reading (open loop only)", items=SPIN_HUNTING),
+    _k("spin_hunting", SECTION, "the spin motor's hunting {amplitude, frequency, reference, phase}: the spin rate "
+       "oscillates, psi' = omega (1 + h sin(nu t + phi_h)), modulating the reading (either platform loop)",
+       items=SPIN_HUNTING),
 )
 
 #: the gyro's physical parameters, in their declared order (the sampling order); the spin
