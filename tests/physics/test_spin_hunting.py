@@ -274,7 +274,7 @@ def test_the_ode_tier_reads_a_rate_with_the_rate_closed_forms(tmp_path):
             "  start: steady\n  file: rate.csv\nins:\n  platform_loop: open\n"
             "run: {{samples: 1, seed: 0, model: ode, output_step: 0.01 s}}\n")
     runs = []
-    for hunt in ("", f"  spin_hunting: {{amplitude: 0.05 %, frequency: {NU} rad/s}}\n"):
+    for hunt in ("", f"  spin_hunting: {{amplitude: 0.05 %, frequency: {NU} rad/s, phase: 0}}\n"):
         path = tmp_path / "p.yaml"
         path.write_text(text.format(hunt=hunt))
         prof = load_profile(path)
