@@ -191,7 +191,7 @@ def read_profile(path: str | Path, text: str | None = None) -> tuple[MissionProf
     if gyro is not None and ins is not None and ins.closed:
         _check_loop(r, top, nominal_gyro, gyro.mode, ins, motion)
     _check_temperature_range(r, top, gyro, motion)
-    _check_hunting(r, top, gyro, ins)
+    _check_hunting(r, top, gyro)
     if gyro is not None and motion is not None:
         _check_angular_lines(r, motion, nominal_gyro["spin_rate"], top["motion"].value.get("vibration"))
     if r.problems or gyro is None or motion is None or name is None:
@@ -219,7 +219,7 @@ def _check_temperature_range(r: Reader, top: dict[str, YNode], gyro: GyroSpec | 
         r.error(f"gyro.temperature_coefficients.{key}", line, message + " at the nominal values")
 
 
-def _check_hunting(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None, ins: InsSpec) -> None:
+def _check_hunting(r: Reader, top: dict[str, YNode], gyro: GyroSpec | None) -> None:
     """Refuse the spin's hunting where it is not modelled: a hunting frequency at or above half
     the spin rate (the closed forms and the analytic tier take the reading as slow against it,
     gyro.hunting). Both platform loops are modelled (gyro.hunting.closed_ratios closed)."""

@@ -545,7 +545,9 @@ def hunting_ratios(inp: GyroInputs) -> np.ndarray:
         r = hunting.harmonics(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, ref, "unbalance")
     else:
         lm = inp.modes
-        tf = tuple(hunting.loop_response(lm.poles, lm.resid, const.omega, s) for s in (0.0, 1j * nu_h, -1j * nu_h))
+        tf = (hunting.loop_response(lm.poles, lm.resid, const.omega, 0.0),
+              hunting.loop_response(lm.poles, lm.resid, const.omega, 1j * nu_h),
+              hunting.loop_response(lm.poles, lm.resid, const.omega, -1j * nu_h))
         r0, rp, rm = hunting.closed_ratios(g["A"], g["B"], g["C"], const.p, const.zeta, const.omega, amp, nu_h, tf, ref)
         r = np.zeros((const.omega.size, 2 * hunting.Q_HARMONICS + 1), np.complex128)
         r[:, hunting.Q_HARMONICS - 1], r[:, hunting.Q_HARMONICS], r[:, hunting.Q_HARMONICS + 1] = rm, r0, rp
