@@ -274,10 +274,8 @@ def run_problems(profile: MissionProfile) -> list[Problem]:
 def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
     """What a run with motion.temperature cannot take of gyro.temperature_coefficients: a
     direct scale-factor coefficient (the datasheet states it; a run's reading does not carry
-    it yet), and on the analytic tier with the proportional servo the damping's and the
-    stiffness's, whose loop modes it keeps at the calibration's temperature (its steady share
-    F of the drift depends on them; the type-2 servo's, F = 1, does not, so it takes them:
-    the gyro's own modes move, the loop's transient stays at calibration)."""
+    it yet). The damping's and the stiffness's every tier takes, open loop and closed with
+    either servo (the analytic tier's closed loop follows them piece by piece)."""
     out = []
     def given(v: Any) -> bool:
         return isinstance(v, Dist) or v != 0
@@ -289,14 +287,6 @@ def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
         out.append(Problem("gyro.temperature_coefficients.scale_factor", line(tc.scale_factor),
                            "a direct scale-factor temperature coefficient is shown by the datasheet but not yet "
                            "carried into a run's reading; leave it out of a profile with motion.temperature"))
-    closed, proportional = profile.ins.closed, profile.ins.servo.kind == "proportional"
-    for key in ("damping", "stiffness"):
-        v = getattr(tc, key)
-        if given(v) and profile.run.model == "analytic" and closed and proportional:
-            out.append(Problem(f"gyro.temperature_coefficients.{key}", line(v),
-                               "the analytic tier keeps the proportional servo's loop at the calibration's "
-                               "temperature, and that loop's steady share of the drift depends on it; give "
-                               "run.model: ode (eq. 2 with the loop), or the type-2 servo"))
     return out
 
 

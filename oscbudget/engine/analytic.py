@@ -211,7 +211,12 @@ class Gyro(NamedTuple):
     products take, xz (nx,) 1 where a term multiplies f_Z, 0 where f_X - i f_Y
     (engine.compliance.line_units; nx = 0 without compliance); tco (ns, 4) per kelvin of the
     piece's dT (lev's column 6, constant per piece here: engine.temperature.split_temperature):
-    d(zeta p)/dT, d(p^2)/dT, d(m x_c / B)/dT, d(m z_c / B)/dT (zeros at calibration); hunt (ns, 2 Q + 1) the spin's
+    d(zeta p)/dT, d(p^2)/dT, d(m x_c / B)/dT, d(m z_c / B)/dT (zeros at calibration); ca
+    (ns, N, N), cc (ns, N), cg (ns, 2, N) the closed loop's real system matrix at calibration
+    over its physical state x, its output Y over x and the gimbal torque's two halves' input
+    columns, G (T / J) e^{i psi0} and its conjugate (gyro.loop.loop_matrix), given where the
+    loop follows the temperature (_loop_at; (ns, 0, 0), (ns, 0), (ns, 2, 0) where it does not,
+    and cpole, cres, ctorque serve every piece); hunt (ns, 2 Q + 1) the spin's
     hunting's R_q, q = -Q .. Q, as read (gyro.hunting.harmonics) and hnu (ns,) its frequency
     [rad/s] (both empty without hunting: _hunted)."""
 
@@ -234,6 +239,9 @@ class Gyro(NamedTuple):
     xw: np.ndarray
     xz: np.ndarray
     tco: np.ndarray
+    ca: np.ndarray
+    cc: np.ndarray
+    cg: np.ndarray
     hunt: np.ndarray
     hnu: np.ndarray
 
@@ -250,12 +258,61 @@ def _modal_at(gy, i, dT):
     return -zp + 1j * pd, -0.5j / pd, gy.mxB[i] + gy.tco[i, 2] * dT, gy.mzB[i] + gy.tco[i, 3] * dT
 
 
+@njit(cache=True)
+def _loop_at(gy, i, dT, yl, lbuf, carry):
+    """The closed loop of sample i at the temperature change dT into lbuf = (poles, resid,
+    torque, V, out, at): its matrix at calibration (gy.ca) with the gyro's row moved,
+    theta'' = -p^2(T) theta - 2 zeta p(T) theta' + ..., the servo left as calibrated (it is
+    electronics), diagonalised, x = V y, as gyro.loop.loop_modes does; out = C V and at[0]
+    = dT. With carry, the modal state yl (y_j = out_j (V^-1 x)_j, the scaling
+    closed_loop_piece's residues take) is carried over by the physical state x, which is
+    continuous across the change: x = V_old (y_old / out_old), y_new = out_new (V_new^-1 x).
+    A mode the output does not see (out_j = 0) carries nothing, as at calibration."""
+    poles, resid, torque, V, out, at = lbuf
+    n = poles.size
+    x = np.zeros(n)
+    if carry:
+        for r in range(n):
+            acc = 0.0j
+            for k in range(n):
+                if out[k] != 0:
+                    acc += V[r, k] * (yl[k] / out[k])
+            x[r] = acc.real
+    A = gy.ca[i].astype(np.complex128)
+    A[1, 0] -= gy.tco[i, 1] * dT
+    A[1, 1] -= 2.0 * gy.tco[i, 0] * dT
+    w, Vn = np.linalg.eig(A)
+    Vi = np.linalg.inv(Vn)
+    for k in range(n):
+        o = 0.0j
+        for r in range(n):
+            o += gy.cc[i, r] * Vn[r, k]
+        t0 = 0.0j
+        t1 = 0.0j
+        y = 0.0j
+        for r in range(n):
+            t0 += Vi[k, r] * gy.cg[i, 0, r]
+            t1 += Vi[k, r] * gy.cg[i, 1, r]
+            y += Vi[k, r] * x[r]
+        poles[k] = w[k]
+        resid[k] = o * Vi[k, 1]
+        torque[0, k] = 0.5 * o * t0
+        torque[1, k] = 0.5 * o * t1
+        out[k] = o
+        if carry:
+            yl[k] = o * y
+        for r in range(n):
+            V[r, k] = Vn[r, k]
+    at[0] = dT
+
+
 @njit(cache=True, inline="always")
 def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
     """The terms of piece j (oscillogyro, closed or open loop, or conventional gyro) into
     terms = (kap, c0, c1); returns their number and the oscillogyro's modal state q. span :
-    (t0, L) the piece;  forcing : (ra, rb, rw, nvib);  state : (q, z, yl) the open loop's
-    modal and filter state and the closed loop's;  scratch : (pz, py).
+    (t0, L) the piece;  forcing : (ra, rb, rw, nvib);  state : (q, z, yl, lbuf) the open
+    loop's modal and filter state, the closed loop's, and the closed loop at the piece's
+    temperature (_loop_at);  scratch : (pz, py).
 
     The hinge compliance (engine.compliance) adds k_B f_Z (f_X - i f_Y) to the lateral slot:
     within a ramp its product is quadratic, and the slot takes its chord over the piece
@@ -264,10 +321,12 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
 
     The temperature (lev's column 6, one dT per piece) sets the piece's modal constants
     (_modal_at); where it differs from the last piece's, q is carried over by theta and
-    theta' (theta = 2 Re q, theta' = 2 Re(lam q)), which are continuous."""
+    theta' (theta = 2 Re q, theta' = 2 Re(lam q)), which are continuous. With the loop
+    closed and gy.ca given, the loop's modes follow the gyro's constants at dT too
+    (_loop_at, once per change of dT), its state carried by the physical state."""
     t0, L = span
     ra, rb, rw, nvib = forcing
-    q, z, yl = state
+    q, z, yl, lbuf = state
     kap, c0, c1 = terms
     pz, py = scratch
     az0, az1, ax0, ax1, ay0, ay1 = (lev[il, j, 0], lev[il, j, 1], lev[il, j, 2], lev[il, j, 3], lev[il, j, 4],
@@ -298,12 +357,21 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
         # e^{-i psi0}, so that the filter's state is carried as if psi0 were 0 (the piece is linear)
         inv_gain = gy.inv_gain[i] * np.conj(spin)
         steady = st.steady and j == 0
+        loop = (gy.cpole[i], gy.cres[i])
+        ctq = gy.ctorque[i]
+        if st.loop_closed and gy.ca.shape[1] > 0:
+            # a sample without damping or stiffness coefficients keeps one loop throughout
+            dTl = lev[il, j, 6] if gy.tco[i, 0] != 0.0 or gy.tco[i, 1] != 0.0 else 0.0
+            if j == 0 or lbuf[5][0] != dTl:
+                _loop_at(gy, i, dTl, yl, lbuf, j > 0)
+            loop = (lbuf[0], lbuf[1])
+            ctq = lbuf[2]
         if steady and (az1 != 0 or ax1 != 0 or ay1 != 0):
             # a ramp at t = 0 starts from the steady state of the level there, not from a
             # ramp since long ago: that state (a piece of no length), then the ramp's transient
             if st.loop_closed:
-                closed_loop_piece(t0, 0.0, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                  (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, True, terms, (py[0], py[1]))
+                closed_loop_piece(t0, 0.0, (gy.omega[i], spin), loop, (gy.fpole[i], gy.fres[i]),
+                                  (ra, rb, rw, nvib + 2 + nx), ctq, yl, True, terms, (py[0], py[1]))
             else:
                 _, q = oscillogyro_piece(t0, 0.0, (lam, gy.omega[i], bm), inv_gain,
                                          (ra, rb, rw, nvib + 2 + nx), (gy.fpole[i], gy.fres[i]), q, z, True, terms,
@@ -317,8 +385,8 @@ def _piece_terms(st, gy, i, j, span, lev, il, forcing, state, terms, scratch):
             by = az1 + 0j if gy.xz[k] == 1 else ax1 - 1j * ay1
             rb[nvib + 2 + k] = kB * by * gy.xu[i, k]
         if st.loop_closed:
-            nm = closed_loop_piece(t0, L, (gy.omega[i], spin), (gy.cpole[i], gy.cres[i]), (gy.fpole[i], gy.fres[i]),
-                                   (ra, rb, rw, nvib + 2 + nx), gy.ctorque[i], yl, steady, terms, (py[0], py[1]))
+            nm = closed_loop_piece(t0, L, (gy.omega[i], spin), loop, (gy.fpole[i], gy.fres[i]),
+                                   (ra, rb, rw, nvib + 2 + nx), ctq, yl, steady, terms, (py[0], py[1]))
             return nm, q
         return oscillogyro_piece(t0, L, (lam, gy.omega[i], bm), inv_gain, (ra, rb, rw, nvib + 2 + nx),
                                  (gy.fpole[i], gy.fres[i]), q, z, steady, terms, (pz[0], pz[1]))
@@ -694,6 +762,9 @@ def _sample(i, st, gy, mis, plat, out):
     pz = np.zeros((2, nf), np.complex128)
     yl = np.zeros(nl, np.complex128)
     py = np.zeros((2, nl), np.complex128)
+    nt = nl if gy.ca.shape[1] > 0 else 0  # the loop at the piece's temperature (_loop_at)
+    lbuf = (np.zeros(nt, np.complex128), np.zeros(nt, np.complex128), np.zeros((2, nt), np.complex128),
+            np.zeros((nt, nt), np.complex128), np.zeros(nt, np.complex128), np.zeros(1))
     # step coefficients: slot 0 the regular step of the piece, 1 a partial step, 2 fine steps
     E = np.zeros((3, nmax), np.complex128)
     P = np.zeros((3, nmax, _NMOM), np.complex128)
@@ -719,7 +790,7 @@ def _sample(i, st, gy, mis, plat, out):
     for j in range(n_pieces):
         t0 = tp[ip, j]
         t1 = tp[ip, j + 1]
-        nm, q = _piece_terms(st, gy, i, j, (t0, t1 - t0), lev, il, (ra, rb, rw, nvib), (q, z, yl), (kap, c0, c1),
+        nm, q = _piece_terms(st, gy, i, j, (t0, t1 - t0), lev, il, (ra, rb, rw, nvib), (q, z, yl, lbuf), (kap, c0, c1),
                              (pz, py))
         if hunting:
             nm = _hunted(nm, t0, gy.hunt[i], gy.hnu[i], kap, c0, c1)

@@ -389,7 +389,8 @@ def loop_matrix(const: GyroConstants, fp: np.ndarray, fr: np.ndarray,
     return A, C, G
 
 
-def loop_modes(const: GyroConstants, servo: Servo, vectors: bool = False) -> LoopModes:
+def loop_modes(const: GyroConstants, servo: Servo | None, vectors: bool = False,
+               matrices: ServoMatrices | None = None) -> LoopModes:
     """Diagonalise the closed loop of every sample (module docstring), BLOCK samples at
     a time (the eigenvectors take 10 kB a sample).
 
@@ -397,10 +398,15 @@ def loop_modes(const: GyroConstants, servo: Servo, vectors: bool = False) -> Loo
     ----------
     const : GyroConstants
         The gyro per sample.
-    servo : Servo
-        The platform servo.
+    servo : Servo or None
+        The platform servo (None with matrices).
     vectors : bool
         Keep the eigenvectors (steady_state needs them).
+    matrices : ServoMatrices, optional
+        The servo as calibrated, in place of servo_matrices(const, servo): the gyro at
+        another temperature than the calibration's (const moved by
+        gyro.temperature_coefficients) in a servo whose cross-coupling and integral gain
+        were set at calibration.
 
     Returns
     -------
@@ -409,7 +415,12 @@ def loop_modes(const: GyroConstants, servo: Servo, vectors: bool = False) -> Loo
         eigenvectors.
     """
     fp, fr = filter_modes(const.omega)
-    sm = servo_matrices(const, servo)
+    if matrices is not None:
+        sm = matrices
+    elif servo is not None:
+        sm = servo_matrices(const, servo)
+    else:
+        raise ValueError("loop_modes needs the servo or its matrices")
     A, C, G = loop_matrix(const, fp, fr, sm)
     n, N = C.shape
     lam = np.zeros((n, N), np.complex128)

@@ -494,12 +494,21 @@ def run_analytic(inp: GyroInputs, conventional: bool, keep: bool, moments: bool)
         tp, lev = split_temperature(tp, lev)
         if inp.temperature.active and not conventional:
             tco = inp.temperature.analytic(inp.g, -const.lam.real)
+    # with the loop closed and a damping or stiffness coefficient the loop's modes follow the
+    # gyro's constants piece by piece (engine.analytic._loop_at) from its matrix at calibration
+    # and the servo as calibrated; without, every piece takes cpole, cres, ctorque
+    ca, cc, cg = np.zeros((n, 0, 0)), np.zeros((n, 0), np.complex128), np.zeros((n, 2, 0), np.complex128)
+    if closed and inp.modes is not None and np.any(tco[:, :2]):
+        A, C, G = loop.loop_matrix(const, fp, fr, inp.modes.servo)
+        X = inp.torque[:, None]
+        ca, cc = np.ascontiguousarray(A), np.ascontiguousarray(C)
+        cg = np.ascontiguousarray(np.stack([G[None, :] * X, np.conj(G)[None, :] * np.conj(X)], axis=1))
     hk = (hunting_ratios(inp), np.ascontiguousarray(inp.hunting[1], dtype=float)) if (
         inp.hunting is not None and not conventional) else (np.zeros((n, 0), np.complex128), np.zeros(0))
     propagate(analytic.Setting(model, rate_mode, closed, inp.start == "steady", inp.h, inp.n_sub, inp.duration),
               analytic.Gyro(mx, mz, const.lam, const.omega, const.b, sign / const.gain, fp, fr,
                             cpole if closed else cpole[:, :0], cres if closed else cres[:, :0], ctorque, cvc, cvk,
-                            np.exp(1j * inp.psi0), *xk, tco, *hk),
+                            np.exp(1j * inp.psi0), *xk, tco, ca, cc, cg, *hk),
               Mission(tp, lev, empty[..., None], np.zeros(0, np.int64), empty, empty, empty, ra, rw),
               Platform(inp.gravity, inp.radius, inp.tilt0, inp.bias),
               Outputs(metrics, hw, ht, hv, hs, hm))
@@ -762,6 +771,40 @@ def choose_step(profile: MissionProfile) -> tuple[float, float]:
                                 "Give a larger tolerance")], profile.source)
 
 
+def start_constants(inp: GyroInputs, mzB0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                                  loop.LoopModes | None]:
+    """The ODE tier's steady start at the temperature at t = 0: the gyro's modal constants at
+    dT(0) (engine.temperature.modal_at) and, with the loop closed and a damping or stiffness
+    coefficient, the closed loop's modes with their eigenvectors there, the gyro at dT(0) in
+    the servo as calibrated (gyro.loop.loop_modes' matrices); at calibration inp.const's and
+    inp.modes.
+
+    Parameters
+    ----------
+    inp : GyroInputs
+        The block's inputs.
+    mzB0 : numpy.ndarray
+        m z_c / B at t = 0 with the hinge compliance's term (n,) [1/m].
+
+    Returns
+    -------
+    lam, b, mxB, mzB : numpy.ndarray
+        (n,) [1/s, s, 1/m, 1/m], lam and b complex.
+    modes : LoopModes or None
+        The closed loop for the steady start (None open loop).
+    """
+    const, modes, lev0 = inp.const, inp.modes, inp.mission.lev[:, 0, :]
+    if not inp.temperature.active:
+        return const.lam, const.b, const.mxB, mzB0, modes
+    tco = inp.temperature.analytic(inp.g, -const.lam.real)
+    lam0, b0, mxB0, mzT = modal_at(const.lam, const.mxB, const.mzB, tco, lev0[:, 6])
+    if modes is not None and inp.start == "steady" and np.any(tco[:, :2] * lev0[:, 6:7]):
+        p0 = np.abs(lam0)
+        at0 = dataclasses.replace(const, p=p0, zeta=-lam0.real / p0, lam=lam0, mu=lam0 - 1j * const.omega, b=b0)
+        modes = loop.loop_modes(at0, None, vectors=True, matrices=modes.servo)
+    return lam0, b0, mxB0, mzB0 + (mzT - const.mzB), modes
+
+
 def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, Histories | None]:
     """The ODE tier: eq. (2), the demodulator and the Schuler loop integrated together
     (with inp.modes, the platform servo too).
@@ -801,17 +844,13 @@ def run_ode(inp: GyroInputs, keep: bool, moments: bool) -> tuple[np.ndarray, His
     # the hinge compliance at the force held at t = 0: -m z_c f_perp gains m^2 (c_z - c_r) f_Z f_perp,
     # each line its products with the static force (engine.compliance.steady_forcing)
     mzB0, vib_terms = steady_forcing(inp.compliance, const.mzB, mis.lev[:, 0, :], vib_terms)
-    lam0, b0, mxB0 = const.lam, const.b, const.mxB
-    if inp.temperature.active:  # the steady state at the temperature at t = 0 (the loop's modes stay at calibration)
-        lam0, b0, mxB0, mzT = modal_at(const.lam, const.mxB, const.mzB, inp.temperature.analytic(g, -const.lam.real),
-                                       mis.lev[:, 0, 6])
-        mzB0 = mzB0 + (mzT - const.mzB)
-    if inp.start == "steady" and modes is not None:
+    lam0, b0, mxB0, mzB0, start_modes = start_constants(inp, mzB0)
+    if inp.start == "steady" and modes is not None and start_modes is not None:
         lev0 = mis.lev[:, 0, :] if mis.lev.shape[0] == n else np.repeat(mis.lev[:, 0, :], n, axis=0)
         alpha = np.concatenate([(mxB0 * lev0[:, 0])[:, None],
                                 (-mzB0 * (lev0[:, 2] - 1j * lev0[:, 4]) * spin)[:, None], vib_terms[0]], axis=1)
         freq = np.concatenate([0 * const.omega[:, None], const.omega[:, None], vib_terms[1]], axis=1)
-        x = loop.steady_state(modes, alpha, freq, inp.torque, const.omega)  # the level at t = 0 held
+        x = loop.steady_state(start_modes, alpha, freq, inp.torque, const.omega)  # the level at t = 0 held
         y0[:, 0:2] = x[:, 0:2]
         y0[:, 6:6 + 2 * nf] = x[:, 2:2 + 2 * nf]
         if nsv:  # the servo's states carried by e^{i psi} in the loop's matrix: at t = 0, by e^{i psi0}

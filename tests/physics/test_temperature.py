@@ -19,10 +19,10 @@ import math
 
 import numpy as np
 import pytest
-from helpers import G0, constants, gyro_spec, profile, run_one
+from helpers import G0, bessel_modes, constants, gyro_spec, profile, run_one
 
 from oscbudget.config.profile import load_profile
-from oscbudget.config.schema import RunSpec, TemperatureCoefficients, TemperatureSegment
+from oscbudget.config.schema import RunSpec, ServoSpec, TemperatureCoefficients, TemperatureSegment
 from oscbudget.engine.temperature import DT_PIECE, split_temperature
 from oscbudget.errors import ProfileError
 from oscbudget.sampling import SampleSet
@@ -281,10 +281,37 @@ def test_a_csv_column_gives_the_temperature(tmp_path):
     assert "motion.temperature" in str(e.value) and "dT column" in str(e.value)
 
 
-def test_the_analytic_proportional_loop_refuses_damping_and_stiffness_and_the_type_2_takes_them():
-    # the analytic tier keeps the closed loop's modes at calibration: the proportional law's
-    # steady share F of the drift depends on them, so validate and the run refuse it there; the
-    # type-2 servo's F = 1 does not, so its steady drift is the offset's alone, as at calibration
+def _closed(g, kind, model, temp, segs, duration, start="rest", step=0.05):
+    """The servoed platform's drift history W (kind: the servo's law)."""
+    prof = profile(g, segs, start=start, step=step, platform_loop="closed", servo=ServoSpec(kind=kind))
+    prof = dataclasses.replace(prof, motion=dataclasses.replace(prof.motion, temperature=temp),
+                               run=RunSpec(samples=1, seed=0, model=model, output_step=step, design="random",
+                                           budget_samples=1000))
+    return run_one(prof).histories.w[0]
+
+
+def _share(g, dT, kd, ks):
+    """The proportional servo's steady share of the drift at dT, from the final-value theorem
+    (docs/equations.md, the platform loop; written out here from the constants and the
+    filter's specification, nothing of gyro.loop): F = beta_c G_r(T) / (G_d(0) + beta_c G_r(T)),
+    G_r(T) = K omega / D(T) the gyro at T, and the servo's beta_c = beta e^{i Delta(0) tau_d},
+    G_d(0) = -i K omega / (2 p_d(0)) as calibrated; tau_d = sum r_k / s_k^2, beta the default
+    (pi / 6) / tau_d."""
+    c = constants(g)
+    poles, res = bessel_modes(g.spin_rate)
+    tau = float(np.sum(res / poles**2).real)
+    w, K = g.spin_rate, (g.B + g.C - g.A) / g.B
+    pd0 = c.p * math.sqrt(1 - c.zeta**2)
+    beta_c = math.pi / 6 / tau * np.exp(1j * (pd0 - w) * tau)
+    gr = K * w / (c.p**2 + g.stiffness * ks * dT / g.B - w**2 + 2j * c.zeta * c.p * (1 + kd * dT) * w)
+    return beta_c * gr / (-1j * K * w / (2 * pd0) + beta_c * gr)
+
+
+def test_both_servos_take_damping_and_stiffness_on_the_analytic_tier():
+    # the analytic tier's closed loop follows the temperature (engine.analytic._loop_at), so
+    # neither law refuses the coefficients. The type-2 servo's steady drift after the force is
+    # the calibration's whatever they do (F = 1: to 1e-9, a steady piece); this part cannot see
+    # the loop's modes, which test_the_closed_loop_follows_the_temperature checks
     from oscbudget.api import load_profile
     from oscbudget.config.profile import run_problems
     from oscbudget.montecarlo.run import simulate
@@ -300,17 +327,66 @@ motion:
 ins: {servo: {type: SERVO}}
 run: {samples: 1, seed: 1, output_step: 1 s}
 """
-    prop = load_profile(text.replace("SERVO", "proportional"))
-    keys = [p.path for p in run_problems(prop)]
-    assert keys == ["gyro.temperature_coefficients.damping", "gyro.temperature_coefficients.stiffness"]
-    with pytest.raises(ProfileError) as e:
-        simulate(prop, draw(prop, 0, 1), navigate=False)
-    assert "run.model: ode" in str(e.value)
+    assert run_problems(load_profile(text.replace("SERVO", "proportional"))) == []
     hot = load_profile(text.replace("SERVO", "type-2"))
     assert run_problems(hot) == []
     cold = load_profile(text.replace("SERVO", "type-2").replace("dT: 5 K", "dT: 0 K"))
     w = [simulate(p, draw(p, 0, 1), histories=True, navigate=False).histories.w[0, -1] for p in (hot, cold)]
     assert w[0] == pytest.approx(w[1], rel=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model, start, tol", [("analytic", "rest", 1e-8), ("analytic", "steady", 1e-8),
+                                               ("ode", "steady", 2e-6)])
+def test_the_proportional_servo_keeps_its_share_at_the_temperature(model, start, tol):
+    # OG3 rate, proportional servo, z_c 0.3 um, k_d 0.24 %/K, k_s -2.5e-4/K, k_z 10 nm/K, at
+    # dT = 5 K from t = 0, 1 g along X: the steady drift over the calibration's is
+    # z_c(T) F(T) / (z_c F(0)) (_share; F(T) / F(0) = 0.99939 - 0.00897i here, so the loop
+    # left at calibration misses it by 9.0e-3). Analytic tier to 1e-8 (1.0e-9 seen: the
+    # components the demodulator passes at less than DROP, which the closed form keeps), after
+    # a step from rest (settled by 10 s to 1e-16) or from a steady start at dT(0); the ODE
+    # tier's eq. 2 in full from the steady start to 2e-6 (1e-8 seen)
+    g0 = gyro_spec("OG3", "rate", z_c=ZC, spin_phase=0.0)
+    g1 = dataclasses.replace(g0, temperature_coefficients=TemperatureCoefficients(damping=KD, stiffness=KS, z_c=10e-9))
+    duration = 20.0 if start == "rest" else 2.0
+    segs = [{"until": duration, "a_x": G0}]
+    # a steady start is steady throughout: every output; from rest the last
+    k = slice(None) if start == "steady" else slice(-1, None)
+    w0 = _closed(g0, "proportional", model, None, segs, duration, start=start, step=0.5)[k]
+    w1 = _closed(g1, "proportional", model, (TemperatureSegment(duration, 5.0),), segs, duration, start=start,
+                 step=0.5)[k]
+    want = (ZC + 50e-9) / ZC * _share(g0, 5.0, KD, KS) / _share(g0, 0.0, 0.0, 0.0)
+    ratio = _share(g0, 5.0, KD, KS) / _share(g0, 0.0, 0.0, 0.0)
+    assert ratio == pytest.approx(0.99939 - 0.00897j, abs=1e-5)  # mostly the output axis's turn, -0.51 deg
+    assert np.max(np.abs(w1 / w0 / want - 1)) < tol
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset, mode, kind, ramp", [
+    ("OG3", "rate", "type-2", 0.0), ("OG3", "rate", "proportional", 0.0), ("OG3", "rate", "type-2", 10.0),
+    ("OG3", "rate", "proportional", 10.0), ("OG1", "displacement", "type-2", 0.0),
+    ("OG1", "displacement", "proportional", 0.0)])
+def test_the_closed_loop_follows_the_temperature(preset, mode, kind, ramp):
+    # the platform's drift after a 1 g step across the spin axis at 5 s, the temperature
+    # stepped to 5 K at 2 s or ramped to it over 0 .. 10 s (the step lands mid-ramp), k_d
+    # 0.24 %/K, k_s -2.5e-4/K, k_z 10 nm/K, z_c 0.3 um: the analytic tier's loop at each
+    # piece's dT against the ODE tier's eq. 2 with the loop, to 2e-5 of the drift's peak over
+    # the history (seen: at most 9e-7 stepped, 3.8e-6 ramped, the midpoint rule over pieces
+    # of 0.02 s against the loop's slowest pole at 0.6 /s; 4.2e-6 OG1). The loop left at
+    # calibration misses by 5e-3 .. 9e-3 (OG3) and 4.5e-4 .. 6.6e-4 (OG1) of it
+    g = gyro_spec(preset, mode, z_c=ZC, spin_phase=0.0,
+                  temperature_coefficients=TemperatureCoefficients(damping=KD, stiffness=KS, z_c=10e-9))
+    temp = (TemperatureSegment(20.0, 5.0, ramp=ramp),) if ramp else (TemperatureSegment(2.0, 0.0),
+                                                                     TemperatureSegment(20.0, 5.0))
+    segs = [{"until": 5.0}, {"until": 20.0, "a_x": G0}]
+    wa = _closed(g, kind, "analytic", temp, segs, 20.0)
+    wo = _closed(g, kind, "ode", temp, segs, 20.0)
+    assert np.max(np.abs(wa - wo)) < 2e-5 * np.max(np.abs(wo))
+    if kind == "type-2":  # F = 1: the steady drift is the offset's at 5 K, as at calibration, to 1e-6
+        # (1e-5 ramped: 1.8e-6 seen, the ramp's lag still decaying on the integral corner 0.6 /s)
+        w0 = _closed(dataclasses.replace(g, temperature_coefficients=TemperatureCoefficients()), kind, "analytic",
+                     None, segs, 20.0)
+        assert abs(wa[-1] / w0[-1] - (ZC + 50e-9) / ZC) < (1e-5 if ramp else 1e-6)
 
 
 @pytest.mark.slow
