@@ -288,10 +288,8 @@ def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
     """What a run with motion.temperature cannot take of gyro.temperature_coefficients: a
     direct scale-factor coefficient with the motion file's rate_x, rate_y turning the case
     (it acts on the platform's steady rate only, as gyro.errors.scale_factor, and would miss
-    the table's), and on the analytic tier with the proportional servo the damping's and the
-    stiffness's, whose loop modes it keeps at the calibration's temperature (its steady share
-    F of the drift depends on them; the type-2 servo's, F = 1, does not, so it takes them:
-    the gyro's own modes move, the loop's transient stays at calibration)."""
+    the table's). The damping's and the stiffness's every tier takes, open loop and closed
+    with either servo (the analytic tier's closed loop follows them piece by piece)."""
     out = []
     def given(v: Any) -> bool:
         return isinstance(v, Dist) or v != 0
@@ -305,14 +303,6 @@ def temperature_problems(profile: MissionProfile, tc: Any) -> list[Problem]:
                            "the direct scale-factor temperature coefficient acts on the platform's steady rate "
                            "only; with the motion file's rate_x, rate_y turning the case (a rate table) it would "
                            "miss the table's rate: not modelled, leave it out of a rate-table profile"))
-    closed, proportional = profile.ins.closed, profile.ins.servo.kind == "proportional"
-    for key in ("damping", "stiffness"):
-        v = getattr(tc, key)
-        if given(v) and profile.run.model == "analytic" and closed and proportional:
-            out.append(Problem(f"gyro.temperature_coefficients.{key}", line(v),
-                               "the analytic tier keeps the proportional servo's loop at the calibration's "
-                               "temperature, and that loop's steady share of the drift depends on it; give "
-                               "run.model: ode (eq. 2 with the loop), or the type-2 servo"))
     return out
 
 
