@@ -40,39 +40,42 @@ statistics (oscbudget.analyses.stats.quantile_ci, as in summary.json).
 
 The difference B - A, paired: the mean's t-interval of the differences d_i = b_i - a_i (n - 1
 degrees of freedom); P50 and P95 from RESAMPLES bootstrap resamples that draw the sample
-indices with replacement once for both runs (so each resample keeps the pairs), the interval
-the 2.5 and 97.5 % points of P_q(B*) - P_q(A*). Unpaired: Welch's two-sample t-interval
-(Welch-Satterthwaite degrees of freedom) for the mean; for P50 and P95, RESAMPLES bootstrap
-resamples of each run drawn independently. The resampled indices come from numpy's PCG64
-seeded with SeedSequence(BOOTSTRAP_SEED): the first of its two spawned streams draws A's
-indices (and, paired, B's), the second B's when unpaired. Nothing else is random, so a
-comparison is a function of its two runs alone.
+indices with replacement once for both runs (so each resample keeps the pairs). Unpaired:
+Welch's two-sample t-interval (Welch-Satterthwaite degrees of freedom) for the mean; for P50
+and P95, RESAMPLES bootstrap resamples of each run drawn independently. The resampled indices
+come from numpy's PCG64 seeded with SeedSequence(BOOTSTRAP_SEED): the first of its two spawned
+streams draws A's indices (and, paired, B's), the second B's when unpaired. Nothing else is
+random, so a comparison is a function of its two runs alone.
 
-The percentile bootstrap undercovers at small sample counts (a P95 is set by the few largest
-samples, which a resample repeats or leaves out), so below MIN_SAMPLES (of the smaller run) a
-percentile's difference gets no interval (null), and comparison.json and the report say why.
-The minimums were measured on a known case: A exponential, B = 1.1 A paired (true differences
-0.1 ln 2 and 0.1 ln 20), and A, B independent exponentials unpaired (true difference 0), 400
-comparisons at each n (1000 at 400), the share of 95 % intervals that missed the truth (its
-standard error about 1.1 points, 0.7 at 400):
+A percentile's interval is the bias-corrected and accelerated (BCa) one of the resampled
+differences P_q(B*) - P_q(A*) (Efron 1987; _bca): the resamples' quantiles at levels moved by
+the share of resamples below the difference (the bias) and by the jackknife's skewness (the
+acceleration; the leave-one-out percentiles in closed form, _left_out). The plain percentile
+interval (the 2.5 and 97.5 % points) undercovers a tail quantile's difference at any n: a P95
+is set by the few largest samples, which a resample repeats or leaves out. Below MIN_SAMPLES
+(of the smaller run) a percentile's difference gets no interval (null), and comparison.json and
+the report say why. The minimums were measured on a known case: A exponential, B = 1.1 A paired
+(true differences 0.1 ln 2 and 0.1 ln 20), and A, B independent exponentials unpaired (true
+difference 0), the share of 95 % intervals that missed the truth over 400 comparisons at 20 and
+50 samples (its standard error about 1.1 points) and 1000 at 100 to 400 (0.7 points); the plain
+percentile interval's in brackets (400 comparisons, 1000 at 400):
 
-=====  ============  ============  ==============  ==============
-n      P50 paired    P95 paired    P50 unpaired    P95 unpaired
-=====  ============  ============  ==============  ==============
-20     5.5 %         37.8 %        3.5 %           7.2 %
-50     3.5 %         12.8 %        4.3 %           5.0 %
-100    5.0 %         13.3 %        3.7 %           2.5 %
-200    3.7 %         6.8 %         4.3 %           3.7 %
-400    5.4 %         8.0 %         4.7 %           3.7 %
-=====  ============  ============  ==============  ==============
+=====  ============  ===============  ==============  ==============
+n      P50 paired    P95 paired       P50 unpaired    P95 unpaired
+=====  ============  ===============  ==============  ==============
+20     5.5 (5.5) %   40.5 (37.8) %    3.2 (3.5) %     12.2 (7.2) %
+50     3.5 (3.5) %   8.8 (12.8) %     4.8 (4.3) %     7.8 (5.0) %
+100    4.8 (5.0) %   6.7 (13.3) %     4.2 (3.7) %     6.5 (2.5) %
+200    4.7 (3.7) %   6.4 (6.8) %      4.0 (4.3) %     5.7 (3.7) %
+400    5.2 (5.4) %   5.7 (8.0) %      5.3 (4.7) %     6.2 (3.7) %
+=====  ============  ===============  ==============  ==============
 
-So P50 is given from 20 samples and P95 from 400 (MIN_SAMPLES), where the miss rate is within
-COVERAGE_TOLERANCE (3 points) of the 5 % meant. The paired P95's miss rate stays at 7 to 8 %
-from 200 samples up (a percentile bootstrap of a tail quantile undercovers at any n): its
-interval covers some 92 %, not 95 %, even where it is given. The mean's t-interval needs 2
-samples. A run compared with itself gives differences of exactly 0, with intervals [0, 0]
-wherever an interval is given (the mean from 2 samples, the percentiles from their minimums) and null
-below, as for any two runs: the rule depends on the sample count alone.
+So P50 is given from 20 samples and P95 from 100 (MIN_SAMPLES), where the miss rate is within
+COVERAGE_TOLERANCE (3 points) of the 5 % meant; the plain percentile interval needed 400 for
+P95 and still missed 7 to 8 % paired. The mean's t-interval needs 2 samples. A run compared
+with itself gives differences of exactly 0, with intervals [0, 0] wherever an interval is
+given (the mean from 2 samples, the percentiles from their minimums) and null below, as for
+any two runs: the rule depends on the sample count alone.
 """
 
 from __future__ import annotations
@@ -96,7 +99,7 @@ PERCENTILES = (50.0, 95.0)
 #: the fewest samples (of the smaller run) at which a percentile's difference gets a bootstrap
 #: interval: below, its measured coverage falls short of CONFIDENCE by more than
 #: COVERAGE_TOLERANCE (the module's docstring)
-MIN_SAMPLES = {50.0: 20, 95.0: 400}
+MIN_SAMPLES = {50.0: 20, 95.0: 100}
 #: how far below CONFIDENCE a difference's measured coverage may fall at MIN_SAMPLES
 COVERAGE_TOLERANCE = 0.03
 #: values resampled per block of the bootstrap (a block of resamples times the samples): memory
@@ -105,9 +108,9 @@ BLOCK = 1 << 22
 
 PAIRED_INTERVALS = (f"B - A: the mean's t-interval of the paired differences b_i - a_i; P50 and P95 from {RESAMPLES} "
                     "paired bootstrap resamples (the sample indices drawn with replacement, the same for A and B), "
-                    f"their 2.5-97.5 % points; PCG64 seeded with SeedSequence({BOOTSTRAP_SEED})")
+                    f"their BCa interval; PCG64 seeded with SeedSequence({BOOTSTRAP_SEED})")
 UNPAIRED_INTERVALS = (f"B - A: Welch's two-sample t-interval for the mean; P50 and P95 from {RESAMPLES} bootstrap "
-                      "resamples of each run drawn independently, their 2.5-97.5 % points; PCG64 seeded with "
+                      "resamples of each run drawn independently, their BCa interval; PCG64 seeded with "
                       f"SeedSequence({BOOTSTRAP_SEED})")
 OWN_INTERVALS = "each run: the mean's t-interval; P50 and P95 distribution-free, from order statistics"
 
@@ -292,8 +295,54 @@ def difference(a: np.ndarray, b: np.ndarray, paired: bool) -> dict[str, dict]:
         d = float(np.percentile(b, q)) - float(np.percentile(a, q))
         bounds: list[float | None] = [None, None]
         if resampled is not None and n >= MIN_SAMPLES[q]:
-            bounds = [float(x) for x in np.quantile(resampled[:, j], [0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2])]
+            bounds = _bca(resampled[:, j], d, _jackknife(a, b, q, paired))
         out[name] = {"value": d, "ci": bounds}
+    return out
+
+
+def _bca(resampled: np.ndarray, value: float, jack: np.ndarray) -> list[float | None]:
+    """The bias-corrected and accelerated (BCa) interval at CONFIDENCE from the resampled
+    differences, the difference itself and its jackknife values (Efron 1987): the bias z0 =
+    Phi^-1 of the share of resamples below the value (ties half), the acceleration a =
+    sum(u^3) / (6 sum(u^2)^1.5), u = mean(jack) - jack, and the resamples' quantiles at
+    Phi(z0 + (z0 + z) / (1 - a (z0 + z))) for z = Phi^-1(0.025), Phi^-1(0.975). Resamples
+    that do not scatter give [value, value]."""
+    if np.ptp(resampled) == 0.0:
+        return [value, value]
+    r = resampled.size
+    share = (np.count_nonzero(resampled < value) + 0.5 * np.count_nonzero(resampled == value)) / r
+    z0 = sps.norm.ppf(np.clip(share, 0.5 / r, 1 - 0.5 / r))
+    u = jack.mean() - jack
+    su2 = float(np.sum(u**2))
+    acc = float(np.sum(u**3)) / (6 * su2**1.5) if su2 > 0 else 0.0
+    z = sps.norm.ppf([0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2])
+    levels = sps.norm.cdf(z0 + (z0 + z) / (1 - acc * (z0 + z)))
+    return [float(x) for x in np.quantile(resampled, levels)]
+
+
+def _jackknife(a: np.ndarray, b: np.ndarray, q: float, paired: bool) -> np.ndarray:
+    """The jackknife values of P_q(B) - P_q(A), each sample left out in turn: paired, the
+    pair (n,); unpaired, each of A's and then each of B's, the other run whole (n_a + n_b,)."""
+    if paired:
+        return _left_out(b, q) - _left_out(a, q)
+    return np.concatenate([np.percentile(b, q) - _left_out(a, q), _left_out(b, q) - np.percentile(a, q)])
+
+
+def _left_out(x: np.ndarray, q: float) -> np.ndarray:
+    """P_q of x with each of its values left out in turn (n,), in O(n log n): numpy's linear
+    interpolation at h = (n - 2) q / 100 of the n - 1 values left, whose k-th is sorted x's
+    k-th where the value left out ranks above k, and its (k + 1)-th where not."""
+    order = np.argsort(x, kind="stable")
+    s = x[order]
+    n = s.size
+    h = (n - 2) * q / 100.0
+    k = int(np.floor(h))
+    f = h - k
+    rank = np.arange(n)
+    lo = np.where(rank > k, s[k], s[min(k + 1, n - 1)])
+    hi = np.where(rank > k + 1, s[min(k + 1, n - 1)], s[min(k + 2, n - 1)])
+    out = np.empty(n)
+    out[order] = lo + f * (hi - lo)
     return out
 
 

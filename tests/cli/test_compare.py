@@ -26,7 +26,7 @@ from oscbudget.sampling import streams
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = ROOT / "profiles" / "og1-step.yaml"
-SAMPLES = 400  # stats.MIN_SAMPLES: the P95 difference's interval is given from 400 samples
+SAMPLES = 100  # stats.MIN_SAMPLES: the P95 difference's interval is given from 100 samples
 ANGLE = "gyro.angle_error_peak"  # og1-step's headline gyro metric (displacement mode)
 #: og1-step and its variants: the text replaced in the profile
 VARIANTS = {
@@ -96,14 +96,19 @@ def test_a_doubled_x_c_spread_raises_the_angle_errors_p95_paired_and_narrower(ru
         "metrics"][ANGLE]["p95_ci"]
 
 
-def test_the_paired_bootstrap_is_brute_force_resampling_of_the_pairs(runs):
-    # the interval against one made here from other resamples: within their scatter
+@pytest.mark.parametrize("paired", [True, False])
+def test_the_percentiles_interval_is_scipys_bca_bootstrap(runs, paired):
+    # the BCa interval against scipy.stats.bootstrap's, from other resamples (and scipy's own
+    # jackknife): within a tenth of the interval's width, their resampling scatter
     a, b = column(runs["a"], ANGLE), column(runs["wide"], ANGLE)
-    idx = np.random.default_rng(7).integers(0, a.size, (4000, a.size))
-    brute = np.percentile(b[idx], 95, axis=1) - np.percentile(a[idx], 95, axis=1)
-    got = stats.difference(a, b, paired=True)["p95"]["ci"]
-    spread = width(np.percentile(brute, [2.5, 97.5]))
-    assert got == pytest.approx(np.percentile(brute, [2.5, 97.5]), abs=0.1 * spread)
+
+    def p95_difference(x, y, axis=-1):
+        return np.percentile(y, 95, axis=axis) - np.percentile(x, 95, axis=axis)
+
+    ref = sps.bootstrap((a, b), p95_difference, paired=paired, vectorized=True, n_resamples=8000, method="BCa",
+                        random_state=np.random.default_rng(7)).confidence_interval
+    got = stats.difference(a, b, paired=paired)["p95"]["ci"]
+    assert got == pytest.approx([ref.low, ref.high], abs=0.1 * (ref.high - ref.low))
 
 
 def test_a_run_against_itself_is_exactly_zero(runs, tmp_path):
@@ -289,7 +294,7 @@ def test_the_output_may_not_be_inside_an_earlier_comparison(runs, tmp_path):
 
 def test_the_percentiles_differences_have_no_interval_below_their_minimums():
     rng = np.random.default_rng(3)
-    for n, given in ((19, set()), (20, {"p50"}), (399, {"p50"}), (400, {"p50", "p95"})):
+    for n, given in ((19, set()), (20, {"p50"}), (99, {"p50"}), (100, {"p50", "p95"})):
         a = rng.exponential(1.0, n)
         for paired in (True, False):
             d = stats.difference(a, 1.1 * a, paired)
@@ -328,7 +333,7 @@ def test_a_small_self_compare_gives_null_intervals_and_says_why(small, tmp_path)
             assert m["difference"]["p50"]["ci"] == m["difference"]["p95"]["ci"] == [None, None]
         assert len(got["no_interval"]) == (3 if name == "one" else 2)
         assert r.output.count("note: ") == len(got["no_interval"])
-        assert "below 400 samples" in (tmp_path / name / "report.html").read_text()
+        assert "below 100 samples" in (tmp_path / name / "report.html").read_text()
 
 
 def test_runs_of_other_ins_models_are_said_to_measure_radial_errors_otherwise(small, tmp_path):
