@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from oscbudget.gating import Verdict
     from oscbudget.montecarlo.run import BudgetResult
     from oscbudget.report.compare import Comparison
+    from oscbudget.studies.allocate import Allocation
 
 #: the type `load_profile` returns: a validated profile, frozen, in SI
 Profile = MissionProfile
@@ -650,6 +651,91 @@ def tolerance_of(value: float | str) -> float:
     return fraction + 0.0  # -0 is 0
 
 
+def allocate(profile: Profile | str | Path, limits: str | Path | Sequence[Mapping[str, Any]] | None = None, *,
+             vary: Sequence[str] = (), cost: Mapping[str, float] | None = None, samples: int | None = None,
+             seed: int | None = None, model: str | None = None, workers: int | None = None,
+             scheduler: str | None = None, max_samples: int | None = None, checkpoint: str | Path | None = None,
+             resume: bool = False, progress: Progress | None = None) -> Allocation:
+    """The budget inverted: the largest spreads of the named tolerances (sd, a uniform's
+    half-width, a datasheet tol) at which every limit passes the gate, verified by a fresh
+    gated run of the allocated profile with its own seed. The spreads only tighten, on one
+    common scale, s_i = s_i,now exp(t / w_i), w_i the cost weight (a dear tolerance moves
+    less); a profile whose limits already hold comes back unchanged. The rule:
+    oscbudget.studies.allocate.
+
+    Parameters
+    ----------
+    profile : Profile, str or Path
+        The profile, or its path or text (its text is what allocated.yaml rewrites).
+    limits : str, Path or list of dict, optional
+        A limits file, or a list written as the profile's ``limits:``; default the profile's.
+        Percentile limits (cep50 and cep95 among them).
+    vary : sequence of str
+        The tolerances to tighten, by their budget-table keys (``gyro.x_c``); default every
+        normal, uniform or tolerance input the profile writes. The others keep their spreads.
+    cost : mapping of str to float, optional
+        A tolerance's cost weight w > 0 (default 1): w = 2 moves it half as far in log.
+    samples, seed, model : optional
+        Replace run.samples, run.seed and run.model for every run (the verification's seed
+        is seed + k for verification k).
+    workers, scheduler : optional
+        As for `run`.
+    max_samples : int, optional
+        The most samples a gated run grows to (default 16 times run.samples) [-].
+    checkpoint : str or Path, optional
+        A folder for the runs' chunks (CHECKPOINT/runs/<stage>), so that `resume` finishes
+        a stopped allocation without computing its finished chunks again.
+    resume : bool
+        Load the chunks `checkpoint` holds.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as each run advances.
+
+    Returns
+    -------
+    Allocation
+        ``status`` (allocated, unchanged, floor, unverified), ``exit_code``, ``table()``,
+        ``as_dict()`` (allocation.json), ``text`` (allocated.yaml), ``write(outdir)``.
+
+    Raises
+    ------
+    ProfileError
+        The profile or a limit is not valid, or a key of vary or cost is not a dispersed
+        input (or not one whose spread can be scaled).
+    RunError
+        The arguments contradict each other, or a limit is on drms, twice_drms or cep_rate.
+    """
+    from oscbudget import gating
+    from oscbudget.montecarlo.run import with_overrides
+    from oscbudget.studies import allocate as study
+
+    if not isinstance(profile, MissionProfile):
+        profile = load_profile(profile)
+    _check_overrides(samples, seed, model, workers, max_samples)
+    if scheduler and workers:
+        raise RunError("give workers or scheduler, not both")
+    prof = with_overrides(profile, samples=samples, seed=seed, model=model)
+    chosen, source = _limits(limits, prof)
+    if not chosen:
+        raise RunError("allocate meets limits: give them in the profile's limits: list or as limits")
+    named, skipped = study.tolerances(prof, vary, cost)
+    first = prof.run.samples
+    cap = max_samples if max_samples is not None else gating.GROWTH * first
+    if cap < first:
+        raise RunError(f"max_samples {cap} is below the run's {first} samples: give at least {first}")
+    share = gating.spending(gating.looks(first, cap))[0]
+    folder = Path(checkpoint) if checkpoint is not None else None
+    judged: Any = chosen  # Limit objects, which run and gate take as they take the profile's
+
+    def runner(p: MissionProfile, stage: str, s: int, gated: bool) -> tuple[Run, Verdict]:
+        r = run(p, seed=s, workers=workers, scheduler=scheduler, until_decided=gated, limits=judged if gated else None,
+                max_samples=cap if gated else None, checkpoint=folder / "runs" / stage if folder else None,
+                resume=resume, progress=progress)
+        return r, gate(r, None if gated else judged)
+
+    return study.allocate(prof, chosen, named, runner, share=share, skipped=skipped, limits_source=source,
+                          say=log.info)
+
+
 def compare(a: str | Path, b: str | Path, *, pair: bool = True) -> Comparison:
     """Compare two results folders: for each headline metric both runs have, A's and B's
     mean, P50 and P95 with their intervals, and the difference B - A of each with its 95 %
@@ -690,5 +776,5 @@ def compare(a: str | Path, b: str | Path, *, pair: bool = True) -> Comparison:
     return compare_folders(a, b, pair=pair)
 
 
-__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "compare", "gate", "load_profile",
-           "run", "tolerance_of"]
+__all__ = ["OscBudgetError", "OscBudgetWarning", "Profile", "Run", "RunError", "allocate", "compare", "gate",
+           "load_profile", "run", "tolerance_of"]

@@ -546,6 +546,96 @@ def report(outdir: str, templates: str | None) -> None:
     click.echo(f"wrote {html} and {pdf}")
 
 
+@cli.command()
+@click.argument("profile", type=click.Path(dir_okay=False))
+@click.option("--limits", type=click.Path(dir_okay=False), default=None,
+              help="A YAML file whose `limits:` list (the profile's format) is to be met; default the profile's.")
+@click.option("--vary", multiple=True, metavar="KEY",
+              help="A tolerance to tighten, by its budget-table key (gyro.x_c), again for each; default every normal, "
+                   "uniform or tolerance input the profile writes. Those not named keep their spreads.")
+@click.option("--cost", multiple=True, metavar="KEY=WEIGHT",
+              help="A tolerance's cost weight (default 1): its spread moves as exp(t / WEIGHT), so a dear one "
+                   "(WEIGHT 2) moves half as far in log.")
+@click.option("-o", "--outdir", type=click.Path(file_okay=False), default=None,
+              help="Folder for allocated.yaml, allocation.json and report.html / report.pdf, and the runs' chunks in "
+                   "runs/ (default: results/<profile name>-allocated). New, empty or an earlier allocation.")
+@click.option("--samples", type=click.IntRange(1, 100_000_000), default=None,
+              help="Monte-Carlo samples of each run (overrides run.samples).")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
+              help="Random seed (overrides run.seed); verification k runs with seed + k.")
+@click.option("--max-samples", type=click.IntRange(1, 100_000_000), default=None,
+              help="The most samples a gated run grows to (default 16 x its own).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=None,
+              help="Worker processes on this machine (one thread each); default: this process, every core's thread.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="A Dask scheduler (tcp://host:port) to run the chunks on; needs pip install 'oscbudget[dask]'.")
+@click.option("--resume", is_flag=True,
+              help="Finish an allocation that was stopped in OUTDIR: the finished chunks of its runs are loaded, not "
+                   "recomputed (the search is deterministic, so it takes the same steps again).")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no table.")
+def allocate(profile: str, limits: str | None, vary: tuple[str, ...], cost: tuple[str, ...], outdir: str | None,
+             samples: int | None, seed: int | None, max_samples: int | None, workers: int | None,
+             scheduler: str | None, resume: bool, quiet: bool) -> None:
+    """The budget inverted: for each tolerance named, the largest spread (sd, the half-width
+    of a uniform, a datasheet tol) at which every limit passes the gate. The spreads move
+    together, each in proportion to its cost weight; nothing is loosened, and a profile
+    whose limits already hold is returned unchanged. The search reweights today's samples
+    and then verifies with a fresh run of the allocated profile (seed + 1), gated until
+    decided, tightening and trying again where it does not pass.
+
+    Exit 0 allocated (or unchanged); 3 no allocation can meet a limit (the message names the
+    source that sets the floor), or the last verification inconclusive; 1 the last
+    verification failed; 2 bad input."""
+    from oscbudget import api
+    from oscbudget.report.allocate import refused
+
+    weights = {}
+    for item in cost:
+        key, sep, value = item.partition("=")
+        try:
+            weights[key.strip()] = float(value) if sep else float("nan")
+        except ValueError:
+            weights[key.strip()] = float("nan")
+        if not sep or not (weights[key.strip()] > 0 and weights[key.strip()] < float("inf")):
+            _fail(f"--cost {item}: expected KEY=WEIGHT with a weight above 0, like gyro.x_c=2")
+    if scheduler and workers:
+        _fail("give --workers or --scheduler, not both")
+    target = Path(outdir) if outdir else Path("results") / f"{Path(profile).stem}-allocated"
+    why = refused(target)
+    if why:
+        _fail(f"{target} {why}; choose another -o")
+    show = not quiet and sys.stderr.isatty()
+    bars = _Bars(show)
+    lock = _lock(target)
+    try:
+        with _said(quiet):
+            found = api.allocate(profile, limits, vary=vary, cost=weights, samples=samples, seed=seed,
+                                 max_samples=max_samples, workers=workers, scheduler=scheduler, checkpoint=target,
+                                 resume=resume, progress=bars)
+        bars.close()
+        found.write(target)
+    except KeyboardInterrupt:
+        bars.close()
+        click.echo(f"\nstopped; the finished chunks are kept in {target}/runs: the same command with --resume "
+                   "goes on without recomputing them", err=True)
+        sys.exit(128 + signal.SIGINT)
+    except ProfileError as exc:
+        bars.close()
+        _profile_errors(exc)
+    except (RunError, ResultsError, NumericalError, WorkerLost) as exc:
+        bars.close()
+        _fail(str(exc))
+    finally:
+        lock.release()
+    if not quiet:
+        click.echo(found.table())
+    for line in found.skipped:
+        click.echo(f"note: {line}", err=True)
+    click.echo(found.message(), err=found.exit_code != 0)
+    click.echo(f"wrote {target}/")
+    sys.exit(found.exit_code)
+
+
 @cli.command("compare")
 @click.argument("dir_a", type=click.Path(file_okay=False))
 @click.argument("dir_b", type=click.Path(file_okay=False))
