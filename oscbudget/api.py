@@ -672,7 +672,8 @@ def allocate(profile: Profile | str | Path, limits: str | Path | Sequence[Mappin
         Percentile limits (cep50 and cep95 among them).
     vary : sequence of str
         The tolerances to tighten, by their budget-table keys (``gyro.x_c``); default every
-        normal, uniform or tolerance input the profile writes. The others keep their spreads.
+        normal, uniform or tolerance input the profile writes that reaches a limited metric
+        (0.1 % of its variance or more in the budget table). The others keep their spreads.
     cost : mapping of str to float, optional
         A tolerance's cost weight w > 0 (default 1): w = 2 moves it half as far in log.
     samples, seed, model : optional
@@ -724,16 +725,16 @@ def allocate(profile: Profile | str | Path, limits: str | Path | Sequence[Mappin
         raise RunError(f"max_samples {cap} is below the run's {first} samples: give at least {first}")
     share = gating.spending(gating.looks(first, cap))[0]
     folder = Path(checkpoint) if checkpoint is not None else None
-    judged: Any = chosen  # Limit objects, which run and gate take as they take the profile's
+    given: Any = limits  # as given (None: the profile's, which every profile allocate makes keeps): named in messages
 
     def runner(p: MissionProfile, stage: str, s: int, gated: bool) -> tuple[Run, Verdict]:
-        r = run(p, seed=s, workers=workers, scheduler=scheduler, until_decided=gated, limits=judged if gated else None,
+        r = run(p, seed=s, workers=workers, scheduler=scheduler, until_decided=gated, limits=given if gated else None,
                 max_samples=cap if gated else None, checkpoint=folder / "runs" / stage if folder else None,
                 resume=resume, progress=progress)
-        return r, gate(r, None if gated else judged)
+        return r, gate(r, None if gated else given)
 
-    return study.allocate(prof, chosen, named, runner, share=share, skipped=skipped, limits_source=source,
-                          say=log.info)
+    return study.allocate(prof, chosen, named, runner, share=share, by_default=not vary, skipped=skipped,
+                          limits_source=source, say=log.info)
 
 
 def compare(a: str | Path, b: str | Path, *, pair: bool = True) -> Comparison:

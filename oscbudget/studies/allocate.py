@@ -475,10 +475,10 @@ def rounded(x: float, digits: int = DIGITS) -> float:
 _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S.*?)?\s*$")
 
 
-def written(value_si: float, node: yaml.ScalarNode, path: str, digits: int) -> str:
-    """A value as the profile wrote its neighbour: in the unit of node's text where that is
-    a number and a unit (``0.62 um``), else a bare SI number (which every field takes); the
-    text's quotes kept."""
+def written(value_si: float, node: yaml.ScalarNode, path: str, digits: int, down: bool = False) -> str:
+    """A value as the profile wrote the one it replaces: in the unit of node's text where
+    that is a number and a unit (``0.62 um``), else a bare SI number (which every field
+    takes); the text's quotes kept. down: rounded toward zero to `digits` in that unit."""
     text = node.value
     m = _NUMBER_UNIT.match(text) if node.tag.endswith(":str") or node.style else None
     dim = dimension(path)
@@ -488,16 +488,25 @@ def written(value_si: float, node: yaml.ScalarNode, path: str, digits: int) -> s
         except UnitProblem:
             per = 0.0
         if per > 0:
-            number = f"{value_si / per:.{digits}g}"
-            out = f"{number} {m.group(2)}"
+            x = value_si / per
+            out = f"{_number(rounded(x, digits) if down else x, digits)} {m.group(2)}"
             return f"{node.style}{out}{node.style}" if node.style in ("'", '"') else out
-    return f"{value_si:.{digits - 1}e}" if value_si != 0 else "0.0"
+    return _number(rounded(value_si, digits) if down else value_si, digits)
+
+
+def _number(x: float, digits: int) -> str:
+    """x to `digits` significant digits, as YAML reads a float (a mantissa with a point:
+    PyYAML takes a bare 1e-05 for text)."""
+    text = f"{x:.{digits}g}"
+    mantissa, e, exponent = text.partition("e")
+    return f"{mantissa}.0e{exponent}" if e and "." not in mantissa else text
 
 
 def rewrite(text: str, changes: Mapping[str, Dist], header: str = "") -> str:
-    """The profile's text with each changed distribution's spread written in place (its sd,
-    tol, or low and high), every other character as it was (comments, order, layout), and a
-    header of comment lines first.
+    """The profile's text with each changed distribution's spread written in place (its sd
+    or tol to DIGITS in the text's unit, rounded toward zero; a uniform's low and high to 10
+    digits), every other character as it was (comments, order, layout), and a header of
+    comment lines first.
 
     Parameters
     ----------
@@ -521,13 +530,13 @@ def rewrite(text: str, changes: Mapping[str, Dist], header: str = "") -> str:
         scalars = {k.value: v for k, v in node.value if isinstance(k, yaml.ScalarNode) and isinstance(v, yaml.ScalarNode)}
         if d.kind == "uniform":
             put = {"low": d.params["low"], "high": d.params["high"]}
-            digits = DIGITS + 3  # the centre kept to more digits than the half-width's own
+            digits = 10  # the centre kept, to far more digits than the half-width's own
         else:
             put = {"sd" if d.kind == "normal" else "tol": d.params["sd" if d.kind == "normal" else "tol"]}
             digits = DIGITS
         for name, value in put.items():
             s = scalars[name]
-            edits[s.start_mark.index] = (s.end_mark.index, written(value, s, path, digits))
+            edits[s.start_mark.index] = (s.end_mark.index, written(value, s, path, digits, d.kind != "uniform"))
     out, at = [], 0
     for start in sorted(edits):
         end, new = edits[start]
@@ -541,7 +550,7 @@ def rewrite(text: str, changes: Mapping[str, Dist], header: str = "") -> str:
 def at_scale(tolerances: Sequence[Tolerance], t: float, zero: bool = False) -> dict[str, Dist]:
     """The distributions of the named tolerances at the common scale t, each spread rounded
     to DIGITS toward zero (zero: each spread 0, the floor; a uniform's half-width there is
-    1e-9 of its own, the reader taking no empty interval).
+    1e-6 of its own, the reader taking no empty interval).
 
     Parameters
     ----------
@@ -562,7 +571,7 @@ def at_scale(tolerances: Sequence[Tolerance], t: float, zero: bool = False) -> d
     for tol in tolerances:
         for d in tol.dists:
             s = spread(d)
-            new = (1e-9 * s if d.kind == "uniform" else 0.0) if zero else rounded(s * k[tol.key])
+            new = (1e-6 * s if d.kind == "uniform" else 0.0) if zero else rounded(s * k[tol.key])
             out[d.path] = _scaled(d, new / s if s > 0 else 1.0)
     return out
 
@@ -641,6 +650,43 @@ def tolerances(profile: MissionProfile, vary: Sequence[str] = (), cost: Mapping[
     if problems:
         raise ProfileError(problems, source="allocate")
     return out, skipped
+
+
+#: a tolerance whose budget-table share of every limited metric's variance is below this reaches none
+SHARE_FLOOR = 1e-3
+
+
+def reaching(named: Sequence[Tolerance], budget: Mapping[str, Any], limits: Sequence[Limit]
+             ) -> tuple[list[Tolerance], list[str]]:
+    """The tolerances that reach a limited metric: whose row of the budget table (the run at
+    today's spreads, one at a time) holds SHARE_FLOOR or more of its variance. Tightening
+    the others would cost and change nothing; they keep their spreads. All are kept where a
+    limited metric is not in the table.
+
+    Parameters
+    ----------
+    named : sequence of Tolerance
+        The tolerances.
+    budget : mapping
+        The budget table (studies.breakdown.budget_table).
+    limits : sequence of Limit
+        The limits.
+
+    Returns
+    -------
+    kept : list of Tolerance
+    dropped : list of str
+        One line per tolerance left out, and why.
+    """
+    metrics = sorted({lim.metric for lim in limits})
+    if not set(metrics) <= set(budget.get("metrics", ())):
+        return list(named), []
+    share = {r["key"]: max(r["share"][m] for m in metrics) for r in budget["rows"]}
+    kept = [t for t in named if share.get(t.key, 1.0) >= SHARE_FLOOR]
+    dropped = [f"{t.key}: {share[t.key]:.2%} of the variance of {', '.join(metrics)} in the budget table (below "
+               f"{SHARE_FLOOR:.1%}): tightening it would change nothing; it keeps its spread"
+               for t in named if t not in kept]
+    return kept, dropped
 
 
 def targets(limits: Sequence[Limit], n: int, share: float) -> list[Target]:
@@ -814,8 +860,8 @@ def _verification(verdict: Any, run: Any, seed: int) -> dict:
                         "message": v.message()} for v in verdict.limits]}
 
 
-def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[Tolerance], runner: Runner, *,  # noqa: C901  (the allocation's steps in their order, today, floor, search, verifications, each a few lines)
-             share: float, skipped: Sequence[str] = (), limits_source: str = "",
+def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[Tolerance], runner: Runner, *,  # noqa: C901, PLR0913  (the allocation's steps in their order, today, floor, search, verifications, each a few lines; its settings by keyword)
+             share: float, by_default: bool = False, skipped: Sequence[str] = (), limits_source: str = "",
              say: Callable[[str], None] = lambda _: None) -> Allocation:
     """The allocation (the module's rule), its runs made by runner.
 
@@ -832,6 +878,9 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
         oscbudget.api.Run; gated: grown until decided) and its gate verdict.
     share : float
         The share of each limit's 1 - confidence the verification's first look spends [-].
+    by_default : bool
+        named is every input that can be scaled (none was asked for): those that do not
+        reach a limited metric (`reaching`) keep their spreads.
     skipped : sequence of str
         The inputs left out of the default, for the record.
     limits_source : str
@@ -868,8 +917,12 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
             e["after"] = e["before"]
         return Allocation(profile, "unchanged", list(named), {d.path: d for tol in named for d in tol.dists}, text,
                           entries, iterations, _verification(v0, run0, seed), **record)
-    if not named:
-        raise RunError("the limits do not hold, and no tolerance is named that allocate could tighten")
+    if by_default:  # of every input by default, those that reach a limited metric
+        named, dropped = reaching(named, run0.budget, limits)
+        record["skipped"] += dropped
+    if not named:  # today's run is the floor
+        return Allocation(profile, "floor", [], None, None, entries, iterations, None,
+                          floor=_floor(profile, run0, v0, named), **record)
 
     say("allocate: the floor, every named tolerance at its nominal value")
     floor_text = rewrite(profile.text, at_scale(named, 0.0, zero=True))
@@ -898,18 +951,18 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
             say(f"allocate: the reweighted samples thin out at t = {found.t:.3g}: drawing again there")
             prof = profile_at(found.t)
             run, _ = runner(prof, f"draw-{j + 1}", seed, False)
-            at = {tol.key: spread(_dist_in(prof, tol.dists[0].path)) / tol.now for tol in named}
-            draw, t_drawn = _draw(run, named, at), found.t
+            draw, t_drawn = _draw(run, named, _drawn_at(_named_in(prof, named), named)), found.t
             iterations.append({"stage": "draw", "t": found.t, "samples": run.profile.run.samples, "seed": seed})
         return found.t
 
     t = searched(draw, t_drawn)
     verification = None
     for k in range(1, MAX_VERIFICATIONS + 1):
-        allowed = at_scale(named, t)
+        body = rewrite(profile.text, at_scale(named, t))
+        allowed = _named_in(load(body), named)  # as written: the spreads the verification runs
         note = (f"the spreads of {len(named)} tolerance(s) tightened to meet the limits of {limits_source}, "
                 f"checked by a fresh run gated until decided, seed {seed + k} (its verdict: allocation.json)")
-        text = header_lines(named, allowed, note) + rewrite(profile.text, allowed)
+        text = header_lines(named, allowed, note) + body
         prof = load(text)
         say(f"allocate: verification {k}, a fresh run of the allocated profile, seed {seed + k}, gated until decided")
         run_v, v = runner(prof, f"verify-{k}", seed + k, True)
@@ -922,7 +975,7 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
             return Allocation(profile, "allocated", list(named), allowed, text, entries, iterations, verification,
                               **record)
         say(f"allocate: verification {k} is {v.verdict.upper()}: tightening")
-        again = search(_draw(run_v, named, factors(named, t)), named, tg, t, t_tightest)
+        again = search(_draw(run_v, named, _drawn_at(allowed, named)), named, tg, t, t_tightest)
         t = min(again.t, t - RETRY_STEP) if again.why == "met" else t - RETRY_STEP
         if t < t_tightest:
             break
@@ -931,8 +984,15 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
     return Allocation(profile, "unverified", list(named), allowed, text, entries, iterations, verification, **record)
 
 
-def _dist_in(profile: MissionProfile, path: str) -> Dist:
-    return next(d for d in profile.dispersed() if d.path == path)
+def _named_in(profile: MissionProfile, named: Sequence[Tolerance]) -> dict[str, Dist]:
+    """The named tolerances' distributions as a profile holds them, by key path."""
+    paths = {d.path for tol in named for d in tol.dists}
+    return {d.path: d for d in profile.dispersed() if d.path in paths}
+
+
+def _drawn_at(dists: Mapping[str, Dist], named: Sequence[Tolerance]) -> dict[str, float]:
+    """Each tolerance's spread factor against today's in the distributions given."""
+    return {tol.key: spread(dists[tol.dists[0].path]) / tol.now for tol in named}
 
 
 def _floor(floor: MissionProfile, run: Any, verdict: Any, named: Sequence[Tolerance]) -> dict:
@@ -949,7 +1009,7 @@ def _floor(floor: MissionProfile, run: Any, verdict: Any, named: Sequence[Tolera
     plan = nav_plan(quiet) if quiet.navigated else None
     det = simulate(quiet, one, plan=plan, noise=frozenset()).metrics
     budget = run.budget
-    names = ", ".join(t.key for t in named)
+    names = ", ".join(t.key for t in named) or "any tolerance allocate can scale (normal, uniform or tolerance)"
     out = []
     for v in verdict.limits:
         if v.verdict != "fail":
