@@ -20,6 +20,7 @@ nav:
       - Equations: equations.md
   - Datasheet: datasheet.md
   - Gate: gate.md
+  - Allocate: allocate.md
   - Compare: compare.md
   - Report: report.md
   - Performance: performance.md

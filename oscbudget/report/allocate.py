@@ -94,22 +94,22 @@ def context(a: Allocation) -> dict:
     rows = []
     for key, e in d["inputs"].items():
         rows.append({"key": key, "label": e["label"], "spread": e["spread"], "line": e["line"], "cost": f"{e['cost']:g}",
-                     "now": shown(e["now"], e["unit"]), "allowed": "-" if e["allowed"] is None else
-                     shown(e["allowed"], e["unit"]), "ratio": "-" if e["ratio"] is None else f"{e['ratio']:.3g}",
-                     "unit": display_unit(e["unit"]) if e["unit"] else "-"})
+                     "now": e["as_written"]["now"], "allowed": e["as_written"]["allowed"] or "-",
+                     "ratio": "-" if e["ratio"] is None else f"{e['ratio']:.3g}"})
     limits = []
     for lim in d["limits"]:
         u = lim["unit"]
 
         def est(j: dict | None, unit: str = u) -> str:
             return "-" if not j else f"{shown(j['estimate'], unit)} ({j['verdict']})"
-        limits.append({"metric": lim["metric"], "spec": lim["spec"], "unit": display_unit(u),
+        limits.append({"metric": lim["metric"], "spec": _spec(lim, u), "unit": display_unit(u),
                        "before": est(lim["before"]), "floor": est(lim.get("floor")), "after": est(lim.get("after"))})
     ver = d["verification"]
     gate_rows = []
     for v in (ver or {}).get("limits", []):
         u = v["unit"]
-        gate_rows.append({"metric": v["metric"], "spec": v["spec"], "unit": display_unit(u),
+        lim = next(x for x in d["limits"] if x["metric"] == v["metric"] and x["spec"] == v["spec"])
+        gate_rows.append({"metric": v["metric"], "spec": _spec(lim, u), "unit": display_unit(u),
                           "estimate": shown(v["estimate"], u),
                           "bounds": f"[{'-' if v['lower'] is None else shown(v['lower'], u)}, "
                                     f"{'-' if v['upper'] is None else shown(v['upper'], u)}]",
@@ -133,3 +133,11 @@ def context(a: Allocation) -> dict:
             "limits_source": d["limits_source"], "rows": rows, "limits": limits, "gate": gate_rows,
             "verification": ver, "steps": steps, "skipped": d["skipped"], "rule": d["rule"],
             "floor": [f["message"] for f in (d["floor"] or {}).get("limits", [])]}
+
+
+def _spec(lim: dict, unit: str) -> str:
+    """A limit as text in the report's display unit: ``P95 <= 104.5`` (the unit beside it)."""
+    what = lim["statistic"].upper() if lim.get("statistic") else f"P{lim['percentile']:g}"
+    sides = [f"<= {shown(lim['max'], unit)}" if lim["max"] is not None else "",
+             f">= {shown(lim['min'], unit)}" if lim["min"] is not None else ""]
+    return f"{what} " + " and ".join(x for x in sides if x)

@@ -468,7 +468,8 @@ def rounded(x: float, digits: int = DIGITS) -> float:
     if x == 0 or not math.isfinite(x):
         return x
     q = 10.0 ** (math.floor(math.log10(abs(x))) - digits + 1)
-    r = math.trunc(x / q) * q
+    n = x / q
+    r = math.trunc(n + math.copysign(1e-9 * abs(n), n)) * q  # 10.7 held as 10.6999999... is 10.7
     return float(f"{r:.{digits - 1}e}")
 
 
@@ -548,9 +549,10 @@ def rewrite(text: str, changes: Mapping[str, Dist], header: str = "") -> str:
 
 
 def at_scale(tolerances: Sequence[Tolerance], t: float, zero: bool = False) -> dict[str, Dist]:
-    """The distributions of the named tolerances at the common scale t, each spread rounded
-    to DIGITS toward zero (zero: each spread 0, the floor; a uniform's half-width there is
-    1e-6 of its own, the reader taking no empty interval).
+    """The distributions of the named tolerances at the common scale t, a uniform's
+    half-width rounded to DIGITS toward zero (an sd or a tol is rounded as `rewrite` writes
+    it, in its unit); zero: each spread 0, the floor (a uniform's half-width there is 1e-6
+    of its own, the reader taking no empty interval).
 
     Parameters
     ----------
@@ -571,19 +573,49 @@ def at_scale(tolerances: Sequence[Tolerance], t: float, zero: bool = False) -> d
     for tol in tolerances:
         for d in tol.dists:
             s = spread(d)
-            new = (1e-6 * s if d.kind == "uniform" else 0.0) if zero else rounded(s * k[tol.key])
+            if zero:
+                new = 1e-6 * s if d.kind == "uniform" else 0.0
+            else:  # a uniform's half-width rounded here, its low and high then written about the centre
+                new = rounded(s * k[tol.key]) if d.kind == "uniform" else s * k[tol.key]
             out[d.path] = _scaled(d, new / s if s > 0 else 1.0)
     return out
 
 
-def header_lines(tolerances: Sequence[Tolerance], allowed: Mapping[str, Dist] | None, note: str) -> str:
-    """allocated.yaml's header: what changed, each spread from today's to the allowed one."""
+def as_written(text: str, d: Dist, value: float) -> str:
+    """A spread of d as the profile's text writes d's spread (its sd, tol, or a uniform's
+    high), 4 significant digits: ``50 ug``, ``2.0e-05``.
+
+    Parameters
+    ----------
+    text : str
+        The profile's YAML.
+    d : Dist
+        The distribution.
+    value : float
+        The spread [SI].
+
+    Returns
+    -------
+    str
+    """
+    node = node_of(d.path, dispersed_nodes(text))
+    name = {"normal": "sd", "tolerance": "tol", "uniform": "high"}[d.kind]
+    scalar = next((v for k, v in node.value if k.value == name), None) if node is not None else None
+    if not isinstance(scalar, yaml.ScalarNode):
+        return _number(value, 4)
+    return written(value, scalar, d.path, 4).strip("'\"")
+
+
+def header_lines(text: str, tolerances: Sequence[Tolerance], allowed: Mapping[str, Dist] | None, note: str) -> str:
+    """allocated.yaml's header: what changed, each spread from today's to the allowed one, in
+    the profile's units."""
     lines = ["# oscbudget allocate: " + note]
     for tol in tolerances:
-        new = spread(allowed[tol.dists[0].path]) if allowed else tol.now
+        d = tol.dists[0]
+        new = spread(allowed[d.path]) if allowed else tol.now
         if new != tol.now:
-            lines.append(f"#   {tol.key} {tol.kind}: {tol.now:.4g} -> {new:.4g} {tol.unit} (x {new / tol.now:.3g}, "
-                         f"line {tol.line})")
+            lines.append(f"#   {tol.key} {tol.kind}: {as_written(text, d, tol.now)} -> {as_written(text, d, new)} "
+                         f"(x {new / tol.now:.3g}, line {tol.line})")
     lines.append("#")
     return "\n".join(lines) + "\n"
 
@@ -776,9 +808,13 @@ class Allocation:
         out = {}
         for tol in self.tolerances:
             allowed = spread(self.allowed[tol.dists[0].path]) if self.allowed else None
+            d = tol.dists[0]
             out[tol.key] = {"now": tol.now, "allowed": allowed, "unit": tol.unit, "spread": tol.kind,
                             "ratio": allowed / tol.now if allowed is not None else None, "cost": tol.weight,
-                            "line": tol.line, "label": tol.label}
+                            "line": tol.line, "label": tol.label,
+                            "as_written": {"now": as_written(self.profile.text, d, tol.now),
+                                           "allowed": None if allowed is None else
+                                           as_written(self.profile.text, d, allowed)}}
         return out
 
     def as_dict(self) -> dict:
@@ -793,19 +829,19 @@ class Allocation:
 
     def table(self) -> str:
         """The allocation as plain text: each tolerance now and allowed, each limit before and after."""
-        head = f"{'tolerance':28s} {'spread':10s} {'now':>11s} {'allowed':>11s} {'ratio':>7s} {'cost':>5s}  unit"
+        head = f"{'tolerance':28s} {'spread':10s} {'now':>12s} {'allowed':>12s} {'ratio':>7s} {'cost':>5s}"
         lines = [head, "-" * len(head)]
         for key, e in self.inputs().items():
-            a = "-" if e["allowed"] is None else f"{e['allowed']:.4g}"
+            a = e["as_written"]["allowed"] or "-"
             r = "-" if e["ratio"] is None else f"{e['ratio']:.3g}"
-            lines.append(f"{key:28s} {e['spread']:10s} {e['now']:11.4g} {a:>11s} {r:>7s} {e['cost']:5.3g}  {e['unit']}")
+            lines.append(f"{key:28s} {e['spread']:10s} {e['as_written']['now']:>12s} {a:>12s} {r:>7s} {e['cost']:5.3g}")
         lines.append("")
         head = f"{'limit':44s} {'before':>11s} {'after':>11s}  verdict"
         lines += [head, "-" * len(head)]
         for lim in self.limits:
             after = lim.get("after") or {}
             a = "-" if after.get("estimate") is None else f"{after['estimate']:.4g}"
-            lines.append(f"{lim['metric'] + ' ' + lim['spec']:44s} {lim['before']['estimate']:11.4g} {a:>11s}  "
+            lines.append(f"{lim['metric'] + ' ' + lim['spec'] + ' ' + lim['unit']:44s} {lim['before']['estimate']:11.4g} {a:>11s}  "
                          f"{after.get('verdict', lim['before']['verdict'])}")
         return "\n".join(lines)
 
@@ -912,7 +948,8 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
     iterations: list[dict] = [{"stage": "today", "t": 0.0, "samples": run0.profile.run.samples, "seed": seed,
                                "verdict": v0.verdict}]
     if v0.verdict == "pass":
-        text = header_lines(named, None, "the limits already hold at these spreads: nothing changed") + profile.text
+        text = header_lines(profile.text, named, None, "the limits already hold at these spreads: nothing changed") \
+            + profile.text
         for e in entries:
             e["after"] = e["before"]
         return Allocation(profile, "unchanged", list(named), {d.path: d for tol in named for d in tol.dists}, text,
@@ -962,7 +999,7 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
         allowed = _named_in(load(body), named)  # as written: the spreads the verification runs
         note = (f"the spreads of {len(named)} tolerance(s) tightened to meet the limits of {limits_source}, "
                 f"checked by a fresh run gated until decided, seed {seed + k} (its verdict: allocation.json)")
-        text = header_lines(named, allowed, note) + body
+        text = header_lines(profile.text, named, allowed, note) + body
         prof = load(text)
         say(f"allocate: verification {k}, a fresh run of the allocated profile, seed {seed + k}, gated until decided")
         run_v, v = runner(prof, f"verify-{k}", seed + k, True)
@@ -1010,6 +1047,7 @@ def _floor(floor: MissionProfile, run: Any, verdict: Any, named: Sequence[Tolera
     det = simulate(quiet, one, plan=plan, noise=frozenset()).metrics
     budget = run.budget
     names = ", ".join(t.key for t in named) or "any tolerance allocate can scale (normal, uniform or tolerance)"
+    at = "with the named tolerances at their nominal values" if named else "at today's spreads, none of which reaches it,"
     out = []
     for v in verdict.limits:
         if v.verdict != "fail":
@@ -1031,8 +1069,8 @@ def _floor(floor: MissionProfile, run: Any, verdict: Any, named: Sequence[Tolera
                    + (f"; the deterministic part gives {d:.4g} {v.unit}" if d is not None else ""))
         out.append({"metric": v.metric, "spec": v.spec, "unit": v.unit, "estimate": v.estimate, "lower": v.lower,
                     "limit": bound, "over": v.estimate - bound, "times": v.estimate / bound if bound else None,
-                    **source, "message": (f"{v.metric} {v.spec} {v.unit} cannot be met by tightening {names}: with "
-                                          f"all of them at their nominal values its estimate is {v.estimate:.4g} "
+                    **source, "message": (f"{v.metric} {v.spec} {v.unit} cannot be met by tightening {names}: {at} "
+                                          f"its estimate is {v.estimate:.4g} "
                                           f"{v.unit} (lower bound {v.lower if v.lower is None else f'{v.lower:.4g}'}), "
                                           f"{v.estimate - bound:+.4g} {v.unit} past the limit; {why}")})
     return {"limits": out, "message": "; ".join(e["message"] for e in out)}
