@@ -723,7 +723,7 @@ def allocate(profile: Profile | str | Path, limits: str | Path | Sequence[Mappin
     cap = max_samples if max_samples is not None else gating.GROWTH * first
     if cap < first:
         raise RunError(f"max_samples {cap} is below the run's {first} samples: give at least {first}")
-    share = gating.spending(gating.looks(first, cap))[0]
+    share = gating.spending(gating.looks(first, cap))[0]  # of each limit's 1 - confidence, at the first look
     folder = Path(checkpoint) if checkpoint is not None else None
     given: Any = limits  # as given (None: the profile's, which every profile allocate makes keeps): named in messages
 
@@ -733,8 +733,8 @@ def allocate(profile: Profile | str | Path, limits: str | Path | Sequence[Mappin
                 resume=resume, progress=progress)
         return r, gate(r, None if gated else given)
 
-    return study.allocate(prof, chosen, named, runner, share=share, by_default=not vary, skipped=skipped,
-                          limits_source=source, say=log.info)
+    return study.allocate(prof, chosen, named, runner, first_look=[gating.spent(lim.confidence, share) for lim in chosen],
+                          by_default=not vary, skipped=skipped, limits_source=source, say=log.info)
 
 
 def compare(a: str | Path, b: str | Path, *, pair: bool = True) -> Comparison:

@@ -12,12 +12,15 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from oscbudget.errors import ResultsError
 from oscbudget.report import render_pair, write_pair
 from oscbudget.report.content import display_unit, shown
 from oscbudget.results.files import write_atomic
-from oscbudget.studies.allocate import Allocation
+
+if TYPE_CHECKING:  # the study sits above the report: it calls write_allocation with itself
+    from oscbudget.studies.allocate import Allocation
 
 ALLOCATION = "allocation.json"
 ALLOCATED = "allocated.yaml"

@@ -120,12 +120,12 @@ def spread(d: Dist) -> float:
     Parameters
     ----------
     d : Dist
-        normal, uniform or tolerance.
+        A normal, uniform or tolerance distribution.
 
     Returns
     -------
     float
-        [SI].
+        The spread [SI].
     """
     p = d.params
     return {"normal": lambda: p["sd"], "uniform": lambda: 0.5 * (p["high"] - p["low"]),
@@ -141,7 +141,7 @@ def log_weight(x: np.ndarray, d: Dist, k: float) -> np.ndarray:
     x : numpy.ndarray
         Values drawn from d [SI].
     d : Dist
-        normal, uniform or tolerance.
+        A normal, uniform or tolerance distribution.
     k : float
         The spread's factor, 0 < k [-].
 
@@ -187,14 +187,38 @@ def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> floa
 
 
 def effective_samples(weights: np.ndarray) -> float:
-    """Kish's effective sample size of weighted samples, (sum w)^2 / sum w^2 [-]."""
+    """Kish's effective sample size of weighted samples, (sum w)^2 / sum w^2.
+
+    Parameters
+    ----------
+    weights : numpy.ndarray
+        The samples' weights, non-negative [-].
+
+    Returns
+    -------
+    float
+        The effective number of samples [-].
+    """
     w = np.asarray(weights, dtype=float)
     s2 = float(np.sum(w * w))
     return float(np.sum(w)) ** 2 / s2 if s2 > 0 else 0.0
 
 
 def factors(tolerances: Sequence[Tolerance], t: float) -> dict[str, float]:
-    """Each tolerance's spread factor at the common scale t: exp(t / w_i) [-]."""
+    """Each tolerance's spread factor at the common scale t: exp(t / w_i).
+
+    Parameters
+    ----------
+    tolerances : sequence of Tolerance
+        The tolerances, each with its cost weight w_i.
+    t : float
+        The common scale, t <= 0 [-].
+
+    Returns
+    -------
+    dict
+        Key -> factor [-].
+    """
     return {tol.key: math.exp(t / tol.weight) for tol in tolerances}
 
 
@@ -362,6 +386,7 @@ def search(draw: Draw, tolerances: Sequence[Tolerance], targets: Sequence[Target
     Returns
     -------
     Found
+        t, the shortfall and effective samples there, and why the search stopped.
     """
     floor = ESS_FRACTION * draw.n
 
@@ -521,6 +546,7 @@ def rewrite(text: str, changes: Mapping[str, Dist], header: str = "") -> str:
     Returns
     -------
     str
+        The new text.
     """
     nodes = dispersed_nodes(text)
     edits: dict[int, tuple[int, str]] = {}  # start index -> (end index, new text)
@@ -597,6 +623,7 @@ def as_written(text: str, d: Dist, value: float) -> str:
     Returns
     -------
     str
+        The spread with the profile's unit.
     """
     node = node_of(d.path, dispersed_nodes(text))
     name = {"normal": "sd", "tolerance": "tol", "uniform": "high"}[d.kind]
@@ -639,6 +666,7 @@ def tolerances(profile: MissionProfile, vary: Sequence[str] = (), cost: Mapping[
     Returns
     -------
     tolerances : list of Tolerance
+        The tolerances to tighten.
     skipped : list of str
         What was left out of the default and why (one line each).
 
@@ -707,6 +735,7 @@ def reaching(named: Sequence[Tolerance], budget: Mapping[str, Any], limits: Sequ
     Returns
     -------
     kept : list of Tolerance
+        Those that reach a limited metric.
     dropped : list of str
         One line per tolerance left out, and why.
     """
@@ -721,23 +750,35 @@ def reaching(named: Sequence[Tolerance], budget: Mapping[str, Any], limits: Sequ
     return kept, dropped
 
 
-def targets(limits: Sequence[Limit], n: int, share: float) -> list[Target]:
-    """The limits as the search aims at them, for a verification of n samples at its first
-    look, which spends `share` of each limit's 1 - confidence (gating.spending).
+def targets(limits: Sequence[Limit], n: int, first_look: Sequence[float]) -> list[Target]:
+    """The limits as the search aims at them, for a verification of n samples whose first
+    look judges each limit at its confidence in first_look (its share of 1 - confidence:
+    gating.spending and gating.spent).
+
+    Parameters
+    ----------
+    limits : sequence of Limit
+        The limits, on percentiles.
+    n : int
+        The verification's first look's samples [-].
+    first_look : sequence of float
+        Each limit's confidence at that look [-].
+
+    Returns
+    -------
+    list of Target
+        One per limit.
 
     Raises
     ------
     RunError
         A limit on a statistic that is not a percentile (drms, twice_drms, cep_rate).
     """
-    from oscbudget.gating import spent
-
     out = []
-    for lim in limits:
+    for lim, c in zip(limits, first_look, strict=True):
         if lim.percentile is None:
             raise RunError(f"{lim.metric} {lim.statistic} (line {lim.line}): allocate meets limits on percentiles "
                            "(cep50 and cep95 included); give the limit as a percentile")
-        c = spent(lim.confidence, share)
         out.append(Target(lim.metric, pass_level(n, lim.percentile, c, True) if lim.max is not None else None,
                           pass_level(n, lim.percentile, c, False) if lim.min is not None else None, lim.max, lim.min))
     return out
@@ -804,7 +845,13 @@ class Allocation:
         return write_allocation(self, outdir, templates)
 
     def inputs(self) -> dict[str, dict]:
-        """allocation.json's inputs: per tolerance key, today's spread, the allowed one, the unit."""
+        """allocation.json's inputs: per tolerance key, today's spread, the allowed one, the unit.
+
+        Returns
+        -------
+        dict
+            Key -> {now, allowed, unit, spread, ratio, cost, line, label, as_written} [SI].
+        """
         out = {}
         for tol in self.tolerances:
             allowed = spread(self.allowed[tol.dists[0].path]) if self.allowed else None
@@ -818,7 +865,14 @@ class Allocation:
         return out
 
     def as_dict(self) -> dict:
-        """allocation.json."""
+        """The content of allocation.json.
+
+        Returns
+        -------
+        dict
+            status, profile, limits_source, inputs, limits, iterations, verification, floor,
+            skipped, rule [SI].
+        """
         from oscbudget import __version__
 
         return {"oscbudget_version": __version__, "status": self.status,
@@ -828,7 +882,13 @@ class Allocation:
                 "skipped": self.skipped, "rule": RULE}
 
     def table(self) -> str:
-        """The allocation as plain text: each tolerance now and allowed, each limit before and after."""
+        """The allocation as plain text: each tolerance now and allowed, each limit before and after.
+
+        Returns
+        -------
+        str
+            Two tables, one row a line, the spreads in the profile's units.
+        """
         head = f"{'tolerance':28s} {'spread':10s} {'now':>12s} {'allowed':>12s} {'ratio':>7s} {'cost':>5s}"
         lines = [head, "-" * len(head)]
         for key, e in self.inputs().items():
@@ -846,7 +906,13 @@ class Allocation:
         return "\n".join(lines)
 
     def message(self) -> str:
-        """What the allocation came to, in one or two lines."""
+        """What the allocation came to, in a line.
+
+        Returns
+        -------
+        str
+            The status and the verification's seed and samples, or what sets the floor.
+        """
         v = self.verification or {}
         if self.status == "unchanged":
             return (f"the limits already hold at today's spreads ({v.get('samples')} samples, seed {v.get('seed')}): "
@@ -897,7 +963,7 @@ def _verification(verdict: Any, run: Any, seed: int) -> dict:
 
 
 def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[Tolerance], runner: Runner, *,  # noqa: C901, PLR0913  (the allocation's steps in their order, today, floor, search, verifications, each a few lines; its settings by keyword)
-             share: float, by_default: bool = False, skipped: Sequence[str] = (), limits_source: str = "",
+             first_look: Sequence[float], by_default: bool = False, skipped: Sequence[str] = (), limits_source: str = "",
              say: Callable[[str], None] = lambda _: None) -> Allocation:
     """The allocation (the module's rule), its runs made by runner.
 
@@ -912,10 +978,11 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
     runner : callable
         ``runner(profile, stage, seed, gated) -> (run, verdict)``: the stage's run (an
         oscbudget.api.Run; gated: grown until decided) and its gate verdict.
-    share : float
-        The share of each limit's 1 - confidence the verification's first look spends [-].
+    first_look : sequence of float
+        The confidence the verification's first look judges each limit at (its share of
+        1 - confidence) [-].
     by_default : bool
-        named is every input that can be scaled (none was asked for): those that do not
+        Whether named is every input that can be scaled (none was asked for): those that do not
         reach a limited metric (`reaching`) keep their spreads.
     skipped : sequence of str
         The inputs left out of the default, for the record.
@@ -927,6 +994,7 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
     Returns
     -------
     Allocation
+        What it found, and how.
     """
     import dataclasses
 
@@ -973,7 +1041,7 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
         return Allocation(profile, "floor", list(named), None, None, entries, iterations, None,
                           floor=_floor(floor_prof, run_f, v_f, named), **record)
 
-    tg = targets(limits, n, share)
+    tg = targets(limits, n, first_look)
     t_tightest = math.log(TIGHTEST) * max(tol.weight for tol in named)
     draw, t_drawn = _draw(run0, named, factors(named, 0.0)), 0.0
 

@@ -259,3 +259,73 @@ def test_og1_step_at_60_per_cent_of_its_p95(tmp_path):
     assert verdict.verdict == "pass"
     assert verdict.limits[0].estimate >= 0.75 * limit
     assert invoke("validate", out / "allocated.yaml").exit_code == 0
+
+
+# ---- the pieces -----------------------------------------------------------------------------------
+
+def test_rewrite_replaces_the_spreads_alone():
+    """A block-style normal with a quoted sd, a flow-style uniform: the sd written in its own
+    unit and quotes (rounded toward zero to 3 digits), low and high about the centre, every
+    other character as it was."""
+    text = ("gyro:\n  x_c:            # along the bar\n    dist: normal\n    mean: 3 um\n    sd: \"1 um\"   # 1 sigma\n"
+            "  damping_ratio: {dist: uniform, low: 0.8e-4, high: 1.2e-4}  # Table 1\n")
+    x_c = Dist("normal", {"mean": 3e-6, "sd": 0.4567e-6}, "gyro.x_c", 2)
+    zeta = Dist("uniform", {"low": 0.9e-4, "high": 1.1e-4}, "gyro.damping_ratio", 6)
+    out = study.rewrite(text, {"gyro.x_c": x_c, "gyro.damping_ratio": zeta}, "# head\n")
+    assert out == ("# head\ngyro:\n  x_c:            # along the bar\n    dist: normal\n    mean: 3 um\n"
+                   "    sd: \"0.456 um\"   # 1 sigma\n"
+                   "  damping_ratio: {dist: uniform, low: 9.0e-05, high: 0.00011}  # Table 1\n")
+
+
+def test_a_verification_that_does_not_pass_tightens_and_tries_again(tmp_path):
+    """The search over a runner whose first verification is made to fail: the second runs
+    with seed + 2, at a t at least RETRY_STEP tighter, and is recorded in iterations. The
+    runner computes the closed form's metric from the profile's own draws."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from oscbudget import gating
+    from oscbudget.montecarlo.run import with_overrides
+    from oscbudget.sampling import draw
+
+    prof_path, lim_path = closed(tmp_path)
+    profile = api.load_profile(prof_path)
+    limits = api._limits(str(lim_path), profile)[0]
+    named, _ = study.tolerances(profile, ["ins.initial_tilt", "ins.accelerometer_bias"])
+    c = (1 - math.cos(math.sqrt(G / R) * T)) * R
+
+    def runner(prof, stage, seed, gated):
+        prof = with_overrides(prof, seed=seed)
+        s = draw(prof, 0, prof.run.samples)
+        y = np.abs(c * (s.values["ins.initial_tilt"] + s.values["ins.accelerometer_bias"] / G))
+        metrics = {"ins.position_error_final": y}
+        run = SimpleNamespace(profile=prof, metrics=metrics,
+                              samples=pd.DataFrame({f"input.{k}": v for k, v in s.values.items()}))
+        verdict = gating.judge_run(prof, metrics, limits, "the test")
+        if stage == "verify-1":
+            verdict = dataclasses.replace(verdict, limits=[dataclasses.replace(v, verdict="fail")
+                                                           for v in verdict.limits])
+        return run, verdict
+
+    found = study.allocate(profile, limits, named, runner, first_look=[0.9])
+    verified = [i for i in found.iterations if i["stage"] == "verify"]
+    assert [(i["seed"], i["verdict"]) for i in verified] == [(2, "fail"), (3, "pass")]
+    assert verified[1]["t"] <= verified[0]["t"] - study.RETRY_STEP
+    assert found.status == "allocated" and found.exit_code == 0
+    tilt = found.inputs()["ins.initial_tilt"]
+    assert tilt["ratio"] == pytest.approx(math.exp(verified[1]["t"]), rel=0.01)
+
+
+def test_resume_takes_the_same_steps(tmp_path):
+    """An allocation run again with --resume, over the chunks its runs kept in OUTDIR/runs,
+    comes to the same allowed spreads by the same steps."""
+    prof, lim = closed(tmp_path)
+    out = tmp_path / "out"
+    assert invoke("allocate", prof, "--limits", lim, "-o", out, "-q").exit_code == 0
+    first = json.loads((out / "allocation.json").read_text())
+    r = invoke("allocate", prof, "--limits", lim, "-o", out, "-q", "--resume")
+    assert r.exit_code == 0, r.output
+    again = json.loads((out / "allocation.json").read_text())
+    assert again["inputs"] == first["inputs"] and again["iterations"] == first["iterations"]
