@@ -402,10 +402,10 @@ def search(draw: Draw, tolerances: Sequence[Tolerance], targets: Sequence[Target
     hi = t_drawn
     ok_lo, ess_lo = at(lo)
     if ess_lo < floor:  # the weights thin out before the tightest trial: where they reach the floor
-        a, b = lo, hi
+        a, b = lo, hi  # the effective samples below the floor at a, not at b
         while b - a > T_TOLERANCE:
             m = 0.5 * (a + b)
-            a, b = (a, m) if at(m)[1] < floor else (m, b)
+            a, b = (m, b) if at(m)[1] < floor else (a, m)
         short_b, ess_b = at(b)
         if short_b > 0:
             return Found(b, short_b, ess_b, "draw")
@@ -505,19 +505,30 @@ def written(value_si: float, node: yaml.ScalarNode, path: str, digits: int, down
     """A value as the profile wrote the one it replaces: in the unit of node's text where
     that is a number and a unit (``0.62 um``), else a bare SI number (which every field
     takes); the text's quotes kept. down: rounded toward zero to `digits` in that unit."""
-    text = node.value
-    m = _NUMBER_UNIT.match(text) if node.tag.endswith(":str") or node.style else None
-    dim = dimension(path)
-    if m and m.group(2) and dim:
-        try:
-            per = to_si(f"1 {m.group(2)}", dim)
-        except UnitProblem:
-            per = 0.0
-        if per > 0:
-            x = value_si / per
-            out = f"{_number(rounded(x, digits) if down else x, digits)} {m.group(2)}"
-            return f"{node.style}{out}{node.style}" if node.style in ("'", '"') else out
+    m = _NUMBER_UNIT.match(node.value) if node.tag.endswith(":str") or node.style else None
+    if m and m.group(2):
+        per = _unit_size(m.group(2), path)
+        x = value_si / per
+        out = f"{_number(rounded(x, digits) if down else x, digits)} {m.group(2)}"
+        return f"{node.style}{out}{node.style}" if node.style in ("'", '"') else out
     return _number(rounded(value_si, digits) if down else value_si, digits)
+
+
+def _unit_size(unit: str, path: str) -> float:
+    """One of a unit the profile wrote, in SI: in the key's dimension, else in the first
+    dimension that reads it (a key of several kinds: a vibration's amplitude is a specific
+    force, an angle or an angular rate). Never a bare number in its place, which the reader
+    would take for another kind (an angle amplitude in SI would become a specific force)."""
+    dim = dimension(path)
+    for d in ([dim] if dim else []) + [d for d in DIMENSIONS if d not in (dim, "percentile", "fraction")]:
+        try:
+            per = to_si(f"1 {unit}", d)
+        except UnitProblem:
+            continue
+        if per > 0:
+            return per
+    raise RunError(f"{path}: cannot write a spread in its unit {unit!r}; write the distribution's values in one "
+                   "unit oscbudget reads (as '3 um')")
 
 
 def _number(x: float, digits: int) -> str:
@@ -889,12 +900,12 @@ class Allocation:
         str
             Two tables, one row a line, the spreads in the profile's units.
         """
-        head = f"{'tolerance':28s} {'spread':10s} {'now':>12s} {'allowed':>12s} {'ratio':>7s} {'cost':>5s}"
+        head = f"{'tolerance':34s} {'spread':10s} {'now':>12s} {'allowed':>12s} {'ratio':>7s} {'cost':>5s}"
         lines = [head, "-" * len(head)]
         for key, e in self.inputs().items():
             a = e["as_written"]["allowed"] or "-"
             r = "-" if e["ratio"] is None else f"{e['ratio']:.3g}"
-            lines.append(f"{key:28s} {e['spread']:10s} {e['as_written']['now']:>12s} {a:>12s} {r:>7s} {e['cost']:5.3g}")
+            lines.append(f"{key:34s} {e['spread']:10s} {e['as_written']['now']:>12s} {a:>12s} {r:>7s} {e['cost']:5.3g}")
         lines.append("")
         head = f"{'limit':44s} {'before':>11s} {'after':>11s}  verdict"
         lines += [head, "-" * len(head)]
@@ -1050,7 +1061,8 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
         for j in range(MAX_DRAWS + 1):
             found = search(draw, named, tg, t_drawn, t_tightest)
             iterations.append({"stage": "search", "from_t": t_drawn, "t": found.t, "factors": factors(named, found.t),
-                               "effective_samples": found.ess, "shortfall": found.shortfall, "outcome": found.why})
+                               "effective_samples": found.ess, "outcome": found.why,
+                               "shortfall": found.shortfall if math.isfinite(found.shortfall) else None})
             if found.why != "draw" or j == MAX_DRAWS:
                 break
             say(f"allocate: the reweighted samples thin out at t = {found.t:.3g}: drawing again there")

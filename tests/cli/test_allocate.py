@@ -277,6 +277,16 @@ def test_rewrite_replaces_the_spreads_alone():
                    "  damping_ratio: {dist: uniform, low: 9.0e-05, high: 0.00011}  # Table 1\n")
 
 
+def test_rewrite_keeps_a_unit_of_another_kind_than_the_keys():
+    """A vibration's amplitude is declared a specific force, but an angle amplitude is an
+    angular vibration: its spread is written in nrad, never as a bare number (which the
+    reader would take for m/s^2)."""
+    text = "motion:\n  vibration:\n    - {axis: x, type: sine, amplitude: {dist: uniform, low: 0 nrad, high: 4 nrad}}\n"
+    amp = Dist("uniform", {"low": 1e-9, "high": 3e-9}, "motion.vibration[0].amplitude", 3)
+    out = study.rewrite(text, {amp.path: amp})
+    assert "amplitude: {dist: uniform, low: 1 nrad, high: 3 nrad}" in out
+
+
 def test_a_verification_that_does_not_pass_tightens_and_tries_again(tmp_path):
     """The search over a runner whose first verification is made to fail: the second runs
     with seed + 2, at a t at least RETRY_STEP tighter, and is recorded in iterations. The
