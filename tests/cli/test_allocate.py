@@ -118,12 +118,14 @@ def test_allowed_spreads_follow_the_normal_percentile(tmp_path):
     """The closed-form profile, bias twice as dear (cost 2): the final error is
     |c (tilt + bias / g)|, c = (1 - cos w T) R, so its quantile at level F is
     c sqrt(s_t^2 + (s_b / g)^2) z_((1 + F) / 2); with s_t = 20 urad e^t, s_b = 50 ug e^(t / 2),
-    F the level at which the verification's first look (1000 samples, confidence
-    1 - 0.1 / 16) passes 9 times in 10, the allowed spreads within 6 % (the weighted
-    quantile near P97 from 1000 samples) and below those at which P95 is the limit."""
+    F the level at which the verification's first look (4000 samples, confidence
+    1 - 0.1 / 16) passes 9 times in 10, the allowed spreads within 3 % (seeds 1 to 5 came
+    within 0.6 %, the 3-digit rounding's step included) and below those at which P95 is the
+    limit."""
     prof, lim = closed(tmp_path)
     out = tmp_path / "out"
-    r = invoke("allocate", prof, "--limits", lim, "--cost", "ins.accelerometer_bias=2", "-o", out, "-q")
+    r = invoke("allocate", prof, "--limits", lim, "--cost", "ins.accelerometer_bias=2", "--samples", 4000, "-o", out,
+               "-q")
     assert r.exit_code == 0, r.output
     got = json.loads((out / "allocation.json").read_text())
     c = (1 - math.cos(math.sqrt(G / R) * T)) * R
@@ -133,10 +135,10 @@ def test_allowed_spreads_follow_the_normal_percentile(tmp_path):
         return optimize.brentq(lambda t: c * z * math.hypot(SD_TILT * math.exp(t), SD_BIAS / G * math.exp(t / 2))
                                - 80.0, -10, 0)
 
-    t = allowed_at(level_passing(1000, 0.95, 1 - 0.1 / 16))
+    t = allowed_at(level_passing(4000, 0.95, 1 - 0.1 / 16))
     tilt, bias = got["inputs"]["ins.initial_tilt"], got["inputs"]["ins.accelerometer_bias"]
-    assert tilt["allowed"] == pytest.approx(SD_TILT * math.exp(t), rel=0.06)
-    assert bias["allowed"] == pytest.approx(SD_BIAS * math.exp(t / 2), rel=0.06)
+    assert tilt["allowed"] == pytest.approx(SD_TILT * math.exp(t), rel=0.03)
+    assert bias["allowed"] == pytest.approx(SD_BIAS * math.exp(t / 2), rel=0.03)
     assert tilt["allowed"] < SD_TILT * math.exp(allowed_at(0.95))
     assert got["status"] == "allocated" and got["verification"]["verdict"] == "pass"
     assert got["verification"]["seed"] == 2
