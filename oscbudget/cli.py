@@ -552,7 +552,8 @@ def report(outdir: str, templates: str | None) -> None:
               help="A YAML file whose `limits:` list (the profile's format) is to be met; default the profile's.")
 @click.option("--vary", multiple=True, metavar="KEY",
               help="A tolerance to tighten, by its budget-table key (gyro.x_c), again for each; default every normal, "
-                   "uniform or tolerance input the profile writes. Those not named keep their spreads.")
+                   "uniform or tolerance input the profile writes that reaches a limited metric (0.1 % of its "
+                   "variance or more in the budget table). Those not named keep their spreads.")
 @click.option("--cost", multiple=True, metavar="KEY=WEIGHT",
               help="A tolerance's cost weight (default 1): its spread moves as exp(t / WEIGHT), so a dear one "
                    "(WEIGHT 2) moves half as far in log.")
@@ -614,11 +615,12 @@ def allocate(profile: str, limits: str | None, vary: tuple[str, ...], cost: tupl
                                  resume=resume, progress=bars)
         bars.close()
         found.write(target)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
         bars.close()
-        click.echo(f"\nstopped; the finished chunks are kept in {target}/runs: the same command with --resume "
-                   "goes on without recomputing them", err=True)
-        sys.exit(128 + signal.SIGINT)
+        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+        click.echo(f"\n{signal.Signals(signum).name}: stopped; the finished chunks are kept in {target}/runs: the "
+                   "same command with --resume goes on without recomputing them", err=True)
+        sys.exit(128 + signum)
     except ProfileError as exc:
         bars.close()
         _profile_errors(exc)

@@ -653,7 +653,7 @@ def header_lines(text: str, tolerances: Sequence[Tolerance], allowed: Mapping[st
         new = spread(allowed[d.path]) if allowed else tol.now
         if new != tol.now:
             lines.append(f"#   {tol.key} {tol.kind}: {as_written(text, d, tol.now)} -> {as_written(text, d, new)} "
-                         f"(x {new / tol.now:.3g}, line {tol.line})")
+                         f"(x {new / tol.now:.3g}, line {tol.line} of the profile)")
     lines.append("#")
     return "\n".join(lines) + "\n"
 
@@ -1078,7 +1078,8 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
         body = rewrite(profile.text, at_scale(named, t))
         allowed = _named_in(load(body), named)  # as written: the spreads the verification runs
         note = (f"the spreads of {len(named)} tolerance(s) tightened to meet the limits of {limits_source}, "
-                f"checked by a fresh run gated until decided, seed {seed + k} (its verdict: allocation.json)")
+                f"checked by a fresh run from {n} samples, grown until decided, seed {seed + k} (its verdict: "
+                "allocation.json)")
         text = header_lines(profile.text, named, allowed, note) + body
         prof = load(text)
         say(f"allocate: verification {k}, a fresh run of the allocated profile, seed {seed + k}, gated until decided")
