@@ -605,8 +605,17 @@ def allocate(profile: str, limits: str | None, vary: tuple[str, ...], cost: tupl
     why = refused(target)
     if why:
         _fail(f"{target} {why}; choose another -o")
+    import logging
+
     show = not quiet and sys.stderr.isatty()
     bars = _Bars(show)
+
+    class Closing(logging.Handler):  # a stage's line on a line of its own, the last run's bar ended first
+        def emit(self, record: logging.LogRecord) -> None:
+            bars.close()
+
+    closing = Closing(logging.INFO)
+    api.log.addHandler(closing)  # before _said's, which echoes the line
     lock = _lock(target)
     try:
         with _said(quiet):
@@ -628,6 +637,7 @@ def allocate(profile: str, limits: str | None, vary: tuple[str, ...], cost: tupl
         bars.close()
         _fail(str(exc))
     finally:
+        api.log.removeHandler(closing)
         lock.release()
     if not quiet:
         click.echo(found.table())
