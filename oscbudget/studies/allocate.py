@@ -1099,6 +1099,8 @@ def allocate(profile: MissionProfile, limits: Sequence[Limit], named: Sequence[T
             break
     for e, lv in zip(entries, v.limits, strict=True):
         e["after"] = _judged(lv)
+    text = (f"# NOT VERIFIED: the last of {len([i for i in iterations if i['stage'] == 'verify'])} verifications was "
+            f"{v.verdict.upper()}: these spreads are not shown to meet the limits\n") + text
     return Allocation(profile, "unverified", list(named), allowed, text, entries, iterations, verification, **record)
 
 

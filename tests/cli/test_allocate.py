@@ -289,10 +289,9 @@ def test_rewrite_keeps_a_unit_of_another_kind_than_the_keys():
     assert "amplitude: {dist: uniform, low: 1 nrad, high: 3 nrad}" in out
 
 
-def test_a_verification_that_does_not_pass_tightens_and_tries_again(tmp_path):
-    """The search over a runner whose first verification is made to fail: the second runs
-    with seed + 2, at a t at least RETRY_STEP tighter, and is recorded in iterations. The
-    runner computes the closed form's metric from the profile's own draws."""
+def closed_form_allocation(tmp_path: Path, failing: set[str]) -> study.Allocation:
+    """The closed-form profile allocated over a runner that computes its metric from the
+    profile's own draws (the closed form), each stage in `failing` judged FAIL."""
     import dataclasses
     from types import SimpleNamespace
 
@@ -316,12 +315,18 @@ def test_a_verification_that_does_not_pass_tightens_and_tries_again(tmp_path):
         run = SimpleNamespace(profile=prof, metrics=metrics,
                               samples=pd.DataFrame({f"input.{k}": v for k, v in s.values.items()}))
         verdict = gating.judge_run(prof, metrics, limits, "the test")
-        if stage == "verify-1":
+        if stage in failing:
             verdict = dataclasses.replace(verdict, limits=[dataclasses.replace(v, verdict="fail")
                                                            for v in verdict.limits])
         return run, verdict
 
-    found = study.allocate(profile, limits, named, runner, first_look=[0.9])
+    return study.allocate(profile, limits, named, runner, first_look=[0.9])
+
+
+def test_a_verification_that_does_not_pass_tightens_and_tries_again(tmp_path):
+    """The first verification made to fail: the second runs with seed + 2, at a t at least
+    RETRY_STEP tighter, and is recorded in iterations."""
+    found = closed_form_allocation(tmp_path, {"verify-1"})
     verified = [i for i in found.iterations if i["stage"] == "verify"]
     assert [(i["seed"], i["verdict"]) for i in verified] == [(2, "fail"), (3, "pass")]
     assert verified[1]["t"] <= verified[0]["t"] - study.RETRY_STEP
@@ -341,3 +346,12 @@ def test_resume_takes_the_same_steps(tmp_path):
     assert r.exit_code == 0, r.output
     again = json.loads((out / "allocation.json").read_text())
     assert again["inputs"] == first["inputs"] and again["iterations"] == first["iterations"]
+
+
+def test_no_verification_passing_is_said(tmp_path):
+    """Every verification made to fail: MAX_VERIFICATIONS of them, status unverified, exit 1,
+    and allocated.yaml's first line says it is not verified."""
+    found = closed_form_allocation(tmp_path, {f"verify-{k}" for k in range(1, study.MAX_VERIFICATIONS + 1)})
+    assert [i["seed"] for i in found.iterations if i["stage"] == "verify"] == [2, 3, 4, 5]
+    assert found.status == "unverified" and found.exit_code == 1
+    assert found.text.startswith("# NOT VERIFIED: the last of 4 verifications was FAIL")
