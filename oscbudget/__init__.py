@@ -102,20 +102,22 @@ portable_bits()  # first, before anything below loads numpy
 # The public API (oscbudget.api), loaded on first use: `oscbudget --help` does not wait for
 # pint, scipy and pandas. The names are imported here for type checkers and the docs.
 if TYPE_CHECKING:
-    from oscbudget.api import OscBudgetWarning, Profile, Run, compare, gate, load_profile, run
+    from oscbudget.api import OscBudgetWarning, Profile, Run, allocate, compare, gate, load_profile, run
     from oscbudget.errors import NumericalError, OscBudgetError, ProfileError, ResultsError, RunError
     from oscbudget.gating import LimitVerdict, Verdict
     from oscbudget.report.compare import Comparison
+    from oscbudget.studies.allocate import Allocation
 
 _PUBLIC = {
     "load_profile": "oscbudget.api", "run": "oscbudget.api", "gate": "oscbudget.api", "Run": "oscbudget.api",
     "Profile": "oscbudget.api", "OscBudgetWarning": "oscbudget.api", "compare": "oscbudget.api",
+    "allocate": "oscbudget.api", "Allocation": "oscbudget.studies.allocate",
     "Comparison": "oscbudget.report.compare", "Verdict": "oscbudget.gating",
     "LimitVerdict": "oscbudget.gating", "OscBudgetError": "oscbudget.errors", "ProfileError": "oscbudget.errors",
     "ResultsError": "oscbudget.errors", "RunError": "oscbudget.errors", "NumericalError": "oscbudget.errors",
 }
-__all__ = ["Comparison", "LimitVerdict", "NumericalError", "OscBudgetError", "OscBudgetWarning", "Profile",
-           "ProfileError", "ResultsError", "Run", "RunError", "Verdict", "compare", "gate", "load_profile",
+__all__ = ["Allocation", "Comparison", "LimitVerdict", "NumericalError", "OscBudgetError", "OscBudgetWarning", "Profile",
+           "ProfileError", "ResultsError", "Run", "RunError", "Verdict", "allocate", "compare", "gate", "load_profile",
            "portable_bits", "run"]
 
 

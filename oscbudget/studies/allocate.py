@@ -805,13 +805,32 @@ Runner = Callable[[MissionProfile, str, int, bool], tuple[Any, Any]]
 class Allocation:
     """What `allocate` found (oscbudget.api.allocate returns it).
 
-    status : ``allocated`` (verified), ``unchanged`` (the limits hold today), ``floor`` (no
-    allocation can meet a limit) or ``unverified`` (no verification passed);
-    tolerances : the named tolerances, today's;  allowed : key path -> the allowed
-    distribution (None for floor);  text : allocated.yaml's text;  limits : each limit
-    with its estimate before and after;  iterations : each search, draw and verification;
-    verification : the last verification;  floor : what sets the floor;  skipped : the
-    inputs left out of the default and why."""
+    Attributes
+    ----------
+    profile : MissionProfile
+        The profile as given.
+    status : str
+        ``allocated`` (verified), ``unchanged`` (the limits hold today), ``floor`` (no
+        allocation can meet a limit) or ``unverified`` (no verification passed).
+    tolerances : list of Tolerance
+        The named tolerances, today's.
+    allowed : dict or None
+        Key path -> the allowed distribution (None for a floor).
+    text : str or None
+        allocated.yaml's text (None for a floor).
+    limits : list of dict
+        Each limit with its estimate before and after.
+    iterations : list of dict
+        Each search, draw and verification, in order.
+    verification : dict or None
+        The last verification: its verdict, samples, seed and estimates.
+    floor : dict or None
+        What sets the floor, and by how much, where no allocation can meet a limit.
+    skipped : list of str
+        The dispersed inputs left out of the default, and why.
+    limits_source : str
+        Where the limits came from (the profile or a limits file).
+    """
 
     profile: MissionProfile
     status: str

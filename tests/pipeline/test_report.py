@@ -122,8 +122,9 @@ def test_report_rebuilds_from_saved_results_and_takes_other_templates(tmp_path):
 def test_templates_ship_inside_the_package_build():
     text = (ROOT / "pyproject.toml").read_text()
     assert '"oscbudget.templates" = "reports/templates"' in text
-    assert sorted(p.name for p in template_dir().iterdir()) == ["compare.html.j2", "compare.typ.j2", "paper.html.j2",
-                                                                 "paper.typ.j2", "report.html.j2", "report.typ.j2"]
+    assert sorted(p.name for p in template_dir().iterdir()) == [
+        "allocate.html.j2", "allocate.typ.j2", "compare.html.j2", "compare.typ.j2", "paper.html.j2", "paper.typ.j2",
+        "report.html.j2", "report.typ.j2"]
 
 
 def test_budget_rows_are_one_at_a_time_runs(tmp_path):
