@@ -7,7 +7,10 @@
 #   here 0.08 deg/h/g^2 at the nominal 0.5e-7 m/N of anisotropy;
 # - temperature: a 5 K warm-up over the first 20 minutes, the damping's +0.24 %/K and the
 #   hinge modulus' -2.5e-4/K (the scale factor's -2400 ppm/K, the output axis' -2.3 deg/K)
-#   and an offset z_c that moves with it.
+#   and an offset z_c that moves with it;
+# - the spin motor's hunting, up to 0.05 % at 1 Hz, its phase drawn per sample: it detunes
+#   the rotor by (dp/domega - 1) omega h (-0.046 rad/s for OG3 at 0.05 %) and, read through
+#   the servoed platform, scales the drift by parts per million.
 # `oscbudget datasheet profiles/og3-sources.yaml` states each as a coefficient; a run's
 # budget table shows what each contributes to the navigation error.
 name: OG3 datasheet error sources
@@ -24,6 +27,7 @@ gyro:
     damping: 0.24 %/K
     stiffness: -2.5e-4 /K
     z_c: {dist: normal, mean: 0 nm/K, sd: 5 nm/K}
+  spin_hunting: {amplitude: {dist: uniform, low: 0 %, high: 0.05 %}, frequency: 1 Hz}
 motion:
   duration: 1 h
   segments:
