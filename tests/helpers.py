@@ -1,8 +1,17 @@
-"""Profiles built in code, for tests that need exact control of every input."""
+"""Profiles built in code, for tests that need exact control of every input; a shipped
+profile with a coarser output step, for tests whose check does not need its full run; and a
+run held at a chosen chunk, for tests that stop a run by a signal at a known moment."""
 
 from __future__ import annotations
 
 import functools
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 from scipy import signal
@@ -11,10 +20,57 @@ from scipy.integrate import solve_ivp
 from oscbudget.config.presets import DAMPING, PRESETS
 from oscbudget.config.schema import GyroSpec, InsSpec, MissionProfile, MotionSpec, RunSpec, Segment, Vibration
 from oscbudget.gyro.params import gyro_constants, tuned_stiffness
-from oscbudget.montecarlo.run import simulate
+from oscbudget.montecarlo.run import _run_chunk, simulate
 from oscbudget.sampling import SampleSet
 
 G0 = 9.80665
+
+
+def coarse(path: Path, folder: Path, factor: int = 10) -> Path:
+    """The shipped profile at path written into folder with factor times its run.output_step,
+    its motion files (the CSVs beside it) copied along. For a test that checks what a run
+    writes against the run's own summary, whatever the numbers: the per-step work (the
+    navigation plan, the traces, the Allan deviation, the CEP history) is most of an example's
+    run."""
+    text, n = re.subn(r"output_step: ([0-9.]+) s", lambda m: f"output_step: {factor * float(m.group(1)):g} s",
+                      path.read_text())
+    assert n == 1, path.name
+    for csv in path.parent.glob("*.csv"):
+        shutil.copy(csv, folder / csv.name)
+    (folder / path.name).write_text(text)
+    return folder / path.name
+
+
+#: the environment variable that tells `held_chunk` the sample whose chunk it holds back
+HOLD_AT = "OSCBUDGET_TEST_HOLD_AT"
+#: how long the held chunk waits before it is computed after all [s]: a run nobody stops still ends
+HOLD_S = 300.0
+
+
+def held_chunk(shared, task):
+    """A chunk of a run as oscbudget computes it (montecarlo.run._run_chunk), except that the
+    chunk that holds sample $OSCBUDGET_TEST_HOLD_AT first waits HOLD_S. The run's process
+    takes the results in task order: it saves exactly the chunks before that one and then
+    waits on it, while its other workers go on with the chunks after it, as a long run waits
+    on its workers."""
+    start, stop = task
+    if start <= int(os.environ[HOLD_AT]) < stop:
+        time.sleep(HOLD_S)
+    return _run_chunk(shared, task)
+
+
+def held_run(args, hold_at: int, **popen) -> subprocess.Popen:
+    """`oscbudget *args` in a new process whose chunk that holds sample hold_at is held
+    (held_chunk; give it --workers 2 or more, so that the chunks run in worker processes, which
+    import this module): a test that waits for the chunks before it to be on disk then
+    signals the run while it waits on its workers, whatever the machine's load, and the run
+    is not over before the signal comes. popen: subprocess.Popen's keywords."""
+    tests = str(Path(__file__).resolve().parent)
+    env = {**os.environ, HOLD_AT: str(hold_at),
+           "PYTHONPATH": os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH")) if p)}
+    code = ("import helpers, oscbudget.montecarlo.run as run; run._run_chunk = helpers.held_chunk; "
+            "from oscbudget.cli import main; main()")
+    return subprocess.Popen([sys.executable, "-c", code, *map(str, args)], env=env, **popen)
 
 
 def gyro_spec(preset="OG3", mode="displacement", tuned=False, **over) -> GyroSpec:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from helpers import held_run
 
 from oscbudget.cli import cli
 from oscbudget.config import load_profile
@@ -82,12 +83,14 @@ def _strip(summary: dict) -> dict:
 
 @pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
-    # 2 worker processes cut the 400 samples into 8 chunks of 50; the run's whole process
-    # group (the run and its workers) is killed once 2 chunks are on disk, as a power loss would
-    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "400", "--no-report", "-q"]
+    # 2 worker processes cut the 40 samples into 8 chunks of 5; the run's whole process group
+    # (the run and its workers) is killed once 2 chunks are on disk, as a power loss would: the
+    # third is held (helpers.held_run), so the run waits on it while its other worker goes on,
+    # however loaded the machine, and exactly 2 are on disk
+    args = ["run", str(AIDED), "--samples", "40", "--no-report", "-q"]
     cut = tmp_path / "cut"
-    proc = subprocess.Popen([*args, "--workers", "2", "-o", str(cut)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = held_run([*args, "--workers", "2", "-o", cut], 10, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                    start_new_session=True)
     chunks = cut / FOLDER
     deadline = time.time() + 300
     while time.time() < deadline and len(list(chunks.glob("chunk-*.npz"))) < 2 and proc.poll() is None:
@@ -95,32 +98,33 @@ def test_sigkill_then_resume_gives_the_uninterrupted_results(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done = sorted(chunks.glob("chunk-*.npz"))
-    assert 2 <= len(done) < 8 and not (cut / "summary.json").exists()
-    r = subprocess.run([*args, "-o", str(cut), "--resume"], capture_output=True, text=True, timeout=600)
+    assert len(done) == 2 and not (cut / "summary.json").exists()
+    command = [sys.executable, "-m", "oscbudget", *args]
+    r = subprocess.run([*command, "-o", str(cut), "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert len(list(chunks.glob("chunk-*.npz"))) == 8  # finished: its chunks stay beside it, to grow it
-    whole = tmp_path / "whole"  # one process, its own chunk size (~350 samples)
-    assert subprocess.run([*args, "-o", str(whole)], capture_output=True, timeout=600).returncode == 0
+    whole = tmp_path / "whole"  # one process, its own chunk size (the 40 samples in one)
+    assert subprocess.run([*command, "-o", str(whole)], capture_output=True, timeout=600).returncode == 0
     assert (cut / "samples.parquet").read_bytes() == (whole / "samples.parquet").read_bytes()
     a, b = (_strip(json.loads((d / "summary.json").read_text())) for d in (cut, whole))
     assert a == b  # (that the kept chunks are read, not recomputed, the API test counts)
 
 
 def _run_until_a_chunk(out: Path):
-    """Start the aided run with 2 workers in a session of its own; return once a chunk is on
-    disk: (its command without --workers, the process). 1,200 samples are 24 chunks of 50: on
-    a loaded machine 400 were once all done before the signal came."""
-    args = [sys.executable, "-m", "oscbudget", "run", str(AIDED), "--samples", "1200", "--no-report", "-q",
-            "-o", str(out)]
+    """Start og2-rate with 2 workers in a session of its own; return once its first chunk is on
+    disk: (its command without --workers, the process). 80 samples are 8 chunks of 10; the
+    second is held (helpers.held_run), so the run is then waiting on it while its other worker
+    goes on, with exactly 1 chunk kept, however loaded the machine."""
+    args = ["run", str(ROOT / "profiles" / "og2-rate.yaml"), "--samples", "80", "--no-report", "-q", "-o", str(out)]
     # SIGINT at its default, as at a terminal: a command started in the background by a shell
     # without job control (`cmd &` in a script, as a CI runner may start the suite) inherits
     # SIGINT ignored, and the run then rightly does not stop on it
-    proc = subprocess.Popen([*args, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = held_run([*args, "--workers", "2"], 10, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                    start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 300
     while time.time() < deadline and not list((out / FOLDER).glob("chunk-*.npz")) and proc.poll() is None:
         time.sleep(0.02)
-    return args, proc
+    return [sys.executable, "-m", "oscbudget", *args], proc
 
 
 @pytest.mark.slow
@@ -132,8 +136,8 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    kept = len(list((out / FOLDER).glob("chunk-*.npz")))
-    assert 1 <= kept < 24 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    assert len(list((out / FOLDER).glob("chunk-*.npz"))) == 1
+    assert "1 finished chunks are kept" in err and "--resume" in err
     assert not (out / "summary.json").exists()
     r = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -179,8 +183,8 @@ def test_sigterm_and_sighup_stop_like_ctrl_c_and_leave_no_process(tmp_path, sig,
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + sig, err
     assert "Traceback" not in err and signal.Signals(sig).name in err
-    kept = len(list((out / FOLDER).glob("chunk-*.npz")))
-    assert 1 <= kept < 24 and f"{kept} finished chunks are kept" in err and "--resume" in err
+    assert len(list((out / FOLDER).glob("chunk-*.npz"))) == 1
+    assert "1 finished chunks are kept" in err and "--resume" in err
     deadline = time.time() + 10
     while True:  # the workers and multiprocessing's resource tracker are gone with the run
         try:

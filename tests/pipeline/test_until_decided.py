@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -200,32 +201,38 @@ def test_the_options_are_refused_where_they_make_no_sense(tmp_path):
 
 @pytest.mark.slow
 def test_a_signal_mid_growth_then_resume_gives_the_uninterrupted_verdict_and_files(grown, tmp_path):
-    # hostile: Ctrl-C while the run grows to its third look (400 samples, 2 workers, chunks of
+    # hostile: Ctrl-C while the run grows to its second look (200 samples, 2 workers, chunks of
     # 13, each about 59 kB, so a worker may be killed half-way through sending one: the pool once
     # waited for the rest for ever); the same command with --resume finishes that look from the
-    # chunks kept and goes on
+    # chunks kept and goes on. The chunk across sample 150 (139 .. 152) is held
+    # (helpers.held_run): the signal comes while the run waits on it half-way through that look
+    # and the other worker sends the chunks after it, however loaded the machine
     import os
     import signal
-    import subprocess
-    import sys
     import time
 
+    from helpers import held_run
+
     out = tmp_path / "cut"
-    args = [sys.executable, "-m", "oscbudget", "run", str(ROOT / "profiles" / "og2-rate.yaml"), "-o", str(out),
-            "--samples", "100", "--no-report", "-q", "--gate", "--until-decided", "--workers", "2"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    args = ["run", ROOT / "profiles" / "og2-rate.yaml", "-o", out, "--samples", "100", "--no-report", "-q", "--gate",
+            "--until-decided", "--workers", "2"]
+    proc = held_run(args, 150, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     meta = out / ".chunks" / "run.json"
+
+    def ends():
+        return sorted(int(f.stem.split("-")[2]) for f in (out / ".chunks").glob("chunk-*.npz"))
+
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:
-        if meta.exists() and '"samples": 400' in meta.read_text() and \
-                any(int(f.stem.split("-")[2]) > 200 for f in (out / ".chunks").glob("chunk-*.npz")):
+        if meta.exists() and '"samples": 200' in meta.read_text() and ends() and ends()[-1] == 139:
             break
         time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "--resume" in err and not (out / "summary.json").exists()
+    assert ends()[-1] == 139  # the chunks before the held one, and none after it
     r = _cli(out, "--samples", "100", "--gate", "--until-decided", "--resume")
     assert r.exit_code == 1 and "stopped at 800" in r.output, r.output
     assert (out / "samples.parquet").read_bytes() == (grown / "samples.parquet").read_bytes()
