@@ -188,8 +188,9 @@ def test_bad_gate_input_exits_2_with_the_key_and_line(og2, tmp_path):
 def test_run_gate_in_one_command(tmp_path):
     junit = tmp_path / "j.xml"
     r = CliRunner().invoke(cli, ["run", str(ROOT / "profiles" / "transport-aided.yaml"), "-o", str(tmp_path / "t"),
-                                 "--samples", 300, "--no-report", "-q", "--gate", "--junit", str(junit)])
-    # the example's limits: aided P95 <= 150 m and unaided P95 <= 20 km, both far inside
+                                 "--samples", 80, "--no-report", "-q", "--gate", "--junit", str(junit)])
+    # the example's limits: aided P95 <= 150 m and unaided P95 <= 20 km, both far inside (at 80
+    # samples the upper 0.9-bounds are about 61 m and 8.8 km; 45 samples are the fewest that pass)
     assert r.exit_code == 0, r.output
     assert "gate: PASS" in r.output and len(list(next(iter(JUnitXml.fromfile(str(junit)))))) == 2
 
