@@ -1,13 +1,10 @@
-"""Profiles built in code, for tests that need exact control of every input; a shipped
-profile with a coarser output step, for tests whose check does not need its full run; and a
-run held at a chosen chunk, for tests that stop a run by a signal at a known moment."""
+"""Profiles built in code, for tests that need exact control of every input; and a run held
+at a chosen chunk, for tests that stop a run by a signal at a known moment."""
 
 from __future__ import annotations
 
 import functools
 import os
-import re
-import shutil
 import subprocess
 import sys
 import time
@@ -24,23 +21,6 @@ from oscbudget.montecarlo.run import _run_chunk, simulate
 from oscbudget.sampling import SampleSet
 
 G0 = 9.80665
-
-
-def coarse(path: Path, folder: Path, factor: int = 10) -> Path:
-    """The shipped profile at path written into folder with factor times its run.output_step,
-    its motion files (the CSVs beside it) copied along. For a test that checks what a run
-    writes against the run's own summary, whatever the numbers: the per-step work (the
-    navigation plan, the traces, the Allan deviation, the CEP history) is most of an example's
-    run."""
-    text, n = re.subn(r"output_step: ([0-9.]+) s", lambda m: f"output_step: {factor * float(m.group(1)):g} s",
-                      path.read_text())
-    assert n == 1, path.name
-    for csv in path.parent.glob("*.csv"):
-        shutil.copy(csv, folder / csv.name)
-    (folder / path.name).write_text(text)
-    return folder / path.name
-
-
 #: the environment variable that tells `held_chunk` the sample whose chunk it holds back
 HOLD_AT = "OSCBUDGET_TEST_HOLD_AT"
 #: how long the held chunk waits before it is computed after all [s]: a run nobody stops still ends

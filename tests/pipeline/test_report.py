@@ -15,7 +15,6 @@ import pypdf
 import pytest
 import typst
 from click.testing import CliRunner
-from helpers import coarse
 
 from oscbudget.analyses.stats import wilks_samples
 from oscbudget.cli import cli
@@ -51,13 +50,11 @@ def html_text(path: Path) -> str:
 
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
-    """Every example profile run with few samples and 10 times its output step (helpers.coarse:
-    the check is that the numbers of summary.json are those of both formats), report written
-    by `oscbudget run`."""
+    """Every example profile run with few samples, report written by `oscbudget run`."""
     out = {}
     for path in EXAMPLES:
         folder = tmp_path_factory.mktemp(path.stem)
-        r = invoke("run", coarse(path, folder), "-o", folder / "res", "--samples", 24, "-q")
+        r = invoke("run", path, "-o", folder / "res", "--samples", 24, "-q")
         assert r.exit_code == 0, (path.name, r.output)
         out[path.stem] = folder / "res"
     return out
