@@ -35,7 +35,7 @@ def same(a, b):
 @pytest.fixture(scope="module")
 def profiles():
     return {"og2": with_overrides(load_profile(ROOT / "profiles" / "og2-rate.yaml"), samples=120),
-            "aided": with_overrides(load_profile(ROOT / "profiles" / "transport-aided.yaml"), samples=24)}
+            "aided": with_overrides(load_profile(ROOT / "profiles" / "transport-aided.yaml"), samples=60)}
 
 
 @pytest.mark.slow
@@ -45,11 +45,10 @@ def test_processes_and_dask_give_the_numbers_of_this_process(profiles):
     ref = {k: run_budget(p) for k, p in profiles.items()}
     for k, p in profiles.items():
         same(ref[k], run_budget(p, chunk=7))
-    # each map spawns its workers (a few seconds each, the most of this test's time; the aided
-    # profile's kernels take longest to load): 2 workers on the aided profile, 4 on the cheap
-    # one (more workers than the CI's cores), whose 120 samples they cut into chunks of 8
-    same(ref["aided"], run_budget(profiles["aided"], backend=Processes(2)))
-    same(ref["og2"], run_budget(profiles["og2"], backend=Processes(4)))
+    # each map spawns its workers (a few seconds each, the most of this test's time): 2 workers
+    # on one profile at another chunk size, 4 on the other (more workers than the CI's cores)
+    same(ref["og2"], run_budget(profiles["og2"], backend=Processes(2), chunk=11))
+    same(ref["aided"], run_budget(profiles["aided"], backend=Processes(4)))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         backend = Dask(client=client)
