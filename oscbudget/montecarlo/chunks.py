@@ -189,11 +189,20 @@ class MemoryStore:
         return np.concatenate([self._chunks[t][kind][name] for t in tasks])
 
 
+#: chunk files a ChunkStore keeps open for reading columns (ChunkStore.column)
+OPEN_FILES = 64
+
+
 class ChunkStore:
-    """The finished chunks of one run in outdir/.chunks."""
+    """The finished chunks of one run in outdir/.chunks. Reading a column keeps up to
+    OPEN_FILES chunk files open, so that a summary, which reads every column of every chunk,
+    parses each file's index once rather than once a column (an .npz holds a few hundred
+    arrays); a file replaced since (another run, a resume) is opened again."""
 
     def __init__(self, outdir: str | Path) -> None:
         self.path = Path(outdir) / FOLDER
+        #: (start, stop) -> (the file's inode, mtime and size when opened, its handle, its arrays)
+        self._reading: dict[tuple[int, int], tuple[tuple[int, int, int], Any, Any]] = {}
 
     def begin(self, profile: MissionProfile, chunk: int, resume: bool) -> int:
         """As `Store.begin`."""
@@ -317,9 +326,49 @@ class ChunkStore:
         """As `Store.column`."""
         parts = []
         for t in tasks:
-            with self._open(*t) as z:
-                parts.append(z[f"{kind}:{name}"])
+            path = self._file(*t)
+            try:
+                parts.append(self._reader(t)[f"{kind}:{name}"])
+            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+                self._forget(t)
+                raise ResultsError(f"the chunk file {path} is damaged ({type(exc).__name__}: {exc}); delete it and "
+                                   "run the same command with --resume to compute its samples again") from None
         return np.concatenate(parts)
+
+    def _reader(self, task: tuple[int, int]) -> Any:
+        """The chunk file's arrays, kept open (OPEN_FILES, the oldest closed first) while the
+        file on disk is the one opened."""
+        st = self._file(*task).stat()
+        key = (st.st_ino, st.st_mtime_ns, st.st_size)
+        held = self._reading.get(task)
+        if held is not None and held[0] == key:
+            return held[2]
+        self._forget(task)
+        if len(self._reading) >= OPEN_FILES:
+            self._forget(next(iter(self._reading)))
+        fh = open(self._file(*task), "rb")  # noqa: SIM115  (kept open across calls; closed by _forget)
+        try:
+            z = np.load(fh)
+        except BaseException:
+            fh.close()
+            raise
+        self._reading[task] = (key, fh, z)
+        return z
+
+    def _forget(self, task: tuple[int, int]) -> None:
+        """Close a chunk file kept open for reading, if it is."""
+        held = self._reading.pop(task, None)
+        if held is not None:
+            held[2].close()
+            held[1].close()
+
+    def close(self) -> None:
+        """Close the chunk files kept open for reading columns."""
+        for task in list(self._reading):
+            self._forget(task)
+
+    def __del__(self) -> None:
+        self.close()
 
     def done(self) -> int:
         """How many finished chunks the store holds.
