@@ -709,7 +709,9 @@ def tolerances(profile: MissionProfile, vary: Sequence[str] = (), cost: Mapping[
         kinds = {d.kind for d in dists}
         missing = [d.path for d in dists if node_of(d.path, nodes) is None]
         zero = [d.path for d in dists if d.kind in SPREAD and spread(d) == 0]
-        why = (f"its kind {'/'.join(sorted(kinds))} has no spread to scale (expected normal, uniform or tolerance)"
+        phase = any(d.path.endswith("phase") for d in dists)
+        why = ("it is a phase, where a turn or a line stands at t = 0, not a tolerance to tighten" if phase
+               else f"its kind {'/'.join(sorted(kinds))} has no spread to scale (expected normal, uniform or tolerance)"
                if not kinds <= set(SPREAD) else "it is not written in the profile" if missing
                else "its spread is 0 already" if zero else None)
         if why and vary:

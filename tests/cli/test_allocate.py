@@ -213,6 +213,20 @@ def test_a_kind_that_cannot_be_scaled_is_refused(tmp_path):
         in r.output
 
 
+def test_a_phase_is_not_a_tolerance(tmp_path):
+    # the spin phase written as a uniform over the turn: where the rotor stands at t = 0, not a
+    # build tolerance; named, it is refused with its line; by default it keeps its spread
+    prof, lim = closed(tmp_path)
+    prof.write_text(prof.read_text().replace("  z_c: 0 um\n", "  z_c: 0 um\n  spin_phase: {dist: uniform, low: 0 deg, "
+                                                             "high: 360 deg}\n"))
+    r = invoke("allocate", prof, "--limits", lim, "--vary", "gyro.spin_phase", "-o", tmp_path / "out")
+    assert r.exit_code == 2, r.output
+    assert "gyro.spin_phase (line 8): it is a phase" in r.output
+    found, skipped = study.tolerances(api.load_profile(prof))
+    assert "gyro.spin_phase" not in [t.key for t in found]
+    assert any(s.startswith("gyro.spin_phase: it is a phase") for s in skipped)
+
+
 def test_a_uniform_half_width_against_the_decay_time(tmp_path):
     """og1-step's decay time is ln 20 / (zeta p): with zeta uniform, m -/+ h, its quantile at
     level F is T0 m / (m - (2F - 1) h), T0 the decay time at zeta = m (a run with the damping
