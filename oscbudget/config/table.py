@@ -57,7 +57,7 @@ def _header(r: Reader, where: str, header: list[str]) -> dict[str, tuple[int, fl
             hint = hint and hint + " "
             # the file's content is not echoed (it may be any file): its column j, by number
             r.error(where, 1, f"column {j + 1} of the header is not a known column; {hint}expected t, a_x, a_y, a_z "
-                            "(and rate_x, rate_y) with units in brackets, like 't [s],a_z [g]'")
+                            "(and rate_x, rate_y, dT) with units in brackets, like 't [s],a_z [g]' or 'dT [K]'")
             return None
         if name in cols:
             r.error(where, 1, f"column {name} is given twice (columns {cols[name][0] + 1} and {j + 1}); give it once")
