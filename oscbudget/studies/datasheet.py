@@ -89,7 +89,7 @@ from oscbudget.config.units import G0
 from oscbudget.engine.vibration import line_mean_square, vibration_noise_rms
 from oscbudget.gyro import hunting, loop
 from oscbudget.montecarlo.run import chunk_size, nav_plan, simulate
-from oscbudget.montecarlo.tiers import GyroInputs, first_metric, gyro_inputs, output_times, servo
+from oscbudget.montecarlo.tiers import GyroInputs, first_metric, gyro_inputs, hunting_ratios, output_times, servo
 from oscbudget.sampling import SampleSet, draw
 
 #: arcseconds per radian, and so deg/h per rad/s
@@ -411,6 +411,29 @@ def hunting_rows(inp: GyroInputs) -> list[Coefficient]:
                     "ppm", 1e6, how, np.imag(r0 - 1.0)),
         Coefficient("hunting_wobble", "spin hunting's output-axis wobble at its frequency, |R_+| + |R_-|",
                     "deg", 180.0 / math.pi, how, hunting.wobble(rp, rm)),
+        *_platform_hunting_rows(inp),
+    ]
+
+
+def _platform_hunting_rows(inp: GyroInputs) -> list[Coefficient]:
+    """With the platform loop closed, what the hunting does to the servoed platform's drift
+    (montecarlo.tiers.hunting_ratios, the loop closed: gyro.hunting.closed_ratios, R_0 to
+    second order in h, R_+- to first): its steady scale Re(R_0 - 1) and turn Im(R_0 - 1), and
+    its wobble |R_+| + |R_-| at the hunting's frequency; none open loop."""
+    if inp.modes is None:
+        return []
+    r = hunting_ratios(inp)  # R_q e^{i q phi_h}: the moduli and R_0 do not depend on the phase
+    q = hunting.Q_HARMONICS
+    r0, rp, rm = r[:, q], r[:, q + 1], r[:, q - 1]
+    how = ("closed form (gyro.hunting.closed_ratios): the servoed platform's steady drift under hunting over "
+           "the unhunted, through the loop's own response")
+    return [
+        Coefficient("platform_hunting_scale", "servoed platform's drift scaled by the hunting, Re(R_0 - 1)",
+                    "ppm", 1e6, how, np.real(r0 - 1.0)),
+        Coefficient("platform_hunting_turn", "servoed platform's drift turned by the hunting, Im(R_0 - 1)",
+                    "ppm", 1e6, how, np.imag(r0 - 1.0)),
+        Coefficient("platform_hunting_wobble", "servoed platform's drift wobble at the hunting's frequency, "
+                    "|R_+| + |R_-|", "ppm", 1e6, how, hunting.wobble(rp, rm)),
     ]
 
 

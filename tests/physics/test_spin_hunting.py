@@ -310,6 +310,32 @@ def test_no_rate_no_drift_no_reading(model):
     assert np.max(np.abs(moved)) < 5e-12, moved
 
 
+def test_the_datasheet_states_the_servoed_platforms_hunting_rows():
+    # the loop closed (type-2, the default servo), OG3 rate, 0.05 % at 1 Hz: the platform's
+    # drift wobbles by |R_+| + |R_-| = (h / 2) K omega (|T_f(i nu)| + |T_f(-i nu)|), T_f the
+    # loop's forcing-to-drift response summed here from its modes (the closed form of
+    # test_the_servoed_drift_meets_the_closed_loop_forms, which the ODE tier meets to 3e-4);
+    # its mean moves at second order only: |R_0 - 1| = 2.0 ppm, the ODE tier's measured
+    # 0.06552 + 1.99219i ppm (test_the_servoed_drift_meets_the_closed_loop_forms' run, 1e-3).
+    # Open loop, no platform rows.
+    nu = 2 * math.pi
+    g = dataclasses.replace(gyro_spec("OG3", "rate"), spin_hunting=SpinHunting(H, nu, "shaft"))
+    prof = profile(g, [{"until": 1.0}], platform_loop="closed")
+    d = {c.key: c for c in datasheet.coefficients(prof, SampleSet(index=np.arange(1), values={}), False)}
+    c = constants(g, 1)
+    modes = loop.loop_modes(c, loop.make_servo(prof.ins.servo.kind, float(c.omega[0])))
+    w0, K = float(c.omega[0]), float(c.K[0])
+    tf = [abs(0.5 * np.sum(modes.resid[0] / (1j * (w0 + q * nu) - modes.poles[0]))) for q in (1, -1)]
+    wobble = 0.5 * H * K * w0 * (tf[0] + tf[1])
+    assert d["platform_hunting_wobble"].values[0] == pytest.approx(wobble, rel=1e-6)
+    assert d["platform_hunting_wobble"].values[0] * 1e6 == pytest.approx(580, rel=0.02)  # the ODE tier's 5.8e-4
+    r0 = complex(d["platform_hunting_scale"].values[0], d["platform_hunting_turn"].values[0])
+    assert r0 == pytest.approx(0.06552e-6 + 1.99219e-6j, rel=1e-3)
+    opened = profile(g, [{"until": 1.0}])
+    keys = {c.key for c in datasheet.coefficients(opened, SampleSet(index=np.arange(1), values={}), False)}
+    assert "hunting_wobble" in keys and not any(k.startswith("platform_hunting") for k in keys)
+
+
 def test_the_datasheet_states_the_hunting_rows():
     # the rows equal the closed forms for the profile's hunting (1e-12), and read the
     # derivation's numbers through the low-pass: -26.60 ppm, +11.61 ppm, 0.41 deg
