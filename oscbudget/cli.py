@@ -8,6 +8,7 @@ Ctrl-C, 143 SIGTERM, 129 SIGHUP), the finished chunks kept for --resume.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -594,11 +595,12 @@ def allocate(profile: str, limits: str | None, vary: tuple[str, ...], cost: tupl
     for item in cost:
         key, sep, value = item.partition("=")
         try:
-            weights[key.strip()] = float(value) if sep else float("nan")
+            w = float(value)
         except ValueError:
-            weights[key.strip()] = float("nan")
-        if not sep or not (weights[key.strip()] > 0 and weights[key.strip()] < float("inf")):
+            w = math.nan
+        if not sep or not 0 < w < math.inf:
             _fail(f"--cost {item}: expected KEY=WEIGHT with a weight above 0, like gyro.x_c=2")
+        weights[key.strip()] = w
     if scheduler and workers:
         _fail("give --workers or --scheduler, not both")
     target = Path(outdir) if outdir else Path("results") / f"{Path(profile).stem}-allocated"

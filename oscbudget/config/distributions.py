@@ -133,6 +133,24 @@ class Dist:
 Param = float | Dist
 
 
+def on_the_circle(path: str, line: int) -> Dist:
+    """A phase's default: uniform over a turn, [0, 2 pi) [rad] (the spin phase, a line's, the
+    hunt's), where the profile gives none.
+
+    Parameters
+    ----------
+    path : str
+        The key path.
+    line : int
+        The profile line it is charged to.
+
+    Returns
+    -------
+    Dist
+    """
+    return Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, path, line)
+
+
 def nominal(x: Param) -> float:
     """A parameter's nominal value, fixed or dispersed (Dist.nominal).
 

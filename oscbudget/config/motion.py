@@ -5,11 +5,10 @@ a sine line against a random vibration."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 from oscbudget.config import fields as F
-from oscbudget.config.distributions import DIMENSIONLESS
+from oscbudget.config.distributions import DIMENSIONLESS, on_the_circle
 from oscbudget.config.reader import Reader
 from oscbudget.config.schema import (
     Dist,
@@ -230,7 +229,7 @@ def vibration(r: Reader, node: YNode, path: str) -> Vibration | RandomVibration 
         key = dataclasses.replace(key, usual=F.USUAL_ANGULAR_VIBRATION[kind])
     amp = r.read(m["amplitude"], f"{path}.amplitude", key, _DIMENSION[kind])
     freq = r.read(m["frequency"], f"{path}.frequency", F.key(F.VIBRATION, "frequency"))
-    phase: Param | None = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"{path}.phase", node.line)
+    phase: Param | None = on_the_circle(f"{path}.phase", node.line)
     if "phase" in m:
         phase = r.read(m["phase"], f"{path}.phase", F.key(F.VIBRATION, "phase"))
     if amp is None or freq is None or phase is None:

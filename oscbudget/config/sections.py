@@ -5,10 +5,10 @@ config.motion's."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 from oscbudget.config import fields as F
+from oscbudget.config.distributions import on_the_circle
 from oscbudget.config.metrics import METRICS, RADIAL, STATISTICS
 from oscbudget.config.presets import PRESETS, preset_damping
 from oscbudget.config.reader import Reader, did_you_mean
@@ -90,7 +90,7 @@ def gyro(r: Reader, node: YNode | None) -> GyroSpec | None:
         elif k.name in base:
             values[k.name] = base[k.name]
         elif k.default is F.ON_THE_CIRCLE:
-            values[k.name] = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, f"gyro.{k.name}", node.line)
+            values[k.name] = on_the_circle(f"gyro.{k.name}", node.line)
         elif k.default is not F.FROM_PRESET:
             values[k.name] = k.default
         elif preset is not None and preset not in PRESETS:
@@ -130,7 +130,7 @@ def spin_hunting(r: Reader, node: YNode | None) -> SpinHunting | None:
     if v["amplitude"] is None or v["frequency"] is None:
         return None  # reported: required
     if v["phase"] is F.ON_THE_CIRCLE:  # a motor's hunt is not synchronised to the mission, as the spin phase
-        v["phase"] = Dist("uniform", {"low": 0.0, "high": 2 * math.pi}, "gyro.spin_hunting.phase", node.line)
+        v["phase"] = on_the_circle("gyro.spin_hunting.phase", node.line)
     return SpinHunting(**v)
 
 
