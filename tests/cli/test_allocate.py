@@ -369,3 +369,49 @@ def test_no_verification_passing_is_said(tmp_path):
     assert [i["seed"] for i in found.iterations if i["stage"] == "verify"] == [2, 3, 4, 5]
     assert found.status == "unverified" and found.exit_code == 1
     assert found.text.startswith("# NOT VERIFIED: the last of 4 verifications was FAIL")
+
+
+def test_a_folder_not_oscbudgets_or_a_symlink_to_one_is_refused_untouched(tmp_path):
+    prof, lim = closed(tmp_path)
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "thesis.tex").write_text("mine")
+    (tmp_path / "link").symlink_to(theirs)
+    for out in (theirs, tmp_path / "link"):
+        r = invoke("allocate", prof, "--limits", lim, "-o", out, "-q")
+        assert r.exit_code == 2, r.output
+        assert "holds no earlier allocation (nothing in it is touched)" in r.output
+    assert sorted(p.name for p in theirs.iterdir()) == ["thesis.tex"]
+
+
+def test_a_folder_another_process_holds_is_refused(tmp_path):
+    # a second allocate (or a run) holding the folder's lock, in another process: exit 2, who holds it
+    import subprocess
+    import sys
+
+    prof, lim = closed(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()  # new and empty: allocate may write there, but not while another process holds it
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom oscbudget.results.files import FolderLock\n"
+                               "FolderLock(sys.argv[1]).acquire(); print('held', flush=True); time.sleep(60)", str(out)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        r = invoke("allocate", prof, "--limits", lim, "-o", out, "-q")
+        assert r.exit_code == 2, r.output
+        assert "in use by another oscbudget process" in r.output
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+
+
+def test_a_folder_that_cannot_be_made_is_a_clear_error_and_nothing_is_written(tmp_path):
+    # the folder's parent is a file (as a read-only disk, the OS refuses the mkdir; a chmod does
+    # not stop root, which CI may be): exit 2 naming the folder, and no allocation anywhere
+    prof, lim = closed(tmp_path)
+    (tmp_path / "afile").write_text("not a folder")
+    r = invoke("allocate", prof, "--limits", lim, "-o", tmp_path / "afile" / "out", "-q")
+    assert r.exit_code == 2, r.output
+    assert "afile" in r.output and "Traceback" not in r.output
+    assert (tmp_path / "afile").read_text() == "not a folder"
